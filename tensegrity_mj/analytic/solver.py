@@ -1,0 +1,90 @@
+"""Solve the node model for a scenario with SciPy's Radau (the paper's solver) and return a
+:class:`~tensegrity_mj.trajectory.Trajectory` of every accepted step plus dense output."""
+
+from __future__ import annotations
+
+import time
+
+import numpy as np
+from scipy.integrate import solve_ivp
+
+from ..network import Network
+from ..scenario import Scenario
+from ..trajectory import Trajectory
+from .model import NodeModel
+
+
+class SimulationError(RuntimeError):
+    """A simulation went unstable or failed; the message says what happened and what to change."""
+
+
+def simulate(net: Network, scenario: Scenario, rtol: float = 1e-5, atol_m: float = 1e-8,
+             first_step: float | None = None) -> Trajectory:
+    """Run the node model (Eq. ODE) for a collision scenario.
+
+    Args:
+        net: the network (design).
+        scenario: wall or drop, attitude, speed, duration, obstacle stiffness.
+        rtol: Radau relative tolerance.
+        atol_m: absolute tolerance on positions (m); velocities get atol_m x 1e3 (1/s scale).
+        first_step: initial step (s); None lets SciPy choose.
+
+    Returns:
+        The trajectory at every accepted step, with ``dense`` set for true-peak refinement.
+        Terminal events: rebound (centre of mass leaves the obstacle at ``rebound_speed_mps``) and
+        separation (no node in contact any more, after the first contact).
+    """
+    model = NodeModel(net, scenario.obstacles(), gravity=scenario.gravity)
+    x0, v0 = scenario.initial_state(net)
+    y0 = np.concatenate([x0.ravel(), v0.ravel()])
+    n3 = 3 * net.n_nodes
+    mass = net.mass
+    normal = scenario.normal
+    w = np.kron(mass / mass.sum(), normal)            # (3N,): y[n3:] . w = centre-of-mass normal velocity
+
+    def rebound(t, y):
+        return float(y[n3:] @ w) - scenario.rebound_speed_mps
+    rebound.terminal = True
+    rebound.direction = 1.0
+
+    def separation(t, y):
+        # Largest penetration (negative once every node has left the obstacle), armed only once the
+        # centre of mass moves away: single light nodes bounce off long before the vehicle does.
+        if float(y[n3:] @ w) <= 0.0:
+            return 1.0
+        return float(-(y[:n3].reshape(-1, 3) @ normal).min())
+    separation.terminal = True
+    separation.direction = -1.0
+
+    atol = np.r_[np.full(n3, atol_m), np.full(n3, atol_m * 1e3)]
+    t0 = time.perf_counter()
+    sol = solve_ivp(model.rhs, (0.0, scenario.duration_s), y0, method="Radau", jac=model.jac,
+                    rtol=rtol, atol=atol, dense_output=True, events=(rebound, separation),
+                    first_step=first_step)
+    solve_time = time.perf_counter() - t0
+    if sol.status < 0:
+        raise SimulationError(f"Radau failed in a {scenario.kind} at {scenario.speed_mps:g} m/s: {sol.message}; "
+                              "the problem is too stiff for these tolerances: tighten rtol/atol_m or check the "
+                              "obstacle stiffness")
+    if not np.all(np.isfinite(sol.y)):
+        raise SimulationError("node model produced NaN/inf; tighten rtol/atol_m")
+    status = "duration"
+    if sol.status == 1:
+        status = "rebound" if len(sol.t_events[0]) else "separation"
+    y = sol.y.T
+    x = y[:, :n3].reshape(-1, net.n_nodes, 3)
+    v = y[:, n3:].reshape(-1, net.n_nodes, 3)
+    dense_sol = sol.sol
+
+    def dense(t):
+        yy = np.atleast_2d(dense_sol(np.atleast_1d(t)).T)
+        return yy[:, :n3].reshape(-1, net.n_nodes, 3), yy[:, n3:].reshape(-1, net.n_nodes, 3)
+
+    traj = Trajectory.from_states(
+        net, sol.t, x, v, model.contact_forces(x), scenario=scenario, backend="analytic",
+        solve_time_s=solve_time, status=status, dense=dense,
+        extras={"rhs_evals": int(sol.nfev), "jac_evals": int(sol.njev), "lu_decompositions": int(sol.nlu),
+                "steps": int(len(sol.t) - 1), "rtol": rtol, "atol_m": atol_m},
+    )
+    traj.model = model  # noqa: attribute for energy checks
+    return traj

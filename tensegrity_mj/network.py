@@ -1,0 +1,394 @@
+"""Node networks: the derived design both backends consume (tensegrity and prop-guard builders).
+
+A :class:`Network` is built once from a spec and is the single source of truth for node masses,
+members (rods and strings), bending joints, stiffness, damping, rest lengths and propellers. The
+analytic node model, the MuJoCo generator, the stress analysis and the studies all read it; none
+recomputes stiffness, masses or lengths on its own.
+
+Conventions (DESIGN.md): body frame = design frame, thrust along +z; the quadcopter hangs on rods
+(4,5) and (6,7), split by quadcopter nodes 12..15 into three short rods each, with bending joints
+(4,12,13) (12,13,5) (6,14,15) (14,15,7).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field, replace
+
+import numpy as np
+from scipy.optimize import brentq
+
+from . import geometry
+from .spec import Material, SafetySpec, SpecError, VehicleSpec
+
+
+@dataclass(frozen=True, eq=False)
+class Network:
+    """A point-mass network (paper Sec. II-A, Fig. 2). Arrays are indexed by node, member or joint.
+
+    Members are massless spring-dampers: rods two-sided (Eq. compression force), strings
+    tension-only (Eq. tensile force) with damping both ways (Eq. for D_ij). Joints (b, m, e) are
+    torsional spring-dampers at node m (Eqs. bendingMoment, bendingStiffness, bending_force_j).
+    """
+
+    name: str
+    kind: str                      # "tensegrity" or "prop_guard"
+    x0_body: np.ndarray            # (N, 3) equilibrium node positions, body frame (m)
+    mass: np.ndarray               # (N,) node masses (kg)
+    members: np.ndarray            # (M, 2) node indices
+    is_string: np.ndarray          # (M,) bool: tension-only string (else rod piece)
+    rest_length: np.ndarray        # (M,) m
+    stiffness: np.ndarray          # (M,) EA / L0, N/m
+    damping: np.ndarray            # (M,) N s/m, critical: 2 sqrt(k m_eq)
+    area: np.ndarray               # (M,) m^2
+    youngs_modulus: np.ndarray     # (M,) Pa
+    second_moment: np.ndarray      # (M,) m^4 (rods; 0 for strings)
+    outer_radius: np.ndarray       # (M,) m (rod outer radius or string radius)
+    rod_id: np.ndarray             # (M,) which full rod a piece belongs to, -1 for strings
+    member_names: tuple
+    prestress_tension: np.ndarray  # (M,) member tension at equilibrium (N; rods negative)
+    joints: np.ndarray             # (J, 3) node indices (b, m, e); the joint sits at m
+    joint_rest_angle: np.ndarray   # (J,) interior rest angle at m (pi: straight)
+    joint_stiffness: np.ndarray    # (J,) xi, N m / rad (already times bending_stiffness_factor)
+    joint_damping: np.ndarray      # (J,) N m s / rad (already times bending_stiffness_factor)
+    joint_radius: np.ndarray       # (J,) outer radius of the rod at the joint (m)
+    joint_second_moment: np.ndarray  # (J,) m^4
+    joint_names: tuple
+    prop_nodes: np.ndarray         # (4,) nodes carrying the propellers
+    prop_radius_m: float
+    prop_handedness: np.ndarray    # (4,) +1 / -1
+    face_nodes: np.ndarray | None  # (20, 3) shell faces for the exposure check (None: no shell)
+    rod_material: Material
+    string_material: Material | None
+    safety: SafetySpec
+    bending_stiffness_factor: float = 1.0
+    spec: VehicleSpec | None = None
+    info: dict = field(default_factory=dict)
+
+    @property
+    def n_nodes(self) -> int:
+        return len(self.mass)
+
+    @property
+    def n_members(self) -> int:
+        return len(self.members)
+
+    @property
+    def total_mass(self) -> float:
+        return float(self.mass.sum())
+
+    @property
+    def rods(self) -> np.ndarray:
+        return np.flatnonzero(~self.is_string)
+
+    @property
+    def strings(self) -> np.ndarray:
+        return np.flatnonzero(self.is_string)
+
+    @property
+    def buckling_stress(self) -> np.ndarray:
+        """Euler buckling stress per member (Eq. RodBucklingLimit), Pa; inf for strings."""
+        with np.errstate(divide="ignore", invalid="ignore"):
+            s = math.pi ** 2 * self.youngs_modulus * self.second_moment / (self.area * self.rest_length ** 2)
+        return np.where(self.is_string, np.inf, s)
+
+    def with_bending_stiffness_factor(self, factor: float) -> "Network":
+        """The same network with joint stiffness and damping scaled to ``factor`` x the design's."""
+        if not (isinstance(factor, (int, float)) and math.isfinite(factor) and factor > 0):
+            raise ValueError(f"bending_stiffness_factor = {factor!r} is out of range; allowed (0, inf)")
+        scale = factor / self.bending_stiffness_factor
+        return replace(self, joint_stiffness=self.joint_stiffness * scale,
+                       joint_damping=self.joint_damping * scale, bending_stiffness_factor=float(factor))
+
+    def member_lengths(self, x: np.ndarray) -> np.ndarray:
+        """Member lengths for node positions x (..., N, 3)."""
+        d = x[..., self.members[:, 1], :] - x[..., self.members[:, 0], :]
+        return np.linalg.norm(d, axis=-1)
+
+    def summary(self) -> dict:
+        """Key design numbers, for reports."""
+        rods, strings = self.rods, self.strings
+        out = {
+            "kind": self.kind,
+            "nodes": self.n_nodes,
+            "rod_pieces": int(len(rods)),
+            "strings": int(len(strings)),
+            "joints": int(len(self.joints)),
+            "total_mass_kg": self.total_mass,
+            "bending_stiffness_factor": self.bending_stiffness_factor,
+            "rod_area_m2": float(self.area[rods[0]]),
+            "rod_outer_radius_m": float(self.outer_radius[rods[0]]),
+            "rod_piece_stiffness_N_per_m": [float(k) for k in np.unique(np.round(self.stiffness[rods], 3))],
+            "joint_stiffness_Nm_per_rad": [float(k) for k in np.unique(np.round(self.joint_stiffness, 6))],
+        }
+        if len(strings):
+            out.update(string_area_m2=float(self.area[strings[0]]),
+                       string_stiffness_N_per_m=float(self.stiffness[strings].mean()),
+                       pretension_N=float(self.prestress_tension[strings].mean()))
+        out.update(self.info)
+        return out
+
+
+# --------------------------------------------------------------------------------------------
+# Shared helpers
+# --------------------------------------------------------------------------------------------
+
+def tube_second_moment(r_outer: float, r_inner: float = 0.0) -> float:
+    """Second moment of area of a tube, pi (r_o^4 - r_i^4) / 4 (m^4)."""
+    return math.pi * (r_outer ** 4 - r_inner ** 4) / 4.0
+
+
+def critical_member_damping(stiffness: np.ndarray, mass: np.ndarray, members: np.ndarray) -> np.ndarray:
+    """c = 2 sqrt(k m_eq), m_eq the mean of the two end masses (DESIGN.md "Damping")."""
+    m_eq = 0.5 * (mass[members[:, 0]] + mass[members[:, 1]])
+    return 2.0 * np.sqrt(stiffness * m_eq)
+
+
+def joint_bending(x0: np.ndarray, mass: np.ndarray, joints: np.ndarray, youngs: float,
+                  second_moment: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Joint stiffness xi = E I / (l_bm + l_me) (Eq. bendingStiffness) and critical damping.
+
+    c = 2 sqrt(xi J_eq), J_eq = (m_b l_bm^2 + m_e l_me^2) / 2.
+    """
+    b, m, e = joints.T
+    l_bm = np.linalg.norm(x0[b] - x0[m], axis=1)
+    l_me = np.linalg.norm(x0[e] - x0[m], axis=1)
+    xi = youngs * second_moment / (l_bm + l_me)
+    j_eq = 0.5 * (mass[b] * l_bm ** 2 + mass[e] * l_me ** 2)
+    return xi, 2.0 * np.sqrt(xi * j_eq)
+
+
+def _interior_angle(x: np.ndarray, joints: np.ndarray) -> np.ndarray:
+    u = x[joints[:, 0]] - x[joints[:, 1]]
+    w = x[joints[:, 2]] - x[joints[:, 1]]
+    return np.arctan2(np.linalg.norm(np.cross(u, w), axis=1), np.einsum("ij,ij->i", u, w))
+
+
+# --------------------------------------------------------------------------------------------
+# Tensegrity builder
+# --------------------------------------------------------------------------------------------
+
+QUAD_NODES = (12, 13, 14, 15)
+TENSEGRITY_JOINTS = np.array([(4, 12, 13), (12, 13, 5), (6, 14, 15), (14, 15, 7)])
+
+
+def _shell_with_quad_nodes(rod_length: float, prop_offset: float) -> np.ndarray:
+    """Shell nodes plus quadcopter nodes at +- prop_offset from the midpoints of rods (4,5), (6,7)."""
+    x = geometry.shell_nodes(rod_length)
+    quad = []
+    for a, b in (geometry.RODS[2], geometry.RODS[3]):
+        mid = 0.5 * (x[a] + x[b])
+        axis = (x[b] - x[a]) / np.linalg.norm(x[b] - x[a])
+        quad += [mid - prop_offset * axis, mid + prop_offset * axis]
+    return np.vstack([x, quad])
+
+
+def prop_centre_plane_distance(rod_length: float, prop_offset: float) -> float:
+    """Smallest distance of a propeller centre (quadcopter node) from any face plane (m)."""
+    x = _shell_with_quad_nodes(rod_length, prop_offset)
+    return float(geometry.face_plane_distances(x[12:16], x[:12]).min())
+
+
+def size_shell_from_propellers(prop_radius: float, prop_offset: float | None = None) -> float:
+    """Smallest rod length for which every propeller centre lies one prop radius from the nearest
+    face plane (DESIGN.md, Table I; for node 12 the limiting face is (0, 2, 4))."""
+    offset = prop_radius if prop_offset is None else prop_offset
+    f = lambda length: prop_centre_plane_distance(length, offset) - prop_radius  # noqa: E731
+    hi = 10 * (prop_radius + offset)
+    while f(hi) < 0:
+        hi *= 2
+    return brentq(f, 2.0 * offset + 1e-9, hi, xtol=1e-12)
+
+
+def build_tensegrity(spec: VehicleSpec, bending_stiffness_factor: float = 1.0) -> Network:
+    """Derive the tensegrity node network from a spec (both sizing routes of the paper's code).
+
+    Args:
+        spec: the vehicle spec.
+        bending_stiffness_factor: multiplies joint stiffness and damping (1 = the paper's equations;
+            16 = what the paper's released collision code effectively simulates).
+
+    Returns:
+        The :class:`Network`: 16 nodes, 24 strings, 10 rod pieces, 4 joints, pre-tensioned so the
+        shell starts in equilibrium.
+    """
+    if not (isinstance(bending_stiffness_factor, (int, float)) and math.isfinite(bending_stiffness_factor)
+            and bending_stiffness_factor > 0):
+        raise ValueError(f"bending_stiffness_factor = {bending_stiffness_factor!r} is out of range; "
+                         "allowed (0, inf)")
+    sh, q = spec.shell, spec.quadcopter
+    r_p = q.prop_radius_m
+    offset = q.prop_node_offset_m
+    g = sh.rod_string_mass_ratio
+    info: dict = {"sizing": sh.sizing}
+    if sh.sizing == "propellers":
+        length = size_shell_from_propellers(r_p, offset)
+    else:
+        length = sh.rod_length_m
+    if offset >= 0.5 * length:
+        raise SpecError(f"{spec.source}: quadcopter.prop_node_offset_m = {offset:g} m puts the quadcopter nodes "
+                        f"off the {length:g} m rods; allowed (0, {0.5 * length:g}) m")
+    x_full = _shell_with_quad_nodes(length, offset)
+    shell_x = x_full[:12]
+
+    # Strings and rods: rest geometry at the equilibrium shape.
+    string_len = np.linalg.norm(shell_x[geometry.STRINGS[:, 1]] - shell_x[geometry.STRINGS[:, 0]], axis=1)
+    rho_r, rho_s = sh.rod_material.density_kg_m3, sh.string_material.density_kg_m3
+    if sh.sizing == "propellers":
+        rod_mass = sh.mass_kg * g / (1.0 + g) / 6.0
+        string_mass = sh.mass_kg / (1.0 + g) / 24.0
+        a_rod = rod_mass / (rho_r * length)
+        a_str = string_mass / (rho_s * string_len[0])
+        r_o, r_i = math.sqrt(a_rod / math.pi), 0.0
+        r_s = math.sqrt(a_str / math.pi)
+        info.update(rod_length_m=length, rod_mass_kg=rod_mass, string_mass_kg=string_mass)
+    else:
+        r_o, r_i, r_s = sh.rod_outer_radius_m, sh.rod_inner_radius_m, sh.string_radius_m
+        a_rod = math.pi * (r_o ** 2 - r_i ** 2)
+        a_str = math.pi * r_s ** 2
+        info.update(rod_length_m=length,
+                    rod_mass_kg=a_rod * length * rho_r, string_mass_kg=a_str * string_len[0] * rho_s)
+        # A propeller disc must fit inside the shell at rest, to the spec's clearance threshold.
+        clear = geometry.disc_face_clearance(x_full[12:16], np.tile([0.0, 0.0, 1.0], (4, 1)), r_p, shell_x)
+        limit = spec.safety.min_prop_clearance_m
+        info["rest_prop_clearance_m"] = float(clear.min())
+        if clear.min() < limit:
+            p, f = np.unravel_index(np.argmin(clear), clear.shape)
+            raise SpecError(
+                f"{spec.source}: quadcopter.prop_diameter_m = {q.prop_diameter_m:g} m does not fit inside the shell: "
+                f"propeller {p}'s disc is {clear[p, f] * 1e3:.1f} mm inside face {f}'s plane at rest, below "
+                f"safety.min_prop_clearance_m = {limit * 1e3:g} mm (shell.rod_length_m = {length:g} m, "
+                f"quadcopter.prop_node_offset_m = {offset:g} m); use a smaller propeller, longer rods or "
+                "another offset")
+    info.update(rod_outer_radius_m=r_o, rod_inner_radius_m=r_i, string_radius_m=r_s)
+    i_rod = tube_second_moment(r_o, r_i)
+
+    # Members: 24 strings, 4 plain rods, 6 short rods on the quadcopter rods.
+    rod_members, rod_ids, rod_names = [], [], []
+    for k, (a, b) in enumerate(geometry.RODS):
+        if k == geometry.QUAD_RODS[0]:
+            chain = [(4, 12), (12, 13), (13, 5)]
+        elif k == geometry.QUAD_RODS[1]:
+            chain = [(6, 14), (14, 15), (15, 7)]
+        else:
+            chain = [(a, b)]
+        for i, j in chain:
+            rod_members.append((i, j))
+            rod_ids.append(k)
+            rod_names.append(f"rod{k}_{i}_{j}")
+    members = np.vstack([geometry.STRINGS, np.array(rod_members)])
+    n_s, n_r = len(geometry.STRINGS), len(rod_members)
+    is_string = np.r_[np.ones(n_s, bool), np.zeros(n_r, bool)]
+    names = tuple([f"string_{i}_{j}" for i, j in geometry.STRINGS] + rod_names)
+    length_now = np.linalg.norm(x_full[members[:, 1]] - x_full[members[:, 0]], axis=1)
+
+    # Pre-tension from the null space of the shell's equilibrium matrix (rod/string = sqrt 6).
+    rod_ratio, string_ratio = geometry.self_stress(shell_x)
+    tension = np.r_[sh.pretension_N * string_ratio, -sh.pretension_N * rod_ratio[np.array(rod_ids)]]
+    youngs = np.r_[np.full(n_s, sh.string_material.youngs_modulus_Pa), np.full(n_r, sh.rod_material.youngs_modulus_Pa)]
+    area = np.r_[np.full(n_s, a_str), np.full(n_r, a_rod)]
+    ea = youngs * area
+    if np.any(-tension[~is_string] >= ea[~is_string]):
+        raise SpecError(f"{spec.source}: shell.pretension_N = {sh.pretension_N:g} N crushes the rods (EA = "
+                        f"{ea[~is_string][0]:.3g} N); allowed [0, {ea[~is_string][0] / rod_ratio.max():.3g}) N")
+    # T = EA (L - L0) / L0  ->  L0 = L EA / (EA + T), for strings (T > 0) and rods (T < 0) alike.
+    rest = length_now * ea / (ea + tension)
+    stiffness = ea / rest
+
+    mass = np.r_[np.full(12, sh.mass_kg / 12.0), np.full(4, q.mass_kg / 4.0)]
+    damping = critical_member_damping(stiffness, mass, members)
+    xi, c_j = joint_bending(x_full, mass, TENSEGRITY_JOINTS, sh.rod_material.youngs_modulus_Pa,
+                            np.full(4, i_rod))
+    info.update(shell_mass_kg=sh.mass_kg, quadcopter_mass_kg=q.mass_kg,
+                rod_string_force_ratio=float(rod_ratio.mean()))
+    return Network(
+        name=spec.name, kind="tensegrity", x0_body=x_full, mass=mass, members=members, is_string=is_string,
+        rest_length=rest, stiffness=stiffness, damping=damping, area=area, youngs_modulus=youngs,
+        second_moment=np.r_[np.zeros(n_s), np.full(n_r, i_rod)],
+        outer_radius=np.r_[np.full(n_s, r_s), np.full(n_r, r_o)],
+        rod_id=np.r_[np.full(n_s, -1), np.array(rod_ids)], member_names=names, prestress_tension=tension,
+        joints=TENSEGRITY_JOINTS.copy(), joint_rest_angle=np.full(4, math.pi),
+        joint_stiffness=xi * bending_stiffness_factor, joint_damping=c_j * bending_stiffness_factor,
+        joint_radius=np.full(4, r_o), joint_second_moment=np.full(4, i_rod),
+        joint_names=tuple(f"joint_{b}_{m}_{e}" for b, m, e in TENSEGRITY_JOINTS),
+        prop_nodes=np.array(QUAD_NODES), prop_radius_m=r_p, prop_handedness=np.array(q.prop_handedness),
+        face_nodes=geometry.faces(), rod_material=sh.rod_material, string_material=sh.string_material,
+        safety=spec.safety, bending_stiffness_factor=float(bending_stiffness_factor), spec=spec, info=info,
+    )
+
+
+# --------------------------------------------------------------------------------------------
+# Prop-guard builder
+# --------------------------------------------------------------------------------------------
+
+def build_prop_guard(spec: VehicleSpec, bending_stiffness_factor: float = 1.0,
+                     centre_straight_joints: bool = True) -> Network:
+    """The paper's comparison vehicle: a flat "+" prop-guard frame (DESIGN.md, Table I).
+
+    Nine nodes in the body frame's z = 0 plane: centre (0), motor nodes 1..4 at prop radius x sqrt 2
+    along +x, +y, -x, -y, guard tips 5..8 one prop radius further out. Eight rod pieces; the frame
+    is two solid rods (tip to tip) sharing the structure mass ``spec.shell.mass_kg``. Masses:
+    m_s/5 at the centre and tips, m_q/4 at the motors. Bending joints at the motors (rest angle
+    pi, i.e. straight), four cross joints at the centre (rest pi/2) and, with
+    ``centre_straight_joints`` (default), one straight joint per rod at the centre: each solid rod
+    is continuous through the centre and resists bending there (the four cross joints alone give
+    no out-of-plane stiffness at the centre). ``centre_straight_joints=False`` gives the 8-joint
+    layout of the paper's released code.
+    """
+    if not (isinstance(bending_stiffness_factor, (int, float)) and math.isfinite(bending_stiffness_factor)
+            and bending_stiffness_factor > 0):
+        raise ValueError(f"bending_stiffness_factor = {bending_stiffness_factor!r} is out of range; "
+                         "allowed (0, inf)")
+    sh, q = spec.shell, spec.quadcopter
+    r_p = q.prop_radius_m
+    arm_motor = r_p * math.sqrt(2.0)
+    arm_tip = arm_motor + r_p
+    dirs = np.array([(1, 0, 0), (0, 1, 0), (-1, 0, 0), (0, -1, 0)], float)
+    x0 = np.vstack([np.zeros(3), arm_motor * dirs, arm_tip * dirs])
+    rod_len = 2.0 * arm_tip
+    rod_mass = sh.mass_kg / 2.0
+    area = rod_mass / (sh.rod_material.density_kg_m3 * rod_len)
+    r_o = math.sqrt(area / math.pi)
+    i_rod = tube_second_moment(r_o)
+    members = np.array([(0, 1), (1, 5), (0, 2), (2, 6), (0, 3), (3, 7), (0, 4), (4, 8)])
+    rod_id = np.array([0, 0, 1, 1, 0, 0, 1, 1])
+    rest = np.linalg.norm(x0[members[:, 1]] - x0[members[:, 0]], axis=1)
+    e_r = sh.rod_material.youngs_modulus_Pa
+    stiffness = e_r * area / rest
+    mass = np.r_[sh.mass_kg / 5.0, np.full(4, q.mass_kg / 4.0), np.full(4, sh.mass_kg / 5.0)]
+    damping = critical_member_damping(stiffness, mass, members)
+    joints = [(0, 1, 5), (0, 2, 6), (0, 3, 7), (0, 4, 8)]
+    rest_angle = [math.pi] * 4
+    if centre_straight_joints:
+        joints += [(1, 0, 3), (2, 0, 4)]
+        rest_angle += [math.pi] * 2
+    joints += [(1, 0, 2), (2, 0, 3), (3, 0, 4), (4, 0, 1)]
+    rest_angle += [math.pi / 2] * 4
+    joints = np.array(joints)
+    xi, c_j = joint_bending(x0, mass, joints, e_r, np.full(len(joints), i_rod))
+    nj = len(joints)
+    return Network(
+        name=f"{spec.name}_prop_guard", kind="prop_guard", x0_body=x0, mass=mass, members=members,
+        is_string=np.zeros(8, bool), rest_length=rest, stiffness=stiffness, damping=damping,
+        area=np.full(8, area), youngs_modulus=np.full(8, e_r), second_moment=np.full(8, i_rod),
+        outer_radius=np.full(8, r_o), rod_id=rod_id,
+        member_names=tuple(f"arm{k}_{i}_{j}" for k, (i, j) in zip(rod_id, members)),
+        prestress_tension=np.zeros(8), joints=joints, joint_rest_angle=np.array(rest_angle),
+        joint_stiffness=xi * bending_stiffness_factor, joint_damping=c_j * bending_stiffness_factor,
+        joint_radius=np.full(nj, r_o), joint_second_moment=np.full(nj, i_rod),
+        joint_names=tuple(f"joint_{b}_{m}_{e}" for b, m, e in joints),
+        prop_nodes=np.array([1, 2, 3, 4]), prop_radius_m=r_p, prop_handedness=np.array(q.prop_handedness),
+        face_nodes=None, rod_material=sh.rod_material, string_material=None, safety=spec.safety,
+        bending_stiffness_factor=float(bending_stiffness_factor), spec=spec,
+        info={"sizing": "prop_guard", "rod_length_m": rod_len, "rod_outer_radius_m": r_o,
+              "centre_straight_joints": centre_straight_joints},
+    )
+
+
+def build_network(spec: VehicleSpec, vehicle: str = "tensegrity", bending_stiffness_factor: float = 1.0) -> Network:
+    """Build the named vehicle ("tensegrity" or "prop_guard") from a spec."""
+    if vehicle == "tensegrity":
+        return build_tensegrity(spec, bending_stiffness_factor)
+    if vehicle == "prop_guard":
+        return build_prop_guard(spec, bending_stiffness_factor)
+    raise ValueError(f"unknown vehicle {vehicle!r}; allowed: tensegrity, prop_guard")

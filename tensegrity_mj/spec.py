@@ -1,0 +1,430 @@
+"""Vehicle specs: load and validate `models/*.toml` into typed, frozen objects (SI units).
+
+Every field is checked on load. A wrong field raises :class:`SpecError` with a message that names
+the file, the field, the value and the allowed range, so a user never sees a traceback from deep
+inside numpy or MuJoCo for a typo in a spec.
+
+A spec has the tables ``[shell]``, ``[quadcopter]``, ``[collision]``, ``[safety]`` and
+``[reorientation]``; see ``models/reference_wall.toml`` for a commented example and the README
+("Writing a vehicle spec") for the full field list.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import sys
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+if sys.version_info >= (3, 11):
+    import tomllib
+else:  # pragma: no cover
+    import tomli as tomllib
+
+MODELS_DIR = Path(__file__).resolve().parent.parent / "models"
+"""The repository's `models/` folder (specs, material catalog, generated MJCF)."""
+
+DEFAULT_SPEC = MODELS_DIR / "reference_wall.toml"
+MATERIALS_FILE = MODELS_DIR / "materials.toml"
+
+
+class SpecError(ValueError):
+    """A vehicle spec or material entry is invalid; the message names the field and the range."""
+
+
+# --------------------------------------------------------------------------------------------
+# Field checking
+# --------------------------------------------------------------------------------------------
+
+_MISSING = object()
+
+
+def _where(source: str, path: str) -> str:
+    return f"{source}: {path}" if source else path
+
+
+def _number(table: dict, key: str, path: str, source: str, *, lo: float | None = None,
+            hi: float | None = None, lo_open: bool = False, hi_open: bool = False,
+            default: Any = _MISSING, unit: str = "") -> float:
+    """Read a finite number from ``table[key]`` and check it lies in the allowed range."""
+    full = f"{path}.{key}"
+    if key not in table:
+        if default is _MISSING:
+            raise SpecError(f"{_where(source, full)} is missing; {_range_text(lo, hi, lo_open, hi_open, unit)}")
+        return default
+    value = table[key]
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        raise SpecError(f"{_where(source, full)} = {value!r} is not a number; "
+                        f"{_range_text(lo, hi, lo_open, hi_open, unit)}")
+    value = float(value)
+    bad = not math.isfinite(value)
+    if lo is not None:
+        bad |= value <= lo if lo_open else value < lo
+    if hi is not None:
+        bad |= value >= hi if hi_open else value > hi
+    if bad:
+        raise SpecError(f"{_where(source, full)} = {value!r} is out of range; "
+                        f"{_range_text(lo, hi, lo_open, hi_open, unit)}")
+    return value
+
+
+def _range_text(lo, hi, lo_open, hi_open, unit) -> str:
+    left = "(" if lo_open else "["
+    right = ")" if hi_open else "]"
+    lo_s = "-inf" if lo is None else f"{lo:g}"
+    hi_s = "inf" if hi is None else f"{hi:g}"
+    if lo is None:
+        left = "("
+    if hi is None:
+        right = ")"
+    u = f" {unit}" if unit else ""
+    return f"allowed {left}{lo_s}, {hi_s}{right}{u} (finite)"
+
+
+def _vector(table: dict, key: str, path: str, source: str, n: int, *, default: Any = _MISSING,
+            lo: float | None = None, hi: float | None = None, unit: str = "") -> tuple:
+    full = f"{path}.{key}"
+    if key not in table:
+        if default is _MISSING:
+            raise SpecError(f"{_where(source, full)} is missing; expected a list of {n} numbers")
+        return default
+    value = table[key]
+    if not isinstance(value, list) or len(value) != n:
+        raise SpecError(f"{_where(source, full)} = {value!r} must be a list of {n} numbers"
+                        + (f" in {unit}" if unit else ""))
+    out = []
+    for i, v in enumerate(value):
+        out.append(_number({str(i): v}, str(i), full, source, lo=lo, hi=hi, unit=unit))
+    return tuple(out)
+
+
+def _choice(table: dict, key: str, path: str, source: str, allowed, default: Any = _MISSING) -> str:
+    full = f"{path}.{key}"
+    if key not in table:
+        if default is _MISSING:
+            raise SpecError(f"{_where(source, full)} is missing; allowed: {', '.join(map(str, allowed))}")
+        return default
+    value = table[key]
+    if value not in allowed:
+        raise SpecError(f"{_where(source, full)} = {value!r} is not allowed; "
+                        f"allowed: {', '.join(map(str, allowed))}")
+    return value
+
+
+def _check_keys(table: dict, allowed: set, path: str, source: str) -> None:
+    unknown = sorted(set(table) - allowed)
+    if unknown:
+        raise SpecError(f"{_where(source, path)} has unknown field(s) {', '.join(unknown)}; "
+                        f"known fields: {', '.join(sorted(allowed))}")
+
+
+def _table(data: dict, key: str, source: str, required: bool = True) -> dict:
+    if key not in data:
+        if required:
+            raise SpecError(f"{_where(source, '[' + key + ']')} table is missing")
+        return {}
+    value = data[key]
+    if not isinstance(value, dict):
+        raise SpecError(f"{_where(source, key)} must be a table, got {value!r}")
+    return value
+
+
+# --------------------------------------------------------------------------------------------
+# Materials
+# --------------------------------------------------------------------------------------------
+
+@dataclass(frozen=True)
+class Material:
+    """One catalog material (SI units)."""
+
+    name: str
+    density_kg_m3: float
+    youngs_modulus_Pa: float
+    yield_strength_Pa: float
+    ultimate_strength_Pa: float
+    source: str
+    description: str = ""
+
+
+def load_materials(path: str | Path = MATERIALS_FILE) -> dict[str, Material]:
+    """Load the material catalog (``models/materials.toml``), validating every entry."""
+    path = Path(path)
+    src = str(path)
+    try:
+        data = tomllib.loads(path.read_text())
+    except tomllib.TOMLDecodeError as exc:
+        raise SpecError(f"{src}: not valid TOML: {exc}") from None
+    out = {}
+    for name, entry in data.items():
+        if not isinstance(entry, dict):
+            raise SpecError(f"{src}: {name} must be a table")
+        _check_keys(entry, {"description", "density_kg_m3", "youngs_modulus_Pa", "yield_strength_Pa",
+                            "ultimate_strength_Pa", "source"}, name, src)
+        if not entry.get("source"):
+            raise SpecError(f"{src}: {name}.source is missing; every catalog value needs its source")
+        out[name] = Material(
+            name=name,
+            density_kg_m3=_number(entry, "density_kg_m3", name, src, lo=0, hi=30000, lo_open=True, unit="kg/m^3"),
+            youngs_modulus_Pa=_number(entry, "youngs_modulus_Pa", name, src, lo=0, hi=2e12, lo_open=True, unit="Pa"),
+            yield_strength_Pa=_number(entry, "yield_strength_Pa", name, src, lo=0, hi=1e11, lo_open=True, unit="Pa"),
+            ultimate_strength_Pa=_number(entry, "ultimate_strength_Pa", name, src, lo=0, hi=1e11, lo_open=True, unit="Pa"),
+            source=str(entry["source"]),
+            description=str(entry.get("description", "")),
+        )
+    return out
+
+
+# --------------------------------------------------------------------------------------------
+# Spec tables
+# --------------------------------------------------------------------------------------------
+
+@dataclass(frozen=True)
+class ShellSpec:
+    """The tensegrity shell.
+
+    ``sizing = "rods"``: the rod length and cross-sections are given (the paper's example
+    simulation). ``sizing = "propellers"``: the smallest shell enclosing the propellers is found and
+    the mass budget ``mass_kg`` is split between rods and strings by ``rod_string_mass_ratio``
+    (Table I); rods are then solid and the radii fields are ignored.
+    """
+
+    sizing: str
+    rod_material: Material
+    string_material: Material
+    pretension_N: float
+    mass_kg: float
+    rod_length_m: float | None = None
+    rod_outer_radius_m: float | None = None
+    rod_inner_radius_m: float = 0.0
+    string_radius_m: float | None = None
+    rod_string_mass_ratio: float = 20.0
+
+
+@dataclass(frozen=True)
+class QuadcopterSpec:
+    """The quadcopter carried on rods (4,5) and (6,7), in the body frame (thrust along +z)."""
+
+    mass_kg: float
+    prop_diameter_m: float
+    prop_node_offset_m: float
+    """Distance of each quadcopter node (propeller centre) from its rod's midpoint, along the rod."""
+    prop_handedness: tuple
+    """+1 right-handed, -1 left-handed, for the propellers at quadcopter nodes 12, 13, 14, 15."""
+    thrust_min_N: float
+    thrust_max_N: float
+    thrust_max_continuous_N: float
+    drag_torque_forward_m: float
+    drag_torque_reverse_m: float
+    inertia_kg_m2: tuple | None
+    """Principal inertia about the centre of mass (body axes); None: from the lumped node masses."""
+    com_offset_m: tuple
+
+    @property
+    def prop_radius_m(self) -> float:
+        return 0.5 * self.prop_diameter_m
+
+
+@dataclass(frozen=True)
+class CollisionSpec:
+    """Defaults of collision scenarios (wall and drop)."""
+
+    obstacle_stiffness_N_per_m: float
+    speed_mps: float
+    duration_s: float
+    rebound_speed_mps: float
+    ground_friction: float
+
+
+@dataclass(frozen=True)
+class SafetySpec:
+    """Design-check factors (Eqs. StringStressLimit, RodStressLimit, RodJointStressLimit)."""
+
+    string_factor: float
+    rod_factor: float
+    min_prop_clearance_m: float
+
+
+@dataclass(frozen=True)
+class ReorientationSpec:
+    """Re-orientation planning and controller parameters (Sec. III-C to III-E)."""
+
+    friction: float
+    trajectory_time_s: float
+    zeta: float
+    omega_radps: float
+    takeoff_faces: tuple = (4, 9)
+
+
+@dataclass(frozen=True)
+class VehicleSpec:
+    """A whole vehicle spec, as loaded from ``models/NAME.toml``."""
+
+    name: str
+    description: str
+    shell: ShellSpec
+    quadcopter: QuadcopterSpec
+    collision: CollisionSpec
+    safety: SafetySpec
+    reorientation: ReorientationSpec
+    source: str = ""
+
+    def replace(self, **changes) -> "VehicleSpec":
+        """A copy with top-level tables replaced (``spec.replace(shell=...)``)."""
+        return dataclasses.replace(self, **changes)
+
+
+def _material(table, key, path, source, materials) -> Material:
+    name = table.get(key, _MISSING)
+    if name is _MISSING:
+        raise SpecError(f"{_where(source, path + '.' + key)} is missing; catalog materials: "
+                        f"{', '.join(sorted(materials))}")
+    if name not in materials:
+        raise SpecError(f"{_where(source, path + '.' + key)} = {name!r} is not in the material catalog; "
+                        f"known: {', '.join(sorted(materials))}")
+    return materials[name]
+
+
+def parse_spec(data: dict, source: str = "", materials: dict[str, Material] | None = None) -> VehicleSpec:
+    """Validate a spec given as a dict (the parsed TOML) and return the typed spec."""
+    if materials is None:
+        materials = load_materials()
+    _check_keys(data, {"name", "description", "shell", "quadcopter", "collision", "safety",
+                       "reorientation"}, "(top level)", source)
+    name = data.get("name", Path(source).stem if source else "vehicle")
+    if not isinstance(name, str) or not name:
+        raise SpecError(f"{_where(source, 'name')} must be a non-empty string")
+
+    s = _table(data, "shell", source)
+    _check_keys(s, {"sizing", "rod_material", "string_material", "pretension_N", "mass_kg",
+                    "rod_length_m", "rod_outer_radius_m", "rod_inner_radius_m", "string_radius_m",
+                    "rod_string_mass_ratio"}, "shell", source)
+    sizing = _choice(s, "sizing", "shell", source, ("rods", "propellers"))
+    rod_mat = _material(s, "rod_material", "shell", source, materials)
+    str_mat = _material(s, "string_material", "shell", source, materials)
+    shell_kw = dict(
+        sizing=sizing, rod_material=rod_mat, string_material=str_mat,
+        pretension_N=_number(s, "pretension_N", "shell", source, lo=0, hi=1e5, unit="N"),
+        mass_kg=_number(s, "mass_kg", "shell", source, lo=0, hi=1e4, lo_open=True, unit="kg"),
+        rod_string_mass_ratio=_number(s, "rod_string_mass_ratio", "shell", source, lo=0, hi=1e4,
+                                      lo_open=True, default=20.0),
+    )
+    if sizing == "rods":
+        length = _number(s, "rod_length_m", "shell", source, lo=0, hi=100, lo_open=True, unit="m")
+        r_o = _number(s, "rod_outer_radius_m", "shell", source, lo=0, hi=0.1 * length, lo_open=True, unit="m")
+        r_i = _number(s, "rod_inner_radius_m", "shell", source, lo=0, hi=r_o, hi_open=True, default=0.0, unit="m")
+        r_s = _number(s, "string_radius_m", "shell", source, lo=0, hi=0.1 * length, lo_open=True, unit="m")
+        shell_kw.update(rod_length_m=length, rod_outer_radius_m=r_o, rod_inner_radius_m=r_i,
+                        string_radius_m=r_s)
+    shell = ShellSpec(**shell_kw)
+
+    q = _table(data, "quadcopter", source)
+    _check_keys(q, {"mass_kg", "prop_diameter_m", "prop_node_offset_m", "prop_handedness",
+                    "thrust_min_N", "thrust_max_N", "thrust_max_continuous_N", "drag_torque_forward_m",
+                    "drag_torque_reverse_m", "inertia_kg_m2", "com_offset_m"}, "quadcopter", source)
+    prop_d = _number(q, "prop_diameter_m", "quadcopter", source, lo=0, hi=10, lo_open=True, unit="m")
+    t_max = _number(q, "thrust_max_N", "quadcopter", source, lo=0, hi=1e5, lo_open=True, default=2.8, unit="N")
+    hand = q.get("prop_handedness", [1, -1, -1, 1])
+    if (not isinstance(hand, list) or len(hand) != 4 or any(h not in (1, -1) or isinstance(h, bool) for h in hand)):
+        raise SpecError(f"{_where(source, 'quadcopter.prop_handedness')} = {hand!r} must be four "
+                        "entries of +1 (right-handed) or -1 (left-handed)")
+    inertia = _vector(q, "inertia_kg_m2", "quadcopter", source, 3, default=None, lo=0, hi=1e6, unit="kg m^2")
+    if inertia is not None and min(inertia) <= 0:
+        raise SpecError(f"{_where(source, 'quadcopter.inertia_kg_m2')} = {list(inertia)} must be positive")
+    quad = QuadcopterSpec(
+        mass_kg=_number(q, "mass_kg", "quadcopter", source, lo=0, hi=1e4, lo_open=True, unit="kg"),
+        prop_diameter_m=prop_d,
+        prop_node_offset_m=_number(q, "prop_node_offset_m", "quadcopter", source, lo=0, hi=100,
+                                   lo_open=True, default=0.5 * prop_d, unit="m"),
+        prop_handedness=tuple(int(h) for h in hand),
+        thrust_min_N=_number(q, "thrust_min_N", "quadcopter", source, lo=-1e5, hi=t_max, hi_open=True,
+                             default=-0.5 * t_max, unit="N"),
+        thrust_max_N=t_max,
+        thrust_max_continuous_N=_number(q, "thrust_max_continuous_N", "quadcopter", source, lo=0, hi=t_max,
+                                        lo_open=True, default=t_max, unit="N"),
+        drag_torque_forward_m=_number(q, "drag_torque_forward_m", "quadcopter", source, lo=0, hi=1,
+                                      default=0.01, unit="m"),
+        drag_torque_reverse_m=_number(q, "drag_torque_reverse_m", "quadcopter", source, lo=0, hi=1,
+                                      default=0.01, unit="m"),
+        inertia_kg_m2=inertia,
+        com_offset_m=_vector(q, "com_offset_m", "quadcopter", source, 3, default=(0.0, 0.0, 0.0),
+                             lo=-10, hi=10, unit="m"),
+    )
+
+    c = _table(data, "collision", source, required=False)
+    _check_keys(c, {"obstacle_stiffness_N_per_m", "speed_mps", "duration_s", "rebound_speed_mps",
+                    "ground_friction"}, "collision", source)
+    collision = CollisionSpec(
+        obstacle_stiffness_N_per_m=_number(c, "obstacle_stiffness_N_per_m", "collision", source, lo=0, hi=1e13,
+                                           lo_open=True, default=14e9 * 0.01 / 3.0, unit="N/m"),
+        speed_mps=_number(c, "speed_mps", "collision", source, lo=0, hi=200, default=5.0, unit="m/s"),
+        duration_s=_number(c, "duration_s", "collision", source, lo=0, hi=100, lo_open=True, default=0.05, unit="s"),
+        rebound_speed_mps=_number(c, "rebound_speed_mps", "collision", source, lo=0, hi=200, default=0.1, unit="m/s"),
+        ground_friction=_number(c, "ground_friction", "collision", source, lo=0, hi=10, default=0.5),
+    )
+
+    f = _table(data, "safety", source, required=False)
+    _check_keys(f, {"string_factor", "rod_factor", "min_prop_clearance_m"}, "safety", source)
+    safety = SafetySpec(
+        string_factor=_number(f, "string_factor", "safety", source, lo=1, hi=100, default=1.5),
+        rod_factor=_number(f, "rod_factor", "safety", source, lo=1, hi=100, default=1.5),
+        min_prop_clearance_m=_number(f, "min_prop_clearance_m", "safety", source, lo=-1, hi=10, default=0.0, unit="m"),
+    )
+
+    r = _table(data, "reorientation", source, required=False)
+    _check_keys(r, {"friction", "trajectory_time_s", "zeta", "omega_radps", "takeoff_faces"}, "reorientation", source)
+    takeoff = r.get("takeoff_faces", [4, 9])
+    if (not isinstance(takeoff, list) or not takeoff
+            or any(isinstance(x, bool) or not isinstance(x, int) or not 0 <= x < 20 for x in takeoff)):
+        raise SpecError(f"{_where(source, 'reorientation.takeoff_faces')} = {takeoff!r} must be a list of "
+                        "face numbers in [0, 19]")
+    reorientation = ReorientationSpec(
+        friction=_number(r, "friction", "reorientation", source, lo=0, hi=10, default=0.2),
+        trajectory_time_s=_number(r, "trajectory_time_s", "reorientation", source, lo=0, hi=100,
+                                  lo_open=True, default=1.0, unit="s"),
+        zeta=_number(r, "zeta", "reorientation", source, lo=0, hi=10, lo_open=True, default=0.7),
+        omega_radps=_number(r, "omega_radps", "reorientation", source, lo=0, hi=1e4, lo_open=True,
+                            default=10.0, unit="rad/s"),
+        takeoff_faces=tuple(takeoff),
+    )
+
+    description = data.get("description", "")
+    return VehicleSpec(name=name, description=str(description), shell=shell, quadcopter=quad,
+                       collision=collision, safety=safety, reorientation=reorientation, source=source)
+
+
+def load_spec(path: str | Path | None = None) -> VehicleSpec:
+    """Load and validate a vehicle spec.
+
+    Args:
+        path: a TOML file, or a bare name looked up in ``models/`` (``"table1"``); None gives the
+            built-in default vehicle (``models/reference_wall.toml``).
+
+    Returns:
+        The validated :class:`VehicleSpec`.
+
+    Raises:
+        SpecError: a field is missing, of the wrong type or out of range.
+    """
+    if path is None:
+        path = DEFAULT_SPEC
+    path = Path(path)
+    if not path.exists() and (MODELS_DIR / f"{path.name}.toml").exists():
+        path = MODELS_DIR / f"{path.name}.toml"
+    if not path.exists():
+        raise SpecError(f"spec file {path} does not exist; built-in specs: "
+                        f"{', '.join(sorted(p.stem for p in MODELS_DIR.glob('*.toml') if p.stem != 'materials'))}")
+    try:
+        data = tomllib.loads(path.read_text())
+    except tomllib.TOMLDecodeError as exc:
+        raise SpecError(f"{path}: not valid TOML: {exc}") from None
+    return parse_spec(data, source=str(path))
+
+
+def spec_to_dict(spec: VehicleSpec) -> dict:
+    """A JSON-friendly dict of a spec (materials by name), for reports."""
+    out = dataclasses.asdict(spec)
+    out["shell"]["rod_material"] = spec.shell.rod_material.name
+    out["shell"]["string_material"] = spec.shell.string_material.name
+    return out
