@@ -1,0 +1,15 @@
+"""Re-orientation on the ground (paper Sec. III-C to III-E, Sec. IV-B).
+
+After a crash the vehicle rests on one of its 20 faces and rolls, face by face, onto a takeoff
+face (4 or 9). The chain, one module a step:
+
+- :mod:`.vehicle`      rigid-body model for re-orientation (mass, inertia, CoM, propellers)
+- :mod:`.rotation`     rotation geometry of every ordered neighbour pair (axis, angle, point, J_r)
+- :mod:`.feasibility`  Eqs. force_eq_edge .. thrustrange as SOCPs, thrust margin, payload
+- :mod:`.routes`       connection graph, shortest routes to the takeoff faces, Fig. 9-like figure
+- :mod:`.reference`    two-piece constant-acceleration reference (Eq. AngAccValue)
+- :mod:`.tracking`     tracking controller (desired angular acceleration, torque command)
+- :mod:`.mixer`        QP thrust mixer (Eqs. thrustMappingFeasible / thrustMappingInfeasible), baselines
+- :mod:`.closed_loop`  MuJoCo closed loop: face detection, finite-state machine, pushes
+- :mod:`.env`          dm_env environment for tuning
+"""
