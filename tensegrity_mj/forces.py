@@ -7,9 +7,37 @@ shape (..., N, 3): a leading batch axis (time samples) is allowed everywhere.
 
 from __future__ import annotations
 
+from functools import lru_cache
+
 import numpy as np
 
 from .network import Network
+
+
+@lru_cache(maxsize=128)
+def gather_matrix(net: Network) -> np.ndarray:
+    """(M + 2J, N) difference matrix: rows x_j - x_i per member, then x_b - x_m and x_e - x_m per
+    joint. Its transpose scatters member and joint forces back onto the nodes."""
+    nm, nj = net.n_members, len(net.joints)
+    g = np.zeros((nm + 2 * nj, net.n_nodes))
+    g[np.arange(nm), net.members[:, 1]] += 1.0
+    g[np.arange(nm), net.members[:, 0]] -= 1.0
+    if nj:
+        rows = nm + np.arange(nj)
+        g[rows, net.joints[:, 0]] += 1.0
+        g[rows, net.joints[:, 1]] -= 1.0
+        g[rows + nj, net.joints[:, 2]] += 1.0
+        g[rows + nj, net.joints[:, 1]] -= 1.0
+    return g
+
+
+def _member_kernel(net: Network, d: np.ndarray, dv: np.ndarray):
+    length = np.sqrt((d * d).sum(axis=-1))
+    e = d / length[..., None]
+    stretch = length - net.rest_length
+    elastic = net.stiffness * np.where(net.is_string, np.maximum(stretch, 0.0), stretch)
+    rate = (dv * e).sum(axis=-1)
+    return elastic, net.damping * rate, e
 
 
 def member_forces(net: Network, x: np.ndarray, v: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -21,23 +49,15 @@ def member_forces(net: Network, x: np.ndarray, v: np.ndarray) -> tuple[np.ndarra
         (Eq. compression force). ``damping`` (..., M) N: D = c (v_j - v_i) . e (Eq. D_ij), acting for
         strings and rods, slack or not. ``e`` (..., M, 3) unit vectors from node i to node j.
     """
-    i, j = net.members[:, 0], net.members[:, 1]
-    d = x[..., j, :] - x[..., i, :]
-    length = np.linalg.norm(d, axis=-1)
-    e = d / length[..., None]
-    stretch = length - net.rest_length
-    elastic = net.stiffness * np.where(net.is_string, np.maximum(stretch, 0.0), stretch)
-    rate = ((v[..., j, :] - v[..., i, :]) * e).sum(axis=-1)
-    return elastic, net.damping * rate, e
+    g = gather_matrix(net)[:net.n_members]
+    return _member_kernel(net, g @ x, g @ v)
 
 
 def _joint_geometry(net: Network, x: np.ndarray, v: np.ndarray):
-    b, m, e = net.joints[:, 0], net.joints[:, 1], net.joints[:, 2]
-    u = x[..., b, :] - x[..., m, :]
-    w = x[..., e, :] - x[..., m, :]
-    du = v[..., b, :] - v[..., m, :]
-    dw = v[..., e, :] - v[..., m, :]
-    return u, w, du, dw
+    nm, nj = net.n_members, len(net.joints)
+    g = gather_matrix(net)[nm:]
+    dx, dvel = g @ x, g @ v
+    return dx[..., :nj, :], dx[..., nj:, :], dvel[..., :nj, :], dvel[..., nj:, :]
 
 
 def joint_moments(net: Network, x: np.ndarray, v: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -59,11 +79,16 @@ def joint_moments(net: Network, x: np.ndarray, v: np.ndarray) -> tuple[np.ndarra
         nodes b and e; the joint node m carries -(f_b + f_e).
     """
     u, w, du, dw = _joint_geometry(net, x, v)
-    lu2 = _dot(u, u)
-    lw2 = _dot(w, w)
-    cross = _cross(u, w)
-    sin_lulw = np.sqrt(_dot(cross, cross))
-    phi = np.arctan2(sin_lulw, _dot(u, w))
+    return _joint_kernel(net, u, w, du, dw)
+
+
+def _joint_kernel(net: Network, u, w, du, dw):
+    lu2 = (u * u).sum(axis=-1)
+    lw2 = (w * w).sum(axis=-1)
+    c3 = _cross(np.stack([u, w, u]), np.stack([w, dw, du]))     # u x w, w x dw, u x du
+    cross = c3[0]
+    sin_lulw = np.sqrt((cross * cross).sum(axis=-1))
+    phi = np.arctan2(sin_lulw, (u * w).sum(axis=-1))
     xi, c = net.joint_stiffness, net.joint_damping
     straight = np.abs(net.joint_rest_angle - np.pi) < 1e-9
     all_straight, none_straight = bool(straight.all()), not bool(straight.any())
@@ -74,13 +99,13 @@ def joint_moments(net: Network, x: np.ndarray, v: np.ndarray) -> tuple[np.ndarra
         sin_theta = np.sin(theta)
         safe = sin_theta > 1e-12
         ratio = np.where(safe, theta / np.where(safe, sin_theta, 1.0), 1.0)
-        lulw = np.sqrt(lu2 * lw2)
-        theta_n = (-(ratio / lulw))[..., None] * cross
-        rel = _cross(w, dw) / lw2[..., None] - _cross(u, du) / lu2[..., None]
+        theta_n = (-(ratio / np.sqrt(lu2 * lw2)))[..., None] * cross
+        rel = c3[1] / lw2[..., None] - c3[2] / lu2[..., None]
         m_vec = xi[:, None] * theta_n + c[:, None] * rel
-        f_b_s = _cross(m_vec, u) / lu2[..., None]
-        f_e_s = _cross(w, m_vec) / lw2[..., None]
-        mag_s = np.sqrt(_dot(m_vec, m_vec))
+        f2 = _cross(np.stack([m_vec, w]), np.stack([u, m_vec]))
+        f_b_s = f2[0] / lu2[..., None]
+        f_e_s = f2[1] / lw2[..., None]
+        mag_s = np.sqrt((m_vec * m_vec).sum(axis=-1))
         if all_straight:
             return mag_s, f_b_s, f_e_s
 
@@ -90,7 +115,7 @@ def joint_moments(net: Network, x: np.ndarray, v: np.ndarray) -> tuple[np.ndarra
     cos_phi = np.cos(phi)
     gu = -(ew - cos_phi[..., None] * eu) / (lu * sin_phi)[..., None]     # dphi/du
     gw = -(eu - cos_phi[..., None] * ew) / (lw * sin_phi)[..., None]     # dphi/dw
-    phi_dot = _dot(gu, du) + _dot(gw, dw)
+    phi_dot = (gu * du).sum(axis=-1) + (gw * dw).sum(axis=-1)
     m_a = xi * (phi - net.joint_rest_angle) + c * phi_dot
     f_b_a = -m_a[..., None] * gu
     f_e_a = -m_a[..., None] * gw
@@ -100,15 +125,19 @@ def joint_moments(net: Network, x: np.ndarray, v: np.ndarray) -> tuple[np.ndarra
     return (np.where(straight, mag_s, np.abs(m_a)), np.where(sel, f_b_s, f_b_a), np.where(sel, f_e_s, f_e_a))
 
 
-def _dot(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    return (a * b).sum(axis=-1)
-
-
-def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """Cross product over the last axis (np.cross is slow for small arrays)."""
-    a0, a1, a2 = a[..., 0], a[..., 1], a[..., 2]
-    b0, b1, b2 = b[..., 0], b[..., 1], b[..., 2]
-    return np.stack([a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0], axis=-1)
+def node_forces(net: Network, x: np.ndarray, v: np.ndarray) -> np.ndarray:
+    """Net internal force on every node (..., N, 3): members (the sum in Eq. ODE) plus joint
+    bending forces f_bi (Eq. bending_force_j). One gather and one scatter matrix product."""
+    g = gather_matrix(net)
+    nm, nj = net.n_members, len(net.joints)
+    dx, dvel = g @ x, g @ v
+    elastic, damping, e = _member_kernel(net, dx[..., :nm, :], dvel[..., :nm, :])
+    parts = [-(elastic + damping)[..., None] * e]
+    if nj:
+        _, f_b, f_e = _joint_kernel(net, dx[..., nm:nm + nj, :], dx[..., nm + nj:, :],
+                                    dvel[..., nm:nm + nj, :], dvel[..., nm + nj:, :])
+        parts += [f_b, f_e]
+    return g.T @ np.concatenate(parts, axis=-2)
 
 
 def joint_angles(net: Network, x: np.ndarray) -> np.ndarray:
@@ -118,26 +147,13 @@ def joint_angles(net: Network, x: np.ndarray) -> np.ndarray:
     return phi - net.joint_rest_angle
 
 
-def internal_forces(net: Network, x: np.ndarray, v: np.ndarray) -> np.ndarray:
-    """Net internal force on every node (..., N, 3): members (Eq. ODE sum term) plus joints."""
-    elastic, damping, e = member_forces(net, x, v)
-    f_member = (elastic + damping)[..., None] * e
-    out = np.zeros(x.shape)
-    i, j = net.members[:, 0], net.members[:, 1]
-    _scatter(out, i, f_member)
-    _scatter(out, j, -f_member)
-    if len(net.joints):
-        _, f_b, f_e = joint_moments(net, x, v)
-        _scatter(out, net.joints[:, 0], f_b)
-        _scatter(out, net.joints[:, 2], f_e)
-        _scatter(out, net.joints[:, 1], -(f_b + f_e))
-    return out
 
 
-def _scatter(out: np.ndarray, idx: np.ndarray, values: np.ndarray) -> None:
-    """out[..., idx, :] += values, with repeated indices accumulated."""
-    if out.ndim == 2:
-        np.add.at(out, idx, values)
-    else:
-        out_t = np.moveaxis(out, -2, 0)
-        np.add.at(out_t, idx, np.moveaxis(values, -2, 0))
+internal_forces = node_forces
+
+
+def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Cross product over the last axis (np.cross is slow for small arrays)."""
+    a0, a1, a2 = a[..., 0], a[..., 1], a[..., 2]
+    b0, b1, b2 = b[..., 0], b[..., 1], b[..., 2]
+    return np.stack([a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0], axis=-1)

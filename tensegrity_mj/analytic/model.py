@@ -15,7 +15,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..forces import joint_moments, member_forces
+from ..forces import joint_moments, node_forces
 from ..network import Network
 
 GRAVITY_MPS2 = 9.81
@@ -96,12 +96,7 @@ class NodeModel:
 
     def accelerations(self, x: np.ndarray, v: np.ndarray) -> np.ndarray:
         """Node accelerations (N, 3) from Eq. ODE."""
-        elastic, damping, e = member_forces(self.net, x, v)
-        f = self.incidence @ ((elastic + damping)[:, None] * e)
-        if len(self.net.joints):
-            _, f_b, f_e = joint_moments(self.net, x, v)
-            jb, jm, je = self.joint_incidence
-            f += jb @ f_b + je @ f_e - jm @ (f_b + f_e)
+        f = node_forces(self.net, x, v)
         if self.obstacles:
             depth = np.maximum(self.ob_offset[None, :] - x @ self.ob_normal.T, 0.0)   # (N, O)
             f += (depth * self.ob_k) @ self.ob_normal

@@ -14,11 +14,18 @@ from ..trajectory import Trajectory
 from .model import NodeModel
 
 
+DEFAULT_RTOL = 1e-3
+DEFAULT_ATOL_M = 1e-6
+"""Default Radau tolerances, chosen by measurement (scripts/bench_wall.py prints the check): on the
+reference wall case every stress peak agrees with an rtol = 1e-7, atol = 1e-10 m run to within
+0.1 %, because peaks are refined with the dense output between accepted steps."""
+
+
 class SimulationError(RuntimeError):
     """A simulation went unstable or failed; the message says what happened and what to change."""
 
 
-def simulate(net: Network, scenario: Scenario, rtol: float = 1e-5, atol_m: float = 1e-8,
+def simulate(net: Network, scenario: Scenario, rtol: float = DEFAULT_RTOL, atol_m: float = DEFAULT_ATOL_M,
              first_step: float | None = None) -> Trajectory:
     """Run the node model (Eq. ODE) for a collision scenario.
 

@@ -1,0 +1,185 @@
+"""Run a collision on either backend, analyse it, write the report, trajectory and stress plot.
+
+This is what ``tensegrity-mj wall`` and ``tensegrity-mj demo`` run; the ``drop`` command reuses
+:func:`run_collision` and :func:`write_outputs`.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import time
+from pathlib import Path
+
+import numpy as np
+
+from .network import Network, build_network
+from .scenario import Scenario, parse_attitude, wall_scenario
+from .spec import DEFAULT_SPEC, load_spec, spec_to_dict
+from .stress import StressReport, analyze, stress_history
+from .trajectory import Trajectory
+
+BACKENDS = ("analytic", "mujoco")
+
+
+def simulate(net: Network, scenario: Scenario, backend: str = "analytic", **options) -> Trajectory:
+    """Simulate a scenario on the named backend ("analytic": the paper's node model with Radau;
+    "mujoco": the generated MJCF). Both return the same :class:`Trajectory` type."""
+    if backend == "analytic":
+        from .analytic.solver import simulate as run
+    elif backend == "mujoco":
+        from .sim import simulate as run
+    else:
+        raise ValueError(f"backend {backend!r} is unknown; allowed: {', '.join(BACKENDS)}")
+    return run(net, scenario, **options)
+
+
+def run_collision(net: Network, scenario: Scenario, backend: str = "analytic",
+                  **options) -> tuple[Trajectory, StressReport]:
+    """Simulate and analyse one collision; the report's ``solve_time_s`` is the simulation alone."""
+    traj = simulate(net, scenario, backend, **options)
+    t0 = time.perf_counter()
+    report = analyze(traj)
+    report.info["analysis_time_s"] = time.perf_counter() - t0
+    report.info["scenario_detail"] = scenario.describe()
+    return traj, report
+
+
+def plot_stress(traj: Trajectory, report: StressReport, path: str | Path) -> Path:
+    """PNG of string, rod (compression) and bending stress of every member against time."""
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    net = traj.network
+    hist = stress_history(traj)
+    t_ms = traj.t * 1e3
+    panels = []
+    if len(net.strings):
+        panels.append(("string stress (MPa)", hist.string, net.string_material.yield_strength_Pa / net.safety.string_factor,
+                       "string limit / eta_s"))
+    panels.append(("rod compression stress (MPa)", hist.rod,
+                   min(net.rod_material.yield_strength_Pa, float(net.buckling_stress[net.rods].min())) / net.safety.rod_factor,
+                   "min(yield, buckling of the longest piece) / eta_r"))
+    if len(net.joints):
+        panels.append(("bending stress at joints (MPa)", hist.bending, None, None))
+        panels.append(("joint node stress (MPa)", hist.joint_node, net.rod_material.yield_strength_Pa / net.safety.rod_factor,
+                       "rod yield / eta_r"))
+    fig, axes = plt.subplots(len(panels), 1, figsize=(8, 2.3 * len(panels)), sharex=True)
+    for ax, (label, data, limit, limit_label) in zip(np.atleast_1d(axes), panels):
+        ax.plot(t_ms, data / 1e6, lw=0.8)
+        if limit is not None:
+            ax.axhline(limit / 1e6, color="k", ls="--", lw=1, label=limit_label)
+            ax.legend(loc="upper right", fontsize=8)
+        ax.set_ylabel(label, fontsize=9)
+        ax.grid(alpha=0.3)
+    np.atleast_1d(axes)[-1].set_xlabel("time (ms)")
+    scen = traj.scenario
+    fig.suptitle(f"{net.name}: {scen.kind} at {scen.speed_mps:g} m/s, {traj.backend} backend, "
+                 f"bending factor {net.bending_stiffness_factor:g}", fontsize=10)
+    fig.tight_layout()
+    path = Path(path)
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
+
+
+def write_outputs(traj: Trajectory, report: StressReport, out_dir: str | Path, extra: dict | None = None) -> dict:
+    """Write ``report.json``, ``trajectory.npz`` and ``stress.png`` into ``out_dir``."""
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    data = report.to_dict()
+    data["design"] = traj.network.summary()
+    if traj.network.spec is not None:
+        data["spec"] = spec_to_dict(traj.network.spec)
+    data["solver"] = traj.extras
+    if extra:
+        data.update(extra)
+    (out / "report.json").write_text(json.dumps(data, indent=2, default=_json_default))
+    traj.save(out / "trajectory.npz")
+    plot_stress(traj, report, out / "stress.png")
+    return {"report": out / "report.json", "trajectory": out / "trajectory.npz", "plot": out / "stress.png"}
+
+
+def _json_default(o):
+    if isinstance(o, (np.floating, np.integer)):
+        return o.item()
+    if isinstance(o, np.ndarray):
+        return o.tolist()
+    return str(o)
+
+
+def render_video(traj: Trajectory, report: StressReport, path: str | Path) -> Path:
+    """Write an MP4 of a trajectory (``tensegrity_mj.render``, off-screen EGL)."""
+    from .render import render_trajectory
+    return Path(render_trajectory(traj, path, report=report))
+
+
+# ----------------------------------------------------------------------------------------------
+# CLI
+# ----------------------------------------------------------------------------------------------
+
+def add_wall_command(sub) -> None:
+    p = sub.add_parser("wall", help="wall collision: stress report, trajectory, plot (and video)")
+    p.add_argument("--spec", default=None, help="vehicle spec TOML or name in models/ (default: reference_wall)")
+    p.add_argument("--speed", type=float, default=None, help="impact speed, m/s (default: the spec's)")
+    p.add_argument("--attitude", default="", help="body->world attitude, degrees, e.g. yaw=-90,roll=45")
+    p.add_argument("--duration", type=float, default=None, help="longest simulated time, s (default: the spec's)")
+    p.add_argument("--backend", choices=BACKENDS, default="analytic")
+    p.add_argument("--vehicle", choices=("tensegrity", "prop_guard"), default="tensegrity")
+    p.add_argument("--bending-stiffness-factor", type=float, default=1.0,
+                   help="joint stiffness and damping x F (1: paper's equations; 16: paper's released code)")
+    p.add_argument("--out", default="runs/wall", help="output folder (report.json, trajectory.npz, stress.png)")
+    p.add_argument("--video", default=None, help="also write an MP4 of the collision here")
+    p.set_defaults(func=_cmd_wall)
+
+
+def _cmd_wall(args) -> int:
+    spec = load_spec(args.spec)
+    net = build_network(spec, args.vehicle, args.bending_stiffness_factor)
+    scenario = wall_scenario(spec, args.speed, parse_attitude(args.attitude), args.duration)
+    traj, report = run_collision(net, scenario, args.backend)
+    paths = write_outputs(traj, report, args.out)
+    print(report.text())
+    for name, path in paths.items():
+        print(f"  wrote {name}: {path}")
+    if args.video:
+        print(f"  wrote video: {render_video(traj, report, args.video)}")
+    return 0
+
+
+def add_demo_command(sub) -> None:
+    p = sub.add_parser("demo", help="run the default vehicle end to end: wall collision report, plot and video")
+    p.add_argument("--out", default="runs/demo")
+    p.add_argument("--no-video", action="store_true", help="skip the video")
+    p.set_defaults(func=_cmd_demo)
+
+
+def _cmd_demo(args) -> int:
+    spec = load_spec(DEFAULT_SPEC)
+    net = build_network(spec, "tensegrity")
+    scenario = wall_scenario(spec, attitude=parse_attitude("yaw=-90,roll=45"))
+    out = Path(args.out)
+    print(f"tensegrity-mj demo: {spec.name} ({spec.description})")
+    print("node model (paper Sec. II-A):")
+    traj, report = run_collision(net, scenario, "analytic")
+    for name, path in write_outputs(traj, report, out / "analytic").items():
+        print(f"  wrote {name}: {path}")
+    print(report.text())
+    video_traj, video_report = traj, report
+    try:
+        import tensegrity_mj.sim  # noqa: F401
+        have_mujoco = True
+    except ModuleNotFoundError:
+        have_mujoco = False
+    if have_mujoco:
+        print("MuJoCo backend (generated MJCF):")
+        traj_m, report_m = run_collision(net, scenario, "mujoco")
+        for name, path in write_outputs(traj_m, report_m, out / "mujoco").items():
+            print(f"  wrote {name}: {path}")
+        print(report_m.text())
+        video_traj, video_report = traj_m, report_m
+    if not args.no_video:
+        path = render_video(video_traj, video_report, out / "wall_collision.mp4")
+        print(f"  wrote video: {path}")
+    return 0

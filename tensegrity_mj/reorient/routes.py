@@ -1,0 +1,189 @@
+"""Connection graph and shortest re-orientation routes (paper Sec. III-C, Fig. 9).
+
+Nodes are contact faces; a directed edge ``a -> b`` is a feasible rotation. Routes are shortest in
+the number of rotations; among equally short routes the one whose weakest rotation has the
+largest thrust margin is kept (the paper asks only for shortest).
+"""
+
+from __future__ import annotations
+
+import json
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from .. import geometry
+from .feasibility import FeasibilityMap
+
+
+@dataclass(frozen=True)
+class RoutePlan:
+    """Routes from every face to the nearest takeoff face.
+
+    Attributes:
+        routes: face -> list of faces, starting at the face and ending on a takeoff face
+            (a takeoff face's route is just itself); unreachable faces are absent.
+        unreachable: faces with no route.
+        feasible_pairs: [from, to, margin] of every feasible rotation.
+        infeasible_pairs: [from, to] of every infeasible rotation.
+    """
+
+    routes: dict
+    unreachable: list
+    feasible_pairs: list
+    infeasible_pairs: list
+    takeoff_faces: tuple
+
+    @property
+    def longest_route(self) -> list:
+        return max(self.routes.values(), key=len) if self.routes else []
+
+    def next_face(self, face: int) -> int | None:
+        """The face to rotate to next from ``face`` (None on a takeoff face or if unreachable)."""
+        geometry.check_face(face)
+        r = self.routes.get(int(face))
+        return r[1] if r is not None and len(r) > 1 else None
+
+    def to_dict(self) -> dict:
+        return {
+            "feasible_pairs": [[int(a), int(b), float(m)] for a, b, m in self.feasible_pairs],
+            "infeasible_pairs": [[int(a), int(b)] for a, b in self.infeasible_pairs],
+            "routes": {str(f): [int(x) for x in r] for f, r in sorted(self.routes.items())},
+            "unreachable": [int(f) for f in self.unreachable],
+            "takeoff_faces": [int(f) for f in self.takeoff_faces],
+            "longest_route": [int(x) for x in self.longest_route],
+        }
+
+    def write_json(self, path: str | Path, extra: dict | None = None) -> None:
+        out = self.to_dict()
+        if extra:
+            out.update(extra)
+        Path(path).parent.mkdir(parents=True, exist_ok=True)
+        Path(path).write_text(json.dumps(out, indent=2))
+
+
+def shortest_routes(edges: dict[tuple[int, int], float], takeoff_faces=geometry.TAKEOFF_FACES,
+                    n_faces: int = geometry.N_FACES) -> tuple[dict, list]:
+    """Shortest routes to any takeoff face over directed ``edges`` ((a, b) -> margin).
+
+    Returns:
+        (routes, unreachable): routes as in :class:`RoutePlan`.
+    """
+    for f in takeoff_faces:
+        geometry.check_face(f)
+    dist = {int(f): 0 for f in takeoff_faces}
+    bottleneck = {int(f): np.inf for f in takeoff_faces}
+    nxt: dict[int, int | None] = {int(f): None for f in takeoff_faces}
+    frontier = list(dist)
+    incoming: dict[int, list] = {}
+    for (a, b), m in edges.items():
+        incoming.setdefault(b, []).append((a, m))
+    level = 0
+    while frontier:
+        level += 1
+        candidates: dict[int, tuple[float, int]] = {}
+        for b in frontier:
+            for a, m in incoming.get(b, []):
+                if a in dist:
+                    continue
+                score = min(m, bottleneck[b])
+                if a not in candidates or score > candidates[a][0]:
+                    candidates[a] = (score, b)
+        for a, (score, b) in candidates.items():
+            dist[a], bottleneck[a], nxt[a] = level, score, b
+        frontier = sorted(candidates)
+    routes = {}
+    for f in sorted(dist):
+        route = [f]
+        while nxt[route[-1]] is not None:
+            route.append(nxt[route[-1]])
+        routes[f] = route
+    unreachable = [f for f in range(n_faces) if f not in dist]
+    return routes, unreachable
+
+
+def plan_routes(fmap: FeasibilityMap) -> RoutePlan:
+    """Connection graph of a feasibility map and its shortest routes to the takeoff faces."""
+    edges = {(a, b): m for a, b, m in fmap.feasible_pairs}
+    routes, unreachable = shortest_routes(edges, fmap.vehicle.takeoff_faces)
+    return RoutePlan(routes, unreachable, fmap.feasible_pairs, fmap.infeasible_pairs,
+                     tuple(fmap.vehicle.takeoff_faces))
+
+
+# --------------------------------------------------------------------------------------------
+# Figure (Fig. 9-like)
+# --------------------------------------------------------------------------------------------
+
+def face_layout(nodes: np.ndarray) -> np.ndarray:
+    """2-D positions (20, 2) of the faces for drawing the face graph (a dodecahedron graph).
+
+    Azimuthal-equidistant projection of the outward face normals about the direction of shell
+    node 11: the faces fall on rings of five and neighbour links do not cross.
+    """
+    n = geometry.face_normals(nodes)
+    pole = nodes[geometry.N_SHELL_NODES - 1] / np.linalg.norm(nodes[geometry.N_SHELL_NODES - 1])
+    e1 = np.cross(pole, [1.0, 0.0, 0.0])
+    if np.linalg.norm(e1) < 1e-6:
+        e1 = np.cross(pole, [0.0, 1.0, 0.0])
+    e1 /= np.linalg.norm(e1)
+    e2 = np.cross(pole, e1)
+    angle = np.arccos(np.clip(n @ pole, -1, 1))
+    az = np.arctan2(n @ e2, n @ e1)
+    return np.c_[angle * np.cos(az), angle * np.sin(az)]
+
+
+def plot_routes(plan: RoutePlan, nodes: np.ndarray, path: str | Path, title: str = "") -> None:
+    """Two panels like the paper's Fig. 9: (a) feasible rotations, (b) shortest routes."""
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    from matplotlib.patches import FancyArrowPatch
+
+    xy = face_layout(nodes)
+    fig, axes = plt.subplots(1, 2, figsize=(12, 6.2))
+    margins = {(a, b): m for a, b, m in plan.feasible_pairs}
+    cmap = plt.get_cmap("viridis")
+
+    def node(ax, f, colour):
+        ax.scatter(*xy[f], s=520, c=colour, edgecolors="k", zorder=3)
+        ax.text(*xy[f], str(f), ha="center", va="center", fontsize=10, zorder=4,
+                color="w" if colour in ("tab:red",) else "k")
+
+    def arrow(ax, a, b, colour, lw, offset, style="-|>", ls="-"):
+        p, q = xy[a], xy[b]
+        d = q - p
+        perp = np.array([-d[1], d[0]]) / (np.linalg.norm(d) + 1e-12)
+        p, q = p + offset * perp, q + offset * perp
+        ax.add_patch(FancyArrowPatch(p, q, arrowstyle=style, mutation_scale=12, color=colour, lw=lw,
+                                     linestyle=ls, shrinkA=13, shrinkB=13, zorder=2))
+
+    ax = axes[0]
+    for (a, b), m in margins.items():
+        arrow(ax, a, b, cmap(np.clip(m, 0, 1)), 1.6, 0.035)
+    for a, b in plan.infeasible_pairs:
+        arrow(ax, a, b, "0.6", 1.0, 0.035, ls="--")
+    for f in range(geometry.N_FACES):
+        node(ax, f, "tab:red" if f in plan.takeoff_faces else ("0.75" if f in plan.unreachable else "w"))
+    sm = plt.cm.ScalarMappable(cmap=cmap, norm=plt.Normalize(0, 1))
+    fig.colorbar(sm, ax=ax, fraction=0.04, pad=0.02, label="thrust margin 1 - u*")
+    ax.set_title(f"(a) feasible rotations ({len(plan.feasible_pairs)}), grey dashed: infeasible "
+                 f"({len(plan.infeasible_pairs)})", fontsize=10)
+    ax = axes[1]
+    for f, r in plan.routes.items():
+        if len(r) > 1:
+            arrow(ax, r[0], r[1], "tab:blue", 2.0, 0.0)
+    for f in range(geometry.N_FACES):
+        node(ax, f, "tab:red" if f in plan.takeoff_faces else ("0.75" if f in plan.unreachable else "w"))
+    longest = len(plan.longest_route) - 1
+    ax.set_title(f"(b) shortest routes to faces {', '.join(map(str, plan.takeoff_faces))} "
+                 f"(longest: {longest} rotations; unreachable: {plan.unreachable or 'none'})", fontsize=10)
+    for ax in axes:
+        ax.set_aspect("equal")
+        ax.axis("off")
+    if title:
+        fig.suptitle(title)
+    fig.tight_layout()
+    Path(path).parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=110)
+    plt.close(fig)

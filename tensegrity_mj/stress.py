@@ -1,0 +1,373 @@
+"""Stress analysis and design checks on any trajectory (paper Sec. II-A, Eqs. StringStress to
+RodJointStressLimit), for either backend.
+
+Peaks are true peaks: every stored sample is searched (the analytic backend stores every accepted
+Radau step, MuJoCo every physics step) and, where the trajectory has dense output, each peak is
+refined on a fine grid between the neighbouring samples.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from . import geometry
+from .forces import joint_moments, member_forces
+from .network import Network
+from .trajectory import Trajectory
+
+REFINE_POINTS = 41
+
+
+@dataclass
+class StressHistory:
+    """Stress histories (Pa) of one trajectory, time along axis 0.
+
+    Attributes:
+        string: (T, S) sigma^s = T / A^s (Eq. StringStress), strings in ``net.strings`` order.
+        rod: (T, R) sigma^r = C / A^r, compression positive, rod pieces in ``net.rods`` order.
+        bending: (T, J) sigma^b = M r / I (Eq. BendingStress).
+        joint_node: (T, J) sigma^b + max |sigma^r| of the rod pieces at the joint node (Eq. NodeStress).
+        node: (T, N) per node: largest |rod axial stress| at the node + largest bending stress there
+            (the Monte Carlo measure).
+        clearance: (T, P) smallest propeller-disc clearance from any face plane (m); None without a shell.
+    """
+
+    t: np.ndarray
+    string: np.ndarray
+    rod: np.ndarray
+    bending: np.ndarray
+    joint_node: np.ndarray
+    node: np.ndarray
+    clearance: np.ndarray | None
+
+
+def _node_maps(net: Network):
+    rods = net.rods
+    n = net.n_nodes
+    at_node = [[] for _ in range(n)]          # rod-piece columns (into rods) touching each node
+    for col, k in enumerate(rods):
+        for node in net.members[k]:
+            at_node[node].append(col)
+    joints_at = [[] for _ in range(n)]
+    for q, (_, m, _) in enumerate(net.joints):
+        joints_at[m].append(q)
+    return at_node, joints_at
+
+
+def stress_from_loads(net: Network, tension: np.ndarray, moment: np.ndarray) -> tuple:
+    """String, rod, bending, joint-node and per-node stress from member tensions and joint moments."""
+    s_idx, r_idx = net.strings, net.rods
+    string = np.maximum(tension[..., s_idx], 0.0) / net.area[s_idx]
+    rod = -tension[..., r_idx] / net.area[r_idx]
+    bending = moment * net.joint_radius / net.joint_second_moment if len(net.joints) else moment
+    at_node, joints_at = _node_maps(net)
+    abs_rod = np.abs(rod)
+    shape = tension.shape[:-1]
+    node = np.zeros(shape + (net.n_nodes,))
+    for i in range(net.n_nodes):
+        ax = abs_rod[..., at_node[i]].max(axis=-1) if at_node[i] else 0.0
+        bd = bending[..., joints_at[i]].max(axis=-1) if joints_at[i] else 0.0
+        node[..., i] = ax + bd
+    col_of = {k: c for c, k in enumerate(r_idx)}
+    joint_node = np.zeros(shape + (len(net.joints),))
+    for q, (b, m, e) in enumerate(net.joints):
+        cols = [col_of[k] for k in r_idx if m in net.members[k] and (b in net.members[k] or e in net.members[k])]
+        joint_node[..., q] = bending[..., q] + abs_rod[..., cols].max(axis=-1)
+    return string, rod, bending, joint_node, node
+
+
+def prop_clearance(net: Network, x: np.ndarray) -> np.ndarray | None:
+    """Smallest clearance of each propeller disc from the shell's face planes (..., P), m.
+
+    The disc sits at its quadcopter node with the axis normal to the plane of the four quadcopter
+    nodes (body z at rest) and the propeller radius; negative means it crosses a face plane.
+    """
+    if net.face_nodes is None:
+        return None
+    x = np.asarray(x)
+    flat = x.reshape(-1, net.n_nodes, 3)
+    p = net.prop_nodes
+    axis = np.cross(flat[:, p[1]] - flat[:, p[0]], flat[:, p[2]] - flat[:, p[0]])
+    axis0 = np.cross(net.x0_body[p[1]] - net.x0_body[p[0]], net.x0_body[p[2]] - net.x0_body[p[0]])
+    if axis0[2] < 0:
+        axis = -axis
+    axis /= np.linalg.norm(axis, axis=1, keepdims=True)
+    out = np.empty((flat.shape[0], len(p)))
+    for k in range(flat.shape[0]):
+        c = geometry.disc_face_clearance(flat[k, p], np.tile(axis[k], (len(p), 1)), net.prop_radius_m,
+                                         flat[k, :geometry.N_SHELL_NODES])
+        out[k] = c.min(axis=1)
+    return out.reshape(x.shape[:-2] + (len(p),))
+
+
+def stress_history(traj: Trajectory) -> StressHistory:
+    """All stress histories of a trajectory at its stored samples."""
+    net = traj.network
+    string, rod, bending, joint_node, node = stress_from_loads(net, traj.member_tension, traj.joint_moment)
+    return StressHistory(traj.t, string, rod, bending, joint_node, node, prop_clearance(net, traj.x))
+
+
+def _loads_at(traj: Trajectory, t: np.ndarray):
+    x, v = traj.dense(t)
+    tension, _, _ = member_forces(traj.network, x, v)
+    moment = joint_moments(traj.network, x, v)[0] if len(traj.network.joints) else np.zeros((len(t), 0))
+    return x, tension, moment
+
+
+def _refined_peak(traj: Trajectory, series: np.ndarray, pick, sign: float = 1.0):
+    """Peak of ``sign * pick(stresses)`` over the samples, refined with dense output if present.
+
+    Returns (value, time, column)."""
+    flat = sign * series
+    k, col = np.unravel_index(int(np.argmax(flat)), flat.shape)
+    best, t_best = float(flat[k, col]), float(traj.t[k])
+    if traj.dense is not None and len(traj.t) > 1:
+        lo, hi = traj.t[max(k - 1, 0)], traj.t[min(k + 1, len(traj.t) - 1)]
+        tt = np.linspace(lo, hi, REFINE_POINTS)
+        x, tension, moment = _loads_at(traj, tt)
+        fine = sign * pick(x, tension, moment)
+        kk, cc = np.unravel_index(int(np.argmax(fine)), fine.shape)
+        if fine[kk, cc] > best:
+            best, t_best, col = float(fine[kk, cc]), float(tt[kk]), int(cc)
+    return sign * best, t_best, int(col)
+
+
+@dataclass
+class Check:
+    """One design check: pass/fail and margin = allowable / (factor x peak) - 1 (>= 0 passes)."""
+
+    name: str
+    passed: bool
+    margin: float
+    peak: float
+    allowable: float
+    factor: float
+    member: str
+    equation: str
+
+    def to_dict(self) -> dict:
+        return {"passed": bool(self.passed), "margin": _f(self.margin), "peak": _f(self.peak),
+                "allowable": _f(self.allowable), "safety_factor": self.factor, "member": self.member,
+                "equation": self.equation}
+
+
+def _f(x):
+    x = float(x)
+    return x if math.isfinite(x) else (None if math.isnan(x) else ("inf" if x > 0 else "-inf"))
+
+
+@dataclass
+class StressReport:
+    """Peaks, design checks and the critical member of one trajectory."""
+
+    peaks: dict
+    peak_times_s: dict
+    peak_members: dict
+    checks: dict
+    critical_member: dict
+    max_stress_Pa: float
+    max_stress_member: str
+    max_stress_node: int
+    solve_time_s: float
+    info: dict = field(default_factory=dict)
+
+    @property
+    def passed(self) -> bool:
+        return all(c.passed for c in self.checks.values())
+
+    def to_dict(self) -> dict:
+        return {
+            "passed": self.passed,
+            "peaks": {k: _f(v) for k, v in self.peaks.items()},
+            "peak_times_s": self.peak_times_s,
+            "peak_members": self.peak_members,
+            "checks": {k: c.to_dict() for k, c in self.checks.items()},
+            "critical_member": self.critical_member,
+            "max_stress_Pa": _f(self.max_stress_Pa),
+            "max_stress_member": self.max_stress_member,
+            "max_stress_node": self.max_stress_node,
+            "solve_time_s": self.solve_time_s,
+            **self.info,
+        }
+
+    def text(self) -> str:
+        p = self.peaks
+        lines = [
+            f"{self.info.get('vehicle', '')} {self.info.get('scenario', '')}".strip(),
+            f"  backend {self.info.get('backend', '?')}, {self.info.get('samples', 0)} samples to "
+            f"t = {self.info.get('end_time_s', 0) * 1e3:.2f} ms ({self.info.get('status', '')}), "
+            f"solve {self.solve_time_s:.3f} s",
+            "  peaks:",
+            f"    string tension   {p['string_force_N']:9.2f} N    stress {p['string_stress_Pa'] / 1e6:8.2f} MPa"
+            f"   ({self.peak_members['string']})",
+            f"    rod compression  {p['rod_force_N']:9.2f} N    stress {p['rod_stress_Pa'] / 1e6:8.2f} MPa"
+            f"   ({self.peak_members['rod']})",
+            f"    bending stress                 {p['bending_stress_Pa'] / 1e6:8.2f} MPa   ({self.peak_members['bending']})",
+            f"    node stress                    {p['node_stress_Pa'] / 1e6:8.2f} MPa   ({self.peak_members['node']})",
+        ]
+        if p.get("min_prop_clearance_m") is not None:
+            lines.append(f"    min prop clearance {p['min_prop_clearance_m'] * 1e3:8.2f} mm")
+        lines.append("  checks:")
+        for name, c in self.checks.items():
+            lines.append(f"    {'PASS' if c.passed else 'FAIL'}  {name:<18} margin {c.margin * 100:+8.1f} %   "
+                         f"({c.member}; {c.equation})")
+        cm = self.critical_member
+        lines.append(f"  critical: {cm['member']} in check '{cm['check']}', margin {cm['margin'] * 100:+.1f} %")
+        lines.append(f"  overall: {'PASS' if self.passed else 'FAIL'}")
+        return "\n".join(lines)
+
+
+def resample(traj: Trajectory, interval_s: float) -> Trajectory:
+    """The trajectory seen only at output points every ``interval_s`` (no dense output), as the
+    paper's released code reads its peaks; for reporting how much that misses."""
+    if not (math.isfinite(interval_s) and interval_s > 0):
+        raise ValueError(f"output interval = {interval_s!r} s is out of range; allowed (0, inf) s")
+    ts = np.arange(0.0, traj.t[-1] + 1e-15, interval_s)
+    if traj.dense is not None:
+        x, v = traj.dense(ts)
+    else:
+        k = np.clip(np.searchsorted(traj.t, ts), 0, len(traj.t) - 1)
+        x, v, ts = traj.x[k], traj.v[k], traj.t[k]
+    contact = np.zeros_like(x)
+    out = Trajectory.from_states(traj.network, ts, x, v, contact, scenario=traj.scenario, backend=traj.backend,
+                                 solve_time_s=traj.solve_time_s, status=traj.status, extras=dict(traj.extras))
+    return out
+
+
+def analyze(traj: Trajectory, output_interval_s: float | None = None) -> StressReport:
+    """Stress peaks, design checks (Eqs. StringStressLimit, RodStressLimit with Euler buckling
+    RodBucklingLimit, RodJointStressLimit, exposure) and the critical member of a trajectory.
+
+    Args:
+        traj: a trajectory from either backend.
+        output_interval_s: None (default) for true peaks; a time step to read peaks only at output
+            points spaced that far apart, as the paper's released code does.
+    """
+    if output_interval_s is not None:
+        traj = resample(traj, output_interval_s)
+    net = traj.network
+    hist = stress_history(traj)
+    s_idx, r_idx = net.strings, net.rods
+    names = net.member_names
+    sf = net.safety
+
+    def pick_string(x, tension, moment):
+        return stress_from_loads(net, tension, moment)[0]
+
+    def pick_rod(x, tension, moment):
+        return stress_from_loads(net, tension, moment)[1]
+
+    def pick_bend(x, tension, moment):
+        return stress_from_loads(net, tension, moment)[2]
+
+    def pick_node(x, tension, moment):
+        return stress_from_loads(net, tension, moment)[4]
+
+    peaks, times, where = {}, {}, {}
+    if len(s_idx):
+        v, tt, c = _refined_peak(traj, hist.string, pick_string)
+        peaks["string_stress_Pa"], times["string"], where["string"] = v, tt, names[s_idx[c]]
+        peaks["string_force_N"] = v * net.area[s_idx[c]]
+    else:
+        peaks["string_stress_Pa"] = peaks["string_force_N"] = 0.0
+        times["string"], where["string"] = 0.0, "none"
+    v, tt, c = _refined_peak(traj, hist.rod, pick_rod)
+    peaks["rod_stress_Pa"], times["rod"], where["rod"] = v, tt, names[r_idx[c]]
+    peaks["rod_force_N"] = v * net.area[r_idx[c]]
+    if len(net.joints):
+        v, tt, c = _refined_peak(traj, hist.bending, pick_bend)
+        peaks["bending_stress_Pa"], times["bending"], where["bending"] = v, tt, net.joint_names[c]
+    else:
+        peaks["bending_stress_Pa"], times["bending"], where["bending"] = 0.0, 0.0, "none"
+    v, tt, c = _refined_peak(traj, hist.node, pick_node)
+    peaks["node_stress_Pa"], times["node"], where["node"] = v, tt, f"node_{c}"
+    max_node = int(c)
+    # Which member carries the max node stress: the bending joint if any, else the rod piece.
+    joints_here = [q for q, j in enumerate(net.joints) if j[1] == max_node]
+    rods_here = [k for k in r_idx if max_node in net.members[k]]
+    k_t = int(np.argmin(np.abs(traj.t - tt)))
+    if joints_here and hist.bending[k_t, joints_here].max() > 0.5 * hist.node[k_t, max_node]:
+        max_member = net.joint_names[joints_here[int(np.argmax(hist.bending[k_t, joints_here]))]]
+    else:
+        cols = [list(r_idx).index(k) for k in rods_here]
+        max_member = names[rods_here[int(np.argmax(np.abs(hist.rod[k_t, cols])))]] if cols else "none"
+
+    if hist.clearance is not None:
+        k = np.unravel_index(int(np.argmin(hist.clearance)), hist.clearance.shape)
+        peaks["min_prop_clearance_m"] = float(hist.clearance[k])
+        times["clearance"], where["clearance"] = float(traj.t[k[0]]), f"prop_{k[1]}"
+    else:
+        peaks["min_prop_clearance_m"] = None
+
+    checks: dict[str, Check] = {}
+    if len(s_idx):
+        s_y = net.string_material.yield_strength_Pa
+        checks["string_strength"] = Check("string_strength", sf.string_factor * peaks["string_stress_Pa"] < s_y,
+                                          s_y / (sf.string_factor * max(peaks["string_stress_Pa"], 1e-30)) - 1.0,
+                                          peaks["string_stress_Pa"], s_y, sf.string_factor, where["string"],
+                                          "eta_s sigma_s < sigma_sy (StringStressLimit)")
+    r_y = net.rod_material.yield_strength_Pa
+    allow = np.minimum(r_y, net.buckling_stress[r_idx])
+    util = sf.rod_factor * np.maximum(hist.rod, 0.0) / allow          # compression vs yield and buckling
+    k, c = np.unravel_index(int(np.argmax(util)), util.shape)
+    rod_peak = float(hist.rod[k, c])
+    # Refine against the same allowable: the refined rod peak sits on the same piece when it is critical.
+    if names[r_idx[c]] == where["rod"]:
+        rod_peak = max(rod_peak, peaks["rod_stress_Pa"])
+    checks["rod_strength"] = Check("rod_strength", sf.rod_factor * rod_peak < allow[c],
+                                   allow[c] / (sf.rod_factor * max(rod_peak, 1e-30)) - 1.0, rod_peak, float(allow[c]),
+                                   sf.rod_factor, names[r_idx[c]],
+                                   "eta_r sigma_r < min(sigma_ry, sigma_rb) (RodStressLimit, RodBucklingLimit)")
+    if len(net.joints):
+        v, tt, c = _refined_peak(traj, hist.joint_node,
+                                 lambda x, te, mo: stress_from_loads(net, te, mo)[3])
+        checks["joint_node_strength"] = Check("joint_node_strength", sf.rod_factor * v < r_y,
+                                              r_y / (sf.rod_factor * max(v, 1e-30)) - 1.0, v, r_y, sf.rod_factor,
+                                              net.joint_names[c], "eta_r sigma_j < sigma_ry (RodJointStressLimit)")
+    if peaks["min_prop_clearance_m"] is not None:
+        thr = sf.min_prop_clearance_m
+        clr = peaks["min_prop_clearance_m"]
+        checks["prop_exposure"] = Check("prop_exposure", clr >= thr, (clr - thr) / net.prop_radius_m, clr, thr, 1.0,
+                                        where["clearance"], "min disc-to-face distance >= threshold (exposure)")
+    crit = min(checks.values(), key=lambda c: c.margin)
+    critical = {"check": crit.name, "member": crit.member, "margin": _f(crit.margin)}
+
+    scen = traj.scenario
+    info = {
+        "vehicle": net.name, "network_kind": net.kind, "backend": traj.backend, "status": traj.status,
+        "samples": int(len(traj.t)), "end_time_s": float(traj.t[-1]),
+        "scenario": (f"{scen.kind} at {scen.speed_mps:g} m/s" if scen is not None else ""),
+        "bending_stiffness_factor": net.bending_stiffness_factor,
+        "buckling_stress_Pa": _f(net.buckling_stress[r_idx].min()),
+        "allowable_Pa": {"string": _f(net.string_material.yield_strength_Pa) if len(s_idx) else None,
+                         "rod": _f(r_y)},
+        "max_stress_time_s": times["node"],
+    }
+    return StressReport(peaks=peaks, peak_times_s=times, peak_members=where, checks=checks,
+                        critical_member=critical, max_stress_Pa=peaks["node_stress_Pa"],
+                        max_stress_member=max_member, max_stress_node=max_node,
+                        solve_time_s=float(traj.solve_time_s), info=info)
+
+
+def utilisation_history(traj: Trajectory) -> dict:
+    """Safety-factored stress over allowable, per member and joint over time (for colouring).
+
+    Returns:
+        {"member": (T, M) ratio (strings: eta_s sigma_s / sigma_sy; rods: eta_r |sigma_r| /
+        min(sigma_ry, sigma_rb) in compression, / sigma_ry in tension), "joint": (T, J) ratio
+        eta_r sigma_j / sigma_ry}. 1 means the check is exactly at its limit.
+    """
+    net = traj.network
+    string, rod, bending, joint_node, _ = stress_from_loads(net, traj.member_tension, traj.joint_moment)
+    sf = net.safety
+    member = np.zeros(traj.member_tension.shape)
+    if len(net.strings):
+        member[:, net.strings] = sf.string_factor * string / net.string_material.yield_strength_Pa
+    r_y = net.rod_material.yield_strength_Pa
+    allow_c = np.minimum(r_y, net.buckling_stress[net.rods])
+    member[:, net.rods] = sf.rod_factor * np.where(rod > 0, rod / allow_c, -rod / r_y)
+    joint = sf.rod_factor * joint_node / r_y if len(net.joints) else np.zeros((len(traj.t), 0))
+    return {"member": member, "joint": joint}

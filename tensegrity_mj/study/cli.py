@@ -1,0 +1,125 @@
+"""``tensegrity-mj study montecarlo`` and ``tensegrity-mj study scale``."""
+
+from __future__ import annotations
+
+import argparse
+import json
+from pathlib import Path
+
+from ..spec import load_spec
+
+
+def _common(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--spec", default="table1", help="vehicle spec (name in models/ or TOML path); default: table1")
+    p.add_argument("--samples", type=int, default=2000, help="number of sampled collision directions (default 2000)")
+    p.add_argument("--seed", type=int, default=0, help="direction seed (same seed = same numbers)")
+    p.add_argument("--backend", choices=("analytic", "mujoco"), default="analytic")
+    p.add_argument("--bending-stiffness-factor", type=float, default=1.0,
+                   help="multiply joint stiffness and damping (1: paper's equations; 16: paper's released code)")
+    p.add_argument("--prop-guard-joints", choices=("10", "8"), default="10",
+                   help="prop-guard centre: 10 joints (a straight joint per rod, default) or the 8-joint layout")
+    p.add_argument("--speed", type=float, default=None, help="impact speed m/s (default: the spec's)")
+    p.add_argument("--workers", type=int, default=None, help="worker processes (default: all cores)")
+    p.add_argument("--executor", default="local", help="executor: local (process pool) or serial")
+    p.add_argument("--out", required=True, help="output directory (resumed if it holds the same study)")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    p.add_argument("--no-figures", action="store_true", help="skip the PNG figures")
+
+
+def add_commands(subparsers) -> None:
+    study = subparsers.add_parser("study", help="Monte Carlo comparison and scale study (paper Sec. II-B)")
+    sub = study.add_subparsers(dest="study_command", required=True)
+
+    mc = sub.add_parser("montecarlo", help="tensegrity vs prop guard over sampled wall-collision directions",
+                        description="Paper Fig. 4: max stress of both vehicles over one octant of collision "
+                                    "directions. Writes DIR/results.jsonl, DIR/summary.json and sphere-map PNGs.")
+    _common(mc)
+    mc.add_argument("--directions", default=None,
+                    help="CSV of x,y,z collision directions (study frame) to run instead of sampling")
+    mc.set_defaults(func=cmd_montecarlo)
+
+    sc = sub.add_parser("scale", help="ratio of prop-guard to tensegrity max stress against scale (Fig. 5)",
+                        description="Scale both vehicles by s (lengths x s, masses and forces x s^3, materials "
+                                    "fixed) and run the Monte Carlo at each scale.")
+    _common(sc)
+    sc.set_defaults(samples=200)
+    sc.add_argument("--scales", default="0.1,0.2,0.5,1,2,5,10", help="comma-separated scale factors")
+    sc.add_argument("--pretension-exponent", type=float, default=3.0,
+                    help="pre-tension scales with s^this (3: a force, default; 2: fixed pre-stress)")
+    sc.add_argument("--wall-exponent", type=float, default=0.0,
+                    help="wall stiffness scales with s^this (0: the same wall, default; 1: similar contact)")
+    sc.set_defaults(func=cmd_scale)
+
+
+def _config(args, directions=None, spec=None):
+    from .montecarlo import StudyConfig
+    if args.workers is not None and args.workers < 1:
+        raise ValueError(f"--workers = {args.workers} is out of range; allowed: integers >= 1")
+    return StudyConfig(spec=spec or load_spec(args.spec), seed=args.seed,
+                       bending_stiffness_factor=args.bending_stiffness_factor, backend=args.backend,
+                       centre_straight_joints=args.prop_guard_joints == "10", speed_mps=args.speed,
+                       directions=None if directions is None else tuple(map(tuple, directions)))
+
+
+def _joints_text(args) -> str:
+    return "" if args.prop_guard_joints == "10" else ", 8-joint prop guard"
+
+
+def cmd_montecarlo(args) -> int:
+    from .figures import sphere_maps
+    from .montecarlo import read_directions, run_montecarlo, summary_text
+    from .sweep import make_executor
+    if args.samples < 1:
+        raise ValueError(f"--samples = {args.samples} is out of range; allowed: integers >= 1")
+    directions = read_directions(args.directions) if args.directions else None
+    config = _config(args, directions)
+    out = Path(args.out)
+    with make_executor(args.executor, args.workers) as ex:
+        res = run_montecarlo(config, None if directions is not None else args.samples, out, executor=ex,
+                             progress=not args.no_progress)
+    print(summary_text(res.summary))
+    print(f"wall-clock {res.wall_clock_s:.1f} s on {ex.n_workers} worker(s); results in {out / 'results.jsonl'}, "
+          f"summary in {out / 'summary.json'}")
+    if not args.no_figures:
+        png = sphere_maps(res.records, out / "sphere_maps.png",
+                          title=f"{config.spec.name}, {args.backend}, bending factor {args.bending_stiffness_factor:g}"
+                                f"{_joints_text(args)}, {res.summary['samples']} directions")
+        print(f"figure: {png}")
+    return 0
+
+
+def cmd_scale(args) -> int:
+    from .figures import scale_plot
+    from .montecarlo import summary_text
+    from .scale import run_scale_study
+    from .sweep import make_executor
+    try:
+        scales = [float(s) for s in args.scales.split(",") if s.strip()]
+    except ValueError:
+        raise ValueError(f"--scales {args.scales!r} must be comma-separated numbers") from None
+    if not scales or any(not (s > 0) for s in scales):
+        raise ValueError(f"--scales {args.scales!r}: every scale factor must be > 0")
+    if args.samples < 1:
+        raise ValueError(f"--samples = {args.samples} is out of range; allowed: integers >= 1")
+    config = _config(args)
+    out = Path(args.out)
+    with make_executor(args.executor, args.workers) as ex:
+        result = run_scale_study(config, scales, args.samples, out, pretension_exponent=args.pretension_exponent,
+                                 wall_exponent=args.wall_exponent, executor=ex, progress=not args.no_progress)
+    out.mkdir(parents=True, exist_ok=True)
+    (out / "summary.json").write_text(json.dumps(result, indent=2, default=float) + "\n")
+    print(f"{'s':>6} {'prop guard MPa':>15} {'tensegrity MPa':>15} {'ratio of means':>15} {'median ratio':>13}")
+    for r in result["rows"]:
+        if r["ratio_of_means"] is None:
+            print(f"{r['scale']:6g}  no paired results")
+            continue
+        print(f"{r['scale']:6g} {r['mean_prop_guard_Pa'] / 1e6:15.1f} {r['mean_tensegrity_Pa'] / 1e6:15.1f} "
+              f"{r['ratio_of_means']:15.2f} {r['median_ratio']:13.2f}")
+    print(f"summary in {out / 'summary.json'}")
+    if not args.no_figures:
+        png = scale_plot(result, out / "scale.png",
+                         title=f"scale study: {config.spec.name}, {args.backend}, bending factor "
+                               f"{args.bending_stiffness_factor:g}{_joints_text(args)}, {args.samples} directions per "
+                               f"scale, pre-tension ~ s^{args.pretension_exponent:g}, wall ~ s^{args.wall_exponent:g}")
+        print(f"figure: {png}")
+    return 0

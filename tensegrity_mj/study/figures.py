@@ -1,0 +1,126 @@
+"""Study figures: Fig. 4-like sphere maps over the octant and the Fig. 5-like scale plot (PNG, Agg)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from .montecarlo import paired
+
+
+def _mpl():
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    return plt
+
+
+def _octant_grid(n: int = 61):
+    """(theta, phi) grid over the study octant and its unit-sphere points."""
+    theta = np.linspace(0.5 * np.pi, np.pi, n)
+    phi = np.linspace(1e-3, 0.5 * np.pi, n)
+    th, ph = np.meshgrid(theta, phi)
+    return th, ph, np.sin(ph) * np.cos(th), np.sin(ph) * np.sin(th), np.cos(ph)
+
+
+def _interpolate(points: np.ndarray, values: np.ndarray, gx, gy, gz, log: bool) -> np.ndarray:
+    """Values on the grid by inverse-distance weighting of the nearest samples on the sphere."""
+    from scipy.spatial import cKDTree
+    grid = np.stack([gx.ravel(), gy.ravel(), gz.ravel()], axis=1)
+    vals = np.log(values) if log else values
+    k = min(8, len(points))
+    dist, idx = cKDTree(points).query(grid, k=k)
+    dist = np.atleast_2d(dist.T).T
+    idx = np.atleast_2d(idx.T).T
+    w = 1.0 / np.maximum(dist, 1e-6) ** 2
+    out = (w * vals[idx]).sum(axis=1) / w.sum(axis=1)
+    out = np.exp(out) if log else out
+    return out.reshape(gx.shape)
+
+
+def _sphere_panel(fig, pos, points, values, title, cbar_label, cmap, log, centre=None):
+    from matplotlib import cm, colors
+    ax = fig.add_subplot(*pos, projection="3d")
+    th, ph, gx, gy, gz = _octant_grid()
+    surf_vals = _interpolate(points, values, gx, gy, gz, log)
+    lo, hi = np.nanmin(values), np.nanmax(values)
+    if centre is not None:                     # symmetric (in log) about centre: ratio 1 is white
+        span = max(hi / centre, centre / lo)
+        lo, hi = centre / span, centre * span
+    norm = colors.LogNorm(lo, hi) if log and lo > 0 else colors.Normalize(lo, hi)
+    cmap_obj = cm.get_cmap(cmap) if hasattr(cm, "get_cmap") else __import__("matplotlib").colormaps[cmap]
+    ax.plot_surface(gx, gy, gz, facecolors=cmap_obj(norm(surf_vals)), rstride=1, cstride=1, linewidth=0,
+                    antialiased=False, shade=False, alpha=0.95)
+    r = 1.02
+    ax.scatter(points[:, 0] * r, points[:, 1] * r, points[:, 2] * r, c=values, cmap=cmap_obj, norm=norm, s=4,
+               edgecolors="k", linewidths=0.15, depthshade=False)
+    ax.set_xlabel("$e_x$")
+    ax.set_ylabel("$e_y$")
+    ax.set_zlabel("$e_z$")
+    ax.set_xlim(-1, 0)
+    ax.set_ylim(0, 1)
+    ax.set_zlim(0, 1)
+    ax.set_box_aspect((1, 1, 1))
+    ax.view_init(elev=30, azim=135)        # look from the octant's centre (-1, 1, 1)
+    ax.set_title(title, fontsize=10)
+    sm = cm.ScalarMappable(norm=norm, cmap=cmap_obj)
+    fig.colorbar(sm, ax=ax, shrink=0.6, pad=0.1, label=cbar_label)
+    return ax
+
+
+def sphere_maps(records: list[dict], path: str | Path, title: str = "") -> Path:
+    """Fig. 4-like PNG: max stress of each vehicle and their ratio over the study octant.
+
+    Points are the sampled collision directions (study frame); the surface colour is interpolated
+    from them (inverse-distance weighting of the 8 nearest samples).
+    """
+    plt = _mpl()
+    idx, pg, te = paired(records)
+    if not len(idx):
+        raise ValueError("no sample has finite results for both vehicles; nothing to plot")
+    dirs = {r["index"]: np.asarray(r["direction"], float) for r in records}
+    pts = np.array([dirs[i] for i in idx])
+    fig = plt.figure(figsize=(15, 5.2))
+    _sphere_panel(fig, (1, 3, 1), pts, pg / 1e6, "prop guard: max stress", "MPa", "viridis", log=True)
+    _sphere_panel(fig, (1, 3, 2), pts, te / 1e6, "tensegrity: max stress", "MPa", "viridis", log=True)
+    _sphere_panel(fig, (1, 3, 3), pts, pg / te, "ratio prop guard / tensegrity", "ratio (>1: tensegrity better)",
+                  "coolwarm", log=True, centre=1.0)
+    if title:
+        fig.suptitle(title, fontsize=11)
+    fig.tight_layout()
+    path = Path(path)
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
+
+
+def scale_plot(result: dict, path: str | Path, title: str = "") -> Path:
+    """Fig. 5-like PNG: ratio of prop-guard to tensegrity max stress against the scale factor."""
+    plt = _mpl()
+    rows = [r for r in result["rows"] if r["ratio_of_means"] is not None]
+    s = np.array([r["scale"] for r in rows])
+    fig, (ax, ax2) = plt.subplots(1, 2, figsize=(11, 4.2))
+    ax.plot(s, [r["ratio_of_means"] for r in rows], "o-", label="ratio of mean max stresses")
+    ax.plot(s, [r["median_ratio"] for r in rows], "s--", label="median of per-sample ratios")
+    ax.fill_between(s, [r["ratio_q25"] for r in rows], [r["ratio_q75"] for r in rows], alpha=0.2,
+                    label="per-sample ratio, 25-75 %")
+    ax.axhline(1.0, color="k", lw=0.8)
+    ax.set_xscale("log")
+    ax.set_xlabel("scale factor s")
+    ax.set_ylabel("max stress: prop guard / tensegrity")
+    ax.legend(fontsize=8)
+    ax.grid(True, which="both", alpha=0.3)
+    ax2.loglog(s, [r["mean_prop_guard_Pa"] / 1e6 for r in rows], "o-", label="prop guard")
+    ax2.loglog(s, [r["mean_tensegrity_Pa"] / 1e6 for r in rows], "s-", label="tensegrity")
+    ax2.set_xlabel("scale factor s")
+    ax2.set_ylabel("mean max stress (MPa)")
+    ax2.legend(fontsize=8)
+    ax2.grid(True, which="both", alpha=0.3)
+    fig.suptitle(title or f"scale study ({result['samples_per_scale']} directions per scale, "
+                 f"bending factor {result['bending_stiffness_factor']:g})", fontsize=11)
+    fig.tight_layout()
+    path = Path(path)
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path

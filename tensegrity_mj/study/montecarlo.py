@@ -1,0 +1,400 @@
+"""The paper's Monte Carlo comparison (Sec. II-B, Table I, Fig. 4): tensegrity vs prop guard.
+
+Each sample is a collision direction v on one octant of the study-frame sphere (DESIGN.md:
+theta ~ U[pi/2, pi], phi = arccos(1 - 2u), u ~ U[0, 0.5], v = (sin phi cos theta,
+sin phi sin theta, cos phi), so x < 0, y > 0, z > 0). Both vehicles hit the wall with v as the
+side that hits first: attitude = the smallest rotation taking v (study frame) onto the direction
+of travel (-x, into the wall), composed with the vehicle's design -> study frame turn
+(tensegrity: yaw -90 deg, so the quadcopter rods lie along e_x as in the paper's Fig. 3; prop
+guard: yaw +45 deg, arms at 45 deg to e_x and e_y). Every node moves at the spec's speed toward
+the wall, one node just touching at t = 0; the run stops when the centre of mass rebounds at the
+spec's rebound speed (or at its duration). The sample's value is ``stress.analyze(traj).max_stress_Pa``:
+max over time and nodes of (largest rod axial stress at the node + bending stress there).
+"""
+
+from __future__ import annotations
+
+import csv
+import math
+import statistics
+import time
+from collections import Counter
+from dataclasses import asdict, dataclass, field, replace
+from functools import partial
+from pathlib import Path
+
+import numpy as np
+
+from .. import stress
+from ..forces import joint_moments, member_forces
+from ..network import Network, build_prop_guard, build_tensegrity
+from ..scenario import attitude_matrix, rotation_onto, wall_scenario
+from ..spec import VehicleSpec, load_spec
+from .sweep import Executor, run_sweep, sample_rng
+
+VEHICLES = ("tensegrity", "prop_guard")
+STUDY_FRAME_YAW_DEG = {"tensegrity": -90.0, "prop_guard": 45.0}
+"""Design frame -> study frame turn per vehicle (DESIGN.md "Study frame")."""
+TRAVEL_DIRECTION_WORLD = np.array([-1.0, 0.0, 0.0])
+"""Direction of travel in a wall test: into the wall x = 0, whose normal is +x."""
+BACKENDS = ("analytic", "mujoco")
+
+
+# --------------------------------------------------------------------------------------------
+# Directions and attitudes
+# --------------------------------------------------------------------------------------------
+
+def octant_direction(rng: np.random.Generator) -> np.ndarray:
+    """One direction on the study octant (x < 0, y > 0, z > 0), uniform on the sphere's surface."""
+    theta = rng.uniform(0.5 * math.pi, math.pi)
+    u = rng.uniform(0.0, 0.5)
+    phi = math.acos(1.0 - 2.0 * u)
+    return np.array([math.sin(phi) * math.cos(theta), math.sin(phi) * math.sin(theta), math.cos(phi)])
+
+
+def sample_direction(seed: int, index: int) -> np.ndarray:
+    """Sample ``index``'s collision direction (study frame); depends on (seed, index) only."""
+    return octant_direction(sample_rng(seed, index))
+
+
+def sample_directions(seed: int, n: int) -> np.ndarray:
+    """(n, 3) collision directions of samples 0..n-1."""
+    return np.array([sample_direction(seed, i) for i in range(n)]).reshape(n, 3)
+
+
+def read_directions(path: str | Path) -> np.ndarray:
+    """Collision directions from a CSV of x,y,z rows (study frame; a header row is allowed).
+
+    Rows are normalised; a zero or non-numeric row raises ``ValueError`` naming the line.
+    """
+    path = Path(path)
+    if not path.exists():
+        raise ValueError(f"--directions {path}: file not found")
+    rows = []
+    with open(path, newline="") as fh:
+        for line_no, row in enumerate(csv.reader(fh), 1):
+            cells = [c.strip() for c in row if c.strip()]
+            if not cells or cells[0].startswith("#"):
+                continue
+            try:
+                vec = np.array([float(c) for c in cells], float)
+            except ValueError:
+                if line_no == 1 and not rows:
+                    continue                         # header
+                raise ValueError(f"--directions {path}: line {line_no} {row!r} is not three numbers x,y,z") from None
+            if vec.shape != (3,) or not np.all(np.isfinite(vec)) or np.linalg.norm(vec) < 1e-12:
+                raise ValueError(f"--directions {path}: line {line_no} {row!r} must be three finite numbers x,y,z, "
+                                 "not all zero")
+            rows.append(vec / np.linalg.norm(vec))
+    if not rows:
+        raise ValueError(f"--directions {path}: no directions found (expected CSV rows x,y,z)")
+    return np.array(rows)
+
+
+def design_to_study(vehicle: str) -> np.ndarray:
+    """Rotation taking the vehicle's design-frame vectors to the study frame (3x3)."""
+    if vehicle not in STUDY_FRAME_YAW_DEG:
+        raise ValueError(f"vehicle {vehicle!r} is unknown; allowed: {', '.join(VEHICLES)}")
+    return attitude_matrix(yaw_deg=STUDY_FRAME_YAW_DEG[vehicle])
+
+
+def collision_attitude(direction_study: np.ndarray, vehicle: str) -> np.ndarray:
+    """Attitude (design body -> world) that makes the study-frame ``direction_study`` hit first."""
+    return rotation_onto(direction_study, TRAVEL_DIRECTION_WORLD) @ design_to_study(vehicle)
+
+
+def spherical_angles(direction: np.ndarray) -> tuple[float, float]:
+    """(theta, phi) of a direction (rad): azimuth from +x in the xy plane, polar angle from +z."""
+    d = np.asarray(direction, float) / np.linalg.norm(direction)
+    return float(math.atan2(d[1], d[0])), float(math.acos(np.clip(d[2], -1.0, 1.0)))
+
+
+# --------------------------------------------------------------------------------------------
+# One study case
+# --------------------------------------------------------------------------------------------
+
+@dataclass(frozen=True)
+class StudyConfig:
+    """Everything that fixes a Monte Carlo study's numbers (with the sample index).
+
+    Attributes:
+        spec: the vehicle spec both designs are built from (Table I: ``load_spec("table1")``).
+        seed: direction seed (ignored for samples given as ``directions``).
+        bending_stiffness_factor: joint stiffness and damping multiplier for both vehicles.
+        backend: "analytic" (node model, Radau) or "mujoco" (``tensegrity_mj.sim.simulate``).
+        vehicles: which vehicles to run per sample.
+        centre_straight_joints: prop guard with a straight joint per rod at the centre (see
+            ``network.build_prop_guard``); False gives the 8-joint layout of the paper's code.
+        speed_mps: impact speed; None: the spec's.
+        directions: explicit study-frame directions (from ``--directions``); None: sampled.
+        label: free text recorded in the results (e.g. the scale factor).
+    """
+
+    spec: VehicleSpec
+    seed: int = 0
+    bending_stiffness_factor: float = 1.0
+    backend: str = "analytic"
+    vehicles: tuple = VEHICLES
+    centre_straight_joints: bool = True
+    speed_mps: float | None = None
+    directions: tuple | None = None
+    label: str = ""
+
+    def __post_init__(self):
+        if self.backend not in BACKENDS:
+            raise ValueError(f"backend {self.backend!r} is unknown; allowed: {', '.join(BACKENDS)}")
+        bad = [v for v in self.vehicles if v not in VEHICLES]
+        if bad or not self.vehicles:
+            raise ValueError(f"vehicles {self.vehicles!r}: allowed a non-empty subset of {', '.join(VEHICLES)}")
+        f = self.bending_stiffness_factor
+        if not (math.isfinite(f) and f > 0):
+            raise ValueError(f"bending_stiffness_factor = {f!r} is out of range; allowed (0, inf)")
+
+    def direction(self, index: int) -> np.ndarray:
+        if self.directions is not None:
+            return np.asarray(self.directions[index], float)
+        return sample_direction(self.seed, index)
+
+    def describe(self) -> dict:
+        """JSON-able description: what a resumed study must match."""
+        s = self.spec
+        return {
+            "spec": s.name, "spec_source": s.source,
+            "spec_tables": {k: _plain(asdict(getattr(s, k))) for k in ("shell", "quadcopter", "collision")},
+            "seed": None if self.directions is not None else self.seed,
+            "directions": None if self.directions is None else [list(map(float, d)) for d in self.directions],
+            "bending_stiffness_factor": self.bending_stiffness_factor, "backend": self.backend,
+            "vehicles": list(self.vehicles), "centre_straight_joints": self.centre_straight_joints,
+            "speed_mps": self.speed_mps, "label": self.label,
+        }
+
+
+def _plain(obj):
+    if isinstance(obj, dict):
+        return {k: _plain(v) for k, v in obj.items() if k not in ("source", "description")}
+    if isinstance(obj, (list, tuple)):
+        return [_plain(v) for v in obj]
+    return obj
+
+
+_NETWORK_CACHE: dict = {}
+
+
+def study_network(config: StudyConfig, vehicle: str) -> Network:
+    """The vehicle's network for a study (built once per process and reused by later samples)."""
+    key = (config.spec, vehicle, config.bending_stiffness_factor, config.centre_straight_joints)
+    net = _NETWORK_CACHE.get(key)
+    if net is None:
+        if vehicle == "tensegrity":
+            net = build_tensegrity(config.spec, config.bending_stiffness_factor)
+        else:
+            net = build_prop_guard(config.spec, config.bending_stiffness_factor,
+                                   centre_straight_joints=config.centre_straight_joints)
+        if len(_NETWORK_CACHE) > 64:
+            _NETWORK_CACHE.clear()
+        _NETWORK_CACHE[key] = net
+    return net
+
+
+def backend_simulate(backend: str):
+    """The ``simulate(net, scenario) -> Trajectory`` of a backend."""
+    if backend == "analytic":
+        from ..analytic.solver import simulate
+        return simulate
+    try:
+        from ..sim import simulate
+    except ImportError as exc:
+        raise ValueError(f"backend 'mujoco' is not available ({exc}); use --backend analytic") from None
+    return simulate
+
+
+def _decompose(traj, rep: stress.StressReport) -> tuple[float, float]:
+    """Axial and bending parts of the max node stress at its time (Pa)."""
+    net = traj.network
+    t_max = rep.info.get("max_stress_time_s", float(traj.t[-1]))
+    if traj.dense is not None:
+        x, v = traj.dense(np.array([t_max]))
+        tension = member_forces(net, x, v)[0]
+        moment = joint_moments(net, x, v)[0] if len(net.joints) else np.zeros((1, 0))
+    else:
+        k = int(np.argmin(np.abs(traj.t - t_max)))
+        tension, moment = traj.member_tension[k:k + 1], traj.joint_moment[k:k + 1]
+    _, rod, bending, _, _ = stress.stress_from_loads(net, tension, moment)
+    node = rep.max_stress_node
+    cols = [c for c, k in enumerate(net.rods) if node in net.members[k]]
+    joints = [q for q, j in enumerate(net.joints) if j[1] == node]
+    axial = float(np.abs(rod[0, cols]).max()) if cols else 0.0
+    bend = float(bending[0, joints].max()) if joints else 0.0
+    return axial, bend
+
+
+def run_case(config: StudyConfig, direction: np.ndarray, vehicle: str) -> dict:
+    """One wall collision of one vehicle; a JSON-able record of its max stress and where it sits."""
+    net = study_network(config, vehicle)
+    spec = config.spec
+    attitude = collision_attitude(direction, vehicle)
+    scen = wall_scenario(spec, speed_mps=config.speed_mps, attitude=attitude)
+    simulate = backend_simulate(config.backend)
+    t0 = time.perf_counter()
+    rec = {"vehicle": vehicle, "direction": [float(c) for c in direction]}
+    theta, phi = spherical_angles(direction)
+    rec.update(theta_rad=theta, phi_rad=phi)
+    try:
+        traj = simulate(net, scen)
+        rep = stress.analyze(traj)
+    except RuntimeError as exc:                     # SimulationError and friends: keep the study going
+        rec.update(max_stress_Pa=float("nan"), member=None, node=None, status="error", error=str(exc),
+                   wall_time_s=time.perf_counter() - t0)
+        return rec
+    axial, bend = _decompose(traj, rep)
+    rec.update(
+        max_stress_Pa=float(rep.max_stress_Pa), member=rep.max_stress_member, node=int(rep.max_stress_node),
+        max_stress_time_s=float(rep.info.get("max_stress_time_s", float("nan"))),
+        axial_stress_at_max_Pa=axial, bending_stress_at_max_Pa=bend,
+        rod_stress_Pa=float(rep.peaks["rod_stress_Pa"]), rod_member=rep.peak_members["rod"],
+        bending_stress_Pa=float(rep.peaks["bending_stress_Pa"]), bending_joint=rep.peak_members["bending"],
+        string_stress_Pa=float(rep.peaks["string_stress_Pa"]), string_member=rep.peak_members["string"],
+        min_prop_clearance_m=rep.peaks.get("min_prop_clearance_m"),
+        status=traj.status, end_time_s=float(traj.t[-1]), steps=int(len(traj.t) - 1),
+        backend=traj.backend, solve_time_s=float(traj.solve_time_s), wall_time_s=time.perf_counter() - t0,
+    )
+    return rec
+
+
+def run_sample(config: StudyConfig, index: int) -> list[dict]:
+    """Sample ``index``: every vehicle against the wall in the sample's direction."""
+    d = config.direction(index)
+    return [run_case(config, d, v) for v in config.vehicles]
+
+
+# Fields that vary between identical runs (timings): excluded when comparing results.
+TIMING_FIELDS = ("solve_time_s", "wall_time_s")
+
+
+# --------------------------------------------------------------------------------------------
+# The study
+# --------------------------------------------------------------------------------------------
+
+@dataclass
+class StudyResult:
+    records: list
+    summary: dict
+    out_dir: Path | None = None
+    wall_clock_s: float = 0.0
+    extra: dict = field(default_factory=dict)
+
+
+def run_montecarlo(config: StudyConfig, n_samples: int | None, out_dir: str | Path, *,
+                   executor: Executor | None = None, progress: bool = True) -> StudyResult:
+    """Run (or resume) a Monte Carlo study into ``out_dir`` and write ``summary.json``.
+
+    Args:
+        config: the study (spec, seed, factor, backend, vehicles).
+        n_samples: number of sampled directions; ignored (None allowed) with ``config.directions``.
+        out_dir: results directory (``results.jsonl``, ``sweep.json``, ``summary.json``).
+        executor: where samples run (default: a process pool over all cores).
+        progress: tqdm bar.
+    """
+    if config.directions is not None:
+        n = len(config.directions)
+    else:
+        if not (isinstance(n_samples, int) and n_samples >= 1):
+            raise ValueError(f"--samples = {n_samples!r} is out of range; allowed: integers >= 1")
+        n = n_samples
+    out_dir = Path(out_dir)
+    t0 = time.perf_counter()
+    records = run_sweep(partial(run_sample, config), range(n), out_dir, config=config.describe(),
+                        executor=executor, records_per_sample=len(config.vehicles), progress=progress,
+                        desc=f"monte carlo {config.label}".strip())
+    wall = time.perf_counter() - t0
+    summary = summarize(records)
+    summary["config"] = {k: v for k, v in config.describe().items() if k not in ("directions", "spec_tables")}
+    summary["wall_clock_s_this_run"] = wall
+    _write_json(out_dir / "summary.json", summary)
+    return StudyResult(records=records, summary=summary, out_dir=out_dir, wall_clock_s=wall)
+
+
+def _write_json(path: Path, data: dict) -> None:
+    import json
+    path.write_text(json.dumps(data, indent=2, default=float) + "\n")
+
+
+def paired(records: list[dict], a: str = "prop_guard", b: str = "tensegrity") -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(indices, stress_a, stress_b) of samples where both vehicles have a finite max stress."""
+    by = {}
+    for r in records:
+        by.setdefault(r["index"], {})[r["vehicle"]] = r
+    idx = sorted(i for i, d in by.items() if a in d and b in d)
+    sa = np.array([by[i][a]["max_stress_Pa"] for i in idx], float)
+    sb = np.array([by[i][b]["max_stress_Pa"] for i in idx], float)
+    ok = np.isfinite(sa) & np.isfinite(sb)
+    return np.array(idx)[ok], sa[ok], sb[ok]
+
+
+def summarize(records: list[dict]) -> dict:
+    """Mean/median max stress per vehicle, the paper's two fractions and where the peaks sit."""
+    out: dict = {"samples": len({r["index"] for r in records}), "vehicles": {}}
+    for veh in VEHICLES:
+        rs = [r for r in records if r["vehicle"] == veh]
+        if not rs:
+            continue
+        s = np.array([r["max_stress_Pa"] for r in rs], float)
+        ok = np.isfinite(s)
+        members = Counter(r["member"] for r in rs if r.get("member"))
+        nodes = Counter(str(r["node"]) for r in rs if r.get("node") is not None)
+        bend_share = [r["bending_stress_at_max_Pa"] / r["max_stress_Pa"] for r in rs
+                      if r.get("bending_stress_at_max_Pa") is not None and r["max_stress_Pa"] > 0]
+        out["vehicles"][veh] = {
+            "n": int(ok.sum()), "errors": int((~ok).sum()),
+            "mean_max_stress_Pa": float(s[ok].mean()) if ok.any() else None,
+            "median_max_stress_Pa": float(np.median(s[ok])) if ok.any() else None,
+            "p90_max_stress_Pa": float(np.percentile(s[ok], 90)) if ok.any() else None,
+            "min_max_stress_Pa": float(s[ok].min()) if ok.any() else None,
+            "max_max_stress_Pa": float(s[ok].max()) if ok.any() else None,
+            "max_stress_member_counts": dict(members.most_common(8)),
+            "max_stress_node_counts": dict(nodes.most_common(8)),
+            "bending_share_of_max_stress_median": float(statistics.median(bend_share)) if bend_share else None,
+            "status_counts": dict(Counter(r.get("status") for r in rs)),
+            "mean_solve_time_s": float(np.mean([r.get("solve_time_s", np.nan) for r in rs])),
+        }
+    idx, pg, te = paired(records)
+    if len(idx):
+        ratio = pg / te
+        out["paired_samples"] = int(len(idx))
+        out["fraction_tensegrity_below_half_prop_guard"] = float(np.mean(te < 0.5 * pg))
+        out["fraction_prop_guard_better"] = float(np.mean(pg < te))
+        out["ratio_prop_guard_over_tensegrity"] = {
+            "of_means": float(pg.mean() / te.mean()), "median": float(np.median(ratio)),
+            "mean": float(ratio.mean()), "min": float(ratio.min()), "max": float(ratio.max())}
+    return out
+
+
+def summary_text(summary: dict) -> str:
+    """A few lines for the terminal."""
+    lines = [f"{summary['samples']} samples"]
+    for veh, s in summary["vehicles"].items():
+        if s["mean_max_stress_Pa"] is None:
+            lines.append(f"  {veh:<11} no finite results ({s['errors']} errors)")
+            continue
+        top_m = next(iter(s["max_stress_member_counts"]), "-")
+        top_n = next(iter(s["max_stress_node_counts"]), "-")
+        lines.append(f"  {veh:<11} mean {s['mean_max_stress_Pa'] / 1e6:8.1f} MPa  median "
+                     f"{s['median_max_stress_Pa'] / 1e6:8.1f} MPa  (most often at {top_m}, node {top_n}; "
+                     f"{s['errors']} errors)")
+    if "paired_samples" in summary:
+        r = summary["ratio_prop_guard_over_tensegrity"]
+        lines.append(f"  tensegrity < half the prop guard: {summary['fraction_tensegrity_below_half_prop_guard'] * 100:.1f} %"
+                     f"   prop guard better: {summary['fraction_prop_guard_better'] * 100:.1f} %"
+                     f"   ratio of means {r['of_means']:.2f}, median ratio {r['median']:.2f}")
+    return "\n".join(lines)
+
+
+def load_config_spec(spec: str | VehicleSpec | None) -> VehicleSpec:
+    """The study spec: Table I unless told otherwise."""
+    if isinstance(spec, VehicleSpec):
+        return spec
+    return load_spec(spec or "table1")
+
+
+__all__ = ["StudyConfig", "run_montecarlo", "run_case", "run_sample", "summarize", "sample_direction",
+           "sample_directions", "collision_attitude", "design_to_study", "read_directions", "replace"]

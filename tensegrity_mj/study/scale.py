@@ -1,0 +1,107 @@
+"""Scale study (paper Sec. II-B, Fig. 5): both vehicles scaled by s, the ratio of max stresses.
+
+A scaled spec multiplies every length by s and every mass and force by s^3, with the materials
+(density, Young's modulus, strengths) fixed. Choices the paper leaves open, as options:
+
+- Pre-tension is a force: it scales with s^3 by default (``pretension_exponent=3``), as the paper
+  says of "all force-related parameters". The string cross-section only grows with s^2, so the
+  pre-stress grows with s (s = 10: ten times Table I's); ``pretension_exponent=2`` keeps the
+  pre-stress fixed instead.
+- Wall stiffness is the obstacle's, not the vehicle's: it stays fixed by default
+  (``wall_exponent=0``): a bigger vehicle hits the same wall. ``wall_exponent=1`` scales it like
+  a geometrically similar contact (k ~ E L), which with fixed materials and speed makes the whole
+  collision stress-similar.
+- Times scale with s (lengths over a fixed speed), so the run's cut-off ``duration_s`` scales
+  with s; the rebound speed is a speed and stays.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from pathlib import Path
+
+import numpy as np
+
+from ..spec import VehicleSpec
+from .montecarlo import StudyConfig, StudyResult, paired, run_montecarlo
+from .sweep import Executor
+
+DEFAULT_SCALES = (0.1, 0.2, 0.5, 1.0, 2.0, 5.0, 10.0)
+
+
+def _times(value, factor):
+    return None if value is None else value * factor
+
+
+def scaled_spec(spec: VehicleSpec, s: float, pretension_exponent: float = 3.0,
+                wall_exponent: float = 0.0) -> VehicleSpec:
+    """The spec scaled by ``s``: lengths x s, masses and forces x s^3, materials fixed.
+
+    Args:
+        spec: the base spec (Table I).
+        s: scale factor, > 0.
+        pretension_exponent: pre-tension scales with s ** this (3: a force; 2: fixed pre-stress).
+        wall_exponent: obstacle stiffness scales with s ** this (0: the same wall; 1: similar contact).
+    """
+    if not (isinstance(s, (int, float)) and math.isfinite(s) and s > 0):
+        raise ValueError(f"scale factor s = {s!r} is out of range; allowed (0, inf)")
+    sh, q, c = spec.shell, spec.quadcopter, spec.collision
+    m3 = s ** 3
+    shell = dataclasses.replace(
+        sh, mass_kg=sh.mass_kg * m3, pretension_N=sh.pretension_N * s ** pretension_exponent,
+        rod_length_m=_times(sh.rod_length_m, s), rod_outer_radius_m=_times(sh.rod_outer_radius_m, s),
+        rod_inner_radius_m=sh.rod_inner_radius_m * s, string_radius_m=_times(sh.string_radius_m, s))
+    quad = dataclasses.replace(
+        q, mass_kg=q.mass_kg * m3, prop_diameter_m=q.prop_diameter_m * s, prop_node_offset_m=q.prop_node_offset_m * s,
+        thrust_min_N=q.thrust_min_N * m3, thrust_max_N=q.thrust_max_N * m3,
+        thrust_max_continuous_N=q.thrust_max_continuous_N * m3,
+        drag_torque_forward_m=q.drag_torque_forward_m * s, drag_torque_reverse_m=q.drag_torque_reverse_m * s,
+        inertia_kg_m2=None if q.inertia_kg_m2 is None else tuple(i * s ** 5 for i in q.inertia_kg_m2),
+        com_offset_m=tuple(o * s for o in q.com_offset_m))
+    coll = dataclasses.replace(c, obstacle_stiffness_N_per_m=c.obstacle_stiffness_N_per_m * s ** wall_exponent,
+                               duration_s=c.duration_s * s)
+    safety = dataclasses.replace(spec.safety, min_prop_clearance_m=spec.safety.min_prop_clearance_m * s)
+    return spec.replace(name=f"{spec.name}_x{s:g}", shell=shell, quadcopter=quad, collision=coll, safety=safety)
+
+
+def scale_label(s: float) -> str:
+    return f"s={s:g}"
+
+
+def run_scale_study(base: StudyConfig, scales, n_samples: int, out_dir: str | Path, *,
+                    pretension_exponent: float = 3.0, wall_exponent: float = 0.0,
+                    executor: Executor | None = None, progress: bool = True) -> dict:
+    """The Monte Carlo at every scale (same directions), resumable per scale in ``out_dir/s_<s>``.
+
+    Returns:
+        {"scales": [...], "rows": [per-scale summary rows], ...} (also written to
+        ``out_dir/summary.json`` by the CLI).
+    """
+    rows = []
+    results: dict[float, StudyResult] = {}
+    for s in scales:
+        spec = scaled_spec(base.spec, s, pretension_exponent, wall_exponent)
+        cfg = dataclasses.replace(base, spec=spec, label=scale_label(s))
+        res = run_montecarlo(cfg, n_samples, Path(out_dir) / f"s_{s:g}", executor=executor, progress=progress)
+        results[s] = res
+        _, pg, te = paired(res.records)
+        v = res.summary["vehicles"]
+        rows.append({
+            "scale": s, "paired_samples": int(len(pg)),
+            "mean_prop_guard_Pa": float(pg.mean()) if len(pg) else None,
+            "mean_tensegrity_Pa": float(te.mean()) if len(te) else None,
+            "median_prop_guard_Pa": float(np.median(pg)) if len(pg) else None,
+            "median_tensegrity_Pa": float(np.median(te)) if len(te) else None,
+            "ratio_of_means": float(pg.mean() / te.mean()) if len(pg) else None,
+            "median_ratio": float(np.median(pg / te)) if len(pg) else None,
+            "ratio_q25": float(np.percentile(pg / te, 25)) if len(pg) else None,
+            "ratio_q75": float(np.percentile(pg / te, 75)) if len(pg) else None,
+            "fraction_prop_guard_better": res.summary.get("fraction_prop_guard_better"),
+            "top_member": {k: next(iter(v[k]["max_stress_member_counts"]), None) for k in v},
+            "bending_share_median": {k: v[k]["bending_share_of_max_stress_median"] for k in v},
+            "errors": {k: v[k]["errors"] for k in v},
+        })
+    return {"scales": list(scales), "samples_per_scale": n_samples, "pretension_exponent": pretension_exponent,
+            "wall_exponent": wall_exponent, "bending_stiffness_factor": base.bending_stiffness_factor,
+            "backend": base.backend, "rows": rows}
