@@ -1,0 +1,154 @@
+"""The resumable parallel sweep runner: same numbers for any worker count, resume after a kill."""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import textwrap
+import time
+from functools import partial
+
+import numpy as np
+import pytest
+
+from tensegrity_mj.study.sweep import (LocalExecutor, ResultsWriter, SerialExecutor, make_executor, read_results,
+                                       run_sweep, sample_rng)
+
+
+def toy_task(seed: int, index: int) -> list[dict]:
+    """A task whose numbers depend on (seed, index) only: a damped oscillator's peak."""
+    rng = sample_rng(seed, index)
+    omega, zeta = rng.uniform(1.0, 10.0), rng.uniform(0.01, 0.5)
+    t = np.linspace(0.0, 10.0, 2001)
+    x = np.exp(-zeta * omega * t) * np.cos(omega * np.sqrt(1 - zeta ** 2) * t)
+    return [{"part": "a", "peak": float(np.abs(np.diff(x)).max()), "omega": omega},
+            {"part": "b", "zeta": zeta}]
+
+
+def test_sample_rng_depends_on_seed_and_index_only():
+    a = [sample_rng(7, i).random() for i in range(5)]
+    b = [sample_rng(7, i).random() for i in reversed(range(5))][::-1]
+    assert a == b
+    assert len(set(a)) == 5
+    assert sample_rng(8, 0).random() != a[0]
+    with pytest.raises(ValueError, match="seed"):
+        sample_rng(-1, 0)
+
+
+def test_one_and_two_workers_give_identical_files(tmp_path):
+    task = partial(toy_task, 3)
+    r1 = run_sweep(task, range(12), tmp_path / "w1", config={"seed": 3}, executor=SerialExecutor(), progress=False)
+    with LocalExecutor(2) as ex:
+        r2 = run_sweep(task, range(12), tmp_path / "w2", config={"seed": 3}, executor=ex, progress=False)
+    assert r1 == r2
+    assert [r["index"] for r in r1] == [i for i in range(12) for _ in range(2)]
+    # The final file lists samples in index order whatever order they finished in.
+    assert (tmp_path / "w1" / "results.jsonl").read_bytes() == (tmp_path / "w2" / "results.jsonl").read_bytes()
+
+
+def test_resume_runs_only_missing_samples_and_refuses_other_config(tmp_path):
+    calls = []
+
+    def counting(i):
+        calls.append(i)
+        return toy_task(0, i)
+
+    run_sweep(counting, range(5), tmp_path, config={"seed": 0}, executor=SerialExecutor(), progress=False)
+    assert calls == list(range(5))
+    calls.clear()
+    out = run_sweep(counting, range(5), tmp_path, config={"seed": 0}, executor=SerialExecutor(), progress=False)
+    assert calls == [] and len(out) == 10
+    with pytest.raises(ValueError, match="different sweep.*seed"):
+        run_sweep(counting, range(5), tmp_path, config={"seed": 1}, executor=SerialExecutor(), progress=False)
+
+
+def test_torn_last_line_and_short_sample_are_rerun(tmp_path):
+    ref = run_sweep(partial(toy_task, 1), range(4), tmp_path / "ref", config={}, executor=SerialExecutor(),
+                    progress=False)
+    # Simulate a crash: samples 0, 1 complete, sample 2 has one record, then a torn line.
+    d = tmp_path / "crash"
+    d.mkdir()
+    lines = [json.dumps(r) for r in ref[:5]]
+    (d / "results.jsonl").write_text("\n".join(lines) + "\n" + lines[-1][:17])
+    assert len(read_results(d / "results.jsonl")) == 5            # torn tail skipped
+    calls = []
+
+    def counting(i):
+        calls.append(i)
+        return toy_task(1, i)
+
+    out = run_sweep(counting, range(4), d, config={}, executor=SerialExecutor(), records_per_sample=2,
+                    progress=False)
+    assert sorted(calls) == [2, 3]
+    assert out == ref
+    assert read_results(d / "results.jsonl") == ref
+
+
+def test_corrupt_middle_line_is_an_error(tmp_path):
+    p = tmp_path / "results.jsonl"
+    p.write_text('{"index": 0}\nnot json\n{"index": 1}\n')
+    with pytest.raises(ValueError, match="line 2 is not JSON"):
+        read_results(p)
+
+
+def test_writer_appends_whole_samples(tmp_path):
+    p = tmp_path / "r.jsonl"
+    with ResultsWriter(p) as w:
+        w.append([{"index": 0, "x": np.float64(1.5)}, {"index": 0, "x": np.arange(2)}])
+    assert read_results(p) == [{"index": 0, "x": 1.5}, {"index": 0, "x": [0, 1]}]
+
+
+def test_unknown_executor_and_bad_worker_count():
+    with pytest.raises(ValueError, match="executor 'spark' is unknown"):
+        make_executor("spark")
+    with pytest.raises(ValueError, match="workers"):
+        LocalExecutor(0)
+
+
+SCRIPT = textwrap.dedent("""
+    import sys, time
+    from functools import partial
+    sys.path.insert(0, {test_dir!r})
+    from test_sweep import toy_task
+    from tensegrity_mj.study.sweep import LocalExecutor, run_sweep
+
+    def slow(i):
+        with open({calls!r}, "a") as fh:
+            fh.write(f"{{i}}\\n")
+        time.sleep(0.15)
+        return toy_task(5, i)
+
+    with LocalExecutor(2) as ex:
+        run_sweep(slow, range(24), {out!r}, config={{"seed": 5}}, executor=ex, progress=False)
+""")
+
+
+def test_kill_and_resume_loses_nothing_and_redoes_nothing(tmp_path):
+    out = tmp_path / "sweep"
+    calls = tmp_path / "calls.txt"
+    script = tmp_path / "run.py"
+    script.write_text(SCRIPT.format(test_dir=os.path.dirname(__file__), calls=str(calls), out=str(out)))
+    proc = subprocess.Popen([sys.executable, str(script)], start_new_session=True)
+    results = out / "results.jsonl"
+    deadline = time.time() + 60
+    while time.time() < deadline:
+        if results.exists() and len(read_results(results)) >= 8:
+            break
+        time.sleep(0.05)
+    os.killpg(proc.pid, signal.SIGKILL)                    # the run and its workers, mid-sweep
+    proc.wait()
+    saved = {r["index"] for r in read_results(results)}
+    assert 4 <= len(saved) < 24
+    first_calls = calls.read_text().split()
+    calls.write_text("")
+    subprocess.run([sys.executable, str(script)], check=True, timeout=120)
+    second_calls = [int(i) for i in calls.read_text().split()]
+    assert not saved & set(second_calls), "a saved sample was run again"
+    assert saved | set(second_calls) == set(range(24))
+    ref = run_sweep(partial(toy_task, 5), range(24), tmp_path / "ref", config={"seed": 5},
+                    executor=SerialExecutor(), progress=False)
+    assert read_results(results) == ref
+    assert len(first_calls) >= len(saved)
