@@ -208,24 +208,31 @@ def backend_simulate(backend: str):
     return simulate
 
 
-def _decompose(traj, rep: stress.StressReport) -> tuple[float, float]:
-    """Axial and bending parts of the max node stress at its time (Pa)."""
+def _decompose(traj, rep: stress.StressReport) -> tuple[float, float, float]:
+    """Parts of the max node stress at its time (Pa): rod axial, bending (spring + damper, as in
+    Eq. bendingMoment) and the bending of the joint spring alone (velocities set to zero)."""
     net = traj.network
     t_max = rep.info.get("max_stress_time_s", float(traj.t[-1]))
     if traj.dense is not None:
         x, v = traj.dense(np.array([t_max]))
-        tension = member_forces(net, x, v)[0]
-        moment = joint_moments(net, x, v)[0] if len(net.joints) else np.zeros((1, 0))
     else:
         k = int(np.argmin(np.abs(traj.t - t_max)))
-        tension, moment = traj.member_tension[k:k + 1], traj.joint_moment[k:k + 1]
+        x, v = traj.x[k:k + 1], traj.v[k:k + 1]
+    tension = member_forces(net, x, v)[0]
+    if len(net.joints):
+        moment = joint_moments(net, x, v)[0]
+        spring = joint_moments(net, x, np.zeros_like(v))[0]
+    else:
+        moment = spring = np.zeros((1, 0))
     _, rod, bending, _, _ = stress.stress_from_loads(net, tension, moment)
+    _, _, bending_spring, _, _ = stress.stress_from_loads(net, tension, spring)
     node = rep.max_stress_node
     cols = [c for c, k in enumerate(net.rods) if node in net.members[k]]
     joints = [q for q, j in enumerate(net.joints) if j[1] == node]
     axial = float(np.abs(rod[0, cols]).max()) if cols else 0.0
     bend = float(bending[0, joints].max()) if joints else 0.0
-    return axial, bend
+    bend_spring = float(bending_spring[0, joints].max()) if joints else 0.0
+    return axial, bend, bend_spring
 
 
 def run_case(config: StudyConfig, direction: np.ndarray, vehicle: str) -> dict:
@@ -246,11 +253,12 @@ def run_case(config: StudyConfig, direction: np.ndarray, vehicle: str) -> dict:
         rec.update(max_stress_Pa=float("nan"), member=None, node=None, status="error", error=str(exc),
                    wall_time_s=time.perf_counter() - t0)
         return rec
-    axial, bend = _decompose(traj, rep)
+    axial, bend, bend_spring = _decompose(traj, rep)
     rec.update(
         max_stress_Pa=float(rep.max_stress_Pa), member=rep.max_stress_member, node=int(rep.max_stress_node),
         max_stress_time_s=float(rep.info.get("max_stress_time_s", float("nan"))),
         axial_stress_at_max_Pa=axial, bending_stress_at_max_Pa=bend,
+        bending_spring_stress_at_max_Pa=bend_spring,
         rod_stress_Pa=float(rep.peaks["rod_stress_Pa"]), rod_member=rep.peak_members["rod"],
         bending_stress_Pa=float(rep.peaks["bending_stress_Pa"]), bending_joint=rep.peak_members["bending"],
         string_stress_Pa=float(rep.peaks["string_stress_Pa"]), string_member=rep.peak_members["string"],
