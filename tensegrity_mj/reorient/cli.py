@@ -1,0 +1,110 @@
+"""``tensegrity-mj plan`` and ``tensegrity-mj reorient`` (plugins of :mod:`tensegrity_mj.cli`)."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import time
+from pathlib import Path
+
+from .. import geometry
+
+
+def _add_spec(p: argparse.ArgumentParser) -> None:
+    from ..cli import add_spec_argument
+    add_spec_argument(p)
+    p.add_argument("--com-offset", default=None, metavar="X,Y,Z",
+                   help="centre-of-mass offset in the design frame (m); default: the spec's quadcopter.com_offset_m")
+    p.add_argument("--friction", type=float, default=None,
+                   help="ground friction coefficient for planning; default: the spec's reorientation.friction")
+
+
+def _vehicle(args):
+    from ..spec import load_spec
+    from .vehicle import parse_com_offset, reorient_vehicle
+    spec = load_spec(args.spec)
+    com = None if args.com_offset is None else parse_com_offset(args.com_offset)
+    if args.friction is not None and not args.friction >= 0:
+        raise ValueError(f"--friction = {args.friction!r} is out of range; allowed [0, inf)")
+    return spec, reorient_vehicle(spec, com_offset_m=com, friction=args.friction)
+
+
+def _plan(args) -> int:
+    from .feasibility import feasibility_map, payload_map
+    from .routes import plan_routes, plot_routes
+    spec, vehicle = _vehicle(args)
+    t0 = time.perf_counter()
+    fmap = feasibility_map(vehicle, zero_thrust_sum=args.zero_thrust_sum)
+    plan = plan_routes(fmap)
+    elapsed = time.perf_counter() - t0
+    print(f"{spec.name}: CoM offset {vehicle.com_offset_m.tolist()} m, mu = {vehicle.friction:g}"
+          f"{', zero thrust sum' if args.zero_thrust_sum else ''}")
+    print(f"feasible rotations: {len(plan.feasible_pairs)} of 60 ({elapsed:.2f} s)")
+    print("infeasible: " + (", ".join(f"{a}->{b} ({fmap.margin(a, b):+.3f})" for a, b in plan.infeasible_pairs)
+                            or "none"))
+    for f, r in sorted(plan.routes.items()):
+        print(f"  face {f:2d}: {' -> '.join(map(str, r))}")
+    print(f"unreachable: {plan.unreachable or 'none'}; longest route: {' -> '.join(map(str, plan.longest_route))}")
+    extra = {"spec": spec.name, "com_offset_m": vehicle.com_offset_m.tolist(), "friction": vehicle.friction,
+             "zero_thrust_sum": bool(args.zero_thrust_sum), "margin_definition":
+             "1 - u*, u* = smallest fraction of the thrust limits [f_min, f_max] that suffices"}
+    if args.payload:
+        from .payload import payload_capacity
+        cap = payload_capacity(vehicle)
+        print(cap.text())
+        extra["payload"] = cap.to_dict()
+    if args.json:
+        plan.write_json(args.json, extra)
+        print(f"wrote {args.json}")
+    if args.figure:
+        title = (f"{spec.name}: CoM offset {tuple(round(float(x), 4) for x in vehicle.com_offset_m)} m, "
+                 f"mu = {vehicle.friction:g}")
+        plot_routes(plan, vehicle.nodes_body, args.figure, title=title)
+        print(f"wrote {args.figure}")
+    return 0
+
+
+def _reorient(args) -> int:
+    from .closed_loop import ReorientConfig, run_reorientation
+    spec, vehicle = _vehicle(args)
+    geometry.check_face(args.start_face)
+    cfg = ReorientConfig.from_spec(spec, trajectory_time_s=args.trajectory_time, zeta=args.zeta,
+                                   omega_radps=args.omega, solver=args.solver, max_time_s=args.max_time,
+                                   push_N=args.push, push_seed=args.seed)
+    result = run_reorientation(spec, args.start_face, cfg, vehicle=vehicle, video=args.video)
+    print(result.text())
+    if args.json:
+        Path(args.json).parent.mkdir(parents=True, exist_ok=True)
+        Path(args.json).write_text(json.dumps(result.to_dict(), indent=2))
+        print(f"wrote {args.json}")
+    return 0 if result.success else 1
+
+
+def add_commands(subparsers) -> None:
+    p = subparsers.add_parser("plan", help="face-rotation feasibility, connection graph and routes to the takeoff faces",
+                              description="Solve the rotation-feasibility SOCPs for every ordered neighbour pair "
+                                          "(paper Eqs. force_eq_edge..thrustrange) and plan shortest routes.")
+    _add_spec(p)
+    p.add_argument("--json", default=None, help="write feasible_pairs, infeasible_pairs, routes, unreachable")
+    p.add_argument("--figure", default=None, help="write a Fig. 9-like PNG")
+    p.add_argument("--zero-thrust-sum", action="store_true", help="add the sum-of-thrusts = 0 constraint")
+    p.add_argument("--payload", action="store_true", help="also compute the payload capacity (Sec. IV-B)")
+    p.set_defaults(func=_plan)
+
+    p = subparsers.add_parser("reorient", help="closed-loop re-orientation in MuJoCo from a start face",
+                              description="Rest the rigid vehicle on START_FACE and run the re-orientation "
+                                          "controller (FSM, tracking controller, QP mixer) until it reaches a "
+                                          "takeoff face.")
+    _add_spec(p)
+    p.add_argument("--start-face", type=int, required=True, help="contact face to start from (0..19)")
+    p.add_argument("--push", type=float, default=0.0, metavar="N",
+                   help="horizontal push force (N) for 0.1 s in the middle of the first rotation, against it")
+    p.add_argument("--seed", type=int, default=0, help="seed for the push direction's random tilt")
+    p.add_argument("--trajectory-time", type=float, default=None, help="T (s); default: spec")
+    p.add_argument("--zeta", type=float, default=None, help="zeta_r; default: spec")
+    p.add_argument("--omega", type=float, default=None, help="omega_r (rad/s); default: spec")
+    p.add_argument("--solver", default="daqp", help="mixer QP backend (daqp, osqp)")
+    p.add_argument("--max-time", type=float, default=30.0, help="give up after this much simulated time (s)")
+    p.add_argument("--json", default=None, help="write faces, success, time_s, ...")
+    p.add_argument("--video", default=None, help="write an MP4 (off-screen, slow)")
+    p.set_defaults(func=_reorient)

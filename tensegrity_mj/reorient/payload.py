@@ -1,0 +1,83 @@
+"""Payload capacity for re-orientation (paper Sec. IV-B).
+
+Per ordered pair: the largest extra point mass at the CoM for which the rotation stays feasible
+(Eqs. force_eq_edge .. thrustrange with the mass as a variable, best thrust-sign pattern). Overall:
+the largest mass for which **every** face still has a route to a takeoff face, i.e. the bottleneck
+over the connection graph: the largest threshold t such that the pairs with capacity >= t connect
+every face to a takeoff face. The same with the zero-thrust-sum constraint of the earlier
+controller, for the paper's 12 g (zero sum) vs 30 g (free) comparison.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+
+import numpy as np
+
+from .feasibility import payload_map
+from .routes import shortest_routes
+from .vehicle import ReorientVehicle
+
+
+def overall_capacity(pair_capacity_kg: dict, takeoff_faces) -> tuple[float, list]:
+    """Largest payload (kg) with a route from every face, and the pair that limits it.
+
+    Returns:
+        (capacity_kg, limiting_pairs): -inf and [] if some face has no route even at -inf.
+    """
+    values = np.unique([v for v in pair_capacity_kg.values() if np.isfinite(v)])[::-1]
+
+    def connected(t):
+        _, unreachable = shortest_routes({k: v for k, v in pair_capacity_kg.items() if v >= t}, takeoff_faces)
+        return not unreachable
+
+    lo, hi = 0, len(values) - 1          # values descending; find the first (largest) t that connects
+    if not len(values) or not connected(values[-1]):
+        return float("-inf"), []
+    while lo < hi:
+        mid = (lo + hi) // 2
+        if connected(values[mid]):
+            hi = mid
+        else:
+            lo = mid + 1
+    cap = float(values[lo])
+    return cap, sorted(k for k, v in pair_capacity_kg.items() if v == values[lo])
+
+
+@dataclass(frozen=True)
+class PayloadCapacity:
+    """Payload figures with and without the zero-thrust-sum constraint (kg)."""
+
+    per_pair_kg: dict
+    per_pair_zero_sum_kg: dict
+    capacity_kg: float
+    capacity_zero_sum_kg: float
+    limiting_pairs: list
+    limiting_pairs_zero_sum: list
+    solve_time_s: float
+
+    def text(self) -> str:
+        return (f"payload capacity (route from every face): {self.capacity_kg * 1e3:.1f} g "
+                f"(limited by {self.limiting_pairs}); with zero thrust sum: "
+                f"{self.capacity_zero_sum_kg * 1e3:.1f} g (limited by {self.limiting_pairs_zero_sum}); "
+                f"{self.solve_time_s:.2f} s")
+
+    def to_dict(self) -> dict:
+        def pairs(d):
+            return [[int(a), int(b), float(v)] for (a, b), v in sorted(d.items())]
+        return {"capacity_kg": self.capacity_kg, "capacity_zero_sum_kg": self.capacity_zero_sum_kg,
+                "limiting_pairs": [list(map(int, k)) for k in self.limiting_pairs],
+                "limiting_pairs_zero_sum": [list(map(int, k)) for k in self.limiting_pairs_zero_sum],
+                "per_pair_kg": pairs(self.per_pair_kg), "per_pair_zero_sum_kg": pairs(self.per_pair_zero_sum_kg),
+                "solve_time_s": self.solve_time_s}
+
+
+def payload_capacity(vehicle: ReorientVehicle) -> PayloadCapacity:
+    """Per-pair and overall payload capacity, with and without the zero-thrust-sum constraint."""
+    t0 = time.perf_counter()
+    free = payload_map(vehicle)
+    zero = payload_map(vehicle, zero_thrust_sum=True)
+    cap, lim = overall_capacity(free, vehicle.takeoff_faces)
+    cap0, lim0 = overall_capacity(zero, vehicle.takeoff_faces)
+    return PayloadCapacity(free, zero, cap, cap0, lim, lim0, time.perf_counter() - t0)
