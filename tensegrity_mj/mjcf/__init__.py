@@ -1,0 +1,31 @@
+"""MJCF generation: MuJoCo models and scenes of a design, built with ``mujoco.MjSpec``.
+
+API::
+
+    from tensegrity_mj.mjcf import generate
+    gm = generate(net, variant="flexible" | "rigid", scene=None | "ground" | "wall" | "tree", ...)
+    gm.spec            # mujoco.MjSpec
+    gm.xml()           # MJCF text
+    gm.model           # compiled mujoco.MjModel (the index maps below refer to it)
+    gm.compile()       # a fresh MjModel
+    gm.bodies, gm.sites, gm.geoms, gm.joints, gm.tendons, gm.actuators, gm.sensors  # name -> index
+    gm.node_body[i], gm.node_site[i]    # node -> (body, site)
+    gm.prop_actuator, gm.prop_reverse_actuator, gm.thrust_ctrl(f), gm.set_thrust(data, f)
+    gm.sensor(data, "imu_gyro")         # IMU: imu_gyro, imu_accelerometer, imu_quat, imu_pos, imu_linvel
+
+Names: bodies ``node<i>`` (flexible) or ``vehicle`` (rigid); sites ``node<i>``, ``prop<k>``, ``imu``;
+tendons = string member names (``string_0_4``); slide joints = rod member names
+(``rod2_4_12``); hinges ``joint_<b>_<m>_<e>_a/_b``; actuators ``prop<k>`` and
+``prop<k>_reverse_drag``; obstacle geoms ``ground``, ``wall``, ``tree``.
+
+Thrust convention: ``ctrl[prop<k>]`` is propeller k's thrust in N along the body z axis (thrust
+range from the spec, reverse allowed); its drag torque is ``h_k kappa_forward f`` (Eq.
+MixerMatrixCol_COM, h = +1 right-handed); for reverse thrust the ``prop<k>_reverse_drag`` actuator
+(ctrl = min(f, 0)) makes it ``h_k kappa_reverse f``. Use ``gm.thrust_ctrl`` rather than writing
+``ctrl`` by hand.
+"""
+
+from .generator import CONTACT_IMPEDANCE, VARIANTS, GeneratedModel, generate
+from .scenes import SCENES
+
+__all__ = ["generate", "GeneratedModel", "VARIANTS", "SCENES", "CONTACT_IMPEDANCE"]

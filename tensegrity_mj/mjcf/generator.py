@@ -1,0 +1,624 @@
+"""Build MuJoCo models of a :class:`~tensegrity_mj.network.Network` with ``mujoco.MjSpec``.
+
+Two variants of the same design (DESIGN.md "The one idea"):
+
+``flexible`` (the collision sandbox; the node model's physics in MuJoCo)
+    One body per node, carrying that node's lumped mass (the quadcopter mass at the quadcopter
+    nodes, the shell mass at the rod ends). Each full rod is a kinematic chain of its node bodies:
+    the first node is a free body, every further node hangs on its neighbour by a stiff *slide*
+    joint along the rod piece (k = EA/L0, the design's rod stiffness and damping, spring reference
+    at the rest length L0, so the pre-compressed rod pushes with the design's pre-stress). Where the
+    design has a bending joint (b, m, e) the child piece also gets two perpendicular *hinges* at the
+    joint node m with the design's xi and c (``net.joint_stiffness``/``joint_damping``, already
+    times ``bending_stiffness_factor``). Strings are spatial tendons between node sites with
+    ``springlength="0 L0"`` (tension-only dead band), the design's stiffness and damping. Rods are
+    drawn as capsules (visual); contact happens at node spheres of the rod radius, the node model's
+    contact points (``rod_contact=True`` adds collision half-capsules along the rods).
+
+``rigid`` (flight and re-orientation)
+    One free body with the rod capsules (no strings), mass and inertia from the lumped node masses
+    or the spec's ``quadcopter.inertia_kg_m2`` about ``quadcopter.com_offset_m``.
+
+Both carry four propeller site actuators (thrust along the body z axis, ``ctrl`` = thrust in N,
+``ctrlrange`` = the spec's thrust range, reverse allowed, drag torque ``h kappa_forward`` per
+newton through ``gear="0 0 1 0 0 h*kappa"``, Eq. MixerMatrixCol_COM) plus, per propeller, a
+``<name>_reverse_drag`` torque actuator (ctrlrange [thrust_min, 0], gear h (kappa_reverse -
+kappa_forward)) that turns the drag coefficient into ``kappa_reverse`` for reverse thrust. Set
+thrusts with :meth:`GeneratedModel.thrust_ctrl` / :meth:`GeneratedModel.set_thrust`, which fill both.
+An IMU site carries gyro, accelerometer, framequat, framepos and framelinvel sensors.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import mujoco
+import numpy as np
+
+from ..network import Network
+from . import scenes
+
+VARIANTS = ("flexible", "rigid")
+
+CONTACT_IMPEDANCE = 1e-3
+"""solimp d for penalty contacts: with d << 1 MuJoCo's soft contact force is k p (the penalty
+spring of the node model) to a relative error of about d, independent of the other forces on the
+body (measured: 0.2 % at d = 1e-3; d = 0.9, the MuJoCo default, gives a 5x stiffer response)."""
+
+_ROD_RGBA = (0.15, 0.15, 0.17, 1.0)
+_STRING_RGBA = (0.95, 0.75, 0.10, 1.0)
+_NODE_RGBA = (0.35, 0.35, 0.40, 1.0)
+_PROP_RGBA = (0.20, 0.45, 0.85, 0.35)
+_QUAD_RGBA = (0.80, 0.20, 0.15, 1.0)
+
+
+@dataclass
+class GeneratedModel:
+    """A generated MuJoCo model of a network, with every name -> index map in one place.
+
+    Attributes:
+        spec: the ``mujoco.MjSpec`` (edit it and call :meth:`compile` again if you must).
+        network: the design it was generated from.
+        variant: "flexible" or "rigid".
+        scene: None, "ground", "wall" or "tree".
+        model: the compiled ``mujoco.MjModel`` the index maps refer to.
+        bodies, sites, geoms, joints, tendons, actuators, sensors: name -> index in ``model``.
+        node_body: (N,) body index of each node (rigid: all the same body).
+        node_site: (N,) site index of each node.
+        node_geom: (N,) collision sphere geom index of each node (-1 if none).
+        string_tendon: (M,) tendon index of each member (-1 for rods).
+        rod_joint: (M,) slide joint index of each rod member (-1 for strings, or rigid rods).
+        bend_joints: (J, 2) the two hinge joints of each design bending joint (flexible).
+        prop_actuator: (4,) thrust actuator of each propeller.
+        prop_reverse_actuator: (4,) reverse-drag correction actuator of each propeller.
+        sensor_adr: sensor name -> slice into ``data.sensordata``.
+        contact_pairs: list of (node, obstacle geom name, pair name).
+        info: numbers used in the generation (timestep, contact stiffness, ...).
+    """
+
+    spec: mujoco.MjSpec
+    network: Network
+    variant: str
+    scene: str | None
+    model: mujoco.MjModel = field(repr=False)
+    bodies: dict
+    sites: dict
+    geoms: dict
+    joints: dict
+    tendons: dict
+    actuators: dict
+    sensors: dict
+    node_body: np.ndarray
+    node_site: np.ndarray
+    node_geom: np.ndarray
+    string_tendon: np.ndarray
+    rod_joint: np.ndarray
+    bend_joints: np.ndarray
+    prop_actuator: np.ndarray
+    prop_reverse_actuator: np.ndarray
+    sensor_adr: dict
+    contact_pairs: list
+    info: dict = field(default_factory=dict)
+
+    def xml(self) -> str:
+        """The model as MJCF text (MuJoCo's canonical section order)."""
+        return self.spec.to_xml()
+
+    def compile(self) -> mujoco.MjModel:
+        """A freshly compiled ``MjModel`` (same element order, so the index maps hold)."""
+        return self.spec.compile()
+
+    def thrust_ctrl(self, thrust_N) -> np.ndarray:
+        """The ``ctrl`` vector (nu,) for propeller thrusts (4,) in N (negative = reverse spin).
+
+        The thrust actuators get the thrust; the reverse-drag actuators get min(thrust, 0), so the
+        drag torque is h kappa_forward f for f >= 0 and h kappa_reverse f for f < 0.
+        """
+        f = np.asarray(thrust_N, float)
+        if f.shape[-1] != 4:
+            raise ValueError(f"thrust must have 4 entries (one per propeller), got shape {f.shape}")
+        ctrl = np.zeros(f.shape[:-1] + (self.model.nu,))
+        ctrl[..., self.prop_actuator] = f
+        ctrl[..., self.prop_reverse_actuator] = np.minimum(f, 0.0)
+        return ctrl
+
+    def set_thrust(self, data: mujoco.MjData, thrust_N) -> None:
+        """Write propeller thrusts (4,) N into ``data.ctrl`` (see :meth:`thrust_ctrl`)."""
+        data.ctrl[:] = self.thrust_ctrl(thrust_N)
+
+    def sensor(self, data: mujoco.MjData, name: str) -> np.ndarray:
+        """The reading of sensor ``name`` from ``data.sensordata``."""
+        return data.sensordata[self.sensor_adr[name]]
+
+
+# --------------------------------------------------------------------------------------------
+# Entry point
+# --------------------------------------------------------------------------------------------
+
+def generate(net: Network, variant: str = "flexible", scene: str | None = None, *,
+             timestep: float | None = None, gravity: bool = True, rod_contact: bool = False,
+             obstacle_stiffness_N_per_m: float | None = None, friction: float | None = None,
+             contact_damping_ratio: float = 0.0, com_offset_m=None, tree_radius_m: float = 0.05,
+             node_sensors: bool = False, name: str | None = None) -> GeneratedModel:
+    """Generate the MuJoCo model of a network.
+
+    Args:
+        net: the design (``build_tensegrity(spec)``).
+        variant: "flexible" (node bodies, strings, compliant rods, bending joints) or "rigid" (one
+            body; flight and re-orientation).
+        scene: None (vehicle only), "ground" (plane z = 0), "wall" (plane x = 0, normal +x) or
+            "tree" (vertical cylinder whose surface touches x = 0 from x < 0).
+        timestep: physics step (s); default: ``sim.timestep.DEFAULT_TIMESTEP_S`` for flexible
+            models, 1 ms for rigid ones.
+        gravity: include gravity (-z, 9.81 m/s^2).
+        rod_contact: flexible only: rods collide along their length (half-capsules on the node
+            bodies), not only at the nodes as in the node model.
+        obstacle_stiffness_N_per_m: k_o per contacting node (flexible; default: the spec's
+            ``collision.obstacle_stiffness_N_per_m``).
+        friction: obstacle friction (default: ``collision.ground_friction`` for flexible models,
+            ``reorientation.friction`` for rigid ones); the wall is frictionless when 0.
+        contact_damping_ratio: flexible: contact damping as a fraction of critical for the
+            contacting node mass (0: the node model's undamped penalty spring).
+        com_offset_m: rigid: centre of mass in the design frame (default: the spec's).
+        tree_radius_m: radius of the tree trunk (m).
+        node_sensors: add framepos/framelinvel sensors at every node site (for rollouts).
+        name: model name (default: the network's).
+
+    Returns:
+        The :class:`GeneratedModel`.
+    """
+    if variant not in VARIANTS:
+        raise ValueError(f"variant {variant!r} is unknown; allowed: {', '.join(VARIANTS)}")
+    if scene not in scenes.SCENES:
+        raise ValueError(f"scene {scene!r} is unknown; allowed: None, {', '.join(s for s in scenes.SCENES if s)}")
+    if net.spec is None:
+        raise ValueError("the network carries no spec (thrust range, friction); build it with build_tensegrity(spec)")
+    if variant == "flexible" and net.kind != "tensegrity":
+        raise ValueError(f"the flexible MuJoCo model supports tensegrity networks; got a {net.kind!r} network "
+                         "(use the analytic backend for it)")
+    if timestep is None:
+        if variant == "flexible":
+            from ..sim.timestep import DEFAULT_TIMESTEP_S
+            timestep = DEFAULT_TIMESTEP_S
+        else:
+            timestep = 1e-3
+    if not (math.isfinite(timestep) and timestep > 0):
+        raise ValueError(f"timestep = {timestep!r} s is out of range; allowed (0, inf)")
+    if not (math.isfinite(contact_damping_ratio) and contact_damping_ratio >= 0):
+        raise ValueError(f"contact_damping_ratio = {contact_damping_ratio!r} is out of range; allowed [0, inf)")
+    sp = net.spec
+    if friction is None:
+        friction = sp.collision.ground_friction if variant == "flexible" else sp.reorientation.friction
+    k_o = sp.collision.obstacle_stiffness_N_per_m if obstacle_stiffness_N_per_m is None else obstacle_stiffness_N_per_m
+    if not (math.isfinite(k_o) and k_o > 0):
+        raise ValueError(f"obstacle_stiffness_N_per_m = {k_o!r} is out of range; allowed (0, inf) N/m")
+
+    b = _Builder(net, variant, name or (net.name if variant == "flexible" else f"{net.name}_rigid"), timestep, gravity)
+    if variant == "flexible":
+        b.flexible(rod_contact)
+    else:
+        b.rigid(com_offset_m)
+    b.propellers()
+    b.imu()
+    if node_sensors:
+        b.node_sensors()
+    obstacles = scenes.add_scene(b.spec, scene, variant=variant, friction=friction, tree_radius_m=tree_radius_m)
+    info = {"timestep_s": timestep, "friction": friction, "gravity": bool(gravity)}
+    model = b.spec.compile()
+    if variant == "flexible" and obstacles:
+        # Contact stiffness per node pair: solref is an acceleration per metre for MuJoCo's diagonal
+        # contact mass estimate, so it needs the compiled model's inverse weights (two passes).
+        pairs = b.contact_pairs(obstacles, model, k_o, contact_damping_ratio, friction)
+        model = b.spec.compile()
+        info.update(obstacle_stiffness_N_per_m=k_o, contact_damping_ratio=contact_damping_ratio,
+                    contact_impedance=CONTACT_IMPEDANCE)
+    else:
+        pairs = []
+    info.update(b.info)
+    return _index(b, model, scene, pairs, info)
+
+
+# --------------------------------------------------------------------------------------------
+# Builder
+# --------------------------------------------------------------------------------------------
+
+def _frame_quat(z_axis: np.ndarray, x_hint: np.ndarray) -> np.ndarray:
+    """Unit quaternion (w, x, y, z) of a frame with the given z axis (x axis closest to x_hint)."""
+    z = z_axis / np.linalg.norm(z_axis)
+    x = x_hint - np.dot(x_hint, z) * z
+    if np.linalg.norm(x) < 1e-9:
+        x = np.cross(z, [1.0, 0.0, 0.0]) if abs(z[0]) < 0.9 else np.cross(z, [0.0, 1.0, 0.0])
+    x /= np.linalg.norm(x)
+    y = np.cross(z, x)
+    q = np.zeros(4)
+    mujoco.mju_mat2Quat(q, np.column_stack([x, y, z]).ravel())
+    return q
+
+
+def _perpendicular_axes(e: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Two unit vectors perpendicular to unit vector e and to each other (the first one as close to
+    the body z axis as possible, so hinge 1 bends the rod about z)."""
+    ref = np.array([0.0, 0.0, 1.0]) if abs(e[2]) < 0.9 else np.array([1.0, 0.0, 0.0])
+    n1 = ref - np.dot(ref, e) * e
+    n1 /= np.linalg.norm(n1)
+    return n1, np.cross(e, n1)
+
+
+class _Builder:
+    def __init__(self, net: Network, variant: str, name: str, timestep: float, gravity: bool):
+        self.net = net
+        self.variant = variant
+        s = mujoco.MjSpec()
+        s.modelname = name
+        s.compiler.degree = False
+        s.compiler.autolimits = True
+        s.option.timestep = timestep
+        s.option.integrator = mujoco.mjtIntegrator.mjINT_IMPLICITFAST
+        s.option.cone = mujoco.mjtCone.mjCONE_ELLIPTIC
+        s.option.gravity = [0.0, 0.0, -9.81] if gravity else [0.0, 0.0, 0.0]
+        s.visual.global_.offwidth = 1280
+        s.visual.global_.offheight = 720
+        self.spec = s
+        self.info: dict = {}
+        self.node_body_name = [""] * net.n_nodes
+        self.node_site_name = [f"node{i}" for i in range(net.n_nodes)]
+        self.node_geom_name = [""] * net.n_nodes
+        self.rod_joint_name = [""] * net.n_members
+        self.bend_joint_names: list = []
+        self.string_names = [""] * net.n_members
+        self.sensor_names: list = []
+        self.prop_names = [f"prop{k}" for k in range(len(net.prop_nodes))]
+        self.imu_body = ""
+        self._defaults()
+
+    # ---- default classes (Menagerie style: one class per kind of element) ------------------
+    def _defaults(self) -> None:
+        s, net = self.spec, self.net
+        main = s.add_default("tensegrity", s.default)
+        main.geom.contype = 0
+        main.geom.conaffinity = 0
+        main.site.size = [0.002, 0, 0]
+        main.site.group = 4
+        rods = net.rods
+        r_rod = float(net.outer_radius[rods].max())
+        rod = s.add_default("rod", main)
+        rod.geom.type = mujoco.mjtGeom.mjGEOM_CAPSULE
+        rod.geom.size = [r_rod, 0, 0]
+        rod.geom.rgba = list(_ROD_RGBA)
+        rod.geom.group = 2
+        rod_col = s.add_default("rod_collision", main)
+        rod_col.geom.type = mujoco.mjtGeom.mjGEOM_CAPSULE
+        rod_col.geom.size = [r_rod, 0, 0]
+        rod_col.geom.group = 3
+        node = s.add_default("node", main)
+        node.geom.type = mujoco.mjtGeom.mjGEOM_SPHERE
+        node.geom.size = [r_rod, 0, 0]
+        node.geom.rgba = list(_NODE_RGBA)
+        node.geom.group = 3
+        node.geom.condim = 1
+        prop = s.add_default("propeller", main)
+        q = net.spec.quadcopter
+        prop.actuator.ctrlrange = [q.thrust_min_N, q.thrust_max_N]
+        prop.actuator.ctrllimited = mujoco.mjtLimited.mjLIMITED_TRUE
+        prop.site.type = mujoco.mjtGeom.mjGEOM_CYLINDER
+        prop.site.size = [net.prop_radius_m, 0.001, 0]
+        prop.site.rgba = list(_PROP_RGBA)
+        prop.site.group = 1
+        rev = s.add_default("propeller_reverse_drag", main)
+        rev.actuator.ctrlrange = [min(q.thrust_min_N, 0.0), 0.0]
+        rev.actuator.ctrllimited = mujoco.mjtLimited.mjLIMITED_TRUE
+        if self.variant == "flexible":
+            strings = net.strings
+            st = s.add_default("string", main)
+            st.tendon.width = float(max(net.outer_radius[strings].max(), 5e-4))
+            st.tendon.rgba = list(_STRING_RGBA)
+            k, c, l0 = net.stiffness[strings], net.damping[strings], net.rest_length[strings]
+            self.uniform_strings = bool(np.ptp(k) <= 1e-9 * k.max() and np.ptp(c) <= 1e-9 * c.max()
+                                        and np.ptp(l0) <= 1e-12)
+            if self.uniform_strings:
+                st.tendon.stiffness = [float(k[0]), 0, 0]
+                st.tendon.damping = [float(c[0]), 0, 0]
+                st.tendon.springlength = [0.0, float(l0[0])]
+            ax = s.add_default("rod_axial", main)
+            ax.joint.type = mujoco.mjtJoint.mjJNT_SLIDE
+            ax.joint.group = 3
+            bend = s.add_default("bending", main)
+            bend.joint.type = mujoco.mjtJoint.mjJNT_HINGE
+            bend.joint.group = 3
+        else:
+            sv = s.add_default("string_visual", main)
+            sv.geom.type = mujoco.mjtGeom.mjGEOM_CAPSULE
+            sv.geom.size = [float(max(net.outer_radius[net.strings].max(), 5e-4)) if len(net.strings) else 5e-4, 0, 0]
+            sv.geom.rgba = list(_STRING_RGBA)
+            sv.geom.group = 2
+            rod_col.geom.contype = 1
+            rod_col.geom.conaffinity = 1
+            rod_col.geom.condim = 3
+        self.d_main, self.d_rod, self.d_rod_col, self.d_node = main, rod, rod_col, node
+        self.d_prop, self.d_rev = prop, rev
+        if self.variant == "flexible":
+            self.d_string, self.d_axial, self.d_bend = st, ax, bend
+        else:
+            self.d_string_visual = sv
+
+    # ---- flexible variant ------------------------------------------------------------------
+    def flexible(self, rod_contact: bool) -> None:
+        net, s = self.net, self.spec
+        x0 = net.x0_body
+        r_reg = float(net.outer_radius[net.rods].max())
+        joint_at = {}                              # (piece a, node m, piece b) lookup: joint index by (m, {b, e})
+        for jj, (jb, jm, je) in enumerate(net.joints):
+            joint_at[(int(jm), frozenset((int(jb), int(je))))] = jj
+        self.bend_joint_names = [("", "")] * len(net.joints)
+        rods = net.rods
+        rod_ids = sorted(set(int(k) for k in net.rod_id[rods]))
+        for rid in rod_ids:
+            pieces = [int(m) for m in rods if net.rod_id[m] == rid]
+            chain = _chain(net.members[pieces])
+            # Root: a joint node if there is one (the quadcopter nodes), so each piece's orientation
+            # hangs off its neighbour's; otherwise the first rod end.
+            joint_nodes = [n for n in chain if any(n == int(jm) for jm in net.joints[:, 1])]
+            root = joint_nodes[0] if joint_nodes else chain[0]
+            ri = chain.index(root)
+            # Reference piece of the root body: towards the next node along the chain.
+            ref_nb = chain[ri + 1] if ri + 1 < len(chain) else chain[ri - 1]
+            root_body = s.worldbody.add_body(name=f"node{root}", pos=list(x0[root]))
+            root_body.add_freejoint(name=f"node{root}_free")
+            self._node_contents(root_body, root, rod_contact)
+            self.node_body_name[root] = f"node{root}"
+            # Walk both directions from the root.
+            for direction in (+1, -1):
+                parent, parent_body, parent_ref = root, root_body, (root, ref_nb)
+                k = ri + direction
+                while 0 <= k < len(chain):
+                    child = chain[k]
+                    m = _member_index(net, parent, child)
+                    body = parent_body.add_body(name=f"node{child}", pos=list(x0[child] - x0[parent]))
+                    self.node_body_name[child] = f"node{child}"
+                    e = (x0[child] - x0[parent]) / np.linalg.norm(x0[child] - x0[parent])
+                    # Bending joint at the parent node between the parent's piece and this one?
+                    other = parent_ref[0] if parent_ref[1] == parent else parent_ref[1]
+                    jj = joint_at.get((parent, frozenset((other, child))))
+                    if jj is not None:
+                        n1, n2 = _perpendicular_axes(e)
+                        names = []
+                        for tag, axis in (("a", n1), ("b", n2)):
+                            jname = f"{net.joint_names[jj]}_{tag}"
+                            body.add_joint(name=jname, default=self.d_bend, axis=list(axis),
+                                           pos=list(x0[parent] - x0[child]),
+                                           stiffness=[float(net.joint_stiffness[jj]), 0, 0],
+                                           damping=[float(net.joint_damping[jj]), 0, 0])
+                            names.append(jname)
+                        self.bend_joint_names[jj] = tuple(names)
+                    elif _angle_between(x0, parent_ref, (parent, child)) > 1e-6:
+                        raise ValueError(f"rod {rid}: piece {parent}-{child} is not straight with its "
+                                         "neighbour and has no bending joint; cannot build a rigid chain")
+                    # Axial compliance of the piece: slide along it, zero force at the rest length.
+                    length_eq = float(np.linalg.norm(x0[child] - x0[parent]))
+                    body.add_joint(name=net.member_names[m], default=self.d_axial, axis=list(e),
+                                   stiffness=[float(net.stiffness[m]), 0, 0], damping=[float(net.damping[m]), 0, 0],
+                                   springref=float(net.rest_length[m]) - length_eq)
+                    self.rod_joint_name[m] = net.member_names[m]
+                    # Visual capsule of the piece on the child body (it carries the piece's orientation).
+                    body.add_geom(name=f"{net.member_names[m]}_visual", default=self.d_rod,
+                                  fromto=[0.0, 0.0, 0.0, *list(x0[parent] - x0[child])],
+                                  size=[float(net.outer_radius[m]), 0, 0])
+                    if rod_contact:
+                        mid = 0.5 * (x0[parent] - x0[child])
+                        body.add_geom(name=f"{net.member_names[m]}_collision_{child}", default=self.d_rod_col,
+                                      fromto=[0.0, 0.0, 0.0, *list(mid)], size=[float(net.outer_radius[m]), 0, 0])
+                        parent_body.add_geom(name=f"{net.member_names[m]}_collision_{parent}", default=self.d_rod_col,
+                                             fromto=[0.0, 0.0, 0.0, *list(-mid)],
+                                             size=[float(net.outer_radius[m]), 0, 0])
+                    self._node_contents(body, child, rod_contact)
+                    parent, parent_body, parent_ref = child, body, (parent, child)
+                    k += direction
+        # Node inertia: point mass plus a small sphere of the rod radius, so that the free rotation
+        # about a straight rod's axis (which the node model does not have) has a finite inertia.
+        for i in range(net.n_nodes):
+            body = s.body(self.node_body_name[i])
+            body.mass = float(net.mass[i])
+            body.ipos = [0.0, 0.0, 0.0]
+            body.inertia = [0.4 * float(net.mass[i]) * r_reg ** 2] * 3
+            body.explicitinertial = True
+        # Strings: tension-only dead-band spatial tendons between node sites.
+        for m in net.strings:
+            a, c = (int(v) for v in net.members[m])
+            kw = {} if self.uniform_strings else dict(
+                stiffness=[float(net.stiffness[m]), 0, 0], damping=[float(net.damping[m]), 0, 0],
+                springlength=[0.0, float(net.rest_length[m])])
+            t = s.add_tendon(name=net.member_names[m], default=self.d_string, **kw)
+            t.wrap_site(f"node{a}")
+            t.wrap_site(f"node{c}")
+            self.string_names[m] = net.member_names[m]
+        self.imu_body = self.node_body_name[int(net.prop_nodes[0])]
+        p0, p1 = int(net.prop_nodes[0]), int(net.prop_nodes[1])
+        self.imu_pos = 0.5 * (x0[p1] - x0[p0])      # middle of the first quadcopter piece, on its body
+        self.info.update(rod_axial="slide joints, k = EA/L0", bending="two hinges per joint",
+                         node_rotational_inertia_kg_m2=[0.4 * float(mm) * r_reg ** 2 for mm in net.mass])
+
+    def _node_contents(self, body, i: int, rod_contact: bool) -> None:
+        body.add_site(name=f"node{i}")
+        body.add_geom(name=f"node{i}", default=self.d_node, size=[float(self._node_radius(i)), 0, 0])
+        self.node_geom_name[i] = f"node{i}"
+
+    def _node_radius(self, i: int) -> float:
+        net = self.net
+        rods = [m for m in net.rods if i in net.members[m]]
+        return float(max(net.outer_radius[rods])) if rods else float(net.outer_radius[net.rods].max())
+
+    # ---- rigid variant ---------------------------------------------------------------------
+    def rigid(self, com_offset_m) -> None:
+        net, s = self.net, self.spec
+        q = net.spec.quadcopter
+        com = np.asarray(q.com_offset_m if com_offset_m is None else com_offset_m, float)
+        if com.shape != (3,) or not np.all(np.isfinite(com)):
+            raise ValueError(f"com_offset_m = {com_offset_m!r} must be three finite numbers (m)")
+        x0 = net.x0_body
+        body = s.worldbody.add_body(name="vehicle", pos=[0.0, 0.0, 0.0])
+        body.add_freejoint(name="vehicle_free")
+        mass = net.total_mass
+        if q.inertia_kg_m2 is not None:
+            inertia = np.diag(np.asarray(q.inertia_kg_m2, float))
+            source = "spec quadcopter.inertia_kg_m2"
+        else:
+            r = x0 - com
+            inertia = np.einsum("n,nij->ij", net.mass, np.einsum("ni,ni->n", r, r)[:, None, None] * np.eye(3)
+                                - r[:, :, None] * r[:, None, :])
+            source = "lumped node masses"
+        body.mass = float(mass)
+        body.ipos = list(com)
+        body.fullinertia = [inertia[0, 0], inertia[1, 1], inertia[2, 2], inertia[0, 1], inertia[0, 2], inertia[1, 2]]
+        body.explicitinertial = True
+        for m in net.rods:
+            a, c = (int(v) for v in net.members[m])
+            body.add_geom(name=f"{net.member_names[m]}", default=self.d_rod_col,
+                          fromto=[*x0[a], *x0[c]], size=[float(net.outer_radius[m]), 0, 0])
+            body.add_geom(name=f"{net.member_names[m]}_visual", default=self.d_rod,
+                          fromto=[*x0[a], *x0[c]], size=[float(net.outer_radius[m]), 0, 0])
+        for m in net.strings:
+            a, c = (int(v) for v in net.members[m])
+            body.add_geom(name=f"{net.member_names[m]}_visual", default=self.d_string_visual, fromto=[*x0[a], *x0[c]])
+        for i in range(net.n_nodes):
+            body.add_site(name=f"node{i}", pos=list(x0[i]))
+            self.node_body_name[i] = "vehicle"
+        self.imu_body = "vehicle"
+        self.imu_pos = com
+        self.info.update(mass_kg=float(mass), com_offset_m=[float(v) for v in com],
+                         inertia_kg_m2=inertia.tolist(), inertia_source=source)
+
+    # ---- shared: propellers, IMU -----------------------------------------------------------
+    def propellers(self) -> None:
+        net, s = self.net, self.spec
+        q = net.spec.quadcopter
+        for k, node in enumerate(net.prop_nodes):
+            body = s.body(self.node_body_name[int(node)])
+            pos = net.x0_body[int(node)] if self.variant == "rigid" else np.zeros(3)
+            name = self.prop_names[k]
+            body.add_site(name=name, default=self.d_prop, pos=list(pos))
+            h = float(net.prop_handedness[k])
+            s.add_actuator(name=name, default=self.d_prop, trntype=mujoco.mjtTrn.mjTRN_SITE, target=name,
+                           gear=[0, 0, 1, 0, 0, h * q.drag_torque_forward_m])
+            s.add_actuator(name=f"{name}_reverse_drag", default=self.d_rev, trntype=mujoco.mjtTrn.mjTRN_SITE,
+                           target=name, gear=[0, 0, 0, 0, 0, h * (q.drag_torque_reverse_m - q.drag_torque_forward_m)])
+
+    def imu(self) -> None:
+        s = self.spec
+        s.body(self.imu_body).add_site(name="imu", pos=list(self.imu_pos))
+        for sname, stype in (("imu_gyro", mujoco.mjtSensor.mjSENS_GYRO),
+                             ("imu_accelerometer", mujoco.mjtSensor.mjSENS_ACCELEROMETER),
+                             ("imu_quat", mujoco.mjtSensor.mjSENS_FRAMEQUAT),
+                             ("imu_pos", mujoco.mjtSensor.mjSENS_FRAMEPOS),
+                             ("imu_linvel", mujoco.mjtSensor.mjSENS_FRAMELINVEL)):
+            s.add_sensor(name=sname, type=stype, objtype=mujoco.mjtObj.mjOBJ_SITE, objname="imu")
+            self.sensor_names.append(sname)
+
+    def node_sensors(self) -> None:
+        s = self.spec
+        for i in range(self.net.n_nodes):
+            for tag, stype in (("pos", mujoco.mjtSensor.mjSENS_FRAMEPOS), ("vel", mujoco.mjtSensor.mjSENS_FRAMELINVEL)):
+                s.add_sensor(name=f"node{i}_{tag}", type=stype, objtype=mujoco.mjtObj.mjOBJ_SITE, objname=f"node{i}")
+                self.sensor_names.append(f"node{i}_{tag}")
+
+    # ---- contacts (flexible): one explicit pair per node and obstacle ----------------------
+    def contact_pairs(self, obstacles: list, model: mujoco.MjModel, k_o: float, damping_ratio: float,
+                      friction: float) -> list:
+        s, net = self.spec, self.net
+        pairs = []
+        info = {}
+        for i in range(net.n_nodes):
+            bid = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, self.node_body_name[i])
+            inv_w = float(model.body_invweight0[bid, 0])          # 1 / contact mass MuJoCo assumes
+            m_eff = 1.0 / inv_w
+            stiff_acc = k_o * inv_w                                # acceleration per metre
+            damp_acc = damping_ratio * 2.0 * math.sqrt(k_o * net.mass[i]) * inv_w
+            info[f"node{i}"] = {"contact_mass_kg": m_eff, "solref": [-stiff_acc, -damp_acc]}
+            for obst in obstacles:
+                mu = friction if obst != "wall" else 0.0
+                pname = f"node{i}_{obst}"
+                p = s.add_pair(name=pname, geomname1=self.node_geom_name[i], geomname2=obst)
+                p.condim = 3 if mu > 0 else 1
+                p.friction = [mu, mu, 0.0, 0.0, 0.0]
+                p.solref = [-stiff_acc, -damp_acc]
+                p.solimp = [CONTACT_IMPEDANCE, CONTACT_IMPEDANCE, 0.001, 0.5, 2.0]
+                pairs.append((i, obst, pname))
+        self.info["contact"] = info
+        return pairs
+
+
+def _chain(pieces: np.ndarray) -> list[int]:
+    """Order the node pairs of one rod's pieces into the chain of nodes along the rod."""
+    pieces = [tuple(int(v) for v in p) for p in pieces]
+    count: dict = {}
+    for a, b in pieces:
+        count[a] = count.get(a, 0) + 1
+        count[b] = count.get(b, 0) + 1
+    ends = sorted(n for n, c in count.items() if c == 1)
+    if len(ends) != 2 or any(c > 2 for c in count.values()):
+        raise ValueError(f"rod pieces {pieces} do not form a simple chain")
+    chain = [ends[0]]
+    left = list(pieces)
+    while left:
+        for p in left:
+            if chain[-1] in p:
+                chain.append(p[1] if p[0] == chain[-1] else p[0])
+                left.remove(p)
+                break
+    return chain
+
+
+def _member_index(net: Network, a: int, b: int) -> int:
+    hit = np.flatnonzero(((net.members[:, 0] == a) & (net.members[:, 1] == b))
+                         | ((net.members[:, 0] == b) & (net.members[:, 1] == a)))
+    if len(hit) != 1:
+        raise ValueError(f"no unique member between nodes {a} and {b}")
+    return int(hit[0])
+
+
+def _angle_between(x0: np.ndarray, p: tuple, q: tuple) -> float:
+    u = x0[p[1]] - x0[p[0]]
+    w = x0[q[1]] - x0[q[0]]
+    c = np.dot(u, w) / (np.linalg.norm(u) * np.linalg.norm(w))
+    return float(np.arccos(np.clip(abs(c), -1.0, 1.0)))
+
+
+# --------------------------------------------------------------------------------------------
+# Index maps
+# --------------------------------------------------------------------------------------------
+
+def _names(model: mujoco.MjModel, obj, count: int) -> dict:
+    out = {}
+    for i in range(count):
+        n = mujoco.mj_id2name(model, obj, i)
+        if n:
+            out[n] = i
+    return out
+
+
+def _index(b: _Builder, model: mujoco.MjModel, scene, pairs, info) -> GeneratedModel:
+    net = b.net
+    bodies = _names(model, mujoco.mjtObj.mjOBJ_BODY, model.nbody)
+    sites = _names(model, mujoco.mjtObj.mjOBJ_SITE, model.nsite)
+    geoms = _names(model, mujoco.mjtObj.mjOBJ_GEOM, model.ngeom)
+    joints = _names(model, mujoco.mjtObj.mjOBJ_JOINT, model.njnt)
+    tendons = _names(model, mujoco.mjtObj.mjOBJ_TENDON, model.ntendon)
+    actuators = _names(model, mujoco.mjtObj.mjOBJ_ACTUATOR, model.nu)
+    sensors = _names(model, mujoco.mjtObj.mjOBJ_SENSOR, model.nsensor)
+    adr = {n: slice(int(model.sensor_adr[i]), int(model.sensor_adr[i] + model.sensor_dim[i])) for n, i in sensors.items()}
+    node_geom = np.array([geoms.get(g, -1) if g else -1 for g in b.node_geom_name])
+    bend = np.array([[joints[a], joints[c]] for a, c in b.bend_joint_names], int).reshape(-1, 2) \
+        if b.bend_joint_names else np.zeros((0, 2), int)
+    return GeneratedModel(
+        spec=b.spec, network=net, variant=b.variant, scene=scene, model=model,
+        bodies=bodies, sites=sites, geoms=geoms, joints=joints, tendons=tendons, actuators=actuators, sensors=sensors,
+        node_body=np.array([bodies[n] for n in b.node_body_name]),
+        node_site=np.array([sites[n] for n in b.node_site_name]),
+        node_geom=node_geom,
+        string_tendon=np.array([tendons[n] if n else -1 for n in b.string_names]),
+        rod_joint=np.array([joints[n] if n else -1 for n in b.rod_joint_name]),
+        bend_joints=bend,
+        prop_actuator=np.array([actuators[n] for n in b.prop_names]),
+        prop_reverse_actuator=np.array([actuators[f"{n}_reverse_drag"] for n in b.prop_names]),
+        sensor_adr=adr, contact_pairs=pairs, info=info,
+    )
