@@ -1,0 +1,158 @@
+"""The Monte Carlo comparison and the scale study: directions, frames, attitudes, scaling, summary."""
+
+from __future__ import annotations
+
+import json
+import math
+
+import numpy as np
+import pytest
+from scipy import stats
+
+from tensegrity_mj import geometry
+from tensegrity_mj.network import build_prop_guard, build_tensegrity
+from tensegrity_mj.scenario import wall_scenario
+from tensegrity_mj.spec import load_spec
+from tensegrity_mj.study.montecarlo import (TIMING_FIELDS, StudyConfig, collision_attitude, design_to_study,
+                                            read_directions, run_case, sample_directions, summarize)
+from tensegrity_mj.study.scale import scaled_spec
+
+
+@pytest.fixture(scope="module")
+def table1():
+    return load_spec("table1")
+
+
+def test_directions_uniform_on_the_octant():
+    d = sample_directions(11, 3000)
+    assert np.allclose(np.linalg.norm(d, axis=1), 1.0)
+    assert np.all(d[:, 0] < 0) and np.all(d[:, 1] > 0) and np.all(d[:, 2] > 0)
+    # Uniform on the sphere: z = cos(phi) ~ U[0, 1] and the azimuth ~ U[pi/2, pi] (Archimedes).
+    assert stats.kstest(d[:, 2], "uniform").pvalue > 1e-3
+    az = np.arctan2(d[:, 1], d[:, 0])
+    assert stats.kstest(az, "uniform", args=(0.5 * math.pi, 0.5 * math.pi)).pvalue > 1e-3
+    # Sample i does not depend on how many samples are drawn.
+    assert np.array_equal(sample_directions(11, 5), d[:5])
+
+
+def test_study_frames_match_the_paper(table1):
+    te = build_tensegrity(table1)
+    r = design_to_study("tensegrity")
+    for a, b in (geometry.RODS[2], geometry.RODS[3]):               # the quadcopter rods lie along e_x
+        axis = r @ (te.x0_body[b] - te.x0_body[a])
+        assert abs(abs(axis[0]) / np.linalg.norm(axis) - 1.0) < 1e-12
+    pg = build_prop_guard(table1)
+    arms = (design_to_study("prop_guard") @ pg.x0_body[1:5].T).T    # motor nodes: arms at 45 deg
+    cosines = np.abs(arms[:, :2]) / np.linalg.norm(arms, axis=1, keepdims=True)
+    assert np.allclose(cosines, math.sqrt(0.5))
+    assert np.allclose(r[:, 2], [0, 0, 1])                          # thrust stays along e_z
+
+
+@pytest.mark.parametrize("vehicle", ["tensegrity", "prop_guard"])
+def test_attitude_sends_the_sampled_side_into_the_wall(table1, vehicle):
+    net = build_tensegrity(table1) if vehicle == "tensegrity" else build_prop_guard(table1)
+    for d in sample_directions(4, 20):
+        att = collision_attitude(d, vehicle)
+        body = design_to_study(vehicle).T @ d                        # the direction in the design frame
+        assert np.allclose(att @ body, [-1.0, 0.0, 0.0], atol=1e-12)
+        x, v = wall_scenario(table1, attitude=att).initial_state(net)
+        assert x[:, 0].min() == pytest.approx(0.0, abs=1e-15)        # one node just touching the wall
+        assert np.allclose(v, [-table1.collision.speed_mps, 0, 0])
+        # The node touching first is the one furthest out along the sampled direction.
+        rel = net.x0_body - net.x0_body.mean(axis=0)
+        assert np.argmin(x[:, 0]) == np.argmax(rel @ body)
+
+
+def test_read_directions(tmp_path):
+    p = tmp_path / "d.csv"
+    p.write_text("x,y,z\n-1,1,1\n# comment\n0,0,2\n")
+    d = read_directions(p)
+    assert np.allclose(d, [[-1 / math.sqrt(3), 1 / math.sqrt(3), 1 / math.sqrt(3)], [0, 0, 1]])
+    p.write_text("-1,1\n")
+    with pytest.raises(ValueError, match="line 1"):
+        read_directions(p)
+    p.write_text("1,1,1\n0,0,0\n")
+    with pytest.raises(ValueError, match="line 2.*not all zero"):
+        read_directions(p)
+
+
+def test_scaled_spec_scales_lengths_masses_and_forces(table1):
+    s = 3.0
+    big = scaled_spec(table1, s)
+    a, b = build_tensegrity(table1), build_tensegrity(big)
+    assert b.info["rod_length_m"] == pytest.approx(s * a.info["rod_length_m"], rel=1e-9)
+    assert np.allclose(b.x0_body, s * a.x0_body)
+    assert b.total_mass == pytest.approx(s ** 3 * a.total_mass)
+    assert np.allclose(b.area, s ** 2 * a.area)                     # materials fixed: mass/(rho L)
+    assert b.prestress_tension[b.strings].mean() == pytest.approx(s ** 3 * 20.0)
+    assert big.collision.obstacle_stiffness_N_per_m == table1.collision.obstacle_stiffness_N_per_m
+    assert big.collision.duration_s == pytest.approx(s * table1.collision.duration_s)
+    pa, pb = build_prop_guard(table1), build_prop_guard(big)
+    assert np.allclose(pb.x0_body, s * pa.x0_body) and np.allclose(pb.area, s ** 2 * pa.area)
+    with pytest.raises(ValueError, match="scale factor"):
+        scaled_spec(table1, 0.0)
+
+
+@pytest.mark.parametrize("vehicle", ["tensegrity", "prop_guard"])
+def test_similar_scaling_leaves_max_stress_unchanged(table1, vehicle):
+    """With pre-stress and contact similar (pre-tension ~ s^2, wall ~ s), x -> s x, t -> s t,
+    m -> s^3 m maps the node model onto itself: every stress is the same at any scale."""
+    d = np.array([-0.6, 0.5, 0.62])
+    d /= np.linalg.norm(d)
+    res = []
+    for s in (1.0, 2.5):
+        spec = scaled_spec(table1, s, pretension_exponent=2.0, wall_exponent=1.0)
+        res.append(run_case(StudyConfig(spec), d, vehicle))
+    a, b = res
+    assert b["end_time_s"] == pytest.approx(2.5 * a["end_time_s"], rel=0.02)
+    assert b["max_stress_Pa"] == pytest.approx(a["max_stress_Pa"], rel=0.02)
+    assert b["member"] == a["member"] and b["node"] == a["node"]
+
+
+def test_summary_fractions():
+    recs = []
+    for i, (te, pg) in enumerate([(1.0, 3.0), (1.0, 1.5), (2.0, 1.0), (1.0, 2.5)]):
+        recs += [{"index": i, "vehicle": "tensegrity", "max_stress_Pa": te, "member": "m", "node": 1},
+                 {"index": i, "vehicle": "prop_guard", "max_stress_Pa": pg, "member": "n", "node": 2}]
+    recs.append({"index": 4, "vehicle": "tensegrity", "max_stress_Pa": float("nan"), "member": None, "node": None})
+    recs.append({"index": 4, "vehicle": "prop_guard", "max_stress_Pa": 9.0, "member": "n", "node": 2})
+    s = summarize(recs)
+    assert s["paired_samples"] == 4
+    assert s["fraction_tensegrity_below_half_prop_guard"] == pytest.approx(0.5)
+    assert s["fraction_prop_guard_better"] == pytest.approx(0.25)
+    assert s["vehicles"]["tensegrity"]["mean_max_stress_Pa"] == pytest.approx(1.25)
+    assert s["vehicles"]["tensegrity"]["errors"] == 1
+    assert s["vehicles"]["prop_guard"]["median_max_stress_Pa"] == pytest.approx(2.5)
+    assert s["ratio_prop_guard_over_tensegrity"]["of_means"] == pytest.approx(8.0 / 5.0)
+
+
+def test_montecarlo_command_end_to_end(tmp_path, table1):
+    """Two samples through the CLI with 1 and 2 workers: same numbers, full records, a figure;
+    ``--directions`` re-runs a chosen sample to the same numbers."""
+    from tensegrity_mj.cli import main
+    outs = []
+    for w in (1, 2):
+        out = tmp_path / f"w{w}"
+        assert main(["study", "montecarlo", "--samples", "2", "--seed", "5", "--out", str(out), "--workers", str(w),
+                     "--no-progress"]) == 0
+        outs.append(out)
+    recs = [[json.loads(line) for line in (o / "results.jsonl").read_text().splitlines()] for o in outs]
+    strip = [[{k: v for k, v in r.items() if k not in TIMING_FIELDS} for r in rr] for rr in recs]
+    assert strip[0] == strip[1]
+    assert [(r["index"], r["vehicle"]) for r in recs[0]] == [(0, "tensegrity"), (0, "prop_guard"),
+                                                             (1, "tensegrity"), (1, "prop_guard")]
+    for r in recs[0]:
+        assert r["max_stress_Pa"] > 1e6 and r["member"].startswith(("joint", "rod", "arm"))
+        assert r["max_stress_Pa"] == pytest.approx(r["axial_stress_at_max_Pa"] + r["bending_stress_at_max_Pa"],
+                                                   rel=1e-6)
+    summary = json.loads((outs[0] / "summary.json").read_text())
+    assert summary["paired_samples"] == 2
+    assert (outs[0] / "sphere_maps.png").stat().st_size > 10_000
+    csv = tmp_path / "d.csv"
+    csv.write_text("\n".join(",".join(repr(c) for c in r["direction"]) for r in recs[0][2:3]) + "\n")
+    out = tmp_path / "csv"
+    assert main(["study", "montecarlo", "--directions", str(csv), "--out", str(out), "--workers", "1",
+                 "--no-progress", "--no-figures"]) == 0
+    again = [json.loads(line) for line in (out / "results.jsonl").read_text().splitlines()]
+    assert again[0]["max_stress_Pa"] == pytest.approx(recs[0][2]["max_stress_Pa"], rel=1e-12)
+    assert main(["study", "montecarlo", "--samples", "0", "--out", str(out)]) == 2
