@@ -61,6 +61,12 @@ def test_resume_runs_only_missing_samples_and_refuses_other_config(tmp_path):
     calls.clear()
     out = run_sweep(counting, range(5), tmp_path, config={"seed": 0}, executor=SerialExecutor(), progress=False)
     assert calls == [] and len(out) == 10
+    out = run_sweep(counting, range(8), tmp_path, config={"seed": 0}, executor=SerialExecutor(), progress=False)
+    assert calls == [5, 6, 7] and len(out) == 16                  # extending a sweep redoes nothing
+    calls.clear()
+    out = run_sweep(counting, range(3), tmp_path, config={"seed": 0}, executor=SerialExecutor(), progress=False)
+    assert calls == [] and [r["index"] for r in out] == [0, 0, 1, 1, 2, 2]
+    assert len(read_results(tmp_path / "results.jsonl")) == 16    # a shorter re-run keeps the rest on file
     with pytest.raises(ValueError, match="different sweep.*seed"):
         run_sweep(counting, range(5), tmp_path, config={"seed": 1}, executor=SerialExecutor(), progress=False)
 

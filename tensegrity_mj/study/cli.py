@@ -18,6 +18,8 @@ def _common(p: argparse.ArgumentParser) -> None:
                    help="multiply joint stiffness and damping (1: paper's equations; 16: paper's released code)")
     p.add_argument("--prop-guard-joints", choices=("10", "8"), default="10",
                    help="prop-guard centre: 10 joints (a straight joint per rod, default) or the 8-joint layout")
+    p.add_argument("--vehicles", default="tensegrity,prop_guard",
+                   help="comma-separated vehicles to run (default both; the summary pairs them)")
     p.add_argument("--speed", type=float, default=None, help="impact speed m/s (default: the spec's)")
     p.add_argument("--workers", type=int, default=None, help="worker processes (default: all cores)")
     p.add_argument("--executor", default="local", help="executor: local (process pool) or serial")
@@ -55,7 +57,8 @@ def _config(args, directions=None, spec=None):
     from .montecarlo import StudyConfig
     if args.workers is not None and args.workers < 1:
         raise ValueError(f"--workers = {args.workers} is out of range; allowed: integers >= 1")
-    return StudyConfig(spec=spec or load_spec(args.spec), seed=args.seed,
+    vehicles = tuple(v.strip() for v in args.vehicles.split(",") if v.strip())
+    return StudyConfig(spec=spec or load_spec(args.spec), seed=args.seed, vehicles=vehicles,
                        bending_stiffness_factor=args.bending_stiffness_factor, backend=args.backend,
                        centre_straight_joints=args.prop_guard_joints == "10", speed_mps=args.speed,
                        directions=None if directions is None else tuple(map(tuple, directions)))
@@ -80,7 +83,7 @@ def cmd_montecarlo(args) -> int:
     print(summary_text(res.summary))
     print(f"wall-clock {res.wall_clock_s:.1f} s on {ex.n_workers} worker(s); results in {out / 'results.jsonl'}, "
           f"summary in {out / 'summary.json'}")
-    if not args.no_figures:
+    if not args.no_figures and len(config.vehicles) == 2:
         png = sphere_maps(res.records, out / "sphere_maps.png",
                           title=f"{config.spec.name}, {args.backend}, bending factor {args.bending_stiffness_factor:g}"
                                 f"{_joints_text(args)}, {res.summary['samples']} directions")

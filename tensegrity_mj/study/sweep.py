@@ -8,7 +8,7 @@ Results go to ``DIR/results.jsonl``: one JSON object a line, every object carrie
 Each finished sample's lines are appended with a single ``write`` system call and flushed at
 once, so an interrupted sweep loses at most the samples that were running. Running the same sweep
 again with the same ``DIR`` resumes: finished samples are read back, a torn last line is cut off,
-and only the missing samples run. ``DIR/sweep.json`` holds the sweep's configuration; resuming
+and only the missing samples run (also when the sample count grew: a sweep can be extended). ``DIR/sweep.json`` holds the sweep's configuration; resuming
 with a different configuration is refused. Once every sample is done the file is rewritten in
 index order (atomically), so it reads in the order the samples were given.
 
@@ -237,17 +237,18 @@ class ResultsWriter:
 # --------------------------------------------------------------------------------------------
 
 def _check_config(out_dir: Path, config: dict) -> None:
+    """Refuse to resume a sweep with another configuration. The sample count may change: samples
+    are independent, so a sweep can be extended (or a prefix re-summarised) without redoing any."""
     path = out_dir / CONFIG_FILE
-    text = json.dumps(config, default=_json_default, sort_keys=True, indent=1)
+    new = json.loads(json.dumps(config, default=_json_default, sort_keys=True))
     if path.exists():
         old = json.loads(path.read_text())
-        new = json.loads(text)
+        old.pop("indices", None)                    # written by earlier versions; not part of the config
         if old != new:
             diff = sorted(k for k in set(old) | set(new) if old.get(k) != new.get(k))
             raise ValueError(f"{out_dir} holds a different sweep (differs in: {', '.join(diff)}); "
                              "use another --out directory or delete this one to start again")
-    else:
-        path.write_text(text + "\n")
+    path.write_text(json.dumps(new, sort_keys=True, indent=1) + "\n")
 
 
 def run_sweep(task: Callable[[int], list[dict]], indices: Sequence[int], out_dir: str | Path, *,
@@ -269,15 +270,15 @@ def run_sweep(task: Callable[[int], list[dict]], indices: Sequence[int], out_dir
         desc: the bar's label.
 
     Returns:
-        Every record of the sweep, ordered by ``indices`` (records of one sample in task order).
+        Every record of ``indices``, in that order (records of one sample in task order). Records of
+        other indices already on file (a longer earlier run) stay in the file, after these.
     """
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     indices = [int(i) for i in indices]
     if len(set(indices)) != len(indices):
         raise ValueError("sweep indices must be unique")
-    _check_config(out_dir, {"indices": [indices[0], indices[-1], len(indices)] if indices else [],
-                            **(config or {})})
+    _check_config(out_dir, config or {})
     path = out_dir / RESULTS_FILE
     by_index: dict[int, list[dict]] = {}
     for rec in read_results(path, repair=True):
