@@ -46,6 +46,12 @@ CONTACT_IMPEDANCE = 1e-3
 spring of the node model) to a relative error of about d, independent of the other forces on the
 body (measured: 0.2 % at d = 1e-3; d = 0.9, the MuJoCo default, gives a 5x stiffer response)."""
 
+RIGID_TIMESTEP_S = 1e-3
+"""Physics step of the rigid model (flight and re-orientation control at 1 kHz)."""
+
+INTEGRATORS = {"euler": mujoco.mjtIntegrator.mjINT_EULER, "implicitfast": mujoco.mjtIntegrator.mjINT_IMPLICITFAST,
+               "implicit": mujoco.mjtIntegrator.mjINT_IMPLICIT, "rk4": mujoco.mjtIntegrator.mjINT_RK4}
+
 _ROD_RGBA = (0.15, 0.15, 0.17, 1.0)
 _STRING_RGBA = (0.95, 0.75, 0.10, 1.0)
 _NODE_RGBA = (0.35, 0.35, 0.40, 1.0)
@@ -140,7 +146,7 @@ def generate(net: Network, variant: str = "flexible", scene: str | None = None, 
              timestep: float | None = None, gravity: bool = True, rod_contact: bool = False,
              obstacle_stiffness_N_per_m: float | None = None, friction: float | None = None,
              contact_damping_ratio: float = 0.0, com_offset_m=None, tree_radius_m: float = 0.05,
-             node_sensors: bool = False, name: str | None = None) -> GeneratedModel:
+             node_sensors: bool = False, integrator: str | None = None, name: str | None = None) -> GeneratedModel:
     """Generate the MuJoCo model of a network.
 
     Args:
@@ -149,8 +155,8 @@ def generate(net: Network, variant: str = "flexible", scene: str | None = None, 
             body; flight and re-orientation).
         scene: None (vehicle only), "ground" (plane z = 0), "wall" (plane x = 0, normal +x) or
             "tree" (vertical cylinder whose surface touches x = 0 from x < 0).
-        timestep: physics step (s); default: ``sim.timestep.DEFAULT_TIMESTEP_S`` for flexible
-            models, 1 ms for rigid ones.
+        timestep: physics step (s); default: ``sim.timestep.timestep_for(net, k_o)`` for
+            flexible models (omega_max dt = 0.5, measured), 1 ms for rigid ones.
         gravity: include gravity (-z, 9.81 m/s^2).
         rod_contact: flexible only: rods collide along their length (half-capsules on the node
             bodies), not only at the nodes as in the node model.
@@ -163,6 +169,9 @@ def generate(net: Network, variant: str = "flexible", scene: str | None = None, 
         com_offset_m: rigid: centre of mass in the design frame (default: the spec's).
         tree_radius_m: radius of the tree trunk (m).
         node_sensors: add framepos/framelinvel sensors at every node site (for rollouts).
+        integrator: "euler" (default for flexible: semi-implicit, joint damping implicit; measured
+            more accurate on peaks than implicitfast at the same step and faster), "implicitfast"
+            (default for rigid), "implicit" or "rk4".
         name: model name (default: the network's).
 
     Returns:
@@ -177,14 +186,6 @@ def generate(net: Network, variant: str = "flexible", scene: str | None = None, 
     if variant == "flexible" and net.kind != "tensegrity":
         raise ValueError(f"the flexible MuJoCo model supports tensegrity networks; got a {net.kind!r} network "
                          "(use the analytic backend for it)")
-    if timestep is None:
-        if variant == "flexible":
-            from ..sim.timestep import DEFAULT_TIMESTEP_S
-            timestep = DEFAULT_TIMESTEP_S
-        else:
-            timestep = 1e-3
-    if not (math.isfinite(timestep) and timestep > 0):
-        raise ValueError(f"timestep = {timestep!r} s is out of range; allowed (0, inf)")
     if not (math.isfinite(contact_damping_ratio) and contact_damping_ratio >= 0):
         raise ValueError(f"contact_damping_ratio = {contact_damping_ratio!r} is out of range; allowed [0, inf)")
     sp = net.spec
@@ -193,8 +194,21 @@ def generate(net: Network, variant: str = "flexible", scene: str | None = None, 
     k_o = sp.collision.obstacle_stiffness_N_per_m if obstacle_stiffness_N_per_m is None else obstacle_stiffness_N_per_m
     if not (math.isfinite(k_o) and k_o > 0):
         raise ValueError(f"obstacle_stiffness_N_per_m = {k_o!r} is out of range; allowed (0, inf) N/m")
+    if timestep is None:
+        if variant == "flexible":
+            from ..sim.timestep import timestep_for
+            timestep = timestep_for(net, k_o)
+        else:
+            timestep = RIGID_TIMESTEP_S
+    if not (math.isfinite(timestep) and timestep > 0):
+        raise ValueError(f"timestep = {timestep!r} s is out of range; allowed (0, inf)")
+    if integrator is None:
+        integrator = "euler" if variant == "flexible" else "implicitfast"
+    if integrator not in INTEGRATORS:
+        raise ValueError(f"integrator {integrator!r} is unknown; allowed: {', '.join(INTEGRATORS)}")
 
-    b = _Builder(net, variant, name or (net.name if variant == "flexible" else f"{net.name}_rigid"), timestep, gravity)
+    b = _Builder(net, variant, name or (net.name if variant == "flexible" else f"{net.name}_rigid"), timestep, gravity,
+                 INTEGRATORS[integrator])
     if variant == "flexible":
         b.flexible(rod_contact)
     else:
@@ -246,7 +260,7 @@ def _perpendicular_axes(e: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 
 
 class _Builder:
-    def __init__(self, net: Network, variant: str, name: str, timestep: float, gravity: bool):
+    def __init__(self, net: Network, variant: str, name: str, timestep: float, gravity: bool, integrator):
         self.net = net
         self.variant = variant
         s = mujoco.MjSpec()
@@ -254,7 +268,7 @@ class _Builder:
         s.compiler.degree = False
         s.compiler.autolimits = True
         s.option.timestep = timestep
-        s.option.integrator = mujoco.mjtIntegrator.mjINT_IMPLICITFAST
+        s.option.integrator = integrator
         s.option.cone = mujoco.mjtCone.mjCONE_ELLIPTIC
         s.option.gravity = [0.0, 0.0, -9.81] if gravity else [0.0, 0.0, 0.0]
         s.visual.global_.offwidth = 1280

@@ -29,9 +29,9 @@ def add_scene(s: mujoco.MjSpec, scene: str | None, *, variant: str, friction: fl
     Returns:
         The names of the obstacle geoms (contact partners of the vehicle).
     """
-    _visual_assets(s)
     if scene is None:
         return []
+    _visual_assets(s)
     if not (math.isfinite(friction) and friction >= 0):
         raise ValueError(f"friction = {friction!r} is out of range; allowed [0, inf)")
     w = s.worldbody

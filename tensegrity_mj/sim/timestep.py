@@ -1,4 +1,51 @@
-"""The MuJoCo backend's default physics step, chosen by measurement (see docs/README_mujoco.md)."""
+"""The MuJoCo backend's physics step, chosen by measurement (docs/README_mujoco.md, "Timestep").
 
-DEFAULT_TIMESTEP_S = 2e-6
-"""Provisional; replaced by the measured choice (energy drift with damping off, peak agreement)."""
+Measured on the reference wall case (5 m/s, yaw -90, roll 45; semi-implicit Euler):
+
+==========  ======================  ==================================================
+step (us)   omega_max * step        result
+==========  ======================  ==================================================
+0.5 - 2     0.06 - 0.25             peaks within 0.7 % of the tight-tolerance node model
+4           0.50                    peaks within 0.6 %; undamped energy wanders +1.1 %
+8           1.0                     peaks within 0.9 %; undamped energy wanders +2.1 %
+12 - 16     1.5 - 2.0               energy rises above the tolerance in the first steps
+==========  ======================  ==================================================
+
+So the step is set from the stiffest node oscillator of the design and obstacle,
+omega_max = max_i sqrt((k_o + 2 sum of incident member stiffness) / m_i) (a Gershgorin bound on
+the network's highest frequency), as ``omega_max * step <= 0.5``, rounded down to 0.5 us. For
+the reference wall case that is 4 us (the wall contact on a 4.2 g rod-end node dominates).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from ..network import Network
+
+DEFAULT_TIMESTEP_S = 4e-6
+"""The rule's value for the reference wall case (k_o = 4.67e7 N/m, 4.17 g rod-end nodes)."""
+
+OMEGA_STEP = 0.5
+"""omega_max * timestep of the default step (measured accurate and stable, see the table)."""
+
+STEP_GRID_S = 0.5e-6
+
+
+def highest_frequency(net: Network, obstacle_stiffness_N_per_m: float) -> float:
+    """Gershgorin bound on the highest natural frequency (rad/s) of the network on an obstacle."""
+    k_node = np.zeros(net.n_nodes)
+    np.add.at(k_node, net.members[:, 0], net.stiffness)
+    np.add.at(k_node, net.members[:, 1], net.stiffness)
+    # Each member adds k at both ends and couples them: the row sum of |K| is 2 k per member end.
+    return float(np.sqrt(((obstacle_stiffness_N_per_m + 2.0 * k_node) / net.mass).max()))
+
+
+def timestep_for(net: Network, obstacle_stiffness_N_per_m: float) -> float:
+    """The default physics step (s) for a design and obstacle stiffness (``omega_max * dt = 0.5``)."""
+    if not (math.isfinite(obstacle_stiffness_N_per_m) and obstacle_stiffness_N_per_m > 0):
+        raise ValueError(f"obstacle_stiffness_N_per_m = {obstacle_stiffness_N_per_m!r} is out of range; allowed (0, inf)")
+    dt = OMEGA_STEP / highest_frequency(net, obstacle_stiffness_N_per_m)
+    return max(STEP_GRID_S, math.floor(dt / STEP_GRID_S + 1e-9) * STEP_GRID_S) if dt >= STEP_GRID_S else dt

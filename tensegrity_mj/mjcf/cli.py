@@ -1,0 +1,35 @@
+"""``tensegrity-mj generate``: write the MuJoCo model of a spec and a scene that includes it."""
+
+from __future__ import annotations
+
+import argparse
+
+from ..network import build_tensegrity
+from ..spec import load_spec
+from .files import write_model
+from .generator import VARIANTS
+
+
+def add_commands(subparsers) -> None:
+    p = subparsers.add_parser(
+        "generate", help="write the MuJoCo model (MJCF) of a spec and a scene including it",
+        description="Write NAME.xml (the vehicle) and NAME_scene.xml (a scene that includes it).")
+    p.add_argument("--spec", default=None, help="vehicle spec TOML (or a name in models/); default: reference_wall")
+    p.add_argument("-o", "--output", required=True, help="output model file, e.g. models/reference_wall.xml")
+    p.add_argument("--variant", choices=VARIANTS, default="flexible",
+                   help="flexible: node bodies, string tendons, compliant rods (collisions); rigid: one body (flight)")
+    p.add_argument("--scene", choices=("ground", "wall", "tree"), default="ground", help="scene of NAME_scene.xml")
+    p.add_argument("--bending-stiffness-factor", type=float, default=1.0,
+                   help="multiply joint stiffness and damping (1: paper's equations; 16: paper's released code)")
+    p.add_argument("--rod-contact", action="store_true",
+                   help="flexible: rods collide along their length (default: at the nodes, as the node model)")
+    p.set_defaults(func=_generate)
+
+
+def _generate(args: argparse.Namespace) -> int:
+    spec = load_spec(args.spec)
+    net = build_tensegrity(spec, args.bending_stiffness_factor)
+    kw = {"rod_contact": True} if args.rod_contact and args.variant == "flexible" else {}
+    model_path, scene_path = write_model(net, args.output, args.variant, args.scene, **kw)
+    print(f"wrote {model_path} and {scene_path}")
+    return 0

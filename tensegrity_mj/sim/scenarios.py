@@ -1,0 +1,335 @@
+"""Wall and drop collisions in MuJoCo, with the node model's call shape and trajectory type.
+
+``simulate(net, scenario)`` builds (and caches) the flexible model of the design with the
+scenario's obstacle (wall: plane x = 0; drop: ground z = 0), places it in the scenario's initial
+state (the pre-tensioned equilibrium shape in the scenario attitude, every node at the impact
+velocity, the first node just touching), and steps it with ``mujoco.rollout`` in chunks until the
+node model's terminal conditions: rebound (centre of mass leaving the obstacle at
+``scenario.rebound_speed_mps``), separation (no node in contact once the centre of mass moves
+away) or the duration. Node positions and velocities come from framepos/framelinvel sensors at
+the node sites, contact forces from MuJoCo contact sensors; member forces and bending moments
+are computed from the node states by the shared force code (``Trajectory.from_states``), so
+both backends are analysed by the same stress code.
+
+Geometry note: MuJoCo contact happens at node spheres of the rod radius r, so node centres sit
+r off the obstacle surface where the node model's point nodes sit on it. The trajectory reports
+MuJoCo's true node positions (shifted by r along the obstacle normal from the node model's);
+member forces, stresses and clearances do not depend on the shift.
+
+An unstable run (a MuJoCo warning, NaN, or total energy growing above its initial value) raises
+:class:`SimulationError` saying what happened and what to change.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from collections import OrderedDict
+from dataclasses import dataclass
+
+import mujoco
+import mujoco.rollout
+import numpy as np
+from scipy.spatial.transform import Rotation
+
+from ..analytic.model import GRAVITY_MPS2
+from ..analytic.solver import SimulationError
+from ..forces import joint_angles, member_forces
+from ..mjcf import GeneratedModel, generate
+from ..network import Network
+from ..scenario import Scenario
+from ..trajectory import Trajectory
+from .timestep import timestep_for
+
+ENERGY_GROWTH_TOLERANCE = 0.02
+"""Allowed rise of the total mechanical energy above its initial value (fraction): the model
+dissipates (damping) or conserves (damping off) energy, so more means the step is too large."""
+
+CHUNK_S = 5e-4
+"""Simulated time per rollout call between terminal-condition checks (s)."""
+
+_CACHE: "OrderedDict[tuple, GeneratedModel]" = OrderedDict()
+_CACHE_SIZE = 8
+
+
+@dataclass(frozen=True)
+class _Setup:
+    gm: GeneratedModel
+    obstacle: str
+    normal: np.ndarray
+    node_radius: np.ndarray
+    pos_adr: np.ndarray     # (N, 3) sensordata indices of node positions
+    vel_adr: np.ndarray     # (N, 3) of node velocities
+    con_found: np.ndarray   # (N,) sensordata index of "found" per node contact sensor
+    con_force: np.ndarray   # (N, 3) of the contact force
+    nstate: int
+
+
+def model_for(net: Network, scenario: Scenario, timestep: float | None = None, *, rod_contact: bool = False,
+              contact_damping_ratio: float = 0.0) -> GeneratedModel:
+    """The (cached) flexible model of ``net`` for a scenario's obstacle, gravity and stiffness."""
+    dt = timestep_for(net, scenario.obstacle_stiffness_N_per_m) if timestep is None else float(timestep)
+    if not (math.isfinite(dt) and dt > 0):
+        raise ValueError(f"timestep = {timestep!r} s is out of range; allowed (0, inf) s (default: timestep_for(net, k_o))")
+    scene = "wall" if scenario.kind == "wall" else "ground"
+    friction = 0.0 if scenario.kind == "wall" else float(scenario.friction)
+    key = (id(net), scene, bool(scenario.gravity), dt, float(scenario.obstacle_stiffness_N_per_m), friction,
+           bool(rod_contact), float(contact_damping_ratio))
+    gm = _CACHE.get(key)
+    if gm is not None and gm.network is net:
+        _CACHE.move_to_end(key)
+        return gm
+    gm = generate(net, "flexible", scene, timestep=dt, gravity=scenario.gravity, rod_contact=rod_contact,
+                  obstacle_stiffness_N_per_m=scenario.obstacle_stiffness_N_per_m, friction=friction,
+                  contact_damping_ratio=contact_damping_ratio, node_sensors=True)
+    _add_contact_sensors(gm, scene)
+    _CACHE[key] = gm
+    while len(_CACHE) > _CACHE_SIZE:
+        _CACHE.popitem(last=False)
+    return gm
+
+
+def _add_contact_sensors(gm: GeneratedModel, obstacle: str) -> None:
+    """Per node, a contact sensor giving the net contact force with the obstacle (world frame)."""
+    s = gm.spec
+    for i in range(gm.network.n_nodes):
+        name = f"node{i}_contact"
+        sen = s.add_sensor(name=name, type=mujoco.mjtSensor.mjSENS_CONTACT,
+                           objtype=mujoco.mjtObj.mjOBJ_GEOM, objname=f"node{i}",
+                           reftype=mujoco.mjtObj.mjOBJ_GEOM, refname=obstacle)
+        sen.intprm[0] = 1 | 2            # data = found | force
+        sen.intprm[1] = 3                # reduce = netforce (global frame)
+        sen.intprm[2] = 1                # num = 1
+    model = s.compile()
+    gm.model = model
+    for i in range(model.nsensor):
+        n = mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_SENSOR, i)
+        gm.sensors[n] = i
+        gm.sensor_adr[n] = slice(int(model.sensor_adr[i]), int(model.sensor_adr[i] + model.sensor_dim[i]))
+
+
+def _setup(gm: GeneratedModel, scenario: Scenario) -> _Setup:
+    net = gm.network
+    n = net.n_nodes
+    adr = gm.sensor_adr
+    pos = np.array([np.arange(adr[f"node{i}_pos"].start, adr[f"node{i}_pos"].stop) for i in range(n)])
+    vel = np.array([np.arange(adr[f"node{i}_vel"].start, adr[f"node{i}_vel"].stop) for i in range(n)])
+    found = np.array([adr[f"node{i}_contact"].start for i in range(n)])
+    force = np.array([np.arange(adr[f"node{i}_contact"].start + 1, adr[f"node{i}_contact"].start + 4)
+                      for i in range(n)])
+    radius = gm.model.geom_size[gm.node_geom, 0].copy()
+    nstate = mujoco.mj_stateSize(gm.model, mujoco.mjtState.mjSTATE_FULLPHYSICS)
+    return _Setup(gm, "wall" if scenario.kind == "wall" else "ground", scenario.normal, radius, pos, vel,
+                  found, force, nstate)
+
+
+def initial_physics_state(gm: GeneratedModel, scenario: Scenario) -> np.ndarray:
+    """MuJoCo full physics state for ``scenario.initial_state(net)``: the pre-tensioned design
+    shape in the scenario attitude, every body at the impact velocity, node spheres just touching."""
+    net, model = gm.network, gm.model
+    x, v = scenario.initial_state(net)
+    rot = np.asarray(scenario.attitude, float)
+    shift = x[0] - rot @ net.x0_body[0]
+    if not np.allclose(x - net.x0_body @ rot.T, shift, atol=1e-9):
+        raise ValueError("scenario.initial_state is not a rigid placement of the design shape; "
+                         "the MuJoCo backend starts from the equilibrium shape")
+    if not np.allclose(v, v[0], atol=1e-12):
+        raise ValueError("scenario.initial_state velocities differ between nodes; the MuJoCo backend needs a "
+                         "uniform initial velocity")
+    radius = float(model.geom_size[gm.node_geom, 0].max())
+    shift = shift + radius * scenario.normal
+    quat = np.zeros(4)
+    mujoco.mju_mat2Quat(quat, rot.ravel())
+    data = mujoco.MjData(model)
+    for i in range(net.n_nodes):
+        bid = gm.node_body[i]
+        if model.body_jntnum[bid] and model.jnt_type[model.body_jntadr[bid]] == mujoco.mjtJoint.mjJNT_FREE:
+            j = model.body_jntadr[bid]
+            qa, va = model.jnt_qposadr[j], model.jnt_dofadr[j]
+            data.qpos[qa:qa + 3] = rot @ net.x0_body[i] + shift
+            data.qpos[qa + 3:qa + 7] = quat
+            data.qvel[va:va + 3] = v[0]
+            data.qvel[va + 3:va + 6] = 0.0
+    state = np.empty(mujoco.mj_stateSize(model, mujoco.mjtState.mjSTATE_FULLPHYSICS))
+    mujoco.mj_getState(model, data, state, mujoco.mjtState.mjSTATE_FULLPHYSICS)
+    return state
+
+
+def energy(net: Network, x: np.ndarray, v: np.ndarray, contact_stiffness_N_per_m: float, normal: np.ndarray,
+           surface_offset_m: float = 0.0, gravity: bool = False) -> np.ndarray:
+    """Total mechanical energy (T,) J of node states: kinetic + members + bending + penalty contact
+    (+ gravity). ``surface_offset_m``: node-centre height above the obstacle at first touch."""
+    ke = 0.5 * np.einsum("n,tnk->t", net.mass, v * v)
+    length = net.member_lengths(x)
+    stretch = length - net.rest_length
+    stretch = np.where(net.is_string, np.maximum(stretch, 0.0), stretch)
+    pe = 0.5 * (net.stiffness * stretch ** 2).sum(axis=-1)
+    if len(net.joints):
+        ang = joint_angles(net, x)
+        pe = pe + 0.5 * (net.joint_stiffness * ang ** 2).sum(axis=-1)
+    pen = np.maximum(surface_offset_m - x @ normal, 0.0)
+    pe = pe + 0.5 * contact_stiffness_N_per_m * (pen ** 2).sum(axis=-1)
+    if gravity:
+        pe = pe + GRAVITY_MPS2 * np.einsum("n,tn->t", net.mass, x[..., 2])
+    return ke + pe
+
+
+def simulate(net: Network, scenario: Scenario, timestep: float | None = None, *, record_every: int = 1,
+             rod_contact: bool = False, contact_damping_ratio: float = 0.0,
+             check_energy: bool = True) -> Trajectory:
+    """Run a wall or drop collision in MuJoCo (same call shape as ``analytic.solver.simulate``).
+
+    Args:
+        net: the design (a tensegrity network).
+        scenario: ``wall_scenario(...)`` or ``drop_scenario(...)``.
+        timestep: physics step (s); default ``timestep_for(net, k_o)`` (omega_max dt = 0.5, chosen
+            by measurement, see :mod:`tensegrity_mj.sim.timestep`; 4 us for the reference case).
+        record_every: keep every k-th physics step in the trajectory (1: all).
+        rod_contact: rods collide along their length too (the node model: nodes only).
+        contact_damping_ratio: obstacle contact damping as a fraction of critical (node model: 0).
+        check_energy: raise if the total energy grows (instability).
+
+    Returns:
+        The :class:`Trajectory` (backend "mujoco"), status "rebound", "separation" or "duration".
+
+    Raises:
+        SimulationError: MuJoCo warning, NaN or energy growth, with what to change.
+    """
+    return simulate_batch(net, [scenario], timestep, record_every=record_every, rod_contact=rod_contact,
+                          contact_damping_ratio=contact_damping_ratio, check_energy=check_energy, nthread=0)[0]
+
+
+def simulate_batch(net: Network, scenarios, timestep: float | None = None, *, nthread: int | None = None,
+                   record_every: int = 1, rod_contact: bool = False, contact_damping_ratio: float = 0.0,
+                   check_energy: bool = True) -> list[Trajectory]:
+    """Many collisions of one design in parallel native threads (``mujoco.rollout``).
+
+    Scenarios that share obstacle kind, gravity, stiffness and friction share one compiled model;
+    each group runs as one batched rollout, chunk by chunk, until every member has stopped.
+
+    Args:
+        net: the design.
+        scenarios: sequence of :class:`Scenario`.
+        timestep: physics step (s).
+        nthread: rollout threads (None: all cores; 0: the calling thread only).
+        record_every, rod_contact, contact_damping_ratio, check_energy: as in :func:`simulate`.
+
+    Returns:
+        One trajectory per scenario, in order.
+    """
+    scenarios = list(scenarios)
+    if not scenarios:
+        return []
+    if not (isinstance(record_every, int) and record_every >= 1):
+        raise ValueError(f"record_every = {record_every!r} must be an integer >= 1")
+    if nthread is None:
+        import os
+        nthread = os.cpu_count() or 1
+    groups: dict = {}
+    for k, sc in enumerate(scenarios):
+        if not isinstance(sc, Scenario):
+            raise ValueError(f"scenario {k} is a {type(sc).__name__}, expected tensegrity_mj.scenario.Scenario")
+        gm = model_for(net, sc, timestep, rod_contact=rod_contact, contact_damping_ratio=contact_damping_ratio)
+        groups.setdefault(id(gm), (gm, []))[1].append(k)
+    out: list = [None] * len(scenarios)
+    for gm, idx in groups.values():
+        trajs = _run_group(gm, [scenarios[k] for k in idx], nthread, record_every, check_energy)
+        for k, tr in zip(idx, trajs):
+            out[k] = tr
+    return out
+
+
+def _run_group(gm: GeneratedModel, scenarios: list, nthread: int, record_every: int,
+               check_energy: bool) -> list[Trajectory]:
+    net, model = gm.network, gm.model
+    st = _setup(gm, scenarios[0])
+    dt = float(model.opt.timestep)
+    nb = len(scenarios)
+    n = net.n_nodes
+    normal = st.normal
+    states = np.array([initial_physics_state(gm, sc) for sc in scenarios])
+    max_steps = np.array([int(math.ceil(sc.duration_s / dt - 1e-9)) for sc in scenarios])
+    chunk = max(1, int(round(CHUNK_S / dt)))
+    nthreads = max(1, min(nthread, nb)) if nthread else 0
+    datas = [mujoco.MjData(model) for _ in range(max(1, nthreads))]
+    sens_chunks: list[list] = [[] for _ in range(nb)]
+    done = np.zeros(nb, bool)
+    status = ["duration"] * nb
+    steps_run = np.zeros(nb, int)
+    stop_step = max_steps.copy()
+    moving_away_seen = np.zeros(nb, bool)
+    w = net.mass / net.mass.sum()
+    surface = float(st.node_radius.max())
+    t0 = time.perf_counter()
+    with mujoco.rollout.Rollout(nthread=nthreads) as roll:
+        while not done.all():
+            active = np.flatnonzero(~done)
+            nstep = int(min(chunk, (max_steps[active] - steps_run[active]).max()))
+            state_out, sens = roll.rollout([model] * len(active), datas if nthreads else datas[0],
+                                           states[active], nstep=nstep)
+            _check_warnings(datas, gm, scenarios[active[0]], dt)
+            for a, k in enumerate(active):
+                s_k = sens[a]
+                if not np.all(np.isfinite(state_out[a])):
+                    raise SimulationError(_unstable_message("the state became NaN/inf", scenarios[k], dt, steps_run[k] * dt))
+                x = s_k[:, st.pos_adr]                       # (nstep, N, 3), state before each step
+                v = s_k[:, st.vel_adr]
+                vn = (v @ normal) @ w                        # centre-of-mass normal velocity
+                pen = surface - x @ normal                   # > 0: node in contact
+                take = nstep
+                hit = np.flatnonzero(vn >= scenarios[k].rebound_speed_mps)
+                if len(hit):
+                    take, status[k] = int(hit[0]) + 1, "rebound"
+                else:
+                    away = vn > 0.0
+                    sep = np.flatnonzero(away & (pen.max(axis=1) < 0.0))
+                    if len(sep):
+                        take, status[k] = int(sep[0]) + 1, "separation"
+                remaining = max_steps[k] - steps_run[k]
+                take = min(take, remaining)
+                sens_chunks[k].append(s_k[:take])
+                steps_run[k] += take
+                states[k] = state_out[a, take - 1] if take == nstep else state_out[a, take - 1]
+                if status[k] != "duration" or steps_run[k] >= max_steps[k]:
+                    done[k] = True
+                    stop_step[k] = steps_run[k]
+    wall_clock = time.perf_counter() - t0
+    out = []
+    for k, sc in enumerate(scenarios):
+        s_all = np.concatenate(sens_chunks[k], axis=0)[::record_every]
+        t = np.arange(len(s_all)) * dt * record_every
+        x = s_all[:, st.pos_adr]
+        v = s_all[:, st.vel_adr]
+        found = s_all[:, st.con_found] > 0
+        fc = -s_all[:, st.con_force] * found[..., None]   # sensor: force of node on obstacle
+        if check_energy:
+            e = energy(net, x, v, sc.obstacle_stiffness_N_per_m, normal, surface, sc.gravity)
+            growth = (e.max() - e[0]) / e[0]
+            if growth > ENERGY_GROWTH_TOLERANCE:
+                when = t[int(np.argmax(e))]
+                raise SimulationError(_unstable_message(
+                    f"the total energy grew by {growth * 100:.1f} % (to t = {when * 1e3:.3f} ms)", sc, dt, when))
+        tr = Trajectory.from_states(
+            net, t, x, v, fc, scenario=sc, backend="mujoco", solve_time_s=wall_clock / len(scenarios),
+            status=status[k],
+            extras={"timestep_s": dt, "steps": int(stop_step[k]), "record_every": record_every,
+                    "node_surface_offset_m": surface, "batch_size": len(scenarios), "nthread": nthreads,
+                    "batch_wall_clock_s": wall_clock},
+        )
+        out.append(tr)
+    return out
+
+
+def _check_warnings(datas, gm: GeneratedModel, scenario: Scenario, dt: float) -> None:
+    for d in datas:
+        for i, info in enumerate(d.warning):
+            if info.number > 0:
+                name = mujoco.mjtWarning(i).name
+                raise SimulationError(_unstable_message(f"MuJoCo warning {name} (index {info.lastinfo})",
+                                                        scenario, dt, d.time))
+
+
+def _unstable_message(what: str, scenario: Scenario, dt: float, t: float) -> str:
+    return (f"MuJoCo {scenario.kind} at {scenario.speed_mps:g} m/s went unstable: {what} at t = {t * 1e3:.3f} ms "
+            f"with timestep {dt * 1e6:g} us; reduce the timestep (e.g. timestep={dt / 2:.3g}) or lower "
+            f"the obstacle stiffness ({scenario.obstacle_stiffness_N_per_m:.3g} N/m)")
