@@ -52,6 +52,14 @@ def add_commands(subparsers) -> None:
                     help="wall stiffness scales with s^this (0: the same wall, default; 1: similar contact)")
     sc.set_defaults(func=cmd_scale)
 
+    cp = sub.add_parser("compare", help="per-sample max-stress difference of two study runs (e.g. backends)",
+                        description="Match samples of two montecarlo output directories by index and vehicle "
+                                    "and report the per-sample difference of max stress (B relative to A).")
+    cp.add_argument("a", help="study directory A (reference, e.g. the analytic run)")
+    cp.add_argument("b", help="study directory B (e.g. the MuJoCo run of the same seed)")
+    cp.add_argument("--out", default=None, help="write the comparison as JSON here")
+    cp.set_defaults(func=cmd_compare)
+
 
 def _config(args, directions=None, spec=None):
     from .montecarlo import StudyConfig
@@ -125,4 +133,27 @@ def cmd_scale(args) -> int:
                                f"{args.bending_stiffness_factor:g}{_joints_text(args)}, {args.samples} directions per "
                                f"scale, pre-tension ~ s^{args.pretension_exponent:g}, wall ~ s^{args.wall_exponent:g}")
         print(f"figure: {png}")
+    return 0
+
+
+def cmd_compare(args) -> int:
+    from .montecarlo import compare_results
+    from .sweep import RESULTS_FILE, read_results
+    recs = []
+    for d in (args.a, args.b):
+        path = Path(d) / RESULTS_FILE
+        if not path.exists():
+            raise ValueError(f"{path} not found; give two `study montecarlo --out` directories")
+        recs.append(read_results(path))
+    result = compare_results(*recs)
+    if not result:
+        raise ValueError(f"no sample is in both {args.a} and {args.b} with finite results")
+    for veh, r in result.items():
+        print(f"{veh}: {r['matched']} samples; |max stress difference| median {r['median_abs_rel_diff'] * 100:.2f} %, "
+              f"worst {r['worst_abs_rel_diff'] * 100:.2f} % (sample {r['worst_index']}), mean signed "
+              f"{r['mean_rel_diff'] * 100:+.2f} %; same member {r['same_member_fraction'] * 100:.0f} %, same node "
+              f"{r['same_node_fraction'] * 100:.0f} %; means {r['mean_max_stress_Pa'][0] / 1e6:.1f} vs "
+              f"{r['mean_max_stress_Pa'][1] / 1e6:.1f} MPa")
+    if args.out:
+        Path(args.out).write_text(json.dumps(result, indent=2) + "\n")
     return 0

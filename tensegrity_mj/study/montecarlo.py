@@ -377,6 +377,47 @@ def summarize(records: list[dict]) -> dict:
     return out
 
 
+def compare_results(records_a: list[dict], records_b: list[dict]) -> dict:
+    """Per-sample difference of max stress between two runs of the same samples (e.g. two backends).
+
+    Samples are matched by (index, vehicle) and, for safety, by direction. The relative difference
+    is (b - a) / a.
+
+    Returns:
+        Per vehicle: matched samples, median and worst |relative difference|, signed mean, and how
+        often the same member and node carry the max stress.
+    """
+    def key(r):
+        return r["index"], r["vehicle"]
+    a = {key(r): r for r in records_a}
+    out = {}
+    for veh in VEHICLES:
+        pairs = []
+        for r in records_b:
+            ra = a.get(key(r))
+            if r["vehicle"] != veh or ra is None:
+                continue
+            if not np.allclose(ra["direction"], r["direction"], atol=1e-12):
+                raise ValueError(f"sample {r['index']} has different directions in the two runs; "
+                                 "compare runs of the same seed or directions file")
+            pairs.append((ra, r))
+        ok = [(x, y) for x, y in pairs if math.isfinite(x["max_stress_Pa"]) and math.isfinite(y["max_stress_Pa"])]
+        if not ok:
+            continue
+        rel = np.array([(y["max_stress_Pa"] - x["max_stress_Pa"]) / x["max_stress_Pa"] for x, y in ok])
+        worst = int(np.argmax(np.abs(rel)))
+        out[veh] = {
+            "matched": len(ok), "unmatched_or_failed": len(pairs) - len(ok),
+            "median_abs_rel_diff": float(np.median(np.abs(rel))), "worst_abs_rel_diff": float(np.abs(rel[worst])),
+            "worst_index": int(ok[worst][0]["index"]), "mean_rel_diff": float(rel.mean()),
+            "same_member_fraction": float(np.mean([x["member"] == y["member"] for x, y in ok])),
+            "same_node_fraction": float(np.mean([x["node"] == y["node"] for x, y in ok])),
+            "mean_max_stress_Pa": [float(np.mean([x["max_stress_Pa"] for x, _ in ok])),
+                                   float(np.mean([y["max_stress_Pa"] for _, y in ok]))],
+        }
+    return out
+
+
 def summary_text(summary: dict) -> str:
     """A few lines for the terminal."""
     lines = [f"{summary['samples']} samples"]
