@@ -156,3 +156,18 @@ def test_montecarlo_command_end_to_end(tmp_path, table1):
     again = [json.loads(line) for line in (out / "results.jsonl").read_text().splitlines()]
     assert again[0]["max_stress_Pa"] == pytest.approx(recs[0][2]["max_stress_Pa"], rel=1e-12)
     assert main(["study", "montecarlo", "--samples", "0", "--out", str(out)]) == 2
+
+
+def test_compare_results_matches_samples_and_reports_relative_differences():
+    from tensegrity_mj.study.montecarlo import compare_results
+    d = [-0.6, 0.6, 0.52]
+    a = [{"index": i, "vehicle": "tensegrity", "direction": d, "max_stress_Pa": 100.0, "member": "j", "node": 12}
+         for i in range(4)]
+    b = [dict(r, max_stress_Pa=v, node=n) for r, v, n in zip(a, [101.0, 98.0, 110.0, 100.0], [12, 12, 13, 12])]
+    c = compare_results(a, b)["tensegrity"]
+    assert c["matched"] == 4
+    assert c["median_abs_rel_diff"] == pytest.approx(0.015)
+    assert c["worst_abs_rel_diff"] == pytest.approx(0.10) and c["worst_index"] == 2
+    assert c["same_node_fraction"] == pytest.approx(0.75)
+    with pytest.raises(ValueError, match="different directions"):
+        compare_results(a, [dict(b[0], direction=[-1.0, 0.0, 0.0])])
