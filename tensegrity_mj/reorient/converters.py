@@ -1,0 +1,108 @@
+"""Torque-to-thrust converter comparison (paper Sec. IV-B, Fig. 10).
+
+For one rotation (face 3 -> 4 in the paper) a grid of torque commands spans axis-1 (the rotation
+axis s_r) and axis-2 (from the rotation point to the CoM). Each converter turns every command into
+thrusts; the error rate is |tau_real - tau_cmd| / |tau_cmd| with tau_real the torque the (saturated)
+thrusts really produce. Converters: 1) zero thrust sum + saturate, 2) pseudo-inverse + saturate,
+3) the QP mixer (:class:`~tensegrity_mj.reorient.mixer.ThrustMixer`).
+"""
+
+from __future__ import annotations
+
+import itertools
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from .mixer import ThrustMixer, error_rate
+from .rotation import face_rotation
+from .vehicle import ReorientVehicle
+
+METHODS = ("zero thrust sum + saturation", "pseudo-inverse + saturation", "QP mixer (this work)")
+ERROR_FREE_RATE = 1e-6
+"""An error rate below this counts as error-free (torque met to solver accuracy)."""
+
+
+@dataclass(frozen=True)
+class ConverterComparison:
+    """Error-rate maps (3, n2, n1) over the grid, axis-1 along columns, axis-2 along rows."""
+
+    face_from: int
+    face_to: int
+    axis1: np.ndarray
+    axis2: np.ndarray
+    tau1_Nm: np.ndarray
+    tau2_Nm: np.ndarray
+    error_rate: np.ndarray
+    solve_time_s: np.ndarray     # (3,) wall time per method
+
+    @property
+    def error_free_fraction(self) -> np.ndarray:
+        return (self.error_rate < ERROR_FREE_RATE).mean(axis=(1, 2))
+
+    @property
+    def mean_error_rate(self) -> np.ndarray:
+        return self.error_rate.mean(axis=(1, 2))
+
+    def summary(self) -> dict:
+        return {m: {"error_free_fraction": float(f), "mean_error_rate": float(e), "time_s": float(t)}
+                for m, f, e, t in zip(METHODS, self.error_free_fraction, self.mean_error_rate, self.solve_time_s)}
+
+
+def reachable_extent(mixer: ThrustMixer, direction: np.ndarray) -> float:
+    """Largest |direction . tau| any thrusts in bounds produce (the max sits on an orthant-box vertex)."""
+    vertices = np.array(list(itertools.product((mixer.f_min, 0.0, mixer.f_max), repeat=4)))
+    return float(np.abs(mixer.torque(vertices) @ direction).max())
+
+
+def compare_converters(vehicle: ReorientVehicle, face_from: int = 3, face_to: int = 4, n: int = 100,
+                       span: float = 0.6, solver: str = "daqp") -> ConverterComparison:
+    """Error rates of the three converters over an n x n grid of torque commands.
+
+    Args:
+        span: grid half-width as a multiple of the reachable torque along each axis.
+    """
+    if not (isinstance(n, int) and n >= 2):
+        raise ValueError(f"grid size n = {n!r} is out of range; allowed integers >= 2")
+    rot = face_rotation(vehicle, face_from, face_to)
+    mixer = ThrustMixer.for_rotation(vehicle, rot, solver)
+    e1, e2 = rot.axis_body, rot.lever_axis_body
+    t1 = np.linspace(-1, 1, n) * span * reachable_extent(mixer, e1)
+    t2 = np.linspace(-1, 1, n) * span * reachable_extent(mixer, e2)
+    g1, g2 = np.meshgrid(t1, t2)
+    tau = g1.reshape(-1, 1) * e1 + g2.reshape(-1, 1) * e2
+    rates, times = [], []
+    for method in (mixer.zero_sum, mixer.pseudo_inverse, mixer.optimal):
+        t0 = time.perf_counter()
+        f = method(tau)
+        times.append(time.perf_counter() - t0)
+        rates.append(error_rate(mixer, f, tau).reshape(n, n))
+    return ConverterComparison(face_from, face_to, e1, e2, t1, t2, np.array(rates), np.array(times))
+
+
+def plot_comparison(cmp: ConverterComparison, path: str | Path) -> None:
+    """Three error-rate maps side by side (darker = larger error), like the paper's Fig. 10."""
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, axes = plt.subplots(1, 3, figsize=(14, 4.8), sharey=True)
+    extent = [cmp.tau1_Nm[0], cmp.tau1_Nm[-1], cmp.tau2_Nm[0], cmp.tau2_Nm[-1]]
+    for k, ax in enumerate(axes):
+        im = ax.imshow(np.clip(cmp.error_rate[k], 0, 1), origin="lower", extent=extent, cmap="Greys",
+                       vmin=0, vmax=1, aspect="auto")
+        ax.contour(cmp.tau1_Nm, cmp.tau2_Nm, cmp.error_rate[k], levels=[ERROR_FREE_RATE], colors="tab:red",
+                   linewidths=1.0)
+        ax.set_title(f"{k + 1}) {METHODS[k]}\nerror-free {100 * cmp.error_free_fraction[k]:.1f} %, "
+                     f"mean error rate {cmp.mean_error_rate[k]:.3f}", fontsize=10)
+        ax.set_xlabel("torque along axis-1 (rotation axis), N m")
+    axes[0].set_ylabel("torque along axis-2 (rotation point -> CoM), N m")
+    fig.colorbar(im, ax=axes, fraction=0.02, pad=0.01, label="error rate |tau_real - tau_cmd| / |tau_cmd| (clipped at 1)")
+    fig.suptitle(f"Thrust conversion error rate, rotation face {cmp.face_from} -> {cmp.face_to} "
+                 f"({cmp.error_rate.shape[1]} x {cmp.error_rate.shape[2]} commands; red: error-free boundary)",
+                 fontsize=11, y=1.03)
+    Path(path).parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=110, bbox_inches="tight")
+    plt.close(fig)

@@ -1,0 +1,298 @@
+"""Torque -> thrust conversion (paper Sec. III-E, Eqs. ThrustTorque, thrustMappingFeasible,
+thrustMappingInfeasible) and the two baselines of Fig. 10.
+
+The torque of unit thrust about the rotation point is ``m_{r,i} = (p_i - n_r) x e_z + h_i kappa e_z``
+with ``kappa`` the forward or the reverse drag-torque coefficient depending on the sign of f_i, so
+the map is linear only within one thrust-sign orthant. The mixer therefore solves the QPs per
+orthant and keeps the global optimum:
+
+- **stage 1** (Eq. thrustMappingFeasible): least sum of squared thrusts with the torque met exactly
+  and ``f_min <= f_i <= f_max``. Three equations in four thrusts leave a line of solutions per
+  orthant, so the QP is solved exactly in closed form for all 16 orthants at once (a 1-D interval
+  problem, vectorised). ``closed_form=False`` solves the same QPs with the backend instead (branch
+  and bound over orthants, pseudo-inverse lower bounds); both agree to solver accuracy.
+- **stage 2** (Eq. thrustMappingInfeasible), when no orthant admits the torque: least squared torque
+  error within bounds, over all orthants (plus a 1e-9 relative least-thrust regulariser that picks
+  one of the equally good solutions).
+
+Backends: ``daqp`` (dense active set, default, fast) and ``osqp`` (ADMM, sparse), both through
+``qpsolvers``.
+
+Baselines (Fig. 10), both then **saturated** (clipped to the bounds) and scored with the torque the
+clipped thrusts really produce: the zero-thrust-sum linear system and the pseudo-inverse. Their
+thrust signs are resolved by fixed-point iteration (kappa from the previous pass's signs).
+"""
+
+from __future__ import annotations
+
+import itertools
+from dataclasses import dataclass
+
+import numpy as np
+
+SOLVERS = ("daqp", "osqp")
+_PATTERNS = np.array(list(itertools.product((1.0, -1.0), repeat=4)))
+_SIGN_TOL = 1e-12
+
+
+def _check_solver(solver: str) -> str:
+    if solver not in SOLVERS:
+        raise ValueError(f"mixer solver {solver!r} is not supported; allowed: {', '.join(SOLVERS)}")
+    import qpsolvers
+    if solver not in qpsolvers.available_solvers:
+        raise ValueError(f"mixer solver {solver!r} is not installed; available: "
+                         f"{', '.join(s for s in SOLVERS if s in qpsolvers.available_solvers)}")
+    return solver
+
+
+def mixer_matrix(arms: np.ndarray, handedness: np.ndarray, kappa_forward: float, kappa_reverse: float,
+                 signs: np.ndarray) -> np.ndarray:
+    """m_{r,i} columns (3, 4) for a thrust-sign pattern (Eq. MixerMatrixColumn_nr)."""
+    kappa = np.where(np.asarray(signs) >= 0, kappa_forward, kappa_reverse)
+    out = np.array(arms, float, copy=True)
+    out[2] += handedness * kappa
+    return out
+
+
+@dataclass(frozen=True)
+class MixResult:
+    """One mixer call.
+
+    Attributes:
+        thrust_N: (4,) thrust commands.
+        torque_Nm: (3,) torque those thrusts really produce (sign-dependent kappa).
+        stage: 1 (torque met exactly) or 2 (least torque error).
+        qp_calls: QP solves this call needed (0: closed form).
+    """
+
+    thrust_N: np.ndarray
+    torque_Nm: np.ndarray
+    stage: int
+    qp_calls: int
+
+
+class ThrustMixer:
+    """QP thrust mixer about one rotation point.
+
+    Args:
+        arms: (3, 4) torque of unit thrust without drag, ``(p_i - n_r) x e_z``
+            (:meth:`FaceRotation.prop_moment_arms`).
+        handedness, kappa_forward, kappa_reverse, thrust_min, thrust_max: propeller data.
+        solver: qpsolvers backend, ``"daqp"`` (default) or ``"osqp"``.
+    """
+
+    def __init__(self, arms, handedness, kappa_forward, kappa_reverse, thrust_min, thrust_max, solver="daqp"):
+        self.solver = _check_solver(solver)
+        self.arms = np.asarray(arms, float)
+        self.handedness = np.asarray(handedness, float)
+        self.kappa = (float(kappa_forward), float(kappa_reverse))
+        self.f_min, self.f_max = float(thrust_min), float(thrust_max)
+        if not self.f_min < 0 < self.f_max:
+            raise ValueError(f"thrust range [{self.f_min}, {self.f_max}] N must contain 0 strictly inside")
+        self.matrices = np.stack([mixer_matrix(self.arms, self.handedness, *self.kappa, s) for s in _PATTERNS])
+        self.pinvs = np.linalg.pinv(self.matrices)                      # (16, 4, 3)
+        self.lb = np.where(_PATTERNS > 0, 0.0, self.f_min)
+        self.ub = np.where(_PATTERNS > 0, self.f_max, 0.0)
+        self._solver_kw = {"eps_abs": 1e-9, "eps_rel": 1e-9, "polishing": True, "max_iter": 20000} \
+            if solver == "osqp" else {}
+        self._eye2 = 2.0 * np.eye(4)
+        _, sv, vt = np.linalg.svd(self.matrices)                         # (16, 3), (16, 4, 4)
+        self._null = vt[:, 3, :] if np.all(sv[:, 2] > 1e-9 * sv[:, 0]) else None
+        if self._null is not None and np.any(np.abs(self._null) < 1e-9):
+            self._null = None                      # a thrust outside the null direction: use the QP path
+        if self._null is not None:
+            self._null_inv = 1.0 / self._null
+            self._null_pos = self._null > 0
+        self.closed_form = True
+        self._hk_forward = self.handedness * self.kappa[0]
+        self._hk_reverse = self.handedness * self.kappa[1]
+        self._reg = 1e-9
+        self._split_lb = np.zeros(8)
+        self._split_ub = np.r_[np.full(4, self.f_max), np.full(4, -self.f_min)]
+
+    @classmethod
+    def for_rotation(cls, vehicle, rot, solver: str = "daqp") -> "ThrustMixer":
+        return cls(rot.prop_moment_arms(vehicle), vehicle.handedness, vehicle.kappa_forward_m,
+                   vehicle.kappa_reverse_m, vehicle.thrust_min_N, vehicle.thrust_max_N, solver)
+
+    def torque(self, thrust: np.ndarray) -> np.ndarray:
+        """Torque (3,) or (B, 3) the thrusts (4,) or (B, 4) really produce (Eq. ThrustTorque)."""
+        f = np.asarray(thrust, float)
+        tau = f @ self.arms.T
+        tau[..., 2] += (f * np.where(f >= 0, self._hk_forward, self._hk_reverse)).sum(-1)
+        return tau
+
+    # -- QP backend ------------------------------------------------------------------------
+    def _qp(self, p, q, a, b, lb, ub):
+        import qpsolvers
+        if self.solver == "osqp":
+            import warnings
+
+            import scipy.sparse as sp
+            p = sp.csc_matrix(p)
+            a = None if a is None else sp.csc_matrix(a)
+            with warnings.catch_warnings():                              # infeasible stage-1 orthants are expected
+                warnings.simplefilter("ignore")
+                return qpsolvers.solve_qp(p, q, A=a, b=b, lb=lb, ub=ub, solver=self.solver, **self._solver_kw)
+        return qpsolvers.solve_qp(p, q, A=a, b=b, lb=lb, ub=ub, solver=self.solver, **self._solver_kw)
+
+    # -- stages ----------------------------------------------------------------------------
+    def _stage1(self, tau: np.ndarray):
+        """Exact stage 1 over all orthants at once.
+
+        Within an orthant the equality M f = tau (3 equations, 4 thrusts) leaves a line
+        f = f0 + lambda n (f0 = pseudo-inverse solution, n the unit null vector of M, f0 . n = 0), so
+        the QP reduces to the interval of lambda allowed by the bounds and the optimum is the point of
+        that interval closest to 0. Falls back to the QP backend if a matrix is rank deficient.
+        """
+        if self._null is None:
+            return self._stage1_qp(tau)
+        f0 = self.pinvs @ tau                                            # (16, 4)
+        a = (self.lb - f0) * self._null_inv
+        b = (self.ub - f0) * self._null_inv
+        lo = np.where(self._null_pos, a, b).max(axis=1)
+        hi = np.where(self._null_pos, b, a).min(axis=1)
+        lam = np.minimum(np.maximum(lo, 0.0), hi)
+        f = f0 + lam[:, None] * self._null
+        cost = (f * f).sum(axis=1)
+        cost[lo > hi + 1e-12] = np.inf
+        k = int(cost.argmin())
+        if cost[k] == np.inf:
+            return None, 0
+        return np.minimum(np.maximum(f[k], self.lb[k]), self.ub[k]), 0
+
+    def _stage1_qp(self, tau: np.ndarray):
+        """Stage 1 through the QP backend: branch and bound over orthants (pseudo-inverse bounds)."""
+        sol = self.pinvs @ tau                                           # (16, 4) least-norm per orthant
+        lower = np.einsum("ki,ki->k", sol, sol)
+        best_cost, best, calls = np.inf, None, 0
+        for k in np.argsort(lower):
+            if lower[k] >= best_cost - 1e-15:
+                break
+            calls += 1
+            f = self._qp(self._eye2, np.zeros(4), self.matrices[k], tau, self.lb[k], self.ub[k])
+            if f is None:
+                continue
+            if np.max(np.abs(self.matrices[k] @ f - tau)) > 1e-7 * (1.0 + np.abs(tau).max()):
+                continue                                                 # solver returned an inexact point
+            c = float(f @ f)
+            if c < best_cost:
+                best_cost, best = c, np.clip(f, self.lb[k], self.ub[k])
+        return best, calls
+
+    def _stage2(self, tau: np.ndarray):
+        """Stage 2, exact, by branch and bound on the split-thrust relaxation.
+
+        With f = f+ - f- (f+ in [0, f_max] with kappa_f, f- in [0, -f_min] with kappa_r) the problem
+        is a convex 8-variable QP whose optimum bounds the true one from below; a solution in which
+        no propeller uses both parts is feasible for the true problem, hence optimal. A propeller
+        that uses both is branched on (forward only / reverse only), best bound first.
+        """
+        m = np.hstack([self.matrices[0], -self.matrices[-1]])          # all forward | all reverse
+        mtm = m.T @ m
+        p = 2.0 * (mtm + self._reg * np.trace(mtm) / 2.0 * np.eye(8))
+        q = -2.0 * m.T @ tau
+
+        def objective(g):
+            r = m @ g - tau
+            return float(r @ r + self._reg * np.trace(mtm) / 2.0 * (g @ g))
+
+        calls, best, best_val = 0, None, np.inf
+        stack = [self._split_ub.copy()]
+        while stack:
+            ub = stack.pop()
+            g = self._qp(p, q, None, None, self._split_lb, ub)
+            calls += 1
+            if g is None:
+                continue
+            g = np.clip(g, self._split_lb, ub)
+            val = objective(g)
+            if val >= best_val - 1e-15:
+                continue
+            both = np.flatnonzero(np.minimum(g[:4], g[4:]) > 1e-9)
+            if not len(both):
+                best, best_val = g, val
+                continue
+            i = int(both[np.argmax(np.minimum(g[:4], g[4:])[both])])
+            for off in (i + 4, i) if g[i] >= g[i + 4] else (i, i + 4):     # explore the larger part last
+                child = ub.copy()
+                child[off] = 0.0
+                stack.append(child)
+            if calls > 64:                                               # pragma: no cover - safety net
+                f, more = self._stage2_orthants(tau)
+                return f, calls + more
+        if best is None:                                                 # pragma: no cover - solver failure
+            return self._stage2_orthants(tau)
+        return np.clip(best[:4] - best[4:], self.f_min, self.f_max), calls
+
+    def _stage2_orthants(self, tau: np.ndarray):
+        best_err, best, calls = np.inf, None, 0
+        for k in range(len(_PATTERNS)):
+            m = self.matrices[k]
+            mtm = m.T @ m
+            p = 2.0 * (mtm + self._reg * np.trace(mtm) * np.eye(4))
+            f = self._qp(p, -2.0 * m.T @ tau, None, None, self.lb[k], self.ub[k])
+            calls += 1
+            if f is None:
+                continue
+            f = np.clip(f, self.lb[k], self.ub[k])
+            err = float(np.sum((m @ f - tau) ** 2))
+            if err < best_err - 1e-15 or (err <= best_err + 1e-15 and best is not None and f @ f < best @ best):
+                best_err, best = err, f
+        return best, calls
+
+    def mix(self, tau_desired: np.ndarray) -> MixResult:
+        """Thrusts for a torque command (N m, body frame, about the rotation point)."""
+        tau = np.asarray(tau_desired, float)
+        f, calls = self._stage1(tau) if self.closed_form else self._stage1_qp(tau)
+        stage = 1
+        if f is None:
+            f, more = self._stage2(tau)
+            calls += more
+            stage = 2
+            if f is None:                                                # pragma: no cover - solver failure
+                f = np.zeros(4)
+        return MixResult(f, self.torque(f), stage, calls)
+
+    # -- baselines (batched) -----------------------------------------------------------------
+    def _fixed_point(self, solve, tau: np.ndarray, passes: int = 4) -> np.ndarray:
+        tau = np.atleast_2d(tau)
+        signs = np.ones((len(tau), 4))
+        f = None
+        for _ in range(passes):
+            f = solve(signs, tau)
+            new = np.where(f >= 0, 1.0, -1.0)
+            if np.array_equal(new, signs):
+                break
+            signs = new
+        return f
+
+    def _matrices_for(self, signs: np.ndarray) -> np.ndarray:
+        kappa = np.where(signs >= 0, self.kappa[0], self.kappa[1])
+        m = np.broadcast_to(self.arms, (len(signs), 3, 4)).copy()
+        m[:, 2, :] += self.handedness * kappa
+        return m
+
+    def pseudo_inverse(self, tau: np.ndarray) -> np.ndarray:
+        """Baseline 2: least-norm pseudo-inverse thrusts, then saturated. (B, 4)."""
+        def solve(signs, t):
+            return np.einsum("bij,bj->bi", np.linalg.pinv(self._matrices_for(signs)), t)
+        return np.clip(self._fixed_point(solve, tau), self.f_min, self.f_max)
+
+    def zero_sum(self, tau: np.ndarray) -> np.ndarray:
+        """Baseline 1: Eq. ThrustTorque plus sum f_i = 0 solved as a 4x4 system, then saturated. (B, 4)."""
+        def solve(signs, t):
+            m = np.concatenate([self._matrices_for(signs), np.ones((len(signs), 1, 4))], axis=1)
+            rhs = np.concatenate([t, np.zeros((len(t), 1))], axis=1)
+            return np.linalg.solve(m, rhs[..., None])[..., 0]
+        return np.clip(self._fixed_point(solve, tau), self.f_min, self.f_max)
+
+    def optimal(self, tau: np.ndarray) -> np.ndarray:
+        """The QP mixer over a batch (B, 3) -> (B, 4)."""
+        return np.array([self.mix(t).thrust_N for t in np.atleast_2d(tau)])
+
+
+def error_rate(mixer: ThrustMixer, thrust: np.ndarray, tau_cmd: np.ndarray) -> np.ndarray:
+    """|tau_real - tau_cmd| / |tau_cmd| with tau_real the torque the thrusts really produce."""
+    tau_cmd = np.atleast_2d(tau_cmd)
+    return np.linalg.norm(mixer.torque(thrust) - tau_cmd, axis=-1) / np.maximum(np.linalg.norm(tau_cmd, axis=-1), 1e-300)
