@@ -41,7 +41,7 @@
   </default>
 
   <worldbody>
-    <body name="node0" pos="-0.1 0 -0.05">
+    <body name="node0" pos="-0.1 0 0.053">
       <inertial pos="0 0 0" mass="0.00791667" diaginertia="2.85e-08 2.85e-08 2.85e-08"/>
       <joint name="node0_free" type="free"/>
       <geom name="node0" class="node"/>
@@ -54,7 +54,7 @@
         <site name="node1"/>
       </body>
     </body>
-    <body name="node2" pos="-0.1 0 0.05">
+    <body name="node2" pos="-0.1 0 0.153">
       <inertial pos="0 0 0" mass="0.00791667" diaginertia="2.85e-08 2.85e-08 2.85e-08"/>
       <joint name="node2_free" type="free"/>
       <geom name="node2" class="node"/>
@@ -67,7 +67,7 @@
         <site name="node3"/>
       </body>
     </body>
-    <body name="node12" pos="-0.05 -0.034 0">
+    <body name="node12" pos="-0.05 -0.034 0.103">
       <inertial pos="0 0 0" mass="0.05125" diaginertia="1.845e-07 1.845e-07 1.845e-07"/>
       <joint name="node12_free" type="free"/>
       <geom name="node12" class="node"/>
@@ -101,7 +101,7 @@
         <site name="node4"/>
       </body>
     </body>
-    <body name="node14" pos="0.05 -0.034 0">
+    <body name="node14" pos="0.05 -0.034 0.103">
       <inertial pos="0 0 0" mass="0.05125" diaginertia="1.845e-07 1.845e-07 1.845e-07"/>
       <joint name="node14_free" type="free"/>
       <geom name="node14" class="node"/>
@@ -134,7 +134,7 @@
         <site name="node6"/>
       </body>
     </body>
-    <body name="node8" pos="0 -0.05 -0.1">
+    <body name="node8" pos="0 -0.05 0.003">
       <inertial pos="0 0 0" mass="0.00791667" diaginertia="2.85e-08 2.85e-08 2.85e-08"/>
       <joint name="node8_free" type="free"/>
       <geom name="node8" class="node"/>
@@ -147,7 +147,7 @@
         <site name="node9"/>
       </body>
     </body>
-    <body name="node10" pos="0 0.05 -0.1">
+    <body name="node10" pos="0 0.05 0.003">
       <inertial pos="0 0 0" mass="0.00791667" diaginertia="2.85e-08 2.85e-08 2.85e-08"/>
       <joint name="node10_free" type="free"/>
       <geom name="node10" class="node"/>

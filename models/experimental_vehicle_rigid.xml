@@ -34,7 +34,7 @@
   </default>
 
   <worldbody>
-    <body name="vehicle">
+    <body name="vehicle" pos="0 0 0.103">
       <inertial pos="0 0 0.01" quat="0 0.707107 0 0.707107" mass="0.3" diaginertia="0.00129 0.001259 0.000782"/>
       <joint name="vehicle_free" type="free"/>
       <geom name="rod0_0_1" class="rod_collision" size="0.003 0.1" pos="0 0 -0.05" quat="0.707107 0 -0.707107 0"/>

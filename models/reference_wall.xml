@@ -41,7 +41,7 @@
   </default>
 
   <worldbody>
-    <body name="node0" pos="-0.11 0 -0.055">
+    <body name="node0" pos="-0.11 0 0.059">
       <inertial pos="0 0 0" mass="0.00416667" diaginertia="2.66667e-08 2.66667e-08 2.66667e-08"/>
       <joint name="node0_free" type="free"/>
       <geom name="node0" class="node"/>
@@ -54,7 +54,7 @@
         <site name="node1"/>
       </body>
     </body>
-    <body name="node2" pos="-0.11 0 0.055">
+    <body name="node2" pos="-0.11 0 0.169">
       <inertial pos="0 0 0" mass="0.00416667" diaginertia="2.66667e-08 2.66667e-08 2.66667e-08"/>
       <joint name="node2_free" type="free"/>
       <geom name="node2" class="node"/>
@@ -67,7 +67,7 @@
         <site name="node3"/>
       </body>
     </body>
-    <body name="node12" pos="-0.055 -0.03175 0">
+    <body name="node12" pos="-0.055 -0.03175 0.114">
       <inertial pos="0 0 0" mass="0.0625" diaginertia="4e-07 4e-07 4e-07"/>
       <joint name="node12_free" type="free"/>
       <geom name="node12" class="node"/>
@@ -101,7 +101,7 @@
         <site name="node4"/>
       </body>
     </body>
-    <body name="node14" pos="0.055 -0.03175 0">
+    <body name="node14" pos="0.055 -0.03175 0.114">
       <inertial pos="0 0 0" mass="0.0625" diaginertia="4e-07 4e-07 4e-07"/>
       <joint name="node14_free" type="free"/>
       <geom name="node14" class="node"/>
@@ -134,7 +134,7 @@
         <site name="node6"/>
       </body>
     </body>
-    <body name="node8" pos="0 -0.055 -0.11">
+    <body name="node8" pos="0 -0.055 0.004">
       <inertial pos="0 0 0" mass="0.00416667" diaginertia="2.66667e-08 2.66667e-08 2.66667e-08"/>
       <joint name="node8_free" type="free"/>
       <geom name="node8" class="node"/>
@@ -147,7 +147,7 @@
         <site name="node9"/>
       </body>
     </body>
-    <body name="node10" pos="0 0.055 -0.11">
+    <body name="node10" pos="0 0.055 0.004">
       <inertial pos="0 0 0" mass="0.00416667" diaginertia="2.66667e-08 2.66667e-08 2.66667e-08"/>
       <joint name="node10_free" type="free"/>
       <geom name="node10" class="node"/>

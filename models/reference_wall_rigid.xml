@@ -34,7 +34,7 @@
   </default>
 
   <worldbody>
-    <body name="vehicle">
+    <body name="vehicle" pos="0 0 0.114">
       <inertial pos="0 0 0" quat="0 0.707107 0 0.707107" mass="0.3" diaginertia="0.00151243 0.00126042 0.000756182"/>
       <joint name="vehicle_free" type="free"/>
       <geom name="rod0_0_1" class="rod_collision" size="0.004 0.11" pos="0 0 -0.055" quat="0.707107 0 -0.707107 0"/>

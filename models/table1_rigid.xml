@@ -34,7 +34,7 @@
   </default>
 
   <worldbody>
-    <body name="vehicle">
+    <body name="vehicle" pos="0 0 0.105224">
       <inertial pos="0 0 0" quat="0 0.707107 0 0.707107" mass="0.3" diaginertia="0.00135166 0.00109964 0.000691873"/>
       <joint name="vehicle_free" type="free"/>
       <geom name="rod0_0_1" class="rod_collision" size="0.0024793 0.102745" pos="0 0 -0.0513726" quat="0.707107 0 -0.707107 0"/>

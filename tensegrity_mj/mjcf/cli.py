@@ -33,3 +33,15 @@ def _generate(args: argparse.Namespace) -> int:
     model_path, scene_path = write_model(net, args.output, args.variant, args.scene, **kw)
     print(f"wrote {model_path} and {scene_path}")
     return 0
+
+
+def main(argv: list[str] | None = None) -> int:
+    """``python -m tensegrity_mj.mjcf.cli generate ...`` (the same as ``tensegrity-mj generate``)."""
+    parser = argparse.ArgumentParser(prog="tensegrity-mj")
+    add_commands(parser.add_subparsers(dest="command", required=True))
+    args = parser.parse_args(argv)
+    return int(args.func(args) or 0)
+
+
+if __name__ == "__main__":  # pragma: no cover
+    raise SystemExit(main())

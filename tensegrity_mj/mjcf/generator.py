@@ -81,6 +81,9 @@ class GeneratedModel:
         sensor_adr: sensor name -> slice into ``data.sensordata``.
         contact_pairs: list of (node, obstacle geom name, pair name).
         info: numbers used in the generation (timestep, contact stiffness, ...).
+
+    At ``qpos0`` the vehicle is in its design shape and attitude, lifted so the lowest node sphere
+    touches z = 0 (``info["rest_origin_m"]``: where the design-frame origin sits in the world).
     """
 
     spec: mujoco.MjSpec
@@ -230,6 +233,7 @@ def generate(net: Network, variant: str = "flexible", scene: str | None = None, 
     else:
         pairs = []
     info.update(b.info)
+    info["rest_origin_m"] = [float(v) for v in b.origin]
     return _index(b, model, scene, pairs, info)
 
 
@@ -284,6 +288,10 @@ class _Builder:
         self.sensor_names: list = []
         self.prop_names = [f"prop{k}" for k in range(len(net.prop_nodes))]
         self.imu_body = ""
+        # Rest placement: the design frame lifted so the lowest node sphere touches z = 0 (the
+        # vehicle starts on the ground of a scene; simulations set their own initial state).
+        r_node = float(net.outer_radius[net.rods].max())
+        self.origin = np.array([0.0, 0.0, r_node - float(net.x0_body[:, 2].min())])
         self._defaults()
 
     # ---- default classes (Menagerie style: one class per kind of element) ------------------
@@ -377,7 +385,7 @@ class _Builder:
             ri = chain.index(root)
             # Reference piece of the root body: towards the next node along the chain.
             ref_nb = chain[ri + 1] if ri + 1 < len(chain) else chain[ri - 1]
-            root_body = s.worldbody.add_body(name=f"node{root}", pos=list(x0[root]))
+            root_body = s.worldbody.add_body(name=f"node{root}", pos=list(x0[root] + self.origin))
             root_body.add_freejoint(name=f"node{root}_free")
             self._node_contents(root_body, root, rod_contact)
             self.node_body_name[root] = f"node{root}"
@@ -470,7 +478,7 @@ class _Builder:
         if com.shape != (3,) or not np.all(np.isfinite(com)):
             raise ValueError(f"com_offset_m = {com_offset_m!r} must be three finite numbers (m)")
         x0 = net.x0_body
-        body = s.worldbody.add_body(name="vehicle", pos=[0.0, 0.0, 0.0])
+        body = s.worldbody.add_body(name="vehicle", pos=list(self.origin))
         body.add_freejoint(name="vehicle_free")
         mass = net.total_mass
         if q.inertia_kg_m2 is not None:

@@ -1,0 +1,107 @@
+"""MuJoCo wall and drop scenarios: conservation laws, impulse balance, terminal conditions,
+instability detection and the batch API."""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+import pytest
+
+from tensegrity_mj.analytic.solver import SimulationError
+from tensegrity_mj.network import build_tensegrity
+from tensegrity_mj.scenario import drop_scenario, parse_attitude, wall_scenario
+from tensegrity_mj.sim import energy, simulate, simulate_batch, timestep_for
+from tensegrity_mj.spec import load_spec
+
+
+@pytest.fixture(scope="module")
+def ref():
+    spec = load_spec("reference_wall")
+    return spec, build_tensegrity(spec)
+
+
+@pytest.fixture(scope="module")
+def wall_traj(ref):
+    spec, net = ref
+    return simulate(net, wall_scenario(spec, 5.0, parse_attitude("yaw=-90,roll=45")))
+
+
+def test_default_timestep_rule(ref):
+    spec, net = ref
+    assert timestep_for(net, spec.collision.obstacle_stiffness_N_per_m) == pytest.approx(4e-6)
+
+
+def test_wall_trajectory_shape_and_status(ref, wall_traj):
+    net = ref[1]
+    tr = wall_traj
+    assert tr.backend == "mujoco" and tr.status == "rebound"
+    assert tr.x.shape == (len(tr.t), net.n_nodes, 3) and tr.member_tension.shape == (len(tr.t), net.n_members)
+    # Rebound: the centre of mass leaves the wall at the spec's rebound speed, not before.
+    vn = tr.com_velocity[:, 0]
+    assert vn[-1] >= net.spec.collision.rebound_speed_mps > vn[-2]
+    assert vn[0] == pytest.approx(-5.0)
+
+
+def test_wall_impulse_equals_momentum_change(ref, wall_traj):
+    """Sum of the contact-sensor forces over time equals the change of momentum (the contact
+    readout is MuJoCo's actual constraint force), and the frictionless wall pushes only along x."""
+    net = ref[1]
+    tr = wall_traj
+    dt = tr.extras["timestep_s"]
+    impulse = tr.contact_force.sum(axis=(0, 1)) * dt
+    dp = net.total_mass * (tr.com_velocity[-1] - tr.com_velocity[0])
+    # Sensor data are the forces acting during each step; the last step's force is in the sample.
+    assert impulse[0] == pytest.approx(dp[0], rel=2e-3)
+    assert np.abs(tr.contact_force[..., 1:]).max() < 1e-9 * np.abs(tr.contact_force).max()
+    # Momentum across the wall is conserved to the integrator's accuracy in joint coordinates.
+    np.testing.assert_allclose(tr.com_velocity[:, 1:], 0.0, atol=5e-4)
+
+
+def test_undamped_energy_is_conserved(ref):
+    """Damping off: total mechanical energy (kinetic + members + joints + penalty contact) stays
+    within 1.5 % at the default step through the whole collision."""
+    spec, net = ref
+    net0 = dataclasses.replace(net, damping=np.zeros_like(net.damping), joint_damping=np.zeros_like(net.joint_damping))
+    sc = wall_scenario(spec, 5.0, parse_attitude("yaw=-90,roll=45"), duration_s=0.006)
+    tr = simulate(net0, sc)
+    e = energy(net0, tr.x, tr.v, sc.obstacle_stiffness_N_per_m, sc.normal, tr.extras["node_surface_offset_m"])
+    assert np.abs(e / e[0] - 1.0).max() < 0.015
+
+
+def test_too_large_timestep_raises_with_advice(ref):
+    spec, net = ref
+    sc = wall_scenario(spec, 5.0, parse_attitude("yaw=-90,roll=45"), duration_s=0.002)
+    with pytest.raises(SimulationError, match="reduce the timestep"):
+        simulate(net, sc, timestep=16e-6)
+
+
+def test_drop_rebounds_and_impulse_includes_gravity():
+    spec = load_spec("experimental_vehicle")
+    net = build_tensegrity(spec)
+    sc = drop_scenario(spec, height_m=2.0, attitude=parse_attitude("roll=30,pitch=20"))
+    tr = simulate(net, sc)
+    assert tr.status == "rebound"
+    dt = tr.extras["timestep_s"]
+    impulse_z = tr.contact_force[..., 2].sum() * dt - net.total_mass * 9.81 * len(tr.t) * dt
+    dp = net.total_mass * (tr.com_velocity[-1, 2] - tr.com_velocity[0, 2])
+    assert impulse_z == pytest.approx(dp, rel=3e-3)
+    # Ground friction acts (spec ground_friction) but stays inside the friction cone.
+    fc = tr.contact_force
+    tang = np.linalg.norm(fc[..., :2], axis=-1)
+    assert np.all(tang <= sc.friction * fc[..., 2] * (1 + 1e-6) + 1e-9)
+
+
+def test_batch_matches_single_runs(ref):
+    spec, net = ref
+    scs = [wall_scenario(spec, 5.0, parse_attitude(a), duration_s=0.003) for a in ("yaw=-90,roll=45", "pitch=30")]
+    batch = simulate_batch(net, scs, nthread=2)
+    for sc, tb in zip(scs, batch):
+        ts = simulate(net, sc)
+        assert len(ts.t) == len(tb.t)
+        np.testing.assert_array_equal(ts.x, tb.x)
+
+
+def test_bad_scenario_type_is_rejected(ref):
+    with pytest.raises(ValueError, match="Scenario"):
+        simulate_batch(ref[1], ["wall"])
