@@ -15,12 +15,15 @@ lights and the off-screen buffer.
   show the largest utilisation since the previous frame, so short peaks are not skipped.
 - Overlay: simulated time, slow-motion factor, peak stress and utilisation so far and where.
 
-``MUJOCO_GL=egl`` is set before MuJoCo is imported unless the caller chose a backend already.
+``MUJOCO_GL=egl`` is set before MuJoCo is imported unless the caller chose a backend already; if
+MuJoCo was imported earlier without any ``MUJOCO_GL`` (so it picked GLFW, which needs a display),
+the renderer is switched to EGL before the first context is made.
 """
 
 from __future__ import annotations
 
 import os
+import sys
 
 os.environ.setdefault("MUJOCO_GL", "egl")
 
@@ -159,6 +162,19 @@ class _Sampler:
         return self.loads.piece_ratio[last], self.loads.joint_ratio[last], last
 
 
+def _ensure_offscreen_gl() -> None:
+    """Use EGL when MuJoCo was imported before this module with no ``MUJOCO_GL`` chosen."""
+    if "mujoco" not in sys.modules:
+        return
+    from mujoco.rendering.classic import gl_context
+
+    if getattr(gl_context, "_MUJOCO_GL", None) == "" and os.environ.get("MUJOCO_GL") == "egl":
+        os.environ.setdefault("PYOPENGL_PLATFORM", "egl")
+        from mujoco.egl import GLContext
+
+        gl_context.GLContext = GLContext
+
+
 class TrajectoryRenderer:
     """Draws one trajectory's frames; holds the MuJoCo scene and renderer (close() when done).
 
@@ -175,6 +191,7 @@ class TrajectoryRenderer:
     def __init__(self, traj: Trajectory, width: int = 640, height: int = 480, utilisation: dict | None = None,
                  azimuth_deg: float | None = None, elevation_deg: float = -18.0, distance_scale: float = 3.2,
                  show_vehicle: bool = True):
+        _ensure_offscreen_gl()
         import mujoco
 
         for name, value in (("width", width), ("height", height)):

@@ -111,3 +111,20 @@ def test_bad_video_options_name_the_field(wall_traj, tmp_path):
         render.render_trajectory(wall_traj, tmp_path / "x.mp4", slowmo=-1.0)
     with pytest.raises(ValueError, match="even"):
         render.render_trajectory(wall_traj, tmp_path / "x.mp4", width=161, height=120)
+
+
+def test_mujoco_and_analytic_drops_render_alike():
+    """Both backends' trajectories of the same drop draw the vehicle in the same place."""
+    from tensegrity_mj.sim import simulate as simulate_mujoco
+
+    spec = load_spec("experimental_vehicle")
+    net = build_tensegrity(spec)
+    scen = drop_scenario(spec, height_m=1.0)
+    frames = []
+    for traj in (simulate(net, scen), simulate_mujoco(net, scen)):
+        t = 0.5 * min(traj.t[-1], 2e-3)
+        img = render.render_frame(traj, t, width=W, height=H, utilisation=_uniform_utilisation(traj, 0.0))
+        frames.append((img[..., 1].astype(int) > img[..., 0] + 40) & (img[..., 1].astype(int) > img[..., 2] + 40))
+    a, b = frames
+    assert a.mean() > 0.01
+    assert (a & b).sum() > 0.8 * max(a.sum(), b.sum())

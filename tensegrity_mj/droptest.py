@@ -1,0 +1,423 @@
+"""Drop tests: one drop, and the search for the highest survivable drop height over attitudes.
+
+A drop (``tensegrity_mj.scenario.drop_scenario``) starts with the lowest node just touching the
+ground at the free-fall impact speed sqrt(2 g h) and runs with gravity until the vehicle rebounds.
+"Survives" means the chosen design checks of ``tensegrity_mj.stress.analyze`` pass (by default all
+of them: string strength, rod strength and buckling, joint-node strength and propeller exposure,
+Eqs. StringStressLimit to RodJointStressLimit). ``safety_factor`` replaces the spec's eta_s and
+eta_r, so ``safety_factor=1`` asks "does anything break" instead of "does the design pass".
+
+The limit search brackets and then bisects (Brent's method on the utilisation of the critical
+check minus one) the height at which the first check fails, per attitude. It assumes utilisation
+grows with height, which holds for every case tried (stresses scale roughly with impact speed).
+Results are appended to a JSON-lines file as each attitude finishes, so an interrupted search
+resumes where it stopped with the same seed.
+
+Attitudes (body -> world, ``rotation_onto(down_body, -z)``: the named body direction points down;
+a drop onto a frictionless plane does not depend on the heading): for a tensegrity the quadcopter
+rods horizontal with propellers up ("props-up") and down ("props-down"), a takeoff face down, a
+non-takeoff face down, a node down and a string edge down; for a prop guard flat, inverted, a
+guard tip down and an arm at 45 degrees; then seeded uniform random directions to make up N.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import hashlib
+import json
+import math
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+from scipy.optimize import brentq
+from scipy.spatial.transform import Rotation
+
+from . import geometry
+from .collision import run_collision
+from .network import Network
+from .scenario import drop_scenario, drop_speed, rotation_onto
+from .stress import StressReport
+
+DOWN_WORLD = np.array([0.0, 0.0, -1.0])
+
+
+@dataclass(frozen=True)
+class DropAttitude:
+    """A named drop attitude: ``down_body`` (unit, body frame) is the direction that points down."""
+
+    name: str
+    down_body: tuple
+
+    @property
+    def matrix(self) -> np.ndarray:
+        """R (3x3, body -> world) taking ``down_body`` onto world -z by the smallest rotation."""
+        return rotation_onto(np.asarray(self.down_body, float), DOWN_WORLD)
+
+    def describe(self) -> dict:
+        ypr = Rotation.from_matrix(self.matrix).as_euler("ZYX", degrees=True)
+        return {"attitude": self.name, "down_body": [float(c) for c in self.down_body],
+                "attitude_yaw_pitch_roll_deg": [round(float(a), 3) for a in ypr]}
+
+
+def _unit(v) -> tuple:
+    v = np.asarray(v, float)
+    return tuple(float(c) for c in v / np.linalg.norm(v))
+
+
+def named_attitudes(net: Network) -> list[DropAttitude]:
+    """The canonical attitudes of a network (see the module docstring), from its own geometry."""
+    x = net.x0_body - net.mass @ net.x0_body / net.mass.sum()
+    out = [DropAttitude("props-up", (0.0, 0.0, -1.0)), DropAttitude("props-down", (0.0, 0.0, 1.0))]
+    if net.face_nodes is not None:
+        normals = geometry.face_normals(x[:geometry.N_SHELL_NODES])
+        takeoff = net.spec.reorientation.takeoff_faces[0] if net.spec is not None else geometry.TAKEOFF_FACES[0]
+        other = next(f for f in range(len(normals)) if f not in geometry.TAKEOFF_FACES)
+        out.append(DropAttitude(f"face-{takeoff}-down", _unit(normals[takeoff])))
+        out.append(DropAttitude(f"face-{other}-down", _unit(normals[other])))
+        out.append(DropAttitude("node-0-down", _unit(x[0])))
+        # An edge down: the bisector of its two faces' normals (perpendicular to the edge).
+        nb = geometry.face_neighbours()[other][0]
+        a, b = geometry.shared_edge(other, nb)
+        out.append(DropAttitude(f"edge-{a}-{b}-down", _unit(normals[other] + normals[nb])))
+    else:
+        tips = [n for n in range(net.n_nodes) if n not in set(net.prop_nodes) and np.linalg.norm(x[n]) > 1e-9]
+        tip = x[tips[0]] / np.linalg.norm(x[tips[0]])
+        out.append(DropAttitude(f"tip-{tips[0]}-down", _unit(tip)))
+        out.append(DropAttitude("arm-45deg", _unit(tip + np.array([0.0, 0.0, -1.0]))))
+    return out
+
+
+def drop_attitudes(net: Network, n: int, seed: int = 0) -> list[DropAttitude]:
+    """``n`` attitudes: the named ones first, then seeded uniform random down directions.
+
+    Args:
+        net: the vehicle.
+        n: number of attitudes (>= 1); fewer than the named set keeps the first n named ones.
+        seed: random seed; the same seed gives the same attitudes.
+    """
+    if not (isinstance(n, (int, np.integer)) and n >= 1):
+        raise ValueError(f"number of attitudes = {n!r} is out of range; allowed integers >= 1")
+    named = named_attitudes(net)
+    if n <= len(named):
+        return named[:n]
+    rng = np.random.default_rng(seed)
+    d = rng.normal(size=(n - len(named), 3))
+    d /= np.linalg.norm(d, axis=1, keepdims=True)
+    return named + [DropAttitude(f"random-{seed}-{k}", _unit(v)) for k, v in enumerate(d)]
+
+
+def with_safety_factor(net: Network, factor: float | None) -> Network:
+    """The network with both eta_s and eta_r set to ``factor`` (None: unchanged)."""
+    if factor is None:
+        return net
+    if not (isinstance(factor, (int, float)) and math.isfinite(factor) and factor > 0):
+        raise ValueError(f"safety factor = {factor!r} is out of range; allowed (0, inf)")
+    return dataclasses.replace(net, safety=dataclasses.replace(net.safety, string_factor=float(factor),
+                                                              rod_factor=float(factor)))
+
+
+def drop(net: Network, height_m: float, attitude: np.ndarray | None = None, backend: str = "analytic",
+         **options):
+    """Simulate and analyse one drop from ``height_m``. Returns (trajectory, report)."""
+    if net.spec is None:
+        raise ValueError("a drop needs a network built from a spec (net.spec is None)")
+    scenario = drop_scenario(net.spec, height_m=height_m, attitude=attitude)
+    return run_collision(net, scenario, backend, **options)
+
+
+def check_utilisation(report: StressReport, checks: tuple | None = None) -> tuple[float, str, str]:
+    """Utilisation of the critical check among ``checks`` (None: all): 1 / (1 + margin).
+
+    Returns (utilisation, check name, member). Below 1 passes. Exposure margins are clearance
+    over prop radius, so their "utilisation" is only a monotone stand-in with the same sign test.
+    """
+    chosen = [c for k, c in report.checks.items() if checks is None or k in checks]
+    if not chosen:
+        raise ValueError(f"no design check among {checks}; available: {', '.join(report.checks)}")
+    crit = min(chosen, key=lambda c: c.margin)
+    return 1.0 / (1.0 + crit.margin) if crit.margin > -1.0 else math.inf, crit.name, crit.member
+
+
+@dataclass
+class LimitResult:
+    """Highest survivable drop of one attitude."""
+
+    attitude: DropAttitude
+    limit_height_m: float          # highest passing height found (0 if even h_min fails)
+    fail_height_m: float | None    # lowest failing height found (None if h_max passes)
+    failing_check: str | None
+    failing_member: str | None
+    simulations: int
+    elapsed_s: float
+    bound: str = "bracketed"       # "bracketed", "below_range" (fails at h_min), "above_range" (passes h_max)
+    evaluations: list = field(default_factory=list)
+
+    @property
+    def limit_speed_mps(self) -> float:
+        return drop_speed(self.limit_height_m) if self.limit_height_m > 0 else 0.0
+
+    def to_dict(self) -> dict:
+        return {**self.attitude.describe(), "limit_height_m": self.limit_height_m,
+                "limit_speed_mps": self.limit_speed_mps, "fail_height_m": self.fail_height_m,
+                "failing_check": self.failing_check, "failing_member": self.failing_member, "bound": self.bound,
+                "simulations": self.simulations, "elapsed_s": self.elapsed_s, "evaluations": self.evaluations}
+
+    @classmethod
+    def from_dict(cls, d: dict) -> "LimitResult":
+        return cls(DropAttitude(d["attitude"], tuple(d["down_body"])), d["limit_height_m"], d["fail_height_m"],
+                   d["failing_check"], d["failing_member"], d["simulations"], d["elapsed_s"], d["bound"],
+                   d.get("evaluations", []))
+
+
+def find_limit(net: Network, attitude: DropAttitude, *, checks: tuple | None = None, backend: str = "analytic",
+               h_min_m: float = 0.05, h_max_m: float = 100.0, rtol: float = 0.01, h_start_m: float = 2.0,
+               **options) -> LimitResult:
+    """Highest drop height (m) at which every chosen check passes, for one attitude.
+
+    Args:
+        net: the vehicle (its ``safety`` factors are the ones used).
+        attitude: which way it falls.
+        checks: names of the checks that count (None: all of ``analyze``'s checks).
+        backend: "analytic" or "mujoco".
+        h_min_m, h_max_m: search range (m); outside it the result says ``below_range``/``above_range``.
+        rtol: relative tolerance on the limit height.
+        h_start_m: first height tried; the next guesses scale it by the utilisation (stress ~ speed).
+
+    Returns:
+        A :class:`LimitResult`; ``failing_check``/``failing_member`` are the critical check at the
+        lowest failing height found: the first component to fail.
+    """
+    for name, value in (("h_min_m", h_min_m), ("h_max_m", h_max_m), ("h_start_m", h_start_m)):
+        if not (math.isfinite(value) and value > 0):
+            raise ValueError(f"drop search {name} = {value!r} m is out of range; allowed (0, inf) m")
+    if h_min_m >= h_max_m:
+        raise ValueError(f"drop search range [{h_min_m:g}, {h_max_m:g}] m is empty; need h_min_m < h_max_m")
+    if not 0 < rtol < 0.5:
+        raise ValueError(f"drop search rtol = {rtol!r} is out of range; allowed (0, 0.5)")
+    R = attitude.matrix
+    t0 = time.perf_counter()
+    cache: dict[float, tuple] = {}
+
+    def evaluate(h: float) -> tuple:
+        if h not in cache:
+            _, report = drop(net, h, R, backend, **options)
+            cache[h] = check_utilisation(report, checks)
+        return cache[h]
+
+    def f(h: float) -> float:
+        return evaluate(h)[0] - 1.0
+
+    # Bracket: from the start height, step to where the utilisation would reach 1 if stress ~ speed
+    # ~ sqrt(h) (with 10 % overshoot), at least a factor 2 in height per step.
+    h = min(max(h_start_m, h_min_m), h_max_m)
+    lo, hi = None, None
+    for _ in range(40):
+        u = evaluate(h)[0]
+        if u < 1.0:
+            lo = h if lo is None else max(lo, h)
+            if hi is not None or h >= h_max_m:
+                break
+            h = min(h_max_m, max(h * 2.0, h / max(u, 1e-3) ** 2 * 1.1))
+        else:
+            hi = h if hi is None else min(hi, h)
+            if lo is not None or h <= h_min_m:
+                break
+            h = max(h_min_m, min(h / 2.0, h / min(u, 1e3) ** 2 / 1.1))
+    bound = "bracketed"
+    if hi is None:
+        bound, limit, fail = "above_range", lo, None
+    elif lo is None:
+        bound, limit, fail = "below_range", 0.0, hi
+    else:
+        # Brent on f; keep the tightest pass/fail heights seen.
+        brentq(f, lo, hi, rtol=rtol, xtol=1e-4)
+        passing = [k for k, v in cache.items() if v[0] < 1.0]
+        failing = [k for k, v in cache.items() if v[0] >= 1.0]
+        fail = min(failing)
+        limit = max(k for k in passing if k < fail)
+    crit = cache[fail] if fail is not None else (None, None, None)
+    evals = [{"height_m": k, "utilisation": v[0], "check": v[1], "member": v[2]} for k, v in sorted(cache.items())]
+    return LimitResult(attitude, float(limit), None if fail is None else float(fail), crit[1], crit[2], len(cache),
+                       time.perf_counter() - t0, bound, evals)
+
+
+def search_config(net: Network, *, checks, backend: str, h_min_m: float, h_max_m: float, rtol: float) -> dict:
+    """What identifies a search, so a resumed run only reuses results of the same search."""
+    return {"vehicle": net.name, "kind": net.kind, "total_mass_kg": round(net.total_mass, 9),
+            "bending_stiffness_factor": net.bending_stiffness_factor,
+            "string_factor": net.safety.string_factor, "rod_factor": net.safety.rod_factor,
+            "checks": None if checks is None else sorted(checks), "backend": backend,
+            "h_min_m": h_min_m, "h_max_m": h_max_m, "rtol": rtol}
+
+
+def config_key(config: dict) -> str:
+    return hashlib.sha1(json.dumps(config, sort_keys=True).encode()).hexdigest()[:12]
+
+
+def _find_limit_task(args: tuple) -> "LimitResult":
+    net, att, kw = args
+    return find_limit(net, att, **kw)
+
+
+def search_limits(net: Network, attitudes: list[DropAttitude], jsonl: str | Path | None = None, *,
+                  checks: tuple | None = None, backend: str = "analytic", h_min_m: float = 0.05,
+                  h_max_m: float = 100.0, rtol: float = 0.01, progress: bool = True, executor=None,
+                  **options) -> list[LimitResult]:
+    """:func:`find_limit` for every attitude, appending each result to ``jsonl`` as it finishes.
+
+    Lines already in ``jsonl`` with the same search configuration and attitude are reused, so an
+    interrupted search resumes. ``executor`` (``tensegrity_mj.study.sweep.make_executor``) runs
+    attitudes in parallel; None runs them here. Returns the results in the order of ``attitudes``.
+    """
+    config = search_config(net, checks=checks, backend=backend, h_min_m=h_min_m, h_max_m=h_max_m, rtol=rtol)
+    key = config_key(config)
+    done: dict[tuple, LimitResult] = {}
+    path = Path(jsonl) if jsonl is not None else None
+    if path is not None and path.exists():
+        for line in path.read_text().splitlines():
+            if not line.strip():
+                continue
+            try:
+                d = json.loads(line)
+            except json.JSONDecodeError:
+                continue                      # a line cut off by an interruption
+            if d.get("config_key") == key:
+                r = LimitResult.from_dict(d)
+                done[_attitude_key(r.attitude)] = r
+    todo = [a for a in attitudes if _attitude_key(a) not in done]
+    kw = dict(checks=checks, backend=backend, h_min_m=h_min_m, h_max_m=h_max_m, rtol=rtol, **options)
+    items = [(net, a, kw) for a in todo]
+    if executor is None:
+        finished = ((item, _find_limit_task(item)) for item in items)
+    else:
+        finished = executor.imap_unordered(_find_limit_task, items)
+    bar = None
+    if progress and todo:
+        from tqdm import tqdm
+        bar = tqdm(total=len(todo), desc=f"drop limit ({net.name}, {backend})", unit="attitude")
+    if path is not None:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        if path.exists() and path.stat().st_size and not path.read_bytes().endswith(b"\n"):
+            with path.open("a") as fh:        # finish a line torn by an interruption
+                fh.write("\n")
+    for item, r in finished:
+        done[_attitude_key(item[1])] = r
+        if path is not None:
+            with path.open("a") as fh:
+                fh.write(json.dumps({"config_key": key, "config": config, **r.to_dict()}) + "\n")
+        if bar is not None:
+            bar.update(1)
+    if bar is not None:
+        bar.close()
+    return [done[_attitude_key(a)] for a in attitudes]
+
+
+def _attitude_key(a: DropAttitude) -> tuple:
+    return (a.name,) + tuple(round(float(c), 9) for c in a.down_body)
+
+
+def summarize(results: list[LimitResult]) -> dict:
+    """Worst case, distribution and failing components of a set of per-attitude limits."""
+    h = np.array([r.limit_height_m for r in results])
+    worst = results[int(np.argmin(h))]
+    failing: dict[str, int] = {}
+    for r in results:
+        if r.failing_check is not None:
+            failing[f"{r.failing_check}: {r.failing_member}"] = failing.get(f"{r.failing_check}: {r.failing_member}", 0) + 1
+    checks: dict[str, int] = {}
+    for r in results:
+        if r.failing_check is not None:
+            checks[r.failing_check] = checks.get(r.failing_check, 0) + 1
+    return {
+        "attitudes": len(results),
+        "worst": worst.to_dict(),
+        "worst_height_m": float(h.min()), "worst_speed_mps": worst.limit_speed_mps,
+        "median_height_m": float(np.median(h)), "mean_height_m": float(h.mean()),
+        "p10_height_m": float(np.percentile(h, 10)), "p90_height_m": float(np.percentile(h, 90)),
+        "best_height_m": float(h.max()),
+        "first_failure_counts": dict(sorted(failing.items(), key=lambda kv: -kv[1])),
+        "failing_check_counts": dict(sorted(checks.items(), key=lambda kv: -kv[1])),
+        "above_range": int(sum(r.bound == "above_range" for r in results)),
+        "below_range": int(sum(r.bound == "below_range" for r in results)),
+    }
+
+
+def summary_text(summary: dict, title: str = "") -> str:
+    w = summary["worst"]
+    lines = [title] if title else []
+    lines += [
+        f"  attitudes: {summary['attitudes']}",
+        f"  worst case: {summary['worst_height_m']:.2f} m ({summary['worst_speed_mps']:.1f} m/s), attitude "
+        f"{w['attitude']}, first to fail: {w['failing_check']} ({w['failing_member']})",
+        f"  distribution of the limit height: p10 {summary['p10_height_m']:.2f} m, median "
+        f"{summary['median_height_m']:.2f} m, p90 {summary['p90_height_m']:.2f} m, best {summary['best_height_m']:.2f} m",
+        "  first component to fail (attitudes): " + ", ".join(f"{k} x{v}" for k, v in summary["first_failure_counts"].items()),
+    ]
+    if summary["above_range"] or summary["below_range"]:
+        lines.append(f"  outside the search range: {summary['above_range']} above, {summary['below_range']} below")
+    return "\n".join(lines)
+
+
+# ----------------------------------------------------------------------------------------------
+# Per-check utilisation against height (the drop-test study)
+# ----------------------------------------------------------------------------------------------
+
+STRUCTURAL_CHECKS = ("string_strength", "rod_strength", "joint_node_strength")
+"""The checks that mean something breaks (exposure means a propeller pokes out)."""
+
+
+def utilisation_curves(net: Network, attitude: DropAttitude, heights_m, backend: str = "analytic",
+                       **options) -> dict:
+    """Unfactored utilisation (peak stress / allowable, safety factors 1) of each structural check
+    and the propeller clearance over a grid of drop heights, for one attitude.
+
+    Returns:
+        {"heights_m": (H,), "speed_mps": (H,), check: {"utilisation": (H,), "member": [H names],
+        "peak_Pa": (H,)}, ..., "min_prop_clearance_m": (H,) or None}. A factored check at eta
+        fails where eta x utilisation >= 1.
+    """
+    unit = with_safety_factor(net, 1.0)
+    h = np.asarray(heights_m, float)
+    out: dict = {"heights_m": h, "speed_mps": np.array([drop_speed(v) for v in h])}
+    for name in STRUCTURAL_CHECKS:
+        out[name] = {"utilisation": np.full(len(h), np.nan), "member": [""] * len(h), "peak_Pa": np.full(len(h), np.nan)}
+    clearance = []
+    R = attitude.matrix
+    for k, hk in enumerate(h):
+        _, report = drop(unit, float(hk), R, backend, **options)
+        for name in STRUCTURAL_CHECKS:
+            c = report.checks.get(name)
+            if c is None:
+                out[name]["utilisation"][k] = 0.0
+                continue
+            out[name]["utilisation"][k] = 1.0 / (1.0 + c.margin)
+            out[name]["member"][k] = c.member
+            out[name]["peak_Pa"][k] = c.peak
+        clearance.append(report.peaks.get("min_prop_clearance_m"))
+    out["min_prop_clearance_m"] = None if clearance[0] is None else np.array(clearance, float)
+    return out
+
+
+def crossing_height(heights_m: np.ndarray, values: np.ndarray, level: float = 1.0) -> float:
+    """First height where ``values`` reaches ``level``, interpolated log-log between grid points
+    (stress grows like a power of height). 0 if already at the first point, inf if never."""
+    h = np.asarray(heights_m, float)
+    v = np.asarray(values, float)
+    above = np.flatnonzero(v >= level)
+    if len(above) == 0:
+        return math.inf
+    k = int(above[0])
+    if k == 0:
+        return 0.0
+    lh0, lh1 = math.log(h[k - 1]), math.log(h[k])
+    lv0, lv1 = math.log(max(v[k - 1], 1e-300)), math.log(max(v[k], 1e-300))
+    w = (math.log(level) - lv0) / (lv1 - lv0) if lv1 != lv0 else 1.0
+    return float(math.exp(lh0 + w * (lh1 - lh0)))
+
+
+def curve_task(args: tuple) -> dict:
+    """Picklable ``utilisation_curves`` call for executors: args = (net, attitude, heights, backend)."""
+    net, attitude, heights, backend = args
+    return utilisation_curves(net, attitude, heights, backend)

@@ -1,0 +1,273 @@
+"""``tensegrity-mj generate``, ``drop`` and ``render`` (the MuJoCo-side commands).
+
+- ``generate``: defined in ``tensegrity_mj.mjcf.cli`` and registered from here.
+- ``drop --spec S --height H --attitude ...``: one drop onto the ground, with the same
+  ``report.json``/``trajectory.npz``/``stress.png`` outputs as ``wall`` (and ``--video``).
+- ``drop --spec S --find-limit [--attitudes N --seed K]``: the highest survivable drop height over
+  a set of attitudes (``tensegrity_mj.droptest``), worst case, distribution and the first
+  component to fail; results appended to ``DIR/limits.jsonl`` as they finish (resumable).
+- ``render --trajectory DIR/trajectory.npz -o OUT.mp4`` or ``render --spec S ... -o OUT.mp4``:
+  slow-motion MP4 of a saved or freshly simulated collision (``tensegrity_mj.render``).
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import json
+from pathlib import Path
+
+import numpy as np
+
+BACKENDS = ("analytic", "mujoco")
+
+
+def add_commands(subparsers) -> None:
+    """Register ``generate`` (from ``tensegrity_mj.mjcf.cli``), ``drop`` and ``render``."""
+    if "generate" not in subparsers.choices:
+        from ..mjcf.cli import add_commands as add_generate
+        add_generate(subparsers)
+    _add_drop(subparsers)
+    _add_render(subparsers)
+
+
+# ----------------------------------------------------------------------------------------------
+# shared options
+# ----------------------------------------------------------------------------------------------
+
+def _vehicle_options(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--spec", default=None, help="vehicle spec TOML or name in models/ (default: reference_wall)")
+    p.add_argument("--vehicle", choices=("tensegrity", "prop_guard"), default="tensegrity")
+    p.add_argument("--structure-mass", type=float, default=None, metavar="KG",
+                   help="replace the spec's shell.mass_kg (the prop guard's frame mass), kg")
+    p.add_argument("--bending-stiffness-factor", type=float, default=1.0,
+                   help="joint stiffness and damping x F (1: paper's equations; 16: paper's released code)")
+    p.add_argument("--backend", choices=BACKENDS, default="analytic")
+
+
+def _video_options(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--slowmo", type=float, default=None,
+                   help="slow-motion factor (default: 200, lowered to keep the clip <= 10 s)")
+    p.add_argument("--fps", type=int, default=30, help="video frames per second (default 30)")
+    p.add_argument("--size", default="640x480", help="video size WIDTHxHEIGHT in pixels (default 640x480)")
+
+
+def _size(text: str) -> tuple[int, int]:
+    try:
+        w, h = (int(v) for v in text.lower().split("x"))
+    except ValueError:
+        raise ValueError(f"--size {text!r} must look like WIDTHxHEIGHT, e.g. 640x480") from None
+    return w, h
+
+
+def build_vehicle(args):
+    """The network the options describe (spec, vehicle kind, structure mass, bending factor)."""
+    from ..network import build_network
+    from ..spec import SpecError, load_spec
+
+    spec = load_spec(args.spec)
+    if args.structure_mass is not None:
+        if not (np.isfinite(args.structure_mass) and args.structure_mass > 0):
+            raise SpecError(f"--structure-mass = {args.structure_mass!r} kg is out of range; allowed (0, inf) kg")
+        spec = spec.replace(shell=dataclasses.replace(spec.shell, mass_kg=float(args.structure_mass)))
+    return build_network(spec, args.vehicle, args.bending_stiffness_factor)
+
+
+# ----------------------------------------------------------------------------------------------
+# drop
+# ----------------------------------------------------------------------------------------------
+
+def _add_drop(sub) -> None:
+    p = sub.add_parser(
+        "drop", help="drop onto the ground: stress report (or --find-limit: highest survivable height)",
+        description="One drop (--height or --speed) with the wall command's outputs, or --find-limit: bisect "
+                    "the highest drop height at which every design check passes, over a seeded set of "
+                    "attitudes (face, node and edge down, quadcopter rods horizontal, random).")
+    _vehicle_options(p)
+    g = p.add_mutually_exclusive_group()
+    g.add_argument("--height", type=float, default=None, help="drop height, m (impact speed sqrt(2 g h))")
+    g.add_argument("--speed", type=float, default=None, help="impact speed, m/s")
+    p.add_argument("--attitude", default=None,
+                   help="body->world attitude, degrees, e.g. yaw=-90,roll=45 (default: props up; with "
+                        "--find-limit: search only this attitude)")
+    p.add_argument("--duration", type=float, default=None, help="longest simulated time, s (default: the spec's)")
+    p.add_argument("--safety-factor", type=float, default=None,
+                   help="use this for both eta_s and eta_r instead of the spec's (1: predict breakage)")
+    p.add_argument("--out", default=None, help="output folder (default runs/drop or runs/drop_limit)")
+    p.add_argument("--video", default=None, help="also write an MP4 of the drop here")
+    lim = p.add_argument_group("--find-limit")
+    lim.add_argument("--find-limit", action="store_true", help="search the highest survivable drop height")
+    lim.add_argument("--attitudes", type=int, default=12, help="number of attitudes (default 12: 6 named + random)")
+    lim.add_argument("--seed", type=int, default=0, help="seed of the random attitudes")
+    lim.add_argument("--checks", default=None,
+                     help="comma-separated checks that count (default all): string_strength, rod_strength, "
+                          "joint_node_strength, prop_exposure")
+    lim.add_argument("--h-min", type=float, default=0.05, help="lowest height searched, m (default 0.05)")
+    lim.add_argument("--h-max", type=float, default=100.0, help="highest height searched, m (default 100)")
+    lim.add_argument("--rtol", type=float, default=0.01, help="relative tolerance on the limit height (default 0.01)")
+    lim.add_argument("--no-progress", action="store_true", help="no progress bar")
+    p.set_defaults(func=_cmd_drop)
+
+
+def _cmd_drop(args) -> int:
+    from .. import droptest
+    from ..collision import render_video, write_outputs
+    from ..scenario import drop_scenario, parse_attitude
+
+    net = droptest.with_safety_factor(build_vehicle(args), args.safety_factor)
+    if args.find_limit:
+        return _cmd_find_limit(args, net)
+    if args.height is None and args.speed is None:
+        raise ValueError("drop needs --height H (m) or --speed V (m/s), or --find-limit")
+    scenario = drop_scenario(net.spec, height_m=args.height, speed_mps=args.speed,
+                             attitude=parse_attitude(args.attitude), duration_s=args.duration)
+    from ..collision import run_collision
+    traj, report = run_collision(net, scenario, args.backend)
+    extra = {"drop_height_m": args.height, "impact_speed_mps": scenario.speed_mps}
+    paths = write_outputs(traj, report, args.out or "runs/drop", extra=extra)
+    print(report.text())
+    for name, path in paths.items():
+        print(f"  wrote {name}: {path}")
+    if args.video:
+        print(f"  wrote video: {render_video(traj, report, args.video)}")
+    return 0
+
+
+def _cmd_find_limit(args, net) -> int:
+    from .. import droptest
+    from ..scenario import parse_attitude
+
+    checks = None
+    if args.checks:
+        checks = tuple(c.strip() for c in args.checks.split(",") if c.strip())
+        allowed = {"string_strength", "rod_strength", "joint_node_strength", "prop_exposure"}
+        bad = [c for c in checks if c not in allowed]
+        if bad:
+            raise ValueError(f"--checks {', '.join(bad)} unknown; allowed: {', '.join(sorted(allowed))}")
+    if args.attitude:
+        from scipy.spatial.transform import Rotation  # noqa: F401  (attitude -> down direction)
+        R = parse_attitude(args.attitude)
+        down_body = R.T @ np.array([0.0, 0.0, -1.0])
+        attitudes = [droptest.DropAttitude(f"cli({args.attitude})", droptest._unit(down_body))]
+    else:
+        attitudes = droptest.drop_attitudes(net, args.attitudes, args.seed)
+    out = Path(args.out or "runs/drop_limit")
+    results = droptest.search_limits(net, attitudes, out / "limits.jsonl", checks=checks, backend=args.backend,
+                                     h_min_m=args.h_min, h_max_m=args.h_max, rtol=args.rtol,
+                                     progress=not args.no_progress)
+    summary = droptest.summarize(results)
+    summary["config"] = droptest.search_config(net, checks=checks, backend=args.backend, h_min_m=args.h_min,
+                                               h_max_m=args.h_max, rtol=args.rtol)
+    summary["results"] = [r.to_dict() for r in results]
+    (out / "limits_summary.json").write_text(json.dumps(summary, indent=2, default=float))
+    sf = f"eta_s {net.safety.string_factor:g}, eta_r {net.safety.rod_factor:g}"
+    print(droptest.summary_text(summary, f"{net.name} ({net.kind}, {args.backend} backend, {sf}): highest "
+                                         f"survivable drop"))
+    print(f"  {'attitude':<22} {'limit m':>8} {'m/s':>6}  first to fail")
+    for r in results:
+        print(f"  {r.attitude.name:<22} {r.limit_height_m:8.2f} {r.limit_speed_mps:6.1f}  "
+              f"{r.failing_check} ({r.failing_member}){'' if r.bound == 'bracketed' else '  [' + r.bound + ']'}")
+    print(f"  wrote {out / 'limits.jsonl'} and {out / 'limits_summary.json'}")
+    return 0
+
+
+# ----------------------------------------------------------------------------------------------
+# render
+# ----------------------------------------------------------------------------------------------
+
+def _add_render(sub) -> None:
+    p = sub.add_parser(
+        "render", help="slow-motion MP4 of a saved trajectory or a fresh wall/drop run",
+        description="Off-screen (MUJOCO_GL=egl) video: members coloured green to red by utilisation, a camera "
+                    "following the vehicle, time and peak stress overlaid.")
+    p.add_argument("--trajectory", default=None,
+                   help="a trajectory.npz written by wall/drop (the vehicle is read from report.json beside it, "
+                        "or from --spec/--vehicle)")
+    _vehicle_options(p)
+    p.add_argument("--scenario", choices=("wall", "drop"), default="wall", help="without --trajectory: run this")
+    p.add_argument("--speed", type=float, default=None, help="impact speed, m/s (default: the spec's)")
+    p.add_argument("--height", type=float, default=None, help="drop height, m (with --scenario drop)")
+    p.add_argument("--attitude", default="", help="body->world attitude, degrees, e.g. yaw=-90,roll=45")
+    _video_options(p)
+    p.add_argument("-o", "--output", required=True, help="output MP4")
+    p.set_defaults(func=_cmd_render)
+
+
+def _cmd_render(args) -> int:
+    from ..render import last_render_stats, render_trajectory  # noqa: F401
+    from .. import render
+
+    width, height = _size(args.size)
+    if args.trajectory:
+        traj = load_trajectory(args.trajectory, args)
+        report = None
+        rep = Path(args.trajectory).with_name("report.json")
+        if rep.exists():
+            report = json.loads(rep.read_text())
+    else:
+        from ..collision import run_collision
+        from ..scenario import drop_scenario, parse_attitude, wall_scenario
+        net = build_vehicle(args)
+        R = parse_attitude(args.attitude)
+        if args.scenario == "drop":
+            if (args.height is None) == (args.speed is None):
+                raise ValueError("render --scenario drop needs exactly one of --height (m) or --speed (m/s)")
+            scenario = drop_scenario(net.spec, height_m=args.height, speed_mps=args.speed, attitude=R)
+        else:
+            scenario = wall_scenario(net.spec, args.speed, R)
+        traj, report = run_collision(net, scenario, args.backend)
+    path = render_trajectory(traj, args.output, slowmo=args.slowmo, fps=args.fps, width=width, height=height,
+                             report=report)
+    s = render.last_render_stats
+    print(f"wrote {path}: {s['frames']} frames at {s['slowmo']:g}x slow motion, rendered in {s['render_s']:.1f} s "
+          f"({s['fps_rendered']:.1f} frames/s), {s['total_s']:.1f} s with encoding")
+    return 0
+
+
+def load_trajectory(path: str | Path, args=None):
+    """A :class:`Trajectory` from a saved ``trajectory.npz`` (no dense output).
+
+    The network comes from ``args`` (``--spec``/``--vehicle``/...) when given on the command line,
+    else from the ``report.json`` next to the file (its spec source or name, vehicle kind and
+    bending factor); the saved member names and node masses must match it.
+    """
+    from ..network import build_network
+    from ..scenario import Scenario, attitude_matrix
+    from ..spec import load_spec
+    from ..trajectory import Trajectory, load_trajectory_arrays
+
+    path = Path(path)
+    if not path.exists():
+        raise ValueError(f"--trajectory {path} does not exist")
+    data = load_trajectory_arrays(path)
+    if args is not None and args.spec is not None:
+        net = build_vehicle(args)
+    else:
+        rep = path.with_name("report.json")
+        if not rep.exists():
+            raise ValueError(f"{path}: no report.json beside it to say which vehicle it is; pass --spec/--vehicle")
+        info = json.loads(rep.read_text())
+        spec_info = info.get("spec") or {}
+        source = spec_info.get("source") or spec_info.get("name")
+        spec = load_spec(source if source and Path(source).exists() else spec_info.get("name"))
+        design = info.get("design", {})
+        shell_mass = (spec_info.get("shell") or {}).get("mass_kg")
+        if shell_mass is not None and shell_mass != spec.shell.mass_kg:
+            spec = spec.replace(shell=dataclasses.replace(spec.shell, mass_kg=float(shell_mass)))
+        net = build_network(spec, design.get("kind", "tensegrity"), float(design.get("bending_stiffness_factor", 1.0)))
+    names = tuple(str(n) for n in data["member_names"])
+    if names != tuple(net.member_names) or len(data["node_mass"]) != net.n_nodes:
+        raise ValueError(f"{path} was not written for vehicle {net.name} ({net.kind}): its members differ; "
+                         "pass the --spec/--vehicle it was run with")
+    if not np.allclose(data["node_mass"], net.mass):
+        net = dataclasses.replace(net, mass=np.asarray(data["node_mass"], float))
+    sc = data["scenario"]
+    scenario = None
+    if sc:
+        scenario = Scenario(sc["kind"], sc["speed_mps"], attitude_matrix(*sc["attitude_yaw_pitch_roll_deg"]),
+                            sc["duration_s"], sc["obstacle_stiffness_N_per_m"], sc["rebound_speed_mps"],
+                            sc["gravity"], sc["friction"])
+    return Trajectory(network=net, scenario=scenario, backend=str(data["backend"]), t=data["t"], x=data["x"],
+                      v=data["v"], member_tension=data["member_tension"], member_damping=data["member_damping"],
+                      joint_moment=data["joint_moment"], contact_force=data["contact_force"],
+                      solve_time_s=float(data["solve_time_s"]), status=str(data["status"]), extras=data["extras"])

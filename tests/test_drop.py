@@ -1,0 +1,165 @@
+"""Drop tests: attitudes, the survivable-height search (bracketing, Brent, resume) and the
+``drop``/``render`` commands."""
+
+from __future__ import annotations
+
+import json
+import math
+
+import numpy as np
+import pytest
+
+from tensegrity_mj import droptest
+from tensegrity_mj.cli import main
+from tensegrity_mj.network import build_prop_guard, build_tensegrity
+from tensegrity_mj.scenario import drop_scenario, drop_speed
+from tensegrity_mj.spec import load_spec
+
+
+@pytest.fixture(scope="module")
+def net():
+    return build_tensegrity(load_spec("experimental_vehicle"))
+
+
+def _lowest(net, att):
+    x = net.x0_body @ att.matrix.T
+    z = x[:12, 2] if net.face_nodes is not None else x[:, 2]
+    return z, np.flatnonzero(z < z.min() + 1e-9)
+
+
+def test_named_attitudes_put_the_named_feature_down(net):
+    atts = {a.name: a for a in droptest.named_attitudes(net)}
+    assert {"props-up", "props-down", "node-0-down"} <= set(atts)
+    for a in atts.values():
+        assert np.allclose(a.matrix @ np.asarray(a.down_body), [0, 0, -1], atol=1e-12)
+    # props up: quadcopter rods horizontal, thrust axis (body z) up.
+    assert np.allclose(atts["props-up"].matrix, np.eye(3))
+    q = net.x0_body[12:16] @ atts["props-up"].matrix.T
+    assert np.ptp(q[:, 2]) < 1e-12
+    # A face down: its three nodes are the lowest and level; a node down: that node alone is lowest.
+    face = next(k for k in atts if k.startswith("face-") and k != "face-4-down")
+    f = int(face.split("-")[1])
+    z, low = _lowest(net, atts[face])
+    assert set(low) == set(net.face_nodes[f])
+    z, low = _lowest(net, atts["node-0-down"])
+    assert list(low) == [0]
+    edge = next(k for k in atts if k.startswith("edge-"))
+    a, b = (int(i) for i in edge.split("-")[1:3])
+    z, low = _lowest(net, atts[edge])
+    assert set(low) == {a, b}
+
+
+def test_random_attitudes_are_seeded(net):
+    a1 = droptest.drop_attitudes(net, 10, seed=3)
+    a2 = droptest.drop_attitudes(net, 10, seed=3)
+    a3 = droptest.drop_attitudes(net, 10, seed=4)
+    assert [a.down_body for a in a1] == [a.down_body for a in a2]
+    assert [a.down_body for a in a1[6:]] != [a.down_body for a in a3[6:]]
+    assert all(abs(np.linalg.norm(a.down_body) - 1) < 1e-12 for a in a1)
+    with pytest.raises(ValueError, match="attitudes"):
+        droptest.drop_attitudes(net, 0)
+
+
+def test_prop_guard_attitudes():
+    pg = build_prop_guard(load_spec("experimental_vehicle"))
+    names = [a.name for a in droptest.named_attitudes(pg)]
+    assert names[:2] == ["props-up", "props-down"] and any(n.startswith("tip-") for n in names)
+
+
+def test_crossing_height_is_exact_for_a_power_law():
+    h = np.geomspace(0.1, 50, 9)
+    u = (h / 3.7) ** 0.55
+    assert droptest.crossing_height(h, u) == pytest.approx(3.7, rel=1e-12)
+    assert droptest.crossing_height(h, u, 1 / 1.5) == pytest.approx(3.7 / 1.5 ** (1 / 0.55), rel=1e-12)
+    assert droptest.crossing_height(h, 0.5 * np.ones_like(h)) == math.inf
+    assert droptest.crossing_height(h, 2.0 * np.ones_like(h)) == 0.0
+
+
+def test_find_limit_brackets_the_first_failure(net):
+    props_up = droptest.named_attitudes(net)[0]
+    checks = ("string_strength", "joint_node_strength")
+    r = droptest.find_limit(net, props_up, checks=checks, rtol=0.01)
+    assert r.bound == "bracketed"
+    assert r.limit_height_m < r.fail_height_m <= r.limit_height_m * 1.011 + 1e-4
+    # The bracket is real: a drop from the limit passes the chosen checks and one from the failing height fails.
+    _, ok = droptest.drop(net, r.limit_height_m, props_up.matrix)
+    _, bad = droptest.drop(net, r.fail_height_m, props_up.matrix)
+    assert droptest.check_utilisation(ok, checks)[0] < 1.0 <= droptest.check_utilisation(bad, checks)[0]
+    assert r.failing_check == "joint_node_strength" and r.failing_member.startswith("joint_")
+    assert r.limit_speed_mps == pytest.approx(drop_speed(r.limit_height_m))
+    # Stress grows about linearly with impact speed, so a 1.5x smaller safety factor allows about
+    # 1.5^2 x the height (pre-tension and the rebound dynamics make it a little more).
+    r1 = droptest.find_limit(droptest.with_safety_factor(net, 1.0), props_up, checks=checks, rtol=0.01)
+    ratio = r1.limit_height_m / r.limit_height_m
+    assert 1.5 ** 2 * 0.85 < ratio < 1.5 ** 2 * 1.3
+
+
+def test_search_appends_and_resumes(net, tmp_path, monkeypatch):
+    calls = []
+    real = droptest.find_limit
+
+    def counted(net_, att, **kw):
+        calls.append(att.name)
+        return real(net_, att, **kw)
+
+    monkeypatch.setattr(droptest, "find_limit", counted)
+    atts = droptest.drop_attitudes(net, 2) + [droptest.DropAttitude("tilted", (0.1, 0.0, -0.995))]
+    path = tmp_path / "limits.jsonl"
+    kw = dict(checks=("string_strength",), rtol=0.1, h_max_m=12.0, progress=False)
+    first = droptest.search_limits(net, atts[:2], path, **kw)
+    assert len(path.read_text().splitlines()) == 2
+    with path.open("a") as fh:                                 # a line torn by an interruption
+        fh.write('{"config_key": "abc", "attit')
+    again = droptest.search_limits(net, atts, path, **kw)
+    assert calls == [a.name for a in atts]                     # the first two were not run again
+    assert len([json.loads(x) for x in path.read_text().splitlines()[:2] + path.read_text().splitlines()[3:]]) == 3
+    assert [r.limit_height_m for r in again[:2]] == [r.limit_height_m for r in first]
+    # A different search (another safety factor) does not reuse these lines.
+    droptest.search_limits(droptest.with_safety_factor(net, 1.0), atts[:1], path, **kw)
+    assert calls[-1] == atts[0].name and len(calls) == 4
+    s = droptest.summarize(again)
+    assert s["worst_height_m"] == min(r.limit_height_m for r in again)
+    assert s["failing_check_counts"] == {"string_strength": 3}
+
+
+def test_drop_command_writes_the_wall_outputs(tmp_path):
+    out = tmp_path / "drop"
+    assert main(["drop", "--spec", "experimental_vehicle", "--height", "1.5", "--attitude", "roll=30",
+                 "--out", str(out)]) == 0
+    rep = json.loads((out / "report.json").read_text())
+    assert rep["impact_speed_mps"] == pytest.approx(math.sqrt(2 * 9.81 * 1.5), rel=2e-3)
+    assert rep["scenario_detail"]["kind"] == "drop" and rep["scenario_detail"]["gravity"] is True
+    assert (out / "trajectory.npz").exists() and (out / "stress.png").exists()
+    # The saved trajectory loads back as the same vehicle and states (for ``render --trajectory``).
+    from tensegrity_mj.sim.cli import load_trajectory
+    traj = load_trajectory(out / "trajectory.npz")
+    spec = load_spec("experimental_vehicle")
+    assert traj.network.member_names == build_tensegrity(spec).member_names
+    assert traj.scenario.kind == "drop" and traj.scenario.speed_mps == pytest.approx(rep["impact_speed_mps"])
+    assert traj.x.shape[1:] == (16, 3) and traj.x[0, :, 2].min() == pytest.approx(0.0, abs=1e-12)
+
+
+def test_drop_command_errors_name_the_option(tmp_path, capsys):
+    assert main(["drop", "--spec", "experimental_vehicle", "--out", str(tmp_path)]) == 2
+    assert "--height" in capsys.readouterr().err
+    assert main(["drop", "--spec", "experimental_vehicle", "--height", "-2", "--out", str(tmp_path)]) == 2
+    assert "drop height" in capsys.readouterr().err
+    assert main(["drop", "--spec", "experimental_vehicle", "--find-limit", "--checks", "strings",
+                 "--out", str(tmp_path)]) == 2
+    assert "--checks" in capsys.readouterr().err
+
+
+def test_find_limit_command_one_attitude(tmp_path):
+    out = tmp_path / "lim"
+    assert main(["drop", "--spec", "experimental_vehicle", "--find-limit", "--attitude", "roll=0",
+                 "--checks", "string_strength", "--safety-factor", "1.5", "--rtol", "0.05", "--out", str(out),
+                 "--no-progress"]) == 0
+    s = json.loads((out / "limits_summary.json").read_text())
+    assert s["attitudes"] == 1 and s["config"]["string_factor"] == 1.5
+    r = s["results"][0]
+    assert r["failing_check"] == "string_strength"
+    # Same case through the library: the identity attitude is the props-up attitude.
+    lib = droptest.find_limit(build_tensegrity(load_spec("experimental_vehicle")),
+                              droptest.named_attitudes(build_tensegrity(load_spec("experimental_vehicle")))[0],
+                              checks=("string_strength",), rtol=0.05)
+    assert r["limit_height_m"] == pytest.approx(lib.limit_height_m, rel=1e-9)
