@@ -70,7 +70,7 @@ def _reorient(args) -> int:
     geometry.check_face(args.start_face)
     cfg = ReorientConfig.from_spec(spec, trajectory_time_s=args.trajectory_time, zeta=args.zeta,
                                    omega_radps=args.omega, solver=args.solver, max_time_s=args.max_time,
-                                   push_N=args.push, push_seed=args.seed)
+                                   push_N=args.push, push_seed=args.seed, push_direction=args.push_direction)
     result = run_reorientation(spec, args.start_face, cfg, vehicle=vehicle, video=args.video)
     print(result.text())
     if args.json:
@@ -98,7 +98,9 @@ def add_commands(subparsers) -> None:
     _add_spec(p)
     p.add_argument("--start-face", type=int, required=True, help="contact face to start from (0..19)")
     p.add_argument("--push", type=float, default=0.0, metavar="N",
-                   help="horizontal push force (N) for 0.1 s in the middle of the first rotation, against it")
+                   help="horizontal push (N) at the top shell node for 0.1 s in the middle of the first rotation")
+    p.add_argument("--push-direction", choices=("along", "against"), default="along",
+                   help="push along the rotation (throws the vehicle over: re-plan) or against it")
     p.add_argument("--seed", type=int, default=0, help="seed for the push direction's random tilt")
     p.add_argument("--trajectory-time", type=float, default=None, help="T (s); default: spec")
     p.add_argument("--zeta", type=float, default=None, help="zeta_r; default: spec")

@@ -103,10 +103,14 @@ class ThrustMixer:
         if self._null is not None:
             self._null_inv = 1.0 / self._null
             self._null_pos = self._null > 0
+            self._null_sum = self._null.sum(axis=1)
+        self._sum = None
         self.closed_form = True
         self._hk_forward = self.handedness * self.kappa[0]
         self._hk_reverse = self.handedness * self.kappa[1]
         self._reg = 1e-9
+        self._ones4 = np.ones(4)
+        self._split_sum = np.r_[np.ones(4), -np.ones(4)]
         self._split_lb = np.zeros(8)
         self._split_ub = np.r_[np.full(4, self.f_max), np.full(4, -self.f_min)]
 
@@ -123,18 +127,33 @@ class ThrustMixer:
         return tau
 
     # -- QP backend ------------------------------------------------------------------------
-    def _qp(self, p, q, a, b, lb, ub):
+    def _qp(self, p, q, a, b, lb, ub, sum_weights=None):
+        """One QP through qpsolvers; ``sum_weights`` (n,) adds the thrust-sum range as G x <= h."""
         import qpsolvers
+        g = h = None
+        if sum_weights is not None and self._sum is not None:
+            lo, hi = self._sum
+            rows, rhs = [], []
+            if np.isfinite(hi):
+                rows.append(sum_weights)
+                rhs.append(hi)
+            if np.isfinite(lo):
+                rows.append(-sum_weights)
+                rhs.append(-lo)
+            if rows:
+                g, h = np.array(rows, float), np.array(rhs, float)
         if self.solver == "osqp":
             import warnings
 
             import scipy.sparse as sp
             p = sp.csc_matrix(p)
             a = None if a is None else sp.csc_matrix(a)
+            g = None if g is None else sp.csc_matrix(g)
             with warnings.catch_warnings():                              # infeasible stage-1 orthants are expected
                 warnings.simplefilter("ignore")
-                return qpsolvers.solve_qp(p, q, A=a, b=b, lb=lb, ub=ub, solver=self.solver, **self._solver_kw)
-        return qpsolvers.solve_qp(p, q, A=a, b=b, lb=lb, ub=ub, solver=self.solver, **self._solver_kw)
+                return qpsolvers.solve_qp(p, q, G=g, h=h, A=a, b=b, lb=lb, ub=ub, solver=self.solver,
+                                          **self._solver_kw)
+        return qpsolvers.solve_qp(p, q, G=g, h=h, A=a, b=b, lb=lb, ub=ub, solver=self.solver, **self._solver_kw)
 
     # -- stages ----------------------------------------------------------------------------
     def _stage1(self, tau: np.ndarray):
@@ -152,6 +171,15 @@ class ThrustMixer:
         b = (self.ub - f0) * self._null_inv
         lo = np.where(self._null_pos, a, b).max(axis=1)
         hi = np.where(self._null_pos, b, a).min(axis=1)
+        if self._sum is not None:                                        # thrust-sum range: one more interval
+            s0, sn = f0.sum(axis=1), self._null_sum
+            with np.errstate(divide="ignore", invalid="ignore"):
+                a_s = (self._sum[0] - s0) / sn
+                b_s = (self._sum[1] - s0) / sn
+            flat = np.abs(sn) < 1e-12
+            lo_s = np.where(flat, np.where(s0 >= self._sum[0] - 1e-12, -np.inf, np.inf), np.where(sn > 0, a_s, b_s))
+            hi_s = np.where(flat, np.where(s0 <= self._sum[1] + 1e-12, np.inf, -np.inf), np.where(sn > 0, b_s, a_s))
+            lo, hi = np.fmax(lo, lo_s), np.fmin(hi, hi_s)               # fmax/fmin ignore NaN
         lam = np.minimum(np.maximum(lo, 0.0), hi)
         f = f0 + lam[:, None] * self._null
         cost = (f * f).sum(axis=1)
@@ -170,7 +198,7 @@ class ThrustMixer:
             if lower[k] >= best_cost - 1e-15:
                 break
             calls += 1
-            f = self._qp(self._eye2, np.zeros(4), self.matrices[k], tau, self.lb[k], self.ub[k])
+            f = self._qp(self._eye2, np.zeros(4), self.matrices[k], tau, self.lb[k], self.ub[k], self._ones4)
             if f is None:
                 continue
             if np.max(np.abs(self.matrices[k] @ f - tau)) > 1e-7 * (1.0 + np.abs(tau).max()):
@@ -201,7 +229,7 @@ class ThrustMixer:
         stack = [self._split_ub.copy()]
         while stack:
             ub = stack.pop()
-            g = self._qp(p, q, None, None, self._split_lb, ub)
+            g = self._qp(p, q, None, None, self._split_lb, ub, self._split_sum)
             calls += 1
             if g is None:
                 continue
@@ -231,7 +259,7 @@ class ThrustMixer:
             m = self.matrices[k]
             mtm = m.T @ m
             p = 2.0 * (mtm + self._reg * np.trace(mtm) * np.eye(4))
-            f = self._qp(p, -2.0 * m.T @ tau, None, None, self.lb[k], self.ub[k])
+            f = self._qp(p, -2.0 * m.T @ tau, None, None, self.lb[k], self.ub[k], self._ones4)
             calls += 1
             if f is None:
                 continue
@@ -241,9 +269,23 @@ class ThrustMixer:
                 best_err, best = err, f
         return best, calls
 
-    def mix(self, tau_desired: np.ndarray) -> MixResult:
-        """Thrusts for a torque command (N m, body frame, about the rotation point)."""
+    def mix(self, tau_desired: np.ndarray, thrust_sum_range_N: tuple | None = None) -> MixResult:
+        """Thrusts for a torque command (N m, body frame, about the rotation point).
+
+        Args:
+            tau_desired: (3,) torque command.
+            thrust_sum_range_N: optional (lo, hi) bounds on sum f_i (an extension of the paper's
+                mixer: the closed loop uses it to keep the net thrust inside the friction cone on
+                faces where body z is nearly horizontal); None: the paper's problems.
+        """
         tau = np.asarray(tau_desired, float)
+        if thrust_sum_range_N is not None:
+            lo, hi = (float(x) for x in thrust_sum_range_N)
+            if not lo <= 0.0 <= hi:
+                raise ValueError(f"thrust_sum_range_N = {thrust_sum_range_N!r} must contain 0 (lo <= 0 <= hi)")
+            self._sum = (lo, hi)
+        else:
+            self._sum = None
         f, calls = self._stage1(tau) if self.closed_form else self._stage1_qp(tau)
         stage = 1
         if f is None:

@@ -18,7 +18,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .reference import ReferenceRotation, matrix_to_rotvec
+from .reference import ReferenceRotation, cross3, matrix_to_rotvec
 from .rotation import FaceRotation
 from .vehicle import ReorientVehicle
 
@@ -50,6 +50,6 @@ def torque_command(vehicle: ReorientVehicle, rot: FaceRotation, accel_body: np.n
                    rate_body: np.ndarray) -> np.ndarray:
     """tau_d = J_r a + omega x J_r omega - tau_g (N m, body frame, about the rotation point)."""
     j_r = rot.inertia_point
-    g_body = attitude.T @ np.array([0.0, 0.0, -vehicle.gravity_mps2])
-    tau_g = rot.gravity_torque(vehicle, g_body)
-    return j_r @ accel_body + np.cross(rate_body, j_r @ rate_body) - tau_g
+    g_body = -vehicle.gravity_mps2 * attitude[2]                      # R^T (0, 0, -g)
+    tau_g = cross3(-rot.point_body, vehicle.mass_kg * g_body)          # (o - n_r) x m g
+    return j_r @ accel_body + cross3(rate_body, j_r @ rate_body) - tau_g

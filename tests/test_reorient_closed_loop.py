@@ -1,0 +1,93 @@
+"""Closed-loop re-orientation in MuJoCo (rigid model of tensegrity_mj.mjcf), FSM, CLI."""
+
+import json
+
+import mujoco
+import numpy as np
+import pytest
+
+from tensegrity_mj.cli import main
+from tensegrity_mj.reorient.closed_loop import (ReorientConfig, ReorientSim, contact_face_from_up, run_reorientation,
+                                                thrust_sum_range)
+from tensegrity_mj.spec import load_spec
+
+
+@pytest.fixture(scope="module")
+def spec():
+    return load_spec("experimental_vehicle")
+
+
+@pytest.fixture(scope="module")
+def sim(spec):
+    return ReorientSim(spec)
+
+
+def test_rest_pose_and_face_detection_on_every_face(sim):
+    m, d = sim.model, sim.data
+    for face in range(20):
+        sim.reset(face)
+        for _ in range(150):
+            mujoco.mj_step(m, d)
+        att, gyro, acc = sim.read()
+        assert contact_face_from_up(sim.vehicle.face_normals_body, acc) == face
+        # Resting: accelerometer reads +g up, the face's normal points down, the vehicle has not moved.
+        assert np.linalg.norm(acc) == pytest.approx(9.81, rel=1e-3)
+        n_world = att @ sim.vehicle.face_normals_body[face]
+        assert n_world[2] == pytest.approx(-1.0, abs=1e-3)
+
+
+def test_plant_drag_torque_matches_mixer_model(sim):
+    """Reverse thrust: the plant's yaw drag is h kappa_r f, the piecewise model the mixer uses."""
+    m, d = sim.model, sim.data
+    sim.reset(4)
+    f = np.array([1.2, -0.8, -1.4, 0.6])
+    sim.set_thrust(f)
+    mujoco.mj_forward(m, d)
+    dof = m.jnt_dofadr[sim.gm.joints["vehicle_free"]]
+    torque_body = d.qfrc_actuator[dof + 3:dof + 6]          # free-joint rotational dofs: body frame
+    v = sim.vehicle
+    p = sim.net.x0_body[sim.net.prop_nodes]                  # about the body origin (design frame)
+    kappa = np.where(f >= 0, v.kappa_forward_m, v.kappa_reverse_m)
+    expected = np.cross(p, np.array([0, 0, 1.0])).T @ f + np.array([0, 0, (v.handedness * kappa * f).sum()])
+    np.testing.assert_allclose(torque_body, expected, atol=1e-12)
+
+
+def test_thrust_sum_range_keeps_friction():
+    # Body z horizontal: the net thrust is all sideways; |S| <= c mu W.
+    att = np.array([[0, 0, 1.0], [0, 1.0, 0], [-1.0, 0, 0]])
+    lo, hi = thrust_sum_range(att, 3.0, 0.2, 0.5)
+    assert hi == pytest.approx(0.3) and lo == pytest.approx(-0.3)
+    # Body z vertical: no sideways push; only lifting off (S > W) is excluded.
+    lo, hi = thrust_sum_range(np.eye(3), 3.0, 0.2, 0.5)
+    assert hi == pytest.approx(3.0) and lo == -np.inf
+
+
+@pytest.mark.parametrize("face, route", [(3, [3, 4]), (12, [12, 11, 1, 3, 4])])
+def test_closed_loop_follows_the_plan_to_a_takeoff_face(spec, sim, face, route):
+    r = run_reorientation(spec, face, ReorientConfig.from_spec(spec, max_time_s=12.0), sim=sim)
+    assert r.success and r.faces == route
+    # Each rotation takes about T (1 s) and the controller stays within the thrust range.
+    assert r.time_s < len(route) * 1.6
+    assert r.peak_thrust_N <= spec.quadcopter.thrust_max_N + 1e-9
+
+
+def test_push_throws_the_vehicle_over_and_it_replans(spec, sim):
+    r = run_reorientation(spec, 12, ReorientConfig.from_spec(spec, push_N=4.0, max_time_s=12.0), sim=sim)
+    assert r.push_applied_at_s is not None
+    assert r.success and r.faces[-1] in (4, 9)
+    assert r.replans >= 1 and r.faces[1] != 11             # the push sent it somewhere unplanned
+
+
+def test_reorient_cli(tmp_path, capsys):
+    out = tmp_path / "r.json"
+    assert main(["reorient", "--spec", "experimental_vehicle", "--start-face", "2", "--json", str(out)]) == 0
+    d = json.loads(out.read_text())
+    assert d["faces"] == [2, 4] and d["success"] is True and 0 < d["time_s"] < 3
+    assert "2 -> 4" in capsys.readouterr().out
+
+
+def test_bad_face_number_is_a_clear_error(capsys):
+    assert main(["reorient", "--spec", "experimental_vehicle", "--start-face", "20"]) == 2
+    assert "faces are numbered 0 to 19" in capsys.readouterr().err
+    with pytest.raises(ValueError, match="push_N"):
+        ReorientConfig(push_N=-1.0)
