@@ -106,6 +106,7 @@ class ThrustMixer:
             self._null_sum = self._null.sum(axis=1)
         self._sum = None
         self.closed_form = True
+        self._pattern_index = np.array([8, 4, 2, 1])                     # row of _PATTERNS for a sign vector
         self._hk_forward = self.handedness * self.kappa[0]
         self._hk_reverse = self.handedness * self.kappa[1]
         self._reg = 1e-9
@@ -122,6 +123,9 @@ class ThrustMixer:
     def torque(self, thrust: np.ndarray) -> np.ndarray:
         """Torque (3,) or (B, 3) the thrusts (4,) or (B, 4) really produce (Eq. ThrustTorque)."""
         f = np.asarray(thrust, float)
+        if f.ndim == 1:                                                  # hot path: one command
+            k = int(self._pattern_index @ (f < 0))
+            return self.matrices[k] @ f
         tau = f @ self.arms.T
         tau[..., 2] += (f * np.where(f >= 0, self._hk_forward, self._hk_reverse)).sum(-1)
         return tau

@@ -8,6 +8,7 @@ the right of the start attitude ``R_s``).
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -66,6 +67,9 @@ class ReferenceRotation:
     def __post_init__(self):
         if not (np.isfinite(self.duration_s) and self.duration_s > 0):
             raise ValueError(f"trajectory time T = {self.duration_s!r} s is out of range; allowed (0, inf) s")
+        k = skew(np.asarray(self.axis_body, float))
+        object.__setattr__(self, "_k", k)
+        object.__setattr__(self, "_k2", k @ k)
 
     @property
     def acceleration_radps2(self) -> float:
@@ -88,4 +92,5 @@ class ReferenceRotation:
         """(R_ref, Theta_ref, Theta_dot_ref, Theta_ddot_ref) at t: attitude and body-frame vectors."""
         th, thd, thdd = self.scalar(t)
         s = self.axis_body
-        return self.start_attitude @ rotvec_to_matrix(th * s), th * s, thd * s, thdd * s
+        rot = np.eye(3) + math.sin(th) * self._k + (1.0 - math.cos(th)) * self._k2   # f_Rv(th s), |s| = 1
+        return self.start_attitude @ rot, th * s, thd * s, thdd * s
