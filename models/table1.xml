@@ -35,7 +35,7 @@
         <joint type="slide" group="3"/>
       </default>
       <default class="bending">
-        <joint group="3"/>
+        <joint type="ball" group="3"/>
       </default>
     </default>
   </default>
@@ -69,7 +69,11 @@
     </body>
     <body name="node12" pos="-0.0513726 -0.03175 0.105224">
       <inertial pos="0 0 0" mass="0.0625" diaginertia="1.53673e-07 1.53673e-07 1.53673e-07"/>
-      <joint name="node12_free" type="free"/>
+      <joint name="node12_x" type="slide" axis="1 0 0"/>
+      <joint name="node12_y" type="slide" axis="0 1 0"/>
+      <joint name="node12_z" type="slide"/>
+      <joint name="node12_swing_a"/>
+      <joint name="node12_swing_b" axis="1 0 0"/>
       <geom name="node12" class="node"/>
       <site name="node12"/>
       <site name="prop0" class="propeller"/>
@@ -83,8 +87,7 @@
         <site name="prop1" class="propeller"/>
         <body name="node5" pos="0 0.0709952 0">
           <inertial pos="0 0 0" mass="0.00416667" diaginertia="1.02449e-08 1.02449e-08 1.02449e-08"/>
-          <joint name="joint_12_13_5_a" class="bending" stiffness="7.06073" damping="0.0620919" pos="0 -0.0709952 0"/>
-          <joint name="joint_12_13_5_b" class="bending" stiffness="7.06073" damping="0.0620919" pos="0 -0.0709952 0" axis="1 0 0"/>
+          <joint name="joint_12_13_5" class="bending" stiffness="7.06073" damping="0.0620919" pos="0 -0.0709952 0"/>
           <joint name="rod2_13_5" class="rod_axial" stiffness="8.70352e+06" springref="5.62873e-06" damping="1077.25" axis="0 1 0"/>
           <geom name="rod2_13_5_visual" class="rod" size="0.0024793 0.0354976" pos="0 -0.0354976 0" quat="0.707107 -0.707107 0 0"/>
           <geom name="node5" class="node"/>
@@ -93,8 +96,7 @@
       </body>
       <body name="node4" pos="0 -0.0709952 0">
         <inertial pos="0 0 0" mass="0.00416667" diaginertia="1.02449e-08 1.02449e-08 1.02449e-08"/>
-        <joint name="joint_4_12_13_a" class="bending" stiffness="7.06073" damping="0.0620919" pos="0 0.0709952 0"/>
-        <joint name="joint_4_12_13_b" class="bending" stiffness="7.06073" damping="0.0620919" pos="0 0.0709952 0" axis="-1 0 0"/>
+        <joint name="joint_4_12_13" class="bending" stiffness="7.06073" damping="0.0620919" pos="0 0.0709952 0"/>
         <joint name="rod2_4_12" class="rod_axial" stiffness="8.70352e+06" springref="5.62873e-06" damping="1077.25" axis="0 -1 0"/>
         <geom name="rod2_4_12_visual" class="rod" size="0.0024793 0.0354976" pos="0 0.0354976 0" quat="0.707107 0.707107 0 0"/>
         <geom name="node4" class="node"/>
@@ -103,7 +105,11 @@
     </body>
     <body name="node14" pos="0.0513726 -0.03175 0.105224">
       <inertial pos="0 0 0" mass="0.0625" diaginertia="1.53673e-07 1.53673e-07 1.53673e-07"/>
-      <joint name="node14_free" type="free"/>
+      <joint name="node14_x" type="slide" axis="1 0 0"/>
+      <joint name="node14_y" type="slide" axis="0 1 0"/>
+      <joint name="node14_z" type="slide"/>
+      <joint name="node14_swing_a"/>
+      <joint name="node14_swing_b" axis="1 0 0"/>
       <geom name="node14" class="node"/>
       <site name="node14"/>
       <site name="prop2" class="propeller"/>
@@ -116,8 +122,7 @@
         <site name="prop3" class="propeller"/>
         <body name="node7" pos="0 0.0709952 0">
           <inertial pos="0 0 0" mass="0.00416667" diaginertia="1.02449e-08 1.02449e-08 1.02449e-08"/>
-          <joint name="joint_14_15_7_a" class="bending" stiffness="7.06073" damping="0.0620919" pos="0 -0.0709952 0"/>
-          <joint name="joint_14_15_7_b" class="bending" stiffness="7.06073" damping="0.0620919" pos="0 -0.0709952 0" axis="1 0 0"/>
+          <joint name="joint_14_15_7" class="bending" stiffness="7.06073" damping="0.0620919" pos="0 -0.0709952 0"/>
           <joint name="rod3_15_7" class="rod_axial" stiffness="8.70352e+06" springref="5.62873e-06" damping="1077.25" axis="0 1 0"/>
           <geom name="rod3_15_7_visual" class="rod" size="0.0024793 0.0354976" pos="0 -0.0354976 0" quat="0.707107 -0.707107 0 0"/>
           <geom name="node7" class="node"/>
@@ -126,8 +131,7 @@
       </body>
       <body name="node6" pos="0 -0.0709952 0">
         <inertial pos="0 0 0" mass="0.00416667" diaginertia="1.02449e-08 1.02449e-08 1.02449e-08"/>
-        <joint name="joint_6_14_15_a" class="bending" stiffness="7.06073" damping="0.0620919" pos="0 0.0709952 0"/>
-        <joint name="joint_6_14_15_b" class="bending" stiffness="7.06073" damping="0.0620919" pos="0 0.0709952 0" axis="-1 0 0"/>
+        <joint name="joint_6_14_15" class="bending" stiffness="7.06073" damping="0.0620919" pos="0 0.0709952 0"/>
         <joint name="rod3_6_14" class="rod_axial" stiffness="8.70352e+06" springref="5.62873e-06" damping="1077.25" axis="0 -1 0"/>
         <geom name="rod3_6_14_visual" class="rod" size="0.0024793 0.0354976" pos="0 0.0354976 0" quat="0.707107 0.707107 0 0"/>
         <geom name="node6" class="node"/>

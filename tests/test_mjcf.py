@@ -60,20 +60,27 @@ def test_flexible_design_pose_is_prestressed_equilibrium(ref, flex):
     assert np.abs(d.qacc).max() < 1e-5
 
 
-def test_flexible_bending_hinge_matches_node_model_moment(ref, flex):
-    """Bending one quadcopter-rod hinge by 10 mrad gives xi * theta in the node model's joint
-    moment computed from the MuJoCo node positions (the two descriptions agree)."""
+def test_flexible_bending_joint_matches_node_model_moment(ref, flex):
+    """Bending each quadcopter-rod ball joint by 10 mrad (about any axis normal to the rod) gives
+    xi * theta in the node model's joint moment computed from the MuJoCo node positions."""
     net = ref[1]
     m, d = flex.model, mujoco.MjData(flex.model)
     theta = 0.01
     for q in range(len(net.joints)):
-        d.qpos[:] = m.qpos0
-        d.qpos[m.jnt_qposadr[flex.bend_joints[q, 0]]] = theta
-        mujoco.mj_kinematics(m, d)
-        moment, _, _ = joint_moments(net, _node_positions(flex, d), np.zeros((net.n_nodes, 3)))
-        assert moment[q] == pytest.approx(net.joint_stiffness[q] * theta, rel=1e-3)
-        others = np.delete(moment, q)
-        assert np.all(others < 1e-9 * moment[q] + 1e-12)
+        b, mid, e = net.joints[q]
+        rod = net.x0_body[e] - net.x0_body[b]
+        for ref_axis in ([0.0, 0.0, 1.0], [1.0, 0.0, 0.0]):
+            axis = np.cross(rod, ref_axis)
+            axis /= np.linalg.norm(axis)
+            d.qpos[:] = m.qpos0
+            quat = np.zeros(4)
+            mujoco.mju_axisAngle2Quat(quat, axis, theta)
+            a = m.jnt_qposadr[flex.bend_joint[q]]
+            d.qpos[a:a + 4] = quat
+            mujoco.mj_kinematics(m, d)
+            moment, _, _ = joint_moments(net, _node_positions(flex, d), np.zeros((net.n_nodes, 3)))
+            assert moment[q] == pytest.approx(net.joint_stiffness[q] * theta, rel=1e-4)
+            assert np.all(np.delete(moment, q) < 1e-9 * moment[q])
 
 
 def test_flexible_slide_joint_is_rod_axial_spring(ref, flex):
@@ -107,8 +114,12 @@ def test_contact_stiffness_is_obstacle_stiffness(ref, node):
     shift = z_node - r + depth
     d.qpos[:] = m.qpos0
     for b in range(1, m.nbody):
-        if m.body_jntnum[b] and m.jnt_type[m.body_jntadr[b]] == mujoco.mjtJoint.mjJNT_FREE:
-            d.qpos[m.jnt_qposadr[m.body_jntadr[b]] + 2] -= shift
+        if m.body_parentid[b] != 0:
+            continue
+        # Roots: free joints (plain rods) or x/y/z slides + swing hinges (quadcopter chains).
+        j = m.body_jntadr[b]
+        z_adr = m.jnt_qposadr[j] + 2 if m.jnt_type[j] == mujoco.mjtJoint.mjJNT_FREE else m.jnt_qposadr[j + 2]
+        d.qpos[z_adr] -= shift
     mujoco.mj_forward(m, d)
     forces = {}
     for c in range(d.ncon):

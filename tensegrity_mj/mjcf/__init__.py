@@ -15,7 +15,7 @@ API::
 
 Names: bodies ``node<i>`` (flexible) or ``vehicle`` (rigid); sites ``node<i>``, ``prop<k>``, ``imu``;
 tendons = string member names (``string_0_4``); slide joints = rod member names
-(``rod2_4_12``); hinges ``joint_<b>_<m>_<e>_a/_b``; actuators ``prop<k>`` and
+(``rod2_4_12``); ball joints ``joint_<b>_<m>_<e>``; actuators ``prop<k>`` and
 ``prop<k>_reverse_drag``; obstacle geoms ``ground``, ``wall``, ``tree``.
 
 Thrust convention: ``ctrl[prop<k>]`` is propeller k's thrust in N along the body z axis (thrust

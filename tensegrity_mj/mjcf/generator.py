@@ -5,12 +5,18 @@ Two variants of the same design (DESIGN.md "The one idea"):
 ``flexible`` (the collision sandbox; the node model's physics in MuJoCo)
     One body per node, carrying that node's lumped mass (the quadcopter mass at the quadcopter
     nodes, the shell mass at the rod ends). Each full rod is a kinematic chain of its node bodies:
-    the first node is a free body, every further node hangs on its neighbour by a stiff *slide*
+    the root node is a free body (plain rods) or, for chains with bending joints, a body with three
+    slides and two swing hinges normal to its piece (no spin about the rod axis: a bent chain of
+    rigid pieces could otherwise "crankshaft", spinning about its own axis at no energy cost, which
+    the dampers of the joints would see and the node model does not have). Every further node
+    hangs on its neighbour by a stiff *slide*
     joint along the rod piece (k = EA/L0, the design's rod stiffness and damping, spring reference
     at the rest length L0, so the pre-compressed rod pushes with the design's pre-stress). Where the
-    design has a bending joint (b, m, e) the child piece also gets two perpendicular *hinges* at the
-    joint node m with the design's xi and c (``net.joint_stiffness``/``joint_damping``, already
-    times ``bending_stiffness_factor``). Strings are spatial tendons between node sites with
+    design has a bending joint (b, m, e) the child piece also gets a *ball* joint at the joint node
+    m with the design's xi and c (``net.joint_stiffness``/``joint_damping``, already times
+    ``bending_stiffness_factor``): MuJoCo's ball spring acts on the rotation vector of the relative
+    rotation, so for untwisted pieces its moment is xi theta about the axis normal to both pieces,
+    the node model's Eq. bendingMoment; its twist stiffness (also xi) keeps the pieces untwisted. Strings are spatial tendons between node sites with
     ``springlength="0 L0"`` (tension-only dead band), the design's stiffness and damping. Rods are
     drawn as capsules (visual); contact happens at node spheres of the rod radius, the node model's
     contact points (``rod_contact=True`` adds collision half-capsules along the rods).
@@ -75,7 +81,7 @@ class GeneratedModel:
         node_geom: (N,) collision sphere geom index of each node (-1 if none).
         string_tendon: (M,) tendon index of each member (-1 for rods).
         rod_joint: (M,) slide joint index of each rod member (-1 for strings, or rigid rods).
-        bend_joints: (J, 2) the two hinge joints of each design bending joint (flexible).
+        bend_joint: (J,) the ball joint of each design bending joint (flexible).
         prop_actuator: (4,) thrust actuator of each propeller.
         prop_reverse_actuator: (4,) reverse-drag correction actuator of each propeller.
         sensor_adr: sensor name -> slice into ``data.sensordata``.
@@ -103,7 +109,7 @@ class GeneratedModel:
     node_geom: np.ndarray
     string_tendon: np.ndarray
     rod_joint: np.ndarray
-    bend_joints: np.ndarray
+    bend_joint: np.ndarray
     prop_actuator: np.ndarray
     prop_reverse_actuator: np.ndarray
     sensor_adr: dict
@@ -255,8 +261,7 @@ def _frame_quat(z_axis: np.ndarray, x_hint: np.ndarray) -> np.ndarray:
 
 
 def _perpendicular_axes(e: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Two unit vectors perpendicular to unit vector e and to each other (the first one as close to
-    the body z axis as possible, so hinge 1 bends the rod about z)."""
+    """Two unit vectors normal to unit vector e and to each other."""
     ref = np.array([0.0, 0.0, 1.0]) if abs(e[2]) < 0.9 else np.array([1.0, 0.0, 0.0])
     n1 = ref - np.dot(ref, e) * e
     n1 /= np.linalg.norm(n1)
@@ -346,7 +351,7 @@ class _Builder:
             ax.joint.type = mujoco.mjtJoint.mjJNT_SLIDE
             ax.joint.group = 3
             bend = s.add_default("bending", main)
-            bend.joint.type = mujoco.mjtJoint.mjJNT_HINGE
+            bend.joint.type = mujoco.mjtJoint.mjJNT_BALL
             bend.joint.group = 3
         else:
             sv = s.add_default("string_visual", main)
@@ -372,7 +377,8 @@ class _Builder:
         joint_at = {}                              # (piece a, node m, piece b) lookup: joint index by (m, {b, e})
         for jj, (jb, jm, je) in enumerate(net.joints):
             joint_at[(int(jm), frozenset((int(jb), int(je))))] = jj
-        self.bend_joint_names = [("", "")] * len(net.joints)
+        self.bend_joint_names = [""] * len(net.joints)
+        self.gimbal_roots: list = []
         rods = net.rods
         rod_ids = sorted(set(int(k) for k in net.rod_id[rods]))
         for rid in rod_ids:
@@ -386,7 +392,21 @@ class _Builder:
             # Reference piece of the root body: towards the next node along the chain.
             ref_nb = chain[ri + 1] if ri + 1 < len(chain) else chain[ri - 1]
             root_body = s.worldbody.add_body(name=f"node{root}", pos=list(x0[root] + self.origin))
-            root_body.add_freejoint(name=f"node{root}_free")
+            if joint_nodes:
+                # A chain with bending joints must not spin about its own axis: a bent chain of
+                # bodies can "crankshaft" (each piece spinning about its axis, nodes fixed) at no
+                # energy cost, and the ball-joint dampers then see that spin, which the node model
+                # does not have (measured: 160 rad/s spin, 100 % node-acceleration errors). So the
+                # root piece gets three slides and two swing hinges normal to it (no spin).
+                e_ref = (x0[ref_nb] - x0[root]) / np.linalg.norm(x0[ref_nb] - x0[root])
+                for tag, axis in (("x", (1, 0, 0)), ("y", (0, 1, 0)), ("z", (0, 0, 1))):
+                    root_body.add_joint(name=f"node{root}_{tag}", type=mujoco.mjtJoint.mjJNT_SLIDE, axis=list(axis))
+                n1, n2 = _perpendicular_axes(e_ref)
+                for tag, axis in (("swing_a", n1), ("swing_b", n2)):
+                    root_body.add_joint(name=f"node{root}_{tag}", type=mujoco.mjtJoint.mjJNT_HINGE, axis=list(axis))
+                self.gimbal_roots.append(f"node{root}")
+            else:
+                root_body.add_freejoint(name=f"node{root}_free")
             self._node_contents(root_body, root, rod_contact)
             self.node_body_name[root] = f"node{root}"
             # Walk both directions from the root.
@@ -403,16 +423,11 @@ class _Builder:
                     other = parent_ref[0] if parent_ref[1] == parent else parent_ref[1]
                     jj = joint_at.get((parent, frozenset((other, child))))
                     if jj is not None:
-                        n1, n2 = _perpendicular_axes(e)
-                        names = []
-                        for tag, axis in (("a", n1), ("b", n2)):
-                            jname = f"{net.joint_names[jj]}_{tag}"
-                            body.add_joint(name=jname, default=self.d_bend, axis=list(axis),
-                                           pos=list(x0[parent] - x0[child]),
-                                           stiffness=[float(net.joint_stiffness[jj]), 0, 0],
-                                           damping=[float(net.joint_damping[jj]), 0, 0])
-                            names.append(jname)
-                        self.bend_joint_names[jj] = tuple(names)
+                        jname = net.joint_names[jj]
+                        body.add_joint(name=jname, default=self.d_bend, pos=list(x0[parent] - x0[child]),
+                                       stiffness=[float(net.joint_stiffness[jj]), 0, 0],
+                                       damping=[float(net.joint_damping[jj]), 0, 0])
+                        self.bend_joint_names[jj] = jname
                     elif _angle_between(x0, parent_ref, (parent, child)) > 1e-6:
                         raise ValueError(f"rod {rid}: piece {parent}-{child} is not straight with its "
                                          "neighbour and has no bending joint; cannot build a rigid chain")
@@ -457,7 +472,8 @@ class _Builder:
         self.imu_body = self.node_body_name[int(net.prop_nodes[0])]
         p0, p1 = int(net.prop_nodes[0]), int(net.prop_nodes[1])
         self.imu_pos = 0.5 * (x0[p1] - x0[p0])      # middle of the first quadcopter piece, on its body
-        self.info.update(rod_axial="slide joints, k = EA/L0", bending="two hinges per joint",
+        self.info["gimbal_roots"] = list(self.gimbal_roots)
+        self.info.update(rod_axial="slide joints, k = EA/L0", bending="one ball joint per design joint",
                          node_rotational_inertia_kg_m2=[0.4 * float(mm) * r_reg ** 2 for mm in net.mass])
 
     def _node_contents(self, body, i: int, rod_contact: bool) -> None:
@@ -629,8 +645,7 @@ def _index(b: _Builder, model: mujoco.MjModel, scene, pairs, info) -> GeneratedM
     sensors = _names(model, mujoco.mjtObj.mjOBJ_SENSOR, model.nsensor)
     adr = {n: slice(int(model.sensor_adr[i]), int(model.sensor_adr[i] + model.sensor_dim[i])) for n, i in sensors.items()}
     node_geom = np.array([geoms.get(g, -1) if g else -1 for g in b.node_geom_name])
-    bend = np.array([[joints[a], joints[c]] for a, c in b.bend_joint_names], int).reshape(-1, 2) \
-        if b.bend_joint_names else np.zeros((0, 2), int)
+    bend = np.array([joints[n] for n in b.bend_joint_names], int) if b.bend_joint_names else np.zeros(0, int)
     return GeneratedModel(
         spec=b.spec, network=net, variant=b.variant, scene=scene, model=model,
         bodies=bodies, sites=sites, geoms=geoms, joints=joints, tendons=tendons, actuators=actuators, sensors=sensors,
@@ -639,7 +654,7 @@ def _index(b: _Builder, model: mujoco.MjModel, scene, pairs, info) -> GeneratedM
         node_geom=node_geom,
         string_tendon=np.array([tendons[n] if n else -1 for n in b.string_names]),
         rod_joint=np.array([joints[n] if n else -1 for n in b.rod_joint_name]),
-        bend_joints=bend,
+        bend_joint=bend,
         prop_actuator=np.array([actuators[n] for n in b.prop_names]),
         prop_reverse_actuator=np.array([actuators[f"{n}_reverse_drag"] for n in b.prop_names]),
         sensor_adr=adr, contact_pairs=pairs, info=info,

@@ -4,7 +4,7 @@
 nthread=...)`` (parallel ``mujoco.rollout``); see :mod:`tensegrity_mj.sim.scenarios`.
 """
 
-from .scenarios import energy, initial_physics_state, model_for, simulate, simulate_batch
+from .scenarios import energy, place, model_for, simulate, simulate_batch
 from .timestep import DEFAULT_TIMESTEP_S, timestep_for
 
-__all__ = ["simulate", "simulate_batch", "model_for", "initial_physics_state", "energy", "DEFAULT_TIMESTEP_S", "timestep_for"]
+__all__ = ["simulate", "simulate_batch", "model_for", "place", "energy", "DEFAULT_TIMESTEP_S", "timestep_for"]

@@ -22,6 +22,7 @@ An unstable run (a MuJoCo warning, NaN, or total energy growing above its initia
 
 from __future__ import annotations
 
+import copy
 import math
 import time
 from collections import OrderedDict
@@ -123,9 +124,15 @@ def _setup(gm: GeneratedModel, scenario: Scenario) -> _Setup:
                   found, force, nstate)
 
 
-def initial_physics_state(gm: GeneratedModel, scenario: Scenario) -> np.ndarray:
-    """MuJoCo full physics state for ``scenario.initial_state(net)``: the pre-tensioned design
-    shape in the scenario attitude, every body at the impact velocity, node spheres just touching."""
+def place(gm: GeneratedModel, scenario: Scenario) -> tuple[mujoco.MjModel, np.ndarray]:
+    """The model and full physics state for ``scenario.initial_state(net)``: the pre-tensioned
+    design shape in the scenario attitude, every body at the impact velocity, node spheres just
+    touching the obstacle.
+
+    Free-joint roots (plain rods) are placed through ``qpos``; the spin-free roots of the
+    quadcopter chains (slides and swing hinges, see the generator) through a copy of the model
+    whose root ``body_pos``/``body_quat`` carry the attitude, so their joints start at zero.
+    """
     net, model = gm.network, gm.model
     x, v = scenario.initial_state(net)
     rot = np.asarray(scenario.attitude, float)
@@ -140,10 +147,20 @@ def initial_physics_state(gm: GeneratedModel, scenario: Scenario) -> np.ndarray:
     shift = shift + radius * scenario.normal
     quat = np.zeros(4)
     mujoco.mju_mat2Quat(quat, rot.ravel())
+    model = copy.copy(model)
     data = mujoco.MjData(model)
+    gimbal = set(gm.info.get("gimbal_roots", ()))
     for i in range(net.n_nodes):
         bid = gm.node_body[i]
-        if model.body_jntnum[bid] and model.jnt_type[model.body_jntadr[bid]] == mujoco.mjtJoint.mjJNT_FREE:
+        if model.body_parentid[bid] != 0:
+            continue
+        if gm.model.body(bid).name in gimbal:
+            model.body_pos[bid] = rot @ net.x0_body[i] + shift
+            model.body_quat[bid] = quat
+            for k in range(3):                       # slides along the root's own (rotated) axes
+                j = model.body_jntadr[bid] + k
+                data.qvel[model.jnt_dofadr[j]] = v[0] @ rot[:, k]
+        else:
             j = model.body_jntadr[bid]
             qa, va = model.jnt_qposadr[j], model.jnt_dofadr[j]
             data.qpos[qa:qa + 3] = rot @ net.x0_body[i] + shift
@@ -152,7 +169,7 @@ def initial_physics_state(gm: GeneratedModel, scenario: Scenario) -> np.ndarray:
             data.qvel[va + 3:va + 6] = 0.0
     state = np.empty(mujoco.mj_stateSize(model, mujoco.mjtState.mjSTATE_FULLPHYSICS))
     mujoco.mj_getState(model, data, state, mujoco.mjtState.mjSTATE_FULLPHYSICS)
-    return state
+    return model, state
 
 
 def energy(net: Network, x: np.ndarray, v: np.ndarray, contact_stiffness_N_per_m: float, normal: np.ndarray,
@@ -247,7 +264,9 @@ def _run_group(gm: GeneratedModel, scenarios: list, nthread: int, record_every: 
     nb = len(scenarios)
     n = net.n_nodes
     normal = st.normal
-    states = np.array([initial_physics_state(gm, sc) for sc in scenarios])
+    placed = [place(gm, sc) for sc in scenarios]
+    models = [p[0] for p in placed]
+    states = np.array([p[1] for p in placed])
     max_steps = np.array([int(math.ceil(sc.duration_s / dt - 1e-9)) for sc in scenarios])
     chunk = max(1, int(round(CHUNK_S / dt)))
     nthreads = max(1, min(nthread, nb)) if nthread else 0
@@ -265,7 +284,7 @@ def _run_group(gm: GeneratedModel, scenarios: list, nthread: int, record_every: 
         while not done.all():
             active = np.flatnonzero(~done)
             nstep = int(min(chunk, (max_steps[active] - steps_run[active]).max()))
-            state_out, sens = roll.rollout([model] * len(active), datas if nthreads else datas[0],
+            state_out, sens = roll.rollout([models[k] for k in active], datas if nthreads else datas[0],
                                            states[active], nstep=nstep)
             _check_warnings(datas, gm, scenarios[active[0]], dt)
             for a, k in enumerate(active):

@@ -1,0 +1,169 @@
+"""Cross-check MuJoCo against the analytic node model on wall collisions (issue 3, item 4).
+
+The reference wall case (spec reference_wall, 5 m/s, yaw -90 roll 45) plus N seeded random
+attitudes, both backends through ``stress.analyze``. Prints the table of median and worst
+relative differences, writes ``runs/crosscheck/crosscheck.json`` and two figures:
+
+- ``docs/crosscheck_reference.png``: overlaid time histories of the reference case,
+- ``docs/crosscheck_peaks.png``: MuJoCo vs node-model peaks for every case.
+
+Usage::
+
+    python scripts/crosscheck.py [--spec reference_wall] [--n 20] [--seed 0] [--speed 5]
+
+Analytic peaks are cached in ``runs/crosscheck/`` (delete it to recompute).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import time
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+
+from tensegrity_mj import stress  # noqa: E402
+from tensegrity_mj.analytic.solver import simulate as simulate_analytic  # noqa: E402
+from tensegrity_mj.network import build_tensegrity  # noqa: E402
+from tensegrity_mj.scenario import parse_attitude, wall_scenario  # noqa: E402
+from tensegrity_mj.sim import simulate  # noqa: E402
+from tensegrity_mj.sim.crosscheck import QUANTITIES, TARGETS, random_attitudes, run_cases, summarize  # noqa: E402
+from tensegrity_mj.spec import load_spec  # noqa: E402
+
+ROOT = Path(__file__).resolve().parent.parent
+LABELS = {"string_stress_Pa": "string stress", "rod_stress_Pa": "rod stress", "bending_stress_Pa": "bending stress",
+          "node_stress_Pa": "node stress", "min_prop_clearance_m": "min prop clearance",
+          "min_prop_clearance_diff_m": "clearance difference"}
+
+
+def main(argv=None) -> int:
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("--spec", default="reference_wall")
+    p.add_argument("--n", type=int, default=20, help="number of random attitudes besides the reference case")
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--speed", type=float, default=5.0, help="impact speed (m/s)")
+    p.add_argument("--attitude", default="yaw=-90,roll=45", help="reference case attitude")
+    p.add_argument("--bending-stiffness-factor", type=float, default=1.0)
+    p.add_argument("--cache", default=str(ROOT / "runs" / "crosscheck"))
+    p.add_argument("--docs", default=str(ROOT / "docs"))
+    p.add_argument("--nthread", type=int, default=2, help="rollout threads for the MuJoCo batch")
+    args = p.parse_args(argv)
+
+    spec = load_spec(args.spec)
+    net = build_tensegrity(spec, args.bending_stiffness_factor)
+    attitudes = [parse_attitude(args.attitude)] + list(random_attitudes(args.n, args.seed))
+    scenarios = [wall_scenario(spec, args.speed, a) for a in attitudes]
+    t0 = time.perf_counter()
+    rows = run_cases(net, scenarios, cache_dir=args.cache, nthread=args.nthread)
+    summary = summarize(rows)
+    elapsed = time.perf_counter() - t0
+
+    print(f"cross-check {spec.name}: reference case ({args.attitude}) + {args.n} random attitudes (seed {args.seed}), "
+          f"{args.speed:g} m/s, bending_stiffness_factor {args.bending_stiffness_factor:g}")
+    ref = rows[0]
+    print("\nreference case          node model        MuJoCo     rel diff")
+    for q in QUANTITIES:
+        a, m, d = ref["analytic"][q], ref["mujoco"][q], ref["rel_diff"][q]
+        unit, scale = ("mm", 1e3) if q.endswith("_m") else ("MPa", 1e-6)
+        print(f"  {LABELS[q]:20s} {a * scale:10.3f} {unit:3s} {m * scale:10.3f} {unit:3s} {d * 100:+8.2f} %")
+    print(f"  {'collision time':20s} {ref['analytic']['t_end_s'] * 1e3:10.3f} ms  {ref['mujoco']['t_end_s'] * 1e3:10.3f} ms "
+          f"{(ref['mujoco']['t_end_s'] / ref['analytic']['t_end_s'] - 1) * 100:+8.2f} %")
+    print(f"\nall {len(rows)} cases: |relative difference| (MuJoCo vs node model)")
+    print(f"  {'quantity':22s} {'median':>8s} {'worst':>8s}   target (median/worst)")
+    for q, s in summary.items():
+        if q == "min_prop_clearance_diff_m":
+            print(f"  {LABELS[q]:22s} {s['median_abs'] * 1e3:6.3f}mm {s['worst_abs'] * 1e3:6.3f}mm   (absolute)")
+            continue
+        tgt = f"{TARGETS[q][0] * 100:.0f} % / {TARGETS[q][1] * 100:.0f} %  {'met' if s['meets_target'] else 'MISSED'}" \
+            if q in TARGETS else "-"
+        print(f"  {LABELS[q]:22s} {s['median_abs'] * 100:7.2f}% {s['worst_abs'] * 100:7.2f}%   {tgt}")
+    t_an = np.array([r["analytic"]["solve_time_s"] for r in rows])
+    t_mj = np.array([r["mujoco"]["solve_time_s"] for r in rows])
+    print(f"\nwall-clock per case: node model {np.median(t_an):.2f} s (median, cached runs show their first time), "
+          f"MuJoCo {np.median(t_mj):.3f} s (batch on {args.nthread} threads); total {elapsed:.1f} s")
+
+    out_dir = Path(args.cache)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    (out_dir / "crosscheck.json").write_text(json.dumps({"spec": spec.name, "seed": args.seed, "n": args.n,
+                                                         "speed_mps": args.speed, "summary": summary, "cases": rows},
+                                                        indent=1))
+    docs = Path(args.docs)
+    docs.mkdir(parents=True, exist_ok=True)
+    plot_reference(net, scenarios[0], docs / "crosscheck_reference.png")
+    plot_peaks(rows, docs / "crosscheck_peaks.png", spec.name)
+    print(f"wrote {out_dir / 'crosscheck.json'}, {docs / 'crosscheck_reference.png'}, {docs / 'crosscheck_peaks.png'}")
+    return 0
+
+
+def plot_reference(net, sc, path: Path) -> None:
+    """Overlaid time histories of the reference case (max over members at each time)."""
+    ta = simulate_analytic(net, sc)
+    tm = simulate(net, sc)
+    # Node model on a fine grid from its dense output, so its curve is as smooth as MuJoCo's.
+    grid = np.linspace(0.0, ta.t[-1], 2000)
+    xa, va = ta.dense(grid)
+    from tensegrity_mj.trajectory import Trajectory
+    ta_fine = Trajectory.from_states(net, grid, xa, va, np.zeros_like(xa), scenario=sc, backend="analytic")
+    ha, hm = stress.stress_history(ta_fine), stress.stress_history(tm)
+    fig, axes = plt.subplots(2, 3, figsize=(13, 6.5), sharex=True)
+    panels = [("max string stress (MPa)", lambda h: h.string.max(axis=1) * 1e-6),
+              ("max rod compression stress (MPa)", lambda h: h.rod.max(axis=1) * 1e-6),
+              ("max bending stress (MPa)", lambda h: h.bending.max(axis=1) * 1e-6),
+              ("max node stress (MPa)", lambda h: h.node.max(axis=1) * 1e-6),
+              ("min propeller clearance (mm)", lambda h: h.clearance.min(axis=1) * 1e3),
+              ("centre-of-mass velocity normal to wall (m/s)", None)]
+    for ax, (title, fn) in zip(axes.ravel(), panels):
+        if fn is None:
+            ax.plot(ta_fine.t * 1e3, ta_fine.com_velocity[:, 0], color="k", lw=2.2, label="node model (Radau)")
+            ax.plot(tm.t * 1e3, tm.com_velocity[:, 0], color="tab:orange", lw=1.0, ls="--", label="MuJoCo")
+        else:
+            ax.plot(ha.t * 1e3, fn(ha), color="k", lw=2.2, label="node model (Radau)")
+            ax.plot(hm.t * 1e3, fn(hm), color="tab:orange", lw=1.0, ls="--", label="MuJoCo")
+        ax.set_title(title, fontsize=10)
+        ax.grid(alpha=0.3)
+    for ax in axes[1]:
+        ax.set_xlabel("time (ms)")
+    axes[0, 0].legend(fontsize=9)
+    ypr = sc.describe()["attitude_yaw_pitch_roll_deg"]
+    fig.suptitle(f"{net.name}: wall at {sc.speed_mps:g} m/s, yaw {ypr[0]:.0f} pitch {ypr[1]:.0f} roll {ypr[2]:.0f} deg "
+                 f"- node model vs MuJoCo (dt {tm.extras['timestep_s'] * 1e6:g} us)", fontsize=11)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def plot_peaks(rows: list, path: Path, name: str) -> None:
+    """MuJoCo peak vs node-model peak for every case, one panel per quantity."""
+    fig, axes = plt.subplots(1, len(QUANTITIES), figsize=(17, 3.8))
+    for ax, q in zip(axes, QUANTITIES):
+        unit, scale = ("mm", 1e3) if q.endswith("_m") else ("MPa", 1e-6)
+        a = np.array([r["analytic"][q] for r in rows], float) * scale
+        m = np.array([r["mujoco"][q] for r in rows], float) * scale
+        lo, hi = min(a.min(), m.min()), max(a.max(), m.max())
+        pad = 0.05 * (hi - lo + 1e-12)
+        ax.plot([lo - pad, hi + pad], [lo - pad, hi + pad], color="0.6", lw=1)
+        if q in TARGETS:
+            w = TARGETS[q][1]
+            xs = np.linspace(lo - pad, hi + pad, 2)
+            ax.fill_between(xs, xs * (1 - w), xs * (1 + w), color="tab:green", alpha=0.12,
+                            label=f"+-{w * 100:.0f} % (worst-case target)")
+        ax.scatter(a[1:], m[1:], s=18, color="tab:blue", label="random attitudes")
+        ax.scatter(a[:1], m[:1], s=50, marker="*", color="tab:red", label="reference case", zorder=3)
+        ax.set_xlabel(f"node model ({unit})")
+        ax.set_ylabel(f"MuJoCo ({unit})")
+        ax.set_title(LABELS[q], fontsize=10)
+        ax.grid(alpha=0.3)
+    axes[0].legend(fontsize=8, loc="upper left")
+    fig.suptitle(f"{name}: peak values, MuJoCo vs node model ({len(rows)} wall collisions)", fontsize=11)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

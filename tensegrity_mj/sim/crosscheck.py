@@ -1,0 +1,115 @@
+"""Cross-check of the MuJoCo backend against the analytic node model on wall collisions.
+
+Both trajectories go through the same stress analysis (``stress.analyze``); the compared numbers
+are the peak string, rod, bending and node stress and the minimum propeller clearance. Analytic
+runs are slow (about a second each), so their peaks can be cached as JSON keyed by the case.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import time
+from pathlib import Path
+
+import numpy as np
+from scipy.spatial.transform import Rotation
+
+from .. import stress
+from ..analytic.solver import simulate as simulate_analytic
+from ..network import Network
+from ..scenario import Scenario
+from .scenarios import simulate_batch
+
+QUANTITIES = ("string_stress_Pa", "rod_stress_Pa", "bending_stress_Pa", "node_stress_Pa", "min_prop_clearance_m")
+TARGETS = {  # (median, worst) allowed |relative difference| (issue 3, item 4)
+    "string_stress_Pa": (0.05, 0.15),
+    "rod_stress_Pa": (0.05, 0.15),
+    "bending_stress_Pa": (0.10, 0.25),
+    "node_stress_Pa": (0.10, 0.25),
+}
+CACHE_VERSION = 1
+
+
+def random_attitudes(n: int, seed: int) -> np.ndarray:
+    """``n`` attitudes (n, 3, 3) drawn uniformly over SO(3) with a seeded generator."""
+    if not (isinstance(n, int) and n >= 0):
+        raise ValueError(f"number of attitudes = {n!r} must be an integer >= 0")
+    if n == 0:
+        return np.zeros((0, 3, 3))
+    return Rotation.random(n, random_state=np.random.default_rng(seed)).as_matrix().reshape(n, 3, 3)
+
+
+def _key(net: Network, sc: Scenario) -> str:
+    payload = json.dumps({"v": CACHE_VERSION, "net": net.name, "bsf": net.bending_stiffness_factor,
+                          "k": [round(float(v), 9) for v in net.stiffness], "m": [float(v) for v in net.mass],
+                          "scenario": sc.describe(), "R": np.round(sc.attitude, 12).tolist()}, sort_keys=True)
+    return hashlib.sha1(payload.encode()).hexdigest()[:16]
+
+
+def analytic_peaks(net: Network, sc: Scenario, cache_dir: str | Path | None = None) -> dict:
+    """Peaks of the node model for one case (``stress.analyze(...).peaks`` + solve time), cached."""
+    path = None
+    if cache_dir is not None:
+        path = Path(cache_dir) / f"analytic_{_key(net, sc)}.json"
+        if path.exists():
+            return json.loads(path.read_text())
+    t0 = time.perf_counter()
+    traj = simulate_analytic(net, sc)
+    rep = stress.analyze(traj)
+    out = {k: (None if v is None else float(v)) for k, v in rep.peaks.items()}
+    out.update(solve_time_s=time.perf_counter() - t0, status=traj.status, t_end_s=float(traj.t[-1]))
+    if path is not None:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        path.write_text(json.dumps(out, indent=1))
+    return out
+
+
+def relative_differences(mj: dict, an: dict) -> dict:
+    """(MuJoCo - node model) / node model per quantity; the clearance also as a difference in m."""
+    out = {}
+    for q in QUANTITIES:
+        a, m = an.get(q), mj.get(q)
+        if a is None or m is None:
+            out[q] = None
+            continue
+        out[q] = (m - a) / abs(a) if a != 0 else float("inf")
+    if an.get("min_prop_clearance_m") is not None and mj.get("min_prop_clearance_m") is not None:
+        out["min_prop_clearance_diff_m"] = mj["min_prop_clearance_m"] - an["min_prop_clearance_m"]
+    return out
+
+
+def run_cases(net: Network, scenarios: list, cache_dir: str | Path | None = None, nthread: int = 0) -> list[dict]:
+    """Run every scenario with both backends; one row per case with peaks and differences."""
+    t0 = time.perf_counter()
+    trajs = simulate_batch(net, scenarios, nthread=nthread)
+    mj_wall = time.perf_counter() - t0
+    rows = []
+    for sc, tr in zip(scenarios, trajs):
+        mj = {k: (None if v is None else float(v)) for k, v in stress.analyze(tr).peaks.items()}
+        mj.update(status=tr.status, t_end_s=float(tr.t[-1]))
+        an = analytic_peaks(net, sc, cache_dir)
+        ypr = Rotation.from_matrix(sc.attitude).as_euler("ZYX", degrees=True)
+        rows.append({"attitude_yaw_pitch_roll_deg": [float(a) for a in ypr], "mujoco": mj, "analytic": an,
+                     "rel_diff": relative_differences(mj, an)})
+    for r in rows:
+        r["mujoco"]["solve_time_s"] = mj_wall / len(rows)
+    return rows
+
+
+def summarize(rows: list[dict]) -> dict:
+    """Median and worst |relative difference| per quantity (and the clearance difference in m)."""
+    out = {}
+    for q in list(QUANTITIES) + ["min_prop_clearance_diff_m"]:
+        vals = np.array([r["rel_diff"][q] for r in rows if r["rel_diff"].get(q) is not None], float)
+        if not len(vals):
+            continue
+        a = np.abs(vals)
+        worst = int(np.argmax(a))
+        out[q] = {"median_abs": float(np.median(a)), "worst_abs": float(a[worst]), "worst_signed": float(vals[worst]),
+                  "mean_signed": float(vals.mean()), "n": int(len(vals))}
+        if q in TARGETS:
+            med_t, worst_t = TARGETS[q]
+            out[q].update(target_median=med_t, target_worst=worst_t,
+                          meets_target=bool(out[q]["median_abs"] <= med_t and out[q]["worst_abs"] <= worst_t))
+    return out

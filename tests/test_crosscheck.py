@@ -1,0 +1,39 @@
+"""MuJoCo against the analytic node model on the reference wall case, through the same stress
+analysis: the two backends model the same physics, so their peaks must agree closely."""
+
+from __future__ import annotations
+
+import pytest
+
+from tensegrity_mj.network import build_tensegrity
+from tensegrity_mj.scenario import parse_attitude, wall_scenario
+from tensegrity_mj.sim.crosscheck import TARGETS, run_cases, summarize
+from tensegrity_mj.spec import load_spec
+
+
+@pytest.fixture(scope="module")
+def reference_row():
+    spec = load_spec("reference_wall")
+    net = build_tensegrity(spec)
+    return run_cases(net, [wall_scenario(spec, 5.0, parse_attitude("yaw=-90,roll=45"))])[0]
+
+
+def test_reference_case_peaks_agree(reference_row):
+    """Measured: string +0.04 %, rod +0.4 %, bending +0.1 %, node +0.04 %, clearance 9 um; the
+    bound is 2 %, well inside the issue's 5 %/10 % targets, so a regression in either backend shows."""
+    d = reference_row["rel_diff"]
+    for q in ("string_stress_Pa", "rod_stress_Pa", "bending_stress_Pa", "node_stress_Pa"):
+        assert abs(d[q]) < 0.02, (q, d[q])
+    assert abs(d["min_prop_clearance_diff_m"]) < 5e-5
+
+
+def test_reference_case_collision_time_agrees(reference_row):
+    assert reference_row["mujoco"]["status"] == reference_row["analytic"]["status"] == "rebound"
+    assert reference_row["mujoco"]["t_end_s"] == pytest.approx(reference_row["analytic"]["t_end_s"], rel=0.01)
+
+
+def test_summary_reports_targets(reference_row):
+    s = summarize([reference_row])
+    for q, (med, worst) in TARGETS.items():
+        assert s[q]["target_median"] == med and s[q]["target_worst"] == worst
+        assert s[q]["meets_target"]
