@@ -55,12 +55,14 @@ def _sphere_panel(fig, pos, points, values, title, cbar_label, cmap, log, centre
     r = 1.02
     ax.scatter(points[:, 0] * r, points[:, 1] * r, points[:, 2] * r, c=values, cmap=cmap_obj, norm=norm, s=4,
                edgecolors="k", linewidths=0.15, depthshade=False)
+    for pos_, text in (((-1.12, 0, 0), "$-e_x$"), ((0, 1.12, 0), "$+e_y$"), ((0, 0, 1.1), "$+e_z$")):
+        ax.text(*pos_, text, fontsize=10, ha="center", va="center", color="k")
     ax.set_xlabel("$e_x$")
     ax.set_ylabel("$e_y$")
     ax.set_zlabel("$e_z$")
-    ax.set_xlim(-1, 0)
-    ax.set_ylim(0, 1)
-    ax.set_zlim(0, 1)
+    ax.set_xlim(-1.1, 0)
+    ax.set_ylim(0, 1.1)
+    ax.set_zlim(0, 1.1)
     ax.set_box_aspect((1, 1, 1))
     ax.view_init(elev=30, azim=135)        # look from the octant's centre (-1, 1, 1)
     ax.set_title(title, fontsize=10)
