@@ -72,10 +72,15 @@ def test_closed_loop_follows_the_plan_to_a_takeoff_face(spec, sim, face, route):
 
 
 def test_push_throws_the_vehicle_over_and_it_replans(spec, sim):
-    r = run_reorientation(spec, 12, ReorientConfig.from_spec(spec, push_N=4.0, max_time_s=12.0), sim=sim)
-    assert r.push_applied_at_s is not None
+    # 10 N for 0.1 s at the top node, along the 3 -> 4 rotation (seeded direction): it overshoots.
+    cfg = ReorientConfig.from_spec(spec, push_N=10.0, push_seed=1, max_time_s=12.0)
+    r = run_reorientation(spec, 3, cfg, sim=sim)
+    assert r.push_applied_at_s == pytest.approx(0.6, abs=0.01)
     assert r.success and r.faces[-1] in (4, 9)
-    assert r.replans >= 1 and r.faces[1] != 11             # the push sent it somewhere unplanned
+    assert r.replans >= 1 and r.faces[1] != 4              # landed somewhere unplanned, re-planned from there
+    # A moderate push is simply rejected by the tracking controller.
+    r = run_reorientation(spec, 12, ReorientConfig.from_spec(spec, push_N=2.0, max_time_s=12.0), sim=sim)
+    assert r.success and r.faces == [12, 11, 1, 3, 4]
 
 
 def test_reorient_cli(tmp_path, capsys):

@@ -57,7 +57,9 @@ class ReorientConfig:
         control_rate_hz: controller rate (the physics runs at the model's timestep).
         max_time_s: episode limit (simulated).
         settle_rate_radps, settle_time_s: "at rest" = |omega| below this for this long.
-        landed_angle_rad: a face counts as down when its normal is this close to -z.
+        landed_angle_rad, landed_rate_radps: the rotation is over (thrust off) when the target face's
+            normal is this close to -z and the body turns slower than this (passing through the
+            target attitude fast keeps the controller braking).
         rotation_timeout_s: a rotation is abandoned this long after its reference ends.
         push_N, push_duration_s, push_seed: the disturbance (0 N: none).
         push_direction: "against" the CoM's horizontal motion (holds the rotation back) or
@@ -76,6 +78,7 @@ class ReorientConfig:
     settle_rate_radps: float = 0.05
     settle_time_s: float = 0.1
     landed_angle_rad: float = math.radians(3.0)
+    landed_rate_radps: float = 1.0
     rotation_timeout_s: float = 1.0
     push_N: float = 0.0
     push_duration_s: float = 0.1
@@ -245,7 +248,8 @@ class ReorientController:
         tau_ref = t - self._t0
         up = attitude.T @ np.array([0.0, 0.0, 1.0])
         down_angle = math.acos(float(np.clip(-self.normals[rot.face_to] @ up, -1, 1)))
-        if tau_ref > 0.5 * cfg.trajectory_time_s and down_angle < cfg.landed_angle_rad:
+        if (tau_ref > 0.5 * cfg.trajectory_time_s and down_angle < cfg.landed_angle_rad
+                and float(np.linalg.norm(gyro)) < cfg.landed_rate_radps):
             return self._end_rotation(t, rec)
         if tau_ref > cfg.trajectory_time_s + cfg.rotation_timeout_s:
             return self._end_rotation(t, rec)
@@ -289,6 +293,10 @@ class ReorientResult:
     message: str = ""
     mix_time_median_us: float = float("nan")
     config: dict = field(default_factory=dict)
+    trace: dict | None = None
+    """With ``record=True``: per control step ``t_s``, ``thrust_N`` (T, 4), ``lowest_face`` (the face
+    pointing most nearly down), ``rate_radps`` |omega|, ``state`` and ``tilt_rad`` (angle of body z
+    from world up)."""
 
     @property
     def realtime_factor(self) -> float:
@@ -362,7 +370,8 @@ class ReorientSim:
 
 def run_reorientation(spec: VehicleSpec, start_face: int, config: ReorientConfig | None = None, *,
                       vehicle: ReorientVehicle | None = None, plan: RoutePlan | None = None,
-                      sim: ReorientSim | None = None, video: str | None = None, yaw_rad: float = 0.0) -> ReorientResult:
+                      sim: ReorientSim | None = None, video: str | None = None, yaw_rad: float = 0.0,
+                      record: bool = False) -> ReorientResult:
     """Run one closed-loop re-orientation episode from ``start_face``.
 
     Args:
@@ -375,6 +384,7 @@ def run_reorientation(spec: VehicleSpec, start_face: int, config: ReorientConfig
         sim: a :class:`ReorientSim` to reuse (sweeps).
         video: MP4 path (off-screen rendering, slow).
         yaw_rad: heading of the start pose.
+        record: keep a per-step trace (:attr:`ReorientResult.trace`).
 
     Returns:
         :class:`ReorientResult`.
@@ -401,6 +411,8 @@ def run_reorientation(spec: VehicleSpec, start_face: int, config: ReorientConfig
         cam.type = sim.mujoco.mjtCamera.mjCAMERA_TRACKING
         cam.trackbodyid = sim.body
         cam.distance, cam.elevation, cam.azimuth = 0.8, -25.0, 135.0
+    trace = {"t_s": [], "thrust_N": [], "lowest_face": [], "rate_radps": [], "state": [], "tilt_rad": []} \
+        if record else None
     wall0 = time.perf_counter()
     n_steps = int(math.ceil(config.max_time_s / dt_ctrl))
     for _ in range(n_steps):
@@ -408,6 +420,13 @@ def run_reorientation(spec: VehicleSpec, start_face: int, config: ReorientConfig
         att, gyro, acc = sim.read()
         f = ctrl.before_step(t, att, gyro, acc)
         sim.set_thrust(f)
+        if trace is not None:
+            trace["t_s"].append(t)
+            trace["thrust_N"].append(np.array(f, float))
+            trace["lowest_face"].append(contact_face_from_up(ctrl.normals, att[2]))
+            trace["rate_radps"].append(float(np.linalg.norm(gyro)))
+            trace["state"].append(ctrl.state)
+            trace["tilt_rad"].append(math.acos(float(np.clip(att[2, 2], -1, 1))))
         # Disturbance: halfway through the first rotation, against the CoM's horizontal motion.
         if config.push_N > 0 and push_at is None and ctrl.records:
             push_at = ctrl.records[0].t_start_s + 0.5 * config.trajectory_time_s
@@ -449,7 +468,46 @@ def run_reorientation(spec: VehicleSpec, start_face: int, config: ReorientConfig
                           rotations=ctrl.records, replans=ctrl.replans, peak_thrust_N=ctrl.peak_thrust_N,
                           wall_time_s=wall, push_N=config.push_N, push_applied_at_s=push_applied,
                           message=ctrl.message, mix_time_median_us=float(np.median(mix)) if len(mix) else float("nan"),
-                          config=cfg)
+                          config=cfg, trace=None if trace is None else {k: np.array(v) for k, v in trace.items()})
+
+
+def plot_episode(result: ReorientResult, path: str | Path, title: str = "") -> None:
+    """Thrusts, contact face and body rate of a recorded episode (``run_reorientation(record=True)``)."""
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    tr = result.trace
+    if tr is None:
+        raise ValueError("the result has no trace; run with record=True")
+    t = tr["t_s"]
+    fig, axes = plt.subplots(3, 1, figsize=(10, 7), sharex=True)
+    for k in range(4):
+        axes[0].plot(t, tr["thrust_N"][:, k], lw=1, label=f"prop {k}")
+    axes[0].set_ylabel("thrust (N)")
+    axes[0].legend(ncol=4, fontsize=8, loc="upper right")
+    axes[1].step(t, tr["lowest_face"], where="post", color="k", lw=1.2)
+    axes[1].set_ylabel("lowest face")
+    axes[1].set_yticks(sorted(set(tr["lowest_face"].tolist())))
+    axes[2].plot(t, tr["rate_radps"], color="tab:purple", lw=1)
+    axes[2].set_ylabel("|omega| (rad/s)")
+    axes[2].set_xlabel("time (s)")
+    for rec in result.rotations:
+        for ax in axes:
+            ax.axvspan(rec.t_start_s, rec.t_end_s if np.isfinite(rec.t_end_s) else t[-1], color="0.9", zorder=0)
+        axes[1].annotate(f"{rec.face_from}->{rec.face_to}", (rec.t_start_s, rec.face_from), fontsize=8,
+                         xytext=(2, 4), textcoords="offset points")
+    if result.push_applied_at_s is not None:
+        for ax in axes:
+            ax.axvline(result.push_applied_at_s, color="tab:red", ls="--", lw=1)
+        axes[0].annotate(f"push {result.push_N:g} N", (result.push_applied_at_s, axes[0].get_ylim()[1]), color="tab:red",
+                         fontsize=8, xytext=(3, -12), textcoords="offset points")
+    fig.suptitle(title or f"start face {result.start_face}: {' -> '.join(map(str, result.faces))} "
+                          f"({'success' if result.success else 'failed'}, {result.time_s:.2f} s, {result.replans} re-plans; "
+                          "grey: rotations)")
+    fig.tight_layout()
+    Path(path).parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=100)
+    plt.close(fig)
 
 
 def run_all_faces(spec: VehicleSpec, config: ReorientConfig | None = None, *, vehicle: ReorientVehicle | None = None,

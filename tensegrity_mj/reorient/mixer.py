@@ -93,7 +93,7 @@ class ThrustMixer:
         self.pinvs = np.linalg.pinv(self.matrices)                      # (16, 4, 3)
         self.lb = np.where(_PATTERNS > 0, 0.0, self.f_min)
         self.ub = np.where(_PATTERNS > 0, self.f_max, 0.0)
-        self._solver_kw = {"eps_abs": 1e-9, "eps_rel": 1e-9, "polishing": True, "max_iter": 20000} \
+        self._solver_kw = {"eps_abs": 1e-9, "eps_rel": 1e-9, "polishing": False, "max_iter": 4000} \
             if solver == "osqp" else {}
         self._eye2 = 2.0 * np.eye(4)
         _, sv, vt = np.linalg.svd(self.matrices)                         # (16, 3), (16, 4, 4)
