@@ -175,7 +175,8 @@ def place(gm: GeneratedModel, scenario: Scenario) -> tuple[mujoco.MjModel, np.nd
 def energy(net: Network, x: np.ndarray, v: np.ndarray, contact_stiffness_N_per_m: float, normal: np.ndarray,
            surface_offset_m: float = 0.0, gravity: bool = False) -> np.ndarray:
     """Total mechanical energy (T,) J of node states: kinetic + members + bending + penalty contact
-    (+ gravity). ``surface_offset_m``: node-centre height above the obstacle at first touch."""
+    (+ gravity, relative to the heights of the first sample, so the first value is the kinetic plus
+    elastic energy). ``surface_offset_m``: node-centre height above the obstacle at first touch."""
     ke = 0.5 * np.einsum("n,tnk->t", net.mass, v * v)
     length = net.member_lengths(x)
     stretch = length - net.rest_length
@@ -187,13 +188,13 @@ def energy(net: Network, x: np.ndarray, v: np.ndarray, contact_stiffness_N_per_m
     pen = np.maximum(surface_offset_m - x @ normal, 0.0)
     pe = pe + 0.5 * contact_stiffness_N_per_m * (pen ** 2).sum(axis=-1)
     if gravity:
-        pe = pe + GRAVITY_MPS2 * np.einsum("n,tn->t", net.mass, x[..., 2])
+        pe = pe + GRAVITY_MPS2 * np.einsum("n,tn->t", net.mass, x[..., 2] - x[:1, :, 2])
     return ke + pe
 
 
 def simulate(net: Network, scenario: Scenario, timestep: float | None = None, *, record_every: int = 1,
              rod_contact: bool = False, contact_damping_ratio: float = 0.0,
-             check_energy: bool = True) -> Trajectory:
+             check_energy: bool = True, terminate: bool = True) -> Trajectory:
     """Run a wall or drop collision in MuJoCo (same call shape as ``analytic.solver.simulate``).
 
     Args:
@@ -205,6 +206,7 @@ def simulate(net: Network, scenario: Scenario, timestep: float | None = None, *,
         rod_contact: rods collide along their length too (the node model: nodes only).
         contact_damping_ratio: obstacle contact damping as a fraction of critical (node model: 0).
         check_energy: raise if the total energy grows (instability).
+        terminate: stop at rebound/separation as the node model does (False: run the duration).
 
     Returns:
         The :class:`Trajectory` (backend "mujoco"), status "rebound", "separation" or "duration".
@@ -213,12 +215,13 @@ def simulate(net: Network, scenario: Scenario, timestep: float | None = None, *,
         SimulationError: MuJoCo warning, NaN or energy growth, with what to change.
     """
     return simulate_batch(net, [scenario], timestep, record_every=record_every, rod_contact=rod_contact,
-                          contact_damping_ratio=contact_damping_ratio, check_energy=check_energy, nthread=0)[0]
+                          contact_damping_ratio=contact_damping_ratio, check_energy=check_energy,
+                          terminate=terminate, nthread=0)[0]
 
 
 def simulate_batch(net: Network, scenarios, timestep: float | None = None, *, nthread: int | None = None,
                    record_every: int = 1, rod_contact: bool = False, contact_damping_ratio: float = 0.0,
-                   check_energy: bool = True) -> list[Trajectory]:
+                   check_energy: bool = True, terminate: bool = True) -> list[Trajectory]:
     """Many collisions of one design in parallel native threads (``mujoco.rollout``).
 
     Scenarios that share obstacle kind, gravity, stiffness and friction share one compiled model;
@@ -229,7 +232,7 @@ def simulate_batch(net: Network, scenarios, timestep: float | None = None, *, nt
         scenarios: sequence of :class:`Scenario`.
         timestep: physics step (s).
         nthread: rollout threads (None: all cores; 0: the calling thread only).
-        record_every, rod_contact, contact_damping_ratio, check_energy: as in :func:`simulate`.
+        record_every, rod_contact, contact_damping_ratio, check_energy, terminate: as in :func:`simulate`.
 
     Returns:
         One trajectory per scenario, in order.
@@ -250,14 +253,14 @@ def simulate_batch(net: Network, scenarios, timestep: float | None = None, *, nt
         groups.setdefault(id(gm), (gm, []))[1].append(k)
     out: list = [None] * len(scenarios)
     for gm, idx in groups.values():
-        trajs = _run_group(gm, [scenarios[k] for k in idx], nthread, record_every, check_energy)
+        trajs = _run_group(gm, [scenarios[k] for k in idx], nthread, record_every, check_energy, terminate)
         for k, tr in zip(idx, trajs):
             out[k] = tr
     return out
 
 
 def _run_group(gm: GeneratedModel, scenarios: list, nthread: int, record_every: int,
-               check_energy: bool) -> list[Trajectory]:
+               check_energy: bool, terminate: bool) -> list[Trajectory]:
     net, model = gm.network, gm.model
     st = _setup(gm, scenarios[0])
     dt = float(model.opt.timestep)
@@ -272,11 +275,11 @@ def _run_group(gm: GeneratedModel, scenarios: list, nthread: int, record_every: 
     nthreads = max(1, min(nthread, nb)) if nthread else 0
     datas = [mujoco.MjData(model) for _ in range(max(1, nthreads))]
     sens_chunks: list[list] = [[] for _ in range(nb)]
+    time_chunks: list[list] = [[] for _ in range(nb)]
     done = np.zeros(nb, bool)
     status = ["duration"] * nb
     steps_run = np.zeros(nb, int)
     stop_step = max_steps.copy()
-    moving_away_seen = np.zeros(nb, bool)
     w = net.mass / net.mass.sum()
     surface = float(st.node_radius.max())
     t0 = time.perf_counter()
@@ -296,34 +299,42 @@ def _run_group(gm: GeneratedModel, scenarios: list, nthread: int, record_every: 
                 vn = (v @ normal) @ w                        # centre-of-mass normal velocity
                 pen = surface - x @ normal                   # > 0: node in contact
                 take = nstep
-                hit = np.flatnonzero(vn >= scenarios[k].rebound_speed_mps)
+                hit = np.flatnonzero(vn >= scenarios[k].rebound_speed_mps) if terminate else []
                 if len(hit):
                     take, status[k] = int(hit[0]) + 1, "rebound"
-                else:
+                elif terminate:
                     away = vn > 0.0
                     sep = np.flatnonzero(away & (pen.max(axis=1) < 0.0))
                     if len(sep):
                         take, status[k] = int(sep[0]) + 1, "separation"
                 remaining = max_steps[k] - steps_run[k]
                 take = min(take, remaining)
-                sens_chunks[k].append(s_k[:take])
+                # Keep every record_every-th step of the whole run (and always the last one).
+                first = (-steps_run[k]) % record_every
+                keep = s_k[first:take:record_every]
+                sens_chunks[k].append(keep)
+                time_chunks[k].append((steps_run[k] + np.arange(first, take, record_every)) * dt)
+                if record_every > 1 and (take - 1 - first) % record_every and \
+                        (status[k] != "duration" or steps_run[k] + take >= max_steps[k]):
+                    sens_chunks[k].append(s_k[take - 1:take])
+                    time_chunks[k].append(np.array([(steps_run[k] + take - 1) * dt]))
                 steps_run[k] += take
-                states[k] = state_out[a, take - 1] if take == nstep else state_out[a, take - 1]
+                states[k] = state_out[a, take - 1]
                 if status[k] != "duration" or steps_run[k] >= max_steps[k]:
                     done[k] = True
                     stop_step[k] = steps_run[k]
     wall_clock = time.perf_counter() - t0
     out = []
     for k, sc in enumerate(scenarios):
-        s_all = np.concatenate(sens_chunks[k], axis=0)[::record_every]
-        t = np.arange(len(s_all)) * dt * record_every
+        s_all = np.concatenate(sens_chunks[k], axis=0)
+        t = np.concatenate(time_chunks[k])
         x = s_all[:, st.pos_adr]
         v = s_all[:, st.vel_adr]
         found = s_all[:, st.con_found] > 0
         fc = -s_all[:, st.con_force] * found[..., None]   # sensor: force of node on obstacle
         if check_energy:
             e = energy(net, x, v, sc.obstacle_stiffness_N_per_m, normal, surface, sc.gravity)
-            growth = (e.max() - e[0]) / e[0]
+            growth = (e.max() - e[0]) / e[0]            # e[0] > 0: kinetic + pre-stress energy
             if growth > ENERGY_GROWTH_TOLERANCE:
                 when = t[int(np.argmax(e))]
                 raise SimulationError(_unstable_message(
@@ -341,11 +352,12 @@ def _run_group(gm: GeneratedModel, scenarios: list, nthread: int, record_every: 
 
 def _check_warnings(datas, gm: GeneratedModel, scenario: Scenario, dt: float) -> None:
     for d in datas:
-        for i, info in enumerate(d.warning):
-            if info.number > 0:
-                name = mujoco.mjtWarning(i).name
-                raise SimulationError(_unstable_message(f"MuJoCo warning {name} (index {info.lastinfo})",
-                                                        scenario, dt, d.time))
+        counts = d.warning.number
+        if counts.any():
+            i = int(np.flatnonzero(counts)[0])
+            name = mujoco.mjtWarning(i).name
+            raise SimulationError(_unstable_message(f"MuJoCo warning {name} (index {d.warning[i].lastinfo})",
+                                                    scenario, dt, d.time))
 
 
 def _unstable_message(what: str, scenario: Scenario, dt: float, t: float) -> str:
