@@ -70,7 +70,8 @@ def _reorient(args) -> int:
     geometry.check_face(args.start_face)
     cfg = ReorientConfig.from_spec(spec, trajectory_time_s=args.trajectory_time, zeta=args.zeta,
                                    omega_radps=args.omega, solver=args.solver, max_time_s=args.max_time,
-                                   push_N=args.push, push_seed=args.seed, push_direction=args.push_direction)
+                                   push_N=args.push, push_seed=args.seed, push_direction=args.push_direction,
+                                   friction_use=None if args.paper_mixer else 0.7)
     result = run_reorientation(spec, args.start_face, cfg, vehicle=vehicle, video=args.video)
     print(result.text())
     if args.json:
@@ -106,6 +107,8 @@ def add_commands(subparsers) -> None:
     p.add_argument("--zeta", type=float, default=None, help="zeta_r; default: spec")
     p.add_argument("--omega", type=float, default=None, help="omega_r (rad/s); default: spec")
     p.add_argument("--solver", default="daqp", help="mixer QP backend (daqp, osqp)")
+    p.add_argument("--paper-mixer", action="store_true",
+                   help="the paper's mixer as written: no net-thrust (friction) range")
     p.add_argument("--max-time", type=float, default=30.0, help="give up after this much simulated time (s)")
     p.add_argument("--json", default=None, help="write faces, success, time_s, ...")
     p.add_argument("--video", default=None, help="write an MP4 (off-screen, slow)")

@@ -100,9 +100,12 @@ class ReorientConfig:
 
     @classmethod
     def from_spec(cls, spec: VehicleSpec, **overrides) -> "ReorientConfig":
+        """Settings from the spec's ``[reorientation]`` table, with keyword overrides."""
         r = spec.reorientation
         base = cls(trajectory_time_s=r.trajectory_time_s, zeta=r.zeta, omega_radps=r.omega_radps)
-        return replace(base, **{k: v for k, v in overrides.items() if v is not None})
+        # None means "the spec's value" for the spec-backed fields (CLI defaults); elsewhere it is a value.
+        spec_backed = ("trajectory_time_s", "zeta", "omega_radps")
+        return replace(base, **{k: v for k, v in overrides.items() if v is not None or k not in spec_backed})
 
 
 def thrust_sum_range(attitude: np.ndarray, weight_N: float, mu: float, use: float) -> tuple[float, float]:
