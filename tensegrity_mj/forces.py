@@ -63,13 +63,12 @@ def _joint_geometry(net: Network, x: np.ndarray, v: np.ndarray):
 def joint_moments(net: Network, x: np.ndarray, v: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Bending moment at the joints and the nodal forces it implies.
 
-    Straight joints (rest angle pi, the rods split by quadcopter nodes): the moment is
-    M = xi theta n + c omega_rel, with theta the deflection angle, n the unit bending axis and
-    omega_rel the relative angular velocity of the two short rods (perpendicular to the rod). Its
-    spring part is exactly Eq. bendingMoment with the force pattern of Eq. bending_force_j
-    (f_i = M / L_ij e_perp, f_k likewise, f_j balancing); the damping part is the 3-D form of
-    c theta_dot, identical for motion in the bending plane and, unlike the scalar theta_dot, defined
-    at theta = 0 where the shell starts.
+    Straight joints (rest angle pi, the rods split by quadcopter nodes): Eq. bendingMoment,
+    M = xi theta + c theta_dot, with theta the deflection angle between the short rods and
+    theta_dot = omega_rel . n the relative angular velocity of the two short rods about the unit
+    bending axis n; forces as Eq. bending_force_j (f_i = M / L_ij e_perp, f_k likewise, f_j
+    balancing), computed from the moment vector M n so that theta = 0 (the straight rod the shell
+    starts as) needs no special case.
 
     Angled joints (rest angle phi0 != pi, the prop guard's centre cross): the scalar form of
     Eq. bendingMoment, M = xi (phi - phi0) + c phi_dot, with the angle's gradient as force pattern.
@@ -83,10 +82,12 @@ def joint_moments(net: Network, x: np.ndarray, v: np.ndarray) -> tuple[np.ndarra
 
 
 def _joint_kernel(net: Network, u, w, du, dw):
-    lu2 = (u * u).sum(axis=-1)
-    lw2 = (w * w).sum(axis=-1)
-    c3 = _cross(np.stack([u, w, u]), np.stack([w, dw, du]))     # u x w, w x dw, u x du
-    cross = c3[0]
+    nj = u.shape[-2]
+    uw = np.concatenate([u, w, du, dw], axis=-2)                    # (..., 4J, 3)
+    sq = (uw[..., :2 * nj, :] * uw[..., :2 * nj, :]).sum(axis=-1)
+    lu2, lw2 = sq[..., :nj], sq[..., nj:]
+    c3 = _cross(uw.take(_idx(nj, "a"), axis=-2), uw.take(_idx(nj, "b"), axis=-2))   # u x w, w x dw, u x du
+    cross = c3[..., :nj, :]
     sin_lulw = np.sqrt((cross * cross).sum(axis=-1))
     phi = np.arctan2(sin_lulw, (u * w).sum(axis=-1))
     xi, c = net.joint_stiffness, net.joint_damping
@@ -94,18 +95,20 @@ def _joint_kernel(net: Network, u, w, du, dw):
     all_straight, none_straight = bool(straight.all()), not bool(straight.any())
 
     if not none_straight:
-        # Bending-axis vector theta * n, n = unit((-u) x w) = -cross / |cross|, theta = pi - phi.
+        # Unit bending axis n = unit((-u) x w) (zero for an exactly straight rod), theta = pi - phi,
+        # theta_dot = omega_rel . n; M = (xi theta + c theta_dot) n: a moment along n is carried by
+        # the two short rods exactly, so the joint conserves linear and angular momentum.
         theta = np.pi - phi
-        sin_theta = np.sin(theta)
-        safe = sin_theta > 1e-12
-        ratio = np.where(safe, theta / np.where(safe, sin_theta, 1.0), 1.0)
-        theta_n = (-(ratio / np.sqrt(lu2 * lw2)))[..., None] * cross
-        rel = c3[1] / lw2[..., None] - c3[2] / lu2[..., None]
-        m_vec = xi[:, None] * theta_n + c[:, None] * rel
-        f2 = _cross(np.stack([m_vec, w]), np.stack([u, m_vec]))
-        f_b_s = f2[0] / lu2[..., None]
-        f_e_s = f2[1] / lw2[..., None]
-        mag_s = np.sqrt((m_vec * m_vec).sum(axis=-1))
+        n_axis = cross / (-np.where(sin_lulw > 1e-300, sin_lulw, 1.0))[..., None]
+        rel = c3[..., nj:2 * nj, :] / lw2[..., None] - c3[..., 2 * nj:, :] / lu2[..., None]
+        theta_dot = (rel * n_axis).sum(axis=-1)
+        m_scalar = xi * theta + c * theta_dot
+        m_vec = m_scalar[..., None] * n_axis
+        mw = np.concatenate([m_vec, w], axis=-2)
+        f2 = _cross(mw, np.concatenate([u, m_vec], axis=-2)) / sq[..., :, None]   # M x u / |u|^2, w x M / |w|^2
+        f_b_s = f2[..., :nj, :]
+        f_e_s = f2[..., nj:, :]
+        mag_s = np.abs(m_scalar)
         if all_straight:
             return mag_s, f_b_s, f_e_s
 
@@ -152,8 +155,19 @@ def joint_angles(net: Network, x: np.ndarray) -> np.ndarray:
 internal_forces = node_forces
 
 
+@lru_cache(maxsize=64)
+def _idx(nj: int, which: str) -> np.ndarray:
+    """Row indices into [u, w, du, dw] (4J rows) for the cross products u x w, w x dw, u x du."""
+    r = np.arange(nj)
+    if which == "a":
+        return np.concatenate([r, nj + r, r])
+    return np.concatenate([nj + r, 3 * nj + r, 2 * nj + r])
+
+
+_P = np.array([1, 2, 0])
+_Q = np.array([2, 0, 1])
+
+
 def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     """Cross product over the last axis (np.cross is slow for small arrays)."""
-    a0, a1, a2 = a[..., 0], a[..., 1], a[..., 2]
-    b0, b1, b2 = b[..., 0], b[..., 1], b[..., 2]
-    return np.stack([a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0], axis=-1)
+    return a.take(_P, axis=-1) * b.take(_Q, axis=-1) - a.take(_Q, axis=-1) * b.take(_P, axis=-1)

@@ -256,7 +256,9 @@ def build_tensegrity(spec: VehicleSpec, bending_stiffness_factor: float = 1.0) -
             p, f = np.unravel_index(np.argmin(clear), clear.shape)
             raise SpecError(
                 f"{spec.source}: quadcopter.prop_diameter_m = {q.prop_diameter_m:g} m does not fit inside the shell: "
-                f"propeller {p}'s disc is {clear[p, f] * 1e3:.1f} mm inside face {f}'s plane at rest, below "
+                f"propeller {p}'s disc " + (f"reaches {-clear[p, f] * 1e3:.1f} mm past" if clear[p, f] < 0 else
+                                            f"is only {clear[p, f] * 1e3:.1f} mm inside")
+                + f" face {f}'s plane at rest, below "
                 f"safety.min_prop_clearance_m = {limit * 1e3:g} mm (shell.rod_length_m = {length:g} m, "
                 f"quadcopter.prop_node_offset_m = {offset:g} m); use a smaller propeller, longer rods or "
                 "another offset")

@@ -108,7 +108,10 @@ class NodeModel:
         n3 = 3 * self.n
         x = y[:n3].reshape(self.n, 3)
         v = y[n3:].reshape(self.n, 3)
-        return np.concatenate([y[n3:], self.accelerations(x, v).ravel()])
+        a = self.accelerations(x, v).ravel()
+        if not np.isfinite(a).all():
+            raise FloatingPointError(f"node model accelerations are not finite at t = {t:.6g} s")
+        return np.concatenate([y[n3:], a])
 
     # ---------------------------------------------------------------------------------------
     def jac(self, t: float, y: np.ndarray) -> np.ndarray:

@@ -65,9 +65,14 @@ def simulate(net: Network, scenario: Scenario, rtol: float = DEFAULT_RTOL, atol_
 
     atol = np.r_[np.full(n3, atol_m), np.full(n3, atol_m * 1e3)]
     t0 = time.perf_counter()
-    sol = solve_ivp(model.rhs, (0.0, scenario.duration_s), y0, method="Radau", jac=model.jac,
-                    rtol=rtol, atol=atol, dense_output=True, events=(rebound, separation),
-                    first_step=first_step)
+    try:
+        sol = solve_ivp(model.rhs, (0.0, scenario.duration_s), y0, method="Radau", jac=model.jac,
+                        rtol=rtol, atol=atol, dense_output=True, events=(rebound, separation),
+                        first_step=first_step)
+    except (FloatingPointError, ValueError) as exc:
+        raise SimulationError(
+            f"node model went unstable in a {scenario.kind} at {scenario.speed_mps:g} m/s ({exc}); "
+            "tighten rtol/atol_m, and check the spec's stiffness, mass and speed values") from None
     solve_time = time.perf_counter() - t0
     if sol.status < 0:
         raise SimulationError(f"Radau failed in a {scenario.kind} at {scenario.speed_mps:g} m/s: {sol.message}; "

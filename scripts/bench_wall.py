@@ -1,0 +1,58 @@
+"""Benchmark: the reference wall case (DESIGN.md) with the analytic node model.
+
+Prints the stress peaks for bending_stiffness_factor 1 and 16, the solve time (median of
+repeats), the Radau work counters, and the agreement of the default tolerances with a tight
+reference run (rtol 1e-7). Target: solve <= 0.25 s on a 2-core machine.
+
+    python scripts/bench_wall.py [--repeats 5]
+"""
+import argparse
+import statistics
+import time
+
+from tensegrity_mj.analytic.solver import simulate
+from tensegrity_mj.network import build_tensegrity
+from tensegrity_mj.scenario import parse_attitude, wall_scenario
+from tensegrity_mj.spec import load_spec
+from tensegrity_mj.stress import analyze
+
+QUANTITIES = ["string_force_N", "string_stress_Pa", "rod_force_N", "rod_stress_Pa", "bending_stress_Pa",
+              "node_stress_Pa", "min_prop_clearance_m"]
+
+
+def main():
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--repeats", type=int, default=5)
+    args = ap.parse_args()
+    spec = load_spec("reference_wall")
+    scen = wall_scenario(spec, 5.0, parse_attitude("yaw=-90,roll=45"))
+    for factor in (1.0, 16.0):
+        net = build_tensegrity(spec, factor)
+        simulate(net, scen)                                  # warm-up (imports, caches)
+        times, traj = [], None
+        for _ in range(args.repeats):
+            t0 = time.perf_counter()
+            traj = simulate(net, scen)
+            times.append(time.perf_counter() - t0)
+        t0 = time.perf_counter()
+        rep = analyze(traj)
+        t_an = time.perf_counter() - t0
+        ref = analyze(simulate(net, scen, rtol=1e-7, atol_m=1e-10))
+        print(f"\nreference wall case, bending_stiffness_factor {factor:g}")
+        print(f"  solve time median {statistics.median(times):.3f} s (min {min(times):.3f}, {args.repeats} runs); "
+              f"stress analysis {t_an:.3f} s; target <= 0.25 s")
+        print(f"  Radau: {traj.extras['steps']} steps, {traj.extras['rhs_evals']} rhs, {traj.extras['jac_evals']} jac, "
+              f"{traj.extras['lu_decompositions']} LU; ended at {traj.t[-1] * 1e3:.2f} ms ({traj.status})")
+        for q in QUANTITIES:
+            a, b = rep.peaks[q], ref.peaks[q]
+            scale = 1e-6 if q.endswith("Pa") else (1e3 if q.endswith("_m") else 1.0)
+            unit = "MPa" if q.endswith("Pa") else ("mm" if q.endswith("_m") else "N")
+            print(f"  {q:<22} {a * scale:10.3f} {unit:<3}  (tight tolerances: {b * scale:10.3f}, "
+                  f"diff {abs(a - b) / max(abs(b), 1e-12) * 100:.3f} %)")
+        print(f"  critical: {rep.critical_member}")
+        print(f"  peaks at output points every 0.1 ms (paper's released code reads peaks this way): "
+              f"node stress {analyze(traj, output_interval_s=1e-4).peaks['node_stress_Pa'] / 1e6:.1f} MPa")
+
+
+if __name__ == "__main__":
+    main()

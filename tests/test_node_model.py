@@ -1,0 +1,178 @@
+"""The analytic node model (paper Sec. II-A): equilibrium, energy, momentum, symmetry, and the
+vectorized right-hand side and Jacobian against a plain loop and finite differences."""
+import dataclasses
+import math
+
+import numpy as np
+import pytest
+from scipy.integrate import solve_ivp
+
+from tensegrity_mj.analytic.model import NodeModel, wall
+from tensegrity_mj.analytic.solver import SimulationError, simulate
+from tensegrity_mj.scenario import Scenario, attitude_matrix, parse_attitude, wall_scenario
+
+
+def undamped(net):
+    return dataclasses.replace(net, damping=0 * net.damping, joint_damping=0 * net.joint_damping)
+
+
+def integrate(model, x, v, t_end, rtol=1e-9, atol=1e-12):
+    y0 = np.r_[x.ravel(), v.ravel()]
+    sol = solve_ivp(model.rhs, (0, t_end), y0, method="Radau", jac=model.jac, rtol=rtol, atol=atol)
+    n = model.n
+    return sol.t, sol.y[:3 * n].T.reshape(-1, n, 3), sol.y[3 * n:].T.reshape(-1, n, 3)
+
+
+def loop_accelerations(net, x, v, obstacles=(), gravity=False):
+    """Plain, obvious oracle of Eq. ODE: loops over members, joints and nodes."""
+    f = np.zeros_like(x)
+    for k, (i, j) in enumerate(net.members):
+        d = x[j] - x[i]
+        length = math.sqrt(d @ d)
+        e = d / length
+        stretch = length - net.rest_length[k]
+        if net.is_string[k] and stretch < 0:
+            spring = 0.0
+        else:
+            spring = net.stiffness[k] * stretch
+        damper = net.damping[k] * ((v[j] - v[i]) @ e)
+        f[i] += (spring + damper) * e
+        f[j] -= (spring + damper) * e
+    for q, (b, m, e_) in enumerate(net.joints):
+        u, w = x[b] - x[m], x[e_] - x[m]
+        du, dw = v[b] - v[m], v[e_] - v[m]
+        lu, lw = np.linalg.norm(u), np.linalg.norm(w)
+        phi = math.atan2(np.linalg.norm(np.cross(u, w)), u @ w)
+        if abs(net.joint_rest_angle[q] - math.pi) < 1e-9:
+            theta = math.pi - phi
+            axis = np.cross(-u, w)
+            axis = axis / np.linalg.norm(axis) if np.linalg.norm(axis) > 0 else np.zeros(3)
+            rel = np.cross(w, dw) / lw ** 2 - np.cross(u, du) / lu ** 2
+            moment = (net.joint_stiffness[q] * theta + net.joint_damping[q] * (rel @ axis)) * axis
+            # Eq. bending_force_j: forces at the rod ends perpendicular to the rods, magnitude M / L.
+            fb = np.cross(moment, u) / lu ** 2
+            fe = np.cross(w, moment) / lw ** 2
+        else:
+            eu, ew = u / lu, w / lw
+            gu = -(ew - math.cos(phi) * eu) / (lu * math.sin(phi))
+            gw = -(eu - math.cos(phi) * ew) / (lw * math.sin(phi))
+            moment = net.joint_stiffness[q] * (phi - net.joint_rest_angle[q]) + net.joint_damping[q] * (gu @ du + gw @ dw)
+            fb, fe = -moment * gu, -moment * gw
+        f[b] += fb
+        f[e_] += fe
+        f[m] -= fb + fe
+    for n in range(len(x)):
+        for o in obstacles:
+            depth = o.offset - x[n] @ np.array(o.normal)
+            if depth > 0:
+                f[n] += o.stiffness * depth * np.array(o.normal)
+    a = f / net.mass[:, None]
+    if gravity:
+        a[:, 2] -= 9.81
+    return a
+
+
+def perturbed_state(net, seed, touch=True):
+    rng = np.random.default_rng(seed)
+    x = net.x0_body @ attitude_matrix(20, 30, 40).T + rng.normal(0, 2e-3, net.x0_body.shape)
+    if touch:
+        x[:, 0] -= x[:, 0].min() + 1e-3          # a few nodes inside the wall
+    v = rng.normal(0, 1.0, x.shape)
+    return x, v
+
+
+@pytest.mark.parametrize("which", ["ref_net", "guard_net"])
+def test_vectorized_rhs_matches_loop_oracle(which, request):
+    net = request.getfixturevalue(which).with_bending_stiffness_factor(3.0)
+    model = NodeModel(net, (wall(4.7e7),), gravity=True)
+    for seed in range(3):
+        x, v = perturbed_state(net, seed)
+        a = model.accelerations(x, v)
+        ref = loop_accelerations(net, x, v, model.obstacles, gravity=True)
+        assert np.allclose(a, ref, rtol=1e-10, atol=1e-8 * np.abs(ref).max())
+
+
+@pytest.mark.parametrize("which", ["ref_net", "guard_net"])
+def test_analytic_jacobian_matches_finite_differences(which, request):
+    net = request.getfixturevalue(which)
+    model = NodeModel(net, (wall(4.7e7),))
+    x, v = perturbed_state(net, 7)
+    y = np.r_[x.ravel(), v.ravel()]
+    jac = model.jac(0.0, y)
+    fd = np.empty_like(jac)
+    for k in range(len(y)):
+        h = 1e-7
+        yp, ym = y.copy(), y.copy()
+        yp[k] += h
+        ym[k] -= h
+        fd[:, k] = (model.rhs(0, yp) - model.rhs(0, ym)) / (2 * h)
+    assert np.abs(jac - fd).max() < 1e-6 * np.abs(fd).max()
+
+
+def test_pretensioned_shell_stays_at_rest(ref_net):
+    model = NodeModel(ref_net)
+    t, x, v = integrate(model, ref_net.x0_body, np.zeros_like(ref_net.x0_body), 0.002, rtol=1e-6, atol=1e-9)
+    assert np.abs(x - ref_net.x0_body).max() < 1e-10
+    assert np.abs(v).max() < 1e-8
+
+
+@pytest.mark.parametrize("which", ["ref_net", "guard_net"])
+def test_energy_conserved_in_free_vibration_without_damping(which, request):
+    net = undamped(request.getfixturevalue(which))
+    model = NodeModel(net)
+    x, v = perturbed_state(net, 3, touch=False)
+    t, xs, vs = integrate(model, x, v * 0.3, 0.0005, rtol=1e-8, atol=1e-11)
+    e = model.energy(xs, vs)
+    assert np.abs(e - e[0]).max() < 1e-6 * e[0]
+
+
+def test_energy_restored_after_elastic_wall_bounce(ref_net):
+    net = undamped(ref_net)
+    scen = wall_scenario(net.spec, 3.0, parse_attitude("yaw=-90,roll=45"))
+    model = NodeModel(net, scen.obstacles())
+    x, v = scen.initial_state(net)
+    t, xs, vs = integrate(model, x, v, 0.0015, rtol=1e-7, atol=1e-10)
+    e = model.energy(xs, vs)
+    touching = np.abs(model.contact_forces(xs)).sum(axis=2) > 0          # (T, N)
+    assert touching.any(), "the vehicle did hit the wall"
+    left = touching[:-1] & ~touching[1:]
+    assert left.any(), "at least one node bounced off the wall within the window"
+    assert np.abs(e - e[0]).max() < 1e-5 * e[0]
+    ke_com = 0.5 * net.total_mass * (net.mass @ vs[-1] / net.total_mass) @ (net.mass @ vs[-1] / net.total_mass)
+    assert ke_com < e[0]                       # energy moved into vibration and back, none was lost
+
+
+def test_momentum_conserved_without_obstacle(ref_net):
+    model = NodeModel(ref_net)
+    x, v = perturbed_state(ref_net, 5, touch=False)
+    t, xs, vs = integrate(model, x, v, 0.001, rtol=1e-8, atol=1e-11)
+    p = np.einsum("n,tnk->tk", ref_net.mass, vs)
+    assert np.abs(p - p[0]).max() < 1e-9 * np.abs(p[0]).max() + 1e-12
+    lmom = np.einsum("n,tnk->tk", ref_net.mass, np.cross(xs, vs))
+    assert np.abs(lmom - lmom[0]).max() < 1e-7 * np.abs(lmom[0]).max()
+
+
+def test_symmetric_head_on_hit_gives_mirror_symmetric_forces(ref_net):
+    # yaw 90: body +y heads into the wall; the body x -> -x mirror is then a symmetry of the hit.
+    scen = wall_scenario(ref_net.spec, 5.0, attitude_matrix(90, 0, 0), duration_s=0.004)
+    traj = simulate(ref_net, scen, rtol=1e-8, atol_m=1e-11)
+    mirror = {0: 1, 1: 0, 2: 3, 3: 2, 4: 6, 6: 4, 5: 7, 7: 5, 8: 8, 9: 9, 10: 10, 11: 11, 12: 14, 14: 12, 13: 15, 15: 13}
+    index = {tuple(sorted(m)): k for k, m in enumerate(ref_net.members)}
+    perm = [index[tuple(sorted((mirror[i], mirror[j])))] for i, j in ref_net.members]
+    tension = traj.member_tension
+    scale = np.abs(tension).max()
+    assert np.abs(tension - tension[:, perm]).max() < 1e-6 * scale
+    # the hit is also non-trivial: the strings near the wall load well beyond pre-tension
+    assert tension[:, ref_net.strings].max() > 1.2 * ref_net.spec.shell.pretension_N
+
+
+def test_solver_stops_with_message_when_state_goes_nan(ref_net, monkeypatch):
+    scen = wall_scenario(ref_net.spec, 5.0, duration_s=0.001)
+    orig = NodeModel.accelerations
+
+    def broken(self, x, v):
+        a = orig(self, x, v)
+        return a * np.nan
+    monkeypatch.setattr(NodeModel, "accelerations", broken)
+    with pytest.raises(SimulationError, match="tighten"):
+        simulate(ref_net, scen)
