@@ -2,7 +2,7 @@
 
 Subcommands live next to the code they drive: this module defines ``wall`` and ``demo`` and
 collects the others from ``add_commands(subparsers)`` functions in
-``tensegrity_mj.sim.cli`` (generate, drop, render), ``tensegrity_mj.reorient.cli`` (plan, reorient)
+``tensegrity_mj.mjcf.cli`` (generate), ``tensegrity_mj.sim.cli`` (drop, render), ``tensegrity_mj.reorient.cli`` (plan, reorient)
 and ``tensegrity_mj.study.cli`` (study). Each subcommand sets ``func(args) -> int``.
 """
 
@@ -16,7 +16,12 @@ from pathlib import Path
 
 from .spec import SpecError
 
-PLUGIN_MODULES = ("tensegrity_mj.sim.cli", "tensegrity_mj.reorient.cli", "tensegrity_mj.study.cli")
+PLUGIN_MODULES = (
+    "tensegrity_mj.mjcf.cli",      # generate
+    "tensegrity_mj.sim.cli",       # drop, render
+    "tensegrity_mj.reorient.cli",  # plan, reorient
+    "tensegrity_mj.study.cli",     # study montecarlo, study scale
+)
 
 
 class UserError(Exception):
