@@ -50,7 +50,9 @@ def _load_plugins(sub) -> None:
 
 
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(prog="tensegrity-mj", description=__doc__.splitlines()[0])
+    parser = argparse.ArgumentParser(
+        prog="tensegrity-mj",
+        description="MuJoCo sandbox for collision-resilient tensegrity aerial vehicles (paper Secs. II-IV)")
     sub = parser.add_subparsers(dest="command", required=True)
 
     from .collision import add_wall_command, add_demo_command
