@@ -28,6 +28,7 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
+import warnings
 import json
 import math
 import sys
@@ -49,6 +50,8 @@ PAPER = {  # Sec. IV-A observations: (height m, landing speed m/s, outcome)
 PROP_GUARD_TOTAL_MASS_KG = 0.250     # paper Sec. IV-A: "a 250g quadcopter built with a commercial propeller-guarded frame"
 CHECK_LABEL = {"string_strength": "string strength", "rod_strength": "rod strength/buckling",
                "joint_node_strength": "joint node (bending)"}
+SHORT_LABEL = {"string_strength": "string", "rod_strength": "rod\n(buckling)", "joint_node_strength": "joint node\n(bending)"}
+Y_CAP_M = 80.0       # limits beyond the 60 m grid are drawn here
 
 
 def vehicles(spec):
@@ -133,13 +136,13 @@ def peak_at(curves, check, h) -> np.ndarray:
 
 
 def fmt_h(h: float) -> str:
-    if not math.isfinite(h):
+    if not math.isfinite(h) or h > 60.0:
         return ">60"
     return f"{h:5.2f}" if h > 0 else "<0.1"
 
 
 def speed(h: float) -> str:
-    return f"{drop_speed(h):4.1f}" if 0 < h < math.inf else "  - "
+    return f"{drop_speed(h):4.1f}" if 0 < h <= 60.0 else "  - "
 
 
 def main(argv=None) -> int:
@@ -152,6 +155,8 @@ def main(argv=None) -> int:
     ap.add_argument("--docs", default=str(ROOT / "docs"))
     ap.add_argument("--no-verify", action="store_true", help="skip the bisection check of the worst case")
     args = ap.parse_args(argv)
+    # Scenario.describe() warns for attitudes at gimbal lock (the yaw/pitch/roll record is still valid).
+    warnings.filterwarnings("ignore", message="Gimbal lock detected")
 
     spec = load_spec("experimental_vehicle")
     nets = vehicles(spec)
@@ -160,15 +165,18 @@ def main(argv=None) -> int:
     heights = height_grid()
     t0 = time.perf_counter()
     curves, atts = {}, {}
+    backends = {}
     for kind, net in nets.items():
+        # The generated MuJoCo model covers tensegrity networks only; the prop guard stays analytic.
+        backends[kind] = args.backend if (args.backend == "analytic" or net.kind == "tensegrity") else "analytic"
         atts[kind] = droptest.drop_attitudes(net, args.attitudes, args.seed)
-        curves[kind] = run_curves(net, atts[kind], heights, args.backend, args.workers,
-                                  out / f"curves_{kind}_{args.backend}.jsonl")
+        curves[kind] = run_curves(net, atts[kind], heights, backends[kind], args.workers,
+                                  out / f"curves_{kind}_{backends[kind]}.jsonl")
     eta = spec.safety.rod_factor
     if spec.safety.string_factor != eta:
         print(f"note: eta_s = {spec.safety.string_factor:g} and eta_r = {eta:g} differ; the design column uses eta_r")
-    print(f"Drop tests of the experimental vehicle ({args.backend} backend, {args.attitudes} attitudes, seed "
-          f"{args.seed}; {time.perf_counter() - t0:.0f} s)\n")
+    print(f"Drop tests of the experimental vehicle ({', '.join(f'{k}: {b} backend' for k, b in backends.items())}; "
+          f"{args.attitudes} attitudes, seed {args.seed}; {time.perf_counter() - t0:.0f} s)\n")
     m = nets["tensegrity"]
     print("catalog allowables: string {:.0f} MPa ({}), rod yield {:.0f} MPa ({}), Euler buckling of the full "
           "rods {:.1f} MPa (E {:.0f} GPa, I {:.3g} m^4, L {:.2f} m)".format(
@@ -197,7 +205,8 @@ def main(argv=None) -> int:
                 first = ""
                 if label == "first structural failure":
                     first = f"{lim['first_check'][w]} ({lim['first_member'][w]}), {atts[kind][w].name}"
-                med, p90 = float(np.median(hs)), float(np.percentile(hs, 90))
+                finite = np.minimum(hs, 1e9)          # "never fails in range" sorts last
+                med, p90 = float(np.median(finite)), float(np.percentile(finite, 90))
                 print(f"{kind:<11} {label:<26} {factor:4.1f}  {fmt_h(hs[w]):>7} {speed(hs[w]):>5}  {fmt_h(med):>8} "
                       f"{speed(med):>5}  {fmt_h(p90):>6}  {first:<38} {obs if label.startswith('first') and factor == 1.0 else ''}")
         print()
@@ -261,17 +270,18 @@ def main(argv=None) -> int:
 
     docs = Path(args.docs)
     docs.mkdir(parents=True, exist_ok=True)
-    plot_limits(table, atts, eta, docs / "drop_limits.png")
-    plot_utilisation(curves, eta, docs / "drop_utilisation.png")
+    suffix = "" if args.backend == "analytic" else f"_{args.backend}"
+    plot_limits(table, atts, eta, docs / f"drop_limits{suffix}.png", backends)
+    plot_utilisation(curves, eta, docs / f"drop_utilisation{suffix}.png", backends)
     summary = {kind: {str(f): {k: (v.tolist() if isinstance(v, np.ndarray) else v) for k, v in lim.items()}
                       for f, lim in table[kind].items()} for kind in table}
-    (out / "summary.json").write_text(json.dumps({"backend": args.backend, "attitudes": [a.name for a in atts["tensegrity"]],
+    (out / f"summary_{args.backend}.json").write_text(json.dumps({"backend": args.backend, "attitudes": [a.name for a in atts["tensegrity"]],
                                                   "limits": summary}, indent=1, default=float))
-    print(f"\nwrote {docs / 'drop_limits.png'}, {docs / 'drop_utilisation.png'}, {out / 'summary.json'}")
+    print(f"\nwrote {docs / f'drop_limits{suffix}.png'}, {docs / f'drop_utilisation{suffix}.png'}, {out / f'summary_{args.backend}.json'}")
     return 0
 
 
-def plot_limits(table, atts, eta, path):
+def plot_limits(table, atts, eta, path, backends):
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
@@ -285,31 +295,33 @@ def plot_limits(table, atts, eta, path):
             for check in droptest.STRUCTURAL_CHECKS:
                 if check not in lim:
                     continue
-                hs = np.clip(lim[check], 0.08, 80.0)
+                hs = np.clip(lim[check], 0.08, Y_CAP_M)
                 ax.scatter(pos + 0.12 * rng.standard_normal(len(hs)), hs, s=14, marker=marker, alpha=0.7,
                            color={"string_strength": "tab:blue", "rod_strength": "tab:orange",
                                   "joint_node_strength": "tab:green"}[check])
                 ax.plot([pos - 0.3, pos + 0.3], [np.median(hs)] * 2, "k-", lw=1.5)
-                labels.append(f"{CHECK_LABEL[check]}\neta={factor:g}")
+                labels.append(f"{SHORT_LABEL[check]}\neta={factor:g}")
                 pos += 1
         for h, v, o in PAPER[kind]:
             ax.axhline(h, color="r" if "surv" not in o else "g", ls="--", lw=1)
             ax.text(pos - 0.5, h * 1.05, f"paper: {h:g} m {o}", ha="right", fontsize=8,
                     color="r" if "surv" not in o else "g")
+        ax.axhline(Y_CAP_M, color="0.6", lw=0.8)
+        ax.text(-0.4, Y_CAP_M * 1.08, "no failure up to 60 m", fontsize=7, color="0.4")
         ax.set_xticks(range(len(labels)))
-        ax.set_xticklabels(labels, fontsize=7)
+        ax.set_xticklabels(labels, fontsize=8)
         ax.set_yscale("log")
-        ax.set_title(f"{kind.replace('_', ' ')}: drop height at which each check fails", fontsize=10)
+        ax.set_title(f"{kind.replace('_', ' ')} ({backends[kind]}): drop height at which each check fails", fontsize=10)
         ax.grid(alpha=0.3, which="both", axis="y")
     axes[0].set_ylabel("limit drop height (m), one dot per attitude")
-    fig.suptitle("Predicted drop limits from the catalog strengths (analytic node model); "
+    fig.suptitle("Predicted drop limits from the catalog strengths; "
                  "circles: eta = 1 (breakage), squares: the spec's safety factor", fontsize=10)
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)
 
 
-def plot_utilisation(curves, eta, path):
+def plot_utilisation(curves, eta, path, backends):
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
@@ -327,20 +339,21 @@ def plot_utilisation(curves, eta, path):
             ax.plot(h, np.median(u, axis=0), color=col, lw=1.8, label=f"{CHECK_LABEL[check]} (median, range)")
         ax.axhline(1.0, color="k", lw=1)
         ax.axhline(1.0 / eta, color="k", lw=1, ls=":")
-        ax.text(h[0], 1.03, "breaks (eta = 1)", fontsize=8)
-        ax.text(h[0], 1.03 / eta, f"design limit (eta = {eta:g})", fontsize=8)
+        ax.text(h[-1], 1.06, "breaks (eta = 1)", fontsize=8, ha="right")
+        ax.text(h[-1], 0.6 / eta, f"design limit (1 / eta, eta = {eta:g})", fontsize=8, ha="right")
         for hh, v, o in PAPER[kind]:
             ax.axvline(hh, color="r" if "surv" not in o else "g", ls="--", lw=1)
-            ax.text(hh * 1.03, 0.012, f"{hh:g} m: {o}", rotation=90, fontsize=8, va="bottom",
+            ax.text(hh * 1.04, 0.035, f"paper: {hh:g} m {o}", rotation=90, fontsize=8, va="bottom",
                     color="r" if "surv" not in o else "g")
+        ax.set_ylim(0.03, 20.0)
         ax.set_xscale("log")
         ax.set_yscale("log")
         ax.set_xlabel("drop height (m)")
-        ax.set_title(f"{kind.replace('_', ' ')}", fontsize=10)
+        ax.set_title(f"{kind.replace('_', ' ')} ({backends[kind]} backend)", fontsize=10)
         ax.grid(alpha=0.3, which="both")
-        ax.legend(fontsize=7, loc="lower right")
+        ax.legend(fontsize=7, loc="upper left")
     axes[0].set_ylabel("peak stress / catalog allowable")
-    fig.suptitle("Utilisation against drop height over attitudes (analytic node model)", fontsize=10)
+    fig.suptitle("Utilisation (peak stress / catalog allowable) against drop height, over attitudes", fontsize=10)
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)

@@ -105,6 +105,8 @@ def _add_drop(sub) -> None:
     lim.add_argument("--h-min", type=float, default=0.05, help="lowest height searched, m (default 0.05)")
     lim.add_argument("--h-max", type=float, default=100.0, help="highest height searched, m (default 100)")
     lim.add_argument("--rtol", type=float, default=0.01, help="relative tolerance on the limit height (default 0.01)")
+    lim.add_argument("--workers", type=int, default=1,
+                     help="attitudes searched in parallel processes (default 1; the machine has 2 cores)")
     lim.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.set_defaults(func=_cmd_drop)
 
@@ -145,16 +147,19 @@ def _cmd_find_limit(args, net) -> int:
         if bad:
             raise ValueError(f"--checks {', '.join(bad)} unknown; allowed: {', '.join(sorted(allowed))}")
     if args.attitude:
-        from scipy.spatial.transform import Rotation  # noqa: F401  (attitude -> down direction)
         R = parse_attitude(args.attitude)
         down_body = R.T @ np.array([0.0, 0.0, -1.0])
         attitudes = [droptest.DropAttitude(f"cli({args.attitude})", droptest._unit(down_body))]
     else:
         attitudes = droptest.drop_attitudes(net, args.attitudes, args.seed)
     out = Path(args.out or "runs/drop_limit")
-    results = droptest.search_limits(net, attitudes, out / "limits.jsonl", checks=checks, backend=args.backend,
-                                     h_min_m=args.h_min, h_max_m=args.h_max, rtol=args.rtol,
-                                     progress=not args.no_progress)
+    from ..study.sweep import make_executor
+    if not (isinstance(args.workers, int) and args.workers >= 1):
+        raise ValueError(f"--workers = {args.workers!r} is out of range; allowed: integers >= 1")
+    with make_executor("local" if args.workers > 1 else "serial", args.workers) as ex:
+        results = droptest.search_limits(net, attitudes, out / "limits.jsonl", checks=checks, backend=args.backend,
+                                         h_min_m=args.h_min, h_max_m=args.h_max, rtol=args.rtol,
+                                         progress=not args.no_progress, executor=ex)
     summary = droptest.summarize(results)
     summary["config"] = droptest.search_config(net, checks=checks, backend=args.backend, h_min_m=args.h_min,
                                                h_max_m=args.h_max, rtol=args.rtol)
@@ -189,7 +194,9 @@ def _add_render(sub) -> None:
     p.add_argument("--height", type=float, default=None, help="drop height, m (with --scenario drop)")
     p.add_argument("--attitude", default="", help="body->world attitude, degrees, e.g. yaw=-90,roll=45")
     _video_options(p)
-    p.add_argument("-o", "--output", required=True, help="output MP4")
+    p.add_argument("--time-ms", type=float, default=None,
+                   help="with a .png output: the simulated time of the still (default: peak utilisation)")
+    p.add_argument("-o", "--output", required=True, help="output .mp4 (video) or .png (one still frame)")
     p.set_defaults(func=_cmd_render)
 
 
@@ -216,11 +223,37 @@ def _cmd_render(args) -> int:
         else:
             scenario = wall_scenario(net.spec, args.speed, R)
         traj, report = run_collision(net, scenario, args.backend)
+    if str(args.output).lower().endswith(".png"):
+        return _still(traj, args, width, height, report)
     path = render_trajectory(traj, args.output, slowmo=args.slowmo, fps=args.fps, width=width, height=height,
                              report=report)
     s = render.last_render_stats
     print(f"wrote {path}: {s['frames']} frames at {s['slowmo']:g}x slow motion, rendered in {s['render_s']:.1f} s "
           f"({s['fps_rendered']:.1f} frames/s), {s['total_s']:.1f} s with encoding")
+    return 0
+
+
+def _still(traj, args, width: int, height: int, report) -> int:
+    """Write one frame (PNG) at ``--time-ms`` or at the sample of peak utilisation."""
+    from PIL import Image
+
+    from .. import render
+
+    with render.TrajectoryRenderer(traj, width, height) as r:
+        if args.time_ms is None:
+            k = int(np.argmax(r.loads.peak_ratio))
+            t = float(traj.t[k])
+        else:
+            t = args.time_ms * 1e-3
+            if not traj.t[0] <= t <= traj.t[-1]:
+                raise ValueError(f"--time-ms {args.time_ms:g} is outside the trajectory; allowed "
+                                 f"[{traj.t[0] * 1e3:g}, {traj.t[-1] * 1e3:g}] ms")
+        last = int(max(np.searchsorted(r.sampler.t, t, side="right") - 1, 0))
+        verdict = render._verdict(report)
+        img = r.frame(t, overlay=r.default_overlay(t, last) + (f"\n{verdict}" if verdict else ""))
+    Path(args.output).parent.mkdir(parents=True, exist_ok=True)
+    Image.fromarray(img).save(args.output)
+    print(f"wrote {args.output}: frame at t = {t * 1e3:.2f} ms")
     return 0
 
 
