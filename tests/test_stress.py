@@ -1,0 +1,94 @@
+"""Stress analysis (Eqs. StringStress to RodJointStressLimit) on trajectories: formulas, true peaks,
+design checks and the exposure check."""
+import math
+
+import numpy as np
+import pytest
+
+from tensegrity_mj.analytic.solver import simulate
+from tensegrity_mj.scenario import parse_attitude, wall_scenario
+from tensegrity_mj.stress import analyze, stress_from_loads, stress_history, utilisation_history
+from tensegrity_mj.trajectory import Trajectory
+
+
+@pytest.fixture(scope="module")
+def ref_run(ref_net):
+    scen = wall_scenario(ref_net.spec, 5.0, parse_attitude("yaw=-90,roll=45"))
+    traj = simulate(ref_net, scen)
+    return traj, analyze(traj)
+
+
+def test_stress_formulas_by_hand(ref_net):
+    net = ref_net
+    tension = np.zeros((1, net.n_members))
+    tension[0, net.strings[0]] = 10.0        # 10 N in one string
+    tension[0, net.rods[0]] = -100.0         # 100 N compression in the first rod piece
+    moment = np.zeros((1, len(net.joints)))
+    moment[0, 0] = 2.0                       # 2 N m at joint (4, 12, 13)
+    string, rod, bending, joint_node, node = stress_from_loads(net, tension, moment)
+    assert string[0, 0] == pytest.approx(10.0 / (math.pi * 0.0005 ** 2))
+    a_rod = math.pi * (0.004 ** 2 - 0.003 ** 2)
+    i_rod = math.pi * (0.004 ** 4 - 0.003 ** 4) / 4
+    assert rod[0, 0] == pytest.approx(100.0 / a_rod)
+    assert bending[0, 0] == pytest.approx(2.0 * 0.004 / i_rod)
+    # node 12 joins rod pieces (4,12) and (12,13): sigma_j = sigma_b + max |sigma_r| (Eq. NodeStress)
+    piece_4_12 = list(net.rods).index(net.member_names.index("rod2_4_12"))
+    expect = bending[0, 0] + abs(rod[0, piece_4_12])
+    assert joint_node[0, 0] == pytest.approx(expect)
+    assert node[0, 12] == pytest.approx(expect)
+
+
+def test_buckling_limit_is_euler_per_piece(ref_net):
+    k = ref_net.rods
+    i_rod = math.pi * (0.004 ** 4 - 0.003 ** 4) / 4
+    a_rod = math.pi * (0.004 ** 2 - 0.003 ** 2)
+    expect = math.pi ** 2 * 3.2e10 * i_rod / (a_rod * ref_net.rest_length[k] ** 2)
+    assert np.allclose(ref_net.buckling_stress[k], expect)
+    assert np.all(np.isinf(ref_net.buckling_stress[ref_net.strings]))
+
+
+def test_true_peaks_are_at_least_the_sampled_peaks(ref_run):
+    traj, rep = ref_run
+    hist = stress_history(traj)
+    assert rep.peaks["string_stress_Pa"] >= hist.string.max()
+    assert rep.peaks["bending_stress_Pa"] >= hist.bending.max()
+    assert rep.peaks["string_force_N"] == pytest.approx(rep.peaks["string_stress_Pa"] * math.pi * 0.0005 ** 2)
+    # reading peaks only at 0.5 ms output points (as the paper's released code does) misses them
+    coarse = analyze(traj, output_interval_s=5e-4)
+    assert coarse.peaks["node_stress_Pa"] < rep.peaks["node_stress_Pa"]
+
+
+def test_reference_case_checks_and_critical_member(ref_run):
+    traj, rep = ref_run
+    d = rep.to_dict()
+    for key in ("string_force_N", "string_stress_Pa", "rod_force_N", "rod_stress_Pa", "bending_stress_Pa",
+                "node_stress_Pa", "min_prop_clearance_m"):
+        assert math.isfinite(d["peaks"][key])
+    assert set(d["checks"]) == {"string_strength", "rod_strength", "joint_node_strength", "prop_exposure"}
+    margins = {k: v["margin"] for k, v in d["checks"].items()}
+    assert d["critical_member"]["margin"] == pytest.approx(min(margins.values()))
+    for name, c in d["checks"].items():
+        assert c["passed"] == (c["margin"] >= 0)
+    # the strings load well above pre-tension; the rods carry more than the sqrt(6) x 20 N preload
+    assert rep.peaks["string_force_N"] > 40.0
+    assert rep.peaks["rod_force_N"] > math.sqrt(6) * 20 * 2
+    assert traj.status == "rebound"
+
+
+def test_exposure_clearance_at_rest_matches_geometry(ref_net):
+    x = ref_net.x0_body[None]
+    traj = Trajectory.from_states(ref_net, np.array([0.0]), x, np.zeros_like(x), np.zeros_like(x),
+                                  scenario=None, backend="analytic")
+    clr = stress_history(traj).clearance
+    assert clr.min() == pytest.approx(ref_net.info["rest_prop_clearance_m"], abs=1e-12)
+
+
+def test_utilisation_is_factored_stress_over_allowable(ref_run):
+    traj, rep = ref_run
+    u = utilisation_history(traj)
+    s = traj.network.strings
+    peak_util = u["member"][:, s].max()
+    net = traj.network
+    expect = net.safety.string_factor * stress_history(traj).string.max() / net.string_material.yield_strength_Pa
+    assert peak_util == pytest.approx(expect)
+    assert u["joint"].shape == (len(traj.t), len(net.joints))
