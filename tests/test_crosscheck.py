@@ -23,13 +23,15 @@ def test_reference_case_peaks_agree(reference_row):
     bound is 2 %, well inside the issue's 5 %/10 % targets, so a regression in either backend shows."""
     d = reference_row["rel_diff"]
     for q in ("string_stress_Pa", "rod_stress_Pa", "bending_stress_Pa", "node_stress_Pa"):
-        assert abs(d[q]) < 0.02, (q, d[q])
+        assert abs(d[q]) < 0.02, (f"{q}: MuJoCo differs by {d[q] * 100:+.2f} % from the node model; if the node "
+                                  "model's joint damping law changed, see docs/README_mujoco.md (bending damping)")
     assert abs(d["min_prop_clearance_diff_m"]) < 5e-5
 
 
 def test_reference_case_collision_time_agrees(reference_row):
     assert reference_row["mujoco"]["status"] == reference_row["analytic"]["status"] == "rebound"
-    assert reference_row["mujoco"]["t_end_s"] == pytest.approx(reference_row["analytic"]["t_end_s"], rel=0.01)
+    assert reference_row["mujoco"]["t_end_s"] == pytest.approx(reference_row["analytic"]["t_end_s"], rel=0.01), \
+        "collision times differ; if the node model's joint damping law changed, see docs/README_mujoco.md"
 
 
 def test_summary_reports_targets(reference_row):

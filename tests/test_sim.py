@@ -105,3 +105,22 @@ def test_batch_matches_single_runs(ref):
 def test_bad_scenario_type_is_rejected(ref):
     with pytest.raises(ValueError, match="Scenario"):
         simulate_batch(ref[1], ["wall"])
+
+
+def test_reported_bending_moment_is_mujocos_ball_joint_moment(ref, wall_traj):
+    """Joint moments of a MuJoCo trajectory are what its ball joints apply: xi * theta for a
+    bend theta, plus c * omega for a bending rate, with any twist about the child piece removed."""
+    from tensegrity_mj.sim.scenarios import ball_joint_moments
+    net = ref[1]
+    assert wall_traj.extras["joint_moment_source"].startswith("mujoco ball joints")
+    j = len(net.joints)
+    axis = np.tile([0.0, 1.0, 0.0], (j, 1))                 # child piece along y
+    theta = 0.03
+    bend = np.tile([np.cos(theta / 2), np.sin(theta / 2), 0.0, 0.0], (j, 1))          # about x
+    twist = np.tile([np.cos(0.2 / 2), 0.0, np.sin(0.2 / 2), 0.0], (j, 1))            # about y
+    zero = np.zeros((j, 3))
+    np.testing.assert_allclose(ball_joint_moments(net, bend, zero, axis), net.joint_stiffness * theta, rtol=1e-12)
+    np.testing.assert_allclose(ball_joint_moments(net, twist, zero, axis), 0.0, atol=1e-12)
+    rate = np.tile([0.0, 0.0, 2.0], (j, 1))                 # bending rate about z
+    np.testing.assert_allclose(ball_joint_moments(net, np.tile([1.0, 0, 0, 0], (j, 1)), rate, axis),
+                               net.joint_damping * 2.0, rtol=1e-12)
