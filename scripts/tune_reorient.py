@@ -4,8 +4,8 @@ Each combination runs the paper's controller (FSM + tracking controller + QP mix
 :class:`tensegrity_mj.reorient.env.ReorientEnv` from every non-takeoff face and reports the success
 rate, the mean time to reach a takeoff face (successful episodes) and the peak |thrust|.
 
-    python scripts/tune_reorient.py [--spec experimental_vehicle] [--T 0.5,0.75,1,1.5]
-        [--zeta 0.5,0.7,1] [--omega 5,10,20] [--push 0] [--workers 2]
+    python scripts/tune_reorient.py [--spec experimental_vehicle] [--T 0.3,0.4,0.6,1]
+        [--zeta 0.5,1] [--omega 5,10,20] [--push 0] [--workers 2]
         [--json runs/tune_reorient.json] [--figure docs/reorient_tuning.png]
 """
 
@@ -61,7 +61,8 @@ def plot(rows: list[dict], path: str, title: str) -> None:
     ts = sorted({r["T_s"] for r in rows})
     zs = sorted({r["zeta"] for r in rows})
     ws = sorted({r["omega_radps"] for r in rows})
-    fig, axes = plt.subplots(3, len(ts), figsize=(3.4 * len(ts), 8.6), squeeze=False)
+    fig, axes = plt.subplots(3, len(ts), figsize=(3.4 * len(ts), 10.0), squeeze=False)
+    fig.subplots_adjust(hspace=0.4)
     panels = (("success_rate", "success rate", "RdYlGn", (0, 1)), ("mean_time_s", "mean time to takeoff face (s)",
               "viridis", None), ("peak_thrust_N", "peak |thrust| (N)", "magma", None))
     for row, (key, label, cmap, lim) in enumerate(panels):
@@ -95,8 +96,8 @@ def plot(rows: list[dict], path: str, title: str) -> None:
 def main(argv=None) -> int:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--spec", default="experimental_vehicle")
-    p.add_argument("--T", type=_floats, default=[0.5, 0.75, 1.0, 1.5], help="trajectory times (s)")
-    p.add_argument("--zeta", type=_floats, default=[0.5, 0.7, 1.0])
+    p.add_argument("--T", type=_floats, default=[0.3, 0.4, 0.6, 1.0], help="trajectory times (s)")
+    p.add_argument("--zeta", type=_floats, default=[0.5, 1.0])
     p.add_argument("--omega", type=_floats, default=[5.0, 10.0, 20.0], help="rad/s")
     p.add_argument("--push", type=float, default=0.0, help="push (N) along the first rotation, as in `reorient --push`")
     p.add_argument("--max-time", type=float, default=20.0, help="episode limit (simulated s)")
