@@ -5,11 +5,14 @@ face (4 or 9). The chain, one module a step:
 
 - :mod:`.vehicle`      rigid-body model for re-orientation (mass, inertia, CoM, propellers)
 - :mod:`.rotation`     rotation geometry of every ordered neighbour pair (axis, angle, point, J_r)
-- :mod:`.feasibility`  Eqs. force_eq_edge .. thrustrange as SOCPs, thrust margin, payload
+- :mod:`.feasibility`  Eqs. force_eq_edge .. thrustrange as SOCPs, thrust margin, per-pair payload
 - :mod:`.routes`       connection graph, shortest routes to the takeoff faces, Fig. 9-like figure
+- :mod:`.payload`      payload capacity with and without the zero-thrust-sum constraint
 - :mod:`.reference`    two-piece constant-acceleration reference (Eq. AngAccValue)
 - :mod:`.tracking`     tracking controller (desired angular acceleration, torque command)
 - :mod:`.mixer`        QP thrust mixer (Eqs. thrustMappingFeasible / thrustMappingInfeasible), baselines
+- :mod:`.converters`   Fig. 10-like comparison of the three torque-to-thrust converters
 - :mod:`.closed_loop`  MuJoCo closed loop: face detection, finite-state machine, pushes
 - :mod:`.env`          dm_env environment for tuning
+- :mod:`.cli`          ``tensegrity-mj plan`` and ``tensegrity-mj reorient``
 """
