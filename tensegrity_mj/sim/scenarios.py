@@ -313,12 +313,19 @@ def _run_group(gm: GeneratedModel, scenarios: list, nthread: int, record_every: 
     w = net.mass / net.mass.sum()
     surface = float(st.node_radius.max())
     t0 = time.perf_counter()
+    out_state = np.empty((0, 0, st.nstate))
+    out_sens = np.empty((0, 0, model.nsensordata))
     with mujoco.rollout.Rollout(nthread=nthreads) as roll:
         while not done.all():
             active = np.flatnonzero(~done)
             nstep = int(min(chunk, (max_steps[active] - steps_run[active]).max()))
-            state_out, sens = roll.rollout([models[k] for k in active], datas if nthreads else datas[0],
-                                           states[active], nstep=nstep)
+            na = len(active)
+            if out_state.shape[:2] != (na, nstep):        # reuse output buffers between chunks
+                out_state = np.empty((na, nstep, st.nstate))
+                out_sens = np.empty((na, nstep, model.nsensordata))
+            state_out, sens = roll.rollout([models[k] for k in active], datas,
+                                           states[active], nstep=nstep, state=out_state, sensordata=out_sens,
+                                           skip_checks=True)
             _check_warnings(datas, gm, scenarios[active[0]], dt)
             for a, k in enumerate(active):
                 s_k = sens[a]
@@ -341,15 +348,15 @@ def _run_group(gm: GeneratedModel, scenarios: list, nthread: int, record_every: 
                 take = min(take, remaining)
                 # Keep every record_every-th step of the whole run (and always the last one).
                 first = (-steps_run[k]) % record_every
-                keep = s_k[first:take:record_every]
+                keep = s_k[first:take:record_every].copy()      # the buffer is reused next chunk
                 sens_chunks[k].append(keep)
                 time_chunks[k].append((steps_run[k] + np.arange(first, take, record_every)) * dt)
                 if record_every > 1 and (take - 1 - first) % record_every and \
                         (status[k] != "duration" or steps_run[k] + take >= max_steps[k]):
-                    sens_chunks[k].append(s_k[take - 1:take])
+                    sens_chunks[k].append(s_k[take - 1:take].copy())
                     time_chunks[k].append(np.array([(steps_run[k] + take - 1) * dt]))
                 steps_run[k] += take
-                states[k] = state_out[a, take - 1]
+                states[k] = state_out[a, take - 1].copy()
                 if status[k] != "duration" or steps_run[k] >= max_steps[k]:
                     done[k] = True
                     stop_step[k] = steps_run[k]
