@@ -161,24 +161,14 @@ def _cmd_demo(args) -> int:
     scenario = wall_scenario(spec, attitude=parse_attitude("yaw=-90,roll=45"))
     out = Path(args.out)
     print(f"tensegrity-mj demo: {spec.name} ({spec.description})")
-    print("node model (paper Sec. II-A):")
-    traj, report = run_collision(net, scenario, "analytic")
-    for name, path in write_outputs(traj, report, out / "analytic").items():
-        print(f"  wrote {name}: {path}")
-    print(report.text())
-    video_traj, video_report = traj, report
-    try:
-        import tensegrity_mj.sim  # noqa: F401
-        have_mujoco = True
-    except ModuleNotFoundError:
-        have_mujoco = False
-    if have_mujoco:
-        print("MuJoCo backend (generated MJCF):")
-        traj_m, report_m = run_collision(net, scenario, "mujoco")
-        for name, path in write_outputs(traj_m, report_m, out / "mujoco").items():
+    runs = {}
+    for backend, title in (("analytic", "node model (paper Sec. II-A)"), ("mujoco", "MuJoCo (generated MJCF)")):
+        print(f"{title}:")
+        runs[backend] = run_collision(net, scenario, backend)
+        for name, path in write_outputs(*runs[backend], out / backend).items():
             print(f"  wrote {name}: {path}")
-        print(report_m.text())
-        video_traj, video_report = traj_m, report_m
+        print(runs[backend][1].text())
+    video_traj, video_report = runs["mujoco"]
     if not args.no_video:
         path = render_video(video_traj, video_report, out / "wall_collision.mp4")
         print(f"  wrote video: {path}")

@@ -94,8 +94,7 @@ class Network:
 
     def with_bending_stiffness_factor(self, factor: float) -> "Network":
         """The same network with joint stiffness and damping scaled to ``factor`` x the design's."""
-        if not (isinstance(factor, (int, float)) and math.isfinite(factor) and factor > 0):
-            raise ValueError(f"bending_stiffness_factor = {factor!r} is out of range; allowed (0, inf)")
+        check_bending_factor(factor)
         scale = factor / self.bending_stiffness_factor
         return replace(self, joint_stiffness=self.joint_stiffness * scale,
                        joint_damping=self.joint_damping * scale, bending_stiffness_factor=float(factor))
@@ -132,6 +131,13 @@ class Network:
 # --------------------------------------------------------------------------------------------
 # Shared helpers
 # --------------------------------------------------------------------------------------------
+
+def check_bending_factor(factor: float) -> float:
+    """Validate a bending_stiffness_factor: a finite number > 0."""
+    if isinstance(factor, bool) or not (isinstance(factor, (int, float)) and math.isfinite(factor) and factor > 0):
+        raise ValueError(f"bending_stiffness_factor = {factor!r} is out of range; allowed (0, inf)")
+    return float(factor)
+
 
 def tube_second_moment(r_outer: float, r_inner: float = 0.0) -> float:
     """Second moment of area of a tube, pi (r_o^4 - r_i^4) / 4 (m^4)."""
@@ -212,10 +218,7 @@ def build_tensegrity(spec: VehicleSpec, bending_stiffness_factor: float = 1.0) -
         The :class:`Network`: 16 nodes, 24 strings, 10 rod pieces, 4 joints, pre-tensioned so the
         shell starts in equilibrium.
     """
-    if not (isinstance(bending_stiffness_factor, (int, float)) and math.isfinite(bending_stiffness_factor)
-            and bending_stiffness_factor > 0):
-        raise ValueError(f"bending_stiffness_factor = {bending_stiffness_factor!r} is out of range; "
-                         "allowed (0, inf)")
+    check_bending_factor(bending_stiffness_factor)
     sh, q = spec.shell, spec.quadcopter
     r_p = q.prop_radius_m
     offset = q.prop_node_offset_m
@@ -337,10 +340,7 @@ def build_prop_guard(spec: VehicleSpec, bending_stiffness_factor: float = 1.0,
     no out-of-plane stiffness at the centre). ``centre_straight_joints=False`` gives the 8-joint
     layout of the paper's released code.
     """
-    if not (isinstance(bending_stiffness_factor, (int, float)) and math.isfinite(bending_stiffness_factor)
-            and bending_stiffness_factor > 0):
-        raise ValueError(f"bending_stiffness_factor = {bending_stiffness_factor!r} is out of range; "
-                         "allowed (0, inf)")
+    check_bending_factor(bending_stiffness_factor)
     sh, q = spec.shell, spec.quadcopter
     r_p = q.prop_radius_m
     arm_motor = r_p * math.sqrt(2.0)
