@@ -36,3 +36,12 @@ def test_wall_command_writes_report_trajectory_and_plot(tmp_path, capsys):
 def test_bad_input_gives_a_message_not_a_traceback(argv, words, capsys):
     assert main(argv) == 2
     assert words in capsys.readouterr().err
+
+
+def test_demo_runs_both_backends_and_they_agree(tmp_path):
+    assert main(["demo", "--out", str(tmp_path), "--no-video"]) == 0
+    a = json.loads((tmp_path / "analytic" / "report.json").read_text())
+    m = json.loads((tmp_path / "mujoco" / "report.json").read_text())
+    assert a["backend"] == "analytic" and m["backend"] == "mujoco"
+    for key in ("string_stress_Pa", "rod_stress_Pa", "bending_stress_Pa", "node_stress_Pa"):
+        assert m["peaks"][key] == pytest.approx(a["peaks"][key], rel=0.05)
