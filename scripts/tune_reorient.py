@@ -77,8 +77,9 @@ def plot(rows: list[dict], path: str, title: str) -> None:
             im = ax.imshow(grid, origin="lower", cmap=cmap, vmin=vmin, vmax=vmax, aspect="auto")
             for i, j in itertools.product(range(len(zs)), range(len(ws))):
                 txt = "-" if np.isnan(grid[i, j]) else (f"{grid[i, j]:.0%}" if key == "success_rate" else f"{grid[i, j]:.2f}")
-                ax.text(j, i, txt, ha="center", va="center", fontsize=8,
-                        color="k" if key == "success_rate" else "w")
+                light = key == "success_rate" or (not np.isnan(grid[i, j]) and vmax > vmin
+                                                   and (grid[i, j] - vmin) / (vmax - vmin) > 0.6)
+                ax.text(j, i, txt, ha="center", va="center", fontsize=8, color="k" if light else "w")
             ax.set_xticks(range(len(ws)), [f"{w:g}" for w in ws])
             ax.set_yticks(range(len(zs)), [f"{z:g}" for z in zs])
             ax.set_xlabel("omega_r (rad/s)")
@@ -104,7 +105,13 @@ def main(argv=None) -> int:
     p.add_argument("--workers", type=int, default=2)
     p.add_argument("--json", default="runs/tune_reorient.json")
     p.add_argument("--figure", default="docs/reorient_tuning.png")
+    p.add_argument("--replot", default=None, metavar="JSON", help="only redraw the figure from a previous --json")
     a = p.parse_args(argv)
+    if a.replot:
+        d = json.loads(Path(a.replot).read_text())
+        plot(d["rows"], a.figure, f"{d['spec']}: re-orientation from the 18 non-takeoff faces")
+        print(f"wrote {a.figure}")
+        return 0
     combos = [(a.spec, t, z, w, a.push, a.max_time) for t, z, w in itertools.product(a.T, a.zeta, a.omega)]
     t0 = time.perf_counter()
     with ProcessPoolExecutor(max_workers=max(1, a.workers)) as pool:
