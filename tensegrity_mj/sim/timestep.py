@@ -4,16 +4,19 @@ Measured on the reference wall case (5 m/s, yaw -90, roll 45; semi-implicit Eule
 string tension, rod compression, bending moment and the collision time against the node model at
 rtol 1e-7; energy with all damping off), ``scripts/bench_mujoco.py`` reprints it:
 
-==========  ================  ============================  ==============================
-step (us)   omega_max * step  peaks vs node model            undamped energy (min/max)
-==========  ================  ============================  ==============================
-0.5 - 2     0.06 - 0.25       within 0.2 %                   within -0.35 / +0.48 %
-4           0.50              within 0.4 % (rod 0.38 %)      -0.85 / +0.70 %
-8           1.0               within 1.3 % (bending 1.25 %)  -1.8 / +1.5 %
-12 - 16     1.5 - 2.0         unstable: energy grows above the 2 % tolerance in the first steps
-==========  ================  ============================  ==============================
+==========  ================  =====================================  ===========================
+step (us)   omega_max * step  peaks vs node model: string/rod/bend    undamped energy (min/max)
+==========  ================  =====================================  ===========================
+1           0.12              +0.29 / +0.85 / -0.35 %                 -0.21 / +0.24 %
+2           0.25              +0.30 / +0.93 / -0.34 %                 -0.35 / +0.48 %
+4           0.50              +0.31 / +1.15 / -0.23 %                 -0.85 / +0.70 %
+8           1.0               +0.35 / +1.24 / +0.91 %                 -1.76 / +1.47 %
+12          1.5               unstable: energy grows above the 2 % tolerance in the first steps
+==========  ================  =====================================  ===========================
 
-``implicitfast`` is less accurate at the same step (rod peak +1.2 % at 4 us) and slower here, so
+The offset that does not shrink with the step (and the +1.9 % in collision time) is the bending
+damping law (README_mujoco.md); against its own 1 us run the 4 us step is within 0.3 %.
+``implicitfast`` is less accurate at the same step (rod +2.0 % at 4 us) and not faster here, so
 the flexible model uses Euler (joint damping implicit, the rest explicit).
 
 So the step is set from the stiffest node oscillator of the design and obstacle,
