@@ -41,3 +41,21 @@ def test_summary_reports_targets(reference_row):
     for q, (med, worst) in TARGETS.items():
         assert s[q]["target_median"] == med and s[q]["target_worst"] == worst
         assert s[q]["meets_target"]
+
+
+def test_undamped_joints_agree_on_a_precessing_case():
+    """Attitude 9 of the cross-check (seed 0) is where the bending plane turns fastest and the two
+    backends' joint damping laws differ most (bending +37 %). With the joint dampers off the laws
+    coincide, and the backends agree (measured 0.1 %): the residual is the damping law, nothing else."""
+    import dataclasses
+
+    import numpy as np
+
+    from tensegrity_mj.sim.crosscheck import random_attitudes
+
+    spec = load_spec("reference_wall")
+    net = build_tensegrity(spec)
+    net0 = dataclasses.replace(net, joint_damping=np.zeros_like(net.joint_damping))
+    row = run_cases(net0, [wall_scenario(spec, 5.0, random_attitudes(20, 0)[8])])[0]
+    for q in ("string_stress_Pa", "rod_stress_Pa", "bending_stress_Pa", "node_stress_Pa"):
+        assert abs(row["rel_diff"][q]) < 0.02, (q, row["rel_diff"][q])
