@@ -2,7 +2,8 @@
 
 Both trajectories go through the same stress analysis (``stress.analyze``); the compared numbers
 are the peak string, rod, bending and node stress and the minimum propeller clearance. Analytic
-runs are slow (about a second each), so their peaks can be cached as JSON keyed by the case.
+runs are slow (about a second each), so their peaks can be cached as JSON keyed by the case and
+a hash of the node model's source.
 """
 
 from __future__ import annotations
@@ -40,8 +41,17 @@ def random_attitudes(n: int, seed: int) -> np.ndarray:
     return Rotation.random(n, random_state=np.random.default_rng(seed)).as_matrix().reshape(n, 3, 3)
 
 
+def _code_version() -> str:
+    """Hash of the node model's source (forces, analytic model and solver, stress analysis), so a
+    change there invalidates cached peaks."""
+    from .. import analytic, forces
+    root = Path(forces.__file__).parent
+    files = [root / "forces.py", root / "stress.py", *sorted(Path(analytic.__file__).parent.glob("*.py"))]
+    return hashlib.sha1(b"".join(f.read_bytes() for f in files if f.exists())).hexdigest()[:12]
+
+
 def _key(net: Network, sc: Scenario) -> str:
-    payload = json.dumps({"v": CACHE_VERSION, "net": net.name, "bsf": net.bending_stiffness_factor,
+    payload = json.dumps({"v": CACHE_VERSION, "code": _code_version(), "net": net.name, "bsf": net.bending_stiffness_factor,
                           "k": [round(float(v), 9) for v in net.stiffness], "m": [float(v) for v in net.mass],
                           "scenario": sc.describe(), "R": np.round(sc.attitude, 12).tolist()}, sort_keys=True)
     return hashlib.sha1(payload.encode()).hexdigest()[:16]
