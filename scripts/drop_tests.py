@@ -69,12 +69,13 @@ def height_grid() -> np.ndarray:
     return np.unique(np.round(np.r_[np.geomspace(0.1, 60.0, 15), obs], 6))
 
 
-def run_curves(net, attitudes, heights, backend, workers, cache: Path) -> list[dict]:
+def run_curves(net, attitudes, heights, backend, workers, cache: Path, options: dict | None = None) -> list[dict]:
     """Utilisation curves per attitude, cached in a JSON-lines file (resumable)."""
     from tensegrity_mj.study.sweep import make_executor
 
+    options = options or {}
     key = {"vehicle": net.name, "kind": net.kind, "mass": round(net.total_mass, 9), "backend": backend,
-           "heights": [float(h) for h in heights]}
+           "heights": [float(h) for h in heights], **({"options": options} if options else {})}
     done = {}
     if cache.exists():
         for line in cache.read_text().splitlines():
@@ -87,7 +88,7 @@ def run_curves(net, attitudes, heights, backend, workers, cache: Path) -> list[d
     todo = [a for a in attitudes if a.name not in done]
     if todo:
         from tqdm import tqdm
-        items = [(net, a, heights, backend) for a in todo]
+        items = [(net, a, heights, backend, options) for a in todo]
         with make_executor("local" if workers > 1 else "serial", workers) as ex, cache.open("a") as fh:
             for item, c in tqdm(ex.imap_unordered(droptest.curve_task, items), total=len(items),
                                 desc=f"{net.kind} drops ({backend})", unit="attitude"):
@@ -151,6 +152,8 @@ def main(argv=None) -> int:
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--backend", choices=("analytic", "mujoco"), default="analytic")
     ap.add_argument("--workers", type=int, default=2)
+    ap.add_argument("--timestep", type=float, default=None,
+                    help="MuJoCo physics step, s (default: the backend's rule, tensegrity_mj.sim.timestep)")
     ap.add_argument("--out", default=str(ROOT / "runs" / "drop_tests"))
     ap.add_argument("--docs", default=str(ROOT / "docs"))
     ap.add_argument("--no-verify", action="store_true", help="skip the bisection check of the worst case")
@@ -170,8 +173,9 @@ def main(argv=None) -> int:
         # The generated MuJoCo model covers tensegrity networks only; the prop guard stays analytic.
         backends[kind] = args.backend if (args.backend == "analytic" or net.kind == "tensegrity") else "analytic"
         atts[kind] = droptest.drop_attitudes(net, args.attitudes, args.seed)
+        options = {"timestep": args.timestep} if (backends[kind] == "mujoco" and args.timestep) else {}
         curves[kind] = run_curves(net, atts[kind], heights, backends[kind], args.workers,
-                                  out / f"curves_{kind}_{backends[kind]}.jsonl")
+                                  out / f"curves_{kind}_{backends[kind]}.jsonl", options)
     eta = spec.safety.rod_factor
     if spec.safety.string_factor != eta:
         print(f"note: eta_s = {spec.safety.string_factor:g} and eta_r = {eta:g} differ; the design column uses eta_r")
@@ -262,8 +266,9 @@ def main(argv=None) -> int:
     if not args.no_verify:
         w = int(np.argmin(table["tensegrity"][1.0]["first"]))
         net1 = droptest.with_safety_factor(nets["tensegrity"], 1.0)
-        r = droptest.find_limit(net1, atts["tensegrity"][w], checks=droptest.STRUCTURAL_CHECKS, backend=args.backend,
-                                h_min_m=0.05)
+        opts = {"timestep": args.timestep} if (backends["tensegrity"] == "mujoco" and args.timestep) else {}
+        r = droptest.find_limit(net1, atts["tensegrity"][w], checks=droptest.STRUCTURAL_CHECKS,
+                                backend=backends["tensegrity"], h_min_m=0.05, **opts)
         print(f"\nbisection check (drop --find-limit method) of the worst tensegrity attitude {atts['tensegrity'][w].name}: "
               f"{r.limit_height_m:.3f} m ({r.failing_check}, {r.failing_member}) vs grid interpolation "
               f"{table['tensegrity'][1.0]['first'][w]:.3f} m, {r.simulations} simulations")

@@ -418,6 +418,7 @@ def crossing_height(heights_m: np.ndarray, values: np.ndarray, level: float = 1.
 
 
 def curve_task(args: tuple) -> dict:
-    """Picklable ``utilisation_curves`` call for executors: args = (net, attitude, heights, backend)."""
-    net, attitude, heights, backend = args
-    return utilisation_curves(net, attitude, heights, backend)
+    """Picklable ``utilisation_curves`` call for executors: args = (net, attitude, heights, backend[,
+    options for the backend's simulate, e.g. {"timestep": 2e-6}])."""
+    net, attitude, heights, backend, *rest = args
+    return utilisation_curves(net, attitude, heights, backend, **(rest[0] if rest else {}))

@@ -38,6 +38,8 @@ from .trajectory import Trajectory
 
 DEFAULT_SLOWMO = 200.0
 """Default slow-motion factor: a 5 ms impact becomes a 1 s clip."""
+MSAA_SAMPLES = 0
+"""Off-screen multisampling. MuJoCo's default (4) makes frames 2-3x slower in software GL (llvmpipe, measured)."""
 MAX_AUTO_VIDEO_S = 10.0
 """With ``slowmo=None`` the factor is lowered so the clip lasts at most this long (s)."""
 
@@ -52,7 +54,7 @@ _SCENE_XML = """
 <mujoco model="render_scene">
   <visual>
     <global offwidth="{width}" offheight="{height}"/>
-    <quality shadowsize="0"/>
+    <quality shadowsize="0" offsamples="{samples}"/>
     <headlight ambient="0.35 0.35 0.35" diffuse="0.45 0.45 0.45" specular="0.1 0.1 0.1"/>
     <rgba haze="0.15 0.25 0.35 1"/>
   </visual>
@@ -186,11 +188,12 @@ class TrajectoryRenderer:
         azimuth_deg, elevation_deg: camera direction (MuJoCo free-camera convention).
         distance_scale: camera distance in units of the vehicle's size.
         show_vehicle: False draws the scene alone (tests use it as the blank reference).
+        msaa_samples: multisample anti-aliasing of the off-screen buffer (0 = off).
     """
 
     def __init__(self, traj: Trajectory, width: int = 640, height: int = 480, utilisation: dict | None = None,
                  azimuth_deg: float | None = None, elevation_deg: float = -18.0, distance_scale: float = 3.2,
-                 show_vehicle: bool = True):
+                 show_vehicle: bool = True, msaa_samples: int = MSAA_SAMPLES):
         _ensure_offscreen_gl()
         import mujoco
 
@@ -205,7 +208,7 @@ class TrajectoryRenderer:
         x0 = np.asarray(traj.x[0])
         self.extent_m = float(np.ptp(x0, axis=0).max())
         obstacle, repeat = _obstacle_xml(traj, self.extent_m)
-        xml = _SCENE_XML.format(width=width, height=height, obstacle=obstacle, repeat=repeat)
+        xml = _SCENE_XML.format(width=width, height=height, obstacle=obstacle, repeat=repeat, samples=int(msaa_samples))
         self.model = mujoco.MjModel.from_xml_string(xml)
         self.model.vis.map.znear = 0.01
         self.data = mujoco.MjData(self.model)
