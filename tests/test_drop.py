@@ -137,6 +137,14 @@ def test_drop_command_writes_the_wall_outputs(tmp_path):
     assert traj.network.member_names == build_tensegrity(spec).member_names
     assert traj.scenario.kind == "drop" and traj.scenario.speed_mps == pytest.approx(rep["impact_speed_mps"])
     assert traj.x.shape[1:] == (16, 3) and traj.x[0, :, 2].min() == pytest.approx(0.0, abs=1e-12)
+    # ... and renders: a still at a chosen time, and a refusal for a time outside the run.
+    png = tmp_path / "still.png"
+    assert main(["render", "--trajectory", str(out / "trajectory.npz"), "-o", str(png), "--size", "160x120",
+                 "--time-ms", "1.0"]) == 0
+    from PIL import Image
+    img = np.asarray(Image.open(png))
+    assert img.shape == (120, 160, 3) and img.std() > 10
+    assert main(["render", "--trajectory", str(out / "trajectory.npz"), "-o", str(png), "--time-ms", "500"]) == 2
 
 
 def test_drop_command_errors_name_the_option(tmp_path, capsys):
