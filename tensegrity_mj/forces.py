@@ -103,7 +103,14 @@ def _joint_kernel(net: Network, u, w, du, dw):
         rel = c3[..., nj:2 * nj, :] / lw2[..., None] - c3[..., 2 * nj:, :] / lu2[..., None]
         theta_dot = (rel * n_axis).sum(axis=-1)
         m_scalar = xi * theta + c * theta_dot
-        m_vec = m_scalar[..., None] * n_axis
+        if net.joint_damping_law == "relative_rotation":
+            # Damp the whole relative rotation rate (a damped ball joint); theta n is smooth at 0.
+            safe = np.sin(theta) > 1e-12
+            ratio = np.where(safe, theta / np.where(safe, np.sin(theta), 1.0), 1.0)
+            m_vec = (xi * ratio / np.sqrt(lu2 * lw2))[..., None] * (-cross) + c[:, None] * rel
+            m_scalar = np.sqrt((m_vec * m_vec).sum(axis=-1))
+        else:
+            m_vec = m_scalar[..., None] * n_axis
         mw = np.concatenate([m_vec, w], axis=-2)
         f2 = _cross(mw, np.concatenate([u, m_vec], axis=-2)) / sq[..., :, None]   # M x u / |u|^2, w x M / |w|^2
         f_b_s = f2[..., :nj, :]

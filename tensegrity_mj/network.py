@@ -62,6 +62,11 @@ class Network:
     string_material: Material | None
     safety: SafetySpec
     bending_stiffness_factor: float = 1.0
+    joint_damping_law: str = "bending_axis"
+    """How straight joints damp: "bending_axis" (the paper's M = xi theta + c theta_dot about the
+    instantaneous bending axis; conserves angular momentum exactly) or "relative_rotation" (c times
+    the whole relative angular velocity of the two short rods, perpendicular to the rod: what a
+    damped ball joint, e.g. MuJoCo's, does; also damps a turning bending plane)."""
     spec: VehicleSpec | None = None
     info: dict = field(default_factory=dict)
 
@@ -99,6 +104,12 @@ class Network:
         return replace(self, joint_stiffness=self.joint_stiffness * scale,
                        joint_damping=self.joint_damping * scale, bending_stiffness_factor=float(factor))
 
+    def with_joint_damping_law(self, law: str) -> "Network":
+        """The same network with the other joint damping law (see ``joint_damping_law``)."""
+        if law not in JOINT_DAMPING_LAWS:
+            raise ValueError(f"joint_damping_law = {law!r} is unknown; allowed: {', '.join(JOINT_DAMPING_LAWS)}")
+        return replace(self, joint_damping_law=law)
+
     def member_lengths(self, x: np.ndarray) -> np.ndarray:
         """Member lengths for node positions x (..., N, 3)."""
         d = x[..., self.members[:, 1], :] - x[..., self.members[:, 0], :]
@@ -126,6 +137,9 @@ class Network:
                        pretension_N=float(self.prestress_tension[strings].mean()))
         out.update(self.info)
         return out
+
+
+JOINT_DAMPING_LAWS = ("bending_axis", "relative_rotation")
 
 
 # --------------------------------------------------------------------------------------------

@@ -48,7 +48,10 @@ def loop_accelerations(net, x, v, obstacles=(), gravity=False):
             axis = np.cross(-u, w)
             axis = axis / np.linalg.norm(axis) if np.linalg.norm(axis) > 0 else np.zeros(3)
             rel = np.cross(w, dw) / lw ** 2 - np.cross(u, du) / lu ** 2
-            moment = (net.joint_stiffness[q] * theta + net.joint_damping[q] * (rel @ axis)) * axis
+            if net.joint_damping_law == "relative_rotation":
+                moment = net.joint_stiffness[q] * theta * axis + net.joint_damping[q] * rel
+            else:
+                moment = (net.joint_stiffness[q] * theta + net.joint_damping[q] * (rel @ axis)) * axis
             # Eq. bending_force_j: forces at the rod ends perpendicular to the rods, magnitude M / L.
             fb = np.cross(moment, u) / lu ** 2
             fe = np.cross(w, moment) / lw ** 2
@@ -81,9 +84,10 @@ def perturbed_state(net, seed, touch=True):
     return x, v
 
 
+@pytest.mark.parametrize("law", ["bending_axis", "relative_rotation"])
 @pytest.mark.parametrize("which", ["ref_net", "guard_net"])
-def test_vectorized_rhs_matches_loop_oracle(which, request):
-    net = request.getfixturevalue(which).with_bending_stiffness_factor(3.0)
+def test_vectorized_rhs_matches_loop_oracle(which, law, request):
+    net = request.getfixturevalue(which).with_bending_stiffness_factor(3.0).with_joint_damping_law(law)
     model = NodeModel(net, (wall(4.7e7),), gravity=True)
     for seed in range(3):
         x, v = perturbed_state(net, seed)
@@ -143,6 +147,7 @@ def test_energy_restored_after_elastic_wall_bounce(ref_net):
 
 
 def test_momentum_conserved_without_obstacle(ref_net):
+    """The paper's joint law (moment about the bending axis) conserves linear and angular momentum."""
     model = NodeModel(ref_net)
     x, v = perturbed_state(ref_net, 5, touch=False)
     t, xs, vs = integrate(model, x, v, 0.001, rtol=1e-8, atol=1e-11)
@@ -176,3 +181,18 @@ def test_solver_stops_with_message_when_state_goes_nan(ref_net, monkeypatch):
     monkeypatch.setattr(NodeModel, "accelerations", broken)
     with pytest.raises(SimulationError, match="tighten"):
         simulate(ref_net, scen)
+
+
+def test_ball_joint_damping_law_conserves_linear_momentum_only(ref_net):
+    """The "relative_rotation" law (what MuJoCo's damped ball joints do) damps a turning bending
+    plane too; point masses cannot carry the twist part of that moment, so angular momentum drifts."""
+    net = ref_net.with_joint_damping_law("relative_rotation")
+    model = NodeModel(net)
+    x, v = perturbed_state(net, 5, touch=False)
+    t, xs, vs = integrate(model, x, v, 0.001, rtol=1e-8, atol=1e-11)
+    p = np.einsum("n,tnk->tk", net.mass, vs)
+    assert np.abs(p - p[0]).max() < 1e-9 * np.abs(p[0]).max() + 1e-12
+    lmom = np.einsum("n,tnk->tk", net.mass, np.cross(xs, vs))
+    assert np.abs(lmom - lmom[0]).max() > 1e-4 * np.abs(lmom[0]).max()
+    with pytest.raises(ValueError, match="joint_damping_law"):
+        ref_net.with_joint_damping_law("viscous")
