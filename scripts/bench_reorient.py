@@ -26,9 +26,13 @@ from pathlib import Path
 import numpy as np
 
 
-def _stats(samples_s) -> dict:
+def _stats(samples_s, cpu_s=None) -> dict:
     a = np.asarray(samples_s) * 1e6
-    return {"median_us": float(np.median(a)), "p99_us": float(np.percentile(a, 99)), "n": int(len(a))}
+    out = {"median_us": float(np.median(a)), "p99_us": float(np.percentile(a, 99)), "n": int(len(a))}
+    if cpu_s is not None:                       # thread CPU time: excludes time the OS gave to other processes
+        c = np.asarray(cpu_s) * 1e6
+        out.update(cpu_median_us=float(np.median(c)), cpu_p99_us=float(np.percentile(c, 99)))
+    return out
 
 
 def bench_mixer(spec, vehicle, quick: bool) -> dict:
@@ -60,7 +64,7 @@ def bench_mixer(spec, vehicle, quick: bool) -> dict:
         for closed_form in (True, False):
             key = f"{solver}{'' if closed_form else ' (all stages QP)'}"
             mixers = {}
-            times, stages = [], []
+            times, cpu, stages = [], [], []
             stream = calls if solver == "daqp" or not quick else calls[:200]
             for m, tau, rng in stream:
                 pair = id(m)
@@ -68,24 +72,28 @@ def bench_mixer(spec, vehicle, quick: bool) -> dict:
                     mixers[pair] = mixer_mod.ThrustMixer(m.arms, m.handedness, *m.kappa, m.f_min, m.f_max, solver)
                     mixers[pair].closed_form = closed_form
                 mm = mixers[pair]
-                t0 = time.perf_counter()
+                c0, t0 = time.thread_time(), time.perf_counter()
                 res = mm.mix(tau, rng)
                 times.append(time.perf_counter() - t0)
+                cpu.append(time.thread_time() - c0)
                 stages.append(res.stage)
             gm = mixer_mod.ThrustMixer.for_rotation(vehicle, rot, solver)
             gm.closed_form = closed_form
             sub = grid_tau if solver == "daqp" and closed_form else grid_tau[::7]
-            gt = []
+            gt, gc = [], []
             for tau in sub:
-                t0 = time.perf_counter()
+                c0, t0 = time.thread_time(), time.perf_counter()
                 gm.mix(tau)
                 gt.append(time.perf_counter() - t0)
-            out[key] = {"closed_loop": {**_stats(times), "stage2_fraction": float(np.mean(np.array(stages) == 2))},
-                        "fig10_grid": _stats(gt)}
+                gc.append(time.thread_time() - c0)
+            out[key] = {"closed_loop": {**_stats(times, cpu), "stage2_fraction": float(np.mean(np.array(stages) == 2))},
+                        "fig10_grid": _stats(gt, gc)}
             print(f"  mixer {key:24s} closed-loop commands: median {out[key]['closed_loop']['median_us']:7.1f} us, "
                   f"p99 {out[key]['closed_loop']['p99_us']:8.1f} us (n = {len(times)}, stage 2: "
                   f"{100 * out[key]['closed_loop']['stage2_fraction']:.1f} %); Fig. 10 grid: median "
-                  f"{out[key]['fig10_grid']['median_us']:8.1f} us, p99 {out[key]['fig10_grid']['p99_us']:8.1f} us", flush=True)
+                  f"{out[key]['fig10_grid']['median_us']:8.1f} us, p99 {out[key]['fig10_grid']['p99_us']:8.1f} us; "
+                  f"CPU time: median {out[key]['closed_loop']['cpu_median_us']:.1f} us, p99 "
+                  f"{out[key]['closed_loop']['cpu_p99_us']:.1f} us", flush=True)
     return out
 
 

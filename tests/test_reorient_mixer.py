@@ -133,3 +133,22 @@ def test_tracking_torque_at_rest_offsets_gravity(setup):
     np.testing.assert_allclose(tau, -r.gravity_torque(v), atol=1e-12)
     # Gravity tips the vehicle back onto face 3: the offset pushes along +s_r.
     assert tau @ r.axis_body > 0
+
+
+def test_thrust_sum_range_closed_form_matches_qp(setup):
+    v, r, mixer = setup
+    qp = ThrustMixer.for_rotation(v, r)
+    qp.closed_form = False
+    rng = (-0.4, 0.6)
+    seen = 0
+    for tau in _commands(80, 0.03, seed=4):
+        a, b = mixer.mix(tau, rng), qp.mix(tau, rng)
+        assert a.stage == b.stage
+        assert rng[0] - 1e-9 <= a.thrust_N.sum() <= rng[1] + 1e-9
+        if a.stage == 1:
+            seen += 1
+            np.testing.assert_allclose(a.thrust_N, b.thrust_N, atol=1e-8)
+            np.testing.assert_allclose(a.torque_Nm, tau, atol=1e-12)
+    assert seen > 20
+    with pytest.raises(ValueError, match="must contain 0"):
+        mixer.mix(np.zeros(3), (0.1, 0.5))

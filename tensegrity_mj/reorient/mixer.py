@@ -54,7 +54,7 @@ def mixer_matrix(arms: np.ndarray, handedness: np.ndarray, kappa_forward: float,
     return out
 
 
-@dataclass(frozen=True)
+@dataclass(slots=True)
 class MixResult:
     """One mixer call.
 
@@ -101,9 +101,18 @@ class ThrustMixer:
         if self._null is not None and np.any(np.abs(self._null) < 1e-9):
             self._null = None                      # a thrust outside the null direction: use the QP path
         if self._null is not None:
-            self._null_inv = 1.0 / self._null
-            self._null_pos = self._null > 0
-            self._null_sum = self._null.sum(axis=1)
+            null_sum = self._null.sum(axis=1)
+            if np.any(np.abs(null_sum) < 1e-9):
+                self._null = None                  # the null direction keeps the thrust sum: use the QP path
+        if self._null is not None:
+            inv = 1.0 / self._null                                       # (16, 4)
+            pos = self._null > 0
+            self._null_inv = np.ascontiguousarray(inv.T)                 # (4, 16) layout of _stage1
+            self._lam_lo = np.ascontiguousarray((np.where(pos, self.lb, self.ub) * inv).T)
+            self._lam_hi = np.ascontiguousarray((np.where(pos, self.ub, self.lb) * inv).T)
+            self._pinv_rows = np.ascontiguousarray(self.pinvs.transpose(1, 0, 2).reshape(64, 3))
+            self._sum_inv = 1.0 / null_sum
+            self._sum_pos = null_sum > 0
         self._sum = None
         self.closed_form = True
         self._pattern_index = np.array([8, 4, 2, 1])                     # row of _PATTERNS for a sign vector
@@ -170,28 +179,28 @@ class ThrustMixer:
         """
         if self._null is None:
             return self._stage1_qp(tau)
-        f0 = self.pinvs @ tau                                            # (16, 4)
-        a = (self.lb - f0) * self._null_inv
-        b = (self.ub - f0) * self._null_inv
-        lo = np.where(self._null_pos, a, b).max(axis=1)
-        hi = np.where(self._null_pos, b, a).min(axis=1)
+        # Arrays are laid out (4 thrusts, 16 orthants): reductions over thrusts are row operations.
+        f0 = np.dot(self._pinv_rows, tau).reshape(4, 16)                 # least-norm solution per orthant
+        # Per component the lambda interval is [(L - f0) / n, (U - f0) / n] with L, U the bounds
+        # swapped where n < 0: g = f0 / n and the precomputed L / n, U / n give all 64 interval ends.
+        g = f0 * self._null_inv
+        lo = np.maximum.reduce(self._lam_lo - g)
+        hi = np.minimum.reduce(self._lam_hi - g)
         if self._sum is not None:                                        # thrust-sum range: one more interval
-            s0, sn = f0.sum(axis=1), self._null_sum
-            with np.errstate(divide="ignore", invalid="ignore"):
-                a_s = (self._sum[0] - s0) / sn
-                b_s = (self._sum[1] - s0) / sn
-            flat = np.abs(sn) < 1e-12
-            lo_s = np.where(flat, np.where(s0 >= self._sum[0] - 1e-12, -np.inf, np.inf), np.where(sn > 0, a_s, b_s))
-            hi_s = np.where(flat, np.where(s0 <= self._sum[1] + 1e-12, np.inf, -np.inf), np.where(sn > 0, b_s, a_s))
-            lo, hi = np.fmax(lo, lo_s), np.fmin(hi, hi_s)               # fmax/fmin ignore NaN
+            s0 = np.add.reduce(f0)
+            s_lo, s_hi = self._sum
+            lo = np.maximum(lo, (np.where(self._sum_pos, s_lo, s_hi) - s0) * self._sum_inv)
+            hi = np.minimum(hi, (np.where(self._sum_pos, s_hi, s_lo) - s0) * self._sum_inv)
         lam = np.minimum(np.maximum(lo, 0.0), hi)
-        f = f0 + lam[:, None] * self._null
-        cost = (f * f).sum(axis=1)
+        # f0 is orthogonal to the unit null vector: cost = |f0|^2 + lambda^2.
+        cost = np.add.reduce(f0 * f0) + lam * lam
         cost[lo > hi + 1e-12] = np.inf
         k = int(cost.argmin())
         if cost[k] == np.inf:
             return None, 0
-        return np.minimum(np.maximum(f[k], self.lb[k]), self.ub[k]), 0
+        f = f0[:, k] + lam[k] * self._null[k]
+        self._last_orthant = k
+        return np.minimum(np.maximum(f, self.lb[k]), self.ub[k]), 0
 
     def _stage1_qp(self, tau: np.ndarray):
         """Stage 1 through the QP backend: branch and bound over orthants (pseudo-inverse bounds)."""
@@ -290,8 +299,11 @@ class ThrustMixer:
             self._sum = (lo, hi)
         else:
             self._sum = None
+        self._last_orthant = None
         f, calls = self._stage1(tau) if self.closed_form else self._stage1_qp(tau)
         stage = 1
+        if f is not None and self._last_orthant is not None:            # f lies in that orthant (or on its faces)
+            return MixResult(f, self.matrices[self._last_orthant] @ f, 1, calls)
         if f is None:
             f, more = self._stage2(tau)
             calls += more
