@@ -18,9 +18,13 @@ middle of the first rotation, against (or along) the CoM's horizontal motion, tu
 random angle within +-30 deg.
 
 Reverse thrust's larger drag torque: the generator's ``prop<k>_reverse_drag`` actuators add
-``h (kappa_r - kappa_f) min(f, 0)`` about body z; the controller writes them through
-``GeneratedModel.set_thrust``, so the plant's drag torque is the same piecewise-linear function of
-thrust that the mixer models.
+``h (kappa_r - kappa_f) min(f, 0)`` about body z; the controller writes them with the
+``GeneratedModel.set_thrust`` convention (through the generator's actuator index maps), so the
+plant's drag torque is the same piecewise-linear function of thrust that the mixer models.
+
+Friction: the mixer is given a range for the net thrust (:func:`thrust_sum_range`) so that its
+least-norm thrusts do not push the vehicle sideways harder than friction holds (an extension of
+the paper's mixer; ``friction_use=None`` turns it off).
 """
 
 from __future__ import annotations
@@ -234,7 +238,7 @@ class ReorientController:
     def _start_rotation(self, t, face, nxt) -> None:
         self._pair = (face, nxt)
         rot = self.rotations[self._pair]
-        self._attitude_start = None       # taken from the first attitude reading
+        self._ref = None                  # built from the first attitude reading of the rotation
         self._ref_args = (rot.axis_body, rot.angle_rad, self.config.trajectory_time_s)
         self._t0 = t
         self._expected = nxt
@@ -244,8 +248,7 @@ class ReorientController:
     def _rotate(self, t, attitude, gyro) -> np.ndarray:
         cfg = self.config
         rec = self.records[-1]
-        if self._attitude_start is None:
-            self._attitude_start = attitude.copy()
+        if self._ref is None:
             self._ref = ReferenceRotation(attitude.copy(), *self._ref_args)
         rot = self.rotations[self._pair]
         tau_ref = t - self._t0
@@ -258,10 +261,10 @@ class ReorientController:
             return self._end_rotation(t, rec)
         acc = desired_acceleration(self._ref, self.gains, tau_ref, attitude, gyro)
         tau = torque_command(self.vehicle, rot, acc, attitude, gyro)
-        t_mix = time.perf_counter()
         bounds = None
         if cfg.friction_use is not None:
             bounds = thrust_sum_range(attitude, self.vehicle.weight_N, self.vehicle.friction, cfg.friction_use)
+        t_mix = time.perf_counter()
         res = self.mixer(self._pair).mix(tau, bounds)
         self.mix_times_s.append(time.perf_counter() - t_mix)
         f = res.thrust_N
