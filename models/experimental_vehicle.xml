@@ -1,7 +1,7 @@
 <mujoco model="experimental_vehicle">
   <compiler angle="radian"/>
 
-  <option timestep="5.5e-06" cone="elliptic"/>
+  <option timestep="4.5e-06" cone="elliptic"/>
 
   <visual>
     <global offwidth="1280" offheight="720"/>
@@ -48,7 +48,7 @@
       <site name="node0"/>
       <body name="node1" pos="0.2 0 0">
         <inertial pos="0 0 0" mass="0.00791667" diaginertia="2.85e-08 2.85e-08 2.85e-08"/>
-        <joint name="rod0_0_1" class="rod_axial" stiffness="2.51303e+06" springref="1.94943e-05" damping="282.098" axis="1 0 0"/>
+        <joint name="rod0_0_1" class="rod_axial" stiffness="5.49754e+06" springref="8.91122e-06" damping="417.24" axis="1 0 0"/>
         <geom name="rod0_0_1_visual" class="rod" size="0.003 0.1" pos="-0.1 0 0" quat="0.707107 0 0.707107 0"/>
         <geom name="node1" class="node"/>
         <site name="node1"/>
@@ -61,7 +61,7 @@
       <site name="node2"/>
       <body name="node3" pos="0.2 0 0">
         <inertial pos="0 0 0" mass="0.00791667" diaginertia="2.85e-08 2.85e-08 2.85e-08"/>
-        <joint name="rod1_2_3" class="rod_axial" stiffness="2.51303e+06" springref="1.94943e-05" damping="282.098" axis="1 0 0"/>
+        <joint name="rod1_2_3" class="rod_axial" stiffness="5.49754e+06" springref="8.91122e-06" damping="417.24" axis="1 0 0"/>
         <geom name="rod1_2_3_visual" class="rod" size="0.003 0.1" pos="-0.1 0 0" quat="0.707107 0 0.707107 0"/>
         <geom name="node3" class="node"/>
         <site name="node3"/>
@@ -80,15 +80,15 @@
       <site name="imu" pos="0 0.034 0"/>
       <body name="node13" pos="0 0.068 0">
         <inertial pos="0 0 0" mass="0.05125" diaginertia="1.845e-07 1.845e-07 1.845e-07"/>
-        <joint name="rod2_12_13" class="rod_axial" stiffness="7.39126e+06" springref="6.62807e-06" damping="1230.94" axis="0 1 0"/>
+        <joint name="rod2_12_13" class="rod_axial" stiffness="1.61692e+07" springref="3.02981e-06" damping="1820.63" axis="0 1 0"/>
         <geom name="rod2_12_13_visual" class="rod" size="0.003 0.034" pos="0 -0.034 0" quat="0.707107 -0.707107 0 0"/>
         <geom name="node13" class="node"/>
         <site name="node13"/>
         <site name="prop1" class="propeller"/>
         <body name="node5" pos="0 0.066 0">
           <inertial pos="0 0 0" mass="0.00791667" diaginertia="2.85e-08 2.85e-08 2.85e-08"/>
-          <joint name="joint_12_13_5" class="bending" stiffness="12.1913" damping="0.0813572" pos="0 -0.066 0"/>
-          <joint name="rod2_13_5" class="rod_axial" stiffness="7.61524e+06" springref="6.43313e-06" damping="949.282" axis="0 1 0"/>
+          <joint name="joint_12_13_5" class="bending" stiffness="26.6684" damping="0.120329" pos="0 -0.066 0"/>
+          <joint name="rod2_13_5" class="rod_axial" stiffness="1.66592e+07" springref="2.9407e-06" damping="1404.04" axis="0 1 0"/>
           <geom name="rod2_13_5_visual" class="rod" size="0.003 0.033" pos="0 -0.033 0" quat="0.707107 -0.707107 0 0"/>
           <geom name="node5" class="node"/>
           <site name="node5"/>
@@ -96,8 +96,8 @@
       </body>
       <body name="node4" pos="0 -0.066 0">
         <inertial pos="0 0 0" mass="0.00791667" diaginertia="2.85e-08 2.85e-08 2.85e-08"/>
-        <joint name="joint_4_12_13" class="bending" stiffness="12.1913" damping="0.0813572" pos="0 0.066 0"/>
-        <joint name="rod2_4_12" class="rod_axial" stiffness="7.61524e+06" springref="6.43313e-06" damping="949.282" axis="0 -1 0"/>
+        <joint name="joint_4_12_13" class="bending" stiffness="26.6684" damping="0.120329" pos="0 0.066 0"/>
+        <joint name="rod2_4_12" class="rod_axial" stiffness="1.66592e+07" springref="2.9407e-06" damping="1404.04" axis="0 -1 0"/>
         <geom name="rod2_4_12_visual" class="rod" size="0.003 0.033" pos="0 0.033 0" quat="0.707107 0.707107 0 0"/>
         <geom name="node4" class="node"/>
         <site name="node4"/>
@@ -115,15 +115,15 @@
       <site name="prop2" class="propeller"/>
       <body name="node15" pos="0 0.068 0">
         <inertial pos="0 0 0" mass="0.05125" diaginertia="1.845e-07 1.845e-07 1.845e-07"/>
-        <joint name="rod3_14_15" class="rod_axial" stiffness="7.39126e+06" springref="6.62807e-06" damping="1230.94" axis="0 1 0"/>
+        <joint name="rod3_14_15" class="rod_axial" stiffness="1.61692e+07" springref="3.02981e-06" damping="1820.63" axis="0 1 0"/>
         <geom name="rod3_14_15_visual" class="rod" size="0.003 0.034" pos="0 -0.034 0" quat="0.707107 -0.707107 0 0"/>
         <geom name="node15" class="node"/>
         <site name="node15"/>
         <site name="prop3" class="propeller"/>
         <body name="node7" pos="0 0.066 0">
           <inertial pos="0 0 0" mass="0.00791667" diaginertia="2.85e-08 2.85e-08 2.85e-08"/>
-          <joint name="joint_14_15_7" class="bending" stiffness="12.1913" damping="0.0813572" pos="0 -0.066 0"/>
-          <joint name="rod3_15_7" class="rod_axial" stiffness="7.61524e+06" springref="6.43313e-06" damping="949.282" axis="0 1 0"/>
+          <joint name="joint_14_15_7" class="bending" stiffness="26.6684" damping="0.120329" pos="0 -0.066 0"/>
+          <joint name="rod3_15_7" class="rod_axial" stiffness="1.66592e+07" springref="2.9407e-06" damping="1404.04" axis="0 1 0"/>
           <geom name="rod3_15_7_visual" class="rod" size="0.003 0.033" pos="0 -0.033 0" quat="0.707107 -0.707107 0 0"/>
           <geom name="node7" class="node"/>
           <site name="node7"/>
@@ -131,8 +131,8 @@
       </body>
       <body name="node6" pos="0 -0.066 0">
         <inertial pos="0 0 0" mass="0.00791667" diaginertia="2.85e-08 2.85e-08 2.85e-08"/>
-        <joint name="joint_6_14_15" class="bending" stiffness="12.1913" damping="0.0813572" pos="0 0.066 0"/>
-        <joint name="rod3_6_14" class="rod_axial" stiffness="7.61524e+06" springref="6.43313e-06" damping="949.282" axis="0 -1 0"/>
+        <joint name="joint_6_14_15" class="bending" stiffness="26.6684" damping="0.120329" pos="0 0.066 0"/>
+        <joint name="rod3_6_14" class="rod_axial" stiffness="1.66592e+07" springref="2.9407e-06" damping="1404.04" axis="0 -1 0"/>
         <geom name="rod3_6_14_visual" class="rod" size="0.003 0.033" pos="0 0.033 0" quat="0.707107 0.707107 0 0"/>
         <geom name="node6" class="node"/>
         <site name="node6"/>
@@ -145,7 +145,7 @@
       <site name="node8"/>
       <body name="node9" pos="0 0 0.2">
         <inertial pos="0 0 0" mass="0.00791667" diaginertia="2.85e-08 2.85e-08 2.85e-08"/>
-        <joint name="rod4_8_9" class="rod_axial" stiffness="2.51303e+06" springref="1.94943e-05" damping="282.098"/>
+        <joint name="rod4_8_9" class="rod_axial" stiffness="5.49754e+06" springref="8.91122e-06" damping="417.24"/>
         <geom name="rod4_8_9_visual" class="rod" size="0.003 0.1" pos="0 0 -0.1"/>
         <geom name="node9" class="node"/>
         <site name="node9"/>
@@ -158,7 +158,7 @@
       <site name="node10"/>
       <body name="node11" pos="0 0 0.2">
         <inertial pos="0 0 0" mass="0.00791667" diaginertia="2.85e-08 2.85e-08 2.85e-08"/>
-        <joint name="rod5_10_11" class="rod_axial" stiffness="2.51303e+06" springref="1.94943e-05" damping="282.098"/>
+        <joint name="rod5_10_11" class="rod_axial" stiffness="5.49754e+06" springref="8.91122e-06" damping="417.24"/>
         <geom name="rod5_10_11_visual" class="rod" size="0.003 0.1" pos="0 0 -0.1"/>
         <geom name="node11" class="node"/>
         <site name="node11"/>

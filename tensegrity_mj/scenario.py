@@ -10,6 +10,7 @@ impact speed (free fall before the impact does not deform a free body, so it is 
 from __future__ import annotations
 
 import math
+import warnings
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -118,7 +119,9 @@ class Scenario:
         return x, v
 
     def describe(self) -> dict:
-        ypr = Rotation.from_matrix(self.attitude).as_euler("ZYX", degrees=True)
+        with warnings.catch_warnings():      # pitch +-90 deg: yaw and roll are not unique (gimbal lock)
+            warnings.simplefilter("ignore", UserWarning)
+            ypr = Rotation.from_matrix(self.attitude).as_euler("ZYX", degrees=True)
         return {"kind": self.kind, "speed_mps": self.speed_mps, "attitude_yaw_pitch_roll_deg": [float(a) for a in ypr],
                 "duration_s": self.duration_s, "obstacle_stiffness_N_per_m": self.obstacle_stiffness_N_per_m,
                 "rebound_speed_mps": self.rebound_speed_mps, "gravity": self.gravity, "friction": self.friction}
