@@ -49,13 +49,16 @@ def main(argv=None) -> int:
     p.add_argument("--speed", type=float, default=5.0, help="impact speed (m/s)")
     p.add_argument("--attitude", default="yaw=-90,roll=45", help="reference case attitude")
     p.add_argument("--bending-stiffness-factor", type=float, default=1.0)
+    p.add_argument("--joint-damping-law", default="bending_axis", choices=("bending_axis", "relative_rotation"),
+                   help="node model's joint damping: the paper's (bending axis) or a ball joint's, as MuJoCo's")
     p.add_argument("--cache", default=str(ROOT / "runs" / "crosscheck"))
     p.add_argument("--docs", default=str(ROOT / "docs"))
     p.add_argument("--nthread", type=int, default=2, help="rollout threads for the MuJoCo batch")
     args = p.parse_args(argv)
 
     spec = load_spec(args.spec)
-    net = build_tensegrity(spec, args.bending_stiffness_factor)
+    net = build_tensegrity(spec, args.bending_stiffness_factor).with_joint_damping_law(args.joint_damping_law)
+    suffix = "" if args.joint_damping_law == "bending_axis" else f"_{args.joint_damping_law}"
     attitudes = [parse_attitude(args.attitude)] + list(random_attitudes(args.n, args.seed))
     scenarios = [wall_scenario(spec, args.speed, a) for a in attitudes]
     t0 = time.perf_counter()
@@ -64,7 +67,8 @@ def main(argv=None) -> int:
     elapsed = time.perf_counter() - t0
 
     print(f"cross-check {spec.name}: reference case ({args.attitude}) + {args.n} random attitudes (seed {args.seed}), "
-          f"{args.speed:g} m/s, bending_stiffness_factor {args.bending_stiffness_factor:g}")
+          f"{args.speed:g} m/s, bending_stiffness_factor {args.bending_stiffness_factor:g}, "
+          f"node-model joint damping law {args.joint_damping_law}")
     ref = rows[0]
     print("\nreference case          node model        MuJoCo     rel diff")
     for q in QUANTITIES:
@@ -89,14 +93,15 @@ def main(argv=None) -> int:
 
     out_dir = Path(args.cache)
     out_dir.mkdir(parents=True, exist_ok=True)
-    (out_dir / "crosscheck.json").write_text(json.dumps({"spec": spec.name, "seed": args.seed, "n": args.n,
-                                                         "speed_mps": args.speed, "summary": summary, "cases": rows},
-                                                        indent=1))
+    (out_dir / f"crosscheck{suffix}.json").write_text(json.dumps(
+        {"spec": spec.name, "seed": args.seed, "n": args.n, "speed_mps": args.speed,
+         "joint_damping_law": args.joint_damping_law, "summary": summary, "cases": rows}, indent=1))
     docs = Path(args.docs)
     docs.mkdir(parents=True, exist_ok=True)
-    plot_reference(net, scenarios[0], docs / "crosscheck_reference.png")
-    plot_peaks(rows, docs / "crosscheck_peaks.png", spec.name)
-    print(f"wrote {out_dir / 'crosscheck.json'}, {docs / 'crosscheck_reference.png'}, {docs / 'crosscheck_peaks.png'}")
+    plot_reference(net, scenarios[0], docs / f"crosscheck_reference{suffix}.png")
+    plot_peaks(rows, docs / f"crosscheck_peaks{suffix}.png", spec.name)
+    print(f"wrote {out_dir / f'crosscheck{suffix}.json'}, {docs / f'crosscheck_reference{suffix}.png'}, "
+          f"{docs / f'crosscheck_peaks{suffix}.png'}")
     return 0
 
 

@@ -52,6 +52,7 @@ def _code_version() -> str:
 
 def _key(net: Network, sc: Scenario) -> str:
     payload = json.dumps({"v": CACHE_VERSION, "code": _code_version(), "net": net.name, "bsf": net.bending_stiffness_factor,
+                          "law": net.joint_damping_law,
                           "k": [round(float(v), 9) for v in net.stiffness], "m": [float(v) for v in net.mass],
                           "scenario": sc.describe(), "R": np.round(sc.attitude, 12).tolist()}, sort_keys=True)
     return hashlib.sha1(payload.encode()).hexdigest()[:16]
