@@ -235,6 +235,29 @@ def _decompose(traj, rep: stress.StressReport) -> tuple[float, float, float]:
     return axial, bend, bend_spring
 
 
+PHYSICS_SOURCES = ("analytic/*.py", "sim/*.py", "mjcf/*.py", "forces.py", "network.py", "stress.py", "scenario.py",
+                   "trajectory.py", "spec.py", "geometry.py")
+_CODE_VERSION: str | None = None
+
+
+def code_version() -> str:
+    """Short hash of the physics sources this process runs (read once per process).
+
+    Recorded with every sample so a study resumed across a change of the model is visible in its
+    summary (``code_versions``) instead of silently mixing two models."""
+    global _CODE_VERSION
+    if _CODE_VERSION is None:
+        import hashlib
+        root = Path(__file__).resolve().parent.parent
+        h = hashlib.sha1()
+        for pattern in PHYSICS_SOURCES:
+            for f in sorted(root.glob(pattern)):
+                h.update(f.name.encode())
+                h.update(f.read_bytes())
+        _CODE_VERSION = h.hexdigest()[:10]
+    return _CODE_VERSION
+
+
 def run_case(config: StudyConfig, direction: np.ndarray, vehicle: str) -> dict:
     """One wall collision of one vehicle; a JSON-able record of its max stress and where it sits."""
     net = study_network(config, vehicle)
@@ -243,7 +266,7 @@ def run_case(config: StudyConfig, direction: np.ndarray, vehicle: str) -> dict:
     scen = wall_scenario(spec, speed_mps=config.speed_mps, attitude=attitude)
     simulate = backend_simulate(config.backend)
     t0 = time.perf_counter()
-    rec = {"vehicle": vehicle, "direction": [float(c) for c in direction]}
+    rec = {"vehicle": vehicle, "direction": [float(c) for c in direction], "code_version": code_version()}
     theta, phi = spherical_angles(direction)
     rec.update(theta_rad=theta, phi_rad=phi)
     try:
@@ -365,6 +388,7 @@ def summarize(records: list[dict]) -> dict:
             "status_counts": dict(Counter(r.get("status") for r in rs)),
             "mean_solve_time_s": float(np.mean([r.get("solve_time_s", np.nan) for r in rs])),
         }
+    out["code_versions"] = dict(Counter(r["code_version"] for r in records if "code_version" in r))
     idx, pg, te = paired(records)
     if len(idx):
         ratio = pg / te
@@ -421,6 +445,9 @@ def compare_results(records_a: list[dict], records_b: list[dict]) -> dict:
 def summary_text(summary: dict) -> str:
     """A few lines for the terminal."""
     lines = [f"{summary['samples']} samples"]
+    if len(summary.get("code_versions", {})) > 1:
+        lines.append(f"  WARNING: samples come from {len(summary['code_versions'])} versions of the physics code "
+                     f"{summary['code_versions']}; delete the study directory and re-run for one model")
     for veh, s in summary["vehicles"].items():
         if s["mean_max_stress_Pa"] is None:
             lines.append(f"  {veh:<11} no finite results ({s['errors']} errors)")
