@@ -70,6 +70,10 @@ def main(argv: list[str] | None = None) -> int:
     except (SpecError, UserError, ValueError) as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
+    except OSError as exc:      # output folder not writable, a file where a folder should be, ...
+        where = f" ({exc.filename})" if getattr(exc, "filename", None) else ""
+        print(f"error: cannot read or write a file{where}: {exc.strerror or exc}", file=sys.stderr)
+        return 2
     except RuntimeError as exc:   # SimulationError and friends: say what happened, no traceback
         if type(exc).__name__.endswith("Error") and type(exc).__module__.startswith("tensegrity_mj"):
             print(f"error: {exc}", file=sys.stderr)

@@ -123,7 +123,8 @@ def add_wall_command(sub) -> None:
     p = sub.add_parser("wall", help="wall collision: stress report, trajectory, plot (and video)")
     p.add_argument("--spec", default=None, help="vehicle spec TOML or name in models/ (default: reference_wall)")
     p.add_argument("--speed", type=float, default=None, help="impact speed, m/s (default: the spec's)")
-    p.add_argument("--attitude", default="", help="body->world attitude, degrees, e.g. yaw=-90,roll=45")
+    p.add_argument("--attitude", default=None,
+                   help="body->world attitude, degrees, e.g. yaw=-90,roll=45 (default: the spec's collision.attitude)")
     p.add_argument("--duration", type=float, default=None, help="longest simulated time, s (default: the spec's)")
     p.add_argument("--backend", choices=BACKENDS, default="analytic")
     p.add_argument("--vehicle", choices=("tensegrity", "prop_guard"), default="tensegrity")
@@ -134,10 +135,17 @@ def add_wall_command(sub) -> None:
     p.set_defaults(func=_cmd_wall)
 
 
+def _check_video_path(path) -> None:
+    if path and Path(path).suffix.lower() not in (".mp4", ".m4v", ".mov"):
+        raise ValueError(f"--video {path} must end in .mp4")
+
+
 def _cmd_wall(args) -> int:
+    _check_video_path(args.video)
     spec = load_spec(args.spec)
     net = build_network(spec, args.vehicle, args.bending_stiffness_factor)
-    scenario = wall_scenario(spec, args.speed, parse_attitude(args.attitude), args.duration)
+    attitude = None if args.attitude is None else parse_attitude(args.attitude)
+    scenario = wall_scenario(spec, args.speed, attitude, args.duration)
     traj, report = run_collision(net, scenario, args.backend)
     paths = write_outputs(traj, report, args.out)
     print(report.text())
@@ -158,7 +166,7 @@ def add_demo_command(sub) -> None:
 def _cmd_demo(args) -> int:
     spec = load_spec(DEFAULT_SPEC)
     net = build_network(spec, "tensegrity")
-    scenario = wall_scenario(spec, attitude=parse_attitude("yaw=-90,roll=45"))
+    scenario = wall_scenario(spec)                   # the spec's speed and attitude: the paper's example
     out = Path(args.out)
     print(f"tensegrity-mj demo: {spec.name} ({spec.description})")
     runs = {}

@@ -14,6 +14,10 @@ import numpy as np
 from .network import Network
 
 
+BENDING_AXIS_BLEND_RAD = 1e-4
+"""Deflection below which the bending-axis damping law blends into the relative-rotation law."""
+
+
 @lru_cache(maxsize=128)
 def gather_matrix(net: Network) -> np.ndarray:
     """(M + 2J, N) difference matrix: rows x_j - x_i per member, then x_b - x_m and x_e - x_m per
@@ -102,15 +106,19 @@ def _joint_kernel(net: Network, u, w, du, dw):
         n_axis = cross / (-np.where(sin_lulw > 1e-300, sin_lulw, 1.0))[..., None]
         rel = c3[..., nj:2 * nj, :] / lw2[..., None] - c3[..., 2 * nj:, :] / lu2[..., None]
         theta_dot = (rel * n_axis).sum(axis=-1)
-        m_scalar = xi * theta + c * theta_dot
+        safe = np.sin(theta) > 1e-12
+        ratio = np.where(safe, theta / np.where(safe, np.sin(theta), 1.0), 1.0)
+        spring = (xi * ratio / np.sqrt(lu2 * lw2))[..., None] * (-cross)        # xi theta n, smooth at 0
         if net.joint_damping_law == "relative_rotation":
-            # Damp the whole relative rotation rate (a damped ball joint); theta n is smooth at 0.
-            safe = np.sin(theta) > 1e-12
-            ratio = np.where(safe, theta / np.where(safe, np.sin(theta), 1.0), 1.0)
-            m_vec = (xi * ratio / np.sqrt(lu2 * lw2))[..., None] * (-cross) + c[:, None] * rel
-            m_scalar = np.sqrt((m_vec * m_vec).sum(axis=-1))
+            damp = rel                               # the whole relative rotation rate (a damped ball joint)
         else:
-            m_vec = m_scalar[..., None] * n_axis
+            # The paper's theta_dot about the bending axis; below BENDING_AXIS_BLEND_RAD the axis is
+            # set by roundoff (the shell starts straight), and theta_dot -> |omega_rel| along
+            # omega_rel there, so blend smoothly into the relative-rotation rate.
+            w_axis = (theta * theta / (theta * theta + BENDING_AXIS_BLEND_RAD ** 2))[..., None]
+            damp = w_axis * theta_dot[..., None] * n_axis + (1.0 - w_axis) * rel
+        m_vec = spring + c[:, None] * damp
+        m_scalar = np.sqrt((m_vec * m_vec).sum(axis=-1))
         mw = np.concatenate([m_vec, w], axis=-2)
         f2 = _cross(mw, np.concatenate([u, m_vec], axis=-2)) / sq[..., :, None]   # M x u / |u|^2, w x M / |w|^2
         f_b_s = f2[..., :nj, :]

@@ -62,6 +62,7 @@ class Network:
     string_material: Material | None
     safety: SafetySpec
     bending_stiffness_factor: float = 1.0
+    buckling_length_rule: str = "full_rod"
     joint_damping_law: str = "bending_axis"
     """How straight joints damp: "bending_axis" (the paper's M = xi theta + c theta_dot about the
     instantaneous bending axis; conserves angular momentum exactly) or "relative_rotation" (c times
@@ -91,10 +92,28 @@ class Network:
         return np.flatnonzero(self.is_string)
 
     @property
+    def buckling_length(self) -> np.ndarray:
+        """Effective Euler buckling length per member (m); inf for strings.
+
+        ``buckling_length_rule = "full_rod"`` (default): a rod piece buckles with its whole rod (the
+        sum of the rest lengths of the pieces with its ``rod_id``): the tube is continuous through the
+        quadcopter nodes and held only at its ends. ``"piece"``: the piece's own rest length, the
+        literal reading of Eq. RodBucklingLimit with L^r_ij of a short rod (far less conservative).
+        """
+        if self.buckling_length_rule == "piece":
+            length = self.rest_length.copy()
+        else:
+            rod_ids = np.where(self.is_string, -1, self.rod_id)
+            totals = {int(k): float(self.rest_length[rod_ids == k].sum()) for k in np.unique(rod_ids[rod_ids >= 0])}
+            length = np.array([totals.get(int(k), np.inf) for k in rod_ids])
+        return np.where(self.is_string, np.inf, length)
+
+    @property
     def buckling_stress(self) -> np.ndarray:
-        """Euler buckling stress per member (Eq. RodBucklingLimit), Pa; inf for strings."""
+        """Euler buckling stress per member, pi^2 E I / (A L_b^2) (Eq. RodBucklingLimit), Pa; inf for
+        strings. L_b from :attr:`buckling_length`."""
         with np.errstate(divide="ignore", invalid="ignore"):
-            s = math.pi ** 2 * self.youngs_modulus * self.second_moment / (self.area * self.rest_length ** 2)
+            s = math.pi ** 2 * self.youngs_modulus * self.second_moment / (self.area * self.buckling_length ** 2)
         return np.where(self.is_string, np.inf, s)
 
     def with_bending_stiffness_factor(self, factor: float) -> "Network":
@@ -146,10 +165,14 @@ JOINT_DAMPING_LAWS = ("bending_axis", "relative_rotation")
 # Shared helpers
 # --------------------------------------------------------------------------------------------
 
+MAX_BENDING_FACTOR = 1000.0
+
+
 def check_bending_factor(factor: float) -> float:
-    """Validate a bending_stiffness_factor: a finite number > 0."""
-    if isinstance(factor, bool) or not (isinstance(factor, (int, float)) and math.isfinite(factor) and factor > 0):
-        raise ValueError(f"bending_stiffness_factor = {factor!r} is out of range; allowed (0, inf)")
+    """Validate a bending_stiffness_factor: a finite number in (0, 1000]."""
+    if isinstance(factor, bool) or not (isinstance(factor, (int, float)) and math.isfinite(factor)
+                                        and 0 < factor <= MAX_BENDING_FACTOR):
+        raise ValueError(f"bending_stiffness_factor = {factor!r} is out of range; allowed (0, {MAX_BENDING_FACTOR:g}]")
     return float(factor)
 
 

@@ -390,6 +390,9 @@ def render_trajectory(traj: Trajectory, path: str | Path, *, slowmo: float | Non
     if width % 2 or height % 2:
         raise ValueError(f"video size {width}x{height} px must be even in both directions (H.264)")
     path = Path(path)
+    if path.suffix.lower() not in (".mp4", ".m4v", ".mov"):
+        raise ValueError(f"video file {path} must end in .mp4 (H.264 through ffmpeg); "
+                         "write a still frame with a .png name through `tensegrity-mj render`")
     path.parent.mkdir(parents=True, exist_ok=True)
     verdict = _verdict(report)
     times = frame_times(float(traj.t[0]), float(traj.t[-1]), slowmo, fps)

@@ -129,10 +129,11 @@ class Scenario:
 
 def wall_scenario(spec: VehicleSpec, speed_mps: float | None = None, attitude: np.ndarray | None = None,
                   duration_s: float | None = None, gravity: bool = False) -> Scenario:
-    """A wall collision with the spec's defaults for anything not given."""
+    """A wall collision with the spec's defaults (speed, ``collision.attitude``, duration, k_o) for
+    anything not given."""
     c = spec.collision
     return Scenario("wall", c.speed_mps if speed_mps is None else float(speed_mps),
-                    np.eye(3) if attitude is None else np.asarray(attitude, float),
+                    parse_attitude(c.attitude) if attitude is None else np.asarray(attitude, float),
                     c.duration_s if duration_s is None else float(duration_s),
                     c.obstacle_stiffness_N_per_m, c.rebound_speed_mps, gravity, c.ground_friction)
 

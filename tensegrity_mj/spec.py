@@ -235,6 +235,8 @@ class CollisionSpec:
     duration_s: float
     rebound_speed_mps: float
     ground_friction: float
+    attitude: str = ""
+    """Default attitude of a wall test, "yaw=..,pitch=..,roll=.." in degrees ("" = identity)."""
 
 
 @dataclass(frozen=True)
@@ -305,10 +307,11 @@ def parse_spec(data: dict, source: str = "", materials: dict[str, Material] | No
     str_mat = _material(s, "string_material", "shell", source, materials)
     shell_kw = dict(
         sizing=sizing, rod_material=rod_mat, string_material=str_mat,
-        pretension_N=_number(s, "pretension_N", "shell", source, lo=0, hi=1e5, unit="N"),
+        # an unstressed icosahedron tensegrity is a mechanism: pre-tension must be positive
+        pretension_N=_number(s, "pretension_N", "shell", source, lo=0, hi=1e5, lo_open=True, unit="N"),
         mass_kg=_number(s, "mass_kg", "shell", source, lo=0, hi=1e4, lo_open=True, unit="kg"),
-        rod_string_mass_ratio=_number(s, "rod_string_mass_ratio", "shell", source, lo=0, hi=1e4,
-                                      lo_open=True, default=20.0),
+        rod_string_mass_ratio=_number(s, "rod_string_mass_ratio", "shell", source, lo=0, hi=1e4, lo_open=True,
+                                      **({} if sizing == "propellers" else {"default": 20.0})),
     )
     if sizing == "rods":
         length = _number(s, "rod_length_m", "shell", source, lo=0, hi=100, lo_open=True, unit="m")
@@ -317,6 +320,12 @@ def parse_spec(data: dict, source: str = "", materials: dict[str, Material] | No
         r_s = _number(s, "string_radius_m", "shell", source, lo=0, hi=0.1 * length, lo_open=True, unit="m")
         shell_kw.update(rod_length_m=length, rod_outer_radius_m=r_o, rod_inner_radius_m=r_i,
                         string_radius_m=r_s)
+    else:
+        ignored = sorted({"rod_length_m", "rod_outer_radius_m", "rod_inner_radius_m", "string_radius_m"} & set(s))
+        if ignored:
+            raise SpecError(f"{_where(source, 'shell')}: {', '.join(ignored)} cannot be given with sizing = "
+                            "\"propellers\" (the shell is sized from the propellers); remove them or use "
+                            "sizing = \"rods\"")
     shell = ShellSpec(**shell_kw)
 
     q = _table(data, "quadcopter", source)
@@ -354,7 +363,16 @@ def parse_spec(data: dict, source: str = "", materials: dict[str, Material] | No
 
     c = _table(data, "collision", source, required=False)
     _check_keys(c, {"obstacle_stiffness_N_per_m", "speed_mps", "duration_s", "rebound_speed_mps",
-                    "ground_friction"}, "collision", source)
+                    "ground_friction", "attitude"}, "collision", source)
+    attitude = c.get("attitude", "")
+    if not isinstance(attitude, str):
+        raise SpecError(f"{_where(source, 'collision.attitude')} = {attitude!r} must be a string like "
+                        "\"yaw=-90,roll=45\" (degrees)")
+    try:
+        from .scenario import parse_attitude
+        parse_attitude(attitude)
+    except ValueError as exc:
+        raise SpecError(f"{_where(source, 'collision.attitude')}: {exc}") from None
     collision = CollisionSpec(
         obstacle_stiffness_N_per_m=_number(c, "obstacle_stiffness_N_per_m", "collision", source, lo=0, hi=1e13,
                                            lo_open=True, default=14e9 * 0.01 / 3.0, unit="N/m"),
@@ -362,6 +380,7 @@ def parse_spec(data: dict, source: str = "", materials: dict[str, Material] | No
         duration_s=_number(c, "duration_s", "collision", source, lo=0, hi=100, lo_open=True, default=0.05, unit="s"),
         rebound_speed_mps=_number(c, "rebound_speed_mps", "collision", source, lo=0, hi=200, default=0.1, unit="m/s"),
         ground_friction=_number(c, "ground_friction", "collision", source, lo=0, hi=10, default=0.5),
+        attitude=attitude,
     )
 
     f = _table(data, "safety", source, required=False)

@@ -137,7 +137,11 @@ def _refined_peak(traj: Trajectory, series: np.ndarray, pick, sign: float = 1.0)
 
 @dataclass
 class Check:
-    """One design check: pass/fail and margin = allowable / (factor x peak) - 1 (>= 0 passes)."""
+    """One design check: pass/fail and margin (>= 0 passes).
+
+    Stress checks: margin = allowable / (factor x peak) - 1. Exposure: margin = (clearance -
+    threshold) / propeller radius (a length check has no factor).
+    """
 
     name: str
     passed: bool
@@ -155,6 +159,8 @@ class Check:
 
 
 def _f(x):
+    if x is None:
+        return None
     x = float(x)
     return x if math.isfinite(x) else (None if math.isnan(x) else ("inf" if x > 0 else "-inf"))
 
@@ -295,6 +301,16 @@ def analyze(traj: Trajectory, output_interval_s: float | None = None) -> StressR
         cols = [list(r_idx).index(k) for k in rods_here]
         max_member = names[rods_here[int(np.argmax(np.abs(hist.rod[k_t, cols])))]] if cols else "none"
 
+    # The paper's axial stresses use the elastic (Hooke) force; the dampers in series carry load too.
+    total = traj.member_tension + traj.member_damping
+    peaks["string_force_with_damper_N"] = float(total[:, s_idx].max()) if len(s_idx) else 0.0
+    peaks["rod_force_with_damper_N"] = float(-total[:, r_idx].min())
+    if len(net.joints):
+        from .forces import joint_angles
+        k_b, q_b = np.unravel_index(int(np.argmax(hist.bending)), hist.bending.shape)
+        spring = abs(net.joint_stiffness[q_b] * joint_angles(net, traj.x[k_b])[q_b])
+        peaks["bending_spring_share"] = float(spring / max(traj.joint_moment[k_b, q_b], 1e-30))
+
     if hist.clearance is not None:
         k = np.unravel_index(int(np.argmin(hist.clearance)), hist.clearance.shape)
         peaks["min_prop_clearance_m"] = float(hist.clearance[k])
@@ -332,10 +348,16 @@ def analyze(traj: Trajectory, output_interval_s: float | None = None) -> StressR
         clr = peaks["min_prop_clearance_m"]
         checks["prop_exposure"] = Check("prop_exposure", clr >= thr, (clr - thr) / net.prop_radius_m, clr, thr, 1.0,
                                         where["clearance"], "min disc-to-face distance >= threshold (exposure)")
+    scen = traj.scenario
+    if scen is not None and traj.status == "duration":
+        v_end = float(traj.com_velocity[-1] @ scen.normal)
+        if v_end < 0:
+            checks["collision_complete"] = Check(
+                "collision_complete", False, -1.0, v_end, 0.0, 1.0, "vehicle",
+                "run ended while still moving into the obstacle: the peaks are not final; raise duration_s")
     crit = min(checks.values(), key=lambda c: c.margin)
     critical = {"check": crit.name, "member": crit.member, "margin": _f(crit.margin)}
 
-    scen = traj.scenario
     info = {
         "vehicle": net.name, "network_kind": net.kind, "backend": traj.backend, "status": traj.status,
         "samples": int(len(traj.t)), "end_time_s": float(traj.t[-1]),

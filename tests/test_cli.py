@@ -32,6 +32,8 @@ def test_wall_command_writes_report_trajectory_and_plot(tmp_path, capsys):
     (["wall", "--attitude", "yaw=x"], "not a number"),
     (["wall", "--attitude", "spin=3"], "unknown"),
     (["wall", "--bending-stiffness-factor", "nan"], "bending_stiffness_factor"),
+    (["wall", "--bending-stiffness-factor", "1e5"], "allowed (0, 1000]"),
+    (["wall", "--video", "out.gif"], "must end in .mp4"),
 ])
 def test_bad_input_gives_a_message_not_a_traceback(argv, words, capsys):
     assert main(argv) == 2
@@ -45,3 +47,23 @@ def test_demo_runs_both_backends_and_they_agree(tmp_path):
     assert a["backend"] == "analytic" and m["backend"] == "mujoco"
     for key in ("string_stress_Pa", "rod_stress_Pa", "bending_stress_Pa", "node_stress_Pa"):
         assert m["peaks"][key] == pytest.approx(a["peaks"][key], rel=0.05)
+
+
+def test_prop_guard_wall_report_has_no_shell_checks(tmp_path):
+    assert main(["wall", "--spec", "table1", "--vehicle", "prop_guard", "--out", str(tmp_path)]) == 0
+    rep = json.loads((tmp_path / "report.json").read_text())
+    assert rep["peaks"]["min_prop_clearance_m"] is None and "prop_exposure" not in rep["checks"]
+    assert rep["network_kind"] == "prop_guard" and rep["peaks"]["bending_stress_Pa"] > 0
+
+
+def test_unwritable_output_is_a_message(tmp_path, capsys):
+    blocker = tmp_path / "file"
+    blocker.write_text("")
+    assert main(["wall", "--out", str(blocker)]) == 2
+    assert "cannot read or write" in capsys.readouterr().err
+
+
+def test_a_run_cut_short_fails_the_completeness_check(tmp_path):
+    assert main(["wall", "--duration", "1e-5", "--out", str(tmp_path)]) == 0
+    rep = json.loads((tmp_path / "report.json").read_text())
+    assert rep["passed"] is False and rep["checks"]["collision_complete"]["passed"] is False

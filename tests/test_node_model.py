@@ -9,6 +9,7 @@ from scipy.integrate import solve_ivp
 
 from tensegrity_mj.analytic.model import NodeModel, wall
 from tensegrity_mj.analytic.solver import SimulationError, simulate
+from tensegrity_mj.forces import BENDING_AXIS_BLEND_RAD, joint_moments
 from tensegrity_mj.scenario import Scenario, attitude_matrix, parse_attitude, wall_scenario
 
 
@@ -49,9 +50,11 @@ def loop_accelerations(net, x, v, obstacles=(), gravity=False):
             axis = axis / np.linalg.norm(axis) if np.linalg.norm(axis) > 0 else np.zeros(3)
             rel = np.cross(w, dw) / lw ** 2 - np.cross(u, du) / lu ** 2
             if net.joint_damping_law == "relative_rotation":
-                moment = net.joint_stiffness[q] * theta * axis + net.joint_damping[q] * rel
+                damp = rel
             else:
-                moment = (net.joint_stiffness[q] * theta + net.joint_damping[q] * (rel @ axis)) * axis
+                w_axis = theta ** 2 / (theta ** 2 + BENDING_AXIS_BLEND_RAD ** 2)
+                damp = w_axis * (rel @ axis) * axis + (1 - w_axis) * rel
+            moment = net.joint_stiffness[q] * theta * axis + net.joint_damping[q] * damp
             # Eq. bending_force_j: forces at the rod ends perpendicular to the rods, magnitude M / L.
             fb = np.cross(moment, u) / lu ** 2
             fe = np.cross(w, moment) / lw ** 2
@@ -154,7 +157,8 @@ def test_momentum_conserved_without_obstacle(ref_net):
     p = np.einsum("n,tnk->tk", ref_net.mass, vs)
     assert np.abs(p - p[0]).max() < 1e-9 * np.abs(p[0]).max() + 1e-12
     lmom = np.einsum("n,tnk->tk", ref_net.mass, np.cross(xs, vs))
-    assert np.abs(lmom - lmom[0]).max() < 1e-7 * np.abs(lmom[0]).max()
+    # exact but for the blend into the ball-joint rate below 1e-4 rad (a 1e-5 share at these bends)
+    assert np.abs(lmom - lmom[0]).max() < 1e-5 * np.abs(lmom[0]).max()
 
 
 def test_symmetric_head_on_hit_gives_mirror_symmetric_forces(ref_net):
@@ -193,6 +197,42 @@ def test_ball_joint_damping_law_conserves_linear_momentum_only(ref_net):
     p = np.einsum("n,tnk->tk", net.mass, vs)
     assert np.abs(p - p[0]).max() < 1e-9 * np.abs(p[0]).max() + 1e-12
     lmom = np.einsum("n,tnk->tk", net.mass, np.cross(xs, vs))
-    assert np.abs(lmom - lmom[0]).max() > 1e-4 * np.abs(lmom[0]).max()
+    assert np.abs(lmom - lmom[0]).max() > 1e-3 * np.abs(lmom[0]).max()
     with pytest.raises(ValueError, match="joint_damping_law"):
         ref_net.with_joint_damping_law("viscous")
+
+
+def test_straight_joint_damping_is_defined_at_zero_deflection(ref_net):
+    """At the exactly straight start the bending axis is roundoff; the moment must not depend on it."""
+    x = ref_net.x0_body.copy()
+    v = np.zeros_like(x)
+    v[13, 2] = 1.0                                   # quadcopter node 13 moving perpendicular to its rod
+    clean = joint_moments(ref_net, x, v)[0]
+    noisy = joint_moments(ref_net, x + np.random.default_rng(0).normal(0, 1e-15, x.shape), v)[0]
+    assert np.allclose(clean, noisy, rtol=1e-6)
+    ball = joint_moments(ref_net.with_joint_damping_law("relative_rotation"), x, v)[0]
+    assert np.allclose(clean, ball, rtol=1e-6)       # theta_dot -> |omega_rel| as theta -> 0
+    assert clean[0] > 0.1
+
+
+def test_impulse_equals_momentum_change(ref_net):
+    scen = wall_scenario(ref_net.spec, 5.0, parse_attitude("yaw=-90,roll=45"))
+    traj = simulate(ref_net, scen, rtol=1e-7, atol_m=1e-10)
+    force = traj.contact_force.sum(axis=1)[:, 0]                    # wall force along x (N)
+    impulse = np.trapezoid(force, traj.t)
+    dp = ref_net.total_mass * (traj.com_velocity[-1, 0] - traj.com_velocity[0, 0])
+    assert impulse == pytest.approx(dp, rel=2e-3)
+    assert dp > ref_net.total_mass * 5.0                              # it did bounce back
+
+
+def test_reference_wall_case_peaks_are_pinned(ref_net):
+    """The reference wall case (DESIGN.md) at its documented values, to 1 %."""
+    from tensegrity_mj.stress import analyze
+    rep = analyze(simulate(ref_net, wall_scenario(ref_net.spec, 5.0, parse_attitude("yaw=-90,roll=45"))))
+    expect = {"string_force_N": REF_PEAKS[0], "rod_force_N": REF_PEAKS[1], "bending_stress_Pa": REF_PEAKS[2],
+              "node_stress_Pa": REF_PEAKS[3], "min_prop_clearance_m": REF_PEAKS[4]}
+    for key, value in expect.items():
+        assert rep.peaks[key] == pytest.approx(value, rel=0.01), key
+
+
+REF_PEAKS = (69.06, 647.4, 5.766e+08, 6.053e+08, 0.002961)    # N, N, Pa, Pa, m (scripts/bench_wall.py)

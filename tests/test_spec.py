@@ -44,6 +44,8 @@ def test_catalog_has_sources_and_required_lines():
     (("collision", "obstacle_stiffness_N_per_m"), 0, ["collision.obstacle_stiffness_N_per_m"]),
     (("shell", "rod_lenght_m"), 0.2, ["unknown field", "rod_lenght_m"]),
     (("safety", "rod_factor"), 0.5, ["safety.rod_factor", "allowed [1, 100]"]),
+    (("shell", "pretension_N"), 0.0, ["shell.pretension_N", "allowed (0"]),
+    (("collision", "attitude"), "yaw=ninety", ["collision.attitude", "not a number"]),
 ])
 def test_bad_fields_name_field_and_range(path, value, words):
     data = _raw("reference_wall")
@@ -102,3 +104,14 @@ def test_property_valid_rod_designs_build(length, r_o, frac):
     data["shell"].update(rod_length_m=length, rod_outer_radius_m=r_o, rod_inner_radius_m=frac * r_o)
     net = build_tensegrity(parse_spec(data))
     assert net.n_nodes == 16 and net.rest_length.min() > 0
+
+
+def test_propeller_sizing_refuses_rod_sizes_and_needs_mass_ratio():
+    data = _raw("table1")
+    data["shell"]["rod_length_m"] = 0.3
+    with pytest.raises(SpecError, match="cannot be given with sizing"):
+        parse_spec(data)
+    data = _raw("table1")
+    del data["shell"]["rod_string_mass_ratio"]
+    with pytest.raises(SpecError, match=r"shell\.rod_string_mass_ratio is missing"):
+        parse_spec(data)

@@ -38,13 +38,19 @@ def test_stress_formulas_by_hand(ref_net):
     assert node[0, 12] == pytest.approx(expect)
 
 
-def test_buckling_limit_is_euler_per_piece(ref_net):
+def test_buckling_limit_is_euler_over_the_whole_rod(ref_net):
+    import dataclasses
     k = ref_net.rods
     i_rod = math.pi * (0.004 ** 4 - 0.003 ** 4) / 4
     a_rod = math.pi * (0.004 ** 2 - 0.003 ** 2)
-    expect = math.pi ** 2 * 3.2e10 * i_rod / (a_rod * ref_net.rest_length[k] ** 2)
+    # every piece of a split rod buckles with the full rod's rest length (about 0.22 m)
+    full = np.array([ref_net.rest_length[(ref_net.rod_id == ref_net.rod_id[m]) & ~ref_net.is_string].sum() for m in k])
+    assert np.allclose(full, 0.22, rtol=1e-3)
+    expect = math.pi ** 2 * 3.2e10 * i_rod / (a_rod * full ** 2)
     assert np.allclose(ref_net.buckling_stress[k], expect)
     assert np.all(np.isinf(ref_net.buckling_stress[ref_net.strings]))
+    per_piece = dataclasses.replace(ref_net, buckling_length_rule="piece")
+    assert np.allclose(per_piece.buckling_stress[k], math.pi ** 2 * 3.2e10 * i_rod / (a_rod * ref_net.rest_length[k] ** 2))
 
 
 def test_true_peaks_are_at_least_the_sampled_peaks(ref_run):

@@ -61,8 +61,9 @@ class NodeModel:
         gravity: include gravity (-z, 9.81 m/s^2).
     """
 
-    def __init__(self, net: Network, obstacles: tuple = (), gravity: bool = False):
+    def __init__(self, net: Network, obstacles: tuple = (), gravity: bool = False, max_rhs_evals: int | None = None):
         self.net = net
+        self.max_rhs_evals = max_rhs_evals
         self.obstacles = tuple(obstacles)
         self.gravity = bool(gravity)
         n = net.n_nodes
@@ -105,6 +106,9 @@ class NodeModel:
     def rhs(self, t: float, y: np.ndarray) -> np.ndarray:
         """dy/dt for solve_ivp."""
         self.n_rhs += 1
+        if self.max_rhs_evals is not None and self.n_rhs > self.max_rhs_evals:
+            raise FloatingPointError(f"more than {self.max_rhs_evals} right-hand-side evaluations by t = {t:.4g} s "
+                                     "(the problem is far stiffer than a collision of this design should be)")
         n3 = 3 * self.n
         x = y[:n3].reshape(self.n, 3)
         v = y[n3:].reshape(self.n, 3)

@@ -18,15 +18,20 @@ DEFAULT_RTOL = 1e-3
 DEFAULT_ATOL_M = 1e-6
 """Default Radau tolerances, chosen by measurement (scripts/bench_wall.py prints the check): on the
 reference wall case every stress peak agrees with an rtol = 1e-7, atol = 1e-10 m run to within
-0.1 %, because peaks are refined with the dense output between accepted steps."""
+0.2 %, because peaks are refined with the dense output between accepted steps."""
 
 
 class SimulationError(RuntimeError):
     """A simulation went unstable or failed; the message says what happened and what to change."""
 
 
+MAX_RHS_EVALS = 200_000
+"""Work limit of one run (the reference case needs about 1 600): beyond it a run stops with a
+SimulationError instead of grinding on (e.g. a bending_stiffness_factor of 1000)."""
+
+
 def simulate(net: Network, scenario: Scenario, rtol: float = DEFAULT_RTOL, atol_m: float = DEFAULT_ATOL_M,
-             first_step: float | None = None) -> Trajectory:
+             first_step: float | None = None, max_rhs_evals: int = MAX_RHS_EVALS) -> Trajectory:
     """Run the node model (Eq. ODE) for a collision scenario.
 
     Args:
@@ -35,13 +40,14 @@ def simulate(net: Network, scenario: Scenario, rtol: float = DEFAULT_RTOL, atol_
         rtol: Radau relative tolerance.
         atol_m: absolute tolerance on positions (m); velocities get atol_m x 1e3 (1/s scale).
         first_step: initial step (s); None lets SciPy choose.
+        max_rhs_evals: stop with SimulationError after this many right-hand-side evaluations.
 
     Returns:
         The trajectory at every accepted step, with ``dense`` set for true-peak refinement.
         Terminal events: rebound (centre of mass leaves the obstacle at ``rebound_speed_mps``) and
         separation (no node in contact any more, after the first contact).
     """
-    model = NodeModel(net, scenario.obstacles(), gravity=scenario.gravity)
+    model = NodeModel(net, scenario.obstacles(), gravity=scenario.gravity, max_rhs_evals=max_rhs_evals)
     x0, v0 = scenario.initial_state(net)
     y0 = np.concatenate([x0.ravel(), v0.ravel()])
     n3 = 3 * net.n_nodes
@@ -72,7 +78,8 @@ def simulate(net: Network, scenario: Scenario, rtol: float = DEFAULT_RTOL, atol_
     except (FloatingPointError, ValueError) as exc:
         raise SimulationError(
             f"node model went unstable in a {scenario.kind} at {scenario.speed_mps:g} m/s ({exc}); "
-            "tighten rtol/atol_m, and check the spec's stiffness, mass and speed values") from None
+            "tighten rtol/atol_m, or check the spec's stiffness, mass and speed values and the "
+            "bending_stiffness_factor") from None
     solve_time = time.perf_counter() - t0
     if sol.status < 0:
         raise SimulationError(f"Radau failed in a {scenario.kind} at {scenario.speed_mps:g} m/s: {sol.message}; "
