@@ -236,6 +236,16 @@ class ResultsWriter:
 # Runner
 # --------------------------------------------------------------------------------------------
 
+def _same_config(old, new) -> bool:
+    """Equal configurations, where a key missing from ``old`` and None in ``new`` counts as equal
+    (an optional spec field added since the sweep started, left at its default)."""
+    if isinstance(old, dict) and isinstance(new, dict):
+        keys = set(old) | set(new)
+        return all(_same_config(old[k], new[k]) if (k in old and k in new) else
+                   (k not in old and new[k] is None) for k in keys)
+    return old == new
+
+
 def _check_config(out_dir: Path, config: dict) -> None:
     """Refuse to resume a sweep with another configuration. The sample count may change: samples
     are independent, so a sweep can be extended (or a prefix re-summarised) without redoing any."""
@@ -244,8 +254,8 @@ def _check_config(out_dir: Path, config: dict) -> None:
     if path.exists():
         old = json.loads(path.read_text())
         old.pop("indices", None)                    # written by earlier versions; not part of the config
-        if old != new:
-            diff = sorted(k for k in set(old) | set(new) if old.get(k) != new.get(k))
+        if not _same_config(old, new):
+            diff = sorted(k for k in set(old) | set(new) if not _same_config(old.get(k), new.get(k)))
             raise ValueError(f"{out_dir} holds a different sweep (differs in: {', '.join(diff)}); "
                              "use another --out directory or delete this one to start again")
     path.write_text(json.dumps(new, sort_keys=True, indent=1) + "\n")
