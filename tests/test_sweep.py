@@ -163,7 +163,7 @@ def test_kill_and_resume_loses_nothing_and_redoes_nothing(tmp_path):
 def test_new_optional_config_field_at_default_still_resumes(tmp_path):
     run_sweep(partial(toy_task, 0), range(2), tmp_path, config={"spec": {"a": 1}}, executor=SerialExecutor(),
               progress=False)
-    out = run_sweep(partial(toy_task, 0), range(2), tmp_path, config={"spec": {"a": 1, "new_field": None}},
+    out = run_sweep(partial(toy_task, 0), range(2), tmp_path, config={"spec": {"a": 1, "new_field": None, "other": ""}},
                     executor=SerialExecutor(), progress=False)
     assert len(out) == 4
     with pytest.raises(ValueError, match="differs in: spec"):

@@ -237,12 +237,12 @@ class ResultsWriter:
 # --------------------------------------------------------------------------------------------
 
 def _same_config(old, new) -> bool:
-    """Equal configurations, where a key missing from ``old`` and None in ``new`` counts as equal
-    (an optional spec field added since the sweep started, left at its default)."""
+    """Equal configurations, where a key missing from ``old`` and empty in ``new`` (None, "", [] or
+    {}) counts as equal (an optional spec field added since the sweep started, at its default)."""
     if isinstance(old, dict) and isinstance(new, dict):
         keys = set(old) | set(new)
         return all(_same_config(old[k], new[k]) if (k in old and k in new) else
-                   (k not in old and new[k] is None) for k in keys)
+                   (k not in old and new[k] in (None, "", [], {})) for k in keys)
     return old == new
 
 
