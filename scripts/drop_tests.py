@@ -250,7 +250,7 @@ def main(argv=None) -> int:
           f"(catalog rod strength {m.rod_material.yield_strength_Pa / 1e6:.0f} MPa).")
     e_needed = m.rod_material.youngs_modulus_Pa * r7.max() / buck
     print(f"  Euler buckling would allow the worst 7 m drop with E >= {e_needed / 1e9:.0f} GPa (catalog "
-          f"{m.rod_material.youngs_modulus_Pa / 1e9:.0f} GPa, the paper's Table I value).")
+          f"{m.rod_material.youngs_modulus_Pa / 1e9:.0f} GPa, models/materials.toml).")
     pj = peak_at(curves["prop_guard"], "joint_node_strength", 3.25)
     cal = float(np.median(pj))
     print(f"  prop guard: at 3.25 m its peak joint stress is {cal / 1e6:.0f} MPa median / {pj.max() / 1e6:.0f} MPa worst; "
