@@ -95,8 +95,7 @@ def _joint_kernel(net: Network, u, w, du, dw):
     sin_lulw = np.sqrt((cross * cross).sum(axis=-1))
     phi = np.arctan2(sin_lulw, (u * w).sum(axis=-1))
     xi, c = net.joint_stiffness, net.joint_damping
-    straight = np.abs(net.joint_rest_angle - np.pi) < 1e-9
-    all_straight, none_straight = bool(straight.all()), not bool(straight.any())
+    straight, all_straight, none_straight = _straight_joints(net)
 
     if not none_straight:
         # Unit bending axis n = unit((-u) x w) (zero for an exactly straight rod), theta = pi - phi,
@@ -106,9 +105,7 @@ def _joint_kernel(net: Network, u, w, du, dw):
         n_axis = cross / (-np.where(sin_lulw > 1e-300, sin_lulw, 1.0))[..., None]
         rel = c3[..., nj:2 * nj, :] / lw2[..., None] - c3[..., 2 * nj:, :] / lu2[..., None]
         theta_dot = (rel * n_axis).sum(axis=-1)
-        safe = np.sin(theta) > 1e-12
-        ratio = np.where(safe, theta / np.where(safe, np.sin(theta), 1.0), 1.0)
-        spring = (xi * ratio / np.sqrt(lu2 * lw2))[..., None] * (-cross)        # xi theta n, smooth at 0
+        spring = (xi * theta)[..., None] * n_axis         # xi theta n (n = 0 only where theta = 0)
         if net.joint_damping_law == "relative_rotation":
             damp = rel                               # the whole relative rotation rate (a damped ball joint)
         else:
@@ -168,6 +165,13 @@ def joint_angles(net: Network, x: np.ndarray) -> np.ndarray:
 
 
 internal_forces = node_forces
+
+
+@lru_cache(maxsize=128)
+def _straight_joints(net: Network) -> tuple:
+    """(mask, all, none) of the joints whose rest angle is pi (a straight rod split by a node)."""
+    straight = np.abs(net.joint_rest_angle - np.pi) < 1e-9
+    return straight, bool(straight.all()), not bool(straight.any())
 
 
 @lru_cache(maxsize=64)
