@@ -170,44 +170,46 @@ class NodeModel:
         return jac
 
     def _joint_jacobian(self, x, v, kx, kv) -> None:
+        """Joint blocks of the Jacobian by central differences, all joints and coordinates at once.
+
+        One copy of the state per perturbation (role b/m/e x axis x sign) and joint (joints share
+        nodes, so each joint's nodes are perturbed in its own copy and only that joint's forces are
+        kept); positions and velocities are perturbed in separate copies.
+        """
         net = self.net
         jn = net.joints                                     # (J, 3)
         nj = len(jn)
+        if not hasattr(self, "_jj_index"):
+            # perturbation k = (role, axis, sign) -> node jn[:, role], component axis
+            role = np.repeat(np.arange(3), 6)
+            axis = np.tile(np.repeat(np.arange(3), 2), 3)
+            sign = np.tile([1.0, -1.0], 9)
+            k = np.arange(18)[:, None]
+            q = np.arange(nj)[None, :]
+            # scatter of d f[node jn[q, r_out], comp] / d y[node jn[q, role], axis]
+            r_out = np.arange(3)[None, None, :, None]
+            comp = np.arange(3)[None, None, None, :]
+            rl = role[0::2][:, None, None, None]
+            ax = axis[0::2][:, None, None, None]
+            qq = np.arange(nj)[None, :, None, None]
+            shape = (9, nj, 3, 3)
+            self._jj_index = (k, q, jn[q, role[:, None]], axis[:, None], sign[:, None],
+                              np.broadcast_to(jn[qq, r_out], shape).ravel(), np.broadcast_to(comp, shape).ravel(),
+                              np.broadcast_to(jn[qq, rl], shape).ravel(), np.broadcast_to(ax, shape).ravel())
+        k, q, node, axis, sign, row_n, row_c, col_n, col_a = self._jj_index
         h_x = 1e-7 * max(float(np.abs(x).max()), 1e-3)
         h_v = 1e-7 * max(float(np.abs(v).max()), 1.0)
-        # Batch of perturbed states: for each of the 3 roles x 3 axes x {pos, vel} x {+, -}.
-        # One copy of the state per joint and perturbation (joints share nodes, so each joint's
-        # nodes are perturbed in its own copy and only that joint's forces are kept).
-        batch = 36
-        u_idx = jn                                            # (J, 3)
-        xs = np.broadcast_to(x, (batch, nj, *x.shape)).copy()  # (B, J, N, 3)
-        vs = np.broadcast_to(v, (batch, nj, *v.shape)).copy()
-        k = 0
-        for kind in range(2):
-            for role in range(3):
-                for ax in range(3):
-                    for sgn in (1.0, -1.0):
-                        arr = xs if kind == 0 else vs
-                        h = h_x if kind == 0 else h_v
-                        arr[k, np.arange(nj), u_idx[:, role], ax] += sgn * h
-                        k += 1
-        _, f_b, f_e = joint_moments(net, xs, vs)              # (B, J, J, 3): all joints of each copy
-        # Keep joint q's own forces in copy (., q): diagonal over the two J axes.
-        ar = np.arange(nj)
-        f_b = f_b[:, ar, ar]                                  # (B, J, 3)
-        f_e = f_e[:, ar, ar]
-        f_m = -(f_b + f_e)
-        forces = np.stack([f_b, f_m, f_e], axis=2)            # (B, J, role_out, 3)
-        k = 0
-        for kind in range(2):
-            target = kx if kind == 0 else kv
-            h = h_x if kind == 0 else h_v
-            for role in range(3):
-                for ax in range(3):
-                    deriv = (forces[k] - forces[k + 1]) / (2 * h)     # (J, role_out, 3)
-                    k += 2
-                    for r_out in range(3):
-                        np.add.at(target, (jn[:, r_out], slice(None), jn[:, role], ax), deriv[:, r_out])
+        for target, h, perturb_x in ((kx, h_x, True), (kv, h_v, False)):
+            xs = np.broadcast_to(x, (18, nj, *x.shape)).copy()      # (18, J, N, 3)
+            vs = np.broadcast_to(v, (18, nj, *v.shape)).copy()
+            arr = xs if perturb_x else vs
+            arr[k, q, node, axis] += sign * h
+            _, f_b, f_e = joint_moments(net, xs, vs)                # (18, J, J, 3)
+            ar = np.arange(nj)
+            f_b, f_e = f_b[:, ar, ar], f_e[:, ar, ar]               # joint q's own forces in copy q
+            forces = np.stack([f_b, -(f_b + f_e), f_e], axis=2)     # (18, J, role_out, 3)
+            deriv = (forces[0::2] - forces[1::2]) / (2 * h)         # (9, J, role_out, 3)
+            np.add.at(target, (row_n, row_c, col_n, col_a), deriv.ravel())
 
     # ---------------------------------------------------------------------------------------
     def energy(self, x: np.ndarray, v: np.ndarray) -> np.ndarray:
