@@ -11,6 +11,7 @@ central differences of the joint force kernel, vectorized over all joints at onc
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -69,6 +70,7 @@ class NodeModel:
         n = net.n_nodes
         self.n = n
         self.inv_mass = 1.0 / net.mass
+        self.inv_mass_col = self.inv_mass[:, None]
         inc = np.zeros((n, net.n_members))
         inc[net.members[:, 0], np.arange(net.n_members)] = 1.0
         inc[net.members[:, 1], np.arange(net.n_members)] = -1.0
@@ -83,6 +85,7 @@ class NodeModel:
             self.ob_normal = np.array([o.normal for o in self.obstacles], float)
             self.ob_offset = np.array([o.offset for o in self.obstacles], float)
             self.ob_k = np.array([o.stiffness for o in self.obstacles], float)
+            self.ob_normal_t = self.ob_normal.T.copy()
         self.n_rhs = 0
         self.n_jac = 0
 
@@ -99,9 +102,12 @@ class NodeModel:
         """Node accelerations (N, 3) from Eq. ODE."""
         f = node_forces(self.net, x, v)
         if self.obstacles:
-            depth = np.maximum(self.ob_offset[None, :] - x @ self.ob_normal.T, 0.0)   # (N, O)
+            depth = np.maximum(self.ob_offset - x @ self.ob_normal_t, 0.0)   # (N, O)
             f += (depth * self.ob_k) @ self.ob_normal
-        return f * self.inv_mass[:, None] + self.g_vec
+        f *= self.inv_mass_col
+        if self.gravity:
+            f += self.g_vec
+        return f
 
     def rhs(self, t: float, y: np.ndarray) -> np.ndarray:
         """dy/dt for solve_ivp."""
@@ -110,12 +116,10 @@ class NodeModel:
             raise FloatingPointError(f"more than {self.max_rhs_evals} right-hand-side evaluations by t = {t:.4g} s "
                                      "(the problem is far stiffer than a collision of this design should be)")
         n3 = 3 * self.n
-        x = y[:n3].reshape(self.n, 3)
-        v = y[n3:].reshape(self.n, 3)
-        a = self.accelerations(x, v).ravel()
-        if not np.isfinite(a).all():
+        a = self.accelerations(y[:n3].reshape(self.n, 3), y[n3:].reshape(self.n, 3)).ravel()
+        if not math.isfinite(a.sum()):          # any NaN or inf makes the sum non-finite
             raise FloatingPointError(f"node model accelerations are not finite at t = {t:.6g} s")
-        return np.concatenate([y[n3:], a])
+        return np.concatenate((y[n3:], a))
 
     # ---------------------------------------------------------------------------------------
     def jac(self, t: float, y: np.ndarray) -> np.ndarray:
