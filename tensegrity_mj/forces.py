@@ -85,7 +85,7 @@ def joint_moments(net: Network, x: np.ndarray, v: np.ndarray) -> tuple[np.ndarra
     return _joint_kernel(net, u, w, du, dw)
 
 
-def _joint_kernel(net: Network, u, w, du, dw):
+def _joint_kernel(net: Network, u, w, du, dw, need_moment: bool = True):
     nj = u.shape[-2]
     uw = np.concatenate([u, w, du, dw], axis=-2)                    # (..., 4J, 3)
     sq = (uw[..., :2 * nj, :] * uw[..., :2 * nj, :]).sum(axis=-1)
@@ -104,23 +104,21 @@ def _joint_kernel(net: Network, u, w, du, dw):
         theta = np.pi - phi
         n_axis = cross / (-np.where(sin_lulw > 1e-300, sin_lulw, 1.0))[..., None]
         rel = c3[..., nj:2 * nj, :] / lw2[..., None] - c3[..., 2 * nj:, :] / lu2[..., None]
-        theta_dot = (rel * n_axis).sum(axis=-1)
-        spring = (xi * theta)[..., None] * n_axis         # xi theta n (n = 0 only where theta = 0)
         if net.joint_damping_law == "relative_rotation":
             damp = rel                               # the whole relative rotation rate (a damped ball joint)
         else:
             # The paper's theta_dot about the bending axis; below BENDING_AXIS_BLEND_RAD the axis is
             # set by roundoff (the shell starts straight), and theta_dot -> |omega_rel| along
             # omega_rel there, so blend smoothly into the relative-rotation rate.
-            w_axis = (theta * theta / (theta * theta + BENDING_AXIS_BLEND_RAD ** 2))[..., None]
-            damp = w_axis * theta_dot[..., None] * n_axis + (1.0 - w_axis) * rel
-        m_vec = spring + c[:, None] * damp
-        m_scalar = np.sqrt((m_vec * m_vec).sum(axis=-1))
-        mw = np.concatenate([m_vec, w], axis=-2)
-        f2 = _cross(mw, np.concatenate([u, m_vec], axis=-2)) / sq[..., :, None]   # M x u / |u|^2, w x M / |w|^2
-        f_b_s = f2[..., :nj, :]
-        f_e_s = f2[..., nj:, :]
-        mag_s = np.abs(m_scalar)
+            theta2 = theta * theta
+            w_axis = (theta2 / (theta2 + BENDING_AXIS_BLEND_RAD ** 2))[..., None]
+            along = (rel * n_axis).sum(axis=-1)[..., None] * n_axis
+            damp = rel - w_axis * (rel - along)
+        m_vec = (xi * theta)[..., None] * n_axis + c[:, None] * damp       # xi theta n + c (rate)
+        f2 = _cross(np.concatenate([m_vec, w], axis=-2), np.concatenate([u, m_vec], axis=-2)) / sq[..., :, None]
+        f_b_s = f2[..., :nj, :]                      # M x u / |u|^2
+        f_e_s = f2[..., nj:, :]                      # w x M / |w|^2
+        mag_s = np.sqrt((m_vec * m_vec).sum(axis=-1)) if need_moment else None
         if all_straight:
             return mag_s, f_b_s, f_e_s
 
@@ -135,9 +133,10 @@ def _joint_kernel(net: Network, u, w, du, dw):
     f_b_a = -m_a[..., None] * gu
     f_e_a = -m_a[..., None] * gw
     if none_straight:
-        return np.abs(m_a), f_b_a, f_e_a
+        return (np.abs(m_a) if need_moment else None), f_b_a, f_e_a
     sel = straight[:, None]
-    return (np.where(straight, mag_s, np.abs(m_a)), np.where(sel, f_b_s, f_b_a), np.where(sel, f_e_s, f_e_a))
+    moment = np.where(straight, mag_s, np.abs(m_a)) if need_moment else None
+    return moment, np.where(sel, f_b_s, f_b_a), np.where(sel, f_e_s, f_e_a)
 
 
 def node_forces(net: Network, x: np.ndarray, v: np.ndarray) -> np.ndarray:
@@ -150,7 +149,7 @@ def node_forces(net: Network, x: np.ndarray, v: np.ndarray) -> np.ndarray:
     parts = [-(elastic + damping)[..., None] * e]
     if nj:
         _, f_b, f_e = _joint_kernel(net, dx[..., nm:nm + nj, :], dx[..., nm + nj:, :],
-                                    dvel[..., nm:nm + nj, :], dvel[..., nm + nj:, :])
+                                    dvel[..., nm:nm + nj, :], dvel[..., nm + nj:, :], need_moment=False)
         parts += [f_b, f_e]
     return g.T @ np.concatenate(parts, axis=-2)
 
