@@ -109,6 +109,20 @@ def _json_default(o):
     return str(o)
 
 
+def run_and_report(net: Network, scenario: Scenario, backend: str, out_dir: str | Path,
+                   video: str | Path | None = None, extra: dict | None = None) -> tuple[Trajectory, StressReport]:
+    """What the ``wall`` and ``drop`` commands do: simulate, analyse, write the outputs, print the
+    report and the paths, and film the run if ``video`` is given."""
+    traj, report = run_collision(net, scenario, backend)
+    paths = write_outputs(traj, report, out_dir, extra=extra)
+    print(report.text())
+    for name, path in paths.items():
+        print(f"  wrote {name}: {path}")
+    if video:
+        print(f"  wrote video: {render_video(traj, report, video)}")
+    return traj, report
+
+
 def render_video(traj: Trajectory, report: StressReport, path: str | Path) -> Path:
     """Write an MP4 of a trajectory (``tensegrity_mj.render``, off-screen EGL)."""
     from .render import render_trajectory
@@ -146,13 +160,7 @@ def _cmd_wall(args) -> int:
     net = build_network(spec, args.vehicle, args.bending_stiffness_factor)
     attitude = None if args.attitude is None else parse_attitude(args.attitude)
     scenario = wall_scenario(spec, args.speed, attitude, args.duration)
-    traj, report = run_collision(net, scenario, args.backend)
-    paths = write_outputs(traj, report, args.out)
-    print(report.text())
-    for name, path in paths.items():
-        print(f"  wrote {name}: {path}")
-    if args.video:
-        print(f"  wrote video: {render_video(traj, report, args.video)}")
+    run_and_report(net, scenario, args.backend, args.out, args.video)
     return 0
 
 

@@ -268,35 +268,27 @@ def analyze(traj: Trajectory, output_interval_s: float | None = None) -> StressR
     names = net.member_names
     sf = net.safety
 
-    def pick_string(x, tension, moment):
-        return stress_from_loads(net, tension, moment)[0]
-
-    def pick_rod(x, tension, moment):
-        return stress_from_loads(net, tension, moment)[1]
-
-    def pick_bend(x, tension, moment):
-        return stress_from_loads(net, tension, moment)[2]
-
-    def pick_node(x, tension, moment):
-        return stress_from_loads(net, tension, moment)[4]
+    def pick(which: int):
+        """Stress series ``which`` of stress_from_loads (0 string, 1 rod, 2 bending, 3 joint node, 4 node)."""
+        return lambda x, tension, moment: stress_from_loads(net, tension, moment)[which]
 
     peaks, times, where = {}, {}, {}
     if len(s_idx):
-        v, tt, c = _refined_peak(traj, hist.string, pick_string)
+        v, tt, c = _refined_peak(traj, hist.string, pick(0))
         peaks["string_stress_Pa"], times["string"], where["string"] = v, tt, names[s_idx[c]]
         peaks["string_force_N"] = v * net.area[s_idx[c]]
     else:
         peaks["string_stress_Pa"] = peaks["string_force_N"] = 0.0
         times["string"], where["string"] = 0.0, "none"
-    v, tt, c = _refined_peak(traj, hist.rod, pick_rod)
+    v, tt, c = _refined_peak(traj, hist.rod, pick(1))
     peaks["rod_stress_Pa"], times["rod"], where["rod"] = v, tt, names[r_idx[c]]
     peaks["rod_force_N"] = v * net.area[r_idx[c]]
     if len(net.joints):
-        v, tt, c = _refined_peak(traj, hist.bending, pick_bend)
+        v, tt, c = _refined_peak(traj, hist.bending, pick(2))
         peaks["bending_stress_Pa"], times["bending"], where["bending"] = v, tt, net.joint_names[c]
     else:
         peaks["bending_stress_Pa"], times["bending"], where["bending"] = 0.0, 0.0, "none"
-    v, tt, c = _refined_peak(traj, hist.node, pick_node)
+    v, tt, c = _refined_peak(traj, hist.node, pick(4))
     peaks["node_stress_Pa"], times["node"], where["node"] = v, tt, f"node_{c}"
     max_node = int(c)
     # Which member carries the max node stress: the bending joint if any, else the rod piece.
@@ -347,7 +339,7 @@ def analyze(traj: Trajectory, output_interval_s: float | None = None) -> StressR
                                    "eta_r sigma_r < min(sigma_ry, sigma_rb) (RodStressLimit, RodBucklingLimit)")
     if len(net.joints):
         v, tt, c = _refined_peak(traj, hist.joint_node,
-                                 lambda x, te, mo: stress_from_loads(net, te, mo)[3])
+                                 pick(3))
         checks["joint_node_strength"] = Check("joint_node_strength", sf.rod_factor * v < r_y,
                                               r_y / (sf.rod_factor * max(v, 1e-30)) - 1.0, v, r_y, sf.rod_factor,
                                               net.joint_names[c], "eta_r sigma_j < sigma_ry (RodJointStressLimit)")

@@ -149,14 +149,17 @@ def test_energy_restored_after_elastic_wall_bounce(ref_net):
     assert ke_com < e[0]                       # energy moved into vibration and back, none was lost
 
 
+def free_flight_momenta(net, seed=5, t_end=0.001):
+    """Linear and angular momentum histories (T, 3) of a perturbed free flight, no obstacle."""
+    x, v = perturbed_state(net, seed, touch=False)
+    t, xs, vs = integrate(NodeModel(net), x, v, t_end, rtol=1e-8, atol=1e-11)
+    return np.einsum("n,tnk->tk", net.mass, vs), np.einsum("n,tnk->tk", net.mass, np.cross(xs, vs))
+
+
 def test_momentum_conserved_without_obstacle(ref_net):
     """The paper's joint law (moment about the bending axis) conserves linear and angular momentum."""
-    model = NodeModel(ref_net)
-    x, v = perturbed_state(ref_net, 5, touch=False)
-    t, xs, vs = integrate(model, x, v, 0.001, rtol=1e-8, atol=1e-11)
-    p = np.einsum("n,tnk->tk", ref_net.mass, vs)
+    p, lmom = free_flight_momenta(ref_net)
     assert np.abs(p - p[0]).max() < 1e-9 * np.abs(p[0]).max() + 1e-12
-    lmom = np.einsum("n,tnk->tk", ref_net.mass, np.cross(xs, vs))
     # exact but for the blend into the ball-joint rate below 1e-4 rad (a 1e-5 share at these bends)
     assert np.abs(lmom - lmom[0]).max() < 1e-5 * np.abs(lmom[0]).max()
 
@@ -190,13 +193,8 @@ def test_solver_stops_with_message_when_state_goes_nan(ref_net, monkeypatch):
 def test_ball_joint_damping_law_conserves_linear_momentum_only(ref_net):
     """The "relative_rotation" law (what MuJoCo's damped ball joints do) damps a turning bending
     plane too; point masses cannot carry the twist part of that moment, so angular momentum drifts."""
-    net = ref_net.with_joint_damping_law("relative_rotation")
-    model = NodeModel(net)
-    x, v = perturbed_state(net, 5, touch=False)
-    t, xs, vs = integrate(model, x, v, 0.001, rtol=1e-8, atol=1e-11)
-    p = np.einsum("n,tnk->tk", net.mass, vs)
+    p, lmom = free_flight_momenta(ref_net.with_joint_damping_law("relative_rotation"))
     assert np.abs(p - p[0]).max() < 1e-9 * np.abs(p[0]).max() + 1e-12
-    lmom = np.einsum("n,tnk->tk", net.mass, np.cross(xs, vs))
     assert np.abs(lmom - lmom[0]).max() > 1e-3 * np.abs(lmom[0]).max()
     with pytest.raises(ValueError, match="joint_damping_law"):
         ref_net.with_joint_damping_law("viscous")

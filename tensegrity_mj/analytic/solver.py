@@ -105,5 +105,4 @@ def simulate(net: Network, scenario: Scenario, rtol: float = DEFAULT_RTOL, atol_
         extras={"rhs_evals": int(sol.nfev), "jac_evals": int(sol.njev), "lu_decompositions": int(sol.nlu),
                 "steps": int(len(sol.t) - 1), "rtol": rtol, "atol_m": atol_m},
     )
-    traj.model = model  # noqa: attribute for energy checks
     return traj

@@ -113,7 +113,6 @@ def _add_drop(sub) -> None:
 
 def _cmd_drop(args) -> int:
     from .. import droptest
-    from ..collision import render_video, write_outputs
     from ..scenario import drop_scenario, parse_attitude
 
     net = droptest.with_safety_factor(build_vehicle(args), args.safety_factor)
@@ -123,15 +122,9 @@ def _cmd_drop(args) -> int:
         raise ValueError("drop needs --height H (m) or --speed V (m/s), or --find-limit")
     scenario = drop_scenario(net.spec, height_m=args.height, speed_mps=args.speed,
                              attitude=parse_attitude(args.attitude), duration_s=args.duration)
-    from ..collision import run_collision
-    traj, report = run_collision(net, scenario, args.backend)
+    from ..collision import run_and_report
     extra = {"drop_height_m": args.height, "impact_speed_mps": scenario.speed_mps}
-    paths = write_outputs(traj, report, args.out or "runs/drop", extra=extra)
-    print(report.text())
-    for name, path in paths.items():
-        print(f"  wrote {name}: {path}")
-    if args.video:
-        print(f"  wrote video: {render_video(traj, report, args.video)}")
+    run_and_report(net, scenario, args.backend, args.out or "runs/drop", args.video, extra=extra)
     return 0
 
 
