@@ -60,7 +60,7 @@ def plot_stress(traj: Trajectory, report: StressReport, path: str | Path) -> Pat
                        "string limit / eta_s"))
     panels.append(("rod compression stress (MPa)", hist.rod,
                    min(net.rod_material.yield_strength_Pa, float(net.buckling_stress[net.rods].min())) / net.safety.rod_factor,
-                   "min(yield, buckling of the longest piece) / eta_r"))
+                   "min(yield, Euler buckling of the rod) / eta_r"))
     if len(net.joints):
         panels.append(("bending stress at joints (MPa)", hist.bending, None, None))
         panels.append(("joint node stress (MPa)", hist.joint_node, net.rod_material.yield_strength_Pa / net.safety.rod_factor,
@@ -75,7 +75,7 @@ def plot_stress(traj: Trajectory, report: StressReport, path: str | Path) -> Pat
         ax.grid(alpha=0.3)
     np.atleast_1d(axes)[-1].set_xlabel("time (ms)")
     scen = traj.scenario
-    fig.suptitle(f"{net.name}: {scen.kind} at {scen.speed_mps:g} m/s, {traj.backend} backend, "
+    fig.suptitle(f"{net.name}: {scen.kind} at {scen.speed_mps:.2f} m/s, {traj.backend} backend, "
                  f"bending factor {net.bending_stiffness_factor:g}", fontsize=10)
     fig.tight_layout()
     path = Path(path)
