@@ -81,7 +81,9 @@ class GeneratedModel:
         node_geom: (N,) collision sphere geom index of each node (-1 if none).
         string_tendon: (M,) tendon index of each member (-1 for rods).
         rod_joint: (M,) slide joint index of each rod member (-1 for strings, or rigid rods).
-        bend_joint: (J,) the ball joint of each design bending joint (flexible).
+        bend_joint: (J,) the ball joint of each design bending joint (flexible); -1 for the prop
+            guard's six centre joints, which the model carries as a star of hinges (``star_centre``;
+            their names are in ``info["centre_hinges"]``).
         prop_actuator: (4,) thrust actuator of each propeller.
         prop_reverse_actuator: (4,) reverse-drag correction actuator of each propeller.
         sensor_adr: sensor name -> slice into ``data.sensordata``.
@@ -192,9 +194,11 @@ def generate(net: Network, variant: str = "flexible", scene: str | None = None, 
         raise ValueError(f"scene {scene!r} is unknown; allowed: None, {', '.join(s for s in scenes.SCENES if s)}")
     if net.spec is None:
         raise ValueError("the network carries no spec (thrust range, friction); build it with build_tensegrity(spec)")
-    if variant == "flexible" and net.kind != "tensegrity":
-        raise ValueError(f"the flexible MuJoCo model supports tensegrity networks; got a {net.kind!r} network "
-                         "(use the analytic backend for it)")
+    if variant == "flexible" and net.kind not in ("tensegrity", "prop_guard"):
+        raise ValueError(f"the flexible MuJoCo model supports tensegrity and prop_guard networks; got a {net.kind!r} "
+                         "network (use the analytic backend for it)")
+    if variant == "flexible" and net.kind == "prop_guard":
+        star_centre(net)                     # refuse layouts without a star equivalent before building
     if not (math.isfinite(contact_damping_ratio) and contact_damping_ratio >= 0):
         raise ValueError(f"contact_damping_ratio = {contact_damping_ratio!r} is out of range; allowed [0, inf)")
     sp = net.spec
@@ -335,24 +339,31 @@ class _Builder:
         rev = s.add_default("propeller_reverse_drag", main)
         rev.actuator.ctrlrange = [min(q.thrust_min_N, 0.0), 0.0]
         rev.actuator.ctrllimited = mujoco.mjtLimited.mjLIMITED_TRUE
+        st = centre = None
         if self.variant == "flexible":
             strings = net.strings
-            st = s.add_default("string", main)
-            st.tendon.width = float(max(net.outer_radius[strings].max(), 5e-4))
-            st.tendon.rgba = list(_STRING_RGBA)
-            k, c, l0 = net.stiffness[strings], net.damping[strings], net.rest_length[strings]
-            self.uniform_strings = bool(np.ptp(k) <= 1e-9 * k.max() and np.ptp(c) <= 1e-9 * c.max()
-                                        and np.ptp(l0) <= 1e-12)
-            if self.uniform_strings:
-                st.tendon.stiffness = [float(k[0]), 0, 0]
-                st.tendon.damping = [float(c[0]), 0, 0]
-                st.tendon.springlength = [0.0, float(l0[0])]
+            self.uniform_strings = False
+            if len(strings):                       # the prop guard has none
+                st = s.add_default("string", main)
+                st.tendon.width = float(max(net.outer_radius[strings].max(), 5e-4))
+                st.tendon.rgba = list(_STRING_RGBA)
+                k, c, l0 = net.stiffness[strings], net.damping[strings], net.rest_length[strings]
+                self.uniform_strings = bool(np.ptp(k) <= 1e-9 * k.max() and np.ptp(c) <= 1e-9 * c.max()
+                                            and np.ptp(l0) <= 1e-12)
+                if self.uniform_strings:
+                    st.tendon.stiffness = [float(k[0]), 0, 0]
+                    st.tendon.damping = [float(c[0]), 0, 0]
+                    st.tendon.springlength = [0.0, float(l0[0])]
             ax = s.add_default("rod_axial", main)
             ax.joint.type = mujoco.mjtJoint.mjJNT_SLIDE
             ax.joint.group = 3
             bend = s.add_default("bending", main)
             bend.joint.type = mujoco.mjtJoint.mjJNT_BALL
             bend.joint.group = 3
+            if net.kind == "prop_guard":
+                centre = s.add_default("centre_bending", main)
+                centre.joint.type = mujoco.mjtJoint.mjJNT_HINGE
+                centre.joint.group = 3
         else:
             sv = s.add_default("string_visual", main)
             sv.geom.type = mujoco.mjtGeom.mjGEOM_CAPSULE
@@ -365,7 +376,7 @@ class _Builder:
         self.d_main, self.d_rod, self.d_rod_col, self.d_node = main, rod, rod_col, node
         self.d_prop, self.d_rev = prop, rev
         if self.variant == "flexible":
-            self.d_string, self.d_axial, self.d_bend = st, ax, bend
+            self.d_string, self.d_axial, self.d_bend, self.d_centre = st, ax, bend, centre
         else:
             self.d_string_visual = sv
 
@@ -374,11 +385,49 @@ class _Builder:
         net, s = self.net, self.spec
         x0 = net.x0_body
         r_reg = float(net.outer_radius[net.rods].max())
+        self.bend_joint_names = [""] * len(net.joints)
+        self.gimbal_roots: list = []
+        if net.kind == "prop_guard":
+            self._star(rod_contact)
+        else:
+            self._chains(rod_contact)
+        # Node inertia: point mass plus a small sphere of the rod radius, so that the free rotation
+        # about a straight rod's axis (which the node model does not have) has a finite inertia.
+        for i in range(net.n_nodes):
+            body = s.body(self.node_body_name[i])
+            body.mass = float(net.mass[i])
+            body.ipos = [0.0, 0.0, 0.0]
+            body.inertia = [0.4 * float(net.mass[i]) * r_reg ** 2] * 3
+            body.explicitinertial = True
+        # Strings: tension-only dead-band spatial tendons between node sites.
+        for m in net.strings:
+            a, c = (int(v) for v in net.members[m])
+            kw = {} if self.uniform_strings else dict(
+                stiffness=[float(net.stiffness[m]), 0, 0], damping=[float(net.damping[m]), 0, 0],
+                springlength=[0.0, float(net.rest_length[m])])
+            t = s.add_tendon(name=net.member_names[m], default=self.d_string, **kw)
+            t.wrap_site(f"node{a}")
+            t.wrap_site(f"node{c}")
+            self.string_names[m] = net.member_names[m]
+        if net.kind == "prop_guard":
+            self.imu_body, self.imu_pos = self.node_body_name[self.star.centre], np.zeros(3)   # the flight controller
+        else:
+            self.imu_body = self.node_body_name[int(net.prop_nodes[0])]
+            p0, p1 = int(net.prop_nodes[0]), int(net.prop_nodes[1])
+            self.imu_pos = 0.5 * (x0[p1] - x0[p0])      # middle of the first quadcopter piece, on its body
+        self.info["gimbal_roots"] = list(self.gimbal_roots)
+        self.info.update(rod_axial="slide joints, k = EA/L0",
+                         node_rotational_inertia_kg_m2=[0.4 * float(mm) * r_reg ** 2
+                                                        for mm in net.mass])
+        self.info.setdefault("bending", "one ball joint per design joint")
+
+    def _chains(self, rod_contact: bool) -> None:
+        """Tensegrity: each full rod a chain of node bodies (see the module docstring)."""
+        net, s = self.net, self.spec
+        x0 = net.x0_body
         joint_at = {}                              # (piece a, node m, piece b) lookup: joint index by (m, {b, e})
         for jj, (jb, jm, je) in enumerate(net.joints):
             joint_at[(int(jm), frozenset((int(jb), int(je))))] = jj
-        self.bend_joint_names = [""] * len(net.joints)
-        self.gimbal_roots: list = []
         rods = net.rods
         rod_ids = sorted(set(int(k) for k in net.rod_id[rods]))
         for rid in rod_ids:
@@ -415,10 +464,8 @@ class _Builder:
                 k = ri + direction
                 while 0 <= k < len(chain):
                     child = chain[k]
-                    m = _member_index(net, parent, child)
                     body = parent_body.add_body(name=f"node{child}", pos=list(x0[child] - x0[parent]))
                     self.node_body_name[child] = f"node{child}"
-                    e = (x0[child] - x0[parent]) / np.linalg.norm(x0[child] - x0[parent])
                     # Bending joint at the parent node between the parent's piece and this one?
                     other = parent_ref[0] if parent_ref[1] == parent else parent_ref[1]
                     jj = joint_at.get((parent, frozenset((other, child))))
@@ -431,50 +478,77 @@ class _Builder:
                     elif _angle_between(x0, parent_ref, (parent, child)) > 1e-6:
                         raise ValueError(f"rod {rid}: piece {parent}-{child} is not straight with its "
                                          "neighbour and has no bending joint; cannot build a rigid chain")
-                    # Axial compliance of the piece: slide along it, zero force at the rest length.
-                    length_eq = float(np.linalg.norm(x0[child] - x0[parent]))
-                    body.add_joint(name=net.member_names[m], default=self.d_axial, axis=list(e),
-                                   stiffness=[float(net.stiffness[m]), 0, 0], damping=[float(net.damping[m]), 0, 0],
-                                   springref=float(net.rest_length[m]) - length_eq)
-                    self.rod_joint_name[m] = net.member_names[m]
-                    # Visual capsule of the piece on the child body (it carries the piece's orientation).
-                    body.add_geom(name=f"{net.member_names[m]}_visual", default=self.d_rod,
-                                  fromto=[0.0, 0.0, 0.0, *list(x0[parent] - x0[child])],
-                                  size=[float(net.outer_radius[m]), 0, 0])
-                    if rod_contact:
-                        mid = 0.5 * (x0[parent] - x0[child])
-                        body.add_geom(name=f"{net.member_names[m]}_collision_{child}", default=self.d_rod_col,
-                                      fromto=[0.0, 0.0, 0.0, *list(mid)], size=[float(net.outer_radius[m]), 0, 0])
-                        parent_body.add_geom(name=f"{net.member_names[m]}_collision_{parent}", default=self.d_rod_col,
-                                             fromto=[0.0, 0.0, 0.0, *list(-mid)],
-                                             size=[float(net.outer_radius[m]), 0, 0])
-                    self._node_contents(body, child, rod_contact)
+                    self._piece_axial(body, parent_body, parent, child, rod_contact)
                     parent, parent_body, parent_ref = child, body, (parent, child)
                     k += direction
-        # Node inertia: point mass plus a small sphere of the rod radius, so that the free rotation
-        # about a straight rod's axis (which the node model does not have) has a finite inertia.
-        for i in range(net.n_nodes):
-            body = s.body(self.node_body_name[i])
-            body.mass = float(net.mass[i])
-            body.ipos = [0.0, 0.0, 0.0]
-            body.inertia = [0.4 * float(net.mass[i]) * r_reg ** 2] * 3
-            body.explicitinertial = True
-        # Strings: tension-only dead-band spatial tendons between node sites.
-        for m in net.strings:
-            a, c = (int(v) for v in net.members[m])
-            kw = {} if self.uniform_strings else dict(
-                stiffness=[float(net.stiffness[m]), 0, 0], damping=[float(net.damping[m]), 0, 0],
-                springlength=[0.0, float(net.rest_length[m])])
-            t = s.add_tendon(name=net.member_names[m], default=self.d_string, **kw)
-            t.wrap_site(f"node{a}")
-            t.wrap_site(f"node{c}")
-            self.string_names[m] = net.member_names[m]
-        self.imu_body = self.node_body_name[int(net.prop_nodes[0])]
-        p0, p1 = int(net.prop_nodes[0]), int(net.prop_nodes[1])
-        self.imu_pos = 0.5 * (x0[p1] - x0[p0])      # middle of the first quadcopter piece, on its body
-        self.info["gimbal_roots"] = list(self.gimbal_roots)
-        self.info.update(rod_axial="slide joints, k = EA/L0", bending="one ball joint per design joint",
-                         node_rotational_inertia_kg_m2=[0.4 * float(mm) * r_reg ** 2 for mm in net.mass])
+
+    def _piece_axial(self, body, parent_body, parent: int, child: int, rod_contact: bool) -> None:
+        """The rest of a rod piece's child body, after its rotation joints: the slide along the piece
+        (axial compliance, zero force at the rest length), the visual capsule (on the child body,
+        which carries the piece's orientation), optional collision half-capsules, the node sphere."""
+        net, x0 = self.net, self.net.x0_body
+        m = _member_index(net, parent, child)
+        e = (x0[child] - x0[parent]) / np.linalg.norm(x0[child] - x0[parent])
+        length_eq = float(np.linalg.norm(x0[child] - x0[parent]))
+        body.add_joint(name=net.member_names[m], default=self.d_axial, axis=list(e),
+                       stiffness=[float(net.stiffness[m]), 0, 0], damping=[float(net.damping[m]), 0, 0],
+                       springref=float(net.rest_length[m]) - length_eq)
+        self.rod_joint_name[m] = net.member_names[m]
+        body.add_geom(name=f"{net.member_names[m]}_visual", default=self.d_rod,
+                      fromto=[0.0, 0.0, 0.0, *list(x0[parent] - x0[child])],
+                      size=[float(net.outer_radius[m]), 0, 0])
+        if rod_contact:
+            mid = 0.5 * (x0[parent] - x0[child])
+            body.add_geom(name=f"{net.member_names[m]}_collision_{child}", default=self.d_rod_col,
+                          fromto=[0.0, 0.0, 0.0, *list(mid)], size=[float(net.outer_radius[m]), 0, 0])
+            parent_body.add_geom(name=f"{net.member_names[m]}_collision_{parent}", default=self.d_rod_col,
+                                 fromto=[0.0, 0.0, 0.0, *list(-mid)], size=[float(net.outer_radius[m]), 0, 0])
+        self._node_contents(body, child, rod_contact)
+
+    def _star(self, rod_contact: bool) -> None:
+        """Prop guard: the centre node a free body; each arm's inner piece a child body at its motor
+        node with two hinges at the centre (in plane, about the normal; out of plane, about the
+        in-plane axis normal to the arm; no twist) and a slide; each tip piece a child of the motor
+        body with the along-arm joint as a ball joint at the motor node and a slide, as in the
+        tensegrity chains. Hinge stiffness and damping: :func:`star_centre`."""
+        net, s = self.net, self.spec
+        x0 = net.x0_body
+        st = star_centre(net)
+        self.star = st
+        c = st.centre
+        root = s.worldbody.add_body(name=f"node{c}", pos=list(x0[c] + self.origin))
+        root.add_freejoint(name=f"node{c}_free")
+        self._node_contents(root, c, rod_contact)
+        self.node_body_name[c] = f"node{c}"
+        hinges = {}
+        for i, tip in zip(st.arms, st.tips):
+            e = (x0[i] - x0[c]) / np.linalg.norm(x0[i] - x0[c])
+            arm = root.add_body(name=f"node{i}", pos=list(x0[i] - x0[c]))
+            self.node_body_name[i] = f"node{i}"
+            names = (f"centre_{c}_{i}_in_plane", f"centre_{c}_{i}_out_of_plane")
+            for name, axis, k, d in ((names[0], st.normal, st.stiffness_in_plane, st.damping_in_plane),
+                                     (names[1], np.cross(st.normal, e), st.stiffness_out_of_plane,
+                                      st.damping_out_of_plane)):
+                arm.add_joint(name=name, default=self.d_centre, pos=list(x0[c] - x0[i]), axis=list(axis),
+                              stiffness=[float(k), 0, 0], damping=[float(d), 0, 0])
+            hinges[i] = names
+            self._piece_axial(arm, root, c, i, rod_contact)
+            body = arm.add_body(name=f"node{tip}", pos=list(x0[tip] - x0[i]))
+            self.node_body_name[tip] = f"node{tip}"
+            jj = next(q for q, j in enumerate(net.joints) if int(j[1]) == i and {int(j[0]), int(j[2])} == {c, tip})
+            if abs(net.joint_rest_angle[jj] - math.pi) > 1e-9:
+                raise ValueError(f"prop guard joint {net.joint_names[jj]}: rest angle {net.joint_rest_angle[jj]:g} rad; "
+                                 "the along-arm joints must be straight (pi)")
+            body.add_joint(name=net.joint_names[jj], default=self.d_bend, pos=list(x0[i] - x0[tip]),
+                           stiffness=[float(net.joint_stiffness[jj]), 0, 0],
+                           damping=[float(net.joint_damping[jj]), 0, 0])
+            self.bend_joint_names[jj] = net.joint_names[jj]
+            self._piece_axial(body, arm, i, tip, rod_contact)
+        self.info.update(
+            bending="ball joints along the arms; the six centre joints as a star of hinges (star_centre)",
+            centre_hinges={f"node{i}": list(v) for i, v in hinges.items()},
+            centre_hinge_stiffness_Nm_per_rad={"in_plane": st.stiffness_in_plane, "out_of_plane": st.stiffness_out_of_plane},
+            centre_hinge_damping_Nms_per_rad={"in_plane": st.damping_in_plane, "out_of_plane": st.damping_out_of_plane})
 
     def _node_contents(self, body, i: int, rod_contact: bool) -> None:
         body.add_site(name=f"node{i}")
@@ -585,6 +659,104 @@ class _Builder:
         return pairs
 
 
+@dataclass(frozen=True)
+class StarCentre:
+    """The prop guard's centre as a star of hinges (see :func:`star_centre`).
+
+    Attributes:
+        centre: the centre node.
+        arms: (4,) the motor node of each arm, in the design's order.
+        tips: (4,) the guard tip beyond each motor node.
+        normal: (3,) unit normal of the frame's plane (design frame).
+        joints: indices of the six centre joints in ``net.joints``.
+        stiffness_in_plane, damping_in_plane: per-arm hinge about the normal (N m/rad, N m s/rad).
+        stiffness_out_of_plane, damping_out_of_plane: per-arm hinge about the in-plane axis normal
+            to the arm.
+    """
+
+    centre: int
+    arms: tuple
+    tips: tuple
+    normal: np.ndarray
+    joints: tuple
+    stiffness_in_plane: float
+    damping_in_plane: float
+    stiffness_out_of_plane: float
+    damping_out_of_plane: float
+
+
+def star_centre(net: Network) -> StarCentre:
+    """Hinge stiffness and damping of the star that replaces the prop guard's six centre joints.
+
+    The node model joins the four arms at the centre by six pairwise joints of equal xi and c: two
+    straight ones (opposite arms, rest pi) and four cross joints (neighbouring arms, rest pi/2). A
+    tree of MuJoCo bodies cannot close those loops, so each arm hangs on the (free) centre body by
+    two hinges: one about the plane normal, one about the in-plane axis normal to the arm. Their
+    stiffness follows from matching the linearised elastic energy with the centre rotation
+    minimised out (the centre carries no rotational inertia in the node model):
+
+    - in plane (arm rotations a_i): every pair resists, 1/2 xi sum_{i<j} (a_i - a_j)^2 =
+      1/2 xi a^T (4 I - 1 1^T) a (the Laplacian of the complete graph K4); four hinges k to a centre
+      turned by rho give 1/2 k sum (a_i - rho)^2, minimised at rho = mean(a): 1/2 k a^T (I - 1 1^T / 4) a.
+      So k_in = 4 xi.
+    - out of plane (arm rotations r_i about the in-plane axis normal to the arm): only the straight
+      joints resist, 1/2 xi (r_1 - r_3)^2 per rod (a cross joint's angle changes at second order
+      only); two hinges k and the centre minimised out give 1/2 (k / 2) (r_1 - r_3)^2. So
+      k_out = 2 xi.
+
+    Damping follows by the same argument for the Rayleigh function: c_in = 4 c, c_out = 2 c (with
+    k/c equal on every hinge the massless centre's rotation is mean(a) at every instant).
+
+    Raises:
+        ValueError: the 8-joint layout (``centre_straight_joints=False``: no out-of-plane stiffness
+            at the centre, a zero-stiffness fold without a star equivalent), centre joints of
+            unequal stiffness or damping, or a network that is not the flat "+" frame.
+    """
+    if net.info.get("centre_straight_joints") is False:
+        raise ValueError("centre_straight_joints = False (the prop guard's 8-joint layout) is not supported by the "
+                         "flexible MuJoCo model: without the straight centre joints the frame has a zero-stiffness "
+                         "fold at the centre and no star equivalent; allowed: centre_straight_joints = True (the "
+                         "default of build_prop_guard), or use the analytic backend")
+    rods = net.rods
+    count = np.bincount(net.members[rods].ravel(), minlength=net.n_nodes)
+    hubs = np.flatnonzero(count > 2)
+    if len(hubs) != 1 or count[hubs[0]] != 4:
+        raise ValueError(f"prop guard network {net.name!r}: expected one centre node with 4 rod pieces, "
+                         f"got rod pieces per node {count.tolist()}")
+    c = int(hubs[0])
+    arms, tips = [], []
+    for m in rods:
+        a, b = (int(v) for v in net.members[m])
+        if c in (a, b):
+            i = b if a == c else a
+            out = [int(v) for k in rods for v in net.members[k] if i in net.members[k] and c not in net.members[k]]
+            out = [v for v in out if v != i]
+            if len(out) != 1 or count[out[0]] != 1:
+                raise ValueError(f"prop guard network {net.name!r}: arm node {i} must carry exactly one tip piece")
+            arms.append(i)
+            tips.append(out[0])
+    x0 = net.x0_body
+    e = (x0[arms] - x0[c]) / np.linalg.norm(x0[arms] - x0[c], axis=1)[:, None]
+    normal = np.cross(e[0], e[1])
+    normal /= np.linalg.norm(normal)
+    if np.abs((x0 - x0[c]) @ normal).max() > 1e-9:
+        raise ValueError(f"prop guard network {net.name!r}: the frame is not flat; the star centre needs a plane")
+    pairs = {frozenset((arms[p], arms[q])) for p in range(4) for q in range(p + 1, 4)}
+    at_centre = [q for q, j in enumerate(net.joints) if int(j[1]) == c]
+    have = {frozenset((int(net.joints[q][0]), int(net.joints[q][2]))) for q in at_centre}
+    if len(at_centre) != 6 or have != pairs:
+        raise ValueError(f"prop guard network {net.name!r}: the centre needs one joint for each of the 6 arm pairs "
+                         f"(10-joint layout), got {[net.joint_names[q] for q in at_centre]}")
+    xi, cj = net.joint_stiffness[at_centre], net.joint_damping[at_centre]
+    for field_name, v in (("joint_stiffness", xi), ("joint_damping", cj)):
+        if np.ptp(v) > 1e-9 * np.abs(v).max():
+            raise ValueError(f"prop guard network {net.name!r}: {field_name} of the six centre joints must be equal "
+                             f"for the star equivalent, got {np.round(v, 9).tolist()}")
+    return StarCentre(centre=c, arms=tuple(arms), tips=tuple(tips), normal=normal, joints=tuple(at_centre),
+                      stiffness_in_plane=4.0 * float(xi[0]), damping_in_plane=4.0 * float(cj[0]),
+                      stiffness_out_of_plane=2.0 * float(xi[0]), damping_out_of_plane=2.0 * float(cj[0]))
+
+
 def _chain(pieces: np.ndarray) -> list[int]:
     """Order the node pairs of one rod's pieces into the chain of nodes along the rod."""
     pieces = [tuple(int(v) for v in p) for p in pieces]
@@ -645,7 +817,8 @@ def _index(b: _Builder, model: mujoco.MjModel, scene, pairs, info) -> GeneratedM
     sensors = _names(model, mujoco.mjtObj.mjOBJ_SENSOR, model.nsensor)
     adr = {n: slice(int(model.sensor_adr[i]), int(model.sensor_adr[i] + model.sensor_dim[i])) for n, i in sensors.items()}
     node_geom = np.array([geoms.get(g, -1) if g else -1 for g in b.node_geom_name])
-    bend = np.array([joints[n] for n in b.bend_joint_names], int) if b.bend_joint_names else np.zeros(0, int)
+    bend = np.array([joints[n] if n else -1 for n in b.bend_joint_names], int) if b.bend_joint_names \
+        else np.zeros(0, int)
     return GeneratedModel(
         spec=b.spec, network=net, variant=b.variant, scene=scene, model=model,
         bodies=bodies, sites=sites, geoms=geoms, joints=joints, tendons=tendons, actuators=actuators, sensors=sensors,

@@ -63,9 +63,10 @@ class _Setup:
     vel_adr: np.ndarray     # (N, 3) of node velocities
     con_found: np.ndarray   # (N,) sensordata index of "found" per node contact sensor
     con_force: np.ndarray   # (N, 3) of the contact force
-    ball_quat: np.ndarray   # (J, 4) of each bending ball joint's quaternion
-    ball_vel: np.ndarray    # (J, 3) of its angular velocity (child frame)
-    ball_axis: np.ndarray   # (J, 3) the child piece's axis in the child frame
+    ball: np.ndarray        # (B,) the design joints that are MuJoCo ball joints (all but the prop guard's centre)
+    ball_quat: np.ndarray   # (B, 4) of each bending ball joint's quaternion
+    ball_vel: np.ndarray    # (B, 3) of its angular velocity (child frame)
+    ball_axis: np.ndarray   # (B, 3) the child piece's axis in the child frame
     nstate: int
 
 
@@ -97,7 +98,8 @@ def _add_contact_sensors(gm: GeneratedModel, obstacle: str) -> None:
     """Per node, a contact sensor giving the net contact force with the obstacle (world frame);
     per bending joint, ball quaternion and angular velocity sensors (the moment MuJoCo applies)."""
     s = gm.spec
-    for name in gm.network.joint_names:
+    for q in np.flatnonzero(gm.bend_joint >= 0):
+        name = gm.network.joint_names[q]
         s.add_sensor(name=f"{name}_quat", type=mujoco.mjtSensor.mjSENS_BALLQUAT,
                      objtype=mujoco.mjtObj.mjOBJ_JOINT, objname=name)
         s.add_sensor(name=f"{name}_angvel", type=mujoco.mjtSensor.mjSENS_BALLANGVEL,
@@ -129,27 +131,32 @@ def _setup(gm: GeneratedModel, scenario: Scenario) -> _Setup:
                       for i in range(n)])
     radius = gm.model.geom_size[gm.node_geom, 0].copy()
     nstate = mujoco.mj_stateSize(gm.model, mujoco.mjtState.mjSTATE_FULLPHYSICS)
-    names = net.joint_names
+    ball = np.flatnonzero(gm.bend_joint >= 0)
+    names = [net.joint_names[q] for q in ball]
     bq = np.array([np.arange(adr[f"{q}_quat"].start, adr[f"{q}_quat"].stop) for q in names], int).reshape(-1, 4)
     bv = np.array([np.arange(adr[f"{q}_angvel"].start, adr[f"{q}_angvel"].stop) for q in names], int).reshape(-1, 3)
     axes = []
-    for q, (b, m, e) in enumerate(net.joints):
+    for q in ball:
+        b, m, e = net.joints[q]
         child = b if gm.node_body[b] == gm.model.jnt_bodyid[gm.bend_joint[q]] else e
         a = net.x0_body[child] - net.x0_body[m]            # body frames keep the design orientation
         axes.append(a / np.linalg.norm(a))
     return _Setup(gm, "wall" if scenario.kind == "wall" else "ground", scenario.normal, radius, pos, vel,
-                  found, force, bq, bv, np.array(axes).reshape(-1, 3), nstate)
+                  found, force, ball, bq, bv, np.array(axes).reshape(-1, 3), nstate)
 
 
-def ball_joint_moments(net: Network, quat: np.ndarray, angvel: np.ndarray, axis: np.ndarray) -> np.ndarray:
-    """Bending moment (T, J) N m that MuJoCo's ball joints apply: |xi r + c omega| without its
-    component along the child piece (twist), r the rotation vector of the joint quaternion."""
+def ball_joint_moments(net: Network, quat: np.ndarray, angvel: np.ndarray, axis: np.ndarray,
+                       joints: np.ndarray | None = None) -> np.ndarray:
+    """Bending moment (T, B) N m that MuJoCo's ball joints apply: |xi r + c omega| without its
+    component along the child piece (twist), r the rotation vector of the joint quaternion.
+    ``joints``: the design joints (B,) the columns belong to (default: all)."""
+    q = np.arange(len(net.joints)) if joints is None else np.asarray(joints, int)
     w = np.abs(quat[..., 0])
     v = quat[..., 1:] * np.sign(np.where(quat[..., :1] == 0, 1.0, quat[..., :1]))
     sv = np.linalg.norm(v, axis=-1)
     angle = 2.0 * np.arctan2(sv, w)
     rotvec = v * np.where(sv > 1e-300, angle / np.where(sv > 1e-300, sv, 1.0), 2.0)[..., None]
-    m = net.joint_stiffness[:, None] * rotvec + net.joint_damping[:, None] * angvel
+    m = net.joint_stiffness[q, None] * rotvec + net.joint_damping[q, None] * angvel
     m = m - (m * axis).sum(axis=-1, keepdims=True) * axis
     return np.linalg.norm(m, axis=-1)
 
@@ -383,12 +390,18 @@ def _run_group(gm: GeneratedModel, scenarios: list, nthread: int, record_every: 
                     "node_surface_offset_m": surface, "batch_size": len(scenarios), "nthread": nthreads,
                     "batch_wall_clock_s": wall_clock},
         )
-        if len(net.joints):
+        if len(st.ball):
             # The bending moment MuJoCo actually applied (ball spring + damper), not the node
             # model's formula evaluated on MuJoCo's node states: the two damp the joints differently
             # (see docs/README_mujoco.md), and a stress analysis of a MuJoCo run should see MuJoCo's.
-            tr.extras["joint_moment_source"] = "mujoco ball joints (spring + damper, bending part)"
-            tr.joint_moment = ball_joint_moments(net, s_all[:, st.ball_quat], s_all[:, st.ball_vel], st.ball_axis)
+            # The prop guard's six centre joints have no one-to-one MuJoCo joint (a star of hinges
+            # stands for them): their moments stay the node model's formula on MuJoCo's node states.
+            tr.joint_moment[:, st.ball] = ball_joint_moments(net, s_all[:, st.ball_quat], s_all[:, st.ball_vel],
+                                                             st.ball_axis, st.ball)
+            tr.extras["joint_moment_source"] = (
+                "mujoco ball joints (spring + damper, bending part)" if len(st.ball) == len(net.joints) else
+                "mujoco ball joints (spring + damper, bending part); centre joints: node-model formula on "
+                "mujoco node states")
         out.append(tr)
     return out
 
