@@ -1,17 +1,22 @@
 """Cross-check MuJoCo against the analytic node model on wall collisions (issue 3, item 4).
 
-The reference wall case (spec reference_wall, 5 m/s, yaw -90 roll 45) plus N seeded random
-attitudes, both backends through ``stress.analyze``. Prints the table of median and worst
-relative differences, writes ``runs/crosscheck/crosscheck.json`` and two figures:
+Tensegrity (default): the reference wall case (spec reference_wall, 5 m/s, yaw -90 roll 45) plus
+N seeded random attitudes. Prop guard (``--vehicle prop_guard``, default spec table1): the Monte
+Carlo study's attitudes of samples 0..N-1 (``study.montecarlo.collision_attitude`` of
+``sample_direction(seed, i)``), sample 0 as the reference case. Both backends go through
+``stress.analyze``. Prints the table of median and worst relative differences, writes
+``runs/crosscheck/crosscheck[_prop_guard][_relative_rotation].json`` and two figures:
 
-- ``docs/crosscheck_reference.png``: overlaid time histories of the reference case,
-- ``docs/crosscheck_peaks.png``: MuJoCo vs node-model peaks for every case.
+- ``docs/crosscheck_reference[...].png``: overlaid time histories of the reference case,
+- ``docs/crosscheck_peaks[...].png``: MuJoCo vs node-model peaks for every case.
 
 Usage::
 
     python scripts/crosscheck.py [--spec reference_wall] [--n 20] [--seed 0] [--speed 5]
+    python scripts/crosscheck.py --vehicle prop_guard [--n 20] [--joint-damping-law relative_rotation]
 
-Analytic peaks are cached in ``runs/crosscheck/`` (delete it to recompute).
+Analytic peaks are cached in ``runs/crosscheck/`` (delete it to recompute). For the prop guard the
+node stress is the study's max stress (``stress.analyze(traj).max_stress_Pa``).
 """
 
 from __future__ import annotations
@@ -29,10 +34,11 @@ import numpy as np  # noqa: E402
 
 from tensegrity_mj import stress  # noqa: E402
 from tensegrity_mj.analytic.solver import simulate as simulate_analytic  # noqa: E402
-from tensegrity_mj.network import build_tensegrity  # noqa: E402
+from tensegrity_mj.network import build_network  # noqa: E402
 from tensegrity_mj.scenario import parse_attitude, wall_scenario  # noqa: E402
 from tensegrity_mj.sim import simulate  # noqa: E402
-from tensegrity_mj.sim.crosscheck import QUANTITIES, TARGETS, random_attitudes, run_cases, summarize  # noqa: E402
+from tensegrity_mj.sim.crosscheck import (QUANTITIES, TARGETS, random_attitudes, run_cases,  # noqa: E402
+                                          study_attitudes, summarize)
 from tensegrity_mj.spec import load_spec  # noqa: E402
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -43,8 +49,10 @@ LABELS = {"string_stress_Pa": "string stress", "rod_stress_Pa": "rod stress", "b
 
 def main(argv=None) -> int:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    p.add_argument("--spec", default="reference_wall")
-    p.add_argument("--n", type=int, default=20, help="number of random attitudes besides the reference case")
+    p.add_argument("--vehicle", choices=("tensegrity", "prop_guard"), default="tensegrity")
+    p.add_argument("--spec", default=None, help="default: reference_wall (tensegrity), table1 (prop guard)")
+    p.add_argument("--n", type=int, default=20,
+                   help="tensegrity: random attitudes besides the reference case; prop guard: study samples 0..n-1")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--speed", type=float, default=5.0, help="impact speed (m/s)")
     p.add_argument("--attitude", default="yaw=-90,roll=45", help="reference case attitude")
@@ -56,22 +64,30 @@ def main(argv=None) -> int:
     p.add_argument("--nthread", type=int, default=2, help="rollout threads for the MuJoCo batch")
     args = p.parse_args(argv)
 
-    spec = load_spec(args.spec)
-    net = build_tensegrity(spec, args.bending_stiffness_factor).with_joint_damping_law(args.joint_damping_law)
-    suffix = "" if args.joint_damping_law == "bending_axis" else f"_{args.joint_damping_law}"
-    attitudes = [parse_attitude(args.attitude)] + list(random_attitudes(args.n, args.seed))
+    pg = args.vehicle == "prop_guard"
+    spec = load_spec(args.spec or ("table1" if pg else "reference_wall"))
+    net = build_network(spec, args.vehicle, args.bending_stiffness_factor).with_joint_damping_law(args.joint_damping_law)
+    suffix = ("_prop_guard" if pg else "") + ("" if args.joint_damping_law == "bending_axis" else f"_{args.joint_damping_law}")
+    if pg:
+        if args.n < 1:
+            raise SystemExit("--n must be >= 1 for the prop guard (study samples 0..n-1)")
+        attitudes = list(study_attitudes(args.n, args.seed, "prop_guard"))
+        what = f"study attitudes of samples 0..{args.n - 1} (seed {args.seed}; sample 0 is the reference case)"
+    else:
+        attitudes = [parse_attitude(args.attitude)] + list(random_attitudes(args.n, args.seed))
+        what = f"reference case ({args.attitude}) + {args.n} random attitudes (seed {args.seed})"
     scenarios = [wall_scenario(spec, args.speed, a) for a in attitudes]
     t0 = time.perf_counter()
     rows = run_cases(net, scenarios, cache_dir=args.cache, nthread=args.nthread)
     summary = summarize(rows)
     elapsed = time.perf_counter() - t0
 
-    print(f"cross-check {spec.name}: reference case ({args.attitude}) + {args.n} random attitudes (seed {args.seed}), "
+    print(f"cross-check {net.name}: {what}, "
           f"{args.speed:g} m/s, bending_stiffness_factor {args.bending_stiffness_factor:g}, "
           f"node-model joint damping law {args.joint_damping_law}")
     ref = rows[0]
     print("\nreference case          node model        MuJoCo     rel diff")
-    for q in QUANTITIES:
+    for q in present(rows):
         a, m, d = ref["analytic"][q], ref["mujoco"][q], ref["rel_diff"][q]
         unit, scale = ("mm", 1e3) if q.endswith("_m") else ("MPa", 1e-6)
         print(f"  {LABELS[q]:20s} {a * scale:10.3f} {unit:3s} {m * scale:10.3f} {unit:3s} {d * 100:+8.2f} %")
@@ -94,15 +110,20 @@ def main(argv=None) -> int:
     out_dir = Path(args.cache)
     out_dir.mkdir(parents=True, exist_ok=True)
     (out_dir / f"crosscheck{suffix}.json").write_text(json.dumps(
-        {"spec": spec.name, "seed": args.seed, "n": args.n, "speed_mps": args.speed,
+        {"spec": spec.name, "vehicle": args.vehicle, "seed": args.seed, "n": args.n, "speed_mps": args.speed,
          "joint_damping_law": args.joint_damping_law, "summary": summary, "cases": rows}, indent=1))
     docs = Path(args.docs)
     docs.mkdir(parents=True, exist_ok=True)
     plot_reference(net, scenarios[0], docs / f"crosscheck_reference{suffix}.png")
-    plot_peaks(rows, docs / f"crosscheck_peaks{suffix}.png", spec.name)
+    plot_peaks(rows, docs / f"crosscheck_peaks{suffix}.png", net.name)
     print(f"wrote {out_dir / f'crosscheck{suffix}.json'}, {docs / f'crosscheck_reference{suffix}.png'}, "
           f"{docs / f'crosscheck_peaks{suffix}.png'}")
     return 0
+
+
+def present(rows: list) -> list:
+    """The quantities this vehicle has (the prop guard has no strings and no shell clearance)."""
+    return [q for q in QUANTITIES if all(r["rel_diff"].get(q) is not None for r in rows)]
 
 
 def plot_reference(net, sc, path: Path) -> None:
@@ -122,8 +143,14 @@ def plot_reference(net, sc, path: Path) -> None:
               ("max node stress (MPa)", lambda h: h.node.max(axis=1) * 1e-6),
               ("min propeller clearance (mm)", lambda h: h.clearance.min(axis=1) * 1e3),
               ("centre-of-mass velocity normal to wall (m/s)", None)]
+    if not len(net.strings):                           # prop guard: no strings, no shell to clear
+        panels[0] = ("rod tension stress (MPa)", lambda h: h.rod.min(axis=1) * -1e-6)
+        panels[4] = ("max bending moment (N m)", "moment")
     for ax, (title, fn) in zip(axes.ravel(), panels):
-        if fn is None:
+        if fn == "moment":
+            ax.plot(ta_fine.t * 1e3, ta_fine.joint_moment.max(axis=1), color="k", lw=2.2, label="node model (Radau)")
+            ax.plot(tm.t * 1e3, tm.joint_moment.max(axis=1), color="tab:orange", lw=1.0, ls="--", label="MuJoCo")
+        elif fn is None:
             ax.plot(ta_fine.t * 1e3, ta_fine.com_velocity[:, 0], color="k", lw=2.2, label="node model (Radau)")
             ax.plot(tm.t * 1e3, tm.com_velocity[:, 0], color="tab:orange", lw=1.0, ls="--", label="MuJoCo")
         else:
@@ -144,8 +171,9 @@ def plot_reference(net, sc, path: Path) -> None:
 
 def plot_peaks(rows: list, path: Path, name: str) -> None:
     """MuJoCo peak vs node-model peak for every case, one panel per quantity."""
-    fig, axes = plt.subplots(1, len(QUANTITIES), figsize=(17, 3.8))
-    for ax, q in zip(axes, QUANTITIES):
+    qs = present(rows)
+    fig, axes = plt.subplots(1, len(qs), figsize=(3.4 * len(qs) + 0.0, 3.8))
+    for ax, q in zip(np.atleast_1d(axes), qs):
         unit, scale = ("mm", 1e3) if q.endswith("_m") else ("MPa", 1e-6)
         a = np.array([r["analytic"][q] for r in rows], float) * scale
         m = np.array([r["mujoco"][q] for r in rows], float) * scale
@@ -163,7 +191,7 @@ def plot_peaks(rows: list, path: Path, name: str) -> None:
         ax.set_ylabel(f"MuJoCo ({unit})")
         ax.set_title(LABELS[q], fontsize=10)
         ax.grid(alpha=0.3)
-    axes[0].legend(fontsize=8, loc="upper left")
+    np.atleast_1d(axes)[0].legend(fontsize=8, loc="upper left")
     fig.suptitle(f"{name}: peak values, MuJoCo vs node model ({len(rows)} wall collisions)", fontsize=11)
     fig.tight_layout()
     fig.savefig(path, dpi=110)

@@ -1,10 +1,11 @@
-"""``tensegrity-mj generate``: write the MuJoCo model of a spec and a scene that includes it."""
+"""``tensegrity-mj generate``: write the MuJoCo model of a spec (tensegrity or prop guard) and a scene
+that includes it."""
 
 from __future__ import annotations
 
 import argparse
 
-from ..network import build_tensegrity
+from ..network import build_network
 from ..spec import load_spec
 from .files import write_model
 from .generator import VARIANTS
@@ -16,6 +17,8 @@ def add_commands(subparsers) -> None:
         description="Write NAME.xml (the vehicle) and NAME_scene.xml (a scene that includes it).")
     p.add_argument("--spec", default=None, help="vehicle spec TOML (or a name in models/); default: reference_wall")
     p.add_argument("-o", "--output", required=True, help="output model file, e.g. models/reference_wall.xml")
+    p.add_argument("--vehicle", choices=("tensegrity", "prop_guard"), default="tensegrity",
+                   help="the tensegrity or the paper's prop-guard comparison vehicle (e.g. models/table1_prop_guard.xml)")
     p.add_argument("--variant", choices=VARIANTS, default="flexible",
                    help="flexible: node bodies, string tendons, compliant rods (collisions); rigid: one body (flight)")
     p.add_argument("--scene", choices=("ground", "wall", "tree"), default="ground", help="scene of NAME_scene.xml")
@@ -28,7 +31,7 @@ def add_commands(subparsers) -> None:
 
 def _generate(args: argparse.Namespace) -> int:
     spec = load_spec(args.spec)
-    net = build_tensegrity(spec, args.bending_stiffness_factor)
+    net = build_network(spec, args.vehicle, args.bending_stiffness_factor)
     kw = {"rod_contact": True} if args.rod_contact and args.variant == "flexible" else {}
     model_path, scene_path = write_model(net, args.output, args.variant, args.scene, **kw)
     print(f"wrote {model_path} and {scene_path}")

@@ -32,6 +32,15 @@ TARGETS = {  # (median, worst) allowed |relative difference| (issue 3, item 4)
 CACHE_VERSION = 1
 
 
+def study_attitudes(n: int, seed: int, vehicle: str = "prop_guard") -> np.ndarray:
+    """The Monte Carlo study's attitudes (n, 3, 3) of samples 0..n-1 for a vehicle
+    (``study.montecarlo.collision_attitude`` of ``sample_direction(seed, i)``)."""
+    from ..study.montecarlo import collision_attitude, sample_direction
+    if not (isinstance(n, int) and n >= 0):
+        raise ValueError(f"number of attitudes = {n!r} must be an integer >= 0")
+    return np.array([collision_attitude(sample_direction(seed, i), vehicle) for i in range(n)]).reshape(n, 3, 3)
+
+
 def random_attitudes(n: int, seed: int) -> np.ndarray:
     """``n`` attitudes (n, 3, 3) drawn uniformly over SO(3) with a seeded generator."""
     if not (isinstance(n, int) and n >= 0):
@@ -81,7 +90,7 @@ def relative_differences(mj: dict, an: dict) -> dict:
     out = {}
     for q in QUANTITIES:
         a, m = an.get(q), mj.get(q)
-        if a is None or m is None:
+        if a is None or m is None or (a == 0 and m == 0):       # not in this vehicle (the prop guard: strings, shell)
             out[q] = None
             continue
         out[q] = (m - a) / abs(a) if a != 0 else float("inf")
