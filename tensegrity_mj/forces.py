@@ -86,7 +86,21 @@ def joint_moments(net: Network, x: np.ndarray, v: np.ndarray) -> tuple[np.ndarra
 
 
 def _joint_kernel(net: Network, u, w, du, dw, need_moment: bool = True):
+    """Moment and end-node forces of every joint from its pieces u = x_b - x_m, w = x_e - x_m and
+    their rates (all (..., J, 3)).
+
+    One form for straight and angled joints: with n = unit(u x w) and phi the angle between u and
+    w, the moment vector is M = xi (phi - phi0) n + c rate. For a straight joint (phi0 = pi) this
+    is Eq. bendingMoment's xi theta about the bending axis unit((-u) x w) = -n; for an angled one
+    it is the scalar law M = xi (phi - phi0) + c phi_dot along n. ``rate`` is the relative
+    angular velocity of the pieces omega_rel = w x dw / |w|^2 - u x du / |u|^2 projected on n
+    (phi_dot = omega_rel . n), blended for straight joints into the whole omega_rel below
+    BENDING_AXIS_BLEND_RAD (or everywhere with the "relative_rotation" law). The forces
+    f_b = M x u / |u|^2 and f_e = w x M / |w|^2 are perpendicular to the pieces with magnitude
+    |M| / L (Eq. bending_force_j) and equal the gradient form -m dphi/du, -m dphi/dw.
+    """
     nj = u.shape[-2]
+    rest, alpha, beta = _joint_constants(net)
     uw = np.concatenate([u, w, du, dw], axis=-2)                    # (..., 4J, 3)
     sq = (uw[..., :2 * nj, :] * uw[..., :2 * nj, :]).sum(axis=-1)
     lu2, lw2 = sq[..., :nj], sq[..., nj:]
@@ -94,49 +108,18 @@ def _joint_kernel(net: Network, u, w, du, dw, need_moment: bool = True):
     cross = c3[..., :nj, :]
     sin_lulw = np.sqrt((cross * cross).sum(axis=-1))
     phi = np.arctan2(sin_lulw, (u * w).sum(axis=-1))
-    xi, c = net.joint_stiffness, net.joint_damping
-    straight, all_straight, none_straight = _straight_joints(net)
-
-    if not none_straight:
-        # Unit bending axis n = unit((-u) x w) (zero for an exactly straight rod), theta = pi - phi,
-        # theta_dot = omega_rel . n; M = (xi theta + c theta_dot) n: a moment along n is carried by
-        # the two short rods exactly, so the joint conserves linear and angular momentum.
-        theta = np.pi - phi
-        n_axis = cross / (-np.where(sin_lulw > 1e-300, sin_lulw, 1.0))[..., None]
-        rel = c3[..., nj:2 * nj, :] / lw2[..., None] - c3[..., 2 * nj:, :] / lu2[..., None]
-        if net.joint_damping_law == "relative_rotation":
-            damp = rel                               # the whole relative rotation rate (a damped ball joint)
-        else:
-            # The paper's theta_dot about the bending axis; below BENDING_AXIS_BLEND_RAD the axis is
-            # set by roundoff (the shell starts straight), and theta_dot -> |omega_rel| along
-            # omega_rel there, so blend smoothly into the relative-rotation rate.
-            theta2 = theta * theta
-            w_axis = (theta2 / (theta2 + BENDING_AXIS_BLEND_RAD ** 2))[..., None]
-            along = (rel * n_axis).sum(axis=-1)[..., None] * n_axis
-            damp = rel - w_axis * (rel - along)
-        m_vec = (xi * theta)[..., None] * n_axis + c[:, None] * damp       # xi theta n + c (rate)
-        f2 = _cross(np.concatenate([m_vec, w], axis=-2), np.concatenate([u, m_vec], axis=-2)) / sq[..., :, None]
-        f_b_s = f2[..., :nj, :]                      # M x u / |u|^2
-        f_e_s = f2[..., nj:, :]                      # w x M / |w|^2
-        mag_s = np.sqrt((m_vec * m_vec).sum(axis=-1)) if need_moment else None
-        if all_straight:
-            return mag_s, f_b_s, f_e_s
-
-    lu, lw = np.sqrt(lu2), np.sqrt(lw2)
-    sin_phi = np.maximum(sin_lulw / (lu * lw), 1e-12)
-    eu, ew = u / lu[..., None], w / lw[..., None]
-    cos_phi = np.cos(phi)
-    gu = -(ew - cos_phi[..., None] * eu) / (lu * sin_phi)[..., None]     # dphi/du
-    gw = -(eu - cos_phi[..., None] * ew) / (lw * sin_phi)[..., None]     # dphi/dw
-    phi_dot = (gu * du).sum(axis=-1) + (gw * dw).sum(axis=-1)
-    m_a = xi * (phi - net.joint_rest_angle) + c * phi_dot
-    f_b_a = -m_a[..., None] * gu
-    f_e_a = -m_a[..., None] * gw
-    if none_straight:
-        return (np.abs(m_a) if need_moment else None), f_b_a, f_e_a
-    sel = straight[:, None]
-    moment = np.where(straight, mag_s, np.abs(m_a)) if need_moment else None
-    return moment, np.where(sel, f_b_s, f_b_a), np.where(sel, f_e_s, f_e_a)
+    n_axis = cross / np.where(sin_lulw > 1e-300, sin_lulw, 1.0)[..., None]   # zero for an exactly straight rod
+    rel = c3[..., nj:2 * nj, :] / lw2[..., None] - c3[..., 2 * nj:, :] / lu2[..., None]
+    # Weight of the bending-axis projection: 1 for angled joints, theta^2 / (theta^2 + blend^2) for
+    # straight ones (the axis is set by roundoff near theta = 0, the straight rod the shell starts
+    # as), 0 for straight ones under the relative-rotation law.
+    theta2 = alpha * (np.pi - phi) ** 2
+    w_axis = (theta2 / (theta2 + beta))[..., None]
+    along = (rel * n_axis).sum(axis=-1)[..., None] * n_axis
+    m_vec = (net.joint_stiffness * (phi - rest))[..., None] * n_axis + net.joint_damping[:, None] * (rel - w_axis * (rel - along))
+    f2 = _cross(np.concatenate([m_vec, w], axis=-2), np.concatenate([u, m_vec], axis=-2)) / sq[..., :, None]
+    mag = np.sqrt((m_vec * m_vec).sum(axis=-1)) if need_moment else None
+    return mag, f2[..., :nj, :], f2[..., nj:, :]
 
 
 def node_forces(net: Network, x: np.ndarray, v: np.ndarray) -> np.ndarray:
@@ -167,10 +150,18 @@ internal_forces = node_forces
 
 
 @lru_cache(maxsize=128)
-def _straight_joints(net: Network) -> tuple:
-    """(mask, all, none) of the joints whose rest angle is pi (a straight rod split by a node)."""
-    straight = np.abs(net.joint_rest_angle - np.pi) < 1e-9
-    return straight, bool(straight.all()), not bool(straight.any())
+def _joint_constants(net: Network) -> tuple:
+    """(rest angle, alpha, beta) per joint for the kernel's blend weight alpha theta^2 /
+    (alpha theta^2 + beta): angled joints (rest angle != pi) always project the damping rate on
+    the bending axis (beta = 1e-300 only keeps 0/0 out); straight ones blend (paper law) or
+    never project (relative rotation)."""
+    rest = np.asarray(net.joint_rest_angle, float)
+    straight = np.abs(rest - np.pi) < 1e-9
+    if net.joint_damping_law == "relative_rotation":
+        alpha, beta = np.where(straight, 0.0, 1.0), np.where(straight, 1.0, 1e-300)
+    else:
+        alpha, beta = np.ones(len(rest)), np.where(straight, BENDING_AXIS_BLEND_RAD ** 2, 1e-300)
+    return rest, alpha, beta
 
 
 @lru_cache(maxsize=64)

@@ -234,3 +234,31 @@ def test_reference_wall_case_peaks_are_pinned(ref_net):
 
 
 REF_PEAKS = (69.06, 647.4, 5.766e+08, 6.053e+08, 0.002961)    # N, N, Pa, Pa, m (scripts/bench_wall.py)
+
+
+@pytest.mark.parametrize("which", ["ref_net", "guard_net"])
+def test_radau_schur_solve_matches_a_dense_solve(which, request):
+    """The solver's Newton systems (a I - J, real and complex a, as Radau forms them) solved through
+    the half-size Schur complement agree with a dense solve; a matrix without the [[0, I], [K, C]]
+    structure is factorised whole."""
+    from tensegrity_mj.analytic.solver import _Radau
+    net = request.getfixturevalue(which)
+    model = NodeModel(net, (wall(4.7e7),))
+    x, v = perturbed_state(net, 3)
+    y = np.r_[x.ravel(), v.ravel()]
+    jac = model.jac(0.0, y)
+    radau = _Radau(model.rhs, 0.0, y, 1.0, jac=model.jac)
+    rng = np.random.default_rng(0)
+    for h in (1e-7, 1e-5, 1e-3):
+        for mu in (3.6378342527444957, 2.6810828736277521 + 3.0504301992474105j):
+            a = (mu / h) * np.eye(len(y)) - jac
+            b = rng.normal(size=len(y)) * (1 + 0j if isinstance(mu, complex) else 1.0)
+            factors = radau.lu(a.copy())
+            assert factors[0] == "schur"
+            got = radau.solve_lu(factors, b.copy())
+            assert np.abs(a @ got - b).max() < 1e-8 * np.abs(b).max()
+    dense = rng.normal(size=jac.shape) + 10 * np.eye(len(y))
+    factors = radau.lu(dense.copy())
+    assert factors[0] == "full"
+    b = rng.normal(size=len(y))
+    np.testing.assert_allclose(dense @ radau.solve_lu(factors, b.copy()), b, atol=1e-10)

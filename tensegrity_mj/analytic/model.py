@@ -16,7 +16,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..forces import joint_moments, node_forces
+from ..forces import _joint_kernel, node_forces
 from ..network import Network
 
 GRAVITY_MPS2 = 9.81
@@ -88,6 +88,7 @@ class NodeModel:
             self.ob_normal_t = self.ob_normal.T.copy()
         self.n_rhs = 0
         self.n_jac = 0
+        self._jj_index = None
 
     # ---------------------------------------------------------------------------------------
     def contact_forces(self, x: np.ndarray) -> np.ndarray:
@@ -174,46 +175,50 @@ class NodeModel:
         return jac
 
     def _joint_jacobian(self, x, v, kx, kv) -> None:
-        """Joint blocks of the Jacobian by central differences, all joints and coordinates at once.
+        """Joint blocks of the Jacobian by central differences of the joint kernel, all joints at once.
 
-        One copy of the state per perturbation (role b/m/e x axis x sign) and joint (joints share
-        nodes, so each joint's nodes are perturbed in its own copy and only that joint's forces are
-        kept); positions and velocities are perturbed in separate copies.
+        A joint's forces depend on its three nodes only, through u = x_b - x_m, w = x_e - x_m and
+        their rates, so the 36 perturbations (position or velocity x role b/m/e x axis x sign)
+        of every joint are one (36, J) batch of the kernel on perturbed (u, w, du, dw).
         """
         net = self.net
         jn = net.joints                                     # (J, 3)
         nj = len(jn)
-        if not hasattr(self, "_jj_index"):
-            # perturbation k = (role, axis, sign) -> node jn[:, role], component axis
-            role = np.repeat(np.arange(3), 6)
-            axis = np.tile(np.repeat(np.arange(3), 2), 3)
-            sign = np.tile([1.0, -1.0], 9)
-            k = np.arange(18)[:, None]
-            q = np.arange(nj)[None, :]
+        if self._jj_index is None:
+            # perturbation k = (target x/v, role, axis, sign); role b moves u, e moves w, m both
+            role = np.tile(np.repeat(np.arange(3), 6), 2)
+            axis = np.tile(np.repeat(np.arange(3), 2), 6)
+            sign = np.tile([1.0, -1.0], 18)
+            on_u = np.where(role == 0, 1.0, np.where(role == 1, -1.0, 0.0)) * sign
+            on_w = np.where(role == 2, 1.0, np.where(role == 1, -1.0, 0.0)) * sign
+            onehot = np.eye(3)[axis]                                   # (36, 3)
+            is_x = (np.arange(36) < 18)[:, None, None]
+            du_x = np.where(is_x, on_u[:, None, None] * onehot[:, None, :], 0.0)   # (36, 1, 3)
+            dw_x = np.where(is_x, on_w[:, None, None] * onehot[:, None, :], 0.0)
+            du_v = np.where(is_x, 0.0, on_u[:, None, None] * onehot[:, None, :])
+            dw_v = np.where(is_x, 0.0, on_w[:, None, None] * onehot[:, None, :])
             # scatter of d f[node jn[q, r_out], comp] / d y[node jn[q, role], axis]
             r_out = np.arange(3)[None, None, :, None]
             comp = np.arange(3)[None, None, None, :]
-            rl = role[0::2][:, None, None, None]
-            ax = axis[0::2][:, None, None, None]
+            rl = role[0:18:2][:, None, None, None]
+            ax = axis[0:18:2][:, None, None, None]
             qq = np.arange(nj)[None, :, None, None]
             shape = (9, nj, 3, 3)
-            self._jj_index = (k, q, jn[q, role[:, None]], axis[:, None], sign[:, None],
+            self._jj_index = (du_x, dw_x, du_v, dw_v,
                               np.broadcast_to(jn[qq, r_out], shape).ravel(), np.broadcast_to(comp, shape).ravel(),
                               np.broadcast_to(jn[qq, rl], shape).ravel(), np.broadcast_to(ax, shape).ravel())
-        k, q, node, axis, sign, row_n, row_c, col_n, col_a = self._jj_index
+        du_x, dw_x, du_v, dw_v, row_n, row_c, col_n, col_a = self._jj_index
         h_x = 1e-7 * max(float(np.abs(x).max()), 1e-3)
         h_v = 1e-7 * max(float(np.abs(v).max()), 1.0)
-        for target, h, perturb_x in ((kx, h_x, True), (kv, h_v, False)):
-            xs = np.broadcast_to(x, (18, nj, *x.shape)).copy()      # (18, J, N, 3)
-            vs = np.broadcast_to(v, (18, nj, *v.shape)).copy()
-            arr = xs if perturb_x else vs
-            arr[k, q, node, axis] += sign * h
-            _, f_b, f_e = joint_moments(net, xs, vs)                # (18, J, J, 3)
-            ar = np.arange(nj)
-            f_b, f_e = f_b[:, ar, ar], f_e[:, ar, ar]               # joint q's own forces in copy q
-            forces = np.stack([f_b, -(f_b + f_e), f_e], axis=2)     # (18, J, role_out, 3)
-            deriv = (forces[0::2] - forces[1::2]) / (2 * h)         # (9, J, role_out, 3)
-            np.add.at(target, (row_n, row_c, col_n, col_a), deriv.ravel())
+        b, m, e = jn[:, 0], jn[:, 1], jn[:, 2]
+        u, w = x[b] - x[m], x[e] - x[m]
+        du, dw = v[b] - v[m], v[e] - v[m]
+        _, f_b, f_e = _joint_kernel(net, u + h_x * du_x, w + h_x * dw_x, du + h_v * du_v, dw + h_v * dw_v,
+                                    need_moment=False)          # (36, J, 3)
+        forces = np.stack([f_b, -(f_b + f_e), f_e], axis=2)     # (36, J, role_out, 3)
+        diff = forces[0::2] - forces[1::2]                      # (18, J, role_out, 3)
+        np.add.at(kx, (row_n, row_c, col_n, col_a), (diff[:9] / (2 * h_x)).ravel())
+        np.add.at(kv, (row_n, row_c, col_n, col_a), (diff[9:] / (2 * h_v)).ravel())
 
     # ---------------------------------------------------------------------------------------
     def energy(self, x: np.ndarray, v: np.ndarray) -> np.ndarray:

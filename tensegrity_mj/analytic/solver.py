@@ -6,7 +6,8 @@ from __future__ import annotations
 import time
 
 import numpy as np
-from scipy.integrate import solve_ivp
+from scipy.integrate import Radau, solve_ivp
+from scipy.linalg import lapack
 
 from ..network import Network
 from ..scenario import Scenario
@@ -19,6 +20,59 @@ DEFAULT_ATOL_M = 1e-6
 """Default Radau tolerances, chosen by measurement (scripts/bench_wall.py prints the check): on the
 reference wall case every stress peak agrees with an rtol = 1e-7, atol = 1e-10 m run to within
 0.2 %, because peaks are refined with the dense output between accepted steps."""
+
+
+class _Radau(Radau):
+    """SciPy's Radau with the Newton iteration's linear algebra specialised to Eq. ODE.
+
+    The method, its step-size and error control and its dense output are SciPy's own; only the
+    two hooks ``Radau.__init__`` sets for the Newton iteration (``self.lu``, ``self.solve_lu``)
+    are replaced. The node model's Jacobian is [[0, I], [K, C]] (positions, velocities), so each
+    iteration matrix a I - J = [[a I, -I], [-K, a I - C]] reduces to its Schur complement
+    S = a I - C - K / a of half the size: with [r; s] the right-hand side, q = S^-1 (s + K r / a)
+    and p = (r + q) / a. One LU of half the size is 8x fewer flops, and LAPACK's getrf/getrs
+    are called directly (the scipy.linalg wrappers' finiteness checks and batching layer cost
+    more than the factorisation at 50-100 unknowns; the right-hand side is checked for NaN/inf
+    on every call instead, ``NodeModel.rhs``). A matrix without that block structure (another
+    Jacobian) is factorised whole.
+    """
+
+    def __init__(self, *args, **kwargs):
+        super().__init__(*args, **kwargs)
+        if not (hasattr(self, "lu") and hasattr(self, "solve_lu") and hasattr(self, "nlu")):
+            return                                      # a SciPy that changed these hooks: keep its own
+        funcs = {dt: lapack.get_lapack_funcs(("getrf", "getrs"), dtype=dt) for dt in (np.float64, np.complex128)}
+        fallback_lu, fallback_solve = self.lu, self.solve_lu
+        half = self.n // 2
+
+        def lu(a):
+            getrf = funcs[a.dtype.type if a.dtype.type in funcs else np.float64][0]
+            diag = a[0, 0]
+            structured = (self.n % 2 == 0 and diag != 0 and a[0, half] == -1.0 and a[half - 1, self.n - 1] == -1.0
+                          and not a[0, 1:half].any() and not a[0, half + 1:].any())
+            if structured:
+                k_block = a[half:, :half]                   # -K
+                lu_, piv, info = getrf(a[half:, half:] + k_block / diag, overwrite_a=True)
+            else:
+                lu_, piv, info = getrf(a, overwrite_a=False)
+            if info != 0:                               # singular or bad input: SciPy's own path warns
+                return ("scipy", fallback_lu(a))
+            self.nlu += 1
+            return ("schur", lu_, piv, k_block, diag) if structured else ("full", lu_, piv)
+
+        def solve_lu(factors, b):
+            if factors[0] == "scipy":
+                return fallback_solve(factors[1], b)
+            getrs = funcs[factors[1].dtype.type if factors[1].dtype.type in funcs else np.float64][1]
+            if factors[0] == "full":
+                return getrs(factors[1], factors[2], b)[0]
+            _, lu_, piv, k_block, diag = factors
+            r, s = b[:half], b[half:]
+            q = getrs(lu_, piv, s - k_block @ r / diag)[0]
+            return np.concatenate(((r + q) / diag, q))
+
+        self.lu = lu
+        self.solve_lu = solve_lu
 
 
 class SimulationError(RuntimeError):
@@ -72,7 +126,7 @@ def simulate(net: Network, scenario: Scenario, rtol: float = DEFAULT_RTOL, atol_
     atol = np.r_[np.full(n3, atol_m), np.full(n3, atol_m * 1e3)]
     t0 = time.perf_counter()
     try:
-        sol = solve_ivp(model.rhs, (0.0, scenario.duration_s), y0, method="Radau", jac=model.jac,
+        sol = solve_ivp(model.rhs, (0.0, scenario.duration_s), y0, method=_Radau, jac=model.jac,
                         rtol=rtol, atol=atol, dense_output=True, events=(rebound, separation),
                         first_step=first_step)
     except (FloatingPointError, ValueError) as exc:
