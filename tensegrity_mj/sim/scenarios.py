@@ -16,7 +16,8 @@ r off the obstacle surface where the node model's point nodes sit on it. The tra
 MuJoCo's true node positions (shifted by r along the obstacle normal from the node model's);
 member forces, stresses and clearances do not depend on the shift.
 
-An unstable run (a MuJoCo warning, NaN, or total energy growing above its initial value) raises
+An unstable run (a MuJoCo warning, NaN, or energy growing above its initial value: the modified
+energy semi-implicit Euler conserves, and above the step rule also the plain total energy) raises
 :class:`SimulationError` saying what happened and what to change.
 """
 
@@ -35,7 +36,7 @@ from scipy.spatial.transform import Rotation
 
 from ..analytic.model import GRAVITY_MPS2
 from ..analytic.solver import SimulationError
-from ..forces import joint_angles, member_forces
+from ..forces import joint_angles, member_forces, node_forces
 from ..mjcf import GeneratedModel, generate
 from ..network import Network
 from ..scenario import Scenario
@@ -210,10 +211,17 @@ def place(gm: GeneratedModel, scenario: Scenario) -> tuple[mujoco.MjModel, np.nd
 
 
 def energy(net: Network, x: np.ndarray, v: np.ndarray, contact_stiffness_N_per_m: float, normal: np.ndarray,
-           surface_offset_m: float = 0.0, gravity: bool = False) -> np.ndarray:
+           surface_offset_m: float = 0.0, gravity: bool = False, euler_step_s: float = 0.0) -> np.ndarray:
     """Total mechanical energy (T,) J of node states: kinetic + members + bending + penalty contact
     (+ gravity, relative to the heights of the first sample, so the first value is the kinetic plus
-    elastic energy). ``surface_offset_m``: node-centre height above the obstacle at first touch."""
+    elastic energy). ``surface_offset_m``: node-centre height above the obstacle at first touch.
+
+    ``euler_step_s`` = h > 0 adds (h/2) sum_i f_i . v_i (f_i the conservative force on node i:
+    members and joints at zero velocity, contact, gravity): the first-order term of the modified
+    energy that semi-implicit Euler conserves for states sampled before each step (exactly, for a
+    linear oscillator). The plain energy oscillates by O(omega h) within every contact; when all
+    nodes hit at once (the flat prop guard dropped level) that alone is a few percent of the total,
+    while the modified energy stays flat unless the step is really unstable."""
     ke = 0.5 * np.einsum("n,tnk->t", net.mass, v * v)
     length = net.member_lengths(x)
     stretch = length - net.rest_length
@@ -226,6 +234,11 @@ def energy(net: Network, x: np.ndarray, v: np.ndarray, contact_stiffness_N_per_m
     pe = pe + 0.5 * contact_stiffness_N_per_m * (pen ** 2).sum(axis=-1)
     if gravity:
         pe = pe + GRAVITY_MPS2 * np.einsum("n,tn->t", net.mass, x[..., 2] - x[:1, :, 2])
+    if euler_step_s > 0:
+        f = node_forces(net, x, np.zeros_like(v)) + contact_stiffness_N_per_m * pen[..., None] * normal
+        if gravity:
+            f[..., 2] -= GRAVITY_MPS2 * net.mass
+        pe = pe + 0.5 * euler_step_s * np.einsum("tnk,tnk->t", f, v)
     return ke + pe
 
 
@@ -377,12 +390,7 @@ def _run_group(gm: GeneratedModel, scenarios: list, nthread: int, record_every: 
         found = s_all[:, st.con_found] > 0
         fc = -s_all[:, st.con_force] * found[..., None]   # sensor: force of node on obstacle
         if check_energy:
-            e = energy(net, x, v, sc.obstacle_stiffness_N_per_m, normal, surface, sc.gravity)
-            growth = (e.max() - e[0]) / e[0]            # e[0] > 0: kinetic + pre-stress energy
-            if growth > ENERGY_GROWTH_TOLERANCE:
-                when = t[int(np.argmax(e))]
-                raise SimulationError(_unstable_message(
-                    f"the total energy grew by {growth * 100:.1f} % (to t = {when * 1e3:.3f} ms)", sc, dt, when))
+            _check_energy(net, sc, x, v, t, surface, dt)
         tr = Trajectory.from_states(
             net, t, x, v, fc, scenario=sc, backend="mujoco", solve_time_s=wall_clock / len(scenarios),
             status=status[k],
@@ -404,6 +412,28 @@ def _run_group(gm: GeneratedModel, scenarios: list, nthread: int, record_every: 
                 "mujoco node states")
         out.append(tr)
     return out
+
+
+def _check_energy(net: Network, sc: Scenario, x: np.ndarray, v: np.ndarray, t: np.ndarray, surface: float,
+                  dt: float) -> None:
+    """Raise if the energy grows by more than ENERGY_GROWTH_TOLERANCE of its initial value.
+
+    Always checked: the modified energy semi-implicit Euler conserves (``energy(...,
+    euler_step_s=dt)``); it grows only where the step is really unstable. Above the step rule
+    (``timestep_for``) the plain energy is checked too, as a guard on accuracy: its O(omega dt)
+    oscillation within a contact is small at the rule's step, except when every node hits at once
+    (the prop guard landing flat: 2.7 % at the rule's 2 us, a bounded oscillation, not growth)."""
+    checks = [(True, "modified (semi-implicit Euler) energy")]
+    if dt > timestep_for(net, sc.obstacle_stiffness_N_per_m) * (1.0 + 1e-9):
+        checks.append((False, "total energy"))
+    for modified, label in checks:
+        e = energy(net, x, v, sc.obstacle_stiffness_N_per_m, sc.normal, surface, sc.gravity,
+                   euler_step_s=dt if modified else 0.0)
+        growth = (e.max() - e[0]) / e[0]            # e[0] > 0: kinetic + pre-stress energy
+        if growth > ENERGY_GROWTH_TOLERANCE:
+            when = t[int(np.argmax(e))]
+            raise SimulationError(_unstable_message(
+                f"the {label} grew by {growth * 100:.1f} % (to t = {when * 1e3:.3f} ms)", sc, dt, when))
 
 
 def _check_warnings(datas, gm: GeneratedModel, scenario: Scenario, dt: float) -> None:
