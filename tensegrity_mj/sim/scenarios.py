@@ -211,7 +211,8 @@ def place(gm: GeneratedModel, scenario: Scenario) -> tuple[mujoco.MjModel, np.nd
 
 
 def energy(net: Network, x: np.ndarray, v: np.ndarray, contact_stiffness_N_per_m: float, normal: np.ndarray,
-           surface_offset_m: float = 0.0, gravity: bool = False, euler_step_s: float = 0.0) -> np.ndarray:
+           surface_offset_m: float = 0.0, gravity: bool = False, euler_step_s: float = 0.0,
+           consecutive_steps: bool = False) -> np.ndarray:
     """Total mechanical energy (T,) J of node states: kinetic + members + bending + penalty contact
     (+ gravity, relative to the heights of the first sample, so the first value is the kinetic plus
     elastic energy). ``surface_offset_m``: node-centre height above the obstacle at first touch.
@@ -221,7 +222,10 @@ def energy(net: Network, x: np.ndarray, v: np.ndarray, contact_stiffness_N_per_m
     energy that semi-implicit Euler conserves for states sampled before each step (exactly, for a
     linear oscillator). The plain energy oscillates by O(omega h) within every contact; when all
     nodes hit at once (the flat prop guard dropped level) that alone is a few percent of the total,
-    while the modified energy stays flat unless the step is really unstable."""
+    while the modified energy stays flat unless the step is really unstable.
+    ``consecutive_steps``: the samples are every physics step (x_n - x_(n-1) = h v_n), so the term
+    is -(U_n - U_(n-1)) / 2 to the same order: the potential energy averaged over the two samples,
+    without evaluating forces (the force route costs about as much as the MuJoCo run itself)."""
     ke = 0.5 * np.einsum("n,tnk->t", net.mass, v * v)
     length = net.member_lengths(x)
     stretch = length - net.rest_length
@@ -234,7 +238,9 @@ def energy(net: Network, x: np.ndarray, v: np.ndarray, contact_stiffness_N_per_m
     pe = pe + 0.5 * contact_stiffness_N_per_m * (pen ** 2).sum(axis=-1)
     if gravity:
         pe = pe + GRAVITY_MPS2 * np.einsum("n,tn->t", net.mass, x[..., 2] - x[:1, :, 2])
-    if euler_step_s > 0:
+    if euler_step_s > 0 and consecutive_steps:
+        pe = 0.5 * (pe + np.concatenate([pe[:1], pe[:-1]]))
+    elif euler_step_s > 0:
         f = node_forces(net, x, np.zeros_like(v)) + contact_stiffness_N_per_m * pen[..., None] * normal
         if gravity:
             f[..., 2] -= GRAVITY_MPS2 * net.mass
@@ -390,7 +396,7 @@ def _run_group(gm: GeneratedModel, scenarios: list, nthread: int, record_every: 
         found = s_all[:, st.con_found] > 0
         fc = -s_all[:, st.con_force] * found[..., None]   # sensor: force of node on obstacle
         if check_energy:
-            _check_energy(net, sc, x, v, t, surface, dt)
+            _check_energy(net, sc, x, v, t, surface, dt, consecutive=record_every == 1)
         tr = Trajectory.from_states(
             net, t, x, v, fc, scenario=sc, backend="mujoco", solve_time_s=wall_clock / len(scenarios),
             status=status[k],
@@ -415,7 +421,7 @@ def _run_group(gm: GeneratedModel, scenarios: list, nthread: int, record_every: 
 
 
 def _check_energy(net: Network, sc: Scenario, x: np.ndarray, v: np.ndarray, t: np.ndarray, surface: float,
-                  dt: float) -> None:
+                  dt: float, consecutive: bool) -> None:
     """Raise if the energy grows by more than ENERGY_GROWTH_TOLERANCE of its initial value.
 
     Always checked: the modified energy semi-implicit Euler conserves (``energy(...,
@@ -428,7 +434,7 @@ def _check_energy(net: Network, sc: Scenario, x: np.ndarray, v: np.ndarray, t: n
         checks.append((False, "total energy"))
     for modified, label in checks:
         e = energy(net, x, v, sc.obstacle_stiffness_N_per_m, sc.normal, surface, sc.gravity,
-                   euler_step_s=dt if modified else 0.0)
+                   euler_step_s=dt if modified else 0.0, consecutive_steps=consecutive)
         growth = (e.max() - e[0]) / e[0]            # e[0] > 0: kinetic + pre-stress energy
         if growth > ENERGY_GROWTH_TOLERANCE:
             when = t[int(np.argmax(e))]
