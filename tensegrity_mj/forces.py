@@ -35,13 +35,24 @@ def gather_matrix(net: Network) -> np.ndarray:
     return g
 
 
-def _member_kernel(net: Network, d: np.ndarray, dv: np.ndarray):
-    length = np.sqrt((d * d).sum(axis=-1))
-    e = d / length[..., None]
-    stretch = length - net.rest_length
-    elastic = net.stiffness * np.where(net.is_string, np.maximum(stretch, 0.0), stretch)
-    rate = (dv * e).sum(axis=-1)
-    return elastic, net.damping * rate, e
+def gathered(net: Network, x: np.ndarray, v: np.ndarray) -> np.ndarray:
+    """(..., 2, M + 2J, 3) member and joint-piece vectors of positions (index 0) and velocities (1)."""
+    return gather_matrix(net) @ np.stack([x, v], axis=-3)
+
+
+# The kernels below work on the flattened gather D.reshape(..., 6R) (R = M + 2J rows) and pick
+# their operands with precomputed flat indices: for arrays of a few dozen rows numpy's cost is
+# per call, not per element, so one fancy index replaces a slice, a concatenate and a take.
+
+def _member_terms(net: Network, d2: np.ndarray):
+    """Members of a gather (..., 2, R, 3): (elastic, damping, length, d) with d (..., M, 3)."""
+    nm = net.n_members
+    d = d2[..., 0, :nm, :]
+    prod = np.add.reduce(d2[..., :, :nm, :] * d[..., None, :, :], axis=-1)    # (..., 2, M): d.d, dv.d
+    length = np.sqrt(prod[..., 0, :])
+    elastic = net.stiffness * np.maximum(length - net.rest_length, _slack_floor(net))
+    damping = net.damping * (prod[..., 1, :] / length)
+    return elastic, damping, length, d
 
 
 def member_forces(net: Network, x: np.ndarray, v: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -53,15 +64,8 @@ def member_forces(net: Network, x: np.ndarray, v: np.ndarray) -> tuple[np.ndarra
         (Eq. compression force). ``damping`` (..., M) N: D = c (v_j - v_i) . e (Eq. D_ij), acting for
         strings and rods, slack or not. ``e`` (..., M, 3) unit vectors from node i to node j.
     """
-    g = gather_matrix(net)[:net.n_members]
-    return _member_kernel(net, g @ x, g @ v)
-
-
-def _joint_geometry(net: Network, x: np.ndarray, v: np.ndarray):
-    nm, nj = net.n_members, len(net.joints)
-    g = gather_matrix(net)[nm:]
-    dx, dvel = g @ x, g @ v
-    return dx[..., :nj, :], dx[..., nj:, :], dvel[..., :nj, :], dvel[..., nj:, :]
+    elastic, damping, length, d = _member_terms(net, gathered(net, x, v))
+    return elastic, damping, d / length[..., None]
 
 
 def joint_moments(net: Network, x: np.ndarray, v: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -81,13 +85,22 @@ def joint_moments(net: Network, x: np.ndarray, v: np.ndarray) -> tuple[np.ndarra
         (moment, f_b, f_e): moment magnitudes (..., J) N m, and forces (..., J, 3) on the joint's end
         nodes b and e; the joint node m carries -(f_b + f_e).
     """
-    u, w, du, dw = _joint_geometry(net, x, v)
-    return _joint_kernel(net, u, w, du, dw)
+    nj = len(net.joints)
+    mag, f2 = _joint_terms(net, gathered(net, x, v), net.n_members, True)
+    return mag, f2[..., :nj, :], f2[..., nj:, :]
 
 
 def _joint_kernel(net: Network, u, w, du, dw, need_moment: bool = True):
-    """Moment and end-node forces of every joint from its pieces u = x_b - x_m, w = x_e - x_m and
-    their rates (all (..., J, 3)).
+    """:func:`joint_moments` from the joint pieces u = x_b - x_m, w = x_e - x_m and their rates
+    (each (..., J, 3)) instead of node states: (moment, f_b, f_e)."""
+    nj = u.shape[-2]
+    d2 = np.stack([np.concatenate([u, w], axis=-2), np.concatenate([du, dw], axis=-2)], axis=-3)
+    mag, f2 = _joint_terms(net, d2, 0, need_moment)
+    return mag, f2[..., :nj, :], f2[..., nj:, :]
+
+
+def _joint_terms(net: Network, d2: np.ndarray, nm: int, need_moment: bool):
+    """Joint moments and end-node forces from a gather (..., 2, R, 3) whose joint rows start at nm.
 
     One form for straight and angled joints: with n = unit(u x w) and phi the angle between u and
     w, the moment vector is M = xi (phi - phi0) n + c rate. For a straight joint (phi0 = pi) this
@@ -98,52 +111,66 @@ def _joint_kernel(net: Network, u, w, du, dw, need_moment: bool = True):
     BENDING_AXIS_BLEND_RAD (or everywhere with the "relative_rotation" law). The forces
     f_b = M x u / |u|^2 and f_e = w x M / |w|^2 are perpendicular to the pieces with magnitude
     |M| / L (Eq. bending_force_j) and equal the gradient form -m dphi/du, -m dphi/dw.
+
+    Returns:
+        (moment magnitudes (..., J) or None, forces (..., 2J, 3): f_b of every joint, then f_e).
     """
-    nj = u.shape[-2]
+    nj = len(net.joints)
+    rows = d2.shape[-2]
+    lead = d2.shape[:-3]
+    ix = _joint_index(nm, nj, rows)
+    flat = d2.reshape(*lead, 6 * rows)
+    c3 = (flat.take(ix.cross[0], axis=-1) * flat.take(ix.cross[1], axis=-1)
+          - flat.take(ix.cross[2], axis=-1) * flat.take(ix.cross[3], axis=-1)).reshape(*lead, 3 * nj, 3)
+    dots = np.add.reduce((flat.take(ix.dot[0], axis=-1) * flat.take(ix.dot[1], axis=-1)).reshape(*lead, 3 * nj, 3),
+                         axis=-1)                                        # |u|^2, |w|^2, u.w
+    inv = 1.0 / dots[..., :2 * nj]                                       # 1/|u|^2, 1/|w|^2
+    cross = c3[..., :nj, :]                                              # u x w
+    sin_lulw = np.sqrt(np.add.reduce(cross * cross, axis=-1))
+    phi = np.arctan2(sin_lulw, dots[..., 2 * nj:])
+    n_axis = cross / (sin_lulw + 1e-300)[..., None]                      # zero for an exactly straight rod
+    rel = c3[..., nj:2 * nj, :] * inv[..., nj:, None] - c3[..., 2 * nj:, :] * inv[..., :nj, None]
     rest, alpha, beta = _joint_constants(net)
-    uw = np.concatenate([u, w, du, dw], axis=-2)                    # (..., 4J, 3)
-    sq = (uw[..., :2 * nj, :] * uw[..., :2 * nj, :]).sum(axis=-1)
-    lu2, lw2 = sq[..., :nj], sq[..., nj:]
-    c3 = _cross(uw.take(_idx(nj, "a"), axis=-2), uw.take(_idx(nj, "b"), axis=-2))   # u x w, w x dw, u x du
-    cross = c3[..., :nj, :]
-    sin_lulw = np.sqrt((cross * cross).sum(axis=-1))
-    phi = np.arctan2(sin_lulw, (u * w).sum(axis=-1))
-    n_axis = cross / np.where(sin_lulw > 1e-300, sin_lulw, 1.0)[..., None]   # zero for an exactly straight rod
-    rel = c3[..., nj:2 * nj, :] / lw2[..., None] - c3[..., 2 * nj:, :] / lu2[..., None]
     # Weight of the bending-axis projection: 1 for angled joints, theta^2 / (theta^2 + blend^2) for
     # straight ones (the axis is set by roundoff near theta = 0, the straight rod the shell starts
     # as), 0 for straight ones under the relative-rotation law.
     theta2 = alpha * (np.pi - phi) ** 2
-    w_axis = (theta2 / (theta2 + beta))[..., None]
-    along = (rel * n_axis).sum(axis=-1)[..., None] * n_axis
-    m_vec = (net.joint_stiffness * (phi - rest))[..., None] * n_axis + net.joint_damping[:, None] * (rel - w_axis * (rel - along))
-    f2 = _cross(np.concatenate([m_vec, w], axis=-2), np.concatenate([u, m_vec], axis=-2)) / sq[..., :, None]
-    mag = np.sqrt((m_vec * m_vec).sum(axis=-1)) if need_moment else None
-    return mag, f2[..., :nj, :], f2[..., nj:, :]
+    w_axis = theta2 / (theta2 + beta)
+    along = np.add.reduce(rel * n_axis, axis=-1)
+    damp = rel - w_axis[..., None] * (rel - along[..., None] * n_axis)
+    m_vec = (net.joint_stiffness * (phi - rest))[..., None] * n_axis + net.joint_damping[:, None] * damp
+    # f_b = M x u / |u|^2, f_e = w x M / |w|^2 from the rows [M, u, w]
+    mu = np.concatenate([m_vec.reshape(*lead, 3 * nj), flat.take(ix.pieces, axis=-1)], axis=-1)
+    f2 = (mu.take(ix.force[0], axis=-1) * mu.take(ix.force[1], axis=-1)
+          - mu.take(ix.force[2], axis=-1) * mu.take(ix.force[3], axis=-1)).reshape(*lead, 2 * nj, 3) * inv[..., None]
+    mag = np.sqrt(np.add.reduce(m_vec * m_vec, axis=-1)) if need_moment else None
+    return mag, f2
 
 
 def node_forces(net: Network, x: np.ndarray, v: np.ndarray) -> np.ndarray:
     """Net internal force on every node (..., N, 3): members (the sum in Eq. ODE) plus joint
     bending forces f_bi (Eq. bending_force_j). One gather and one scatter matrix product."""
-    g = gather_matrix(net)
-    nm, nj = net.n_members, len(net.joints)
-    dx, dvel = g @ x, g @ v
-    elastic, damping, e = _member_kernel(net, dx[..., :nm, :], dvel[..., :nm, :])
-    parts = [-(elastic + damping)[..., None] * e]
-    if nj:
-        _, f_b, f_e = _joint_kernel(net, dx[..., nm:nm + nj, :], dx[..., nm + nj:, :],
-                                    dvel[..., nm:nm + nj, :], dvel[..., nm + nj:, :], need_moment=False)
-        parts += [f_b, f_e]
-    return g.T @ np.concatenate(parts, axis=-2)
+    return node_forces_gathered(net, gathered(net, x, v))
+
+
+def node_forces_gathered(net: Network, d2: np.ndarray) -> np.ndarray:
+    """:func:`node_forces` from the gather (..., 2, R, 3) of positions and velocities."""
+    elastic, damping, length, d = _member_terms(net, d2)
+    f_members = (-(elastic + damping) / length)[..., None] * d
+    if len(net.joints):
+        _, f2 = _joint_terms(net, d2, net.n_members, False)
+        f_members = np.concatenate([f_members, f2], axis=-2)
+    return gather_matrix(net).T @ f_members
 
 
 def joint_angles(net: Network, x: np.ndarray) -> np.ndarray:
     """Deviation of each joint's interior angle from its rest angle (rad), (..., J)."""
-    u, w, _, _ = _joint_geometry(net, x, np.zeros_like(x))
+    g = gather_matrix(net)[net.n_members:]
+    nj = len(net.joints)
+    dx = g @ x
+    u, w = dx[..., :nj, :], dx[..., nj:, :]
     phi = np.arctan2(np.linalg.norm(np.cross(u, w), axis=-1), np.einsum("...k,...k->...", u, w))
     return phi - net.joint_rest_angle
-
-
 
 
 internal_forces = node_forces
@@ -164,19 +191,48 @@ def _joint_constants(net: Network) -> tuple:
     return rest, alpha, beta
 
 
-@lru_cache(maxsize=64)
-def _idx(nj: int, which: str) -> np.ndarray:
-    """Row indices into [u, w, du, dw] (4J rows) for the cross products u x w, w x dw, u x du."""
-    r = np.arange(nj)
-    if which == "a":
-        return np.concatenate([r, nj + r, r])
-    return np.concatenate([nj + r, 3 * nj + r, 2 * nj + r])
+@lru_cache(maxsize=128)
+def _slack_floor(net: Network) -> np.ndarray:
+    """Lower bound of each member's stretch in its elastic force: 0 for strings (no compression),
+    -inf for rods (two-sided)."""
+    return np.where(net.is_string, 0.0, -np.inf)
 
 
-_P = np.array([1, 2, 0])
-_Q = np.array([2, 0, 1])
+class _JointIndex:
+    """Flat operand indices of the joint kernel into a gather flattened to (..., 6R).
+
+    Element (s, r, k) of the gather (s: 0 positions, 1 velocities; r: row; k: component) sits at
+    s 3R + 3r + k. Joint q's pieces are rows nm + q (u) and nm + J + q (w).
+    """
+
+    def __init__(self, nm: int, nj: int, rows: int):
+        q = np.arange(nj)
+        k = np.arange(3)
+
+        def at(s, r, comp):
+            return (s * 3 * rows + 3 * r[:, None] + comp[None, :]).ravel()
+
+        u, w = nm + q, nm + nj + q
+        k1, k2 = (k + 1) % 3, (k + 2) % 3
+        # cross products u x w, w x dw, u x du: (a x b)_k = a_{k+1} b_{k+2} - a_{k+2} b_{k+1}
+        a_rows, b_rows = ((0, u), (0, w), (0, u)), ((0, w), (1, w), (1, u))
+
+        def operands(rows, comp):
+            return np.concatenate([at(s, r, comp) for s, r in rows])
+        self.cross = (operands(a_rows, k1), operands(b_rows, k2), operands(a_rows, k2), operands(b_rows, k1))
+        # dot products |u|^2, |w|^2, u . w
+        self.dot = (np.concatenate([at(0, u, k), at(0, w, k), at(0, u, k)]),
+                    np.concatenate([at(0, u, k), at(0, w, k), at(0, w, k)]))
+        self.pieces = np.concatenate([at(0, u, k), at(0, w, k)])
+        # rows of [M, u, w] (3J x 3, flattened): M x u and w x M
+        rm, ru, rw = q, nj + q, 2 * nj + q
+
+        def flat(r, comp):
+            return (3 * r[:, None] + comp[None, :]).ravel()
+        self.force = (np.concatenate([flat(rm, k1), flat(rw, k1)]), np.concatenate([flat(ru, k2), flat(rm, k2)]),
+                      np.concatenate([flat(rm, k2), flat(rw, k2)]), np.concatenate([flat(ru, k1), flat(rm, k1)]))
 
 
-def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """Cross product over the last axis (np.cross is slow for small arrays)."""
-    return a.take(_P, axis=-1) * b.take(_Q, axis=-1) - a.take(_Q, axis=-1) * b.take(_P, axis=-1)
+@lru_cache(maxsize=128)
+def _joint_index(nm: int, nj: int, rows: int) -> _JointIndex:
+    return _JointIndex(nm, nj, rows)

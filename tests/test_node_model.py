@@ -180,12 +180,11 @@ def test_symmetric_head_on_hit_gives_mirror_symmetric_forces(ref_net):
 
 def test_solver_stops_with_message_when_state_goes_nan(ref_net, monkeypatch):
     scen = wall_scenario(ref_net.spec, 5.0, duration_s=0.001)
-    orig = NodeModel.accelerations
+    orig = NodeModel._accelerations
 
-    def broken(self, x, v):
-        a = orig(self, x, v)
-        return a * np.nan
-    monkeypatch.setattr(NodeModel, "accelerations", broken)
+    def broken(self, xv):
+        return orig(self, xv) * np.nan
+    monkeypatch.setattr(NodeModel, "_accelerations", broken)
     with pytest.raises(SimulationError, match="tighten"):
         simulate(ref_net, scen)
 

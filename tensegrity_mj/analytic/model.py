@@ -16,7 +16,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..forces import _joint_kernel, node_forces
+from ..forces import _joint_kernel, gather_matrix, node_forces_gathered
 from ..network import Network
 
 GRAVITY_MPS2 = 9.81
@@ -86,6 +86,7 @@ class NodeModel:
             self.ob_offset = np.array([o.offset for o in self.obstacles], float)
             self.ob_k = np.array([o.stiffness for o in self.obstacles], float)
             self.ob_normal_t = self.ob_normal.T.copy()
+        self.gather = gather_matrix(net)
         self.n_rhs = 0
         self.n_jac = 0
         self._jj_index = None
@@ -101,9 +102,12 @@ class NodeModel:
 
     def accelerations(self, x: np.ndarray, v: np.ndarray) -> np.ndarray:
         """Node accelerations (N, 3) from Eq. ODE."""
-        f = node_forces(self.net, x, v)
+        return self._accelerations(np.stack([x, v]))
+
+    def _accelerations(self, xv: np.ndarray) -> np.ndarray:
+        f = node_forces_gathered(self.net, self.gather @ xv)
         if self.obstacles:
-            depth = np.maximum(self.ob_offset - x @ self.ob_normal_t, 0.0)   # (N, O)
+            depth = np.maximum(self.ob_offset - xv[0] @ self.ob_normal_t, 0.0)   # (N, O)
             f += (depth * self.ob_k) @ self.ob_normal
         f *= self.inv_mass_col
         if self.gravity:
@@ -117,7 +121,7 @@ class NodeModel:
             raise FloatingPointError(f"more than {self.max_rhs_evals} right-hand-side evaluations by t = {t:.4g} s "
                                      "(the problem is far stiffer than a collision of this design should be)")
         n3 = 3 * self.n
-        a = self.accelerations(y[:n3].reshape(self.n, 3), y[n3:].reshape(self.n, 3)).ravel()
+        a = self._accelerations(y.reshape(2, self.n, 3)).ravel()
         if not math.isfinite(a.sum()):          # any NaN or inf makes the sum non-finite
             raise FloatingPointError(f"node model accelerations are not finite at t = {t:.6g} s")
         return np.concatenate((y[n3:], a))
