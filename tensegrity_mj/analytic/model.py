@@ -16,7 +16,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..forces import _joint_kernel, gather_matrix, node_forces_gathered
+from ..forces import _joint_terms, gather_matrix, node_forces_gathered
 from ..network import Network
 
 GRAVITY_MPS2 = 9.81
@@ -89,7 +89,9 @@ class NodeModel:
         self.gather = gather_matrix(net)
         self.n_rhs = 0
         self.n_jac = 0
-        self._jj_index = None
+        self._jac_index = None
+        self._jj_pattern = None
+        self.inv_mass_rows = np.repeat(self.inv_mass, 3)[:, None]
 
     # ---------------------------------------------------------------------------------------
     def contact_forces(self, x: np.ndarray) -> np.ndarray:
@@ -128,101 +130,117 @@ class NodeModel:
 
     # ---------------------------------------------------------------------------------------
     def jac(self, t: float, y: np.ndarray) -> np.ndarray:
-        """Analytic Jacobian d(rhs)/dy, dense (6N, 6N)."""
+        """Jacobian d(rhs)/dy, dense (6N, 6N): [[0, I], [K, C] / m].
+
+        Members and obstacles are analytic; the joint blocks are central differences of the joint
+        kernel. Every block is assembled by one ``np.bincount`` over precomputed flat indices.
+        """
         self.n_jac += 1
         net, n = self.net, self.n
         n3 = 3 * n
         x = y[:n3].reshape(n, 3)
         v = y[n3:].reshape(n, 3)
-        kx = np.zeros((n, 3, n, 3))     # d force_a / d x_b
-        kv = np.zeros((n, 3, n, 3))     # d force_a / d v_b
+        if self._jac_index is None:
+            self._jac_index = self._jacobian_index()
+        member_idx, joint_idx = self._jac_index
 
         # Members: f_i = T e, f_j = -T e, T = s(L) + c Ldot.
         i, j = net.members[:, 0], net.members[:, 1]
         d = x[j] - x[i]
-        length = np.linalg.norm(d, axis=1)
+        length = np.sqrt(np.add.reduce(d * d, axis=1))
         e = d / length[:, None]
         dv = v[j] - v[i]
         stretch = length - net.rest_length
         taut = ~net.is_string | (stretch > 0)
-        s = net.stiffness * np.where(taut, stretch, 0.0)
         ds = net.stiffness * taut
-        ldot = np.einsum("mk,mk->m", dv, e)
-        tension = s + net.damping * ldot
-        eye = np.eye(3)
-        proj = eye[None] - e[:, :, None] * e[:, None, :]                    # (M, 3, 3)
-        dv_proj = np.einsum("mk,mkl->ml", dv, proj) / length[:, None]       # d Ldot / d x_j
+        ldot = np.add.reduce(dv * e, axis=1)
+        tension = ds * stretch + net.damping * ldot
+        ee = e[:, :, None] * e[:, None, :]
+        proj = np.eye(3) - ee                                                     # (M, 3, 3)
+        dv_proj = (dv[:, None, :] @ proj)[:, 0, :] / length[:, None]              # d Ldot / d x_j
         k_m = (e[:, :, None] * (ds[:, None] * e + net.damping[:, None] * dv_proj)[:, None, :]
-               + tension[:, None, None] * proj / length[:, None, None])    # d f_i / d x_j
-        c_m = net.damping[:, None, None] * e[:, :, None] * e[:, None, :]    # d f_i / d v_j
-        for a, b, sign in ((i, j, 1.0), (i, i, -1.0), (j, i, 1.0), (j, j, -1.0)):
-            np.add.at(kx, (a, slice(None), b), sign * k_m.transpose(0, 1, 2))
-            np.add.at(kv, (a, slice(None), b), sign * c_m)
-
-        # Joints: central differences of the joint kernel over the 3 nodes' positions and velocities.
+               + (tension / length)[:, None, None] * proj)                         # d f_i / d x_j
+        c_m = net.damping[:, None, None] * ee                                     # d f_i / d v_j
+        values = [np.stack([k_m, -k_m, k_m, -k_m, c_m, -c_m, c_m, -c_m]).ravel()]
+        index = [member_idx]
         if len(net.joints):
-            self._joint_jacobian(x, v, kx, kv)
+            values.append(self._joint_derivatives(x, v))
+            index.append(joint_idx)
+        lower = np.bincount(np.concatenate(index), np.concatenate(values), minlength=n3 * 2 * n3).reshape(n3, 2 * n3)
 
         # Obstacles: f = k_o (offset - n.x) n when penetrating.
         if self.obstacles:
-            depth = self.ob_offset[None, :] - x @ self.ob_normal.T           # (N, O)
+            depth = self.ob_offset[None, :] - x @ self.ob_normal_t           # (N, O)
+            blocks = lower.reshape(n, 3, 2 * n, 3)
             for o in range(len(self.obstacles)):
                 hit = np.flatnonzero(depth[:, o] > 0)
-                nn = np.outer(self.ob_normal[o], self.ob_normal[o])
-                kx[hit, :, hit, :] -= self.ob_k[o] * nn
+                if len(hit):
+                    blocks[hit, :, hit, :] -= self.ob_k[o] * np.outer(self.ob_normal[o], self.ob_normal[o])
 
         jac = np.zeros((2 * n3, 2 * n3))
         jac[:n3, n3:] = np.eye(n3)
-        scale = np.repeat(self.inv_mass, 3)[:, None]
-        jac[n3:, :n3] = kx.reshape(n3, n3) * scale
-        jac[n3:, n3:] = kv.reshape(n3, n3) * scale
+        jac[n3:] = lower * self.inv_mass_rows
         return jac
 
-    def _joint_jacobian(self, x, v, kx, kv) -> None:
+    def _jacobian_index(self) -> tuple[np.ndarray, np.ndarray]:
+        """Flat indices into the (3N, 6N) lower half [K | C] of the Jacobian for the member blocks
+        (as stacked in :meth:`jac`) and the joint blocks (as :meth:`_joint_derivatives` orders them)."""
+        net, n3 = self.net, 3 * self.n
+        width = 2 * n3
+        comp = np.arange(3)
+        i, j = net.members[:, 0], net.members[:, 1]
+        blocks = []
+        for col_offset in (0, n3):                                  # K, then C
+            for a, b in ((i, j), (i, i), (j, i), (j, j)):
+                rows = 3 * a[:, None, None] + comp[None, :, None]
+                cols = col_offset + 3 * b[:, None, None] + comp[None, None, :]
+                blocks.append(rows * width + cols)                 # (M, 3, 3)
+        member_idx = np.stack(blocks).ravel()
+        jn = net.joints
+        # joint values: (target x/v, in-role b/m/e, axis, out-role b/m/e, joint, component)
+        target = np.arange(2)[:, None, None, None, None, None]
+        in_role = np.arange(3)[None, :, None, None, None, None]
+        axis = comp[None, None, :, None, None, None]
+        out_role = np.arange(3)[None, None, None, :, None, None]
+        q = np.arange(len(jn))[None, None, None, None, :, None]
+        c = comp[None, None, None, None, None, :]
+        rows = 3 * jn[q, out_role] + c
+        cols = target * n3 + 3 * jn[q, in_role] + axis
+        joint_idx = np.broadcast_to(rows * width + cols, (2, 3, 3, 3, len(jn), 3)).ravel()
+        return member_idx, joint_idx
+
+    def _joint_derivatives(self, x, v) -> np.ndarray:
         """Joint blocks of the Jacobian by central differences of the joint kernel, all joints at once.
 
-        A joint's forces depend on its three nodes only, through u = x_b - x_m, w = x_e - x_m and
-        their rates, so the 36 perturbations (position or velocity x role b/m/e x axis x sign)
-        of every joint are one (36, J) batch of the kernel on perturbed (u, w, du, dw).
+        A joint's forces depend on its pieces u = x_b - x_m, w = x_e - x_m and their rates only, so
+        24 perturbations (u, w, du, dw x axis x sign) of every joint's pieces are one (24, J) batch
+        of the kernel, and d/dx_m = -(d/du + d/dw), f_m = -(f_b + f_e) (translation invariance).
+
+        Returns:
+            Values in the order of :meth:`_jacobian_index`'s joint indices.
         """
         net = self.net
-        jn = net.joints                                     # (J, 3)
+        jn = net.joints
         nj = len(jn)
-        if self._jj_index is None:
-            # perturbation k = (target x/v, role, axis, sign); role b moves u, e moves w, m both
-            role = np.tile(np.repeat(np.arange(3), 6), 2)
-            axis = np.tile(np.repeat(np.arange(3), 2), 6)
-            sign = np.tile([1.0, -1.0], 18)
-            on_u = np.where(role == 0, 1.0, np.where(role == 1, -1.0, 0.0)) * sign
-            on_w = np.where(role == 2, 1.0, np.where(role == 1, -1.0, 0.0)) * sign
-            onehot = np.eye(3)[axis]                                   # (36, 3)
-            is_x = (np.arange(36) < 18)[:, None, None]
-            du_x = np.where(is_x, on_u[:, None, None] * onehot[:, None, :], 0.0)   # (36, 1, 3)
-            dw_x = np.where(is_x, on_w[:, None, None] * onehot[:, None, :], 0.0)
-            du_v = np.where(is_x, 0.0, on_u[:, None, None] * onehot[:, None, :])
-            dw_v = np.where(is_x, 0.0, on_w[:, None, None] * onehot[:, None, :])
-            # scatter of d f[node jn[q, r_out], comp] / d y[node jn[q, role], axis]
-            r_out = np.arange(3)[None, None, :, None]
-            comp = np.arange(3)[None, None, None, :]
-            rl = role[0:18:2][:, None, None, None]
-            ax = axis[0:18:2][:, None, None, None]
-            qq = np.arange(nj)[None, :, None, None]
-            shape = (9, nj, 3, 3)
-            self._jj_index = (du_x, dw_x, du_v, dw_v,
-                              np.broadcast_to(jn[qq, r_out], shape).ravel(), np.broadcast_to(comp, shape).ravel(),
-                              np.broadcast_to(jn[qq, rl], shape).ravel(), np.broadcast_to(ax, shape).ravel())
-        du_x, dw_x, du_v, dw_v, row_n, row_c, col_n, col_a = self._jj_index
+        if self._jj_pattern is None:
+            pattern = np.zeros((4, 3, 2, 2, 2 * nj, 3))             # (var, axis, sign, x/v, row, comp)
+            for var in range(4):
+                rows = slice((var % 2) * nj, (var % 2 + 1) * nj)
+                for ax in range(3):
+                    pattern[var, ax, 0, var // 2, rows, ax] = 1.0
+                    pattern[var, ax, 1, var // 2, rows, ax] = -1.0
+            self._jj_pattern = pattern.reshape(24, 2, 2 * nj, 3)
         h_x = 1e-7 * max(float(np.abs(x).max()), 1e-3)
         h_v = 1e-7 * max(float(np.abs(v).max()), 1.0)
-        b, m, e = jn[:, 0], jn[:, 1], jn[:, 2]
-        u, w = x[b] - x[m], x[e] - x[m]
-        du, dw = v[b] - v[m], v[e] - v[m]
-        _, f_b, f_e = _joint_kernel(net, u + h_x * du_x, w + h_x * dw_x, du + h_v * du_v, dw + h_v * dw_v,
-                                    need_moment=False)          # (36, J, 3)
-        forces = np.stack([f_b, -(f_b + f_e), f_e], axis=2)     # (36, J, role_out, 3)
-        diff = forces[0::2] - forces[1::2]                      # (18, J, role_out, 3)
-        np.add.at(kx, (row_n, row_c, col_n, col_a), (diff[:9] / (2 * h_x)).ravel())
-        np.add.at(kv, (row_n, row_c, col_n, col_a), (diff[9:] / (2 * h_v)).ravel())
+        steps = np.repeat([h_x, h_x, h_v, h_v], 6)[:, None, None, None]
+        base = self.gather[self.net.n_members:] @ np.stack([x, v])          # (2, 2J, 3): [u, w], [du, dw]
+        _, f2 = _joint_terms(net, base + steps * self._jj_pattern, 0, False)  # (24, 2J, 3): f_b, f_e
+        deriv = (f2[0::2] - f2[1::2]) / (2 * steps[0::2, 0])                # (12, 2J, 3) = (var, axis)
+        deriv = deriv.reshape(2, 2, 3, 2, nj, 3)                            # (x/v, u/w, axis, out b/e, J, comp)
+        by_node = np.stack([deriv[:, 0], -(deriv[:, 0] + deriv[:, 1]), deriv[:, 1]], axis=1)   # in-role b, m, e
+        out = np.stack([by_node[:, :, :, 0], -(by_node[:, :, :, 0] + by_node[:, :, :, 1]), by_node[:, :, :, 1]],
+                       axis=3)                                              # out-role b, m, e
+        return out.ravel()
 
     # ---------------------------------------------------------------------------------------
     def energy(self, x: np.ndarray, v: np.ndarray) -> np.ndarray:
