@@ -14,6 +14,7 @@ Usage::
 
     python scripts/crosscheck.py [--spec reference_wall] [--n 20] [--seed 0] [--speed 5]
     python scripts/crosscheck.py --vehicle prop_guard [--n 20] [--joint-damping-law relative_rotation]
+        [--node-rtol 1e-6 --node-atol 1e-9]   # node model tight, to separate its tolerance
 
 Analytic peaks are cached in ``runs/crosscheck/`` (delete it to recompute). For the prop guard the
 node stress is the study's max stress (``stress.analyze(traj).max_stress_Pa``).
@@ -59,6 +60,9 @@ def main(argv=None) -> int:
     p.add_argument("--bending-stiffness-factor", type=float, default=1.0)
     p.add_argument("--joint-damping-law", default="bending_axis", choices=("bending_axis", "relative_rotation"),
                    help="node model's joint damping: the paper's (bending axis) or a ball joint's, as MuJoCo's")
+    p.add_argument("--node-rtol", type=float, default=None,
+                   help="node model's Radau rtol (default: its own, 1e-3); e.g. 1e-6 to take its tolerance out")
+    p.add_argument("--node-atol", type=float, default=None, help="node model's position atol, m (default: its own)")
     p.add_argument("--cache", default=str(ROOT / "runs" / "crosscheck"))
     p.add_argument("--docs", default=str(ROOT / "docs"))
     p.add_argument("--nthread", type=int, default=2, help="rollout threads for the MuJoCo batch")
@@ -68,6 +72,9 @@ def main(argv=None) -> int:
     spec = load_spec(args.spec or ("table1" if pg else "reference_wall"))
     net = build_network(spec, args.vehicle, args.bending_stiffness_factor).with_joint_damping_law(args.joint_damping_law)
     suffix = ("_prop_guard" if pg else "") + ("" if args.joint_damping_law == "bending_axis" else f"_{args.joint_damping_law}")
+    node_options = {k: v for k, v in (("rtol", args.node_rtol), ("atol_m", args.node_atol)) if v is not None}
+    if node_options:
+        suffix += "_node_" + "_".join(f"{k.split('_')[0]}{v:g}" for k, v in node_options.items())
     if pg:
         if args.n < 1:
             raise SystemExit("--n must be >= 1 for the prop guard (study samples 0..n-1)")
@@ -78,13 +85,14 @@ def main(argv=None) -> int:
         what = f"reference case ({args.attitude}) + {args.n} random attitudes (seed {args.seed})"
     scenarios = [wall_scenario(spec, args.speed, a) for a in attitudes]
     t0 = time.perf_counter()
-    rows = run_cases(net, scenarios, cache_dir=args.cache, nthread=args.nthread)
+    rows = run_cases(net, scenarios, cache_dir=args.cache, nthread=args.nthread, analytic_options=node_options)
     summary = summarize(rows)
     elapsed = time.perf_counter() - t0
 
     print(f"cross-check {net.name}: {what}, "
           f"{args.speed:g} m/s, bending_stiffness_factor {args.bending_stiffness_factor:g}, "
-          f"node-model joint damping law {args.joint_damping_law}")
+          f"node-model joint damping law {args.joint_damping_law}"
+          + (f", node model {node_options}" if node_options else ""))
     ref = rows[0]
     print("\nreference case          node model        MuJoCo     rel diff")
     for q in present(rows):
@@ -114,7 +122,7 @@ def main(argv=None) -> int:
          "joint_damping_law": args.joint_damping_law, "summary": summary, "cases": rows}, indent=1))
     docs = Path(args.docs)
     docs.mkdir(parents=True, exist_ok=True)
-    plot_reference(net, scenarios[0], docs / f"crosscheck_reference{suffix}.png")
+    plot_reference(net, scenarios[0], docs / f"crosscheck_reference{suffix}.png", node_options)
     plot_peaks(rows, docs / f"crosscheck_peaks{suffix}.png", net.name)
     print(f"wrote {out_dir / f'crosscheck{suffix}.json'}, {docs / f'crosscheck_reference{suffix}.png'}, "
           f"{docs / f'crosscheck_peaks{suffix}.png'}")
@@ -126,9 +134,9 @@ def present(rows: list) -> list:
     return [q for q in QUANTITIES if all(r["rel_diff"].get(q) is not None for r in rows)]
 
 
-def plot_reference(net, sc, path: Path) -> None:
+def plot_reference(net, sc, path: Path, node_options: dict | None = None) -> None:
     """Overlaid time histories of the reference case (max over members at each time)."""
-    ta = simulate_analytic(net, sc)
+    ta = simulate_analytic(net, sc, **(node_options or {}))
     tm = simulate(net, sc)
     # Node model on a fine grid from its dense output, so its curve is as smooth as MuJoCo's.
     grid = np.linspace(0.0, ta.t[-1], 2000)

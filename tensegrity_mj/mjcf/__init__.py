@@ -15,7 +15,9 @@ API::
 
 Names: bodies ``node<i>`` (flexible) or ``vehicle`` (rigid); sites ``node<i>``, ``prop<k>``, ``imu``;
 tendons = string member names (``string_0_4``); slide joints = rod member names
-(``rod2_4_12``); ball joints ``joint_<b>_<m>_<e>``; actuators ``prop<k>`` and
+(``rod2_4_12``, prop guard ``arm0_0_1``); ball joints ``joint_<b>_<m>_<e>``; prop-guard centre
+hinges ``centre_0_<i>_in_plane`` / ``centre_0_<i>_out_of_plane`` (``gm.info["centre_hinges"]``,
+``star_centre``); actuators ``prop<k>`` and
 ``prop<k>_reverse_drag``; obstacle geoms ``ground``, ``wall``, ``tree``.
 
 Thrust convention: ``ctrl[prop<k>]`` is propeller k's thrust in N along the body z axis (thrust
@@ -25,7 +27,7 @@ MixerMatrixCol_COM, h = +1 right-handed); for reverse thrust the ``prop<k>_rever
 ``ctrl`` by hand.
 """
 
-from .generator import CONTACT_IMPEDANCE, VARIANTS, GeneratedModel, generate
+from .generator import CONTACT_IMPEDANCE, VARIANTS, GeneratedModel, StarCentre, generate, star_centre
 from .scenes import SCENES
 
-__all__ = ["generate", "GeneratedModel", "VARIANTS", "SCENES", "CONTACT_IMPEDANCE"]
+__all__ = ["generate", "GeneratedModel", "VARIANTS", "SCENES", "CONTACT_IMPEDANCE", "StarCentre", "star_centre"]

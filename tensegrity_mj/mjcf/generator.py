@@ -21,6 +21,19 @@ Two variants of the same design (DESIGN.md "The one idea"):
     drawn as capsules (visual); contact happens at node spheres of the rod radius, the node model's
     contact points (``rod_contact=True`` adds collision half-capsules along the rods).
 
+    The prop guard (``net.kind == "prop_guard"``) is a star, not a chain: its six centre joints
+    (two straight, four cross, all pairs of the four arms) close loops no tree of bodies can carry
+    as ball joints. Its centre node is a free body (quaternion, no gimbal lock at any attitude;
+    rotational inertia the same small node sphere, measured not to matter: halving or doubling it
+    moves the max stress by < 0.1 %). Each arm's inner piece is a child body at its motor node with
+    two hinges at the centre, one about the plane normal (in-plane bending, k = 4 xi, c = 4 c) and
+    one about the in-plane axis normal to the arm (out-of-plane bending, k = 2 xi, c = 2 c), no
+    twist, and the slide; each tip piece hangs on its motor body by the along-arm joint as a ball
+    joint plus its slide, as in the tensegrity chains. The hinge values match the node model's
+    linearised centre energy with the centre rotation minimised out (:func:`star_centre`); only
+    the 10-joint layout (``centre_straight_joints=True``) has such a star. The IMU sits at the
+    centre, the propellers at the motor nodes.
+
 ``rigid`` (flight and re-orientation)
     One free body with the rod capsules (no strings), mass and inertia from the lumped node masses
     or the spec's ``quadcopter.inertia_kg_m2`` about ``quadcopter.com_offset_m``.
@@ -161,7 +174,7 @@ def generate(net: Network, variant: str = "flexible", scene: str | None = None, 
     """Generate the MuJoCo model of a network.
 
     Args:
-        net: the design (``build_tensegrity(spec)``).
+        net: the design (``build_tensegrity(spec)`` or ``build_prop_guard(spec)``: the 10-joint layout).
         variant: "flexible" (node bodies, strings, compliant rods, bending joints) or "rigid" (one
             body; flight and re-orientation).
         scene: None (vehicle only), "ground" (plane z = 0), "wall" (plane x = 0, normal +x) or

@@ -59,23 +59,27 @@ def _code_version() -> str:
     return hashlib.sha1(b"".join(f.read_bytes() for f in files if f.exists())).hexdigest()[:12]
 
 
-def _key(net: Network, sc: Scenario) -> str:
+def _key(net: Network, sc: Scenario, options: dict | None = None) -> str:
     payload = json.dumps({"v": CACHE_VERSION, "code": _code_version(), "net": net.name, "bsf": net.bending_stiffness_factor,
+                          **({"options": options} if options else {}),
                           "law": net.joint_damping_law,
                           "k": [round(float(v), 9) for v in net.stiffness], "m": [float(v) for v in net.mass],
                           "scenario": sc.describe(), "R": np.round(sc.attitude, 12).tolist()}, sort_keys=True)
     return hashlib.sha1(payload.encode()).hexdigest()[:16]
 
 
-def analytic_peaks(net: Network, sc: Scenario, cache_dir: str | Path | None = None) -> dict:
-    """Peaks of the node model for one case (``stress.analyze(...).peaks`` + solve time), cached."""
+def analytic_peaks(net: Network, sc: Scenario, cache_dir: str | Path | None = None,
+                   options: dict | None = None) -> dict:
+    """Peaks of the node model for one case (``stress.analyze(...).peaks`` + solve time), cached.
+    ``options``: keyword arguments of the node model's ``simulate`` (e.g. ``rtol``, ``atol_m``)."""
+    options = dict(options or {})
     path = None
     if cache_dir is not None:
-        path = Path(cache_dir) / f"analytic_{_key(net, sc)}.json"
+        path = Path(cache_dir) / f"analytic_{_key(net, sc, options)}.json"
         if path.exists():
             return json.loads(path.read_text())
     t0 = time.perf_counter()
-    traj = simulate_analytic(net, sc)
+    traj = simulate_analytic(net, sc, **options)
     rep = stress.analyze(traj)
     out = {k: (None if v is None else float(v)) for k, v in rep.peaks.items()}
     out.update(solve_time_s=time.perf_counter() - t0, status=traj.status, t_end_s=float(traj.t[-1]))
@@ -99,8 +103,10 @@ def relative_differences(mj: dict, an: dict) -> dict:
     return out
 
 
-def run_cases(net: Network, scenarios: list, cache_dir: str | Path | None = None, nthread: int = 0) -> list[dict]:
-    """Run every scenario with both backends; one row per case with peaks and differences."""
+def run_cases(net: Network, scenarios: list, cache_dir: str | Path | None = None, nthread: int = 0,
+              analytic_options: dict | None = None) -> list[dict]:
+    """Run every scenario with both backends; one row per case with peaks and differences.
+    ``analytic_options``: passed to the node model's ``simulate`` (default: its tolerances)."""
     t0 = time.perf_counter()
     trajs = simulate_batch(net, scenarios, nthread=nthread)
     mj_wall = time.perf_counter() - t0
@@ -108,7 +114,7 @@ def run_cases(net: Network, scenarios: list, cache_dir: str | Path | None = None
     for sc, tr in zip(scenarios, trajs):
         mj = {k: (None if v is None else float(v)) for k, v in stress.analyze(tr).peaks.items()}
         mj.update(status=tr.status, t_end_s=float(tr.t[-1]))
-        an = analytic_peaks(net, sc, cache_dir)
+        an = analytic_peaks(net, sc, cache_dir, analytic_options)
         ypr = Rotation.from_matrix(sc.attitude).as_euler("ZYX", degrees=True)
         rows.append({"attitude_yaw_pitch_roll_deg": [float(a) for a in ypr], "mujoco": mj, "analytic": an,
                      "rel_diff": relative_differences(mj, an)})

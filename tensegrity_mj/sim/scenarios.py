@@ -254,7 +254,7 @@ def simulate(net: Network, scenario: Scenario, timestep: float | None = None, *,
     """Run a wall or drop collision in MuJoCo (same call shape as ``analytic.solver.simulate``).
 
     Args:
-        net: the design (a tensegrity network).
+        net: the design (a tensegrity or a 10-joint prop-guard network).
         scenario: ``wall_scenario(...)`` or ``drop_scenario(...)``.
         timestep: physics step (s); default ``timestep_for(net, k_o)`` (omega_max dt = 0.5, chosen
             by measurement, see :mod:`tensegrity_mj.sim.timestep`; 4 us for the reference case).
