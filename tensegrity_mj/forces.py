@@ -130,15 +130,15 @@ def _joint_terms(net: Network, d2: np.ndarray, nm: int, need_moment: bool):
     phi = np.arctan2(sin_lulw, dots[..., 2 * nj:])
     n_axis = cross / (sin_lulw + 1e-300)[..., None]                      # zero for an exactly straight rod
     rel = c3[..., nj:2 * nj, :] * inv[..., nj:, None] - c3[..., 2 * nj:, :] * inv[..., :nj, None]
-    rest, alpha, beta = _joint_constants(net)
+    rest, alpha, beta, xi, c = _joint_constants(net)
     # Weight of the bending-axis projection: 1 for angled joints, theta^2 / (theta^2 + blend^2) for
     # straight ones (the axis is set by roundoff near theta = 0, the straight rod the shell starts
-    # as), 0 for straight ones under the relative-rotation law.
+    # as), 0 for straight ones under the relative-rotation law. With it the damping rate is
+    # (1 - w) omega_rel + w (omega_rel . n) n, so M = (xi (phi - phi0) + c w omega_rel . n) n + c (1 - w) omega_rel.
     theta2 = alpha * (np.pi - phi) ** 2
-    w_axis = theta2 / (theta2 + beta)
+    c_axis = c * theta2 / (theta2 + beta)
     along = np.add.reduce(rel * n_axis, axis=-1)
-    damp = rel - w_axis[..., None] * (rel - along[..., None] * n_axis)
-    m_vec = (net.joint_stiffness * (phi - rest))[..., None] * n_axis + net.joint_damping[:, None] * damp
+    m_vec = (xi * (phi - rest) + c_axis * along)[..., None] * n_axis + (c - c_axis)[..., None] * rel
     # f_b = M x u / |u|^2, f_e = w x M / |w|^2 from the rows [M, u, w]
     mu = np.concatenate([m_vec.reshape(*lead, 3 * nj), flat.take(ix.pieces, axis=-1)], axis=-1)
     f2 = (mu.take(ix.force[0], axis=-1) * mu.take(ix.force[1], axis=-1)
@@ -178,17 +178,17 @@ internal_forces = node_forces
 
 @lru_cache(maxsize=128)
 def _joint_constants(net: Network) -> tuple:
-    """(rest angle, alpha, beta) per joint for the kernel's blend weight alpha theta^2 /
-    (alpha theta^2 + beta): angled joints (rest angle != pi) always project the damping rate on
-    the bending axis (beta = 1e-300 only keeps 0/0 out); straight ones blend (paper law) or
-    never project (relative rotation)."""
+    """(rest angle, alpha, beta, xi, c) per joint: alpha and beta set the kernel's blend weight
+    alpha theta^2 / (alpha theta^2 + beta): angled joints (rest angle != pi) always project the
+    damping rate on the bending axis (beta = 1e-300 only keeps 0/0 out); straight ones blend (paper
+    law) or never project (relative rotation)."""
     rest = np.asarray(net.joint_rest_angle, float)
     straight = np.abs(rest - np.pi) < 1e-9
     if net.joint_damping_law == "relative_rotation":
         alpha, beta = np.where(straight, 0.0, 1.0), np.where(straight, 1.0, 1e-300)
     else:
         alpha, beta = np.ones(len(rest)), np.where(straight, BENDING_AXIS_BLEND_RAD ** 2, 1e-300)
-    return rest, alpha, beta
+    return rest, alpha, beta, np.asarray(net.joint_stiffness, float), np.asarray(net.joint_damping, float)
 
 
 @lru_cache(maxsize=128)
