@@ -10,8 +10,12 @@ sample pair here, about 28 h for the study).
     python scripts/bench_study.py --samples 2000 --backends analytic   # the real thing
     python scripts/bench_study.py --from runs/mc_f1     # read a finished study's per-case times
 
-The MuJoCo backend has no prop-guard model (the flexible MJCF model is tensegrity-only), so it is
-timed on the tensegrity alone.
+Both backends run both vehicles: the MuJoCo backend's flexible model covers the prop guard too (the
+10-joint layout, ``centre_straight_joints=True``: its centre joints become a star of hinges, see
+``tensegrity_mj.mjcf.generator.star_centre``; the 8-joint layout has no MuJoCo model and is refused
+with a ValueError). Measured single-threaded on an idle core (table1, 5 m/s, study attitudes):
+prop guard about 0.2 s per collision (2 us steps, ~8900 steps, ~42 000 steps/s), tensegrity about
+0.13 s (4 us steps, ~4000 steps).
 """
 
 from __future__ import annotations
@@ -87,7 +91,6 @@ def main(argv=None) -> int:
             except ImportError as exc:
                 print(f"{backend}: not available ({exc})")
                 continue
-            vehicles = ("tensegrity",)
         cfg = StudyConfig(spec, seed=args.seed, bending_stiffness_factor=args.bending_stiffness_factor,
                           backend=backend, vehicles=vehicles)
         with tempfile.TemporaryDirectory() as tmp, LocalExecutor(args.workers) as ex:
