@@ -184,8 +184,9 @@ def collision(pg):
 
 
 def test_wall_collision_matches_node_model(collision):
-    """Study sample 2 at 5 m/s: max stress within 1 % of the node model (20 study cases: worst
-    0.51 %), rod stress within 4 % (worst 2.8 %, the 2 us step: 1.2 % at 0.5 us), same end."""
+    """Study sample 2 at 5 m/s: max stress within 1 % of the node model (measured -0.09 %; 20 study
+    cases against a tight node model: worst 0.60 %, at its default rtol 1.5 %), rod stress within
+    4 % (measured +2.7 %, from the 2 us step: +1.2 % at 0.5 us), same end within 2 % (1 %)."""
     net, sc, tm, ta = collision
     rm, ra = stress.analyze(tm), stress.analyze(ta)
     assert tm.status == ta.status == "rebound"
@@ -213,7 +214,7 @@ def test_reported_moments_ball_joints_and_centre_formula(collision):
 
 def test_result_does_not_depend_on_the_centre_inertia(collision):
     """Halving or doubling the centre body's rotational inertia moves the max stress by < 0.1 %
-    (measured: 0.04 %): the centre is quasi-static, as the star derivation assumes."""
+    (measured: -0.03 % and +0.06 %): the centre is quasi-static, as the star derivation assumes."""
     net, sc, tm, _ = collision
     ref = stress.analyze(tm).max_stress_Pa
     gm = model_for(net, sc)
