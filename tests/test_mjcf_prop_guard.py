@@ -184,9 +184,9 @@ def collision(pg):
 
 
 def test_wall_collision_matches_node_model(collision):
-    """Study sample 2 at 5 m/s: max stress within 1 % of the node model (measured -0.09 %; 20 study
-    cases against a tight node model: worst 0.60 %, at its default rtol 1.5 %), rod stress within
-    4 % (measured +2.7 %, from the 2 us step: +1.2 % at 0.5 us), same end within 2 % (1 %)."""
+    """Study sample 2 at 5 m/s: max stress within 1 % of the node model (measured -0.22 %; 20 study
+    cases: worst 0.54 %, 0.60 % against a tight node model), rod stress within 4 % (measured
+    +2.7 %, from the 2 us step: +1.2 % at 0.5 us), same end within 2 % (measured 0.9 %)."""
     net, sc, tm, ta = collision
     rm, ra = stress.analyze(tm), stress.analyze(ta)
     assert tm.status == ta.status == "rebound"
