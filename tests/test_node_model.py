@@ -261,3 +261,31 @@ def test_radau_schur_solve_matches_a_dense_solve(which, request):
     assert factors[0] == "full"
     b = rng.normal(size=len(y))
     np.testing.assert_allclose(dense @ radau.solve_lu(factors, b.copy()), b, atol=1e-10)
+
+
+def test_contact_lookahead_adds_the_obstacle_spring_of_approaching_nodes_only(ref_net):
+    """The Jacobian's contact look-ahead counts a node that reaches the wall within the next step as
+    touching (for Newton's matrix only); nodes moving away or out of reach are unchanged."""
+    k_o = 4.7e7
+    model = NodeModel(ref_net, (wall(k_o),))
+    x = ref_net.x0_body.copy()
+    x[:, 0] += 1e-3 - x[:, 0].min()                  # every node 1 mm or more from the wall
+    v = np.zeros_like(x)
+    first = int(np.argmin(x[:, 0]))
+    v[first, 0] = -5.0                               # reaches the wall in 0.2 ms
+    y = np.r_[x.ravel(), v.ravel()]
+    base = model.jac(0.0, y)
+    model.set_contact_lookahead(1e-4)                # not within reach yet
+    np.testing.assert_array_equal(model.jac(0.0, y), base)
+    model.set_contact_lookahead(3e-4)
+    ahead = model.jac(0.0, y)
+    diff = ahead - base
+    n3 = 3 * ref_net.n_nodes
+    row = n3 + 3 * first
+    assert diff[row, 3 * first] == pytest.approx(-k_o / ref_net.mass[first])
+    diff[row, 3 * first] = 0.0
+    assert not diff.any()
+    v[first, 0] = 5.0                                # moving away: nothing added
+    np.testing.assert_array_equal(model.jac(0.0, np.r_[x.ravel(), v.ravel()]),
+                                  NodeModel(ref_net, (wall(k_o),)).jac(0.0, np.r_[x.ravel(), v.ravel()]))
+    np.testing.assert_array_equal(model.rhs(0.0, y), NodeModel(ref_net, (wall(k_o),)).rhs(0.0, y))

@@ -90,6 +90,7 @@ class NodeModel:
         self.n_rhs = 0
         self.n_jac = 0
         self._jac_index = None
+        self.contact_lookahead_s = 0.0
         self._jj_pattern = None
         self.inv_mass_rows = np.repeat(self.inv_mass, 3)[:, None]
 
@@ -127,6 +128,10 @@ class NodeModel:
         if not math.isfinite(a.sum()):          # any NaN or inf makes the sum non-finite
             raise FloatingPointError(f"node model accelerations are not finite at t = {t:.6g} s")
         return np.concatenate((y[n3:], a))
+
+    def set_contact_lookahead(self, step_s: float) -> None:
+        """Tell the Jacobian the solver's next step size (s): see :meth:`jac`."""
+        self.contact_lookahead_s = float(step_s)
 
     # ---------------------------------------------------------------------------------------
     def jac(self, t: float, y: np.ndarray) -> np.ndarray:
@@ -168,12 +173,16 @@ class NodeModel:
             index.append(joint_idx)
         lower = np.bincount(np.concatenate(index), np.concatenate(values), minlength=n3 * 2 * n3).reshape(n3, 2 * n3)
 
-        # Obstacles: f = k_o (offset - n.x) n when penetrating.
+        # Obstacles: f = k_o (offset - n.x) n when penetrating. For the Newton iteration matrix a node
+        # that reaches the obstacle within the solver's next step at its current speed counts as in
+        # contact already (``contact_lookahead_s``): the penalty spring's kink then no longer makes
+        # Newton fail at every contact onset. The right-hand side, and so the solution, is unchanged.
         if self.obstacles:
             depth = self.ob_offset[None, :] - x @ self.ob_normal_t           # (N, O)
+            ahead = depth - (v @ self.ob_normal_t) * self.contact_lookahead_s  # depth one step ahead
             blocks = lower.reshape(n, 3, 2 * n, 3)
             for o in range(len(self.obstacles)):
-                hit = np.flatnonzero(depth[:, o] > 0)
+                hit = np.flatnonzero(np.maximum(depth[:, o], ahead[:, o]) > 0)
                 if len(hit):
                     blocks[hit, :, hit, :] -= self.ob_k[o] * np.outer(self.ob_normal[o], self.ob_normal[o])
 

@@ -34,22 +34,26 @@ class _Radau(Radau):
     are called directly (the scipy.linalg wrappers' finiteness checks and batching layer cost
     more than the factorisation at 50-100 unknowns; the right-hand side is checked for NaN/inf
     on every call instead, ``NodeModel.rhs``). A matrix without that block structure (another
-    Jacobian) is factorised whole.
+    Jacobian) is factorised whole. ``step_hook(h)``, if given, is told the step size before each
+    step (the node model uses it as its Jacobian's contact look-ahead).
     """
 
-    def __init__(self, *args, **kwargs):
+    def __init__(self, *args, step_hook=None, **kwargs):
+        self._step_hook = step_hook
         super().__init__(*args, **kwargs)
         if not (hasattr(self, "lu") and hasattr(self, "solve_lu") and hasattr(self, "nlu")):
             return                                      # a SciPy that changed these hooks: keep its own
         funcs = {dt: lapack.get_lapack_funcs(("getrf", "getrs"), dtype=dt) for dt in (np.float64, np.complex128)}
         fallback_lu, fallback_solve = self.lu, self.solve_lu
         half = self.n // 2
+        even = self.n % 2 == 0 and self.n >= 4
 
         def lu(a):
             getrf = funcs[a.dtype.type if a.dtype.type in funcs else np.float64][0]
             diag = a[0, 0]
-            structured = (self.n % 2 == 0 and diag != 0 and a[0, half] == -1.0 and a[half - 1, self.n - 1] == -1.0
-                          and not a[0, 1:half].any() and not a[0, half + 1:].any())
+            # [[a I, -I], ...]: a spot check of the top blocks (the node model's Jacobian always has them)
+            structured = (even and diag != 0 and a[0, half] == -1.0 and a[half - 1, self.n - 1] == -1.0
+                          and a[half - 1, 0] == 0.0 and a[0, half + 1] == 0.0)
             if structured:
                 k_block = a[half:, :half]                   # -K
                 lu_, piv, info = getrf(a[half:, half:] + k_block / diag, overwrite_a=True)
@@ -73,6 +77,11 @@ class _Radau(Radau):
 
         self.lu = lu
         self.solve_lu = solve_lu
+
+    def _step_impl(self):
+        if self._step_hook is not None:
+            self._step_hook(self.h_abs)                 # the step size about to be tried
+        return super()._step_impl()
 
 
 class SimulationError(RuntimeError):
@@ -128,7 +137,7 @@ def simulate(net: Network, scenario: Scenario, rtol: float = DEFAULT_RTOL, atol_
     try:
         sol = solve_ivp(model.rhs, (0.0, scenario.duration_s), y0, method=_Radau, jac=model.jac,
                         rtol=rtol, atol=atol, dense_output=True, events=(rebound, separation),
-                        first_step=first_step)
+                        first_step=first_step, step_hook=model.set_contact_lookahead)
     except (FloatingPointError, ValueError) as exc:
         raise SimulationError(
             f"node model went unstable in a {scenario.kind} at {scenario.speed_mps:g} m/s ({exc}); "
