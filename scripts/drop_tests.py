@@ -170,8 +170,7 @@ def main(argv=None) -> int:
     curves, atts = {}, {}
     backends = {}
     for kind, net in nets.items():
-        # The generated MuJoCo model covers tensegrity networks only; the prop guard stays analytic.
-        backends[kind] = args.backend if (args.backend == "analytic" or net.kind == "tensegrity") else "analytic"
+        backends[kind] = args.backend
         atts[kind] = droptest.drop_attitudes(net, args.attitudes, args.seed)
         options = {"timestep": args.timestep} if (backends[kind] == "mujoco" and args.timestep) else {}
         curves[kind] = run_curves(net, atts[kind], heights, backends[kind], args.workers,

@@ -49,13 +49,16 @@ class Trajectory:
     extras: dict = field(default_factory=dict)
 
     @classmethod
-    def from_states(cls, net: Network, t, x, v, contact_force, **kw) -> "Trajectory":
+    def from_states(cls, net: Network, t, x, v, contact_force, joint_moment=None, **kw) -> "Trajectory":
         """Build a trajectory from node states, computing member and joint loads with the shared
-        force code (``tensegrity_mj.forces``)."""
+        force code (``tensegrity_mj.forces``); ``joint_moment`` (T, J), if given, is taken as is
+        (a backend that knows the moments it applied)."""
         x = np.asarray(x, float)
         v = np.asarray(v, float)
         elastic, damping, _ = member_forces(net, x, v)
-        if len(net.joints):
+        if joint_moment is not None:
+            moment = np.asarray(joint_moment, float)
+        elif len(net.joints):
             moment, _, _ = joint_moments(net, x, v)
         else:
             moment = np.zeros((len(t), 0))

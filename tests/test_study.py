@@ -171,3 +171,9 @@ def test_compare_results_matches_samples_and_reports_relative_differences():
     assert c["same_node_fraction"] == pytest.approx(0.75)
     with pytest.raises(ValueError, match="different directions"):
         compare_results(a, [dict(b[0], direction=[-1.0, 0.0, 0.0])])
+
+
+def test_mujoco_backend_refuses_the_eight_joint_prop_guard(table1_spec):
+    with pytest.raises(ValueError, match="centre_straight_joints = False"):
+        StudyConfig(table1_spec, backend="mujoco", centre_straight_joints=False)
+    StudyConfig(table1_spec, backend="mujoco", centre_straight_joints=False, vehicles=("tensegrity",))

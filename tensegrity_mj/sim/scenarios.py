@@ -397,8 +397,12 @@ def _run_group(gm: GeneratedModel, scenarios: list, nthread: int, record_every: 
         fc = -s_all[:, st.con_force] * found[..., None]   # sensor: force of node on obstacle
         if check_energy:
             _check_energy(net, sc, x, v, t, surface, dt, consecutive=record_every == 1)
+        # Every joint with a MuJoCo ball joint gets the moment MuJoCo applied (below); the node-model
+        # formula is evaluated only when some joint has none (the prop guard's centre).
+        all_ball = len(st.ball) == len(net.joints)
         tr = Trajectory.from_states(
-            net, t, x, v, fc, scenario=sc, backend="mujoco", solve_time_s=wall_clock / len(scenarios),
+            net, t, x, v, fc, joint_moment=np.zeros((len(t), len(net.joints))) if all_ball else None,
+            scenario=sc, backend="mujoco", solve_time_s=wall_clock / len(scenarios),
             status=status[k],
             extras={"timestep_s": dt, "steps": int(stop_step[k]), "record_every": record_every,
                     "node_surface_offset_m": surface, "batch_size": len(scenarios), "nthread": nthreads,

@@ -149,6 +149,10 @@ class StudyConfig:
         f = self.bending_stiffness_factor
         if not (math.isfinite(f) and f > 0):
             raise ValueError(f"bending_stiffness_factor = {f!r} is out of range; allowed (0, inf)")
+        if self.backend == "mujoco" and "prop_guard" in self.vehicles and not self.centre_straight_joints:
+            raise ValueError("centre_straight_joints = False (the 8-joint prop guard) has no MuJoCo model (its centre "
+                             "folds freely out of plane; see tensegrity_mj.mjcf.generator); use --backend analytic "
+                             "or the 10-joint layout")
 
     def direction(self, index: int) -> np.ndarray:
         if self.directions is not None:
