@@ -8,6 +8,8 @@ refined on a fine grid between the neighbouring samples.
 
 from __future__ import annotations
 
+from functools import lru_cache
+
 import math
 from dataclasses import dataclass, field
 
@@ -44,9 +46,17 @@ class StressHistory:
     clearance: np.ndarray | None
 
 
-def _node_maps(net: Network):
+@lru_cache(maxsize=128)
+def _node_maps(net: Network) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Padded index tables for the node and joint-node stresses.
+
+    Returns:
+        (rods_at, joints_at, rods_at_joint): (N, K) rod-piece columns touching each node, (N, L)
+        joints at each node, (J, 2) the rod-piece columns of each joint's two pieces. Missing
+        entries point at a padding column of zeros appended to the stress arrays.
+    """
     rods = net.rods
-    n = net.n_nodes
+    n, nr, nj = net.n_nodes, len(rods), len(net.joints)
     at_node = [[] for _ in range(n)]          # rod-piece columns (into rods) touching each node
     for col, k in enumerate(rods):
         for node in net.members[k]:
@@ -54,28 +64,32 @@ def _node_maps(net: Network):
     joints_at = [[] for _ in range(n)]
     for q, (_, m, _) in enumerate(net.joints):
         joints_at[m].append(q)
-    return at_node, joints_at
+    col_of = {k: c for c, k in enumerate(rods)}
+    pieces = [[col_of[k] for k in rods if m in net.members[k] and (b in net.members[k] or e in net.members[k])]
+              for b, m, e in net.joints]
+
+    def padded(lists, pad):
+        width = max([len(x) for x in lists] + [1])
+        return np.array([x + [pad] * (width - len(x)) for x in lists], dtype=int).reshape(len(lists), width)
+    return padded(at_node, nr), padded(joints_at, nj), padded(pieces, nr)
 
 
 def stress_from_loads(net: Network, tension: np.ndarray, moment: np.ndarray) -> tuple:
-    """String, rod, bending, joint-node and per-node stress from member tensions and joint moments."""
+    """String, rod, bending, joint-node and per-node stress from member tensions and joint moments.
+
+    Node stress (Eq. NodeStress): the largest rod axial stress at the node plus the largest
+    bending stress of a joint there; joint-node stress: a joint's bending plus the larger axial
+    stress of its two pieces."""
     s_idx, r_idx = net.strings, net.rods
     string = np.maximum(tension[..., s_idx], 0.0) / net.area[s_idx]
     rod = -tension[..., r_idx] / net.area[r_idx]
     bending = moment * net.joint_radius / net.joint_second_moment if len(net.joints) else moment
-    at_node, joints_at = _node_maps(net)
-    abs_rod = np.abs(rod)
-    shape = tension.shape[:-1]
-    node = np.zeros(shape + (net.n_nodes,))
-    for i in range(net.n_nodes):
-        ax = abs_rod[..., at_node[i]].max(axis=-1) if at_node[i] else 0.0
-        bd = bending[..., joints_at[i]].max(axis=-1) if joints_at[i] else 0.0
-        node[..., i] = ax + bd
-    col_of = {k: c for c, k in enumerate(r_idx)}
-    joint_node = np.zeros(shape + (len(net.joints),))
-    for q, (b, m, e) in enumerate(net.joints):
-        cols = [col_of[k] for k in r_idx if m in net.members[k] and (b in net.members[k] or e in net.members[k])]
-        joint_node[..., q] = bending[..., q] + abs_rod[..., cols].max(axis=-1)
+    rods_at, joints_at, rods_at_joint = _node_maps(net)
+    pad = np.zeros(tension.shape[:-1] + (1,))
+    abs_rod = np.concatenate([np.abs(rod), pad], axis=-1)
+    bend = np.concatenate([bending, pad], axis=-1)
+    node = abs_rod[..., rods_at].max(axis=-1) + bend[..., joints_at].max(axis=-1)
+    joint_node = bending + abs_rod[..., rods_at_joint].max(axis=-1)
     return string, rod, bending, joint_node, node
 
 

@@ -125,7 +125,7 @@ class NodeModel:
                                      "(the problem is far stiffer than a collision of this design should be)")
         n3 = 3 * self.n
         a = self._accelerations(y.reshape(2, self.n, 3)).ravel()
-        if not math.isfinite(a.sum()):          # any NaN or inf makes the sum non-finite
+        if not math.isfinite(np.add.reduce(a)):     # any NaN or inf makes the sum non-finite
             raise FloatingPointError(f"node model accelerations are not finite at t = {t:.6g} s")
         return np.concatenate((y[n3:], a))
 
