@@ -94,14 +94,17 @@ SimulationError instead of grinding on (e.g. a bending_stiffness_factor of 1000)
 
 
 def simulate(net: Network, scenario: Scenario, rtol: float = DEFAULT_RTOL, atol_m: float = DEFAULT_ATOL_M,
-             first_step: float | None = None, max_rhs_evals: int = MAX_RHS_EVALS) -> Trajectory:
+             first_step: float | None = None, max_rhs_evals: int = MAX_RHS_EVALS,
+             atol_mps: float | None = None) -> Trajectory:
     """Run the node model (Eq. ODE) for a collision scenario.
 
     Args:
         net: the network (design).
         scenario: wall or drop, attitude, speed, duration, obstacle stiffness.
         rtol: Radau relative tolerance.
-        atol_m: absolute tolerance on positions (m); velocities get atol_m x 1e3 (1/s scale).
+        atol_m: absolute tolerance on positions (m). Scale it with the vehicle: a design s times
+            the size needs s x atol_m for the same relative accuracy (the scale study does this).
+        atol_mps: absolute tolerance on velocities (m/s); None: atol_m x 1e3 (1/s).
         first_step: initial step (s); None lets SciPy choose.
         max_rhs_evals: stop with SimulationError after this many right-hand-side evaluations.
 
@@ -132,7 +135,7 @@ def simulate(net: Network, scenario: Scenario, rtol: float = DEFAULT_RTOL, atol_
     separation.terminal = True
     separation.direction = -1.0
 
-    atol = np.r_[np.full(n3, atol_m), np.full(n3, atol_m * 1e3)]
+    atol = np.r_[np.full(n3, atol_m), np.full(n3, atol_m * 1e3 if atol_mps is None else atol_mps)]
     t0 = time.perf_counter()
     try:
         sol = solve_ivp(model.rhs, (0.0, scenario.duration_s), y0, method=_Radau, jac=model.jac,
@@ -166,6 +169,7 @@ def simulate(net: Network, scenario: Scenario, rtol: float = DEFAULT_RTOL, atol_
         net, sol.t, x, v, model.contact_forces(x), scenario=scenario, backend="analytic",
         solve_time_s=solve_time, status=status, dense=dense,
         extras={"rhs_evals": int(sol.nfev), "jac_evals": int(sol.njev), "lu_decompositions": int(sol.nlu),
-                "steps": int(len(sol.t) - 1), "rtol": rtol, "atol_m": atol_m},
+                "steps": int(len(sol.t) - 1), "rtol": rtol, "atol_m": atol_m,
+                "atol_mps": atol_m * 1e3 if atol_mps is None else atol_mps},
     )
     return traj

@@ -26,6 +26,12 @@ def _common(p: argparse.ArgumentParser) -> None:
     p.add_argument("--out", required=True, help="output directory (resumed if it holds the same study)")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.add_argument("--no-figures", action="store_true", help="skip the PNG figures")
+    p.add_argument("--rtol", type=float, default=None,
+                   help="node-model relative tolerance (montecarlo default: the solver's 1e-3; scale default: 1e-4)")
+
+
+SCALE_RTOL = 1e-4
+"""Node-model rtol of the scale study (see ``add_commands``)."""
 
 
 def add_commands(subparsers) -> None:
@@ -44,7 +50,9 @@ def add_commands(subparsers) -> None:
                         description="Scale both vehicles by s (lengths x s, masses and forces x s^3, materials "
                                     "fixed) and run the Monte Carlo at each scale.")
     _common(sc)
-    sc.set_defaults(samples=200)
+    # Below s = 1 the fixed wall is stiff against the shrunken vehicle, and rtol 1e-3 misses peaks by
+    # up to 27 % at s = 0.1 (measured against rtol 1e-7); 1e-4 holds them within 0.5 %.
+    sc.set_defaults(samples=200, rtol=SCALE_RTOL)
     sc.add_argument("--scales", default="0.1,0.2,0.5,1,2,5,10", help="comma-separated scale factors")
     sc.add_argument("--pretension-exponent", type=float, default=3.0,
                     help="pre-tension scales with s^this (3: a force, default; 2: fixed pre-stress)")
@@ -69,7 +77,7 @@ def _config(args, directions=None, spec=None):
     return StudyConfig(spec=spec or load_spec(args.spec), seed=args.seed, vehicles=vehicles,
                        bending_stiffness_factor=args.bending_stiffness_factor, backend=args.backend,
                        centre_straight_joints=args.prop_guard_joints == "10", speed_mps=args.speed,
-                       directions=None if directions is None else tuple(map(tuple, directions)))
+                       directions=None if directions is None else tuple(map(tuple, directions)), rtol=args.rtol)
 
 
 def _joints_text(args) -> str:

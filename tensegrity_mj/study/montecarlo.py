@@ -128,6 +128,10 @@ class StudyConfig:
         speed_mps: impact speed; None: the spec's.
         directions: explicit study-frame directions (from ``--directions``); None: sampled.
         label: free text recorded in the results (e.g. the scale factor).
+        length_scale: size of the design relative to the spec it was scaled from (the scale
+            study's s): the node model's position tolerance is DEFAULT_ATOL_M x length_scale, so a
+            scaled design is solved to the same relative accuracy (velocities keep theirs).
+        rtol: the node model's relative tolerance; None: the solver's DEFAULT_RTOL.
     """
 
     spec: VehicleSpec
@@ -139,6 +143,8 @@ class StudyConfig:
     speed_mps: float | None = None
     directions: tuple | None = None
     label: str = ""
+    length_scale: float = 1.0
+    rtol: float | None = None
 
     def __post_init__(self):
         if self.backend not in BACKENDS:
@@ -149,6 +155,10 @@ class StudyConfig:
         f = self.bending_stiffness_factor
         if not (math.isfinite(f) and f > 0):
             raise ValueError(f"bending_stiffness_factor = {f!r} is out of range; allowed (0, inf)")
+        if self.rtol is not None and not (math.isfinite(self.rtol) and 1e-12 <= self.rtol <= 0.1):
+            raise ValueError(f"rtol = {self.rtol!r} is out of range; allowed [1e-12, 0.1]")
+        if not (math.isfinite(self.length_scale) and self.length_scale > 0):
+            raise ValueError(f"length_scale = {self.length_scale!r} is out of range; allowed (0, inf)")
         if self.backend == "mujoco" and "prop_guard" in self.vehicles and not self.centre_straight_joints:
             raise ValueError("centre_straight_joints = False (the 8-joint prop guard) has no MuJoCo model (its centre "
                              "folds freely out of plane; see tensegrity_mj.mjcf.generator); use --backend analytic "
@@ -170,6 +180,8 @@ class StudyConfig:
             "bending_stiffness_factor": self.bending_stiffness_factor, "backend": self.backend,
             "vehicles": list(self.vehicles), "centre_straight_joints": self.centre_straight_joints,
             "speed_mps": self.speed_mps, "label": self.label,
+            **({"length_scale": self.length_scale} if self.length_scale != 1.0 else {}),
+            **({"rtol": self.rtol} if self.rtol is not None else {}),
         }
 
 
@@ -210,6 +222,17 @@ def backend_simulate(backend: str):
     except ImportError as exc:
         raise ValueError(f"backend 'mujoco' is not available ({exc}); use --backend analytic") from None
     return simulate
+
+
+def solver_options(config: StudyConfig) -> dict:
+    """Backend options of a study case: the node model's tolerances follow the design's size."""
+    if config.backend != "analytic":
+        return {}
+    from ..analytic.solver import DEFAULT_ATOL_M
+    out = {} if config.rtol is None else {"rtol": config.rtol}
+    if config.length_scale != 1.0:
+        out.update(atol_m=DEFAULT_ATOL_M * config.length_scale, atol_mps=DEFAULT_ATOL_M * 1e3)
+    return out
 
 
 def _decompose(traj, rep: stress.StressReport) -> tuple[float, float, float]:
@@ -274,7 +297,7 @@ def run_case(config: StudyConfig, direction: np.ndarray, vehicle: str) -> dict:
     theta, phi = spherical_angles(direction)
     rec.update(theta_rad=theta, phi_rad=phi)
     try:
-        traj = simulate(net, scen)
+        traj = simulate(net, scen, **solver_options(config))
         rep = stress.analyze(traj)
     except RuntimeError as exc:                     # SimulationError and friends: keep the study going
         rec.update(max_stress_Pa=float("nan"), member=None, node=None, status="error", error=str(exc),

@@ -82,7 +82,7 @@ def run_scale_study(base: StudyConfig, scales, n_samples: int, out_dir: str | Pa
     results: dict[float, StudyResult] = {}
     for s in scales:
         spec = scaled_spec(base.spec, s, pretension_exponent, wall_exponent)
-        cfg = dataclasses.replace(base, spec=spec, label=scale_label(s))
+        cfg = dataclasses.replace(base, spec=spec, label=scale_label(s), length_scale=base.length_scale * s)
         res = run_montecarlo(cfg, n_samples, Path(out_dir) / f"s_{s:g}", executor=executor, progress=progress)
         results[s] = res
         _, pg, te = paired(res.records)
