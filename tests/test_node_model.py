@@ -255,7 +255,8 @@ def test_radau_schur_solve_matches_a_dense_solve(which, request):
             factors = radau.lu(a.copy())
             assert factors[0] == "schur"
             got = radau.solve_lu(factors, b.copy())
-            assert np.abs(a @ got - b).max() < 1e-8 * np.abs(b).max()
+            ref = np.linalg.solve(a, b)
+            assert np.abs(got - ref).max() < 1e-9 * np.abs(ref).max()
     dense = rng.normal(size=jac.shape) + 10 * np.eye(len(y))
     factors = radau.lu(dense.copy())
     assert factors[0] == "full"

@@ -219,11 +219,12 @@ class NodeModel:
         return member_idx, joint_idx
 
     def _joint_derivatives(self, x, v) -> np.ndarray:
-        """Joint blocks of the Jacobian by central differences of the joint kernel, all joints at once.
+        """Joint blocks of the Jacobian by forward differences of the joint kernel, all joints at once.
 
         A joint's forces depend on its pieces u = x_b - x_m, w = x_e - x_m and their rates only, so
-        24 perturbations (u, w, du, dw x axis x sign) of every joint's pieces are one (24, J) batch
-        of the kernel, and d/dx_m = -(d/du + d/dw), f_m = -(f_b + f_e) (translation invariance).
+        the unperturbed pieces and 12 perturbations (u, w, du, dw x axis) of every joint are one
+        (13, J) batch of the kernel, and d/dx_m = -(d/du + d/dw), f_m = -(f_b + f_e) (translation
+        invariance). Forward differences (relative error ~1e-7) are plenty for Newton's matrix.
 
         Returns:
             Values in the order of :meth:`_jacobian_index`'s joint indices.
@@ -232,19 +233,18 @@ class NodeModel:
         jn = net.joints
         nj = len(jn)
         if self._jj_pattern is None:
-            pattern = np.zeros((4, 3, 2, 2, 2 * nj, 3))             # (var, axis, sign, x/v, row, comp)
+            pattern = np.zeros((13, 2, 2 * nj, 3))                  # (base + (var, axis), x/v, row, comp)
             for var in range(4):
                 rows = slice((var % 2) * nj, (var % 2 + 1) * nj)
                 for ax in range(3):
-                    pattern[var, ax, 0, var // 2, rows, ax] = 1.0
-                    pattern[var, ax, 1, var // 2, rows, ax] = -1.0
-            self._jj_pattern = pattern.reshape(24, 2, 2 * nj, 3)
+                    pattern[1 + 3 * var + ax, var // 2, rows, ax] = 1.0
+            self._jj_pattern = pattern
         h_x = 1e-7 * max(float(np.abs(x).max()), 1e-3)
         h_v = 1e-7 * max(float(np.abs(v).max()), 1.0)
-        steps = np.repeat([h_x, h_x, h_v, h_v], 6)[:, None, None, None]
+        steps = np.r_[0.0, np.repeat([h_x, h_x, h_v, h_v], 3)][:, None, None, None]
         base = self.gather[self.net.n_members:] @ np.stack([x, v])          # (2, 2J, 3): [u, w], [du, dw]
-        _, f2 = _joint_terms(net, base + steps * self._jj_pattern, 0, False)  # (24, 2J, 3): f_b, f_e
-        deriv = (f2[0::2] - f2[1::2]) / (2 * steps[0::2, 0])                # (12, 2J, 3) = (var, axis)
+        _, f2 = _joint_terms(net, base + steps * self._jj_pattern, 0, False)  # (13, 2J, 3): f_b, f_e
+        deriv = (f2[1:] - f2[0]) / steps[1:, 0]                             # (12, 2J, 3) = (var, axis)
         deriv = deriv.reshape(2, 2, 3, 2, nj, 3)                            # (x/v, u/w, axis, out b/e, J, comp)
         by_node = np.stack([deriv[:, 0], -(deriv[:, 0] + deriv[:, 1]), deriv[:, 1]], axis=1)   # in-role b, m, e
         out = np.stack([by_node[:, :, :, 0], -(by_node[:, :, :, 0] + by_node[:, :, :, 1]), by_node[:, :, :, 1]],
