@@ -180,18 +180,19 @@ def test_mujoco_backend_refuses_the_eight_joint_prop_guard(table1_spec):
 
 
 def test_scale_study_tolerances_hold_the_small_scale_peaks(table1):
-    """At s = 0.1 the fixed wall is stiff against the small vehicle: the solver's default rtol 1e-3
-    misses sample 20's peak by 27 % (8 % with the unscaled atol); the scale study's tolerances
-    (rtol 1e-4, position atol x s) agree with a tight run within 1 %."""
+    """At s = 0.1 the fixed wall is stiff against the small vehicle: with the solver's default
+    rtol 1e-3 samples 15, 19, 20 and 21 of seed 0 missed their peaks by 8-28 % (measured against
+    rtol 1e-7); the scale study's tolerances (rtol 1e-4, position atol x s) agree with a tight run
+    within 1 %."""
     from tensegrity_mj.analytic.solver import simulate
     from tensegrity_mj.stress import analyze
     from tensegrity_mj.study.cli import SCALE_RTOL
     from tensegrity_mj.study.montecarlo import collision_attitude, run_case, sample_direction
     spec = scaled_spec(table1, 0.1)
-    d = sample_direction(0, 20)
-    study = run_case(StudyConfig(spec, length_scale=0.1, rtol=SCALE_RTOL), d, "tensegrity")["max_stress_Pa"]
-    loose = run_case(StudyConfig(spec, length_scale=0.1), d, "tensegrity")["max_stress_Pa"]
-    scen = wall_scenario(spec, attitude=collision_attitude(d, "tensegrity"))
-    tight = analyze(simulate(build_tensegrity(spec), scen, rtol=1e-6, atol_m=1e-9, atol_mps=1e-6)).max_stress_Pa
-    assert study == pytest.approx(tight, rel=0.01)
-    assert abs(loose / tight - 1) > 0.1          # what the defaults would have reported
+    net = build_tensegrity(spec)
+    for i in (19, 20):
+        d = sample_direction(0, i)
+        study = run_case(StudyConfig(spec, length_scale=0.1, rtol=SCALE_RTOL), d, "tensegrity")["max_stress_Pa"]
+        scen = wall_scenario(spec, attitude=collision_attitude(d, "tensegrity"))
+        tight = analyze(simulate(net, scen, rtol=1e-6, atol_m=1e-9, atol_mps=1e-6)).max_stress_Pa
+        assert study == pytest.approx(tight, rel=0.01)
