@@ -74,6 +74,9 @@ def main(argv=None) -> int:
     p.add_argument("--from", dest="from_dir", default=None, help="report per-case times of a finished study")
     args = p.parse_args(argv)
 
+    from bench_wall import host_speed_s
+    print(f"host speed: numpy reference loop {host_speed_s():.3f} s (0.17-0.33 s seen on this machine; it varies by "
+          "25-50 % from run to run, and two processes on its two vCPUs give 1.3-1.5x one)")
     print(f"machine: {os.cpu_count()} cores; paper's released code: ~{PAPER_CODE_S_PER_PAIR:.0f} s per sample pair, "
           f"~{PAPER_CODE_S_PER_PAIR * STUDY_SAMPLES / 3600:.0f} h for {STUDY_SAMPLES} samples")
     if args.from_dir:

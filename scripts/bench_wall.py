@@ -10,6 +10,8 @@ import argparse
 import statistics
 import time
 
+import numpy as np
+
 from tensegrity_mj.analytic.solver import simulate
 from tensegrity_mj.network import build_tensegrity
 from tensegrity_mj.scenario import parse_attitude, wall_scenario
@@ -20,10 +22,22 @@ QUANTITIES = ["string_force_N", "string_stress_Pa", "rod_force_N", "rod_stress_P
               "node_stress_Pa", "min_prop_clearance_m"]
 
 
+def host_speed_s() -> float:
+    """A fixed small-array numpy loop (s), the kind of work the node model's right-hand side does:
+    this machine's speed varies by 25-50 % from run to run, so read the solve times against it
+    (0.17-0.33 s seen on this machine while nothing else ran)."""
+    a = np.random.default_rng(0).random((8, 3))
+    t0 = time.perf_counter()
+    for _ in range(300_000):
+        a * a + a
+    return time.perf_counter() - t0
+
+
 def main():
     ap = argparse.ArgumentParser()
     ap.add_argument("--repeats", type=int, default=5)
     args = ap.parse_args()
+    print(f"host speed: numpy reference loop {host_speed_s():.3f} s (0.17-0.33 s seen on this machine)")
     spec = load_spec("reference_wall")
     scen = wall_scenario(spec, 5.0, parse_attitude("yaw=-90,roll=45"))
     for factor in (1.0, 16.0):
@@ -52,6 +66,7 @@ def main():
         print(f"  critical: {rep.critical_member}")
         print(f"  peaks at output points every 0.1 ms (paper's released code reads peaks this way): "
               f"node stress {analyze(traj, output_interval_s=1e-4).peaks['node_stress_Pa'] / 1e6:.1f} MPa")
+    print(f"host speed after: numpy reference loop {host_speed_s():.3f} s")
 
 
 if __name__ == "__main__":
