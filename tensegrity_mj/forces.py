@@ -139,11 +139,10 @@ def _joint_terms(net: Network, d2: np.ndarray, nm: int, need_moment: bool):
     c_axis = c * theta2 / (theta2 + beta)
     along = np.add.reduce(rel * n_axis, axis=-1)
     m_vec = (xi * (phi - rest) + c_axis * along)[..., None] * n_axis + (c - c_axis)[..., None] * rel
-    # f_b = M x u / |u|^2 and f_e = w x M / |w|^2 = -(M x w) / |w|^2: one cross product of [M, M] with [u, w]
-    m_flat = m_vec.reshape(*lead, 3 * nj)
-    f2 = (m_flat.take(ix.force[0], axis=-1) * flat.take(ix.force[1], axis=-1)
-          - m_flat.take(ix.force[2], axis=-1) * flat.take(ix.force[3], axis=-1)).reshape(*lead, 2 * nj, 3) \
-        * (inv * ix.force_sign)[..., None]
+    # f_b = M x u / |u|^2, f_e = w x M / |w|^2 from the rows [M, u, w]
+    mu = np.concatenate([m_vec.reshape(*lead, 3 * nj), flat.take(ix.pieces, axis=-1)], axis=-1)
+    f2 = (mu.take(ix.force[0], axis=-1) * mu.take(ix.force[1], axis=-1)
+          - mu.take(ix.force[2], axis=-1) * mu.take(ix.force[3], axis=-1)).reshape(*lead, 2 * nj, 3) * inv[..., None]
     mag = np.sqrt(np.add.reduce(m_vec * m_vec, axis=-1)) if need_moment else None
     return mag, f2
 
@@ -224,13 +223,14 @@ class _JointIndex:
         # dot products |u|^2, |w|^2, u . w
         self.dot = (np.concatenate([at(0, u, k), at(0, w, k), at(0, u, k)]),
                     np.concatenate([at(0, u, k), at(0, w, k), at(0, w, k)]))
-        # M x u and M x w: M's components from the (J, 3) moments (twice), u and w from the gather
+        self.pieces = np.concatenate([at(0, u, k), at(0, w, k)])
+        # rows of [M, u, w] (3J x 3, flattened): M x u and w x M
+        rm, ru, rw = q, nj + q, 2 * nj + q
 
-        def m_comp(comp):
-            return (3 * np.r_[q, q][:, None] + comp[None, :]).ravel()
-        self.force = (m_comp(k1), np.concatenate([at(0, u, k2), at(0, w, k2)]),
-                      m_comp(k2), np.concatenate([at(0, u, k1), at(0, w, k1)]))
-        self.force_sign = np.r_[np.ones(nj), -np.ones(nj)]             # f_e = -(M x w) / |w|^2
+        def flat(r, comp):
+            return (3 * r[:, None] + comp[None, :]).ravel()
+        self.force = (np.concatenate([flat(rm, k1), flat(rw, k1)]), np.concatenate([flat(ru, k2), flat(rm, k2)]),
+                      np.concatenate([flat(rm, k2), flat(rw, k2)]), np.concatenate([flat(ru, k1), flat(rm, k1)]))
 
 
 @lru_cache(maxsize=128)
