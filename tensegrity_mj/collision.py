@@ -6,7 +6,6 @@ This is what ``tensegrity-mj wall`` and ``tensegrity-mj demo`` run; the ``drop``
 
 from __future__ import annotations
 
-import argparse
 import json
 import time
 from pathlib import Path
@@ -14,6 +13,7 @@ from pathlib import Path
 import numpy as np
 
 from .network import Network, build_network
+from .plotting import save_figure
 from .scenario import Scenario, parse_attitude, wall_scenario
 from .spec import DEFAULT_SPEC, load_spec, spec_to_dict
 from .stress import StressReport, analyze, stress_history
@@ -77,11 +77,7 @@ def plot_stress(traj: Trajectory, report: StressReport, path: str | Path) -> Pat
     scen = traj.scenario
     fig.suptitle(f"{net.name}: {scen.kind} at {scen.speed_mps:.2f} m/s, {traj.backend} backend, "
                  f"bending factor {net.bending_stiffness_factor:g}", fontsize=10)
-    fig.tight_layout()
-    path = Path(path)
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return path
+    return save_figure(fig, path)
 
 
 def write_outputs(traj: Trajectory, report: StressReport, out_dir: str | Path, extra: dict | None = None) -> dict:

@@ -90,15 +90,6 @@ def joint_moments(net: Network, x: np.ndarray, v: np.ndarray) -> tuple[np.ndarra
     return mag, f2[..., :nj, :], f2[..., nj:, :]
 
 
-def _joint_kernel(net: Network, u, w, du, dw, need_moment: bool = True):
-    """:func:`joint_moments` from the joint pieces u = x_b - x_m, w = x_e - x_m and their rates
-    (each (..., J, 3)) instead of node states: (moment, f_b, f_e)."""
-    nj = u.shape[-2]
-    d2 = np.stack([np.concatenate([u, w], axis=-2), np.concatenate([du, dw], axis=-2)], axis=-3)
-    mag, f2 = _joint_terms(net, d2, 0, need_moment)
-    return mag, f2[..., :nj, :], f2[..., nj:, :]
-
-
 def _joint_terms(net: Network, d2: np.ndarray, nm: int, need_moment: bool):
     """Joint moments and end-node forces from a gather (..., 2, R, 3) whose joint rows start at nm.
 
@@ -171,9 +162,6 @@ def joint_angles(net: Network, x: np.ndarray) -> np.ndarray:
     u, w = dx[..., :nj, :], dx[..., nj:, :]
     phi = np.arctan2(np.linalg.norm(np.cross(u, w), axis=-1), np.einsum("...k,...k->...", u, w))
     return phi - net.joint_rest_angle
-
-
-internal_forces = node_forces
 
 
 @lru_cache(maxsize=128)

@@ -30,6 +30,12 @@ def ref_net(ref_spec):
 
 
 @pytest.fixture(scope="session")
+def ref(ref_spec, ref_net):
+    """(spec, network) of the reference wall case."""
+    return ref_spec, ref_net
+
+
+@pytest.fixture(scope="session")
 def table1_net(table1_spec):
     return build_tensegrity(table1_spec)
 

@@ -12,7 +12,7 @@ import pytest
 from tensegrity_mj import droptest
 from tensegrity_mj.cli import main
 from tensegrity_mj.network import build_prop_guard, build_tensegrity
-from tensegrity_mj.scenario import drop_scenario, drop_speed
+from tensegrity_mj.scenario import drop_speed
 from tensegrity_mj.spec import load_spec
 
 

@@ -17,12 +17,6 @@ from tensegrity_mj.spec import load_spec
 
 
 @pytest.fixture(scope="module")
-def ref():
-    spec = load_spec("reference_wall")
-    return spec, build_tensegrity(spec)
-
-
-@pytest.fixture(scope="module")
 def flex(ref):
     return generate(ref[1], "flexible", None, gravity=False, node_sensors=True)
 

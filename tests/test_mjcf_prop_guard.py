@@ -20,7 +20,7 @@ from tensegrity_mj.network import build_prop_guard
 from tensegrity_mj.scenario import drop_scenario, wall_scenario
 from tensegrity_mj.sim import energy, simulate, timestep_for
 from tensegrity_mj.sim.scenarios import _CACHE, model_for
-from tensegrity_mj.spec import MODELS_DIR, load_spec
+from tensegrity_mj.spec import MODELS_DIR
 from tensegrity_mj.study.montecarlo import collision_attitude, sample_direction
 
 CASE = 2
@@ -28,9 +28,8 @@ CASE = 2
 
 
 @pytest.fixture(scope="module")
-def pg():
-    spec = load_spec("table1")
-    return spec, build_prop_guard(spec)
+def pg(table1_spec, guard_net):
+    return table1_spec, guard_net
 
 
 @pytest.fixture(scope="module")

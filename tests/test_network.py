@@ -6,7 +6,7 @@ import pytest
 
 from tensegrity_mj import geometry
 from tensegrity_mj.forces import node_forces
-from tensegrity_mj.network import build_prop_guard, build_tensegrity, prop_centre_plane_distance
+from tensegrity_mj.network import build_prop_guard, prop_centre_plane_distance
 
 
 def test_pretensioned_shell_is_in_equilibrium(ref_net, table1_net):

@@ -10,7 +10,7 @@ from scipy.integrate import solve_ivp
 from tensegrity_mj.analytic.model import NodeModel, wall
 from tensegrity_mj.analytic.solver import SimulationError, simulate
 from tensegrity_mj.forces import BENDING_AXIS_BLEND_RAD, joint_moments
-from tensegrity_mj.scenario import Scenario, attitude_matrix, parse_attitude, wall_scenario
+from tensegrity_mj.scenario import attitude_matrix, parse_attitude, wall_scenario
 
 
 def undamped(net):

@@ -9,12 +9,11 @@ import pytest
 from tensegrity_mj.cli import main
 from tensegrity_mj.reorient.closed_loop import (ReorientConfig, ReorientSim, contact_face_from_up, run_reorientation,
                                                 thrust_sum_range)
-from tensegrity_mj.spec import load_spec
 
 
 @pytest.fixture(scope="module")
-def spec():
-    return load_spec("experimental_vehicle")
+def spec(exp_spec):
+    return exp_spec
 
 
 @pytest.fixture(scope="module")

@@ -51,7 +51,7 @@ def test_stage1_is_the_least_norm_solution_and_matches_qp_backends(setup):
     tau = np.array([0.02, -0.01, 0.003])
     f = mixer.mix(tau).thrust_N
     for k in range(16):
-        m, f0 = mixer.matrices[k], mixer.pinvs[k] @ tau
+        f0 = mixer.pinvs[k] @ tau
         n = mixer._null[k]
         for lam in np.linspace(-3, 3, 6001):
             g = f0 + lam * n

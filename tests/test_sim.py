@@ -16,12 +16,6 @@ from tensegrity_mj.spec import load_spec
 
 
 @pytest.fixture(scope="module")
-def ref():
-    spec = load_spec("reference_wall")
-    return spec, build_tensegrity(spec)
-
-
-@pytest.fixture(scope="module")
 def wall_traj(ref):
     spec, net = ref
     return simulate(net, wall_scenario(spec, 5.0, parse_attitude("yaw=-90,roll=45")))

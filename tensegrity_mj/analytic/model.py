@@ -3,10 +3,10 @@
 State y = [x (N*3), v (N*3)] in the world frame. Forces: members (strings tension-only, rods
 two-sided, damping both ways), bending joints, frictionless penalty half-spaces
 (||u_i|| = k_o p_i) and optional gravity. The right-hand side is vectorized over members, joints
-and nodes (index arrays and an incidence matrix, no Python loop over nodes or members).
+and nodes (index arrays and a gather matrix, no Python loop over nodes or members).
 
 The Jacobian is analytic for members and obstacles; the joint blocks (three nodes each) come from
-central differences of the joint force kernel, vectorized over all joints at once.
+forward differences of the joint force kernel, vectorized over all joints at once.
 """
 
 from __future__ import annotations
@@ -71,15 +71,6 @@ class NodeModel:
         self.n = n
         self.inv_mass = 1.0 / net.mass
         self.inv_mass_col = self.inv_mass[:, None]
-        inc = np.zeros((n, net.n_members))
-        inc[net.members[:, 0], np.arange(net.n_members)] = 1.0
-        inc[net.members[:, 1], np.arange(net.n_members)] = -1.0
-        self.incidence = inc                      # force on node = inc @ (T e)
-        nj = len(net.joints)
-        jinc = np.zeros((3, n, nj))               # joint force scatter for b, m, e roles
-        for role in range(3):
-            jinc[role, net.joints[:, role], np.arange(nj)] = 1.0
-        self.joint_incidence = jinc
         self.g_vec = np.array([0.0, 0.0, -GRAVITY_MPS2]) if self.gravity else np.zeros(3)
         if self.obstacles:
             self.ob_normal = np.array([o.normal for o in self.obstacles], float)
@@ -137,7 +128,7 @@ class NodeModel:
     def jac(self, t: float, y: np.ndarray) -> np.ndarray:
         """Jacobian d(rhs)/dy, dense (6N, 6N): [[0, I], [K, C] / m].
 
-        Members and obstacles are analytic; the joint blocks are central differences of the joint
+        Members and obstacles are analytic; the joint blocks are forward differences of the joint
         kernel. Every block is assembled by one ``np.bincount`` over precomputed flat indices.
         """
         self.n_jac += 1

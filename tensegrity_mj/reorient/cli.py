@@ -30,7 +30,7 @@ def _vehicle(args):
 
 
 def _plan(args) -> int:
-    from .feasibility import feasibility_map, payload_map
+    from .feasibility import feasibility_map
     from .routes import plan_routes, plot_routes
     spec, vehicle = _vehicle(args)
     t0 = time.perf_counter()

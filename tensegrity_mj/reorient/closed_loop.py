@@ -38,6 +38,7 @@ import numpy as np
 
 from .. import geometry
 from ..network import build_tensegrity
+from ..plotting import save_figure
 from ..spec import VehicleSpec
 from .feasibility import feasibility_map
 from .mixer import ThrustMixer
@@ -510,10 +511,7 @@ def plot_episode(result: ReorientResult, path: str | Path, title: str = "") -> N
     fig.suptitle(title or f"start face {result.start_face}: {' -> '.join(map(str, result.faces))} "
                           f"({'success' if result.success else 'failed'}, {result.time_s:.2f} s, {result.replans} re-plans; "
                           "grey: rotations)")
-    fig.tight_layout()
-    Path(path).parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=100)
-    plt.close(fig)
+    save_figure(fig, path, dpi=100)
 
 
 def run_all_faces(spec: VehicleSpec, config: ReorientConfig | None = None, *, vehicle: ReorientVehicle | None = None,

@@ -16,6 +16,7 @@ from pathlib import Path
 
 import numpy as np
 
+from ..plotting import save_figure
 from .mixer import ThrustMixer, error_rate
 from .rotation import face_rotation
 from .vehicle import ReorientVehicle
@@ -103,6 +104,4 @@ def plot_comparison(cmp: ConverterComparison, path: str | Path) -> None:
     fig.suptitle(f"Thrust conversion error rate, rotation face {cmp.face_from} -> {cmp.face_to} "
                  f"({cmp.error_rate.shape[1]} x {cmp.error_rate.shape[2]} commands; red: error-free boundary)",
                  fontsize=11, y=1.03)
-    Path(path).parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=110, bbox_inches="tight")
-    plt.close(fig)
+    save_figure(fig, path, bbox_tight=True)

@@ -23,7 +23,6 @@ takeoff face; truncation at ``max_time_s``.
 
 from __future__ import annotations
 
-import math
 
 import dm_env
 import numpy as np

@@ -14,6 +14,7 @@ from pathlib import Path
 import numpy as np
 
 from .. import geometry
+from ..plotting import save_figure
 from .feasibility import FeasibilityMap
 
 
@@ -183,7 +184,4 @@ def plot_routes(plan: RoutePlan, nodes: np.ndarray, path: str | Path, title: str
         ax.axis("off")
     if title:
         fig.suptitle(title)
-    fig.tight_layout()
-    Path(path).parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
+    save_figure(fig, path)

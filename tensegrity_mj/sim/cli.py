@@ -194,7 +194,7 @@ def _add_render(sub) -> None:
 
 
 def _cmd_render(args) -> int:
-    from ..render import last_render_stats, render_trajectory  # noqa: F401
+    from ..render import render_trajectory
     from .. import render
 
     width, height = _size(args.size)

@@ -32,11 +32,10 @@ from dataclasses import dataclass
 import mujoco
 import mujoco.rollout
 import numpy as np
-from scipy.spatial.transform import Rotation
 
 from ..analytic.model import GRAVITY_MPS2
 from ..analytic.solver import SimulationError
-from ..forces import joint_angles, member_forces, node_forces
+from ..forces import joint_angles, node_forces
 from ..mjcf import GeneratedModel, generate
 from ..network import Network
 from ..scenario import Scenario
@@ -321,7 +320,6 @@ def _run_group(gm: GeneratedModel, scenarios: list, nthread: int, record_every: 
     st = _setup(gm, scenarios[0])
     dt = float(model.opt.timestep)
     nb = len(scenarios)
-    n = net.n_nodes
     normal = st.normal
     placed = [place(gm, sc) for sc in scenarios]
     models = [p[0] for p in placed]

@@ -109,7 +109,6 @@ def cmd_montecarlo(args) -> int:
 
 def cmd_scale(args) -> int:
     from .figures import scale_plot
-    from .montecarlo import summary_text
     from .scale import run_scale_study
     from .sweep import make_executor
     try:

@@ -6,6 +6,7 @@ from pathlib import Path
 
 import numpy as np
 
+from ..plotting import save_figure
 from .montecarlo import paired
 
 
@@ -90,11 +91,7 @@ def sphere_maps(records: list[dict], path: str | Path, title: str = "") -> Path:
                   "coolwarm", log=True, centre=1.0)
     if title:
         fig.suptitle(title, fontsize=11)
-    fig.tight_layout()
-    path = Path(path)
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return path
+    return save_figure(fig, path)
 
 
 def scale_plot(result: dict, path: str | Path, title: str = "") -> Path:
@@ -121,8 +118,4 @@ def scale_plot(result: dict, path: str | Path, title: str = "") -> Path:
     ax2.grid(True, which="both", alpha=0.3)
     fig.suptitle(title or f"scale study ({result['samples_per_scale']} directions per scale, "
                  f"bending factor {result['bending_stiffness_factor']:g})", fontsize=11)
-    fig.tight_layout()
-    path = Path(path)
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return path
+    return save_figure(fig, path)
