@@ -290,3 +290,58 @@ def test_contact_lookahead_adds_the_obstacle_spring_of_approaching_nodes_only(re
     np.testing.assert_array_equal(model.jac(0.0, np.r_[x.ravel(), v.ravel()]),
                                   NodeModel(ref_net, (wall(k_o),)).jac(0.0, np.r_[x.ravel(), v.ravel()]))
     np.testing.assert_array_equal(model.rhs(0.0, y), NodeModel(ref_net, (wall(k_o),)).rhs(0.0, y))
+
+
+@pytest.mark.parametrize("which", ["ref_net", "guard_net"])
+def test_stage_rhs_equals_single_evaluations_exactly(which, request):
+    """Radau's three stages evaluated in one vectorized call give the single calls' numbers bit for
+    bit (the batched Newton iteration must not change the method's steps)."""
+    net = request.getfixturevalue(which)
+    model = NodeModel(net, (wall(4.7e7),), gravity=True)
+    ys = np.array([np.r_[x.ravel(), v.ravel()] for x, v in (perturbed_state(net, s) for s in range(3))])
+    batched = model.rhs_stages(np.zeros(3), ys)
+    for k in range(3):
+        np.testing.assert_array_equal(batched[k], model.rhs(0.0, ys[k]))
+    bad = ys.copy()
+    bad[1, 0] = np.nan
+    with pytest.raises(FloatingPointError, match="not finite"):
+        model.rhs_stages(np.zeros(3), bad)
+
+
+def test_batched_stage_newton_reproduces_scipy_iteration_exactly(ref_net, monkeypatch):
+    """The node model's run with the stages batched takes the same steps to the same states as
+    SciPy's own collocation solve (one stage per call), with the same evaluation count; a Radau run
+    of another right-hand side in the same process still goes through SciPy's function."""
+    import scipy.integrate._ivp.radau as scipy_radau
+
+    from tensegrity_mj.analytic import solver
+
+    scen = wall_scenario(ref_net.spec, 5.0, parse_attitude("yaw=-90,roll=45"))
+    batched = simulate(ref_net, scen)
+    assert hasattr(scipy_radau.solve_collocation_system, "scipy_collocation")
+    original = scipy_radau.solve_collocation_system.scipy_collocation
+    calls = []
+
+    def counting(*args):
+        calls.append(1)
+        return original(*args)
+    monkeypatch.setattr(scipy_radau, "solve_collocation_system", counting)
+    monkeypatch.setattr(solver, "_install_stage_collocation", lambda: False)
+    single = simulate(ref_net, scen)
+    assert calls, "the reference run must use SciPy's own collocation solve"
+    np.testing.assert_array_equal(batched.t, single.t)
+    np.testing.assert_array_equal(batched.x, single.x)
+    np.testing.assert_array_equal(batched.v, single.v)
+    assert batched.extras["rhs_evals"] == single.extras["rhs_evals"]
+    monkeypatch.undo()
+
+    def decay(t, y):                         # a stiff linear test problem without ``stages``
+        return np.array([-1e4 * (y[0] - np.cos(t)), -y[1]])
+    assert scipy_radau.solve_collocation_system is not original      # the stage path is installed
+    through_wrapper = solve_ivp(decay, (0, 1), [0.0, 1.0], method="Radau", rtol=1e-8, atol=1e-10)
+    monkeypatch.setattr(scipy_radau, "solve_collocation_system", original)
+    plain = solve_ivp(decay, (0, 1), [0.0, 1.0], method="Radau", rtol=1e-8, atol=1e-10)
+    assert plain.success and plain.y[1, -1] == pytest.approx(math.exp(-1), rel=1e-6)
+    np.testing.assert_array_equal(through_wrapper.t, plain.t)
+    np.testing.assert_array_equal(through_wrapper.y, plain.y)
+    assert through_wrapper.nfev == plain.nfev

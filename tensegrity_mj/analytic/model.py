@@ -101,7 +101,7 @@ class NodeModel:
     def _accelerations(self, xv: np.ndarray) -> np.ndarray:
         f = node_forces_gathered(self.net, self.gather @ xv)
         if self.obstacles:
-            depth = np.maximum(self.ob_offset - xv[0] @ self.ob_normal_t, 0.0)   # (N, O)
+            depth = np.maximum(self.ob_offset - xv[..., 0, :, :] @ self.ob_normal_t, 0.0)   # (..., N, O)
             f += (depth * self.ob_k) @ self.ob_normal
         f *= self.inv_mass_col
         if self.gravity:
@@ -119,6 +119,20 @@ class NodeModel:
         if not math.isfinite(np.add.reduce(a)):     # any NaN or inf makes the sum non-finite
             raise FloatingPointError(f"node model accelerations are not finite at t = {t:.6g} s")
         return np.concatenate((y[n3:], a))
+
+    def rhs_stages(self, times: np.ndarray, ys: np.ndarray) -> np.ndarray:
+        """dy/dt at several states (k, 6N) in one vectorized call (Radau's three stages)."""
+        k = len(ys)
+        self.n_rhs += k
+        if self.max_rhs_evals is not None and self.n_rhs > self.max_rhs_evals:
+            raise FloatingPointError(f"more than {self.max_rhs_evals} right-hand-side evaluations by t = "
+                                     f"{float(times[-1]):.4g} s (the problem is far stiffer than a collision of "
+                                     "this design should be)")
+        n3 = 3 * self.n
+        a = self._accelerations(ys.reshape(k, 2, self.n, 3)).reshape(k, n3)
+        if not math.isfinite(np.add.reduce(a, axis=None)):
+            raise FloatingPointError(f"node model accelerations are not finite at t = {float(times[0]):.6g} s")
+        return np.concatenate((ys[:, n3:], a), axis=1)
 
     def set_contact_lookahead(self, step_s: float) -> None:
         """Tell the Jacobian the solver's next step size (s): see :meth:`jac`."""

@@ -3,10 +3,12 @@
 
 from __future__ import annotations
 
+import inspect
 import time
 
 import numpy as np
 from scipy.integrate import Radau, solve_ivp
+from scipy.integrate._ivp import radau as _scipy_radau
 from scipy.linalg import lapack
 
 from ..network import Network
@@ -22,6 +24,83 @@ reference wall case every stress peak agrees with an rtol = 1e-7, atol = 1e-10 m
 0.2 %, because peaks are refined with the dense output between accepted steps."""
 
 
+_COLLOCATION_ARGS = ("fun", "t", "y", "h", "Z0", "scale", "tol", "LU_real", "LU_complex", "solve_lu")
+_RADAU_CONSTANTS = ("T", "TI", "TI_REAL", "TI_COMPLEX", "C", "MU_REAL", "MU_COMPLEX", "NEWTON_MAXITER")
+
+
+def _stage_collocation(scipy_collocation):
+    """SciPy Radau's collocation solve, with the three stage evaluations of each Newton iteration
+    done by one call when the right-hand side offers it.
+
+    SciPy's ``solve_collocation_system`` evaluates the right-hand side at the three Radau IIA
+    stages one after the other. The node model's right-hand side is vectorized over a leading axis,
+    and for its few dozen unknowns a call costs the same for one state or three, so evaluating the
+    stages together cuts the cost of Newton's iterations by about half. The iteration below is the
+    same simplified Newton iteration as SciPy's (Hairer & Wanner, Solving ODEs II, Sec. IV.8: the
+    transformed unknowns W = T^-1 Z, one real and one complex linear solve per iteration, the same
+    convergence-rate test and stopping rule, the same arithmetic), so the method's steps do not
+    change; a right-hand side without ``stages`` goes to SciPy's own function unchanged.
+    """
+    tm, ti, ti_real, ti_complex, c_nodes, mu_real, mu_complex, max_iter = (
+        getattr(_scipy_radau, name) for name in _RADAU_CONSTANTS)
+
+    def collocation(fun, t, y, h, Z0, scale, tol, LU_real, LU_complex, solve_lu):
+        stages = getattr(fun, "stages", None)
+        if stages is None:
+            return scipy_collocation(fun, t, y, h, Z0, scale, tol, LU_real, LU_complex, solve_lu)
+        shift_real, shift_complex = mu_real / h, mu_complex / h
+        times = t + h * c_nodes
+        w_t = ti.dot(Z0)
+        z = Z0
+        step = np.empty_like(w_t)
+        last_norm = rate = None
+        for k in range(max_iter):
+            f = stages(times, y + z)                          # (3, n): all three stages at once
+            if not np.all(np.isfinite(f)):
+                return False, k + 1, z, rate
+            real = solve_lu(LU_real, f.T.dot(ti_real) - shift_real * w_t[0])
+            cplx = solve_lu(LU_complex, f.T.dot(ti_complex) - shift_complex * (w_t[1] + 1j * w_t[2]))
+            step[0], step[1], step[2] = real, cplx.real, cplx.imag
+            step_norm = np.linalg.norm(step / scale) / step.size ** 0.5      # RMS norm, as SciPy
+            if last_norm is not None:
+                rate = step_norm / last_norm
+                # diverging, or too slow to reach tol within the remaining iterations
+                if rate >= 1 or rate ** (max_iter - k) / (1 - rate) * step_norm > tol:
+                    return False, k + 1, z, rate
+            w_t += step
+            z = tm.dot(w_t)
+            if step_norm == 0 or (rate is not None and rate / (1 - rate) * step_norm < tol):
+                return True, k + 1, z, rate
+            last_norm = step_norm
+        return False, max_iter, z, rate
+
+    collocation.scipy_collocation = scipy_collocation
+    return collocation
+
+
+def _install_stage_collocation() -> bool:
+    """Route SciPy Radau's collocation solve through :func:`_stage_collocation` (once per process).
+
+    Only right-hand sides that carry a ``stages`` method (the node model's, through
+    :class:`_Radau`) take the batched path; every other Radau run in the process calls SciPy's
+    function exactly as before. A SciPy whose collocation function or constants differ is left
+    alone (the node model then runs unbatched, with the same steps). Returns whether it is active.
+    """
+    current = getattr(_scipy_radau, "solve_collocation_system", None)
+    if current is None:
+        return False
+    if hasattr(current, "scipy_collocation"):
+        return True
+    try:
+        params = tuple(inspect.signature(current).parameters)
+    except (TypeError, ValueError):
+        return False
+    if params != _COLLOCATION_ARGS or not all(hasattr(_scipy_radau, n) for n in _RADAU_CONSTANTS):
+        return False
+    _scipy_radau.solve_collocation_system = _stage_collocation(current)
+    return True
+
+
 class _Radau(Radau):
     """SciPy's Radau with the Newton iteration's linear algebra specialised to Eq. ODE.
 
@@ -35,12 +114,16 @@ class _Radau(Radau):
     more than the factorisation at 50-100 unknowns; the right-hand side is checked for NaN/inf
     on every call instead, ``NodeModel.rhs``). A matrix without that block structure (another
     Jacobian) is factorised whole. ``step_hook(h)``, if given, is told the step size before each
-    step (the node model uses it as its Jacobian's contact look-ahead).
+    step (the node model uses it as its Jacobian's contact look-ahead). ``stage_rhs(times, Y)``, if
+    given, evaluates the right-hand side at the rows of Y (3, n) in one call; the Newton iteration
+    then evaluates its three stages together (:func:`_stage_collocation`).
     """
 
-    def __init__(self, *args, step_hook=None, **kwargs):
+    def __init__(self, *args, step_hook=None, stage_rhs=None, **kwargs):
         self._step_hook = step_hook
         super().__init__(*args, **kwargs)
+        if stage_rhs is not None and _install_stage_collocation():
+            self.fun = _StageFun(self, self.fun, stage_rhs)
         if not (hasattr(self, "lu") and hasattr(self, "solve_lu") and hasattr(self, "nlu")):
             return                                      # a SciPy that changed these hooks: keep its own
         funcs = {dt: lapack.get_lapack_funcs(("getrf", "getrs"), dtype=dt) for dt in (np.float64, np.complex128)}
@@ -82,6 +165,21 @@ class _Radau(Radau):
         if self._step_hook is not None:
             self._step_hook(self.h_abs)                 # the step size about to be tried
         return super()._step_impl()
+
+
+class _StageFun:
+    """The solver's right-hand side (SciPy's counting wrapper) plus ``stages``: several states in
+    one call, counted as that many evaluations."""
+
+    def __init__(self, solver, single, stage_rhs):
+        self._solver, self._single, self._stage_rhs = solver, single, stage_rhs
+
+    def __call__(self, t, y):
+        return self._single(t, y)
+
+    def stages(self, times, ys):
+        self._solver.nfev += len(ys)
+        return self._stage_rhs(times, ys)
 
 
 class SimulationError(RuntimeError):
@@ -140,7 +238,8 @@ def simulate(net: Network, scenario: Scenario, rtol: float = DEFAULT_RTOL, atol_
     try:
         sol = solve_ivp(model.rhs, (0.0, scenario.duration_s), y0, method=_Radau, jac=model.jac,
                         rtol=rtol, atol=atol, dense_output=True, events=(rebound, separation),
-                        first_step=first_step, step_hook=model.set_contact_lookahead)
+                        first_step=first_step, step_hook=model.set_contact_lookahead,
+                        stage_rhs=model.rhs_stages)
     except (FloatingPointError, ValueError) as exc:
         raise SimulationError(
             f"node model went unstable in a {scenario.kind} at {scenario.speed_mps:g} m/s ({exc}); "
