@@ -36,6 +36,7 @@ import numpy as np  # noqa: E402
 from tensegrity_mj import stress  # noqa: E402
 from tensegrity_mj.analytic.solver import simulate as simulate_analytic  # noqa: E402
 from tensegrity_mj.network import build_network  # noqa: E402
+from tensegrity_mj.plotting import save_figure  # noqa: E402
 from tensegrity_mj.scenario import parse_attitude, wall_scenario  # noqa: E402
 from tensegrity_mj.sim import simulate  # noqa: E402
 from tensegrity_mj.sim.crosscheck import (QUANTITIES, TARGETS, random_attitudes, run_cases,  # noqa: E402
@@ -123,7 +124,7 @@ def main(argv=None) -> int:
     docs = Path(args.docs)
     docs.mkdir(parents=True, exist_ok=True)
     plot_reference(net, scenarios[0], docs / f"crosscheck_reference{suffix}.png", node_options)
-    plot_peaks(rows, docs / f"crosscheck_peaks{suffix}.png", net.name)
+    plot_peaks(rows, docs / f"crosscheck_peaks{suffix}.png", net.name, study_samples=pg)
     print(f"wrote {out_dir / f'crosscheck{suffix}.json'}, {docs / f'crosscheck_reference{suffix}.png'}, "
           f"{docs / f'crosscheck_peaks{suffix}.png'}")
     return 0
@@ -172,13 +173,12 @@ def plot_reference(net, sc, path: Path, node_options: dict | None = None) -> Non
     ypr = sc.describe()["attitude_yaw_pitch_roll_deg"]
     fig.suptitle(f"{net.name}: wall at {sc.speed_mps:g} m/s, yaw {ypr[0]:.0f} pitch {ypr[1]:.0f} roll {ypr[2]:.0f} deg "
                  f"- node model vs MuJoCo (dt {tm.extras['timestep_s'] * 1e6:g} us)", fontsize=11)
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
+    save_figure(fig, path)
 
 
-def plot_peaks(rows: list, path: Path, name: str) -> None:
-    """MuJoCo peak vs node-model peak for every case, one panel per quantity."""
+def plot_peaks(rows: list, path: Path, name: str, study_samples: bool = False) -> None:
+    """MuJoCo peak vs node-model peak for every case, one panel per quantity. ``study_samples``:
+    the cases are the Monte Carlo study's samples (no reference case first)."""
     qs = present(rows)
     fig, axes = plt.subplots(1, len(qs), figsize=(3.4 * len(qs) + 0.0, 3.8))
     for ax, q in zip(np.atleast_1d(axes), qs):
@@ -193,17 +193,18 @@ def plot_peaks(rows: list, path: Path, name: str) -> None:
             xs = np.linspace(lo - pad, hi + pad, 2)
             ax.fill_between(xs, xs * (1 - w), xs * (1 + w), color="tab:green", alpha=0.12,
                             label=f"+-{w * 100:.0f} % (worst-case target)")
-        ax.scatter(a[1:], m[1:], s=18, color="tab:blue", label="random attitudes")
-        ax.scatter(a[:1], m[:1], s=50, marker="*", color="tab:red", label="reference case", zorder=3)
+        if study_samples:
+            ax.scatter(a, m, s=18, color="tab:blue", label="Monte Carlo study samples")
+        else:
+            ax.scatter(a[1:], m[1:], s=18, color="tab:blue", label="random attitudes")
+            ax.scatter(a[:1], m[:1], s=50, marker="*", color="tab:red", label="reference case", zorder=3)
         ax.set_xlabel(f"node model ({unit})")
         ax.set_ylabel(f"MuJoCo ({unit})")
         ax.set_title(LABELS[q], fontsize=10)
         ax.grid(alpha=0.3)
     np.atleast_1d(axes)[0].legend(fontsize=8, loc="upper left")
     fig.suptitle(f"{name}: peak values, MuJoCo vs node model ({len(rows)} wall collisions)", fontsize=11)
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
+    save_figure(fig, path)
 
 
 if __name__ == "__main__":

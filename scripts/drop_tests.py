@@ -39,6 +39,7 @@ import numpy as np
 
 from tensegrity_mj import droptest
 from tensegrity_mj.network import build_prop_guard, build_tensegrity
+from tensegrity_mj.plotting import save_figure
 from tensegrity_mj.scenario import drop_speed
 from tensegrity_mj.spec import load_spec
 
@@ -320,9 +321,7 @@ def plot_limits(table, atts, eta, path, backends):
     axes[0].set_ylabel("limit drop height (m), one dot per attitude")
     fig.suptitle("Predicted drop limits from the catalog strengths; "
                  "circles: eta = 1 (breakage), squares: the spec's safety factor", fontsize=10)
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
+    save_figure(fig, path)
 
 
 def plot_utilisation(curves, eta, path, backends):
@@ -358,9 +357,7 @@ def plot_utilisation(curves, eta, path, backends):
         ax.legend(fontsize=7, loc="upper left")
     axes[0].set_ylabel("peak stress / catalog allowable")
     fig.suptitle("Utilisation (peak stress / catalog allowable) against drop height, over attitudes", fontsize=10)
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
+    save_figure(fig, path)
 
 
 if __name__ == "__main__":
