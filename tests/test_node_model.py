@@ -345,3 +345,19 @@ def test_batched_stage_newton_reproduces_scipy_iteration_exactly(ref_net, monkey
     np.testing.assert_array_equal(through_wrapper.t, plain.t)
     np.testing.assert_array_equal(through_wrapper.y, plain.y)
     assert through_wrapper.nfev == plain.nfev
+
+
+def test_node_model_numbers_do_not_depend_on_the_callers_blas_threads(ref_net):
+    """Threaded and serial OpenBLAS round the LU differently and Radau's steps follow the roundoff,
+    so the solver pins BLAS/LAPACK to one thread: a caller on two threads gets the same trajectory
+    as one on one thread, and keeps its own setting afterwards."""
+    from threadpoolctl import ThreadpoolController, threadpool_limits
+
+    scen = wall_scenario(ref_net.spec, 5.0, parse_attitude("yaw=-90,roll=45"))
+    runs = []
+    for threads in (2, 1):
+        with threadpool_limits(limits=threads, user_api="blas"):
+            runs.append(simulate(ref_net, scen))
+            assert all(c.num_threads == threads for c in ThreadpoolController().select(user_api="blas").lib_controllers)
+    np.testing.assert_array_equal(runs[0].t, runs[1].t)
+    np.testing.assert_array_equal(runs[0].x, runs[1].x)

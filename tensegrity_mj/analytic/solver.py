@@ -10,6 +10,7 @@ import numpy as np
 from scipy.integrate import Radau, solve_ivp
 from scipy.integrate._ivp import radau as _scipy_radau
 from scipy.linalg import lapack
+from threadpoolctl import ThreadpoolController
 
 from ..network import Network
 from ..scenario import Scenario
@@ -182,6 +183,26 @@ class _StageFun:
         return self._stage_rhs(times, ys)
 
 
+_THREADPOOLS: ThreadpoolController | None = None
+
+
+def single_threaded_blas():
+    """Context manager: BLAS and LAPACK on one thread (threadpoolctl), the caller's setting restored
+    after.
+
+    The node model's LU factorisations are of 50-100 unknowns, where OpenBLAS's threads only cost
+    synchronisation (and, in a process pool, one thread team per worker fighting over the cores).
+    Its threaded getrf also rounds differently from the serial one, and Radau's step sequence
+    follows the roundoff: the reference wall case takes 139 steps with SciPy's OpenBLAS on two
+    threads and 135 on one. So every node-model run uses one thread, and its numbers do not depend
+    on the machine's core count or the caller's thread settings.
+    """
+    global _THREADPOOLS
+    if _THREADPOOLS is None:
+        _THREADPOOLS = ThreadpoolController()
+    return _THREADPOOLS.limit(limits=1, user_api="blas")
+
+
 class SimulationError(RuntimeError):
     """A simulation went unstable or failed; the message says what happened and what to change."""
 
@@ -236,10 +257,11 @@ def simulate(net: Network, scenario: Scenario, rtol: float = DEFAULT_RTOL, atol_
     atol = np.r_[np.full(n3, atol_m), np.full(n3, atol_m * 1e3 if atol_mps is None else atol_mps)]
     t0 = time.perf_counter()
     try:
-        sol = solve_ivp(model.rhs, (0.0, scenario.duration_s), y0, method=_Radau, jac=model.jac,
-                        rtol=rtol, atol=atol, dense_output=True, events=(rebound, separation),
-                        first_step=first_step, step_hook=model.set_contact_lookahead,
-                        stage_rhs=model.rhs_stages)
+        with single_threaded_blas():
+            sol = solve_ivp(model.rhs, (0.0, scenario.duration_s), y0, method=_Radau, jac=model.jac,
+                            rtol=rtol, atol=atol, dense_output=True, events=(rebound, separation),
+                            first_step=first_step, step_hook=model.set_contact_lookahead,
+                            stage_rhs=model.rhs_stages)
     except (FloatingPointError, ValueError) as exc:
         raise SimulationError(
             f"node model went unstable in a {scenario.kind} at {scenario.speed_mps:g} m/s ({exc}); "

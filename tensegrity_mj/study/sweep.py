@@ -83,9 +83,11 @@ class SerialExecutor(Executor):
 
 
 def _worker_init() -> None:
-    # Each worker is one sample at a time; BLAS threads would only fight over the cores.
-    for var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
-        os.environ.setdefault(var, "1")
+    # Each worker runs one sample at a time on one core: BLAS/OpenMP thread teams would only fight
+    # over the cores. The libraries are loaded already (the worker is forked, or has imported the
+    # task), so environment variables would come too late; threadpoolctl sets the running pools.
+    from threadpoolctl import threadpool_limits
+    threadpool_limits(limits=1)
 
 
 class LocalExecutor(Executor):
