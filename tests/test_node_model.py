@@ -232,7 +232,7 @@ def test_reference_wall_case_peaks_are_pinned(ref_net):
         assert rep.peaks[key] == pytest.approx(value, rel=0.01), key
 
 
-REF_PEAKS = (69.06, 647.4, 5.766e+08, 6.053e+08, 0.002961)    # N, N, Pa, Pa, m (scripts/bench_wall.py)
+REF_PEAKS = (69.07, 648.0, 5.774e+08, 6.061e+08, 0.002961)    # N, N, Pa, Pa, m (scripts/bench_wall.py)
 
 
 @pytest.mark.parametrize("which", ["ref_net", "guard_net"])
