@@ -318,7 +318,10 @@ def test_batched_stage_newton_reproduces_scipy_iteration_exactly(ref_net, monkey
 
     scen = wall_scenario(ref_net.spec, 5.0, parse_attitude("yaw=-90,roll=45"))
     batched = simulate(ref_net, scen)
+    if not batched.extras["stage_batching"]:
+        pytest.skip("this SciPy's solve_collocation_system is not a checked one: the node model runs unbatched")
     assert hasattr(scipy_radau.solve_collocation_system, "scipy_collocation")
+    assert batched.extras["blas_single_thread"]
     original = scipy_radau.solve_collocation_system.scipy_collocation
     calls = []
 
@@ -361,3 +364,40 @@ def test_node_model_numbers_do_not_depend_on_the_callers_blas_threads(ref_net):
             assert all(c.num_threads == threads for c in ThreadpoolController().select(user_api="blas").lib_controllers)
     np.testing.assert_array_equal(runs[0].t, runs[1].t)
     np.testing.assert_array_equal(runs[0].x, runs[1].x)
+
+
+def test_unknown_scipy_collocation_body_is_left_alone(ref_net, monkeypatch):
+    """A SciPy whose collocation function has the same signature but other code is not replaced:
+    the node model then runs on it, unbatched, and still solves the case."""
+    import scipy.integrate._ivp.radau as scipy_radau
+
+    from tensegrity_mj.analytic import solver
+
+    installed = scipy_radau.solve_collocation_system
+    original = getattr(installed, "scipy_collocation", installed)
+    calls = []
+
+    def solve_collocation_system(fun, t, y, h, Z0, scale, tol, LU_real, LU_complex, solve_lu):
+        calls.append(1)                              # not SciPy's code: its fingerprint is unknown
+        return original(fun, t, y, h, Z0, scale, tol, LU_real, LU_complex, solve_lu)
+    assert solver._code_fingerprint(original) in solver._KNOWN_COLLOCATION
+    assert solver._code_fingerprint(solve_collocation_system) not in solver._KNOWN_COLLOCATION
+    monkeypatch.setattr(scipy_radau, "solve_collocation_system", solve_collocation_system)
+    traj = simulate(ref_net, wall_scenario(ref_net.spec, 5.0, parse_attitude("yaw=-90,roll=45")))
+    assert calls and traj.extras["stage_batching"] is False
+    assert scipy_radau.solve_collocation_system is solve_collocation_system
+    assert traj.status == "rebound"
+
+
+def test_node_model_runs_in_threads_match_the_serial_run(ref_net):
+    """Runs in several threads of one process take turns with the process-wide BLAS setting (one
+    lock), so each gives the serial run's trajectory."""
+    from concurrent.futures import ThreadPoolExecutor
+
+    scen = wall_scenario(ref_net.spec, 5.0, parse_attitude("yaw=-90,roll=45"))
+    serial = simulate(ref_net, scen)
+    with ThreadPoolExecutor(3) as pool:
+        runs = list(pool.map(lambda _: simulate(ref_net, scen), range(3)))
+    for run in runs:
+        np.testing.assert_array_equal(run.x, serial.x)
+        assert run.extras["blas_single_thread"]

@@ -126,12 +126,14 @@ class NodeModel:
         self.n_rhs += k
         if self.max_rhs_evals is not None and self.n_rhs > self.max_rhs_evals:
             raise FloatingPointError(f"more than {self.max_rhs_evals} right-hand-side evaluations by t = "
-                                     f"{float(times[-1]):.4g} s (the problem is far stiffer than a collision of "
-                                     "this design should be)")
+                                     f"{float(times[0]):.4g}-{float(times[-1]):.4g} s (the problem is far stiffer "
+                                     "than a collision of this design should be)")
         n3 = 3 * self.n
         a = self._accelerations(ys.reshape(k, 2, self.n, 3)).reshape(k, n3)
-        if not math.isfinite(np.add.reduce(a, axis=None)):
-            raise FloatingPointError(f"node model accelerations are not finite at t = {float(times[0]):.6g} s")
+        bad = ~np.isfinite(np.add.reduce(a, axis=1))      # a NaN or inf anywhere makes its row's sum non-finite
+        if bad.any():
+            raise FloatingPointError(f"node model accelerations are not finite at t = "
+                                     f"{float(times[int(np.argmax(bad))]):.6g} s")
         return np.concatenate((ys[:, n3:], a), axis=1)
 
     def set_contact_lookahead(self, step_s: float) -> None:

@@ -3,8 +3,15 @@
 
 from __future__ import annotations
 
+import hashlib
 import inspect
+import io
+import contextlib
+import textwrap
+import threading
 import time
+import tokenize
+import warnings
 
 import numpy as np
 from scipy.integrate import Radau, solve_ivp
@@ -27,6 +34,33 @@ reference wall case every stress peak agrees with an rtol = 1e-7, atol = 1e-10 m
 
 _COLLOCATION_ARGS = ("fun", "t", "y", "h", "Z0", "scale", "tol", "LU_real", "LU_complex", "solve_lu")
 _RADAU_CONSTANTS = ("T", "TI", "TI_REAL", "TI_COMPLEX", "C", "MU_REAL", "MU_COMPLEX", "NEWTON_MAXITER")
+_KNOWN_COLLOCATION = frozenset({"c5f09c5c1e1c26b4"})
+"""Fingerprints (:func:`_code_fingerprint`) of SciPy ``solve_collocation_system`` bodies the
+batched iteration was checked against (SciPy 1.11.4, 1.13.1, 1.15.3, 1.16.2 and 1.17.1 share one).
+Any other body is left alone: the node model then runs on SciPy's own function, unbatched."""
+
+
+def _code_fingerprint(func) -> str | None:
+    """Hash of a function's code tokens without its docstring, comments and layout (None if its
+    source is not available): stable across Python versions and reformatting, changed by any edit
+    of the code itself."""
+    try:
+        src = textwrap.dedent(inspect.getsource(func))
+    except (OSError, TypeError):
+        return None
+    skip = {tokenize.COMMENT, tokenize.NL, tokenize.NEWLINE, tokenize.INDENT, tokenize.DEDENT, tokenize.ENDMARKER}
+    tokens, header_done, body_started = [], False, False
+    for tok in tokenize.generate_tokens(io.StringIO(src).readline):
+        if tok.type == tokenize.NEWLINE and not header_done:
+            header_done = True
+        if tok.type in skip:
+            continue
+        if header_done and not body_started:
+            body_started = True
+            if tok.type == tokenize.STRING:             # the docstring
+                continue
+        tokens.append(tok.string)
+    return hashlib.sha256(" ".join(tokens).encode()).hexdigest()[:16]
 
 
 def _stage_collocation(scipy_collocation):
@@ -35,20 +69,21 @@ def _stage_collocation(scipy_collocation):
 
     SciPy's ``solve_collocation_system`` evaluates the right-hand side at the three Radau IIA
     stages one after the other. The node model's right-hand side is vectorized over a leading axis,
-    and for its few dozen unknowns a call costs the same for one state or three, so evaluating the
-    stages together cuts the cost of Newton's iterations by about half. The iteration below is the
-    same simplified Newton iteration as SciPy's (Hairer & Wanner, Solving ODEs II, Sec. IV.8: the
-    transformed unknowns W = T^-1 Z, one real and one complex linear solve per iteration, the same
-    convergence-rate test and stopping rule, the same arithmetic), so the method's steps do not
-    change; a right-hand side without ``stages`` goes to SciPy's own function unchanged.
+    and for its few dozen unknowns three states in one call cost about 1.4x one state (65 vs 45 us),
+    so evaluating the stages together cuts the cost of Newton's iterations by about half. The
+    iteration below is the same simplified Newton iteration as SciPy's (Hairer & Wanner, Solving
+    ODEs II, Sec. IV.8: the transformed unknowns W = T^-1 Z, one real and one complex linear solve
+    per iteration, the same convergence-rate test and stopping rule, the same arithmetic, SciPy's
+    constants read at every call), so the method's steps do not change; a right-hand side without
+    ``stages`` goes to SciPy's own function unchanged.
     """
-    tm, ti, ti_real, ti_complex, c_nodes, mu_real, mu_complex, max_iter = (
-        getattr(_scipy_radau, name) for name in _RADAU_CONSTANTS)
 
     def collocation(fun, t, y, h, Z0, scale, tol, LU_real, LU_complex, solve_lu):
         stages = getattr(fun, "stages", None)
         if stages is None:
             return scipy_collocation(fun, t, y, h, Z0, scale, tol, LU_real, LU_complex, solve_lu)
+        tm, ti, ti_real, ti_complex, c_nodes, mu_real, mu_complex, max_iter = (
+            getattr(_scipy_radau, name) for name in _RADAU_CONSTANTS)
         shift_real, shift_complex = mu_real / h, mu_complex / h
         times = t + h * c_nodes
         w_t = ti.dot(Z0)
@@ -84,8 +119,10 @@ def _install_stage_collocation() -> bool:
 
     Only right-hand sides that carry a ``stages`` method (the node model's, through
     :class:`_Radau`) take the batched path; every other Radau run in the process calls SciPy's
-    function exactly as before. A SciPy whose collocation function or constants differ is left
-    alone (the node model then runs unbatched, with the same steps). Returns whether it is active.
+    function exactly as before. A SciPy whose collocation function has another signature or a
+    body not in ``_KNOWN_COLLOCATION`` (or whose constants are missing) is left alone: the node
+    model then runs on SciPy's function, unbatched, with the same steps. Returns whether it is
+    active (recorded as ``stage_batching`` in the trajectory's extras).
     """
     current = getattr(_scipy_radau, "solve_collocation_system", None)
     if current is None:
@@ -96,7 +133,8 @@ def _install_stage_collocation() -> bool:
         params = tuple(inspect.signature(current).parameters)
     except (TypeError, ValueError):
         return False
-    if params != _COLLOCATION_ARGS or not all(hasattr(_scipy_radau, n) for n in _RADAU_CONSTANTS):
+    if (params != _COLLOCATION_ARGS or not all(hasattr(_scipy_radau, n) for n in _RADAU_CONSTANTS)
+            or _code_fingerprint(current) not in _KNOWN_COLLOCATION):
         return False
     _scipy_radau.solve_collocation_system = _stage_collocation(current)
     return True
@@ -184,23 +222,33 @@ class _StageFun:
 
 
 _THREADPOOLS: ThreadpoolController | None = None
+_BLAS_LOCK = threading.RLock()
 
 
+@contextlib.contextmanager
 def single_threaded_blas():
-    """Context manager: BLAS and LAPACK on one thread (threadpoolctl), the caller's setting restored
-    after.
+    """Context manager: BLAS and LAPACK on one thread (threadpoolctl) while the node model runs, the
+    previous setting restored after; yields whether every BLAS library did go to one thread.
 
     The node model's LU factorisations are of 50-100 unknowns, where OpenBLAS's threads only cost
     synchronisation (and, in a process pool, one thread team per worker fighting over the cores).
-    Its threaded getrf also rounds differently from the serial one, and Radau's step sequence
-    follows the roundoff: the reference wall case takes 139 steps with SciPy's OpenBLAS on two
-    threads and 135 on one. So every node-model run uses one thread, and its numbers do not depend
-    on the machine's core count or the caller's thread settings.
+    Threaded OpenBLAS also rounds differently from the serial one (here in the complex ``zgetrs``
+    of the Newton iteration), and Radau's step sequence follows the roundoff: e.g. the table1 wall
+    case at yaw -90, roll 45 takes 139 steps with SciPy's OpenBLAS on two threads and 135 on one.
+    So every node-model run uses one thread, and its numbers do not depend on the machine's core
+    count or the caller's thread settings (they still depend on the CPU's BLAS kernels).
+
+    Thread counts are process-wide, so runs in several threads of one process take turns here (one
+    lock; the node model is numpy-bound and gains nothing from threads). OpenBLAS lets only one
+    thread change its count: if another thread holds a threadpoolctl limit of its own, the pin can
+    fail, and :func:`simulate` warns and records ``blas_single_thread = False``.
     """
     global _THREADPOOLS
-    if _THREADPOOLS is None:
-        _THREADPOOLS = ThreadpoolController()
-    return _THREADPOOLS.limit(limits=1, user_api="blas")
+    with _BLAS_LOCK:
+        if _THREADPOOLS is None:
+            _THREADPOOLS = ThreadpoolController()
+        with _THREADPOOLS.limit(limits=1, user_api="blas"):
+            yield all(c.num_threads == 1 for c in _THREADPOOLS.lib_controllers if c.user_api == "blas")
 
 
 class SimulationError(RuntimeError):
@@ -257,7 +305,7 @@ def simulate(net: Network, scenario: Scenario, rtol: float = DEFAULT_RTOL, atol_
     atol = np.r_[np.full(n3, atol_m), np.full(n3, atol_m * 1e3 if atol_mps is None else atol_mps)]
     t0 = time.perf_counter()
     try:
-        with single_threaded_blas():
+        with single_threaded_blas() as pinned:
             sol = solve_ivp(model.rhs, (0.0, scenario.duration_s), y0, method=_Radau, jac=model.jac,
                             rtol=rtol, atol=atol, dense_output=True, events=(rebound, separation),
                             first_step=first_step, step_hook=model.set_contact_lookahead,
@@ -268,6 +316,10 @@ def simulate(net: Network, scenario: Scenario, rtol: float = DEFAULT_RTOL, atol_
             "tighten rtol/atol_m, or check the spec's stiffness, mass and speed values and the "
             "bending_stiffness_factor") from None
     solve_time = time.perf_counter() - t0
+    if not pinned:
+        warnings.warn("the node model could not set BLAS/LAPACK to one thread (another thread holds a threadpoolctl "
+                      "limit?): this run's roundoff, and so its Radau steps, may differ from a single-threaded run",
+                      RuntimeWarning, stacklevel=2)
     if sol.status < 0:
         raise SimulationError(f"Radau failed in a {scenario.kind} at {scenario.speed_mps:g} m/s: {sol.message}; "
                               "the problem is too stiff for these tolerances: tighten rtol/atol_m or check the "
@@ -291,6 +343,7 @@ def simulate(net: Network, scenario: Scenario, rtol: float = DEFAULT_RTOL, atol_
         solve_time_s=solve_time, status=status, dense=dense,
         extras={"rhs_evals": int(sol.nfev), "jac_evals": int(sol.njev), "lu_decompositions": int(sol.nlu),
                 "steps": int(len(sol.t) - 1), "rtol": rtol, "atol_m": atol_m,
-                "atol_mps": atol_m * 1e3 if atol_mps is None else atol_mps},
+                "atol_mps": atol_m * 1e3 if atol_mps is None else atol_mps,
+                "blas_single_thread": bool(pinned), "stage_batching": _install_stage_collocation()},
     )
     return traj

@@ -84,8 +84,13 @@ class SerialExecutor(Executor):
 
 def _worker_init() -> None:
     # Each worker runs one sample at a time on one core: BLAS/OpenMP thread teams would only fight
-    # over the cores. The libraries are loaded already (the worker is forked, or has imported the
-    # task), so environment variables would come too late; threadpoolctl sets the running pools.
+    # over the cores. A forked worker has the parent's libraries loaded already, so environment
+    # variables come too late for them and threadpoolctl sets the running pools; a spawned worker
+    # loads SciPy's own OpenBLAS only when it unpickles the task, after this runs, so it is imported
+    # here first, and the variables cover whatever loads later.
+    for var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
+        os.environ[var] = "1"
+    import scipy.linalg  # noqa: F401  (loads SciPy's BLAS/LAPACK so the limit below reaches it)
     from threadpoolctl import threadpool_limits
     threadpool_limits(limits=1)
 
