@@ -169,13 +169,12 @@ def main(argv=None) -> int:
     heights = height_grid()
     t0 = time.perf_counter()
     curves, atts = {}, {}
-    backends = {}
+    backends = dict.fromkeys(nets, args.backend)       # both vehicles on one backend (headers, titles)
+    options = {"timestep": args.timestep} if (args.backend == "mujoco" and args.timestep) else {}
     for kind, net in nets.items():
-        backends[kind] = args.backend
         atts[kind] = droptest.drop_attitudes(net, args.attitudes, args.seed)
-        options = {"timestep": args.timestep} if (backends[kind] == "mujoco" and args.timestep) else {}
-        curves[kind] = run_curves(net, atts[kind], heights, backends[kind], args.workers,
-                                  out / f"curves_{kind}_{backends[kind]}.jsonl", options)
+        curves[kind] = run_curves(net, atts[kind], heights, args.backend, args.workers,
+                                  out / f"curves_{kind}_{args.backend}.jsonl", options)
     eta = spec.safety.rod_factor
     if spec.safety.string_factor != eta:
         print(f"note: eta_s = {spec.safety.string_factor:g} and eta_r = {eta:g} differ; the design column uses eta_r")
@@ -266,9 +265,8 @@ def main(argv=None) -> int:
     if not args.no_verify:
         w = int(np.argmin(table["tensegrity"][1.0]["first"]))
         net1 = droptest.with_safety_factor(nets["tensegrity"], 1.0)
-        opts = {"timestep": args.timestep} if (backends["tensegrity"] == "mujoco" and args.timestep) else {}
         r = droptest.find_limit(net1, atts["tensegrity"][w], checks=droptest.STRUCTURAL_CHECKS,
-                                backend=backends["tensegrity"], h_min_m=0.05, **opts)
+                                backend=args.backend, h_min_m=0.05, **options)
         print(f"\nbisection check (drop --find-limit method) of the worst tensegrity attitude {atts['tensegrity'][w].name}: "
               f"{r.limit_height_m:.3f} m ({r.failing_check}, {r.failing_member}) vs grid interpolation "
               f"{table['tensegrity'][1.0]['first'][w]:.3f} m, {r.simulations} simulations")

@@ -58,6 +58,8 @@ def plot(rows: list[dict], path: str, title: str) -> None:
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
+
+    from tensegrity_mj.plotting import save_figure
     ts = sorted({r["T_s"] for r in rows})
     zs = sorted({r["zeta"] for r in rows})
     ws = sorted({r["omega_radps"] for r in rows})
@@ -89,9 +91,7 @@ def plot(rows: list[dict], path: str, title: str) -> None:
                 ax.set_title(f"T = {t:g} s")
         fig.colorbar(im, ax=axes[row, :].tolist(), fraction=0.02, pad=0.01)
     fig.suptitle(title)
-    Path(path).parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=100, bbox_inches="tight")
-    plt.close(fig)
+    save_figure(fig, path, dpi=100, bbox_tight=True)
 
 
 def main(argv=None) -> int:

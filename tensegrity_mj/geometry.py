@@ -73,33 +73,35 @@ def check_face(face: int) -> int:
 
 
 def face_normals(nodes: np.ndarray) -> np.ndarray:
-    """Outward unit normals (20, 3) of the faces for shell node positions ``nodes`` (>= 12, 3)."""
-    f = faces()
-    p = nodes[f]                                   # (20, 3, 3)
-    n = np.cross(p[:, 1] - p[:, 0], p[:, 2] - p[:, 0])
-    centre = nodes[:N_SHELL_NODES].mean(axis=0)
-    flip = np.einsum("ij,ij->i", n, p.mean(axis=1) - centre) < 0
+    """Outward unit normals (..., 20, 3) of the faces for shell node positions ``nodes``
+    (..., >= 12, 3); a leading batch axis (time samples) is allowed."""
+    p = nodes[..., faces(), :]                     # (..., 20, 3, 3)
+    n = np.cross(p[..., 1, :] - p[..., 0, :], p[..., 2, :] - p[..., 0, :])
+    centre = nodes[..., :N_SHELL_NODES, :].mean(axis=-2)
+    flip = np.einsum("...ij,...ij->...i", n, p.mean(axis=-2) - centre[..., None, :]) < 0
     n[flip] *= -1.0
-    return n / np.linalg.norm(n, axis=1, keepdims=True)
+    return n / np.linalg.norm(n, axis=-1, keepdims=True)
 
 
-def face_plane_distances(points: np.ndarray, nodes: np.ndarray) -> np.ndarray:
-    """Signed distance of points (P, 3) inside each face plane: (P, 20), positive inside the shell."""
-    n = face_normals(nodes)
-    p0 = nodes[faces()[:, 0]]
-    return np.einsum("fj,fj->f", n, p0)[None, :] - points @ n.T
+def face_plane_distances(points: np.ndarray, nodes: np.ndarray, normals: np.ndarray | None = None) -> np.ndarray:
+    """Signed distance of points (..., P, 3) inside each face plane: (..., P, 20), positive inside
+    the shell. ``normals``: the faces' :func:`face_normals`, if already computed."""
+    n = face_normals(nodes) if normals is None else normals
+    p0 = nodes[..., faces()[:, 0], :]
+    return np.einsum("...fj,...fj->...f", n, p0)[..., None, :] - points @ np.swapaxes(n, -1, -2)
 
 
 def disc_face_clearance(centres: np.ndarray, axes: np.ndarray, radius: float,
                         nodes: np.ndarray) -> np.ndarray:
-    """Clearance (P, 20) of propeller discs from each face plane (m); negative = the disc crosses it.
+    """Clearance (..., P, 20) of propeller discs from each face plane (m); negative = the disc
+    crosses it. Centres and unit axes (..., P, 3), shell nodes (..., >= 12, 3).
 
     The clearance of a disc (centre c, unit axis a, radius r) from a plane with outward normal n is
     the plane's distance from c minus the disc's reach toward the plane, r * |n - (n.a) a|.
     """
     n = face_normals(nodes)
-    d = face_plane_distances(centres, nodes)
-    na = axes @ n.T                                  # (P, 20)
+    d = face_plane_distances(centres, nodes, n)
+    na = axes @ np.swapaxes(n, -1, -2)               # (..., P, 20)
     reach = radius * np.sqrt(np.clip(1.0 - na ** 2, 0.0, None))
     return d - reach
 

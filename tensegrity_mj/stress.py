@@ -109,19 +109,9 @@ def prop_clearance(net: Network, x: np.ndarray) -> np.ndarray | None:
     if axis0[2] < 0:
         axis = -axis
     axis /= np.linalg.norm(axis, axis=1, keepdims=True)
-    # Face planes of the deformed shell at every sample at once (as geometry.disc_face_clearance).
-    shell = flat[:, :geometry.N_SHELL_NODES]
-    tri = shell[:, net.face_nodes]                                   # (T, 20, 3, 3)
-    normal = np.cross(tri[:, :, 1] - tri[:, :, 0], tri[:, :, 2] - tri[:, :, 0])
-    outward = np.einsum("tfk,tfk->tf", normal, tri.mean(axis=2) - shell.mean(axis=1)[:, None]) < 0
-    normal[outward] *= -1.0
-    normal /= np.linalg.norm(normal, axis=2, keepdims=True)
-    offset = np.einsum("tfk,tfk->tf", normal, tri[:, :, 0])           # (T, 20)
     centres = flat[:, p]                                             # (T, P, 3)
-    dist = offset[:, None, :] - np.einsum("tpk,tfk->tpf", centres, normal)
-    na = np.einsum("tk,tfk->tf", axis, normal)
-    reach = net.prop_radius_m * np.sqrt(np.clip(1.0 - na ** 2, 0.0, None))
-    out = (dist - reach[:, None, :]).min(axis=2)
+    axes = np.broadcast_to(axis[:, None, :], centres.shape)
+    out = geometry.disc_face_clearance(centres, axes, net.prop_radius_m, flat[:, :geometry.N_SHELL_NODES]).min(axis=-1)
     return out.reshape(x.shape[:-2] + (len(p),))
 
 

@@ -12,15 +12,9 @@ from scipy import stats
 from tensegrity_mj import geometry
 from tensegrity_mj.network import build_prop_guard, build_tensegrity
 from tensegrity_mj.scenario import wall_scenario
-from tensegrity_mj.spec import load_spec
 from tensegrity_mj.study.montecarlo import (TIMING_FIELDS, StudyConfig, collision_attitude, design_to_study,
                                             read_directions, run_case, sample_directions, summarize)
 from tensegrity_mj.study.scale import scaled_spec
-
-
-@pytest.fixture(scope="module")
-def table1():
-    return load_spec("table1")
 
 
 def test_directions_uniform_on_the_octant():
@@ -35,13 +29,13 @@ def test_directions_uniform_on_the_octant():
     assert np.array_equal(sample_directions(11, 5), d[:5])
 
 
-def test_study_frames_match_the_paper(table1):
-    te = build_tensegrity(table1)
+def test_study_frames_match_the_paper(table1_spec):
+    te = build_tensegrity(table1_spec)
     r = design_to_study("tensegrity")
     for a, b in (geometry.RODS[2], geometry.RODS[3]):               # the quadcopter rods lie along e_x
         axis = r @ (te.x0_body[b] - te.x0_body[a])
         assert abs(abs(axis[0]) / np.linalg.norm(axis) - 1.0) < 1e-12
-    pg = build_prop_guard(table1)
+    pg = build_prop_guard(table1_spec)
     arms = (design_to_study("prop_guard") @ pg.x0_body[1:5].T).T    # motor nodes: arms at 45 deg
     cosines = np.abs(arms[:, :2]) / np.linalg.norm(arms, axis=1, keepdims=True)
     assert np.allclose(cosines, math.sqrt(0.5))
@@ -49,15 +43,15 @@ def test_study_frames_match_the_paper(table1):
 
 
 @pytest.mark.parametrize("vehicle", ["tensegrity", "prop_guard"])
-def test_attitude_sends_the_sampled_side_into_the_wall(table1, vehicle):
-    net = build_tensegrity(table1) if vehicle == "tensegrity" else build_prop_guard(table1)
+def test_attitude_sends_the_sampled_side_into_the_wall(table1_spec, vehicle):
+    net = build_tensegrity(table1_spec) if vehicle == "tensegrity" else build_prop_guard(table1_spec)
     for d in sample_directions(4, 20):
         att = collision_attitude(d, vehicle)
         body = design_to_study(vehicle).T @ d                        # the direction in the design frame
         assert np.allclose(att @ body, [-1.0, 0.0, 0.0], atol=1e-12)
-        x, v = wall_scenario(table1, attitude=att).initial_state(net)
+        x, v = wall_scenario(table1_spec, attitude=att).initial_state(net)
         assert x[:, 0].min() == pytest.approx(0.0, abs=1e-15)        # one node just touching the wall
-        assert np.allclose(v, [-table1.collision.speed_mps, 0, 0])
+        assert np.allclose(v, [-table1_spec.collision.speed_mps, 0, 0])
         # The node touching first is the one furthest out along the sampled direction.
         rel = net.x0_body - net.x0_body.mean(axis=0)
         assert np.argmin(x[:, 0]) == np.argmax(rel @ body)
@@ -76,32 +70,32 @@ def test_read_directions(tmp_path):
         read_directions(p)
 
 
-def test_scaled_spec_scales_lengths_masses_and_forces(table1):
+def test_scaled_spec_scales_lengths_masses_and_forces(table1_spec):
     s = 3.0
-    big = scaled_spec(table1, s)
-    a, b = build_tensegrity(table1), build_tensegrity(big)
+    big = scaled_spec(table1_spec, s)
+    a, b = build_tensegrity(table1_spec), build_tensegrity(big)
     assert b.info["rod_length_m"] == pytest.approx(s * a.info["rod_length_m"], rel=1e-9)
     assert np.allclose(b.x0_body, s * a.x0_body)
     assert b.total_mass == pytest.approx(s ** 3 * a.total_mass)
     assert np.allclose(b.area, s ** 2 * a.area)                     # materials fixed: mass/(rho L)
     assert b.prestress_tension[b.strings].mean() == pytest.approx(s ** 3 * 20.0)
-    assert big.collision.obstacle_stiffness_N_per_m == table1.collision.obstacle_stiffness_N_per_m
-    assert big.collision.duration_s == pytest.approx(s * table1.collision.duration_s)
-    pa, pb = build_prop_guard(table1), build_prop_guard(big)
+    assert big.collision.obstacle_stiffness_N_per_m == table1_spec.collision.obstacle_stiffness_N_per_m
+    assert big.collision.duration_s == pytest.approx(s * table1_spec.collision.duration_s)
+    pa, pb = build_prop_guard(table1_spec), build_prop_guard(big)
     assert np.allclose(pb.x0_body, s * pa.x0_body) and np.allclose(pb.area, s ** 2 * pa.area)
     with pytest.raises(ValueError, match="scale factor"):
-        scaled_spec(table1, 0.0)
+        scaled_spec(table1_spec, 0.0)
 
 
 @pytest.mark.parametrize("vehicle", ["tensegrity", "prop_guard"])
-def test_similar_scaling_leaves_max_stress_unchanged(table1, vehicle):
+def test_similar_scaling_leaves_max_stress_unchanged(table1_spec, vehicle):
     """With pre-stress and contact similar (pre-tension ~ s^2, wall ~ s), x -> s x, t -> s t,
     m -> s^3 m maps the node model onto itself: every stress is the same at any scale."""
     d = np.array([-0.6, 0.5, 0.62])
     d /= np.linalg.norm(d)
     res = []
     for s in (1.0, 2.5):
-        spec = scaled_spec(table1, s, pretension_exponent=2.0, wall_exponent=1.0)
+        spec = scaled_spec(table1_spec, s, pretension_exponent=2.0, wall_exponent=1.0)
         res.append(run_case(StudyConfig(spec), d, vehicle))
     a, b = res
     assert b["end_time_s"] == pytest.approx(2.5 * a["end_time_s"], rel=0.02)
@@ -126,7 +120,7 @@ def test_summary_fractions():
     assert s["ratio_prop_guard_over_tensegrity"]["of_means"] == pytest.approx(8.0 / 5.0)
 
 
-def test_montecarlo_command_end_to_end(tmp_path, table1):
+def test_montecarlo_command_end_to_end(tmp_path, table1_spec):
     """Two samples through the CLI with 1 and 2 workers: same numbers, full records, a figure;
     ``--directions`` re-runs a chosen sample to the same numbers."""
     from tensegrity_mj.cli import main
@@ -179,7 +173,7 @@ def test_mujoco_backend_refuses_the_eight_joint_prop_guard(table1_spec):
     StudyConfig(table1_spec, backend="mujoco", centre_straight_joints=False, vehicles=("tensegrity",))
 
 
-def test_scale_study_tolerances_hold_the_small_scale_peaks(table1):
+def test_scale_study_tolerances_hold_the_small_scale_peaks(table1_spec):
     """At s = 0.1 the fixed wall is stiff against the small vehicle: with the solver's default
     rtol 1e-3 samples 15, 19, 20 and 21 of seed 0 missed their peaks by 8-28 % (measured against
     rtol 1e-7); the scale study's tolerances (rtol 1e-4, position atol x s) agree with a tight run
@@ -187,8 +181,8 @@ def test_scale_study_tolerances_hold_the_small_scale_peaks(table1):
     from tensegrity_mj.analytic.solver import simulate
     from tensegrity_mj.stress import analyze
     from tensegrity_mj.study.cli import SCALE_RTOL
-    from tensegrity_mj.study.montecarlo import collision_attitude, run_case, sample_direction
-    spec = scaled_spec(table1, 0.1)
+    from tensegrity_mj.study.montecarlo import sample_direction
+    spec = scaled_spec(table1_spec, 0.1)
     net = build_tensegrity(spec)
     for i in (19, 20):
         d = sample_direction(0, i)

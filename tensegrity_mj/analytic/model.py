@@ -110,10 +110,7 @@ class NodeModel:
 
     def rhs(self, t: float, y: np.ndarray) -> np.ndarray:
         """dy/dt for solve_ivp."""
-        self.n_rhs += 1
-        if self.max_rhs_evals is not None and self.n_rhs > self.max_rhs_evals:
-            raise FloatingPointError(f"more than {self.max_rhs_evals} right-hand-side evaluations by t = {t:.4g} s "
-                                     "(the problem is far stiffer than a collision of this design should be)")
+        self._count_evaluations(1, f"{t:.4g}")
         n3 = 3 * self.n
         a = self._accelerations(y.reshape(2, self.n, 3)).ravel()
         if not math.isfinite(np.add.reduce(a)):     # any NaN or inf makes the sum non-finite
@@ -123,11 +120,7 @@ class NodeModel:
     def rhs_stages(self, times: np.ndarray, ys: np.ndarray) -> np.ndarray:
         """dy/dt at several states (k, 6N) in one vectorized call (Radau's three stages)."""
         k = len(ys)
-        self.n_rhs += k
-        if self.max_rhs_evals is not None and self.n_rhs > self.max_rhs_evals:
-            raise FloatingPointError(f"more than {self.max_rhs_evals} right-hand-side evaluations by t = "
-                                     f"{float(times[0]):.4g}-{float(times[-1]):.4g} s (the problem is far stiffer "
-                                     "than a collision of this design should be)")
+        self._count_evaluations(k, f"{float(times[0]):.4g}-{float(times[-1]):.4g}")
         n3 = 3 * self.n
         a = self._accelerations(ys.reshape(k, 2, self.n, 3)).reshape(k, n3)
         bad = ~np.isfinite(np.add.reduce(a, axis=1))      # a NaN or inf anywhere makes its row's sum non-finite
@@ -135,6 +128,13 @@ class NodeModel:
             raise FloatingPointError(f"node model accelerations are not finite at t = "
                                      f"{float(times[int(np.argmax(bad))]):.6g} s")
         return np.concatenate((ys[:, n3:], a), axis=1)
+
+    def _count_evaluations(self, k: int, when: str) -> None:
+        """Count k right-hand-side evaluations; past ``max_rhs_evals`` stop (at time ``when``, s)."""
+        self.n_rhs += k
+        if self.max_rhs_evals is not None and self.n_rhs > self.max_rhs_evals:
+            raise FloatingPointError(f"more than {self.max_rhs_evals} right-hand-side evaluations by t = {when} s "
+                                     "(the problem is far stiffer than a collision of this design should be)")
 
     def set_contact_lookahead(self, step_s: float) -> None:
         """Tell the Jacobian the solver's next step size (s): see :meth:`jac`."""

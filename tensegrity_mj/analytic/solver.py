@@ -3,10 +3,10 @@
 
 from __future__ import annotations
 
+import contextlib
 import hashlib
 import inspect
 import io
-import contextlib
 import textwrap
 import threading
 import time
@@ -30,6 +30,8 @@ DEFAULT_ATOL_M = 1e-6
 """Default Radau tolerances, chosen by measurement (scripts/bench_wall.py prints the check): on the
 reference wall case every stress peak agrees with an rtol = 1e-7, atol = 1e-10 m run to within
 0.2 %, because peaks are refined with the dense output between accepted steps."""
+DEFAULT_ATOL_MPS = DEFAULT_ATOL_M * 1e3
+"""Velocity tolerance (m/s) that goes with DEFAULT_ATOL_M (``simulate``'s atol_mps = atol_m x 1e3)."""
 
 
 _COLLOCATION_ARGS = ("fun", "t", "y", "h", "Z0", "scale", "tol", "LU_real", "LU_complex", "solve_lu")
@@ -125,19 +127,23 @@ def _install_stage_collocation() -> bool:
     active (recorded as ``stage_batching`` in the trajectory's extras).
     """
     current = getattr(_scipy_radau, "solve_collocation_system", None)
-    if current is None:
+    if current is None or current in _REFUSED_COLLOCATION:
         return False
     if hasattr(current, "scipy_collocation"):
         return True
     try:
         params = tuple(inspect.signature(current).parameters)
     except (TypeError, ValueError):
-        return False
+        params = None
     if (params != _COLLOCATION_ARGS or not all(hasattr(_scipy_radau, n) for n in _RADAU_CONSTANTS)
             or _code_fingerprint(current) not in _KNOWN_COLLOCATION):
+        _REFUSED_COLLOCATION.add(current)             # checked once: no source reading on every run
         return False
     _scipy_radau.solve_collocation_system = _stage_collocation(current)
     return True
+
+
+_REFUSED_COLLOCATION: set = set()
 
 
 class _Radau(Radau):
@@ -302,7 +308,9 @@ def simulate(net: Network, scenario: Scenario, rtol: float = DEFAULT_RTOL, atol_
     separation.terminal = True
     separation.direction = -1.0
 
-    atol = np.r_[np.full(n3, atol_m), np.full(n3, atol_m * 1e3 if atol_mps is None else atol_mps)]
+    if atol_mps is None:
+        atol_mps = atol_m * 1e3
+    atol = np.r_[np.full(n3, atol_m), np.full(n3, atol_mps)]
     t0 = time.perf_counter()
     try:
         with single_threaded_blas() as pinned:
@@ -343,7 +351,7 @@ def simulate(net: Network, scenario: Scenario, rtol: float = DEFAULT_RTOL, atol_
         solve_time_s=solve_time, status=status, dense=dense,
         extras={"rhs_evals": int(sol.nfev), "jac_evals": int(sol.njev), "lu_decompositions": int(sol.nlu),
                 "steps": int(len(sol.t) - 1), "rtol": rtol, "atol_m": atol_m,
-                "atol_mps": atol_m * 1e3 if atol_mps is None else atol_mps,
+                "atol_mps": atol_mps,
                 "blas_single_thread": bool(pinned), "stage_batching": _install_stage_collocation()},
     )
     return traj

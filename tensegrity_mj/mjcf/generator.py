@@ -438,9 +438,7 @@ class _Builder:
         """Tensegrity: each full rod a chain of node bodies (see the module docstring)."""
         net, s = self.net, self.spec
         x0 = net.x0_body
-        joint_at = {}                              # (piece a, node m, piece b) lookup: joint index by (m, {b, e})
-        for jj, (jb, jm, je) in enumerate(net.joints):
-            joint_at[(int(jm), frozenset((int(jb), int(je))))] = jj
+        joint_at = _joint_lookup(net)
         rods = net.rods
         rod_ids = sorted(set(int(k) for k in net.rod_id[rods]))
         for rid in rod_ids:
@@ -529,6 +527,7 @@ class _Builder:
         st = star_centre(net)
         self.star = st
         c = st.centre
+        joint_at = _joint_lookup(net)
         root = s.worldbody.add_body(name=f"node{c}", pos=list(x0[c] + self.origin))
         root.add_freejoint(name=f"node{c}_free")
         self._node_contents(root, c, rod_contact)
@@ -548,7 +547,7 @@ class _Builder:
             self._piece_axial(arm, root, c, i, rod_contact)
             body = arm.add_body(name=f"node{tip}", pos=list(x0[tip] - x0[i]))
             self.node_body_name[tip] = f"node{tip}"
-            jj = next(q for q, j in enumerate(net.joints) if int(j[1]) == i and {int(j[0]), int(j[2])} == {c, tip})
+            jj = joint_at[(i, frozenset((c, tip)))]
             if abs(net.joint_rest_angle[jj] - math.pi) > 1e-9:
                 raise ValueError(f"prop guard joint {net.joint_names[jj]}: rest angle {net.joint_rest_angle[jj]:g} rad; "
                                  "the along-arm joints must be straight (pi)")
@@ -696,6 +695,11 @@ class StarCentre:
     damping_in_plane: float
     stiffness_out_of_plane: float
     damping_out_of_plane: float
+
+
+def _joint_lookup(net: Network) -> dict:
+    """Joint index by (joint node m, {end node b, end node e})."""
+    return {(int(jm), frozenset((int(jb), int(je)))): jj for jj, (jb, jm, je) in enumerate(net.joints)}
 
 
 def star_centre(net: Network) -> StarCentre:

@@ -34,11 +34,11 @@ CACHE_VERSION = 1
 
 def study_attitudes(n: int, seed: int, vehicle: str = "prop_guard") -> np.ndarray:
     """The Monte Carlo study's attitudes (n, 3, 3) of samples 0..n-1 for a vehicle
-    (``study.montecarlo.collision_attitude`` of ``sample_direction(seed, i)``)."""
-    from ..study.montecarlo import collision_attitude, sample_direction
+    (``study.montecarlo.collision_attitude`` of ``sample_directions(seed, n)``)."""
+    from ..study.montecarlo import collision_attitude, sample_directions
     if not (isinstance(n, int) and n >= 0):
         raise ValueError(f"number of attitudes = {n!r} must be an integer >= 0")
-    return np.array([collision_attitude(sample_direction(seed, i), vehicle) for i in range(n)]).reshape(n, 3, 3)
+    return np.array([collision_attitude(d, vehicle) for d in sample_directions(seed, n)]).reshape(n, 3, 3)
 
 
 def random_attitudes(n: int, seed: int) -> np.ndarray:

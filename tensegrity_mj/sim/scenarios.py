@@ -35,7 +35,7 @@ import numpy as np
 
 from ..analytic.model import GRAVITY_MPS2
 from ..analytic.solver import SimulationError
-from ..forces import joint_angles, node_forces
+from ..forces import joint_angles, joint_moments, node_forces
 from ..mjcf import GeneratedModel, generate
 from ..network import Network
 from ..scenario import Scenario
@@ -395,29 +395,26 @@ def _run_group(gm: GeneratedModel, scenarios: list, nthread: int, record_every: 
         fc = -s_all[:, st.con_force] * found[..., None]   # sensor: force of node on obstacle
         if check_energy:
             _check_energy(net, sc, x, v, t, surface, dt, consecutive=record_every == 1)
-        # Every joint with a MuJoCo ball joint gets the moment MuJoCo applied (below); the node-model
-        # formula is evaluated only when some joint has none (the prop guard's centre).
+        # Every joint with a MuJoCo ball joint gets the moment MuJoCo applied, not the node model's
+        # formula evaluated on MuJoCo's node states: the two damp the joints differently (see
+        # docs/README_mujoco.md), and a stress analysis of a MuJoCo run should see MuJoCo's. The prop
+        # guard's six centre joints have no one-to-one MuJoCo joint (a star of hinges stands for
+        # them): their moments are the node model's formula on MuJoCo's node states.
         all_ball = len(st.ball) == len(net.joints)
-        tr = Trajectory.from_states(
-            net, t, x, v, fc, joint_moment=np.zeros((len(t), len(net.joints))) if all_ball else None,
-            scenario=sc, backend="mujoco", solve_time_s=wall_clock / len(scenarios),
-            status=status[k],
-            extras={"timestep_s": dt, "steps": int(stop_step[k]), "record_every": record_every,
-                    "node_surface_offset_m": surface, "batch_size": len(scenarios), "nthread": nthreads,
-                    "batch_wall_clock_s": wall_clock},
-        )
+        moment = np.zeros((len(t), len(net.joints))) if all_ball else joint_moments(net, x, v)[0]
         if len(st.ball):
-            # The bending moment MuJoCo actually applied (ball spring + damper), not the node
-            # model's formula evaluated on MuJoCo's node states: the two damp the joints differently
-            # (see docs/README_mujoco.md), and a stress analysis of a MuJoCo run should see MuJoCo's.
-            # The prop guard's six centre joints have no one-to-one MuJoCo joint (a star of hinges
-            # stands for them): their moments stay the node model's formula on MuJoCo's node states.
-            tr.joint_moment[:, st.ball] = ball_joint_moments(net, s_all[:, st.ball_quat], s_all[:, st.ball_vel],
-                                                             st.ball_axis, st.ball)
-            tr.extras["joint_moment_source"] = (
-                "mujoco ball joints (spring + damper, bending part)" if len(st.ball) == len(net.joints) else
+            moment[:, st.ball] = ball_joint_moments(net, s_all[:, st.ball_quat], s_all[:, st.ball_vel],
+                                                    st.ball_axis, st.ball)
+        extras = {"timestep_s": dt, "steps": int(stop_step[k]), "record_every": record_every,
+                  "node_surface_offset_m": surface, "batch_size": len(scenarios), "nthread": nthreads,
+                  "batch_wall_clock_s": wall_clock}
+        if len(st.ball):
+            extras["joint_moment_source"] = (
+                "mujoco ball joints (spring + damper, bending part)" if all_ball else
                 "mujoco ball joints (spring + damper, bending part); centre joints: node-model formula on "
                 "mujoco node states")
+        tr = Trajectory.from_states(net, t, x, v, fc, joint_moment=moment, scenario=sc, backend="mujoco",
+                                    solve_time_s=wall_clock / len(scenarios), status=status[k], extras=extras)
         out.append(tr)
     return out
 

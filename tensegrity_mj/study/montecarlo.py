@@ -228,10 +228,10 @@ def solver_options(config: StudyConfig) -> dict:
     """Backend options of a study case: the node model's tolerances follow the design's size."""
     if config.backend != "analytic":
         return {}
-    from ..analytic.solver import DEFAULT_ATOL_M
+    from ..analytic.solver import DEFAULT_ATOL_M, DEFAULT_ATOL_MPS
     out = {} if config.rtol is None else {"rtol": config.rtol}
     if config.length_scale != 1.0:
-        out.update(atol_m=DEFAULT_ATOL_M * config.length_scale, atol_mps=DEFAULT_ATOL_M * 1e3)
+        out.update(atol_m=DEFAULT_ATOL_M * config.length_scale, atol_mps=DEFAULT_ATOL_MPS)
     return out
 
 
