@@ -19,7 +19,7 @@ import numpy as np
 from scipy.optimize import brentq
 
 from . import geometry
-from .spec import Material, SafetySpec, SpecError, VehicleSpec
+from .spec import DAMPING_KINDS, DampingSpec, Material, SafetySpec, SpecError, VehicleSpec
 
 
 @dataclass(frozen=True, eq=False)
@@ -39,7 +39,7 @@ class Network:
     is_string: np.ndarray          # (M,) bool: tension-only string (else rod piece)
     rest_length: np.ndarray        # (M,) m
     stiffness: np.ndarray          # (M,) EA / L0, N/m
-    damping: np.ndarray            # (M,) N s/m, critical: 2 sqrt(k m_eq)
+    damping: np.ndarray            # (M,) N s/m (spec.damping: paper 2 sqrt(k m_eq), or zeta 2 sqrt(k mu))
     area: np.ndarray               # (M,) m^2
     youngs_modulus: np.ndarray     # (M,) Pa
     second_moment: np.ndarray      # (M,) m^4 (rods; 0 for strings)
@@ -116,6 +116,13 @@ class Network:
             s = math.pi ** 2 * self.youngs_modulus * self.second_moment / (self.area * self.buckling_length ** 2)
         return np.where(self.is_string, np.inf, s)
 
+    @property
+    def joint_material_stiffness(self) -> np.ndarray:
+        """The joints' own xi = E I / L_ik (Eq. bendingStiffness), N m / rad, without the
+        ``bending_stiffness_factor``: what the rod's curvature and hence its elastic bending stress
+        follow, whatever stiffness the simulation gave the joint."""
+        return self.joint_stiffness / self.bending_stiffness_factor
+
     def with_bending_stiffness_factor(self, factor: float) -> "Network":
         """The same network with joint stiffness and damping scaled to ``factor`` x the design's."""
         check_bending_factor(factor)
@@ -182,23 +189,147 @@ def tube_second_moment(r_outer: float, r_inner: float = 0.0) -> float:
 
 
 def critical_member_damping(stiffness: np.ndarray, mass: np.ndarray, members: np.ndarray) -> np.ndarray:
-    """c = 2 sqrt(k m_eq), m_eq the mean of the two end masses (DESIGN.md "Damping")."""
+    """The paper's rule (``damping = "paper"``): c = 2 sqrt(k m_eq), m_eq the mean of the two end
+    masses (DESIGN.md "Damping").
+
+    Not critical damping of the member: a spring k between free masses m1, m2 oscillates with the
+    reduced mass mu = m1 m2 / (m1 + m2), so this is sqrt(m_eq / mu) = (m1 + m2) / sqrt(2 m1 m2) times
+    :func:`member_critical_damping`: sqrt 2 for equal ends, 2.92 for a 4.2 g shell node on a 62.5 g
+    quadcopter node. Kept as the default so the paper's numbers stay reproducible.
+    """
     m_eq = 0.5 * (mass[members[:, 0]] + mass[members[:, 1]])
     return 2.0 * np.sqrt(stiffness * m_eq)
 
 
-def joint_bending(x0: np.ndarray, mass: np.ndarray, joints: np.ndarray, youngs: float,
-                  second_moment: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Joint stiffness xi = E I / (l_bm + l_me) (Eq. bendingStiffness) and critical damping.
+def member_critical_damping(stiffness: np.ndarray, mass: np.ndarray, members: np.ndarray) -> np.ndarray:
+    """True critical damping of each member as a two-body oscillator, c_crit = 2 sqrt(k mu) (N s/m).
 
-    c = 2 sqrt(xi J_eq), J_eq = (m_b l_bm^2 + m_e l_me^2) / 2.
+    mu = m1 m2 / (m1 + m2) is the reduced mass of the member's end nodes: for the spring alone
+    between the free masses the stretch s obeys s'' + c s' / mu + k s / mu = 0, so c = zeta c_crit
+    gives that mode the damping ratio zeta exactly. In the assembled network the members couple and
+    no mode is a single member's, but zeta is then the ratio each member's damper carries.
+    """
+    m1, m2 = mass[members[:, 0]], mass[members[:, 1]]
+    return 2.0 * np.sqrt(stiffness * (m1 * m2 / (m1 + m2)))
+
+
+def member_damping(stiffness: np.ndarray, mass: np.ndarray, members: np.ndarray, is_string: np.ndarray,
+                   strings: float | None = None, rods: float | None = None) -> np.ndarray:
+    """Member damping c (N s/m) per kind: ``None`` is the paper's rule (:func:`critical_member_damping`),
+    a number zeta gives zeta x :func:`member_critical_damping`. ``strings`` applies to the strings,
+    ``rods`` to the rod pieces. With both ``None`` the result is the paper rule's array unchanged."""
+    paper = critical_member_damping(stiffness, mass, members)
+    if strings is None and rods is None:
+        return paper
+    crit = member_critical_damping(stiffness, mass, members)
+    c_s = paper if strings is None else float(strings) * crit
+    c_r = paper if rods is None else float(rods) * crit
+    return np.where(is_string, c_s, c_r)
+
+
+def joint_effective_inertia(x0: np.ndarray, mass: np.ndarray, joints: np.ndarray) -> np.ndarray:
+    """Effective inertia (kg m^2) of each joint's angle phi as a coordinate of its free three-body system.
+
+    For a joint (b, m, e) with pieces u = x_b - x_m (length l1) and w = x_e - x_m (length l2) at the
+    rest geometry, J_eff = 1 / sum_i |grad_i phi|^2 / m_i: the kinetic energy of the cheapest motion
+    with phi_dot = 1 (the mass-weighted gradient is the direction a force on phi moves the bodies).
+    |grad_b phi| = 1 / l1, |grad_e phi| = 1 / l2 (perpendicular to the pieces, in the joint's plane)
+    and grad_m = -(grad_b + grad_e), so |grad_m|^2 = 1/l1^2 + 1/l2^2 - 2 cos(phi0) / (l1 l2):
+    (1/l1 + 1/l2)^2 for a straight joint (phi0 = pi, the same for bending in any plane through the
+    rod, so no plane is needed), 1/l1^2 + 1/l2^2 for the prop guard's right-angle joints.
+    """
+    b, m, e = joints.T
+    u, w = x0[b] - x0[m], x0[e] - x0[m]
+    l1, l2 = np.linalg.norm(u, axis=1), np.linalg.norm(w, axis=1)
+    cos0 = np.clip(np.einsum("ij,ij->i", u, w) / (l1 * l2), -1.0, 1.0)
+    grad_m2 = 1.0 / l1 ** 2 + 1.0 / l2 ** 2 - 2.0 * cos0 / (l1 * l2)
+    return 1.0 / (1.0 / (mass[b] * l1 ** 2) + 1.0 / (mass[e] * l2 ** 2) + grad_m2 / mass[m])
+
+
+def _paper_joint_inertia(x0: np.ndarray, mass: np.ndarray, joints: np.ndarray) -> np.ndarray:
+    """The paper rule's J_eq = (m_b l_bm^2 + m_e l_me^2) / 2 (kg m^2)."""
+    b, m, e = joints.T
+    l_bm = np.linalg.norm(x0[b] - x0[m], axis=1)
+    l_me = np.linalg.norm(x0[e] - x0[m], axis=1)
+    return 0.5 * (mass[b] * l_bm ** 2 + mass[e] * l_me ** 2)
+
+
+def joint_bending(x0: np.ndarray, mass: np.ndarray, joints: np.ndarray, youngs: float,
+                  second_moment: np.ndarray, zeta: float | None = None,
+                  shared_node: int | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """Joint stiffness xi = E I / (l_bm + l_me) (Eq. bendingStiffness) and damping c.
+
+    ``zeta = None`` (``damping = "paper"``): the paper's rule c = 2 sqrt(xi J_eq),
+    J_eq = (m_b l_bm^2 + m_e l_me^2) / 2 (the end masses about the joint node held fixed; it ignores
+    that the joint node moves too, so it is 2.6-3 x the joint's true critical damping on the
+    tensegrities). A number zeta: c = 2 zeta sqrt(xi J_eff), J_eff from :func:`joint_effective_inertia`:
+    for the joint spring alone on its three free nodes the bending mode then has damping ratio
+    exactly zeta (phi'' + c phi' / J_eff + xi phi / J_eff = 0 along the mass-weighted gradient).
+    Both use the joint's own xi; a ``bending_stiffness_factor`` F later scales xi and c alike (so
+    the ratio against the scaled stiffness is sqrt(F) zeta).
+
+    ``shared_node`` (numeric zeta only): every joint at that node gets the smallest c among them.
+    The prop guard's six centre joints share its centre node, and MuJoCo's star equivalent of them
+    (``mjcf.generator.star_centre``) needs equal c; the smallest keeps every centre joint at or
+    below zeta (the straight ones exactly zeta, the right-angle ones about 0.73 zeta on Table I).
     """
     b, m, e = joints.T
     l_bm = np.linalg.norm(x0[b] - x0[m], axis=1)
     l_me = np.linalg.norm(x0[e] - x0[m], axis=1)
     xi = youngs * second_moment / (l_bm + l_me)
-    j_eq = 0.5 * (mass[b] * l_bm ** 2 + mass[e] * l_me ** 2)
-    return xi, 2.0 * np.sqrt(xi * j_eq)
+    if zeta is None:
+        return xi, 2.0 * np.sqrt(xi * _paper_joint_inertia(x0, mass, joints))
+    c = 2.0 * float(zeta) * np.sqrt(xi * joint_effective_inertia(x0, mass, joints))
+    if shared_node is not None:
+        at = m == shared_node
+        if at.any():
+            c = np.where(at, c[at].min(), c)
+    return xi, c
+
+
+def damping_ratios(choices: DampingSpec, rod_material: Material,
+                   string_material: Material | None = None) -> dict:
+    """The damping ratio zeta per kind ("strings", "rods", "joints") of a spec's ``[damping]``
+    choices: None for "paper", the catalog ``damping_ratio`` for "material" (strings: the string
+    material; rods and joints: the rod material), else the number itself."""
+    materials = {"strings": string_material, "rods": rod_material, "joints": rod_material}
+    out = {}
+    for kind in DAMPING_KINDS:
+        choice = getattr(choices, kind)
+        if choice == "paper":
+            out[kind] = None
+        elif choice == "material":
+            mat = materials[kind]
+            out[kind] = None if mat is None else float(mat.damping_ratio)
+        else:
+            out[kind] = float(choice)
+    return out
+
+
+def damping_info(choices: DampingSpec, zetas: dict, stiffness: np.ndarray, mass: np.ndarray,
+                 members: np.ndarray, is_string: np.ndarray, damping: np.ndarray, x0: np.ndarray,
+                 joints: np.ndarray, joint_xi: np.ndarray, joint_c: np.ndarray) -> dict:
+    """``Network.info["damping"]``: per kind the choice, its zeta (None: paper) and, as [min, max],
+    the damping ratio c / c_crit the network has (``damping_ratio``) and the one the paper's rule
+    gives (``paper_rule_ratio``), against true critical damping (members: 2 sqrt(k mu); joints:
+    2 sqrt(xi J_eff), xi before any bending_stiffness_factor)."""
+    def span(v):
+        return [float(v.min()), float(v.max())] if len(v) else None
+
+    crit = member_critical_damping(stiffness, mass, members)
+    paper = critical_member_damping(stiffness, mass, members)
+    out: dict = {}
+    for kind, sel in (("strings", is_string), ("rods", ~is_string)):
+        if sel.any():
+            out[kind] = {"choice": getattr(choices, kind), "zeta": zetas[kind],
+                         "damping_ratio": span(damping[sel] / crit[sel]),
+                         "paper_rule_ratio": span(paper[sel] / crit[sel])}
+    if len(joints):
+        j_crit = 2.0 * np.sqrt(joint_xi * joint_effective_inertia(x0, mass, joints))
+        j_paper = 2.0 * np.sqrt(joint_xi * _paper_joint_inertia(x0, mass, joints))
+        out["joints"] = {"choice": choices.joints, "zeta": zetas["joints"],
+                         "damping_ratio": span(joint_c / j_crit), "paper_rule_ratio": span(j_paper / j_crit)}
+    return out
 
 
 def _interior_angle(x: np.ndarray, joints: np.ndarray) -> np.ndarray:
@@ -338,9 +469,12 @@ def build_tensegrity(spec: VehicleSpec, bending_stiffness_factor: float = 1.0) -
     stiffness = ea / rest
 
     mass = np.r_[np.full(12, sh.mass_kg / 12.0), np.full(4, q.mass_kg / 4.0)]
-    damping = critical_member_damping(stiffness, mass, members)
+    zeta = damping_ratios(spec.damping, sh.rod_material, sh.string_material)
+    damping = member_damping(stiffness, mass, members, is_string, zeta["strings"], zeta["rods"])
     xi, c_j = joint_bending(x_full, mass, TENSEGRITY_JOINTS, sh.rod_material.youngs_modulus_Pa,
-                            np.full(4, i_rod))
+                            np.full(4, i_rod), zeta=zeta["joints"])
+    info["damping"] = damping_info(spec.damping, zeta, stiffness, mass, members, is_string, damping, x_full,
+                                   TENSEGRITY_JOINTS, xi, c_j)
     info.update(shell_mass_kg=sh.mass_kg, quadcopter_mass_kg=q.mass_kg,
                 rod_string_force_ratio=float(rod_ratio.mean()))
     return Network(
@@ -395,7 +529,8 @@ def build_prop_guard(spec: VehicleSpec, bending_stiffness_factor: float = 1.0,
     e_r = sh.rod_material.youngs_modulus_Pa
     stiffness = e_r * area / rest
     mass = np.r_[sh.mass_kg / 5.0, np.full(4, q.mass_kg / 4.0), np.full(4, sh.mass_kg / 5.0)]
-    damping = critical_member_damping(stiffness, mass, members)
+    zeta = damping_ratios(spec.damping, sh.rod_material)
+    damping = member_damping(stiffness, mass, members, np.zeros(8, bool), None, zeta["rods"])
     joints = [(0, 1, 5), (0, 2, 6), (0, 3, 7), (0, 4, 8)]
     rest_angle = [math.pi] * 4
     if centre_straight_joints:
@@ -404,7 +539,7 @@ def build_prop_guard(spec: VehicleSpec, bending_stiffness_factor: float = 1.0,
     joints += [(1, 0, 2), (2, 0, 3), (3, 0, 4), (4, 0, 1)]
     rest_angle += [math.pi / 2] * 4
     joints = np.array(joints)
-    xi, c_j = joint_bending(x0, mass, joints, e_r, np.full(len(joints), i_rod))
+    xi, c_j = joint_bending(x0, mass, joints, e_r, np.full(len(joints), i_rod), zeta=zeta["joints"], shared_node=0)
     nj = len(joints)
     return Network(
         name=f"{spec.name}_prop_guard", kind="prop_guard", x0_body=x0, mass=mass, members=members,
@@ -420,14 +555,31 @@ def build_prop_guard(spec: VehicleSpec, bending_stiffness_factor: float = 1.0,
         face_nodes=None, rod_material=sh.rod_material, string_material=None, safety=spec.safety,
         bending_stiffness_factor=float(bending_stiffness_factor), spec=spec,
         info={"sizing": "prop_guard", "rod_length_m": rod_len, "rod_outer_radius_m": r_o,
-              "centre_straight_joints": centre_straight_joints},
+              "centre_straight_joints": centre_straight_joints,
+              "damping": damping_info(spec.damping, zeta, stiffness, mass, members, np.zeros(8, bool), damping,
+                                      x0, joints, xi, c_j)},
     )
 
 
-def build_network(spec: VehicleSpec, vehicle: str = "tensegrity", bending_stiffness_factor: float = 1.0) -> Network:
-    """Build the named vehicle ("tensegrity" or "prop_guard") from a spec."""
+def build_network(spec: VehicleSpec, vehicle: str = "tensegrity", bending_stiffness_factor: float = 1.0,
+                  prop_guard_bending_factor: float = 1.0) -> Network:
+    """Build the named vehicle ("tensegrity" or "prop_guard") from a spec.
+
+    The two factors are scoped like the behaviour they emulate (DESIGN notes in docs/stress.md):
+    the paper's released collision code adds the tensegrity's joint forces once per node, i.e. 16
+    times, and has no such loop for the prop guard. So ``bending_stiffness_factor`` multiplies the
+    tensegrity's joint stiffness and damping only; the prop guard takes its own
+    ``prop_guard_bending_factor`` (default 1, as in the released code). Both are recorded in
+    ``net.info["bending_factors"]``, so every report says which were asked for.
+    """
+    check_bending_factor(bending_stiffness_factor)
+    check_bending_factor(prop_guard_bending_factor)
     if vehicle == "tensegrity":
-        return build_tensegrity(spec, bending_stiffness_factor)
-    if vehicle == "prop_guard":
-        return build_prop_guard(spec, bending_stiffness_factor)
-    raise ValueError(f"unknown vehicle {vehicle!r}; allowed: tensegrity, prop_guard")
+        net = build_tensegrity(spec, bending_stiffness_factor)
+    elif vehicle == "prop_guard":
+        net = build_prop_guard(spec, prop_guard_bending_factor)
+    else:
+        raise ValueError(f"unknown vehicle {vehicle!r}; allowed: tensegrity, prop_guard")
+    net.info["bending_factors"] = {"tensegrity": float(bending_stiffness_factor),
+                                   "prop_guard": float(prop_guard_bending_factor)}
+    return net

@@ -4,9 +4,10 @@ Every field is checked on load. A wrong field raises :class:`SpecError` with a m
 the file, the field, the value and the allowed range, so a user never sees a traceback from deep
 inside numpy or MuJoCo for a typo in a spec.
 
-A spec has the tables ``[shell]``, ``[quadcopter]``, ``[collision]``, ``[safety]`` and
-``[reorientation]``; see ``models/reference_wall.toml`` for a commented example and the README
-("Writing a vehicle spec") for the full field list.
+A spec has the tables ``[shell]``, ``[quadcopter]``, ``[collision]``, ``[safety]``,
+``[reorientation]`` and the optional ``[damping]`` (docs/damping.md); see
+``models/reference_wall.toml`` for a commented example and the README ("Writing a vehicle spec")
+for the full field list.
 """
 
 from __future__ import annotations
@@ -145,6 +146,9 @@ class Material:
     yield_strength_Pa: float
     ultimate_strength_Pa: float
     source: str
+    damping_ratio: float
+    """Material damping as a fraction of critical (zeta; loss factor eta ~ 2 zeta), a typical
+    literature value (see the catalog comments): what ``[damping] ... = "material"`` uses."""
     description: str = ""
 
 
@@ -161,7 +165,7 @@ def load_materials(path: str | Path = MATERIALS_FILE) -> dict[str, Material]:
         if not isinstance(entry, dict):
             raise SpecError(f"{src}: {name} must be a table")
         _check_keys(entry, {"description", "density_kg_m3", "youngs_modulus_Pa", "yield_strength_Pa",
-                            "ultimate_strength_Pa", "source"}, name, src)
+                            "ultimate_strength_Pa", "damping_ratio", "source"}, name, src)
         if not entry.get("source"):
             raise SpecError(f"{src}: {name}.source is missing; every catalog value needs its source")
         out[name] = Material(
@@ -171,6 +175,7 @@ def load_materials(path: str | Path = MATERIALS_FILE) -> dict[str, Material]:
             yield_strength_Pa=_number(entry, "yield_strength_Pa", name, src, lo=0, hi=1e11, lo_open=True, unit="Pa"),
             ultimate_strength_Pa=_number(entry, "ultimate_strength_Pa", name, src, lo=0, hi=1e11, lo_open=True, unit="Pa"),
             source=str(entry["source"]),
+            damping_ratio=_number(entry, "damping_ratio", name, src, lo=0, hi=1),
             description=str(entry.get("description", "")),
         )
     return out
@@ -259,6 +264,76 @@ class ReorientationSpec:
     takeoff_faces: tuple = (4, 9)
 
 
+DAMPING_NAMES = ("paper", "material")
+"""The named damping choices; the third choice is a number, the damping ratio zeta."""
+
+DAMPING_KINDS = ("strings", "rods", "joints")
+"""The member kinds of the ``[damping]`` table."""
+
+MAX_DAMPING_RATIO = 100.0
+"""Largest damping ratio a spec or the CLI accepts (zeta in [0, 100])."""
+
+
+def _damping_allowed() -> str:
+    return f'allowed: "paper", "material" or a damping ratio zeta in [0, {MAX_DAMPING_RATIO:g}] (finite)'
+
+
+def parse_damping_choice(value: Any, field_name: str = "damping") -> str | float:
+    """One damping choice: ``"paper"``, ``"material"`` or a damping ratio zeta in [0, 100].
+
+    Accepts a number or a string (a CLI flag: ``"paper"``, ``"material"``, ``"0.01"``), returns
+    ``"paper"``, ``"material"`` or the float zeta.
+
+    Raises:
+        ValueError: anything else; the message names ``field_name``, the value and the choices.
+    """
+    if isinstance(value, str):
+        text = value.strip()
+        if text.lower() in DAMPING_NAMES:
+            return text.lower()
+        try:
+            value = float(text)
+        except ValueError:
+            raise ValueError(f"{field_name} = {value!r} is not a damping choice; {_damping_allowed()}") from None
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        raise ValueError(f"{field_name} = {value!r} is not a damping choice; {_damping_allowed()}")
+    zeta = float(value)
+    if not (math.isfinite(zeta) and 0.0 <= zeta <= MAX_DAMPING_RATIO):
+        raise ValueError(f"{field_name} = {value!r} is out of range; {_damping_allowed()}")
+    return zeta
+
+
+@dataclass(frozen=True)
+class DampingSpec:
+    """How members and joints are damped, per member kind (strings, rods, bending joints).
+
+    Each is ``"paper"`` (default: the paper's rule c = 2 sqrt(k m_eq), m_eq the mean end mass, and
+    c = 2 sqrt(xi J_eq) for joints; 1.4-3 x true critical damping), ``"material"`` (zeta from the
+    member's catalog ``damping_ratio``: strings the string material, rods and joints the rod
+    material) or a number: the damping ratio zeta against the member's true critical damping (two-body
+    reduced mass for members, the joint angle's own effective inertia for joints). See
+    :mod:`tensegrity_mj.network` (``member_damping``, ``joint_bending``) and docs/damping.md.
+    """
+
+    strings: str | float = "paper"
+    rods: str | float = "paper"
+    joints: str | float = "paper"
+
+    def __post_init__(self):
+        for kind in DAMPING_KINDS:
+            object.__setattr__(self, kind, parse_damping_choice(getattr(self, kind), f"damping.{kind}"))
+
+    @classmethod
+    def uniform(cls, choice: str | float) -> "DampingSpec":
+        """The same choice for strings, rods and joints (what a CLI ``--damping`` flag sets)."""
+        return cls(strings=choice, rods=choice, joints=choice)
+
+    @property
+    def is_paper(self) -> bool:
+        """True when every kind uses the paper's rule (the default)."""
+        return all(getattr(self, k) == "paper" for k in DAMPING_KINDS)
+
+
 @dataclass(frozen=True)
 class VehicleSpec:
     """A whole vehicle spec, as loaded from ``models/NAME.toml``."""
@@ -271,6 +346,8 @@ class VehicleSpec:
     safety: SafetySpec
     reorientation: ReorientationSpec
     source: str = ""
+    damping: DampingSpec = dataclasses.field(default_factory=DampingSpec)
+    """Member and joint damping choices (``[damping]``; default: the paper's rule for all)."""
 
     def replace(self, **changes) -> "VehicleSpec":
         """A copy with top-level tables replaced (``spec.replace(shell=...)``)."""
@@ -293,7 +370,7 @@ def parse_spec(data: dict, source: str = "", materials: dict[str, Material] | No
     if materials is None:
         materials = load_materials()
     _check_keys(data, {"name", "description", "shell", "quadcopter", "collision", "safety",
-                       "reorientation"}, "(top level)", source)
+                       "reorientation", "damping"}, "(top level)", source)
     name = data.get("name", Path(source).stem if source else "vehicle")
     if not isinstance(name, str) or not name:
         raise SpecError(f"{_where(source, 'name')} must be a non-empty string")
@@ -408,9 +485,24 @@ def parse_spec(data: dict, source: str = "", materials: dict[str, Material] | No
         takeoff_faces=tuple(takeoff),
     )
 
+    d = _table(data, "damping", source, required=False)
+    _check_keys(d, set(DAMPING_KINDS), "damping", source)
+    choices = {}
+    for kind in DAMPING_KINDS:
+        value = d.get(kind, "paper")
+        if isinstance(value, str) and value.strip().lower() not in DAMPING_NAMES:
+            raise SpecError(f"{_where(source, 'damping.' + kind)} = {value!r} is not a damping choice; "
+                            f"{_damping_allowed()} (a number is written without quotes)")
+        try:
+            choices[kind] = parse_damping_choice(value, _where(source, "damping." + kind))
+        except ValueError as exc:
+            raise SpecError(str(exc)) from None
+    damping = DampingSpec(**choices)
+
     description = data.get("description", "")
     return VehicleSpec(name=name, description=str(description), shell=shell, quadcopter=quad,
-                       collision=collision, safety=safety, reorientation=reorientation, source=source)
+                       collision=collision, safety=safety, reorientation=reorientation, source=source,
+                       damping=damping)
 
 
 def load_spec(path: str | Path | None = None) -> VehicleSpec:
