@@ -68,7 +68,8 @@ def main(argv=None) -> int:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--samples", type=int, default=40)
     p.add_argument("--backends", default="analytic,mujoco")
-    p.add_argument("--bending-stiffness-factor", type=float, default=1.0)
+    p.add_argument("--bending-stiffness-factor", type=float, default=1.0, help="the tensegrity's joints")
+    p.add_argument("--stress-measure", choices=("elastic", "total"), default="elastic")
     p.add_argument("--workers", type=int, default=os.cpu_count() or 1)
     p.add_argument("--seed", type=int, default=123)
     p.add_argument("--from", dest="from_dir", default=None, help="report per-case times of a finished study")
@@ -95,14 +96,15 @@ def main(argv=None) -> int:
                 print(f"{backend}: not available ({exc})")
                 continue
         cfg = StudyConfig(spec, seed=args.seed, bending_stiffness_factor=args.bending_stiffness_factor,
-                          backend=backend, vehicles=vehicles)
+                          stress_measure=args.stress_measure, backend=backend, vehicles=vehicles)
         with tempfile.TemporaryDirectory() as tmp, LocalExecutor(args.workers) as ex:
             t0 = time.perf_counter()
             res = run_montecarlo(cfg, args.samples, tmp, executor=ex, progress=False)
             wall = time.perf_counter() - t0
         rate = args.samples / wall
         proj = STUDY_SAMPLES / rate
-        print(f"{backend} ({', '.join(vehicles)}; factor {args.bending_stiffness_factor:g}): {args.samples} samples in "
+        print(f"{backend} ({', '.join(vehicles)}; factor {args.bending_stiffness_factor:g}, {args.stress_measure} "
+              f"stress): {args.samples} samples in "
               f"{wall:.1f} s on {args.workers} workers = {wall / args.samples:.3f} s/sample -> {STUDY_SAMPLES} samples "
               f"~ {proj / 60:.1f} min (target {TARGET_S / 60:.0f} min: {'met' if proj <= TARGET_S else 'missed'}; "
               f"{PAPER_CODE_S_PER_PAIR * STUDY_SAMPLES / proj:.0f}x the paper's code)")

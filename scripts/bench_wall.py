@@ -1,8 +1,9 @@
-"""Benchmark: the reference wall case (DESIGN.md) with the analytic node model.
+"""Benchmark: the reference wall case (docs/stress.md) with the analytic node model.
 
-Prints the stress peaks for bending_stiffness_factor 1 and 16, the solve time (median of
-repeats), the Radau work counters, and the agreement of the default tolerances with a tight
-reference run (rtol 1e-7). Target: solve <= 0.25 s on a 2-core machine.
+Prints the stress peaks for bending_stiffness_factor 1 and 16 in both stress measures (elastic,
+the default, and total: docs/stress.md), the solve time (median of repeats), the Radau work
+counters, and the agreement of the default tolerances with a tight reference run (rtol 1e-7).
+Target: solve <= 0.25 s on a 2-core machine.
 
     python scripts/bench_wall.py [--repeats 5]
 """
@@ -18,8 +19,8 @@ from tensegrity_mj.scenario import parse_attitude, wall_scenario
 from tensegrity_mj.spec import load_spec
 from tensegrity_mj.stress import analyze
 
-QUANTITIES = ["string_force_N", "string_stress_Pa", "rod_force_N", "rod_stress_Pa", "bending_stress_Pa",
-              "node_stress_Pa", "min_prop_clearance_m"]
+QUANTITIES = ["string_force_N", "string_stress_Pa", "rod_force_N", "rod_stress_Pa", "bending_stress_elastic_Pa",
+              "node_stress_elastic_Pa", "bending_stress_total_Pa", "node_stress_total_Pa", "min_prop_clearance_m"]
 
 
 def host_speed_s() -> float:

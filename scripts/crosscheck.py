@@ -46,6 +46,8 @@ from tensegrity_mj.spec import load_spec  # noqa: E402
 ROOT = Path(__file__).resolve().parent.parent
 LABELS = {"string_stress_Pa": "string stress", "rod_stress_Pa": "rod stress", "bending_stress_Pa": "bending stress",
           "node_stress_Pa": "node stress", "min_prop_clearance_m": "min prop clearance",
+          "bending_stress_elastic_Pa": "bending (elastic)", "node_stress_elastic_Pa": "node (elastic)",
+          "bending_stress_total_Pa": "bending (total)", "node_stress_total_Pa": "node (total)",
           "min_prop_clearance_diff_m": "clearance difference"}
 
 
@@ -58,7 +60,10 @@ def main(argv=None) -> int:
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--speed", type=float, default=5.0, help="impact speed (m/s)")
     p.add_argument("--attitude", default="yaw=-90,roll=45", help="reference case attitude")
-    p.add_argument("--bending-stiffness-factor", type=float, default=1.0)
+    p.add_argument("--bending-stiffness-factor", type=float, default=1.0, help="the tensegrity's joints")
+    p.add_argument("--prop-guard-bending-factor", type=float, default=1.0, help="the prop guard's joints")
+    p.add_argument("--stress-measure", choices=("elastic", "total"), default="elastic",
+                   help="measure of the plain bending and node peaks (both are always compared)")
     p.add_argument("--joint-damping-law", default="bending_axis", choices=("bending_axis", "relative_rotation"),
                    help="node model's joint damping: the paper's (bending axis) or a ball joint's, as MuJoCo's")
     p.add_argument("--node-rtol", type=float, default=None,
@@ -71,7 +76,8 @@ def main(argv=None) -> int:
 
     pg = args.vehicle == "prop_guard"
     spec = load_spec(args.spec or ("table1" if pg else "reference_wall"))
-    net = build_network(spec, args.vehicle, args.bending_stiffness_factor).with_joint_damping_law(args.joint_damping_law)
+    net = build_network(spec, args.vehicle, args.bending_stiffness_factor,
+                        args.prop_guard_bending_factor).with_joint_damping_law(args.joint_damping_law)
     suffix = ("_prop_guard" if pg else "") + ("" if args.joint_damping_law == "bending_axis" else f"_{args.joint_damping_law}")
     node_options = {k: v for k, v in (("rtol", args.node_rtol), ("atol_m", args.node_atol)) if v is not None}
     if node_options:
@@ -86,12 +92,14 @@ def main(argv=None) -> int:
         what = f"reference case ({args.attitude}) + {args.n} random attitudes (seed {args.seed})"
     scenarios = [wall_scenario(spec, args.speed, a) for a in attitudes]
     t0 = time.perf_counter()
-    rows = run_cases(net, scenarios, cache_dir=args.cache, nthread=args.nthread, analytic_options=node_options)
+    rows = run_cases(net, scenarios, cache_dir=args.cache, nthread=args.nthread, analytic_options=node_options,
+                     measure=args.stress_measure)
     summary = summarize(rows)
     elapsed = time.perf_counter() - t0
 
     print(f"cross-check {net.name}: {what}, "
-          f"{args.speed:g} m/s, bending_stiffness_factor {args.bending_stiffness_factor:g}, "
+          f"{args.speed:g} m/s, bending factor {net.bending_stiffness_factor:g} ({net.kind}), "
+          f"{args.stress_measure} stress, "
           f"node-model joint damping law {args.joint_damping_law}"
           + (f", node model {node_options}" if node_options else ""))
     ref = rows[0]
@@ -123,7 +131,7 @@ def main(argv=None) -> int:
          "joint_damping_law": args.joint_damping_law, "summary": summary, "cases": rows}, indent=1))
     docs = Path(args.docs)
     docs.mkdir(parents=True, exist_ok=True)
-    plot_reference(net, scenarios[0], docs / f"crosscheck_reference{suffix}.png", node_options)
+    plot_reference(net, scenarios[0], docs / f"crosscheck_reference{suffix}.png", node_options, args.stress_measure)
     plot_peaks(rows, docs / f"crosscheck_peaks{suffix}.png", net.name, study_samples=pg)
     print(f"wrote {out_dir / f'crosscheck{suffix}.json'}, {docs / f'crosscheck_reference{suffix}.png'}, "
           f"{docs / f'crosscheck_peaks{suffix}.png'}")
@@ -135,7 +143,7 @@ def present(rows: list) -> list:
     return [q for q in QUANTITIES if all(r["rel_diff"].get(q) is not None for r in rows)]
 
 
-def plot_reference(net, sc, path: Path, node_options: dict | None = None) -> None:
+def plot_reference(net, sc, path: Path, node_options: dict | None = None, measure: str = "elastic") -> None:
     """Overlaid time histories of the reference case (max over members at each time)."""
     ta = simulate_analytic(net, sc, **(node_options or {}))
     tm = simulate(net, sc)
@@ -144,12 +152,12 @@ def plot_reference(net, sc, path: Path, node_options: dict | None = None) -> Non
     xa, va = ta.dense(grid)
     from tensegrity_mj.trajectory import Trajectory
     ta_fine = Trajectory.from_states(net, grid, xa, va, np.zeros_like(xa), scenario=sc, backend="analytic")
-    ha, hm = stress.stress_history(ta_fine), stress.stress_history(tm)
+    ha, hm = stress.stress_history(ta_fine, measure), stress.stress_history(tm, measure)
     fig, axes = plt.subplots(2, 3, figsize=(13, 6.5), sharex=True)
     panels = [("max string stress (MPa)", lambda h: h.string.max(axis=1) * 1e-6),
               ("max rod compression stress (MPa)", lambda h: h.rod.max(axis=1) * 1e-6),
-              ("max bending stress (MPa)", lambda h: h.bending.max(axis=1) * 1e-6),
-              ("max node stress (MPa)", lambda h: h.node.max(axis=1) * 1e-6),
+              (f"max {measure} bending stress (MPa)", lambda h: h.bending.max(axis=1) * 1e-6),
+              (f"max {measure} node stress (MPa)", lambda h: h.node.max(axis=1) * 1e-6),
               ("min propeller clearance (mm)", lambda h: h.clearance.min(axis=1) * 1e3),
               ("centre-of-mass velocity normal to wall (m/s)", None)]
     if not len(net.strings):                           # prop guard: no strings, no shell to clear
@@ -179,9 +187,12 @@ def plot_reference(net, sc, path: Path, node_options: dict | None = None) -> Non
 def plot_peaks(rows: list, path: Path, name: str, study_samples: bool = False) -> None:
     """MuJoCo peak vs node-model peak for every case, one panel per quantity. ``study_samples``:
     the cases are the Monte Carlo study's samples (no reference case first)."""
-    qs = present(rows)
-    fig, axes = plt.subplots(1, len(qs), figsize=(3.4 * len(qs) + 0.0, 3.8))
-    for ax, q in zip(np.atleast_1d(axes), qs):
+    qs = [q for q in present(rows) if q not in ("bending_stress_Pa", "node_stress_Pa")]   # both measures named
+    ncol = (len(qs) + 1) // 2
+    fig, axes = plt.subplots(2, ncol, figsize=(3.4 * ncol, 7.4), squeeze=False)
+    for ax in axes.ravel()[len(qs):]:
+        ax.set_visible(False)
+    for ax, q in zip(axes.ravel(), qs):
         unit, scale = ("mm", 1e3) if q.endswith("_m") else ("MPa", 1e-6)
         a = np.array([r["analytic"][q] for r in rows], float) * scale
         m = np.array([r["mujoco"][q] for r in rows], float) * scale
@@ -202,7 +213,7 @@ def plot_peaks(rows: list, path: Path, name: str, study_samples: bool = False) -
         ax.set_ylabel(f"MuJoCo ({unit})")
         ax.set_title(LABELS[q], fontsize=10)
         ax.grid(alpha=0.3)
-    np.atleast_1d(axes)[0].legend(fontsize=8, loc="upper left")
+    axes[0, 0].legend(fontsize=8, loc="upper left")
     fig.suptitle(f"{name}: peak values, MuJoCo vs node model ({len(rows)} wall collisions)", fontsize=11)
     save_figure(fig, path)
 

@@ -38,6 +38,7 @@ from pathlib import Path
 import numpy as np
 
 from tensegrity_mj import droptest
+from tensegrity_mj.cli import with_damping
 from tensegrity_mj.network import build_prop_guard, build_tensegrity
 from tensegrity_mj.plotting import save_figure
 from tensegrity_mj.scenario import drop_speed
@@ -56,7 +57,7 @@ Y_CAP_M = 80.0       # limits beyond the 60 m grid are drawn here
 
 
 def vehicles(spec):
-    """The two vehicles of the drop tests."""
+    """The two vehicles of the drop tests (with the spec's damping choices)."""
     tens = build_tensegrity(spec)
     frame_kg = PROP_GUARD_TOTAL_MASS_KG - spec.quadcopter.mass_kg
     if frame_kg <= 0:
@@ -76,6 +77,7 @@ def run_curves(net, attitudes, heights, backend, workers, cache: Path, options: 
 
     options = options or {}
     key = {"vehicle": net.name, "kind": net.kind, "mass": round(net.total_mass, 9), "backend": backend,
+           "damping": net.info.get("damping"),
            "heights": [float(h) for h in heights], **({"options": options} if options else {})}
     done = {}
     if cache.exists():
@@ -155,6 +157,10 @@ def main(argv=None) -> int:
     ap.add_argument("--workers", type=int, default=2)
     ap.add_argument("--timestep", type=float, default=None,
                     help="MuJoCo physics step, s (default: the backend's rule, tensegrity_mj.sim.timestep)")
+    ap.add_argument("--stress-measure", choices=("elastic", "total"), default="elastic",
+                    help="stress the checks judge with (docs/stress.md)")
+    ap.add_argument("--damping", default="paper",
+                    help="paper, material or a damping ratio for strings, rods and joints (docs/damping.md)")
     ap.add_argument("--out", default=str(ROOT / "runs" / "drop_tests"))
     ap.add_argument("--docs", default=str(ROOT / "docs"))
     ap.add_argument("--no-verify", action="store_true", help="skip the bisection check of the worst case")
@@ -162,8 +168,10 @@ def main(argv=None) -> int:
     # Scenario.describe() warns for attitudes at gimbal lock (the yaw/pitch/roll record is still valid).
     warnings.filterwarnings("ignore", message="Gimbal lock detected")
 
-    spec = load_spec("experimental_vehicle")
+    spec = with_damping(load_spec("experimental_vehicle"), args.damping)
     nets = vehicles(spec)
+    variant = ("" if args.stress_measure == "elastic" else f"_{args.stress_measure}") + \
+        ("" if spec.damping.is_paper else f"_damping_{args.damping}")
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     heights = height_grid()
@@ -171,15 +179,17 @@ def main(argv=None) -> int:
     curves, atts = {}, {}
     backends = dict.fromkeys(nets, args.backend)       # both vehicles on one backend (headers, titles)
     options = {"timestep": args.timestep} if (args.backend == "mujoco" and args.timestep) else {}
+    options["stress_measure"] = args.stress_measure
     for kind, net in nets.items():
         atts[kind] = droptest.drop_attitudes(net, args.attitudes, args.seed)
         curves[kind] = run_curves(net, atts[kind], heights, args.backend, args.workers,
-                                  out / f"curves_{kind}_{args.backend}.jsonl", options)
+                                  out / f"curves_{kind}_{args.backend}{variant}.jsonl", options)
     eta = spec.safety.rod_factor
     if spec.safety.string_factor != eta:
         print(f"note: eta_s = {spec.safety.string_factor:g} and eta_r = {eta:g} differ; the design column uses eta_r")
     print(f"Drop tests of the experimental vehicle ({', '.join(f'{k}: {b} backend' for k, b in backends.items())}; "
-          f"{args.attitudes} attitudes, seed {args.seed}; {time.perf_counter() - t0:.0f} s)\n")
+          f"{args.attitudes} attitudes, seed {args.seed}; {args.stress_measure} stress, damping {args.damping}; "
+          f"{time.perf_counter() - t0:.0f} s)\n")
     m = nets["tensegrity"]
     print("catalog allowables: string {:.0f} MPa ({}), rod yield {:.0f} MPa ({}), Euler buckling of the full "
           "rods {:.1f} MPa (E {:.0f} GPa, I {:.3g} m^4, L {:.2f} m)".format(
@@ -273,14 +283,16 @@ def main(argv=None) -> int:
 
     docs = Path(args.docs)
     docs.mkdir(parents=True, exist_ok=True)
-    suffix = "" if args.backend == "analytic" else f"_{args.backend}"
+    suffix = ("" if args.backend == "analytic" else f"_{args.backend}") + variant
     plot_limits(table, atts, eta, docs / f"drop_limits{suffix}.png", backends)
     plot_utilisation(curves, eta, docs / f"drop_utilisation{suffix}.png", backends)
     summary = {kind: {str(f): {k: (v.tolist() if isinstance(v, np.ndarray) else v) for k, v in lim.items()}
                       for f, lim in table[kind].items()} for kind in table}
-    (out / f"summary_{args.backend}.json").write_text(json.dumps({"backend": args.backend, "attitudes": [a.name for a in atts["tensegrity"]],
-                                                  "limits": summary}, indent=1, default=float))
-    print(f"\nwrote {docs / f'drop_limits{suffix}.png'}, {docs / f'drop_utilisation{suffix}.png'}, {out / f'summary_{args.backend}.json'}")
+    summary_path = out / f"summary{suffix or '_analytic'}.json"
+    summary_path.write_text(json.dumps(
+        {"backend": args.backend, "stress_measure": args.stress_measure, "damping": args.damping,
+         "attitudes": [a.name for a in atts["tensegrity"]], "limits": summary}, indent=1, default=float))
+    print(f"\nwrote {docs / f'drop_limits{suffix}.png'}, {docs / f'drop_utilisation{suffix}.png'}, {summary_path}")
     return 0
 
 

@@ -31,9 +31,39 @@ def add_spec_argument(p: argparse.ArgumentParser) -> None:
                    help="vehicle spec TOML (or a name in models/); default: models/reference_wall.toml")
 
 
-def add_bending_argument(p: argparse.ArgumentParser) -> None:
-    p.add_argument("--bending-stiffness-factor", type=float, default=1.0,
-                   help="multiply joint stiffness and damping (1: paper's equations; 16: paper's released code)")
+def add_bending_arguments(p: argparse.ArgumentParser) -> None:
+    """``--bending-stiffness-factor`` (the tensegrity's joints) and ``--prop-guard-bending-factor``."""
+    p.add_argument("--bending-stiffness-factor", type=float, default=1.0, metavar="F",
+                   help="multiply the tensegrity's joint stiffness and damping by F (1: the paper's equations; "
+                        "16: what the paper's released collision code simulates); the prop guard is left alone")
+    p.add_argument("--prop-guard-bending-factor", type=float, default=1.0, metavar="G",
+                   help="multiply the prop guard's joint stiffness and damping by G (default 1, as in the "
+                        "paper's released code)")
+
+
+def add_stress_measure_argument(p: argparse.ArgumentParser) -> None:
+    """``--stress-measure elastic|total`` (docs/stress.md)."""
+    p.add_argument("--stress-measure", choices=("elastic", "total"), default="elastic",
+                   help="stress the checks judge with: elastic (default: Hooke forces and the rod's elastic "
+                        "curvature with its true E I, as the paper's figures) or total (Eq. BendingStress "
+                        "literally: the simulated moment with its damper, and the member dampers); reports "
+                        "carry both")
+
+
+def add_damping_argument(p: argparse.ArgumentParser) -> None:
+    """``--damping paper|material|ZETA`` for strings, rods and joints alike (docs/damping.md)."""
+    p.add_argument("--damping", default=None, metavar="CHOICE",
+                   help="member and joint damping for strings, rods and joints: paper (the paper's rule), "
+                        "material (the catalog's damping ratios) or a damping ratio zeta, e.g. 0.05 "
+                        "(default: the spec's [damping] table, else paper)")
+
+
+def with_damping(spec, choice: str | None):
+    """The spec with ``--damping`` applied to every member kind (None: unchanged)."""
+    if choice is None:
+        return spec
+    from .spec import DampingSpec, parse_damping_choice
+    return spec.replace(damping=DampingSpec.uniform(parse_damping_choice(choice, "--damping")))
 
 
 def _load_plugins(sub) -> None:

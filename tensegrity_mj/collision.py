@@ -16,7 +16,7 @@ from .network import Network, build_network
 from .plotting import save_figure
 from .scenario import Scenario, parse_attitude, wall_scenario
 from .spec import DEFAULT_SPEC, load_spec, spec_to_dict
-from .stress import StressReport, analyze, stress_history
+from .stress import DEFAULT_STRESS_MEASURE, StressReport, analyze, check_measure, stress_history
 from .trajectory import Trajectory
 
 BACKENDS = ("analytic", "mujoco")
@@ -35,11 +35,15 @@ def simulate(net: Network, scenario: Scenario, backend: str = "analytic", **opti
 
 
 def run_collision(net: Network, scenario: Scenario, backend: str = "analytic",
-                  **options) -> tuple[Trajectory, StressReport]:
-    """Simulate and analyse one collision; the report's ``solve_time_s`` is the simulation alone."""
+                  stress_measure: str = DEFAULT_STRESS_MEASURE, **options) -> tuple[Trajectory, StressReport]:
+    """Simulate and analyse one collision; the report's ``solve_time_s`` is the simulation alone.
+
+    ``stress_measure`` ("elastic" or "total", ``tensegrity_mj.stress``) is what the checks judge
+    with; ``options`` go to the backend's simulate."""
+    check_measure(stress_measure)
     traj = simulate(net, scenario, backend, **options)
     t0 = time.perf_counter()
-    report = analyze(traj)
+    report = analyze(traj, measure=stress_measure)
     report.info["analysis_time_s"] = time.perf_counter() - t0
     report.info["scenario_detail"] = scenario.describe()
     return traj, report
@@ -52,7 +56,8 @@ def plot_stress(traj: Trajectory, report: StressReport, path: str | Path) -> Pat
     import matplotlib.pyplot as plt
 
     net = traj.network
-    hist = stress_history(traj)
+    measure = report.info.get("stress_measure", DEFAULT_STRESS_MEASURE)
+    hist = stress_history(traj, measure)
     t_ms = traj.t * 1e3
     panels = []
     if len(net.strings):
@@ -62,7 +67,7 @@ def plot_stress(traj: Trajectory, report: StressReport, path: str | Path) -> Pat
                    min(net.rod_material.yield_strength_Pa, float(net.buckling_stress[net.rods].min())) / net.safety.rod_factor,
                    "min(yield, Euler buckling of the rod) / eta_r"))
     if len(net.joints):
-        panels.append(("bending stress at joints (MPa)", hist.bending, None, None))
+        panels.append((f"{measure} bending stress at joints (MPa)", hist.bending, None, None))
         panels.append(("joint node stress (MPa)", hist.joint_node, net.rod_material.yield_strength_Pa / net.safety.rod_factor,
                        "rod yield / eta_r"))
     fig, axes = plt.subplots(len(panels), 1, figsize=(8, 2.3 * len(panels)), sharex=True)
@@ -76,7 +81,7 @@ def plot_stress(traj: Trajectory, report: StressReport, path: str | Path) -> Pat
     np.atleast_1d(axes)[-1].set_xlabel("time (ms)")
     scen = traj.scenario
     fig.suptitle(f"{net.name}: {scen.kind} at {scen.speed_mps:.2f} m/s, {traj.backend} backend, "
-                 f"bending factor {net.bending_stiffness_factor:g}", fontsize=10)
+                 f"bending factor {net.bending_stiffness_factor:g}, {measure} stress", fontsize=10)
     return save_figure(fig, path)
 
 
@@ -106,10 +111,11 @@ def _json_default(o):
 
 
 def run_and_report(net: Network, scenario: Scenario, backend: str, out_dir: str | Path,
-                   video: str | Path | None = None, extra: dict | None = None) -> tuple[Trajectory, StressReport]:
+                   video: str | Path | None = None, extra: dict | None = None,
+                   stress_measure: str = DEFAULT_STRESS_MEASURE) -> tuple[Trajectory, StressReport]:
     """What the ``wall`` and ``drop`` commands do: simulate, analyse, write the outputs, print the
-    report and the paths, and film the run if ``video`` is given."""
-    traj, report = run_collision(net, scenario, backend)
+    report and the paths, and film the run if ``video`` is given (coloured in the same measure)."""
+    traj, report = run_collision(net, scenario, backend, stress_measure)
     paths = write_outputs(traj, report, out_dir, extra=extra)
     print(report.text())
     for name, path in paths.items():
@@ -122,7 +128,7 @@ def run_and_report(net: Network, scenario: Scenario, backend: str, out_dir: str 
 def render_video(traj: Trajectory, report: StressReport, path: str | Path) -> Path:
     """Write an MP4 of a trajectory (``tensegrity_mj.render``, off-screen EGL)."""
     from .render import render_trajectory
-    return Path(render_trajectory(traj, path, report=report))
+    return Path(render_trajectory(traj, path, report=report))       # coloured in the report's measure
 
 
 # ----------------------------------------------------------------------------------------------
@@ -130,6 +136,7 @@ def render_video(traj: Trajectory, report: StressReport, path: str | Path) -> Pa
 # ----------------------------------------------------------------------------------------------
 
 def add_wall_command(sub) -> None:
+    from .cli import add_bending_arguments, add_damping_argument, add_stress_measure_argument
     p = sub.add_parser("wall", help="wall collision: stress report, trajectory, plot (and video)")
     p.add_argument("--spec", default=None, help="vehicle spec TOML or name in models/ (default: reference_wall)")
     p.add_argument("--speed", type=float, default=None, help="impact speed, m/s (default: the spec's)")
@@ -138,8 +145,9 @@ def add_wall_command(sub) -> None:
     p.add_argument("--duration", type=float, default=None, help="longest simulated time, s (default: the spec's)")
     p.add_argument("--backend", choices=BACKENDS, default="analytic")
     p.add_argument("--vehicle", choices=("tensegrity", "prop_guard"), default="tensegrity")
-    p.add_argument("--bending-stiffness-factor", type=float, default=1.0,
-                   help="joint stiffness and damping x F (1: paper's equations; 16: paper's released code)")
+    add_bending_arguments(p)
+    add_damping_argument(p)
+    add_stress_measure_argument(p)
     p.add_argument("--out", default="runs/wall", help="output folder (report.json, trajectory.npz, stress.png)")
     p.add_argument("--video", default=None, help="also write an MP4 of the collision here")
     p.set_defaults(func=_cmd_wall)
@@ -152,11 +160,12 @@ def _check_video_path(path) -> None:
 
 def _cmd_wall(args) -> int:
     _check_video_path(args.video)
-    spec = load_spec(args.spec)
-    net = build_network(spec, args.vehicle, args.bending_stiffness_factor)
+    from .cli import with_damping
+    spec = with_damping(load_spec(args.spec), args.damping)
+    net = build_network(spec, args.vehicle, args.bending_stiffness_factor, args.prop_guard_bending_factor)
     attitude = None if args.attitude is None else parse_attitude(args.attitude)
     scenario = wall_scenario(spec, args.speed, attitude, args.duration)
-    run_and_report(net, scenario, args.backend, args.out, args.video)
+    run_and_report(net, scenario, args.backend, args.out, args.video, stress_measure=args.stress_measure)
     return 0
 
 

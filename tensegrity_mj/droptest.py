@@ -38,7 +38,7 @@ from . import geometry
 from .collision import run_collision
 from .network import Network
 from .scenario import drop_scenario, drop_speed, rotation_onto
-from .stress import StressReport
+from .stress import DEFAULT_STRESS_MEASURE, StressReport
 
 DOWN_WORLD = np.array([0.0, 0.0, -1.0])
 
@@ -243,10 +243,12 @@ def find_limit(net: Network, attitude: DropAttitude, *, checks: tuple | None = N
                        time.perf_counter() - t0, bound, evals)
 
 
-def search_config(net: Network, *, checks, backend: str, h_min_m: float, h_max_m: float, rtol: float) -> dict:
+def search_config(net: Network, *, checks, backend: str, h_min_m: float, h_max_m: float, rtol: float,
+                  stress_measure: str = DEFAULT_STRESS_MEASURE) -> dict:
     """What identifies a search, so a resumed run only reuses results of the same search."""
     return {"vehicle": net.name, "kind": net.kind, "total_mass_kg": round(net.total_mass, 9),
-            "bending_stiffness_factor": net.bending_stiffness_factor,
+            "bending_stiffness_factor": net.bending_stiffness_factor, "stress_measure": stress_measure,
+            "damping": net.info.get("damping", "paper"),
             "string_factor": net.safety.string_factor, "rod_factor": net.safety.rod_factor,
             "checks": None if checks is None else sorted(checks), "backend": backend,
             "h_min_m": h_min_m, "h_max_m": h_max_m, "rtol": rtol}
@@ -264,14 +266,15 @@ def _find_limit_task(args: tuple) -> "LimitResult":
 def search_limits(net: Network, attitudes: list[DropAttitude], jsonl: str | Path | None = None, *,
                   checks: tuple | None = None, backend: str = "analytic", h_min_m: float = 0.05,
                   h_max_m: float = 100.0, rtol: float = 0.01, progress: bool = True, executor=None,
-                  **options) -> list[LimitResult]:
+                  stress_measure: str = DEFAULT_STRESS_MEASURE, **options) -> list[LimitResult]:
     """:func:`find_limit` for every attitude, appending each result to ``jsonl`` as it finishes.
 
     Lines already in ``jsonl`` with the same search configuration and attitude are reused, so an
     interrupted search resumes. ``executor`` (``tensegrity_mj.study.sweep.make_executor``) runs
     attitudes in parallel; None runs them here. Returns the results in the order of ``attitudes``.
     """
-    config = search_config(net, checks=checks, backend=backend, h_min_m=h_min_m, h_max_m=h_max_m, rtol=rtol)
+    config = search_config(net, checks=checks, backend=backend, h_min_m=h_min_m, h_max_m=h_max_m, rtol=rtol,
+                           stress_measure=stress_measure)
     key = config_key(config)
     done: dict[tuple, LimitResult] = {}
     path = Path(jsonl) if jsonl is not None else None
@@ -287,7 +290,8 @@ def search_limits(net: Network, attitudes: list[DropAttitude], jsonl: str | Path
                 r = LimitResult.from_dict(d)
                 done[_attitude_key(r.attitude)] = r
     todo = [a for a in attitudes if _attitude_key(a) not in done]
-    kw = dict(checks=checks, backend=backend, h_min_m=h_min_m, h_max_m=h_max_m, rtol=rtol, **options)
+    kw = dict(checks=checks, backend=backend, h_min_m=h_min_m, h_max_m=h_max_m, rtol=rtol,
+              stress_measure=stress_measure, **options)
     items = [(net, a, kw) for a in todo]
     if executor is None:
         finished = ((item, _find_limit_task(item)) for item in items)

@@ -94,11 +94,11 @@ class _Loads:
     names: tuple
 
 
-def _loads(traj: Trajectory, utilisation: dict | None) -> _Loads:
+def _loads(traj: Trajectory, utilisation: dict | None, measure: str) -> _Loads:
     from .stress import stress_history, utilisation_history
 
     net = traj.network
-    util = utilisation_history(traj) if utilisation is None else utilisation
+    util = utilisation_history(traj, measure) if utilisation is None else utilisation
     member, joint = np.asarray(util["member"], float), np.asarray(util["joint"], float)
     piece = member.copy()
     for q, (b, m, e) in enumerate(net.joints):        # a rod piece shows the joints at its ends
@@ -106,7 +106,7 @@ def _loads(traj: Trajectory, utilisation: dict | None) -> _Loads:
             i, j = net.members[k]
             if m in (i, j) and ({i, j} & {b, e}):
                 piece[:, k] = np.maximum(piece[:, k], joint[:, q])
-    hist = stress_history(traj)
+    hist = stress_history(traj, measure)
     names = tuple(net.member_names) + tuple(net.joint_names)
     stress = np.zeros((len(traj.t), net.n_members + len(net.joints)))
     stress[:, net.strings] = hist.string
@@ -184,7 +184,8 @@ class TrajectoryRenderer:
         traj: any :class:`Trajectory` (its ``scenario`` decides ground or wall).
         width, height: frame size in pixels.
         utilisation: ``{"member": (T, M), "joint": (T, J)}`` ratios; None computes them with
-            ``tensegrity_mj.stress.utilisation_history``.
+            ``tensegrity_mj.stress.utilisation_history`` in ``measure``.
+        measure: stress measure of the colours and the overlay ("elastic" default, or "total").
         azimuth_deg, elevation_deg: camera direction (MuJoCo free-camera convention).
         distance_scale: camera distance in units of the vehicle's size.
         show_vehicle: False draws the scene alone (tests use it as the blank reference).
@@ -193,8 +194,10 @@ class TrajectoryRenderer:
 
     def __init__(self, traj: Trajectory, width: int = 640, height: int = 480, utilisation: dict | None = None,
                  azimuth_deg: float | None = None, elevation_deg: float = -18.0, distance_scale: float = 3.2,
-                 show_vehicle: bool = True, msaa_samples: int = MSAA_SAMPLES):
+                 show_vehicle: bool = True, msaa_samples: int = MSAA_SAMPLES, measure: str = "elastic"):
         _ensure_offscreen_gl()
+        from .stress import check_measure
+        check_measure(measure)
         import mujoco
 
         for name, value in (("width", width), ("height", height)):
@@ -203,7 +206,8 @@ class TrajectoryRenderer:
         self._mj = mujoco
         self.traj = traj
         self.net = traj.network
-        self.loads = _loads(traj, utilisation)
+        self.measure = measure
+        self.loads = _loads(traj, utilisation, measure)
         self.sampler = _Sampler(traj, self.loads)
         x0 = np.asarray(traj.x[0])
         self.extent_m = float(np.ptp(x0, axis=0).max())
@@ -307,7 +311,7 @@ class TrajectoryRenderer:
         head = f"{getattr(scen, 'kind', '')} {getattr(scen, 'speed_mps', float('nan')):.1f} m/s, {self.traj.backend}"
         speed = f"   ({slowmo:g}x slow motion)" if slowmo else ""
         return (f"{head}\nt = {t * 1e3:6.2f} ms{speed}\n"
-                f"peak stress so far {L.peak_stress[k] / 1e6:7.1f} MPa ({L.names[L.peak_where[k]]})\n"
+                f"peak {self.measure} stress so far {L.peak_stress[k] / 1e6:7.1f} MPa ({L.names[L.peak_where[k]]})\n"
                 f"peak utilisation so far {L.peak_ratio[q]:5.2f} ({L.names[L.ratio_where[q]]})")
 
 
@@ -342,13 +346,14 @@ def _draw_text(img: np.ndarray, text: str) -> np.ndarray:
 
 
 def render_frame(traj: Trajectory, t: float | None = None, *, width: int = 320, height: int = 240,
-                 utilisation: dict | None = None, show_vehicle: bool = True, overlay: str | None = "") -> np.ndarray:
+                 utilisation: dict | None = None, show_vehicle: bool = True, overlay: str | None = "",
+                 measure: str = "elastic") -> np.ndarray:
     """One RGB frame (height, width, 3) uint8 of ``traj`` at time ``t`` (default: the first sample).
 
     ``overlay=""`` (default) draws no text; None draws the standard time/stress overlay.
     """
     t = float(traj.t[0]) if t is None else float(t)
-    with TrajectoryRenderer(traj, width, height, utilisation, show_vehicle=show_vehicle) as r:
+    with TrajectoryRenderer(traj, width, height, utilisation, show_vehicle=show_vehicle, measure=measure) as r:
         return r.frame(t, overlay=overlay)
 
 
@@ -360,7 +365,7 @@ def frame_times(t0: float, t1: float, slowmo: float, fps: float) -> np.ndarray:
 
 def render_trajectory(traj: Trajectory, path: str | Path, *, slowmo: float | None = None, fps: int = 30,
                       width: int = 640, height: int = 480, report=None, utilisation: dict | None = None,
-                      progress: bool = False) -> Path:
+                      progress: bool = False, measure: str | None = None) -> Path:
     """Write an MP4 of ``traj`` in slow motion with stress colouring and an overlay.
 
     Args:
@@ -373,6 +378,8 @@ def render_trajectory(traj: Trajectory, path: str | Path, *, slowmo: float | Non
         report: optional ``StressReport`` (or its ``to_dict()``); its verdict goes in the overlay.
         utilisation: ratios as from ``utilisation_history`` (None: computed).
         progress: show a tqdm bar.
+        measure: stress measure of the colours ("elastic" or "total"); None: the report's
+            ``info["stress_measure"]``, else "elastic".
 
     Returns:
         The path written. ``traj.extras`` is not touched; render timing is in ``last_render_stats``.
@@ -398,7 +405,10 @@ def render_trajectory(traj: Trajectory, path: str | Path, *, slowmo: float | Non
     times = frame_times(float(traj.t[0]), float(traj.t[-1]), slowmo, fps)
     frames = np.empty((len(times), height, width, 3), np.uint8)
     t_start = time.perf_counter()
-    with TrajectoryRenderer(traj, width, height, utilisation) as r:
+    if measure is None:
+        info = (report.to_dict() if hasattr(report, "to_dict") else dict(report)) if report is not None else {}
+        measure = info.get("stress_measure", "elastic")
+    with TrajectoryRenderer(traj, width, height, utilisation, measure=measure) as r:
         it = range(len(times))
         if progress:
             from tqdm import tqdm

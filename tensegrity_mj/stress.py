@@ -1,6 +1,14 @@
 """Stress analysis and design checks on any trajectory (paper Sec. II-A, Eqs. StringStress to
 RodJointStressLimit), for either backend.
 
+Stress measure (docs/stress.md). ``"elastic"`` (the default): every stress comes from elastic
+deformation: strings and rods from K (L - L0) (Eq. StringStress), bending from the rod's curvature
+with the material's own E I, sigma_b = xi theta r / I = E r theta / L_ik (Eqs. bendingStiffness,
+BendingStress), whatever stiffness ``bending_stiffness_factor`` gave the simulated joint. This is
+what the paper's released code computes and its figures show. ``"total"``: Eq. BendingStress read
+literally, with the whole simulated moment xi theta + c theta_dot (Eq. bendingMoment), and the
+member dampers D_ij added to the axial forces. Reports carry the bending and node peaks of both.
+
 Peaks are true peaks: every stored sample is searched (the analytic backend stores every accepted
 Radau step, MuJoCo every physics step) and, where the trajectory has dense output, each peak is
 refined on a fine grid between the neighbouring samples.
@@ -16,11 +24,46 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from . import geometry
-from .forces import joint_moments, member_forces
+from .forces import joint_angles, joint_moments, member_forces
 from .network import Network
 from .trajectory import Trajectory
 
 REFINE_POINTS = 41
+
+STRESS_MEASURES = ("elastic", "total")
+DEFAULT_STRESS_MEASURE = "elastic"
+
+
+def check_measure(measure: str) -> str:
+    """Validate a stress measure name ("elastic" or "total")."""
+    if measure not in STRESS_MEASURES:
+        raise ValueError(f"stress measure {measure!r} is unknown; allowed: {', '.join(STRESS_MEASURES)}")
+    return measure
+
+
+def elastic_moments(net: Network, x: np.ndarray) -> np.ndarray:
+    """Elastic bending moment |xi theta| at every joint (..., J), N m, with the joint's own
+    xi = E I / L_ik (``net.joint_material_stiffness``) and theta from the node positions."""
+    if not len(net.joints):
+        return np.zeros(np.shape(x)[:-2] + (0,))
+    return np.abs(joint_angles(net, x)) * net.joint_material_stiffness
+
+
+def measured_loads(net: Network, measure: str, x: np.ndarray, tension: np.ndarray, damping: np.ndarray,
+                   moment: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Axial forces (..., M) and joint moments (..., J) that a stress measure reads.
+
+    Args:
+        net: the design.
+        measure: "elastic" (Hooke forces, elastic curvature) or "total" (plus the member dampers,
+            and the simulated joint moment xi theta + c theta_dot).
+        x: node positions (..., N, 3), for the elastic joint angles.
+        tension, damping: elastic and damper axial forces (..., M), N.
+        moment: simulated joint moment magnitudes (..., J), N m.
+    """
+    if check_measure(measure) == "elastic":
+        return tension, elastic_moments(net, x)
+    return tension + damping, moment
 
 
 @dataclass
@@ -115,21 +158,32 @@ def prop_clearance(net: Network, x: np.ndarray) -> np.ndarray | None:
     return out.reshape(x.shape[:-2] + (len(p),))
 
 
-def stress_history(traj: Trajectory) -> StressHistory:
-    """All stress histories of a trajectory at its stored samples."""
+def trajectory_loads(traj: Trajectory, measure: str = DEFAULT_STRESS_MEASURE) -> tuple[np.ndarray, np.ndarray]:
+    """(axial forces (T, M), joint moments (T, J)) of a trajectory's samples in a stress measure."""
+    return measured_loads(traj.network, measure, traj.x, traj.member_tension, traj.member_damping,
+                          traj.joint_moment)
+
+
+def stress_history(traj: Trajectory, measure: str = DEFAULT_STRESS_MEASURE) -> StressHistory:
+    """All stress histories of a trajectory at its stored samples, in a stress measure."""
     net = traj.network
-    string, rod, bending, joint_node, node = stress_from_loads(net, traj.member_tension, traj.joint_moment)
+    string, rod, bending, joint_node, node = stress_from_loads(net, *trajectory_loads(traj, measure))
     return StressHistory(traj.t, string, rod, bending, joint_node, node, prop_clearance(net, traj.x))
 
 
-def _loads_at(traj: Trajectory, t: np.ndarray):
+def _loads_at(traj: Trajectory, t: np.ndarray, measure: str):
+    net = traj.network
     x, v = traj.dense(t)
-    tension, _, _ = member_forces(traj.network, x, v)
-    moment = joint_moments(traj.network, x, v)[0] if len(traj.network.joints) else np.zeros((len(t), 0))
-    return x, tension, moment
+    tension, damping, _ = member_forces(net, x, v)
+    if measure == "total" and len(net.joints):
+        moment = joint_moments(net, x, v)[0]
+    else:
+        moment = np.zeros((len(t), len(net.joints)))
+    return (x,) + measured_loads(net, measure, x, tension, damping, moment)
 
 
-def _refined_peak(traj: Trajectory, series: np.ndarray, pick, sign: float = 1.0):
+def _refined_peak(traj: Trajectory, series: np.ndarray, pick, sign: float = 1.0,
+                  measure: str = DEFAULT_STRESS_MEASURE):
     """Peak of ``sign * pick(stresses)`` over the samples, refined with dense output if present.
 
     Returns (value, time, column)."""
@@ -139,7 +193,7 @@ def _refined_peak(traj: Trajectory, series: np.ndarray, pick, sign: float = 1.0)
     if traj.dense is not None and len(traj.t) > 1:
         lo, hi = traj.t[max(k - 1, 0)], traj.t[min(k + 1, len(traj.t) - 1)]
         tt = np.linspace(lo, hi, REFINE_POINTS)
-        x, tension, moment = _loads_at(traj, tt)
+        x, tension, moment = _loads_at(traj, tt, measure)
         fine = sign * pick(x, tension, moment)
         kk, cc = np.unravel_index(int(np.argmax(fine)), fine.shape)
         if fine[kk, cc] > best:
@@ -226,6 +280,11 @@ class StressReport:
             f"    bending stress                 {p['bending_stress_Pa'] / 1e6:8.2f} MPa   ({self.peak_members['bending']})",
             f"    node stress                    {p['node_stress_Pa'] / 1e6:8.2f} MPa   ({self.peak_members['node']})",
         ]
+        measure = self.info.get("stress_measure", DEFAULT_STRESS_MEASURE)
+        if "bending_stress_total_Pa" in p:
+            lines[2] = f"  peaks ({measure} stress; bending {p['bending_stress_elastic_Pa'] / 1e6:.2f} MPa elastic, " \
+                       f"{p['bending_stress_total_Pa'] / 1e6:.2f} MPa total with the dampers; node " \
+                       f"{p['node_stress_elastic_Pa'] / 1e6:.2f} / {p['node_stress_total_Pa'] / 1e6:.2f} MPa):"
         if p.get("min_prop_clearance_m") is not None:
             lines.append(f"    min prop clearance {p['min_prop_clearance_m'] * 1e3:8.2f} mm")
         lines.append("  checks:")
@@ -255,7 +314,8 @@ def resample(traj: Trajectory, interval_s: float) -> Trajectory:
     return out
 
 
-def analyze(traj: Trajectory, output_interval_s: float | None = None) -> StressReport:
+def analyze(traj: Trajectory, output_interval_s: float | None = None,
+            measure: str = DEFAULT_STRESS_MEASURE) -> StressReport:
     """Stress peaks, design checks (Eqs. StringStressLimit, RodStressLimit with Euler buckling
     RodBucklingLimit, RodJointStressLimit, exposure) and the critical member of a trajectory.
 
@@ -263,11 +323,16 @@ def analyze(traj: Trajectory, output_interval_s: float | None = None) -> StressR
         traj: a trajectory from either backend.
         output_interval_s: None (default) for true peaks; a time step to read peaks only at output
             points spaced that far apart, as the paper's released code does.
+        measure: the stress measure the peaks and checks use, "elastic" (default) or "total" (see
+            the module docstring). ``peaks`` also carries ``bending_stress_{elastic,total}_Pa`` and
+            ``node_stress_{elastic,total}_Pa`` whichever is chosen; ``info["stress_measure"]``
+            names the one the checks judged with.
     """
+    check_measure(measure)
     if output_interval_s is not None:
         traj = resample(traj, output_interval_s)
     net = traj.network
-    hist = stress_history(traj)
+    hist = stress_history(traj, measure)
     s_idx, r_idx = net.strings, net.rods
     names = net.member_names
     sf = net.safety
@@ -276,24 +341,34 @@ def analyze(traj: Trajectory, output_interval_s: float | None = None) -> StressR
         """Stress series ``which`` of stress_from_loads (0 string, 1 rod, 2 bending, 3 joint node, 4 node)."""
         return lambda x, tension, moment: stress_from_loads(net, tension, moment)[which]
 
+    def peak(series, which, m=measure):
+        return _refined_peak(traj, series, pick(which), measure=m)
+
     peaks, times, where = {}, {}, {}
     if len(s_idx):
-        v, tt, c = _refined_peak(traj, hist.string, pick(0))
+        v, tt, c = peak(hist.string, 0)
         peaks["string_stress_Pa"], times["string"], where["string"] = v, tt, names[s_idx[c]]
         peaks["string_force_N"] = v * net.area[s_idx[c]]
     else:
         peaks["string_stress_Pa"] = peaks["string_force_N"] = 0.0
         times["string"], where["string"] = 0.0, "none"
-    v, tt, c = _refined_peak(traj, hist.rod, pick(1))
+    v, tt, c = peak(hist.rod, 1)
     peaks["rod_stress_Pa"], times["rod"], where["rod"] = v, tt, names[r_idx[c]]
     peaks["rod_force_N"] = v * net.area[r_idx[c]]
     if len(net.joints):
-        v, tt, c = _refined_peak(traj, hist.bending, pick(2))
+        v, tt, c = peak(hist.bending, 2)
         peaks["bending_stress_Pa"], times["bending"], where["bending"] = v, tt, net.joint_names[c]
     else:
         peaks["bending_stress_Pa"], times["bending"], where["bending"] = 0.0, 0.0, "none"
-    v, tt, c = _refined_peak(traj, hist.node, pick(4))
+    v, tt, c = peak(hist.node, 4)
     peaks["node_stress_Pa"], times["node"], where["node"] = v, tt, f"node_{c}"
+    # Both measures' bending and node peaks, whichever judged (docs/stress.md).
+    peaks[f"bending_stress_{measure}_Pa"] = peaks["bending_stress_Pa"]
+    peaks[f"node_stress_{measure}_Pa"] = peaks["node_stress_Pa"]
+    other = STRESS_MEASURES[1 - STRESS_MEASURES.index(measure)]
+    other_hist = stress_history(traj, other)
+    peaks[f"bending_stress_{other}_Pa"] = peak(other_hist.bending, 2, other)[0] if len(net.joints) else 0.0
+    peaks[f"node_stress_{other}_Pa"] = peak(other_hist.node, 4, other)[0]
     max_node = int(c)
     # Which member carries the max node stress: the bending joint if any, else the rod piece.
     joints_here = [q for q, j in enumerate(net.joints) if j[1] == max_node]
@@ -310,8 +385,9 @@ def analyze(traj: Trajectory, output_interval_s: float | None = None) -> StressR
     peaks["string_force_with_damper_N"] = float(total[:, s_idx].max()) if len(s_idx) else 0.0
     peaks["rod_force_with_damper_N"] = float(-total[:, r_idx].min())
     if len(net.joints):
-        from .forces import joint_angles
-        k_b, q_b = np.unravel_index(int(np.argmax(hist.bending)), hist.bending.shape)
+        # Share of the simulated joint spring in the simulated moment at the largest moment: how much
+        # of the "total" bending is the dashpot's.
+        k_b, q_b = np.unravel_index(int(np.argmax(traj.joint_moment)), traj.joint_moment.shape)
         spring = abs(net.joint_stiffness[q_b] * joint_angles(net, traj.x[k_b])[q_b])
         peaks["bending_spring_share"] = float(spring / max(traj.joint_moment[k_b, q_b], 1e-30))
 
@@ -342,8 +418,7 @@ def analyze(traj: Trajectory, output_interval_s: float | None = None) -> StressR
                                    sf.rod_factor, names[r_idx[c]],
                                    "eta_r sigma_r < min(sigma_ry, sigma_rb) (RodStressLimit, RodBucklingLimit)")
     if len(net.joints):
-        v, tt, c = _refined_peak(traj, hist.joint_node,
-                                 pick(3))
+        v, tt, c = peak(hist.joint_node, 3)
         checks["joint_node_strength"] = Check("joint_node_strength", sf.rod_factor * v < r_y,
                                               r_y / (sf.rod_factor * max(v, 1e-30)) - 1.0, v, r_y, sf.rod_factor,
                                               net.joint_names[c], "eta_r sigma_j < sigma_ry (RodJointStressLimit)")
@@ -366,7 +441,9 @@ def analyze(traj: Trajectory, output_interval_s: float | None = None) -> StressR
         "vehicle": net.name, "network_kind": net.kind, "backend": traj.backend, "status": traj.status,
         "samples": int(len(traj.t)), "end_time_s": float(traj.t[-1]),
         "scenario": (f"{scen.kind} at {scen.speed_mps:g} m/s" if scen is not None else ""),
+        "stress_measure": measure,
         "bending_stiffness_factor": net.bending_stiffness_factor,
+        "bending_factors": net.info.get("bending_factors", {net.kind: net.bending_stiffness_factor}),
         "buckling_stress_Pa": _f(net.buckling_stress[r_idx].min()),
         "allowable_Pa": {"string": _f(net.string_material.yield_strength_Pa) if len(s_idx) else None,
                          "rod": _f(r_y)},
@@ -378,8 +455,9 @@ def analyze(traj: Trajectory, output_interval_s: float | None = None) -> StressR
                         solve_time_s=float(traj.solve_time_s), info=info)
 
 
-def utilisation_history(traj: Trajectory) -> dict:
-    """Safety-factored stress over allowable, per member and joint over time (for colouring).
+def utilisation_history(traj: Trajectory, measure: str = DEFAULT_STRESS_MEASURE) -> dict:
+    """Safety-factored stress over allowable, per member and joint over time (for colouring), in a
+    stress measure.
 
     Returns:
         {"member": (T, M) ratio (strings: eta_s sigma_s / sigma_sy; rods: eta_r |sigma_r| /
@@ -387,7 +465,7 @@ def utilisation_history(traj: Trajectory) -> dict:
         eta_r sigma_j / sigma_ry}. 1 means the check is exactly at its limit.
     """
     net = traj.network
-    string, rod, bending, joint_node, _ = stress_from_loads(net, traj.member_tension, traj.joint_moment)
+    string, rod, bending, joint_node, _ = stress_from_loads(net, *trajectory_loads(traj, measure))
     sf = net.safety
     member = np.zeros(traj.member_tension.shape)
     if len(net.strings):

@@ -45,8 +45,14 @@ def test_demo_runs_both_backends_and_they_agree(tmp_path):
     a = json.loads((tmp_path / "analytic" / "report.json").read_text())
     m = json.loads((tmp_path / "mujoco" / "report.json").read_text())
     assert a["backend"] == "analytic" and m["backend"] == "mujoco"
-    for key in ("string_stress_Pa", "rod_stress_Pa", "bending_stress_Pa", "node_stress_Pa"):
+    assert a["stress_measure"] == m["stress_measure"] == "elastic"
+    for key in ("string_stress_Pa", "rod_stress_Pa", "bending_stress_total_Pa", "node_stress_total_Pa"):
         assert m["peaks"][key] == pytest.approx(a["peaks"][key], rel=0.05)
+    # Elastic bending: MuJoCo's ball joint damps the whole relative rotation, the paper's joint only
+    # the bending rate; that law moves the elastic peak by 7 % (74.7 vs 69.2 MPa; the node model
+    # with the ball joint's law gives 69.17, docs/stress.md), inside the cross-check's 10 % target.
+    for key in ("bending_stress_Pa", "node_stress_Pa"):
+        assert m["peaks"][key] == pytest.approx(a["peaks"][key], rel=0.10)
 
 
 def test_prop_guard_wall_report_has_no_shell_checks(tmp_path):

@@ -19,13 +19,30 @@ def reference_row():
 
 
 def test_reference_case_peaks_agree(reference_row):
-    """Measured: string +0.3 %, rod +1.2 %, bending -0.3 %, node -0.3 %, clearance 23 um; the bound
-    is 2 %, inside the issue's 5 %/10 % targets, so a regression in either backend shows."""
+    """Measured: string +0.3 %, rod +1.2 %, total bending -0.2 %, total node +1.4 %, clearance 23 um;
+    the bound is 2 %, inside the issue's 5 %/10 % targets, so a regression in either backend shows.
+
+    The elastic bending peak differs by -7.3 %: MuJoCo's ball joints damp the whole relative
+    rotation of the short rods, the paper's joint only the bending rate (docs/stress.md). The node
+    model with the ball joint's law ("relative_rotation") reads 69.17 MPa against MuJoCo's 69.22, so
+    the gap is the damping law, not the backends: test_elastic_bending_gap_is_the_damping_law."""
     d = reference_row["rel_diff"]
-    for q in ("string_stress_Pa", "rod_stress_Pa", "bending_stress_Pa", "node_stress_Pa"):
+    for q in ("string_stress_Pa", "rod_stress_Pa", "bending_stress_total_Pa", "node_stress_total_Pa"):
         assert abs(d[q]) < 0.02, (f"{q}: MuJoCo differs by {d[q] * 100:+.2f} % from the node model; if the node "
                                   "model's joint damping law changed, see docs/README_mujoco.md (bending damping)")
+    assert -0.09 < d["bending_stress_elastic_Pa"] < -0.05
     assert abs(d["min_prop_clearance_diff_m"]) < 5e-5
+
+
+def test_elastic_bending_gap_is_the_damping_law(reference_row):
+    """The node model with MuJoCo's ball-joint damping law agrees with MuJoCo's elastic bending."""
+    from tensegrity_mj.analytic.solver import simulate
+    from tensegrity_mj.stress import analyze
+    spec = load_spec("reference_wall")
+    net = build_tensegrity(spec).with_joint_damping_law("relative_rotation")
+    rep = analyze(simulate(net, wall_scenario(spec, 5.0, parse_attitude("yaw=-90,roll=45"))))
+    assert reference_row["mujoco"]["bending_stress_elastic_Pa"] == pytest.approx(
+        rep.peaks["bending_stress_elastic_Pa"], rel=0.01)
 
 
 def test_reference_case_collision_time_agrees(reference_row):

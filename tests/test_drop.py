@@ -85,7 +85,9 @@ def test_find_limit_brackets_the_first_failure(net):
     _, ok = droptest.drop(net, r.limit_height_m, props_up.matrix)
     _, bad = droptest.drop(net, r.fail_height_m, props_up.matrix)
     assert droptest.check_utilisation(ok, checks)[0] < 1.0 <= droptest.check_utilisation(bad, checks)[0]
-    assert r.failing_check == "joint_node_strength" and r.failing_member.startswith("joint_")
+    # Elastic measure (default): a string goes first, at 5.6 m props up with eta 1.5 (measured
+    # 2026-12-15); the joint's elastic bending is far from its limit.
+    assert r.failing_check == "string_strength" and r.failing_member.startswith("string_")
     assert r.limit_speed_mps == pytest.approx(drop_speed(r.limit_height_m))
     # Stress grows about linearly with impact speed, so a 1.5x smaller safety factor allows about
     # 1.5^2 x the height (pre-tension and the rebound dynamics make it a little more).

@@ -223,16 +223,24 @@ def test_impulse_equals_momentum_change(ref_net):
 
 
 def test_reference_wall_case_peaks_are_pinned(ref_net):
-    """The reference wall case (DESIGN.md) at its documented values, to 1 %."""
+    """The reference wall case (docs/stress.md) at its documented values, to 1 %, in both stress
+    measures: elastic (the rod's curvature with its true E I: what the paper's released code reads,
+    its 69.06 N / 642 N / 74.6 MPa) and total (the joint's whole simulated moment plus the member
+    dampers, Eq. BendingStress read literally)."""
     from tensegrity_mj.stress import analyze
     rep = analyze(simulate(ref_net, wall_scenario(ref_net.spec, 5.0, parse_attitude("yaw=-90,roll=45"))))
+    assert rep.info["stress_measure"] == "elastic"
     expect = {"string_force_N": REF_PEAKS[0], "rod_force_N": REF_PEAKS[1], "bending_stress_Pa": REF_PEAKS[2],
-              "node_stress_Pa": REF_PEAKS[3], "min_prop_clearance_m": REF_PEAKS[4]}
+              "node_stress_Pa": REF_PEAKS[3], "min_prop_clearance_m": REF_PEAKS[4],
+              "bending_stress_total_Pa": REF_PEAKS_TOTAL[0], "node_stress_total_Pa": REF_PEAKS_TOTAL[1]}
     for key, value in expect.items():
         assert rep.peaks[key] == pytest.approx(value, rel=0.01), key
+    # the dashpot is most of the literal bending peak: the elastic part is about 13 % of it
+    assert rep.peaks["bending_stress_elastic_Pa"] / rep.peaks["bending_stress_total_Pa"] == pytest.approx(0.129, abs=0.01)
 
 
-REF_PEAKS = (69.07, 648.0, 5.774e+08, 6.061e+08, 0.002961)    # N, N, Pa, Pa, m (scripts/bench_wall.py)
+REF_PEAKS = (69.07, 648.0, 7.469e+07, 8.138e+07, 0.002961)    # N, N, Pa, Pa, m (scripts/bench_wall.py), elastic
+REF_PEAKS_TOTAL = (5.774e+08, 6.454e+08)                       # Pa: bending, node in the total measure
 
 
 @pytest.mark.parametrize("which", ["ref_net", "guard_net"])

@@ -22,8 +22,8 @@ def add_commands(subparsers) -> None:
     p.add_argument("--variant", choices=VARIANTS, default="flexible",
                    help="flexible: node bodies, string tendons, compliant rods (collisions); rigid: one body (flight)")
     p.add_argument("--scene", choices=("ground", "wall", "tree"), default="ground", help="scene of NAME_scene.xml")
-    p.add_argument("--bending-stiffness-factor", type=float, default=1.0,
-                   help="multiply joint stiffness and damping (1: paper's equations; 16: paper's released code)")
+    from ..cli import add_bending_arguments
+    add_bending_arguments(p)
     p.add_argument("--rod-contact", action="store_true",
                    help="flexible: rods collide along their length (default: at the nodes, as the node model)")
     p.set_defaults(func=_generate)
@@ -31,7 +31,7 @@ def add_commands(subparsers) -> None:
 
 def _generate(args: argparse.Namespace) -> int:
     spec = load_spec(args.spec)
-    net = build_network(spec, args.vehicle, args.bending_stiffness_factor)
+    net = build_network(spec, args.vehicle, args.bending_stiffness_factor, args.prop_guard_bending_factor)
     kw = {"rod_contact": True} if args.rod_contact and args.variant == "flexible" else {}
     model_path, scene_path = write_model(net, args.output, args.variant, args.scene, **kw)
     print(f"wrote {model_path} and {scene_path}")

@@ -40,8 +40,10 @@ def _vehicle_options(p: argparse.ArgumentParser) -> None:
     p.add_argument("--vehicle", choices=("tensegrity", "prop_guard"), default="tensegrity")
     p.add_argument("--structure-mass", type=float, default=None, metavar="KG",
                    help="replace the spec's shell.mass_kg (the prop guard's frame mass), kg")
-    p.add_argument("--bending-stiffness-factor", type=float, default=1.0,
-                   help="joint stiffness and damping x F (1: paper's equations; 16: paper's released code)")
+    from ..cli import add_bending_arguments, add_damping_argument, add_stress_measure_argument
+    add_bending_arguments(p)
+    add_damping_argument(p)
+    add_stress_measure_argument(p)
     p.add_argument("--backend", choices=BACKENDS, default="analytic")
 
 
@@ -65,12 +67,13 @@ def build_vehicle(args):
     from ..network import build_network
     from ..spec import SpecError, load_spec
 
-    spec = load_spec(args.spec)
+    from ..cli import with_damping
+    spec = with_damping(load_spec(args.spec), args.damping)
     if args.structure_mass is not None:
         if not (np.isfinite(args.structure_mass) and args.structure_mass > 0):
             raise SpecError(f"--structure-mass = {args.structure_mass!r} kg is out of range; allowed (0, inf) kg")
         spec = spec.replace(shell=dataclasses.replace(spec.shell, mass_kg=float(args.structure_mass)))
-    return build_network(spec, args.vehicle, args.bending_stiffness_factor)
+    return build_network(spec, args.vehicle, args.bending_stiffness_factor, args.prop_guard_bending_factor)
 
 
 # ----------------------------------------------------------------------------------------------
@@ -124,7 +127,8 @@ def _cmd_drop(args) -> int:
                              attitude=parse_attitude(args.attitude), duration_s=args.duration)
     from ..collision import run_and_report
     extra = {"drop_height_m": args.height, "impact_speed_mps": scenario.speed_mps}
-    run_and_report(net, scenario, args.backend, args.out or "runs/drop", args.video, extra=extra)
+    run_and_report(net, scenario, args.backend, args.out or "runs/drop", args.video, extra=extra,
+                   stress_measure=args.stress_measure)
     return 0
 
 
@@ -152,10 +156,12 @@ def _cmd_find_limit(args, net) -> int:
     with make_executor("local" if args.workers > 1 else "serial", args.workers) as ex:
         results = droptest.search_limits(net, attitudes, out / "limits.jsonl", checks=checks, backend=args.backend,
                                          h_min_m=args.h_min, h_max_m=args.h_max, rtol=args.rtol,
-                                         progress=not args.no_progress, executor=ex)
+                                         progress=not args.no_progress, executor=ex,
+                                         stress_measure=args.stress_measure)
     summary = droptest.summarize(results)
     summary["config"] = droptest.search_config(net, checks=checks, backend=args.backend, h_min_m=args.h_min,
-                                               h_max_m=args.h_max, rtol=args.rtol)
+                                               h_max_m=args.h_max, rtol=args.rtol,
+                                               stress_measure=args.stress_measure)
     summary["results"] = [r.to_dict() for r in results]
     (out / "limits_summary.json").write_text(json.dumps(summary, indent=2, default=float))
     sf = f"eta_s {net.safety.string_factor:g}, eta_r {net.safety.rod_factor:g}"
@@ -215,11 +221,11 @@ def _cmd_render(args) -> int:
             scenario = drop_scenario(net.spec, height_m=args.height, speed_mps=args.speed, attitude=R)
         else:
             scenario = wall_scenario(net.spec, args.speed, R)
-        traj, report = run_collision(net, scenario, args.backend)
+        traj, report = run_collision(net, scenario, args.backend, args.stress_measure)
     if str(args.output).lower().endswith(".png"):
         return _still(traj, args, width, height, report)
     path = render_trajectory(traj, args.output, slowmo=args.slowmo, fps=args.fps, width=width, height=height,
-                             report=report)
+                             report=report, measure=args.stress_measure)
     s = render.last_render_stats
     print(f"wrote {path}: {s['frames']} frames at {s['slowmo']:g}x slow motion, rendered in {s['render_s']:.1f} s "
           f"({s['fps_rendered']:.1f} frames/s), {s['total_s']:.1f} s with encoding")
@@ -232,7 +238,7 @@ def _still(traj, args, width: int, height: int, report) -> int:
 
     from .. import render
 
-    with render.TrajectoryRenderer(traj, width, height) as r:
+    with render.TrajectoryRenderer(traj, width, height, measure=args.stress_measure) as r:
         if args.time_ms is None:
             k = int(np.argmax(r.loads.peak_ratio))
             t = float(traj.t[k])
@@ -276,11 +282,15 @@ def load_trajectory(path: str | Path, args=None):
         spec_info = info.get("spec") or {}
         source = spec_info.get("source") or spec_info.get("name")
         spec = load_spec(source if source and Path(source).exists() else spec_info.get("name"))
+        if spec_info.get("damping"):                     # a run made with --damping
+            from ..spec import DampingSpec
+            spec = spec.replace(damping=DampingSpec(**spec_info["damping"]))
         design = info.get("design", {})
         shell_mass = (spec_info.get("shell") or {}).get("mass_kg")
         if shell_mass is not None and shell_mass != spec.shell.mass_kg:
             spec = spec.replace(shell=dataclasses.replace(spec.shell, mass_kg=float(shell_mass)))
-        net = build_network(spec, design.get("kind", "tensegrity"), float(design.get("bending_stiffness_factor", 1.0)))
+        factor = float(design.get("bending_stiffness_factor", 1.0))     # the saved vehicle's own factor
+        net = build_network(spec, design.get("kind", "tensegrity"), factor, factor)
     names = tuple(str(n) for n in data["member_names"])
     if names != tuple(net.member_names) or len(data["node_mass"]) != net.n_nodes:
         raise ValueError(f"{path} was not written for vehicle {net.name} ({net.kind}): its members differ; "

@@ -1,7 +1,8 @@
 """Cross-check of the MuJoCo backend against the analytic node model on wall collisions.
 
 Both trajectories go through the same stress analysis (``stress.analyze``); the compared numbers
-are the peak string, rod, bending and node stress and the minimum propeller clearance. Analytic
+are the peak string, rod, bending and node stress (in the chosen stress measure, and the bending
+and node peaks in both measures) and the minimum propeller clearance. Analytic
 runs are slow (about a second each), so their peaks can be cached as JSON keyed by the case and
 a hash of the node model's source.
 """
@@ -22,7 +23,9 @@ from ..network import Network
 from ..scenario import Scenario
 from .scenarios import simulate_batch
 
-QUANTITIES = ("string_stress_Pa", "rod_stress_Pa", "bending_stress_Pa", "node_stress_Pa", "min_prop_clearance_m")
+QUANTITIES = ("string_stress_Pa", "rod_stress_Pa", "bending_stress_Pa", "node_stress_Pa",
+              "bending_stress_elastic_Pa", "node_stress_elastic_Pa", "bending_stress_total_Pa", "node_stress_total_Pa",
+              "min_prop_clearance_m")
 TARGETS = {  # (median, worst) allowed |relative difference| (issue 3, item 4)
     "string_stress_Pa": (0.05, 0.15),
     "rod_stress_Pa": (0.05, 0.15),
@@ -59,8 +62,10 @@ def _code_version() -> str:
     return hashlib.sha1(b"".join(f.read_bytes() for f in files if f.exists())).hexdigest()[:12]
 
 
-def _key(net: Network, sc: Scenario, options: dict | None = None) -> str:
+def _key(net: Network, sc: Scenario, options: dict | None = None, measure: str = "elastic") -> str:
     payload = json.dumps({"v": CACHE_VERSION, "code": _code_version(), "net": net.name, "bsf": net.bending_stiffness_factor,
+                          "measure": measure, "c": [round(float(v), 9) for v in net.damping],
+                          "cj": [round(float(v), 12) for v in net.joint_damping],
                           **({"options": options} if options else {}),
                           "law": net.joint_damping_law,
                           "k": [round(float(v), 9) for v in net.stiffness], "m": [float(v) for v in net.mass],
@@ -69,18 +74,19 @@ def _key(net: Network, sc: Scenario, options: dict | None = None) -> str:
 
 
 def analytic_peaks(net: Network, sc: Scenario, cache_dir: str | Path | None = None,
-                   options: dict | None = None) -> dict:
-    """Peaks of the node model for one case (``stress.analyze(...).peaks`` + solve time), cached.
-    ``options``: keyword arguments of the node model's ``simulate`` (e.g. ``rtol``, ``atol_m``)."""
+                   options: dict | None = None, measure: str = "elastic") -> dict:
+    """Peaks of the node model for one case (``stress.analyze(..., measure=measure).peaks`` + solve
+    time), cached. ``options``: keyword arguments of the node model's ``simulate`` (e.g. ``rtol``,
+    ``atol_m``)."""
     options = dict(options or {})
     path = None
     if cache_dir is not None:
-        path = Path(cache_dir) / f"analytic_{_key(net, sc, options)}.json"
+        path = Path(cache_dir) / f"analytic_{_key(net, sc, options, measure)}.json"
         if path.exists():
             return json.loads(path.read_text())
     t0 = time.perf_counter()
     traj = simulate_analytic(net, sc, **options)
-    rep = stress.analyze(traj)
+    rep = stress.analyze(traj, measure=measure)
     out = {k: (None if v is None else float(v)) for k, v in rep.peaks.items()}
     out.update(solve_time_s=time.perf_counter() - t0, status=traj.status, t_end_s=float(traj.t[-1]))
     if path is not None:
@@ -104,17 +110,18 @@ def relative_differences(mj: dict, an: dict) -> dict:
 
 
 def run_cases(net: Network, scenarios: list, cache_dir: str | Path | None = None, nthread: int = 0,
-              analytic_options: dict | None = None) -> list[dict]:
+              analytic_options: dict | None = None, measure: str = "elastic") -> list[dict]:
     """Run every scenario with both backends; one row per case with peaks and differences.
-    ``analytic_options``: passed to the node model's ``simulate`` (default: its tolerances)."""
+    ``analytic_options``: passed to the node model's ``simulate`` (default: its tolerances);
+    ``measure``: the stress measure of the plain bending and node peaks."""
     t0 = time.perf_counter()
     trajs = simulate_batch(net, scenarios, nthread=nthread)
     mj_wall = time.perf_counter() - t0
     rows = []
     for sc, tr in zip(scenarios, trajs):
-        mj = {k: (None if v is None else float(v)) for k, v in stress.analyze(tr).peaks.items()}
+        mj = {k: (None if v is None else float(v)) for k, v in stress.analyze(tr, measure=measure).peaks.items()}
         mj.update(status=tr.status, t_end_s=float(tr.t[-1]))
-        an = analytic_peaks(net, sc, cache_dir, analytic_options)
+        an = analytic_peaks(net, sc, cache_dir, analytic_options, measure)
         ypr = Rotation.from_matrix(sc.attitude).as_euler("ZYX", degrees=True)
         rows.append({"attitude_yaw_pitch_roll_deg": [float(a) for a in ypr], "mujoco": mj, "analytic": an,
                      "rel_diff": relative_differences(mj, an)})

@@ -14,8 +14,10 @@ def _common(p: argparse.ArgumentParser) -> None:
     p.add_argument("--samples", type=int, default=2000, help="number of sampled collision directions (default 2000)")
     p.add_argument("--seed", type=int, default=0, help="direction seed (same seed = same numbers)")
     p.add_argument("--backend", choices=("analytic", "mujoco"), default="analytic")
-    p.add_argument("--bending-stiffness-factor", type=float, default=1.0,
-                   help="multiply joint stiffness and damping (1: paper's equations; 16: paper's released code)")
+    from ..cli import add_bending_arguments, add_damping_argument, add_stress_measure_argument
+    add_bending_arguments(p)
+    add_damping_argument(p)
+    add_stress_measure_argument(p)
     p.add_argument("--prop-guard-joints", choices=("10", "8"), default="10",
                    help="prop-guard centre: 10 joints (a straight joint per rod, default) or the 8-joint layout")
     p.add_argument("--vehicles", default="tensegrity,prop_guard",
@@ -58,6 +60,9 @@ def add_commands(subparsers) -> None:
                     help="pre-tension scales with s^this (3: a force, default; 2: fixed pre-stress)")
     sc.add_argument("--wall-exponent", type=float, default=0.0,
                     help="wall stiffness scales with s^this (0: the same wall, default; 1: similar contact)")
+    sc.add_argument("--prop-guard", choices=("scaled", "fixed"), default="scaled",
+                    help="scaled: the prop guard is scaled with the tensegrity (default); fixed: it stays at "
+                         "scale 1, as the paper's released Monte Carlo script builds it")
     sc.set_defaults(func=cmd_scale)
 
     cp = sub.add_parser("compare", help="per-sample max-stress difference of two study runs (e.g. backends)",
@@ -74,10 +79,18 @@ def _config(args, directions=None, spec=None):
     if args.workers is not None and args.workers < 1:
         raise ValueError(f"--workers = {args.workers} is out of range; allowed: integers >= 1")
     vehicles = tuple(v.strip() for v in args.vehicles.split(",") if v.strip())
-    return StudyConfig(spec=spec or load_spec(args.spec), seed=args.seed, vehicles=vehicles,
-                       bending_stiffness_factor=args.bending_stiffness_factor, backend=args.backend,
+    from ..cli import with_damping
+    return StudyConfig(spec=with_damping(spec or load_spec(args.spec), args.damping), seed=args.seed, vehicles=vehicles,
+                       bending_stiffness_factor=args.bending_stiffness_factor,
+                       prop_guard_bending_factor=args.prop_guard_bending_factor, stress_measure=args.stress_measure,
+                       backend=args.backend,
                        centre_straight_joints=args.prop_guard_joints == "10", speed_mps=args.speed,
                        directions=None if directions is None else tuple(map(tuple, directions)), rtol=args.rtol)
+
+
+def _factors_text(args) -> str:
+    pg = "" if args.prop_guard_bending_factor == 1.0 else f", prop guard {args.prop_guard_bending_factor:g}"
+    return f"bending factor {args.bending_stiffness_factor:g}{pg}"
 
 
 def _joints_text(args) -> str:
@@ -101,8 +114,8 @@ def cmd_montecarlo(args) -> int:
           f"summary in {out / 'summary.json'}")
     if not args.no_figures and len(config.vehicles) == 2:
         png = sphere_maps(res.records, out / "sphere_maps.png",
-                          title=f"{config.spec.name}, {args.backend}, bending factor {args.bending_stiffness_factor:g}"
-                                f"{_joints_text(args)}, {res.summary['samples']} directions")
+                          title=f"{config.spec.name}, {args.backend}, {_factors_text(args)}"
+                                f"{_joints_text(args)}, {args.stress_measure} stress, {res.summary['samples']} directions")
         print(f"figure: {png}")
     return 0
 
@@ -123,7 +136,8 @@ def cmd_scale(args) -> int:
     out = Path(args.out)
     with make_executor(args.executor, args.workers) as ex:
         result = run_scale_study(config, scales, args.samples, out, pretension_exponent=args.pretension_exponent,
-                                 wall_exponent=args.wall_exponent, executor=ex, progress=not args.no_progress)
+                                 wall_exponent=args.wall_exponent, prop_guard_scaled=args.prop_guard == "scaled",
+                                 executor=ex, progress=not args.no_progress)
     out.mkdir(parents=True, exist_ok=True)
     (out / "summary.json").write_text(json.dumps(result, indent=2, default=float) + "\n")
     print(f"{'s':>6} {'prop guard MPa':>15} {'tensegrity MPa':>15} {'ratio of means':>15} {'median ratio':>13}")
@@ -136,9 +150,10 @@ def cmd_scale(args) -> int:
     print(f"summary in {out / 'summary.json'}")
     if not args.no_figures:
         png = scale_plot(result, out / "scale.png",
-                         title=f"scale study: {config.spec.name}, {args.backend}, bending factor "
-                               f"{args.bending_stiffness_factor:g}{_joints_text(args)}, {args.samples} directions per "
-                               f"scale, pre-tension ~ s^{args.pretension_exponent:g}, wall ~ s^{args.wall_exponent:g}")
+                         title=f"scale study: {config.spec.name}, {args.backend}, {_factors_text(args)}"
+                               f"{_joints_text(args)}, {args.stress_measure} stress, {args.samples} directions per "
+                               f"scale, pre-tension ~ s^{args.pretension_exponent:g}, wall ~ s^{args.wall_exponent:g}, "
+                               f"prop guard {args.prop_guard}")
         print(f"figure: {png}")
     return 0
 

@@ -9,7 +9,9 @@ of travel (-x, into the wall), composed with the vehicle's design -> study frame
 guard: yaw +45 deg, arms at 45 deg to e_x and e_y). Every node moves at the spec's speed toward
 the wall, one node just touching at t = 0; the run stops when the centre of mass rebounds at the
 spec's rebound speed (or at its duration). The sample's value is ``stress.analyze(traj).max_stress_Pa``:
-max over time and nodes of (largest rod axial stress at the node + bending stress there).
+max over time and nodes of (largest rod axial stress at the node + bending stress there), in the
+study's stress measure (default "elastic", as the paper's figures; every record also carries the
+other measure's value, ``max_stress_elastic_Pa`` and ``max_stress_total_Pa``).
 """
 
 from __future__ import annotations
@@ -27,7 +29,7 @@ import numpy as np
 
 from .. import stress
 from ..forces import joint_moments, member_forces
-from ..network import Network, build_prop_guard, build_tensegrity
+from ..network import Network, build_prop_guard, build_tensegrity, check_bending_factor
 from ..scenario import attitude_matrix, rotation_onto, wall_scenario
 from ..spec import VehicleSpec, load_spec
 from .sweep import Executor, run_sweep, sample_rng
@@ -120,7 +122,11 @@ class StudyConfig:
     Attributes:
         spec: the vehicle spec both designs are built from (Table I: ``load_spec("table1")``).
         seed: direction seed (ignored for samples given as ``directions``).
-        bending_stiffness_factor: joint stiffness and damping multiplier for both vehicles.
+        bending_stiffness_factor: joint stiffness and damping multiplier of the tensegrity (16: what
+            the paper's released collision code simulates).
+        prop_guard_bending_factor: the prop guard's own multiplier (1 in the released code).
+        stress_measure: "elastic" (default) or "total" (``tensegrity_mj.stress``): what
+            ``max_stress_Pa`` and the summary judge with.
         backend: "analytic" (node model, Radau) or "mujoco" (``tensegrity_mj.sim.simulate``).
         vehicles: which vehicles to run per sample.
         centre_straight_joints: prop guard with a straight joint per rod at the centre (see
@@ -137,6 +143,8 @@ class StudyConfig:
     spec: VehicleSpec
     seed: int = 0
     bending_stiffness_factor: float = 1.0
+    prop_guard_bending_factor: float = 1.0
+    stress_measure: str = "elastic"
     backend: str = "analytic"
     vehicles: tuple = VEHICLES
     centre_straight_joints: bool = True
@@ -152,9 +160,9 @@ class StudyConfig:
         bad = [v for v in self.vehicles if v not in VEHICLES]
         if bad or not self.vehicles:
             raise ValueError(f"vehicles {self.vehicles!r}: allowed a non-empty subset of {', '.join(VEHICLES)}")
-        f = self.bending_stiffness_factor
-        if not (math.isfinite(f) and f > 0):
-            raise ValueError(f"bending_stiffness_factor = {f!r} is out of range; allowed (0, inf)")
+        check_bending_factor(self.bending_stiffness_factor)
+        check_bending_factor(self.prop_guard_bending_factor)
+        stress.check_measure(self.stress_measure)
         if self.rtol is not None and not (math.isfinite(self.rtol) and 1e-12 <= self.rtol <= 0.1):
             raise ValueError(f"rtol = {self.rtol!r} is out of range; allowed [1e-12, 0.1]")
         if not (math.isfinite(self.length_scale) and self.length_scale > 0):
@@ -177,7 +185,10 @@ class StudyConfig:
             "spec_tables": {k: _plain(asdict(getattr(s, k))) for k in ("shell", "quadcopter", "collision")},
             "seed": None if self.directions is not None else self.seed,
             "directions": None if self.directions is None else [list(map(float, d)) for d in self.directions],
-            "bending_stiffness_factor": self.bending_stiffness_factor, "backend": self.backend,
+            "bending_stiffness_factor": self.bending_stiffness_factor,
+            "prop_guard_bending_factor": self.prop_guard_bending_factor, "stress_measure": self.stress_measure,
+            "damping": asdict(s.damping),
+            "backend": self.backend,
             "vehicles": list(self.vehicles), "centre_straight_joints": self.centre_straight_joints,
             "speed_mps": self.speed_mps, "label": self.label,
             **({"length_scale": self.length_scale} if self.length_scale != 1.0 else {}),
@@ -198,13 +209,15 @@ _NETWORK_CACHE: dict = {}
 
 def study_network(config: StudyConfig, vehicle: str) -> Network:
     """The vehicle's network for a study (built once per process and reused by later samples)."""
-    key = (config.spec, vehicle, config.bending_stiffness_factor, config.centre_straight_joints)
+    spec = config.spec
+    key = (spec, vehicle, config.bending_stiffness_factor, config.prop_guard_bending_factor,
+           config.centre_straight_joints)
     net = _NETWORK_CACHE.get(key)
     if net is None:
         if vehicle == "tensegrity":
-            net = build_tensegrity(config.spec, config.bending_stiffness_factor)
+            net = build_tensegrity(spec, config.bending_stiffness_factor)
         else:
-            net = build_prop_guard(config.spec, config.bending_stiffness_factor,
+            net = build_prop_guard(spec, config.prop_guard_bending_factor,
                                    centre_straight_joints=config.centre_straight_joints)
         if len(_NETWORK_CACHE) > 64:
             _NETWORK_CACHE.clear()
@@ -235,9 +248,10 @@ def solver_options(config: StudyConfig) -> dict:
     return out
 
 
-def _decompose(traj, rep: stress.StressReport) -> tuple[float, float, float]:
-    """Parts of the max node stress at its time (Pa): rod axial, bending (spring + damper, as in
-    Eq. bendingMoment) and the bending of the joint spring alone (velocities set to zero)."""
+def _decompose(traj, rep: stress.StressReport) -> dict:
+    """Parts of the max node stress at its time (Pa): the rod axial stress and the bending stress
+    there in the report's measure, and the bending in both measures (elastic: the rod's curvature
+    with its true E I; total: the simulated moment xi theta + c theta_dot)."""
     net = traj.network
     t_max = rep.info.get("max_stress_time_s", float(traj.t[-1]))
     if traj.dense is not None:
@@ -245,21 +259,21 @@ def _decompose(traj, rep: stress.StressReport) -> tuple[float, float, float]:
     else:
         k = int(np.argmin(np.abs(traj.t - t_max)))
         x, v = traj.x[k:k + 1], traj.v[k:k + 1]
-    tension = member_forces(net, x, v)[0]
-    if len(net.joints):
-        moment = joint_moments(net, x, v)[0]
-        spring = joint_moments(net, x, np.zeros_like(v))[0]
-    else:
-        moment = spring = np.zeros((1, 0))
-    _, rod, bending, _, _ = stress.stress_from_loads(net, tension, moment)
-    _, _, bending_spring, _, _ = stress.stress_from_loads(net, tension, spring)
+    tension, damping, _ = member_forces(net, x, v)
+    moment = joint_moments(net, x, v)[0] if len(net.joints) else np.zeros((1, 0))
     node = rep.max_stress_node
     cols = [c for c, k in enumerate(net.rods) if node in net.members[k]]
     joints = [q for q, j in enumerate(net.joints) if j[1] == node]
-    axial = float(np.abs(rod[0, cols]).max()) if cols else 0.0
-    bend = float(bending[0, joints].max()) if joints else 0.0
-    bend_spring = float(bending_spring[0, joints].max()) if joints else 0.0
-    return axial, bend, bend_spring
+    parts = {}
+    for measure in stress.STRESS_MEASURES:
+        _, rod, bending, _, _ = stress.stress_from_loads(
+            net, *stress.measured_loads(net, measure, x, tension, damping, moment))
+        parts[measure] = (float(np.abs(rod[0, cols]).max()) if cols else 0.0,
+                          float(bending[0, joints].max()) if joints else 0.0)
+    chosen = rep.info.get("stress_measure", stress.DEFAULT_STRESS_MEASURE)
+    return {"axial_stress_at_max_Pa": parts[chosen][0], "bending_stress_at_max_Pa": parts[chosen][1],
+            "bending_elastic_stress_at_max_Pa": parts["elastic"][1],
+            "bending_total_stress_at_max_Pa": parts["total"][1]}
 
 
 PHYSICS_SOURCES = ("analytic/*.py", "sim/*.py", "mjcf/*.py", "forces.py", "network.py", "stress.py", "scenario.py",
@@ -296,19 +310,22 @@ def run_case(config: StudyConfig, direction: np.ndarray, vehicle: str) -> dict:
     rec = {"vehicle": vehicle, "direction": [float(c) for c in direction], "code_version": code_version()}
     theta, phi = spherical_angles(direction)
     rec.update(theta_rad=theta, phi_rad=phi)
+    rec["stress_measure"] = config.stress_measure
     try:
         traj = simulate(net, scen, **solver_options(config))
-        rep = stress.analyze(traj)
+        rep = stress.analyze(traj, measure=config.stress_measure)
     except RuntimeError as exc:                     # SimulationError and friends: keep the study going
-        rec.update(max_stress_Pa=float("nan"), member=None, node=None, status="error", error=str(exc),
-                   wall_time_s=time.perf_counter() - t0)
+        nan = float("nan")
+        rec.update(max_stress_Pa=nan, max_stress_elastic_Pa=nan, max_stress_total_Pa=nan, member=None, node=None,
+                   status="error", error=str(exc), wall_time_s=time.perf_counter() - t0)
         return rec
-    axial, bend, bend_spring = _decompose(traj, rep)
     rec.update(
-        max_stress_Pa=float(rep.max_stress_Pa), member=rep.max_stress_member, node=int(rep.max_stress_node),
+        max_stress_Pa=float(rep.max_stress_Pa),
+        max_stress_elastic_Pa=float(rep.peaks["node_stress_elastic_Pa"]),
+        max_stress_total_Pa=float(rep.peaks["node_stress_total_Pa"]),
+        member=rep.max_stress_member, node=int(rep.max_stress_node),
         max_stress_time_s=float(rep.info.get("max_stress_time_s", float("nan"))),
-        axial_stress_at_max_Pa=axial, bending_stress_at_max_Pa=bend,
-        bending_spring_stress_at_max_Pa=bend_spring,
+        **_decompose(traj, rep),
         rod_stress_Pa=float(rep.peaks["rod_stress_Pa"]), rod_member=rep.peak_members["rod"],
         bending_stress_Pa=float(rep.peaks["bending_stress_Pa"]), bending_joint=rep.peak_members["bending"],
         string_stress_Pa=float(rep.peaks["string_stress_Pa"]), string_member=rep.peak_members["string"],
@@ -389,9 +406,23 @@ def paired(records: list[dict], a: str = "prop_guard", b: str = "tensegrity") ->
     return np.array(idx)[ok], sa[ok], sb[ok]
 
 
-def summarize(records: list[dict]) -> dict:
-    """Mean/median max stress per vehicle, the paper's two fractions and where the peaks sit."""
+def in_measure(records: list[dict], measure: str) -> list[dict]:
+    """The records with ``max_stress_Pa`` read in another stress measure (from
+    ``max_stress_{measure}_Pa``, which every record carries)."""
+    stress.check_measure(measure)
+    return [{**r, "max_stress_Pa": r.get(f"max_stress_{measure}_Pa", float("nan"))} for r in records]
+
+
+def summarize(records: list[dict], measures: bool = True) -> dict:
+    """Mean/median max stress per vehicle, the paper's two fractions and where the peaks sit.
+
+    The top level is in the records' own measure (``max_stress_Pa``); with ``measures``,
+    ``by_measure[m]`` repeats the statistics in each stress measure m (members and nodes there
+    are the chosen measure's)."""
     out: dict = {"samples": len({r["index"] for r in records}), "vehicles": {}}
+    measure_names = sorted({r["stress_measure"] for r in records if "stress_measure" in r})
+    if measure_names:
+        out["stress_measure"] = measure_names[0] if len(measure_names) == 1 else measure_names
     for veh in VEHICLES:
         rs = [r for r in records if r["vehicle"] == veh]
         if not rs:
@@ -425,6 +456,20 @@ def summarize(records: list[dict]) -> dict:
         out["ratio_prop_guard_over_tensegrity"] = {
             "of_means": float(pg.mean() / te.mean()), "median": float(np.median(ratio)),
             "mean": float(ratio.mean()), "min": float(ratio.min()), "max": float(ratio.max())}
+    if measures and any("max_stress_elastic_Pa" in r for r in records):
+        out["by_measure"] = {m: _headline(summarize(in_measure(records, m), measures=False))
+                             for m in stress.STRESS_MEASURES}
+    return out
+
+
+def _headline(summary: dict) -> dict:
+    """The numbers the paper reports (Fig. 4) from a summary."""
+    out = {veh: {k: v[k] for k in ("n", "mean_max_stress_Pa", "median_max_stress_Pa", "p90_max_stress_Pa")}
+           for veh, v in summary["vehicles"].items()}
+    for k in ("paired_samples", "fraction_tensegrity_below_half_prop_guard", "fraction_prop_guard_better",
+              "ratio_prop_guard_over_tensegrity"):
+        if k in summary:
+            out[k] = summary[k]
     return out
 
 
@@ -471,7 +516,8 @@ def compare_results(records_a: list[dict], records_b: list[dict]) -> dict:
 
 def summary_text(summary: dict) -> str:
     """A few lines for the terminal."""
-    lines = [f"{summary['samples']} samples"]
+    measure = summary.get("stress_measure", stress.DEFAULT_STRESS_MEASURE)
+    lines = [f"{summary['samples']} samples, {measure} stress"]
     if len(summary.get("code_versions", {})) > 1:
         lines.append(f"  WARNING: samples come from {len(summary['code_versions'])} versions of the physics code "
                      f"{summary['code_versions']}; delete the study directory and re-run for one model")
@@ -489,6 +535,15 @@ def summary_text(summary: dict) -> str:
         lines.append(f"  tensegrity < half the prop guard: {summary['fraction_tensegrity_below_half_prop_guard'] * 100:.1f} %"
                      f"   prop guard better: {summary['fraction_prop_guard_better'] * 100:.1f} %"
                      f"   ratio of means {r['of_means']:.2f}, median ratio {r['median']:.2f}")
+    for other, h in summary.get("by_measure", {}).items():
+        if other == measure:
+            continue
+        means = ", ".join(f"{veh} mean {v['mean_max_stress_Pa'] / 1e6:.1f} MPa" for veh, v in h.items()
+                          if isinstance(v, dict) and v.get("mean_max_stress_Pa") is not None)
+        frac = (f"; tensegrity < half the prop guard {h['fraction_tensegrity_below_half_prop_guard'] * 100:.1f} %, "
+                f"prop guard better {h['fraction_prop_guard_better'] * 100:.1f} %"
+                if "fraction_prop_guard_better" in h else "")
+        lines.append(f"  in the {other} measure: {means}{frac}")
     return "\n".join(lines)
 
 

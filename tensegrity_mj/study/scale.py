@@ -11,6 +11,10 @@ A scaled spec multiplies every length by s and every mass and force by s^3, with
   (``wall_exponent=0``): a bigger vehicle hits the same wall. ``wall_exponent=1`` scales it like
   a geometrically similar contact (k ~ E L), which with fixed materials and speed makes the whole
   collision stress-similar.
+- The prop guard is scaled with the tensegrity by default (``prop_guard_scaled=True``). The
+  paper's released Monte Carlo script builds it from its scale-1 design whatever the scale;
+  ``prop_guard_scaled=False`` does that: the prop guard runs once, at scale 1, and every scale's
+  tensegrity is paired with it sample by sample (same directions).
 - Times scale with s (lengths over a fixed speed), so the run's cut-off ``duration_s`` scales
   with s; the rebound speed is a speed and stays.
 """
@@ -24,7 +28,7 @@ from pathlib import Path
 import numpy as np
 
 from ..spec import VehicleSpec
-from .montecarlo import StudyConfig, StudyResult, paired, run_montecarlo
+from .montecarlo import StudyConfig, paired, run_montecarlo, summarize
 from .sweep import Executor
 
 DEFAULT_SCALES = (0.1, 0.2, 0.5, 1.0, 2.0, 5.0, 10.0)
@@ -70,23 +74,34 @@ def scale_label(s: float) -> str:
 
 
 def run_scale_study(base: StudyConfig, scales, n_samples: int, out_dir: str | Path, *,
-                    pretension_exponent: float = 3.0, wall_exponent: float = 0.0,
+                    pretension_exponent: float = 3.0, wall_exponent: float = 0.0, prop_guard_scaled: bool = True,
                     executor: Executor | None = None, progress: bool = True) -> dict:
     """The Monte Carlo at every scale (same directions), resumable per scale in ``out_dir/s_<s>``.
+
+    With ``prop_guard_scaled=False`` the prop guard runs once at scale 1 (``out_dir/prop_guard_s_1``)
+    and the scales run the tensegrity alone.
 
     Returns:
         {"scales": [...], "rows": [per-scale summary rows], ...} (also written to
         ``out_dir/summary.json`` by the CLI).
     """
     rows = []
-    results: dict[float, StudyResult] = {}
+    fixed_guard: list[dict] = []
+    if not prop_guard_scaled and "prop_guard" in base.vehicles:
+        cfg = dataclasses.replace(base, vehicles=("prop_guard",), label="prop guard at s=1")
+        fixed_guard = run_montecarlo(cfg, n_samples, Path(out_dir) / "prop_guard_s_1", executor=executor,
+                                     progress=progress).records
     for s in scales:
         spec = scaled_spec(base.spec, s, pretension_exponent, wall_exponent)
-        cfg = dataclasses.replace(base, spec=spec, label=scale_label(s), length_scale=base.length_scale * s)
+        vehicles = base.vehicles if prop_guard_scaled else tuple(v for v in base.vehicles if v != "prop_guard")
+        cfg = dataclasses.replace(base, spec=spec, label=scale_label(s), length_scale=base.length_scale * s,
+                                  vehicles=vehicles)
         res = run_montecarlo(cfg, n_samples, Path(out_dir) / f"s_{s:g}", executor=executor, progress=progress)
-        results[s] = res
-        _, pg, te = paired(res.records)
-        v = res.summary["vehicles"]
+        records = res.records + fixed_guard
+        summary = summarize(records) if fixed_guard else res.summary
+        _, pg, te = paired(records)
+        v = summary["vehicles"]
+        by = summary.get("by_measure", {})
         rows.append({
             "scale": s, "paired_samples": int(len(pg)),
             "mean_prop_guard_Pa": float(pg.mean()) if len(pg) else None,
@@ -97,11 +112,15 @@ def run_scale_study(base: StudyConfig, scales, n_samples: int, out_dir: str | Pa
             "median_ratio": float(np.median(pg / te)) if len(pg) else None,
             "ratio_q25": float(np.percentile(pg / te, 25)) if len(pg) else None,
             "ratio_q75": float(np.percentile(pg / te, 75)) if len(pg) else None,
-            "fraction_prop_guard_better": res.summary.get("fraction_prop_guard_better"),
+            "fraction_prop_guard_better": summary.get("fraction_prop_guard_better"),
             "top_member": {k: next(iter(v[k]["max_stress_member_counts"]), None) for k in v},
             "bending_share_median": {k: v[k]["bending_share_of_max_stress_median"] for k in v},
             "errors": {k: v[k]["errors"] for k in v},
+            "ratio_of_means_by_measure": {m: h.get("ratio_prop_guard_over_tensegrity", {}).get("of_means")
+                                          for m, h in by.items()},
         })
     return {"scales": list(scales), "samples_per_scale": n_samples, "pretension_exponent": pretension_exponent,
-            "wall_exponent": wall_exponent, "bending_stiffness_factor": base.bending_stiffness_factor,
+            "wall_exponent": wall_exponent, "prop_guard_scaled": prop_guard_scaled,
+            "bending_stiffness_factor": base.bending_stiffness_factor,
+            "prop_guard_bending_factor": base.prop_guard_bending_factor, "stress_measure": base.stress_measure,
             "backend": base.backend, "rows": rows}
