@@ -127,3 +127,19 @@ def test_study_records_measure_and_factors_and_refuses_another_measure(tmp_path)
     assert summary["config"]["prop_guard_bending_factor"] == 1.0
     # resuming into the same folder with the other measure is refused, with the reason
     assert main(args + ["--stress-measure", "total"]) == 2
+
+
+def test_video_colours_follow_the_measure(ref_spec):
+    """The renderer's utilisation colours and overlay stress come from the chosen measure."""
+    from tensegrity_mj.render import _loads
+    from tensegrity_mj.stress import utilisation_history
+    net = build_network(ref_spec, "tensegrity", 16.0)
+    x = np.stack([net.x0_body, _bent(net, 0.02)])
+    traj = Trajectory.from_states(net, [0.0, 1e-3], x, np.zeros_like(x), np.zeros_like(x), scenario=None,
+                                  backend="analytic")
+    el, to = _loads(traj, None, "elastic"), _loads(traj, None, "total")
+    assert np.allclose(el.joint_ratio, utilisation_history(traj, "elastic")["joint"])
+    # at rest the simulated joint carries 16x the elastic moment, so its colour ratio and the
+    # overlay's peak stress are higher
+    assert to.joint_ratio[1].max() > 5.0 * el.joint_ratio[1].max() > 0
+    assert to.peak_stress[1] > 5.0 * el.peak_stress[1]
