@@ -119,3 +119,42 @@ def scale_plot(result: dict, path: str | Path, title: str = "") -> Path:
     fig.suptitle(title or f"scale study ({result['samples_per_scale']} directions per scale, "
                  f"bending factor {result['bending_stiffness_factor']:g})", fontsize=11)
     return save_figure(fig, path)
+
+
+def scale_comparison_plot(results: dict, path: str | Path, reference: dict | None = None, title: str = "") -> Path:
+    """Several scale studies in one PNG: ratio of means (left) and each vehicle's mean max stress
+    (right) against the scale factor, one line style per study.
+
+    Args:
+        results: {label: ``run_scale_study`` result}.
+        path: output PNG.
+        reference: optional {"scale": [...], "ratio": [...], "label": str} drawn as black markers
+            (e.g. the ratios of the paper's result files).
+        title: figure title.
+    """
+    plt = _mpl()
+    fig, (ax, ax2) = plt.subplots(1, 2, figsize=(12, 4.6))
+    for k, (label, result) in enumerate(results.items()):
+        rows = [r for r in result["rows"] if r["ratio_of_means"] is not None]
+        s = np.array([r["scale"] for r in rows])
+        colour = f"C{k}"
+        ax.plot(s, [r["ratio_of_means"] for r in rows], "o-", color=colour, label=label)
+        ax2.loglog(s, [r["mean_tensegrity_Pa"] / 1e6 for r in rows], "s-", color=colour, label=f"tensegrity, {label}")
+        ax2.loglog(s, [r["mean_prop_guard_Pa"] / 1e6 for r in rows], "^--", color=colour, alpha=0.7,
+                   label=f"prop guard, {label}")
+    if reference:
+        ax.plot(reference["scale"], reference["ratio"], "kx", ms=9, mew=2, label=reference.get("label", "reference"))
+    ax.axhline(1.0, color="k", lw=0.8)
+    ax.set_xscale("log")
+    ax.set_yscale("log")
+    ax.set_xlabel("scale factor s")
+    ax.set_ylabel("ratio of mean max stresses: prop guard / tensegrity")
+    ax.grid(True, which="both", alpha=0.3)
+    ax.legend(fontsize=7)
+    ax2.set_xlabel("scale factor s")
+    ax2.set_ylabel("mean max stress (MPa)")
+    ax2.grid(True, which="both", alpha=0.3)
+    ax2.legend(fontsize=6, ncol=2)
+    if title:
+        fig.suptitle(title, fontsize=10)
+    return save_figure(fig, path)
