@@ -1,13 +1,15 @@
-"""The scale study under the three treatments that decide it (docs/stress.md, "Scale study").
+"""The scale study under the treatments that decide it (docs/stress.md, "Scale study").
 
-The paper's Fig. 5 scales lengths by s and masses and forces by s^3 with the materials fixed. Three
+The paper's Fig. 5 scales lengths by s and masses and forces by s^3 with the materials fixed. The
 choices its text leaves open move the answer:
 
 - ``released``: what the released code's problem set-up does: pre-tension fixed at 20 N, wall
   stiffness fixed, prop guard built at scale 1 whatever the scale;
 - ``files``: what the flag in its scale-analysis script says the published result files came
   from: pre-tension scaled with mass (s^3), wall fixed, prop guard at scale 1;
-- ``consistent``: both vehicles scaled, pre-tension x s^3 (a force), wall fixed (the same wall).
+- ``consistent``: both vehicles scaled, pre-tension x s^3 (a force, as the paper's text scales
+  forces), wall fixed (the same wall);
+- ``prestress``: as ``consistent`` but pre-tension x s^2, so the strings' pre-stress stays Table I's.
 
 Each runs ``study scale`` (resumable, ``--out/scale_f<F>_<treatment>``; the same folders the
 ``tensegrity-mj study scale`` commands in docs/stress.md write). Prints the ratio of mean max
@@ -32,6 +34,7 @@ TREATMENTS = {  # name: (pre-tension exponent, wall exponent, prop guard scaled)
     "released": (0.0, 0.0, False),
     "files": (3.0, 0.0, False),
     "consistent": (3.0, 0.0, True),
+    "prestress": (2.0, 0.0, True),
 }
 PAPER_FILES = {"scale": [0.1, 0.2, 1.0, 10.0], "ratio": [0.3, 1.0, 4.0, 5.3],
                "label": "paper's result files (ratio of means)"}
@@ -43,7 +46,7 @@ def main(argv=None) -> int:
     p.add_argument("--samples", type=int, default=100, help="directions per scale")
     p.add_argument("--workers", type=int, default=2)
     p.add_argument("--out", default=str(ROOT / "runs" / "study"))
-    p.add_argument("--figure", default=None, help="PNG of the three treatments (default: OUT/scale_f<F>.png)")
+    p.add_argument("--figure", default=None, help="PNG of the treatments (default: OUT/scale_f<F>.png)")
     args = p.parse_args(argv)
     base = StudyConfig(load_spec("table1"), seed=0, bending_stiffness_factor=args.factor, rtol=SCALE_RTOL)
     results = {}
