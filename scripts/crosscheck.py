@@ -199,8 +199,9 @@ def plot_peaks(rows: list, path: Path, name: str, study_samples: bool = False) -
         lo, hi = min(a.min(), m.min()), max(a.max(), m.max())
         pad = 0.05 * (hi - lo + 1e-12)
         ax.plot([lo - pad, hi + pad], [lo - pad, hi + pad], color="0.6", lw=1)
-        if q in TARGETS:
-            w = TARGETS[q][1]
+        target = TARGETS.get(q) or TARGETS.get(q.replace("_elastic", "").replace("_total", ""))
+        if target:
+            w = target[1]
             xs = np.linspace(lo - pad, hi + pad, 2)
             ax.fill_between(xs, xs * (1 - w), xs * (1 + w), color="tab:green", alpha=0.12,
                             label=f"+-{w * 100:.0f} % (worst-case target)")
