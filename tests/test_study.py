@@ -190,3 +190,23 @@ def test_scale_study_tolerances_hold_the_small_scale_peaks(table1_spec):
         scen = wall_scenario(spec, attitude=collision_attitude(d, "tensegrity"))
         tight = analyze(simulate(net, scen, rtol=1e-6, atol_m=1e-9, atol_mps=1e-6)).max_stress_Pa
         assert study == pytest.approx(tight, rel=0.01)
+
+
+def test_scale_study_can_keep_the_prop_guard_at_scale_1(tmp_path, table1_spec):
+    """``prop_guard_scaled=False`` (the released Monte Carlo script's prop guard): one scale-1 prop
+    guard run paired with every scale's tensegrity; with it scaled, the prop guard changes with s."""
+    from tensegrity_mj.study.scale import run_scale_study
+    from tensegrity_mj.study.sweep import SerialExecutor
+    base = StudyConfig(table1_spec, seed=3)
+    kw = dict(executor=SerialExecutor(), progress=False)
+    fixed = run_scale_study(base, (0.5, 2.0), 2, tmp_path / "fixed", prop_guard_scaled=False, **kw)
+    scaled = run_scale_study(base, (0.5, 2.0), 2, tmp_path / "scaled", **kw)
+    pg_fixed = [r["mean_prop_guard_Pa"] for r in fixed["rows"]]
+    assert pg_fixed[0] == pg_fixed[1] and fixed["prop_guard_scaled"] is False
+    assert (tmp_path / "fixed" / "prop_guard_s_1" / "results.jsonl").exists()
+    assert not (tmp_path / "fixed" / "s_0.5" / "results.jsonl").read_text().count('"prop_guard"')
+    # the tensegrity is the same in both; the scaled prop guard is not the scale-1 one
+    for f, s in zip(fixed["rows"], scaled["rows"]):
+        assert f["mean_tensegrity_Pa"] == s["mean_tensegrity_Pa"]
+        assert f["ratio_of_means"] == pytest.approx(f["mean_prop_guard_Pa"] / f["mean_tensegrity_Pa"])
+    assert scaled["rows"][0]["mean_prop_guard_Pa"] != scaled["rows"][1]["mean_prop_guard_Pa"]
