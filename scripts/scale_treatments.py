@@ -20,6 +20,7 @@ stresses per scale and treatment, and draws them beside the ratios of the paper'
 from __future__ import annotations
 
 import argparse
+import json
 from pathlib import Path
 
 from tensegrity_mj.spec import load_spec
@@ -37,7 +38,7 @@ TREATMENTS = {  # name: (pre-tension exponent, wall exponent, prop guard scaled)
     "prestress": (2.0, 0.0, True),
 }
 PAPER_FILES = {"scale": [0.1, 0.2, 1.0, 10.0], "ratio": [0.3, 1.0, 4.0, 5.3],
-               "label": "paper's result files (ratio of means)"}
+               "label": "paper's result files, as quoted"}
 
 
 def main(argv=None) -> int:
@@ -52,10 +53,11 @@ def main(argv=None) -> int:
     results = {}
     with make_executor("local", args.workers) as ex:
         for name, (pre, wall, pg_scaled) in TREATMENTS.items():
-            results[name] = run_scale_study(base, DEFAULT_SCALES, args.samples,
-                                            Path(args.out) / f"scale_f{args.factor:g}_{name}",
+            out = Path(args.out) / f"scale_f{args.factor:g}_{name}"
+            results[name] = run_scale_study(base, DEFAULT_SCALES, args.samples, out,
                                             pretension_exponent=pre, wall_exponent=wall,
                                             prop_guard_scaled=pg_scaled, executor=ex, progress=False)
+            (out / "summary.json").write_text(json.dumps(results[name], indent=2, default=float) + "\n")
     print(f"scale study, bending factor {args.factor:g}, {args.samples} directions per scale, elastic stress")
     print(f"{'s':>5} " + " ".join(f"{n + ': PG / T MPa, ratio':>34}" for n in TREATMENTS))
     for k, s in enumerate(DEFAULT_SCALES):

@@ -139,9 +139,8 @@ def scale_comparison_plot(results: dict, path: str | Path, reference: dict | Non
         s = np.array([r["scale"] for r in rows])
         colour = f"C{k}"
         ax.plot(s, [r["ratio_of_means"] for r in rows], "o-", color=colour, label=label)
-        ax2.loglog(s, [r["mean_tensegrity_Pa"] / 1e6 for r in rows], "s-", color=colour, label=f"tensegrity, {label}")
-        ax2.loglog(s, [r["mean_prop_guard_Pa"] / 1e6 for r in rows], "^--", color=colour, alpha=0.7,
-                   label=f"prop guard, {label}")
+        ax2.loglog(s, [r["mean_tensegrity_Pa"] / 1e6 for r in rows], "s-", color=colour)
+        ax2.loglog(s, [r["mean_prop_guard_Pa"] / 1e6 for r in rows], "^--", color=colour, alpha=0.7)
     if reference:
         ax.plot(reference["scale"], reference["ratio"], "kx", ms=9, mew=2, label=reference.get("label", "reference"))
     ax.axhline(1.0, color="k", lw=0.8)
@@ -154,7 +153,9 @@ def scale_comparison_plot(results: dict, path: str | Path, reference: dict | Non
     ax2.set_xlabel("scale factor s")
     ax2.set_ylabel("mean max stress (MPa)")
     ax2.grid(True, which="both", alpha=0.3)
-    ax2.legend(fontsize=6, ncol=2)
+    ax2.plot([], [], "ks-", label="tensegrity")            # one key for the markers; colours as on the left
+    ax2.plot([], [], "k^--", alpha=0.7, label="prop guard")
+    ax2.legend(fontsize=8, loc="upper right")
     if title:
         fig.suptitle(title, fontsize=10)
     return save_figure(fig, path)
