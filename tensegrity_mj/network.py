@@ -175,11 +175,11 @@ JOINT_DAMPING_LAWS = ("bending_axis", "relative_rotation")
 MAX_BENDING_FACTOR = 1000.0
 
 
-def check_bending_factor(factor: float) -> float:
-    """Validate a bending_stiffness_factor: a finite number in (0, 1000]."""
+def check_bending_factor(factor: float, name: str = "bending_stiffness_factor") -> float:
+    """Validate a bending factor (``name`` says which): a finite number in (0, 1000]."""
     if isinstance(factor, bool) or not (isinstance(factor, (int, float)) and math.isfinite(factor)
                                         and 0 < factor <= MAX_BENDING_FACTOR):
-        raise ValueError(f"bending_stiffness_factor = {factor!r} is out of range; allowed (0, {MAX_BENDING_FACTOR:g}]")
+        raise ValueError(f"{name} = {factor!r} is out of range; allowed (0, {MAX_BENDING_FACTOR:g}]")
     return float(factor)
 
 
@@ -573,7 +573,7 @@ def build_network(spec: VehicleSpec, vehicle: str = "tensegrity", bending_stiffn
     ``net.info["bending_factors"]``, so every report says which were asked for.
     """
     check_bending_factor(bending_stiffness_factor)
-    check_bending_factor(prop_guard_bending_factor)
+    check_bending_factor(prop_guard_bending_factor, "prop_guard_bending_factor")
     if vehicle == "tensegrity":
         net = build_tensegrity(spec, bending_stiffness_factor)
     elif vehicle == "prop_guard":

@@ -267,12 +267,17 @@ class StressReport:
 
     def text(self) -> str:
         p = self.peaks
+        measure = self.info.get("stress_measure", DEFAULT_STRESS_MEASURE)
+        both = (f"; bending {p['bending_stress_elastic_Pa'] / 1e6:.2f} MPa elastic, "
+                f"{p['bending_stress_total_Pa'] / 1e6:.2f} MPa total with the dampers; node "
+                f"{p['node_stress_elastic_Pa'] / 1e6:.2f} / {p['node_stress_total_Pa'] / 1e6:.2f} MPa"
+                if "bending_stress_total_Pa" in p else "")
         lines = [
             f"{self.info.get('vehicle', '')} {self.info.get('scenario', '')}".strip(),
             f"  backend {self.info.get('backend', '?')}, {self.info.get('samples', 0)} samples to "
             f"t = {self.info.get('end_time_s', 0) * 1e3:.2f} ms ({self.info.get('status', '')}), "
             f"solve {self.solve_time_s:.3f} s",
-            "  peaks:",
+            f"  peaks ({measure} stress{both}):",
             f"    string tension   {p['string_force_N']:9.2f} N    stress {p['string_stress_Pa'] / 1e6:8.2f} MPa"
             f"   ({self.peak_members['string']})",
             f"    rod compression  {p['rod_force_N']:9.2f} N    stress {p['rod_stress_Pa'] / 1e6:8.2f} MPa"
@@ -280,11 +285,6 @@ class StressReport:
             f"    bending stress                 {p['bending_stress_Pa'] / 1e6:8.2f} MPa   ({self.peak_members['bending']})",
             f"    node stress                    {p['node_stress_Pa'] / 1e6:8.2f} MPa   ({self.peak_members['node']})",
         ]
-        measure = self.info.get("stress_measure", DEFAULT_STRESS_MEASURE)
-        if "bending_stress_total_Pa" in p:
-            lines[2] = f"  peaks ({measure} stress; bending {p['bending_stress_elastic_Pa'] / 1e6:.2f} MPa elastic, " \
-                       f"{p['bending_stress_total_Pa'] / 1e6:.2f} MPa total with the dampers; node " \
-                       f"{p['node_stress_elastic_Pa'] / 1e6:.2f} / {p['node_stress_total_Pa'] / 1e6:.2f} MPa):"
         if p.get("min_prop_clearance_m") is not None:
             lines.append(f"    min prop clearance {p['min_prop_clearance_m'] * 1e3:8.2f} mm")
         lines.append("  checks:")

@@ -161,7 +161,7 @@ class StudyConfig:
         if bad or not self.vehicles:
             raise ValueError(f"vehicles {self.vehicles!r}: allowed a non-empty subset of {', '.join(VEHICLES)}")
         check_bending_factor(self.bending_stiffness_factor)
-        check_bending_factor(self.prop_guard_bending_factor)
+        check_bending_factor(self.prop_guard_bending_factor, "prop_guard_bending_factor")
         stress.check_measure(self.stress_measure)
         if self.rtol is not None and not (math.isfinite(self.rtol) and 1e-12 <= self.rtol <= 0.1):
             raise ValueError(f"rtol = {self.rtol!r} is out of range; allowed [1e-12, 0.1]")
