@@ -77,7 +77,7 @@ def run_curves(net, attitudes, heights, backend, workers, cache: Path, options: 
 
     options = options or {}
     key = {"vehicle": net.name, "kind": net.kind, "mass": round(net.total_mass, 9), "backend": backend,
-           "damping": net.info.get("damping"),
+           "damping": net.info.get("damping"), "bending_factor": net.bending_stiffness_factor,
            "heights": [float(h) for h in heights], **({"options": options} if options else {})}
     done = {}
     if cache.exists():
@@ -291,6 +291,7 @@ def main(argv=None) -> int:
     summary_path = out / f"summary{suffix or '_analytic'}.json"
     summary_path.write_text(json.dumps(
         {"backend": args.backend, "stress_measure": args.stress_measure, "damping": args.damping,
+         "bending_factors": {kind: net.bending_stiffness_factor for kind, net in nets.items()},
          "attitudes": [a.name for a in atts["tensegrity"]], "limits": summary}, indent=1, default=float))
     print(f"\nwrote {docs / f'drop_limits{suffix}.png'}, {docs / f'drop_utilisation{suffix}.png'}, {summary_path}")
     return 0

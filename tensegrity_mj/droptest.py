@@ -247,7 +247,9 @@ def search_config(net: Network, *, checks, backend: str, h_min_m: float, h_max_m
                   stress_measure: str = DEFAULT_STRESS_MEASURE) -> dict:
     """What identifies a search, so a resumed run only reuses results of the same search."""
     return {"vehicle": net.name, "kind": net.kind, "total_mass_kg": round(net.total_mass, 9),
-            "bending_stiffness_factor": net.bending_stiffness_factor, "stress_measure": stress_measure,
+            "bending_stiffness_factor": net.bending_stiffness_factor,
+            "bending_factors": net.info.get("bending_factors", {net.kind: net.bending_stiffness_factor}),
+            "stress_measure": stress_measure,
             "damping": net.info.get("damping", "paper"),
             "string_factor": net.safety.string_factor, "rod_factor": net.safety.rod_factor,
             "checks": None if checks is None else sorted(checks), "backend": backend,

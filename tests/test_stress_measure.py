@@ -143,3 +143,16 @@ def test_video_colours_follow_the_measure(ref_spec):
     # overlay's peak stress are higher
     assert to.joint_ratio[1].max() > 5.0 * el.joint_ratio[1].max() > 0
     assert to.peak_stress[1] > 5.0 * el.peak_stress[1]
+
+
+def test_drop_limit_search_records_measure_and_factors(ref_spec, tmp_path):
+    """A drop-limit search's configuration names the measure and both factors, so a resumed search
+    in another measure does not reuse the old limits."""
+    from tensegrity_mj import droptest
+    net = build_network(ref_spec, "tensegrity", 16.0)
+    kw = dict(checks=None, backend="analytic", h_min_m=0.05, h_max_m=100.0, rtol=0.01)
+    el = droptest.search_config(net, **kw)
+    to = droptest.search_config(net, stress_measure="total", **kw)
+    assert el["stress_measure"] == "elastic" and to["stress_measure"] == "total"
+    assert el["bending_factors"] == {"tensegrity": 16.0, "prop_guard": 1.0}
+    assert droptest.config_key(el) != droptest.config_key(to)
