@@ -209,15 +209,14 @@ _NETWORK_CACHE: dict = {}
 
 def study_network(config: StudyConfig, vehicle: str) -> Network:
     """The vehicle's network for a study (built once per process and reused by later samples)."""
-    spec = config.spec
-    key = (spec, vehicle, config.bending_stiffness_factor, config.prop_guard_bending_factor,
+    key = (config.spec, vehicle, config.bending_stiffness_factor, config.prop_guard_bending_factor,
            config.centre_straight_joints)
     net = _NETWORK_CACHE.get(key)
     if net is None:
         if vehicle == "tensegrity":
-            net = build_tensegrity(spec, config.bending_stiffness_factor)
+            net = build_tensegrity(config.spec, config.bending_stiffness_factor)
         else:
-            net = build_prop_guard(spec, config.prop_guard_bending_factor,
+            net = build_prop_guard(config.spec, config.prop_guard_bending_factor,
                                    centre_straight_joints=config.centre_straight_joints)
         if len(_NETWORK_CACHE) > 64:
             _NETWORK_CACHE.clear()
