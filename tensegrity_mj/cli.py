@@ -102,6 +102,9 @@ def main(argv: list[str] | None = None) -> int:
         where = f" ({exc.filename})" if getattr(exc, "filename", None) else ""
         print(f"error: cannot read or write a file{where}: {exc.strerror or exc}", file=sys.stderr)
         return 2
+    except KeyboardInterrupt as exc:   # Ctrl-C: say what was kept (a sweep's message says how to resume)
+        print(f"\n{exc}" if str(exc) else "\ninterrupted", file=sys.stderr)
+        return 130
     except RuntimeError as exc:   # SimulationError and friends: say what happened, no traceback
         if type(exc).__name__.endswith("Error") and type(exc).__module__.startswith("tensegrity_mj"):
             print(f"error: {exc}", file=sys.stderr)

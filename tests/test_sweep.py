@@ -169,3 +169,62 @@ def test_new_optional_config_field_at_default_still_resumes(tmp_path):
     with pytest.raises(ValueError, match="differs in: spec"):
         run_sweep(partial(toy_task, 0), range(2), tmp_path, config={"spec": {"a": 1, "new_field": 2}},
                   executor=SerialExecutor(), progress=False)
+
+
+def test_second_writer_is_refused_while_the_first_runs(tmp_path):
+    """Two runs into one folder: the second is refused with a message while the first holds the
+    folder's lock; once the first ends (the kernel drops its lock) the folder resumes normally."""
+    from tensegrity_mj.study.sweep import SweepLocked, _FolderLock
+    with _FolderLock(tmp_path):
+        with pytest.raises(SweepLocked, match=f"being written by another run \\(pid {os.getpid()}\\)"):
+            run_sweep(partial(toy_task, 0), range(2), tmp_path, config={"seed": 0}, executor=SerialExecutor(),
+                      progress=False)
+    assert len(run_sweep(partial(toy_task, 0), range(2), tmp_path, config={"seed": 0}, executor=SerialExecutor(),
+                         progress=False)) == 4
+
+
+def test_a_sample_written_twice_counts_once(tmp_path, table1_spec):
+    """A results file with a sample appended twice (two unlocked writers): the resume keeps one
+    copy, and a study summary never counts a sample twice."""
+    from tensegrity_mj.study.montecarlo import summarize
+    ref = run_sweep(partial(toy_task, 1), range(3), tmp_path, config={"seed": 1}, executor=SerialExecutor(),
+                    records_per_sample=2, progress=False)
+    path = tmp_path / "results.jsonl"
+    with path.open("a") as fh:                                   # sample 1 again, as a second writer left it
+        for r in ref[2:4]:
+            fh.write(json.dumps({**r, "peak": -1.0}) + "\n")
+    again = run_sweep(partial(toy_task, 1), range(3), tmp_path, config={"seed": 1}, executor=SerialExecutor(),
+                      records_per_sample=2, progress=False)
+    assert again == ref and read_results(path) == ref
+    recs = [{"index": i, "vehicle": v, "max_stress_Pa": s, "member": "m", "node": 0}
+            for i, v, s in ((0, "tensegrity", 10.0), (0, "prop_guard", 20.0), (1, "tensegrity", 30.0),
+                            (1, "prop_guard", 40.0), (1, "tensegrity", 99.0))]
+    s = summarize(recs)
+    assert s["samples"] == 2 and s["vehicles"]["tensegrity"]["n"] == 2
+    assert s["vehicles"]["tensegrity"]["mean_max_stress_Pa"] == pytest.approx(20.0)
+
+
+def _interrupting_task(index: int) -> list[dict]:
+    if index == 2:
+        raise KeyboardInterrupt
+    return [{"value": index}]
+
+
+def test_ctrl_c_says_what_was_kept_and_how_to_resume(tmp_path):
+    from tensegrity_mj.study.sweep import SweepInterrupted
+    with pytest.raises(SweepInterrupted, match=r"interrupted: 2 of 4 samples are saved in .*results.jsonl; run "
+                                               r"the same command again to resume"):
+        run_sweep(_interrupting_task, range(4), tmp_path, executor=SerialExecutor(), progress=False)
+    assert [r["index"] for r in read_results(tmp_path / "results.jsonl")] == [0, 1]
+
+
+def test_ctrl_c_in_the_cli_exits_130_with_the_message(monkeypatch, capsys):
+    from tensegrity_mj import cli
+    from tensegrity_mj.study import sweep
+
+    def interrupted(*args, **kwargs):
+        raise sweep.SweepInterrupted("interrupted: 3 of 8 samples are saved in X; run the same command again")
+    monkeypatch.setattr(sweep, "run_sweep", interrupted)
+    monkeypatch.setattr("tensegrity_mj.study.montecarlo.run_sweep", interrupted)
+    assert cli.main(["study", "montecarlo", "--samples", "8", "--out", "unused", "--no-progress"]) == 130
+    assert "3 of 8 samples are saved" in capsys.readouterr().err

@@ -405,6 +405,18 @@ def paired(records: list[dict], a: str = "prop_guard", b: str = "tensegrity") ->
     return np.array(idx)[ok], sa[ok], sb[ok]
 
 
+def unique_records(records: list[dict]) -> list[dict]:
+    """The first record of every (index, vehicle): a sample never counts twice, even in a results
+    file that two writers filled."""
+    seen, out = set(), []
+    for r in records:
+        key = (r.get("index"), r.get("vehicle"))
+        if key not in seen:
+            seen.add(key)
+            out.append(r)
+    return out
+
+
 def in_measure(records: list[dict], measure: str) -> list[dict]:
     """The records with ``max_stress_Pa`` read in another stress measure (from
     ``max_stress_{measure}_Pa``, which every record carries)."""
@@ -418,6 +430,7 @@ def summarize(records: list[dict], measures: bool = True) -> dict:
     The top level is in the records' own measure (``max_stress_Pa``); with ``measures``,
     ``by_measure[m]`` repeats the statistics in each stress measure m (members and nodes there
     are the chosen measure's)."""
+    records = unique_records(records)
     out: dict = {"samples": len({r["index"] for r in records}), "vehicles": {}}
     measure_names = sorted({r["stress_measure"] for r in records if "stress_measure" in r})
     if measure_names:

@@ -32,6 +32,51 @@ import numpy as np
 
 RESULTS_FILE = "results.jsonl"
 CONFIG_FILE = "sweep.json"
+LOCK_FILE = "sweep.lock"
+
+
+class SweepInterrupted(KeyboardInterrupt):
+    """Ctrl-C during a sweep; the message says what was kept and that the same command resumes."""
+
+
+class SweepLocked(ValueError):
+    """Another process is writing into the same sweep folder (a user error: exit code 2)."""
+
+
+class _FolderLock:
+    """An exclusive, non-blocking lock on ``DIR/sweep.lock`` for the life of one sweep.
+
+    ``fcntl.flock`` is released by the kernel when the process ends, however it ends, so a killed
+    run never leaves a stale lock behind; the file itself may stay (it holds the last writer's pid).
+    On a system without ``fcntl`` no lock is taken.
+    """
+
+    def __init__(self, out_dir: Path):
+        self.path = out_dir / LOCK_FILE
+        self._fd: int | None = None
+
+    def __enter__(self):
+        try:
+            import fcntl
+        except ImportError:                         # pragma: no cover (not POSIX)
+            return self
+        fd = os.open(self.path, os.O_RDWR | os.O_CREAT, 0o644)
+        try:
+            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError:
+            holder = os.read(fd, 64).decode(errors="replace").strip() or "?"
+            os.close(fd)
+            raise SweepLocked(f"{self.path.parent} is being written by another run (pid {holder}); wait for it "
+                              "to finish or use another --out directory") from None
+        os.ftruncate(fd, 0)
+        os.write(fd, f"{os.getpid()}\n".encode())
+        self._fd = fd
+        return self
+
+    def __exit__(self, *exc):
+        if self._fd is not None:
+            os.close(self._fd)                      # releases the flock
+            self._fd = None
 
 
 def sample_rng(seed: int, index: int) -> np.random.Generator:
@@ -295,6 +340,11 @@ def run_sweep(task: Callable[[int], list[dict]], indices: Sequence[int], out_dir
     indices = [int(i) for i in indices]
     if len(set(indices)) != len(indices):
         raise ValueError("sweep indices must be unique")
+    with _FolderLock(out_dir):
+        return _run_locked(task, indices, out_dir, config, executor, records_per_sample, progress, desc)
+
+
+def _run_locked(task, indices, out_dir: Path, config, executor, records_per_sample, progress, desc) -> list[dict]:
     _check_config(out_dir, config or {})
     path = out_dir / RESULTS_FILE
     by_index: dict[int, list[dict]] = {}
@@ -303,9 +353,12 @@ def run_sweep(task: Callable[[int], list[dict]], indices: Sequence[int], out_dir
     wanted = set(indices)
     if records_per_sample is not None:
         torn = [i for i, recs in by_index.items() if len(recs) < records_per_sample]
-        if torn:                                   # rewrite without samples that were cut short
-            for i in torn:
-                del by_index[i]
+        doubled = [i for i, recs in by_index.items() if len(recs) > records_per_sample]
+        for i in torn:                             # samples cut short: run again
+            del by_index[i]
+        for i in doubled:                          # a sample written twice (an unlocked writer): keep its first copy
+            by_index[i] = by_index[i][:records_per_sample]
+        if torn or doubled:
             _rewrite(path, [r for i in by_index for r in by_index[i]])
     todo = [i for i in indices if i not in by_index]
 
@@ -325,6 +378,10 @@ def run_sweep(task: Callable[[int], list[dict]], indices: Sequence[int], out_dir
                 by_index[index] = records
                 if bar is not None:
                     bar.update(1)
+    except KeyboardInterrupt:
+        done = sum(1 for i in indices if i in by_index)
+        raise SweepInterrupted(f"interrupted: {done} of {len(indices)} samples are saved in {path}; "
+                               "run the same command again to resume from there") from None
     finally:
         if bar is not None:
             bar.close()
