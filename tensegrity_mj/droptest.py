@@ -22,6 +22,7 @@ guard tip down and an arm at 45 degrees; then seeded uniform random directions t
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
 import hashlib
 import json
@@ -39,6 +40,7 @@ from .collision import run_collision
 from .network import Network
 from .scenario import drop_scenario, drop_speed, rotation_onto
 from .stress import DEFAULT_STRESS_MEASURE, StressReport
+from .study.sweep import FolderLock
 
 DOWN_WORLD = np.array([0.0, 0.0, -1.0])
 
@@ -278,46 +280,49 @@ def search_limits(net: Network, attitudes: list[DropAttitude], jsonl: str | Path
     config = search_config(net, checks=checks, backend=backend, h_min_m=h_min_m, h_max_m=h_max_m, rtol=rtol,
                            stress_measure=stress_measure)
     key = config_key(config)
-    done: dict[tuple, LimitResult] = {}
     path = Path(jsonl) if jsonl is not None else None
-    if path is not None and path.exists():
-        for line in path.read_text().splitlines():
-            if not line.strip():
-                continue
-            try:
-                d = json.loads(line)
-            except json.JSONDecodeError:
-                continue                      # a line cut off by an interruption
-            if d.get("config_key") == key:
-                r = LimitResult.from_dict(d)
-                done[_attitude_key(r.attitude)] = r
-    todo = [a for a in attitudes if _attitude_key(a) not in done]
-    kw = dict(checks=checks, backend=backend, h_min_m=h_min_m, h_max_m=h_max_m, rtol=rtol,
-              stress_measure=stress_measure, **options)
-    items = [(net, a, kw) for a in todo]
-    if executor is None:
-        finished = ((item, _find_limit_task(item)) for item in items)
-    else:
-        finished = executor.imap_unordered(_find_limit_task, items)
-    bar = None
-    if progress and todo:
-        from tqdm import tqdm
-        bar = tqdm(total=len(todo), desc=f"drop limit ({net.name}, {backend})", unit="attitude")
     if path is not None:
         path.parent.mkdir(parents=True, exist_ok=True)
-        if path.exists() and path.stat().st_size and not path.read_bytes().endswith(b"\n"):
-            with path.open("a") as fh:        # finish a line torn by an interruption
-                fh.write("\n")
-    for item, r in finished:
-        done[_attitude_key(item[1])] = r
+    # One writer per folder, as for the study sweeps (tensegrity_mj.study.sweep).
+    with (FolderLock(path.parent) if path is not None else contextlib.nullcontext()):
+        done: dict[tuple, LimitResult] = {}
+        if path is not None and path.exists():
+            for line in path.read_text().splitlines():
+                if not line.strip():
+                    continue
+                try:
+                    d = json.loads(line)
+                except json.JSONDecodeError:
+                    continue                      # a line cut off by an interruption
+                if d.get("config_key") == key:
+                    r = LimitResult.from_dict(d)
+                    done[_attitude_key(r.attitude)] = r
+        todo = [a for a in attitudes if _attitude_key(a) not in done]
+        kw = dict(checks=checks, backend=backend, h_min_m=h_min_m, h_max_m=h_max_m, rtol=rtol,
+                  stress_measure=stress_measure, **options)
+        items = [(net, a, kw) for a in todo]
+        if executor is None:
+            finished = ((item, _find_limit_task(item)) for item in items)
+        else:
+            finished = executor.imap_unordered(_find_limit_task, items)
+        bar = None
+        if progress and todo:
+            from tqdm import tqdm
+            bar = tqdm(total=len(todo), desc=f"drop limit ({net.name}, {backend})", unit="attitude")
         if path is not None:
-            with path.open("a") as fh:
-                fh.write(json.dumps({"config_key": key, "config": config, **r.to_dict()}) + "\n")
+            if path.exists() and path.stat().st_size and not path.read_bytes().endswith(b"\n"):
+                with path.open("a") as fh:        # finish a line torn by an interruption
+                    fh.write("\n")
+        for item, r in finished:
+            done[_attitude_key(item[1])] = r
+            if path is not None:
+                with path.open("a") as fh:
+                    fh.write(json.dumps({"config_key": key, "config": config, **r.to_dict()}) + "\n")
+            if bar is not None:
+                bar.update(1)
         if bar is not None:
-            bar.update(1)
-    if bar is not None:
-        bar.close()
-    return [done[_attitude_key(a)] for a in attitudes]
+            bar.close()
+        return [done[_attitude_key(a)] for a in attitudes]
 
 
 def _attitude_key(a: DropAttitude) -> tuple:

@@ -173,3 +173,12 @@ def test_find_limit_command_one_attitude(tmp_path):
                               droptest.named_attitudes(build_tensegrity(load_spec("experimental_vehicle")))[0],
                               checks=("string_strength",), rtol=0.05)
     assert r["limit_height_m"] == pytest.approx(lib.limit_height_m, rel=1e-9)
+
+
+def test_limit_search_refuses_a_second_writer(net, tmp_path):
+    """Two limit searches into one folder: the second is refused while the first holds the lock."""
+    from tensegrity_mj.study.sweep import FolderLock, SweepLocked
+    with FolderLock(tmp_path):
+        with pytest.raises(SweepLocked, match="being written by another run"):
+            droptest.search_limits(net, droptest.named_attitudes(net)[:1], tmp_path / "limits.jsonl",
+                                   progress=False)

@@ -174,8 +174,8 @@ def test_new_optional_config_field_at_default_still_resumes(tmp_path):
 def test_second_writer_is_refused_while_the_first_runs(tmp_path):
     """Two runs into one folder: the second is refused with a message while the first holds the
     folder's lock; once the first ends (the kernel drops its lock) the folder resumes normally."""
-    from tensegrity_mj.study.sweep import SweepLocked, _FolderLock
-    with _FolderLock(tmp_path):
+    from tensegrity_mj.study.sweep import SweepLocked, FolderLock
+    with FolderLock(tmp_path):
         with pytest.raises(SweepLocked, match=f"being written by another run \\(pid {os.getpid()}\\)"):
             run_sweep(partial(toy_task, 0), range(2), tmp_path, config={"seed": 0}, executor=SerialExecutor(),
                       progress=False)

@@ -43,7 +43,7 @@ class SweepLocked(ValueError):
     """Another process is writing into the same sweep folder (a user error: exit code 2)."""
 
 
-class _FolderLock:
+class FolderLock:
     """An exclusive, non-blocking lock on ``DIR/sweep.lock`` for the life of one sweep.
 
     ``fcntl.flock`` is released by the kernel when the process ends, however it ends, so a killed
@@ -340,7 +340,7 @@ def run_sweep(task: Callable[[int], list[dict]], indices: Sequence[int], out_dir
     indices = [int(i) for i in indices]
     if len(set(indices)) != len(indices):
         raise ValueError("sweep indices must be unique")
-    with _FolderLock(out_dir):
+    with FolderLock(out_dir):
         return _run_locked(task, indices, out_dir, config, executor, records_per_sample, progress, desc)
 
 
