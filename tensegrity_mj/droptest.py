@@ -33,12 +33,11 @@ from pathlib import Path
 
 import numpy as np
 from scipy.optimize import brentq
-from scipy.spatial.transform import Rotation
 
 from . import geometry
 from .collision import run_collision
 from .network import Network
-from .scenario import drop_scenario, drop_speed, rotation_onto
+from .scenario import drop_scenario, drop_speed, rotation_onto, yaw_pitch_roll_deg
 from .stress import DEFAULT_STRESS_MEASURE, StressReport
 from .study.sweep import FolderLock
 
@@ -58,7 +57,7 @@ class DropAttitude:
         return rotation_onto(np.asarray(self.down_body, float), DOWN_WORLD)
 
     def describe(self) -> dict:
-        ypr = Rotation.from_matrix(self.matrix).as_euler("ZYX", degrees=True)
+        ypr = yaw_pitch_roll_deg(self.matrix)
         return {"attitude": self.name, "down_body": [float(c) for c in self.down_body],
                 "attitude_yaw_pitch_roll_deg": [round(float(a), 3) for a in ypr]}
 
@@ -330,44 +329,63 @@ def _attitude_key(a: DropAttitude) -> tuple:
 
 
 def summarize(results: list[LimitResult]) -> dict:
-    """Worst case, distribution and failing components of a set of per-attitude limits."""
-    h = np.array([r.limit_height_m for r in results])
-    worst = results[int(np.argmin(h))]
+    """Worst case, distribution and failing components of a set of per-attitude limits.
+
+    Attitudes that fail even at the lowest height searched (``bound == "below_range"``) have no
+    limit, only the bound "below h_min": they are counted (``below_range``) and make the worst
+    case "below h_min", but stay out of the height statistics, which cover the other attitudes.
+    """
+    below = [r for r in results if r.bound == "below_range"]
+    inside = [r for r in results if r.bound != "below_range"]
+    h = np.array([r.limit_height_m for r in inside])
+    worst = below[0] if below else inside[int(np.argmin(h))]
     failing: dict[str, int] = {}
-    for r in results:
-        if r.failing_check is not None:
-            failing[f"{r.failing_check}: {r.failing_member}"] = failing.get(f"{r.failing_check}: {r.failing_member}", 0) + 1
     checks: dict[str, int] = {}
     for r in results:
         if r.failing_check is not None:
+            key = f"{r.failing_check}: {r.failing_member}"
+            failing[key] = failing.get(key, 0) + 1
             checks[r.failing_check] = checks.get(r.failing_check, 0) + 1
+
+    def stat(fn):
+        return float(fn(h)) if len(h) else None
     return {
         "attitudes": len(results),
         "worst": worst.to_dict(),
-        "worst_height_m": float(h.min()), "worst_speed_mps": worst.limit_speed_mps,
-        "median_height_m": float(np.median(h)), "mean_height_m": float(h.mean()),
-        "p10_height_m": float(np.percentile(h, 10)), "p90_height_m": float(np.percentile(h, 90)),
-        "best_height_m": float(h.max()),
+        "worst_below_h_min": bool(below),
+        "worst_height_m": None if below else stat(np.min),
+        "worst_speed_mps": None if below else worst.limit_speed_mps,
+        "statistics_over_attitudes": len(inside),
+        "median_height_m": stat(np.median), "mean_height_m": stat(np.mean),
+        "p10_height_m": stat(lambda a: np.percentile(a, 10)), "p90_height_m": stat(lambda a: np.percentile(a, 90)),
+        "best_height_m": stat(np.max),
         "first_failure_counts": dict(sorted(failing.items(), key=lambda kv: -kv[1])),
         "failing_check_counts": dict(sorted(checks.items(), key=lambda kv: -kv[1])),
         "above_range": int(sum(r.bound == "above_range" for r in results)),
-        "below_range": int(sum(r.bound == "below_range" for r in results)),
+        "below_range": len(below),
     }
 
 
 def summary_text(summary: dict, title: str = "") -> str:
     w = summary["worst"]
     lines = [title] if title else []
-    lines += [
-        f"  attitudes: {summary['attitudes']}",
-        f"  worst case: {summary['worst_height_m']:.2f} m ({summary['worst_speed_mps']:.1f} m/s), attitude "
-        f"{w['attitude']}, first to fail: {w['failing_check']} ({w['failing_member']})",
-        f"  distribution of the limit height: p10 {summary['p10_height_m']:.2f} m, median "
-        f"{summary['median_height_m']:.2f} m, p90 {summary['p90_height_m']:.2f} m, best {summary['best_height_m']:.2f} m",
-        "  first component to fail (attitudes): " + ", ".join(f"{k} x{v}" for k, v in summary["first_failure_counts"].items()),
-    ]
-    if summary["above_range"] or summary["below_range"]:
-        lines.append(f"  outside the search range: {summary['above_range']} above, {summary['below_range']} below")
+    lines.append(f"  attitudes: {summary['attitudes']}")
+    first = f"first to fail: {w['failing_check']} ({w['failing_member']})"
+    if summary["worst_below_h_min"]:
+        lines.append(f"  worst case: below h_min ({summary['below_range']} attitude(s) fail even at the lowest height "
+                     f"searched, e.g. {w['attitude']}, {first}); lower --h-min to find their limit")
+    else:
+        lines.append(f"  worst case: {summary['worst_height_m']:.2f} m ({summary['worst_speed_mps']:.1f} m/s), attitude "
+                     f"{w['attitude']}, {first}")
+    n, excl = summary["statistics_over_attitudes"], summary["below_range"]
+    if n:
+        lines.append(f"  distribution of the limit height{f' (over {n}, without the {excl} below h_min)' if excl else ''}: "
+                     f"p10 {summary['p10_height_m']:.2f} m, median {summary['median_height_m']:.2f} m, p90 "
+                     f"{summary['p90_height_m']:.2f} m, best {summary['best_height_m']:.2f} m")
+    lines.append("  first component to fail (attitudes): "
+                 + ", ".join(f"{k} x{v}" for k, v in summary["first_failure_counts"].items()))
+    if summary["above_range"]:
+        lines.append(f"  {summary['above_range']} attitude(s) pass at h_max: their limit is a lower bound")
     return "\n".join(lines)
 
 

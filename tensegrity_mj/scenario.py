@@ -119,12 +119,21 @@ class Scenario:
         return x, v
 
     def describe(self) -> dict:
-        with warnings.catch_warnings():      # pitch +-90 deg: yaw and roll are not unique (gimbal lock)
-            warnings.simplefilter("ignore", UserWarning)
-            ypr = Rotation.from_matrix(self.attitude).as_euler("ZYX", degrees=True)
+        ypr = yaw_pitch_roll_deg(self.attitude)
         return {"kind": self.kind, "speed_mps": self.speed_mps, "attitude_yaw_pitch_roll_deg": [float(a) for a in ypr],
                 "duration_s": self.duration_s, "obstacle_stiffness_N_per_m": self.obstacle_stiffness_N_per_m,
                 "rebound_speed_mps": self.rebound_speed_mps, "gravity": self.gravity, "friction": self.friction}
+
+
+def yaw_pitch_roll_deg(attitude: np.ndarray) -> np.ndarray:
+    """ZYX Euler angles (yaw, pitch, roll) in degrees of an attitude (docs' attitude convention).
+
+    At pitch +-90 deg yaw and roll are not unique (gimbal lock); SciPy then warns and picks one
+    pair that still reproduces the matrix, which is all a record needs, so the warning is dropped.
+    """
+    with warnings.catch_warnings():
+        warnings.filterwarnings("ignore", message="Gimbal lock detected")
+        return Rotation.from_matrix(attitude).as_euler("ZYX", degrees=True)
 
 
 def wall_scenario(spec: VehicleSpec, speed_mps: float | None = None, attitude: np.ndarray | None = None,

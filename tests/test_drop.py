@@ -182,3 +182,42 @@ def test_limit_search_refuses_a_second_writer(net, tmp_path):
         with pytest.raises(SweepLocked, match="being written by another run"):
             droptest.search_limits(net, droptest.named_attitudes(net)[:1], tmp_path / "limits.jsonl",
                                    progress=False)
+
+
+def test_attitudes_below_h_min_are_a_bound_not_a_height():
+    """An attitude that fails at the lowest height searched has no limit: it makes the worst case
+    "below h_min" and stays out of the height statistics."""
+    def result(name, h, bound):
+        return droptest.LimitResult(droptest.DropAttitude(name, (0.0, 0.0, -1.0)), h, 0.05 if h == 0 else h * 1.01,
+                                    "rod_strength", "rod0_0_1", 3, 0.1, bound)
+    rs = [result("a", 0.0, "below_range"), result("b", 2.0, "bracketed"), result("c", 4.0, "bracketed")]
+    s = droptest.summarize(rs)
+    assert s["worst_below_h_min"] and s["worst_height_m"] is None and s["below_range"] == 1
+    assert s["statistics_over_attitudes"] == 2 and s["median_height_m"] == pytest.approx(3.0)
+    text = droptest.summary_text(s)
+    assert "worst case: below h_min" in text and "over 2, without the 1 below h_min" in text
+    assert droptest.summarize(rs[1:])["worst_height_m"] == 2.0
+
+
+def test_find_limit_into_a_folder_of_another_search_is_refused(tmp_path, capsys):
+    out = tmp_path / "lim"
+    base = ["drop", "--spec", "experimental_vehicle", "--find-limit", "--attitude", "roll=10", "--rtol", "0.3",
+            "--h-max", "20", "--out", str(out), "--no-progress"]
+    assert main(base + ["--checks", "string_strength"]) == 0
+    assert main(base + ["--checks", "string_strength,rod_strength"]) == 2
+    assert "holds a drop-limit search with other settings (differs in: checks)" in capsys.readouterr().err
+    assert main(base + ["--checks", "string_strength"]) == 0           # the same search resumes
+
+
+def test_no_gimbal_lock_warning_for_attitudes_at_pitch_90(net):
+    """Nose-down attitudes (pitch +-90 deg) are recorded without SciPy's gimbal-lock warning, and
+    the recorded angles still give the attitude back."""
+    import warnings
+    from tensegrity_mj.scenario import attitude_matrix, yaw_pitch_roll_deg
+    R = droptest.DropAttitude("x-down", (1.0, 0.0, 0.0)).matrix        # body +x down: pitch 90 deg
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        ypr = yaw_pitch_roll_deg(R)
+        droptest.DropAttitude("x-down", (1.0, 0.0, 0.0)).describe()
+    assert abs(abs(ypr[1]) - 90.0) < 1e-6
+    assert np.allclose(attitude_matrix(*ypr), R, atol=1e-9)

@@ -150,6 +150,9 @@ def _cmd_find_limit(args, net) -> int:
     else:
         attitudes = droptest.drop_attitudes(net, args.attitudes, args.seed)
     out = Path(args.out or "runs/drop_limit")
+    config = droptest.search_config(net, checks=checks, backend=args.backend, h_min_m=args.h_min,
+                                    h_max_m=args.h_max, rtol=args.rtol, stress_measure=args.stress_measure)
+    _refuse_other_search(out / "limits_summary.json", config)
     from ..study.sweep import make_executor
     if not (isinstance(args.workers, int) and args.workers >= 1):
         raise ValueError(f"--workers = {args.workers!r} is out of range; allowed: integers >= 1")
@@ -159,9 +162,7 @@ def _cmd_find_limit(args, net) -> int:
                                          progress=not args.no_progress, executor=ex,
                                          stress_measure=args.stress_measure)
     summary = droptest.summarize(results)
-    summary["config"] = droptest.search_config(net, checks=checks, backend=args.backend, h_min_m=args.h_min,
-                                               h_max_m=args.h_max, rtol=args.rtol,
-                                               stress_measure=args.stress_measure)
+    summary["config"] = config
     summary["results"] = [r.to_dict() for r in results]
     (out / "limits_summary.json").write_text(json.dumps(summary, indent=2, default=float))
     sf = f"eta_s {net.safety.string_factor:g}, eta_r {net.safety.rod_factor:g}"
@@ -169,10 +170,27 @@ def _cmd_find_limit(args, net) -> int:
                                          f"survivable drop"))
     print(f"  {'attitude':<22} {'limit m':>8} {'m/s':>6}  first to fail")
     for r in results:
-        print(f"  {r.attitude.name:<22} {r.limit_height_m:8.2f} {r.limit_speed_mps:6.1f}  "
+        limit = f"{'< h_min':>8} {'-':>6}" if r.bound == "below_range" else \
+            f"{r.limit_height_m:8.2f} {r.limit_speed_mps:6.1f}"
+        print(f"  {r.attitude.name:<22} {limit}  "
               f"{r.failing_check} ({r.failing_member}){'' if r.bound == 'bracketed' else '  [' + r.bound + ']'}")
     print(f"  wrote {out / 'limits.jsonl'} and {out / 'limits_summary.json'}")
     return 0
+
+
+def _refuse_other_search(summary_path: Path, config: dict) -> None:
+    """A folder holds one drop-limit search: refuse to overwrite its summary with another one's."""
+    if not summary_path.exists():
+        return
+    try:
+        old = json.loads(summary_path.read_text()).get("config", {})
+    except (json.JSONDecodeError, AttributeError):
+        raise ValueError(f"{summary_path} is not a drop-limit summary; use another --out directory") from None
+    new = json.loads(json.dumps(config, default=float))
+    diff = sorted(k for k in set(old) | set(new) if old.get(k) != new.get(k))
+    if diff:
+        raise ValueError(f"{summary_path.parent} holds a drop-limit search with other settings (differs in: "
+                         f"{', '.join(diff)}); use another --out directory or delete this one")
 
 
 # ----------------------------------------------------------------------------------------------

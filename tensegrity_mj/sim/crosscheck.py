@@ -20,7 +20,7 @@ from scipy.spatial.transform import Rotation
 from .. import stress
 from ..analytic.solver import simulate as simulate_analytic
 from ..network import Network
-from ..scenario import Scenario
+from ..scenario import Scenario, yaw_pitch_roll_deg
 from .scenarios import simulate_batch
 
 QUANTITIES = ("string_stress_Pa", "rod_stress_Pa", "bending_stress_Pa", "node_stress_Pa",
@@ -122,7 +122,7 @@ def run_cases(net: Network, scenarios: list, cache_dir: str | Path | None = None
         mj = {k: (None if v is None else float(v)) for k, v in stress.analyze(tr, measure=measure).peaks.items()}
         mj.update(status=tr.status, t_end_s=float(tr.t[-1]))
         an = analytic_peaks(net, sc, cache_dir, analytic_options, measure)
-        ypr = Rotation.from_matrix(sc.attitude).as_euler("ZYX", degrees=True)
+        ypr = yaw_pitch_roll_deg(sc.attitude)
         rows.append({"attitude_yaw_pitch_roll_deg": [float(a) for a in ypr], "mujoco": mj, "analytic": an,
                      "rel_diff": relative_differences(mj, an)})
     for r in rows:
