@@ -41,13 +41,14 @@ def add_bending_arguments(p: argparse.ArgumentParser) -> None:
                         "paper's released code)")
 
 
-def add_stress_measure_argument(p: argparse.ArgumentParser) -> None:
-    """``--stress-measure elastic|total`` (docs/stress.md)."""
-    p.add_argument("--stress-measure", choices=("elastic", "total"), default="elastic",
+def add_stress_measure_argument(p: argparse.ArgumentParser, default: str | None = "elastic") -> None:
+    """``--stress-measure elastic|total`` (docs/stress.md); ``default=None`` lets the command take
+    the measure of the run it reads (``render --trajectory``)."""
+    p.add_argument("--stress-measure", choices=("elastic", "total"), default=default,
                    help="stress the checks judge with: elastic (default: Hooke forces and the rod's elastic "
                         "curvature with its true E I, as the paper's figures) or total (Eq. BendingStress "
                         "literally: the simulated moment with its damper, and the member dampers); reports "
-                        "carry both")
+                        "carry both" + ("" if default else "; default: the saved report's, else elastic"))
 
 
 def add_damping_argument(p: argparse.ArgumentParser) -> None:
@@ -56,6 +57,18 @@ def add_damping_argument(p: argparse.ArgumentParser) -> None:
                    help="member and joint damping for strings, rods and joints: paper (the paper's rule), "
                         "material (the catalog's damping ratios) or a damping ratio zeta, e.g. 0.05 "
                         "(default: the spec's [damping] table, else paper)")
+
+
+def note_unused_factor(args) -> None:
+    """A one-vehicle command whose other vehicle's bending factor was given: say it does nothing
+    (the factors are scoped per vehicle, docs/stress.md)."""
+    import sys
+    unused = {"prop_guard": ("--bending-stiffness-factor", args.bending_stiffness_factor),
+              "tensegrity": ("--prop-guard-bending-factor", args.prop_guard_bending_factor)}[args.vehicle]
+    if unused[1] != 1.0:
+        print(f"note: {unused[0]} {unused[1]:g} does not apply to the {args.vehicle.replace('_', ' ')} "
+              f"(use {'--prop-guard-bending-factor' if args.vehicle == 'prop_guard' else '--bending-stiffness-factor'})",
+              file=sys.stderr)
 
 
 def with_damping(spec, choice: str | None):

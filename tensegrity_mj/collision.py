@@ -160,7 +160,8 @@ def _check_video_path(path) -> None:
 
 def _cmd_wall(args) -> int:
     _check_video_path(args.video)
-    from .cli import with_damping
+    from .cli import note_unused_factor, with_damping
+    note_unused_factor(args)
     spec = with_damping(load_spec(args.spec), args.damping)
     net = build_network(spec, args.vehicle, args.bending_stiffness_factor, args.prop_guard_bending_factor)
     attitude = None if args.attitude is None else parse_attitude(args.attitude)

@@ -127,8 +127,11 @@ class Network:
         """The same network with joint stiffness and damping scaled to ``factor`` x the design's."""
         check_bending_factor(factor)
         scale = factor / self.bending_stiffness_factor
+        info = dict(self.info)
+        if "bending_factors" in info:                 # what the reports record (build_network's record)
+            info["bending_factors"] = {**info["bending_factors"], self.kind: float(factor)}
         return replace(self, joint_stiffness=self.joint_stiffness * scale,
-                       joint_damping=self.joint_damping * scale, bending_stiffness_factor=float(factor))
+                       joint_damping=self.joint_damping * scale, bending_stiffness_factor=float(factor), info=info)
 
     def with_joint_damping_law(self, law: str) -> "Network":
         """The same network with the other joint damping law (see ``joint_damping_law``)."""

@@ -308,7 +308,8 @@ class DampingSpec:
     """How members and joints are damped, per member kind (strings, rods, bending joints).
 
     Each is ``"paper"`` (default: the paper's rule c = 2 sqrt(k m_eq), m_eq the mean end mass, and
-    c = 2 sqrt(xi J_eq) for joints; 1.4-3 x true critical damping), ``"material"`` (zeta from the
+    c = 2 sqrt(xi J_eq) for joints; 1.4-3 x true critical damping on the tensegrities, up to 5.2 x at
+    the prop guard's centre), ``"material"`` (zeta from the
     member's catalog ``damping_ratio``: strings the string material, rods and joints the rod
     material) or a number: the damping ratio zeta against the member's true critical damping (two-body
     reduced mass for members, the joint angle's own effective inertia for joints). See

@@ -380,10 +380,17 @@ def analyze(traj: Trajectory, output_interval_s: float | None = None,
         cols = [list(r_idx).index(k) for k in rods_here]
         max_member = names[rods_here[int(np.argmax(np.abs(hist.rod[k_t, cols])))]] if cols else "none"
 
-    # The paper's axial stresses use the elastic (Hooke) force; the dampers in series carry load too.
-    total = traj.member_tension + traj.member_damping
-    peaks["string_force_with_damper_N"] = float(total[:, s_idx].max()) if len(s_idx) else 0.0
-    peaks["rod_force_with_damper_N"] = float(-total[:, r_idx].min())
+    # The member peaks with their dampers (the total measure's string and rod peaks, refined alike).
+    if measure == "total":
+        peaks["string_force_with_damper_N"], peaks["rod_force_with_damper_N"] = peaks["string_force_N"], peaks["rod_force_N"]
+    else:
+        if len(s_idx):
+            v, _, c = peak(other_hist.string, 0, other)
+            peaks["string_force_with_damper_N"] = v * net.area[s_idx[c]]
+        else:
+            peaks["string_force_with_damper_N"] = 0.0
+        v, _, c = peak(other_hist.rod, 1, other)
+        peaks["rod_force_with_damper_N"] = v * net.area[r_idx[c]]
     if len(net.joints):
         # Share of the simulated joint spring in the simulated moment at the largest moment: how much
         # of the "total" bending is the dashpot's.

@@ -30,6 +30,8 @@ def add_commands(subparsers) -> None:
 
 
 def _generate(args: argparse.Namespace) -> int:
+    from ..cli import note_unused_factor
+    note_unused_factor(args)
     spec = load_spec(args.spec)
     net = build_network(spec, args.vehicle, args.bending_stiffness_factor, args.prop_guard_bending_factor)
     kw = {"rod_contact": True} if args.rod_contact and args.variant == "flexible" else {}

@@ -35,7 +35,7 @@ def add_commands(subparsers) -> None:
 # shared options
 # ----------------------------------------------------------------------------------------------
 
-def _vehicle_options(p: argparse.ArgumentParser) -> None:
+def _vehicle_options(p: argparse.ArgumentParser, measure_default: str | None = "elastic") -> None:
     p.add_argument("--spec", default=None, help="vehicle spec TOML or name in models/ (default: reference_wall)")
     p.add_argument("--vehicle", choices=("tensegrity", "prop_guard"), default="tensegrity")
     p.add_argument("--structure-mass", type=float, default=None, metavar="KG",
@@ -43,7 +43,7 @@ def _vehicle_options(p: argparse.ArgumentParser) -> None:
     from ..cli import add_bending_arguments, add_damping_argument, add_stress_measure_argument
     add_bending_arguments(p)
     add_damping_argument(p)
-    add_stress_measure_argument(p)
+    add_stress_measure_argument(p, measure_default)
     p.add_argument("--backend", choices=BACKENDS, default="analytic")
 
 
@@ -67,7 +67,8 @@ def build_vehicle(args):
     from ..network import build_network
     from ..spec import SpecError, load_spec
 
-    from ..cli import with_damping
+    from ..cli import note_unused_factor, with_damping
+    note_unused_factor(args)
     spec = with_damping(load_spec(args.spec), args.damping)
     if args.structure_mass is not None:
         if not (np.isfinite(args.structure_mass) and args.structure_mass > 0):
@@ -205,7 +206,7 @@ def _add_render(sub) -> None:
     p.add_argument("--trajectory", default=None,
                    help="a trajectory.npz written by wall/drop (the vehicle is read from report.json beside it, "
                         "or from --spec/--vehicle)")
-    _vehicle_options(p)
+    _vehicle_options(p, measure_default=None)
     p.add_argument("--scenario", choices=("wall", "drop"), default="wall", help="without --trajectory: run this")
     p.add_argument("--speed", type=float, default=None, help="impact speed, m/s (default: the spec's)")
     p.add_argument("--height", type=float, default=None, help="drop height, m (with --scenario drop)")
@@ -239,7 +240,10 @@ def _cmd_render(args) -> int:
             scenario = drop_scenario(net.spec, height_m=args.height, speed_mps=args.speed, attitude=R)
         else:
             scenario = wall_scenario(net.spec, args.speed, R)
-        traj, report = run_collision(net, scenario, args.backend, args.stress_measure)
+        traj, report = run_collision(net, scenario, args.backend, args.stress_measure or "elastic")
+    if args.stress_measure is None:                 # the saved report's measure, so colours match its verdict
+        info = report if isinstance(report, dict) else (report.info if report is not None else {})
+        args.stress_measure = info.get("stress_measure", "elastic")
     if str(args.output).lower().endswith(".png"):
         return _still(traj, args, width, height, report)
     path = render_trajectory(traj, args.output, slowmo=args.slowmo, fps=args.fps, width=width, height=height,
@@ -308,7 +312,8 @@ def load_trajectory(path: str | Path, args=None):
         if shell_mass is not None and shell_mass != spec.shell.mass_kg:
             spec = spec.replace(shell=dataclasses.replace(spec.shell, mass_kg=float(shell_mass)))
         factor = float(design.get("bending_stiffness_factor", 1.0))     # the saved vehicle's own factor
-        net = build_network(spec, design.get("kind", "tensegrity"), factor, factor)
+        factors = {"tensegrity": factor, "prop_guard": factor, **(info.get("bending_factors") or {})}
+        net = build_network(spec, design.get("kind", "tensegrity"), factors["tensegrity"], factors["prop_guard"])
     names = tuple(str(n) for n in data["member_names"])
     if names != tuple(net.member_names) or len(data["node_mass"]) != net.n_nodes:
         raise ValueError(f"{path} was not written for vehicle {net.name} ({net.kind}): its members differ; "

@@ -70,6 +70,8 @@ def add_commands(subparsers) -> None:
                                     "and report the per-sample difference of max stress (B relative to A).")
     cp.add_argument("a", help="study directory A (reference, e.g. the analytic run)")
     cp.add_argument("b", help="study directory B (e.g. the MuJoCo run of the same seed)")
+    cp.add_argument("--measure", choices=("elastic", "total"), default=None,
+                    help="compare the max stress in this stress measure (default: the runs' own, which must agree)")
     cp.add_argument("--out", default=None, help="write the comparison as JSON here")
     cp.set_defaults(func=cmd_compare)
 
@@ -158,8 +160,12 @@ def cmd_scale(args) -> int:
     return 0
 
 
+def _pct(fraction: float | None) -> str:
+    return "-" if fraction is None else f"{fraction * 100:.0f} %"
+
+
 def cmd_compare(args) -> int:
-    from .montecarlo import compare_results
+    from .montecarlo import compare_results, in_measure
     from .sweep import RESULTS_FILE, read_results
     recs = []
     for d in (args.a, args.b):
@@ -167,14 +173,16 @@ def cmd_compare(args) -> int:
         if not path.exists():
             raise ValueError(f"{path} not found; give two `study montecarlo --out` directories")
         recs.append(read_results(path))
+    if args.measure:
+        recs = [in_measure(r, args.measure) for r in recs]
     result = compare_results(*recs)
     if not result:
         raise ValueError(f"no sample is in both {args.a} and {args.b} with finite results")
     for veh, r in result.items():
         print(f"{veh}: {r['matched']} samples; |max stress difference| median {r['median_abs_rel_diff'] * 100:.2f} %, "
               f"worst {r['worst_abs_rel_diff'] * 100:.2f} % (sample {r['worst_index']}), mean signed "
-              f"{r['mean_rel_diff'] * 100:+.2f} %; same member {r['same_member_fraction'] * 100:.0f} %, same node "
-              f"{r['same_node_fraction'] * 100:.0f} %; means {r['mean_max_stress_Pa'][0] / 1e6:.1f} vs "
+              f"{r['mean_rel_diff'] * 100:+.2f} %; same member {_pct(r['same_member_fraction'])}, same node "
+              f"{_pct(r['same_node_fraction'])}; means {r['mean_max_stress_Pa'][0] / 1e6:.1f} vs "
               f"{r['mean_max_stress_Pa'][1] / 1e6:.1f} MPa")
     if args.out:
         Path(args.out).write_text(json.dumps(result, indent=2) + "\n")

@@ -419,9 +419,19 @@ def unique_records(records: list[dict]) -> list[dict]:
 
 def in_measure(records: list[dict], measure: str) -> list[dict]:
     """The records with ``max_stress_Pa`` read in another stress measure (from
-    ``max_stress_{measure}_Pa``, which every record carries)."""
+    ``max_stress_{measure}_Pa``, which every record carries). Records already in that measure come
+    back unchanged; otherwise ``member``/``node`` (where the record's own measure peaked) and the
+    parts at that peak are dropped, since they do not belong to the other measure's peak."""
     stress.check_measure(measure)
-    return [{**r, "max_stress_Pa": r.get(f"max_stress_{measure}_Pa", float("nan"))} for r in records]
+    out = []
+    for r in records:
+        if r.get("stress_measure", stress.DEFAULT_STRESS_MEASURE) == measure:
+            out.append(r)
+            continue
+        drop = ("member", "node", "axial_stress_at_max_Pa", "bending_stress_at_max_Pa", "max_stress_time_s")
+        out.append({**{k: v for k, v in r.items() if k not in drop},
+                    "max_stress_Pa": r.get(f"max_stress_{measure}_Pa", float("nan")), "stress_measure": measure})
+    return out
 
 
 def summarize(records: list[dict], measures: bool = True) -> dict:
@@ -485,6 +495,12 @@ def _headline(summary: dict) -> dict:
     return out
 
 
+def _agreement(pairs, key: str) -> float | None:
+    """Fraction of record pairs with the same ``key``; None when the records do not carry it."""
+    both = [(x[key], y[key]) for x, y in pairs if x.get(key) is not None and y.get(key) is not None]
+    return float(np.mean([a == b for a, b in both])) if both else None
+
+
 def compare_results(records_a: list[dict], records_b: list[dict]) -> dict:
     """Per-sample difference of max stress between two runs of the same samples (e.g. two backends).
 
@@ -497,11 +513,16 @@ def compare_results(records_a: list[dict], records_b: list[dict]) -> dict:
     """
     def key(r):
         return r["index"], r["vehicle"]
-    a = {key(r): r for r in records_a}
+    measures = [sorted({r.get("stress_measure", stress.DEFAULT_STRESS_MEASURE) for r in recs})
+                for recs in (records_a, records_b)]
+    if measures[0] != measures[1]:
+        raise ValueError(f"the two runs are in different stress measures ({', '.join(measures[0])} against "
+                         f"{', '.join(measures[1])}); compare them in one measure (study compare --measure)")
+    a = {key(r): r for r in unique_records(records_a)}
     out = {}
     for veh in VEHICLES:
         pairs = []
-        for r in records_b:
+        for r in unique_records(records_b):
             ra = a.get(key(r))
             if r["vehicle"] != veh or ra is None:
                 continue
@@ -518,8 +539,7 @@ def compare_results(records_a: list[dict], records_b: list[dict]) -> dict:
             "matched": len(ok), "unmatched_or_failed": len(pairs) - len(ok),
             "median_abs_rel_diff": float(np.median(np.abs(rel))), "worst_abs_rel_diff": float(np.abs(rel[worst])),
             "worst_index": int(ok[worst][0]["index"]), "mean_rel_diff": float(rel.mean()),
-            "same_member_fraction": float(np.mean([x["member"] == y["member"] for x, y in ok])),
-            "same_node_fraction": float(np.mean([x["node"] == y["node"] for x, y in ok])),
+            "same_member_fraction": _agreement(ok, "member"), "same_node_fraction": _agreement(ok, "node"),
             "mean_max_stress_Pa": [float(np.mean([x["max_stress_Pa"] for x, _ in ok])),
                                    float(np.mean([y["max_stress_Pa"] for _, y in ok]))],
         }

@@ -85,6 +85,9 @@ def run_scale_study(base: StudyConfig, scales, n_samples: int, out_dir: str | Pa
         {"scales": [...], "rows": [per-scale summary rows], ...} (also written to
         ``out_dir/summary.json`` by the CLI).
     """
+    if not prop_guard_scaled and "tensegrity" not in base.vehicles:
+        raise ValueError("prop_guard_scaled=False (--prop-guard fixed) pairs a scale-1 prop guard with every scale's "
+                         "tensegrity; run it with the tensegrity among the vehicles")
     rows = []
     fixed_guard: list[dict] = []
     if not prop_guard_scaled and "prop_guard" in base.vehicles:
@@ -123,4 +126,5 @@ def run_scale_study(base: StudyConfig, scales, n_samples: int, out_dir: str | Pa
             "wall_exponent": wall_exponent, "prop_guard_scaled": prop_guard_scaled,
             "bending_stiffness_factor": base.bending_stiffness_factor,
             "prop_guard_bending_factor": base.prop_guard_bending_factor, "stress_measure": base.stress_measure,
+            "damping": dataclasses.asdict(base.spec.damping),
             "backend": base.backend, "rows": rows}
