@@ -156,3 +156,17 @@ def test_drop_limit_search_records_measure_and_factors(ref_spec, tmp_path):
     assert el["stress_measure"] == "elastic" and to["stress_measure"] == "total"
     assert el["bending_factors"] == {"tensegrity": 16.0, "prop_guard": 1.0}
     assert droptest.config_key(el) != droptest.config_key(to)
+
+
+def test_factor_changes_are_recorded_and_mixed_measures_are_not_compared(ref_spec):
+    from tensegrity_mj.study.montecarlo import compare_results, in_measure
+    base = build_network(ref_spec, "tensegrity", 1.0)
+    stiff = base.with_bending_stiffness_factor(16.0)
+    assert stiff.info["bending_factors"]["tensegrity"] == 16.0 and base.info["bending_factors"]["tensegrity"] == 1.0
+    rec = {"index": 0, "vehicle": "tensegrity", "direction": [1.0, 0.0, 0.0], "stress_measure": "elastic",
+           "max_stress_Pa": 1.0, "max_stress_elastic_Pa": 1.0, "max_stress_total_Pa": 3.0, "member": "m", "node": 1}
+    other = {**rec, "stress_measure": "total", "max_stress_Pa": 3.0}
+    with pytest.raises(ValueError, match="different stress measures"):
+        compare_results([rec], [other])
+    c = compare_results(in_measure([rec], "total"), [other])["tensegrity"]
+    assert c["median_abs_rel_diff"] == 0.0
