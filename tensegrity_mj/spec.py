@@ -157,9 +157,11 @@ def load_materials(path: str | Path = MATERIALS_FILE) -> dict[str, Material]:
     path = Path(path)
     src = str(path)
     try:
-        data = tomllib.loads(path.read_text())
+        data = tomllib.loads(path.read_text(encoding="utf-8"))
     except tomllib.TOMLDecodeError as exc:
         raise SpecError(f"{src}: not valid TOML: {exc}") from None
+    except UnicodeDecodeError:
+        raise SpecError(f"{src}: not a UTF-8 text file (a binary or UTF-16 file?); save it as UTF-8 TOML") from None
     out = {}
     for name, entry in data.items():
         if not isinstance(entry, dict):
@@ -528,9 +530,11 @@ def load_spec(path: str | Path | None = None) -> VehicleSpec:
         raise SpecError(f"spec file {path} does not exist; built-in specs: "
                         f"{', '.join(sorted(p.stem for p in MODELS_DIR.glob('*.toml') if p.stem != 'materials'))}")
     try:
-        data = tomllib.loads(path.read_text())
+        data = tomllib.loads(path.read_text(encoding="utf-8"))
     except tomllib.TOMLDecodeError as exc:
         raise SpecError(f"{path}: not valid TOML: {exc}") from None
+    except UnicodeDecodeError:
+        raise SpecError(f"{path}: not a UTF-8 text file (a binary or UTF-16 file?); save it as UTF-8 TOML") from None
     return parse_spec(data, source=str(path))
 
 

@@ -85,10 +85,38 @@ class Trajectory:
         )
 
 
+TRAJECTORY_ARRAYS = ("t", "x", "v", "member_tension", "member_damping", "joint_moment", "contact_force",
+                     "members", "joints", "member_names", "node_mass", "backend", "status", "solve_time_s",
+                     "scenario_json", "extras_json")
+"""The arrays :meth:`Trajectory.save` writes and :func:`load_trajectory_arrays` needs."""
+
+
 def load_trajectory_arrays(path: str | Path) -> dict:
-    """Read a saved trajectory ``.npz`` back as a dict of arrays (scenario and extras parsed)."""
-    with np.load(path, allow_pickle=False) as data:
-        out = {k: data[k] for k in data.files}
-    out["scenario"] = json.loads(str(out.pop("scenario_json")))
-    out["extras"] = json.loads(str(out.pop("extras_json")))
+    """Read a saved trajectory ``.npz`` back as a dict of arrays (scenario and extras parsed).
+
+    Raises:
+        ValueError: the file is missing, not an npz (truncated, text, pickled objects) or lacks the
+            arrays a trajectory has; the message names the file.
+    """
+    import zipfile
+    path = Path(path)
+    try:
+        with np.load(path, allow_pickle=False) as data:
+            if not hasattr(data, "files"):
+                raise ValueError("a bare array, not an .npz archive")
+            out = {k: data[k] for k in data.files}
+    except FileNotFoundError:
+        raise ValueError(f"{path}: no such trajectory file") from None
+    except (zipfile.BadZipFile, EOFError, OSError, ValueError) as exc:
+        reason = str(exc).split("\n")[0] if "pickle" not in str(exc) else "it is not an .npz of arrays"
+        raise ValueError(f"{path} is not a trajectory written by tensegrity-mj (truncated or another file: "
+                         f"{reason})") from None
+    missing = [k for k in TRAJECTORY_ARRAYS if k not in out]
+    if missing:
+        raise ValueError(f"{path} is an .npz but not a tensegrity-mj trajectory: it has no {', '.join(missing)}")
+    try:
+        out["scenario"] = json.loads(str(out.pop("scenario_json")))
+        out["extras"] = json.loads(str(out.pop("extras_json")))
+    except json.JSONDecodeError:
+        raise ValueError(f"{path}: its scenario or extras record is not JSON; the file is corrupt") from None
     return out

@@ -228,7 +228,7 @@ def _cmd_render(args) -> int:
         report = None
         rep = Path(args.trajectory).with_name("report.json")
         if rep.exists():
-            report = json.loads(rep.read_text())
+            report = _read_report(rep)
     else:
         from ..collision import run_collision
         from ..scenario import drop_scenario, parse_attitude, wall_scenario
@@ -278,6 +278,17 @@ def _still(traj, args, width: int, height: int, report) -> int:
     return 0
 
 
+def _read_report(path: Path) -> dict:
+    """A ``report.json`` as a dict, or a one-line error naming the file."""
+    try:
+        data = json.loads(path.read_text(encoding="utf-8"))
+    except (json.JSONDecodeError, UnicodeDecodeError):
+        data = None
+    if not isinstance(data, dict):
+        raise ValueError(f"{path} is not a tensegrity-mj report (not a JSON object); pass --spec/--vehicle instead")
+    return data
+
+
 def load_trajectory(path: str | Path, args=None):
     """A :class:`Trajectory` from a saved ``trajectory.npz`` (no dense output).
 
@@ -300,7 +311,7 @@ def load_trajectory(path: str | Path, args=None):
         rep = path.with_name("report.json")
         if not rep.exists():
             raise ValueError(f"{path}: no report.json beside it to say which vehicle it is; pass --spec/--vehicle")
-        info = json.loads(rep.read_text())
+        info = _read_report(rep)
         spec_info = info.get("spec") or {}
         source = spec_info.get("source") or spec_info.get("name")
         spec = load_spec(source if source and Path(source).exists() else spec_info.get("name"))

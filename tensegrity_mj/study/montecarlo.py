@@ -73,21 +73,25 @@ def read_directions(path: str | Path) -> np.ndarray:
     if not path.exists():
         raise ValueError(f"--directions {path}: file not found")
     rows = []
-    with open(path, newline="") as fh:
-        for line_no, row in enumerate(csv.reader(fh), 1):
-            cells = [c.strip() for c in row if c.strip()]
-            if not cells or cells[0].startswith("#"):
-                continue
-            try:
-                vec = np.array([float(c) for c in cells], float)
-            except ValueError:
-                if line_no == 1 and not rows:
-                    continue                         # header
-                raise ValueError(f"--directions {path}: line {line_no} {row!r} is not three numbers x,y,z") from None
-            if vec.shape != (3,) or not np.all(np.isfinite(vec)) or np.linalg.norm(vec) < 1e-12:
-                raise ValueError(f"--directions {path}: line {line_no} {row!r} must be three finite numbers x,y,z, "
-                                 "not all zero")
-            rows.append(vec / np.linalg.norm(vec))
+    try:
+        lines = path.read_text(encoding="utf-8").splitlines()
+    except UnicodeDecodeError:
+        raise ValueError(f"--directions {path}: not a UTF-8 text file (a binary or UTF-16 file?); expected CSV "
+                         "rows x,y,z") from None
+    for line_no, row in enumerate(csv.reader(lines), 1):
+        cells = [c.strip() for c in row if c.strip()]
+        if not cells or cells[0].startswith("#"):
+            continue
+        try:
+            vec = np.array([float(c) for c in cells], float)
+        except ValueError:
+            if line_no == 1 and not rows:
+                continue                         # header
+            raise ValueError(f"--directions {path}: line {line_no} {row!r} is not three numbers x,y,z") from None
+        if vec.shape != (3,) or not np.all(np.isfinite(vec)) or np.linalg.norm(vec) < 1e-12:
+            raise ValueError(f"--directions {path}: line {line_no} {row!r} must be three finite numbers x,y,z, "
+                             "not all zero")
+        rows.append(vec / np.linalg.norm(vec))
     if not rows:
         raise ValueError(f"--directions {path}: no directions found (expected CSV rows x,y,z)")
     return np.array(rows)

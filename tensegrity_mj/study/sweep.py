@@ -241,8 +241,13 @@ def read_results(path: str | Path, repair: bool = False) -> list[dict]:
         line = data[pos:nl].strip()
         if line:
             try:
-                records.append(json.loads(line))
-            except json.JSONDecodeError:
+                rec = json.loads(line)
+                if not (isinstance(rec, dict) and isinstance(rec.get("index"), int)):
+                    line_no = data.count(b"\n", 0, pos) + 1
+                    raise ValueError(f"{path}: line {line_no} is not a results record (a JSON object with an "
+                                     "integer index); the file is not a sweep's results.jsonl or is corrupt")
+                records.append(rec)
+            except (json.JSONDecodeError, UnicodeDecodeError):
                 if data.find(b"\n", nl + 1) >= 0:   # a bad line followed by good ones is corruption
                     line_no = data.count(b"\n", 0, pos) + 1
                     raise ValueError(f"{path}: line {line_no} is not JSON; "
@@ -304,7 +309,13 @@ def _check_config(out_dir: Path, config: dict) -> None:
     path = out_dir / CONFIG_FILE
     new = json.loads(json.dumps(config, default=_json_default, sort_keys=True))
     if path.exists():
-        old = json.loads(path.read_text())
+        try:
+            old = json.loads(path.read_text())
+        except (json.JSONDecodeError, UnicodeDecodeError):
+            old = None
+        if not isinstance(old, dict):
+            raise ValueError(f"{path} is not a sweep configuration (empty or not JSON); delete it (and the folder's "
+                             "results, which it describes) or use another --out directory")
         old.pop("indices", None)                    # written by earlier versions; not part of the config
         if not _same_config(old, new):
             diff = sorted(k for k in set(old) | set(new) if not _same_config(old.get(k), new.get(k)))
