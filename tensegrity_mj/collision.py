@@ -14,7 +14,7 @@ import numpy as np
 
 from .network import Network, build_network
 from .plotting import save_figure
-from .scenario import Scenario, parse_attitude, wall_scenario
+from .scenario import Scenario, check_impact_speed, parse_attitude, wall_scenario
 from .spec import DEFAULT_SPEC, load_spec, spec_to_dict
 from .stress import DEFAULT_STRESS_MEASURE, StressReport, analyze, check_measure, stress_history
 from .trajectory import Trajectory
@@ -41,6 +41,7 @@ def run_collision(net: Network, scenario: Scenario, backend: str = "analytic",
     ``stress_measure`` ("elastic" or "total", ``tensegrity_mj.stress``) is what the checks judge
     with; ``options`` go to the backend's simulate."""
     check_measure(stress_measure)
+    check_impact_speed(net, scenario)
     traj = simulate(net, scenario, backend, **options)
     t0 = time.perf_counter()
     report = analyze(traj, measure=stress_measure)

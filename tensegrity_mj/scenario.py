@@ -32,6 +32,7 @@ def attitude_matrix(yaw_deg: float = 0.0, pitch_deg: float = 0.0, roll_deg: floa
 def parse_attitude(text: str | None) -> np.ndarray:
     """Parse ``"yaw=-90,roll=45"`` (degrees, any subset of yaw/pitch/roll) into a rotation matrix."""
     angles = {"yaw": 0.0, "pitch": 0.0, "roll": 0.0}
+    seen: set[str] = set()
     if text:
         for part in text.split(","):
             part = part.strip()
@@ -42,6 +43,9 @@ def parse_attitude(text: str | None) -> np.ndarray:
             key, value = (s.strip() for s in part.split("=", 1))
             if key not in angles:
                 raise ValueError(f"attitude angle {key!r} is unknown; allowed: yaw, pitch, roll")
+            if key in seen:
+                raise ValueError(f"attitude {text!r} gives {key} twice; give each of yaw, pitch, roll at most once")
+            seen.add(key)
             try:
                 angles[key] = float(value)
             except ValueError:
@@ -123,6 +127,18 @@ class Scenario:
         return {"kind": self.kind, "speed_mps": self.speed_mps, "attitude_yaw_pitch_roll_deg": [float(a) for a in ypr],
                 "duration_s": self.duration_s, "obstacle_stiffness_N_per_m": self.obstacle_stiffness_N_per_m,
                 "rebound_speed_mps": self.rebound_speed_mps, "gravity": self.gravity, "friction": self.friction}
+
+
+def check_impact_speed(net: Network, scenario: Scenario) -> None:
+    """Refuse an impact faster than the speed of sound in the rods, sqrt(E / rho): the lumped
+    spring-mass model (massless members, a stress that reaches the whole rod at once) cannot
+    describe it, so its numbers would be nonsense rather than a prediction."""
+    mat = net.rod_material
+    c = math.sqrt(mat.youngs_modulus_Pa / mat.density_kg_m3)
+    if scenario.speed_mps >= c:
+        raise ValueError(f"impact speed {scenario.speed_mps:g} m/s is out of range for this model: at or above the "
+                         f"speed of sound in the rods ({c:.0f} m/s, sqrt(E / rho) of {mat.name}) a lumped "
+                         f"spring-mass model does not hold; allowed (0, {c:.0f}) m/s")
 
 
 def yaw_pitch_roll_deg(attitude: np.ndarray) -> np.ndarray:

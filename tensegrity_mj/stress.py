@@ -30,6 +30,11 @@ from .trajectory import Trajectory
 
 REFINE_POINTS = 41
 
+MAX_MODEL_STRAIN = 0.10
+"""Member strain |L - L0| / L0 beyond which a run has left the model's linear-spring,
+small-deformation assumptions (every catalog material has failed long before: CFRP at about 2 %,
+braided nylon at about 10-20 %); the report then warns that its numbers are not predictions."""
+
 STRESS_MEASURES = ("elastic", "total")
 DEFAULT_STRESS_MEASURE = "elastic"
 
@@ -294,6 +299,7 @@ class StressReport:
         cm = self.critical_member
         lines.append(f"  critical: {cm['member']} in check '{cm['check']}', margin {cm['margin'] * 100:+.1f} %")
         lines.append(f"  overall: {'PASS' if self.passed else 'FAIL'}")
+        lines += [f"  WARNING: {w}" for w in self.info.get("warnings", [])]
         return "\n".join(lines)
 
 
@@ -444,7 +450,17 @@ def analyze(traj: Trajectory, output_interval_s: float | None = None,
     crit = min(checks.values(), key=lambda c: c.margin)
     critical = {"check": crit.name, "member": crit.member, "margin": _f(crit.margin)}
 
+    stretch = (net.member_lengths(traj.x) - net.rest_length) / net.rest_length
+    strain = np.where(net.is_string, np.maximum(stretch, 0.0), np.abs(stretch))   # a slack string is unstrained
+    k_s, m_s = np.unravel_index(int(np.argmax(strain)), strain.shape)
+    warnings = []
+    if strain[k_s, m_s] > MAX_MODEL_STRAIN:
+        warnings.append(f"member {names[m_s]} reaches {strain[k_s, m_s] * 100:.0f} % strain (model limit "
+                        f"{MAX_MODEL_STRAIN * 100:.0f} %): the run has left the linear-spring model's assumptions "
+                        "and every member material has failed long before; these numbers are not predictions "
+                        "(lower the impact speed)")
     info = {
+        "max_member_strain": float(strain[k_s, m_s]), "warnings": warnings,
         "vehicle": net.name, "network_kind": net.kind, "backend": traj.backend, "status": traj.status,
         "samples": int(len(traj.t)), "end_time_s": float(traj.t[-1]),
         "scenario": (f"{scen.kind} at {scen.speed_mps:g} m/s" if scen is not None else ""),

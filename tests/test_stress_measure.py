@@ -170,3 +170,29 @@ def test_factor_changes_are_recorded_and_mixed_measures_are_not_compared(ref_spe
         compare_results([rec], [other])
     c = compare_results(in_measure([rec], "total"), [other])["tensegrity"]
     assert c["median_abs_rel_diff"] == 0.0
+
+
+def test_absurd_inputs_are_refused_or_flagged(ref_spec, capsys):
+    """Faster than sound in the rods: refused. A 1400 m/s drop (below it): run, but the report warns
+    that the members' strain has left the model. A duplicated attitude key and a CoM outside the
+    shell: refused (issue 12, item 6)."""
+    from tensegrity_mj.cli import main
+    from tensegrity_mj.collision import run_collision
+    from tensegrity_mj.reorient.vehicle import reorient_vehicle
+    from tensegrity_mj.scenario import drop_scenario, parse_attitude, wall_scenario
+    from tensegrity_mj.spec import load_spec
+    net = build_network(ref_spec)
+    with pytest.raises(ValueError, match=r"speed of sound in the rods \(4000 m/s"):
+        run_collision(net, wall_scenario(ref_spec, speed_mps=1e6))
+    _, calm = run_collision(net, wall_scenario(ref_spec))
+    assert calm.info["warnings"] == [] and 0.01 < calm.info["max_member_strain"] < 0.05   # a string at 2 %
+    exp = load_spec("experimental_vehicle")
+    _, wild = run_collision(build_network(exp), drop_scenario(exp, height_m=1e5))
+    assert wild.info["max_member_strain"] > 0.5 and "not predictions" in wild.info["warnings"][0]
+    assert "WARNING" in wild.text()
+    with pytest.raises(ValueError, match="gives yaw twice"):
+        parse_attitude("yaw=10,yaw=20")
+    with pytest.raises(ValueError, match="lies outside the shell"):
+        reorient_vehicle(exp, com_offset_m=(10.0, 10.0, 10.0))
+    assert main(["wall", "--speed", "1e6", "--out", "unused"]) == 2
+    assert "speed of sound" in capsys.readouterr().err

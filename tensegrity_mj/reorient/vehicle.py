@@ -105,6 +105,14 @@ def reorient_vehicle(spec: VehicleSpec, com_offset_m=None, net: Network | None =
     com = np.asarray(q.com_offset_m if com_offset_m is None else com_offset_m, float)
     if com.shape != (3,) or not np.all(np.isfinite(com)):
         raise ValueError(f"com_offset_m = {com_offset_m!r} must be three finite numbers (m)")
+    # The centre of mass of a vehicle inside its shell lies inside the shell: every face plane's
+    # inner side (the planner's face-to-face rotations assume it).
+    shell = net.x0_body[:geometry.N_SHELL_NODES]
+    depth = geometry.face_plane_distances(np.stack([com, shell.mean(axis=0)]), shell)
+    if depth[0].min() <= 0:
+        raise ValueError(f"com_offset_m = {com.tolist()} m lies outside the shell (beyond face {int(np.argmin(depth[0]))}'s "
+                         f"plane by {-depth[0].min() * 1e3:.1f} mm); allowed: a point inside the shell (its centre "
+                         f"is {depth[1].min() * 1e3:.0f} mm from the nearest face plane)")
     x = net.x0_body - com
     if q.inertia_kg_m2 is not None:
         inertia = np.diag(np.asarray(q.inertia_kg_m2, float))
