@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import sys
 import time
 from pathlib import Path
 
@@ -78,6 +79,11 @@ def _reorient(args) -> int:
         Path(args.json).parent.mkdir(parents=True, exist_ok=True)
         Path(args.json).write_text(json.dumps(result.to_dict(), indent=2))
         print(f"wrote {args.json}")
+    if args.video:
+        if result.video_error:
+            print(f"error: no video written: {result.video_error}", file=sys.stderr)
+            return 3
+        print(f"wrote {args.video} ({result.render_time_s:.1f} s of off-screen rendering)")
     return 0 if result.success else 1
 
 

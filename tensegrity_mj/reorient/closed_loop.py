@@ -300,6 +300,10 @@ class ReorientResult:
     message: str = ""
     mix_time_median_us: float = float("nan")
     config: dict = field(default_factory=dict)
+    video_error: str | None = None
+    """Why the video could not be made (the episode itself ran to the end without it)."""
+    render_time_s: float = 0.0
+    """Wall-clock spent rendering video frames (not in ``wall_time_s``)."""
     trace: dict | None = None
     """With ``record=True``: per control step ``t_s``, ``thrust_N`` (T, 4), ``lowest_face`` (the face
     pointing most nearly down), ``rate_radps`` |omega|, ``state`` and ``tilt_rad`` (angle of body z
@@ -322,6 +326,7 @@ class ReorientResult:
                 "wall_time_s": self.wall_time_s, "realtime_factor": self.realtime_factor, "push_N": self.push_N,
                 "push_applied_at_s": self.push_applied_at_s, "message": self.message,
                 "mix_time_median_us": self.mix_time_median_us, "config": self.config,
+                "video_error": self.video_error, "render_time_s": self.render_time_s,
                 "rotations": [dict(vars(r)) for r in self.rotations]}
 
 
@@ -410,10 +415,13 @@ def run_reorientation(spec: VehicleSpec, start_face: int, config: ReorientConfig
     push_at = push_dir = None
     push_applied = None
     frames, renderer, next_frame = [], None, 0.0
+    video_error, render_s = None, 0.0
     if video:
-        import os
-        os.environ.setdefault("MUJOCO_GL", "egl")
-        renderer = sim.mujoco.Renderer(m, 480, 640)
+        try:
+            renderer = sim.mujoco.Renderer(m, 480, 640)
+        except Exception as exc:                  # no GL here: run the episode, report why there is no video
+            video_error = (f"{type(exc).__name__}: {exc}; off-screen rendering needs MUJOCO_GL=egl (or osmesa) "
+                           "set before mujoco is imported")
         cam = sim.mujoco.MjvCamera()
         cam.type = sim.mujoco.mjtCamera.mjCAMERA_TRACKING
         cam.trackbodyid = sim.body
@@ -454,15 +462,17 @@ def run_reorientation(spec: VehicleSpec, start_face: int, config: ReorientConfig
             d.xfrc_applied[sim.body, 3:] = np.cross(arm, force)
         sim.mujoco.mj_step(m, d, nstep=n_sub)
         if renderer is not None and d.time >= next_frame:
+            t_render = time.perf_counter()
             renderer.update_scene(d, cam)
             frames.append(renderer.render())
+            render_s += time.perf_counter() - t_render
             next_frame += 1.0 / 30.0
         if ctrl.state in (DONE, FAILED):
             break
         if not np.all(np.isfinite(d.qpos)):
             ctrl.state, ctrl.message = FAILED, "simulation diverged (non-finite state); try a smaller timestep"
             break
-    wall = time.perf_counter() - wall0
+    wall = time.perf_counter() - wall0 - render_s        # the episode alone: rendering is reported apart
     if video and frames:
         import imageio_ffmpeg
         import mediapy
@@ -475,7 +485,8 @@ def run_reorientation(spec: VehicleSpec, start_face: int, config: ReorientConfig
                           rotations=ctrl.records, replans=ctrl.replans, peak_thrust_N=ctrl.peak_thrust_N,
                           wall_time_s=wall, push_N=config.push_N, push_applied_at_s=push_applied,
                           message=ctrl.message, mix_time_median_us=float(np.median(mix)) if len(mix) else float("nan"),
-                          config=cfg, trace=None if trace is None else {k: np.array(v) for k, v in trace.items()})
+                          config=cfg, video_error=video_error, render_time_s=render_s,
+                          trace=None if trace is None else {k: np.array(v) for k, v in trace.items()})
 
 
 def plot_episode(result: ReorientResult, path: str | Path, title: str = "") -> None:
