@@ -95,3 +95,15 @@ def test_bad_face_number_is_a_clear_error(capsys):
     assert "faces are numbered 0 to 19" in capsys.readouterr().err
     with pytest.raises(ValueError, match="push_N"):
         ReorientConfig(push_N=-1.0)
+
+
+def test_each_rotation_records_where_it_landed(spec, sim):
+    """``landed_on`` is the face the vehicle came to rest on after each rotation: the planned one
+    without a push, another one when a push throws it over (issue 12, item 18)."""
+    r = run_reorientation(spec, 12, ReorientConfig.from_spec(spec, max_time_s=12.0), sim=sim)
+    assert [rec.landed_on for rec in r.rotations] == [rec.face_to for rec in r.rotations] == [11, 1, 3, 4]
+    cfg = ReorientConfig.from_spec(spec, push_N=10.0, push_seed=1, max_time_s=12.0)
+    pushed = run_reorientation(spec, 3, cfg, sim=sim)
+    first = pushed.rotations[0]
+    assert first.face_to == 4 and first.landed_on == pushed.faces[1] != 4
+    assert json.loads(json.dumps(pushed.to_dict()))["rotations"][0]["landed_on"] == first.landed_on

@@ -220,6 +220,8 @@ class ReorientController:
         if t - self._calm_since < cfg.settle_time_s:
             return np.zeros(4)
         face = contact_face_from_up(self.normals, accel)
+        if self.records and self.records[-1].landed_on < 0:
+            self.records[-1].landed_on = face          # where the last rotation really ended
         if not self.faces or self.faces[-1] != face:
             self.faces.append(face)
         if self._expected is not None and face != self._expected:
@@ -442,7 +444,8 @@ def run_reorientation(spec: VehicleSpec, start_face: int, config: ReorientConfig
             trace["rate_radps"].append(float(np.linalg.norm(gyro)))
             trace["state"].append(ctrl.state)
             trace["tilt_rad"].append(math.acos(float(np.clip(att[2, 2], -1, 1))))
-        # Disturbance: halfway through the first rotation, against the CoM's horizontal motion.
+        # Disturbance: halfway through the first rotation, along (default) or against the CoM's
+        # horizontal motion (config.push_direction), within +-30 deg of it.
         if config.push_N > 0 and push_at is None and ctrl.records:
             push_at = ctrl.records[0].t_start_s + 0.5 * config.trajectory_time_s
         d.xfrc_applied[sim.body, :] = 0.0
