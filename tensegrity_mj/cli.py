@@ -71,6 +71,26 @@ def note_unused_factor(args) -> None:
               file=sys.stderr)
 
 
+def add_timestep_argument(p: argparse.ArgumentParser) -> None:
+    """``--timestep S``: the MuJoCo physics step (what an instability message asks to reduce)."""
+    p.add_argument("--timestep", type=float, default=None, metavar="S",
+                   help="MuJoCo backend: physics step in s (default: the backend's rule, about 4e-6 s; an "
+                        "unstable run says which to try)")
+
+
+def backend_options(args) -> dict:
+    """The backend options a command's flags ask for (``--timestep`` is MuJoCo's)."""
+    step = getattr(args, "timestep", None)
+    if step is None:
+        return {}
+    if args.backend != "mujoco":
+        raise ValueError(f"--timestep {step:g} applies to the MuJoCo backend; the node model ({args.backend}) "
+                         "chooses its own steps (add --backend mujoco, or drop --timestep)")
+    if not (step > 0 and step < 1e-2):
+        raise ValueError(f"--timestep = {step!r} s is out of range; allowed (0, 0.01) s")
+    return {"timestep": float(step)}
+
+
 def with_damping(spec, choice: str | None):
     """The spec with ``--damping`` applied to every member kind (None: unchanged)."""
     if choice is None:

@@ -113,10 +113,12 @@ def _json_default(o):
 
 def run_and_report(net: Network, scenario: Scenario, backend: str, out_dir: str | Path,
                    video: str | Path | None = None, extra: dict | None = None,
-                   stress_measure: str = DEFAULT_STRESS_MEASURE) -> tuple[Trajectory, StressReport]:
+                   stress_measure: str = DEFAULT_STRESS_MEASURE, options: dict | None = None
+                  ) -> tuple[Trajectory, StressReport]:
     """What the ``wall`` and ``drop`` commands do: simulate, analyse, write the outputs, print the
-    report and the paths, and film the run if ``video`` is given (coloured in the same measure)."""
-    traj, report = run_collision(net, scenario, backend, stress_measure)
+    report and the paths, and film the run if ``video`` is given (coloured in the same measure).
+    ``options`` go to the backend's simulate (e.g. MuJoCo's ``timestep``)."""
+    traj, report = run_collision(net, scenario, backend, stress_measure, **(options or {}))
     paths = write_outputs(traj, report, out_dir, extra=extra)
     print(report.text())
     for name, path in paths.items():
@@ -137,7 +139,7 @@ def render_video(traj: Trajectory, report: StressReport, path: str | Path) -> Pa
 # ----------------------------------------------------------------------------------------------
 
 def add_wall_command(sub) -> None:
-    from .cli import add_bending_arguments, add_damping_argument, add_stress_measure_argument
+    from .cli import add_bending_arguments, add_damping_argument, add_stress_measure_argument, add_timestep_argument
     p = sub.add_parser("wall", help="wall collision: stress report, trajectory, plot (and video)")
     p.add_argument("--spec", default=None, help="vehicle spec TOML or name in models/ (default: reference_wall)")
     p.add_argument("--speed", type=float, default=None, help="impact speed, m/s (default: the spec's)")
@@ -149,6 +151,7 @@ def add_wall_command(sub) -> None:
     add_bending_arguments(p)
     add_damping_argument(p)
     add_stress_measure_argument(p)
+    add_timestep_argument(p)
     p.add_argument("--out", default="runs/wall", help="output folder (report.json, trajectory.npz, stress.png)")
     p.add_argument("--video", default=None, help="also write an MP4 of the collision here")
     p.set_defaults(func=_cmd_wall)
@@ -167,7 +170,9 @@ def _cmd_wall(args) -> int:
     net = build_network(spec, args.vehicle, args.bending_stiffness_factor, args.prop_guard_bending_factor)
     attitude = None if args.attitude is None else parse_attitude(args.attitude)
     scenario = wall_scenario(spec, args.speed, attitude, args.duration)
-    run_and_report(net, scenario, args.backend, args.out, args.video, stress_measure=args.stress_measure)
+    from .cli import backend_options
+    run_and_report(net, scenario, args.backend, args.out, args.video, stress_measure=args.stress_measure,
+                   options=backend_options(args))
     return 0
 
 

@@ -245,9 +245,10 @@ def find_limit(net: Network, attitude: DropAttitude, *, checks: tuple | None = N
 
 
 def search_config(net: Network, *, checks, backend: str, h_min_m: float, h_max_m: float, rtol: float,
-                  stress_measure: str = DEFAULT_STRESS_MEASURE) -> dict:
-    """What identifies a search, so a resumed run only reuses results of the same search."""
-    return {"vehicle": net.name, "kind": net.kind, "total_mass_kg": round(net.total_mass, 9),
+                  stress_measure: str = DEFAULT_STRESS_MEASURE, options: dict | None = None) -> dict:
+    """What identifies a search, so a resumed run only reuses results of the same search
+    (``options``: the backend's, e.g. a MuJoCo timestep)."""
+    return {**({"options": dict(options)} if options else {}),"vehicle": net.name, "kind": net.kind, "total_mass_kg": round(net.total_mass, 9),
             "bending_stiffness_factor": net.bending_stiffness_factor,
             "bending_factors": net.info.get("bending_factors", {net.kind: net.bending_stiffness_factor}),
             "stress_measure": stress_measure,
@@ -277,7 +278,7 @@ def search_limits(net: Network, attitudes: list[DropAttitude], jsonl: str | Path
     attitudes in parallel; None runs them here. Returns the results in the order of ``attitudes``.
     """
     config = search_config(net, checks=checks, backend=backend, h_min_m=h_min_m, h_max_m=h_max_m, rtol=rtol,
-                           stress_measure=stress_measure)
+                           stress_measure=stress_measure, options=options)
     key = config_key(config)
     path = Path(jsonl) if jsonl is not None else None
     if path is not None:

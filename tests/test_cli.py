@@ -73,3 +73,19 @@ def test_a_run_cut_short_fails_the_completeness_check(tmp_path):
     assert main(["wall", "--duration", "1e-5", "--out", str(tmp_path)]) == 0
     rep = json.loads((tmp_path / "report.json").read_text())
     assert rep["passed"] is False and rep["checks"]["collision_complete"]["passed"] is False
+
+
+def test_messages_name_what_the_user_can_change(tmp_path, capsys):
+    """An impossible scale blames the scale, not a spec field; --timestep exists for the MuJoCo
+    backend the instability message points to, and is refused for the node model (issue 12, item 8)."""
+    assert main(["study", "scale", "--scales", "1e6", "--samples", "1", "--out", str(tmp_path / "s"),
+                 "--no-progress", "--no-figures"]) == 2
+    err = capsys.readouterr().err
+    assert "scale factor s = 1e+06 gives no valid design" in err and "table1.toml" not in err
+    assert main(["wall", "--timestep", "1e-6", "--out", str(tmp_path / "w")]) == 2
+    assert "applies to the MuJoCo backend" in capsys.readouterr().err
+    assert main(["wall", "--backend", "mujoco", "--timestep", "2e-5", "--out", str(tmp_path / "w")]) == 3
+    assert "--timestep 1e-05 on the command line" in capsys.readouterr().err
+    assert main(["wall", "--backend", "mujoco", "--timestep", "3e-6", "--out", str(tmp_path / "w")]) == 0
+    rep = json.loads((tmp_path / "w" / "report.json").read_text())
+    assert rep["solver"]["timestep_s"] == pytest.approx(3e-6)

@@ -40,10 +40,11 @@ def _vehicle_options(p: argparse.ArgumentParser, measure_default: str | None = "
     p.add_argument("--vehicle", choices=("tensegrity", "prop_guard"), default="tensegrity")
     p.add_argument("--structure-mass", type=float, default=None, metavar="KG",
                    help="replace the spec's shell.mass_kg (the prop guard's frame mass), kg")
-    from ..cli import add_bending_arguments, add_damping_argument, add_stress_measure_argument
+    from ..cli import add_bending_arguments, add_damping_argument, add_stress_measure_argument, add_timestep_argument
     add_bending_arguments(p)
     add_damping_argument(p)
     add_stress_measure_argument(p, measure_default)
+    add_timestep_argument(p)
     p.add_argument("--backend", choices=BACKENDS, default="analytic")
 
 
@@ -128,13 +129,15 @@ def _cmd_drop(args) -> int:
                              attitude=parse_attitude(args.attitude), duration_s=args.duration)
     from ..collision import run_and_report
     extra = {"drop_height_m": args.height, "impact_speed_mps": scenario.speed_mps}
+    from ..cli import backend_options
     run_and_report(net, scenario, args.backend, args.out or "runs/drop", args.video, extra=extra,
-                   stress_measure=args.stress_measure)
+                   stress_measure=args.stress_measure, options=backend_options(args))
     return 0
 
 
 def _cmd_find_limit(args, net) -> int:
     from .. import droptest
+    from ..cli import backend_options
     from ..scenario import parse_attitude
 
     checks = None
@@ -152,7 +155,8 @@ def _cmd_find_limit(args, net) -> int:
         attitudes = droptest.drop_attitudes(net, args.attitudes, args.seed)
     out = Path(args.out or "runs/drop_limit")
     config = droptest.search_config(net, checks=checks, backend=args.backend, h_min_m=args.h_min,
-                                    h_max_m=args.h_max, rtol=args.rtol, stress_measure=args.stress_measure)
+                                    h_max_m=args.h_max, rtol=args.rtol, stress_measure=args.stress_measure,
+                                    options=backend_options(args))
     _refuse_other_search(out / "limits_summary.json", config)
     from ..study.sweep import make_executor
     if not (isinstance(args.workers, int) and args.workers >= 1):
@@ -161,7 +165,7 @@ def _cmd_find_limit(args, net) -> int:
         results = droptest.search_limits(net, attitudes, out / "limits.jsonl", checks=checks, backend=args.backend,
                                          h_min_m=args.h_min, h_max_m=args.h_max, rtol=args.rtol,
                                          progress=not args.no_progress, executor=ex,
-                                         stress_measure=args.stress_measure)
+                                         stress_measure=args.stress_measure, **backend_options(args))
     summary = droptest.summarize(results)
     summary["config"] = config
     summary["results"] = [r.to_dict() for r in results]
@@ -240,7 +244,9 @@ def _cmd_render(args) -> int:
             scenario = drop_scenario(net.spec, height_m=args.height, speed_mps=args.speed, attitude=R)
         else:
             scenario = wall_scenario(net.spec, args.speed, R)
-        traj, report = run_collision(net, scenario, args.backend, args.stress_measure or "elastic")
+        from ..cli import backend_options
+        traj, report = run_collision(net, scenario, args.backend, args.stress_measure or "elastic",
+                                     **backend_options(args))
     if args.stress_measure is None:                 # the saved report's measure, so colours match its verdict
         info = report if isinstance(report, dict) else (report.info if report is not None else {})
         args.stress_measure = info.get("stress_measure", "elastic")

@@ -453,5 +453,6 @@ def _check_warnings(datas, gm: GeneratedModel, scenario: Scenario, dt: float) ->
 
 def _unstable_message(what: str, scenario: Scenario, dt: float, t: float) -> str:
     return (f"MuJoCo {scenario.kind} at {scenario.speed_mps:g} m/s went unstable: {what} at t = {t * 1e3:.3f} ms "
-            f"with timestep {dt * 1e6:g} us; reduce the timestep (e.g. timestep={dt / 2:.3g}) or lower "
-            f"the obstacle stiffness ({scenario.obstacle_stiffness_N_per_m:.3g} N/m)")
+            f"with timestep {dt * 1e6:g} us; reduce the timestep (--timestep {dt / 2:.3g} on the command line, "
+            f"timestep={dt / 2:.3g} in simulate()) or lower the obstacle stiffness "
+            f"({scenario.obstacle_stiffness_N_per_m:.3g} N/m, collision.obstacle_stiffness_N_per_m)")

@@ -69,6 +69,21 @@ def scaled_spec(spec: VehicleSpec, s: float, pretension_exponent: float = 3.0,
     return spec.replace(name=f"{spec.name}_x{s:g}", shell=shell, quadcopter=quad, collision=coll, safety=safety)
 
 
+def _check_scaled_design(spec: VehicleSpec, s: float, pretension_exponent: float) -> None:
+    """Build both designs of a scaled spec once, so an impossible scale is reported as the scale's
+    fault (with the scaled value), not as a field of the spec file the user never wrote."""
+    from ..network import build_prop_guard, build_tensegrity
+    from ..spec import SpecError
+    try:
+        build_tensegrity(spec)
+        build_prop_guard(spec)
+    except SpecError as exc:
+        detail = str(exc).replace(f"{spec.source}: ", "")
+        raise ValueError(f"scale factor s = {s:g} gives no valid design (the spec scaled: lengths x s, masses and "
+                         f"forces x s^3, pre-tension x s^{pretension_exponent:g}): {detail}; use a smaller scale "
+                         "factor") from None
+
+
 def scale_label(s: float) -> str:
     return f"s={s:g}"
 
@@ -96,6 +111,7 @@ def run_scale_study(base: StudyConfig, scales, n_samples: int, out_dir: str | Pa
                                      progress=progress).records
     for s in scales:
         spec = scaled_spec(base.spec, s, pretension_exponent, wall_exponent)
+        _check_scaled_design(spec, s, pretension_exponent)
         vehicles = base.vehicles if prop_guard_scaled else tuple(v for v in base.vehicles if v != "prop_guard")
         cfg = dataclasses.replace(base, spec=spec, label=scale_label(s), length_scale=base.length_scale * s,
                                   vehicles=vehicles)
