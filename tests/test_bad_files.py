@@ -66,3 +66,18 @@ def test_binary_and_utf16_specs_and_direction_files(tmp_path, capsys):
     (tmp_path / "d.csv").write_text("-0.5,0.5,0.7\n", encoding="utf-16")
     _refused(["study", "montecarlo", "--directions", str(tmp_path / "d.csv"), "--out", str(tmp_path / "mc"),
               "--no-progress"], capsys, "d.csv: not a UTF-8 text file")
+
+
+def test_render_refuses_a_trajectory_of_another_design_or_a_diverged_one(wall_run, tmp_path, capsys):
+    """A trajectory rendered against the wrong spec would colour the wrong vehicle's utilisation,
+    and one with NaN positions would render black frames: both are refused (issue 12, item 7)."""
+    traj = str(wall_run / "trajectory.npz")
+    _refused(["render", "--trajectory", traj, "--spec", "table1", "-o", str(tmp_path / "x.png")], capsys,
+             "does not fit vehicle table1")
+    data = dict(np.load(traj, allow_pickle=False))
+    data["x"] = data["x"].copy()
+    data["x"][5:] = np.nan
+    np.savez(tmp_path / "trajectory.npz", **data)
+    (tmp_path / "report.json").write_text((wall_run / "report.json").read_text())
+    _refused(["render", "--trajectory", str(tmp_path / "trajectory.npz"), "-o", str(tmp_path / "y.png")], capsys,
+             "node positions are not finite from t =")

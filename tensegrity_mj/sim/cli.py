@@ -335,8 +335,23 @@ def load_trajectory(path: str | Path, args=None):
     if names != tuple(net.member_names) or len(data["node_mass"]) != net.n_nodes:
         raise ValueError(f"{path} was not written for vehicle {net.name} ({net.kind}): its members differ; "
                          "pass the --spec/--vehicle it was run with")
-    if not np.allclose(data["node_mass"], net.mass):
-        net = dataclasses.replace(net, mass=np.asarray(data["node_mass"], float))
+    # The same members are not the same design: node masses and the first frame's member lengths
+    # (at rest but for the collision's first microseconds) must match, or the colours would be the
+    # wrong vehicle's utilisation.
+    if not np.allclose(data["node_mass"], net.mass, rtol=1e-9, atol=0.0):
+        raise ValueError(f"{path} was written for a vehicle of other node masses ({data['node_mass'].sum():.4g} kg "
+                         f"against {net.total_mass:.4g} kg for {net.name}); pass the --spec/--vehicle/--structure-mass "
+                         "it was run with")
+    x = np.asarray(data["x"], float)
+    if not np.all(np.isfinite(x)):
+        k = int(np.argmax(~np.all(np.isfinite(x), axis=(1, 2))))
+        raise ValueError(f"{path}: node positions are not finite from t = {data['t'][k] * 1e3:.3f} ms on (the run "
+                         "diverged); nothing to render")
+    strain0 = np.abs(net.member_lengths(x[0]) - net.rest_length) / net.rest_length
+    if strain0.max() > 0.02:
+        raise ValueError(f"{path} does not fit vehicle {net.name}: its first frame stretches {net.member_names[int(np.argmax(strain0))]} "
+                         f"by {strain0.max() * 100:.0f} % from the design's rest length; pass the --spec/--vehicle it "
+                         "was run with")
     sc = data["scenario"]
     scenario = None
     if sc:
