@@ -26,9 +26,32 @@ class UserError(Exception):
     """An error caused by the user's input; printed without a traceback."""
 
 
-def add_spec_argument(p: argparse.ArgumentParser) -> None:
-    p.add_argument("--spec", default=None,
-                   help="vehicle spec TOML (or a name in models/); default: models/reference_wall.toml")
+def add_spec_argument(p: argparse.ArgumentParser, default: str | None = None) -> None:
+    """``--spec``, worded the same everywhere (``default``: a built-in spec name; None: the default vehicle)."""
+    p.add_argument("--spec", default=default,
+                   help=f"vehicle spec: a TOML file or a built-in name from models/ (default: {default or 'reference_wall'})")
+
+
+def add_vehicle_argument(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--vehicle", choices=("tensegrity", "prop_guard"), default="tensegrity",
+                   help="the tensegrity vehicle (default) or the paper's prop-guarded comparison vehicle")
+
+
+def add_backend_argument(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--backend", choices=("analytic", "mujoco"), default="analytic",
+                   help="analytic: the paper's node model, Radau (default); mujoco: the generated MJCF")
+
+
+def add_strict_argument(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--strict", action="store_true",
+                   help="exit 1 when the result is a FAIL (a design check fails, or a re-orientation does not "
+                        "reach a takeoff face); without it a completed run exits 0 whatever its verdict")
+
+
+EXIT_CODES = {0: "the run completed (whatever its verdict, unless --strict)", 1: "--strict and the verdict is FAIL",
+              2: "bad input (a field, a file, an option), with the reason", 3: "the simulation failed (unstable, diverged)",
+              130: "interrupted (Ctrl-C); a study says what it kept"}
+"""The command's exit codes, one rule for every subcommand (README, "Exit codes")."""
 
 
 def add_bending_arguments(p: argparse.ArgumentParser) -> None:

@@ -139,19 +139,24 @@ def render_video(traj: Trajectory, report: StressReport, path: str | Path) -> Pa
 # ----------------------------------------------------------------------------------------------
 
 def add_wall_command(sub) -> None:
-    from .cli import add_bending_arguments, add_damping_argument, add_stress_measure_argument, add_timestep_argument
-    p = sub.add_parser("wall", help="wall collision: stress report, trajectory, plot (and video)")
-    p.add_argument("--spec", default=None, help="vehicle spec TOML or name in models/ (default: reference_wall)")
+    from .cli import (add_backend_argument, add_bending_arguments, add_damping_argument, add_spec_argument,
+                      add_strict_argument, add_stress_measure_argument, add_timestep_argument, add_vehicle_argument)
+    p = sub.add_parser("wall", help="wall collision: stress report, trajectory, plot (and video)",
+                       description="Fly the vehicle into a wall (x = 0) at --speed in --attitude, on the chosen "
+                                   "backend; print the stress report (peaks, design checks, critical member) and "
+                                   "write report.json, trajectory.npz and stress.png into --out.")
+    add_spec_argument(p)
     p.add_argument("--speed", type=float, default=None, help="impact speed, m/s (default: the spec's)")
     p.add_argument("--attitude", default=None,
                    help="body->world attitude, degrees, e.g. yaw=-90,roll=45 (default: the spec's collision.attitude)")
     p.add_argument("--duration", type=float, default=None, help="longest simulated time, s (default: the spec's)")
-    p.add_argument("--backend", choices=BACKENDS, default="analytic")
-    p.add_argument("--vehicle", choices=("tensegrity", "prop_guard"), default="tensegrity")
+    add_backend_argument(p)
+    add_vehicle_argument(p)
     add_bending_arguments(p)
     add_damping_argument(p)
     add_stress_measure_argument(p)
     add_timestep_argument(p)
+    add_strict_argument(p)
     p.add_argument("--out", default="runs/wall", help="output folder (report.json, trajectory.npz, stress.png)")
     p.add_argument("--video", default=None, help="also write an MP4 of the collision here")
     p.set_defaults(func=_cmd_wall)
@@ -171,14 +176,14 @@ def _cmd_wall(args) -> int:
     attitude = None if args.attitude is None else parse_attitude(args.attitude)
     scenario = wall_scenario(spec, args.speed, attitude, args.duration)
     from .cli import backend_options
-    run_and_report(net, scenario, args.backend, args.out, args.video, stress_measure=args.stress_measure,
-                   options=backend_options(args))
-    return 0
+    _, report = run_and_report(net, scenario, args.backend, args.out, args.video, stress_measure=args.stress_measure,
+                               options=backend_options(args))
+    return 1 if args.strict and not report.passed else 0
 
 
 def add_demo_command(sub) -> None:
     p = sub.add_parser("demo", help="run the default vehicle end to end: wall collision report, plot and video")
-    p.add_argument("--out", default="runs/demo")
+    p.add_argument("--out", default="runs/demo", help="output folder (default runs/demo)")
     p.add_argument("--no-video", action="store_true", help="skip the video")
     p.set_defaults(func=_cmd_demo)
 

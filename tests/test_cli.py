@@ -89,3 +89,22 @@ def test_messages_name_what_the_user_can_change(tmp_path, capsys):
     assert main(["wall", "--backend", "mujoco", "--timestep", "3e-6", "--out", str(tmp_path / "w")]) == 0
     rep = json.loads((tmp_path / "w" / "report.json").read_text())
     assert rep["solver"]["timestep_s"] == pytest.approx(3e-6)
+
+
+def test_exit_codes_follow_one_rule_and_every_option_has_help(tmp_path, capsys):
+    """A completed run exits 0 whatever its verdict; --strict turns a FAIL into 1 (issue 12, item 11).
+    The reference case fails rod buckling, so it shows both."""
+    from tensegrity_mj.cli import EXIT_CODES, build_parser
+    assert main(["wall", "--out", str(tmp_path / "a")]) == 0
+    assert json.loads((tmp_path / "a" / "report.json").read_text())["passed"] is False
+    assert main(["wall", "--strict", "--out", str(tmp_path / "b")]) == 1
+    assert set(EXIT_CODES) == {0, 1, 2, 3, 130}
+    parser = build_parser()
+    sub = next(a for a in parser._actions if a.dest == "command").choices
+    for name in ("wall", "drop", "render", "demo", "generate", "reorient"):
+        for action in sub[name]._actions:
+            if action.dest != "help":
+                assert action.help, f"{name} {action.option_strings} has no help text"
+    assert sub["wall"].description
+    specs = {a.help for n in ("wall", "drop", "render", "generate") for a in sub[n]._actions if a.dest == "spec"}
+    assert len(specs) == 1

@@ -15,7 +15,8 @@ def add_commands(subparsers) -> None:
     p = subparsers.add_parser(
         "generate", help="write the MuJoCo model (MJCF) of a spec and a scene including it",
         description="Write NAME.xml (the vehicle) and NAME_scene.xml (a scene that includes it).")
-    p.add_argument("--spec", default=None, help="vehicle spec TOML (or a name in models/); default: reference_wall")
+    from ..cli import add_spec_argument
+    add_spec_argument(p)
     p.add_argument("-o", "--output", required=True, help="output model file, e.g. models/reference_wall.xml")
     p.add_argument("--vehicle", choices=("tensegrity", "prop_guard"), default="tensegrity",
                    help="the tensegrity or the paper's prop-guard comparison vehicle (e.g. models/table1_prop_guard.xml)")

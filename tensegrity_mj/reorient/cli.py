@@ -84,7 +84,7 @@ def _reorient(args) -> int:
             print(f"error: no video written: {result.video_error}", file=sys.stderr)
             return 3
         print(f"wrote {args.video} ({result.render_time_s:.1f} s of off-screen rendering)")
-    return 0 if result.success else 1
+    return 1 if args.strict and not result.success else 0
 
 
 def add_commands(subparsers) -> None:
@@ -118,4 +118,6 @@ def add_commands(subparsers) -> None:
     p.add_argument("--max-time", type=float, default=30.0, help="give up after this much simulated time (s)")
     p.add_argument("--json", default=None, help="write faces, success, time_s, ...")
     p.add_argument("--video", default=None, help="write an MP4 (off-screen, slow)")
+    from ..cli import add_strict_argument
+    add_strict_argument(p)
     p.set_defaults(func=_reorient)

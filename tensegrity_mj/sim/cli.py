@@ -19,7 +19,6 @@ from pathlib import Path
 
 import numpy as np
 
-BACKENDS = ("analytic", "mujoco")
 
 
 def add_commands(subparsers) -> None:
@@ -36,8 +35,9 @@ def add_commands(subparsers) -> None:
 # ----------------------------------------------------------------------------------------------
 
 def _vehicle_options(p: argparse.ArgumentParser, measure_default: str | None = "elastic") -> None:
-    p.add_argument("--spec", default=None, help="vehicle spec TOML or name in models/ (default: reference_wall)")
-    p.add_argument("--vehicle", choices=("tensegrity", "prop_guard"), default="tensegrity")
+    from ..cli import add_backend_argument, add_spec_argument, add_vehicle_argument
+    add_spec_argument(p)
+    add_vehicle_argument(p)
     p.add_argument("--structure-mass", type=float, default=None, metavar="KG",
                    help="replace the spec's shell.mass_kg (the prop guard's frame mass), kg")
     from ..cli import add_bending_arguments, add_damping_argument, add_stress_measure_argument, add_timestep_argument
@@ -45,7 +45,7 @@ def _vehicle_options(p: argparse.ArgumentParser, measure_default: str | None = "
     add_damping_argument(p)
     add_stress_measure_argument(p, measure_default)
     add_timestep_argument(p)
-    p.add_argument("--backend", choices=BACKENDS, default="analytic")
+    add_backend_argument(p)
 
 
 def _video_options(p: argparse.ArgumentParser) -> None:
@@ -100,6 +100,8 @@ def _add_drop(sub) -> None:
                    help="use this for both eta_s and eta_r instead of the spec's (1: predict breakage)")
     p.add_argument("--out", default=None, help="output folder (default runs/drop or runs/drop_limit)")
     p.add_argument("--video", default=None, help="also write an MP4 of the drop here")
+    from ..cli import add_strict_argument
+    add_strict_argument(p)
     lim = p.add_argument_group("--find-limit")
     lim.add_argument("--find-limit", action="store_true", help="search the highest survivable drop height")
     lim.add_argument("--attitudes", type=int, default=12, help="number of attitudes (default 12: 6 named + random)")
@@ -130,9 +132,9 @@ def _cmd_drop(args) -> int:
     from ..collision import run_and_report
     extra = {"drop_height_m": args.height, "impact_speed_mps": scenario.speed_mps}
     from ..cli import backend_options
-    run_and_report(net, scenario, args.backend, args.out or "runs/drop", args.video, extra=extra,
-                   stress_measure=args.stress_measure, options=backend_options(args))
-    return 0
+    _, report = run_and_report(net, scenario, args.backend, args.out or "runs/drop", args.video, extra=extra,
+                               stress_measure=args.stress_measure, options=backend_options(args))
+    return 1 if args.strict and not report.passed else 0
 
 
 def _cmd_find_limit(args, net) -> int:

@@ -10,10 +10,11 @@ from ..spec import load_spec
 
 
 def _common(p: argparse.ArgumentParser) -> None:
-    p.add_argument("--spec", default="table1", help="vehicle spec (name in models/ or TOML path); default: table1")
+    from ..cli import add_backend_argument, add_spec_argument
+    add_spec_argument(p, "table1")
     p.add_argument("--samples", type=int, default=2000, help="number of sampled collision directions (default 2000)")
     p.add_argument("--seed", type=int, default=0, help="direction seed (same seed = same numbers)")
-    p.add_argument("--backend", choices=("analytic", "mujoco"), default="analytic")
+    add_backend_argument(p)
     from ..cli import add_bending_arguments, add_damping_argument, add_stress_measure_argument
     add_bending_arguments(p)
     add_damping_argument(p)
