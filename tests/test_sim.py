@@ -118,3 +118,18 @@ def test_reported_bending_moment_is_mujocos_ball_joint_moment(ref, wall_traj):
     rate = np.tile([0.0, 0.0, 2.0], (j, 1))                 # bending rate about z
     np.testing.assert_allclose(ball_joint_moments(net, np.tile([1.0, 0, 0, 0], (j, 1)), rate, axis),
                                net.joint_damping * 2.0, rtol=1e-12)
+
+
+def test_an_unstable_run_leaves_no_mujoco_log_in_the_working_folder(tmp_path, monkeypatch, ref):
+    """MuJoCo's own warning handler would append to MUJOCO_LOG.TXT in the working directory; the
+    sandbox routes its warnings to logging and stops with its own message (issue 12, item 9)."""
+    import logging
+    from tensegrity_mj.analytic.solver import SimulationError
+    from tensegrity_mj.scenario import wall_scenario
+    from tensegrity_mj.sim import simulate
+    spec, net = ref
+    monkeypatch.chdir(tmp_path)
+    logging.getLogger("tensegrity_mj.mujoco").setLevel(logging.DEBUG)
+    with pytest.raises(SimulationError, match="BADQACC"):
+        simulate(net, wall_scenario(spec), timestep=5e-3)
+    assert not (tmp_path / "MUJOCO_LOG.TXT").exists()

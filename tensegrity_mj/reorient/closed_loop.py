@@ -342,6 +342,8 @@ class ReorientSim:
     def __init__(self, spec: VehicleSpec, vehicle: ReorientVehicle | None = None):
         import mujoco
         from ..mjcf import generate
+        from ..mujoco_log import route_mujoco_warnings
+        route_mujoco_warnings()                   # no MUJOCO_LOG.TXT in the user's folder
         self.mujoco = mujoco
         self.net = build_tensegrity(spec)
         self.vehicle = reorient_vehicle(spec, net=self.net) if vehicle is None else vehicle

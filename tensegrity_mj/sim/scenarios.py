@@ -37,10 +37,13 @@ from ..analytic.model import GRAVITY_MPS2
 from ..analytic.solver import SimulationError
 from ..forces import joint_angles, joint_moments, node_forces
 from ..mjcf import GeneratedModel, generate
+from ..mujoco_log import route_mujoco_warnings
 from ..network import Network
 from ..scenario import Scenario
 from ..trajectory import Trajectory
 from .timestep import timestep_for
+
+route_mujoco_warnings()        # no MUJOCO_LOG.TXT in the user's folder (mujoco_log.py)
 
 ENERGY_GROWTH_TOLERANCE = 0.02
 """Allowed rise of the total mechanical energy above its initial value (fraction): the model
