@@ -98,3 +98,23 @@ def test_utilisation_is_factored_stress_over_allowable(ref_run):
     expect = net.safety.string_factor * stress_history(traj).string.max() / net.string_material.yield_strength_Pa
     assert peak_util == pytest.approx(expect)
     assert u["joint"].shape == (len(traj.t), len(net.joints))
+
+
+def test_stress_plot_marks_the_reports_peaks_and_allowables(ref_run, tmp_path):
+    """The stress plot's data (issue 12, item 10): each panel's marked peak is the report's peak
+    member at the report's value (sampled, so at most the refined peak, within 1 %), and the drawn
+    allowables are the checks' (rod: min(yield, Euler buckling) / eta_r)."""
+    from tensegrity_mj.collision import plot_stress, stress_panels
+    traj, rep = ref_run
+    panels = {p["label"].split(" (")[0]: p for p in stress_panels(traj, rep)}
+    for key, which, peak in (("string stress", "string", "string_stress_Pa"), ("rod compression stress", "rod", "rod_stress_Pa"),
+                             ("elastic bending stress at joints", "bending", "bending_stress_Pa")):
+        p = panels[key]
+        # the report's member peaks there too (the shell's mirror twins can swap on a sample)
+        assert p["data"][:, p["columns"].index(rep.peak_members[which])].max() >= 0.99 * p["peak_Pa"]
+        assert rep.peaks[peak] * 0.99 <= p["peak_Pa"] <= rep.peaks[peak] * (1 + 1e-12)
+    assert panels["rod compression stress"]["limit_Pa"] == pytest.approx(
+        rep.checks["rod_strength"].allowable / rep.checks["rod_strength"].factor)
+    assert panels["elastic bending stress at joints"]["limit_Pa"] is None
+    png = plot_stress(traj, rep, tmp_path / "s.png")
+    assert png.stat().st_size > 20_000
