@@ -210,3 +210,16 @@ def test_scale_study_can_keep_the_prop_guard_at_scale_1(tmp_path, table1_spec):
         assert f["mean_tensegrity_Pa"] == s["mean_tensegrity_Pa"]
         assert f["ratio_of_means"] == pytest.approx(f["mean_prop_guard_Pa"] / f["mean_tensegrity_Pa"])
     assert scaled["rows"][0]["mean_prop_guard_Pa"] != scaled["rows"][1]["mean_prop_guard_Pa"]
+
+
+def test_sphere_map_surface_only_where_samples_support_it():
+    """Study figures (issue 12, item 12): no interpolated surface from a handful of samples, and a
+    dense sample set covers the octant but for small gaps."""
+    from tensegrity_mj.study.figures import MIN_SURFACE_SAMPLES, _interpolate, _octant_grid
+    _, _, gx, gy, gz = _octant_grid()
+    few = sample_directions(0, 4)
+    assert np.isnan(_interpolate(few, np.ones(4), gx, gy, gz, log=True)).all()
+    many = sample_directions(0, 2000)
+    vals = _interpolate(many, np.linspace(1.0, 2.0, 2000), gx, gy, gz, log=True)
+    assert np.isnan(vals).mean() < 0.05 and MIN_SURFACE_SAMPLES > 4
+    assert np.nanmin(vals) >= 1.0 - 1e-12 and np.nanmax(vals) <= 2.0 + 1e-12     # an average of samples

@@ -25,8 +25,19 @@ def _octant_grid(n: int = 61):
     return th, ph, np.sin(ph) * np.cos(th), np.sin(ph) * np.sin(th), np.cos(ph)
 
 
+OCTANT_AREA = 0.5 * np.pi
+"""Area of one octant of the unit sphere (4 pi / 8)."""
+SUPPORT_SPACINGS = 1.5
+"""The surface is drawn only within this many mean sample spacings of a sample."""
+MIN_SURFACE_SAMPLES = 50
+"""Fewer samples than this: the figure shows the samples alone, no interpolated surface."""
+
+
 def _interpolate(points: np.ndarray, values: np.ndarray, gx, gy, gz, log: bool) -> np.ndarray:
-    """Values on the grid by inverse-distance weighting of the nearest samples on the sphere."""
+    """Values on the grid by inverse-distance weighting of the nearest samples on the sphere;
+    NaN where no sample lies within ``SUPPORT_SPACINGS`` mean spacings (sqrt(octant area / n)),
+    and everywhere with fewer than ``MIN_SURFACE_SAMPLES``, so a handful of samples does not paint
+    a smooth surface it cannot support."""
     from scipy.spatial import cKDTree
     grid = np.stack([gx.ravel(), gy.ravel(), gz.ravel()], axis=1)
     vals = np.log(values) if log else values
@@ -37,28 +48,32 @@ def _interpolate(points: np.ndarray, values: np.ndarray, gx, gy, gz, log: bool) 
     w = 1.0 / np.maximum(dist, 1e-6) ** 2
     out = (w * vals[idx]).sum(axis=1) / w.sum(axis=1)
     out = np.exp(out) if log else out
+    spacing = np.sqrt(OCTANT_AREA / len(points))
+    out[dist[:, 0] > SUPPORT_SPACINGS * spacing] = np.nan
+    if len(points) < MIN_SURFACE_SAMPLES:
+        out[:] = np.nan
     return out.reshape(gx.shape)
 
 
-def _sphere_panel(fig, pos, points, values, title, cbar_label, cmap, log, centre=None):
+def _sphere_panel(fig, pos, points, values, title, cbar_label, cmap, log, centre=None, limits=None):
     from matplotlib import cm, colors
     ax = fig.add_subplot(*pos, projection="3d")
     th, ph, gx, gy, gz = _octant_grid()
     surf_vals = _interpolate(points, values, gx, gy, gz, log)
-    lo, hi = np.nanmin(values), np.nanmax(values)
+    lo, hi = (np.nanmin(values), np.nanmax(values)) if limits is None else limits
     if centre is not None:                     # symmetric (in log) about centre: ratio 1 is white
         span = max(hi / centre, centre / lo)
         lo, hi = centre / span, centre * span
     norm = colors.LogNorm(lo, hi) if log and lo > 0 else colors.Normalize(lo, hi)
     cmap_obj = cm.get_cmap(cmap) if hasattr(cm, "get_cmap") else __import__("matplotlib").colormaps[cmap]
-    ax.plot_surface(gx, gy, gz, facecolors=cmap_obj(norm(surf_vals)), rstride=1, cstride=1, linewidth=0,
+    faces = cmap_obj(norm(np.nan_to_num(surf_vals, nan=lo)))
+    faces[np.isnan(surf_vals)] = (1.0, 1.0, 1.0, 0.0)          # unsupported by samples: left blank
+    ax.plot_surface(gx, gy, gz, facecolors=faces, rstride=1, cstride=1, linewidth=0,
                     antialiased=False, shade=False, alpha=0.95)
     r = 1.02
     ax.scatter(points[:, 0] * r, points[:, 1] * r, points[:, 2] * r, c=values, cmap=cmap_obj, norm=norm, s=4,
                edgecolors="k", linewidths=0.15, depthshade=False)
-    for pos_, text in (((-1.12, 0, 0), "$-e_x$"), ((0, 1.12, 0), "$+e_y$"), ((0, 0, 1.1), "$+e_z$")):
-        ax.text(*pos_, text, fontsize=10, ha="center", va="center", color="k")
-    ax.set_xlabel("$e_x$")
+    ax.set_xlabel("$e_x$ (octant: $x \\leq 0$)")
     ax.set_ylabel("$e_y$")
     ax.set_zlabel("$e_z$")
     ax.set_xlim(-1.1, 0)
@@ -85,8 +100,11 @@ def sphere_maps(records: list[dict], path: str | Path, title: str = "") -> Path:
     dirs = {r["index"]: np.asarray(r["direction"], float) for r in records}
     pts = np.array([dirs[i] for i in idx])
     fig = plt.figure(figsize=(15, 5.2))
-    _sphere_panel(fig, (1, 3, 1), pts, pg / 1e6, "prop guard: max stress", "MPa", "viridis", log=True)
-    _sphere_panel(fig, (1, 3, 2), pts, te / 1e6, "tensegrity: max stress", "MPa", "viridis", log=True)
+    both = (min(pg.min(), te.min()) / 1e6, max(pg.max(), te.max()) / 1e6)    # one scale: comparable by eye
+    _sphere_panel(fig, (1, 3, 1), pts, pg / 1e6, "prop guard: max stress", "MPa (same scale both)", "viridis",
+                  log=True, limits=both)
+    _sphere_panel(fig, (1, 3, 2), pts, te / 1e6, "tensegrity: max stress", "MPa (same scale both)", "viridis",
+                  log=True, limits=both)
     _sphere_panel(fig, (1, 3, 3), pts, pg / te, "ratio prop guard / tensegrity", "ratio (>1: tensegrity better)",
                   "coolwarm", log=True, centre=1.0)
     if title:
