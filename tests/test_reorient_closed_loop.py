@@ -107,3 +107,19 @@ def test_each_rotation_records_where_it_landed(spec, sim):
     first = pushed.rotations[0]
     assert first.face_to == 4 and first.landed_on == pushed.faces[1] != 4
     assert json.loads(json.dumps(pushed.to_dict()))["rotations"][0]["landed_on"] == first.landed_on
+
+
+def test_a_failed_video_keeps_the_episode_and_its_json(tmp_path, monkeypatch, capsys):
+    """If the video cannot be made (here: no GL renderer), the episode still runs, its JSON is
+    written, and the command says why there is no video (issue 12, item 4)."""
+    import mujoco
+
+    def no_gl(*args, **kwargs):
+        raise mujoco.FatalError("an OpenGL platform library has not been loaded into this process")
+    monkeypatch.setattr(mujoco, "Renderer", no_gl)
+    out = tmp_path / "r.json"
+    assert main(["reorient", "--spec", "experimental_vehicle", "--start-face", "2", "--json", str(out),
+                 "--video", str(tmp_path / "r.mp4")]) == 3
+    d = json.loads(out.read_text())
+    assert d["success"] is True and d["faces"] == [2, 4] and "OpenGL" in d["video_error"]
+    assert "no video written" in capsys.readouterr().err and not (tmp_path / "r.mp4").exists()

@@ -479,11 +479,14 @@ def run_reorientation(spec: VehicleSpec, start_face: int, config: ReorientConfig
             break
     wall = time.perf_counter() - wall0 - render_s        # the episode alone: rendering is reported apart
     if video and frames:
-        import imageio_ffmpeg
-        import mediapy
-        mediapy.set_ffmpeg(imageio_ffmpeg.get_ffmpeg_exe())
-        Path(video).parent.mkdir(parents=True, exist_ok=True)
-        mediapy.write_video(video, frames, fps=30)
+        try:
+            import imageio_ffmpeg
+            import mediapy
+            mediapy.set_ffmpeg(imageio_ffmpeg.get_ffmpeg_exe())
+            Path(video).parent.mkdir(parents=True, exist_ok=True)
+            mediapy.write_video(video, frames, fps=30)
+        except Exception as exc:                  # the episode's result must survive a failed encode
+            video_error = f"writing {video} failed: {type(exc).__name__}: {exc}"
     mix = np.array(ctrl.mix_times_s) * 1e6
     cfg = {k: v for k, v in vars(config).items()}
     return ReorientResult(start_face=int(start_face), faces=ctrl.faces, success=ctrl.state == DONE, time_s=float(d.time),
