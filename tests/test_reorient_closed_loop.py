@@ -123,3 +123,24 @@ def test_a_failed_video_keeps_the_episode_and_its_json(tmp_path, monkeypatch, ca
     d = json.loads(out.read_text())
     assert d["success"] is True and d["faces"] == [2, 4] and "OpenGL" in d["video_error"]
     assert "no video written" in capsys.readouterr().err and not (tmp_path / "r.mp4").exists()
+
+
+def test_rest_check_holds_with_a_noisy_gyro_and_times_out(spec, sim, monkeypatch):
+    """With 0.02 rad/s of white gyro noise per axis the raw rate crosses the 0.05 rad/s rest
+    threshold every few samples; the averaged rate does not, so the episode proceeds as without
+    noise. A vehicle that never reads as at rest goes on after the timeout and says so (issue 12,
+    item 16)."""
+    rng = np.random.default_rng(7)
+    clean_read = sim.read
+
+    def noisy(scale):
+        def read():
+            att, gyro, acc = clean_read()
+            return att, gyro + rng.normal(scale=scale, size=3), acc
+        return read
+    monkeypatch.setattr(sim, "read", noisy(0.02))
+    r = run_reorientation(spec, 3, ReorientConfig.from_spec(spec, max_time_s=12.0), sim=sim)
+    assert r.success and r.faces == [3, 4] and r.time_s < 3.0
+    monkeypatch.setattr(sim, "read", noisy(0.5))                   # never "at rest"
+    r = run_reorientation(spec, 3, ReorientConfig.from_spec(spec, max_time_s=20.0, settle_timeout_s=2.0), sim=sim)
+    assert "rest check timed out after 2 s" in r.message and r.faces[0] == 3

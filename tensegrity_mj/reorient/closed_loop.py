@@ -61,7 +61,10 @@ class ReorientConfig:
         solver: mixer QP backend.
         control_rate_hz: controller rate (the physics runs at the model's timestep).
         max_time_s: episode limit (simulated).
-        settle_rate_radps, settle_time_s: "at rest" = |omega| below this for this long.
+        settle_rate_radps, settle_time_s: "at rest" = the gyro's moving average (time constant
+            ``settle_filter_s``, so sensor noise averages out) below this rate for this long.
+        settle_timeout_s: if the vehicle never reads as at rest this long (a noisy or biased gyro),
+            the controller goes on with the face the accelerometer sees, and says so in ``message``.
         landed_angle_rad, landed_rate_radps: the rotation is over (thrust off) when the target face's
             normal is this close to -z and the body turns slower than this (passing through the
             target attitude fast keeps the controller braking).
@@ -82,6 +85,8 @@ class ReorientConfig:
     max_time_s: float = 30.0
     settle_rate_radps: float = 0.05
     settle_time_s: float = 0.1
+    settle_filter_s: float = 0.05
+    settle_timeout_s: float = 5.0
     landed_angle_rad: float = math.radians(3.0)
     landed_rate_radps: float = 1.0
     rotation_timeout_s: float = 1.0
@@ -97,6 +102,10 @@ class ReorientConfig:
         for name, value in checks.items():
             if not (math.isfinite(value) and value > 0):
                 raise ValueError(f"{name} = {value!r} is out of range; allowed (0, inf)")
+        for name in ("settle_time_s", "settle_filter_s", "settle_timeout_s"):
+            value = getattr(self, name)
+            if not (math.isfinite(value) and value > 0):
+                raise ValueError(f"{name} = {value!r} is out of range; allowed (0, inf) s")
         if not (math.isfinite(self.push_N) and self.push_N >= 0):
             raise ValueError(f"push_N = {self.push_N!r} is out of range; allowed [0, inf) N")
         TrackingGains(self.zeta, self.omega_radps)
@@ -193,6 +202,9 @@ class ReorientController:
         self.records: list[RotationRecord] = []
         self.replans = 0
         self._calm_since: float | None = None
+        self._settle_since: float | None = None
+        self._gyro_avg = np.zeros(3)
+        self._t_last: float | None = None
         self._expected: int | None = None
         self._ref: ReferenceRotation | None = None
         self._pair = None
@@ -212,13 +224,25 @@ class ReorientController:
 
     def _settle(self, t, gyro, accel) -> np.ndarray:
         cfg = self.config
-        if np.linalg.norm(gyro) > cfg.settle_rate_radps:
-            self._calm_since = None
-            return np.zeros(4)
-        if self._calm_since is None:
-            self._calm_since = t
-        if t - self._calm_since < cfg.settle_time_s:
-            return np.zeros(4)
+        if self._settle_since is None:
+            self._settle_since = t
+        dt = 0.0 if self._t_last is None else max(t - self._t_last, 0.0)
+        self._t_last = t
+        self._gyro_avg += (1.0 - math.exp(-dt / cfg.settle_filter_s)) * (np.asarray(gyro, float) - self._gyro_avg)
+        timed_out = t - self._settle_since > cfg.settle_timeout_s
+        if not timed_out:
+            if np.linalg.norm(self._gyro_avg) > cfg.settle_rate_radps:
+                self._calm_since = None
+                return np.zeros(4)
+            if self._calm_since is None:
+                self._calm_since = t
+            if t - self._calm_since < cfg.settle_time_s:
+                return np.zeros(4)
+        else:
+            self.message = (f"rest check timed out after {cfg.settle_timeout_s:g} s (averaged gyro "
+                            f"{np.linalg.norm(self._gyro_avg):.3f} rad/s above {cfg.settle_rate_radps:g}); "
+                            "went on with the accelerometer's face")
+        self._settle_since = None
         face = contact_face_from_up(self.normals, accel)
         if self.records and self.records[-1].landed_on < 0:
             self.records[-1].landed_on = face          # where the last rotation really ended
