@@ -144,3 +144,28 @@ def test_rest_check_holds_with_a_noisy_gyro_and_times_out(spec, sim, monkeypatch
     monkeypatch.setattr(sim, "read", noisy(0.5))                   # never "at rest"
     r = run_reorientation(spec, 3, ReorientConfig.from_spec(spec, max_time_s=20.0, settle_timeout_s=2.0), sim=sim)
     assert "rest check timed out after 2 s" in r.message and r.faces[0] == 3
+
+
+def test_a_rotation_that_keeps_failing_is_dropped_and_replanned(spec):
+    """Planned with the paper planner's CoM assumption (0) while the vehicle's CoM sits 1 cm off,
+    the rotations 16->2 and 16->7 cannot be made. Each is tried max_rotation_attempts times, then
+    dropped, and the vehicle goes round (16->17->...). With no route left it fails with the reason
+    instead of retrying forever (issue 12, item 15)."""
+    from tensegrity_mj.reorient.feasibility import feasibility_map
+    from tensegrity_mj.reorient.routes import plan_routes
+    from tensegrity_mj.reorient.vehicle import reorient_vehicle
+    plan0 = plan_routes(feasibility_map(reorient_vehicle(spec, com_offset_m=(0.0, 0.0, 0.0))))
+    cfg = ReorientConfig.from_spec(spec, max_time_s=40.0)
+    r = run_reorientation(spec, 16, cfg, plan=plan0)
+    assert r.success and r.faces[-1] in (4, 9)
+    assert r.dropped_rotations[0] == [16, plan0.next_face(16)]
+    assert sum(rec.face_from == 16 and rec.landed_on == 16 for rec in r.rotations) == 3 * len(r.dropped_rotations)
+    only_bad = plan0
+    for a, b, _ in plan0.feasible_pairs:
+        if a == 16 and b != plan0.next_face(16):
+            only_bad = only_bad.without((a, b))
+    assert only_bad.next_face(16) == plan0.next_face(16)
+    r = run_reorientation(spec, 16, ReorientConfig.from_spec(spec, max_time_s=40.0, max_rotation_attempts=2),
+                          plan=only_bad)
+    assert not r.success and "no route to a takeoff face after dropping the rotations 16->" in r.message
+    assert "failed 2 times" in r.message and r.time_s < 20.0

@@ -69,6 +69,9 @@ class ReorientConfig:
             normal is this close to -z and the body turns slower than this (passing through the
             target attitude fast keeps the controller braking).
         rotation_timeout_s: a rotation is abandoned this long after its reference ends.
+        max_rotation_attempts: a rotation that leaves the vehicle on its start face this many times
+            is dropped from the plan (re-planned without it; failure, with the reason, if no route
+            is left).
         push_N, push_duration_s, push_seed: the disturbance (0 N: none).
         push_direction: "against" the CoM's horizontal motion (holds the rotation back) or
             "along" it (throws the vehicle over).
@@ -90,6 +93,7 @@ class ReorientConfig:
     landed_angle_rad: float = math.radians(3.0)
     landed_rate_radps: float = 1.0
     rotation_timeout_s: float = 1.0
+    max_rotation_attempts: int = 3
     push_N: float = 0.0
     push_duration_s: float = 0.1
     push_seed: int = 0
@@ -102,6 +106,8 @@ class ReorientConfig:
         for name, value in checks.items():
             if not (math.isfinite(value) and value > 0):
                 raise ValueError(f"{name} = {value!r} is out of range; allowed (0, inf)")
+        if not (isinstance(self.max_rotation_attempts, int) and self.max_rotation_attempts >= 1):
+            raise ValueError(f"max_rotation_attempts = {self.max_rotation_attempts!r} is out of range; allowed integers >= 1")
         for name in ("settle_time_s", "settle_filter_s", "settle_timeout_s"):
             value = getattr(self, name)
             if not (math.isfinite(value) and value > 0):
@@ -185,6 +191,7 @@ class ReorientController:
 
     def __init__(self, vehicle: ReorientVehicle, plan: RoutePlan, config: ReorientConfig):
         self.vehicle, self.plan, self.config = vehicle, plan, config
+        self._plan0 = plan                        # an episode may drop rotations; the next starts afresh
         self.gains = TrackingGains(config.zeta, config.omega_radps)
         self.rotations = all_rotations(vehicle)
         self.normals = vehicle.face_normals_body
@@ -198,11 +205,14 @@ class ReorientController:
 
     def initialize_episode(self) -> None:
         self.state = SETTLE
+        self.plan = self._plan0
         self.faces: list[int] = []
         self.records: list[RotationRecord] = []
         self.replans = 0
         self._calm_since: float | None = None
         self._settle_since: float | None = None
+        self._failed_attempts: dict[tuple[int, int], int] = {}
+        self.dropped_rotations: list[tuple[int, int]] = []
         self._gyro_avg = np.zeros(3)
         self._t_last: float | None = None
         self._expected: int | None = None
@@ -245,7 +255,14 @@ class ReorientController:
         self._settle_since = None
         face = contact_face_from_up(self.normals, accel)
         if self.records and self.records[-1].landed_on < 0:
-            self.records[-1].landed_on = face          # where the last rotation really ended
+            rec = self.records[-1]
+            rec.landed_on = face                       # where the last rotation really ended
+            if face == rec.face_from:                  # it did not leave its face: count the failure
+                pair = (rec.face_from, rec.face_to)
+                self._failed_attempts[pair] = self._failed_attempts.get(pair, 0) + 1
+                if self._failed_attempts[pair] >= cfg.max_rotation_attempts:
+                    self.plan = self.plan.without(pair)
+                    self.dropped_rotations.append(pair)
         if not self.faces or self.faces[-1] != face:
             self.faces.append(face)
         if self._expected is not None and face != self._expected:
@@ -257,7 +274,9 @@ class ReorientController:
         nxt = self.plan.next_face(face)
         if nxt is None:
             self.state = FAILED
-            self.message = f"face {face} has no route to a takeoff face"
+            dropped = (f" after dropping the rotations {', '.join(f'{a}->{b}' for a, b in self.dropped_rotations)}, "
+                       f"each of which failed {cfg.max_rotation_attempts} times" if self.dropped_rotations else "")
+            self.message = f"face {face} has no route to a takeoff face{dropped}"
             return np.zeros(4)
         self._start_rotation(t, face, nxt)
         return np.zeros(4)
@@ -326,6 +345,8 @@ class ReorientResult:
     message: str = ""
     mix_time_median_us: float = float("nan")
     config: dict = field(default_factory=dict)
+    dropped_rotations: list = field(default_factory=list)
+    """(from, to) rotations dropped from the plan after failing ``max_rotation_attempts`` times."""
     video_error: str | None = None
     """Why the video could not be made (the episode itself ran to the end without it)."""
     render_time_s: float = 0.0
@@ -353,6 +374,7 @@ class ReorientResult:
                 "push_applied_at_s": self.push_applied_at_s, "message": self.message,
                 "mix_time_median_us": self.mix_time_median_us, "config": self.config,
                 "video_error": self.video_error, "render_time_s": self.render_time_s,
+                "dropped_rotations": self.dropped_rotations,
                 "rotations": [dict(vars(r)) for r in self.rotations]}
 
 
@@ -518,6 +540,7 @@ def run_reorientation(spec: VehicleSpec, start_face: int, config: ReorientConfig
                           wall_time_s=wall, push_N=config.push_N, push_applied_at_s=push_applied,
                           message=ctrl.message, mix_time_median_us=float(np.median(mix)) if len(mix) else float("nan"),
                           config=cfg, video_error=video_error, render_time_s=render_s,
+                          dropped_rotations=[list(p) for p in ctrl.dropped_rotations],
                           trace=None if trace is None else {k: np.array(v) for k, v in trace.items()})
 
 

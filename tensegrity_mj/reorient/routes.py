@@ -46,6 +46,15 @@ class RoutePlan:
         r = self.routes.get(int(face))
         return r[1] if r is not None and len(r) > 1 else None
 
+    def without(self, pair: tuple[int, int]) -> "RoutePlan":
+        """The plan re-planned with the rotation ``pair`` (from, to) counted infeasible, e.g. after
+        it failed on the vehicle: a rotation the model thought feasible that the real one cannot
+        make (a centre-of-mass error) must not be retried forever."""
+        a, b = (int(pair[0]), int(pair[1]))
+        feasible = [p for p in self.feasible_pairs if (int(p[0]), int(p[1])) != (a, b)]
+        routes, unreachable = shortest_routes({(int(x), int(y)): m for x, y, m in feasible}, self.takeoff_faces)
+        return RoutePlan(routes, unreachable, feasible, list(self.infeasible_pairs) + [[a, b]], self.takeoff_faces)
+
     def to_dict(self) -> dict:
         return {
             "feasible_pairs": [[int(a), int(b), float(m)] for a, b, m in self.feasible_pairs],
