@@ -63,3 +63,22 @@ def test_seeded_start_faces_repeat(spec):
 def test_bad_action_kind(spec):
     with pytest.raises(ValueError, match="allowed: thrust, torque"):
         ReorientEnv(spec, action="rpm")
+
+
+def test_torque_actions_keep_the_no_slip_thrust_range_by_default(spec):
+    """The dm_env torque mode mixes like the closed loop: by default the net thrust stays inside the
+    quasi-static no-slip range, so a large torque on face 1 (body z horizontal) cannot skid the
+    vehicle; friction_use=None gives the paper's mixer, which leaves it (issue 12, item 17)."""
+    import dataclasses
+    from tensegrity_mj.reorient.closed_loop import thrust_sum_range
+    env = ReorientEnv(spec, action="torque")
+    env.reset(face=1)
+    att = env._last[0]
+    v = env.vehicle
+    lo, hi = thrust_sum_range(att, v.weight_N, v.friction, env.config.friction_use)
+    tau = np.array([0.1, 0.0, 0.0])                                # paper mixer: net thrust -0.83 N
+    safe = env.thrust_for(tau)
+    assert lo - 1e-9 <= safe.sum() <= hi + 1e-9
+    env.config = dataclasses.replace(env.config, friction_use=None)
+    paper = env.thrust_for(tau)
+    assert not (lo - 1e-9 <= paper.sum() <= hi + 1e-9)

@@ -30,7 +30,7 @@ from dm_env import specs
 
 from .. import geometry
 from ..spec import VehicleSpec
-from .closed_loop import ReorientConfig, ReorientController, ReorientSim, contact_face_from_up
+from .closed_loop import ReorientConfig, ReorientController, ReorientSim, contact_face_from_up, thrust_sum_range
 from .feasibility import feasibility_map
 from .mixer import ThrustMixer
 from .routes import plan_routes
@@ -106,7 +106,12 @@ class ReorientEnv(dm_env.Environment):
                 "next_face": np.int64(-1 if nxt is None else nxt), "time": np.float64(self.sim.data.time - self._t0)}
 
     def thrust_for(self, action: np.ndarray) -> np.ndarray:
-        """The thrusts an action means (clipped thrusts, or the QP mixer's for a torque)."""
+        """The thrusts an action means (clipped thrusts, or the QP mixer's for a torque).
+
+        A torque is mixed like the closed loop does it: with ``config.friction_use`` (default 0.7)
+        the net thrust is held inside the no-slip range (``thrust_sum_range``), so the task's
+        default cannot skid the vehicle across the ground (the paper's mixer, ``friction_use=None``,
+        slides it 6.8 m at up to 5.5 m/s from face 1, docs/README_reorient.md)."""
         v = self.vehicle
         a = np.asarray(action, float)
         if self.action_kind == "thrust":
@@ -117,7 +122,11 @@ class ReorientEnv(dm_env.Environment):
         pair = (face, nxt)
         if pair not in self._mixers:
             self._mixers[pair] = ThrustMixer.for_rotation(v, self._rots[pair], self.config.solver)
-        return self._mixers[pair].mix(a).thrust_N
+        bounds = None
+        if self.config.friction_use is not None:
+            att = self._last[0]
+            bounds = thrust_sum_range(att, v.weight_N, v.friction, self.config.friction_use)
+        return self._mixers[pair].mix(a, bounds).thrust_N
 
     def step(self, action) -> dm_env.TimeStep:
         if self._reset_next:
