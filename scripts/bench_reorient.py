@@ -146,6 +146,13 @@ def main(argv=None) -> int:
     print(f"4. converter comparison {n} x {n}, three methods: {res['converters_s']:.2f} s (target 5 s, paper's "
           f"code 23 min); " + "; ".join(f"{k}: error-free {100 * v['error_free_fraction']:.1f} %, "
                                          f"{v['time_s']:.2f} s" for k, v in cmp.summary().items()))
+    v0 = reorient_vehicle(spec, com_offset_m=(0.0, 0.0, 0.0))        # the released analysis' CoM
+    for grid, scoring in (("paper", "real"), ("paper", "released"), ("reachable", "released")):
+        c = compare_converters(v0, 3, 4, n=n, grid=grid, scoring=scoring)
+        res[f"converters_{grid}_{scoring}"] = c.summary()
+        print(f"   {grid} grid, {scoring} scoring (CoM 0): " + "; ".join(
+            f"{k.split(' (')[0]}: error-free {100 * f:.1f} %, mean error {e:.3f}"
+            for k, f, e in zip(c.summary(), c.error_free_fraction, c.mean_error_rate)))
 
     faces = [3, 12, 16] if a.quick else None
     c0, w0 = time.process_time(), time.perf_counter()

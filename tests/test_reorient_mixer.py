@@ -152,3 +152,23 @@ def test_thrust_sum_range_closed_form_matches_qp(setup):
     assert seen > 20
     with pytest.raises(ValueError, match="must contain 0"):
         mixer.mix(np.zeros(3), (0.1, 0.5))
+
+
+def test_converter_comparison_on_the_papers_grid_and_scoring():
+    """Fig. 10 two ways (issue 12, item 19). Scored with the torque the clipped thrusts really make,
+    the QP mixer's error-free region is far larger than the pseudo-inverse's; scored as the
+    released analysis does (each baseline's best of the 16 sign guesses, judged with that guess's
+    matrix) on its +-0.2 N m grid, the pseudo-inverse ties it."""
+    from tensegrity_mj.reorient.converters import compare_converters
+    from tensegrity_mj.reorient.vehicle import reorient_vehicle
+    from tensegrity_mj.spec import load_spec
+    v = reorient_vehicle(load_spec("experimental_vehicle"), com_offset_m=(0.0, 0.0, 0.0))
+    real = compare_converters(v, grid="paper", scoring="real", n=40)
+    released = compare_converters(v, grid="paper", scoring="released", n=40)
+    assert np.allclose(real.tau1_Nm[[0, -1]], [-0.2, 0.2]) and np.allclose(real.tau2_Nm[[0, -1]], [-0.2, 0.2])
+    zs, pi, qp = real.error_free_fraction
+    assert qp > pi + 0.1 and qp > zs + 0.1
+    zs_r, pi_r, qp_r = released.error_free_fraction
+    assert qp_r == qp and abs(pi_r - qp_r) < 0.02 and pi_r > pi + 0.1
+    with pytest.raises(ValueError, match="scoring 'paper' is unknown; allowed: real, released"):
+        compare_converters(v, scoring="paper", n=4)

@@ -22,6 +22,15 @@ from .rotation import face_rotation
 from .vehicle import ReorientVehicle
 
 METHODS = ("zero thrust sum + saturation", "pseudo-inverse + saturation", "QP mixer (this work)")
+GRIDS = ("reachable", "paper")
+"""``reachable``: +-span x the torque reachable along each axis; ``paper``: the released analysis'
+square +-0.2 N m on both axes."""
+PAPER_GRID_NM = 0.2
+SCORINGS = ("real", "released")
+"""``real``: every converter scored with the torque its (clipped) thrusts really make, the drag
+torque's kappa following each thrust's sign; ``released``: as the paper's released analysis, each
+baseline is run with each of the 16 sign guesses' mixer matrices, scored with that same matrix
+(whatever the signs of the thrusts it produced), and the best guess kept."""
 ERROR_FREE_RATE = 1e-6
 """An error rate below this counts as error-free (torque met to solver accuracy)."""
 
@@ -38,6 +47,8 @@ class ConverterComparison:
     tau2_Nm: np.ndarray
     error_rate: np.ndarray
     solve_time_s: np.ndarray     # (3,) wall time per method
+    grid: str = "reachable"
+    scoring: str = "real"
 
     @property
     def error_free_fraction(self) -> np.ndarray:
@@ -59,28 +70,55 @@ def reachable_extent(mixer: ThrustMixer, direction: np.ndarray) -> float:
 
 
 def compare_converters(vehicle: ReorientVehicle, face_from: int = 3, face_to: int = 4, n: int = 100,
-                       span: float = 0.6, solver: str = "daqp") -> ConverterComparison:
+                       span: float = 0.6, solver: str = "daqp", grid: str = "reachable",
+                       scoring: str = "real") -> ConverterComparison:
     """Error rates of the three converters over an n x n grid of torque commands.
 
     Args:
-        span: grid half-width as a multiple of the reachable torque along each axis.
+        span: grid half-width as a multiple of the reachable torque along each axis
+            (``grid="reachable"``).
+        grid: "reachable" or "paper" (+-0.2 N m on both axes, the released analysis', see ``GRIDS``).
+        scoring: "real" or "released" (see ``SCORINGS``).
     """
     if not (isinstance(n, int) and n >= 2):
         raise ValueError(f"grid size n = {n!r} is out of range; allowed integers >= 2")
+    if grid not in GRIDS:
+        raise ValueError(f"grid {grid!r} is unknown; allowed: {', '.join(GRIDS)}")
+    if scoring not in SCORINGS:
+        raise ValueError(f"scoring {scoring!r} is unknown; allowed: {', '.join(SCORINGS)}")
     rot = face_rotation(vehicle, face_from, face_to)
     mixer = ThrustMixer.for_rotation(vehicle, rot, solver)
     e1, e2 = rot.axis_body, rot.lever_axis_body
-    t1 = np.linspace(-1, 1, n) * span * reachable_extent(mixer, e1)
-    t2 = np.linspace(-1, 1, n) * span * reachable_extent(mixer, e2)
+    if grid == "paper":
+        t1 = t2 = np.linspace(-PAPER_GRID_NM, PAPER_GRID_NM, n)
+    else:
+        t1 = np.linspace(-1, 1, n) * span * reachable_extent(mixer, e1)
+        t2 = np.linspace(-1, 1, n) * span * reachable_extent(mixer, e2)
     g1, g2 = np.meshgrid(t1, t2)
     tau = g1.reshape(-1, 1) * e1 + g2.reshape(-1, 1) * e2
-    rates, times = [], []
+    thrusts, times = [], []
     for method in (mixer.zero_sum, mixer.pseudo_inverse, mixer.optimal):
         t0 = time.perf_counter()
-        f = method(tau)
+        thrusts.append(method(tau))
         times.append(time.perf_counter() - t0)
-        rates.append(error_rate(mixer, f, tau).reshape(n, n))
-    return ConverterComparison(face_from, face_to, e1, e2, t1, t2, np.array(rates), np.array(times))
+    rates = [error_rate(mixer, f, tau).reshape(n, n) for f in thrusts]
+    if scoring == "released":
+        rates[0], rates[1] = (_best_guess_rates(mixer, tau, zero_sum).reshape(n, n) for zero_sum in (True, False))
+    return ConverterComparison(face_from, face_to, e1, e2, t1, t2, np.array(rates), np.array(times), grid, scoring)
+
+
+def _best_guess_rates(mixer: ThrustMixer, tau: np.ndarray, zero_sum: bool) -> np.ndarray:
+    """The released analysis' scoring of a baseline: for each of the 16 sign guesses' matrices M,
+    thrusts from M (least norm, with sum f = 0 for ``zero_sum``), clipped to the thrust range, and
+    scored as |M f - tau| / |tau|; the best guess per command."""
+    norm = np.maximum(np.linalg.norm(tau, axis=-1), 1e-300)
+    best = np.full(len(tau), np.inf)
+    for M in mixer.matrices:
+        A = np.vstack([M, np.ones((1, 4))]) if zero_sum else M
+        rhs = np.hstack([tau, np.zeros((len(tau), 1))]) if zero_sum else tau
+        f = np.clip(rhs @ np.linalg.pinv(A).T, mixer.f_min, mixer.f_max)
+        best = np.minimum(best, np.linalg.norm(f @ M.T - tau, axis=-1) / norm)
+    return best
 
 
 def plot_comparison(cmp: ConverterComparison, path: str | Path) -> None:
