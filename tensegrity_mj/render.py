@@ -301,7 +301,7 @@ class TrajectoryRenderer:
         img = self.renderer.render().copy()
         if overlay is None:
             overlay = self.default_overlay(t, last)
-        return _draw_text(img, overlay) if overlay else img
+        return draw_text(img, overlay) if overlay else img
 
     def default_overlay(self, t: float, last: int, slowmo: float | None = None) -> str:
         L = self.loads
@@ -326,7 +326,8 @@ def _frame_with_z(z: np.ndarray) -> np.ndarray:
 _FONT_CACHE: dict = {}
 
 
-def _draw_text(img: np.ndarray, text: str) -> np.ndarray:
+def draw_text(img: np.ndarray, text: str) -> np.ndarray:
+    """The frame with ``text`` (multi-line) in a dark box at its top left (PIL; RGB uint8)."""
     from PIL import Image, ImageDraw, ImageFont
 
     size = max(10, img.shape[0] // 32)

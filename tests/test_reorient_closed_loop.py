@@ -169,3 +169,21 @@ def test_a_rotation_that_keeps_failing_is_dropped_and_replanned(spec):
                           plan=only_bad)
     assert not r.success and "no route to a takeoff face after dropping the rotations 16->" in r.message
     assert "failed 2 times" in r.message and r.time_s < 20.0
+
+
+def test_video_overlay_says_time_faces_thrusts_and_state(spec):
+    """The re-orientation video's overlay (issue 12, item 14), and that it is drawn on the frame."""
+    from tensegrity_mj.reorient.closed_loop import ReorientController, overlay_text, resting_pose
+    from tensegrity_mj.reorient.feasibility import feasibility_map
+    from tensegrity_mj.reorient.routes import plan_routes
+    from tensegrity_mj.reorient.vehicle import reorient_vehicle
+    from tensegrity_mj.render import draw_text
+    v = reorient_vehicle(spec)
+    ctrl = ReorientController(v, plan_routes(feasibility_map(v)), ReorientConfig.from_spec(spec))
+    ctrl.initialize_episode()
+    ctrl._start_rotation(0.2, 3, 4)
+    _, att = resting_pose(v.nodes_body, 3, 0.0)
+    text = overlay_text(ctrl, 0.25, att, np.array([1.0, -0.5, 0.25, 2.0]))
+    assert text.splitlines() == ["t =  0.25 s   rotate", "face 3 -> 4", "thrust N: +1.00 -0.50 +0.25 +2.00"]
+    img = np.zeros((120, 160, 3), np.uint8)
+    assert draw_text(img, text)[:40, :100].max() > 100

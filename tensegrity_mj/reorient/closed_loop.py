@@ -39,6 +39,7 @@ import numpy as np
 from .. import geometry
 from ..network import build_tensegrity
 from ..plotting import save_figure
+from ..render import draw_text
 from ..spec import VehicleSpec
 from .feasibility import feasibility_map
 from .mixer import ThrustMixer
@@ -430,6 +431,16 @@ class ReorientSim:
         return self._mat.reshape(3, 3).copy(), sd[self._gyro].copy(), sd[self._acc].copy()
 
 
+def overlay_text(ctrl: "ReorientController", t: float, attitude: np.ndarray, thrust_N: np.ndarray) -> str:
+    """The video overlay of a re-orientation: time, the face down now and the target, the four
+    thrusts and the controller state."""
+    face = contact_face_from_up(ctrl.normals, attitude[2])
+    target = ctrl._pair[1] if ctrl.state == ROTATE and ctrl._pair else None
+    route = f"face {face}" + (f" -> {target}" if target is not None else "")
+    thrusts = " ".join(f"{x:+.2f}" for x in np.asarray(thrust_N, float))
+    return f"t = {t:5.2f} s   {ctrl.state}\n{route}\nthrust N: {thrusts}"
+
+
 def run_reorientation(spec: VehicleSpec, start_face: int, config: ReorientConfig | None = None, *,
                       vehicle: ReorientVehicle | None = None, plan: RoutePlan | None = None,
                       sim: ReorientSim | None = None, video: str | None = None, yaw_rad: float = 0.0,
@@ -515,7 +526,7 @@ def run_reorientation(spec: VehicleSpec, start_face: int, config: ReorientConfig
         if renderer is not None and d.time >= next_frame:
             t_render = time.perf_counter()
             renderer.update_scene(d, cam)
-            frames.append(renderer.render())
+            frames.append(draw_text(renderer.render(), overlay_text(ctrl, d.time, att, f)))
             render_s += time.perf_counter() - t_render
             next_frame += 1.0 / 30.0
         if ctrl.state in (DONE, FAILED):
