@@ -526,6 +526,8 @@ def load_spec(path: str | Path | None = None) -> VehicleSpec:
     path = Path(path)
     if not path.exists() and (MODELS_DIR / f"{path.name}.toml").exists():
         path = MODELS_DIR / f"{path.name}.toml"
+    elif not path.exists() and path.suffix == ".toml" and (MODELS_DIR / path.name).exists():
+        path = MODELS_DIR / path.name                 # "models/x.toml" written relative to the repository
     if not path.exists():
         raise SpecError(f"spec file {path} does not exist; built-in specs: "
                         f"{', '.join(sorted(p.stem for p in MODELS_DIR.glob('*.toml') if p.stem != 'materials'))}")
