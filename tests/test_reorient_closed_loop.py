@@ -184,6 +184,7 @@ def test_video_overlay_says_time_faces_thrusts_and_state(spec):
     ctrl._start_rotation(0.2, 3, 4)
     _, att = resting_pose(v.nodes_body, 3, 0.0)
     text = overlay_text(ctrl, 0.25, att, np.array([1.0, -0.5, 0.25, 2.0]))
-    assert text.splitlines() == ["t =  0.25 s   rotate", "face 3 -> 4", "thrust N: +1.00 -0.50 +0.25 +2.00"]
+    assert text.splitlines() == ["t =  0.25 s   rotate", "lowest face 3, rotation 3 -> 4",
+                                 "thrust N: +1.00 -0.50 +0.25 +2.00"]
     img = np.zeros((120, 160, 3), np.uint8)
     assert draw_text(img, text)[:40, :100].max() > 100

@@ -435,8 +435,8 @@ def overlay_text(ctrl: "ReorientController", t: float, attitude: np.ndarray, thr
     """The video overlay of a re-orientation: time, the face down now and the target, the four
     thrusts and the controller state."""
     face = contact_face_from_up(ctrl.normals, attitude[2])
-    target = ctrl._pair[1] if ctrl.state == ROTATE and ctrl._pair else None
-    route = f"face {face}" + (f" -> {target}" if target is not None else "")
+    rotating = ctrl._pair if ctrl.state == ROTATE and ctrl._pair else None
+    route = f"lowest face {face}" + (f", rotation {rotating[0]} -> {rotating[1]}" if rotating else "")
     thrusts = " ".join(f"{x:+.2f}" for x in np.asarray(thrust_N, float))
     return f"t = {t:5.2f} s   {ctrl.state}\n{route}\nthrust N: {thrusts}"
 
