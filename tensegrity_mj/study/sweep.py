@@ -68,6 +68,12 @@ class FolderLock:
             os.close(fd)
             raise SweepLocked(f"{self.path.parent} is being written by another run (pid {holder}); wait for it "
                               "to finish or use another --out directory") from None
+        except OSError as exc:                      # a file system without locks (some network mounts)
+            import warnings
+            os.close(fd)
+            warnings.warn(f"{self.path}: cannot lock the sweep folder ({exc.strerror}); make sure only one run "
+                          "writes into it", RuntimeWarning, stacklevel=2)
+            return self
         os.ftruncate(fd, 0)
         os.write(fd, f"{os.getpid()}\n".encode())
         self._fd = fd
