@@ -74,6 +74,18 @@ def add_stress_measure_argument(p: argparse.ArgumentParser, default: str | None 
                         "carry both" + ("" if default else "; default: the saved report's, else elastic"))
 
 
+def add_collision_options(p: argparse.ArgumentParser, measure_default: str | None = "elastic") -> None:
+    """The options every collision command (``wall``, ``drop``, ``render``) shares: the vehicle,
+    the backend and its step, the bending factors, the damping and the stress measure."""
+    add_spec_argument(p)
+    add_vehicle_argument(p)
+    add_backend_argument(p)
+    add_bending_arguments(p)
+    add_damping_argument(p)
+    add_stress_measure_argument(p, measure_default)
+    add_timestep_argument(p)
+
+
 def add_damping_argument(p: argparse.ArgumentParser) -> None:
     """``--damping paper|material|ZETA`` for strings, rods and joints alike (docs/damping.md)."""
     p.add_argument("--damping", default=None, metavar="CHOICE",

@@ -12,6 +12,7 @@ from pathlib import Path
 
 import numpy as np
 
+from .cli import add_collision_options, add_strict_argument, backend_options, note_unused_factor, with_damping
 from .network import Network, build_network
 from .plotting import save_figure
 from .scenario import Scenario, check_impact_speed, parse_attitude, wall_scenario
@@ -168,23 +169,15 @@ def render_video(traj: Trajectory, report: StressReport, path: str | Path) -> Pa
 # ----------------------------------------------------------------------------------------------
 
 def add_wall_command(sub) -> None:
-    from .cli import (add_backend_argument, add_bending_arguments, add_damping_argument, add_spec_argument,
-                      add_strict_argument, add_stress_measure_argument, add_timestep_argument, add_vehicle_argument)
     p = sub.add_parser("wall", help="wall collision: stress report, trajectory, plot (and video)",
                        description="Fly the vehicle into a wall (x = 0) at --speed in --attitude, on the chosen "
                                    "backend; print the stress report (peaks, design checks, critical member) and "
                                    "write report.json, trajectory.npz and stress.png into --out.")
-    add_spec_argument(p)
+    add_collision_options(p)
     p.add_argument("--speed", type=float, default=None, help="impact speed, m/s (default: the spec's)")
     p.add_argument("--attitude", default=None,
                    help="body->world attitude, degrees, e.g. yaw=-90,roll=45 (default: the spec's collision.attitude)")
     p.add_argument("--duration", type=float, default=None, help="longest simulated time, s (default: the spec's)")
-    add_backend_argument(p)
-    add_vehicle_argument(p)
-    add_bending_arguments(p)
-    add_damping_argument(p)
-    add_stress_measure_argument(p)
-    add_timestep_argument(p)
     add_strict_argument(p)
     p.add_argument("--out", default="runs/wall", help="output folder (report.json, trajectory.npz, stress.png)")
     p.add_argument("--video", default=None, help="also write an MP4 of the collision here")
@@ -198,13 +191,11 @@ def _check_video_path(path) -> None:
 
 def _cmd_wall(args) -> int:
     _check_video_path(args.video)
-    from .cli import note_unused_factor, with_damping
     note_unused_factor(args)
     spec = with_damping(load_spec(args.spec), args.damping)
     net = build_network(spec, args.vehicle, args.bending_stiffness_factor, args.prop_guard_bending_factor)
     attitude = None if args.attitude is None else parse_attitude(args.attitude)
     scenario = wall_scenario(spec, args.speed, attitude, args.duration)
-    from .cli import backend_options
     _, report = run_and_report(net, scenario, args.backend, args.out, args.video, stress_measure=args.stress_measure,
                                options=backend_options(args))
     return 1 if args.strict and not report.passed else 0

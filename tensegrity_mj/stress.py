@@ -169,11 +169,14 @@ def trajectory_loads(traj: Trajectory, measure: str = DEFAULT_STRESS_MEASURE) ->
                           traj.joint_moment)
 
 
-def stress_history(traj: Trajectory, measure: str = DEFAULT_STRESS_MEASURE) -> StressHistory:
-    """All stress histories of a trajectory at its stored samples, in a stress measure."""
+def stress_history(traj: Trajectory, measure: str = DEFAULT_STRESS_MEASURE,
+                   clearance: bool = True) -> StressHistory:
+    """All stress histories of a trajectory at its stored samples, in a stress measure
+    (``clearance=False``: skip the propeller clearance, which does not depend on the measure)."""
     net = traj.network
     string, rod, bending, joint_node, node = stress_from_loads(net, *trajectory_loads(traj, measure))
-    return StressHistory(traj.t, string, rod, bending, joint_node, node, prop_clearance(net, traj.x))
+    return StressHistory(traj.t, string, rod, bending, joint_node, node,
+                         prop_clearance(net, traj.x) if clearance else None)
 
 
 def _loads_at(traj: Trajectory, t: np.ndarray, measure: str):
@@ -372,7 +375,7 @@ def analyze(traj: Trajectory, output_interval_s: float | None = None,
     peaks[f"bending_stress_{measure}_Pa"] = peaks["bending_stress_Pa"]
     peaks[f"node_stress_{measure}_Pa"] = peaks["node_stress_Pa"]
     other = STRESS_MEASURES[1 - STRESS_MEASURES.index(measure)]
-    other_hist = stress_history(traj, other)
+    other_hist = stress_history(traj, other, clearance=False)
     peaks[f"bending_stress_{other}_Pa"] = peak(other_hist.bending, 2, other)[0] if len(net.joints) else 0.0
     peaks[f"node_stress_{other}_Pa"] = peak(other_hist.node, 4, other)[0]
     max_node = int(c)

@@ -19,6 +19,9 @@ from pathlib import Path
 
 import numpy as np
 
+from ..cli import (add_collision_options, add_strict_argument, backend_options, note_unused_factor,
+                   with_damping)
+
 
 
 def add_commands(subparsers) -> None:
@@ -35,17 +38,9 @@ def add_commands(subparsers) -> None:
 # ----------------------------------------------------------------------------------------------
 
 def _vehicle_options(p: argparse.ArgumentParser, measure_default: str | None = "elastic") -> None:
-    from ..cli import add_backend_argument, add_spec_argument, add_vehicle_argument
-    add_spec_argument(p)
-    add_vehicle_argument(p)
+    add_collision_options(p, measure_default)
     p.add_argument("--structure-mass", type=float, default=None, metavar="KG",
                    help="replace the spec's shell.mass_kg (the prop guard's frame mass), kg")
-    from ..cli import add_bending_arguments, add_damping_argument, add_stress_measure_argument, add_timestep_argument
-    add_bending_arguments(p)
-    add_damping_argument(p)
-    add_stress_measure_argument(p, measure_default)
-    add_timestep_argument(p)
-    add_backend_argument(p)
 
 
 def _video_options(p: argparse.ArgumentParser) -> None:
@@ -68,7 +63,6 @@ def build_vehicle(args):
     from ..network import build_network
     from ..spec import SpecError, load_spec
 
-    from ..cli import note_unused_factor, with_damping
     note_unused_factor(args)
     spec = with_damping(load_spec(args.spec), args.damping)
     if args.structure_mass is not None:
@@ -100,7 +94,6 @@ def _add_drop(sub) -> None:
                    help="use this for both eta_s and eta_r instead of the spec's (1: predict breakage)")
     p.add_argument("--out", default=None, help="output folder (default runs/drop or runs/drop_limit)")
     p.add_argument("--video", default=None, help="also write an MP4 of the drop here")
-    from ..cli import add_strict_argument
     add_strict_argument(p)
     lim = p.add_argument_group("--find-limit")
     lim.add_argument("--find-limit", action="store_true", help="search the highest survivable drop height")
@@ -131,7 +124,6 @@ def _cmd_drop(args) -> int:
                              attitude=parse_attitude(args.attitude), duration_s=args.duration)
     from ..collision import run_and_report
     extra = {"drop_height_m": args.height, "impact_speed_mps": scenario.speed_mps}
-    from ..cli import backend_options
     _, report = run_and_report(net, scenario, args.backend, args.out or "runs/drop", args.video, extra=extra,
                                stress_measure=args.stress_measure, options=backend_options(args))
     return 1 if args.strict and not report.passed else 0
@@ -139,7 +131,6 @@ def _cmd_drop(args) -> int:
 
 def _cmd_find_limit(args, net) -> int:
     from .. import droptest
-    from ..cli import backend_options
     from ..scenario import parse_attitude
 
     checks = None
@@ -193,8 +184,8 @@ def _refuse_other_search(summary_path: Path, config: dict) -> None:
         old = json.loads(summary_path.read_text()).get("config", {})
     except (json.JSONDecodeError, AttributeError):
         raise ValueError(f"{summary_path} is not a drop-limit summary; use another --out directory") from None
-    new = json.loads(json.dumps(config, default=float))
-    diff = sorted(k for k in set(old) | set(new) if old.get(k) != new.get(k))
+    from ..study.sweep import config_differences
+    diff = config_differences(old, config)
     if diff:
         raise ValueError(f"{summary_path.parent} holds a drop-limit search with other settings (differs in: "
                          f"{', '.join(diff)}); use another --out directory or delete this one")
@@ -246,8 +237,7 @@ def _cmd_render(args) -> int:
             scenario = drop_scenario(net.spec, height_m=args.height, speed_mps=args.speed, attitude=R)
         else:
             scenario = wall_scenario(net.spec, args.speed, R)
-        from ..cli import backend_options
-        traj, report = run_collision(net, scenario, args.backend, args.stress_measure or "elastic",
+            traj, report = run_collision(net, scenario, args.backend, args.stress_measure or "elastic",
                                      **backend_options(args))
     if args.stress_measure is None:                 # the saved report's measure, so colours match its verdict
         info = report if isinstance(report, dict) else (report.info if report is not None else {})

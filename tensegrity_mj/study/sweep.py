@@ -309,6 +309,13 @@ def _same_config(old, new) -> bool:
     return old == new
 
 
+def config_differences(old: dict, new: dict) -> list[str]:
+    """The top-level keys in which two run configurations differ (``_same_config``'s rule: a key
+    new since ``old`` was written and at its empty default does not count)."""
+    new = json.loads(json.dumps(new, default=_json_default, sort_keys=True))
+    return sorted(k for k in set(old) | set(new) if not _same_config(old.get(k), new.get(k)))
+
+
 def _check_config(out_dir: Path, config: dict) -> None:
     """Refuse to resume a sweep with another configuration. The sample count may change: samples
     are independent, so a sweep can be extended (or a prefix re-summarised) without redoing any."""
@@ -323,8 +330,8 @@ def _check_config(out_dir: Path, config: dict) -> None:
             raise ValueError(f"{path} is not a sweep configuration (empty or not JSON); delete it (and the folder's "
                              "results, which it describes) or use another --out directory")
         old.pop("indices", None)                    # written by earlier versions; not part of the config
-        if not _same_config(old, new):
-            diff = sorted(k for k in set(old) | set(new) if not _same_config(old.get(k), new.get(k)))
+        diff = config_differences(old, new)
+        if diff:
             raise ValueError(f"{out_dir} holds a different sweep (differs in: {', '.join(diff)}); "
                              "use another --out directory or delete this one to start again")
     path.write_text(json.dumps(new, sort_keys=True, indent=1) + "\n")
