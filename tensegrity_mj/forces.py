@@ -12,6 +12,7 @@ from functools import lru_cache
 import numpy as np
 
 from .network import Network
+from .scenario import GRAVITY_MPS2, HalfSpace
 
 
 BENDING_AXIS_BLEND_RAD = 1e-4
@@ -224,3 +225,26 @@ class _JointIndex:
 @lru_cache(maxsize=128)
 def _joint_index(nm: int, nj: int, rows: int) -> _JointIndex:
     return _JointIndex(nm, nj, rows)
+
+
+def potential_energy(net: Network, x: np.ndarray, obstacles: tuple[HalfSpace, ...] = (), gravity: bool = False,
+                     reference_height: np.ndarray | None = None) -> np.ndarray:
+    """Potential energy (J) of node states x (..., N, 3): members (a slack string stores none),
+    bending joints (xi theta^2 / 2), penalty obstacles (k_o p^2 / 2) and, with ``gravity``, the
+    gravity potential of the heights above ``reference_height`` (N,) (None: above z = 0).
+
+    The one energy both backends check their runs with: with damping off the total (this plus
+    the kinetic energy) is conserved, so a rise means the integrator went unstable.
+    """
+    length = net.member_lengths(x)
+    stretch = length - net.rest_length
+    stretch = np.where(net.is_string, np.maximum(stretch, 0.0), stretch)
+    pe = 0.5 * (net.stiffness * stretch ** 2).sum(axis=-1)
+    if len(net.joints):
+        pe = pe + 0.5 * (net.joint_stiffness * joint_angles(net, x) ** 2).sum(axis=-1)
+    for o in obstacles:
+        pe = pe + 0.5 * o.stiffness * (o.penetration(x) ** 2).sum(axis=-1)
+    if gravity:
+        z = x[..., 2] if reference_height is None else x[..., 2] - reference_height
+        pe = pe + GRAVITY_MPS2 * np.einsum("n,...n->...", net.mass, z)
+    return pe

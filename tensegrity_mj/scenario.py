@@ -1,7 +1,6 @@
-"""Collision scenarios shared by both backends: attitudes, initial states, obstacles.
+"""Collision scenarios shared by both backends: obstacles, gravity, initial states.
 
-Attitude convention (DESIGN.md): R takes body-frame vectors to the world frame,
-R = Rz(yaw) Ry(pitch) Rx(roll), degrees on the command line. World z is up. The wall of a wall test
+Attitudes follow :mod:`tensegrity_mj.frames` (docs/conventions.md, "Frames"). World z is up. The wall of a wall test
 is the plane x = 0 with normal +x; the vehicle comes from x > 0 moving in -x, one node just
 touching at t = 0. A drop starts with the lowest node just touching the ground (z = 0) at the
 impact speed (free fall before the impact does not deform a free body, so it is not simulated).
@@ -10,63 +9,47 @@ impact speed (free fall before the impact does not deform a free body, so it is 
 from __future__ import annotations
 
 import math
-import warnings
 from dataclasses import dataclass, field
 
 import numpy as np
-from scipy.spatial.transform import Rotation
 
-from .analytic.model import GRAVITY_MPS2, HalfSpace, ground, wall
+from .frames import parse_attitude, yaw_pitch_roll_deg
 from .network import Network
 from .spec import VehicleSpec
 
-
-def attitude_matrix(yaw_deg: float = 0.0, pitch_deg: float = 0.0, roll_deg: float = 0.0) -> np.ndarray:
-    """R = Rz(yaw) Ry(pitch) Rx(roll) (body -> world)."""
-    for name, value in (("yaw", yaw_deg), ("pitch", pitch_deg), ("roll", roll_deg)):
-        if not math.isfinite(value):
-            raise ValueError(f"attitude {name} = {value!r} must be a finite angle in degrees")
-    return Rotation.from_euler("ZYX", [yaw_deg, pitch_deg, roll_deg], degrees=True).as_matrix()
+GRAVITY_MPS2 = 9.81
+"""Standard gravity (m/s^2), the one value every backend and the re-orientation model use."""
 
 
-def parse_attitude(text: str | None) -> np.ndarray:
-    """Parse ``"yaw=-90,roll=45"`` (degrees, any subset of yaw/pitch/roll) into a rotation matrix."""
-    angles = {"yaw": 0.0, "pitch": 0.0, "roll": 0.0}
-    seen: set[str] = set()
-    if text:
-        for part in text.split(","):
-            part = part.strip()
-            if not part:
-                continue
-            if "=" not in part:
-                raise ValueError(f"attitude part {part!r} must look like name=degrees; names: yaw, pitch, roll")
-            key, value = (s.strip() for s in part.split("=", 1))
-            if key not in angles:
-                raise ValueError(f"attitude angle {key!r} is unknown; allowed: yaw, pitch, roll")
-            if key in seen:
-                raise ValueError(f"attitude {text!r} gives {key} twice; give each of yaw, pitch, roll at most once")
-            seen.add(key)
-            try:
-                angles[key] = float(value)
-            except ValueError:
-                raise ValueError(f"attitude {key} = {value!r} is not a number (degrees)") from None
-    return attitude_matrix(angles["yaw"], angles["pitch"], angles["roll"])
+@dataclass(frozen=True)
+class HalfSpace:
+    """A frictionless penalty obstacle occupying {x : normal . x < offset} (Eq. ||u_i|| = k_o p_i).
+
+    Args:
+        normal: unit outward normal (pointing into free space), world frame.
+        offset: plane position along the normal (m).
+        stiffness: k_o, N/m per penetrating node.
+        name: "wall", "ground", ...
+    """
+
+    normal: tuple
+    offset: float
+    stiffness: float
+    name: str = "obstacle"
+
+    def penetration(self, x: np.ndarray) -> np.ndarray:
+        """Penetration depth p_i >= 0 of each node (..., N)."""
+        return np.maximum(self.offset - x @ np.asarray(self.normal, float), 0.0)
 
 
-def rotation_onto(v_from: np.ndarray, v_to: np.ndarray) -> np.ndarray:
-    """The smallest rotation taking unit vector ``v_from`` onto ``v_to`` (3x3)."""
-    a = np.asarray(v_from, float) / np.linalg.norm(v_from)
-    b = np.asarray(v_to, float) / np.linalg.norm(v_to)
-    axis = np.cross(a, b)
-    s, c = np.linalg.norm(axis), float(np.dot(a, b))
-    if s < 1e-12:
-        if c > 0:
-            return np.eye(3)
-        perp = np.cross(a, [1.0, 0.0, 0.0])
-        if np.linalg.norm(perp) < 1e-6:
-            perp = np.cross(a, [0.0, 1.0, 0.0])
-        return Rotation.from_rotvec(math.pi * perp / np.linalg.norm(perp)).as_matrix()
-    return Rotation.from_rotvec(axis / s * math.atan2(s, c)).as_matrix()
+def wall(stiffness: float) -> HalfSpace:
+    """The wall of a wall test: the plane x = 0, normal +x (the vehicle comes from x > 0)."""
+    return HalfSpace((1.0, 0.0, 0.0), 0.0, stiffness, "wall")
+
+
+def ground(stiffness: float) -> HalfSpace:
+    """The ground plane z = 0, normal +z."""
+    return HalfSpace((0.0, 0.0, 1.0), 0.0, stiffness, "ground")
 
 
 @dataclass(frozen=True)
@@ -139,17 +122,6 @@ def check_impact_speed(net: Network, scenario: Scenario) -> None:
         raise ValueError(f"impact speed {scenario.speed_mps:g} m/s is out of range for this model: at or above the "
                          f"speed of sound in the rods ({c:.0f} m/s, sqrt(E / rho) of {mat.name}) a lumped "
                          f"spring-mass model does not hold; allowed (0, {c:.0f}) m/s")
-
-
-def yaw_pitch_roll_deg(attitude: np.ndarray) -> np.ndarray:
-    """ZYX Euler angles (yaw, pitch, roll) in degrees of an attitude (docs' attitude convention).
-
-    At pitch +-90 deg yaw and roll are not unique (gimbal lock); SciPy then warns and picks one
-    pair that still reproduces the matrix, which is all a record needs, so the warning is dropped.
-    """
-    with warnings.catch_warnings():
-        warnings.filterwarnings("ignore", message="Gimbal lock detected")
-        return Rotation.from_matrix(attitude).as_euler("ZYX", degrees=True)
 
 
 def wall_scenario(spec: VehicleSpec, speed_mps: float | None = None, attitude: np.ndarray | None = None,

@@ -16,42 +16,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..forces import _joint_terms, gather_matrix, node_forces_gathered
+from ..forces import _joint_terms, gather_matrix, node_forces_gathered, potential_energy
 from ..network import Network
-
-GRAVITY_MPS2 = 9.81
-
-
-@dataclass(frozen=True)
-class HalfSpace:
-    """A frictionless penalty obstacle occupying {x : normal . x < offset} (Eq. ||u_i|| = k_o p_i).
-
-    Args:
-        normal: unit outward normal (pointing into free space), world frame.
-        offset: plane position along the normal (m).
-        stiffness: k_o, N/m per penetrating node.
-        name: "wall", "ground", ...
-    """
-
-    normal: tuple
-    offset: float
-    stiffness: float
-    name: str = "obstacle"
-
-    def penetration(self, x: np.ndarray) -> np.ndarray:
-        """Penetration depth p_i >= 0 of each node (..., N)."""
-        return np.maximum(self.offset - x @ np.asarray(self.normal, float), 0.0)
-
-
-def wall(stiffness: float) -> HalfSpace:
-    """The wall of a wall test: the plane x = 0, normal +x (the vehicle comes from x > 0)."""
-    return HalfSpace((1.0, 0.0, 0.0), 0.0, stiffness, "wall")
-
-
-def ground(stiffness: float) -> HalfSpace:
-    """The ground plane z = 0, normal +z."""
-    return HalfSpace((0.0, 0.0, 1.0), 0.0, stiffness, "ground")
-
+from ..scenario import GRAVITY_MPS2, HalfSpace
 
 class NodeModel:
     """Right-hand side and Jacobian of Eq. ODE for one network and a set of obstacles.
@@ -262,17 +229,5 @@ class NodeModel:
     def energy(self, x: np.ndarray, v: np.ndarray) -> np.ndarray:
         """Total mechanical energy (J) for states (..., N, 3): kinetic + member + joint + obstacle
         + gravity potential. Conserved when damping is off."""
-        net = self.net
-        ke = 0.5 * np.einsum("n,...nk,...nk->...", net.mass, v, v)
-        length = net.member_lengths(x)
-        stretch = length - net.rest_length
-        stretch = np.where(net.is_string, np.maximum(stretch, 0.0), stretch)
-        pe = 0.5 * (net.stiffness * stretch ** 2).sum(axis=-1)
-        if len(net.joints):
-            from ..forces import joint_angles
-            pe = pe + 0.5 * (net.joint_stiffness * joint_angles(net, x) ** 2).sum(axis=-1)
-        for o in self.obstacles:
-            pe = pe + 0.5 * o.stiffness * (o.penetration(x) ** 2).sum(axis=-1)
-        if self.gravity:
-            pe = pe + GRAVITY_MPS2 * np.einsum("n,...n->...", net.mass, x[..., 2])
-        return ke + pe
+        ke = 0.5 * np.einsum("n,...nk,...nk->...", self.net.mass, v, v)
+        return ke + potential_energy(self.net, x, self.obstacles, self.gravity)

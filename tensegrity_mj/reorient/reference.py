@@ -1,4 +1,4 @@
-"""Reference rotation trajectory (paper Sec. III-D, Eq. AngAccValue) and rotation-vector helpers.
+"""Reference rotation trajectory (paper Sec. III-D, Eq. AngAccValue).
 
 A two-piece profile about the fixed body axis ``s_r``: constant angular acceleration
 ``4 Theta_r / T^2`` for the first half of ``T``, the same deceleration for the second half. The
@@ -13,39 +13,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-
-def cross3(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """a x b for two 3-vectors (np.cross has ~20 us of overhead per call; this is the hot path)."""
-    return np.array([a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]])
-
-
-def skew(v: np.ndarray) -> np.ndarray:
-    return np.array([[0.0, -v[2], v[1]], [v[2], 0.0, -v[0]], [-v[1], v[0], 0.0]])
-
-
-def rotvec_to_matrix(rv: np.ndarray) -> np.ndarray:
-    """f_Rv: rotation vector (rad) -> rotation matrix (Rodrigues)."""
-    rv = np.asarray(rv, float)
-    angle = float(np.linalg.norm(rv))
-    if angle < 1e-12:
-        return np.eye(3) + skew(rv)
-    k = skew(rv / angle)
-    return np.eye(3) + np.sin(angle) * k + (1.0 - np.cos(angle)) * (k @ k)
-
-
-def matrix_to_rotvec(r: np.ndarray) -> np.ndarray:
-    """f_vR: rotation matrix -> rotation vector (rad), the inverse of :func:`rotvec_to_matrix`."""
-    cos = np.clip(0.5 * (np.trace(r) - 1.0), -1.0, 1.0)
-    angle = float(np.arccos(cos))
-    w = 0.5 * np.array([r[2, 1] - r[1, 2], r[0, 2] - r[2, 0], r[1, 0] - r[0, 1]])
-    if angle < 1e-6:
-        return w
-    if np.pi - angle < 1e-4:              # near pi: axis from the symmetric part
-        m = 0.5 * (r + np.eye(3))
-        axis = m[np.argmax(np.diag(m))]
-        axis = axis / np.linalg.norm(axis)
-        return angle * (axis if axis @ w >= 0 else -axis)
-    return angle / np.sin(angle) * w
+from ..frames import rotvec_to_matrix
 
 
 @dataclass(frozen=True)

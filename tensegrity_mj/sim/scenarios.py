@@ -33,13 +33,12 @@ import mujoco
 import mujoco.rollout
 import numpy as np
 
-from ..analytic.model import GRAVITY_MPS2
-from ..analytic.solver import SimulationError
-from ..forces import joint_angles, joint_moments, node_forces
+from ..errors import SimulationError
+from ..forces import joint_angles, joint_moments, node_forces, potential_energy
 from ..mjcf import GeneratedModel, generate
 from ..mujoco_log import route_mujoco_warnings
 from ..network import Network
-from ..scenario import Scenario
+from ..scenario import GRAVITY_MPS2, HalfSpace, Scenario
 from ..trajectory import Trajectory
 from .timestep import timestep_for
 
@@ -229,17 +228,9 @@ def energy(net: Network, x: np.ndarray, v: np.ndarray, contact_stiffness_N_per_m
     is -(U_n - U_(n-1)) / 2 to the same order: the potential energy averaged over the two samples,
     without evaluating forces (the force route costs about as much as the MuJoCo run itself)."""
     ke = 0.5 * np.einsum("n,tnk->t", net.mass, v * v)
-    length = net.member_lengths(x)
-    stretch = length - net.rest_length
-    stretch = np.where(net.is_string, np.maximum(stretch, 0.0), stretch)
-    pe = 0.5 * (net.stiffness * stretch ** 2).sum(axis=-1)
-    if len(net.joints):
-        ang = joint_angles(net, x)
-        pe = pe + 0.5 * (net.joint_stiffness * ang ** 2).sum(axis=-1)
-    pen = np.maximum(surface_offset_m - x @ normal, 0.0)
-    pe = pe + 0.5 * contact_stiffness_N_per_m * (pen ** 2).sum(axis=-1)
-    if gravity:
-        pe = pe + GRAVITY_MPS2 * np.einsum("n,tn->t", net.mass, x[..., 2] - x[:1, :, 2])
+    obstacle = HalfSpace(tuple(np.asarray(normal, float)), surface_offset_m, contact_stiffness_N_per_m)
+    pe = potential_energy(net, x, (obstacle,), gravity, x[:1, :, 2])
+    pen = obstacle.penetration(x)
     if euler_step_s > 0 and consecutive_steps:
         pe = 0.5 * (pe + np.concatenate([pe[:1], pe[:-1]]))
     elif euler_step_s > 0:
