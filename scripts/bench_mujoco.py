@@ -25,10 +25,11 @@ import numpy as np
 from tensegrity_mj.analytic.solver import simulate as simulate_analytic
 from tensegrity_mj.mjcf import generate
 from tensegrity_mj.network import build_tensegrity
-from tensegrity_mj.scenario import drop_scenario, parse_attitude, wall_scenario
+from tensegrity_mj.scenario import drop_scenario, wall_scenario
+from tensegrity_mj.frames import parse_attitude
 from tensegrity_mj.sim import model_for, place, simulate, simulate_batch
-from tensegrity_mj.sim.crosscheck import random_attitudes
-from tensegrity_mj.sim.timestep import measure
+from tensegrity_mj.study.crosscheck import random_attitudes
+from tensegrity_mj.study.timestep import measure
 from tensegrity_mj.spec import load_spec
 
 

@@ -15,7 +15,8 @@ import numpy as np
 
 from tensegrity_mj.analytic.solver import simulate
 from tensegrity_mj.network import build_tensegrity
-from tensegrity_mj.scenario import parse_attitude, wall_scenario
+from tensegrity_mj.frames import parse_attitude
+from tensegrity_mj.scenario import wall_scenario
 from tensegrity_mj.spec import load_spec
 from tensegrity_mj.stress import analyze
 

@@ -36,11 +36,11 @@ import numpy as np  # noqa: E402
 from tensegrity_mj import stress  # noqa: E402
 from tensegrity_mj.analytic.solver import simulate as simulate_analytic  # noqa: E402
 from tensegrity_mj.network import build_network  # noqa: E402
-from tensegrity_mj.plotting import save_figure  # noqa: E402
-from tensegrity_mj.scenario import parse_attitude, wall_scenario  # noqa: E402
+from tensegrity_mj.viz.plots import save_figure  # noqa: E402
+from tensegrity_mj.frames import parse_attitude
+from tensegrity_mj.scenario import wall_scenario  # noqa: E402
 from tensegrity_mj.sim import simulate  # noqa: E402
-from tensegrity_mj.sim.crosscheck import (QUANTITIES, TARGETS, random_attitudes, run_cases,  # noqa: E402
-                                          study_attitudes, summarize)
+from tensegrity_mj.study.crosscheck import QUANTITIES, TARGETS, random_attitudes, run_cases, study_attitudes, summarize
 from tensegrity_mj.spec import load_spec  # noqa: E402
 
 ROOT = Path(__file__).resolve().parent.parent

@@ -20,7 +20,7 @@ import time
 from pathlib import Path
 
 from tensegrity_mj.analytic.solver import simulate
-from tensegrity_mj.cli import with_damping
+from tensegrity_mj.cli.options import with_damping
 from tensegrity_mj.network import build_network
 from tensegrity_mj.scenario import wall_scenario
 from tensegrity_mj.spec import load_spec

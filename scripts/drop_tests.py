@@ -37,10 +37,10 @@ from pathlib import Path
 
 import numpy as np
 
-from tensegrity_mj import droptest
-from tensegrity_mj.cli import with_damping
+from tensegrity_mj.study import droplimits as droptest
+from tensegrity_mj.cli.options import with_damping
 from tensegrity_mj.network import build_prop_guard, build_tensegrity
-from tensegrity_mj.plotting import save_figure
+from tensegrity_mj.viz.plots import save_figure
 from tensegrity_mj.scenario import drop_speed
 from tensegrity_mj.spec import load_spec
 

@@ -24,7 +24,7 @@ import json
 from pathlib import Path
 
 from tensegrity_mj.spec import load_spec
-from tensegrity_mj.study.cli import SCALE_RTOL
+from tensegrity_mj.cli.study import SCALE_RTOL
 from tensegrity_mj.study.figures import scale_comparison_plot
 from tensegrity_mj.study.montecarlo import StudyConfig
 from tensegrity_mj.study.scale import DEFAULT_SCALES, run_scale_study

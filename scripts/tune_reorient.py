@@ -59,7 +59,7 @@ def plot(rows: list[dict], path: str, title: str) -> None:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    from tensegrity_mj.plotting import save_figure
+    from tensegrity_mj.viz.plots import save_figure
     ts = sorted({r["T_s"] for r in rows})
     zs = sorted({r["zeta"] for r in rows})
     ws = sorted({r["omega_radps"] for r in rows})

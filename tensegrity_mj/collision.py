@@ -12,10 +12,11 @@ from pathlib import Path
 
 import numpy as np
 
-from .cli import add_collision_options, add_strict_argument, backend_options, note_unused_factor, with_damping
+from .cli.options import add_collision_options, add_strict_argument, backend_options, note_unused_factor, with_damping
 from .network import Network, build_network
-from .plotting import save_figure
-from .scenario import Scenario, check_impact_speed, parse_attitude, wall_scenario
+from .viz.plots import save_figure
+from .scenario import Scenario, check_impact_speed, wall_scenario
+from .frames import parse_attitude
 from .spec import DEFAULT_SPEC, load_spec, spec_to_dict
 from .stress import DEFAULT_STRESS_MEASURE, StressReport, analyze, check_measure, stress_history
 from .trajectory import Trajectory
@@ -160,7 +161,7 @@ def run_and_report(net: Network, scenario: Scenario, backend: str, out_dir: str 
 
 def render_video(traj: Trajectory, report: StressReport, path: str | Path) -> Path:
     """Write an MP4 of a trajectory (``tensegrity_mj.render``, off-screen EGL)."""
-    from .render import render_trajectory
+    from .viz.render import render_trajectory
     return Path(render_trajectory(traj, path, report=report))       # coloured in the report's measure
 
 

@@ -19,7 +19,8 @@ import numpy as np
 from scipy.optimize import brentq
 
 from . import geometry
-from .spec import DAMPING_KINDS, DampingSpec, Material, SafetySpec, SpecError, VehicleSpec
+from .spec import DAMPING_KINDS, DampingSpec, Material, SafetySpec, VehicleSpec
+from .errors import SpecError
 
 
 @dataclass(frozen=True, eq=False)

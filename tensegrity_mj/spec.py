@@ -19,20 +19,18 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+from .errors import SpecError
+from .frames import parse_attitude
+from .resources import MODELS_DIR, builtin_specs
+
 if sys.version_info >= (3, 11):
     import tomllib
 else:  # pragma: no cover
     import tomli as tomllib
 
-MODELS_DIR = Path(__file__).resolve().parent.parent / "models"
-"""The repository's `models/` folder (specs, material catalog, generated MJCF)."""
 
 DEFAULT_SPEC = MODELS_DIR / "reference_wall.toml"
 MATERIALS_FILE = MODELS_DIR / "materials.toml"
-
-
-class SpecError(ValueError):
-    """A vehicle spec or material entry is invalid; the message names the field and the range."""
 
 
 # --------------------------------------------------------------------------------------------
@@ -449,7 +447,6 @@ def parse_spec(data: dict, source: str = "", materials: dict[str, Material] | No
         raise SpecError(f"{_where(source, 'collision.attitude')} = {attitude!r} must be a string like "
                         "\"yaw=-90,roll=45\" (degrees)")
     try:
-        from .scenario import parse_attitude
         parse_attitude(attitude)
     except ValueError as exc:
         raise SpecError(f"{_where(source, 'collision.attitude')}: {exc}") from None
@@ -530,7 +527,7 @@ def load_spec(path: str | Path | None = None) -> VehicleSpec:
         path = MODELS_DIR / path.name                 # "models/x.toml" written relative to the repository
     if not path.exists():
         raise SpecError(f"spec file {path} does not exist; built-in specs: "
-                        f"{', '.join(sorted(p.stem for p in MODELS_DIR.glob('*.toml') if p.stem != 'materials'))}")
+                        f"{', '.join(builtin_specs())}")
     try:
         data = tomllib.loads(path.read_text(encoding="utf-8"))
     except tomllib.TOMLDecodeError as exc:

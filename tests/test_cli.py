@@ -94,7 +94,8 @@ def test_messages_name_what_the_user_can_change(tmp_path, capsys):
 def test_exit_codes_follow_one_rule_and_every_option_has_help(tmp_path, capsys):
     """A completed run exits 0 whatever its verdict; --strict turns a FAIL into 1 (issue 12, item 11).
     The reference case fails rod buckling, so it shows both."""
-    from tensegrity_mj.cli import EXIT_CODES, build_parser
+    from tensegrity_mj.cli.options import EXIT_CODES
+    from tensegrity_mj.cli import build_parser
     assert main(["wall", "--out", str(tmp_path / "a")]) == 0
     assert json.loads((tmp_path / "a" / "report.json").read_text())["passed"] is False
     assert main(["wall", "--strict", "--out", str(tmp_path / "b")]) == 1

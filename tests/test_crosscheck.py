@@ -6,8 +6,9 @@ from __future__ import annotations
 import pytest
 
 from tensegrity_mj.network import build_tensegrity
-from tensegrity_mj.scenario import parse_attitude, wall_scenario
-from tensegrity_mj.sim.crosscheck import TARGETS, run_cases, summarize
+from tensegrity_mj.frames import parse_attitude
+from tensegrity_mj.scenario import wall_scenario
+from tensegrity_mj.study.crosscheck import TARGETS, run_cases, summarize
 from tensegrity_mj.spec import load_spec
 
 
@@ -68,7 +69,7 @@ def test_undamped_joints_agree_on_a_precessing_case():
 
     import numpy as np
 
-    from tensegrity_mj.sim.crosscheck import random_attitudes
+    from tensegrity_mj.study.crosscheck import random_attitudes
 
     spec = load_spec("reference_wall")
     net = build_tensegrity(spec)

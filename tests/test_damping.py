@@ -10,7 +10,8 @@ import pytest
 from tensegrity_mj.forces import joint_moments, member_forces, node_forces
 from tensegrity_mj.network import (build_prop_guard, build_tensegrity, critical_member_damping, joint_bending,
                                    joint_effective_inertia, member_critical_damping, member_damping)
-from tensegrity_mj.spec import MODELS_DIR, DampingSpec, SpecError, load_materials, parse_damping_choice, parse_spec
+from tensegrity_mj.spec import MODELS_DIR, DampingSpec, load_materials, parse_damping_choice, parse_spec
+from tensegrity_mj.errors import SpecError
 
 
 def _raw(name):
@@ -250,7 +251,7 @@ def test_mujoco_model_has_the_networks_damping(ref_spec, table1_spec):
 
 
 def test_unstable_low_damping_run_raises_with_message(ref_spec):
-    from tensegrity_mj.analytic.solver import SimulationError
+    from tensegrity_mj.errors import SimulationError
     from tensegrity_mj.scenario import wall_scenario
     from tensegrity_mj.sim import simulate
     net = build_tensegrity(_with(ref_spec, 0.01))

@@ -9,7 +9,7 @@ import math
 import numpy as np
 import pytest
 
-from tensegrity_mj import droptest
+from tensegrity_mj.study import droplimits as droptest
 from tensegrity_mj.cli import main
 from tensegrity_mj.network import build_prop_guard, build_tensegrity
 from tensegrity_mj.scenario import drop_speed
@@ -133,7 +133,7 @@ def test_drop_command_writes_the_wall_outputs(tmp_path):
     assert rep["scenario_detail"]["kind"] == "drop" and rep["scenario_detail"]["gravity"] is True
     assert (out / "trajectory.npz").exists() and (out / "stress.png").exists()
     # The saved trajectory loads back as the same vehicle and states (for ``render --trajectory``).
-    from tensegrity_mj.sim.cli import load_trajectory
+    from tensegrity_mj.cli.collision import load_trajectory
     traj = load_trajectory(out / "trajectory.npz")
     spec = load_spec("experimental_vehicle")
     assert traj.network.member_names == build_tensegrity(spec).member_names
@@ -213,7 +213,7 @@ def test_no_gimbal_lock_warning_for_attitudes_at_pitch_90(net):
     """Nose-down attitudes (pitch +-90 deg) are recorded without SciPy's gimbal-lock warning, and
     the recorded angles still give the attitude back."""
     import warnings
-    from tensegrity_mj.scenario import attitude_matrix, yaw_pitch_roll_deg
+    from tensegrity_mj.frames import attitude_matrix, yaw_pitch_roll_deg
     R = droptest.DropAttitude("x-down", (1.0, 0.0, 0.0)).matrix        # body +x down: pitch 90 deg
     with warnings.catch_warnings():
         warnings.simplefilter("error")

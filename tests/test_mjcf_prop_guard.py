@@ -18,7 +18,8 @@ from tensegrity_mj.mjcf import generate
 from tensegrity_mj.mjcf.generator import star_centre
 from tensegrity_mj.network import build_prop_guard
 from tensegrity_mj.scenario import drop_scenario, wall_scenario
-from tensegrity_mj.sim import energy, simulate, timestep_for
+from tensegrity_mj.sim import energy, simulate
+from tensegrity_mj.mjcf.timestep import timestep_for
 from tensegrity_mj.sim.scenarios import _CACHE, model_for
 from tensegrity_mj.spec import MODELS_DIR
 from tensegrity_mj.study.montecarlo import collision_attitude, sample_direction

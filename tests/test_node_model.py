@@ -7,10 +7,13 @@ import numpy as np
 import pytest
 from scipy.integrate import solve_ivp
 
-from tensegrity_mj.analytic.model import NodeModel, wall
-from tensegrity_mj.analytic.solver import SimulationError, simulate
+from tensegrity_mj.analytic.model import NodeModel
+from tensegrity_mj.scenario import wall
+from tensegrity_mj.errors import SimulationError
+from tensegrity_mj.analytic.solver import simulate
 from tensegrity_mj.forces import BENDING_AXIS_BLEND_RAD, joint_moments
-from tensegrity_mj.scenario import attitude_matrix, parse_attitude, wall_scenario
+from tensegrity_mj.frames import attitude_matrix, parse_attitude
+from tensegrity_mj.scenario import wall_scenario
 
 
 def undamped(net):

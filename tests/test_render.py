@@ -6,10 +6,11 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from tensegrity_mj import render
+from tensegrity_mj.viz import render
 from tensegrity_mj.analytic.solver import simulate
 from tensegrity_mj.network import build_tensegrity
-from tensegrity_mj.scenario import drop_scenario, parse_attitude, wall_scenario
+from tensegrity_mj.scenario import drop_scenario, wall_scenario
+from tensegrity_mj.frames import parse_attitude
 from tensegrity_mj.spec import load_spec
 
 W, H = 160, 120

@@ -177,7 +177,7 @@ def test_video_overlay_says_time_faces_thrusts_and_state(spec):
     from tensegrity_mj.reorient.feasibility import feasibility_map
     from tensegrity_mj.reorient.routes import plan_routes
     from tensegrity_mj.reorient.vehicle import reorient_vehicle
-    from tensegrity_mj.render import draw_text
+    from tensegrity_mj.viz.render import draw_text
     v = reorient_vehicle(spec)
     ctrl = ReorientController(v, plan_routes(feasibility_map(v)), ReorientConfig.from_spec(spec))
     ctrl.initialize_episode()

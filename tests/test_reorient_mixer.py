@@ -6,7 +6,8 @@ import numpy as np
 import pytest
 
 from tensegrity_mj.reorient.mixer import ThrustMixer, error_rate
-from tensegrity_mj.reorient.reference import ReferenceRotation, matrix_to_rotvec, rotvec_to_matrix
+from tensegrity_mj.reorient.reference import ReferenceRotation
+from tensegrity_mj.frames import matrix_to_rotvec, rotvec_to_matrix
 from tensegrity_mj.reorient.rotation import face_rotation
 from tensegrity_mj.reorient.tracking import TrackingGains, desired_acceleration, torque_command
 from tensegrity_mj.reorient.vehicle import reorient_vehicle
@@ -121,7 +122,7 @@ def test_tracking_torque_at_rest_offsets_gravity(setup):
     v, r, _ = setup
     # Resting on face 3 (its normal pointing down), at the start of the reference, no error.
     n3 = v.face_normals_body[3]
-    from tensegrity_mj.scenario import rotation_onto
+    from tensegrity_mj.frames import rotation_onto
     attitude = rotation_onto(n3, np.array([0.0, 0.0, -1.0]))
     ref = ReferenceRotation(attitude, r.axis_body, r.angle_rad, 1.0)
     gains = TrackingGains(0.7, 10.0)

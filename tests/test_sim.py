@@ -8,10 +8,12 @@ import dataclasses
 import numpy as np
 import pytest
 
-from tensegrity_mj.analytic.solver import SimulationError
+from tensegrity_mj.errors import SimulationError
 from tensegrity_mj.network import build_tensegrity
-from tensegrity_mj.scenario import drop_scenario, parse_attitude, wall_scenario
-from tensegrity_mj.sim import energy, simulate, simulate_batch, timestep_for
+from tensegrity_mj.scenario import drop_scenario, wall_scenario
+from tensegrity_mj.frames import parse_attitude
+from tensegrity_mj.sim import energy, simulate, simulate_batch
+from tensegrity_mj.mjcf.timestep import timestep_for
 from tensegrity_mj.spec import load_spec
 
 
@@ -124,7 +126,7 @@ def test_an_unstable_run_leaves_no_mujoco_log_in_the_working_folder(tmp_path, mo
     """MuJoCo's own warning handler would append to MUJOCO_LOG.TXT in the working directory; the
     sandbox routes its warnings to logging and stops with its own message (issue 12, item 9)."""
     import logging
-    from tensegrity_mj.analytic.solver import SimulationError
+    from tensegrity_mj.errors import SimulationError
     from tensegrity_mj.scenario import wall_scenario
     from tensegrity_mj.sim import simulate
     spec, net = ref

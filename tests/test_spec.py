@@ -6,7 +6,8 @@ import pytest
 from hypothesis import given, settings, strategies as st
 
 from tensegrity_mj.network import build_tensegrity
-from tensegrity_mj.spec import MODELS_DIR, SpecError, load_materials, load_spec, parse_spec
+from tensegrity_mj.spec import MODELS_DIR, load_materials, load_spec, parse_spec
+from tensegrity_mj.errors import SpecError
 
 
 def _raw(name):

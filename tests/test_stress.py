@@ -6,7 +6,8 @@ import numpy as np
 import pytest
 
 from tensegrity_mj.analytic.solver import simulate
-from tensegrity_mj.scenario import parse_attitude, wall_scenario
+from tensegrity_mj.frames import parse_attitude
+from tensegrity_mj.scenario import wall_scenario
 from tensegrity_mj.stress import analyze, stress_from_loads, stress_history, utilisation_history
 from tensegrity_mj.trajectory import Trajectory
 

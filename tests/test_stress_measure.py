@@ -131,7 +131,7 @@ def test_study_records_measure_and_factors_and_refuses_another_measure(tmp_path)
 
 def test_video_colours_follow_the_measure(ref_spec):
     """The renderer's utilisation colours and overlay stress come from the chosen measure."""
-    from tensegrity_mj.render import _loads
+    from tensegrity_mj.viz.render import _loads
     from tensegrity_mj.stress import utilisation_history
     net = build_network(ref_spec, "tensegrity", 16.0)
     x = np.stack([net.x0_body, _bent(net, 0.02)])
@@ -148,7 +148,7 @@ def test_video_colours_follow_the_measure(ref_spec):
 def test_drop_limit_search_records_measure_and_factors(ref_spec, tmp_path):
     """A drop-limit search's configuration names the measure and both factors, so a resumed search
     in another measure does not reuse the old limits."""
-    from tensegrity_mj import droptest
+    from tensegrity_mj.study import droplimits as droptest
     net = build_network(ref_spec, "tensegrity", 16.0)
     kw = dict(checks=None, backend="analytic", h_min_m=0.05, h_max_m=100.0, rtol=0.01)
     el = droptest.search_config(net, **kw)
@@ -179,7 +179,8 @@ def test_absurd_inputs_are_refused_or_flagged(ref_spec, capsys):
     from tensegrity_mj.cli import main
     from tensegrity_mj.collision import run_collision
     from tensegrity_mj.reorient.vehicle import reorient_vehicle
-    from tensegrity_mj.scenario import drop_scenario, parse_attitude, wall_scenario
+    from tensegrity_mj.scenario import drop_scenario, wall_scenario
+    from tensegrity_mj.frames import parse_attitude
     from tensegrity_mj.spec import load_spec
     net = build_network(ref_spec)
     with pytest.raises(ValueError, match=r"speed of sound in the rods \(4000 m/s"):

@@ -180,7 +180,7 @@ def test_scale_study_tolerances_hold_the_small_scale_peaks(table1_spec):
     within 1 %."""
     from tensegrity_mj.analytic.solver import simulate
     from tensegrity_mj.stress import analyze
-    from tensegrity_mj.study.cli import SCALE_RTOL
+    from tensegrity_mj.cli.study import SCALE_RTOL
     from tensegrity_mj.study.montecarlo import sample_direction
     spec = scaled_spec(table1_spec, 0.1)
     net = build_tensegrity(spec)

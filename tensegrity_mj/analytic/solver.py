@@ -19,6 +19,7 @@ from scipy.integrate._ivp import radau as _scipy_radau
 from scipy.linalg import lapack
 from threadpoolctl import ThreadpoolController
 
+from ..errors import SimulationError
 from ..network import Network
 from ..scenario import Scenario
 from ..trajectory import Trajectory
@@ -255,10 +256,6 @@ def single_threaded_blas():
             _THREADPOOLS = ThreadpoolController()
         with _THREADPOOLS.limit(limits=1, user_api="blas"):
             yield all(c.num_threads == 1 for c in _THREADPOOLS.lib_controllers if c.user_api == "blas")
-
-
-class SimulationError(RuntimeError):
-    """A simulation went unstable or failed; the message says what happened and what to change."""
 
 
 MAX_RHS_EVALS = 200_000

@@ -19,15 +19,14 @@ from pathlib import Path
 
 import numpy as np
 
-from ..cli import (add_collision_options, add_strict_argument, backend_options, note_unused_factor,
-                   with_damping)
+from tensegrity_mj.cli.options import add_collision_options, add_strict_argument, backend_options, note_unused_factor, with_damping
 
 
 
 def add_commands(subparsers) -> None:
     """Register ``generate`` (from ``tensegrity_mj.mjcf.cli``), ``drop`` and ``render``."""
     if "generate" not in subparsers.choices:
-        from ..mjcf.cli import add_commands as add_generate
+        from tensegrity_mj.cli.generate import add_commands as add_generate
         add_generate(subparsers)
     _add_drop(subparsers)
     _add_render(subparsers)
@@ -60,8 +59,9 @@ def _size(text: str) -> tuple[int, int]:
 
 def build_vehicle(args):
     """The network the options describe (spec, vehicle kind, structure mass, bending factor)."""
-    from ..network import build_network
-    from ..spec import SpecError, load_spec
+    from tensegrity_mj.network import build_network
+    from tensegrity_mj.errors import SpecError
+    from tensegrity_mj.spec import load_spec
 
     note_unused_factor(args)
     spec = with_damping(load_spec(args.spec), args.damping)
@@ -112,8 +112,9 @@ def _add_drop(sub) -> None:
 
 
 def _cmd_drop(args) -> int:
-    from .. import droptest
-    from ..scenario import drop_scenario, parse_attitude
+    from tensegrity_mj.study import droplimits as droptest
+    from tensegrity_mj.scenario import drop_scenario
+    from tensegrity_mj.frames import parse_attitude
 
     net = droptest.with_safety_factor(build_vehicle(args), args.safety_factor)
     if args.find_limit:
@@ -122,7 +123,7 @@ def _cmd_drop(args) -> int:
         raise ValueError("drop needs --height H (m) or --speed V (m/s), or --find-limit")
     scenario = drop_scenario(net.spec, height_m=args.height, speed_mps=args.speed,
                              attitude=parse_attitude(args.attitude), duration_s=args.duration)
-    from ..collision import run_and_report
+    from tensegrity_mj.collision import run_and_report
     extra = {"drop_height_m": args.height, "impact_speed_mps": scenario.speed_mps}
     _, report = run_and_report(net, scenario, args.backend, args.out or "runs/drop", args.video, extra=extra,
                                stress_measure=args.stress_measure, options=backend_options(args))
@@ -130,8 +131,8 @@ def _cmd_drop(args) -> int:
 
 
 def _cmd_find_limit(args, net) -> int:
-    from .. import droptest
-    from ..scenario import parse_attitude
+    from tensegrity_mj.study import droplimits as droptest
+    from tensegrity_mj.frames import parse_attitude
 
     checks = None
     if args.checks:
@@ -151,7 +152,7 @@ def _cmd_find_limit(args, net) -> int:
                                     h_max_m=args.h_max, rtol=args.rtol, stress_measure=args.stress_measure,
                                     options=backend_options(args))
     _refuse_other_search(out / "limits_summary.json", config)
-    from ..study.sweep import make_executor
+    from tensegrity_mj.study.sweep import make_executor
     if not (isinstance(args.workers, int) and args.workers >= 1):
         raise ValueError(f"--workers = {args.workers!r} is out of range; allowed: integers >= 1")
     with make_executor("local" if args.workers > 1 else "serial", args.workers) as ex:
@@ -184,7 +185,7 @@ def _refuse_other_search(summary_path: Path, config: dict) -> None:
         old = json.loads(summary_path.read_text()).get("config", {})
     except (json.JSONDecodeError, AttributeError):
         raise ValueError(f"{summary_path} is not a drop-limit summary; use another --out directory") from None
-    from ..study.sweep import config_differences
+    from tensegrity_mj.study.sweep import config_differences
     diff = config_differences(old, config)
     if diff:
         raise ValueError(f"{summary_path.parent} holds a drop-limit search with other settings (differs in: "
@@ -216,8 +217,8 @@ def _add_render(sub) -> None:
 
 
 def _cmd_render(args) -> int:
-    from ..render import render_trajectory
-    from .. import render
+    from tensegrity_mj.viz.render import render_trajectory
+    from tensegrity_mj.viz import render
 
     width, height = _size(args.size)
     if args.trajectory:
@@ -227,8 +228,9 @@ def _cmd_render(args) -> int:
         if rep.exists():
             report = _read_report(rep)
     else:
-        from ..collision import run_collision
-        from ..scenario import drop_scenario, parse_attitude, wall_scenario
+        from tensegrity_mj.collision import run_collision
+        from tensegrity_mj.scenario import drop_scenario, wall_scenario
+        from tensegrity_mj.frames import parse_attitude
         net = build_vehicle(args)
         R = parse_attitude(args.attitude)
         if args.scenario == "drop":
@@ -256,7 +258,7 @@ def _still(traj, args, width: int, height: int, report) -> int:
     """Write one frame (PNG) at ``--time-ms`` or at the sample of peak utilisation."""
     from PIL import Image
 
-    from .. import render
+    from tensegrity_mj.viz import render
 
     with render.TrajectoryRenderer(traj, width, height, measure=args.stress_measure) as r:
         if args.time_ms is None:
@@ -294,10 +296,11 @@ def load_trajectory(path: str | Path, args=None):
     else from the ``report.json`` next to the file (its spec source or name, vehicle kind and
     bending factor); the saved member names and node masses must match it.
     """
-    from ..network import build_network
-    from ..scenario import Scenario, attitude_matrix
-    from ..spec import load_spec
-    from ..trajectory import Trajectory, load_trajectory_arrays
+    from tensegrity_mj.network import build_network
+    from tensegrity_mj.scenario import Scenario
+    from tensegrity_mj.frames import attitude_matrix
+    from tensegrity_mj.spec import load_spec
+    from tensegrity_mj.trajectory import Trajectory, load_trajectory_arrays
 
     path = Path(path)
     if not path.exists():
@@ -314,7 +317,7 @@ def load_trajectory(path: str | Path, args=None):
         source = spec_info.get("source") or spec_info.get("name")
         spec = load_spec(source if source and Path(source).exists() else spec_info.get("name"))
         if spec_info.get("damping"):                     # a run made with --damping
-            from ..spec import DampingSpec
+            from tensegrity_mj.spec import DampingSpec
             spec = spec.replace(damping=DampingSpec(**spec_info["damping"]))
         design = info.get("design", {})
         shell_mass = (spec_info.get("shell") or {}).get("mass_kg")

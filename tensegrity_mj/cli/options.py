@@ -12,7 +12,7 @@ import argparse
 import importlib
 import sys
 
-from .spec import SpecError
+from tensegrity_mj.errors import SpecError
 
 PLUGIN_MODULES = (
     "tensegrity_mj.mjcf.cli",      # generate
@@ -130,7 +130,7 @@ def with_damping(spec, choice: str | None):
     """The spec with ``--damping`` applied to every member kind (None: unchanged)."""
     if choice is None:
         return spec
-    from .spec import DampingSpec, parse_damping_choice
+    from tensegrity_mj.spec import DampingSpec, parse_damping_choice
     return spec.replace(damping=DampingSpec.uniform(parse_damping_choice(choice, "--damping")))
 
 
@@ -151,7 +151,7 @@ def build_parser() -> argparse.ArgumentParser:
         description="MuJoCo sandbox for collision-resilient tensegrity aerial vehicles (paper Secs. II-IV)")
     sub = parser.add_subparsers(dest="command", required=True)
 
-    from .collision import add_wall_command, add_demo_command
+    from tensegrity_mj.cli.collision import add_wall_command, add_demo_command
     add_wall_command(sub)
     add_demo_command(sub)
     _load_plugins(sub)

@@ -1,4 +1,4 @@
-"""The MuJoCo backend's physics step, chosen by measurement (docs/README_mujoco.md, "Timestep").
+"""The MuJoCo backend's physics step, chosen by measurement (docs/mujoco_backend.md, "Timestep").
 
 Measured on the reference wall case (5 m/s, yaw -90, roll 45; semi-implicit Euler; peaks of
 string tension, rod compression, bending moment and the collision time against the node model at
@@ -31,7 +31,7 @@ import math
 
 import numpy as np
 
-from ..network import Network
+from tensegrity_mj.network import Network
 
 DEFAULT_TIMESTEP_S = 4e-6
 """The rule's value for the reference wall case (k_o = 4.67e7 N/m, 4.17 g rod-end nodes)."""
@@ -57,54 +57,3 @@ def timestep_for(net: Network, obstacle_stiffness_N_per_m: float) -> float:
         raise ValueError(f"obstacle_stiffness_N_per_m = {obstacle_stiffness_N_per_m!r} is out of range; allowed (0, inf)")
     dt = OMEGA_STEP / highest_frequency(net, obstacle_stiffness_N_per_m)
     return max(STEP_GRID_S, math.floor(dt / STEP_GRID_S + 1e-9) * STEP_GRID_S) if dt >= STEP_GRID_S else dt
-
-
-def measure(net: Network, scenario, steps_s=(0.5e-6, 1e-6, 2e-6, 4e-6, 8e-6), integrators=("euler",),
-            rtol: float = 1e-7) -> list[dict]:
-    """The timestep study behind the table above, for any design and scenario.
-
-    For each integrator and step: relative differences of the peak string tension, rod compression
-    and bending moment and of the collision time against the node model at ``rtol``, the wall-clock
-    of the MuJoCo run, and the min/max drift of the total energy with all damping switched off.
-    Steps that go unstable are reported with ``unstable`` set to the error message.
-    """
-    import dataclasses
-    import time
-
-    from ..analytic.solver import SimulationError, simulate as simulate_analytic
-    from .scenarios import _CACHE, energy, model_for, simulate
-
-    def peaks(tr):
-        return np.array([tr.member_tension[:, net.is_string].max(), (-tr.member_tension[:, ~net.is_string]).max(),
-                         tr.joint_moment.max(), tr.t[-1]])
-
-    ref = peaks(simulate_analytic(net, scenario, rtol=rtol, atol_m=1e-10))
-    undamped = dataclasses.replace(net, damping=np.zeros_like(net.damping), joint_damping=np.zeros_like(net.joint_damping))
-    rows = []
-    for integ in integrators:
-        from ..mjcf.generator import INTEGRATORS
-        for dt in steps_s:
-            row = {"integrator": integ, "timestep_s": dt,
-                   "omega_dt": dt * highest_frequency(net, scenario.obstacle_stiffness_N_per_m)}
-            try:
-                for which, n in (("damped", net), ("undamped", undamped)):
-                    _CACHE.clear()
-                    gm = model_for(n, scenario, dt)
-                    gm.model.opt.integrator = INTEGRATORS[integ]
-                    t0 = time.perf_counter()
-                    tr = simulate(n, scenario, dt, check_energy=(which == "damped"))
-                    if which == "damped":
-                        row["wall_clock_s"] = time.perf_counter() - t0
-                        d = peaks(tr) / ref - 1.0
-                        row.update(string=d[0], rod=d[1], bending=d[2], collision_time=d[3])
-                    else:
-                        e = energy(n, tr.x, tr.v, scenario.obstacle_stiffness_N_per_m, scenario.normal,
-                                   tr.extras["node_surface_offset_m"], scenario.gravity)
-                        row.update(energy_min=float(e.min() / e[0] - 1.0), energy_max=float(e.max() / e[0] - 1.0))
-                        if row["energy_max"] > 0.02:
-                            row["unstable"] = f"undamped energy grew {row['energy_max'] * 100:.1f} %"
-            except SimulationError as exc:
-                row["unstable"] = str(exc)
-            rows.append(row)
-    _CACHE.clear()
-    return rows

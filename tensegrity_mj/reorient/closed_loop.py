@@ -38,8 +38,8 @@ import numpy as np
 
 from .. import geometry
 from ..network import build_tensegrity
-from ..plotting import save_figure
-from ..render import draw_text
+from ..viz.plots import save_figure
+from ..viz.render import draw_text
 from ..spec import VehicleSpec
 from .feasibility import feasibility_map
 from .mixer import ThrustMixer
@@ -161,7 +161,7 @@ def resting_pose(vehicle_nodes_design: np.ndarray, face: int, radius_m: float,
 
     The lowest points are the face's three node ends (capsule radius ``radius_m``).
     """
-    from ..scenario import rotation_onto
+    from ..frames import rotation_onto
     geometry.check_face(face)
     n = geometry.face_normals(vehicle_nodes_design)[face]
     c, s = math.cos(yaw_rad), math.sin(yaw_rad)
@@ -389,7 +389,7 @@ class ReorientSim:
     def __init__(self, spec: VehicleSpec, vehicle: ReorientVehicle | None = None):
         import mujoco
         from ..mjcf import generate
-        from ..mujoco_log import route_mujoco_warnings
+        from ..sim.log import route_mujoco_warnings
         route_mujoco_warnings()                   # no MUJOCO_LOG.TXT in the user's folder
         self.mujoco = mujoco
         self.net = build_tensegrity(spec)

@@ -16,7 +16,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ..plotting import save_figure
+from ..viz.plots import save_figure
 from .mixer import ThrustMixer, error_rate
 from .rotation import face_rotation
 from .vehicle import ReorientVehicle

@@ -14,7 +14,7 @@ from pathlib import Path
 import numpy as np
 
 from .. import geometry
-from ..plotting import save_figure
+from ..viz.plots import save_figure
 from .feasibility import FeasibilityMap
 
 

@@ -18,7 +18,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .reference import ReferenceRotation, cross3, matrix_to_rotvec
+from .reference import ReferenceRotation
+from ..frames import cross3, matrix_to_rotvec
 from .rotation import FaceRotation
 from .vehicle import ReorientVehicle
 

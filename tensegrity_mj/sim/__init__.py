@@ -1,10 +1,11 @@
-"""MuJoCo scenario runners: wall and drop collisions with the node model's call shape.
+"""The MuJoCo backend's runs: wall and drop collisions of a generated model.
 
 ``simulate(net, scenario, timestep=None) -> Trajectory`` and ``simulate_batch(net, scenarios,
-nthread=...)`` (parallel ``mujoco.rollout``); see :mod:`tensegrity_mj.sim.scenarios`.
+nthread=...)`` (parallel ``mujoco.rollout``), the node model's call shape; see
+:mod:`tensegrity_mj.sim.scenarios`. The step rule lives with the generator
+(:mod:`tensegrity_mj.mjcf.timestep`); the registry entry is :mod:`tensegrity_mj.backends`.
 """
 
-from .scenarios import energy, place, model_for, simulate, simulate_batch
-from .timestep import DEFAULT_TIMESTEP_S, timestep_for
+from .scenarios import clear_model_cache, energy, model_for, place, simulate, simulate_batch
 
-__all__ = ["simulate", "simulate_batch", "model_for", "place", "energy", "DEFAULT_TIMESTEP_S", "timestep_for"]
+__all__ = ["simulate", "simulate_batch", "model_for", "place", "energy", "clear_model_cache"]

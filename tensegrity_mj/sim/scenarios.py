@@ -36,11 +36,11 @@ import numpy as np
 from ..errors import SimulationError
 from ..forces import joint_angles, joint_moments, node_forces, potential_energy
 from ..mjcf import GeneratedModel, generate
-from ..mujoco_log import route_mujoco_warnings
+from .log import route_mujoco_warnings
 from ..network import Network
 from ..scenario import GRAVITY_MPS2, HalfSpace, Scenario
 from ..trajectory import Trajectory
-from .timestep import timestep_for
+from ..mjcf.timestep import timestep_for
 
 route_mujoco_warnings()        # no MUJOCO_LOG.TXT in the user's folder (mujoco_log.py)
 
@@ -70,6 +70,11 @@ class _Setup:
     ball_vel: np.ndarray    # (B, 3) of its angular velocity (child frame)
     ball_axis: np.ndarray   # (B, 3) the child piece's axis in the child frame
     nstate: int
+
+
+def clear_model_cache() -> None:
+    """Forget the compiled models (a study that edits ``gm.model`` in place starts afresh)."""
+    _CACHE.clear()
 
 
 def model_for(net: Network, scenario: Scenario, timestep: float | None = None, *, rod_contact: bool = False,

@@ -34,12 +34,13 @@ from pathlib import Path
 import numpy as np
 from scipy.optimize import brentq
 
-from . import geometry
-from .collision import run_collision
-from .network import Network
-from .scenario import drop_scenario, drop_speed, rotation_onto, yaw_pitch_roll_deg
-from .stress import DEFAULT_STRESS_MEASURE, StressReport
-from .study.sweep import FolderLock
+from tensegrity_mj import geometry
+from tensegrity_mj.collision import run_collision
+from tensegrity_mj.network import Network
+from tensegrity_mj.scenario import drop_scenario, drop_speed
+from tensegrity_mj.frames import rotation_onto, yaw_pitch_roll_deg
+from tensegrity_mj.stress import DEFAULT_STRESS_MEASURE, StressReport
+from tensegrity_mj.study.sweep import FolderLock
 
 DOWN_WORLD = np.array([0.0, 0.0, -1.0])
 

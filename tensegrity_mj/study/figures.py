@@ -6,7 +6,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ..plotting import save_figure
+from ..viz.plots import save_figure
 from .montecarlo import paired
 
 

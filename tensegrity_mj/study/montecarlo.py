@@ -30,7 +30,8 @@ import numpy as np
 from .. import stress
 from ..forces import joint_moments, member_forces
 from ..network import Network, build_prop_guard, build_tensegrity, check_bending_factor
-from ..scenario import attitude_matrix, rotation_onto, wall_scenario
+from ..frames import attitude_matrix, rotation_onto
+from ..scenario import wall_scenario
 from ..spec import VehicleSpec, load_spec
 from .sweep import Executor, run_sweep, sample_rng
 

@@ -73,7 +73,7 @@ def _check_scaled_design(spec: VehicleSpec, s: float, pretension_exponent: float
     """Build both designs of a scaled spec once, so an impossible scale is reported as the scale's
     fault (with the scaled value), not as a field of the spec file the user never wrote."""
     from ..network import build_prop_guard, build_tensegrity
-    from ..spec import SpecError
+    from ..errors import SpecError
     try:
         build_tensegrity(spec)
         build_prop_guard(spec)

@@ -34,7 +34,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .trajectory import Trajectory
+from tensegrity_mj.trajectory import Trajectory
 
 DEFAULT_SLOWMO = 200.0
 """Default slow-motion factor: a 5 ms impact becomes a 1 s clip."""
@@ -95,7 +95,7 @@ class _Loads:
 
 
 def _loads(traj: Trajectory, utilisation: dict | None, measure: str) -> _Loads:
-    from .stress import stress_history, utilisation_history
+    from tensegrity_mj.stress import stress_history, utilisation_history
 
     net = traj.network
     util = utilisation_history(traj, measure) if utilisation is None else utilisation
@@ -196,7 +196,7 @@ class TrajectoryRenderer:
                  azimuth_deg: float | None = None, elevation_deg: float = -18.0, distance_scale: float = 3.2,
                  show_vehicle: bool = True, msaa_samples: int = MSAA_SAMPLES, measure: str = "elastic"):
         _ensure_offscreen_gl()
-        from .stress import check_measure
+        from tensegrity_mj.stress import check_measure
         check_measure(measure)
         import mujoco
 
