@@ -1,8 +1,15 @@
-"""The trajectory type both backends return, so stress analysis, plots and cross-checks are shared."""
+"""The trajectory type both backends return, so stress analysis, plots and cross-checks are shared.
+
+A saved trajectory (``Trajectory.save``, an ``.npz``) embeds the spec and the design it was run
+with, so :func:`load` reopens it on its own; a file written before the embedding falls back to the
+``report.json`` beside it.
+"""
 
 from __future__ import annotations
 
+import dataclasses
 import json
+import zipfile
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Callable
@@ -10,7 +17,10 @@ from typing import Callable
 import numpy as np
 
 from .forces import joint_moments, member_forces
-from .network import Network
+from .frames import attitude_matrix
+from .network import Network, build_network
+from .scenario import Scenario
+from .spec import DampingSpec, load_spec, spec_to_dict
 
 
 @dataclass
@@ -72,8 +82,13 @@ class Trajectory:
         return np.einsum("n,tnk->tk", m, self.v) / m.sum()
 
     def save(self, path: str | Path) -> None:
-        """Write an ``.npz`` with every array, names and the scenario as JSON."""
+        """Write an ``.npz`` with every array, names, the scenario and the vehicle (spec and
+        design, the keys a ``report.json`` has) as JSON."""
         scen = self.scenario.describe() if hasattr(self.scenario, "describe") else {}
+        net = self.network
+        vehicle = {"design": net.summary(), "bending_factors": net.info.get("bending_factors")}
+        if net.spec is not None:
+            vehicle["spec"] = spec_to_dict(net.spec)
         np.savez_compressed(
             path, t=self.t, x=self.x, v=self.v, member_tension=self.member_tension,
             member_damping=self.member_damping, joint_moment=self.joint_moment, contact_force=self.contact_force,
@@ -81,7 +96,7 @@ class Trajectory:
             member_names=np.array(self.network.member_names), joint_names=np.array(self.network.joint_names),
             node_mass=self.network.mass, backend=self.backend, status=self.status,
             solve_time_s=self.solve_time_s, scenario_json=json.dumps(scen),
-            extras_json=json.dumps(self.extras, default=float),
+            extras_json=json.dumps(self.extras, default=float), vehicle_json=json.dumps(vehicle, default=_plain),
         )
 
 
@@ -98,7 +113,6 @@ def load_trajectory_arrays(path: str | Path) -> dict:
         ValueError: the file is missing, not an npz (truncated, text, pickled objects) or lacks the
             arrays a trajectory has; the message names the file.
     """
-    import zipfile
     path = Path(path)
     try:
         with np.load(path, allow_pickle=False) as data:
@@ -117,6 +131,90 @@ def load_trajectory_arrays(path: str | Path) -> dict:
     try:
         out["scenario"] = json.loads(str(out.pop("scenario_json")))
         out["extras"] = json.loads(str(out.pop("extras_json")))
+        out["vehicle"] = json.loads(str(out.pop("vehicle_json"))) if "vehicle_json" in out else None
     except json.JSONDecodeError:
         raise ValueError(f"{path}: its scenario or extras record is not JSON; the file is corrupt") from None
     return out
+
+
+def _plain(o):
+    if isinstance(o, (np.floating, np.integer)):
+        return o.item()
+    if isinstance(o, np.ndarray):
+        return o.tolist()
+    return str(o)
+
+
+def read_report(path: Path) -> dict:
+    """A ``report.json`` as a dict, or a one-line error naming the file."""
+    try:
+        data = json.loads(path.read_text(encoding="utf-8"))
+    except (json.JSONDecodeError, UnicodeDecodeError):
+        data = None
+    if not isinstance(data, dict):
+        raise ValueError(f"{path} is not a tensegrity-mj report (not a JSON object); pass --spec/--vehicle instead")
+    return data
+
+
+def load(path: str | Path, net: Network | None = None) -> Trajectory:
+    """A :class:`Trajectory` from a saved ``trajectory.npz`` (no dense output).
+
+    The network is ``net`` when given, else the one the file embeds (its spec source or name,
+    damping, shell mass, vehicle kind and bending factors), else the one the ``report.json`` next to
+    an older file names; the saved member names, node masses and first-frame lengths must fit it.
+    """
+    path = Path(path)
+    data = load_trajectory_arrays(path)
+    if net is None:
+        info = data.get("vehicle")
+        if not info:
+            rep = path.with_name("report.json")
+            if not rep.exists():
+                raise ValueError(f"{path}: it names no vehicle and has no report.json beside it; pass --spec/--vehicle")
+            info = read_report(rep)
+        spec_info = info.get("spec") or {}
+        source = spec_info.get("source") or spec_info.get("name")
+        spec = load_spec(source if source and Path(source).exists() else spec_info.get("name"))
+        if spec_info.get("damping"):                     # a run made with --damping
+            spec = spec.replace(damping=DampingSpec(**spec_info["damping"]))
+        design = info.get("design", {})
+        shell_mass = (spec_info.get("shell") or {}).get("mass_kg")
+        if shell_mass is not None and shell_mass != spec.shell.mass_kg:
+            spec = spec.replace(shell=dataclasses.replace(spec.shell, mass_kg=float(shell_mass)))
+        factor = float(design.get("bending_stiffness_factor", 1.0))     # the saved vehicle's own factor
+        factors = {"tensegrity": factor, "prop_guard": factor, **(info.get("bending_factors") or {})}
+        net = build_network(spec, design.get("kind", "tensegrity"), factors["tensegrity"], factors["prop_guard"])
+    names = tuple(str(n) for n in data["member_names"])
+    if names != tuple(net.member_names) or len(data["node_mass"]) != net.n_nodes:
+        raise ValueError(f"{path} was not written for vehicle {net.name} ({net.kind}): its members differ; "
+                         "pass the --spec/--vehicle it was run with")
+    # The same members are not the same design: node masses and the first frame's member lengths
+    # (at rest but for the collision's first microseconds) must match, or the colours would be the
+    # wrong vehicle's utilisation.
+    if not np.allclose(data["node_mass"], net.mass, rtol=1e-9, atol=0.0):
+        raise ValueError(f"{path} was written for a vehicle of other node masses ({data['node_mass'].sum():.4g} kg "
+                         f"against {net.total_mass:.4g} kg for {net.name}); pass the --spec/--vehicle/--structure-mass "
+                         "it was run with")
+    x = np.asarray(data["x"], float)
+    if not np.all(np.isfinite(x)):
+        k = int(np.argmax(~np.all(np.isfinite(x), axis=(1, 2))))
+        raise ValueError(f"{path}: node positions are not finite from t = {data['t'][k] * 1e3:.3f} ms on (the run "
+                         "diverged); nothing to render")
+    strain0 = np.abs(net.member_lengths(x[0]) - net.rest_length) / net.rest_length
+    if strain0.max() > 0.02:
+        raise ValueError(f"{path} does not fit vehicle {net.name}: its first frame stretches {net.member_names[int(np.argmax(strain0))]} "
+                         f"by {strain0.max() * 100:.0f} % from the design's rest length; pass the --spec/--vehicle it "
+                         "was run with")
+    sc = data["scenario"]
+    scenario = None
+    if sc:
+        scenario = Scenario(sc["kind"], sc["speed_mps"], attitude_matrix(*sc["attitude_yaw_pitch_roll_deg"]),
+                            sc["duration_s"], sc["obstacle_stiffness_N_per_m"], sc["rebound_speed_mps"],
+                            sc["gravity"], sc["friction"])
+    return Trajectory(network=net, scenario=scenario, backend=str(data["backend"]), t=data["t"], x=data["x"],
+                      v=data["v"], member_tension=data["member_tension"], member_damping=data["member_damping"],
+                      joint_moment=data["joint_moment"], contact_force=data["contact_force"],
+                      solve_time_s=float(data["solve_time_s"]), status=str(data["status"]), extras=data["extras"])
+
+
+

@@ -133,7 +133,7 @@ def test_drop_command_writes_the_wall_outputs(tmp_path):
     assert rep["scenario_detail"]["kind"] == "drop" and rep["scenario_detail"]["gravity"] is True
     assert (out / "trajectory.npz").exists() and (out / "stress.png").exists()
     # The saved trajectory loads back as the same vehicle and states (for ``render --trajectory``).
-    from tensegrity_mj.cli.collision import load_trajectory
+    from tensegrity_mj.trajectory import load as load_trajectory
     traj = load_trajectory(out / "trajectory.npz")
     spec = load_spec("experimental_vehicle")
     assert traj.network.member_names == build_tensegrity(spec).member_names

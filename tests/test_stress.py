@@ -105,7 +105,7 @@ def test_stress_plot_marks_the_reports_peaks_and_allowables(ref_run, tmp_path):
     """The stress plot's data (issue 12, item 10): each panel's marked peak is the report's peak
     member at the report's value (sampled, so at most the refined peak, within 1 %), and the drawn
     allowables are the checks' (rod: min(yield, Euler buckling) / eta_r)."""
-    from tensegrity_mj.collision import plot_stress, stress_panels
+    from tensegrity_mj.viz.plots import plot_stress, stress_panels
     traj, rep = ref_run
     panels = {p["label"].split(" (")[0]: p for p in stress_panels(traj, rep)}
     for key, which, peak in (("string stress", "string", "string_stress_Pa"), ("rod compression stress", "rod", "rod_stress_Pa"),

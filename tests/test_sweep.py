@@ -219,7 +219,7 @@ def test_ctrl_c_says_what_was_kept_and_how_to_resume(tmp_path):
 
 
 def test_ctrl_c_in_the_cli_exits_130_with_the_message(monkeypatch, capsys):
-    from tensegrity_mj.cli import options as cli
+    from tensegrity_mj import cli
     from tensegrity_mj.study import sweep
 
     def interrupted(*args, **kwargs):

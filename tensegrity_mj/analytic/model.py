@@ -12,13 +12,12 @@ forward differences of the joint force kernel, vectorized over all joints at onc
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
 
 import numpy as np
 
 from ..forces import _joint_terms, gather_matrix, node_forces_gathered, potential_energy
 from ..network import Network
-from ..scenario import GRAVITY_MPS2, HalfSpace
+from ..scenario import GRAVITY_MPS2
 
 class NodeModel:
     """Right-hand side and Jacobian of Eq. ODE for one network and a set of obstacles.

@@ -1,13 +1,14 @@
-"""``tensegrity-mj generate``, ``drop`` and ``render`` (the MuJoCo-side commands).
+"""``tensegrity-mj wall``, ``demo``, ``drop`` and ``render``: one collision case at a time.
 
-- ``generate``: defined in ``tensegrity_mj.mjcf.cli`` and registered from here.
+- ``wall``: fly the vehicle into a wall; stress report, trajectory, plot (and video).
+- ``demo``: the default vehicle into the wall on both backends, with the video.
 - ``drop --spec S --height H --attitude ...``: one drop onto the ground, with the same
   ``report.json``/``trajectory.npz``/``stress.png`` outputs as ``wall`` (and ``--video``).
 - ``drop --spec S --find-limit [--attitudes N --seed K]``: the highest survivable drop height over
-  a set of attitudes (``tensegrity_mj.droptest``), worst case, distribution and the first
-  component to fail; results appended to ``DIR/limits.jsonl`` as they finish (resumable).
+  a set of attitudes (:mod:`tensegrity_mj.study.droplimits`), worst case, distribution and the
+  first component to fail; results written to ``DIR/limits.jsonl`` as they finish (resumable).
 - ``render --trajectory DIR/trajectory.npz -o OUT.mp4`` or ``render --spec S ... -o OUT.mp4``:
-  slow-motion MP4 of a saved or freshly simulated collision (``tensegrity_mj.render``).
+  slow-motion MP4 (or a PNG still) of a saved or freshly simulated collision.
 """
 
 from __future__ import annotations
@@ -19,15 +20,26 @@ from pathlib import Path
 
 import numpy as np
 
-from tensegrity_mj.cli.options import add_collision_options, add_strict_argument, backend_options, note_unused_factor, with_damping
+from ..collision import render_video, run_and_report, run_collision, write_outputs
+from ..errors import SpecError
+from ..frames import parse_attitude
+from ..network import build_network
+from ..scenario import drop_scenario, wall_scenario
+from ..spec import DEFAULT_SPEC, load_spec
+from ..study import droplimits
+from ..study.sweep import config_differences, make_executor
+from ..trajectory import load, read_report
+from ..viz import render
+from ..viz.render import render_trajectory
+from .options import (add_collision_options, add_strict_argument, backend_options, note_unused_factor,
+                      with_damping)
 
 
 
 def add_commands(subparsers) -> None:
-    """Register ``generate`` (from ``tensegrity_mj.mjcf.cli``), ``drop`` and ``render``."""
-    if "generate" not in subparsers.choices:
-        from tensegrity_mj.cli.generate import add_commands as add_generate
-        add_generate(subparsers)
+    """Register ``wall``, ``demo``, ``drop`` and ``render``."""
+    add_wall_command(subparsers)
+    add_demo_command(subparsers)
     _add_drop(subparsers)
     _add_render(subparsers)
 
@@ -59,9 +71,6 @@ def _size(text: str) -> tuple[int, int]:
 
 def build_vehicle(args):
     """The network the options describe (spec, vehicle kind, structure mass, bending factor)."""
-    from tensegrity_mj.network import build_network
-    from tensegrity_mj.errors import SpecError
-    from tensegrity_mj.spec import load_spec
 
     note_unused_factor(args)
     spec = with_damping(load_spec(args.spec), args.damping)
@@ -112,18 +121,14 @@ def _add_drop(sub) -> None:
 
 
 def _cmd_drop(args) -> int:
-    from tensegrity_mj.study import droplimits as droptest
-    from tensegrity_mj.scenario import drop_scenario
-    from tensegrity_mj.frames import parse_attitude
 
-    net = droptest.with_safety_factor(build_vehicle(args), args.safety_factor)
+    net = droplimits.with_safety_factor(build_vehicle(args), args.safety_factor)
     if args.find_limit:
         return _cmd_find_limit(args, net)
     if args.height is None and args.speed is None:
         raise ValueError("drop needs --height H (m) or --speed V (m/s), or --find-limit")
     scenario = drop_scenario(net.spec, height_m=args.height, speed_mps=args.speed,
                              attitude=parse_attitude(args.attitude), duration_s=args.duration)
-    from tensegrity_mj.collision import run_and_report
     extra = {"drop_height_m": args.height, "impact_speed_mps": scenario.speed_mps}
     _, report = run_and_report(net, scenario, args.backend, args.out or "runs/drop", args.video, extra=extra,
                                stress_measure=args.stress_measure, options=backend_options(args))
@@ -131,8 +136,6 @@ def _cmd_drop(args) -> int:
 
 
 def _cmd_find_limit(args, net) -> int:
-    from tensegrity_mj.study import droplimits as droptest
-    from tensegrity_mj.frames import parse_attitude
 
     checks = None
     if args.checks:
@@ -144,28 +147,27 @@ def _cmd_find_limit(args, net) -> int:
     if args.attitude:
         R = parse_attitude(args.attitude)
         down_body = R.T @ np.array([0.0, 0.0, -1.0])
-        attitudes = [droptest.DropAttitude(f"cli({args.attitude})", droptest._unit(down_body))]
+        attitudes = [droplimits.DropAttitude(f"cli({args.attitude})", droplimits._unit(down_body))]
     else:
-        attitudes = droptest.drop_attitudes(net, args.attitudes, args.seed)
+        attitudes = droplimits.drop_attitudes(net, args.attitudes, args.seed)
     out = Path(args.out or "runs/drop_limit")
-    config = droptest.search_config(net, checks=checks, backend=args.backend, h_min_m=args.h_min,
+    config = droplimits.search_config(net, checks=checks, backend=args.backend, h_min_m=args.h_min,
                                     h_max_m=args.h_max, rtol=args.rtol, stress_measure=args.stress_measure,
                                     options=backend_options(args))
     _refuse_other_search(out / "limits_summary.json", config)
-    from tensegrity_mj.study.sweep import make_executor
     if not (isinstance(args.workers, int) and args.workers >= 1):
         raise ValueError(f"--workers = {args.workers!r} is out of range; allowed: integers >= 1")
     with make_executor("local" if args.workers > 1 else "serial", args.workers) as ex:
-        results = droptest.search_limits(net, attitudes, out / "limits.jsonl", checks=checks, backend=args.backend,
+        results = droplimits.search_limits(net, attitudes, out / "limits.jsonl", checks=checks, backend=args.backend,
                                          h_min_m=args.h_min, h_max_m=args.h_max, rtol=args.rtol,
                                          progress=not args.no_progress, executor=ex,
-                                         stress_measure=args.stress_measure, **backend_options(args))
-    summary = droptest.summarize(results)
+                                         stress_measure=args.stress_measure, options=backend_options(args))
+    summary = droplimits.summarize(results)
     summary["config"] = config
     summary["results"] = [r.to_dict() for r in results]
     (out / "limits_summary.json").write_text(json.dumps(summary, indent=2, default=float))
     sf = f"eta_s {net.safety.string_factor:g}, eta_r {net.safety.rod_factor:g}"
-    print(droptest.summary_text(summary, f"{net.name} ({net.kind}, {args.backend} backend, {sf}): highest "
+    print(droplimits.summary_text(summary, f"{net.name} ({net.kind}, {args.backend} backend, {sf}): highest "
                                          f"survivable drop"))
     print(f"  {'attitude':<22} {'limit m':>8} {'m/s':>6}  first to fail")
     for r in results:
@@ -185,7 +187,6 @@ def _refuse_other_search(summary_path: Path, config: dict) -> None:
         old = json.loads(summary_path.read_text()).get("config", {})
     except (json.JSONDecodeError, AttributeError):
         raise ValueError(f"{summary_path} is not a drop-limit summary; use another --out directory") from None
-    from tensegrity_mj.study.sweep import config_differences
     diff = config_differences(old, config)
     if diff:
         raise ValueError(f"{summary_path.parent} holds a drop-limit search with other settings (differs in: "
@@ -217,8 +218,6 @@ def _add_render(sub) -> None:
 
 
 def _cmd_render(args) -> int:
-    from tensegrity_mj.viz.render import render_trajectory
-    from tensegrity_mj.viz import render
 
     width, height = _size(args.size)
     if args.trajectory:
@@ -226,11 +225,8 @@ def _cmd_render(args) -> int:
         report = None
         rep = Path(args.trajectory).with_name("report.json")
         if rep.exists():
-            report = _read_report(rep)
+            report = read_report(rep)
     else:
-        from tensegrity_mj.collision import run_collision
-        from tensegrity_mj.scenario import drop_scenario, wall_scenario
-        from tensegrity_mj.frames import parse_attitude
         net = build_vehicle(args)
         R = parse_attitude(args.attitude)
         if args.scenario == "drop":
@@ -239,8 +235,8 @@ def _cmd_render(args) -> int:
             scenario = drop_scenario(net.spec, height_m=args.height, speed_mps=args.speed, attitude=R)
         else:
             scenario = wall_scenario(net.spec, args.speed, R)
-            traj, report = run_collision(net, scenario, args.backend, args.stress_measure or "elastic",
-                                     **backend_options(args))
+        traj, report = run_collision(net, scenario, args.backend, args.stress_measure or "elastic",
+                                     backend_options(args))
     if args.stress_measure is None:                 # the saved report's measure, so colours match its verdict
         info = report if isinstance(report, dict) else (report.info if report is not None else {})
         args.stress_measure = info.get("stress_measure", "elastic")
@@ -258,7 +254,6 @@ def _still(traj, args, width: int, height: int, report) -> int:
     """Write one frame (PNG) at ``--time-ms`` or at the sample of peak utilisation."""
     from PIL import Image
 
-    from tensegrity_mj.viz import render
 
     with render.TrajectoryRenderer(traj, width, height, measure=args.stress_measure) as r:
         if args.time_ms is None:
@@ -278,82 +273,74 @@ def _still(traj, args, width: int, height: int, report) -> int:
     return 0
 
 
-def _read_report(path: Path) -> dict:
-    """A ``report.json`` as a dict, or a one-line error naming the file."""
-    try:
-        data = json.loads(path.read_text(encoding="utf-8"))
-    except (json.JSONDecodeError, UnicodeDecodeError):
-        data = None
-    if not isinstance(data, dict):
-        raise ValueError(f"{path} is not a tensegrity-mj report (not a JSON object); pass --spec/--vehicle instead")
-    return data
-
-
 def load_trajectory(path: str | Path, args=None):
-    """A :class:`Trajectory` from a saved ``trajectory.npz`` (no dense output).
-
-    The network comes from ``args`` (``--spec``/``--vehicle``/...) when given on the command line,
-    else from the ``report.json`` next to the file (its spec source or name, vehicle kind and
-    bending factor); the saved member names and node masses must match it.
-    """
-    from tensegrity_mj.network import build_network
-    from tensegrity_mj.scenario import Scenario
-    from tensegrity_mj.frames import attitude_matrix
-    from tensegrity_mj.spec import load_spec
-    from tensegrity_mj.trajectory import Trajectory, load_trajectory_arrays
-
-    path = Path(path)
-    if not path.exists():
+    """A saved trajectory; the vehicle from ``--spec``/``--vehicle``/... when given, else the one
+    the file embeds (:func:`tensegrity_mj.trajectory.load`)."""
+    net = build_vehicle(args) if args is not None and args.spec is not None else None
+    if not Path(path).exists():
         raise ValueError(f"--trajectory {path} does not exist")
-    data = load_trajectory_arrays(path)
-    if args is not None and args.spec is not None:
-        net = build_vehicle(args)
-    else:
-        rep = path.with_name("report.json")
-        if not rep.exists():
-            raise ValueError(f"{path}: no report.json beside it to say which vehicle it is; pass --spec/--vehicle")
-        info = _read_report(rep)
-        spec_info = info.get("spec") or {}
-        source = spec_info.get("source") or spec_info.get("name")
-        spec = load_spec(source if source and Path(source).exists() else spec_info.get("name"))
-        if spec_info.get("damping"):                     # a run made with --damping
-            from tensegrity_mj.spec import DampingSpec
-            spec = spec.replace(damping=DampingSpec(**spec_info["damping"]))
-        design = info.get("design", {})
-        shell_mass = (spec_info.get("shell") or {}).get("mass_kg")
-        if shell_mass is not None and shell_mass != spec.shell.mass_kg:
-            spec = spec.replace(shell=dataclasses.replace(spec.shell, mass_kg=float(shell_mass)))
-        factor = float(design.get("bending_stiffness_factor", 1.0))     # the saved vehicle's own factor
-        factors = {"tensegrity": factor, "prop_guard": factor, **(info.get("bending_factors") or {})}
-        net = build_network(spec, design.get("kind", "tensegrity"), factors["tensegrity"], factors["prop_guard"])
-    names = tuple(str(n) for n in data["member_names"])
-    if names != tuple(net.member_names) or len(data["node_mass"]) != net.n_nodes:
-        raise ValueError(f"{path} was not written for vehicle {net.name} ({net.kind}): its members differ; "
-                         "pass the --spec/--vehicle it was run with")
-    # The same members are not the same design: node masses and the first frame's member lengths
-    # (at rest but for the collision's first microseconds) must match, or the colours would be the
-    # wrong vehicle's utilisation.
-    if not np.allclose(data["node_mass"], net.mass, rtol=1e-9, atol=0.0):
-        raise ValueError(f"{path} was written for a vehicle of other node masses ({data['node_mass'].sum():.4g} kg "
-                         f"against {net.total_mass:.4g} kg for {net.name}); pass the --spec/--vehicle/--structure-mass "
-                         "it was run with")
-    x = np.asarray(data["x"], float)
-    if not np.all(np.isfinite(x)):
-        k = int(np.argmax(~np.all(np.isfinite(x), axis=(1, 2))))
-        raise ValueError(f"{path}: node positions are not finite from t = {data['t'][k] * 1e3:.3f} ms on (the run "
-                         "diverged); nothing to render")
-    strain0 = np.abs(net.member_lengths(x[0]) - net.rest_length) / net.rest_length
-    if strain0.max() > 0.02:
-        raise ValueError(f"{path} does not fit vehicle {net.name}: its first frame stretches {net.member_names[int(np.argmax(strain0))]} "
-                         f"by {strain0.max() * 100:.0f} % from the design's rest length; pass the --spec/--vehicle it "
-                         "was run with")
-    sc = data["scenario"]
-    scenario = None
-    if sc:
-        scenario = Scenario(sc["kind"], sc["speed_mps"], attitude_matrix(*sc["attitude_yaw_pitch_roll_deg"]),
-                            sc["duration_s"], sc["obstacle_stiffness_N_per_m"], sc["rebound_speed_mps"],
-                            sc["gravity"], sc["friction"])
-    return Trajectory(network=net, scenario=scenario, backend=str(data["backend"]), t=data["t"], x=data["x"],
-                      v=data["v"], member_tension=data["member_tension"], member_damping=data["member_damping"],
-                      joint_moment=data["joint_moment"], contact_force=data["contact_force"],
-                      solve_time_s=float(data["solve_time_s"]), status=str(data["status"]), extras=data["extras"])
+    return load(path, net)
+
+
+# ----------------------------------------------------------------------------------------------
+# wall and demo
+# ----------------------------------------------------------------------------------------------
+
+def add_wall_command(sub) -> None:
+    p = sub.add_parser("wall", help="wall collision: stress report, trajectory, plot (and video)",
+                       description="Fly the vehicle into a wall (x = 0) at --speed in --attitude, on the chosen "
+                                   "backend; print the stress report (peaks, design checks, critical member) and "
+                                   "write report.json, trajectory.npz and stress.png into --out.")
+    add_collision_options(p)
+    p.add_argument("--speed", type=float, default=None, help="impact speed, m/s (default: the spec's)")
+    p.add_argument("--attitude", default=None,
+                   help="body->world attitude, degrees, e.g. yaw=-90,roll=45 (default: the spec's collision.attitude)")
+    p.add_argument("--duration", type=float, default=None, help="longest simulated time, s (default: the spec's)")
+    add_strict_argument(p)
+    p.add_argument("--out", default="runs/wall", help="output folder (report.json, trajectory.npz, stress.png)")
+    p.add_argument("--video", default=None, help="also write an MP4 of the collision here")
+    p.set_defaults(func=_cmd_wall)
+
+
+def _check_video_path(path) -> None:
+    if path and Path(path).suffix.lower() not in (".mp4", ".m4v", ".mov"):
+        raise ValueError(f"--video {path} must end in .mp4")
+
+
+def _cmd_wall(args) -> int:
+    _check_video_path(args.video)
+    note_unused_factor(args)
+    spec = with_damping(load_spec(args.spec), args.damping)
+    net = build_network(spec, args.vehicle, args.bending_stiffness_factor, args.prop_guard_bending_factor)
+    attitude = None if args.attitude is None else parse_attitude(args.attitude)
+    scenario = wall_scenario(spec, args.speed, attitude, args.duration)
+    _, report = run_and_report(net, scenario, args.backend, args.out, args.video, stress_measure=args.stress_measure,
+                               options=backend_options(args))
+    return 1 if args.strict and not report.passed else 0
+
+
+def add_demo_command(sub) -> None:
+    p = sub.add_parser("demo", help="run the default vehicle end to end: wall collision report, plot and video")
+    p.add_argument("--out", default="runs/demo", help="output folder (default runs/demo)")
+    p.add_argument("--no-video", action="store_true", help="skip the video")
+    p.set_defaults(func=_cmd_demo)
+
+
+def _cmd_demo(args) -> int:
+    spec = load_spec(DEFAULT_SPEC)
+    net = build_network(spec, "tensegrity")
+    scenario = wall_scenario(spec)                   # the spec's speed and attitude: the paper's example
+    out = Path(args.out)
+    print(f"tensegrity-mj demo: {spec.name} ({spec.description})")
+    runs = {}
+    for backend, title in (("analytic", "node model (paper Sec. II-A)"), ("mujoco", "MuJoCo (generated MJCF)")):
+        print(f"{title}:")
+        runs[backend] = run_collision(net, scenario, backend)
+        for name, path in write_outputs(*runs[backend], out / backend).items():
+            print(f"  wrote {name}: {path}")
+        print(runs[backend][1].text())
+    video_traj, video_report = runs["mujoco"]
+    if not args.no_video:
+        path = render_video(video_traj, video_report, out / "wall_collision.mp4")
+        print(f"  wrote video: {path}")
+    return 0

@@ -5,17 +5,17 @@ from __future__ import annotations
 
 import argparse
 
-from tensegrity_mj.network import build_network
-from tensegrity_mj.spec import load_spec
-from tensegrity_mj.mjcf.files import write_model
-from tensegrity_mj.mjcf.generator import VARIANTS
+from ..network import build_network
+from ..spec import load_spec
+from ..mjcf.files import write_model
+from ..mjcf.generator import VARIANTS
+from .options import add_spec_argument, add_bending_arguments, note_unused_factor
 
 
 def add_commands(subparsers) -> None:
     p = subparsers.add_parser(
         "generate", help="write the MuJoCo model (MJCF) of a spec and a scene including it",
         description="Write NAME.xml (the vehicle) and NAME_scene.xml (a scene that includes it).")
-    from tensegrity_mj.cli.options import add_spec_argument
     add_spec_argument(p)
     p.add_argument("-o", "--output", required=True, help="output model file, e.g. models/reference_wall.xml")
     p.add_argument("--vehicle", choices=("tensegrity", "prop_guard"), default="tensegrity",
@@ -23,7 +23,6 @@ def add_commands(subparsers) -> None:
     p.add_argument("--variant", choices=VARIANTS, default="flexible",
                    help="flexible: node bodies, string tendons, compliant rods (collisions); rigid: one body (flight)")
     p.add_argument("--scene", choices=("ground", "wall", "tree"), default="ground", help="scene of NAME_scene.xml")
-    from tensegrity_mj.cli.options import add_bending_arguments
     add_bending_arguments(p)
     p.add_argument("--rod-contact", action="store_true",
                    help="flexible: rods collide along their length (default: at the nodes, as the node model)")
@@ -31,7 +30,6 @@ def add_commands(subparsers) -> None:
 
 
 def _generate(args: argparse.Namespace) -> int:
-    from tensegrity_mj.cli.options import note_unused_factor
     note_unused_factor(args)
     spec = load_spec(args.spec)
     net = build_network(spec, args.vehicle, args.bending_stiffness_factor, args.prop_guard_bending_factor)

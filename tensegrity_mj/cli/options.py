@@ -1,30 +1,17 @@
-"""The ``tensegrity-mj`` command.
+"""Options every ``tensegrity-mj`` subcommand shares, each defined once with its help text.
 
-Subcommands live next to the code they drive: this module defines ``wall`` and ``demo`` and
-collects the others from ``add_commands(subparsers)`` functions in
-``tensegrity_mj.mjcf.cli`` (generate), ``tensegrity_mj.sim.cli`` (drop, render), ``tensegrity_mj.reorient.cli`` (plan, reorient)
-and ``tensegrity_mj.study.cli`` (study). Each subcommand sets ``func(args) -> int``.
+A command module adds the options it needs (``add_spec_argument``, ``add_collision_options``, ...)
+and turns parsed flags into library objects (``backend_options``, ``with_damping``); the exit-code
+rule is :data:`EXIT_CODES`.
 """
 
 from __future__ import annotations
 
 import argparse
-import importlib
 import sys
 
-from tensegrity_mj.errors import SpecError
-
-PLUGIN_MODULES = (
-    "tensegrity_mj.mjcf.cli",      # generate
-    "tensegrity_mj.sim.cli",       # drop, render
-    "tensegrity_mj.reorient.cli",  # plan, reorient
-    "tensegrity_mj.study.cli",     # study montecarlo, study scale
-)
-
-
-class UserError(Exception):
-    """An error caused by the user's input; printed without a traceback."""
-
+from ..backends import BACKENDS, DEFAULT_BACKEND, make_options
+from ..spec import DampingSpec, parse_damping_choice
 
 def add_spec_argument(p: argparse.ArgumentParser, default: str | None = None) -> None:
     """``--spec``, worded the same everywhere (``default``: a built-in spec name; None: the default vehicle)."""
@@ -38,8 +25,9 @@ def add_vehicle_argument(p: argparse.ArgumentParser) -> None:
 
 
 def add_backend_argument(p: argparse.ArgumentParser) -> None:
-    p.add_argument("--backend", choices=("analytic", "mujoco"), default="analytic",
-                   help="analytic: the paper's node model, Radau (default); mujoco: the generated MJCF")
+    p.add_argument("--backend", choices=tuple(BACKENDS), default=DEFAULT_BACKEND,
+                   help="; ".join(f"{name}: {b.description}" + (" (default)" if name == DEFAULT_BACKEND else "")
+                                  for name, b in BACKENDS.items()))
 
 
 def add_strict_argument(p: argparse.ArgumentParser) -> None:
@@ -97,7 +85,6 @@ def add_damping_argument(p: argparse.ArgumentParser) -> None:
 def note_unused_factor(args) -> None:
     """A one-vehicle command whose other vehicle's bending factor was given: say it does nothing
     (the factors are scoped per vehicle, docs/stress.md)."""
-    import sys
     unused = {"prop_guard": ("--bending-stiffness-factor", args.bending_stiffness_factor),
               "tensegrity": ("--prop-guard-bending-factor", args.prop_guard_bending_factor)}[args.vehicle]
     if unused[1] != 1.0:
@@ -113,72 +100,21 @@ def add_timestep_argument(p: argparse.ArgumentParser) -> None:
                         "unstable run says which to try)")
 
 
-def backend_options(args) -> dict:
-    """The backend options a command's flags ask for (``--timestep`` is MuJoCo's)."""
+def backend_options(args):
+    """The backend's options dataclass the command's flags ask for (``--timestep`` is MuJoCo's)."""
     step = getattr(args, "timestep", None)
     if step is None:
-        return {}
+        return make_options(args.backend)
     if args.backend != "mujoco":
         raise ValueError(f"--timestep {step:g} applies to the MuJoCo backend; the node model ({args.backend}) "
                          "chooses its own steps (add --backend mujoco, or drop --timestep)")
     if not (step > 0 and step < 1e-2):
         raise ValueError(f"--timestep = {step!r} s is out of range; allowed (0, 0.01) s")
-    return {"timestep": float(step)}
+    return make_options(args.backend, timestep=float(step))
 
 
 def with_damping(spec, choice: str | None):
     """The spec with ``--damping`` applied to every member kind (None: unchanged)."""
     if choice is None:
         return spec
-    from tensegrity_mj.spec import DampingSpec, parse_damping_choice
     return spec.replace(damping=DampingSpec.uniform(parse_damping_choice(choice, "--damping")))
-
-
-def _load_plugins(sub) -> None:
-    for name in PLUGIN_MODULES:
-        try:
-            mod = importlib.import_module(name)
-        except ModuleNotFoundError as exc:
-            if exc.name is not None and name.startswith(exc.name):
-                continue                      # that part of the package is not installed/written yet
-            raise
-        mod.add_commands(sub)
-
-
-def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(
-        prog="tensegrity-mj",
-        description="MuJoCo sandbox for collision-resilient tensegrity aerial vehicles (paper Secs. II-IV)")
-    sub = parser.add_subparsers(dest="command", required=True)
-
-    from tensegrity_mj.cli.collision import add_wall_command, add_demo_command
-    add_wall_command(sub)
-    add_demo_command(sub)
-    _load_plugins(sub)
-    return parser
-
-
-def main(argv: list[str] | None = None) -> int:
-    parser = build_parser()
-    args = parser.parse_args(argv)
-    try:
-        return int(args.func(args) or 0)
-    except (SpecError, UserError, ValueError) as exc:
-        print(f"error: {exc}", file=sys.stderr)
-        return 2
-    except OSError as exc:      # output folder not writable, a file where a folder should be, ...
-        where = f" ({exc.filename})" if getattr(exc, "filename", None) else ""
-        print(f"error: cannot read or write a file{where}: {exc.strerror or exc}", file=sys.stderr)
-        return 2
-    except KeyboardInterrupt as exc:   # Ctrl-C: say what was kept (a sweep's message says how to resume)
-        print(f"\n{exc}" if str(exc) else "\ninterrupted", file=sys.stderr)
-        return 130
-    except RuntimeError as exc:   # SimulationError and friends: say what happened, no traceback
-        if type(exc).__name__.endswith("Error") and type(exc).__module__.startswith("tensegrity_mj"):
-            print(f"error: {exc}", file=sys.stderr)
-            return 3
-        raise
-
-
-if __name__ == "__main__":  # pragma: no cover
-    sys.exit(main())

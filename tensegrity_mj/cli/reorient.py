@@ -8,11 +8,17 @@ import sys
 import time
 from pathlib import Path
 
-from tensegrity_mj import geometry
+from .. import geometry
+from .options import add_spec_argument, add_strict_argument
+from ..spec import load_spec
+from ..reorient.vehicle import parse_com_offset, reorient_vehicle
+from ..reorient.feasibility import feasibility_map
+from ..reorient.routes import plan_routes, plot_routes
+from ..reorient.closed_loop import ReorientConfig, run_reorientation
+from ..reorient.payload import payload_capacity
 
 
 def _add_spec(p: argparse.ArgumentParser) -> None:
-    from tensegrity_mj.cli.options import add_spec_argument
     add_spec_argument(p)
     p.add_argument("--com-offset", default=None, metavar="X,Y,Z",
                    help="centre-of-mass offset in the design frame (m); default: the spec's quadcopter.com_offset_m")
@@ -21,8 +27,6 @@ def _add_spec(p: argparse.ArgumentParser) -> None:
 
 
 def _vehicle(args):
-    from tensegrity_mj.spec import load_spec
-    from tensegrity_mj.reorient.vehicle import parse_com_offset, reorient_vehicle
     spec = load_spec(args.spec)
     com = None if args.com_offset is None else parse_com_offset(args.com_offset)
     if args.friction is not None and not args.friction >= 0:
@@ -31,8 +35,6 @@ def _vehicle(args):
 
 
 def _plan(args) -> int:
-    from tensegrity_mj.reorient.feasibility import feasibility_map
-    from tensegrity_mj.reorient.routes import plan_routes, plot_routes
     spec, vehicle = _vehicle(args)
     t0 = time.perf_counter()
     fmap = feasibility_map(vehicle, zero_thrust_sum=args.zero_thrust_sum)
@@ -50,7 +52,6 @@ def _plan(args) -> int:
              "zero_thrust_sum": bool(args.zero_thrust_sum), "margin_definition":
              "1 - u*, u* = smallest fraction of the thrust limits [f_min, f_max] that suffices"}
     if args.payload:
-        from tensegrity_mj.reorient.payload import payload_capacity
         cap = payload_capacity(vehicle)
         print(cap.text())
         extra["payload"] = cap.to_dict()
@@ -66,7 +67,6 @@ def _plan(args) -> int:
 
 
 def _reorient(args) -> int:
-    from tensegrity_mj.reorient.closed_loop import ReorientConfig, run_reorientation
     spec, vehicle = _vehicle(args)
     geometry.check_face(args.start_face)
     cfg = ReorientConfig.from_spec(spec, trajectory_time_s=args.trajectory_time, zeta=args.zeta,
@@ -118,6 +118,5 @@ def add_commands(subparsers) -> None:
     p.add_argument("--max-time", type=float, default=30.0, help="give up after this much simulated time (s)")
     p.add_argument("--json", default=None, help="write faces, success, time_s, ...")
     p.add_argument("--video", default=None, help="write an MP4 (off-screen, slow)")
-    from tensegrity_mj.cli.options import add_strict_argument
     add_strict_argument(p)
     p.set_defaults(func=_reorient)

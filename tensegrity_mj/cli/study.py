@@ -6,16 +6,19 @@ import argparse
 import json
 from pathlib import Path
 
-from tensegrity_mj.spec import load_spec
+from ..spec import load_spec
+from .options import add_backend_argument, add_spec_argument, add_bending_arguments, add_damping_argument, add_stress_measure_argument, with_damping
+from ..study.montecarlo import StudyConfig, read_directions, run_montecarlo, summary_text, compare_results, in_measure
+from ..study.figures import sphere_maps, scale_plot
+from ..study.sweep import make_executor, RESULTS_FILE, read_results
+from ..study.scale import run_scale_study
 
 
 def _common(p: argparse.ArgumentParser) -> None:
-    from tensegrity_mj.cli.options import add_backend_argument, add_spec_argument
     add_spec_argument(p, "table1")
     p.add_argument("--samples", type=int, default=2000, help="number of sampled collision directions (default 2000)")
     p.add_argument("--seed", type=int, default=0, help="direction seed (same seed = same numbers)")
     add_backend_argument(p)
-    from tensegrity_mj.cli.options import add_bending_arguments, add_damping_argument, add_stress_measure_argument
     add_bending_arguments(p)
     add_damping_argument(p)
     add_stress_measure_argument(p)
@@ -78,11 +81,9 @@ def add_commands(subparsers) -> None:
 
 
 def _config(args, directions=None, spec=None):
-    from tensegrity_mj.study.montecarlo import StudyConfig
     if args.workers is not None and args.workers < 1:
         raise ValueError(f"--workers = {args.workers} is out of range; allowed: integers >= 1")
     vehicles = tuple(v.strip() for v in args.vehicles.split(",") if v.strip())
-    from tensegrity_mj.cli.options import with_damping
     return StudyConfig(spec=with_damping(spec or load_spec(args.spec), args.damping), seed=args.seed, vehicles=vehicles,
                        bending_stiffness_factor=args.bending_stiffness_factor,
                        prop_guard_bending_factor=args.prop_guard_bending_factor, stress_measure=args.stress_measure,
@@ -101,9 +102,6 @@ def _joints_text(args) -> str:
 
 
 def cmd_montecarlo(args) -> int:
-    from tensegrity_mj.study.figures import sphere_maps
-    from tensegrity_mj.study.montecarlo import read_directions, run_montecarlo, summary_text
-    from tensegrity_mj.study.sweep import make_executor
     if args.samples < 1:
         raise ValueError(f"--samples = {args.samples} is out of range; allowed: integers >= 1")
     directions = read_directions(args.directions) if args.directions else None
@@ -124,9 +122,6 @@ def cmd_montecarlo(args) -> int:
 
 
 def cmd_scale(args) -> int:
-    from tensegrity_mj.study.figures import scale_plot
-    from tensegrity_mj.study.scale import run_scale_study
-    from tensegrity_mj.study.sweep import make_executor
     try:
         scales = [float(s) for s in args.scales.split(",") if s.strip()]
     except ValueError:
@@ -166,8 +161,6 @@ def _pct(fraction: float | None) -> str:
 
 
 def cmd_compare(args) -> int:
-    from tensegrity_mj.study.montecarlo import compare_results, in_measure
-    from tensegrity_mj.study.sweep import RESULTS_FILE, read_results
     recs = []
     for d in (args.a, args.b):
         path = Path(d) / RESULTS_FILE

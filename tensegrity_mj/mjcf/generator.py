@@ -57,6 +57,7 @@ import numpy as np
 
 from ..network import Network
 from . import scenes
+from .timestep import timestep_for
 
 VARIANTS = ("flexible", "rigid")
 
@@ -222,7 +223,6 @@ def generate(net: Network, variant: str = "flexible", scene: str | None = None, 
         raise ValueError(f"obstacle_stiffness_N_per_m = {k_o!r} is out of range; allowed (0, inf) N/m")
     if timestep is None:
         if variant == "flexible":
-            from .timestep import timestep_for
             timestep = timestep_for(net, k_o)
         else:
             timestep = RIGID_TIMESTEP_S

@@ -31,7 +31,7 @@ import math
 
 import numpy as np
 
-from tensegrity_mj.network import Network
+from ..network import Network
 
 DEFAULT_TIMESTEP_S = 4e-6
 """The rule's value for the reference wall case (k_o = 4.67e7 N/m, 4.17 g rod-end nodes)."""

@@ -48,6 +48,9 @@ from .rotation import all_rotations
 from .routes import RoutePlan, plan_routes
 from .tracking import TrackingGains, desired_acceleration, torque_command
 from .vehicle import ReorientVehicle, reorient_vehicle
+from ..frames import rotation_onto
+from ..mjcf import generate
+from ..sim.log import route_mujoco_warnings
 
 SETTLE, ROTATE, DONE, FAILED = "settle", "rotate", "done", "failed"
 
@@ -161,7 +164,6 @@ def resting_pose(vehicle_nodes_design: np.ndarray, face: int, radius_m: float,
 
     The lowest points are the face's three node ends (capsule radius ``radius_m``).
     """
-    from ..frames import rotation_onto
     geometry.check_face(face)
     n = geometry.face_normals(vehicle_nodes_design)[face]
     c, s = math.cos(yaw_rad), math.sin(yaw_rad)
@@ -388,8 +390,6 @@ class ReorientSim:
 
     def __init__(self, spec: VehicleSpec, vehicle: ReorientVehicle | None = None):
         import mujoco
-        from ..mjcf import generate
-        from ..sim.log import route_mujoco_warnings
         route_mujoco_warnings()                   # no MUJOCO_LOG.TXT in the user's folder
         self.mujoco = mujoco
         self.net = build_tensegrity(spec)

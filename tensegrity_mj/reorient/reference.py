@@ -13,7 +13,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..frames import rotvec_to_matrix
+from ..frames import skew
 
 
 @dataclass(frozen=True)

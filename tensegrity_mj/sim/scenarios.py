@@ -34,7 +34,7 @@ import mujoco.rollout
 import numpy as np
 
 from ..errors import SimulationError
-from ..forces import joint_angles, joint_moments, node_forces, potential_energy
+from ..forces import joint_moments, node_forces, potential_energy
 from ..mjcf import GeneratedModel, generate
 from .log import route_mujoco_warnings
 from ..network import Network

@@ -17,12 +17,14 @@ from pathlib import Path
 import numpy as np
 from scipy.spatial.transform import Rotation
 
-from tensegrity_mj import stress
-from tensegrity_mj.analytic.solver import simulate as simulate_analytic
-from tensegrity_mj.network import Network
-from tensegrity_mj.scenario import Scenario
-from tensegrity_mj.frames import yaw_pitch_roll_deg
-from tensegrity_mj.sim.scenarios import simulate_batch
+from .. import stress
+from ..analytic.solver import simulate as simulate_analytic
+from ..network import Network
+from ..scenario import Scenario
+from ..frames import yaw_pitch_roll_deg
+from ..sim.scenarios import simulate_batch
+from .montecarlo import collision_attitude, sample_directions
+from .. import analytic, forces
 
 QUANTITIES = ("string_stress_Pa", "rod_stress_Pa", "bending_stress_Pa", "node_stress_Pa",
               "bending_stress_elastic_Pa", "node_stress_elastic_Pa", "bending_stress_total_Pa", "node_stress_total_Pa",
@@ -39,7 +41,6 @@ CACHE_VERSION = 1
 def study_attitudes(n: int, seed: int, vehicle: str = "prop_guard") -> np.ndarray:
     """The Monte Carlo study's attitudes (n, 3, 3) of samples 0..n-1 for a vehicle
     (``study.montecarlo.collision_attitude`` of ``sample_directions(seed, n)``)."""
-    from tensegrity_mj.study.montecarlo import collision_attitude, sample_directions
     if not (isinstance(n, int) and n >= 0):
         raise ValueError(f"number of attitudes = {n!r} must be an integer >= 0")
     return np.array([collision_attitude(d, vehicle) for d in sample_directions(seed, n)]).reshape(n, 3, 3)
@@ -57,7 +58,6 @@ def random_attitudes(n: int, seed: int) -> np.ndarray:
 def _code_version() -> str:
     """Hash of the node model's source (forces, analytic model and solver, stress analysis), so a
     change there invalidates cached peaks."""
-    from tensegrity_mj import analytic, forces
     root = Path(forces.__file__).parent
     files = [root / "forces.py", root / "stress.py", *sorted(Path(analytic.__file__).parent.glob("*.py"))]
     return hashlib.sha1(b"".join(f.read_bytes() for f in files if f.exists())).hexdigest()[:12]

@@ -34,13 +34,14 @@ from pathlib import Path
 import numpy as np
 from scipy.optimize import brentq
 
-from tensegrity_mj import geometry
-from tensegrity_mj.collision import run_collision
-from tensegrity_mj.network import Network
-from tensegrity_mj.scenario import drop_scenario, drop_speed
-from tensegrity_mj.frames import rotation_onto, yaw_pitch_roll_deg
-from tensegrity_mj.stress import DEFAULT_STRESS_MEASURE, StressReport
-from tensegrity_mj.study.sweep import FolderLock
+from .. import geometry
+from ..backends import DEFAULT_BACKEND, options_record
+from ..collision import run_collision
+from ..network import Network
+from ..scenario import drop_scenario, drop_speed
+from ..frames import rotation_onto, yaw_pitch_roll_deg
+from ..stress import DEFAULT_STRESS_MEASURE, StressReport
+from .sweep import FolderLock
 
 DOWN_WORLD = np.array([0.0, 0.0, -1.0])
 
@@ -120,13 +121,14 @@ def with_safety_factor(net: Network, factor: float | None) -> Network:
                                                               rod_factor=float(factor)))
 
 
-def drop(net: Network, height_m: float, attitude: np.ndarray | None = None, backend: str = "analytic",
-         **options):
-    """Simulate and analyse one drop from ``height_m``. Returns (trajectory, report)."""
+def drop(net: Network, height_m: float, attitude: np.ndarray | None = None, backend: str = DEFAULT_BACKEND,
+         stress_measure: str = DEFAULT_STRESS_MEASURE, options=None):
+    """Simulate and analyse one drop from ``height_m`` (``options``: the backend's options
+    dataclass). Returns (trajectory, report)."""
     if net.spec is None:
         raise ValueError("a drop needs a network built from a spec (net.spec is None)")
     scenario = drop_scenario(net.spec, height_m=height_m, attitude=attitude)
-    return run_collision(net, scenario, backend, **options)
+    return run_collision(net, scenario, backend, stress_measure, options)
 
 
 def check_utilisation(report: StressReport, checks: tuple | None = None) -> tuple[float, str, str]:
@@ -175,7 +177,7 @@ class LimitResult:
 
 def find_limit(net: Network, attitude: DropAttitude, *, checks: tuple | None = None, backend: str = "analytic",
                h_min_m: float = 0.05, h_max_m: float = 100.0, rtol: float = 0.01, h_start_m: float = 2.0,
-               **options) -> LimitResult:
+               stress_measure: str = DEFAULT_STRESS_MEASURE, options=None) -> LimitResult:
     """Highest drop height (m) at which every chosen check passes, for one attitude.
 
     Args:
@@ -204,7 +206,7 @@ def find_limit(net: Network, attitude: DropAttitude, *, checks: tuple | None = N
 
     def evaluate(h: float) -> tuple:
         if h not in cache:
-            _, report = drop(net, h, R, backend, **options)
+            _, report = drop(net, h, R, backend, stress_measure, options)
             cache[h] = check_utilisation(report, checks)
         return cache[h]
 
@@ -246,10 +248,11 @@ def find_limit(net: Network, attitude: DropAttitude, *, checks: tuple | None = N
 
 
 def search_config(net: Network, *, checks, backend: str, h_min_m: float, h_max_m: float, rtol: float,
-                  stress_measure: str = DEFAULT_STRESS_MEASURE, options: dict | None = None) -> dict:
+                  stress_measure: str = DEFAULT_STRESS_MEASURE, options=None) -> dict:
     """What identifies a search, so a resumed run only reuses results of the same search
     (``options``: the backend's, e.g. a MuJoCo timestep)."""
-    return {**({"options": dict(options)} if options else {}),"vehicle": net.name, "kind": net.kind, "total_mass_kg": round(net.total_mass, 9),
+    record = options_record(options)
+    return {**({"options": record} if record else {}),"vehicle": net.name, "kind": net.kind, "total_mass_kg": round(net.total_mass, 9),
             "bending_stiffness_factor": net.bending_stiffness_factor,
             "bending_factors": net.info.get("bending_factors", {net.kind: net.bending_stiffness_factor}),
             "stress_measure": stress_measure,
@@ -271,7 +274,7 @@ def _find_limit_task(args: tuple) -> "LimitResult":
 def search_limits(net: Network, attitudes: list[DropAttitude], jsonl: str | Path | None = None, *,
                   checks: tuple | None = None, backend: str = "analytic", h_min_m: float = 0.05,
                   h_max_m: float = 100.0, rtol: float = 0.01, progress: bool = True, executor=None,
-                  stress_measure: str = DEFAULT_STRESS_MEASURE, **options) -> list[LimitResult]:
+                  stress_measure: str = DEFAULT_STRESS_MEASURE, options=None) -> list[LimitResult]:
     """:func:`find_limit` for every attitude, appending each result to ``jsonl`` as it finishes.
 
     Lines already in ``jsonl`` with the same search configuration and attitude are reused, so an
@@ -300,7 +303,7 @@ def search_limits(net: Network, attitudes: list[DropAttitude], jsonl: str | Path
                     done[_attitude_key(r.attitude)] = r
         todo = [a for a in attitudes if _attitude_key(a) not in done]
         kw = dict(checks=checks, backend=backend, h_min_m=h_min_m, h_max_m=h_max_m, rtol=rtol,
-                  stress_measure=stress_measure, **options)
+                  stress_measure=stress_measure, options=options)
         items = [(net, a, kw) for a in todo]
         if executor is None:
             finished = ((item, _find_limit_task(item)) for item in items)
@@ -399,8 +402,8 @@ STRUCTURAL_CHECKS = ("string_strength", "rod_strength", "joint_node_strength")
 """The checks that mean something breaks (exposure means a propeller pokes out)."""
 
 
-def utilisation_curves(net: Network, attitude: DropAttitude, heights_m, backend: str = "analytic",
-                       **options) -> dict:
+def utilisation_curves(net: Network, attitude: DropAttitude, heights_m, backend: str = DEFAULT_BACKEND,
+                       options=None) -> dict:
     """Unfactored utilisation (peak stress / allowable, safety factors 1) of each structural check
     and the propeller clearance over a grid of drop heights, for one attitude.
 
@@ -417,7 +420,7 @@ def utilisation_curves(net: Network, attitude: DropAttitude, heights_m, backend:
     clearance = []
     R = attitude.matrix
     for k, hk in enumerate(h):
-        _, report = drop(unit, float(hk), R, backend, **options)
+        _, report = drop(unit, float(hk), R, backend, options=options)
         for name in STRUCTURAL_CHECKS:
             c = report.checks.get(name)
             if c is None:
@@ -450,6 +453,6 @@ def crossing_height(heights_m: np.ndarray, values: np.ndarray, level: float = 1.
 
 def curve_task(args: tuple) -> dict:
     """Picklable ``utilisation_curves`` call for executors: args = (net, attitude, heights, backend[,
-    options for the backend's simulate, e.g. {"timestep": 2e-6}])."""
+    the backend's options dataclass, e.g. MujocoOptions(timestep=2e-6)])."""
     net, attitude, heights, backend, *rest = args
-    return utilisation_curves(net, attitude, heights, backend, **(rest[0] if rest else {}))
+    return utilisation_curves(net, attitude, heights, backend, rest[0] if rest else None)

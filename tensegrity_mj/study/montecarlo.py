@@ -21,13 +21,14 @@ import math
 import statistics
 import time
 from collections import Counter
-from dataclasses import asdict, dataclass, field, replace
+from dataclasses import asdict, dataclass, field, fields, replace
 from functools import partial
 from pathlib import Path
 
 import numpy as np
 
 from .. import stress
+from ..backends import get_backend
 from ..forces import joint_moments, member_forces
 from ..network import Network, build_prop_guard, build_tensegrity, check_bending_factor
 from ..frames import attitude_matrix, rotation_onto
@@ -40,7 +41,6 @@ STUDY_FRAME_YAW_DEG = {"tensegrity": -90.0, "prop_guard": 45.0}
 """Design frame -> study frame turn per vehicle (DESIGN.md "Study frame")."""
 TRAVEL_DIRECTION_WORLD = np.array([-1.0, 0.0, 0.0])
 """Direction of travel in a wall test: into the wall x = 0, whose normal is +x."""
-BACKENDS = ("analytic", "mujoco")
 
 
 # --------------------------------------------------------------------------------------------
@@ -160,8 +160,7 @@ class StudyConfig:
     rtol: float | None = None
 
     def __post_init__(self):
-        if self.backend not in BACKENDS:
-            raise ValueError(f"backend {self.backend!r} is unknown; allowed: {', '.join(BACKENDS)}")
+        get_backend(self.backend)               # a ValueError names the registered backends
         bad = [v for v in self.vehicles if v not in VEHICLES]
         if bad or not self.vehicles:
             raise ValueError(f"vehicles {self.vehicles!r}: allowed a non-empty subset of {', '.join(VEHICLES)}")
@@ -229,27 +228,14 @@ def study_network(config: StudyConfig, vehicle: str) -> Network:
     return net
 
 
-def backend_simulate(backend: str):
-    """The ``simulate(net, scenario) -> Trajectory`` of a backend."""
-    if backend == "analytic":
-        from ..analytic.solver import simulate
-        return simulate
-    try:
-        from ..sim import simulate
-    except ImportError as exc:
-        raise ValueError(f"backend 'mujoco' is not available ({exc}); use --backend analytic") from None
-    return simulate
-
-
-def solver_options(config: StudyConfig) -> dict:
-    """Backend options of a study case: the node model's tolerances follow the design's size."""
-    if config.backend != "analytic":
-        return {}
-    from ..analytic.solver import DEFAULT_ATOL_M, DEFAULT_ATOL_MPS
-    out = {} if config.rtol is None else {"rtol": config.rtol}
-    if config.length_scale != 1.0:
-        out.update(atol_m=DEFAULT_ATOL_M * config.length_scale, atol_mps=DEFAULT_ATOL_MPS)
-    return out
+def study_options(config: StudyConfig):
+    """The backend options of a study case: the backend's defaults, with the study's ``rtol`` where
+    the backend has one, scaled to the design's size (``Options.scaled``)."""
+    backend = get_backend(config.backend)
+    values = {}
+    if config.rtol is not None and "rtol" in {f.name for f in fields(backend.Options)}:
+        values["rtol"] = config.rtol
+    return backend.Options(**values).scaled(config.length_scale)
 
 
 def _decompose(traj, rep: stress.StressReport) -> dict:
@@ -309,14 +295,13 @@ def run_case(config: StudyConfig, direction: np.ndarray, vehicle: str) -> dict:
     spec = config.spec
     attitude = collision_attitude(direction, vehicle)
     scen = wall_scenario(spec, speed_mps=config.speed_mps, attitude=attitude)
-    simulate = backend_simulate(config.backend)
     t0 = time.perf_counter()
     rec = {"vehicle": vehicle, "direction": [float(c) for c in direction], "code_version": code_version()}
     theta, phi = spherical_angles(direction)
     rec.update(theta_rad=theta, phi_rad=phi)
     rec["stress_measure"] = config.stress_measure
     try:
-        traj = simulate(net, scen, **solver_options(config))
+        traj = get_backend(config.backend).simulate(net, scen, study_options(config))
         rep = stress.analyze(traj, measure=config.stress_measure)
     except RuntimeError as exc:                     # SimulationError and friends: keep the study going
         nan = float("nan")

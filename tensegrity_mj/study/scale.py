@@ -30,6 +30,8 @@ import numpy as np
 from ..spec import VehicleSpec
 from .montecarlo import StudyConfig, paired, run_montecarlo, summarize
 from .sweep import Executor
+from ..network import build_prop_guard, build_tensegrity
+from ..errors import SpecError
 
 DEFAULT_SCALES = (0.1, 0.2, 0.5, 1.0, 2.0, 5.0, 10.0)
 
@@ -72,8 +74,6 @@ def scaled_spec(spec: VehicleSpec, s: float, pretension_exponent: float = 3.0,
 def _check_scaled_design(spec: VehicleSpec, s: float, pretension_exponent: float) -> None:
     """Build both designs of a scaled spec once, so an impossible scale is reported as the scale's
     fault (with the scaled value), not as a field of the spec file the user never wrote."""
-    from ..network import build_prop_guard, build_tensegrity
-    from ..errors import SpecError
     try:
         build_tensegrity(spec)
         build_prop_guard(spec)

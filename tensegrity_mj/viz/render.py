@@ -34,7 +34,8 @@ from pathlib import Path
 
 import numpy as np
 
-from tensegrity_mj.trajectory import Trajectory
+from ..trajectory import Trajectory
+from ..stress import stress_history, utilisation_history, check_measure
 
 DEFAULT_SLOWMO = 200.0
 """Default slow-motion factor: a 5 ms impact becomes a 1 s clip."""
@@ -95,7 +96,6 @@ class _Loads:
 
 
 def _loads(traj: Trajectory, utilisation: dict | None, measure: str) -> _Loads:
-    from tensegrity_mj.stress import stress_history, utilisation_history
 
     net = traj.network
     util = utilisation_history(traj, measure) if utilisation is None else utilisation
@@ -196,7 +196,6 @@ class TrajectoryRenderer:
                  azimuth_deg: float | None = None, elevation_deg: float = -18.0, distance_scale: float = 3.2,
                  show_vehicle: bool = True, msaa_samples: int = MSAA_SAMPLES, measure: str = "elastic"):
         _ensure_offscreen_gl()
-        from tensegrity_mj.stress import check_measure
         check_measure(measure)
         import mujoco
 

@@ -1,0 +1,54 @@
+"""The ``tensegrity-mj`` command: one parser, one module per group of subcommands.
+
+- :mod:`.options`: the options the subcommands share, defined once;
+- :mod:`.collision`: ``wall``, ``demo``, ``drop`` and ``render``;
+- :mod:`.generate`: ``generate`` (MJCF of a spec);
+- :mod:`.reorient`: ``plan`` and ``reorient``;
+- :mod:`.study`: ``study montecarlo``, ``study scale`` and ``study compare``.
+
+Every subcommand sets ``func(args) -> int``; :func:`main` turns the package's exceptions into the
+exit codes of :data:`.options.EXIT_CODES` (0 done, 1 ``--strict`` FAIL, 2 bad input, 3 the
+simulation failed, 130 interrupted).
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+
+from .. import __version__
+from ..errors import SimulationError, SpecError, UserError
+from . import collision, generate, reorient, study
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="tensegrity-mj",
+        description="MuJoCo sandbox for collision-resilient tensegrity aerial vehicles (paper Secs. II-IV)")
+    parser.add_argument("--version", action="version", version=f"tensegrity-mj {__version__}")
+    sub = parser.add_subparsers(dest="command", required=True)
+    collision.add_commands(sub)        # wall, demo, drop, render
+    generate.add_commands(sub)
+    reorient.add_commands(sub)         # plan, reorient
+    study.add_commands(sub)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    try:
+        return int(args.func(args) or 0)
+    except (SpecError, UserError, ValueError) as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+    except OSError as exc:      # output folder not writable, a file where a folder should be, ...
+        where = f" ({exc.filename})" if getattr(exc, "filename", None) else ""
+        print(f"error: cannot read or write a file{where}: {exc.strerror or exc}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt as exc:   # Ctrl-C: say what was kept (a sweep's message says how to resume)
+        print(f"\n{exc}" if str(exc) else "\ninterrupted", file=sys.stderr)
+        return 130
+    except SimulationError as exc:   # unstable or diverged: say what happened and what to change
+        print(f"error: {exc}", file=sys.stderr)
+        return 3
