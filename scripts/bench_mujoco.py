@@ -23,14 +23,14 @@ import mujoco
 import numpy as np
 
 from tensegrity_mj.analytic.solver import simulate as simulate_analytic
+from tensegrity_mj.frames import parse_attitude
 from tensegrity_mj.mjcf import generate
 from tensegrity_mj.network import build_tensegrity
 from tensegrity_mj.scenario import drop_scenario, wall_scenario
-from tensegrity_mj.frames import parse_attitude
 from tensegrity_mj.sim import model_for, place, simulate, simulate_batch
+from tensegrity_mj.spec import load_spec
 from tensegrity_mj.study.crosscheck import random_attitudes
 from tensegrity_mj.study.timestep import measure
-from tensegrity_mj.spec import load_spec
 
 
 def timed(fn, repeat: int):
@@ -44,7 +44,9 @@ def timed(fn, repeat: int):
     return float(np.median(walls)), float(np.median(cpus)), out
 
 
-def steps_per_second(model: mujoco.MjModel, state: np.ndarray | None, nstep: int) -> tuple[float, float]:
+def steps_per_second(
+    model: mujoco.MjModel, state: np.ndarray | None, nstep: int
+) -> tuple[float, float]:
     d = mujoco.MjData(model)
     if state is not None:
         mujoco.mj_setState(model, d, state, mujoco.mjtState.mjSTATE_FULLPHYSICS)
@@ -61,8 +63,10 @@ def main(argv=None) -> int:
     p.add_argument("--no-timestep-study", action="store_true")
     args = p.parse_args(argv)
 
-    print(f"mujoco {mujoco.__version__}, {os.cpu_count()} cores, load average {os.getloadavg()[0]:.1f} "
-          "(figures scale with contention; CPU time is less affected)")
+    print(
+        f"mujoco {mujoco.__version__}, {os.cpu_count()} cores, load average {os.getloadavg()[0]:.1f} "
+        "(figures scale with contention; CPU time is less affected)"
+    )
     spec = load_spec("reference_wall")
     net = build_tensegrity(spec)
     sc = wall_scenario(spec, 5.0, parse_attitude("yaw=-90,roll=45"))
@@ -72,26 +76,38 @@ def main(argv=None) -> int:
     model, state = place(gm, sc)
     print(f"\n1. physics steps per second (one thread), timestep {model.opt.timestep * 1e6:g} us")
     w, c = steps_per_second(model, state, 5000)
-    print(f"   flexible wall model, 16 nodes / {model.nv} dof / {model.ntendon} tendons / {model.nsensor} sensors, "
-          f"in contact: {w:9.0f} steps/s wall, {c:9.0f} steps/s CPU")
+    print(
+        f"   flexible wall model, 16 nodes / {model.nv} dof / {model.ntendon} tendons / {model.nsensor} sensors, "
+        f"in contact: {w:9.0f} steps/s wall, {c:9.0f} steps/s CPU"
+    )
     bare = generate(net, "flexible", None, gravity=False).model
     w, c = steps_per_second(bare, None, 5000)
-    print(f"   flexible model without scene or recording sensors:          {w:9.0f} steps/s wall, {c:9.0f} steps/s CPU")
+    print(
+        f"   flexible model without scene or recording sensors:          {w:9.0f} steps/s wall, {c:9.0f} steps/s CPU"
+    )
     rigid = generate(net, "rigid", "ground").model
     w, c = steps_per_second(rigid, None, 20000)
-    print(f"   rigid model on the ground (1 ms step):                      {w:9.0f} steps/s wall, {c:9.0f} steps/s CPU")
+    print(
+        f"   rigid model on the ground (1 ms step):                      {w:9.0f} steps/s wall, {c:9.0f} steps/s CPU"
+    )
 
     # 2. Reference wall case.
     print("\n2. reference wall case (5 m/s, yaw -90 roll 45; stops at rebound, 0.05 s budget)")
     w_mj, c_mj, tr = timed(lambda: simulate(net, sc), args.repeat)
     w_an, c_an, ta = timed(lambda: simulate_analytic(net, sc), 1)
-    print(f"   MuJoCo:     {w_mj:.3f} s wall, {c_mj:.3f} s CPU for {tr.t[-1] * 1e3:.2f} ms simulated "
-          f"({tr.extras['steps']} steps; target <= 0.25 s)")
-    print(f"   node model: {w_an:.3f} s wall, {c_an:.3f} s CPU for {ta.t[-1] * 1e3:.2f} ms (Radau)  "
-          f"-> MuJoCo {w_an / w_mj:.1f}x faster")
+    print(
+        f"   MuJoCo:     {w_mj:.3f} s wall, {c_mj:.3f} s CPU for {tr.t[-1] * 1e3:.2f} ms simulated "
+        f"({tr.extras['steps']} steps; target <= 0.25 s)"
+    )
+    print(
+        f"   node model: {w_an:.3f} s wall, {c_an:.3f} s CPU for {ta.t[-1] * 1e3:.2f} ms (Radau)  "
+        f"-> MuJoCo {w_an / w_mj:.1f}x faster"
+    )
     sc_full = wall_scenario(spec, 5.0, parse_attitude("yaw=-90,roll=45"))
     w_full, c_full, trf = timed(lambda: simulate(net, sc_full, terminate=False), 1)
-    print(f"   MuJoCo, the full 0.05 s without the rebound stop: {w_full:.3f} s wall, {c_full:.3f} s CPU")
+    print(
+        f"   MuJoCo, the full 0.05 s without the rebound stop: {w_full:.3f} s wall, {c_full:.3f} s CPU"
+    )
     model_for.__globals__["_CACHE"].clear()
     w_gen, c_gen, _ = timed(lambda: model_for(net, sc), 1)
     print(f"   model generation (MjSpec build + two compiles, cached afterwards): {w_gen:.3f} s")
@@ -99,41 +115,61 @@ def main(argv=None) -> int:
     # 3. One second of a drop.
     ev = load_spec("experimental_vehicle")
     net_ev = build_tensegrity(ev)
-    drop = drop_scenario(ev, height_m=7.0, attitude=parse_attitude("roll=30,pitch=20"), duration_s=1.0)
+    drop = drop_scenario(
+        ev, height_m=7.0, attitude=parse_attitude("roll=30,pitch=20"), duration_s=1.0
+    )
     w_d, c_d, td = timed(lambda: simulate(net_ev, drop, record_every=25, terminate=False), 1)
-    print(f"\n3. 1 s drop of the experimental vehicle from 7 m (11.7 m/s), bounce and settle, step "
-          f"{td.extras['timestep_s'] * 1e6:g} us ({td.extras['steps']} steps): {w_d:.2f} s wall, {c_d:.2f} s CPU; "
-          f"at rest at the end: centre-of-mass speed {np.linalg.norm(td.com_velocity[-1]) * 1e3:.1f} mm/s")
+    print(
+        f"\n3. 1 s drop of the experimental vehicle from 7 m (11.7 m/s), bounce and settle, step "
+        f"{td.extras['timestep_s'] * 1e6:g} us ({td.extras['steps']} steps): {w_d:.2f} s wall, {c_d:.2f} s CPU; "
+        f"at rest at the end: centre-of-mass speed {np.linalg.norm(td.com_velocity[-1]) * 1e3:.1f} mm/s"
+    )
     w_r, c_r, trd = timed(lambda: simulate(net_ev, drop), 1)
-    print(f"   the same drop stopped at rebound ({trd.t[-1] * 1e3:.1f} ms): {w_r:.3f} s wall, {c_r:.3f} s CPU")
+    print(
+        f"   the same drop stopped at rebound ({trd.t[-1] * 1e3:.1f} ms): {w_r:.3f} s wall, {c_r:.3f} s CPU"
+    )
 
     # 4. Batch of wall collisions.
     atts = random_attitudes(args.batch, args.seed)
     batch = [wall_scenario(spec, 5.0, a) for a in atts]
-    print(f"\n4. batch of {args.batch} wall collisions (random attitudes, seed {args.seed}), mujoco.rollout")
+    print(
+        f"\n4. batch of {args.batch} wall collisions (random attitudes, seed {args.seed}), mujoco.rollout"
+    )
     for nthread in (1, 2):
         w0, c0 = time.perf_counter(), time.process_time()
         trajs = simulate_batch(net, batch, nthread=nthread)
         w_b, c_b = time.perf_counter() - w0, time.process_time() - c0
         sim_ms = np.mean([t.t[-1] for t in trajs]) * 1e3
-        print(f"   {nthread} thread(s): {w_b:.2f} s wall ({args.batch / w_b:.1f} collisions/s), {c_b:.2f} s CPU; "
-              f"mean collision {sim_ms:.2f} ms simulated")
+        print(
+            f"   {nthread} thread(s): {w_b:.2f} s wall ({args.batch / w_b:.1f} collisions/s), {c_b:.2f} s CPU; "
+            f"mean collision {sim_ms:.2f} ms simulated"
+        )
 
     # 5. Timestep study.
     if not args.no_timestep_study:
-        print("\n5. timestep study, reference wall case: relative peak differences vs the node model (rtol 1e-7), "
-              "energy drift with all damping off")
-        print("   integrator   step   omega*dt   string     rod   bending  coll.time   energy min/max    wall")
-        for r in measure(net, sc, steps_s=(1e-6, 2e-6, 4e-6, 8e-6, 12e-6), integrators=("euler", "implicitfast")):
+        print(
+            "\n5. timestep study, reference wall case: relative peak differences vs the node model (rtol 1e-7), "
+            "energy drift with all damping off"
+        )
+        print(
+            "   integrator   step   omega*dt   string     rod   bending  coll.time   energy min/max    wall"
+        )
+        for r in measure(
+            net, sc, steps_s=(1e-6, 2e-6, 4e-6, 8e-6, 12e-6), integrators=("euler", "implicitfast")
+        ):
             if "unstable" in r and "string" not in r:
-                print(f"   {r['integrator']:12s} {r['timestep_s'] * 1e6:4.1f}us {r['omega_dt']:6.2f}    "
-                      f"unstable: {r['unstable'][:70]}")
+                print(
+                    f"   {r['integrator']:12s} {r['timestep_s'] * 1e6:4.1f}us {r['omega_dt']:6.2f}    "
+                    f"unstable: {r['unstable'][:70]}"
+                )
                 continue
             flag = "   UNSTABLE" if "unstable" in r else ""
-            print(f"   {r['integrator']:12s} {r['timestep_s'] * 1e6:4.1f}us {r['omega_dt']:6.2f}   "
-                  f"{r['string'] * 100:+6.2f}% {r['rod'] * 100:+6.2f}% {r['bending'] * 100:+6.2f}%  "
-                  f"{r['collision_time'] * 100:+6.2f}%    {r.get('energy_min', np.nan) * 100:+5.2f}/"
-                  f"{r.get('energy_max', np.nan) * 100:+5.2f}%  {r['wall_clock_s']:.3f}s{flag}")
+            print(
+                f"   {r['integrator']:12s} {r['timestep_s'] * 1e6:4.1f}us {r['omega_dt']:6.2f}   "
+                f"{r['string'] * 100:+6.2f}% {r['rod'] * 100:+6.2f}% {r['bending'] * 100:+6.2f}%  "
+                f"{r['collision_time'] * 100:+6.2f}%    {r.get('energy_min', np.nan) * 100:+5.2f}/"
+                f"{r.get('energy_max', np.nan) * 100:+5.2f}%  {r['wall_clock_s']:.3f}s{flag}"
+            )
     return 0
 
 

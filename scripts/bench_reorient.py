@@ -28,8 +28,12 @@ import numpy as np
 
 def _stats(samples_s, cpu_s=None) -> dict:
     a = np.asarray(samples_s) * 1e6
-    out = {"median_us": float(np.median(a)), "p99_us": float(np.percentile(a, 99)), "n": int(len(a))}
-    if cpu_s is not None:                       # thread CPU time: excludes time the OS gave to other processes
+    out = {
+        "median_us": float(np.median(a)),
+        "p99_us": float(np.percentile(a, 99)),
+        "n": int(len(a)),
+    }
+    if cpu_s is not None:  # thread CPU time: excludes time the OS gave to other processes
         c = np.asarray(cpu_s) * 1e6
         out.update(cpu_median_us=float(np.median(c)), cpu_p99_us=float(np.percentile(c, 99)))
     return out
@@ -69,7 +73,9 @@ def bench_mixer(spec, vehicle, quick: bool) -> dict:
             for m, tau, rng in stream:
                 pair = id(m)
                 if pair not in mixers:
-                    mixers[pair] = mixer_mod.ThrustMixer(m.arms, m.handedness, *m.kappa, m.f_min, m.f_max, solver)
+                    mixers[pair] = mixer_mod.ThrustMixer(
+                        m.arms, m.handedness, *m.kappa, m.f_min, m.f_max, solver
+                    )
                     mixers[pair].closed_form = closed_form
                 mm = mixers[pair]
                 c0, t0 = time.thread_time(), time.perf_counter()
@@ -86,14 +92,22 @@ def bench_mixer(spec, vehicle, quick: bool) -> dict:
                 gm.mix(tau)
                 gt.append(time.perf_counter() - t0)
                 gc.append(time.thread_time() - c0)
-            out[key] = {"closed_loop": {**_stats(times, cpu), "stage2_fraction": float(np.mean(np.array(stages) == 2))},
-                        "fig10_grid": _stats(gt, gc)}
-            print(f"  mixer {key:24s} closed-loop commands: median {out[key]['closed_loop']['median_us']:7.1f} us, "
-                  f"p99 {out[key]['closed_loop']['p99_us']:8.1f} us (n = {len(times)}, stage 2: "
-                  f"{100 * out[key]['closed_loop']['stage2_fraction']:.1f} %); Fig. 10 grid: median "
-                  f"{out[key]['fig10_grid']['median_us']:8.1f} us, p99 {out[key]['fig10_grid']['p99_us']:8.1f} us; "
-                  f"CPU time: median {out[key]['closed_loop']['cpu_median_us']:.1f} us, p99 "
-                  f"{out[key]['closed_loop']['cpu_p99_us']:.1f} us", flush=True)
+            out[key] = {
+                "closed_loop": {
+                    **_stats(times, cpu),
+                    "stage2_fraction": float(np.mean(np.array(stages) == 2)),
+                },
+                "fig10_grid": _stats(gt, gc),
+            }
+            print(
+                f"  mixer {key:24s} closed-loop commands: median {out[key]['closed_loop']['median_us']:7.1f} us, "
+                f"p99 {out[key]['closed_loop']['p99_us']:8.1f} us (n = {len(times)}, stage 2: "
+                f"{100 * out[key]['closed_loop']['stage2_fraction']:.1f} %); Fig. 10 grid: median "
+                f"{out[key]['fig10_grid']['median_us']:8.1f} us, p99 {out[key]['fig10_grid']['p99_us']:8.1f} us; "
+                f"CPU time: median {out[key]['closed_loop']['cpu_median_us']:.1f} us, p99 "
+                f"{out[key]['closed_loop']['cpu_p99_us']:.1f} us",
+                flush=True,
+            )
     return out
 
 
@@ -126,8 +140,10 @@ def main(argv=None) -> int:
         fmap = feasibility_map(vehicle)
         t.append(time.perf_counter() - t0)
     res["feasibility_map_s"] = float(np.median(t))
-    print(f"2. feasibility map: {np.median(t):.3f} s median of {reps} (min {min(t):.3f} s; target 0.5 s, paper's code "
-          f"~5 s): {len(fmap.feasible_pairs)} feasible pairs")
+    print(
+        f"2. feasibility map: {np.median(t):.3f} s median of {reps} (min {min(t):.3f} s; target 0.5 s, paper's code "
+        f"~5 s): {len(fmap.feasible_pairs)} feasible pairs"
+    )
 
     t = []
     for _ in range(max(1, reps // 2)):
@@ -136,35 +152,55 @@ def main(argv=None) -> int:
         t.append(time.perf_counter() - t0)
     res["payload_s"] = float(np.median(t))
     res["payload_kg"] = {"free": cap.capacity_kg, "zero_thrust_sum": cap.capacity_zero_sum_kg}
-    print(f"3. payload analysis: {np.median(t):.3f} s (target 2 s, paper's code 32 s): {cap.text()}")
+    print(
+        f"3. payload analysis: {np.median(t):.3f} s (target 2 s, paper's code 32 s): {cap.text()}"
+    )
 
     n = 30 if a.quick else 100
     t0 = time.perf_counter()
     cmp = compare_converters(vehicle, 3, 4, n=n)
     res["converters_s"] = time.perf_counter() - t0
     res["converters"] = cmp.summary()
-    print(f"4. converter comparison {n} x {n}, three methods: {res['converters_s']:.2f} s (target 5 s, paper's "
-          f"code 23 min); " + "; ".join(f"{k}: error-free {100 * v['error_free_fraction']:.1f} %, "
-                                         f"{v['time_s']:.2f} s" for k, v in cmp.summary().items()))
-    v0 = reorient_vehicle(spec, com_offset_m=(0.0, 0.0, 0.0))        # the released analysis' CoM
+    print(
+        f"4. converter comparison {n} x {n}, three methods: {res['converters_s']:.2f} s (target 5 s, paper's "
+        f"code 23 min); "
+        + "; ".join(
+            f"{k}: error-free {100 * v['error_free_fraction']:.1f} %, {v['time_s']:.2f} s"
+            for k, v in cmp.summary().items()
+        )
+    )
+    v0 = reorient_vehicle(spec, com_offset_m=(0.0, 0.0, 0.0))  # the released analysis' CoM
     for grid, scoring in (("paper", "real"), ("paper", "released"), ("reachable", "released")):
         c = compare_converters(v0, 3, 4, n=n, grid=grid, scoring=scoring)
         res[f"converters_{grid}_{scoring}"] = c.summary()
-        print(f"   {grid} grid, {scoring} scoring (CoM 0): " + "; ".join(
-            f"{k.split(' (')[0]}: error-free {100 * f:.1f} %, mean error {e:.3f}"
-            for k, f, e in zip(c.summary(), c.error_free_fraction, c.mean_error_rate)))
+        print(
+            f"   {grid} grid, {scoring} scoring (CoM 0): "
+            + "; ".join(
+                f"{k.split(' (')[0]}: error-free {100 * f:.1f} %, mean error {e:.3f}"
+                for k, f, e in zip(c.summary(), c.error_free_fraction, c.mean_error_rate)
+            )
+        )
 
     faces = [3, 12, 16] if a.quick else None
     c0, w0 = time.process_time(), time.perf_counter()
     runs = run_all_faces(spec, ReorientConfig.from_spec(spec), faces=faces)
     cpu, wall = time.process_time() - c0, time.perf_counter() - w0
     sim = sum(r.time_s for r in runs)
-    res["closed_loop"] = {"episodes": len(runs), "successes": sum(r.success for r in runs), "simulated_s": sim,
-                          "wall_s": wall, "cpu_s": cpu, "realtime_factor_wall": sim / wall,
-                          "realtime_factor_cpu": sim / cpu, "load_average_end": os.getloadavg()[0]}
-    print(f"5. closed loop, {len(runs)} start faces: {sum(r.success for r in runs)} successes; {sim:.1f} s simulated in "
-          f"{wall:.1f} s wall ({sim / wall:.1f}x real time) / {cpu:.1f} s CPU ({sim / cpu:.1f}x); target 10x; "
-          f"load average {os.getloadavg()[0]:.1f}")
+    res["closed_loop"] = {
+        "episodes": len(runs),
+        "successes": sum(r.success for r in runs),
+        "simulated_s": sim,
+        "wall_s": wall,
+        "cpu_s": cpu,
+        "realtime_factor_wall": sim / wall,
+        "realtime_factor_cpu": sim / cpu,
+        "load_average_end": os.getloadavg()[0],
+    }
+    print(
+        f"5. closed loop, {len(runs)} start faces: {sum(r.success for r in runs)} successes; {sim:.1f} s simulated in "
+        f"{wall:.1f} s wall ({sim / wall:.1f}x real time) / {cpu:.1f} s CPU ({sim / cpu:.1f}x); target 10x; "
+        f"load average {os.getloadavg()[0]:.1f}"
+    )
     Path(a.json).parent.mkdir(parents=True, exist_ok=True)
     Path(a.json).write_text(json.dumps(res, indent=1))
     print(f"wrote {a.json}")

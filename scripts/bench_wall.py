@@ -7,6 +7,7 @@ Target: solve <= 0.25 s on a 2-core machine.
 
     python scripts/bench_wall.py [--repeats 5]
 """
+
 import argparse
 import statistics
 import time
@@ -14,14 +15,23 @@ import time
 import numpy as np
 
 from tensegrity_mj.analytic.solver import simulate
-from tensegrity_mj.network import build_tensegrity
 from tensegrity_mj.frames import parse_attitude
+from tensegrity_mj.network import build_tensegrity
 from tensegrity_mj.scenario import wall_scenario
 from tensegrity_mj.spec import load_spec
 from tensegrity_mj.stress import analyze
 
-QUANTITIES = ["string_force_N", "string_stress_Pa", "rod_force_N", "rod_stress_Pa", "bending_stress_elastic_Pa",
-              "node_stress_elastic_Pa", "bending_stress_total_Pa", "node_stress_total_Pa", "min_prop_clearance_m"]
+QUANTITIES = [
+    "string_force_N",
+    "string_stress_Pa",
+    "rod_force_N",
+    "rod_stress_Pa",
+    "bending_stress_elastic_Pa",
+    "node_stress_elastic_Pa",
+    "bending_stress_total_Pa",
+    "node_stress_total_Pa",
+    "min_prop_clearance_m",
+]
 
 
 def host_speed_s() -> float:
@@ -39,12 +49,14 @@ def main():
     ap = argparse.ArgumentParser()
     ap.add_argument("--repeats", type=int, default=5)
     args = ap.parse_args()
-    print(f"host speed: numpy reference loop {host_speed_s():.3f} s (0.17-0.33 s seen on this machine)")
+    print(
+        f"host speed: numpy reference loop {host_speed_s():.3f} s (0.17-0.33 s seen on this machine)"
+    )
     spec = load_spec("reference_wall")
     scen = wall_scenario(spec, 5.0, parse_attitude("yaw=-90,roll=45"))
     for factor in (1.0, 16.0):
         net = build_tensegrity(spec, factor)
-        simulate(net, scen)                                  # warm-up (imports, caches)
+        simulate(net, scen)  # warm-up (imports, caches)
         times, traj = [], None
         for _ in range(args.repeats):
             t0 = time.perf_counter()
@@ -55,19 +67,27 @@ def main():
         t_an = time.perf_counter() - t0
         ref = analyze(simulate(net, scen, rtol=1e-7, atol_m=1e-10))
         print(f"\nreference wall case, bending_stiffness_factor {factor:g}")
-        print(f"  solve time median {statistics.median(times):.3f} s (min {min(times):.3f}, {args.repeats} runs); "
-              f"stress analysis {t_an:.3f} s; target <= 0.25 s")
-        print(f"  Radau: {traj.extras['steps']} steps, {traj.extras['rhs_evals']} rhs, {traj.extras['jac_evals']} jac, "
-              f"{traj.extras['lu_decompositions']} LU; ended at {traj.t[-1] * 1e3:.2f} ms ({traj.status})")
+        print(
+            f"  solve time median {statistics.median(times):.3f} s (min {min(times):.3f}, {args.repeats} runs); "
+            f"stress analysis {t_an:.3f} s; target <= 0.25 s"
+        )
+        print(
+            f"  Radau: {traj.extras['steps']} steps, {traj.extras['rhs_evals']} rhs, {traj.extras['jac_evals']} jac, "
+            f"{traj.extras['lu_decompositions']} LU; ended at {traj.t[-1] * 1e3:.2f} ms ({traj.status})"
+        )
         for q in QUANTITIES:
             a, b = rep.peaks[q], ref.peaks[q]
             scale = 1e-6 if q.endswith("Pa") else (1e3 if q.endswith("_m") else 1.0)
             unit = "MPa" if q.endswith("Pa") else ("mm" if q.endswith("_m") else "N")
-            print(f"  {q:<22} {a * scale:10.3f} {unit:<3}  (tight tolerances: {b * scale:10.3f}, "
-                  f"diff {abs(a - b) / max(abs(b), 1e-12) * 100:.3f} %)")
+            print(
+                f"  {q:<22} {a * scale:10.3f} {unit:<3}  (tight tolerances: {b * scale:10.3f}, "
+                f"diff {abs(a - b) / max(abs(b), 1e-12) * 100:.3f} %)"
+            )
         print(f"  critical: {rep.critical_member}")
-        print(f"  peaks at output points every 0.1 ms (paper's released code reads peaks this way): "
-              f"node stress {analyze(traj, output_interval_s=1e-4).peaks['node_stress_Pa'] / 1e6:.1f} MPa")
+        print(
+            f"  peaks at output points every 0.1 ms (paper's released code reads peaks this way): "
+            f"node stress {analyze(traj, output_interval_s=1e-4).peaks['node_stress_Pa'] / 1e6:.1f} MPa"
+        )
     print(f"host speed after: numpy reference loop {host_speed_s():.3f} s")
 
 

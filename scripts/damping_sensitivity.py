@@ -13,6 +13,7 @@ Studies are resumable (``runs/damping/<choice>``). Prints one table per part.
 
     python scripts/damping_sensitivity.py [--samples 200] [--factor 1] [--workers 2]
 """
+
 from __future__ import annotations
 
 import argparse
@@ -34,43 +35,66 @@ CHOICES = ("paper", "1", "0.3", "0.1", "0.03", "0.01", "material")
 
 def reference_rows(factor: float) -> None:
     print(f"\nreference wall case, bending factor {factor:g} (node model, default tolerances)")
-    print(f"{'damping':>9} {'string N':>9} {'rod N':>8} {'bend el MPa':>12} {'bend tot MPa':>13} {'node el MPa':>12} "
-          f"{'node tot MPa':>13}  governs (elastic)")
+    print(
+        f"{'damping':>9} {'string N':>9} {'rod N':>8} {'bend el MPa':>12} {'bend tot MPa':>13} {'node el MPa':>12} "
+        f"{'node tot MPa':>13}  governs (elastic)"
+    )
     for choice in CHOICES:
         spec = with_damping(load_spec("reference_wall"), choice)
         rep = analyze(simulate(build_network(spec, "tensegrity", factor), wall_scenario(spec)))
         p = rep.peaks
-        print(f"{choice:>9} {p['string_force_N']:9.1f} {p['rod_force_N']:8.0f} {p['bending_stress_elastic_Pa'] / 1e6:12.1f} "
-              f"{p['bending_stress_total_Pa'] / 1e6:13.1f} {p['node_stress_elastic_Pa'] / 1e6:12.1f} "
-              f"{p['node_stress_total_Pa'] / 1e6:13.1f}  {rep.critical_member['member']} "
-              f"({rep.critical_member['check']})")
+        print(
+            f"{choice:>9} {p['string_force_N']:9.1f} {p['rod_force_N']:8.0f} {p['bending_stress_elastic_Pa'] / 1e6:12.1f} "
+            f"{p['bending_stress_total_Pa'] / 1e6:13.1f} {p['node_stress_elastic_Pa'] / 1e6:12.1f} "
+            f"{p['node_stress_total_Pa'] / 1e6:13.1f}  {rep.critical_member['member']} "
+            f"({rep.critical_member['check']})"
+        )
 
 
 def study_rows(samples: int, factor: float, workers: int, out: Path) -> None:
-    print(f"\nTable I Monte Carlo, {samples} directions (seed 0), bending factor {factor:g}, prop guard factor 1")
-    print(f"{'damping':>9} {'measure':>8} {'tens mean':>10} {'pg mean':>8} {'te<pg/2':>8} {'pg better':>9} "
-          f"{'ratio':>6}  tensegrity governed by / prop guard by")
+    print(
+        f"\nTable I Monte Carlo, {samples} directions (seed 0), bending factor {factor:g}, prop guard factor 1"
+    )
+    print(
+        f"{'damping':>9} {'measure':>8} {'tens mean':>10} {'pg mean':>8} {'te<pg/2':>8} {'pg better':>9} "
+        f"{'ratio':>6}  tensegrity governed by / prop guard by"
+    )
     for choice in CHOICES:
-        cfg = StudyConfig(with_damping(load_spec("table1"), choice), seed=0, bending_stiffness_factor=factor,
-                          label=f"damping {choice}")
+        cfg = StudyConfig(
+            with_damping(load_spec("table1"), choice),
+            seed=0,
+            bending_stiffness_factor=factor,
+            label=f"damping {choice}",
+        )
         t0 = time.perf_counter()
         with make_executor("local", workers) as ex:
-            res = run_montecarlo(cfg, samples, out / f"f{factor:g}_{choice}", executor=ex, progress=False)
+            res = run_montecarlo(
+                cfg, samples, out / f"f{factor:g}_{choice}", executor=ex, progress=False
+            )
         s = res.summary
-        top = {v: next(iter(s["vehicles"][v]["max_stress_member_counts"]), "-") for v in s["vehicles"]}
+        top = {
+            v: next(iter(s["vehicles"][v]["max_stress_member_counts"]), "-") for v in s["vehicles"]
+        }
         for measure, h in s["by_measure"].items():
-            print(f"{choice:>9} {measure:>8} {h['tensegrity']['mean_max_stress_Pa'] / 1e6:10.1f} "
-                  f"{h['prop_guard']['mean_max_stress_Pa'] / 1e6:8.1f} "
-                  f"{h['fraction_tensegrity_below_half_prop_guard'] * 100:7.1f}% {h['fraction_prop_guard_better'] * 100:8.1f}% "
-                  f"{h['ratio_prop_guard_over_tensegrity']['of_means']:6.2f}  "
-                  + (f"{top['tensegrity']} / {top['prop_guard']}  ({time.perf_counter() - t0:.0f} s)"
-                     if measure == "elastic" else ""))
+            print(
+                f"{choice:>9} {measure:>8} {h['tensegrity']['mean_max_stress_Pa'] / 1e6:10.1f} "
+                f"{h['prop_guard']['mean_max_stress_Pa'] / 1e6:8.1f} "
+                f"{h['fraction_tensegrity_below_half_prop_guard'] * 100:7.1f}% {h['fraction_prop_guard_better'] * 100:8.1f}% "
+                f"{h['ratio_prop_guard_over_tensegrity']['of_means']:6.2f}  "
+                + (
+                    f"{top['tensegrity']} / {top['prop_guard']}  ({time.perf_counter() - t0:.0f} s)"
+                    if measure == "elastic"
+                    else ""
+                )
+            )
 
 
 def main(argv=None) -> int:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--samples", type=int, default=200)
-    p.add_argument("--factor", type=float, default=1.0, help="the tensegrity's bending factor in the study")
+    p.add_argument(
+        "--factor", type=float, default=1.0, help="the tensegrity's bending factor in the study"
+    )
     p.add_argument("--workers", type=int, default=2)
     p.add_argument("--out", default=str(ROOT / "runs" / "damping"))
     args = p.parse_args(argv)

@@ -28,32 +28,41 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
-import warnings
 import json
 import math
 import sys
 import time
+import warnings
 from pathlib import Path
 
 import numpy as np
 
-from tensegrity_mj.study import droplimits as droptest
 from tensegrity_mj.cli.options import with_damping
 from tensegrity_mj.network import build_prop_guard, build_tensegrity
-from tensegrity_mj.viz.plots import save_figure
 from tensegrity_mj.scenario import drop_speed
 from tensegrity_mj.spec import load_spec
+from tensegrity_mj.study import droplimits as droptest
+from tensegrity_mj.viz.plots import save_figure
 
 ROOT = Path(__file__).resolve().parent.parent
 PAPER = {  # Sec. IV-A observations: (height m, landing speed m/s, outcome)
     "tensegrity": [(7.0, 11.7, "survived"), (10.5, 14.4, "string snapped")],
     "prop_guard": [(3.25, 8.0, "frame fractured")],
 }
-PROP_GUARD_TOTAL_MASS_KG = 0.250     # paper Sec. IV-A: "a 250g quadcopter built with a commercial propeller-guarded frame"
-CHECK_LABEL = {"string_strength": "string strength", "rod_strength": "rod strength/buckling",
-               "joint_node_strength": "joint node (bending)"}
-SHORT_LABEL = {"string_strength": "string", "rod_strength": "rod\n(buckling)", "joint_node_strength": "joint node\n(bending)"}
-Y_CAP_M = 80.0       # limits beyond the 60 m grid are drawn here
+PROP_GUARD_TOTAL_MASS_KG = (
+    0.250  # paper Sec. IV-A: "a 250g quadcopter built with a commercial propeller-guarded frame"
+)
+CHECK_LABEL = {
+    "string_strength": "string strength",
+    "rod_strength": "rod strength/buckling",
+    "joint_node_strength": "joint node (bending)",
+}
+SHORT_LABEL = {
+    "string_strength": "string",
+    "rod_strength": "rod\n(buckling)",
+    "joint_node_strength": "joint node\n(bending)",
+}
+Y_CAP_M = 80.0  # limits beyond the 60 m grid are drawn here
 
 
 def vehicles(spec):
@@ -71,14 +80,23 @@ def height_grid() -> np.ndarray:
     return np.unique(np.round(np.r_[np.geomspace(0.1, 60.0, 15), obs], 6))
 
 
-def run_curves(net, attitudes, heights, backend, workers, cache: Path, options: dict | None = None) -> list[dict]:
+def run_curves(
+    net, attitudes, heights, backend, workers, cache: Path, options: dict | None = None
+) -> list[dict]:
     """Utilisation curves per attitude, cached in a JSON-lines file (resumable)."""
     from tensegrity_mj.study.sweep import make_executor
 
     options = options or {}
-    key = {"vehicle": net.name, "kind": net.kind, "mass": round(net.total_mass, 9), "backend": backend,
-           "damping": net.info.get("damping"), "bending_factor": net.bending_stiffness_factor,
-           "heights": [float(h) for h in heights], **({"options": options} if options else {})}
+    key = {
+        "vehicle": net.name,
+        "kind": net.kind,
+        "mass": round(net.total_mass, 9),
+        "backend": backend,
+        "damping": net.info.get("damping"),
+        "bending_factor": net.bending_stiffness_factor,
+        "heights": [float(h) for h in heights],
+        **({"options": options} if options else {}),
+    }
     done = {}
     if cache.exists():
         for line in cache.read_text().splitlines():
@@ -91,12 +109,24 @@ def run_curves(net, attitudes, heights, backend, workers, cache: Path, options: 
     todo = [a for a in attitudes if a.name not in done]
     if todo:
         from tqdm import tqdm
+
         items = [(net, a, heights, backend, options) for a in todo]
-        with make_executor("local" if workers > 1 else "serial", workers) as ex, cache.open("a") as fh:
-            for item, c in tqdm(ex.imap_unordered(droptest.curve_task, items), total=len(items),
-                                desc=f"{net.kind} drops ({backend})", unit="attitude"):
-                rec = {"key": key, "attitude": item[1].name, "down_body": list(item[1].down_body),
-                       **{k: _jsonable(v) for k, v in c.items()}}
+        with (
+            make_executor("local" if workers > 1 else "serial", workers) as ex,
+            cache.open("a") as fh,
+        ):
+            for item, c in tqdm(
+                ex.imap_unordered(droptest.curve_task, items),
+                total=len(items),
+                desc=f"{net.kind} drops ({backend})",
+                unit="attitude",
+            ):
+                rec = {
+                    "key": key,
+                    "attitude": item[1].name,
+                    "down_body": list(item[1].down_body),
+                    **{k: _jsonable(v) for k, v in c.items()},
+                }
                 fh.write(json.dumps(rec) + "\n")
                 fh.flush()
                 done[item[1].name] = rec
@@ -115,12 +145,18 @@ def limits(curves: list[dict], factor: float, checks=droptest.STRUCTURAL_CHECKS)
     """Per check and overall: the limit height of every attitude at safety factor ``factor``."""
     out = {}
     for name in checks:
-        out[name] = np.array([droptest.crossing_height(c["heights_m"], c[name]["utilisation"], 1.0 / factor)
-                              for c in curves])
+        out[name] = np.array(
+            [
+                droptest.crossing_height(c["heights_m"], c[name]["utilisation"], 1.0 / factor)
+                for c in curves
+            ]
+        )
     stack = np.vstack([out[n] for n in checks])
     out["first"] = stack.min(axis=0)
     out["first_check"] = [checks[i] for i in stack.argmin(axis=0)]
-    out["first_member"] = [_member_at(c, ch, h) for c, ch, h in zip(curves, out["first_check"], out["first"])]
+    out["first_member"] = [
+        _member_at(c, ch, h) for c, ch, h in zip(curves, out["first_check"], out["first"])
+    ]
     return out
 
 
@@ -155,73 +191,120 @@ def main(argv=None) -> int:
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--backend", choices=("analytic", "mujoco"), default="analytic")
     ap.add_argument("--workers", type=int, default=2)
-    ap.add_argument("--timestep", type=float, default=None,
-                    help="MuJoCo physics step, s (default: the backend's rule, tensegrity_mj.sim.timestep)")
-    ap.add_argument("--stress-measure", choices=("elastic", "total"), default="elastic",
-                    help="stress the checks judge with (docs/stress.md)")
-    ap.add_argument("--damping", default="paper",
-                    help="paper, material or a damping ratio for strings, rods and joints (docs/damping.md)")
+    ap.add_argument(
+        "--timestep",
+        type=float,
+        default=None,
+        help="MuJoCo physics step, s (default: the backend's rule, tensegrity_mj.sim.timestep)",
+    )
+    ap.add_argument(
+        "--stress-measure",
+        choices=("elastic", "total"),
+        default="elastic",
+        help="stress the checks judge with (docs/stress.md)",
+    )
+    ap.add_argument(
+        "--damping",
+        default="paper",
+        help="paper, material or a damping ratio for strings, rods and joints (docs/damping.md)",
+    )
     ap.add_argument("--out", default=str(ROOT / "runs" / "drop_tests"))
     ap.add_argument("--docs", default=str(ROOT / "docs"))
-    ap.add_argument("--no-verify", action="store_true", help="skip the bisection check of the worst case")
+    ap.add_argument(
+        "--no-verify", action="store_true", help="skip the bisection check of the worst case"
+    )
     args = ap.parse_args(argv)
     # Scenario.describe() warns for attitudes at gimbal lock (the yaw/pitch/roll record is still valid).
     warnings.filterwarnings("ignore", message="Gimbal lock detected")
 
     spec = with_damping(load_spec("experimental_vehicle"), args.damping)
     nets = vehicles(spec)
-    variant = ("" if args.stress_measure == "elastic" else f"_{args.stress_measure}") + \
-        ("" if spec.damping.is_paper else f"_damping_{args.damping}")
+    variant = ("" if args.stress_measure == "elastic" else f"_{args.stress_measure}") + (
+        "" if spec.damping.is_paper else f"_damping_{args.damping}"
+    )
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     heights = height_grid()
     t0 = time.perf_counter()
     curves, atts = {}, {}
-    backends = dict.fromkeys(nets, args.backend)       # both vehicles on one backend (headers, titles)
+    backends = dict.fromkeys(nets, args.backend)  # both vehicles on one backend (headers, titles)
     options = {"timestep": args.timestep} if (args.backend == "mujoco" and args.timestep) else {}
     options["stress_measure"] = args.stress_measure
     for kind, net in nets.items():
         atts[kind] = droptest.drop_attitudes(net, args.attitudes, args.seed)
-        curves[kind] = run_curves(net, atts[kind], heights, args.backend, args.workers,
-                                  out / f"curves_{kind}_{args.backend}{variant}.jsonl", options)
+        curves[kind] = run_curves(
+            net,
+            atts[kind],
+            heights,
+            args.backend,
+            args.workers,
+            out / f"curves_{kind}_{args.backend}{variant}.jsonl",
+            options,
+        )
     eta = spec.safety.rod_factor
     if spec.safety.string_factor != eta:
-        print(f"note: eta_s = {spec.safety.string_factor:g} and eta_r = {eta:g} differ; the design column uses eta_r")
-    print(f"Drop tests of the experimental vehicle ({', '.join(f'{k}: {b} backend' for k, b in backends.items())}; "
-          f"{args.attitudes} attitudes, seed {args.seed}; {args.stress_measure} stress, damping {args.damping}; "
-          f"{time.perf_counter() - t0:.0f} s)\n")
+        print(
+            f"note: eta_s = {spec.safety.string_factor:g} and eta_r = {eta:g} differ; the design column uses eta_r"
+        )
+    print(
+        f"Drop tests of the experimental vehicle ({', '.join(f'{k}: {b} backend' for k, b in backends.items())}; "
+        f"{args.attitudes} attitudes, seed {args.seed}; {args.stress_measure} stress, damping {args.damping}; "
+        f"{time.perf_counter() - t0:.0f} s)\n"
+    )
     m = nets["tensegrity"]
-    print("catalog allowables: string {:.0f} MPa ({}), rod yield {:.0f} MPa ({}), Euler buckling of the full "
-          "rods {:.1f} MPa (E {:.0f} GPa, I {:.3g} m^4, L {:.2f} m)".format(
-              m.string_material.yield_strength_Pa / 1e6, m.string_material.name, m.rod_material.yield_strength_Pa / 1e6,
-              m.rod_material.name, m.buckling_stress[m.rods].min() / 1e6, m.rod_material.youngs_modulus_Pa / 1e9,
-              m.second_moment[m.rods][0], m.rest_length[m.rods].max()))
+    print(
+        "catalog allowables: string {:.0f} MPa ({}), rod yield {:.0f} MPa ({}), Euler buckling of the full "
+        "rods {:.1f} MPa (E {:.0f} GPa, I {:.3g} m^4, L {:.2f} m)".format(
+            m.string_material.yield_strength_Pa / 1e6,
+            m.string_material.name,
+            m.rod_material.yield_strength_Pa / 1e6,
+            m.rod_material.name,
+            m.buckling_stress[m.rods].min() / 1e6,
+            m.rod_material.youngs_modulus_Pa / 1e9,
+            m.second_moment[m.rods][0],
+            m.rest_length[m.rods].max(),
+        )
+    )
     pg = nets["prop_guard"]
-    print(f"prop guard: {pg.total_mass * 1e3:.0f} g ({(pg.total_mass - spec.quadcopter.mass_kg) * 1e3:.0f} g frame of "
-          f"{pg.rod_material.name}, solid rods r = {pg.outer_radius[0] * 1e3:.2f} mm)\n")
+    print(
+        f"prop guard: {pg.total_mass * 1e3:.0f} g ({(pg.total_mass - spec.quadcopter.mass_kg) * 1e3:.0f} g frame of "
+        f"{pg.rod_material.name}, solid rods r = {pg.outer_radius[0] * 1e3:.2f} mm)\n"
+    )
 
     table = {}
-    header = (f"{'vehicle':<11} {'criterion':<26} {'eta':>4}  {'worst m':>7} {'m/s':>5}  {'median m':>8} {'m/s':>5}  "
-              f"{'p90 m':>6}  first to fail (worst attitude)          paper")
+    header = (
+        f"{'vehicle':<11} {'criterion':<26} {'eta':>4}  {'worst m':>7} {'m/s':>5}  {'median m':>8} {'m/s':>5}  "
+        f"{'p90 m':>6}  first to fail (worst attitude)          paper"
+    )
     print(header)
     print("-" * len(header))
     for kind in nets:
         obs = "; ".join(f"{h:g} m ({v:g} m/s): {o}" for h, v, o in PAPER[kind])
-        checks = [c for c in droptest.STRUCTURAL_CHECKS if any(np.nanmax(cv[c]["utilisation"]) > 0 for cv in curves[kind])]
+        checks = [
+            c
+            for c in droptest.STRUCTURAL_CHECKS
+            if any(np.nanmax(cv[c]["utilisation"]) > 0 for cv in curves[kind])
+        ]
         table[kind] = {}
         for factor in (1.0, eta):
             lim = limits(curves[kind], factor, tuple(checks))
             table[kind][factor] = lim
-            rows = [("first structural failure", lim["first"])] + [(CHECK_LABEL[c], lim[c]) for c in checks]
+            rows = [("first structural failure", lim["first"])] + [
+                (CHECK_LABEL[c], lim[c]) for c in checks
+            ]
             for label, hs in rows:
                 w = int(np.argmin(hs))
                 first = ""
                 if label == "first structural failure":
-                    first = f"{lim['first_check'][w]} ({lim['first_member'][w]}), {atts[kind][w].name}"
-                finite = np.minimum(hs, 1e9)          # "never fails in range" sorts last
+                    first = (
+                        f"{lim['first_check'][w]} ({lim['first_member'][w]}), {atts[kind][w].name}"
+                    )
+                finite = np.minimum(hs, 1e9)  # "never fails in range" sorts last
                 med, p90 = float(np.median(finite)), float(np.percentile(finite, 90))
-                print(f"{kind:<11} {label:<26} {factor:4.1f}  {fmt_h(hs[w]):>7} {speed(hs[w]):>5}  {fmt_h(med):>8} "
-                      f"{speed(med):>5}  {fmt_h(p90):>6}  {first:<38} {obs if label.startswith('first') and factor == 1.0 else ''}")
+                print(
+                    f"{kind:<11} {label:<26} {factor:4.1f}  {fmt_h(hs[w]):>7} {speed(hs[w]):>5}  {fmt_h(med):>8} "
+                    f"{speed(med):>5}  {fmt_h(p90):>6}  {first:<38} {obs if label.startswith('first') and factor == 1.0 else ''}"
+                )
         print()
 
     # Failing-component counts at eta = 1.
@@ -230,75 +313,131 @@ def main(argv=None) -> int:
         counts = {}
         for ch, mem in zip(lim["first_check"], lim["first_member"]):
             counts[f"{ch} ({mem})"] = counts.get(f"{ch} ({mem})", 0) + 1
-        print(f"{kind}: first component to fail at eta = 1 over {len(lim['first'])} attitudes: "
-              + ", ".join(f"{k} x{v}" for k, v in sorted(counts.items(), key=lambda kv: -kv[1])))
+        print(
+            f"{kind}: first component to fail at eta = 1 over {len(lim['first'])} attitudes: "
+            + ", ".join(f"{k} x{v}" for k, v in sorted(counts.items(), key=lambda kv: -kv[1]))
+        )
     # Propeller exposure (not a breakage): clearance at the observed heights.
     tc = curves["tensegrity"]
     if tc[0].get("min_prop_clearance_m") is not None:
         for h in (7.0, 10.5):
-            c = np.array([cv["min_prop_clearance_m"][int(np.argmin(np.abs(np.asarray(cv["heights_m"]) - h)))] for cv in tc])
-            print(f"tensegrity propeller clearance at {h:g} m: median {np.median(c) * 1e3:+.1f} mm, worst "
-                  f"{c.min() * 1e3:+.1f} mm (spec threshold {spec.safety.min_prop_clearance_m * 1e3:+.1f} mm; rest "
-                  f"{m.info['rest_prop_clearance_m'] * 1e3:+.1f} mm)")
+            c = np.array(
+                [
+                    cv["min_prop_clearance_m"][
+                        int(np.argmin(np.abs(np.asarray(cv["heights_m"]) - h)))
+                    ]
+                    for cv in tc
+                ]
+            )
+            print(
+                f"tensegrity propeller clearance at {h:g} m: median {np.median(c) * 1e3:+.1f} mm, worst "
+                f"{c.min() * 1e3:+.1f} mm (spec threshold {spec.safety.min_prop_clearance_m * 1e3:+.1f} mm; rest "
+                f"{m.info['rest_prop_clearance_m'] * 1e3:+.1f} mm)"
+            )
 
     # What the observations imply (reported, not applied).
     print("\nWhat the observations imply (nothing below is fed back into the catalog):")
     s7, s10 = peak_at(tc, "string_strength", 7.0), peak_at(tc, "string_strength", 10.5)
     sy = m.string_material.yield_strength_Pa
-    print(f"  string: peak string stress at 7 m {np.median(s7) / 1e6:.0f} MPa median / {s7.max() / 1e6:.0f} MPa worst "
-          f"attitude; at 10.5 m {np.median(s10) / 1e6:.0f} / {s10.max() / 1e6:.0f} MPa. Survive 7 m and snap at 10.5 m "
-          f"in a typical (median) attitude bracket the string's strength in [{np.median(s7) / 1e6:.0f}, "
-          f"{np.median(s10) / 1e6:.0f}] MPa; the catalog says {sy / 1e6:.0f} MPa (lower bound), "
-          f"{m.string_material.ultimate_strength_Pa / 1e6:.0f} MPa (upper).")
+    print(
+        f"  string: peak string stress at 7 m {np.median(s7) / 1e6:.0f} MPa median / {s7.max() / 1e6:.0f} MPa worst "
+        f"attitude; at 10.5 m {np.median(s10) / 1e6:.0f} / {s10.max() / 1e6:.0f} MPa. Survive 7 m and snap at 10.5 m "
+        f"in a typical (median) attitude bracket the string's strength in [{np.median(s7) / 1e6:.0f}, "
+        f"{np.median(s10) / 1e6:.0f}] MPa; the catalog says {sy / 1e6:.0f} MPa (lower bound), "
+        f"{m.string_material.ultimate_strength_Pa / 1e6:.0f} MPa (upper)."
+    )
     j7 = peak_at(tc, "joint_node_strength", 7.0)
     r7 = peak_at(tc, "rod_strength", 7.0)
     buck = float(m.buckling_stress[m.rods].min())
-    print(f"  tensegrity rods: survived 7 m, so the rods carried {np.median(r7) / 1e6:.0f} MPa median / "
-          f"{r7.max() / 1e6:.0f} MPa worst compression (Euler limit {buck / 1e6:.1f} MPa: "
-          f"{r7.max() / buck:.1f}x over) and the quadcopter joints {np.median(j7) / 1e6:.0f} / {j7.max() / 1e6:.0f} MPa "
-          f"(catalog rod strength {m.rod_material.yield_strength_Pa / 1e6:.0f} MPa).")
+    print(
+        f"  tensegrity rods: survived 7 m, so the rods carried {np.median(r7) / 1e6:.0f} MPa median / "
+        f"{r7.max() / 1e6:.0f} MPa worst compression (Euler limit {buck / 1e6:.1f} MPa: "
+        f"{r7.max() / buck:.1f}x over) and the quadcopter joints {np.median(j7) / 1e6:.0f} / {j7.max() / 1e6:.0f} MPa "
+        f"(catalog rod strength {m.rod_material.yield_strength_Pa / 1e6:.0f} MPa)."
+    )
     e_needed = m.rod_material.youngs_modulus_Pa * r7.max() / buck
-    print(f"  Euler buckling would allow the worst 7 m drop with E >= {e_needed / 1e9:.0f} GPa (catalog "
-          f"{m.rod_material.youngs_modulus_Pa / 1e9:.0f} GPa, models/materials.toml).")
+    print(
+        f"  Euler buckling would allow the worst 7 m drop with E >= {e_needed / 1e9:.0f} GPa (catalog "
+        f"{m.rod_material.youngs_modulus_Pa / 1e9:.0f} GPa, models/materials.toml)."
+    )
     pj = peak_at(curves["prop_guard"], "joint_node_strength", 3.25)
     cal = float(np.median(pj))
-    print(f"  prop guard: at 3.25 m its peak joint stress is {cal / 1e6:.0f} MPa median / {pj.max() / 1e6:.0f} MPa worst; "
-          f"a frame strength calibrated to break there in a median attitude is {cal / 1e6:.0f} MPa "
-          f"(catalog {pg.rod_material.name}: {pg.rod_material.yield_strength_Pa / 1e6:.0f} MPa).")
+    print(
+        f"  prop guard: at 3.25 m its peak joint stress is {cal / 1e6:.0f} MPa median / {pj.max() / 1e6:.0f} MPa worst; "
+        f"a frame strength calibrated to break there in a median attitude is {cal / 1e6:.0f} MPa "
+        f"(catalog {pg.rod_material.name}: {pg.rod_material.yield_strength_Pa / 1e6:.0f} MPa)."
+    )
     # Prediction for the others with that calibrated strength applied to the tensegrity's joint check.
-    util_t = [np.asarray(cv["joint_node_strength"]["utilisation"]) * m.rod_material.yield_strength_Pa / cal for cv in tc]
-    lim_cal = np.array([droptest.crossing_height(cv["heights_m"], u, 1.0) for cv, u in zip(tc, util_t)])
-    print(f"  -> with that strength for the tensegrity's joints (same calibrated material), the tensegrity's joint "
-          f"limit would be {fmt_h(lim_cal.min())} m worst / {fmt_h(float(np.median(lim_cal)))} m median "
-          f"(observed: survived 7 m).")
+    util_t = [
+        np.asarray(cv["joint_node_strength"]["utilisation"])
+        * m.rod_material.yield_strength_Pa
+        / cal
+        for cv in tc
+    ]
+    lim_cal = np.array(
+        [droptest.crossing_height(cv["heights_m"], u, 1.0) for cv, u in zip(tc, util_t)]
+    )
+    print(
+        f"  -> with that strength for the tensegrity's joints (same calibrated material), the tensegrity's joint "
+        f"limit would be {fmt_h(lim_cal.min())} m worst / {fmt_h(float(np.median(lim_cal)))} m median "
+        f"(observed: survived 7 m)."
+    )
 
     if not args.no_verify:
         w = int(np.argmin(table["tensegrity"][1.0]["first"]))
         net1 = droptest.with_safety_factor(nets["tensegrity"], 1.0)
-        r = droptest.find_limit(net1, atts["tensegrity"][w], checks=droptest.STRUCTURAL_CHECKS,
-                                backend=args.backend, h_min_m=0.05, **options)
-        print(f"\nbisection check (drop --find-limit method) of the worst tensegrity attitude {atts['tensegrity'][w].name}: "
-              f"{r.limit_height_m:.3f} m ({r.failing_check}, {r.failing_member}) vs grid interpolation "
-              f"{table['tensegrity'][1.0]['first'][w]:.3f} m, {r.simulations} simulations")
+        r = droptest.find_limit(
+            net1,
+            atts["tensegrity"][w],
+            checks=droptest.STRUCTURAL_CHECKS,
+            backend=args.backend,
+            h_min_m=0.05,
+            **options,
+        )
+        print(
+            f"\nbisection check (drop --find-limit method) of the worst tensegrity attitude {atts['tensegrity'][w].name}: "
+            f"{r.limit_height_m:.3f} m ({r.failing_check}, {r.failing_member}) vs grid interpolation "
+            f"{table['tensegrity'][1.0]['first'][w]:.3f} m, {r.simulations} simulations"
+        )
 
     docs = Path(args.docs)
     docs.mkdir(parents=True, exist_ok=True)
     suffix = ("" if args.backend == "analytic" else f"_{args.backend}") + variant
     plot_limits(table, atts, eta, docs / f"drop_limits{suffix}.png", backends)
     plot_utilisation(curves, eta, docs / f"drop_utilisation{suffix}.png", backends)
-    summary = {kind: {str(f): {k: (v.tolist() if isinstance(v, np.ndarray) else v) for k, v in lim.items()}
-                      for f, lim in table[kind].items()} for kind in table}
+    summary = {
+        kind: {
+            str(f): {k: (v.tolist() if isinstance(v, np.ndarray) else v) for k, v in lim.items()}
+            for f, lim in table[kind].items()
+        }
+        for kind in table
+    }
     summary_path = out / f"summary{suffix or '_analytic'}.json"
-    summary_path.write_text(json.dumps(
-        {"backend": args.backend, "stress_measure": args.stress_measure, "damping": args.damping,
-         "bending_factors": {kind: net.bending_stiffness_factor for kind, net in nets.items()},
-         "attitudes": [a.name for a in atts["tensegrity"]], "limits": summary}, indent=1, default=float))
-    print(f"\nwrote {docs / f'drop_limits{suffix}.png'}, {docs / f'drop_utilisation{suffix}.png'}, {summary_path}")
+    summary_path.write_text(
+        json.dumps(
+            {
+                "backend": args.backend,
+                "stress_measure": args.stress_measure,
+                "damping": args.damping,
+                "bending_factors": {
+                    kind: net.bending_stiffness_factor for kind, net in nets.items()
+                },
+                "attitudes": [a.name for a in atts["tensegrity"]],
+                "limits": summary,
+            },
+            indent=1,
+            default=float,
+        )
+    )
+    print(
+        f"\nwrote {docs / f'drop_limits{suffix}.png'}, {docs / f'drop_utilisation{suffix}.png'}, {summary_path}"
+    )
     return 0
 
 
 def plot_limits(table, atts, eta, path, backends):
     import matplotlib
+
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
@@ -312,36 +451,62 @@ def plot_limits(table, atts, eta, path, backends):
                 if check not in lim:
                     continue
                 hs = np.clip(lim[check], 0.08, Y_CAP_M)
-                ax.scatter(pos + 0.12 * rng.standard_normal(len(hs)), hs, s=14, marker=marker, alpha=0.7,
-                           color={"string_strength": "tab:blue", "rod_strength": "tab:orange",
-                                  "joint_node_strength": "tab:green"}[check])
+                ax.scatter(
+                    pos + 0.12 * rng.standard_normal(len(hs)),
+                    hs,
+                    s=14,
+                    marker=marker,
+                    alpha=0.7,
+                    color={
+                        "string_strength": "tab:blue",
+                        "rod_strength": "tab:orange",
+                        "joint_node_strength": "tab:green",
+                    }[check],
+                )
                 ax.plot([pos - 0.3, pos + 0.3], [np.median(hs)] * 2, "k-", lw=1.5)
                 labels.append(f"{SHORT_LABEL[check]}\neta={factor:g}")
                 pos += 1
         for h, v, o in PAPER[kind]:
             ax.axhline(h, color="r" if "surv" not in o else "g", ls="--", lw=1)
-            ax.text(pos - 0.5, h * 1.05, f"paper: {h:g} m {o}", ha="right", fontsize=8,
-                    color="r" if "surv" not in o else "g")
+            ax.text(
+                pos - 0.5,
+                h * 1.05,
+                f"paper: {h:g} m {o}",
+                ha="right",
+                fontsize=8,
+                color="r" if "surv" not in o else "g",
+            )
         ax.axhline(Y_CAP_M, color="0.6", lw=0.8)
         ax.text(-0.4, Y_CAP_M * 1.08, "no failure up to 60 m", fontsize=7, color="0.4")
         ax.set_xticks(range(len(labels)))
         ax.set_xticklabels(labels, fontsize=8)
         ax.set_yscale("log")
-        ax.set_title(f"{kind.replace('_', ' ')} ({backends[kind]}): drop height at which each check fails", fontsize=10)
+        ax.set_title(
+            f"{kind.replace('_', ' ')} ({backends[kind]}): drop height at which each check fails",
+            fontsize=10,
+        )
         ax.grid(alpha=0.3, which="both", axis="y")
     axes[0].set_ylabel("limit drop height (m), one dot per attitude")
-    fig.suptitle("Predicted drop limits from the catalog strengths; "
-                 "circles: eta = 1 (breakage), squares: the spec's safety factor", fontsize=10)
+    fig.suptitle(
+        "Predicted drop limits from the catalog strengths; "
+        "circles: eta = 1 (breakage), squares: the spec's safety factor",
+        fontsize=10,
+    )
     save_figure(fig, path)
 
 
 def plot_utilisation(curves, eta, path, backends):
     import matplotlib
+
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
     fig, axes = plt.subplots(1, 2, figsize=(11, 4.2), sharey=True)
-    colours = {"string_strength": "tab:blue", "rod_strength": "tab:orange", "joint_node_strength": "tab:green"}
+    colours = {
+        "string_strength": "tab:blue",
+        "rod_strength": "tab:orange",
+        "joint_node_strength": "tab:green",
+    }
     for ax, kind in zip(axes, curves):
         cs = curves[kind]
         h = np.asarray(cs[0]["heights_m"])
@@ -350,15 +515,28 @@ def plot_utilisation(curves, eta, path, backends):
             if np.nanmax(u) <= 0:
                 continue
             ax.fill_between(h, u.min(axis=0), u.max(axis=0), color=col, alpha=0.18)
-            ax.plot(h, np.median(u, axis=0), color=col, lw=1.8, label=f"{CHECK_LABEL[check]} (median, range)")
+            ax.plot(
+                h,
+                np.median(u, axis=0),
+                color=col,
+                lw=1.8,
+                label=f"{CHECK_LABEL[check]} (median, range)",
+            )
         ax.axhline(1.0, color="k", lw=1)
         ax.axhline(1.0 / eta, color="k", lw=1, ls=":")
         ax.text(h[-1], 1.06, "breaks (eta = 1)", fontsize=8, ha="right")
         ax.text(h[-1], 0.6 / eta, f"design limit (1 / eta, eta = {eta:g})", fontsize=8, ha="right")
         for hh, v, o in PAPER[kind]:
             ax.axvline(hh, color="r" if "surv" not in o else "g", ls="--", lw=1)
-            ax.text(hh * 1.04, 0.035, f"paper: {hh:g} m {o}", rotation=90, fontsize=8, va="bottom",
-                    color="r" if "surv" not in o else "g")
+            ax.text(
+                hh * 1.04,
+                0.035,
+                f"paper: {hh:g} m {o}",
+                rotation=90,
+                fontsize=8,
+                va="bottom",
+                color="r" if "surv" not in o else "g",
+            )
         ax.set_ylim(0.03, 20.0)
         ax.set_xscale("log")
         ax.set_yscale("log")
@@ -367,7 +545,10 @@ def plot_utilisation(curves, eta, path, backends):
         ax.grid(alpha=0.3, which="both")
         ax.legend(fontsize=7, loc="upper left")
     axes[0].set_ylabel("peak stress / catalog allowable")
-    fig.suptitle("Utilisation (peak stress / catalog allowable) against drop height, over attitudes", fontsize=10)
+    fig.suptitle(
+        "Utilisation (peak stress / catalog allowable) against drop height, over attitudes",
+        fontsize=10,
+    )
     save_figure(fig, path)
 
 

@@ -1,4 +1,5 @@
 """tensegrity-mj: a MuJoCo sandbox for collision-resilient tensegrity aerial vehicles."""
+
 __version__ = "0.1.0"
 
 import os as _os

@@ -43,7 +43,9 @@ class Backend(Protocol):
     def simulate(self, net: Network, scenario: Scenario, options: Any = None) -> Trajectory:
         """One collision (``options`` None: the defaults)."""
 
-    def simulate_batch(self, net: Network, scenarios: Sequence[Scenario], options: Any = None) -> list[Trajectory]:
+    def simulate_batch(
+        self, net: Network, scenarios: Sequence[Scenario], options: Any = None
+    ) -> list[Trajectory]:
         """Many collisions of one design, in order (the backend decides how to parallelise)."""
 
 
@@ -74,16 +76,22 @@ class AnalyticOptions:
 
     def __post_init__(self):
         for name in ("rtol", "atol_m", "atol_mps", "first_step"):
-            _check_positive("analytic option", name, getattr(self, name), 1.0 if name == "rtol" else math.inf)
+            _check_positive(
+                "analytic option", name, getattr(self, name), 1.0 if name == "rtol" else math.inf
+            )
         if not (isinstance(self.max_rhs_evals, int) and self.max_rhs_evals > 0):
-            raise ValueError(f"analytic option max_rhs_evals = {self.max_rhs_evals!r} must be a positive integer")
+            raise ValueError(
+                f"analytic option max_rhs_evals = {self.max_rhs_evals!r} must be a positive integer"
+            )
 
     def scaled(self, length_scale: float) -> AnalyticOptions:
         """The same relative accuracy for a design ``length_scale`` times the size: positions to
         ``atol_m`` x scale, velocities to the default velocity tolerance (the scale study's rule)."""
         if length_scale == 1.0:
             return self
-        return dataclasses.replace(self, atol_m=DEFAULT_ATOL_M * length_scale, atol_mps=DEFAULT_ATOL_MPS)
+        return dataclasses.replace(
+            self, atol_m=DEFAULT_ATOL_M * length_scale, atol_mps=DEFAULT_ATOL_MPS
+        )
 
     def solver_kwargs(self) -> dict:
         return dataclasses.asdict(self)
@@ -114,10 +122,14 @@ class MujocoOptions:
     def __post_init__(self):
         _check_positive("mujoco option", "timestep", self.timestep, 1e-2)
         if not (isinstance(self.record_every, int) and self.record_every >= 1):
-            raise ValueError(f"mujoco option record_every = {self.record_every!r} must be an integer >= 1")
+            raise ValueError(
+                f"mujoco option record_every = {self.record_every!r} must be an integer >= 1"
+            )
         if not (math.isfinite(self.contact_damping_ratio) and self.contact_damping_ratio >= 0):
-            raise ValueError(f"mujoco option contact_damping_ratio = {self.contact_damping_ratio!r} is out of "
-                             "range; allowed [0, inf)")
+            raise ValueError(
+                f"mujoco option contact_damping_ratio = {self.contact_damping_ratio!r} is out of "
+                "range; allowed [0, inf)"
+            )
 
     def scaled(self, length_scale: float) -> MujocoOptions:
         """MuJoCo's step rule already follows the design (its stiffest oscillator)."""
@@ -134,12 +146,15 @@ class AnalyticBackend:
     description = "the paper's node model, Radau"
     Options = AnalyticOptions
 
-    def simulate(self, net: Network, scenario: Scenario, options: AnalyticOptions | None = None) -> Trajectory:
+    def simulate(
+        self, net: Network, scenario: Scenario, options: AnalyticOptions | None = None
+    ) -> Trajectory:
         options = _options(self, options)
         return analytic.simulate(net, scenario, **options.solver_kwargs())
 
-    def simulate_batch(self, net: Network, scenarios: Sequence[Scenario],
-                       options: AnalyticOptions | None = None) -> list[Trajectory]:
+    def simulate_batch(
+        self, net: Network, scenarios: Sequence[Scenario], options: AnalyticOptions | None = None
+    ) -> list[Trajectory]:
         options = _options(self, options)
         return [analytic.simulate(net, sc, **options.solver_kwargs()) for sc in scenarios]
 
@@ -149,21 +164,28 @@ class MujocoBackend:
     description = "the generated MJCF"
     Options = MujocoOptions
 
-    def simulate(self, net: Network, scenario: Scenario, options: MujocoOptions | None = None) -> Trajectory:
+    def simulate(
+        self, net: Network, scenario: Scenario, options: MujocoOptions | None = None
+    ) -> Trajectory:
         options = _options(self, options)
         return sim.simulate(net, scenario, **options.solver_kwargs())
 
-    def simulate_batch(self, net: Network, scenarios: Sequence[Scenario],
-                       options: MujocoOptions | None = None) -> list[Trajectory]:
+    def simulate_batch(
+        self, net: Network, scenarios: Sequence[Scenario], options: MujocoOptions | None = None
+    ) -> list[Trajectory]:
         options = _options(self, options)
-        return sim.simulate_batch(net, scenarios, nthread=options.nthread, **options.solver_kwargs())
+        return sim.simulate_batch(
+            net, scenarios, nthread=options.nthread, **options.solver_kwargs()
+        )
 
 
 def _options(backend: Backend, options):
     if options is None:
         return backend.Options()
     if not isinstance(options, backend.Options):
-        raise ValueError(f"backend {backend.name!r} takes {backend.Options.__name__}, got {type(options).__name__}")
+        raise ValueError(
+            f"backend {backend.name!r} takes {backend.Options.__name__}, got {type(options).__name__}"
+        )
     return options
 
 
@@ -174,8 +196,10 @@ BACKENDS: dict[str, Backend] = {}
 def register_backend(backend: Backend) -> Backend:
     """Add a backend to the registry (its ``name`` becomes a ``--backend`` choice)."""
     if not isinstance(backend, Backend):
-        raise TypeError(f"{backend!r} does not provide the Backend interface (name, description, Options, "
-                        "simulate, simulate_batch)")
+        raise TypeError(
+            f"{backend!r} does not provide the Backend interface (name, description, Options, "
+            "simulate, simulate_batch)"
+        )
     BACKENDS[backend.name] = backend
     return backend
 
@@ -200,7 +224,9 @@ def make_options(backend: str, **values) -> Any:
     fields = {f.name for f in dataclasses.fields(b.Options)}
     unknown = sorted(set(values) - fields)
     if unknown:
-        raise ValueError(f"backend {backend!r} has no option {', '.join(unknown)}; allowed: {', '.join(sorted(fields))}")
+        raise ValueError(
+            f"backend {backend!r} has no option {', '.join(unknown)}; allowed: {', '.join(sorted(fields))}"
+        )
     return b.Options(**values)
 
 
@@ -213,10 +239,15 @@ def options_record(options) -> dict:
     if isinstance(options, dict):
         return dict(options)
     defaults = type(options)()
-    return {f.name: getattr(options, f.name) for f in dataclasses.fields(options)
-            if getattr(options, f.name) != getattr(defaults, f.name)}
+    return {
+        f.name: getattr(options, f.name)
+        for f in dataclasses.fields(options)
+        if getattr(options, f.name) != getattr(defaults, f.name)
+    }
 
 
-def simulate(net: Network, scenario: Scenario, backend: str = DEFAULT_BACKEND, options: Any = None) -> Trajectory:
+def simulate(
+    net: Network, scenario: Scenario, backend: str = DEFAULT_BACKEND, options: Any = None
+) -> Trajectory:
     """One collision on the named backend."""
     return get_backend(backend).simulate(net, scenario, options)

@@ -22,8 +22,14 @@ from .trajectory import Trajectory
 from .viz.plots import plot_stress
 from .viz.render import render_trajectory
 
-def run_collision(net: Network, scenario: Scenario, backend: str = DEFAULT_BACKEND,
-                  stress_measure: str = DEFAULT_STRESS_MEASURE, options=None) -> tuple[Trajectory, StressReport]:
+
+def run_collision(
+    net: Network,
+    scenario: Scenario,
+    backend: str = DEFAULT_BACKEND,
+    stress_measure: str = DEFAULT_STRESS_MEASURE,
+    options=None,
+) -> tuple[Trajectory, StressReport]:
     """Simulate and analyse one collision; the report's ``solve_time_s`` is the simulation alone.
 
     ``stress_measure`` ("elastic" or "total", ``tensegrity_mj.stress``) is what the checks judge
@@ -38,7 +44,9 @@ def run_collision(net: Network, scenario: Scenario, backend: str = DEFAULT_BACKE
     return traj, report
 
 
-def write_outputs(traj: Trajectory, report: StressReport, out_dir: str | Path, extra: dict | None = None) -> dict:
+def write_outputs(
+    traj: Trajectory, report: StressReport, out_dir: str | Path, extra: dict | None = None
+) -> dict:
     """Write ``report.json``, ``trajectory.npz`` and ``stress.png`` into ``out_dir``."""
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
@@ -52,7 +60,11 @@ def write_outputs(traj: Trajectory, report: StressReport, out_dir: str | Path, e
     (out / "report.json").write_text(json.dumps(data, indent=2, default=_json_default))
     traj.save(out / "trajectory.npz")
     plot_stress(traj, report, out / "stress.png")
-    return {"report": out / "report.json", "trajectory": out / "trajectory.npz", "plot": out / "stress.png"}
+    return {
+        "report": out / "report.json",
+        "trajectory": out / "trajectory.npz",
+        "plot": out / "stress.png",
+    }
 
 
 def _json_default(o):
@@ -63,9 +75,16 @@ def _json_default(o):
     return str(o)
 
 
-def run_and_report(net: Network, scenario: Scenario, backend: str, out_dir: str | Path,
-                   video: str | Path | None = None, extra: dict | None = None,
-                   stress_measure: str = DEFAULT_STRESS_MEASURE, options=None) -> tuple[Trajectory, StressReport]:
+def run_and_report(
+    net: Network,
+    scenario: Scenario,
+    backend: str,
+    out_dir: str | Path,
+    video: str | Path | None = None,
+    extra: dict | None = None,
+    stress_measure: str = DEFAULT_STRESS_MEASURE,
+    options=None,
+) -> tuple[Trajectory, StressReport]:
     """What the ``wall`` and ``drop`` commands do: simulate, analyse, write the outputs, print the
     report and the paths, and film the run if ``video`` is given (coloured in the same measure).
     ``options``: the backend's options dataclass (e.g. MuJoCo's ``timestep``)."""
@@ -81,4 +100,4 @@ def run_and_report(net: Network, scenario: Scenario, backend: str, out_dir: str 
 
 def render_video(traj: Trajectory, report: StressReport, path: str | Path) -> Path:
     """Write an MP4 of a trajectory (:mod:`tensegrity_mj.viz.render`, off-screen EGL)."""
-    return Path(render_trajectory(traj, path, report=report))       # coloured in the report's measure
+    return Path(render_trajectory(traj, path, report=report))  # coloured in the report's measure

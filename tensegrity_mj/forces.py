@@ -14,7 +14,6 @@ import numpy as np
 from .network import Network
 from .scenario import GRAVITY_MPS2, HalfSpace
 
-
 BENDING_AXIS_BLEND_RAD = 1e-4
 """Deflection below which the bending-axis damping law blends into the relative-rotation law."""
 
@@ -45,18 +44,21 @@ def gathered(net: Network, x: np.ndarray, v: np.ndarray) -> np.ndarray:
 # their operands with precomputed flat indices: for arrays of a few dozen rows numpy's cost is
 # per call, not per element, so one fancy index replaces a slice, a concatenate and a take.
 
+
 def _member_terms(net: Network, d2: np.ndarray):
     """Members of a gather (..., 2, R, 3): (elastic, damping, length, d) with d (..., M, 3)."""
     nm = net.n_members
     d = d2[..., 0, :nm, :]
-    prod = np.add.reduce(d2[..., :, :nm, :] * d[..., None, :, :], axis=-1)    # (..., 2, M): d.d, dv.d
+    prod = np.add.reduce(d2[..., :, :nm, :] * d[..., None, :, :], axis=-1)  # (..., 2, M): d.d, dv.d
     length = np.sqrt(prod[..., 0, :])
     elastic = net.stiffness * np.maximum(length - net.rest_length, _slack_floor(net))
     damping = net.damping * (prod[..., 1, :] / length)
     return elastic, damping, length, d
 
 
-def member_forces(net: Network, x: np.ndarray, v: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def member_forces(
+    net: Network, x: np.ndarray, v: np.ndarray
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Elastic and damping axial forces of every member.
 
     Returns:
@@ -69,7 +71,9 @@ def member_forces(net: Network, x: np.ndarray, v: np.ndarray) -> tuple[np.ndarra
     return elastic, damping, d / length[..., None]
 
 
-def joint_moments(net: Network, x: np.ndarray, v: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def joint_moments(
+    net: Network, x: np.ndarray, v: np.ndarray
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Bending moment at the joints and the nodal forces it implies.
 
     Straight joints (rest angle pi, the rods split by quadcopter nodes): Eq. bendingMoment,
@@ -112,16 +116,20 @@ def _joint_terms(net: Network, d2: np.ndarray, nm: int, need_moment: bool):
     lead = d2.shape[:-3]
     ix = _joint_index(nm, nj, rows)
     flat = d2.reshape(*lead, 6 * rows)
-    c3 = (flat.take(ix.cross[0], axis=-1) * flat.take(ix.cross[1], axis=-1)
-          - flat.take(ix.cross[2], axis=-1) * flat.take(ix.cross[3], axis=-1)).reshape(*lead, 3 * nj, 3)
-    dots = np.add.reduce((flat.take(ix.dot[0], axis=-1) * flat.take(ix.dot[1], axis=-1)).reshape(*lead, 3 * nj, 3),
-                         axis=-1)                                        # |u|^2, |w|^2, u.w
-    inv = 1.0 / dots[..., :2 * nj]                                       # 1/|u|^2, 1/|w|^2
-    cross = c3[..., :nj, :]                                              # u x w
+    c3 = (
+        flat.take(ix.cross[0], axis=-1) * flat.take(ix.cross[1], axis=-1)
+        - flat.take(ix.cross[2], axis=-1) * flat.take(ix.cross[3], axis=-1)
+    ).reshape(*lead, 3 * nj, 3)
+    dots = np.add.reduce(
+        (flat.take(ix.dot[0], axis=-1) * flat.take(ix.dot[1], axis=-1)).reshape(*lead, 3 * nj, 3),
+        axis=-1,
+    )  # |u|^2, |w|^2, u.w
+    inv = 1.0 / dots[..., : 2 * nj]  # 1/|u|^2, 1/|w|^2
+    cross = c3[..., :nj, :]  # u x w
     sin_lulw = np.sqrt(np.add.reduce(cross * cross, axis=-1))
-    phi = np.arctan2(sin_lulw, dots[..., 2 * nj:])
-    n_axis = cross / (sin_lulw + 1e-300)[..., None]                      # zero for an exactly straight rod
-    rel = c3[..., nj:2 * nj, :] * inv[..., nj:, None] - c3[..., 2 * nj:, :] * inv[..., :nj, None]
+    phi = np.arctan2(sin_lulw, dots[..., 2 * nj :])
+    n_axis = cross / (sin_lulw + 1e-300)[..., None]  # zero for an exactly straight rod
+    rel = c3[..., nj : 2 * nj, :] * inv[..., nj:, None] - c3[..., 2 * nj :, :] * inv[..., :nj, None]
     rest, alpha, beta, xi, c = _joint_constants(net)
     # Weight of the bending-axis projection: 1 for angled joints, theta^2 / (theta^2 + blend^2) for
     # straight ones (the axis is set by roundoff near theta = 0, the straight rod the shell starts
@@ -133,8 +141,10 @@ def _joint_terms(net: Network, d2: np.ndarray, nm: int, need_moment: bool):
     m_vec = (xi * (phi - rest) + c_axis * along)[..., None] * n_axis + (c - c_axis)[..., None] * rel
     # f_b = M x u / |u|^2, f_e = w x M / |w|^2 from the rows [M, u, w]
     mu = np.concatenate([m_vec.reshape(*lead, 3 * nj), flat.take(ix.pieces, axis=-1)], axis=-1)
-    f2 = (mu.take(ix.force[0], axis=-1) * mu.take(ix.force[1], axis=-1)
-          - mu.take(ix.force[2], axis=-1) * mu.take(ix.force[3], axis=-1)).reshape(*lead, 2 * nj, 3) * inv[..., None]
+    f2 = (
+        mu.take(ix.force[0], axis=-1) * mu.take(ix.force[1], axis=-1)
+        - mu.take(ix.force[2], axis=-1) * mu.take(ix.force[3], axis=-1)
+    ).reshape(*lead, 2 * nj, 3) * inv[..., None]
     mag = np.sqrt(np.add.reduce(m_vec * m_vec, axis=-1)) if need_moment else None
     return mag, f2
 
@@ -157,7 +167,7 @@ def node_forces_gathered(net: Network, d2: np.ndarray) -> np.ndarray:
 
 def joint_angles(net: Network, x: np.ndarray) -> np.ndarray:
     """Deviation of each joint's interior angle from its rest angle (rad), (..., J)."""
-    g = gather_matrix(net)[net.n_members:]
+    g = gather_matrix(net)[net.n_members :]
     nj = len(net.joints)
     dx = g @ x
     u, w = dx[..., :nj, :], dx[..., nj:, :]
@@ -176,8 +186,14 @@ def _joint_constants(net: Network) -> tuple:
     if net.joint_damping_law == "relative_rotation":
         alpha, beta = np.where(straight, 0.0, 1.0), np.where(straight, 1.0, 1e-300)
     else:
-        alpha, beta = np.ones(len(rest)), np.where(straight, BENDING_AXIS_BLEND_RAD ** 2, 1e-300)
-    return rest, alpha, beta, np.asarray(net.joint_stiffness, float), np.asarray(net.joint_damping, float)
+        alpha, beta = np.ones(len(rest)), np.where(straight, BENDING_AXIS_BLEND_RAD**2, 1e-300)
+    return (
+        rest,
+        alpha,
+        beta,
+        np.asarray(net.joint_stiffness, float),
+        np.asarray(net.joint_damping, float),
+    )
 
 
 @lru_cache(maxsize=128)
@@ -208,18 +224,31 @@ class _JointIndex:
 
         def operands(rows, comp):
             return np.concatenate([at(s, r, comp) for s, r in rows])
-        self.cross = (operands(a_rows, k1), operands(b_rows, k2), operands(a_rows, k2), operands(b_rows, k1))
+
+        self.cross = (
+            operands(a_rows, k1),
+            operands(b_rows, k2),
+            operands(a_rows, k2),
+            operands(b_rows, k1),
+        )
         # dot products |u|^2, |w|^2, u . w
-        self.dot = (np.concatenate([at(0, u, k), at(0, w, k), at(0, u, k)]),
-                    np.concatenate([at(0, u, k), at(0, w, k), at(0, w, k)]))
+        self.dot = (
+            np.concatenate([at(0, u, k), at(0, w, k), at(0, u, k)]),
+            np.concatenate([at(0, u, k), at(0, w, k), at(0, w, k)]),
+        )
         self.pieces = np.concatenate([at(0, u, k), at(0, w, k)])
         # rows of [M, u, w] (3J x 3, flattened): M x u and w x M
         rm, ru, rw = q, nj + q, 2 * nj + q
 
         def flat(r, comp):
             return (3 * r[:, None] + comp[None, :]).ravel()
-        self.force = (np.concatenate([flat(rm, k1), flat(rw, k1)]), np.concatenate([flat(ru, k2), flat(rm, k2)]),
-                      np.concatenate([flat(rm, k2), flat(rw, k2)]), np.concatenate([flat(ru, k1), flat(rm, k1)]))
+
+        self.force = (
+            np.concatenate([flat(rm, k1), flat(rw, k1)]),
+            np.concatenate([flat(ru, k2), flat(rm, k2)]),
+            np.concatenate([flat(rm, k2), flat(rw, k2)]),
+            np.concatenate([flat(ru, k1), flat(rm, k1)]),
+        )
 
 
 @lru_cache(maxsize=128)
@@ -227,8 +256,13 @@ def _joint_index(nm: int, nj: int, rows: int) -> _JointIndex:
     return _JointIndex(nm, nj, rows)
 
 
-def potential_energy(net: Network, x: np.ndarray, obstacles: tuple[HalfSpace, ...] = (), gravity: bool = False,
-                     reference_height: np.ndarray | None = None) -> np.ndarray:
+def potential_energy(
+    net: Network,
+    x: np.ndarray,
+    obstacles: tuple[HalfSpace, ...] = (),
+    gravity: bool = False,
+    reference_height: np.ndarray | None = None,
+) -> np.ndarray:
     """Potential energy (J) of node states x (..., N, 3): members (a slack string stores none),
     bending joints (xi theta^2 / 2), penalty obstacles (k_o p^2 / 2) and, with ``gravity``, the
     gravity potential of the heights above ``reference_height`` (N,) (None: above z = 0).
@@ -239,7 +273,7 @@ def potential_energy(net: Network, x: np.ndarray, obstacles: tuple[HalfSpace, ..
     length = net.member_lengths(x)
     stretch = length - net.rest_length
     stretch = np.where(net.is_string, np.maximum(stretch, 0.0), stretch)
-    pe = 0.5 * (net.stiffness * stretch ** 2).sum(axis=-1)
+    pe = 0.5 * (net.stiffness * stretch**2).sum(axis=-1)
     if len(net.joints):
         pe = pe + 0.5 * (net.joint_stiffness * joint_angles(net, x) ** 2).sum(axis=-1)
     for o in obstacles:

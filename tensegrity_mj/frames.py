@@ -15,7 +15,9 @@ import numpy as np
 from scipy.spatial.transform import Rotation
 
 
-def attitude_matrix(yaw_deg: float = 0.0, pitch_deg: float = 0.0, roll_deg: float = 0.0) -> np.ndarray:
+def attitude_matrix(
+    yaw_deg: float = 0.0, pitch_deg: float = 0.0, roll_deg: float = 0.0
+) -> np.ndarray:
     """R = Rz(yaw) Ry(pitch) Rx(roll) (body -> world)."""
     for name, value in (("yaw", yaw_deg), ("pitch", pitch_deg), ("roll", roll_deg)):
         if not math.isfinite(value):
@@ -33,12 +35,16 @@ def parse_attitude(text: str | None) -> np.ndarray:
             if not part:
                 continue
             if "=" not in part:
-                raise ValueError(f"attitude part {part!r} must look like name=degrees; names: yaw, pitch, roll")
+                raise ValueError(
+                    f"attitude part {part!r} must look like name=degrees; names: yaw, pitch, roll"
+                )
             key, value = (s.strip() for s in part.split("=", 1))
             if key not in angles:
                 raise ValueError(f"attitude angle {key!r} is unknown; allowed: yaw, pitch, roll")
             if key in seen:
-                raise ValueError(f"attitude {text!r} gives {key} twice; give each of yaw, pitch, roll at most once")
+                raise ValueError(
+                    f"attitude {text!r} gives {key} twice; give each of yaw, pitch, roll at most once"
+                )
             seen.add(key)
             try:
                 angles[key] = float(value)
@@ -76,7 +82,9 @@ def yaw_pitch_roll_deg(attitude: np.ndarray) -> np.ndarray:
 
 def cross3(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     """a x b for two 3-vectors (np.cross has ~20 us of overhead per call; this is the hot path)."""
-    return np.array([a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]])
+    return np.array(
+        [a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]]
+    )
 
 
 def skew(v: np.ndarray) -> np.ndarray:
@@ -100,7 +108,7 @@ def matrix_to_rotvec(r: np.ndarray) -> np.ndarray:
     w = 0.5 * np.array([r[2, 1] - r[1, 2], r[0, 2] - r[2, 0], r[1, 0] - r[0, 1]])
     if angle < 1e-6:
         return w
-    if np.pi - angle < 1e-4:              # near pi: axis from the symmetric part
+    if np.pi - angle < 1e-4:  # near pi: axis from the symmetric part
         m = 0.5 * (r + np.eye(3))
         axis = m[np.argmax(np.diag(m))]
         axis = axis / np.linalg.norm(axis)

@@ -12,18 +12,56 @@ from functools import lru_cache
 
 import numpy as np
 
-UNIT_NODES = np.array([
-    (0.00, 0.50, 0.25), (1.00, 0.50, 0.25), (0.00, 0.50, 0.75), (1.00, 0.50, 0.75),
-    (0.25, 0.00, 0.50), (0.25, 1.00, 0.50), (0.75, 0.00, 0.50), (0.75, 1.00, 0.50),
-    (0.50, 0.25, 0.00), (0.50, 0.25, 1.00), (0.50, 0.75, 0.00), (0.50, 0.75, 1.00),
-]) - 0.5
+UNIT_NODES = (
+    np.array(
+        [
+            (0.00, 0.50, 0.25),
+            (1.00, 0.50, 0.25),
+            (0.00, 0.50, 0.75),
+            (1.00, 0.50, 0.75),
+            (0.25, 0.00, 0.50),
+            (0.25, 1.00, 0.50),
+            (0.75, 0.00, 0.50),
+            (0.75, 1.00, 0.50),
+            (0.50, 0.25, 0.00),
+            (0.50, 0.25, 1.00),
+            (0.50, 0.75, 0.00),
+            (0.50, 0.75, 1.00),
+        ]
+    )
+    - 0.5
+)
 """The 12 shell nodes for a unit rod length, centred (design frame = body frame)."""
 
 RODS = np.array([(0, 1), (2, 3), (4, 5), (6, 7), (8, 9), (10, 11)])
-STRINGS = np.array([
-    (0, 4), (0, 5), (0, 8), (0, 10), (1, 6), (1, 7), (1, 8), (1, 10), (2, 4), (2, 5), (2, 9), (2, 11),
-    (3, 6), (3, 7), (3, 9), (3, 11), (4, 8), (4, 9), (5, 10), (5, 11), (6, 8), (6, 9), (7, 10), (7, 11),
-])
+STRINGS = np.array(
+    [
+        (0, 4),
+        (0, 5),
+        (0, 8),
+        (0, 10),
+        (1, 6),
+        (1, 7),
+        (1, 8),
+        (1, 10),
+        (2, 4),
+        (2, 5),
+        (2, 9),
+        (2, 11),
+        (3, 6),
+        (3, 7),
+        (3, 9),
+        (3, 11),
+        (4, 8),
+        (4, 9),
+        (5, 10),
+        (5, 11),
+        (6, 8),
+        (6, 9),
+        (7, 10),
+        (7, 11),
+    ]
+)
 QUAD_RODS = (2, 3)
 """Indices into RODS of the rods carrying the quadcopter: (4,5) and (6,7), in the z = 0 plane."""
 N_SHELL_NODES = 12
@@ -38,8 +76,11 @@ def shell_nodes(rod_length_m: float) -> np.ndarray:
 
 @lru_cache(maxsize=None)
 def _faces_tuple() -> tuple:
-    faces = [f for f in itertools.combinations(range(N_SHELL_NODES), 3)
-             if np.linalg.norm(UNIT_NODES[list(f)].mean(axis=0)) >= 0.4]
+    faces = [
+        f
+        for f in itertools.combinations(range(N_SHELL_NODES), 3)
+        if np.linalg.norm(UNIT_NODES[list(f)].mean(axis=0)) >= 0.4
+    ]
     assert len(faces) == N_FACES
     return tuple(faces)
 
@@ -61,13 +102,19 @@ def shared_edge(face_a: int, face_b: int) -> tuple[int, int]:
     check_face(face_b)
     common = sorted(set(_faces_tuple()[face_a]) & set(_faces_tuple()[face_b]))
     if len(common) != 2:
-        raise ValueError(f"faces {face_a} and {face_b} are not neighbours (they share {len(common)} nodes)")
+        raise ValueError(
+            f"faces {face_a} and {face_b} are not neighbours (they share {len(common)} nodes)"
+        )
     return common[0], common[1]
 
 
 def check_face(face: int) -> int:
     """Validate a face number; raises ValueError naming the allowed range."""
-    if isinstance(face, bool) or not isinstance(face, (int, np.integer)) or not 0 <= int(face) < N_FACES:
+    if (
+        isinstance(face, bool)
+        or not isinstance(face, (int, np.integer))
+        or not 0 <= int(face) < N_FACES
+    ):
         raise ValueError(f"unknown face {face!r}; faces are numbered 0 to {N_FACES - 1}")
     return int(face)
 
@@ -75,7 +122,7 @@ def check_face(face: int) -> int:
 def face_normals(nodes: np.ndarray) -> np.ndarray:
     """Outward unit normals (..., 20, 3) of the faces for shell node positions ``nodes``
     (..., >= 12, 3); a leading batch axis (time samples) is allowed."""
-    p = nodes[..., faces(), :]                     # (..., 20, 3, 3)
+    p = nodes[..., faces(), :]  # (..., 20, 3, 3)
     n = np.cross(p[..., 1, :] - p[..., 0, :], p[..., 2, :] - p[..., 0, :])
     centre = nodes[..., :N_SHELL_NODES, :].mean(axis=-2)
     flip = np.einsum("...ij,...ij->...i", n, p.mean(axis=-2) - centre[..., None, :]) < 0
@@ -83,7 +130,9 @@ def face_normals(nodes: np.ndarray) -> np.ndarray:
     return n / np.linalg.norm(n, axis=-1, keepdims=True)
 
 
-def face_plane_distances(points: np.ndarray, nodes: np.ndarray, normals: np.ndarray | None = None) -> np.ndarray:
+def face_plane_distances(
+    points: np.ndarray, nodes: np.ndarray, normals: np.ndarray | None = None
+) -> np.ndarray:
     """Signed distance of points (..., P, 3) inside each face plane: (..., P, 20), positive inside
     the shell. ``normals``: the faces' :func:`face_normals`, if already computed."""
     n = face_normals(nodes) if normals is None else normals
@@ -91,8 +140,9 @@ def face_plane_distances(points: np.ndarray, nodes: np.ndarray, normals: np.ndar
     return np.einsum("...fj,...fj->...f", n, p0)[..., None, :] - points @ np.swapaxes(n, -1, -2)
 
 
-def disc_face_clearance(centres: np.ndarray, axes: np.ndarray, radius: float,
-                        nodes: np.ndarray) -> np.ndarray:
+def disc_face_clearance(
+    centres: np.ndarray, axes: np.ndarray, radius: float, nodes: np.ndarray
+) -> np.ndarray:
     """Clearance (..., P, 20) of propeller discs from each face plane (m); negative = the disc
     crosses it. Centres and unit axes (..., P, 3), shell nodes (..., >= 12, 3).
 
@@ -101,8 +151,8 @@ def disc_face_clearance(centres: np.ndarray, axes: np.ndarray, radius: float,
     """
     n = face_normals(nodes)
     d = face_plane_distances(centres, nodes, n)
-    na = axes @ np.swapaxes(n, -1, -2)               # (..., P, 20)
-    reach = radius * np.sqrt(np.clip(1.0 - na ** 2, 0.0, None))
+    na = axes @ np.swapaxes(n, -1, -2)  # (..., P, 20)
+    reach = radius * np.sqrt(np.clip(1.0 - na**2, 0.0, None))
     return d - reach
 
 
@@ -112,8 +162,8 @@ def equilibrium_matrix(nodes: np.ndarray, members: np.ndarray) -> np.ndarray:
     a = np.zeros((3 * n_nodes, len(members)))
     for k, (i, j) in enumerate(members):
         e = (nodes[j] - nodes[i]) / np.linalg.norm(nodes[j] - nodes[i])
-        a[3 * i:3 * i + 3, k] += e
-        a[3 * j:3 * j + 3, k] -= e
+        a[3 * i : 3 * i + 3, k] += e
+        a[3 * j : 3 * j + 3, k] -= e
     return a
 
 
@@ -130,6 +180,8 @@ def self_stress(nodes: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     _, s, vt = np.linalg.svd(a)
     null = vt[-1]
     if s[-1] > 1e-9 * s[0]:
-        raise ValueError("shell equilibrium matrix has no self-stress state (is the geometry an icosahedron?)")
-    null = null / null[len(RODS):].mean()        # strings in tension (+)
-    return -null[:len(RODS)], null[len(RODS):]
+        raise ValueError(
+            "shell equilibrium matrix has no self-stress state (is the geometry an icosahedron?)"
+        )
+    null = null / null[len(RODS) :].mean()  # strings in tension (+)
+    return -null[: len(RODS)], null[len(RODS) :]

@@ -19,8 +19,8 @@ import numpy as np
 from scipy.optimize import brentq
 
 from . import geometry
-from .spec import DAMPING_KINDS, DampingSpec, Material, SafetySpec, VehicleSpec
 from .errors import SpecError
+from .spec import DAMPING_KINDS, DampingSpec, Material, SafetySpec, VehicleSpec
 
 
 @dataclass(frozen=True, eq=False)
@@ -33,31 +33,31 @@ class Network:
     """
 
     name: str
-    kind: str                      # "tensegrity" or "prop_guard"
-    x0_body: np.ndarray            # (N, 3) equilibrium node positions, body frame (m)
-    mass: np.ndarray               # (N,) node masses (kg)
-    members: np.ndarray            # (M, 2) node indices
-    is_string: np.ndarray          # (M,) bool: tension-only string (else rod piece)
-    rest_length: np.ndarray        # (M,) m
-    stiffness: np.ndarray          # (M,) EA / L0, N/m
-    damping: np.ndarray            # (M,) N s/m (spec.damping: paper 2 sqrt(k m_eq), or zeta 2 sqrt(k mu))
-    area: np.ndarray               # (M,) m^2
-    youngs_modulus: np.ndarray     # (M,) Pa
-    second_moment: np.ndarray      # (M,) m^4 (rods; 0 for strings)
-    outer_radius: np.ndarray       # (M,) m (rod outer radius or string radius)
-    rod_id: np.ndarray             # (M,) which full rod a piece belongs to, -1 for strings
+    kind: str  # "tensegrity" or "prop_guard"
+    x0_body: np.ndarray  # (N, 3) equilibrium node positions, body frame (m)
+    mass: np.ndarray  # (N,) node masses (kg)
+    members: np.ndarray  # (M, 2) node indices
+    is_string: np.ndarray  # (M,) bool: tension-only string (else rod piece)
+    rest_length: np.ndarray  # (M,) m
+    stiffness: np.ndarray  # (M,) EA / L0, N/m
+    damping: np.ndarray  # (M,) N s/m (spec.damping: paper 2 sqrt(k m_eq), or zeta 2 sqrt(k mu))
+    area: np.ndarray  # (M,) m^2
+    youngs_modulus: np.ndarray  # (M,) Pa
+    second_moment: np.ndarray  # (M,) m^4 (rods; 0 for strings)
+    outer_radius: np.ndarray  # (M,) m (rod outer radius or string radius)
+    rod_id: np.ndarray  # (M,) which full rod a piece belongs to, -1 for strings
     member_names: tuple
     prestress_tension: np.ndarray  # (M,) member tension at equilibrium (N; rods negative)
-    joints: np.ndarray             # (J, 3) node indices (b, m, e); the joint sits at m
-    joint_rest_angle: np.ndarray   # (J,) interior rest angle at m (pi: straight)
-    joint_stiffness: np.ndarray    # (J,) xi, N m / rad (already times bending_stiffness_factor)
-    joint_damping: np.ndarray      # (J,) N m s / rad (already times bending_stiffness_factor)
-    joint_radius: np.ndarray       # (J,) outer radius of the rod at the joint (m)
+    joints: np.ndarray  # (J, 3) node indices (b, m, e); the joint sits at m
+    joint_rest_angle: np.ndarray  # (J,) interior rest angle at m (pi: straight)
+    joint_stiffness: np.ndarray  # (J,) xi, N m / rad (already times bending_stiffness_factor)
+    joint_damping: np.ndarray  # (J,) N m s / rad (already times bending_stiffness_factor)
+    joint_radius: np.ndarray  # (J,) outer radius of the rod at the joint (m)
     joint_second_moment: np.ndarray  # (J,) m^4
     joint_names: tuple
-    prop_nodes: np.ndarray         # (4,) nodes carrying the propellers
+    prop_nodes: np.ndarray  # (4,) nodes carrying the propellers
     prop_radius_m: float
-    prop_handedness: np.ndarray    # (4,) +1 / -1
+    prop_handedness: np.ndarray  # (4,) +1 / -1
     face_nodes: np.ndarray | None  # (20, 3) shell faces for the exposure check (None: no shell)
     rod_material: Material
     string_material: Material | None
@@ -105,7 +105,10 @@ class Network:
             length = self.rest_length.copy()
         else:
             rod_ids = np.where(self.is_string, -1, self.rod_id)
-            totals = {int(k): float(self.rest_length[rod_ids == k].sum()) for k in np.unique(rod_ids[rod_ids >= 0])}
+            totals = {
+                int(k): float(self.rest_length[rod_ids == k].sum())
+                for k in np.unique(rod_ids[rod_ids >= 0])
+            }
             length = np.array([totals.get(int(k), np.inf) for k in rod_ids])
         return np.where(self.is_string, np.inf, length)
 
@@ -114,7 +117,12 @@ class Network:
         """Euler buckling stress per member, pi^2 E I / (A L_b^2) (Eq. RodBucklingLimit), Pa; inf for
         strings. L_b from :attr:`buckling_length`."""
         with np.errstate(divide="ignore", invalid="ignore"):
-            s = math.pi ** 2 * self.youngs_modulus * self.second_moment / (self.area * self.buckling_length ** 2)
+            s = (
+                math.pi**2
+                * self.youngs_modulus
+                * self.second_moment
+                / (self.area * self.buckling_length**2)
+            )
         return np.where(self.is_string, np.inf, s)
 
     @property
@@ -129,15 +137,22 @@ class Network:
         check_bending_factor(factor)
         scale = factor / self.bending_stiffness_factor
         info = dict(self.info)
-        if "bending_factors" in info:                 # what the reports record (build_network's record)
+        if "bending_factors" in info:  # what the reports record (build_network's record)
             info["bending_factors"] = {**info["bending_factors"], self.kind: float(factor)}
-        return replace(self, joint_stiffness=self.joint_stiffness * scale,
-                       joint_damping=self.joint_damping * scale, bending_stiffness_factor=float(factor), info=info)
+        return replace(
+            self,
+            joint_stiffness=self.joint_stiffness * scale,
+            joint_damping=self.joint_damping * scale,
+            bending_stiffness_factor=float(factor),
+            info=info,
+        )
 
     def with_joint_damping_law(self, law: str) -> "Network":
         """The same network with the other joint damping law (see ``joint_damping_law``)."""
         if law not in JOINT_DAMPING_LAWS:
-            raise ValueError(f"joint_damping_law = {law!r} is unknown; allowed: {', '.join(JOINT_DAMPING_LAWS)}")
+            raise ValueError(
+                f"joint_damping_law = {law!r} is unknown; allowed: {', '.join(JOINT_DAMPING_LAWS)}"
+            )
         return replace(self, joint_damping_law=law)
 
     def member_lengths(self, x: np.ndarray) -> np.ndarray:
@@ -158,13 +173,19 @@ class Network:
             "bending_stiffness_factor": self.bending_stiffness_factor,
             "rod_area_m2": float(self.area[rods[0]]),
             "rod_outer_radius_m": float(self.outer_radius[rods[0]]),
-            "rod_piece_stiffness_N_per_m": [float(k) for k in np.unique(np.round(self.stiffness[rods], 3))],
-            "joint_stiffness_Nm_per_rad": [float(k) for k in np.unique(np.round(self.joint_stiffness, 6))],
+            "rod_piece_stiffness_N_per_m": [
+                float(k) for k in np.unique(np.round(self.stiffness[rods], 3))
+            ],
+            "joint_stiffness_Nm_per_rad": [
+                float(k) for k in np.unique(np.round(self.joint_stiffness, 6))
+            ],
         }
         if len(strings):
-            out.update(string_area_m2=float(self.area[strings[0]]),
-                       string_stiffness_N_per_m=float(self.stiffness[strings].mean()),
-                       pretension_N=float(self.prestress_tension[strings].mean()))
+            out.update(
+                string_area_m2=float(self.area[strings[0]]),
+                string_stiffness_N_per_m=float(self.stiffness[strings].mean()),
+                pretension_N=float(self.prestress_tension[strings].mean()),
+            )
         out.update(self.info)
         return out
 
@@ -181,18 +202,25 @@ MAX_BENDING_FACTOR = 1000.0
 
 def check_bending_factor(factor: float, name: str = "bending_stiffness_factor") -> float:
     """Validate a bending factor (``name`` says which): a finite number in (0, 1000]."""
-    if isinstance(factor, bool) or not (isinstance(factor, (int, float)) and math.isfinite(factor)
-                                        and 0 < factor <= MAX_BENDING_FACTOR):
-        raise ValueError(f"{name} = {factor!r} is out of range; allowed (0, {MAX_BENDING_FACTOR:g}]")
+    if isinstance(factor, bool) or not (
+        isinstance(factor, (int, float))
+        and math.isfinite(factor)
+        and 0 < factor <= MAX_BENDING_FACTOR
+    ):
+        raise ValueError(
+            f"{name} = {factor!r} is out of range; allowed (0, {MAX_BENDING_FACTOR:g}]"
+        )
     return float(factor)
 
 
 def tube_second_moment(r_outer: float, r_inner: float = 0.0) -> float:
     """Second moment of area of a tube, pi (r_o^4 - r_i^4) / 4 (m^4)."""
-    return math.pi * (r_outer ** 4 - r_inner ** 4) / 4.0
+    return math.pi * (r_outer**4 - r_inner**4) / 4.0
 
 
-def critical_member_damping(stiffness: np.ndarray, mass: np.ndarray, members: np.ndarray) -> np.ndarray:
+def critical_member_damping(
+    stiffness: np.ndarray, mass: np.ndarray, members: np.ndarray
+) -> np.ndarray:
     """The paper's rule (``damping = "paper"``): c = 2 sqrt(k m_eq), m_eq the mean of the two end
     masses (DESIGN.md "Damping").
 
@@ -205,7 +233,9 @@ def critical_member_damping(stiffness: np.ndarray, mass: np.ndarray, members: np
     return 2.0 * np.sqrt(stiffness * m_eq)
 
 
-def member_critical_damping(stiffness: np.ndarray, mass: np.ndarray, members: np.ndarray) -> np.ndarray:
+def member_critical_damping(
+    stiffness: np.ndarray, mass: np.ndarray, members: np.ndarray
+) -> np.ndarray:
     """True critical damping of each member as a two-body oscillator, c_crit = 2 sqrt(k mu) (N s/m).
 
     mu = m1 m2 / (m1 + m2) is the reduced mass of the member's end nodes: for the spring alone
@@ -217,8 +247,14 @@ def member_critical_damping(stiffness: np.ndarray, mass: np.ndarray, members: np
     return 2.0 * np.sqrt(stiffness * (m1 * m2 / (m1 + m2)))
 
 
-def member_damping(stiffness: np.ndarray, mass: np.ndarray, members: np.ndarray, is_string: np.ndarray,
-                   strings: float | None = None, rods: float | None = None) -> np.ndarray:
+def member_damping(
+    stiffness: np.ndarray,
+    mass: np.ndarray,
+    members: np.ndarray,
+    is_string: np.ndarray,
+    strings: float | None = None,
+    rods: float | None = None,
+) -> np.ndarray:
     """Member damping c (N s/m) per kind: ``None`` is the paper's rule (:func:`critical_member_damping`),
     a number zeta gives zeta x :func:`member_critical_damping`. ``strings`` applies to the strings,
     ``rods`` to the rod pieces. With both ``None`` the result is the paper rule's array unchanged."""
@@ -246,8 +282,8 @@ def joint_effective_inertia(x0: np.ndarray, mass: np.ndarray, joints: np.ndarray
     u, w = x0[b] - x0[m], x0[e] - x0[m]
     l1, l2 = np.linalg.norm(u, axis=1), np.linalg.norm(w, axis=1)
     cos0 = np.clip(np.einsum("ij,ij->i", u, w) / (l1 * l2), -1.0, 1.0)
-    grad_m2 = 1.0 / l1 ** 2 + 1.0 / l2 ** 2 - 2.0 * cos0 / (l1 * l2)
-    return 1.0 / (1.0 / (mass[b] * l1 ** 2) + 1.0 / (mass[e] * l2 ** 2) + grad_m2 / mass[m])
+    grad_m2 = 1.0 / l1**2 + 1.0 / l2**2 - 2.0 * cos0 / (l1 * l2)
+    return 1.0 / (1.0 / (mass[b] * l1**2) + 1.0 / (mass[e] * l2**2) + grad_m2 / mass[m])
 
 
 def _paper_joint_inertia(x0: np.ndarray, mass: np.ndarray, joints: np.ndarray) -> np.ndarray:
@@ -255,12 +291,18 @@ def _paper_joint_inertia(x0: np.ndarray, mass: np.ndarray, joints: np.ndarray) -
     b, m, e = joints.T
     l_bm = np.linalg.norm(x0[b] - x0[m], axis=1)
     l_me = np.linalg.norm(x0[e] - x0[m], axis=1)
-    return 0.5 * (mass[b] * l_bm ** 2 + mass[e] * l_me ** 2)
+    return 0.5 * (mass[b] * l_bm**2 + mass[e] * l_me**2)
 
 
-def joint_bending(x0: np.ndarray, mass: np.ndarray, joints: np.ndarray, youngs: float,
-                  second_moment: np.ndarray, zeta: float | None = None,
-                  shared_node: int | None = None) -> tuple[np.ndarray, np.ndarray]:
+def joint_bending(
+    x0: np.ndarray,
+    mass: np.ndarray,
+    joints: np.ndarray,
+    youngs: float,
+    second_moment: np.ndarray,
+    zeta: float | None = None,
+    shared_node: int | None = None,
+) -> tuple[np.ndarray, np.ndarray]:
     """Joint stiffness xi = E I / (l_bm + l_me) (Eq. bendingStiffness) and damping c.
 
     ``zeta = None`` (``damping = "paper"``): the paper's rule c = 2 sqrt(xi J_eq),
@@ -291,8 +333,9 @@ def joint_bending(x0: np.ndarray, mass: np.ndarray, joints: np.ndarray, youngs: 
     return xi, c
 
 
-def damping_ratios(choices: DampingSpec, rod_material: Material,
-                   string_material: Material | None = None) -> dict:
+def damping_ratios(
+    choices: DampingSpec, rod_material: Material, string_material: Material | None = None
+) -> dict:
     """The damping ratio zeta per kind ("strings", "rods", "joints") of a spec's ``[damping]``
     choices: None for "paper", the catalog ``damping_ratio`` for "material" (strings: the string
     material; rods and joints: the rod material), else the number itself."""
@@ -310,13 +353,24 @@ def damping_ratios(choices: DampingSpec, rod_material: Material,
     return out
 
 
-def damping_info(choices: DampingSpec, zetas: dict, stiffness: np.ndarray, mass: np.ndarray,
-                 members: np.ndarray, is_string: np.ndarray, damping: np.ndarray, x0: np.ndarray,
-                 joints: np.ndarray, joint_xi: np.ndarray, joint_c: np.ndarray) -> dict:
+def damping_info(
+    choices: DampingSpec,
+    zetas: dict,
+    stiffness: np.ndarray,
+    mass: np.ndarray,
+    members: np.ndarray,
+    is_string: np.ndarray,
+    damping: np.ndarray,
+    x0: np.ndarray,
+    joints: np.ndarray,
+    joint_xi: np.ndarray,
+    joint_c: np.ndarray,
+) -> dict:
     """``Network.info["damping"]``: per kind the choice, its zeta (None: paper) and, as [min, max],
     the damping ratio c / c_crit the network has (``damping_ratio``) and the one the paper's rule
     gives (``paper_rule_ratio``), against true critical damping (members: 2 sqrt(k mu); joints:
     2 sqrt(xi J_eff), xi before any bending_stiffness_factor)."""
+
     def span(v):
         return [float(v.min()), float(v.max())] if len(v) else None
 
@@ -325,14 +379,21 @@ def damping_info(choices: DampingSpec, zetas: dict, stiffness: np.ndarray, mass:
     out: dict = {}
     for kind, sel in (("strings", is_string), ("rods", ~is_string)):
         if sel.any():
-            out[kind] = {"choice": getattr(choices, kind), "zeta": zetas[kind],
-                         "damping_ratio": span(damping[sel] / crit[sel]),
-                         "paper_rule_ratio": span(paper[sel] / crit[sel])}
+            out[kind] = {
+                "choice": getattr(choices, kind),
+                "zeta": zetas[kind],
+                "damping_ratio": span(damping[sel] / crit[sel]),
+                "paper_rule_ratio": span(paper[sel] / crit[sel]),
+            }
     if len(joints):
         j_crit = 2.0 * np.sqrt(joint_xi * joint_effective_inertia(x0, mass, joints))
         j_paper = 2.0 * np.sqrt(joint_xi * _paper_joint_inertia(x0, mass, joints))
-        out["joints"] = {"choice": choices.joints, "zeta": zetas["joints"],
-                         "damping_ratio": span(joint_c / j_crit), "paper_rule_ratio": span(j_paper / j_crit)}
+        out["joints"] = {
+            "choice": choices.joints,
+            "zeta": zetas["joints"],
+            "damping_ratio": span(joint_c / j_crit),
+            "paper_rule_ratio": span(j_paper / j_crit),
+        }
     return out
 
 
@@ -401,13 +462,17 @@ def build_tensegrity(spec: VehicleSpec, bending_stiffness_factor: float = 1.0) -
     else:
         length = sh.rod_length_m
     if offset >= 0.5 * length:
-        raise SpecError(f"{spec.source}: quadcopter.prop_node_offset_m = {offset:g} m puts the quadcopter nodes "
-                        f"off the {length:g} m rods; allowed (0, {0.5 * length:g}) m")
+        raise SpecError(
+            f"{spec.source}: quadcopter.prop_node_offset_m = {offset:g} m puts the quadcopter nodes "
+            f"off the {length:g} m rods; allowed (0, {0.5 * length:g}) m"
+        )
     x_full = _shell_with_quad_nodes(length, offset)
     shell_x = x_full[:12]
 
     # Strings and rods: rest geometry at the equilibrium shape.
-    string_len = np.linalg.norm(shell_x[geometry.STRINGS[:, 1]] - shell_x[geometry.STRINGS[:, 0]], axis=1)
+    string_len = np.linalg.norm(
+        shell_x[geometry.STRINGS[:, 1]] - shell_x[geometry.STRINGS[:, 0]], axis=1
+    )
     rho_r, rho_s = sh.rod_material.density_kg_m3, sh.string_material.density_kg_m3
     if sh.sizing == "propellers":
         rod_mass = sh.mass_kg * g / (1.0 + g) / 6.0
@@ -419,24 +484,34 @@ def build_tensegrity(spec: VehicleSpec, bending_stiffness_factor: float = 1.0) -
         info.update(rod_length_m=length, rod_mass_kg=rod_mass, string_mass_kg=string_mass)
     else:
         r_o, r_i, r_s = sh.rod_outer_radius_m, sh.rod_inner_radius_m, sh.string_radius_m
-        a_rod = math.pi * (r_o ** 2 - r_i ** 2)
-        a_str = math.pi * r_s ** 2
-        info.update(rod_length_m=length,
-                    rod_mass_kg=a_rod * length * rho_r, string_mass_kg=a_str * string_len[0] * rho_s)
+        a_rod = math.pi * (r_o**2 - r_i**2)
+        a_str = math.pi * r_s**2
+        info.update(
+            rod_length_m=length,
+            rod_mass_kg=a_rod * length * rho_r,
+            string_mass_kg=a_str * string_len[0] * rho_s,
+        )
         # A propeller disc must fit inside the shell at rest, to the spec's clearance threshold.
-        clear = geometry.disc_face_clearance(x_full[12:16], np.tile([0.0, 0.0, 1.0], (4, 1)), r_p, shell_x)
+        clear = geometry.disc_face_clearance(
+            x_full[12:16], np.tile([0.0, 0.0, 1.0], (4, 1)), r_p, shell_x
+        )
         limit = spec.safety.min_prop_clearance_m
         info["rest_prop_clearance_m"] = float(clear.min())
         if clear.min() < limit:
             p, f = np.unravel_index(np.argmin(clear), clear.shape)
             raise SpecError(
                 f"{spec.source}: quadcopter.prop_diameter_m = {q.prop_diameter_m:g} m does not fit inside the shell: "
-                f"propeller {p}'s disc " + (f"reaches {-clear[p, f] * 1e3:.1f} mm past" if clear[p, f] < 0 else
-                                            f"is only {clear[p, f] * 1e3:.1f} mm inside")
+                f"propeller {p}'s disc "
+                + (
+                    f"reaches {-clear[p, f] * 1e3:.1f} mm past"
+                    if clear[p, f] < 0
+                    else f"is only {clear[p, f] * 1e3:.1f} mm inside"
+                )
                 + f" face {f}'s plane at rest, below "
                 f"safety.min_prop_clearance_m = {limit * 1e3:g} mm (shell.rod_length_m = {length:g} m, "
                 f"quadcopter.prop_node_offset_m = {offset:g} m); use a smaller propeller, longer rods or "
-                "another offset")
+                "another offset"
+            )
     info.update(rod_outer_radius_m=r_o, rod_inner_radius_m=r_i, string_radius_m=r_s)
     i_rod = tube_second_moment(r_o, r_i)
 
@@ -462,12 +537,17 @@ def build_tensegrity(spec: VehicleSpec, bending_stiffness_factor: float = 1.0) -
     # Pre-tension from the null space of the shell's equilibrium matrix (rod/string = sqrt 6).
     rod_ratio, string_ratio = geometry.self_stress(shell_x)
     tension = np.r_[sh.pretension_N * string_ratio, -sh.pretension_N * rod_ratio[np.array(rod_ids)]]
-    youngs = np.r_[np.full(n_s, sh.string_material.youngs_modulus_Pa), np.full(n_r, sh.rod_material.youngs_modulus_Pa)]
+    youngs = np.r_[
+        np.full(n_s, sh.string_material.youngs_modulus_Pa),
+        np.full(n_r, sh.rod_material.youngs_modulus_Pa),
+    ]
     area = np.r_[np.full(n_s, a_str), np.full(n_r, a_rod)]
     ea = youngs * area
     if np.any(-tension[~is_string] >= ea[~is_string]):
-        raise SpecError(f"{spec.source}: shell.pretension_N = {sh.pretension_N:g} N crushes the rods (EA = "
-                        f"{ea[~is_string][0]:.3g} N); allowed [0, {ea[~is_string][0] / rod_ratio.max():.3g}) N")
+        raise SpecError(
+            f"{spec.source}: shell.pretension_N = {sh.pretension_N:g} N crushes the rods (EA = "
+            f"{ea[~is_string][0]:.3g} N); allowed [0, {ea[~is_string][0] / rod_ratio.max():.3g}) N"
+        )
     # T = EA (L - L0) / L0  ->  L0 = L EA / (EA + T), for strings (T > 0) and rods (T < 0) alike.
     rest = length_now * ea / (ea + tension)
     stiffness = ea / rest
@@ -475,25 +555,66 @@ def build_tensegrity(spec: VehicleSpec, bending_stiffness_factor: float = 1.0) -
     mass = np.r_[np.full(12, sh.mass_kg / 12.0), np.full(4, q.mass_kg / 4.0)]
     zeta = damping_ratios(spec.damping, sh.rod_material, sh.string_material)
     damping = member_damping(stiffness, mass, members, is_string, zeta["strings"], zeta["rods"])
-    xi, c_j = joint_bending(x_full, mass, TENSEGRITY_JOINTS, sh.rod_material.youngs_modulus_Pa,
-                            np.full(4, i_rod), zeta=zeta["joints"])
-    info["damping"] = damping_info(spec.damping, zeta, stiffness, mass, members, is_string, damping, x_full,
-                                   TENSEGRITY_JOINTS, xi, c_j)
-    info.update(shell_mass_kg=sh.mass_kg, quadcopter_mass_kg=q.mass_kg,
-                rod_string_force_ratio=float(rod_ratio.mean()))
+    xi, c_j = joint_bending(
+        x_full,
+        mass,
+        TENSEGRITY_JOINTS,
+        sh.rod_material.youngs_modulus_Pa,
+        np.full(4, i_rod),
+        zeta=zeta["joints"],
+    )
+    info["damping"] = damping_info(
+        spec.damping,
+        zeta,
+        stiffness,
+        mass,
+        members,
+        is_string,
+        damping,
+        x_full,
+        TENSEGRITY_JOINTS,
+        xi,
+        c_j,
+    )
+    info.update(
+        shell_mass_kg=sh.mass_kg,
+        quadcopter_mass_kg=q.mass_kg,
+        rod_string_force_ratio=float(rod_ratio.mean()),
+    )
     return Network(
-        name=spec.name, kind="tensegrity", x0_body=x_full, mass=mass, members=members, is_string=is_string,
-        rest_length=rest, stiffness=stiffness, damping=damping, area=area, youngs_modulus=youngs,
+        name=spec.name,
+        kind="tensegrity",
+        x0_body=x_full,
+        mass=mass,
+        members=members,
+        is_string=is_string,
+        rest_length=rest,
+        stiffness=stiffness,
+        damping=damping,
+        area=area,
+        youngs_modulus=youngs,
         second_moment=np.r_[np.zeros(n_s), np.full(n_r, i_rod)],
         outer_radius=np.r_[np.full(n_s, r_s), np.full(n_r, r_o)],
-        rod_id=np.r_[np.full(n_s, -1), np.array(rod_ids)], member_names=names, prestress_tension=tension,
-        joints=TENSEGRITY_JOINTS.copy(), joint_rest_angle=np.full(4, math.pi),
-        joint_stiffness=xi * bending_stiffness_factor, joint_damping=c_j * bending_stiffness_factor,
-        joint_radius=np.full(4, r_o), joint_second_moment=np.full(4, i_rod),
+        rod_id=np.r_[np.full(n_s, -1), np.array(rod_ids)],
+        member_names=names,
+        prestress_tension=tension,
+        joints=TENSEGRITY_JOINTS.copy(),
+        joint_rest_angle=np.full(4, math.pi),
+        joint_stiffness=xi * bending_stiffness_factor,
+        joint_damping=c_j * bending_stiffness_factor,
+        joint_radius=np.full(4, r_o),
+        joint_second_moment=np.full(4, i_rod),
         joint_names=tuple(f"joint_{b}_{m}_{e}" for b, m, e in TENSEGRITY_JOINTS),
-        prop_nodes=np.array(QUAD_NODES), prop_radius_m=r_p, prop_handedness=np.array(q.prop_handedness),
-        face_nodes=geometry.faces(), rod_material=sh.rod_material, string_material=sh.string_material,
-        safety=spec.safety, bending_stiffness_factor=float(bending_stiffness_factor), spec=spec, info=info,
+        prop_nodes=np.array(QUAD_NODES),
+        prop_radius_m=r_p,
+        prop_handedness=np.array(q.prop_handedness),
+        face_nodes=geometry.faces(),
+        rod_material=sh.rod_material,
+        string_material=sh.string_material,
+        safety=spec.safety,
+        bending_stiffness_factor=float(bending_stiffness_factor),
+        spec=spec,
+        info=info,
     )
 
 
@@ -501,8 +622,10 @@ def build_tensegrity(spec: VehicleSpec, bending_stiffness_factor: float = 1.0) -
 # Prop-guard builder
 # --------------------------------------------------------------------------------------------
 
-def build_prop_guard(spec: VehicleSpec, bending_stiffness_factor: float = 1.0,
-                     centre_straight_joints: bool = True) -> Network:
+
+def build_prop_guard(
+    spec: VehicleSpec, bending_stiffness_factor: float = 1.0, centre_straight_joints: bool = True
+) -> Network:
     """The paper's comparison vehicle: a flat "+" prop-guard frame (DESIGN.md, Table I).
 
     Nine nodes in the body frame's z = 0 plane: centre (0), motor nodes 1..4 at prop radius x sqrt 2
@@ -543,30 +666,71 @@ def build_prop_guard(spec: VehicleSpec, bending_stiffness_factor: float = 1.0,
     joints += [(1, 0, 2), (2, 0, 3), (3, 0, 4), (4, 0, 1)]
     rest_angle += [math.pi / 2] * 4
     joints = np.array(joints)
-    xi, c_j = joint_bending(x0, mass, joints, e_r, np.full(len(joints), i_rod), zeta=zeta["joints"], shared_node=0)
+    xi, c_j = joint_bending(
+        x0, mass, joints, e_r, np.full(len(joints), i_rod), zeta=zeta["joints"], shared_node=0
+    )
     nj = len(joints)
     return Network(
-        name=f"{spec.name}_prop_guard", kind="prop_guard", x0_body=x0, mass=mass, members=members,
-        is_string=np.zeros(8, bool), rest_length=rest, stiffness=stiffness, damping=damping,
-        area=np.full(8, area), youngs_modulus=np.full(8, e_r), second_moment=np.full(8, i_rod),
-        outer_radius=np.full(8, r_o), rod_id=rod_id,
+        name=f"{spec.name}_prop_guard",
+        kind="prop_guard",
+        x0_body=x0,
+        mass=mass,
+        members=members,
+        is_string=np.zeros(8, bool),
+        rest_length=rest,
+        stiffness=stiffness,
+        damping=damping,
+        area=np.full(8, area),
+        youngs_modulus=np.full(8, e_r),
+        second_moment=np.full(8, i_rod),
+        outer_radius=np.full(8, r_o),
+        rod_id=rod_id,
         member_names=tuple(f"arm{k}_{i}_{j}" for k, (i, j) in zip(rod_id, members)),
-        prestress_tension=np.zeros(8), joints=joints, joint_rest_angle=np.array(rest_angle),
-        joint_stiffness=xi * bending_stiffness_factor, joint_damping=c_j * bending_stiffness_factor,
-        joint_radius=np.full(nj, r_o), joint_second_moment=np.full(nj, i_rod),
+        prestress_tension=np.zeros(8),
+        joints=joints,
+        joint_rest_angle=np.array(rest_angle),
+        joint_stiffness=xi * bending_stiffness_factor,
+        joint_damping=c_j * bending_stiffness_factor,
+        joint_radius=np.full(nj, r_o),
+        joint_second_moment=np.full(nj, i_rod),
         joint_names=tuple(f"joint_{b}_{m}_{e}" for b, m, e in joints),
-        prop_nodes=np.array([1, 2, 3, 4]), prop_radius_m=r_p, prop_handedness=np.array(q.prop_handedness),
-        face_nodes=None, rod_material=sh.rod_material, string_material=None, safety=spec.safety,
-        bending_stiffness_factor=float(bending_stiffness_factor), spec=spec,
-        info={"sizing": "prop_guard", "rod_length_m": rod_len, "rod_outer_radius_m": r_o,
-              "centre_straight_joints": centre_straight_joints,
-              "damping": damping_info(spec.damping, zeta, stiffness, mass, members, np.zeros(8, bool), damping,
-                                      x0, joints, xi, c_j)},
+        prop_nodes=np.array([1, 2, 3, 4]),
+        prop_radius_m=r_p,
+        prop_handedness=np.array(q.prop_handedness),
+        face_nodes=None,
+        rod_material=sh.rod_material,
+        string_material=None,
+        safety=spec.safety,
+        bending_stiffness_factor=float(bending_stiffness_factor),
+        spec=spec,
+        info={
+            "sizing": "prop_guard",
+            "rod_length_m": rod_len,
+            "rod_outer_radius_m": r_o,
+            "centre_straight_joints": centre_straight_joints,
+            "damping": damping_info(
+                spec.damping,
+                zeta,
+                stiffness,
+                mass,
+                members,
+                np.zeros(8, bool),
+                damping,
+                x0,
+                joints,
+                xi,
+                c_j,
+            ),
+        },
     )
 
 
-def build_network(spec: VehicleSpec, vehicle: str = "tensegrity", bending_stiffness_factor: float = 1.0,
-                  prop_guard_bending_factor: float = 1.0) -> Network:
+def build_network(
+    spec: VehicleSpec,
+    vehicle: str = "tensegrity",
+    bending_stiffness_factor: float = 1.0,
+    prop_guard_bending_factor: float = 1.0,
+) -> Network:
     """Build the named vehicle ("tensegrity" or "prop_guard") from a spec.
 
     The two factors are scoped like the behaviour they emulate (DESIGN notes in docs/stress.md):
@@ -584,6 +748,8 @@ def build_network(spec: VehicleSpec, vehicle: str = "tensegrity", bending_stiffn
         net = build_prop_guard(spec, prop_guard_bending_factor)
     else:
         raise ValueError(f"unknown vehicle {vehicle!r}; allowed: tensegrity, prop_guard")
-    net.info["bending_factors"] = {"tensegrity": float(bending_stiffness_factor),
-                                   "prop_guard": float(prop_guard_bending_factor)}
+    net.info["bending_factors"] = {
+        "tensegrity": float(bending_stiffness_factor),
+        "prop_guard": float(prop_guard_bending_factor),
+    }
     return net

@@ -16,7 +16,7 @@ from pathlib import Path
 def _find_models_dir() -> Path:
     try:
         found = Path(str(importlib.resources.files("tensegrity_mj.models")))
-    except ModuleNotFoundError:         # a source checkout on sys.path, not installed
+    except ModuleNotFoundError:  # a source checkout on sys.path, not installed
         found = Path(__file__).resolve().parent.parent / "models"
     return found
 
@@ -28,8 +28,10 @@ MODELS_DIR = _find_models_dir()
 def models_dir() -> Path:
     """The built-in data folder; raises FileNotFoundError naming it when the install lacks it."""
     if not MODELS_DIR.is_dir():
-        raise FileNotFoundError(f"the built-in models folder {MODELS_DIR} is missing: the package was "
-                                "installed without its data (reinstall with pip install .)")
+        raise FileNotFoundError(
+            f"the built-in models folder {MODELS_DIR} is missing: the package was "
+            "installed without its data (reinstall with pip install .)"
+        )
     return MODELS_DIR
 
 

@@ -79,12 +79,20 @@ class Scenario:
     def __post_init__(self):
         if self.kind not in ("wall", "drop"):
             raise ValueError(f"scenario kind {self.kind!r} is unknown; allowed: wall, drop")
-        for name, lo in (("speed_mps", 0.0), ("duration_s", 0.0), ("obstacle_stiffness_N_per_m", 0.0)):
+        for name, lo in (
+            ("speed_mps", 0.0),
+            ("duration_s", 0.0),
+            ("obstacle_stiffness_N_per_m", 0.0),
+        ):
             value = getattr(self, name)
             if not (math.isfinite(value) and value > lo):
                 raise ValueError(f"scenario {name} = {value!r} is out of range; allowed (0, inf)")
         r = np.asarray(self.attitude, float)
-        if r.shape != (3, 3) or not np.allclose(r @ r.T, np.eye(3), atol=1e-6) or np.linalg.det(r) < 0:
+        if (
+            r.shape != (3, 3)
+            or not np.allclose(r @ r.T, np.eye(3), atol=1e-6)
+            or np.linalg.det(r) < 0
+        ):
             raise ValueError("scenario attitude must be a 3x3 rotation matrix")
 
     @property
@@ -107,9 +115,16 @@ class Scenario:
 
     def describe(self) -> dict:
         ypr = yaw_pitch_roll_deg(self.attitude)
-        return {"kind": self.kind, "speed_mps": self.speed_mps, "attitude_yaw_pitch_roll_deg": [float(a) for a in ypr],
-                "duration_s": self.duration_s, "obstacle_stiffness_N_per_m": self.obstacle_stiffness_N_per_m,
-                "rebound_speed_mps": self.rebound_speed_mps, "gravity": self.gravity, "friction": self.friction}
+        return {
+            "kind": self.kind,
+            "speed_mps": self.speed_mps,
+            "attitude_yaw_pitch_roll_deg": [float(a) for a in ypr],
+            "duration_s": self.duration_s,
+            "obstacle_stiffness_N_per_m": self.obstacle_stiffness_N_per_m,
+            "rebound_speed_mps": self.rebound_speed_mps,
+            "gravity": self.gravity,
+            "friction": self.friction,
+        }
 
 
 def check_impact_speed(net: Network, scenario: Scenario) -> None:
@@ -119,20 +134,33 @@ def check_impact_speed(net: Network, scenario: Scenario) -> None:
     mat = net.rod_material
     c = math.sqrt(mat.youngs_modulus_Pa / mat.density_kg_m3)
     if scenario.speed_mps >= c:
-        raise ValueError(f"impact speed {scenario.speed_mps:g} m/s is out of range for this model: at or above the "
-                         f"speed of sound in the rods ({c:.0f} m/s, sqrt(E / rho) of {mat.name}) a lumped "
-                         f"spring-mass model does not hold; allowed (0, {c:.0f}) m/s")
+        raise ValueError(
+            f"impact speed {scenario.speed_mps:g} m/s is out of range for this model: at or above the "
+            f"speed of sound in the rods ({c:.0f} m/s, sqrt(E / rho) of {mat.name}) a lumped "
+            f"spring-mass model does not hold; allowed (0, {c:.0f}) m/s"
+        )
 
 
-def wall_scenario(spec: VehicleSpec, speed_mps: float | None = None, attitude: np.ndarray | None = None,
-                  duration_s: float | None = None, gravity: bool = False) -> Scenario:
+def wall_scenario(
+    spec: VehicleSpec,
+    speed_mps: float | None = None,
+    attitude: np.ndarray | None = None,
+    duration_s: float | None = None,
+    gravity: bool = False,
+) -> Scenario:
     """A wall collision with the spec's defaults (speed, ``collision.attitude``, duration, k_o) for
     anything not given."""
     c = spec.collision
-    return Scenario("wall", c.speed_mps if speed_mps is None else float(speed_mps),
-                    parse_attitude(c.attitude) if attitude is None else np.asarray(attitude, float),
-                    c.duration_s if duration_s is None else float(duration_s),
-                    c.obstacle_stiffness_N_per_m, c.rebound_speed_mps, gravity, c.ground_friction)
+    return Scenario(
+        "wall",
+        c.speed_mps if speed_mps is None else float(speed_mps),
+        parse_attitude(c.attitude) if attitude is None else np.asarray(attitude, float),
+        c.duration_s if duration_s is None else float(duration_s),
+        c.obstacle_stiffness_N_per_m,
+        c.rebound_speed_mps,
+        gravity,
+        c.ground_friction,
+    )
 
 
 def drop_speed(height_m: float) -> float:
@@ -142,13 +170,25 @@ def drop_speed(height_m: float) -> float:
     return math.sqrt(2.0 * GRAVITY_MPS2 * height_m)
 
 
-def drop_scenario(spec: VehicleSpec, height_m: float | None = None, speed_mps: float | None = None,
-                  attitude: np.ndarray | None = None, duration_s: float | None = None) -> Scenario:
+def drop_scenario(
+    spec: VehicleSpec,
+    height_m: float | None = None,
+    speed_mps: float | None = None,
+    attitude: np.ndarray | None = None,
+    duration_s: float | None = None,
+) -> Scenario:
     """A drop onto the ground (gravity on), from a height or at an impact speed."""
     if (height_m is None) == (speed_mps is None):
         raise ValueError("a drop needs exactly one of height_m or speed_mps")
     speed = drop_speed(height_m) if height_m is not None else float(speed_mps)
     c = spec.collision
-    return Scenario("drop", speed, np.eye(3) if attitude is None else np.asarray(attitude, float),
-                    c.duration_s if duration_s is None else float(duration_s),
-                    c.obstacle_stiffness_N_per_m, c.rebound_speed_mps, True, c.ground_friction)
+    return Scenario(
+        "drop",
+        speed,
+        np.eye(3) if attitude is None else np.asarray(attitude, float),
+        c.duration_s if duration_s is None else float(duration_s),
+        c.obstacle_stiffness_N_per_m,
+        c.rebound_speed_mps,
+        True,
+        c.ground_friction,
+    )

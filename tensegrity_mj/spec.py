@@ -44,19 +44,33 @@ def _where(source: str, path: str) -> str:
     return f"{source}: {path}" if source else path
 
 
-def _number(table: dict, key: str, path: str, source: str, *, lo: float | None = None,
-            hi: float | None = None, lo_open: bool = False, hi_open: bool = False,
-            default: Any = _MISSING, unit: str = "") -> float:
+def _number(
+    table: dict,
+    key: str,
+    path: str,
+    source: str,
+    *,
+    lo: float | None = None,
+    hi: float | None = None,
+    lo_open: bool = False,
+    hi_open: bool = False,
+    default: Any = _MISSING,
+    unit: str = "",
+) -> float:
     """Read a finite number from ``table[key]`` and check it lies in the allowed range."""
     full = f"{path}.{key}"
     if key not in table:
         if default is _MISSING:
-            raise SpecError(f"{_where(source, full)} is missing; {_range_text(lo, hi, lo_open, hi_open, unit)}")
+            raise SpecError(
+                f"{_where(source, full)} is missing; {_range_text(lo, hi, lo_open, hi_open, unit)}"
+            )
         return default
     value = table[key]
     if isinstance(value, bool) or not isinstance(value, (int, float)):
-        raise SpecError(f"{_where(source, full)} = {value!r} is not a number; "
-                        f"{_range_text(lo, hi, lo_open, hi_open, unit)}")
+        raise SpecError(
+            f"{_where(source, full)} = {value!r} is not a number; "
+            f"{_range_text(lo, hi, lo_open, hi_open, unit)}"
+        )
     value = float(value)
     bad = not math.isfinite(value)
     if lo is not None:
@@ -64,8 +78,10 @@ def _number(table: dict, key: str, path: str, source: str, *, lo: float | None =
     if hi is not None:
         bad |= value >= hi if hi_open else value > hi
     if bad:
-        raise SpecError(f"{_where(source, full)} = {value!r} is out of range; "
-                        f"{_range_text(lo, hi, lo_open, hi_open, unit)}")
+        raise SpecError(
+            f"{_where(source, full)} = {value!r} is out of range; "
+            f"{_range_text(lo, hi, lo_open, hi_open, unit)}"
+        )
     return value
 
 
@@ -82,8 +98,18 @@ def _range_text(lo, hi, lo_open, hi_open, unit) -> str:
     return f"allowed {left}{lo_s}, {hi_s}{right}{u} (finite)"
 
 
-def _vector(table: dict, key: str, path: str, source: str, n: int, *, default: Any = _MISSING,
-            lo: float | None = None, hi: float | None = None, unit: str = "") -> tuple:
+def _vector(
+    table: dict,
+    key: str,
+    path: str,
+    source: str,
+    n: int,
+    *,
+    default: Any = _MISSING,
+    lo: float | None = None,
+    hi: float | None = None,
+    unit: str = "",
+) -> tuple:
     full = f"{path}.{key}"
     if key not in table:
         if default is _MISSING:
@@ -91,8 +117,10 @@ def _vector(table: dict, key: str, path: str, source: str, n: int, *, default: A
         return default
     value = table[key]
     if not isinstance(value, list) or len(value) != n:
-        raise SpecError(f"{_where(source, full)} = {value!r} must be a list of {n} numbers"
-                        + (f" in {unit}" if unit else ""))
+        raise SpecError(
+            f"{_where(source, full)} = {value!r} must be a list of {n} numbers"
+            + (f" in {unit}" if unit else "")
+        )
     out = []
     for i, v in enumerate(value):
         out.append(_number({str(i): v}, str(i), full, source, lo=lo, hi=hi, unit=unit))
@@ -103,20 +131,26 @@ def _choice(table: dict, key: str, path: str, source: str, allowed, default: Any
     full = f"{path}.{key}"
     if key not in table:
         if default is _MISSING:
-            raise SpecError(f"{_where(source, full)} is missing; allowed: {', '.join(map(str, allowed))}")
+            raise SpecError(
+                f"{_where(source, full)} is missing; allowed: {', '.join(map(str, allowed))}"
+            )
         return default
     value = table[key]
     if value not in allowed:
-        raise SpecError(f"{_where(source, full)} = {value!r} is not allowed; "
-                        f"allowed: {', '.join(map(str, allowed))}")
+        raise SpecError(
+            f"{_where(source, full)} = {value!r} is not allowed; "
+            f"allowed: {', '.join(map(str, allowed))}"
+        )
     return value
 
 
 def _check_keys(table: dict, allowed: set, path: str, source: str) -> None:
     unknown = sorted(set(table) - allowed)
     if unknown:
-        raise SpecError(f"{_where(source, path)} has unknown field(s) {', '.join(unknown)}; "
-                        f"known fields: {', '.join(sorted(allowed))}")
+        raise SpecError(
+            f"{_where(source, path)} has unknown field(s) {', '.join(unknown)}; "
+            f"known fields: {', '.join(sorted(allowed))}"
+        )
 
 
 def _table(data: dict, key: str, source: str, required: bool = True) -> dict:
@@ -133,6 +167,7 @@ def _table(data: dict, key: str, source: str, required: bool = True) -> dict:
 # --------------------------------------------------------------------------------------------
 # Materials
 # --------------------------------------------------------------------------------------------
+
 
 @dataclass(frozen=True)
 class Material:
@@ -159,21 +194,45 @@ def load_materials(path: str | Path = MATERIALS_FILE) -> dict[str, Material]:
     except tomllib.TOMLDecodeError as exc:
         raise SpecError(f"{src}: not valid TOML: {exc}") from None
     except UnicodeDecodeError:
-        raise SpecError(f"{src}: not a UTF-8 text file (a binary or UTF-16 file?); save it as UTF-8 TOML") from None
+        raise SpecError(
+            f"{src}: not a UTF-8 text file (a binary or UTF-16 file?); save it as UTF-8 TOML"
+        ) from None
     out = {}
     for name, entry in data.items():
         if not isinstance(entry, dict):
             raise SpecError(f"{src}: {name} must be a table")
-        _check_keys(entry, {"description", "density_kg_m3", "youngs_modulus_Pa", "yield_strength_Pa",
-                            "ultimate_strength_Pa", "damping_ratio", "source"}, name, src)
+        _check_keys(
+            entry,
+            {
+                "description",
+                "density_kg_m3",
+                "youngs_modulus_Pa",
+                "yield_strength_Pa",
+                "ultimate_strength_Pa",
+                "damping_ratio",
+                "source",
+            },
+            name,
+            src,
+        )
         if not entry.get("source"):
-            raise SpecError(f"{src}: {name}.source is missing; every catalog value needs its source")
+            raise SpecError(
+                f"{src}: {name}.source is missing; every catalog value needs its source"
+            )
         out[name] = Material(
             name=name,
-            density_kg_m3=_number(entry, "density_kg_m3", name, src, lo=0, hi=30000, lo_open=True, unit="kg/m^3"),
-            youngs_modulus_Pa=_number(entry, "youngs_modulus_Pa", name, src, lo=0, hi=2e12, lo_open=True, unit="Pa"),
-            yield_strength_Pa=_number(entry, "yield_strength_Pa", name, src, lo=0, hi=1e11, lo_open=True, unit="Pa"),
-            ultimate_strength_Pa=_number(entry, "ultimate_strength_Pa", name, src, lo=0, hi=1e11, lo_open=True, unit="Pa"),
+            density_kg_m3=_number(
+                entry, "density_kg_m3", name, src, lo=0, hi=30000, lo_open=True, unit="kg/m^3"
+            ),
+            youngs_modulus_Pa=_number(
+                entry, "youngs_modulus_Pa", name, src, lo=0, hi=2e12, lo_open=True, unit="Pa"
+            ),
+            yield_strength_Pa=_number(
+                entry, "yield_strength_Pa", name, src, lo=0, hi=1e11, lo_open=True, unit="Pa"
+            ),
+            ultimate_strength_Pa=_number(
+                entry, "ultimate_strength_Pa", name, src, lo=0, hi=1e11, lo_open=True, unit="Pa"
+            ),
             source=str(entry["source"]),
             damping_ratio=_number(entry, "damping_ratio", name, src, lo=0, hi=1),
             description=str(entry.get("description", "")),
@@ -184,6 +243,7 @@ def load_materials(path: str | Path = MATERIALS_FILE) -> dict[str, Material]:
 # --------------------------------------------------------------------------------------------
 # Spec tables
 # --------------------------------------------------------------------------------------------
+
 
 @dataclass(frozen=True)
 class ShellSpec:
@@ -294,7 +354,9 @@ def parse_damping_choice(value: Any, field_name: str = "damping") -> str | float
         try:
             value = float(text)
         except ValueError:
-            raise ValueError(f"{field_name} = {value!r} is not a damping choice; {_damping_allowed()}") from None
+            raise ValueError(
+                f"{field_name} = {value!r} is not a damping choice; {_damping_allowed()}"
+            ) from None
     if isinstance(value, bool) or not isinstance(value, (int, float)):
         raise ValueError(f"{field_name} = {value!r} is not a damping choice; {_damping_allowed()}")
     zeta = float(value)
@@ -322,7 +384,9 @@ class DampingSpec:
 
     def __post_init__(self):
         for kind in DAMPING_KINDS:
-            object.__setattr__(self, kind, parse_damping_choice(getattr(self, kind), f"damping.{kind}"))
+            object.__setattr__(
+                self, kind, parse_damping_choice(getattr(self, kind), f"damping.{kind}")
+            )
 
     @classmethod
     def uniform(cls, choice: str | float) -> "DampingSpec":
@@ -358,105 +422,266 @@ class VehicleSpec:
 def _material(table, key, path, source, materials) -> Material:
     name = table.get(key, _MISSING)
     if name is _MISSING:
-        raise SpecError(f"{_where(source, path + '.' + key)} is missing; catalog materials: "
-                        f"{', '.join(sorted(materials))}")
+        raise SpecError(
+            f"{_where(source, path + '.' + key)} is missing; catalog materials: "
+            f"{', '.join(sorted(materials))}"
+        )
     if name not in materials:
-        raise SpecError(f"{_where(source, path + '.' + key)} = {name!r} is not in the material catalog; "
-                        f"known: {', '.join(sorted(materials))}")
+        raise SpecError(
+            f"{_where(source, path + '.' + key)} = {name!r} is not in the material catalog; "
+            f"known: {', '.join(sorted(materials))}"
+        )
     return materials[name]
 
 
-def parse_spec(data: dict, source: str = "", materials: dict[str, Material] | None = None) -> VehicleSpec:
+def parse_spec(
+    data: dict, source: str = "", materials: dict[str, Material] | None = None
+) -> VehicleSpec:
     """Validate a spec given as a dict (the parsed TOML) and return the typed spec."""
     if materials is None:
         materials = load_materials()
-    _check_keys(data, {"name", "description", "shell", "quadcopter", "collision", "safety",
-                       "reorientation", "damping"}, "(top level)", source)
+    _check_keys(
+        data,
+        {
+            "name",
+            "description",
+            "shell",
+            "quadcopter",
+            "collision",
+            "safety",
+            "reorientation",
+            "damping",
+        },
+        "(top level)",
+        source,
+    )
     name = data.get("name", Path(source).stem if source else "vehicle")
     if not isinstance(name, str) or not name:
         raise SpecError(f"{_where(source, 'name')} must be a non-empty string")
 
     s = _table(data, "shell", source)
-    _check_keys(s, {"sizing", "rod_material", "string_material", "pretension_N", "mass_kg",
-                    "rod_length_m", "rod_outer_radius_m", "rod_inner_radius_m", "string_radius_m",
-                    "rod_string_mass_ratio"}, "shell", source)
+    _check_keys(
+        s,
+        {
+            "sizing",
+            "rod_material",
+            "string_material",
+            "pretension_N",
+            "mass_kg",
+            "rod_length_m",
+            "rod_outer_radius_m",
+            "rod_inner_radius_m",
+            "string_radius_m",
+            "rod_string_mass_ratio",
+        },
+        "shell",
+        source,
+    )
     sizing = _choice(s, "sizing", "shell", source, ("rods", "propellers"))
     rod_mat = _material(s, "rod_material", "shell", source, materials)
     str_mat = _material(s, "string_material", "shell", source, materials)
     shell_kw = dict(
-        sizing=sizing, rod_material=rod_mat, string_material=str_mat,
+        sizing=sizing,
+        rod_material=rod_mat,
+        string_material=str_mat,
         # an unstressed icosahedron tensegrity is a mechanism: pre-tension must be positive
-        pretension_N=_number(s, "pretension_N", "shell", source, lo=0, hi=1e5, lo_open=True, unit="N"),
+        pretension_N=_number(
+            s, "pretension_N", "shell", source, lo=0, hi=1e5, lo_open=True, unit="N"
+        ),
         mass_kg=_number(s, "mass_kg", "shell", source, lo=0, hi=1e4, lo_open=True, unit="kg"),
-        rod_string_mass_ratio=_number(s, "rod_string_mass_ratio", "shell", source, lo=0, hi=1e4, lo_open=True,
-                                      **({} if sizing == "propellers" else {"default": 20.0})),
+        rod_string_mass_ratio=_number(
+            s,
+            "rod_string_mass_ratio",
+            "shell",
+            source,
+            lo=0,
+            hi=1e4,
+            lo_open=True,
+            **({} if sizing == "propellers" else {"default": 20.0}),
+        ),
     )
     if sizing == "rods":
         length = _number(s, "rod_length_m", "shell", source, lo=0, hi=100, lo_open=True, unit="m")
-        r_o = _number(s, "rod_outer_radius_m", "shell", source, lo=0, hi=0.1 * length, lo_open=True, unit="m")
-        r_i = _number(s, "rod_inner_radius_m", "shell", source, lo=0, hi=r_o, hi_open=True, default=0.0, unit="m")
-        r_s = _number(s, "string_radius_m", "shell", source, lo=0, hi=0.1 * length, lo_open=True, unit="m")
-        shell_kw.update(rod_length_m=length, rod_outer_radius_m=r_o, rod_inner_radius_m=r_i,
-                        string_radius_m=r_s)
+        r_o = _number(
+            s, "rod_outer_radius_m", "shell", source, lo=0, hi=0.1 * length, lo_open=True, unit="m"
+        )
+        r_i = _number(
+            s,
+            "rod_inner_radius_m",
+            "shell",
+            source,
+            lo=0,
+            hi=r_o,
+            hi_open=True,
+            default=0.0,
+            unit="m",
+        )
+        r_s = _number(
+            s, "string_radius_m", "shell", source, lo=0, hi=0.1 * length, lo_open=True, unit="m"
+        )
+        shell_kw.update(
+            rod_length_m=length, rod_outer_radius_m=r_o, rod_inner_radius_m=r_i, string_radius_m=r_s
+        )
     else:
-        ignored = sorted({"rod_length_m", "rod_outer_radius_m", "rod_inner_radius_m", "string_radius_m"} & set(s))
+        ignored = sorted(
+            {"rod_length_m", "rod_outer_radius_m", "rod_inner_radius_m", "string_radius_m"} & set(s)
+        )
         if ignored:
-            raise SpecError(f"{_where(source, 'shell')}: {', '.join(ignored)} cannot be given with sizing = "
-                            "\"propellers\" (the shell is sized from the propellers); remove them or use "
-                            "sizing = \"rods\"")
+            raise SpecError(
+                f"{_where(source, 'shell')}: {', '.join(ignored)} cannot be given with sizing = "
+                '"propellers" (the shell is sized from the propellers); remove them or use '
+                'sizing = "rods"'
+            )
     shell = ShellSpec(**shell_kw)
 
     q = _table(data, "quadcopter", source)
-    _check_keys(q, {"mass_kg", "prop_diameter_m", "prop_node_offset_m", "prop_handedness",
-                    "thrust_min_N", "thrust_max_N", "thrust_max_continuous_N", "drag_torque_forward_m",
-                    "drag_torque_reverse_m", "inertia_kg_m2", "com_offset_m"}, "quadcopter", source)
-    prop_d = _number(q, "prop_diameter_m", "quadcopter", source, lo=0, hi=10, lo_open=True, unit="m")
-    t_max = _number(q, "thrust_max_N", "quadcopter", source, lo=0, hi=1e5, lo_open=True, default=2.8, unit="N")
+    _check_keys(
+        q,
+        {
+            "mass_kg",
+            "prop_diameter_m",
+            "prop_node_offset_m",
+            "prop_handedness",
+            "thrust_min_N",
+            "thrust_max_N",
+            "thrust_max_continuous_N",
+            "drag_torque_forward_m",
+            "drag_torque_reverse_m",
+            "inertia_kg_m2",
+            "com_offset_m",
+        },
+        "quadcopter",
+        source,
+    )
+    prop_d = _number(
+        q, "prop_diameter_m", "quadcopter", source, lo=0, hi=10, lo_open=True, unit="m"
+    )
+    t_max = _number(
+        q, "thrust_max_N", "quadcopter", source, lo=0, hi=1e5, lo_open=True, default=2.8, unit="N"
+    )
     hand = q.get("prop_handedness", [1, -1, -1, 1])
-    if (not isinstance(hand, list) or len(hand) != 4 or any(h not in (1, -1) or isinstance(h, bool) for h in hand)):
-        raise SpecError(f"{_where(source, 'quadcopter.prop_handedness')} = {hand!r} must be four "
-                        "entries of +1 (right-handed) or -1 (left-handed)")
-    inertia = _vector(q, "inertia_kg_m2", "quadcopter", source, 3, default=None, lo=0, hi=1e6, unit="kg m^2")
+    if (
+        not isinstance(hand, list)
+        or len(hand) != 4
+        or any(h not in (1, -1) or isinstance(h, bool) for h in hand)
+    ):
+        raise SpecError(
+            f"{_where(source, 'quadcopter.prop_handedness')} = {hand!r} must be four "
+            "entries of +1 (right-handed) or -1 (left-handed)"
+        )
+    inertia = _vector(
+        q, "inertia_kg_m2", "quadcopter", source, 3, default=None, lo=0, hi=1e6, unit="kg m^2"
+    )
     if inertia is not None and min(inertia) <= 0:
-        raise SpecError(f"{_where(source, 'quadcopter.inertia_kg_m2')} = {list(inertia)} must be positive")
+        raise SpecError(
+            f"{_where(source, 'quadcopter.inertia_kg_m2')} = {list(inertia)} must be positive"
+        )
     quad = QuadcopterSpec(
         mass_kg=_number(q, "mass_kg", "quadcopter", source, lo=0, hi=1e4, lo_open=True, unit="kg"),
         prop_diameter_m=prop_d,
-        prop_node_offset_m=_number(q, "prop_node_offset_m", "quadcopter", source, lo=0, hi=100,
-                                   lo_open=True, default=0.5 * prop_d, unit="m"),
+        prop_node_offset_m=_number(
+            q,
+            "prop_node_offset_m",
+            "quadcopter",
+            source,
+            lo=0,
+            hi=100,
+            lo_open=True,
+            default=0.5 * prop_d,
+            unit="m",
+        ),
         prop_handedness=tuple(int(h) for h in hand),
-        thrust_min_N=_number(q, "thrust_min_N", "quadcopter", source, lo=-1e5, hi=t_max, hi_open=True,
-                             default=-0.5 * t_max, unit="N"),
+        thrust_min_N=_number(
+            q,
+            "thrust_min_N",
+            "quadcopter",
+            source,
+            lo=-1e5,
+            hi=t_max,
+            hi_open=True,
+            default=-0.5 * t_max,
+            unit="N",
+        ),
         thrust_max_N=t_max,
-        thrust_max_continuous_N=_number(q, "thrust_max_continuous_N", "quadcopter", source, lo=0, hi=t_max,
-                                        lo_open=True, default=t_max, unit="N"),
-        drag_torque_forward_m=_number(q, "drag_torque_forward_m", "quadcopter", source, lo=0, hi=1,
-                                      default=0.01, unit="m"),
-        drag_torque_reverse_m=_number(q, "drag_torque_reverse_m", "quadcopter", source, lo=0, hi=1,
-                                      default=0.01, unit="m"),
+        thrust_max_continuous_N=_number(
+            q,
+            "thrust_max_continuous_N",
+            "quadcopter",
+            source,
+            lo=0,
+            hi=t_max,
+            lo_open=True,
+            default=t_max,
+            unit="N",
+        ),
+        drag_torque_forward_m=_number(
+            q, "drag_torque_forward_m", "quadcopter", source, lo=0, hi=1, default=0.01, unit="m"
+        ),
+        drag_torque_reverse_m=_number(
+            q, "drag_torque_reverse_m", "quadcopter", source, lo=0, hi=1, default=0.01, unit="m"
+        ),
         inertia_kg_m2=inertia,
-        com_offset_m=_vector(q, "com_offset_m", "quadcopter", source, 3, default=(0.0, 0.0, 0.0),
-                             lo=-10, hi=10, unit="m"),
+        com_offset_m=_vector(
+            q,
+            "com_offset_m",
+            "quadcopter",
+            source,
+            3,
+            default=(0.0, 0.0, 0.0),
+            lo=-10,
+            hi=10,
+            unit="m",
+        ),
     )
 
     c = _table(data, "collision", source, required=False)
-    _check_keys(c, {"obstacle_stiffness_N_per_m", "speed_mps", "duration_s", "rebound_speed_mps",
-                    "ground_friction", "attitude"}, "collision", source)
+    _check_keys(
+        c,
+        {
+            "obstacle_stiffness_N_per_m",
+            "speed_mps",
+            "duration_s",
+            "rebound_speed_mps",
+            "ground_friction",
+            "attitude",
+        },
+        "collision",
+        source,
+    )
     attitude = c.get("attitude", "")
     if not isinstance(attitude, str):
-        raise SpecError(f"{_where(source, 'collision.attitude')} = {attitude!r} must be a string like "
-                        "\"yaw=-90,roll=45\" (degrees)")
+        raise SpecError(
+            f"{_where(source, 'collision.attitude')} = {attitude!r} must be a string like "
+            '"yaw=-90,roll=45" (degrees)'
+        )
     try:
         parse_attitude(attitude)
     except ValueError as exc:
         raise SpecError(f"{_where(source, 'collision.attitude')}: {exc}") from None
     collision = CollisionSpec(
-        obstacle_stiffness_N_per_m=_number(c, "obstacle_stiffness_N_per_m", "collision", source, lo=0, hi=1e13,
-                                           lo_open=True, default=14e9 * 0.01 / 3.0, unit="N/m"),
-        speed_mps=_number(c, "speed_mps", "collision", source, lo=0, hi=200, default=5.0, unit="m/s"),
-        duration_s=_number(c, "duration_s", "collision", source, lo=0, hi=100, lo_open=True, default=0.05, unit="s"),
-        rebound_speed_mps=_number(c, "rebound_speed_mps", "collision", source, lo=0, hi=200, default=0.1, unit="m/s"),
-        ground_friction=_number(c, "ground_friction", "collision", source, lo=0, hi=10, default=0.5),
+        obstacle_stiffness_N_per_m=_number(
+            c,
+            "obstacle_stiffness_N_per_m",
+            "collision",
+            source,
+            lo=0,
+            hi=1e13,
+            lo_open=True,
+            default=14e9 * 0.01 / 3.0,
+            unit="N/m",
+        ),
+        speed_mps=_number(
+            c, "speed_mps", "collision", source, lo=0, hi=200, default=5.0, unit="m/s"
+        ),
+        duration_s=_number(
+            c, "duration_s", "collision", source, lo=0, hi=100, lo_open=True, default=0.05, unit="s"
+        ),
+        rebound_speed_mps=_number(
+            c, "rebound_speed_mps", "collision", source, lo=0, hi=200, default=0.1, unit="m/s"
+        ),
+        ground_friction=_number(
+            c, "ground_friction", "collision", source, lo=0, hi=10, default=0.5
+        ),
         attitude=attitude,
     )
 
@@ -465,23 +690,53 @@ def parse_spec(data: dict, source: str = "", materials: dict[str, Material] | No
     safety = SafetySpec(
         string_factor=_number(f, "string_factor", "safety", source, lo=1, hi=100, default=1.5),
         rod_factor=_number(f, "rod_factor", "safety", source, lo=1, hi=100, default=1.5),
-        min_prop_clearance_m=_number(f, "min_prop_clearance_m", "safety", source, lo=-1, hi=10, default=0.0, unit="m"),
+        min_prop_clearance_m=_number(
+            f, "min_prop_clearance_m", "safety", source, lo=-1, hi=10, default=0.0, unit="m"
+        ),
     )
 
     r = _table(data, "reorientation", source, required=False)
-    _check_keys(r, {"friction", "trajectory_time_s", "zeta", "omega_radps", "takeoff_faces"}, "reorientation", source)
+    _check_keys(
+        r,
+        {"friction", "trajectory_time_s", "zeta", "omega_radps", "takeoff_faces"},
+        "reorientation",
+        source,
+    )
     takeoff = r.get("takeoff_faces", [4, 9])
-    if (not isinstance(takeoff, list) or not takeoff
-            or any(isinstance(x, bool) or not isinstance(x, int) or not 0 <= x < 20 for x in takeoff)):
-        raise SpecError(f"{_where(source, 'reorientation.takeoff_faces')} = {takeoff!r} must be a list of "
-                        "face numbers in [0, 19]")
+    if (
+        not isinstance(takeoff, list)
+        or not takeoff
+        or any(isinstance(x, bool) or not isinstance(x, int) or not 0 <= x < 20 for x in takeoff)
+    ):
+        raise SpecError(
+            f"{_where(source, 'reorientation.takeoff_faces')} = {takeoff!r} must be a list of "
+            "face numbers in [0, 19]"
+        )
     reorientation = ReorientationSpec(
         friction=_number(r, "friction", "reorientation", source, lo=0, hi=10, default=0.2),
-        trajectory_time_s=_number(r, "trajectory_time_s", "reorientation", source, lo=0, hi=100,
-                                  lo_open=True, default=1.0, unit="s"),
+        trajectory_time_s=_number(
+            r,
+            "trajectory_time_s",
+            "reorientation",
+            source,
+            lo=0,
+            hi=100,
+            lo_open=True,
+            default=1.0,
+            unit="s",
+        ),
         zeta=_number(r, "zeta", "reorientation", source, lo=0, hi=10, lo_open=True, default=0.7),
-        omega_radps=_number(r, "omega_radps", "reorientation", source, lo=0, hi=1e4, lo_open=True,
-                            default=10.0, unit="rad/s"),
+        omega_radps=_number(
+            r,
+            "omega_radps",
+            "reorientation",
+            source,
+            lo=0,
+            hi=1e4,
+            lo_open=True,
+            default=10.0,
+            unit="rad/s",
+        ),
         takeoff_faces=tuple(takeoff),
     )
 
@@ -491,8 +746,10 @@ def parse_spec(data: dict, source: str = "", materials: dict[str, Material] | No
     for kind in DAMPING_KINDS:
         value = d.get(kind, "paper")
         if isinstance(value, str) and value.strip().lower() not in DAMPING_NAMES:
-            raise SpecError(f"{_where(source, 'damping.' + kind)} = {value!r} is not a damping choice; "
-                            f"{_damping_allowed()} (a number is written without quotes)")
+            raise SpecError(
+                f"{_where(source, 'damping.' + kind)} = {value!r} is not a damping choice; "
+                f"{_damping_allowed()} (a number is written without quotes)"
+            )
         try:
             choices[kind] = parse_damping_choice(value, _where(source, "damping." + kind))
         except ValueError as exc:
@@ -500,9 +757,17 @@ def parse_spec(data: dict, source: str = "", materials: dict[str, Material] | No
     damping = DampingSpec(**choices)
 
     description = data.get("description", "")
-    return VehicleSpec(name=name, description=str(description), shell=shell, quadcopter=quad,
-                       collision=collision, safety=safety, reorientation=reorientation, source=source,
-                       damping=damping)
+    return VehicleSpec(
+        name=name,
+        description=str(description),
+        shell=shell,
+        quadcopter=quad,
+        collision=collision,
+        safety=safety,
+        reorientation=reorientation,
+        source=source,
+        damping=damping,
+    )
 
 
 def load_spec(path: str | Path | None = None) -> VehicleSpec:
@@ -524,16 +789,19 @@ def load_spec(path: str | Path | None = None) -> VehicleSpec:
     if not path.exists() and (MODELS_DIR / f"{path.name}.toml").exists():
         path = MODELS_DIR / f"{path.name}.toml"
     elif not path.exists() and path.suffix == ".toml" and (MODELS_DIR / path.name).exists():
-        path = MODELS_DIR / path.name                 # "models/x.toml" written relative to the repository
+        path = MODELS_DIR / path.name  # "models/x.toml" written relative to the repository
     if not path.exists():
-        raise SpecError(f"spec file {path} does not exist; built-in specs: "
-                        f"{', '.join(builtin_specs())}")
+        raise SpecError(
+            f"spec file {path} does not exist; built-in specs: {', '.join(builtin_specs())}"
+        )
     try:
         data = tomllib.loads(path.read_text(encoding="utf-8"))
     except tomllib.TOMLDecodeError as exc:
         raise SpecError(f"{path}: not valid TOML: {exc}") from None
     except UnicodeDecodeError:
-        raise SpecError(f"{path}: not a UTF-8 text file (a binary or UTF-16 file?); save it as UTF-8 TOML") from None
+        raise SpecError(
+            f"{path}: not a UTF-8 text file (a binary or UTF-16 file?); save it as UTF-8 TOML"
+        ) from None
     return parse_spec(data, source=str(path))
 
 

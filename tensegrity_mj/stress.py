@@ -16,10 +16,9 @@ refined on a fine grid between the neighbouring samples.
 
 from __future__ import annotations
 
-from functools import lru_cache
-
 import math
 from dataclasses import dataclass, field
+from functools import lru_cache
 
 import numpy as np
 
@@ -42,7 +41,9 @@ DEFAULT_STRESS_MEASURE = "elastic"
 def check_measure(measure: str) -> str:
     """Validate a stress measure name ("elastic" or "total")."""
     if measure not in STRESS_MEASURES:
-        raise ValueError(f"stress measure {measure!r} is unknown; allowed: {', '.join(STRESS_MEASURES)}")
+        raise ValueError(
+            f"stress measure {measure!r} is unknown; allowed: {', '.join(STRESS_MEASURES)}"
+        )
     return measure
 
 
@@ -54,8 +55,14 @@ def elastic_moments(net: Network, x: np.ndarray) -> np.ndarray:
     return np.abs(joint_angles(net, x)) * net.joint_material_stiffness
 
 
-def measured_loads(net: Network, measure: str, x: np.ndarray, tension: np.ndarray, damping: np.ndarray,
-                   moment: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+def measured_loads(
+    net: Network,
+    measure: str,
+    x: np.ndarray,
+    tension: np.ndarray,
+    damping: np.ndarray,
+    moment: np.ndarray,
+) -> tuple[np.ndarray, np.ndarray]:
     """Axial forces (..., M) and joint moments (..., J) that a stress measure reads.
 
     Args:
@@ -105,7 +112,7 @@ def _node_maps(net: Network) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """
     rods = net.rods
     n, nr, nj = net.n_nodes, len(rods), len(net.joints)
-    at_node = [[] for _ in range(n)]          # rod-piece columns (into rods) touching each node
+    at_node = [[] for _ in range(n)]  # rod-piece columns (into rods) touching each node
     for col, k in enumerate(rods):
         for node in net.members[k]:
             at_node[node].append(col)
@@ -113,12 +120,21 @@ def _node_maps(net: Network) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     for q, (_, m, _) in enumerate(net.joints):
         joints_at[m].append(q)
     col_of = {k: c for c, k in enumerate(rods)}
-    pieces = [[col_of[k] for k in rods if m in net.members[k] and (b in net.members[k] or e in net.members[k])]
-              for b, m, e in net.joints]
+    pieces = [
+        [
+            col_of[k]
+            for k in rods
+            if m in net.members[k] and (b in net.members[k] or e in net.members[k])
+        ]
+        for b, m, e in net.joints
+    ]
 
     def padded(lists, pad):
         width = max([len(x) for x in lists] + [1])
-        return np.array([x + [pad] * (width - len(x)) for x in lists], dtype=int).reshape(len(lists), width)
+        return np.array([x + [pad] * (width - len(x)) for x in lists], dtype=int).reshape(
+            len(lists), width
+        )
+
     return padded(at_node, nr), padded(joints_at, nj), padded(pieces, nr)
 
 
@@ -157,26 +173,41 @@ def prop_clearance(net: Network, x: np.ndarray) -> np.ndarray | None:
     if axis0[2] < 0:
         axis = -axis
     axis /= np.linalg.norm(axis, axis=1, keepdims=True)
-    centres = flat[:, p]                                             # (T, P, 3)
+    centres = flat[:, p]  # (T, P, 3)
     axes = np.broadcast_to(axis[:, None, :], centres.shape)
-    out = geometry.disc_face_clearance(centres, axes, net.prop_radius_m, flat[:, :geometry.N_SHELL_NODES]).min(axis=-1)
+    out = geometry.disc_face_clearance(
+        centres, axes, net.prop_radius_m, flat[:, : geometry.N_SHELL_NODES]
+    ).min(axis=-1)
     return out.reshape(x.shape[:-2] + (len(p),))
 
 
-def trajectory_loads(traj: Trajectory, measure: str = DEFAULT_STRESS_MEASURE) -> tuple[np.ndarray, np.ndarray]:
+def trajectory_loads(
+    traj: Trajectory, measure: str = DEFAULT_STRESS_MEASURE
+) -> tuple[np.ndarray, np.ndarray]:
     """(axial forces (T, M), joint moments (T, J)) of a trajectory's samples in a stress measure."""
-    return measured_loads(traj.network, measure, traj.x, traj.member_tension, traj.member_damping,
-                          traj.joint_moment)
+    return measured_loads(
+        traj.network, measure, traj.x, traj.member_tension, traj.member_damping, traj.joint_moment
+    )
 
 
-def stress_history(traj: Trajectory, measure: str = DEFAULT_STRESS_MEASURE,
-                   clearance: bool = True) -> StressHistory:
+def stress_history(
+    traj: Trajectory, measure: str = DEFAULT_STRESS_MEASURE, clearance: bool = True
+) -> StressHistory:
     """All stress histories of a trajectory at its stored samples, in a stress measure
     (``clearance=False``: skip the propeller clearance, which does not depend on the measure)."""
     net = traj.network
-    string, rod, bending, joint_node, node = stress_from_loads(net, *trajectory_loads(traj, measure))
-    return StressHistory(traj.t, string, rod, bending, joint_node, node,
-                         prop_clearance(net, traj.x) if clearance else None)
+    string, rod, bending, joint_node, node = stress_from_loads(
+        net, *trajectory_loads(traj, measure)
+    )
+    return StressHistory(
+        traj.t,
+        string,
+        rod,
+        bending,
+        joint_node,
+        node,
+        prop_clearance(net, traj.x) if clearance else None,
+    )
 
 
 def _loads_at(traj: Trajectory, t: np.ndarray, measure: str):
@@ -190,8 +221,13 @@ def _loads_at(traj: Trajectory, t: np.ndarray, measure: str):
     return (x,) + measured_loads(net, measure, x, tension, damping, moment)
 
 
-def _refined_peak(traj: Trajectory, series: np.ndarray, pick, sign: float = 1.0,
-                  measure: str = DEFAULT_STRESS_MEASURE):
+def _refined_peak(
+    traj: Trajectory,
+    series: np.ndarray,
+    pick,
+    sign: float = 1.0,
+    measure: str = DEFAULT_STRESS_MEASURE,
+):
     """Peak of ``sign * pick(stresses)`` over the samples, refined with dense output if present.
 
     Returns (value, time, column)."""
@@ -227,9 +263,15 @@ class Check:
     equation: str
 
     def to_dict(self) -> dict:
-        return {"passed": bool(self.passed), "margin": _f(self.margin), "peak": _f(self.peak),
-                "allowable": _f(self.allowable), "safety_factor": self.factor, "member": self.member,
-                "equation": self.equation}
+        return {
+            "passed": bool(self.passed),
+            "margin": _f(self.margin),
+            "peak": _f(self.peak),
+            "allowable": _f(self.allowable),
+            "safety_factor": self.factor,
+            "member": self.member,
+            "equation": self.equation,
+        }
 
 
 def _f(x):
@@ -276,10 +318,13 @@ class StressReport:
     def text(self) -> str:
         p = self.peaks
         measure = self.info.get("stress_measure", DEFAULT_STRESS_MEASURE)
-        both = (f"; bending {p['bending_stress_elastic_Pa'] / 1e6:.2f} MPa elastic, "
-                f"{p['bending_stress_total_Pa'] / 1e6:.2f} MPa total with the dampers; node "
-                f"{p['node_stress_elastic_Pa'] / 1e6:.2f} / {p['node_stress_total_Pa'] / 1e6:.2f} MPa"
-                if "bending_stress_total_Pa" in p else "")
+        both = (
+            f"; bending {p['bending_stress_elastic_Pa'] / 1e6:.2f} MPa elastic, "
+            f"{p['bending_stress_total_Pa'] / 1e6:.2f} MPa total with the dampers; node "
+            f"{p['node_stress_elastic_Pa'] / 1e6:.2f} / {p['node_stress_total_Pa'] / 1e6:.2f} MPa"
+            if "bending_stress_total_Pa" in p
+            else ""
+        )
         lines = [
             f"{self.info.get('vehicle', '')} {self.info.get('scenario', '')}".strip(),
             f"  backend {self.info.get('backend', '?')}, {self.info.get('samples', 0)} samples to "
@@ -297,10 +342,14 @@ class StressReport:
             lines.append(f"    min prop clearance {p['min_prop_clearance_m'] * 1e3:8.2f} mm")
         lines.append("  checks:")
         for name, c in self.checks.items():
-            lines.append(f"    {'PASS' if c.passed else 'FAIL'}  {name:<18} margin {c.margin * 100:+8.1f} %   "
-                         f"({c.member}; {c.equation})")
+            lines.append(
+                f"    {'PASS' if c.passed else 'FAIL'}  {name:<18} margin {c.margin * 100:+8.1f} %   "
+                f"({c.member}; {c.equation})"
+            )
         cm = self.critical_member
-        lines.append(f"  critical: {cm['member']} in check '{cm['check']}', margin {cm['margin'] * 100:+.1f} %")
+        lines.append(
+            f"  critical: {cm['member']} in check '{cm['check']}', margin {cm['margin'] * 100:+.1f} %"
+        )
         lines.append(f"  overall: {'PASS' if self.passed else 'FAIL'}")
         lines += [f"  WARNING: {w}" for w in self.info.get("warnings", [])]
         return "\n".join(lines)
@@ -318,13 +367,24 @@ def resample(traj: Trajectory, interval_s: float) -> Trajectory:
         k = np.clip(np.searchsorted(traj.t, ts), 0, len(traj.t) - 1)
         x, v, ts = traj.x[k], traj.v[k], traj.t[k]
     contact = np.zeros_like(x)
-    out = Trajectory.from_states(traj.network, ts, x, v, contact, scenario=traj.scenario, backend=traj.backend,
-                                 solve_time_s=traj.solve_time_s, status=traj.status, extras=dict(traj.extras))
+    out = Trajectory.from_states(
+        traj.network,
+        ts,
+        x,
+        v,
+        contact,
+        scenario=traj.scenario,
+        backend=traj.backend,
+        solve_time_s=traj.solve_time_s,
+        status=traj.status,
+        extras=dict(traj.extras),
+    )
     return out
 
 
-def analyze(traj: Trajectory, output_interval_s: float | None = None,
-            measure: str = DEFAULT_STRESS_MEASURE) -> StressReport:
+def analyze(
+    traj: Trajectory, output_interval_s: float | None = None, measure: str = DEFAULT_STRESS_MEASURE
+) -> StressReport:
     """Stress peaks, design checks (Eqs. StringStressLimit, RodStressLimit with Euler buckling
     RodBucklingLimit, RodJointStressLimit, exposure) and the critical member of a trajectory.
 
@@ -376,7 +436,9 @@ def analyze(traj: Trajectory, output_interval_s: float | None = None,
     peaks[f"node_stress_{measure}_Pa"] = peaks["node_stress_Pa"]
     other = STRESS_MEASURES[1 - STRESS_MEASURES.index(measure)]
     other_hist = stress_history(traj, other, clearance=False)
-    peaks[f"bending_stress_{other}_Pa"] = peak(other_hist.bending, 2, other)[0] if len(net.joints) else 0.0
+    peaks[f"bending_stress_{other}_Pa"] = (
+        peak(other_hist.bending, 2, other)[0] if len(net.joints) else 0.0
+    )
     peaks[f"node_stress_{other}_Pa"] = peak(other_hist.node, 4, other)[0]
     max_node = int(c)
     # Which member carries the max node stress: the bending joint if any, else the rod piece.
@@ -387,11 +449,16 @@ def analyze(traj: Trajectory, output_interval_s: float | None = None,
         max_member = net.joint_names[joints_here[int(np.argmax(hist.bending[k_t, joints_here]))]]
     else:
         cols = [list(r_idx).index(k) for k in rods_here]
-        max_member = names[rods_here[int(np.argmax(np.abs(hist.rod[k_t, cols])))]] if cols else "none"
+        max_member = (
+            names[rods_here[int(np.argmax(np.abs(hist.rod[k_t, cols])))]] if cols else "none"
+        )
 
     # The member peaks with their dampers (the total measure's string and rod peaks, refined alike).
     if measure == "total":
-        peaks["string_force_with_damper_N"], peaks["rod_force_with_damper_N"] = peaks["string_force_N"], peaks["rod_force_N"]
+        peaks["string_force_with_damper_N"], peaks["rod_force_with_damper_N"] = (
+            peaks["string_force_N"],
+            peaks["rod_force_N"],
+        )
     else:
         if len(s_idx):
             v, _, c = peak(other_hist.string, 0, other)
@@ -417,68 +484,123 @@ def analyze(traj: Trajectory, output_interval_s: float | None = None,
     checks: dict[str, Check] = {}
     if len(s_idx):
         s_y = net.string_material.yield_strength_Pa
-        checks["string_strength"] = Check("string_strength", sf.string_factor * peaks["string_stress_Pa"] < s_y,
-                                          s_y / (sf.string_factor * max(peaks["string_stress_Pa"], 1e-30)) - 1.0,
-                                          peaks["string_stress_Pa"], s_y, sf.string_factor, where["string"],
-                                          "eta_s sigma_s < sigma_sy (StringStressLimit)")
+        checks["string_strength"] = Check(
+            "string_strength",
+            sf.string_factor * peaks["string_stress_Pa"] < s_y,
+            s_y / (sf.string_factor * max(peaks["string_stress_Pa"], 1e-30)) - 1.0,
+            peaks["string_stress_Pa"],
+            s_y,
+            sf.string_factor,
+            where["string"],
+            "eta_s sigma_s < sigma_sy (StringStressLimit)",
+        )
     r_y = net.rod_material.yield_strength_Pa
     allow = np.minimum(r_y, net.buckling_stress[r_idx])
-    util = sf.rod_factor * np.maximum(hist.rod, 0.0) / allow          # compression vs yield and buckling
+    util = sf.rod_factor * np.maximum(hist.rod, 0.0) / allow  # compression vs yield and buckling
     k, c = np.unravel_index(int(np.argmax(util)), util.shape)
     rod_peak = float(hist.rod[k, c])
     # Refine against the same allowable: the refined rod peak sits on the same piece when it is critical.
     if names[r_idx[c]] == where["rod"]:
         rod_peak = max(rod_peak, peaks["rod_stress_Pa"])
-    checks["rod_strength"] = Check("rod_strength", sf.rod_factor * rod_peak < allow[c],
-                                   allow[c] / (sf.rod_factor * max(rod_peak, 1e-30)) - 1.0, rod_peak, float(allow[c]),
-                                   sf.rod_factor, names[r_idx[c]],
-                                   "eta_r sigma_r < min(sigma_ry, sigma_rb) (RodStressLimit, RodBucklingLimit)")
+    checks["rod_strength"] = Check(
+        "rod_strength",
+        sf.rod_factor * rod_peak < allow[c],
+        allow[c] / (sf.rod_factor * max(rod_peak, 1e-30)) - 1.0,
+        rod_peak,
+        float(allow[c]),
+        sf.rod_factor,
+        names[r_idx[c]],
+        "eta_r sigma_r < min(sigma_ry, sigma_rb) (RodStressLimit, RodBucklingLimit)",
+    )
     if len(net.joints):
         v, tt, c = peak(hist.joint_node, 3)
-        checks["joint_node_strength"] = Check("joint_node_strength", sf.rod_factor * v < r_y,
-                                              r_y / (sf.rod_factor * max(v, 1e-30)) - 1.0, v, r_y, sf.rod_factor,
-                                              net.joint_names[c], "eta_r sigma_j < sigma_ry (RodJointStressLimit)")
+        checks["joint_node_strength"] = Check(
+            "joint_node_strength",
+            sf.rod_factor * v < r_y,
+            r_y / (sf.rod_factor * max(v, 1e-30)) - 1.0,
+            v,
+            r_y,
+            sf.rod_factor,
+            net.joint_names[c],
+            "eta_r sigma_j < sigma_ry (RodJointStressLimit)",
+        )
     if peaks["min_prop_clearance_m"] is not None:
         thr = sf.min_prop_clearance_m
         clr = peaks["min_prop_clearance_m"]
-        checks["prop_exposure"] = Check("prop_exposure", clr >= thr, (clr - thr) / net.prop_radius_m, clr, thr, 1.0,
-                                        where["clearance"], "min disc-to-face distance >= threshold (exposure)")
+        checks["prop_exposure"] = Check(
+            "prop_exposure",
+            clr >= thr,
+            (clr - thr) / net.prop_radius_m,
+            clr,
+            thr,
+            1.0,
+            where["clearance"],
+            "min disc-to-face distance >= threshold (exposure)",
+        )
     scen = traj.scenario
     if scen is not None and traj.status == "duration":
         v_end = float(traj.com_velocity[-1] @ scen.normal)
         if v_end < 0:
             checks["collision_complete"] = Check(
-                "collision_complete", False, -1.0, v_end, 0.0, 1.0, "vehicle",
-                "run ended while still moving into the obstacle: the peaks are not final; raise duration_s")
+                "collision_complete",
+                False,
+                -1.0,
+                v_end,
+                0.0,
+                1.0,
+                "vehicle",
+                "run ended while still moving into the obstacle: the peaks are not final; raise duration_s",
+            )
     crit = min(checks.values(), key=lambda c: c.margin)
     critical = {"check": crit.name, "member": crit.member, "margin": _f(crit.margin)}
 
     stretch = (net.member_lengths(traj.x) - net.rest_length) / net.rest_length
-    strain = np.where(net.is_string, np.maximum(stretch, 0.0), np.abs(stretch))   # a slack string is unstrained
+    strain = np.where(
+        net.is_string, np.maximum(stretch, 0.0), np.abs(stretch)
+    )  # a slack string is unstrained
     k_s, m_s = np.unravel_index(int(np.argmax(strain)), strain.shape)
     warnings = []
     if strain[k_s, m_s] > MAX_MODEL_STRAIN:
-        warnings.append(f"member {names[m_s]} reaches {strain[k_s, m_s] * 100:.0f} % strain (model limit "
-                        f"{MAX_MODEL_STRAIN * 100:.0f} %): the run has left the linear-spring model's assumptions "
-                        "and every member material has failed long before; these numbers are not predictions "
-                        "(lower the impact speed)")
+        warnings.append(
+            f"member {names[m_s]} reaches {strain[k_s, m_s] * 100:.0f} % strain (model limit "
+            f"{MAX_MODEL_STRAIN * 100:.0f} %): the run has left the linear-spring model's assumptions "
+            "and every member material has failed long before; these numbers are not predictions "
+            "(lower the impact speed)"
+        )
     info = {
-        "max_member_strain": float(strain[k_s, m_s]), "warnings": warnings,
-        "vehicle": net.name, "network_kind": net.kind, "backend": traj.backend, "status": traj.status,
-        "samples": int(len(traj.t)), "end_time_s": float(traj.t[-1]),
+        "max_member_strain": float(strain[k_s, m_s]),
+        "warnings": warnings,
+        "vehicle": net.name,
+        "network_kind": net.kind,
+        "backend": traj.backend,
+        "status": traj.status,
+        "samples": int(len(traj.t)),
+        "end_time_s": float(traj.t[-1]),
         "scenario": (f"{scen.kind} at {scen.speed_mps:g} m/s" if scen is not None else ""),
         "stress_measure": measure,
         "bending_stiffness_factor": net.bending_stiffness_factor,
-        "bending_factors": net.info.get("bending_factors", {net.kind: net.bending_stiffness_factor}),
+        "bending_factors": net.info.get(
+            "bending_factors", {net.kind: net.bending_stiffness_factor}
+        ),
         "buckling_stress_Pa": _f(net.buckling_stress[r_idx].min()),
-        "allowable_Pa": {"string": _f(net.string_material.yield_strength_Pa) if len(s_idx) else None,
-                         "rod": _f(r_y)},
+        "allowable_Pa": {
+            "string": _f(net.string_material.yield_strength_Pa) if len(s_idx) else None,
+            "rod": _f(r_y),
+        },
         "max_stress_time_s": times["node"],
     }
-    return StressReport(peaks=peaks, peak_times_s=times, peak_members=where, checks=checks,
-                        critical_member=critical, max_stress_Pa=peaks["node_stress_Pa"],
-                        max_stress_member=max_member, max_stress_node=max_node,
-                        solve_time_s=float(traj.solve_time_s), info=info)
+    return StressReport(
+        peaks=peaks,
+        peak_times_s=times,
+        peak_members=where,
+        checks=checks,
+        critical_member=critical,
+        max_stress_Pa=peaks["node_stress_Pa"],
+        max_stress_member=max_member,
+        max_stress_node=max_node,
+        solve_time_s=float(traj.solve_time_s),
+        info=info,
+    )
 
 
 def utilisation_history(traj: Trajectory, measure: str = DEFAULT_STRESS_MEASURE) -> dict:

@@ -59,7 +59,9 @@ class Trajectory:
     extras: dict = field(default_factory=dict)
 
     @classmethod
-    def from_states(cls, net: Network, t, x, v, contact_force, joint_moment=None, **kw) -> "Trajectory":
+    def from_states(
+        cls, net: Network, t, x, v, contact_force, joint_moment=None, **kw
+    ) -> "Trajectory":
         """Build a trajectory from node states, computing member and joint loads with the shared
         force code (``tensegrity_mj.forces``); ``joint_moment`` (T, J), if given, is taken as is
         (a backend that knows the moments it applied)."""
@@ -72,8 +74,17 @@ class Trajectory:
             moment, _, _ = joint_moments(net, x, v)
         else:
             moment = np.zeros((len(t), 0))
-        return cls(network=net, t=np.asarray(t, float), x=x, v=v, member_tension=elastic, member_damping=damping,
-                   joint_moment=moment, contact_force=np.asarray(contact_force, float), **kw)
+        return cls(
+            network=net,
+            t=np.asarray(t, float),
+            x=x,
+            v=v,
+            member_tension=elastic,
+            member_damping=damping,
+            joint_moment=moment,
+            contact_force=np.asarray(contact_force, float),
+            **kw,
+        )
 
     @property
     def com_velocity(self) -> np.ndarray:
@@ -90,19 +101,46 @@ class Trajectory:
         if net.spec is not None:
             vehicle["spec"] = spec_to_dict(net.spec)
         np.savez_compressed(
-            path, t=self.t, x=self.x, v=self.v, member_tension=self.member_tension,
-            member_damping=self.member_damping, joint_moment=self.joint_moment, contact_force=self.contact_force,
-            members=self.network.members, joints=self.network.joints,
-            member_names=np.array(self.network.member_names), joint_names=np.array(self.network.joint_names),
-            node_mass=self.network.mass, backend=self.backend, status=self.status,
-            solve_time_s=self.solve_time_s, scenario_json=json.dumps(scen),
-            extras_json=json.dumps(self.extras, default=float), vehicle_json=json.dumps(vehicle, default=_plain),
+            path,
+            t=self.t,
+            x=self.x,
+            v=self.v,
+            member_tension=self.member_tension,
+            member_damping=self.member_damping,
+            joint_moment=self.joint_moment,
+            contact_force=self.contact_force,
+            members=self.network.members,
+            joints=self.network.joints,
+            member_names=np.array(self.network.member_names),
+            joint_names=np.array(self.network.joint_names),
+            node_mass=self.network.mass,
+            backend=self.backend,
+            status=self.status,
+            solve_time_s=self.solve_time_s,
+            scenario_json=json.dumps(scen),
+            extras_json=json.dumps(self.extras, default=float),
+            vehicle_json=json.dumps(vehicle, default=_plain),
         )
 
 
-TRAJECTORY_ARRAYS = ("t", "x", "v", "member_tension", "member_damping", "joint_moment", "contact_force",
-                     "members", "joints", "member_names", "node_mass", "backend", "status", "solve_time_s",
-                     "scenario_json", "extras_json")
+TRAJECTORY_ARRAYS = (
+    "t",
+    "x",
+    "v",
+    "member_tension",
+    "member_damping",
+    "joint_moment",
+    "contact_force",
+    "members",
+    "joints",
+    "member_names",
+    "node_mass",
+    "backend",
+    "status",
+    "solve_time_s",
+    "scenario_json",
+    "extras_json",
+)
 """The arrays :meth:`Trajectory.save` writes and :func:`load_trajectory_arrays` needs."""
 
 
@@ -122,18 +160,26 @@ def load_trajectory_arrays(path: str | Path) -> dict:
     except FileNotFoundError:
         raise ValueError(f"{path}: no such trajectory file") from None
     except (zipfile.BadZipFile, EOFError, OSError, ValueError) as exc:
-        reason = str(exc).split("\n")[0] if "pickle" not in str(exc) else "it is not an .npz of arrays"
-        raise ValueError(f"{path} is not a trajectory written by tensegrity-mj (truncated or another file: "
-                         f"{reason})") from None
+        reason = (
+            str(exc).split("\n")[0] if "pickle" not in str(exc) else "it is not an .npz of arrays"
+        )
+        raise ValueError(
+            f"{path} is not a trajectory written by tensegrity-mj (truncated or another file: "
+            f"{reason})"
+        ) from None
     missing = [k for k in TRAJECTORY_ARRAYS if k not in out]
     if missing:
-        raise ValueError(f"{path} is an .npz but not a tensegrity-mj trajectory: it has no {', '.join(missing)}")
+        raise ValueError(
+            f"{path} is an .npz but not a tensegrity-mj trajectory: it has no {', '.join(missing)}"
+        )
     try:
         out["scenario"] = json.loads(str(out.pop("scenario_json")))
         out["extras"] = json.loads(str(out.pop("extras_json")))
         out["vehicle"] = json.loads(str(out.pop("vehicle_json"))) if "vehicle_json" in out else None
     except json.JSONDecodeError:
-        raise ValueError(f"{path}: its scenario or extras record is not JSON; the file is corrupt") from None
+        raise ValueError(
+            f"{path}: its scenario or extras record is not JSON; the file is corrupt"
+        ) from None
     return out
 
 
@@ -152,7 +198,9 @@ def read_report(path: Path) -> dict:
     except (json.JSONDecodeError, UnicodeDecodeError):
         data = None
     if not isinstance(data, dict):
-        raise ValueError(f"{path} is not a tensegrity-mj report (not a JSON object); pass --spec/--vehicle instead")
+        raise ValueError(
+            f"{path} is not a tensegrity-mj report (not a JSON object); pass --spec/--vehicle instead"
+        )
     return data
 
 
@@ -170,51 +218,84 @@ def load(path: str | Path, net: Network | None = None) -> Trajectory:
         if not info:
             rep = path.with_name("report.json")
             if not rep.exists():
-                raise ValueError(f"{path}: it names no vehicle and has no report.json beside it; pass --spec/--vehicle")
+                raise ValueError(
+                    f"{path}: it names no vehicle and has no report.json beside it; pass --spec/--vehicle"
+                )
             info = read_report(rep)
         spec_info = info.get("spec") or {}
         source = spec_info.get("source") or spec_info.get("name")
         spec = load_spec(source if source and Path(source).exists() else spec_info.get("name"))
-        if spec_info.get("damping"):                     # a run made with --damping
+        if spec_info.get("damping"):  # a run made with --damping
             spec = spec.replace(damping=DampingSpec(**spec_info["damping"]))
         design = info.get("design", {})
         shell_mass = (spec_info.get("shell") or {}).get("mass_kg")
         if shell_mass is not None and shell_mass != spec.shell.mass_kg:
             spec = spec.replace(shell=dataclasses.replace(spec.shell, mass_kg=float(shell_mass)))
-        factor = float(design.get("bending_stiffness_factor", 1.0))     # the saved vehicle's own factor
-        factors = {"tensegrity": factor, "prop_guard": factor, **(info.get("bending_factors") or {})}
-        net = build_network(spec, design.get("kind", "tensegrity"), factors["tensegrity"], factors["prop_guard"])
+        factor = float(
+            design.get("bending_stiffness_factor", 1.0)
+        )  # the saved vehicle's own factor
+        factors = {
+            "tensegrity": factor,
+            "prop_guard": factor,
+            **(info.get("bending_factors") or {}),
+        }
+        net = build_network(
+            spec, design.get("kind", "tensegrity"), factors["tensegrity"], factors["prop_guard"]
+        )
     names = tuple(str(n) for n in data["member_names"])
     if names != tuple(net.member_names) or len(data["node_mass"]) != net.n_nodes:
-        raise ValueError(f"{path} was not written for vehicle {net.name} ({net.kind}): its members differ; "
-                         "pass the --spec/--vehicle it was run with")
+        raise ValueError(
+            f"{path} was not written for vehicle {net.name} ({net.kind}): its members differ; "
+            "pass the --spec/--vehicle it was run with"
+        )
     # The same members are not the same design: node masses and the first frame's member lengths
     # (at rest but for the collision's first microseconds) must match, or the colours would be the
     # wrong vehicle's utilisation.
     if not np.allclose(data["node_mass"], net.mass, rtol=1e-9, atol=0.0):
-        raise ValueError(f"{path} was written for a vehicle of other node masses ({data['node_mass'].sum():.4g} kg "
-                         f"against {net.total_mass:.4g} kg for {net.name}); pass the --spec/--vehicle/--structure-mass "
-                         "it was run with")
+        raise ValueError(
+            f"{path} was written for a vehicle of other node masses ({data['node_mass'].sum():.4g} kg "
+            f"against {net.total_mass:.4g} kg for {net.name}); pass the --spec/--vehicle/--structure-mass "
+            "it was run with"
+        )
     x = np.asarray(data["x"], float)
     if not np.all(np.isfinite(x)):
         k = int(np.argmax(~np.all(np.isfinite(x), axis=(1, 2))))
-        raise ValueError(f"{path}: node positions are not finite from t = {data['t'][k] * 1e3:.3f} ms on (the run "
-                         "diverged); nothing to render")
+        raise ValueError(
+            f"{path}: node positions are not finite from t = {data['t'][k] * 1e3:.3f} ms on (the run "
+            "diverged); nothing to render"
+        )
     strain0 = np.abs(net.member_lengths(x[0]) - net.rest_length) / net.rest_length
     if strain0.max() > 0.02:
-        raise ValueError(f"{path} does not fit vehicle {net.name}: its first frame stretches {net.member_names[int(np.argmax(strain0))]} "
-                         f"by {strain0.max() * 100:.0f} % from the design's rest length; pass the --spec/--vehicle it "
-                         "was run with")
+        raise ValueError(
+            f"{path} does not fit vehicle {net.name}: its first frame stretches {net.member_names[int(np.argmax(strain0))]} "
+            f"by {strain0.max() * 100:.0f} % from the design's rest length; pass the --spec/--vehicle it "
+            "was run with"
+        )
     sc = data["scenario"]
     scenario = None
     if sc:
-        scenario = Scenario(sc["kind"], sc["speed_mps"], attitude_matrix(*sc["attitude_yaw_pitch_roll_deg"]),
-                            sc["duration_s"], sc["obstacle_stiffness_N_per_m"], sc["rebound_speed_mps"],
-                            sc["gravity"], sc["friction"])
-    return Trajectory(network=net, scenario=scenario, backend=str(data["backend"]), t=data["t"], x=data["x"],
-                      v=data["v"], member_tension=data["member_tension"], member_damping=data["member_damping"],
-                      joint_moment=data["joint_moment"], contact_force=data["contact_force"],
-                      solve_time_s=float(data["solve_time_s"]), status=str(data["status"]), extras=data["extras"])
-
-
-
+        scenario = Scenario(
+            sc["kind"],
+            sc["speed_mps"],
+            attitude_matrix(*sc["attitude_yaw_pitch_roll_deg"]),
+            sc["duration_s"],
+            sc["obstacle_stiffness_N_per_m"],
+            sc["rebound_speed_mps"],
+            sc["gravity"],
+            sc["friction"],
+        )
+    return Trajectory(
+        network=net,
+        scenario=scenario,
+        backend=str(data["backend"]),
+        t=data["t"],
+        x=data["x"],
+        v=data["v"],
+        member_tension=data["member_tension"],
+        member_damping=data["member_damping"],
+        joint_moment=data["joint_moment"],
+        contact_force=data["contact_force"],
+        solve_time_s=float(data["solve_time_s"]),
+        status=str(data["status"]),
+        extras=data["extras"],
+    )

@@ -1,4 +1,5 @@
 """Shared fixtures: the three built-in specs and their networks (built once per session)."""
+
 import os
 
 import pytest

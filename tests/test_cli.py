@@ -1,4 +1,5 @@
 """The command line: the wall command writes the promised report, and bad input exits cleanly."""
+
 import json
 
 import numpy as np
@@ -9,14 +10,32 @@ from tensegrity_mj.cli import main
 
 def test_wall_command_writes_report_trajectory_and_plot(tmp_path, capsys):
     out = tmp_path / "wall"
-    code = main(["wall", "--spec", "models/reference_wall.toml", "--speed", "5", "--attitude", "yaw=-90,roll=45",
-                 "--out", str(out)])
+    code = main(
+        [
+            "wall",
+            "--spec",
+            "models/reference_wall.toml",
+            "--speed",
+            "5",
+            "--attitude",
+            "yaw=-90,roll=45",
+            "--out",
+            str(out),
+        ]
+    )
     assert code == 0
     text = capsys.readouterr().out
     assert "critical:" in text and "string tension" in text
     rep = json.loads((out / "report.json").read_text())
-    for key in ("string_force_N", "string_stress_Pa", "rod_force_N", "rod_stress_Pa", "bending_stress_Pa",
-                "node_stress_Pa", "min_prop_clearance_m"):
+    for key in (
+        "string_force_N",
+        "string_stress_Pa",
+        "rod_force_N",
+        "rod_stress_Pa",
+        "bending_stress_Pa",
+        "node_stress_Pa",
+        "min_prop_clearance_m",
+    ):
         assert key in rep["peaks"]
     assert {"checks", "critical_member", "solve_time_s"} <= set(rep)
     assert all({"passed", "margin"} <= set(c) for c in rep["checks"].values())
@@ -26,15 +45,18 @@ def test_wall_command_writes_report_trajectory_and_plot(tmp_path, capsys):
     assert png[:8] == b"\x89PNG\r\n\x1a\n" and len(png) > 20000
 
 
-@pytest.mark.parametrize("argv, words", [
-    (["wall", "--spec", "no_such"], "does not exist"),
-    (["wall", "--speed", "-2"], "speed_mps"),
-    (["wall", "--attitude", "yaw=x"], "not a number"),
-    (["wall", "--attitude", "spin=3"], "unknown"),
-    (["wall", "--bending-stiffness-factor", "nan"], "bending_stiffness_factor"),
-    (["wall", "--bending-stiffness-factor", "1e5"], "allowed (0, 1000]"),
-    (["wall", "--video", "out.gif"], "must end in .mp4"),
-])
+@pytest.mark.parametrize(
+    "argv, words",
+    [
+        (["wall", "--spec", "no_such"], "does not exist"),
+        (["wall", "--speed", "-2"], "speed_mps"),
+        (["wall", "--attitude", "yaw=x"], "not a number"),
+        (["wall", "--attitude", "spin=3"], "unknown"),
+        (["wall", "--bending-stiffness-factor", "nan"], "bending_stiffness_factor"),
+        (["wall", "--bending-stiffness-factor", "1e5"], "allowed (0, 1000]"),
+        (["wall", "--video", "out.gif"], "must end in .mp4"),
+    ],
+)
 def test_bad_input_gives_a_message_not_a_traceback(argv, words, capsys):
     assert main(argv) == 2
     assert words in capsys.readouterr().err
@@ -46,7 +68,12 @@ def test_demo_runs_both_backends_and_they_agree(tmp_path):
     m = json.loads((tmp_path / "mujoco" / "report.json").read_text())
     assert a["backend"] == "analytic" and m["backend"] == "mujoco"
     assert a["stress_measure"] == m["stress_measure"] == "elastic"
-    for key in ("string_stress_Pa", "rod_stress_Pa", "bending_stress_total_Pa", "node_stress_total_Pa"):
+    for key in (
+        "string_stress_Pa",
+        "rod_stress_Pa",
+        "bending_stress_total_Pa",
+        "node_stress_total_Pa",
+    ):
         assert m["peaks"][key] == pytest.approx(a["peaks"][key], rel=0.05)
     # Elastic bending: MuJoCo's ball joint damps the whole relative rotation, the paper's joint only
     # the bending rate; that law moves the elastic peak by 7 % (74.7 vs 69.2 MPa; the node model
@@ -56,7 +83,9 @@ def test_demo_runs_both_backends_and_they_agree(tmp_path):
 
 
 def test_prop_guard_wall_report_has_no_shell_checks(tmp_path):
-    assert main(["wall", "--spec", "table1", "--vehicle", "prop_guard", "--out", str(tmp_path)]) == 0
+    assert (
+        main(["wall", "--spec", "table1", "--vehicle", "prop_guard", "--out", str(tmp_path)]) == 0
+    )
     rep = json.loads((tmp_path / "report.json").read_text())
     assert rep["peaks"]["min_prop_clearance_m"] is None and "prop_exposure" not in rep["checks"]
     assert rep["network_kind"] == "prop_guard" and rep["peaks"]["bending_stress_Pa"] > 0
@@ -78,15 +107,36 @@ def test_a_run_cut_short_fails_the_completeness_check(tmp_path):
 def test_messages_name_what_the_user_can_change(tmp_path, capsys):
     """An impossible scale blames the scale, not a spec field; --timestep exists for the MuJoCo
     backend the instability message points to, and is refused for the node model (issue 12, item 8)."""
-    assert main(["study", "scale", "--scales", "1e6", "--samples", "1", "--out", str(tmp_path / "s"),
-                 "--no-progress", "--no-figures"]) == 2
+    assert (
+        main(
+            [
+                "study",
+                "scale",
+                "--scales",
+                "1e6",
+                "--samples",
+                "1",
+                "--out",
+                str(tmp_path / "s"),
+                "--no-progress",
+                "--no-figures",
+            ]
+        )
+        == 2
+    )
     err = capsys.readouterr().err
     assert "scale factor s = 1e+06 gives no valid design" in err and "table1.toml" not in err
     assert main(["wall", "--timestep", "1e-6", "--out", str(tmp_path / "w")]) == 2
     assert "applies to the MuJoCo backend" in capsys.readouterr().err
-    assert main(["wall", "--backend", "mujoco", "--timestep", "2e-5", "--out", str(tmp_path / "w")]) == 3
+    assert (
+        main(["wall", "--backend", "mujoco", "--timestep", "2e-5", "--out", str(tmp_path / "w")])
+        == 3
+    )
     assert "--timestep 1e-05 on the command line" in capsys.readouterr().err
-    assert main(["wall", "--backend", "mujoco", "--timestep", "3e-6", "--out", str(tmp_path / "w")]) == 0
+    assert (
+        main(["wall", "--backend", "mujoco", "--timestep", "3e-6", "--out", str(tmp_path / "w")])
+        == 0
+    )
     rep = json.loads((tmp_path / "w" / "report.json").read_text())
     assert rep["solver"]["timestep_s"] == pytest.approx(3e-6)
 
@@ -94,8 +144,9 @@ def test_messages_name_what_the_user_can_change(tmp_path, capsys):
 def test_exit_codes_follow_one_rule_and_every_option_has_help(tmp_path, capsys):
     """A completed run exits 0 whatever its verdict; --strict turns a FAIL into 1 (issue 12, item 11).
     The reference case fails rod buckling, so it shows both."""
-    from tensegrity_mj.cli.options import EXIT_CODES
     from tensegrity_mj.cli import build_parser
+    from tensegrity_mj.cli.options import EXIT_CODES
+
     assert main(["wall", "--out", str(tmp_path / "a")]) == 0
     assert json.loads((tmp_path / "a" / "report.json").read_text())["passed"] is False
     assert main(["wall", "--strict", "--out", str(tmp_path / "b")]) == 1
@@ -107,5 +158,10 @@ def test_exit_codes_follow_one_rule_and_every_option_has_help(tmp_path, capsys):
             if action.dest != "help":
                 assert action.help, f"{name} {action.option_strings} has no help text"
     assert sub["wall"].description
-    specs = {a.help for n in ("wall", "drop", "render", "generate") for a in sub[n]._actions if a.dest == "spec"}
+    specs = {
+        a.help
+        for n in ("wall", "drop", "render", "generate")
+        for a in sub[n]._actions
+        if a.dest == "spec"
+    }
     assert len(specs) == 1

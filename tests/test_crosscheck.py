@@ -5,11 +5,11 @@ from __future__ import annotations
 
 import pytest
 
-from tensegrity_mj.network import build_tensegrity
 from tensegrity_mj.frames import parse_attitude
+from tensegrity_mj.network import build_tensegrity
 from tensegrity_mj.scenario import wall_scenario
-from tensegrity_mj.study.crosscheck import TARGETS, run_cases, summarize
 from tensegrity_mj.spec import load_spec
+from tensegrity_mj.study.crosscheck import TARGETS, run_cases, summarize
 
 
 @pytest.fixture(scope="module")
@@ -28,9 +28,16 @@ def test_reference_case_peaks_agree(reference_row):
     model with the ball joint's law ("relative_rotation") reads 69.17 MPa against MuJoCo's 69.22, so
     the gap is the damping law, not the backends: test_elastic_bending_gap_is_the_damping_law."""
     d = reference_row["rel_diff"]
-    for q in ("string_stress_Pa", "rod_stress_Pa", "bending_stress_total_Pa", "node_stress_total_Pa"):
-        assert abs(d[q]) < 0.02, (f"{q}: MuJoCo differs by {d[q] * 100:+.2f} % from the node model; if the node "
-                                  "model's joint damping law changed, see docs/README_mujoco.md (bending damping)")
+    for q in (
+        "string_stress_Pa",
+        "rod_stress_Pa",
+        "bending_stress_total_Pa",
+        "node_stress_total_Pa",
+    ):
+        assert abs(d[q]) < 0.02, (
+            f"{q}: MuJoCo differs by {d[q] * 100:+.2f} % from the node model; if the node "
+            "model's joint damping law changed, see docs/README_mujoco.md (bending damping)"
+        )
     assert -0.09 < d["bending_stress_elastic_Pa"] < -0.05
     assert abs(d["min_prop_clearance_diff_m"]) < 5e-5
 
@@ -39,19 +46,24 @@ def test_elastic_bending_gap_is_the_damping_law(reference_row):
     """The node model with MuJoCo's ball-joint damping law agrees with MuJoCo's elastic bending."""
     from tensegrity_mj.analytic.solver import simulate
     from tensegrity_mj.stress import analyze
+
     spec = load_spec("reference_wall")
     net = build_tensegrity(spec).with_joint_damping_law("relative_rotation")
     rep = analyze(simulate(net, wall_scenario(spec, 5.0, parse_attitude("yaw=-90,roll=45"))))
     assert reference_row["mujoco"]["bending_stress_elastic_Pa"] == pytest.approx(
-        rep.peaks["bending_stress_elastic_Pa"], rel=0.01)
+        rep.peaks["bending_stress_elastic_Pa"], rel=0.01
+    )
 
 
 def test_reference_case_collision_time_agrees(reference_row):
     assert reference_row["mujoco"]["status"] == reference_row["analytic"]["status"] == "rebound"
     # Measured +1.9 % (rebound at 10.74 ms vs 10.55 ms): the node model leaves the precession of the
     # bending plane undamped, MuJoCo's ball joints damp it (README_mujoco.md, "bending damping").
-    assert reference_row["mujoco"]["t_end_s"] == pytest.approx(reference_row["analytic"]["t_end_s"], rel=0.03), \
+    assert reference_row["mujoco"]["t_end_s"] == pytest.approx(
+        reference_row["analytic"]["t_end_s"], rel=0.03
+    ), (
         "collision times differ; if the node model's joint damping law changed, see docs/README_mujoco.md"
+    )
 
 
 def test_summary_reports_targets(reference_row):

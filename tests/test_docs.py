@@ -1,6 +1,7 @@
 """The README's commands and the code cannot drift apart (issue 12, item 13): every
 ``tensegrity-mj`` command the README shows parses with today's CLI (its options and choices
 exist), and the quick ones run to a result with small settings."""
+
 from __future__ import annotations
 
 import re
@@ -13,9 +14,18 @@ from tensegrity_mj.cli import build_parser, main
 
 README = Path(__file__).resolve().parent.parent / "README.md"
 PLACEHOLDERS = {  # README placeholder -> a value of the right kind
-    "DIR_A": "runs/a", "DIR_B": "runs/b", "DIR/trajectory.npz": "runs/x/trajectory.npz", "DIR": "runs/x",
-    "OUT.mp4": "runs/x.mp4", "OUT.png": "runs/x.png", "F.mp4": "runs/x.mp4", "OUT": "runs/x.json",
-    "models/NAME.xml": "runs/x.xml", "X,Y,Z": "0,0,0.01", "ZETA": "0.05", "S": "reference_wall",
+    "DIR_A": "runs/a",
+    "DIR_B": "runs/b",
+    "DIR/trajectory.npz": "runs/x/trajectory.npz",
+    "DIR": "runs/x",
+    "OUT.mp4": "runs/x.mp4",
+    "OUT.png": "runs/x.png",
+    "F.mp4": "runs/x.mp4",
+    "OUT": "runs/x.json",
+    "models/NAME.xml": "runs/x.xml",
+    "X,Y,Z": "0,0,0.01",
+    "ZETA": "0.05",
+    "S": "reference_wall",
 }
 NUMBERS = {"H": "1", "F": "16", "G": "1", "N": "2", "SECONDS": "4e-6"}
 
@@ -49,7 +59,7 @@ def concrete(cmd: str) -> list[str]:
     for a in argv:
         a = a.split("|")[0]
         out.append(PLACEHOLDERS.get(a, NUMBERS.get(a, a)))
-    for k in range(len(out) - 1, -1, -1):                             # an option whose value was "..."
+    for k in range(len(out) - 1, -1, -1):  # an option whose value was "..."
         if out[k] == "--attitude" and (k == len(out) - 1 or out[k + 1].startswith("--")):
             del out[k]
     return out
@@ -75,16 +85,16 @@ def test_the_quick_readme_commands_run(tmp_path, monkeypatch):
     assert runs
     for k, cmd in enumerate(runs):
         argv = concrete(cmd)
-        if argv[0] == "drop" and "--out" not in argv:                     # each search its own folder
+        if argv[0] == "drop" and "--out" not in argv:  # each search its own folder
             argv += ["--out", f"runs/drop{k}"]
-        argv = [a for a in argv if not a.endswith(".mp4")]          # videos: tests/test_render.py
+        argv = [a for a in argv if not a.endswith(".mp4")]  # videos: tests/test_render.py
         if "--video" in argv:
             argv.remove("--video")
         if argv[0] == "drop" and "--find-limit" in argv:
             argv += ["--attitudes", "1", "--rtol", "0.3", "--no-progress"]
         if "--strict" in argv:
             argv.remove("--strict")
-        if "--timestep" in argv and "mujoco" not in argv:                   # a MuJoCo option
+        if "--timestep" in argv and "mujoco" not in argv:  # a MuJoCo option
             k = argv.index("--timestep")
-            del argv[k:k + 2]
+            del argv[k : k + 2]
         assert main(argv) == 0, cmd

@@ -9,11 +9,11 @@ import math
 import numpy as np
 import pytest
 
-from tensegrity_mj.study import droplimits as droptest
 from tensegrity_mj.cli import main
 from tensegrity_mj.network import build_prop_guard, build_tensegrity
 from tensegrity_mj.scenario import drop_speed
 from tensegrity_mj.spec import load_spec
+from tensegrity_mj.study import droplimits as droptest
 
 
 @pytest.fixture(scope="module")
@@ -70,7 +70,9 @@ def test_crossing_height_is_exact_for_a_power_law():
     h = np.geomspace(0.1, 50, 9)
     u = (h / 3.7) ** 0.55
     assert droptest.crossing_height(h, u) == pytest.approx(3.7, rel=1e-12)
-    assert droptest.crossing_height(h, u, 1 / 1.5) == pytest.approx(3.7 / 1.5 ** (1 / 0.55), rel=1e-12)
+    assert droptest.crossing_height(h, u, 1 / 1.5) == pytest.approx(
+        3.7 / 1.5 ** (1 / 0.55), rel=1e-12
+    )
     assert droptest.crossing_height(h, 0.5 * np.ones_like(h)) == math.inf
     assert droptest.crossing_height(h, 2.0 * np.ones_like(h)) == 0.0
 
@@ -84,16 +86,22 @@ def test_find_limit_brackets_the_first_failure(net):
     # The bracket is real: a drop from the limit passes the chosen checks and one from the failing height fails.
     _, ok = droptest.drop(net, r.limit_height_m, props_up.matrix)
     _, bad = droptest.drop(net, r.fail_height_m, props_up.matrix)
-    assert droptest.check_utilisation(ok, checks)[0] < 1.0 <= droptest.check_utilisation(bad, checks)[0]
+    assert (
+        droptest.check_utilisation(ok, checks)[0]
+        < 1.0
+        <= droptest.check_utilisation(bad, checks)[0]
+    )
     # Elastic measure (default): a string goes first, at 5.6 m props up with eta 1.5 (measured
     # 2026-12-15); the joint's elastic bending is far from its limit.
     assert r.failing_check == "string_strength" and r.failing_member.startswith("string_")
     assert r.limit_speed_mps == pytest.approx(drop_speed(r.limit_height_m))
     # Stress grows about linearly with impact speed, so a 1.5x smaller safety factor allows about
     # 1.5^2 x the height (pre-tension and the rebound dynamics make it a little more).
-    r1 = droptest.find_limit(droptest.with_safety_factor(net, 1.0), props_up, checks=checks, rtol=0.01)
+    r1 = droptest.find_limit(
+        droptest.with_safety_factor(net, 1.0), props_up, checks=checks, rtol=0.01
+    )
     ratio = r1.limit_height_m / r.limit_height_m
-    assert 1.5 ** 2 * 0.85 < ratio < 1.5 ** 2 * 1.3
+    assert 1.5**2 * 0.85 < ratio < 1.5**2 * 1.3
 
 
 def test_search_appends_and_resumes(net, tmp_path, monkeypatch):
@@ -110,11 +118,19 @@ def test_search_appends_and_resumes(net, tmp_path, monkeypatch):
     kw = dict(checks=("string_strength",), rtol=0.1, h_max_m=12.0, progress=False)
     first = droptest.search_limits(net, atts[:2], path, **kw)
     assert len(path.read_text().splitlines()) == 2
-    with path.open("a") as fh:                                 # a line torn by an interruption
+    with path.open("a") as fh:  # a line torn by an interruption
         fh.write('{"config_key": "abc", "attit')
     again = droptest.search_limits(net, atts, path, **kw)
-    assert calls == [a.name for a in atts]                     # the first two were not run again
-    assert len([json.loads(x) for x in path.read_text().splitlines()[:2] + path.read_text().splitlines()[3:]]) == 3
+    assert calls == [a.name for a in atts]  # the first two were not run again
+    assert (
+        len(
+            [
+                json.loads(x)
+                for x in path.read_text().splitlines()[:2] + path.read_text().splitlines()[3:]
+            ]
+        )
+        == 3
+    )
     assert [r.limit_height_m for r in again[:2]] == [r.limit_height_m for r in first]
     # A different search (another safety factor) does not reuse these lines.
     droptest.search_limits(droptest.with_safety_factor(net, 1.0), atts[:1], path, **kw)
@@ -126,71 +142,170 @@ def test_search_appends_and_resumes(net, tmp_path, monkeypatch):
 
 def test_drop_command_writes_the_wall_outputs(tmp_path):
     out = tmp_path / "drop"
-    assert main(["drop", "--spec", "experimental_vehicle", "--height", "1.5", "--attitude", "roll=30",
-                 "--out", str(out)]) == 0
+    assert (
+        main(
+            [
+                "drop",
+                "--spec",
+                "experimental_vehicle",
+                "--height",
+                "1.5",
+                "--attitude",
+                "roll=30",
+                "--out",
+                str(out),
+            ]
+        )
+        == 0
+    )
     rep = json.loads((out / "report.json").read_text())
     assert rep["impact_speed_mps"] == pytest.approx(math.sqrt(2 * 9.81 * 1.5), rel=2e-3)
     assert rep["scenario_detail"]["kind"] == "drop" and rep["scenario_detail"]["gravity"] is True
     assert (out / "trajectory.npz").exists() and (out / "stress.png").exists()
     # The saved trajectory loads back as the same vehicle and states (for ``render --trajectory``).
     from tensegrity_mj.trajectory import load as load_trajectory
+
     traj = load_trajectory(out / "trajectory.npz")
     spec = load_spec("experimental_vehicle")
     assert traj.network.member_names == build_tensegrity(spec).member_names
-    assert traj.scenario.kind == "drop" and traj.scenario.speed_mps == pytest.approx(rep["impact_speed_mps"])
+    assert traj.scenario.kind == "drop" and traj.scenario.speed_mps == pytest.approx(
+        rep["impact_speed_mps"]
+    )
     assert traj.x.shape[1:] == (16, 3) and traj.x[0, :, 2].min() == pytest.approx(0.0, abs=1e-12)
     # ... and renders: a still at a chosen time, and a refusal for a time outside the run.
     png = tmp_path / "still.png"
-    assert main(["render", "--trajectory", str(out / "trajectory.npz"), "-o", str(png), "--size", "160x120",
-                 "--time-ms", "1.0"]) == 0
+    assert (
+        main(
+            [
+                "render",
+                "--trajectory",
+                str(out / "trajectory.npz"),
+                "-o",
+                str(png),
+                "--size",
+                "160x120",
+                "--time-ms",
+                "1.0",
+            ]
+        )
+        == 0
+    )
     from PIL import Image
+
     img = np.asarray(Image.open(png))
     assert img.shape == (120, 160, 3) and img.std() > 10
-    assert main(["render", "--trajectory", str(out / "trajectory.npz"), "-o", str(png), "--time-ms", "500"]) == 2
+    assert (
+        main(
+            [
+                "render",
+                "--trajectory",
+                str(out / "trajectory.npz"),
+                "-o",
+                str(png),
+                "--time-ms",
+                "500",
+            ]
+        )
+        == 2
+    )
 
 
 def test_drop_command_errors_name_the_option(tmp_path, capsys):
     assert main(["drop", "--spec", "experimental_vehicle", "--out", str(tmp_path)]) == 2
     assert "--height" in capsys.readouterr().err
-    assert main(["drop", "--spec", "experimental_vehicle", "--height", "-2", "--out", str(tmp_path)]) == 2
+    assert (
+        main(["drop", "--spec", "experimental_vehicle", "--height", "-2", "--out", str(tmp_path)])
+        == 2
+    )
     assert "drop height" in capsys.readouterr().err
-    assert main(["drop", "--spec", "experimental_vehicle", "--find-limit", "--checks", "strings",
-                 "--out", str(tmp_path)]) == 2
+    assert (
+        main(
+            [
+                "drop",
+                "--spec",
+                "experimental_vehicle",
+                "--find-limit",
+                "--checks",
+                "strings",
+                "--out",
+                str(tmp_path),
+            ]
+        )
+        == 2
+    )
     assert "--checks" in capsys.readouterr().err
 
 
 def test_find_limit_command_one_attitude(tmp_path):
     out = tmp_path / "lim"
-    assert main(["drop", "--spec", "experimental_vehicle", "--find-limit", "--attitude", "roll=0",
-                 "--checks", "string_strength", "--safety-factor", "1.5", "--rtol", "0.05", "--out", str(out),
-                 "--no-progress"]) == 0
+    assert (
+        main(
+            [
+                "drop",
+                "--spec",
+                "experimental_vehicle",
+                "--find-limit",
+                "--attitude",
+                "roll=0",
+                "--checks",
+                "string_strength",
+                "--safety-factor",
+                "1.5",
+                "--rtol",
+                "0.05",
+                "--out",
+                str(out),
+                "--no-progress",
+            ]
+        )
+        == 0
+    )
     s = json.loads((out / "limits_summary.json").read_text())
     assert s["attitudes"] == 1 and s["config"]["string_factor"] == 1.5
     r = s["results"][0]
     assert r["failing_check"] == "string_strength"
     # Same case through the library: the identity attitude is the props-up attitude.
-    lib = droptest.find_limit(build_tensegrity(load_spec("experimental_vehicle")),
-                              droptest.named_attitudes(build_tensegrity(load_spec("experimental_vehicle")))[0],
-                              checks=("string_strength",), rtol=0.05)
+    lib = droptest.find_limit(
+        build_tensegrity(load_spec("experimental_vehicle")),
+        droptest.named_attitudes(build_tensegrity(load_spec("experimental_vehicle")))[0],
+        checks=("string_strength",),
+        rtol=0.05,
+    )
     assert r["limit_height_m"] == pytest.approx(lib.limit_height_m, rel=1e-9)
 
 
 def test_limit_search_refuses_a_second_writer(net, tmp_path):
     """Two limit searches into one folder: the second is refused while the first holds the lock."""
     from tensegrity_mj.study.sweep import FolderLock, SweepLocked
+
     with FolderLock(tmp_path):
         with pytest.raises(SweepLocked, match="being written by another run"):
-            droptest.search_limits(net, droptest.named_attitudes(net)[:1], tmp_path / "limits.jsonl",
-                                   progress=False)
+            droptest.search_limits(
+                net, droptest.named_attitudes(net)[:1], tmp_path / "limits.jsonl", progress=False
+            )
 
 
 def test_attitudes_below_h_min_are_a_bound_not_a_height():
     """An attitude that fails at the lowest height searched has no limit: it makes the worst case
     "below h_min" and stays out of the height statistics."""
+
     def result(name, h, bound):
-        return droptest.LimitResult(droptest.DropAttitude(name, (0.0, 0.0, -1.0)), h, 0.05 if h == 0 else h * 1.01,
-                                    "rod_strength", "rod0_0_1", 3, 0.1, bound)
-    rs = [result("a", 0.0, "below_range"), result("b", 2.0, "bracketed"), result("c", 4.0, "bracketed")]
+        return droptest.LimitResult(
+            droptest.DropAttitude(name, (0.0, 0.0, -1.0)),
+            h,
+            0.05 if h == 0 else h * 1.01,
+            "rod_strength",
+            "rod0_0_1",
+            3,
+            0.1,
+            bound,
+        )
+
+    rs = [
+        result("a", 0.0, "below_range"),
+        result("b", 2.0, "bracketed"),
+        result("c", 4.0, "bracketed"),
+    ]
     s = droptest.summarize(rs)
     assert s["worst_below_h_min"] and s["worst_height_m"] is None and s["below_range"] == 1
     assert s["statistics_over_attitudes"] == 2 and s["median_height_m"] == pytest.approx(3.0)
@@ -201,20 +316,38 @@ def test_attitudes_below_h_min_are_a_bound_not_a_height():
 
 def test_find_limit_into_a_folder_of_another_search_is_refused(tmp_path, capsys):
     out = tmp_path / "lim"
-    base = ["drop", "--spec", "experimental_vehicle", "--find-limit", "--attitude", "roll=10", "--rtol", "0.3",
-            "--h-max", "20", "--out", str(out), "--no-progress"]
+    base = [
+        "drop",
+        "--spec",
+        "experimental_vehicle",
+        "--find-limit",
+        "--attitude",
+        "roll=10",
+        "--rtol",
+        "0.3",
+        "--h-max",
+        "20",
+        "--out",
+        str(out),
+        "--no-progress",
+    ]
     assert main(base + ["--checks", "string_strength"]) == 0
     assert main(base + ["--checks", "string_strength,rod_strength"]) == 2
-    assert "holds a drop-limit search with other settings (differs in: checks)" in capsys.readouterr().err
-    assert main(base + ["--checks", "string_strength"]) == 0           # the same search resumes
+    assert (
+        "holds a drop-limit search with other settings (differs in: checks)"
+        in capsys.readouterr().err
+    )
+    assert main(base + ["--checks", "string_strength"]) == 0  # the same search resumes
 
 
 def test_no_gimbal_lock_warning_for_attitudes_at_pitch_90(net):
     """Nose-down attitudes (pitch +-90 deg) are recorded without SciPy's gimbal-lock warning, and
     the recorded angles still give the attitude back."""
     import warnings
+
     from tensegrity_mj.frames import attitude_matrix, yaw_pitch_roll_deg
-    R = droptest.DropAttitude("x-down", (1.0, 0.0, 0.0)).matrix        # body +x down: pitch 90 deg
+
+    R = droptest.DropAttitude("x-down", (1.0, 0.0, 0.0)).matrix  # body +x down: pitch 90 deg
     with warnings.catch_warnings():
         warnings.simplefilter("error")
         ypr = yaw_pitch_roll_deg(R)

@@ -42,8 +42,9 @@ def test_flexible_design_pose_is_prestressed_equilibrium(ref, flex):
     np.testing.assert_allclose(x - flex.info["rest_origin_m"], net.x0_body, atol=1e-12)
     # String tensions from MuJoCo's own tendon lengths and the model's spring parameters.
     s = net.strings
-    t_mj = m.tendon_stiffness[flex.string_tendon[s]] * (d.ten_length[flex.string_tendon[s]]
-                                                       - m.tendon_lengthspring[flex.string_tendon[s], 1])
+    t_mj = m.tendon_stiffness[flex.string_tendon[s]] * (
+        d.ten_length[flex.string_tendon[s]] - m.tendon_lengthspring[flex.string_tendon[s], 1]
+    )
     np.testing.assert_allclose(t_mj, net.prestress_tension[s], rtol=1e-9)
     # Rod pre-compression from the slide joints' springs.
     r = net.rods
@@ -70,7 +71,7 @@ def test_flexible_bending_joint_matches_node_model_moment(ref, flex):
             quat = np.zeros(4)
             mujoco.mju_axisAngle2Quat(quat, axis, theta)
             a = m.jnt_qposadr[flex.bend_joint[q]]
-            d.qpos[a:a + 4] = quat
+            d.qpos[a : a + 4] = quat
             mujoco.mj_kinematics(m, d)
             moment, _, _ = joint_moments(net, _node_positions(flex, d), np.zeros((net.n_nodes, 3)))
             assert moment[q] == pytest.approx(net.joint_stiffness[q] * theta, rel=1e-4)
@@ -112,7 +113,11 @@ def test_contact_stiffness_is_obstacle_stiffness(ref, node):
             continue
         # Roots: free joints (plain rods) or x/y/z slides + swing hinges (quadcopter chains).
         j = m.body_jntadr[b]
-        z_adr = m.jnt_qposadr[j] + 2 if m.jnt_type[j] == mujoco.mjtJoint.mjJNT_FREE else m.jnt_qposadr[j + 2]
+        z_adr = (
+            m.jnt_qposadr[j] + 2
+            if m.jnt_type[j] == mujoco.mjtJoint.mjJNT_FREE
+            else m.jnt_qposadr[j + 2]
+        )
         d.qpos[z_adr] -= shift
     mujoco.mj_forward(m, d)
     forces = {}
@@ -132,15 +137,23 @@ def test_rigid_mass_and_inertia_from_spec_or_lumped_masses(ref):
     b = gm.bodies["vehicle"]
     assert gm.model.body_mass[b] == pytest.approx(net.total_mass)
     np.testing.assert_allclose(gm.model.body_ipos[b], spec.quadcopter.com_offset_m, atol=1e-12)
-    np.testing.assert_allclose(np.sort(gm.model.body_inertia[b]), np.sort(spec.quadcopter.inertia_kg_m2), rtol=1e-6)
+    np.testing.assert_allclose(
+        np.sort(gm.model.body_inertia[b]), np.sort(spec.quadcopter.inertia_kg_m2), rtol=1e-6
+    )
     # Reference wall spec has no inertia: lumped point masses about the CoM.
     net_r = ref[1]
     gm_r = generate(net_r, "rigid", None)
     x = net_r.x0_body - np.asarray(ref[0].quadcopter.com_offset_m)
-    lumped = np.einsum("n,nij->ij", net_r.mass, np.einsum("ni,ni->n", x, x)[:, None, None] * np.eye(3)
-                       - x[:, :, None] * x[:, None, :])
-    np.testing.assert_allclose(np.sort(gm_r.model.body_inertia[gm_r.bodies["vehicle"]]),
-                               np.sort(np.linalg.eigvalsh(lumped)), rtol=1e-6)
+    lumped = np.einsum(
+        "n,nij->ij",
+        net_r.mass,
+        np.einsum("ni,ni->n", x, x)[:, None, None] * np.eye(3) - x[:, :, None] * x[:, None, :],
+    )
+    np.testing.assert_allclose(
+        np.sort(gm_r.model.body_inertia[gm_r.bodies["vehicle"]]),
+        np.sort(np.linalg.eigvalsh(lumped)),
+        rtol=1e-6,
+    )
 
 
 @pytest.mark.parametrize("variant", ["rigid", "flexible"])
@@ -166,8 +179,11 @@ def test_propeller_thrust_and_drag_torque(variant):
             assert wrench[2] == pytest.approx(f)
             assert wrench[5] == pytest.approx(net.prop_handedness[k] * kappa * f)
             np.testing.assert_allclose(d.site_xmat[site].reshape(3, 3)[:, 2], [0, 0, 1], atol=1e-12)
-            np.testing.assert_allclose(d.site_xpos[site] - gm.info["rest_origin_m"], net.x0_body[net.prop_nodes[k]],
-                                       atol=1e-12)
+            np.testing.assert_allclose(
+                d.site_xpos[site] - gm.info["rest_origin_m"],
+                net.x0_body[net.prop_nodes[k]],
+                atol=1e-12,
+            )
 
 
 def test_rigid_hover_and_imu(ref):
@@ -206,6 +222,12 @@ def test_written_scene_includes_model_and_loads(ref, tmp_path):
     assert m.npair == ref[1].n_nodes and m.ntendon == len(ref[1].strings)
     # Vehicle file has the Menagerie sections and default classes.
     vx = model_path.read_text()
-    for cls in ('class="string"', 'class="rod"', 'class="propeller"', 'class="bending"', 'class="rod_axial"'):
+    for cls in (
+        'class="string"',
+        'class="rod"',
+        'class="propeller"',
+        'class="bending"',
+        'class="rod_axial"',
+    ):
         assert cls in vx
     assert math.isclose(m.opt.timestep, 4e-6)

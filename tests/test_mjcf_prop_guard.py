@@ -16,10 +16,10 @@ from tensegrity_mj.analytic.solver import simulate as simulate_analytic
 from tensegrity_mj.forces import joint_moments, node_forces
 from tensegrity_mj.mjcf import generate
 from tensegrity_mj.mjcf.generator import star_centre
+from tensegrity_mj.mjcf.timestep import timestep_for
 from tensegrity_mj.network import build_prop_guard
 from tensegrity_mj.scenario import drop_scenario, wall_scenario
 from tensegrity_mj.sim import energy, simulate
-from tensegrity_mj.mjcf.timestep import timestep_for
 from tensegrity_mj.sim.scenarios import _CACHE, model_for
 from tensegrity_mj.spec import MODELS_DIR
 from tensegrity_mj.study.montecarlo import collision_attitude, sample_direction
@@ -66,15 +66,21 @@ def test_masses_rest_lengths_and_piece_springs_match_network(pg, flex):
     assert np.all(j >= 0)
     np.testing.assert_allclose(m.jnt_stiffness[j], net.stiffness, rtol=1e-9)
     np.testing.assert_allclose(m.dof_damping[m.jnt_dofadr[j]], net.damping, rtol=1e-9)
-    np.testing.assert_allclose(m.qpos_spring[m.jnt_qposadr[j]], 0.0, atol=1e-15)      # no pre-stress
+    np.testing.assert_allclose(m.qpos_spring[m.jnt_qposadr[j]], 0.0, atol=1e-15)  # no pre-stress
     # Along-arm joints are ball joints with the design's xi and c; the six centre joints have none.
     st = star_centre(net)
     ball = np.flatnonzero(flex.bend_joint >= 0)
     assert sorted(ball) == sorted(set(range(len(net.joints))) - set(st.joints))
-    np.testing.assert_allclose(m.jnt_stiffness[flex.bend_joint[ball]], net.joint_stiffness[ball], rtol=1e-9)
+    np.testing.assert_allclose(
+        m.jnt_stiffness[flex.bend_joint[ball]], net.joint_stiffness[ball], rtol=1e-9
+    )
     xi, c = net.joint_stiffness[st.joints[0]], net.joint_damping[st.joints[0]]
-    assert (st.stiffness_in_plane, st.stiffness_out_of_plane) == pytest.approx((4 * xi, 2 * xi), rel=1e-12)
-    assert (st.damping_in_plane, st.damping_out_of_plane) == pytest.approx((4 * c, 2 * c), rel=1e-12)
+    assert (st.stiffness_in_plane, st.stiffness_out_of_plane) == pytest.approx(
+        (4 * xi, 2 * xi), rel=1e-12
+    )
+    assert (st.damping_in_plane, st.damping_out_of_plane) == pytest.approx(
+        (4 * c, 2 * c), rel=1e-12
+    )
 
 
 def _deflect(gm, st, centre_axis, centre_angle, hinge_angles, which):
@@ -86,7 +92,7 @@ def _deflect(gm, st, centre_axis, centre_angle, hinge_angles, which):
     q = np.zeros(4)
     mujoco.mju_axisAngle2Quat(q, np.asarray(centre_axis, float), centre_angle)
     a = m.jnt_qposadr[gm.joints[f"node{st.centre}_free"]]
-    d.qpos[a + 3:a + 7] = q
+    d.qpos[a + 3 : a + 7] = q
     for i, ang in zip(st.arms, hinge_angles):
         d.qpos[m.jnt_qposadr[gm.joints[gm.info["centre_hinges"][f"node{i}"][which]]]] = ang
     mujoco.mj_forward(m, d)
@@ -158,7 +164,11 @@ def test_contact_stiffness_is_obstacle_stiffness_at_every_node(pg):
     got = {}
     for c in range(d.ncon):
         mujoco.mj_contactForce(m, d, c, f)
-        got[int(d.contact[c].geom[0]) if d.contact[c].geom[0] in gm.node_geom else int(d.contact[c].geom[1])] = f[0]
+        got[
+            int(d.contact[c].geom[0])
+            if d.contact[c].geom[0] in gm.node_geom
+            else int(d.contact[c].geom[1])
+        ] = f[0]
     assert sorted(got) == sorted(gm.node_geom.tolist())
     np.testing.assert_allclose(list(got.values()), k_o * depth, rtol=5e-3)
 
@@ -239,8 +249,16 @@ def test_flat_drop_passes_energy_check(pg):
     assert tr.status == "rebound"
     off = tr.extras["node_surface_offset_m"]
     plain = energy(net, tr.x, tr.v, sc.obstacle_stiffness_N_per_m, sc.normal, off, True)
-    modified = energy(net, tr.x, tr.v, sc.obstacle_stiffness_N_per_m, sc.normal, off, True,
-                      euler_step_s=tr.extras["timestep_s"])
+    modified = energy(
+        net,
+        tr.x,
+        tr.v,
+        sc.obstacle_stiffness_N_per_m,
+        sc.normal,
+        off,
+        True,
+        euler_step_s=tr.extras["timestep_s"],
+    )
     assert plain.max() / plain[0] - 1 > 0.02
     assert modified.max() / modified[0] - 1 < 1e-4
 
@@ -267,7 +285,22 @@ def test_committed_prop_guard_files_match_generator(pg):
     models/table1_prop_guard.xml``)."""
     fresh = generate(pg[1], "flexible", "ground").model
     m = mujoco.MjModel.from_xml_path(str(MODELS_DIR / "table1_prop_guard_scene.xml"))
-    for attr in ("body_mass", "body_inertia", "jnt_stiffness", "dof_damping", "jnt_axis", "jnt_pos",
-                 "actuator_gear", "actuator_ctrlrange", "qpos_spring", "pair_solref", "opt.timestep"):
-        get = (lambda mm: getattr(mm.opt, attr[4:])) if attr.startswith("opt.") else (lambda mm: getattr(mm, attr))
+    for attr in (
+        "body_mass",
+        "body_inertia",
+        "jnt_stiffness",
+        "dof_damping",
+        "jnt_axis",
+        "jnt_pos",
+        "actuator_gear",
+        "actuator_ctrlrange",
+        "qpos_spring",
+        "pair_solref",
+        "opt.timestep",
+    ):
+        get = (
+            (lambda mm: getattr(mm.opt, attr[4:]))
+            if attr.startswith("opt.")
+            else (lambda mm: getattr(mm, attr))
+        )
         np.testing.assert_allclose(get(m), get(fresh), rtol=1e-5, atol=1e-12, err_msg=attr)

@@ -38,9 +38,13 @@ def _rollout_random(path: Path, duration_s: float, seed: int = 0) -> mujoco.MjMo
         k = min(hold, n_steps - done)
         mujoco.mj_step(m, d, nstep=k)
         done += k
-        warnings = {mujoco.mjtWarning(i).name: w.number for i, w in enumerate(d.warning) if w.number}
+        warnings = {
+            mujoco.mjtWarning(i).name: w.number for i, w in enumerate(d.warning) if w.number
+        }
         assert not warnings, f"{path.name}: MuJoCo warnings {warnings} at t = {d.time:.4f} s"
-        assert np.all(np.isfinite(d.qpos)) and np.all(np.isfinite(d.qvel)), f"{path.name}: NaN at t = {d.time:.4f} s"
+        assert np.all(np.isfinite(d.qpos)) and np.all(np.isfinite(d.qvel)), (
+            f"{path.name}: NaN at t = {d.time:.4f} s"
+        )
     assert d.time == pytest.approx(n_steps * m.opt.timestep)
     # Nothing flew apart: node speeds stay far below anything the thrust could produce in 1 s.
     assert np.abs(d.qvel).max() < 1e3
@@ -78,6 +82,19 @@ def test_committed_files_match_generator(spec_name, variant):
     stem = spec_name if variant == "flexible" else f"{spec_name}_rigid"
     fresh = generate(net, variant, "ground").model
     m = mujoco.MjModel.from_xml_path(str(MODELS_DIR / f"{stem}_scene.xml"))
-    for attr in ("body_mass", "body_inertia", "jnt_stiffness", "dof_damping", "tendon_stiffness", "tendon_damping",
-                 "tendon_lengthspring", "actuator_gear", "actuator_ctrlrange", "qpos_spring", "pair_solref"):
-        np.testing.assert_allclose(getattr(m, attr), getattr(fresh, attr), rtol=1e-5, atol=1e-12, err_msg=attr)
+    for attr in (
+        "body_mass",
+        "body_inertia",
+        "jnt_stiffness",
+        "dof_damping",
+        "tendon_stiffness",
+        "tendon_damping",
+        "tendon_lengthspring",
+        "actuator_gear",
+        "actuator_ctrlrange",
+        "qpos_spring",
+        "pair_solref",
+    ):
+        np.testing.assert_allclose(
+            getattr(m, attr), getattr(fresh, attr), rtol=1e-5, atol=1e-12, err_msg=attr
+        )

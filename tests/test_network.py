@@ -1,4 +1,5 @@
 """Derived designs: both sizing routes, pre-tension equilibrium, stiffness, damping, prop guard."""
+
 import math
 
 import numpy as np
@@ -15,7 +16,9 @@ def test_pretensioned_shell_is_in_equilibrium(ref_net, table1_net):
         scale = net.prestress_tension[net.strings].mean()
         assert np.abs(f).max() < 1e-9 * scale
         assert np.allclose(net.prestress_tension[net.strings], net.spec.shell.pretension_N)
-        assert np.allclose(-net.prestress_tension[net.rods], math.sqrt(6) * net.spec.shell.pretension_N)
+        assert np.allclose(
+            -net.prestress_tension[net.rods], math.sqrt(6) * net.spec.shell.pretension_N
+        )
 
 
 def test_design_from_propellers_encloses_props_at_one_radius(table1_net, table1_spec):
@@ -26,9 +29,13 @@ def test_design_from_propellers_encloses_props_at_one_radius(table1_net, table1_
     d = geometry.face_plane_distances(table1_net.x0_body[12:13], table1_net.x0_body[:12])[0]
     assert tuple(geometry.faces()[np.argmin(d)]) == (0, 2, 4)
     # mass budget split 20:1 over 6 rods and 24 strings
-    rod_mass = table1_net.area[table1_net.rods[0]] * length * table1_spec.shell.rod_material.density_kg_m3
+    rod_mass = (
+        table1_net.area[table1_net.rods[0]] * length * table1_spec.shell.rod_material.density_kg_m3
+    )
     assert 6 * rod_mass == pytest.approx(0.05 * 20 / 21, rel=1e-9)
-    assert table1_net.mass[:12].sum() == pytest.approx(0.05) and table1_net.mass[12:].sum() == pytest.approx(0.25)
+    assert table1_net.mass[:12].sum() == pytest.approx(0.05) and table1_net.mass[
+        12:
+    ].sum() == pytest.approx(0.25)
 
 
 def test_stiffness_damping_and_bending_follow_design_rules(ref_net):
@@ -37,7 +44,7 @@ def test_stiffness_damping_and_bending_follow_design_rules(ref_net):
     assert np.allclose(net.stiffness, ea / net.rest_length)
     m_eq = 0.5 * (net.mass[net.members[:, 0]] + net.mass[net.members[:, 1]])
     assert np.allclose(net.damping, 2 * np.sqrt(net.stiffness * m_eq))
-    i_tube = math.pi * (0.004 ** 4 - 0.003 ** 4) / 4
+    i_tube = math.pi * (0.004**4 - 0.003**4) / 4
     b, m, e = net.joints[0]
     l1 = np.linalg.norm(net.x0_body[b] - net.x0_body[m])
     l2 = np.linalg.norm(net.x0_body[e] - net.x0_body[m])
@@ -51,7 +58,10 @@ def test_stiffness_damping_and_bending_follow_design_rules(ref_net):
 
 def test_quadcopter_nodes_sit_one_prop_radius_from_rod_midpoints(ref_net):
     x = ref_net.x0_body
-    assert np.allclose(x[12:16], [[-0.055, -0.03175, 0], [-0.055, 0.03175, 0], [0.055, -0.03175, 0], [0.055, 0.03175, 0]])
+    assert np.allclose(
+        x[12:16],
+        [[-0.055, -0.03175, 0], [-0.055, 0.03175, 0], [0.055, -0.03175, 0], [0.055, 0.03175, 0]],
+    )
 
 
 def test_prop_guard_geometry_and_masses(table1_spec, guard_net):

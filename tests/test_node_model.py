@@ -1,5 +1,6 @@
 """The analytic node model (paper Sec. II-A): equilibrium, energy, momentum, symmetry, and the
 vectorized right-hand side and Jacobian against a plain loop and finite differences."""
+
 import dataclasses
 import math
 
@@ -8,12 +9,11 @@ import pytest
 from scipy.integrate import solve_ivp
 
 from tensegrity_mj.analytic.model import NodeModel
-from tensegrity_mj.scenario import wall
-from tensegrity_mj.errors import SimulationError
 from tensegrity_mj.analytic.solver import simulate
+from tensegrity_mj.errors import SimulationError
 from tensegrity_mj.forces import BENDING_AXIS_BLEND_RAD, joint_moments
 from tensegrity_mj.frames import attitude_matrix, parse_attitude
-from tensegrity_mj.scenario import wall_scenario
+from tensegrity_mj.scenario import wall, wall_scenario
 
 
 def undamped(net):
@@ -24,7 +24,7 @@ def integrate(model, x, v, t_end, rtol=1e-9, atol=1e-12):
     y0 = np.r_[x.ravel(), v.ravel()]
     sol = solve_ivp(model.rhs, (0, t_end), y0, method="Radau", jac=model.jac, rtol=rtol, atol=atol)
     n = model.n
-    return sol.t, sol.y[:3 * n].T.reshape(-1, n, 3), sol.y[3 * n:].T.reshape(-1, n, 3)
+    return sol.t, sol.y[: 3 * n].T.reshape(-1, n, 3), sol.y[3 * n :].T.reshape(-1, n, 3)
 
 
 def loop_accelerations(net, x, v, obstacles=(), gravity=False):
@@ -51,21 +51,23 @@ def loop_accelerations(net, x, v, obstacles=(), gravity=False):
             theta = math.pi - phi
             axis = np.cross(-u, w)
             axis = axis / np.linalg.norm(axis) if np.linalg.norm(axis) > 0 else np.zeros(3)
-            rel = np.cross(w, dw) / lw ** 2 - np.cross(u, du) / lu ** 2
+            rel = np.cross(w, dw) / lw**2 - np.cross(u, du) / lu**2
             if net.joint_damping_law == "relative_rotation":
                 damp = rel
             else:
-                w_axis = theta ** 2 / (theta ** 2 + BENDING_AXIS_BLEND_RAD ** 2)
+                w_axis = theta**2 / (theta**2 + BENDING_AXIS_BLEND_RAD**2)
                 damp = w_axis * (rel @ axis) * axis + (1 - w_axis) * rel
             moment = net.joint_stiffness[q] * theta * axis + net.joint_damping[q] * damp
             # Eq. bending_force_j: forces at the rod ends perpendicular to the rods, magnitude M / L.
-            fb = np.cross(moment, u) / lu ** 2
-            fe = np.cross(w, moment) / lw ** 2
+            fb = np.cross(moment, u) / lu**2
+            fe = np.cross(w, moment) / lw**2
         else:
             eu, ew = u / lu, w / lw
             gu = -(ew - math.cos(phi) * eu) / (lu * math.sin(phi))
             gw = -(eu - math.cos(phi) * ew) / (lw * math.sin(phi))
-            moment = net.joint_stiffness[q] * (phi - net.joint_rest_angle[q]) + net.joint_damping[q] * (gu @ du + gw @ dw)
+            moment = net.joint_stiffness[q] * (phi - net.joint_rest_angle[q]) + net.joint_damping[
+                q
+            ] * (gu @ du + gw @ dw)
             fb, fe = -moment * gu, -moment * gw
         f[b] += fb
         f[e_] += fe
@@ -85,7 +87,7 @@ def perturbed_state(net, seed, touch=True):
     rng = np.random.default_rng(seed)
     x = net.x0_body @ attitude_matrix(20, 30, 40).T + rng.normal(0, 2e-3, net.x0_body.shape)
     if touch:
-        x[:, 0] -= x[:, 0].min() + 1e-3          # a few nodes inside the wall
+        x[:, 0] -= x[:, 0].min() + 1e-3  # a few nodes inside the wall
     v = rng.normal(0, 1.0, x.shape)
     return x, v
 
@@ -93,7 +95,11 @@ def perturbed_state(net, seed, touch=True):
 @pytest.mark.parametrize("law", ["bending_axis", "relative_rotation"])
 @pytest.mark.parametrize("which", ["ref_net", "guard_net"])
 def test_vectorized_rhs_matches_loop_oracle(which, law, request):
-    net = request.getfixturevalue(which).with_bending_stiffness_factor(3.0).with_joint_damping_law(law)
+    net = (
+        request.getfixturevalue(which)
+        .with_bending_stiffness_factor(3.0)
+        .with_joint_damping_law(law)
+    )
     model = NodeModel(net, (wall(4.7e7),), gravity=True)
     for seed in range(3):
         x, v = perturbed_state(net, seed)
@@ -121,7 +127,9 @@ def test_analytic_jacobian_matches_finite_differences(which, request):
 
 def test_pretensioned_shell_stays_at_rest(ref_net):
     model = NodeModel(ref_net)
-    t, x, v = integrate(model, ref_net.x0_body, np.zeros_like(ref_net.x0_body), 0.002, rtol=1e-6, atol=1e-9)
+    t, x, v = integrate(
+        model, ref_net.x0_body, np.zeros_like(ref_net.x0_body), 0.002, rtol=1e-6, atol=1e-9
+    )
     assert np.abs(x - ref_net.x0_body).max() < 1e-10
     assert np.abs(v).max() < 1e-8
 
@@ -143,13 +151,18 @@ def test_energy_restored_after_elastic_wall_bounce(ref_net):
     x, v = scen.initial_state(net)
     t, xs, vs = integrate(model, x, v, 0.0015, rtol=1e-7, atol=1e-10)
     e = model.energy(xs, vs)
-    touching = np.abs(model.contact_forces(xs)).sum(axis=2) > 0          # (T, N)
+    touching = np.abs(model.contact_forces(xs)).sum(axis=2) > 0  # (T, N)
     assert touching.any(), "the vehicle did hit the wall"
     left = touching[:-1] & ~touching[1:]
     assert left.any(), "at least one node bounced off the wall within the window"
     assert np.abs(e - e[0]).max() < 1e-5 * e[0]
-    ke_com = 0.5 * net.total_mass * (net.mass @ vs[-1] / net.total_mass) @ (net.mass @ vs[-1] / net.total_mass)
-    assert ke_com < e[0]                       # energy moved into vibration and back, none was lost
+    ke_com = (
+        0.5
+        * net.total_mass
+        * (net.mass @ vs[-1] / net.total_mass)
+        @ (net.mass @ vs[-1] / net.total_mass)
+    )
+    assert ke_com < e[0]  # energy moved into vibration and back, none was lost
 
 
 def free_flight_momenta(net, seed=5, t_end=0.001):
@@ -171,7 +184,24 @@ def test_symmetric_head_on_hit_gives_mirror_symmetric_forces(ref_net):
     # yaw 90: body +y heads into the wall; the body x -> -x mirror is then a symmetry of the hit.
     scen = wall_scenario(ref_net.spec, 5.0, attitude_matrix(90, 0, 0), duration_s=0.004)
     traj = simulate(ref_net, scen, rtol=1e-8, atol_m=1e-11)
-    mirror = {0: 1, 1: 0, 2: 3, 3: 2, 4: 6, 6: 4, 5: 7, 7: 5, 8: 8, 9: 9, 10: 10, 11: 11, 12: 14, 14: 12, 13: 15, 15: 13}
+    mirror = {
+        0: 1,
+        1: 0,
+        2: 3,
+        3: 2,
+        4: 6,
+        6: 4,
+        5: 7,
+        7: 5,
+        8: 8,
+        9: 9,
+        10: 10,
+        11: 11,
+        12: 14,
+        14: 12,
+        13: 15,
+        15: 13,
+    }
     index = {tuple(sorted(m)): k for k, m in enumerate(ref_net.members)}
     perm = [index[tuple(sorted((mirror[i], mirror[j])))] for i, j in ref_net.members]
     tension = traj.member_tension
@@ -187,6 +217,7 @@ def test_solver_stops_with_message_when_state_goes_nan(ref_net, monkeypatch):
 
     def broken(self, xv):
         return orig(self, xv) * np.nan
+
     monkeypatch.setattr(NodeModel, "_accelerations", broken)
     with pytest.raises(SimulationError, match="tighten"):
         simulate(ref_net, scen)
@@ -206,23 +237,23 @@ def test_straight_joint_damping_is_defined_at_zero_deflection(ref_net):
     """At the exactly straight start the bending axis is roundoff; the moment must not depend on it."""
     x = ref_net.x0_body.copy()
     v = np.zeros_like(x)
-    v[13, 2] = 1.0                                   # quadcopter node 13 moving perpendicular to its rod
+    v[13, 2] = 1.0  # quadcopter node 13 moving perpendicular to its rod
     clean = joint_moments(ref_net, x, v)[0]
     noisy = joint_moments(ref_net, x + np.random.default_rng(0).normal(0, 1e-15, x.shape), v)[0]
     assert np.allclose(clean, noisy, rtol=1e-6)
     ball = joint_moments(ref_net.with_joint_damping_law("relative_rotation"), x, v)[0]
-    assert np.allclose(clean, ball, rtol=1e-6)       # theta_dot -> |omega_rel| as theta -> 0
+    assert np.allclose(clean, ball, rtol=1e-6)  # theta_dot -> |omega_rel| as theta -> 0
     assert clean[0] > 0.1
 
 
 def test_impulse_equals_momentum_change(ref_net):
     scen = wall_scenario(ref_net.spec, 5.0, parse_attitude("yaw=-90,roll=45"))
     traj = simulate(ref_net, scen, rtol=1e-7, atol_m=1e-10)
-    force = traj.contact_force.sum(axis=1)[:, 0]                    # wall force along x (N)
+    force = traj.contact_force.sum(axis=1)[:, 0]  # wall force along x (N)
     impulse = np.trapezoid(force, traj.t)
     dp = ref_net.total_mass * (traj.com_velocity[-1, 0] - traj.com_velocity[0, 0])
     assert impulse == pytest.approx(dp, rel=2e-3)
-    assert dp > ref_net.total_mass * 5.0                              # it did bounce back
+    assert dp > ref_net.total_mass * 5.0  # it did bounce back
 
 
 def test_reference_wall_case_peaks_are_pinned(ref_net):
@@ -231,19 +262,36 @@ def test_reference_wall_case_peaks_are_pinned(ref_net):
     its 69.06 N / 642 N / 74.6 MPa) and total (the joint's whole simulated moment plus the member
     dampers, Eq. BendingStress read literally)."""
     from tensegrity_mj.stress import analyze
-    rep = analyze(simulate(ref_net, wall_scenario(ref_net.spec, 5.0, parse_attitude("yaw=-90,roll=45"))))
+
+    rep = analyze(
+        simulate(ref_net, wall_scenario(ref_net.spec, 5.0, parse_attitude("yaw=-90,roll=45")))
+    )
     assert rep.info["stress_measure"] == "elastic"
-    expect = {"string_force_N": REF_PEAKS[0], "rod_force_N": REF_PEAKS[1], "bending_stress_Pa": REF_PEAKS[2],
-              "node_stress_Pa": REF_PEAKS[3], "min_prop_clearance_m": REF_PEAKS[4],
-              "bending_stress_total_Pa": REF_PEAKS_TOTAL[0], "node_stress_total_Pa": REF_PEAKS_TOTAL[1]}
+    expect = {
+        "string_force_N": REF_PEAKS[0],
+        "rod_force_N": REF_PEAKS[1],
+        "bending_stress_Pa": REF_PEAKS[2],
+        "node_stress_Pa": REF_PEAKS[3],
+        "min_prop_clearance_m": REF_PEAKS[4],
+        "bending_stress_total_Pa": REF_PEAKS_TOTAL[0],
+        "node_stress_total_Pa": REF_PEAKS_TOTAL[1],
+    }
     for key, value in expect.items():
         assert rep.peaks[key] == pytest.approx(value, rel=0.01), key
     # the dashpot is most of the literal bending peak: the elastic part is about 13 % of it
-    assert rep.peaks["bending_stress_elastic_Pa"] / rep.peaks["bending_stress_total_Pa"] == pytest.approx(0.129, abs=0.01)
+    assert rep.peaks["bending_stress_elastic_Pa"] / rep.peaks[
+        "bending_stress_total_Pa"
+    ] == pytest.approx(0.129, abs=0.01)
 
 
-REF_PEAKS = (69.07, 648.0, 7.469e+07, 8.138e+07, 0.002961)    # N, N, Pa, Pa, m (scripts/bench_wall.py), elastic
-REF_PEAKS_TOTAL = (5.774e+08, 6.454e+08)                       # Pa: bending, node in the total measure
+REF_PEAKS = (
+    69.07,
+    648.0,
+    7.469e07,
+    8.138e07,
+    0.002961,
+)  # N, N, Pa, Pa, m (scripts/bench_wall.py), elastic
+REF_PEAKS_TOTAL = (5.774e08, 6.454e08)  # Pa: bending, node in the total measure
 
 
 @pytest.mark.parametrize("which", ["ref_net", "guard_net"])
@@ -252,6 +300,7 @@ def test_radau_schur_solve_matches_a_dense_solve(which, request):
     the half-size Schur complement agree with a dense solve; a matrix without the [[0, I], [K, C]]
     structure is factorised whole."""
     from tensegrity_mj.analytic.solver import _Radau
+
     net = request.getfixturevalue(which)
     model = NodeModel(net, (wall(4.7e7),))
     x, v = perturbed_state(net, 3)
@@ -281,13 +330,13 @@ def test_contact_lookahead_adds_the_obstacle_spring_of_approaching_nodes_only(re
     k_o = 4.7e7
     model = NodeModel(ref_net, (wall(k_o),))
     x = ref_net.x0_body.copy()
-    x[:, 0] += 1e-3 - x[:, 0].min()                  # every node 1 mm or more from the wall
+    x[:, 0] += 1e-3 - x[:, 0].min()  # every node 1 mm or more from the wall
     v = np.zeros_like(x)
     first = int(np.argmin(x[:, 0]))
-    v[first, 0] = -5.0                               # reaches the wall in 0.2 ms
+    v[first, 0] = -5.0  # reaches the wall in 0.2 ms
     y = np.r_[x.ravel(), v.ravel()]
     base = model.jac(0.0, y)
-    model.set_contact_lookahead(1e-4)                # not within reach yet
+    model.set_contact_lookahead(1e-4)  # not within reach yet
     np.testing.assert_array_equal(model.jac(0.0, y), base)
     model.set_contact_lookahead(3e-4)
     ahead = model.jac(0.0, y)
@@ -297,9 +346,11 @@ def test_contact_lookahead_adds_the_obstacle_spring_of_approaching_nodes_only(re
     assert diff[row, 3 * first] == pytest.approx(-k_o / ref_net.mass[first])
     diff[row, 3 * first] = 0.0
     assert not diff.any()
-    v[first, 0] = 5.0                                # moving away: nothing added
-    np.testing.assert_array_equal(model.jac(0.0, np.r_[x.ravel(), v.ravel()]),
-                                  NodeModel(ref_net, (wall(k_o),)).jac(0.0, np.r_[x.ravel(), v.ravel()]))
+    v[first, 0] = 5.0  # moving away: nothing added
+    np.testing.assert_array_equal(
+        model.jac(0.0, np.r_[x.ravel(), v.ravel()]),
+        NodeModel(ref_net, (wall(k_o),)).jac(0.0, np.r_[x.ravel(), v.ravel()]),
+    )
     np.testing.assert_array_equal(model.rhs(0.0, y), NodeModel(ref_net, (wall(k_o),)).rhs(0.0, y))
 
 
@@ -309,7 +360,9 @@ def test_stage_rhs_equals_single_evaluations_exactly(which, request):
     bit (the batched Newton iteration must not change the method's steps)."""
     net = request.getfixturevalue(which)
     model = NodeModel(net, (wall(4.7e7),), gravity=True)
-    ys = np.array([np.r_[x.ravel(), v.ravel()] for x, v in (perturbed_state(net, s) for s in range(3))])
+    ys = np.array(
+        [np.r_[x.ravel(), v.ravel()] for x, v in (perturbed_state(net, s) for s in range(3))]
+    )
     batched = model.rhs_stages(np.zeros(3), ys)
     for k in range(3):
         np.testing.assert_array_equal(batched[k], model.rhs(0.0, ys[k]))
@@ -330,7 +383,9 @@ def test_batched_stage_newton_reproduces_scipy_iteration_exactly(ref_net, monkey
     scen = wall_scenario(ref_net.spec, 5.0, parse_attitude("yaw=-90,roll=45"))
     batched = simulate(ref_net, scen)
     if not batched.extras["stage_batching"]:
-        pytest.skip("this SciPy's solve_collocation_system is not a checked one: the node model runs unbatched")
+        pytest.skip(
+            "this SciPy's solve_collocation_system is not a checked one: the node model runs unbatched"
+        )
     assert hasattr(scipy_radau.solve_collocation_system, "scipy_collocation")
     assert batched.extras["blas_single_thread"]
     original = scipy_radau.solve_collocation_system.scipy_collocation
@@ -339,6 +394,7 @@ def test_batched_stage_newton_reproduces_scipy_iteration_exactly(ref_net, monkey
     def counting(*args):
         calls.append(1)
         return original(*args)
+
     monkeypatch.setattr(scipy_radau, "solve_collocation_system", counting)
     monkeypatch.setattr(solver, "_install_stage_collocation", lambda: False)
     single = simulate(ref_net, scen)
@@ -349,9 +405,10 @@ def test_batched_stage_newton_reproduces_scipy_iteration_exactly(ref_net, monkey
     assert batched.extras["rhs_evals"] == single.extras["rhs_evals"]
     monkeypatch.undo()
 
-    def decay(t, y):                         # a stiff linear test problem without ``stages``
+    def decay(t, y):  # a stiff linear test problem without ``stages``
         return np.array([-1e4 * (y[0] - np.cos(t)), -y[1]])
-    assert scipy_radau.solve_collocation_system is not original      # the stage path is installed
+
+    assert scipy_radau.solve_collocation_system is not original  # the stage path is installed
     through_wrapper = solve_ivp(decay, (0, 1), [0.0, 1.0], method="Radau", rtol=1e-8, atol=1e-10)
     monkeypatch.setattr(scipy_radau, "solve_collocation_system", original)
     plain = solve_ivp(decay, (0, 1), [0.0, 1.0], method="Radau", rtol=1e-8, atol=1e-10)
@@ -372,7 +429,10 @@ def test_node_model_numbers_do_not_depend_on_the_callers_blas_threads(ref_net):
     for threads in (2, 1):
         with threadpool_limits(limits=threads, user_api="blas"):
             runs.append(simulate(ref_net, scen))
-            assert all(c.num_threads == threads for c in ThreadpoolController().select(user_api="blas").lib_controllers)
+            assert all(
+                c.num_threads == threads
+                for c in ThreadpoolController().select(user_api="blas").lib_controllers
+            )
     np.testing.assert_array_equal(runs[0].t, runs[1].t)
     np.testing.assert_array_equal(runs[0].x, runs[1].x)
 
@@ -389,8 +449,9 @@ def test_unknown_scipy_collocation_body_is_left_alone(ref_net, monkeypatch):
     calls = []
 
     def solve_collocation_system(fun, t, y, h, Z0, scale, tol, LU_real, LU_complex, solve_lu):
-        calls.append(1)                              # not SciPy's code: its fingerprint is unknown
+        calls.append(1)  # not SciPy's code: its fingerprint is unknown
         return original(fun, t, y, h, Z0, scale, tol, LU_real, LU_complex, solve_lu)
+
     assert solver._code_fingerprint(original) in solver._KNOWN_COLLOCATION
     assert solver._code_fingerprint(solve_collocation_system) not in solver._KNOWN_COLLOCATION
     monkeypatch.setattr(scipy_radau, "solve_collocation_system", solve_collocation_system)

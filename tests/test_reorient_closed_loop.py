@@ -7,8 +7,13 @@ import numpy as np
 import pytest
 
 from tensegrity_mj.cli import main
-from tensegrity_mj.reorient.closed_loop import (ReorientConfig, ReorientSim, contact_face_from_up, run_reorientation,
-                                                thrust_sum_range)
+from tensegrity_mj.reorient.closed_loop import (
+    ReorientConfig,
+    ReorientSim,
+    contact_face_from_up,
+    run_reorientation,
+    thrust_sum_range,
+)
 
 
 @pytest.fixture(scope="module")
@@ -43,11 +48,13 @@ def test_plant_drag_torque_matches_mixer_model(sim):
     sim.set_thrust(f)
     mujoco.mj_forward(m, d)
     dof = m.jnt_dofadr[sim.gm.joints["vehicle_free"]]
-    torque_body = d.qfrc_actuator[dof + 3:dof + 6]          # free-joint rotational dofs: body frame
+    torque_body = d.qfrc_actuator[dof + 3 : dof + 6]  # free-joint rotational dofs: body frame
     v = sim.vehicle
-    p = sim.net.x0_body[sim.net.prop_nodes]                  # about the body origin (design frame)
+    p = sim.net.x0_body[sim.net.prop_nodes]  # about the body origin (design frame)
     kappa = np.where(f >= 0, v.kappa_forward_m, v.kappa_reverse_m)
-    expected = np.cross(p, np.array([0, 0, 1.0])).T @ f + np.array([0, 0, (v.handedness * kappa * f).sum()])
+    expected = np.cross(p, np.array([0, 0, 1.0])).T @ f + np.array(
+        [0, 0, (v.handedness * kappa * f).sum()]
+    )
     np.testing.assert_allclose(torque_body, expected, atol=1e-12)
 
 
@@ -76,15 +83,22 @@ def test_push_throws_the_vehicle_over_and_it_replans(spec, sim):
     r = run_reorientation(spec, 3, cfg, sim=sim)
     assert r.push_applied_at_s == pytest.approx(0.6, abs=0.01)
     assert r.success and r.faces[-1] in (4, 9)
-    assert r.replans >= 1 and r.faces[1] != 4              # landed somewhere unplanned, re-planned from there
+    assert r.replans >= 1 and r.faces[1] != 4  # landed somewhere unplanned, re-planned from there
     # A moderate push is simply rejected by the tracking controller.
-    r = run_reorientation(spec, 12, ReorientConfig.from_spec(spec, push_N=2.0, max_time_s=12.0), sim=sim)
+    r = run_reorientation(
+        spec, 12, ReorientConfig.from_spec(spec, push_N=2.0, max_time_s=12.0), sim=sim
+    )
     assert r.success and r.faces == [12, 11, 1, 3, 4]
 
 
 def test_reorient_cli(tmp_path, capsys):
     out = tmp_path / "r.json"
-    assert main(["reorient", "--spec", "experimental_vehicle", "--start-face", "2", "--json", str(out)]) == 0
+    assert (
+        main(
+            ["reorient", "--spec", "experimental_vehicle", "--start-face", "2", "--json", str(out)]
+        )
+        == 0
+    )
     d = json.loads(out.read_text())
     assert d["faces"] == [2, 4] and d["success"] is True and 0 < d["time_s"] < 3
     assert "2 -> 4" in capsys.readouterr().out
@@ -101,7 +115,11 @@ def test_each_rotation_records_where_it_landed(spec, sim):
     """``landed_on`` is the face the vehicle came to rest on after each rotation: the planned one
     without a push, another one when a push throws it over (issue 12, item 18)."""
     r = run_reorientation(spec, 12, ReorientConfig.from_spec(spec, max_time_s=12.0), sim=sim)
-    assert [rec.landed_on for rec in r.rotations] == [rec.face_to for rec in r.rotations] == [11, 1, 3, 4]
+    assert (
+        [rec.landed_on for rec in r.rotations]
+        == [rec.face_to for rec in r.rotations]
+        == [11, 1, 3, 4]
+    )
     cfg = ReorientConfig.from_spec(spec, push_N=10.0, push_seed=1, max_time_s=12.0)
     pushed = run_reorientation(spec, 3, cfg, sim=sim)
     first = pushed.rotations[0]
@@ -116,10 +134,25 @@ def test_a_failed_video_keeps_the_episode_and_its_json(tmp_path, monkeypatch, ca
 
     def no_gl(*args, **kwargs):
         raise mujoco.FatalError("an OpenGL platform library has not been loaded into this process")
+
     monkeypatch.setattr(mujoco, "Renderer", no_gl)
     out = tmp_path / "r.json"
-    assert main(["reorient", "--spec", "experimental_vehicle", "--start-face", "2", "--json", str(out),
-                 "--video", str(tmp_path / "r.mp4")]) == 3
+    assert (
+        main(
+            [
+                "reorient",
+                "--spec",
+                "experimental_vehicle",
+                "--start-face",
+                "2",
+                "--json",
+                str(out),
+                "--video",
+                str(tmp_path / "r.mp4"),
+            ]
+        )
+        == 3
+    )
     d = json.loads(out.read_text())
     assert d["success"] is True and d["faces"] == [2, 4] and "OpenGL" in d["video_error"]
     assert "no video written" in capsys.readouterr().err and not (tmp_path / "r.mp4").exists()
@@ -137,12 +170,16 @@ def test_rest_check_holds_with_a_noisy_gyro_and_times_out(spec, sim, monkeypatch
         def read():
             att, gyro, acc = clean_read()
             return att, gyro + rng.normal(scale=scale, size=3), acc
+
         return read
+
     monkeypatch.setattr(sim, "read", noisy(0.02))
     r = run_reorientation(spec, 3, ReorientConfig.from_spec(spec, max_time_s=12.0), sim=sim)
     assert r.success and r.faces == [3, 4] and r.time_s < 3.0
-    monkeypatch.setattr(sim, "read", noisy(0.5))                   # never "at rest"
-    r = run_reorientation(spec, 3, ReorientConfig.from_spec(spec, max_time_s=20.0, settle_timeout_s=2.0), sim=sim)
+    monkeypatch.setattr(sim, "read", noisy(0.5))  # never "at rest"
+    r = run_reorientation(
+        spec, 3, ReorientConfig.from_spec(spec, max_time_s=20.0, settle_timeout_s=2.0), sim=sim
+    )
     assert "rest check timed out after 2 s" in r.message and r.faces[0] == 3
 
 
@@ -154,20 +191,30 @@ def test_a_rotation_that_keeps_failing_is_dropped_and_replanned(spec):
     from tensegrity_mj.reorient.feasibility import feasibility_map
     from tensegrity_mj.reorient.routes import plan_routes
     from tensegrity_mj.reorient.vehicle import reorient_vehicle
+
     plan0 = plan_routes(feasibility_map(reorient_vehicle(spec, com_offset_m=(0.0, 0.0, 0.0))))
     cfg = ReorientConfig.from_spec(spec, max_time_s=40.0)
     r = run_reorientation(spec, 16, cfg, plan=plan0)
     assert r.success and r.faces[-1] in (4, 9)
     assert r.dropped_rotations[0] == [16, plan0.next_face(16)]
-    assert sum(rec.face_from == 16 and rec.landed_on == 16 for rec in r.rotations) == 3 * len(r.dropped_rotations)
+    assert sum(rec.face_from == 16 and rec.landed_on == 16 for rec in r.rotations) == 3 * len(
+        r.dropped_rotations
+    )
     only_bad = plan0
     for a, b, _ in plan0.feasible_pairs:
         if a == 16 and b != plan0.next_face(16):
             only_bad = only_bad.without((a, b))
     assert only_bad.next_face(16) == plan0.next_face(16)
-    r = run_reorientation(spec, 16, ReorientConfig.from_spec(spec, max_time_s=40.0, max_rotation_attempts=2),
-                          plan=only_bad)
-    assert not r.success and "no route to a takeoff face after dropping the rotations 16->" in r.message
+    r = run_reorientation(
+        spec,
+        16,
+        ReorientConfig.from_spec(spec, max_time_s=40.0, max_rotation_attempts=2),
+        plan=only_bad,
+    )
+    assert (
+        not r.success
+        and "no route to a takeoff face after dropping the rotations 16->" in r.message
+    )
     assert "failed 2 times" in r.message and r.time_s < 20.0
 
 
@@ -178,13 +225,17 @@ def test_video_overlay_says_time_faces_thrusts_and_state(spec):
     from tensegrity_mj.reorient.routes import plan_routes
     from tensegrity_mj.reorient.vehicle import reorient_vehicle
     from tensegrity_mj.viz.render import draw_text
+
     v = reorient_vehicle(spec)
     ctrl = ReorientController(v, plan_routes(feasibility_map(v)), ReorientConfig.from_spec(spec))
     ctrl.initialize_episode()
     ctrl._start_rotation(0.2, 3, 4)
     _, att = resting_pose(v.nodes_body, 3, 0.0)
     text = overlay_text(ctrl, 0.25, att, np.array([1.0, -0.5, 0.25, 2.0]))
-    assert text.splitlines() == ["t =  0.25 s   rotate", "lowest face 3, rotation 3 -> 4",
-                                 "thrust N: +1.00 -0.50 +0.25 +2.00"]
+    assert text.splitlines() == [
+        "t =  0.25 s   rotate",
+        "lowest face 3, rotation 3 -> 4",
+        "thrust N: +1.00 -0.50 +0.25 +2.00",
+    ]
     img = np.zeros((120, 160, 3), np.uint8)
     assert draw_text(img, text)[:40, :100].max() > 100

@@ -40,7 +40,7 @@ def test_controller_policy_solves_task_and_rewards_once(spec):
 def test_torque_action_is_mixed_and_gravity_offset_holds_still(spec):
     env = ReorientEnv(spec, action="torque")
     ts = env.reset(3)
-    for _ in range(100):                              # settle onto the ground
+    for _ in range(100):  # settle onto the ground
         ts = env.step(np.zeros(3))
     assert int(ts.observation["contact_face"]) == 3 and int(ts.observation["next_face"]) == 4
     # A torque equal to the weight's moment about the edge balances the vehicle on it (Eq. force_eq_edge..):
@@ -70,13 +70,15 @@ def test_torque_actions_keep_the_no_slip_thrust_range_by_default(spec):
     quasi-static no-slip range, so a large torque on face 1 (body z horizontal) cannot skid the
     vehicle; friction_use=None gives the paper's mixer, which leaves it (issue 12, item 17)."""
     import dataclasses
+
     from tensegrity_mj.reorient.closed_loop import thrust_sum_range
+
     env = ReorientEnv(spec, action="torque")
     env.reset(face=1)
     att = env._last[0]
     v = env.vehicle
     lo, hi = thrust_sum_range(att, v.weight_N, v.friction, env.config.friction_use)
-    tau = np.array([0.1, 0.0, 0.0])                                # paper mixer: net thrust -0.83 N
+    tau = np.array([0.1, 0.0, 0.0])  # paper mixer: net thrust -0.83 N
     safe = env.thrust_for(tau)
     assert lo - 1e-9 <= safe.sum() <= hi + 1e-9
     env.config = dataclasses.replace(env.config, friction_use=None)

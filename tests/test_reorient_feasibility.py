@@ -4,8 +4,12 @@ import numpy as np
 import pytest
 from scipy.optimize import minimize
 
-from tensegrity_mj.reorient.feasibility import (SIGN_PATTERNS, feasibility_map, pair_feasibility,
-                                                pair_max_payload)
+from tensegrity_mj.reorient.feasibility import (
+    SIGN_PATTERNS,
+    feasibility_map,
+    pair_feasibility,
+    pair_max_payload,
+)
 from tensegrity_mj.reorient.rotation import face_rotation
 from tensegrity_mj.reorient.vehicle import reorient_vehicle
 from tensegrity_mj.spec import load_spec
@@ -25,8 +29,13 @@ def _axis_bound(v, r):
     s = r.axis_body
     m_f, m_r = r.mixer_matrices(v)
     need = v.weight_N * np.cross(r.point_body, -r.ground_normal_body) @ s
-    gain = np.maximum.reduce([v.thrust_max_N * (s @ m_f) * np.sign(need),
-                              v.thrust_min_N * (s @ m_r) * np.sign(need), np.zeros(4)])
+    gain = np.maximum.reduce(
+        [
+            v.thrust_max_N * (s @ m_f) * np.sign(need),
+            v.thrust_min_N * (s @ m_r) * np.sign(need),
+            np.zeros(4),
+        ]
+    )
     return abs(need) / gain.sum()
 
 
@@ -37,7 +46,7 @@ def test_hand_case_high_friction_matches_axis_moment_bound(spec):
     for (a, b), p in fmap.pairs.items():
         u_hand = _axis_bound(v, p.rotation)
         u = 1.0 - p.margin
-        assert u >= u_hand - 1e-6, (a, b)       # a relaxation can only need less thrust
+        assert u >= u_hand - 1e-6, (a, b)  # a relaxation can only need less thrust
         equal += abs(u - u_hand) < 1e-6
     # Where the contacts do not bind (most pairs), the SOCP finds exactly the hand value.
     assert equal >= 40
@@ -82,8 +91,12 @@ def _slsqp_u(v, r, signs):
     def eq(x):
         f, r1, r2, _ = parts(x)
         force = ez * f.sum() + r1 + r2 + w
-        mom = m @ f + np.cross(r.contacts_body[0] - r.point_body, r1) + np.cross(r.contacts_body[1] - r.point_body, r2) \
+        mom = (
+            m @ f
+            + np.cross(r.contacts_body[0] - r.point_body, r1)
+            + np.cross(r.contacts_body[1] - r.point_body, r2)
             - np.cross(r.point_body, w)
+        )
         return np.r_[force, mom]
 
     def ineq(x):
@@ -99,8 +112,13 @@ def _slsqp_u(v, r, signs):
     for seed in range(4):
         x0 = np.random.default_rng(seed).normal(size=11) * 0.5
         x0[10] = 1.0
-        res = minimize(lambda x: x[10], x0, constraints=[{"type": "eq", "fun": eq}, {"type": "ineq", "fun": ineq}],
-                       method="SLSQP", options={"maxiter": 500, "ftol": 1e-12})
+        res = minimize(
+            lambda x: x[10],
+            x0,
+            constraints=[{"type": "eq", "fun": eq}, {"type": "ineq", "fun": ineq}],
+            method="SLSQP",
+            options={"maxiter": 500, "ftol": 1e-12},
+        )
         if res.success and np.all(ineq(res.x) > -1e-7) and np.all(abs(eq(res.x)) < 1e-7):
             best = min(best, res.x[10])
     return best
@@ -120,12 +138,13 @@ def test_best_pattern_is_kept_not_first(spec):
     r = face_rotation(v, 3, 4)
     p = pair_feasibility(v, r)
     from tensegrity_mj.reorient.feasibility import _PairProblem
+
     problem = _PairProblem(v, r, zero_thrust_sum=False, payload=False)
     values = [problem.solve(s)[0] for s in SIGN_PATTERNS]
     feasible = [u for u in values if np.isfinite(u) and u <= 1]
     assert len(feasible) >= 2 and 1.0 - p.margin == pytest.approx(min(feasible), abs=1e-9)
     first = next(u for u in values if np.isfinite(u) and u <= 1)
-    assert first > min(feasible) + 1e-3        # the first feasible pattern would understate the margin
+    assert first > min(feasible) + 1e-3  # the first feasible pattern would understate the margin
 
 
 def test_experimental_vehicle_map_and_offset(spec):
@@ -133,7 +152,16 @@ def test_experimental_vehicle_map_and_offset(spec):
     no_offset = feasibility_map(reorient_vehicle(spec, com_offset_m=(0, 0, 0)))
     # Edge (0, 2) and (1, 3) are parallel to body z: only drag torque can turn about them.
     assert set(no_offset.infeasible_pairs) == {(0, 1), (1, 0), (5, 6), (6, 5)}
-    assert set(with_offset.infeasible_pairs) == {(0, 1), (1, 0), (5, 6), (6, 5), (16, 2), (16, 7), (18, 3), (18, 8)}
+    assert set(with_offset.infeasible_pairs) == {
+        (0, 1),
+        (1, 0),
+        (5, 6),
+        (6, 5),
+        (16, 2),
+        (16, 7),
+        (18, 3),
+        (18, 8),
+    }
     # Mirror symmetry of the shell: margins come in equal groups.
     assert with_offset.margin(2, 16) == pytest.approx(with_offset.margin(3, 18), abs=1e-6)
 

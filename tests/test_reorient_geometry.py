@@ -45,10 +45,15 @@ def test_axis_is_unit_edge_and_rotation_lands_next_face(rots, spec):
         edge = np.subtract(*v.nodes_body[list(r.edge_nodes)])
         assert np.linalg.norm(np.cross(edge, r.axis_body)) < 1e-12
         # Body rotation by +Theta about s_r takes face b's normal onto face a's (b lands on the ground).
-        np.testing.assert_allclose(_rotvec_matrix(r.axis_body, r.angle_rad) @ normals[b], normals[a], atol=1e-12)
+        np.testing.assert_allclose(
+            _rotvec_matrix(r.axis_body, r.angle_rad) @ normals[b], normals[a], atol=1e-12
+        )
         # Rotation point on the edge line, CoM lever orthogonal to the axis.
         assert abs(r.lever_axis_body @ r.axis_body) < 1e-12
-        assert np.linalg.norm(np.cross(r.point_body - v.nodes_body[r.edge_nodes[0]], r.axis_body)) < 1e-12
+        assert (
+            np.linalg.norm(np.cross(r.point_body - v.nodes_body[r.edge_nodes[0]], r.axis_body))
+            < 1e-12
+        )
 
 
 def test_rotation_angles_match_icosahedron_dihedrals(rots):
@@ -74,7 +79,9 @@ def test_parallel_axis_inertia_and_com_offset(spec):
     np.testing.assert_allclose(r.inertia_point, j_r)
     # Inertia about the axis grows by m d_perp^2 exactly.
     s = r.axis_body
-    assert s @ r.inertia_point @ s - s @ v.inertia_body @ s == pytest.approx(v.mass_kg * d @ d, rel=1e-12)
+    assert s @ r.inertia_point @ s - s @ v.inertia_body @ s == pytest.approx(
+        v.mass_kg * d @ d, rel=1e-12
+    )
     # The offset moves the rotation point relative to the CoM, not the rotation axis or angle.
     r0 = face_rotation(reorient_vehicle(spec, com_offset_m=(0, 0, 0)), 3, 4)
     np.testing.assert_allclose(r0.axis_body, r.axis_body, atol=1e-12)
@@ -83,7 +90,10 @@ def test_parallel_axis_inertia_and_com_offset(spec):
 
 def test_lumped_inertia_when_spec_has_none(spec):
     from dataclasses import replace
-    s2 = spec.replace(quadcopter=replace(spec.quadcopter, inertia_kg_m2=None, com_offset_m=(0.0, 0.0, 0.0)))
+
+    s2 = spec.replace(
+        quadcopter=replace(spec.quadcopter, inertia_kg_m2=None, com_offset_m=(0.0, 0.0, 0.0))
+    )
     net = build_tensegrity(s2)
     v = reorient_vehicle(s2, net=net)
     x = net.x0_body

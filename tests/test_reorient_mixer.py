@@ -5,9 +5,9 @@ import itertools
 import numpy as np
 import pytest
 
+from tensegrity_mj.frames import matrix_to_rotvec, rotvec_to_matrix
 from tensegrity_mj.reorient.mixer import ThrustMixer, error_rate
 from tensegrity_mj.reorient.reference import ReferenceRotation
-from tensegrity_mj.frames import matrix_to_rotvec, rotvec_to_matrix
 from tensegrity_mj.reorient.rotation import face_rotation
 from tensegrity_mj.reorient.tracking import TrackingGains, desired_acceleration, torque_command
 from tensegrity_mj.reorient.vehicle import reorient_vehicle
@@ -31,11 +31,13 @@ def test_torque_met_exactly_when_feasible_and_bounds_always(setup):
     for tau in _commands(300, 0.08):
         res = mixer.mix(tau)
         stages.append(res.stage)
-        assert np.all(res.thrust_N >= v.thrust_min_N - 1e-12) and np.all(res.thrust_N <= v.thrust_max_N + 1e-12)
+        assert np.all(res.thrust_N >= v.thrust_min_N - 1e-12) and np.all(
+            res.thrust_N <= v.thrust_max_N + 1e-12
+        )
         np.testing.assert_allclose(res.torque_Nm, mixer.torque(res.thrust_N))
         if res.stage == 1:
             np.testing.assert_allclose(res.torque_Nm, tau, atol=1e-12)
-    assert 50 < stages.count(1) < 250              # the sample exercises both stages
+    assert 50 < stages.count(1) < 250  # the sample exercises both stages
 
 
 def test_stage1_is_the_least_norm_solution_and_matches_qp_backends(setup):
@@ -47,7 +49,9 @@ def test_stage1_is_the_least_norm_solution_and_matches_qp_backends(setup):
             a, b = mixer.mix(tau), qp.mix(tau)
             if a.stage == 1:
                 assert b.stage == 1
-                np.testing.assert_allclose(a.thrust_N, b.thrust_N, atol=1e-5 if solver == "osqp" else 1e-9)
+                np.testing.assert_allclose(
+                    a.thrust_N, b.thrust_N, atol=1e-5 if solver == "osqp" else 1e-9
+                )
     # Closed form: least norm among every sign-consistent solution on a fine line search.
     tau = np.array([0.02, -0.01, 0.003])
     f = mixer.mix(tau).thrust_N
@@ -63,15 +67,19 @@ def test_stage1_is_the_least_norm_solution_and_matches_qp_backends(setup):
 def test_stage2_optimal_against_brute_force_grid(setup):
     v, r, mixer = setup
     levels = np.linspace(v.thrust_min_N, v.thrust_max_N, 29)
-    grid = np.array(list(itertools.product(levels, repeat=4)))        # 707281 thrust vectors
+    grid = np.array(list(itertools.product(levels, repeat=4)))  # 707281 thrust vectors
     torque = mixer.torque(grid)
-    for tau in [np.array([0.3, 0.0, 0.05]), np.array([-0.2, 0.15, -0.1]), np.array([0.0, -0.8, 0.2])]:
+    for tau in [
+        np.array([0.3, 0.0, 0.05]),
+        np.array([-0.2, 0.15, -0.1]),
+        np.array([0.0, -0.8, 0.2]),
+    ]:
         res = mixer.mix(tau)
         assert res.stage == 2
         err = np.linalg.norm(res.torque_Nm - tau)
         brute = np.linalg.norm(torque - tau, axis=1).min()
-        assert err <= brute + 1e-9                                       # never worse than the grid
-        assert err >= brute - 0.02 * np.linalg.norm(tau)                 # and the grid gets close
+        assert err <= brute + 1e-9  # never worse than the grid
+        assert err >= brute - 0.02 * np.linalg.norm(tau)  # and the grid gets close
 
 
 def test_qp_mixer_beats_saturated_baselines(setup):
@@ -97,7 +105,7 @@ def test_bad_solver_is_a_clear_error(setup):
 def test_reference_profile():
     s = np.array([0.0, 0.6, 0.8])
     ref = ReferenceRotation(np.eye(3), s, angle_rad=0.7, duration_s=1.2)
-    assert ref.acceleration_radps2 == pytest.approx(4 * 0.7 / 1.2 ** 2)
+    assert ref.acceleration_radps2 == pytest.approx(4 * 0.7 / 1.2**2)
     t = np.linspace(0, 1.2, 2401)
     th = np.array([ref.scalar(x)[0] for x in t])
     thd = np.array([ref.scalar(x)[1] for x in t])
@@ -123,11 +131,12 @@ def test_tracking_torque_at_rest_offsets_gravity(setup):
     # Resting on face 3 (its normal pointing down), at the start of the reference, no error.
     n3 = v.face_normals_body[3]
     from tensegrity_mj.frames import rotation_onto
+
     attitude = rotation_onto(n3, np.array([0.0, 0.0, -1.0]))
     ref = ReferenceRotation(attitude, r.axis_body, r.angle_rad, 1.0)
     gains = TrackingGains(0.7, 10.0)
     acc = desired_acceleration(ref, gains, 0.0, attitude, np.zeros(3))
-    np.testing.assert_allclose(acc, 0.0, atol=1e-12)                  # the profile starts with a jump at t > 0
+    np.testing.assert_allclose(acc, 0.0, atol=1e-12)  # the profile starts with a jump at t > 0
     acc = desired_acceleration(ref, gains, 1e-9, attitude, np.zeros(3))
     np.testing.assert_allclose(acc, ref.acceleration_radps2 * r.axis_body, rtol=1e-6)
     tau = torque_command(v, r, np.zeros(3), attitude, np.zeros(3))
@@ -163,10 +172,13 @@ def test_converter_comparison_on_the_papers_grid_and_scoring():
     from tensegrity_mj.reorient.converters import compare_converters
     from tensegrity_mj.reorient.vehicle import reorient_vehicle
     from tensegrity_mj.spec import load_spec
+
     v = reorient_vehicle(load_spec("experimental_vehicle"), com_offset_m=(0.0, 0.0, 0.0))
     real = compare_converters(v, grid="paper", scoring="real", n=40)
     released = compare_converters(v, grid="paper", scoring="released", n=40)
-    assert np.allclose(real.tau1_Nm[[0, -1]], [-0.2, 0.2]) and np.allclose(real.tau2_Nm[[0, -1]], [-0.2, 0.2])
+    assert np.allclose(real.tau1_Nm[[0, -1]], [-0.2, 0.2]) and np.allclose(
+        real.tau2_Nm[[0, -1]], [-0.2, 0.2]
+    )
     zs, pi, qp = real.error_free_fraction
     assert qp > pi + 0.1 and qp > zs + 0.1
     zs_r, pi_r, qp_r = released.error_free_fraction

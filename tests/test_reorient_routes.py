@@ -23,7 +23,7 @@ def _bfs_dist(edges, goals):
     while frontier:
         nxt = []
         for b in frontier:
-            for (a, bb) in edges:
+            for a, bb in edges:
                 if bb == b and a not in dist:
                     dist[a] = dist[b] + 1
                     nxt.append(a)
@@ -56,11 +56,30 @@ def test_unreachable_faces_reported():
 def test_plan_cli_writes_the_issue_keys(tmp_path):
     out = tmp_path / "plan.json"
     fig = tmp_path / "plan.png"
-    assert main(["plan", "--spec", "experimental_vehicle", "--com-offset", "0,0,0", "--json", str(out),
-                 "--figure", str(fig)]) == 0
+    assert (
+        main(
+            [
+                "plan",
+                "--spec",
+                "experimental_vehicle",
+                "--com-offset",
+                "0,0,0",
+                "--json",
+                str(out),
+                "--figure",
+                str(fig),
+            ]
+        )
+        == 0
+    )
     d = json.loads(out.read_text())
     assert {"feasible_pairs", "infeasible_pairs", "routes", "unreachable"} <= set(d)
-    assert len(d["feasible_pairs"]) == 56 and sorted(map(tuple, d["infeasible_pairs"])) == [(0, 1), (1, 0), (5, 6), (6, 5)]
+    assert len(d["feasible_pairs"]) == 56 and sorted(map(tuple, d["infeasible_pairs"])) == [
+        (0, 1),
+        (1, 0),
+        (5, 6),
+        (6, 5),
+    ]
     assert all(r[-1] in (4, 9) for r in d["routes"].values()) and d["unreachable"] == []
     assert fig.stat().st_size > 10_000
 

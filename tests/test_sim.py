@@ -9,11 +9,11 @@ import numpy as np
 import pytest
 
 from tensegrity_mj.errors import SimulationError
+from tensegrity_mj.frames import parse_attitude
+from tensegrity_mj.mjcf.timestep import timestep_for
 from tensegrity_mj.network import build_tensegrity
 from tensegrity_mj.scenario import drop_scenario, wall_scenario
-from tensegrity_mj.frames import parse_attitude
 from tensegrity_mj.sim import energy, simulate, simulate_batch
-from tensegrity_mj.mjcf.timestep import timestep_for
 from tensegrity_mj.spec import load_spec
 
 
@@ -32,7 +32,10 @@ def test_wall_trajectory_shape_and_status(ref, wall_traj):
     net = ref[1]
     tr = wall_traj
     assert tr.backend == "mujoco" and tr.status == "rebound"
-    assert tr.x.shape == (len(tr.t), net.n_nodes, 3) and tr.member_tension.shape == (len(tr.t), net.n_members)
+    assert tr.x.shape == (len(tr.t), net.n_nodes, 3) and tr.member_tension.shape == (
+        len(tr.t),
+        net.n_members,
+    )
     # Rebound: the centre of mass leaves the wall at the spec's rebound speed, not before.
     vn = tr.com_velocity[:, 0]
     assert vn[-1] >= net.spec.collision.rebound_speed_mps > vn[-2]
@@ -58,10 +61,19 @@ def test_undamped_energy_is_conserved(ref):
     """Damping off: total mechanical energy (kinetic + members + joints + penalty contact) stays
     within 1.5 % at the default step through the whole collision."""
     spec, net = ref
-    net0 = dataclasses.replace(net, damping=np.zeros_like(net.damping), joint_damping=np.zeros_like(net.joint_damping))
+    net0 = dataclasses.replace(
+        net, damping=np.zeros_like(net.damping), joint_damping=np.zeros_like(net.joint_damping)
+    )
     sc = wall_scenario(spec, 5.0, parse_attitude("yaw=-90,roll=45"), duration_s=0.006)
     tr = simulate(net0, sc)
-    e = energy(net0, tr.x, tr.v, sc.obstacle_stiffness_N_per_m, sc.normal, tr.extras["node_surface_offset_m"])
+    e = energy(
+        net0,
+        tr.x,
+        tr.v,
+        sc.obstacle_stiffness_N_per_m,
+        sc.normal,
+        tr.extras["node_surface_offset_m"],
+    )
     assert np.abs(e / e[0] - 1.0).max() < 0.015
 
 
@@ -90,7 +102,10 @@ def test_drop_rebounds_and_impulse_includes_gravity():
 
 def test_batch_matches_single_runs(ref):
     spec, net = ref
-    scs = [wall_scenario(spec, 5.0, parse_attitude(a), duration_s=0.003) for a in ("yaw=-90,roll=45", "pitch=30")]
+    scs = [
+        wall_scenario(spec, 5.0, parse_attitude(a), duration_s=0.003)
+        for a in ("yaw=-90,roll=45", "pitch=30")
+    ]
     batch = simulate_batch(net, scs, nthread=2)
     for sc, tb in zip(scs, batch):
         ts = simulate(net, sc)
@@ -107,28 +122,36 @@ def test_reported_bending_moment_is_mujocos_ball_joint_moment(ref, wall_traj):
     """Joint moments of a MuJoCo trajectory are what its ball joints apply: xi * theta for a
     bend theta, plus c * omega for a bending rate, with any twist about the child piece removed."""
     from tensegrity_mj.sim.scenarios import ball_joint_moments
+
     net = ref[1]
     assert wall_traj.extras["joint_moment_source"].startswith("mujoco ball joints")
     j = len(net.joints)
-    axis = np.tile([0.0, 1.0, 0.0], (j, 1))                 # child piece along y
+    axis = np.tile([0.0, 1.0, 0.0], (j, 1))  # child piece along y
     theta = 0.03
-    bend = np.tile([np.cos(theta / 2), np.sin(theta / 2), 0.0, 0.0], (j, 1))          # about x
-    twist = np.tile([np.cos(0.2 / 2), 0.0, np.sin(0.2 / 2), 0.0], (j, 1))            # about y
+    bend = np.tile([np.cos(theta / 2), np.sin(theta / 2), 0.0, 0.0], (j, 1))  # about x
+    twist = np.tile([np.cos(0.2 / 2), 0.0, np.sin(0.2 / 2), 0.0], (j, 1))  # about y
     zero = np.zeros((j, 3))
-    np.testing.assert_allclose(ball_joint_moments(net, bend, zero, axis), net.joint_stiffness * theta, rtol=1e-12)
+    np.testing.assert_allclose(
+        ball_joint_moments(net, bend, zero, axis), net.joint_stiffness * theta, rtol=1e-12
+    )
     np.testing.assert_allclose(ball_joint_moments(net, twist, zero, axis), 0.0, atol=1e-12)
-    rate = np.tile([0.0, 0.0, 2.0], (j, 1))                 # bending rate about z
-    np.testing.assert_allclose(ball_joint_moments(net, np.tile([1.0, 0, 0, 0], (j, 1)), rate, axis),
-                               net.joint_damping * 2.0, rtol=1e-12)
+    rate = np.tile([0.0, 0.0, 2.0], (j, 1))  # bending rate about z
+    np.testing.assert_allclose(
+        ball_joint_moments(net, np.tile([1.0, 0, 0, 0], (j, 1)), rate, axis),
+        net.joint_damping * 2.0,
+        rtol=1e-12,
+    )
 
 
 def test_an_unstable_run_leaves_no_mujoco_log_in_the_working_folder(tmp_path, monkeypatch, ref):
     """MuJoCo's own warning handler would append to MUJOCO_LOG.TXT in the working directory; the
     sandbox routes its warnings to logging and stops with its own message (issue 12, item 9)."""
     import logging
+
     from tensegrity_mj.errors import SimulationError
     from tensegrity_mj.scenario import wall_scenario
     from tensegrity_mj.sim import simulate
+
     spec, net = ref
     monkeypatch.chdir(tmp_path)
     logging.getLogger("tensegrity_mj.mujoco").setLevel(logging.DEBUG)

@@ -1,13 +1,15 @@
 """Vehicle specs load, validate every field, and fail with messages naming field and range."""
+
 import math
-import tomllib
 
 import pytest
-from hypothesis import given, settings, strategies as st
+import tomllib
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
+from tensegrity_mj.errors import SpecError
 from tensegrity_mj.network import build_tensegrity
 from tensegrity_mj.spec import MODELS_DIR, load_materials, load_spec, parse_spec
-from tensegrity_mj.errors import SpecError
 
 
 def _raw(name):
@@ -17,7 +19,9 @@ def _raw(name):
 def test_builtin_specs_load_with_paper_values(ref_spec, table1_spec, exp_spec):
     assert ref_spec.shell.rod_length_m == 0.22
     assert ref_spec.shell.rod_outer_radius_m == 0.004 and ref_spec.shell.rod_inner_radius_m == 0.003
-    assert table1_spec.shell.sizing == "propellers" and table1_spec.shell.rod_string_mass_ratio == 20
+    assert (
+        table1_spec.shell.sizing == "propellers" and table1_spec.shell.rod_string_mass_ratio == 20
+    )
     assert table1_spec.collision.obstacle_stiffness_N_per_m == 4.7e7
     q = exp_spec.quadcopter
     assert q.mass_kg + exp_spec.shell.mass_kg == pytest.approx(0.300)
@@ -34,20 +38,27 @@ def test_catalog_has_sources_and_required_lines():
     assert mats["braided_nylon"].youngs_modulus_Pa == 4.1e9
 
 
-@pytest.mark.parametrize("path, value, words", [
-    (("shell", "rod_length_m"), -0.1, ["shell.rod_length_m", "-0.1", "allowed (0"]),
-    (("shell", "rod_length_m"), float("nan"), ["shell.rod_length_m", "nan"]),
-    (("shell", "rod_inner_radius_m"), 0.005, ["shell.rod_inner_radius_m", "allowed [0, 0.004)"]),
-    (("shell", "rod_material"), "balsa", ["shell.rod_material", "balsa", "carbon_fibre_tube"]),
-    (("shell", "sizing"), "magic", ["shell.sizing", "rods, propellers"]),
-    (("quadcopter", "thrust_min_N"), 3.0, ["quadcopter.thrust_min_N", "allowed"]),
-    (("quadcopter", "prop_handedness"), [1, 1, 0, 1], ["quadcopter.prop_handedness"]),
-    (("collision", "obstacle_stiffness_N_per_m"), 0, ["collision.obstacle_stiffness_N_per_m"]),
-    (("shell", "rod_lenght_m"), 0.2, ["unknown field", "rod_lenght_m"]),
-    (("safety", "rod_factor"), 0.5, ["safety.rod_factor", "allowed [1, 100]"]),
-    (("shell", "pretension_N"), 0.0, ["shell.pretension_N", "allowed (0"]),
-    (("collision", "attitude"), "yaw=ninety", ["collision.attitude", "not a number"]),
-])
+@pytest.mark.parametrize(
+    "path, value, words",
+    [
+        (("shell", "rod_length_m"), -0.1, ["shell.rod_length_m", "-0.1", "allowed (0"]),
+        (("shell", "rod_length_m"), float("nan"), ["shell.rod_length_m", "nan"]),
+        (
+            ("shell", "rod_inner_radius_m"),
+            0.005,
+            ["shell.rod_inner_radius_m", "allowed [0, 0.004)"],
+        ),
+        (("shell", "rod_material"), "balsa", ["shell.rod_material", "balsa", "carbon_fibre_tube"]),
+        (("shell", "sizing"), "magic", ["shell.sizing", "rods, propellers"]),
+        (("quadcopter", "thrust_min_N"), 3.0, ["quadcopter.thrust_min_N", "allowed"]),
+        (("quadcopter", "prop_handedness"), [1, 1, 0, 1], ["quadcopter.prop_handedness"]),
+        (("collision", "obstacle_stiffness_N_per_m"), 0, ["collision.obstacle_stiffness_N_per_m"]),
+        (("shell", "rod_lenght_m"), 0.2, ["unknown field", "rod_lenght_m"]),
+        (("safety", "rod_factor"), 0.5, ["safety.rod_factor", "allowed [1, 100]"]),
+        (("shell", "pretension_N"), 0.0, ["shell.pretension_N", "allowed (0"]),
+        (("collision", "attitude"), "yaw=ninety", ["collision.attitude", "not a number"]),
+    ],
+)
 def test_bad_fields_name_field_and_range(path, value, words):
     data = _raw("reference_wall")
     data[path[0]][path[1]] = value
@@ -73,7 +84,9 @@ def test_propeller_that_does_not_fit_is_a_clear_error():
     data = _raw("reference_wall")
     data["quadcopter"]["prop_diameter_m"] = 0.10
     spec = parse_spec(data, source="big_props.toml")
-    with pytest.raises(SpecError, match=r"quadcopter\.prop_diameter_m = 0\.1 m does not fit inside the shell"):
+    with pytest.raises(
+        SpecError, match=r"quadcopter\.prop_diameter_m = 0\.1 m does not fit inside the shell"
+    ):
         build_tensegrity(spec)
 
 
@@ -82,14 +95,25 @@ def test_unknown_spec_file_lists_builtins():
         load_spec("no_such_vehicle")
 
 
-NUMERIC = [("shell", "rod_length_m"), ("shell", "pretension_N"), ("shell", "mass_kg"),
-           ("quadcopter", "mass_kg"), ("quadcopter", "prop_diameter_m"), ("collision", "speed_mps"),
-           ("collision", "duration_s"), ("safety", "string_factor")]
+NUMERIC = [
+    ("shell", "rod_length_m"),
+    ("shell", "pretension_N"),
+    ("shell", "mass_kg"),
+    ("quadcopter", "mass_kg"),
+    ("quadcopter", "prop_diameter_m"),
+    ("collision", "speed_mps"),
+    ("collision", "duration_s"),
+    ("safety", "string_factor"),
+]
 
 
 @settings(max_examples=60, deadline=None)
-@given(field=st.sampled_from(NUMERIC),
-       value=st.one_of(st.floats(max_value=-1e-9), st.just(math.nan), st.just(math.inf), st.text(max_size=3)))
+@given(
+    field=st.sampled_from(NUMERIC),
+    value=st.one_of(
+        st.floats(max_value=-1e-9), st.just(math.nan), st.just(math.inf), st.text(max_size=3)
+    ),
+)
 def test_property_any_bad_numeric_value_is_rejected_by_name(field, value):
     data = _raw("reference_wall")
     data[field[0]][field[1]] = value

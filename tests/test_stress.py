@@ -1,5 +1,6 @@
 """Stress analysis (Eqs. StringStress to RodJointStressLimit) on trajectories: formulas, true peaks,
 design checks and the exposure check."""
+
 import math
 
 import numpy as np
@@ -22,14 +23,14 @@ def ref_run(ref_net):
 def test_stress_formulas_by_hand(ref_net):
     net = ref_net
     tension = np.zeros((1, net.n_members))
-    tension[0, net.strings[0]] = 10.0        # 10 N in one string
-    tension[0, net.rods[0]] = -100.0         # 100 N compression in the first rod piece
+    tension[0, net.strings[0]] = 10.0  # 10 N in one string
+    tension[0, net.rods[0]] = -100.0  # 100 N compression in the first rod piece
     moment = np.zeros((1, len(net.joints)))
-    moment[0, 0] = 2.0                       # 2 N m at joint (4, 12, 13)
+    moment[0, 0] = 2.0  # 2 N m at joint (4, 12, 13)
     string, rod, bending, joint_node, node = stress_from_loads(net, tension, moment)
-    assert string[0, 0] == pytest.approx(10.0 / (math.pi * 0.0005 ** 2))
-    a_rod = math.pi * (0.004 ** 2 - 0.003 ** 2)
-    i_rod = math.pi * (0.004 ** 4 - 0.003 ** 4) / 4
+    assert string[0, 0] == pytest.approx(10.0 / (math.pi * 0.0005**2))
+    a_rod = math.pi * (0.004**2 - 0.003**2)
+    i_rod = math.pi * (0.004**4 - 0.003**4) / 4
     assert rod[0, 0] == pytest.approx(100.0 / a_rod)
     assert bending[0, 0] == pytest.approx(2.0 * 0.004 / i_rod)
     # node 12 joins rod pieces (4,12) and (12,13): sigma_j = sigma_b + max |sigma_r| (Eq. NodeStress)
@@ -41,17 +42,26 @@ def test_stress_formulas_by_hand(ref_net):
 
 def test_buckling_limit_is_euler_over_the_whole_rod(ref_net):
     import dataclasses
+
     k = ref_net.rods
-    i_rod = math.pi * (0.004 ** 4 - 0.003 ** 4) / 4
-    a_rod = math.pi * (0.004 ** 2 - 0.003 ** 2)
+    i_rod = math.pi * (0.004**4 - 0.003**4) / 4
+    a_rod = math.pi * (0.004**2 - 0.003**2)
     # every piece of a split rod buckles with the full rod's rest length (about 0.22 m)
-    full = np.array([ref_net.rest_length[(ref_net.rod_id == ref_net.rod_id[m]) & ~ref_net.is_string].sum() for m in k])
+    full = np.array(
+        [
+            ref_net.rest_length[(ref_net.rod_id == ref_net.rod_id[m]) & ~ref_net.is_string].sum()
+            for m in k
+        ]
+    )
     assert np.allclose(full, 0.22, rtol=1e-3)
-    expect = math.pi ** 2 * 3.2e10 * i_rod / (a_rod * full ** 2)
+    expect = math.pi**2 * 3.2e10 * i_rod / (a_rod * full**2)
     assert np.allclose(ref_net.buckling_stress[k], expect)
     assert np.all(np.isinf(ref_net.buckling_stress[ref_net.strings]))
     per_piece = dataclasses.replace(ref_net, buckling_length_rule="piece")
-    assert np.allclose(per_piece.buckling_stress[k], math.pi ** 2 * 3.2e10 * i_rod / (a_rod * ref_net.rest_length[k] ** 2))
+    assert np.allclose(
+        per_piece.buckling_stress[k],
+        math.pi**2 * 3.2e10 * i_rod / (a_rod * ref_net.rest_length[k] ** 2),
+    )
 
 
 def test_true_peaks_are_at_least_the_sampled_peaks(ref_run):
@@ -59,7 +69,9 @@ def test_true_peaks_are_at_least_the_sampled_peaks(ref_run):
     hist = stress_history(traj)
     assert rep.peaks["string_stress_Pa"] >= hist.string.max()
     assert rep.peaks["bending_stress_Pa"] >= hist.bending.max()
-    assert rep.peaks["string_force_N"] == pytest.approx(rep.peaks["string_stress_Pa"] * math.pi * 0.0005 ** 2)
+    assert rep.peaks["string_force_N"] == pytest.approx(
+        rep.peaks["string_stress_Pa"] * math.pi * 0.0005**2
+    )
     # reading peaks only at 0.5 ms output points (as the paper's released code does) misses them
     coarse = analyze(traj, output_interval_s=5e-4)
     assert coarse.peaks["node_stress_Pa"] < rep.peaks["node_stress_Pa"]
@@ -68,10 +80,22 @@ def test_true_peaks_are_at_least_the_sampled_peaks(ref_run):
 def test_reference_case_checks_and_critical_member(ref_run):
     traj, rep = ref_run
     d = rep.to_dict()
-    for key in ("string_force_N", "string_stress_Pa", "rod_force_N", "rod_stress_Pa", "bending_stress_Pa",
-                "node_stress_Pa", "min_prop_clearance_m"):
+    for key in (
+        "string_force_N",
+        "string_stress_Pa",
+        "rod_force_N",
+        "rod_stress_Pa",
+        "bending_stress_Pa",
+        "node_stress_Pa",
+        "min_prop_clearance_m",
+    ):
         assert math.isfinite(d["peaks"][key])
-    assert set(d["checks"]) == {"string_strength", "rod_strength", "joint_node_strength", "prop_exposure"}
+    assert set(d["checks"]) == {
+        "string_strength",
+        "rod_strength",
+        "joint_node_strength",
+        "prop_exposure",
+    }
     margins = {k: v["margin"] for k, v in d["checks"].items()}
     assert d["critical_member"]["margin"] == pytest.approx(min(margins.values()))
     for name, c in d["checks"].items():
@@ -84,8 +108,15 @@ def test_reference_case_checks_and_critical_member(ref_run):
 
 def test_exposure_clearance_at_rest_matches_geometry(ref_net):
     x = ref_net.x0_body[None]
-    traj = Trajectory.from_states(ref_net, np.array([0.0]), x, np.zeros_like(x), np.zeros_like(x),
-                                  scenario=None, backend="analytic")
+    traj = Trajectory.from_states(
+        ref_net,
+        np.array([0.0]),
+        x,
+        np.zeros_like(x),
+        np.zeros_like(x),
+        scenario=None,
+        backend="analytic",
+    )
     clr = stress_history(traj).clearance
     assert clr.min() == pytest.approx(ref_net.info["rest_prop_clearance_m"], abs=1e-12)
 
@@ -96,7 +127,11 @@ def test_utilisation_is_factored_stress_over_allowable(ref_run):
     s = traj.network.strings
     peak_util = u["member"][:, s].max()
     net = traj.network
-    expect = net.safety.string_factor * stress_history(traj).string.max() / net.string_material.yield_strength_Pa
+    expect = (
+        net.safety.string_factor
+        * stress_history(traj).string.max()
+        / net.string_material.yield_strength_Pa
+    )
     assert peak_util == pytest.approx(expect)
     assert u["joint"].shape == (len(traj.t), len(net.joints))
 
@@ -106,16 +141,23 @@ def test_stress_plot_marks_the_reports_peaks_and_allowables(ref_run, tmp_path):
     member at the report's value (sampled, so at most the refined peak, within 1 %), and the drawn
     allowables are the checks' (rod: min(yield, Euler buckling) / eta_r)."""
     from tensegrity_mj.viz.plots import plot_stress, stress_panels
+
     traj, rep = ref_run
     panels = {p["label"].split(" (")[0]: p for p in stress_panels(traj, rep)}
-    for key, which, peak in (("string stress", "string", "string_stress_Pa"), ("rod compression stress", "rod", "rod_stress_Pa"),
-                             ("elastic bending stress at joints", "bending", "bending_stress_Pa")):
+    for key, which, peak in (
+        ("string stress", "string", "string_stress_Pa"),
+        ("rod compression stress", "rod", "rod_stress_Pa"),
+        ("elastic bending stress at joints", "bending", "bending_stress_Pa"),
+    ):
         p = panels[key]
         # the report's member peaks there too (the shell's mirror twins can swap on a sample)
-        assert p["data"][:, p["columns"].index(rep.peak_members[which])].max() >= 0.99 * p["peak_Pa"]
+        assert (
+            p["data"][:, p["columns"].index(rep.peak_members[which])].max() >= 0.99 * p["peak_Pa"]
+        )
         assert rep.peaks[peak] * 0.99 <= p["peak_Pa"] <= rep.peaks[peak] * (1 + 1e-12)
     assert panels["rod compression stress"]["limit_Pa"] == pytest.approx(
-        rep.checks["rod_strength"].allowable / rep.checks["rod_strength"].factor)
+        rep.checks["rod_strength"].allowable / rep.checks["rod_strength"].factor
+    )
     assert panels["elastic bending stress at joints"]["limit_Pa"] is None
     png = plot_stress(traj, rep, tmp_path / "s.png")
     assert png.stat().st_size > 20_000

@@ -1,6 +1,7 @@
 """The stress measure (docs/stress.md): elastic bending from the rod's curvature with its true E I,
 "total" adding the dampers, the bending factor scoped to the tensegrity, and studies that record
 which measure and factors they ran with."""
+
 from __future__ import annotations
 
 import json
@@ -36,17 +37,23 @@ def test_elastic_bending_is_e_r_theta_over_l(ref_spec, factor):
     x = _bent(net, 0.02)[None]
     v = np.zeros_like(x)
     theta = np.abs(joint_angles(net, x))[0]
-    assert theta[0] > 0.005                                      # the joint really is bent
+    assert theta[0] > 0.005  # the joint really is bent
     tension, damping, _ = member_forces(net, x, v)
     moment = joint_moments(net, x, v)[0]
-    _, _, bending, _, _ = stress_from_loads(net, *measured_loads(net, "elastic", x, tension, damping, moment))
+    _, _, bending, _, _ = stress_from_loads(
+        net, *measured_loads(net, "elastic", x, tension, damping, moment)
+    )
     b, m, e = net.joints.T
-    l_ik = np.linalg.norm(net.x0_body[b] - net.x0_body[m], axis=1) + np.linalg.norm(net.x0_body[e] - net.x0_body[m], axis=1)
+    l_ik = np.linalg.norm(net.x0_body[b] - net.x0_body[m], axis=1) + np.linalg.norm(
+        net.x0_body[e] - net.x0_body[m], axis=1
+    )
     e_rod = ref_spec.shell.rod_material.youngs_modulus_Pa
     expect = e_rod * ref_spec.shell.rod_outer_radius_m * theta / l_ik
     assert np.allclose(bending[0], expect, rtol=1e-12)
     # at rest the "total" measure is the simulated spring: factor x the elastic one
-    _, _, total, _, _ = stress_from_loads(net, *measured_loads(net, "total", x, tension, damping, moment))
+    _, _, total, _, _ = stress_from_loads(
+        net, *measured_loads(net, "total", x, tension, damping, moment)
+    )
     assert np.allclose(total[0], factor * expect, rtol=1e-9)
 
 
@@ -64,13 +71,15 @@ def test_total_minus_elastic_is_the_damper_term(ref_net):
     f_el, m_el = measured_loads(net, "elastic", x, tension, damping, moment)
     f_to, m_to = measured_loads(net, "total", x, tension, damping, moment)
     assert np.allclose(f_to - f_el, damping, rtol=0, atol=1e-12 * np.abs(f_to).max())
-    assert np.abs(damping).max() > 1.0                           # the member dampers are loaded
-    assert np.allclose(m_el, spring, rtol=1e-12)                 # factor 1: elastic = simulated spring
+    assert np.abs(damping).max() > 1.0  # the member dampers are loaded
+    assert np.allclose(m_el, spring, rtol=1e-12)  # factor 1: elastic = simulated spring
     # |xi theta n + c rate| - xi theta: the damper part of the moment, nonzero here
     assert np.abs(m_to - m_el).max() > 1e-3 * m_el.max()
     s_el = stress_from_loads(net, f_el, m_el)
     s_to = stress_from_loads(net, f_to, m_to)
-    assert np.allclose(s_to[2] - s_el[2], (m_to - m_el) * net.joint_radius / net.joint_second_moment)
+    assert np.allclose(
+        s_to[2] - s_el[2], (m_to - m_el) * net.joint_radius / net.joint_second_moment
+    )
 
 
 def test_factor_leaves_the_prop_guard_bit_identical(table1_spec):
@@ -91,26 +100,47 @@ def test_factor_leaves_the_prop_guard_bit_identical(table1_spec):
 def test_report_carries_both_measures_and_names_its_own(ref_spec):
     """A static bent shape as a two-sample trajectory: elastic and total bending peaks in every report."""
     from tensegrity_mj.stress import analyze
+
     net = build_network(ref_spec, "tensegrity", 16.0)
     x = np.stack([net.x0_body, _bent(net, 0.02)])
-    traj = Trajectory.from_states(net, [0.0, 1e-3], x, np.zeros_like(x), np.zeros_like(x), scenario=None,
-                                  backend="analytic")
+    traj = Trajectory.from_states(
+        net, [0.0, 1e-3], x, np.zeros_like(x), np.zeros_like(x), scenario=None, backend="analytic"
+    )
     for measure in ("elastic", "total"):
         rep = analyze(traj, measure=measure)
         p = rep.peaks
         assert rep.info["stress_measure"] == measure
         assert p["bending_stress_Pa"] == p[f"bending_stress_{measure}_Pa"]
-        assert p["bending_stress_total_Pa"] == pytest.approx(16.0 * p["bending_stress_elastic_Pa"], rel=1e-9)
+        assert p["bending_stress_total_Pa"] == pytest.approx(
+            16.0 * p["bending_stress_elastic_Pa"], rel=1e-9
+        )
         assert p["node_stress_total_Pa"] > p["node_stress_elastic_Pa"]
-    with pytest.raises(ValueError, match="stress measure 'plastic' is unknown; allowed: elastic, total"):
+    with pytest.raises(
+        ValueError, match="stress measure 'plastic' is unknown; allowed: elastic, total"
+    ):
         analyze(traj, measure="plastic")
 
 
 def test_study_records_measure_and_factors_and_refuses_another_measure(tmp_path):
     from tensegrity_mj.cli import main
+
     out = tmp_path / "mc"
-    args = ["study", "montecarlo", "--samples", "1", "--seed", "2", "--out", str(out), "--workers", "1",
-            "--no-progress", "--no-figures", "--bending-stiffness-factor", "16"]
+    args = [
+        "study",
+        "montecarlo",
+        "--samples",
+        "1",
+        "--seed",
+        "2",
+        "--out",
+        str(out),
+        "--workers",
+        "1",
+        "--no-progress",
+        "--no-figures",
+        "--bending-stiffness-factor",
+        "16",
+    ]
     assert main(args) == 0
     sweep = json.loads((out / "sweep.json").read_text())
     config = sweep.get("config", sweep)
@@ -120,10 +150,14 @@ def test_study_records_measure_and_factors_and_refuses_another_measure(tmp_path)
     for r in recs:
         assert r["stress_measure"] == "elastic"
         assert r["max_stress_Pa"] == r["max_stress_elastic_Pa"] < r["max_stress_total_Pa"]
-        assert r["max_stress_Pa"] == pytest.approx(r["axial_stress_at_max_Pa"] + r["bending_stress_at_max_Pa"],
-                                                   rel=1e-6)
+        assert r["max_stress_Pa"] == pytest.approx(
+            r["axial_stress_at_max_Pa"] + r["bending_stress_at_max_Pa"], rel=1e-6
+        )
     summary = json.loads((out / "summary.json").read_text())
-    assert summary["stress_measure"] == "elastic" and set(summary["by_measure"]) == {"elastic", "total"}
+    assert summary["stress_measure"] == "elastic" and set(summary["by_measure"]) == {
+        "elastic",
+        "total",
+    }
     assert summary["config"]["prop_guard_bending_factor"] == 1.0
     # resuming into the same folder with the other measure is refused, with the reason
     assert main(args + ["--stress-measure", "total"]) == 2
@@ -131,12 +165,14 @@ def test_study_records_measure_and_factors_and_refuses_another_measure(tmp_path)
 
 def test_video_colours_follow_the_measure(ref_spec):
     """The renderer's utilisation colours and overlay stress come from the chosen measure."""
-    from tensegrity_mj.viz.render import _loads
     from tensegrity_mj.stress import utilisation_history
+    from tensegrity_mj.viz.render import _loads
+
     net = build_network(ref_spec, "tensegrity", 16.0)
     x = np.stack([net.x0_body, _bent(net, 0.02)])
-    traj = Trajectory.from_states(net, [0.0, 1e-3], x, np.zeros_like(x), np.zeros_like(x), scenario=None,
-                                  backend="analytic")
+    traj = Trajectory.from_states(
+        net, [0.0, 1e-3], x, np.zeros_like(x), np.zeros_like(x), scenario=None, backend="analytic"
+    )
     el, to = _loads(traj, None, "elastic"), _loads(traj, None, "total")
     assert np.allclose(el.joint_ratio, utilisation_history(traj, "elastic")["joint"])
     # at rest the simulated joint carries 16x the elastic moment, so its colour ratio and the
@@ -149,6 +185,7 @@ def test_drop_limit_search_records_measure_and_factors(ref_spec, tmp_path):
     """A drop-limit search's configuration names the measure and both factors, so a resumed search
     in another measure does not reuse the old limits."""
     from tensegrity_mj.study import droplimits as droptest
+
     net = build_network(ref_spec, "tensegrity", 16.0)
     kw = dict(checks=None, backend="analytic", h_min_m=0.05, h_max_m=100.0, rtol=0.01)
     el = droptest.search_config(net, **kw)
@@ -160,11 +197,24 @@ def test_drop_limit_search_records_measure_and_factors(ref_spec, tmp_path):
 
 def test_factor_changes_are_recorded_and_mixed_measures_are_not_compared(ref_spec):
     from tensegrity_mj.study.montecarlo import compare_results, in_measure
+
     base = build_network(ref_spec, "tensegrity", 1.0)
     stiff = base.with_bending_stiffness_factor(16.0)
-    assert stiff.info["bending_factors"]["tensegrity"] == 16.0 and base.info["bending_factors"]["tensegrity"] == 1.0
-    rec = {"index": 0, "vehicle": "tensegrity", "direction": [1.0, 0.0, 0.0], "stress_measure": "elastic",
-           "max_stress_Pa": 1.0, "max_stress_elastic_Pa": 1.0, "max_stress_total_Pa": 3.0, "member": "m", "node": 1}
+    assert (
+        stiff.info["bending_factors"]["tensegrity"] == 16.0
+        and base.info["bending_factors"]["tensegrity"] == 1.0
+    )
+    rec = {
+        "index": 0,
+        "vehicle": "tensegrity",
+        "direction": [1.0, 0.0, 0.0],
+        "stress_measure": "elastic",
+        "max_stress_Pa": 1.0,
+        "max_stress_elastic_Pa": 1.0,
+        "max_stress_total_Pa": 3.0,
+        "member": "m",
+        "node": 1,
+    }
     other = {**rec, "stress_measure": "total", "max_stress_Pa": 3.0}
     with pytest.raises(ValueError, match="different stress measures"):
         compare_results([rec], [other])
@@ -178,15 +228,18 @@ def test_absurd_inputs_are_refused_or_flagged(ref_spec, capsys):
     shell: refused (issue 12, item 6)."""
     from tensegrity_mj.cli import main
     from tensegrity_mj.collision import run_collision
+    from tensegrity_mj.frames import parse_attitude
     from tensegrity_mj.reorient.vehicle import reorient_vehicle
     from tensegrity_mj.scenario import drop_scenario, wall_scenario
-    from tensegrity_mj.frames import parse_attitude
     from tensegrity_mj.spec import load_spec
+
     net = build_network(ref_spec)
     with pytest.raises(ValueError, match=r"speed of sound in the rods \(4000 m/s"):
         run_collision(net, wall_scenario(ref_spec, speed_mps=1e6))
     _, calm = run_collision(net, wall_scenario(ref_spec))
-    assert calm.info["warnings"] == [] and 0.01 < calm.info["max_member_strain"] < 0.05   # a string at 2 %
+    assert (
+        calm.info["warnings"] == [] and 0.01 < calm.info["max_member_strain"] < 0.05
+    )  # a string at 2 %
     exp = load_spec("experimental_vehicle")
     _, wild = run_collision(build_network(exp), drop_scenario(exp, height_m=1e5))
     assert wild.info["max_member_strain"] > 0.5 and "not predictions" in wild.info["warnings"][0]

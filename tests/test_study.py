@@ -12,8 +12,16 @@ from scipy import stats
 from tensegrity_mj import geometry
 from tensegrity_mj.network import build_prop_guard, build_tensegrity
 from tensegrity_mj.scenario import wall_scenario
-from tensegrity_mj.study.montecarlo import (TIMING_FIELDS, StudyConfig, collision_attitude, design_to_study,
-                                            read_directions, run_case, sample_directions, summarize)
+from tensegrity_mj.study.montecarlo import (
+    TIMING_FIELDS,
+    StudyConfig,
+    collision_attitude,
+    design_to_study,
+    read_directions,
+    run_case,
+    sample_directions,
+    summarize,
+)
 from tensegrity_mj.study.scale import scaled_spec
 
 
@@ -32,25 +40,27 @@ def test_directions_uniform_on_the_octant():
 def test_study_frames_match_the_paper(table1_spec):
     te = build_tensegrity(table1_spec)
     r = design_to_study("tensegrity")
-    for a, b in (geometry.RODS[2], geometry.RODS[3]):               # the quadcopter rods lie along e_x
+    for a, b in (geometry.RODS[2], geometry.RODS[3]):  # the quadcopter rods lie along e_x
         axis = r @ (te.x0_body[b] - te.x0_body[a])
         assert abs(abs(axis[0]) / np.linalg.norm(axis) - 1.0) < 1e-12
     pg = build_prop_guard(table1_spec)
-    arms = (design_to_study("prop_guard") @ pg.x0_body[1:5].T).T    # motor nodes: arms at 45 deg
+    arms = (design_to_study("prop_guard") @ pg.x0_body[1:5].T).T  # motor nodes: arms at 45 deg
     cosines = np.abs(arms[:, :2]) / np.linalg.norm(arms, axis=1, keepdims=True)
     assert np.allclose(cosines, math.sqrt(0.5))
-    assert np.allclose(r[:, 2], [0, 0, 1])                          # thrust stays along e_z
+    assert np.allclose(r[:, 2], [0, 0, 1])  # thrust stays along e_z
 
 
 @pytest.mark.parametrize("vehicle", ["tensegrity", "prop_guard"])
 def test_attitude_sends_the_sampled_side_into_the_wall(table1_spec, vehicle):
-    net = build_tensegrity(table1_spec) if vehicle == "tensegrity" else build_prop_guard(table1_spec)
+    net = (
+        build_tensegrity(table1_spec) if vehicle == "tensegrity" else build_prop_guard(table1_spec)
+    )
     for d in sample_directions(4, 20):
         att = collision_attitude(d, vehicle)
-        body = design_to_study(vehicle).T @ d                        # the direction in the design frame
+        body = design_to_study(vehicle).T @ d  # the direction in the design frame
         assert np.allclose(att @ body, [-1.0, 0.0, 0.0], atol=1e-12)
         x, v = wall_scenario(table1_spec, attitude=att).initial_state(net)
-        assert x[:, 0].min() == pytest.approx(0.0, abs=1e-15)        # one node just touching the wall
+        assert x[:, 0].min() == pytest.approx(0.0, abs=1e-15)  # one node just touching the wall
         assert np.allclose(v, [-table1_spec.collision.speed_mps, 0, 0])
         # The node touching first is the one furthest out along the sampled direction.
         rel = net.x0_body - net.x0_body.mean(axis=0)
@@ -76,13 +86,15 @@ def test_scaled_spec_scales_lengths_masses_and_forces(table1_spec):
     a, b = build_tensegrity(table1_spec), build_tensegrity(big)
     assert b.info["rod_length_m"] == pytest.approx(s * a.info["rod_length_m"], rel=1e-9)
     assert np.allclose(b.x0_body, s * a.x0_body)
-    assert b.total_mass == pytest.approx(s ** 3 * a.total_mass)
-    assert np.allclose(b.area, s ** 2 * a.area)                     # materials fixed: mass/(rho L)
-    assert b.prestress_tension[b.strings].mean() == pytest.approx(s ** 3 * 20.0)
-    assert big.collision.obstacle_stiffness_N_per_m == table1_spec.collision.obstacle_stiffness_N_per_m
+    assert b.total_mass == pytest.approx(s**3 * a.total_mass)
+    assert np.allclose(b.area, s**2 * a.area)  # materials fixed: mass/(rho L)
+    assert b.prestress_tension[b.strings].mean() == pytest.approx(s**3 * 20.0)
+    assert (
+        big.collision.obstacle_stiffness_N_per_m == table1_spec.collision.obstacle_stiffness_N_per_m
+    )
     assert big.collision.duration_s == pytest.approx(s * table1_spec.collision.duration_s)
     pa, pb = build_prop_guard(table1_spec), build_prop_guard(big)
-    assert np.allclose(pb.x0_body, s * pa.x0_body) and np.allclose(pb.area, s ** 2 * pa.area)
+    assert np.allclose(pb.x0_body, s * pa.x0_body) and np.allclose(pb.area, s**2 * pa.area)
     with pytest.raises(ValueError, match="scale factor"):
         scaled_spec(table1_spec, 0.0)
 
@@ -106,10 +118,22 @@ def test_similar_scaling_leaves_max_stress_unchanged(table1_spec, vehicle):
 def test_summary_fractions():
     recs = []
     for i, (te, pg) in enumerate([(1.0, 3.0), (1.0, 1.5), (2.0, 1.0), (1.0, 2.5)]):
-        recs += [{"index": i, "vehicle": "tensegrity", "max_stress_Pa": te, "member": "m", "node": 1},
-                 {"index": i, "vehicle": "prop_guard", "max_stress_Pa": pg, "member": "n", "node": 2}]
-    recs.append({"index": 4, "vehicle": "tensegrity", "max_stress_Pa": float("nan"), "member": None, "node": None})
-    recs.append({"index": 4, "vehicle": "prop_guard", "max_stress_Pa": 9.0, "member": "n", "node": 2})
+        recs += [
+            {"index": i, "vehicle": "tensegrity", "max_stress_Pa": te, "member": "m", "node": 1},
+            {"index": i, "vehicle": "prop_guard", "max_stress_Pa": pg, "member": "n", "node": 2},
+        ]
+    recs.append(
+        {
+            "index": 4,
+            "vehicle": "tensegrity",
+            "max_stress_Pa": float("nan"),
+            "member": None,
+            "node": None,
+        }
+    )
+    recs.append(
+        {"index": 4, "vehicle": "prop_guard", "max_stress_Pa": 9.0, "member": "n", "node": 2}
+    )
     s = summarize(recs)
     assert s["paired_samples"] == 4
     assert s["fraction_tensegrity_below_half_prop_guard"] == pytest.approx(0.5)
@@ -124,29 +148,70 @@ def test_montecarlo_command_end_to_end(tmp_path, table1_spec):
     """Two samples through the CLI with 1 and 2 workers: same numbers, full records, a figure;
     ``--directions`` re-runs a chosen sample to the same numbers."""
     from tensegrity_mj.cli import main
+
     outs = []
     for w in (1, 2):
         out = tmp_path / f"w{w}"
-        assert main(["study", "montecarlo", "--samples", "2", "--seed", "5", "--out", str(out), "--workers", str(w),
-                     "--no-progress"]) == 0
+        assert (
+            main(
+                [
+                    "study",
+                    "montecarlo",
+                    "--samples",
+                    "2",
+                    "--seed",
+                    "5",
+                    "--out",
+                    str(out),
+                    "--workers",
+                    str(w),
+                    "--no-progress",
+                ]
+            )
+            == 0
+        )
         outs.append(out)
-    recs = [[json.loads(line) for line in (o / "results.jsonl").read_text().splitlines()] for o in outs]
+    recs = [
+        [json.loads(line) for line in (o / "results.jsonl").read_text().splitlines()] for o in outs
+    ]
     strip = [[{k: v for k, v in r.items() if k not in TIMING_FIELDS} for r in rr] for rr in recs]
     assert strip[0] == strip[1]
-    assert [(r["index"], r["vehicle"]) for r in recs[0]] == [(0, "tensegrity"), (0, "prop_guard"),
-                                                             (1, "tensegrity"), (1, "prop_guard")]
+    assert [(r["index"], r["vehicle"]) for r in recs[0]] == [
+        (0, "tensegrity"),
+        (0, "prop_guard"),
+        (1, "tensegrity"),
+        (1, "prop_guard"),
+    ]
     for r in recs[0]:
         assert r["max_stress_Pa"] > 1e6 and r["member"].startswith(("joint", "rod", "arm"))
-        assert r["max_stress_Pa"] == pytest.approx(r["axial_stress_at_max_Pa"] + r["bending_stress_at_max_Pa"],
-                                                   rel=1e-6)
+        assert r["max_stress_Pa"] == pytest.approx(
+            r["axial_stress_at_max_Pa"] + r["bending_stress_at_max_Pa"], rel=1e-6
+        )
     summary = json.loads((outs[0] / "summary.json").read_text())
     assert summary["paired_samples"] == 2
     assert (outs[0] / "sphere_maps.png").stat().st_size > 10_000
     csv = tmp_path / "d.csv"
-    csv.write_text("\n".join(",".join(repr(c) for c in r["direction"]) for r in recs[0][2:3]) + "\n")
+    csv.write_text(
+        "\n".join(",".join(repr(c) for c in r["direction"]) for r in recs[0][2:3]) + "\n"
+    )
     out = tmp_path / "csv"
-    assert main(["study", "montecarlo", "--directions", str(csv), "--out", str(out), "--workers", "1",
-                 "--no-progress", "--no-figures"]) == 0
+    assert (
+        main(
+            [
+                "study",
+                "montecarlo",
+                "--directions",
+                str(csv),
+                "--out",
+                str(out),
+                "--workers",
+                "1",
+                "--no-progress",
+                "--no-figures",
+            ]
+        )
+        == 0
+    )
     again = [json.loads(line) for line in (out / "results.jsonl").read_text().splitlines()]
     assert again[0]["max_stress_Pa"] == pytest.approx(recs[0][2]["max_stress_Pa"], rel=1e-12)
     assert main(["study", "montecarlo", "--samples", "0", "--out", str(out)]) == 2
@@ -154,10 +219,23 @@ def test_montecarlo_command_end_to_end(tmp_path, table1_spec):
 
 def test_compare_results_matches_samples_and_reports_relative_differences():
     from tensegrity_mj.study.montecarlo import compare_results
+
     d = [-0.6, 0.6, 0.52]
-    a = [{"index": i, "vehicle": "tensegrity", "direction": d, "max_stress_Pa": 100.0, "member": "j", "node": 12}
-         for i in range(4)]
-    b = [dict(r, max_stress_Pa=v, node=n) for r, v, n in zip(a, [101.0, 98.0, 110.0, 100.0], [12, 12, 13, 12])]
+    a = [
+        {
+            "index": i,
+            "vehicle": "tensegrity",
+            "direction": d,
+            "max_stress_Pa": 100.0,
+            "member": "j",
+            "node": 12,
+        }
+        for i in range(4)
+    ]
+    b = [
+        dict(r, max_stress_Pa=v, node=n)
+        for r, v, n in zip(a, [101.0, 98.0, 110.0, 100.0], [12, 12, 13, 12])
+    ]
     c = compare_results(a, b)["tensegrity"]
     assert c["matched"] == 4
     assert c["median_abs_rel_diff"] == pytest.approx(0.015)
@@ -170,7 +248,9 @@ def test_compare_results_matches_samples_and_reports_relative_differences():
 def test_mujoco_backend_refuses_the_eight_joint_prop_guard(table1_spec):
     with pytest.raises(ValueError, match="centre_straight_joints = False"):
         StudyConfig(table1_spec, backend="mujoco", centre_straight_joints=False)
-    StudyConfig(table1_spec, backend="mujoco", centre_straight_joints=False, vehicles=("tensegrity",))
+    StudyConfig(
+        table1_spec, backend="mujoco", centre_straight_joints=False, vehicles=("tensegrity",)
+    )
 
 
 def test_scale_study_tolerances_hold_the_small_scale_peaks(table1_spec):
@@ -179,14 +259,17 @@ def test_scale_study_tolerances_hold_the_small_scale_peaks(table1_spec):
     rtol 1e-7); the scale study's tolerances (rtol 1e-4, position atol x s) agree with a tight run
     within 1 %."""
     from tensegrity_mj.analytic.solver import simulate
-    from tensegrity_mj.stress import analyze
     from tensegrity_mj.cli.study import SCALE_RTOL
+    from tensegrity_mj.stress import analyze
     from tensegrity_mj.study.montecarlo import sample_direction
+
     spec = scaled_spec(table1_spec, 0.1)
     net = build_tensegrity(spec)
     for i in (19, 20):
         d = sample_direction(0, i)
-        study = run_case(StudyConfig(spec, length_scale=0.1, rtol=SCALE_RTOL), d, "tensegrity")["max_stress_Pa"]
+        study = run_case(StudyConfig(spec, length_scale=0.1, rtol=SCALE_RTOL), d, "tensegrity")[
+            "max_stress_Pa"
+        ]
         scen = wall_scenario(spec, attitude=collision_attitude(d, "tensegrity"))
         tight = analyze(simulate(net, scen, rtol=1e-6, atol_m=1e-9, atol_mps=1e-6)).max_stress_Pa
         assert study == pytest.approx(tight, rel=0.01)
@@ -197,6 +280,7 @@ def test_scale_study_can_keep_the_prop_guard_at_scale_1(tmp_path, table1_spec):
     guard run paired with every scale's tensegrity; with it scaled, the prop guard changes with s."""
     from tensegrity_mj.study.scale import run_scale_study
     from tensegrity_mj.study.sweep import SerialExecutor
+
     base = StudyConfig(table1_spec, seed=3)
     kw = dict(executor=SerialExecutor(), progress=False)
     fixed = run_scale_study(base, (0.5, 2.0), 2, tmp_path / "fixed", prop_guard_scaled=False, **kw)
@@ -208,7 +292,9 @@ def test_scale_study_can_keep_the_prop_guard_at_scale_1(tmp_path, table1_spec):
     # the tensegrity is the same in both; the scaled prop guard is not the scale-1 one
     for f, s in zip(fixed["rows"], scaled["rows"]):
         assert f["mean_tensegrity_Pa"] == s["mean_tensegrity_Pa"]
-        assert f["ratio_of_means"] == pytest.approx(f["mean_prop_guard_Pa"] / f["mean_tensegrity_Pa"])
+        assert f["ratio_of_means"] == pytest.approx(
+            f["mean_prop_guard_Pa"] / f["mean_tensegrity_Pa"]
+        )
     assert scaled["rows"][0]["mean_prop_guard_Pa"] != scaled["rows"][1]["mean_prop_guard_Pa"]
 
 
@@ -216,10 +302,13 @@ def test_sphere_map_surface_only_where_samples_support_it():
     """Study figures (issue 12, item 12): no interpolated surface from a handful of samples, and a
     dense sample set covers the octant but for small gaps."""
     from tensegrity_mj.study.figures import MIN_SURFACE_SAMPLES, _interpolate, _octant_grid
+
     _, _, gx, gy, gz = _octant_grid()
     few = sample_directions(0, 4)
     assert np.isnan(_interpolate(few, np.ones(4), gx, gy, gz, log=True)).all()
     many = sample_directions(0, 2000)
     vals = _interpolate(many, np.linspace(1.0, 2.0, 2000), gx, gy, gz, log=True)
     assert np.isnan(vals).mean() < 0.05 and MIN_SURFACE_SAMPLES > 4
-    assert np.nanmin(vals) >= 1.0 - 1e-12 and np.nanmax(vals) <= 2.0 + 1e-12     # an average of samples
+    assert (
+        np.nanmin(vals) >= 1.0 - 1e-12 and np.nanmax(vals) <= 2.0 + 1e-12
+    )  # an average of samples

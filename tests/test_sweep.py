@@ -14,8 +14,15 @@ from functools import partial
 import numpy as np
 import pytest
 
-from tensegrity_mj.study.sweep import (LocalExecutor, ResultsWriter, SerialExecutor, make_executor, read_results,
-                                       run_sweep, sample_rng)
+from tensegrity_mj.study.sweep import (
+    LocalExecutor,
+    ResultsWriter,
+    SerialExecutor,
+    make_executor,
+    read_results,
+    run_sweep,
+    sample_rng,
+)
 
 
 def toy_task(seed: int, index: int) -> list[dict]:
@@ -23,9 +30,11 @@ def toy_task(seed: int, index: int) -> list[dict]:
     rng = sample_rng(seed, index)
     omega, zeta = rng.uniform(1.0, 10.0), rng.uniform(0.01, 0.5)
     t = np.linspace(0.0, 10.0, 2001)
-    x = np.exp(-zeta * omega * t) * np.cos(omega * np.sqrt(1 - zeta ** 2) * t)
-    return [{"part": "a", "peak": float(np.abs(np.diff(x)).max()), "omega": omega},
-            {"part": "b", "zeta": zeta}]
+    x = np.exp(-zeta * omega * t) * np.cos(omega * np.sqrt(1 - zeta**2) * t)
+    return [
+        {"part": "a", "peak": float(np.abs(np.diff(x)).max()), "omega": omega},
+        {"part": "b", "zeta": zeta},
+    ]
 
 
 def test_sample_rng_depends_on_seed_and_index_only():
@@ -40,13 +49,24 @@ def test_sample_rng_depends_on_seed_and_index_only():
 
 def test_one_and_two_workers_give_identical_files(tmp_path):
     task = partial(toy_task, 3)
-    r1 = run_sweep(task, range(12), tmp_path / "w1", config={"seed": 3}, executor=SerialExecutor(), progress=False)
+    r1 = run_sweep(
+        task,
+        range(12),
+        tmp_path / "w1",
+        config={"seed": 3},
+        executor=SerialExecutor(),
+        progress=False,
+    )
     with LocalExecutor(2) as ex:
-        r2 = run_sweep(task, range(12), tmp_path / "w2", config={"seed": 3}, executor=ex, progress=False)
+        r2 = run_sweep(
+            task, range(12), tmp_path / "w2", config={"seed": 3}, executor=ex, progress=False
+        )
     assert r1 == r2
     assert [r["index"] for r in r1] == [i for i in range(12) for _ in range(2)]
     # The final file lists samples in index order whatever order they finished in.
-    assert (tmp_path / "w1" / "results.jsonl").read_bytes() == (tmp_path / "w2" / "results.jsonl").read_bytes()
+    assert (tmp_path / "w1" / "results.jsonl").read_bytes() == (
+        tmp_path / "w2" / "results.jsonl"
+    ).read_bytes()
 
 
 def test_resume_runs_only_missing_samples_and_refuses_other_config(tmp_path):
@@ -56,38 +76,68 @@ def test_resume_runs_only_missing_samples_and_refuses_other_config(tmp_path):
         calls.append(i)
         return toy_task(0, i)
 
-    run_sweep(counting, range(5), tmp_path, config={"seed": 0}, executor=SerialExecutor(), progress=False)
+    run_sweep(
+        counting, range(5), tmp_path, config={"seed": 0}, executor=SerialExecutor(), progress=False
+    )
     assert calls == list(range(5))
     calls.clear()
-    out = run_sweep(counting, range(5), tmp_path, config={"seed": 0}, executor=SerialExecutor(), progress=False)
+    out = run_sweep(
+        counting, range(5), tmp_path, config={"seed": 0}, executor=SerialExecutor(), progress=False
+    )
     assert calls == [] and len(out) == 10
-    out = run_sweep(counting, range(8), tmp_path, config={"seed": 0}, executor=SerialExecutor(), progress=False)
-    assert calls == [5, 6, 7] and len(out) == 16                  # extending a sweep redoes nothing
+    out = run_sweep(
+        counting, range(8), tmp_path, config={"seed": 0}, executor=SerialExecutor(), progress=False
+    )
+    assert calls == [5, 6, 7] and len(out) == 16  # extending a sweep redoes nothing
     calls.clear()
-    out = run_sweep(counting, range(3), tmp_path, config={"seed": 0}, executor=SerialExecutor(), progress=False)
+    out = run_sweep(
+        counting, range(3), tmp_path, config={"seed": 0}, executor=SerialExecutor(), progress=False
+    )
     assert calls == [] and [r["index"] for r in out] == [0, 0, 1, 1, 2, 2]
-    assert len(read_results(tmp_path / "results.jsonl")) == 16    # a shorter re-run keeps the rest on file
+    assert (
+        len(read_results(tmp_path / "results.jsonl")) == 16
+    )  # a shorter re-run keeps the rest on file
     with pytest.raises(ValueError, match="different sweep.*seed"):
-        run_sweep(counting, range(5), tmp_path, config={"seed": 1}, executor=SerialExecutor(), progress=False)
+        run_sweep(
+            counting,
+            range(5),
+            tmp_path,
+            config={"seed": 1},
+            executor=SerialExecutor(),
+            progress=False,
+        )
 
 
 def test_torn_last_line_and_short_sample_are_rerun(tmp_path):
-    ref = run_sweep(partial(toy_task, 1), range(4), tmp_path / "ref", config={}, executor=SerialExecutor(),
-                    progress=False)
+    ref = run_sweep(
+        partial(toy_task, 1),
+        range(4),
+        tmp_path / "ref",
+        config={},
+        executor=SerialExecutor(),
+        progress=False,
+    )
     # Simulate a crash: samples 0, 1 complete, sample 2 has one record, then a torn line.
     d = tmp_path / "crash"
     d.mkdir()
     lines = [json.dumps(r) for r in ref[:5]]
     (d / "results.jsonl").write_text("\n".join(lines) + "\n" + lines[-1][:17])
-    assert len(read_results(d / "results.jsonl")) == 5            # torn tail skipped
+    assert len(read_results(d / "results.jsonl")) == 5  # torn tail skipped
     calls = []
 
     def counting(i):
         calls.append(i)
         return toy_task(1, i)
 
-    out = run_sweep(counting, range(4), d, config={}, executor=SerialExecutor(), records_per_sample=2,
-                    progress=False)
+    out = run_sweep(
+        counting,
+        range(4),
+        d,
+        config={},
+        executor=SerialExecutor(),
+        records_per_sample=2,
+        progress=False,
+    )
     assert sorted(calls) == [2, 3]
     assert out == ref
     assert read_results(d / "results.jsonl") == ref
@@ -136,7 +186,9 @@ def test_kill_and_resume_loses_nothing_and_redoes_nothing(tmp_path):
     out = tmp_path / "sweep"
     calls = tmp_path / "calls.txt"
     script = tmp_path / "run.py"
-    script.write_text(SCRIPT.format(test_dir=os.path.dirname(__file__), calls=str(calls), out=str(out)))
+    script.write_text(
+        SCRIPT.format(test_dir=os.path.dirname(__file__), calls=str(calls), out=str(out))
+    )
     proc = subprocess.Popen([sys.executable, str(script)], start_new_session=True)
     results = out / "results.jsonl"
     deadline = time.time() + 60
@@ -144,7 +196,7 @@ def test_kill_and_resume_loses_nothing_and_redoes_nothing(tmp_path):
         if results.exists() and len(read_results(results)) >= 8:
             break
         time.sleep(0.05)
-    os.killpg(proc.pid, signal.SIGKILL)                    # the run and its workers, mid-sweep
+    os.killpg(proc.pid, signal.SIGKILL)  # the run and its workers, mid-sweep
     proc.wait()
     saved = {r["index"] for r in read_results(results)}
     assert 4 <= len(saved) < 24
@@ -154,51 +206,117 @@ def test_kill_and_resume_loses_nothing_and_redoes_nothing(tmp_path):
     second_calls = [int(i) for i in calls.read_text().split()]
     assert not saved & set(second_calls), "a saved sample was run again"
     assert saved | set(second_calls) == set(range(24))
-    ref = run_sweep(partial(toy_task, 5), range(24), tmp_path / "ref", config={"seed": 5},
-                    executor=SerialExecutor(), progress=False)
+    ref = run_sweep(
+        partial(toy_task, 5),
+        range(24),
+        tmp_path / "ref",
+        config={"seed": 5},
+        executor=SerialExecutor(),
+        progress=False,
+    )
     assert read_results(results) == ref
     assert len(first_calls) >= len(saved)
 
 
 def test_new_optional_config_field_at_default_still_resumes(tmp_path):
-    run_sweep(partial(toy_task, 0), range(2), tmp_path, config={"spec": {"a": 1}}, executor=SerialExecutor(),
-              progress=False)
-    out = run_sweep(partial(toy_task, 0), range(2), tmp_path, config={"spec": {"a": 1, "new_field": None, "other": ""}},
-                    executor=SerialExecutor(), progress=False)
+    run_sweep(
+        partial(toy_task, 0),
+        range(2),
+        tmp_path,
+        config={"spec": {"a": 1}},
+        executor=SerialExecutor(),
+        progress=False,
+    )
+    out = run_sweep(
+        partial(toy_task, 0),
+        range(2),
+        tmp_path,
+        config={"spec": {"a": 1, "new_field": None, "other": ""}},
+        executor=SerialExecutor(),
+        progress=False,
+    )
     assert len(out) == 4
     with pytest.raises(ValueError, match="differs in: spec"):
-        run_sweep(partial(toy_task, 0), range(2), tmp_path, config={"spec": {"a": 1, "new_field": 2}},
-                  executor=SerialExecutor(), progress=False)
+        run_sweep(
+            partial(toy_task, 0),
+            range(2),
+            tmp_path,
+            config={"spec": {"a": 1, "new_field": 2}},
+            executor=SerialExecutor(),
+            progress=False,
+        )
 
 
 def test_second_writer_is_refused_while_the_first_runs(tmp_path):
     """Two runs into one folder: the second is refused with a message while the first holds the
     folder's lock; once the first ends (the kernel drops its lock) the folder resumes normally."""
-    from tensegrity_mj.study.sweep import SweepLocked, FolderLock
+    from tensegrity_mj.study.sweep import FolderLock, SweepLocked
+
     with FolderLock(tmp_path):
-        with pytest.raises(SweepLocked, match=f"being written by another run \\(pid {os.getpid()}\\)"):
-            run_sweep(partial(toy_task, 0), range(2), tmp_path, config={"seed": 0}, executor=SerialExecutor(),
-                      progress=False)
-    assert len(run_sweep(partial(toy_task, 0), range(2), tmp_path, config={"seed": 0}, executor=SerialExecutor(),
-                         progress=False)) == 4
+        with pytest.raises(
+            SweepLocked, match=f"being written by another run \\(pid {os.getpid()}\\)"
+        ):
+            run_sweep(
+                partial(toy_task, 0),
+                range(2),
+                tmp_path,
+                config={"seed": 0},
+                executor=SerialExecutor(),
+                progress=False,
+            )
+    assert (
+        len(
+            run_sweep(
+                partial(toy_task, 0),
+                range(2),
+                tmp_path,
+                config={"seed": 0},
+                executor=SerialExecutor(),
+                progress=False,
+            )
+        )
+        == 4
+    )
 
 
 def test_a_sample_written_twice_counts_once(tmp_path, table1_spec):
     """A results file with a sample appended twice (two unlocked writers): the resume keeps one
     copy, and a study summary never counts a sample twice."""
     from tensegrity_mj.study.montecarlo import summarize
-    ref = run_sweep(partial(toy_task, 1), range(3), tmp_path, config={"seed": 1}, executor=SerialExecutor(),
-                    records_per_sample=2, progress=False)
+
+    ref = run_sweep(
+        partial(toy_task, 1),
+        range(3),
+        tmp_path,
+        config={"seed": 1},
+        executor=SerialExecutor(),
+        records_per_sample=2,
+        progress=False,
+    )
     path = tmp_path / "results.jsonl"
-    with path.open("a") as fh:                                   # sample 1 again, as a second writer left it
+    with path.open("a") as fh:  # sample 1 again, as a second writer left it
         for r in ref[2:4]:
             fh.write(json.dumps({**r, "peak": -1.0}) + "\n")
-    again = run_sweep(partial(toy_task, 1), range(3), tmp_path, config={"seed": 1}, executor=SerialExecutor(),
-                      records_per_sample=2, progress=False)
+    again = run_sweep(
+        partial(toy_task, 1),
+        range(3),
+        tmp_path,
+        config={"seed": 1},
+        executor=SerialExecutor(),
+        records_per_sample=2,
+        progress=False,
+    )
     assert again == ref and read_results(path) == ref
-    recs = [{"index": i, "vehicle": v, "max_stress_Pa": s, "member": "m", "node": 0}
-            for i, v, s in ((0, "tensegrity", 10.0), (0, "prop_guard", 20.0), (1, "tensegrity", 30.0),
-                            (1, "prop_guard", 40.0), (1, "tensegrity", 99.0))]
+    recs = [
+        {"index": i, "vehicle": v, "max_stress_Pa": s, "member": "m", "node": 0}
+        for i, v, s in (
+            (0, "tensegrity", 10.0),
+            (0, "prop_guard", 20.0),
+            (1, "tensegrity", 30.0),
+            (1, "prop_guard", 40.0),
+            (1, "tensegrity", 99.0),
+        )
+    ]
     s = summarize(recs)
     assert s["samples"] == 2 and s["vehicles"]["tensegrity"]["n"] == 2
     assert s["vehicles"]["tensegrity"]["mean_max_stress_Pa"] == pytest.approx(20.0)
@@ -212,8 +330,12 @@ def _interrupting_task(index: int) -> list[dict]:
 
 def test_ctrl_c_says_what_was_kept_and_how_to_resume(tmp_path):
     from tensegrity_mj.study.sweep import SweepInterrupted
-    with pytest.raises(SweepInterrupted, match=r"interrupted: 2 of 4 samples are saved in .*results.jsonl; run "
-                                               r"the same command again to resume"):
+
+    with pytest.raises(
+        SweepInterrupted,
+        match=r"interrupted: 2 of 4 samples are saved in .*results.jsonl; run "
+        r"the same command again to resume",
+    ):
         run_sweep(_interrupting_task, range(4), tmp_path, executor=SerialExecutor(), progress=False)
     assert [r["index"] for r in read_results(tmp_path / "results.jsonl")] == [0, 1]
 
@@ -223,8 +345,14 @@ def test_ctrl_c_in_the_cli_exits_130_with_the_message(monkeypatch, capsys):
     from tensegrity_mj.study import sweep
 
     def interrupted(*args, **kwargs):
-        raise sweep.SweepInterrupted("interrupted: 3 of 8 samples are saved in X; run the same command again")
+        raise sweep.SweepInterrupted(
+            "interrupted: 3 of 8 samples are saved in X; run the same command again"
+        )
+
     monkeypatch.setattr(sweep, "run_sweep", interrupted)
     monkeypatch.setattr("tensegrity_mj.study.montecarlo.run_sweep", interrupted)
-    assert cli.main(["study", "montecarlo", "--samples", "8", "--out", "unused", "--no-progress"]) == 130
+    assert (
+        cli.main(["study", "montecarlo", "--samples", "8", "--out", "unused", "--no-progress"])
+        == 130
+    )
     assert "3 of 8 samples are saved" in capsys.readouterr().err

@@ -19,6 +19,7 @@ from ..forces import _joint_terms, gather_matrix, node_forces_gathered, potentia
 from ..network import Network
 from ..scenario import GRAVITY_MPS2
 
+
 class NodeModel:
     """Right-hand side and Jacobian of Eq. ODE for one network and a set of obstacles.
 
@@ -28,7 +29,13 @@ class NodeModel:
         gravity: include gravity (-z, 9.81 m/s^2).
     """
 
-    def __init__(self, net: Network, obstacles: tuple = (), gravity: bool = False, max_rhs_evals: int | None = None):
+    def __init__(
+        self,
+        net: Network,
+        obstacles: tuple = (),
+        gravity: bool = False,
+        max_rhs_evals: int | None = None,
+    ):
         self.net = net
         self.max_rhs_evals = max_rhs_evals
         self.obstacles = tuple(obstacles)
@@ -67,7 +74,9 @@ class NodeModel:
     def _accelerations(self, xv: np.ndarray) -> np.ndarray:
         f = node_forces_gathered(self.net, self.gather @ xv)
         if self.obstacles:
-            depth = np.maximum(self.ob_offset - xv[..., 0, :, :] @ self.ob_normal_t, 0.0)   # (..., N, O)
+            depth = np.maximum(
+                self.ob_offset - xv[..., 0, :, :] @ self.ob_normal_t, 0.0
+            )  # (..., N, O)
             f += (depth * self.ob_k) @ self.ob_normal
         f *= self.inv_mass_col
         if self.gravity:
@@ -79,7 +88,7 @@ class NodeModel:
         self._count_evaluations(1, f"{t:.4g}")
         n3 = 3 * self.n
         a = self._accelerations(y.reshape(2, self.n, 3)).ravel()
-        if not math.isfinite(np.add.reduce(a)):     # any NaN or inf makes the sum non-finite
+        if not math.isfinite(np.add.reduce(a)):  # any NaN or inf makes the sum non-finite
             raise FloatingPointError(f"node model accelerations are not finite at t = {t:.6g} s")
         return np.concatenate((y[n3:], a))
 
@@ -89,18 +98,24 @@ class NodeModel:
         self._count_evaluations(k, f"{float(times[0]):.4g}-{float(times[-1]):.4g}")
         n3 = 3 * self.n
         a = self._accelerations(ys.reshape(k, 2, self.n, 3)).reshape(k, n3)
-        bad = ~np.isfinite(np.add.reduce(a, axis=1))      # a NaN or inf anywhere makes its row's sum non-finite
+        bad = ~np.isfinite(
+            np.add.reduce(a, axis=1)
+        )  # a NaN or inf anywhere makes its row's sum non-finite
         if bad.any():
-            raise FloatingPointError(f"node model accelerations are not finite at t = "
-                                     f"{float(times[int(np.argmax(bad))]):.6g} s")
+            raise FloatingPointError(
+                f"node model accelerations are not finite at t = "
+                f"{float(times[int(np.argmax(bad))]):.6g} s"
+            )
         return np.concatenate((ys[:, n3:], a), axis=1)
 
     def _count_evaluations(self, k: int, when: str) -> None:
         """Count k right-hand-side evaluations; past ``max_rhs_evals`` stop (at time ``when``, s)."""
         self.n_rhs += k
         if self.max_rhs_evals is not None and self.n_rhs > self.max_rhs_evals:
-            raise FloatingPointError(f"more than {self.max_rhs_evals} right-hand-side evaluations by t = {when} s "
-                                     "(the problem is far stiffer than a collision of this design should be)")
+            raise FloatingPointError(
+                f"more than {self.max_rhs_evals} right-hand-side evaluations by t = {when} s "
+                "(the problem is far stiffer than a collision of this design should be)"
+            )
 
     def set_contact_lookahead(self, step_s: float) -> None:
         """Tell the Jacobian the solver's next step size (s): see :meth:`jac`."""
@@ -134,30 +149,38 @@ class NodeModel:
         ldot = np.add.reduce(dv * e, axis=1)
         tension = ds * stretch + net.damping * ldot
         ee = e[:, :, None] * e[:, None, :]
-        proj = np.eye(3) - ee                                                     # (M, 3, 3)
-        dv_proj = (dv[:, None, :] @ proj)[:, 0, :] / length[:, None]              # d Ldot / d x_j
-        k_m = (e[:, :, None] * (ds[:, None] * e + net.damping[:, None] * dv_proj)[:, None, :]
-               + (tension / length)[:, None, None] * proj)                         # d f_i / d x_j
-        c_m = net.damping[:, None, None] * ee                                     # d f_i / d v_j
+        proj = np.eye(3) - ee  # (M, 3, 3)
+        dv_proj = (dv[:, None, :] @ proj)[:, 0, :] / length[:, None]  # d Ldot / d x_j
+        k_m = (
+            e[:, :, None] * (ds[:, None] * e + net.damping[:, None] * dv_proj)[:, None, :]
+            + (tension / length)[:, None, None] * proj
+        )  # d f_i / d x_j
+        c_m = net.damping[:, None, None] * ee  # d f_i / d v_j
         values = [np.stack([k_m, -k_m, k_m, -k_m, c_m, -c_m, c_m, -c_m]).ravel()]
         index = [member_idx]
         if len(net.joints):
             values.append(self._joint_derivatives(x, v))
             index.append(joint_idx)
-        lower = np.bincount(np.concatenate(index), np.concatenate(values), minlength=n3 * 2 * n3).reshape(n3, 2 * n3)
+        lower = np.bincount(
+            np.concatenate(index), np.concatenate(values), minlength=n3 * 2 * n3
+        ).reshape(n3, 2 * n3)
 
         # Obstacles: f = k_o (offset - n.x) n when penetrating. For the Newton iteration matrix a node
         # that reaches the obstacle within the solver's next step at its current speed counts as in
         # contact already (``contact_lookahead_s``): the penalty spring's kink then no longer makes
         # Newton fail at every contact onset. The right-hand side, and so the solution, is unchanged.
         if self.obstacles:
-            depth = self.ob_offset[None, :] - x @ self.ob_normal_t           # (N, O)
-            ahead = depth - (v @ self.ob_normal_t) * self.contact_lookahead_s  # depth one step ahead
+            depth = self.ob_offset[None, :] - x @ self.ob_normal_t  # (N, O)
+            ahead = (
+                depth - (v @ self.ob_normal_t) * self.contact_lookahead_s
+            )  # depth one step ahead
             blocks = lower.reshape(n, 3, 2 * n, 3)
             for o in range(len(self.obstacles)):
                 hit = np.flatnonzero(np.maximum(depth[:, o], ahead[:, o]) > 0)
                 if len(hit):
-                    blocks[hit, :, hit, :] -= self.ob_k[o] * np.outer(self.ob_normal[o], self.ob_normal[o])
+                    blocks[hit, :, hit, :] -= self.ob_k[o] * np.outer(
+                        self.ob_normal[o], self.ob_normal[o]
+                    )
 
         jac = np.zeros((2 * n3, 2 * n3))
         jac[:n3, n3:] = np.eye(n3)
@@ -172,11 +195,11 @@ class NodeModel:
         comp = np.arange(3)
         i, j = net.members[:, 0], net.members[:, 1]
         blocks = []
-        for col_offset in (0, n3):                                  # K, then C
+        for col_offset in (0, n3):  # K, then C
             for a, b in ((i, j), (i, i), (j, i), (j, j)):
                 rows = 3 * a[:, None, None] + comp[None, :, None]
                 cols = col_offset + 3 * b[:, None, None] + comp[None, None, :]
-                blocks.append(rows * width + cols)                 # (M, 3, 3)
+                blocks.append(rows * width + cols)  # (M, 3, 3)
         member_idx = np.stack(blocks).ravel()
         jn = net.joints
         # joint values: (target x/v, in-role b/m/e, axis, out-role b/m/e, joint, component)
@@ -206,7 +229,7 @@ class NodeModel:
         jn = net.joints
         nj = len(jn)
         if self._jj_pattern is None:
-            pattern = np.zeros((13, 2, 2 * nj, 3))                  # (base + (var, axis), x/v, row, comp)
+            pattern = np.zeros((13, 2, 2 * nj, 3))  # (base + (var, axis), x/v, row, comp)
             for var in range(4):
                 rows = slice((var % 2) * nj, (var % 2 + 1) * nj)
                 for ax in range(3):
@@ -215,13 +238,23 @@ class NodeModel:
         h_x = 1e-7 * max(float(np.abs(x).max()), 1e-3)
         h_v = 1e-7 * max(float(np.abs(v).max()), 1.0)
         steps = np.r_[0.0, np.repeat([h_x, h_x, h_v, h_v], 3)][:, None, None, None]
-        base = self.gather[self.net.n_members:] @ np.stack([x, v])          # (2, 2J, 3): [u, w], [du, dw]
-        _, f2 = _joint_terms(net, base + steps * self._jj_pattern, 0, False)  # (13, 2J, 3): f_b, f_e
-        deriv = (f2[1:] - f2[0]) / steps[1:, 0]                             # (12, 2J, 3) = (var, axis)
-        deriv = deriv.reshape(2, 2, 3, 2, nj, 3)                            # (x/v, u/w, axis, out b/e, J, comp)
-        by_node = np.stack([deriv[:, 0], -(deriv[:, 0] + deriv[:, 1]), deriv[:, 1]], axis=1)   # in-role b, m, e
-        out = np.stack([by_node[:, :, :, 0], -(by_node[:, :, :, 0] + by_node[:, :, :, 1]), by_node[:, :, :, 1]],
-                       axis=3)                                              # out-role b, m, e
+        base = self.gather[self.net.n_members :] @ np.stack([x, v])  # (2, 2J, 3): [u, w], [du, dw]
+        _, f2 = _joint_terms(
+            net, base + steps * self._jj_pattern, 0, False
+        )  # (13, 2J, 3): f_b, f_e
+        deriv = (f2[1:] - f2[0]) / steps[1:, 0]  # (12, 2J, 3) = (var, axis)
+        deriv = deriv.reshape(2, 2, 3, 2, nj, 3)  # (x/v, u/w, axis, out b/e, J, comp)
+        by_node = np.stack(
+            [deriv[:, 0], -(deriv[:, 0] + deriv[:, 1]), deriv[:, 1]], axis=1
+        )  # in-role b, m, e
+        out = np.stack(
+            [
+                by_node[:, :, :, 0],
+                -(by_node[:, :, :, 0] + by_node[:, :, :, 1]),
+                by_node[:, :, :, 1],
+            ],
+            axis=3,
+        )  # out-role b, m, e
         return out.ravel()
 
     # ---------------------------------------------------------------------------------------

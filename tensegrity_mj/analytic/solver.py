@@ -25,7 +25,6 @@ from ..scenario import Scenario
 from ..trajectory import Trajectory
 from .model import NodeModel
 
-
 DEFAULT_RTOL = 1e-3
 DEFAULT_ATOL_M = 1e-6
 """Default Radau tolerances, chosen by measurement (scripts/bench_wall.py prints the check): on the
@@ -35,8 +34,28 @@ DEFAULT_ATOL_MPS = DEFAULT_ATOL_M * 1e3
 """Velocity tolerance (m/s) that goes with DEFAULT_ATOL_M (``simulate``'s atol_mps = atol_m x 1e3)."""
 
 
-_COLLOCATION_ARGS = ("fun", "t", "y", "h", "Z0", "scale", "tol", "LU_real", "LU_complex", "solve_lu")
-_RADAU_CONSTANTS = ("T", "TI", "TI_REAL", "TI_COMPLEX", "C", "MU_REAL", "MU_COMPLEX", "NEWTON_MAXITER")
+_COLLOCATION_ARGS = (
+    "fun",
+    "t",
+    "y",
+    "h",
+    "Z0",
+    "scale",
+    "tol",
+    "LU_real",
+    "LU_complex",
+    "solve_lu",
+)
+_RADAU_CONSTANTS = (
+    "T",
+    "TI",
+    "TI_REAL",
+    "TI_COMPLEX",
+    "C",
+    "MU_REAL",
+    "MU_COMPLEX",
+    "NEWTON_MAXITER",
+)
 _KNOWN_COLLOCATION = frozenset({"c5f09c5c1e1c26b4"})
 """Fingerprints (:func:`_code_fingerprint`) of SciPy ``solve_collocation_system`` bodies the
 batched iteration was checked against (SciPy 1.11.4, 1.13.1, 1.15.3, 1.16.2 and 1.17.1 share one).
@@ -51,7 +70,14 @@ def _code_fingerprint(func) -> str | None:
         src = textwrap.dedent(inspect.getsource(func))
     except (OSError, TypeError):
         return None
-    skip = {tokenize.COMMENT, tokenize.NL, tokenize.NEWLINE, tokenize.INDENT, tokenize.DEDENT, tokenize.ENDMARKER}
+    skip = {
+        tokenize.COMMENT,
+        tokenize.NL,
+        tokenize.NEWLINE,
+        tokenize.INDENT,
+        tokenize.DEDENT,
+        tokenize.ENDMARKER,
+    }
     tokens, header_done, body_started = [], False, False
     for tok in tokenize.generate_tokens(io.StringIO(src).readline):
         if tok.type == tokenize.NEWLINE and not header_done:
@@ -60,7 +86,7 @@ def _code_fingerprint(func) -> str | None:
             continue
         if header_done and not body_started:
             body_started = True
-            if tok.type == tokenize.STRING:             # the docstring
+            if tok.type == tokenize.STRING:  # the docstring
                 continue
         tokens.append(tok.string)
     return hashlib.sha256(" ".join(tokens).encode()).hexdigest()[:16]
@@ -86,7 +112,8 @@ def _stage_collocation(scipy_collocation):
         if stages is None:
             return scipy_collocation(fun, t, y, h, Z0, scale, tol, LU_real, LU_complex, solve_lu)
         tm, ti, ti_real, ti_complex, c_nodes, mu_real, mu_complex, max_iter = (
-            getattr(_scipy_radau, name) for name in _RADAU_CONSTANTS)
+            getattr(_scipy_radau, name) for name in _RADAU_CONSTANTS
+        )
         shift_real, shift_complex = mu_real / h, mu_complex / h
         times = t + h * c_nodes
         w_t = ti.dot(Z0)
@@ -94,13 +121,15 @@ def _stage_collocation(scipy_collocation):
         step = np.empty_like(w_t)
         last_norm = rate = None
         for k in range(max_iter):
-            f = stages(times, y + z)                          # (3, n): all three stages at once
+            f = stages(times, y + z)  # (3, n): all three stages at once
             if not np.all(np.isfinite(f)):
                 return False, k + 1, z, rate
             real = solve_lu(LU_real, f.T.dot(ti_real) - shift_real * w_t[0])
-            cplx = solve_lu(LU_complex, f.T.dot(ti_complex) - shift_complex * (w_t[1] + 1j * w_t[2]))
+            cplx = solve_lu(
+                LU_complex, f.T.dot(ti_complex) - shift_complex * (w_t[1] + 1j * w_t[2])
+            )
             step[0], step[1], step[2] = real, cplx.real, cplx.imag
-            step_norm = np.linalg.norm(step / scale) / step.size ** 0.5      # RMS norm, as SciPy
+            step_norm = np.linalg.norm(step / scale) / step.size**0.5  # RMS norm, as SciPy
             if last_norm is not None:
                 rate = step_norm / last_norm
                 # diverging, or too slow to reach tol within the remaining iterations
@@ -136,9 +165,12 @@ def _install_stage_collocation() -> bool:
         params = tuple(inspect.signature(current).parameters)
     except (TypeError, ValueError):
         params = None
-    if (params != _COLLOCATION_ARGS or not all(hasattr(_scipy_radau, n) for n in _RADAU_CONSTANTS)
-            or _code_fingerprint(current) not in _KNOWN_COLLOCATION):
-        _REFUSED_COLLOCATION.add(current)             # checked once: no source reading on every run
+    if (
+        params != _COLLOCATION_ARGS
+        or not all(hasattr(_scipy_radau, n) for n in _RADAU_CONSTANTS)
+        or _code_fingerprint(current) not in _KNOWN_COLLOCATION
+    ):
+        _REFUSED_COLLOCATION.add(current)  # checked once: no source reading on every run
         return False
     _scipy_radau.solve_collocation_system = _stage_collocation(current)
     return True
@@ -171,8 +203,11 @@ class _Radau(Radau):
         if stage_rhs is not None and _install_stage_collocation():
             self.fun = _StageFun(self, self.fun, stage_rhs)
         if not (hasattr(self, "lu") and hasattr(self, "solve_lu") and hasattr(self, "nlu")):
-            return                                      # a SciPy that changed these hooks: keep its own
-        funcs = {dt: lapack.get_lapack_funcs(("getrf", "getrs"), dtype=dt) for dt in (np.float64, np.complex128)}
+            return  # a SciPy that changed these hooks: keep its own
+        funcs = {
+            dt: lapack.get_lapack_funcs(("getrf", "getrs"), dtype=dt)
+            for dt in (np.float64, np.complex128)
+        }
         fallback_lu, fallback_solve = self.lu, self.solve_lu
         half = self.n // 2
         even = self.n % 2 == 0 and self.n >= 4
@@ -181,14 +216,20 @@ class _Radau(Radau):
             getrf = funcs[a.dtype.type if a.dtype.type in funcs else np.float64][0]
             diag = a[0, 0]
             # [[a I, -I], ...]: a spot check of the top blocks (the node model's Jacobian always has them)
-            structured = (even and diag != 0 and a[0, half] == -1.0 and a[half - 1, self.n - 1] == -1.0
-                          and a[half - 1, 0] == 0.0 and a[0, half + 1] == 0.0)
+            structured = (
+                even
+                and diag != 0
+                and a[0, half] == -1.0
+                and a[half - 1, self.n - 1] == -1.0
+                and a[half - 1, 0] == 0.0
+                and a[0, half + 1] == 0.0
+            )
             if structured:
-                k_block = a[half:, :half]                   # -K
+                k_block = a[half:, :half]  # -K
                 lu_, piv, info = getrf(a[half:, half:] + k_block / diag, overwrite_a=True)
             else:
                 lu_, piv, info = getrf(a, overwrite_a=False)
-            if info != 0:                               # singular or bad input: SciPy's own path warns
+            if info != 0:  # singular or bad input: SciPy's own path warns
                 return ("scipy", fallback_lu(a))
             self.nlu += 1
             return ("schur", lu_, piv, k_block, diag) if structured else ("full", lu_, piv)
@@ -196,7 +237,9 @@ class _Radau(Radau):
         def solve_lu(factors, b):
             if factors[0] == "scipy":
                 return fallback_solve(factors[1], b)
-            getrs = funcs[factors[1].dtype.type if factors[1].dtype.type in funcs else np.float64][1]
+            getrs = funcs[factors[1].dtype.type if factors[1].dtype.type in funcs else np.float64][
+                1
+            ]
             if factors[0] == "full":
                 return getrs(factors[1], factors[2], b)[0]
             _, lu_, piv, k_block, diag = factors
@@ -209,7 +252,7 @@ class _Radau(Radau):
 
     def _step_impl(self):
         if self._step_hook is not None:
-            self._step_hook(self.h_abs)                 # the step size about to be tried
+            self._step_hook(self.h_abs)  # the step size about to be tried
         return super()._step_impl()
 
 
@@ -255,7 +298,9 @@ def single_threaded_blas():
         if _THREADPOOLS is None:
             _THREADPOOLS = ThreadpoolController()
         with _THREADPOOLS.limit(limits=1, user_api="blas"):
-            yield all(c.num_threads == 1 for c in _THREADPOOLS.lib_controllers if c.user_api == "blas")
+            yield all(
+                c.num_threads == 1 for c in _THREADPOOLS.lib_controllers if c.user_api == "blas"
+            )
 
 
 MAX_RHS_EVALS = 200_000
@@ -263,9 +308,15 @@ MAX_RHS_EVALS = 200_000
 SimulationError instead of grinding on (e.g. a bending_stiffness_factor of 1000)."""
 
 
-def simulate(net: Network, scenario: Scenario, rtol: float = DEFAULT_RTOL, atol_m: float = DEFAULT_ATOL_M,
-             first_step: float | None = None, max_rhs_evals: int = MAX_RHS_EVALS,
-             atol_mps: float | None = None) -> Trajectory:
+def simulate(
+    net: Network,
+    scenario: Scenario,
+    rtol: float = DEFAULT_RTOL,
+    atol_m: float = DEFAULT_ATOL_M,
+    first_step: float | None = None,
+    max_rhs_evals: int = MAX_RHS_EVALS,
+    atol_mps: float | None = None,
+) -> Trajectory:
     """Run the node model (Eq. ODE) for a collision scenario.
 
     Args:
@@ -283,16 +334,19 @@ def simulate(net: Network, scenario: Scenario, rtol: float = DEFAULT_RTOL, atol_
         Terminal events: rebound (centre of mass leaves the obstacle at ``rebound_speed_mps``) and
         separation (no node in contact any more, after the first contact).
     """
-    model = NodeModel(net, scenario.obstacles(), gravity=scenario.gravity, max_rhs_evals=max_rhs_evals)
+    model = NodeModel(
+        net, scenario.obstacles(), gravity=scenario.gravity, max_rhs_evals=max_rhs_evals
+    )
     x0, v0 = scenario.initial_state(net)
     y0 = np.concatenate([x0.ravel(), v0.ravel()])
     n3 = 3 * net.n_nodes
     mass = net.mass
     normal = scenario.normal
-    w = np.kron(mass / mass.sum(), normal)            # (3N,): y[n3:] . w = centre-of-mass normal velocity
+    w = np.kron(mass / mass.sum(), normal)  # (3N,): y[n3:] . w = centre-of-mass normal velocity
 
     def rebound(t, y):
         return float(y[n3:] @ w) - scenario.rebound_speed_mps
+
     rebound.terminal = True
     rebound.direction = 1.0
 
@@ -302,6 +356,7 @@ def simulate(net: Network, scenario: Scenario, rtol: float = DEFAULT_RTOL, atol_
         if float(y[n3:] @ w) <= 0.0:
             return 1.0
         return float(-(y[:n3].reshape(-1, 3) @ normal).min())
+
     separation.terminal = True
     separation.direction = -1.0
 
@@ -311,24 +366,40 @@ def simulate(net: Network, scenario: Scenario, rtol: float = DEFAULT_RTOL, atol_
     t0 = time.perf_counter()
     try:
         with single_threaded_blas() as pinned:
-            sol = solve_ivp(model.rhs, (0.0, scenario.duration_s), y0, method=_Radau, jac=model.jac,
-                            rtol=rtol, atol=atol, dense_output=True, events=(rebound, separation),
-                            first_step=first_step, step_hook=model.set_contact_lookahead,
-                            stage_rhs=model.rhs_stages)
+            sol = solve_ivp(
+                model.rhs,
+                (0.0, scenario.duration_s),
+                y0,
+                method=_Radau,
+                jac=model.jac,
+                rtol=rtol,
+                atol=atol,
+                dense_output=True,
+                events=(rebound, separation),
+                first_step=first_step,
+                step_hook=model.set_contact_lookahead,
+                stage_rhs=model.rhs_stages,
+            )
     except (FloatingPointError, ValueError) as exc:
         raise SimulationError(
             f"node model went unstable in a {scenario.kind} at {scenario.speed_mps:g} m/s ({exc}); "
             "tighten rtol/atol_m, or check the spec's stiffness, mass and speed values and the "
-            "bending_stiffness_factor") from None
+            "bending_stiffness_factor"
+        ) from None
     solve_time = time.perf_counter() - t0
     if not pinned:
-        warnings.warn("the node model could not set BLAS/LAPACK to one thread (another thread holds a threadpoolctl "
-                      "limit?): this run's roundoff, and so its Radau steps, may differ from a single-threaded run",
-                      RuntimeWarning, stacklevel=2)
+        warnings.warn(
+            "the node model could not set BLAS/LAPACK to one thread (another thread holds a threadpoolctl "
+            "limit?): this run's roundoff, and so its Radau steps, may differ from a single-threaded run",
+            RuntimeWarning,
+            stacklevel=2,
+        )
     if sol.status < 0:
-        raise SimulationError(f"Radau failed in a {scenario.kind} at {scenario.speed_mps:g} m/s: {sol.message}; "
-                              "the problem is too stiff for these tolerances: tighten rtol/atol_m or check the "
-                              "obstacle stiffness")
+        raise SimulationError(
+            f"Radau failed in a {scenario.kind} at {scenario.speed_mps:g} m/s: {sol.message}; "
+            "the problem is too stiff for these tolerances: tighten rtol/atol_m or check the "
+            "obstacle stiffness"
+        )
     if not np.all(np.isfinite(sol.y)):
         raise SimulationError("node model produced NaN/inf; tighten rtol/atol_m")
     status = "duration"
@@ -344,11 +415,26 @@ def simulate(net: Network, scenario: Scenario, rtol: float = DEFAULT_RTOL, atol_
         return yy[:, :n3].reshape(-1, net.n_nodes, 3), yy[:, n3:].reshape(-1, net.n_nodes, 3)
 
     traj = Trajectory.from_states(
-        net, sol.t, x, v, model.contact_forces(x), scenario=scenario, backend="analytic",
-        solve_time_s=solve_time, status=status, dense=dense,
-        extras={"rhs_evals": int(sol.nfev), "jac_evals": int(sol.njev), "lu_decompositions": int(sol.nlu),
-                "steps": int(len(sol.t) - 1), "rtol": rtol, "atol_m": atol_m,
-                "atol_mps": atol_mps,
-                "blas_single_thread": bool(pinned), "stage_batching": _install_stage_collocation()},
+        net,
+        sol.t,
+        x,
+        v,
+        model.contact_forces(x),
+        scenario=scenario,
+        backend="analytic",
+        solve_time_s=solve_time,
+        status=status,
+        dense=dense,
+        extras={
+            "rhs_evals": int(sol.nfev),
+            "jac_evals": int(sol.njev),
+            "lu_decompositions": int(sol.nlu),
+            "steps": int(len(sol.t) - 1),
+            "rtol": rtol,
+            "atol_m": atol_m,
+            "atol_mps": atol_mps,
+            "blas_single_thread": bool(pinned),
+            "stage_batching": _install_stage_collocation(),
+        },
     )
     return traj

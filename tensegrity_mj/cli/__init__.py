@@ -24,12 +24,13 @@ from . import collision, generate, reorient, study
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="tensegrity-mj",
-        description="MuJoCo sandbox for collision-resilient tensegrity aerial vehicles (paper Secs. II-IV)")
+        description="MuJoCo sandbox for collision-resilient tensegrity aerial vehicles (paper Secs. II-IV)",
+    )
     parser.add_argument("--version", action="version", version=f"tensegrity-mj {__version__}")
     sub = parser.add_subparsers(dest="command", required=True)
-    collision.add_commands(sub)        # wall, demo, drop, render
+    collision.add_commands(sub)  # wall, demo, drop, render
     generate.add_commands(sub)
-    reorient.add_commands(sub)         # plan, reorient
+    reorient.add_commands(sub)  # plan, reorient
     study.add_commands(sub)
     return parser
 
@@ -42,13 +43,15 @@ def main(argv: list[str] | None = None) -> int:
     except (SpecError, UserError, ValueError) as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
-    except OSError as exc:      # output folder not writable, a file where a folder should be, ...
+    except OSError as exc:  # output folder not writable, a file where a folder should be, ...
         where = f" ({exc.filename})" if getattr(exc, "filename", None) else ""
         print(f"error: cannot read or write a file{where}: {exc.strerror or exc}", file=sys.stderr)
         return 2
-    except KeyboardInterrupt as exc:   # Ctrl-C: say what was kept (a sweep's message says how to resume)
+    except (
+        KeyboardInterrupt
+    ) as exc:  # Ctrl-C: say what was kept (a sweep's message says how to resume)
         print(f"\n{exc}" if str(exc) else "\ninterrupted", file=sys.stderr)
         return 130
-    except SimulationError as exc:   # unstable or diverged: say what happened and what to change
+    except SimulationError as exc:  # unstable or diverged: say what happened and what to change
         print(f"error: {exc}", file=sys.stderr)
         return 3

@@ -31,9 +31,13 @@ from ..study.sweep import config_differences, make_executor
 from ..trajectory import load, read_report
 from ..viz import render
 from ..viz.render import render_trajectory
-from .options import (add_collision_options, add_strict_argument, backend_options, note_unused_factor,
-                      with_damping)
-
+from .options import (
+    add_collision_options,
+    add_strict_argument,
+    backend_options,
+    note_unused_factor,
+    with_damping,
+)
 
 
 def add_commands(subparsers) -> None:
@@ -48,17 +52,29 @@ def add_commands(subparsers) -> None:
 # shared options
 # ----------------------------------------------------------------------------------------------
 
+
 def _vehicle_options(p: argparse.ArgumentParser, measure_default: str | None = "elastic") -> None:
     add_collision_options(p, measure_default)
-    p.add_argument("--structure-mass", type=float, default=None, metavar="KG",
-                   help="replace the spec's shell.mass_kg (the prop guard's frame mass), kg")
+    p.add_argument(
+        "--structure-mass",
+        type=float,
+        default=None,
+        metavar="KG",
+        help="replace the spec's shell.mass_kg (the prop guard's frame mass), kg",
+    )
 
 
 def _video_options(p: argparse.ArgumentParser) -> None:
-    p.add_argument("--slowmo", type=float, default=None,
-                   help="slow-motion factor (default: 200, lowered to keep the clip <= 10 s)")
+    p.add_argument(
+        "--slowmo",
+        type=float,
+        default=None,
+        help="slow-motion factor (default: 200, lowered to keep the clip <= 10 s)",
+    )
     p.add_argument("--fps", type=int, default=30, help="video frames per second (default 30)")
-    p.add_argument("--size", default="640x480", help="video size WIDTHxHEIGHT in pixels (default 640x480)")
+    p.add_argument(
+        "--size", default="640x480", help="video size WIDTHxHEIGHT in pixels (default 640x480)"
+    )
 
 
 def _size(text: str) -> tuple[int, int]:
@@ -76,46 +92,94 @@ def build_vehicle(args):
     spec = with_damping(load_spec(args.spec), args.damping)
     if args.structure_mass is not None:
         if not (np.isfinite(args.structure_mass) and args.structure_mass > 0):
-            raise SpecError(f"--structure-mass = {args.structure_mass!r} kg is out of range; allowed (0, inf) kg")
-        spec = spec.replace(shell=dataclasses.replace(spec.shell, mass_kg=float(args.structure_mass)))
-    return build_network(spec, args.vehicle, args.bending_stiffness_factor, args.prop_guard_bending_factor)
+            raise SpecError(
+                f"--structure-mass = {args.structure_mass!r} kg is out of range; allowed (0, inf) kg"
+            )
+        spec = spec.replace(
+            shell=dataclasses.replace(spec.shell, mass_kg=float(args.structure_mass))
+        )
+    return build_network(
+        spec, args.vehicle, args.bending_stiffness_factor, args.prop_guard_bending_factor
+    )
 
 
 # ----------------------------------------------------------------------------------------------
 # drop
 # ----------------------------------------------------------------------------------------------
 
+
 def _add_drop(sub) -> None:
     p = sub.add_parser(
-        "drop", help="drop onto the ground: stress report (or --find-limit: highest survivable height)",
+        "drop",
+        help="drop onto the ground: stress report (or --find-limit: highest survivable height)",
         description="One drop (--height or --speed) with the wall command's outputs, or --find-limit: bisect "
-                    "the highest drop height at which every design check passes, over a seeded set of "
-                    "attitudes (face, node and edge down, quadcopter rods horizontal, random).")
+        "the highest drop height at which every design check passes, over a seeded set of "
+        "attitudes (face, node and edge down, quadcopter rods horizontal, random).",
+    )
     _vehicle_options(p)
     g = p.add_mutually_exclusive_group()
-    g.add_argument("--height", type=float, default=None, help="drop height, m (impact speed sqrt(2 g h))")
+    g.add_argument(
+        "--height", type=float, default=None, help="drop height, m (impact speed sqrt(2 g h))"
+    )
     g.add_argument("--speed", type=float, default=None, help="impact speed, m/s")
-    p.add_argument("--attitude", default=None,
-                   help="body->world attitude, degrees, e.g. yaw=-90,roll=45 (default: props up; with "
-                        "--find-limit: search only this attitude)")
-    p.add_argument("--duration", type=float, default=None, help="longest simulated time, s (default: the spec's)")
-    p.add_argument("--safety-factor", type=float, default=None,
-                   help="use this for both eta_s and eta_r instead of the spec's (1: predict breakage)")
-    p.add_argument("--out", default=None, help="output folder (default runs/drop or runs/drop_limit)")
+    p.add_argument(
+        "--attitude",
+        default=None,
+        help="body->world attitude, degrees, e.g. yaw=-90,roll=45 (default: props up; with "
+        "--find-limit: search only this attitude)",
+    )
+    p.add_argument(
+        "--duration",
+        type=float,
+        default=None,
+        help="longest simulated time, s (default: the spec's)",
+    )
+    p.add_argument(
+        "--safety-factor",
+        type=float,
+        default=None,
+        help="use this for both eta_s and eta_r instead of the spec's (1: predict breakage)",
+    )
+    p.add_argument(
+        "--out", default=None, help="output folder (default runs/drop or runs/drop_limit)"
+    )
     p.add_argument("--video", default=None, help="also write an MP4 of the drop here")
     add_strict_argument(p)
     lim = p.add_argument_group("--find-limit")
-    lim.add_argument("--find-limit", action="store_true", help="search the highest survivable drop height")
-    lim.add_argument("--attitudes", type=int, default=12, help="number of attitudes (default 12: 6 named + random)")
+    lim.add_argument(
+        "--find-limit", action="store_true", help="search the highest survivable drop height"
+    )
+    lim.add_argument(
+        "--attitudes",
+        type=int,
+        default=12,
+        help="number of attitudes (default 12: 6 named + random)",
+    )
     lim.add_argument("--seed", type=int, default=0, help="seed of the random attitudes")
-    lim.add_argument("--checks", default=None,
-                     help="comma-separated checks that count (default all): string_strength, rod_strength, "
-                          "joint_node_strength, prop_exposure")
-    lim.add_argument("--h-min", type=float, default=0.05, help="lowest height searched, m (default 0.05)")
-    lim.add_argument("--h-max", type=float, default=100.0, help="highest height searched, m (default 100)")
-    lim.add_argument("--rtol", type=float, default=0.01, help="relative tolerance on the limit height (default 0.01)")
-    lim.add_argument("--workers", type=int, default=1,
-                     help="attitudes searched in parallel processes (default 1; the machine has 2 cores)")
+    lim.add_argument(
+        "--checks",
+        default=None,
+        help="comma-separated checks that count (default all): string_strength, rod_strength, "
+        "joint_node_strength, prop_exposure",
+    )
+    lim.add_argument(
+        "--h-min", type=float, default=0.05, help="lowest height searched, m (default 0.05)"
+    )
+    lim.add_argument(
+        "--h-max", type=float, default=100.0, help="highest height searched, m (default 100)"
+    )
+    lim.add_argument(
+        "--rtol",
+        type=float,
+        default=0.01,
+        help="relative tolerance on the limit height (default 0.01)",
+    )
+    lim.add_argument(
+        "--workers",
+        type=int,
+        default=1,
+        help="attitudes searched in parallel processes (default 1; the machine has 2 cores)",
+    )
     lim.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.set_defaults(func=_cmd_drop)
 
@@ -127,11 +191,24 @@ def _cmd_drop(args) -> int:
         return _cmd_find_limit(args, net)
     if args.height is None and args.speed is None:
         raise ValueError("drop needs --height H (m) or --speed V (m/s), or --find-limit")
-    scenario = drop_scenario(net.spec, height_m=args.height, speed_mps=args.speed,
-                             attitude=parse_attitude(args.attitude), duration_s=args.duration)
+    scenario = drop_scenario(
+        net.spec,
+        height_m=args.height,
+        speed_mps=args.speed,
+        attitude=parse_attitude(args.attitude),
+        duration_s=args.duration,
+    )
     extra = {"drop_height_m": args.height, "impact_speed_mps": scenario.speed_mps}
-    _, report = run_and_report(net, scenario, args.backend, args.out or "runs/drop", args.video, extra=extra,
-                               stress_measure=args.stress_measure, options=backend_options(args))
+    _, report = run_and_report(
+        net,
+        scenario,
+        args.backend,
+        args.out or "runs/drop",
+        args.video,
+        extra=extra,
+        stress_measure=args.stress_measure,
+        options=backend_options(args),
+    )
     return 1 if args.strict and not report.passed else 0
 
 
@@ -143,7 +220,9 @@ def _cmd_find_limit(args, net) -> int:
         allowed = {"string_strength", "rod_strength", "joint_node_strength", "prop_exposure"}
         bad = [c for c in checks if c not in allowed]
         if bad:
-            raise ValueError(f"--checks {', '.join(bad)} unknown; allowed: {', '.join(sorted(allowed))}")
+            raise ValueError(
+                f"--checks {', '.join(bad)} unknown; allowed: {', '.join(sorted(allowed))}"
+            )
     if args.attitude:
         R = parse_attitude(args.attitude)
         down_body = R.T @ np.array([0.0, 0.0, -1.0])
@@ -151,30 +230,56 @@ def _cmd_find_limit(args, net) -> int:
     else:
         attitudes = droplimits.drop_attitudes(net, args.attitudes, args.seed)
     out = Path(args.out or "runs/drop_limit")
-    config = droplimits.search_config(net, checks=checks, backend=args.backend, h_min_m=args.h_min,
-                                    h_max_m=args.h_max, rtol=args.rtol, stress_measure=args.stress_measure,
-                                    options=backend_options(args))
+    config = droplimits.search_config(
+        net,
+        checks=checks,
+        backend=args.backend,
+        h_min_m=args.h_min,
+        h_max_m=args.h_max,
+        rtol=args.rtol,
+        stress_measure=args.stress_measure,
+        options=backend_options(args),
+    )
     _refuse_other_search(out / "limits_summary.json", config)
     if not (isinstance(args.workers, int) and args.workers >= 1):
         raise ValueError(f"--workers = {args.workers!r} is out of range; allowed: integers >= 1")
     with make_executor("local" if args.workers > 1 else "serial", args.workers) as ex:
-        results = droplimits.search_limits(net, attitudes, out / "limits.jsonl", checks=checks, backend=args.backend,
-                                         h_min_m=args.h_min, h_max_m=args.h_max, rtol=args.rtol,
-                                         progress=not args.no_progress, executor=ex,
-                                         stress_measure=args.stress_measure, options=backend_options(args))
+        results = droplimits.search_limits(
+            net,
+            attitudes,
+            out / "limits.jsonl",
+            checks=checks,
+            backend=args.backend,
+            h_min_m=args.h_min,
+            h_max_m=args.h_max,
+            rtol=args.rtol,
+            progress=not args.no_progress,
+            executor=ex,
+            stress_measure=args.stress_measure,
+            options=backend_options(args),
+        )
     summary = droplimits.summarize(results)
     summary["config"] = config
     summary["results"] = [r.to_dict() for r in results]
     (out / "limits_summary.json").write_text(json.dumps(summary, indent=2, default=float))
     sf = f"eta_s {net.safety.string_factor:g}, eta_r {net.safety.rod_factor:g}"
-    print(droplimits.summary_text(summary, f"{net.name} ({net.kind}, {args.backend} backend, {sf}): highest "
-                                         f"survivable drop"))
+    print(
+        droplimits.summary_text(
+            summary,
+            f"{net.name} ({net.kind}, {args.backend} backend, {sf}): highest survivable drop",
+        )
+    )
     print(f"  {'attitude':<22} {'limit m':>8} {'m/s':>6}  first to fail")
     for r in results:
-        limit = f"{'< h_min':>8} {'-':>6}" if r.bound == "below_range" else \
-            f"{r.limit_height_m:8.2f} {r.limit_speed_mps:6.1f}"
-        print(f"  {r.attitude.name:<22} {limit}  "
-              f"{r.failing_check} ({r.failing_member}){'' if r.bound == 'bracketed' else '  [' + r.bound + ']'}")
+        limit = (
+            f"{'< h_min':>8} {'-':>6}"
+            if r.bound == "below_range"
+            else f"{r.limit_height_m:8.2f} {r.limit_speed_mps:6.1f}"
+        )
+        print(
+            f"  {r.attitude.name:<22} {limit}  "
+            f"{r.failing_check} ({r.failing_member}){'' if r.bound == 'bracketed' else '  [' + r.bound + ']'}"
+        )
     print(f"  wrote {out / 'limits.jsonl'} and {out / 'limits_summary.json'}")
     return 0
 
@@ -186,34 +291,61 @@ def _refuse_other_search(summary_path: Path, config: dict) -> None:
     try:
         old = json.loads(summary_path.read_text()).get("config", {})
     except (json.JSONDecodeError, AttributeError):
-        raise ValueError(f"{summary_path} is not a drop-limit summary; use another --out directory") from None
+        raise ValueError(
+            f"{summary_path} is not a drop-limit summary; use another --out directory"
+        ) from None
     diff = config_differences(old, config)
     if diff:
-        raise ValueError(f"{summary_path.parent} holds a drop-limit search with other settings (differs in: "
-                         f"{', '.join(diff)}); use another --out directory or delete this one")
+        raise ValueError(
+            f"{summary_path.parent} holds a drop-limit search with other settings (differs in: "
+            f"{', '.join(diff)}); use another --out directory or delete this one"
+        )
 
 
 # ----------------------------------------------------------------------------------------------
 # render
 # ----------------------------------------------------------------------------------------------
 
+
 def _add_render(sub) -> None:
     p = sub.add_parser(
-        "render", help="slow-motion MP4 of a saved trajectory or a fresh wall/drop run",
+        "render",
+        help="slow-motion MP4 of a saved trajectory or a fresh wall/drop run",
         description="Off-screen (MUJOCO_GL=egl) video: members coloured green to red by utilisation, a camera "
-                    "following the vehicle, time and peak stress overlaid.")
-    p.add_argument("--trajectory", default=None,
-                   help="a trajectory.npz written by wall/drop (the vehicle is read from report.json beside it, "
-                        "or from --spec/--vehicle)")
+        "following the vehicle, time and peak stress overlaid.",
+    )
+    p.add_argument(
+        "--trajectory",
+        default=None,
+        help="a trajectory.npz written by wall/drop (the vehicle is read from report.json beside it, "
+        "or from --spec/--vehicle)",
+    )
     _vehicle_options(p, measure_default=None)
-    p.add_argument("--scenario", choices=("wall", "drop"), default="wall", help="without --trajectory: run this")
-    p.add_argument("--speed", type=float, default=None, help="impact speed, m/s (default: the spec's)")
-    p.add_argument("--height", type=float, default=None, help="drop height, m (with --scenario drop)")
-    p.add_argument("--attitude", default="", help="body->world attitude, degrees, e.g. yaw=-90,roll=45")
+    p.add_argument(
+        "--scenario",
+        choices=("wall", "drop"),
+        default="wall",
+        help="without --trajectory: run this",
+    )
+    p.add_argument(
+        "--speed", type=float, default=None, help="impact speed, m/s (default: the spec's)"
+    )
+    p.add_argument(
+        "--height", type=float, default=None, help="drop height, m (with --scenario drop)"
+    )
+    p.add_argument(
+        "--attitude", default="", help="body->world attitude, degrees, e.g. yaw=-90,roll=45"
+    )
     _video_options(p)
-    p.add_argument("--time-ms", type=float, default=None,
-                   help="with a .png output: the simulated time of the still (default: peak utilisation)")
-    p.add_argument("-o", "--output", required=True, help="output .mp4 (video) or .png (one still frame)")
+    p.add_argument(
+        "--time-ms",
+        type=float,
+        default=None,
+        help="with a .png output: the simulated time of the still (default: peak utilisation)",
+    )
+    p.add_argument(
+        "-o", "--output", required=True, help="output .mp4 (video) or .png (one still frame)"
+    )
     p.set_defaults(func=_cmd_render)
 
 
@@ -231,29 +363,43 @@ def _cmd_render(args) -> int:
         R = parse_attitude(args.attitude)
         if args.scenario == "drop":
             if (args.height is None) == (args.speed is None):
-                raise ValueError("render --scenario drop needs exactly one of --height (m) or --speed (m/s)")
-            scenario = drop_scenario(net.spec, height_m=args.height, speed_mps=args.speed, attitude=R)
+                raise ValueError(
+                    "render --scenario drop needs exactly one of --height (m) or --speed (m/s)"
+                )
+            scenario = drop_scenario(
+                net.spec, height_m=args.height, speed_mps=args.speed, attitude=R
+            )
         else:
             scenario = wall_scenario(net.spec, args.speed, R)
-        traj, report = run_collision(net, scenario, args.backend, args.stress_measure or "elastic",
-                                     backend_options(args))
-    if args.stress_measure is None:                 # the saved report's measure, so colours match its verdict
+        traj, report = run_collision(
+            net, scenario, args.backend, args.stress_measure or "elastic", backend_options(args)
+        )
+    if args.stress_measure is None:  # the saved report's measure, so colours match its verdict
         info = report if isinstance(report, dict) else (report.info if report is not None else {})
         args.stress_measure = info.get("stress_measure", "elastic")
     if str(args.output).lower().endswith(".png"):
         return _still(traj, args, width, height, report)
-    path = render_trajectory(traj, args.output, slowmo=args.slowmo, fps=args.fps, width=width, height=height,
-                             report=report, measure=args.stress_measure)
+    path = render_trajectory(
+        traj,
+        args.output,
+        slowmo=args.slowmo,
+        fps=args.fps,
+        width=width,
+        height=height,
+        report=report,
+        measure=args.stress_measure,
+    )
     s = render.last_render_stats
-    print(f"wrote {path}: {s['frames']} frames at {s['slowmo']:g}x slow motion, rendered in {s['render_s']:.1f} s "
-          f"({s['fps_rendered']:.1f} frames/s), {s['total_s']:.1f} s with encoding")
+    print(
+        f"wrote {path}: {s['frames']} frames at {s['slowmo']:g}x slow motion, rendered in {s['render_s']:.1f} s "
+        f"({s['fps_rendered']:.1f} frames/s), {s['total_s']:.1f} s with encoding"
+    )
     return 0
 
 
 def _still(traj, args, width: int, height: int, report) -> int:
     """Write one frame (PNG) at ``--time-ms`` or at the sample of peak utilisation."""
     from PIL import Image
-
 
     with render.TrajectoryRenderer(traj, width, height, measure=args.stress_measure) as r:
         if args.time_ms is None:
@@ -262,8 +408,10 @@ def _still(traj, args, width: int, height: int, report) -> int:
         else:
             t = args.time_ms * 1e-3
             if not traj.t[0] <= t <= traj.t[-1]:
-                raise ValueError(f"--time-ms {args.time_ms:g} is outside the trajectory; allowed "
-                                 f"[{traj.t[0] * 1e3:g}, {traj.t[-1] * 1e3:g}] ms")
+                raise ValueError(
+                    f"--time-ms {args.time_ms:g} is outside the trajectory; allowed "
+                    f"[{traj.t[0] * 1e3:g}, {traj.t[-1] * 1e3:g}] ms"
+                )
         last = int(max(np.searchsorted(r.sampler.t, t, side="right") - 1, 0))
         verdict = render._verdict(report)
         img = r.frame(t, overlay=r.default_overlay(t, last) + (f"\n{verdict}" if verdict else ""))
@@ -286,18 +434,34 @@ def load_trajectory(path: str | Path, args=None):
 # wall and demo
 # ----------------------------------------------------------------------------------------------
 
+
 def add_wall_command(sub) -> None:
-    p = sub.add_parser("wall", help="wall collision: stress report, trajectory, plot (and video)",
-                       description="Fly the vehicle into a wall (x = 0) at --speed in --attitude, on the chosen "
-                                   "backend; print the stress report (peaks, design checks, critical member) and "
-                                   "write report.json, trajectory.npz and stress.png into --out.")
+    p = sub.add_parser(
+        "wall",
+        help="wall collision: stress report, trajectory, plot (and video)",
+        description="Fly the vehicle into a wall (x = 0) at --speed in --attitude, on the chosen "
+        "backend; print the stress report (peaks, design checks, critical member) and "
+        "write report.json, trajectory.npz and stress.png into --out.",
+    )
     add_collision_options(p)
-    p.add_argument("--speed", type=float, default=None, help="impact speed, m/s (default: the spec's)")
-    p.add_argument("--attitude", default=None,
-                   help="body->world attitude, degrees, e.g. yaw=-90,roll=45 (default: the spec's collision.attitude)")
-    p.add_argument("--duration", type=float, default=None, help="longest simulated time, s (default: the spec's)")
+    p.add_argument(
+        "--speed", type=float, default=None, help="impact speed, m/s (default: the spec's)"
+    )
+    p.add_argument(
+        "--attitude",
+        default=None,
+        help="body->world attitude, degrees, e.g. yaw=-90,roll=45 (default: the spec's collision.attitude)",
+    )
+    p.add_argument(
+        "--duration",
+        type=float,
+        default=None,
+        help="longest simulated time, s (default: the spec's)",
+    )
     add_strict_argument(p)
-    p.add_argument("--out", default="runs/wall", help="output folder (report.json, trajectory.npz, stress.png)")
+    p.add_argument(
+        "--out", default="runs/wall", help="output folder (report.json, trajectory.npz, stress.png)"
+    )
     p.add_argument("--video", default=None, help="also write an MP4 of the collision here")
     p.set_defaults(func=_cmd_wall)
 
@@ -311,16 +475,27 @@ def _cmd_wall(args) -> int:
     _check_video_path(args.video)
     note_unused_factor(args)
     spec = with_damping(load_spec(args.spec), args.damping)
-    net = build_network(spec, args.vehicle, args.bending_stiffness_factor, args.prop_guard_bending_factor)
+    net = build_network(
+        spec, args.vehicle, args.bending_stiffness_factor, args.prop_guard_bending_factor
+    )
     attitude = None if args.attitude is None else parse_attitude(args.attitude)
     scenario = wall_scenario(spec, args.speed, attitude, args.duration)
-    _, report = run_and_report(net, scenario, args.backend, args.out, args.video, stress_measure=args.stress_measure,
-                               options=backend_options(args))
+    _, report = run_and_report(
+        net,
+        scenario,
+        args.backend,
+        args.out,
+        args.video,
+        stress_measure=args.stress_measure,
+        options=backend_options(args),
+    )
     return 1 if args.strict and not report.passed else 0
 
 
 def add_demo_command(sub) -> None:
-    p = sub.add_parser("demo", help="run the default vehicle end to end: wall collision report, plot and video")
+    p = sub.add_parser(
+        "demo", help="run the default vehicle end to end: wall collision report, plot and video"
+    )
     p.add_argument("--out", default="runs/demo", help="output folder (default runs/demo)")
     p.add_argument("--no-video", action="store_true", help="skip the video")
     p.set_defaults(func=_cmd_demo)
@@ -329,11 +504,14 @@ def add_demo_command(sub) -> None:
 def _cmd_demo(args) -> int:
     spec = load_spec(DEFAULT_SPEC)
     net = build_network(spec, "tensegrity")
-    scenario = wall_scenario(spec)                   # the spec's speed and attitude: the paper's example
+    scenario = wall_scenario(spec)  # the spec's speed and attitude: the paper's example
     out = Path(args.out)
     print(f"tensegrity-mj demo: {spec.name} ({spec.description})")
     runs = {}
-    for backend, title in (("analytic", "node model (paper Sec. II-A)"), ("mujoco", "MuJoCo (generated MJCF)")):
+    for backend, title in (
+        ("analytic", "node model (paper Sec. II-A)"),
+        ("mujoco", "MuJoCo (generated MJCF)"),
+    ):
         print(f"{title}:")
         runs[backend] = run_collision(net, scenario, backend)
         for name, path in write_outputs(*runs[backend], out / backend).items():

@@ -5,34 +5,56 @@ from __future__ import annotations
 
 import argparse
 
-from ..network import build_network
-from ..spec import load_spec
 from ..mjcf.files import write_model
 from ..mjcf.generator import VARIANTS
-from .options import add_spec_argument, add_bending_arguments, note_unused_factor
+from ..network import build_network
+from ..spec import load_spec
+from .options import add_bending_arguments, add_spec_argument, note_unused_factor
 
 
 def add_commands(subparsers) -> None:
     p = subparsers.add_parser(
-        "generate", help="write the MuJoCo model (MJCF) of a spec and a scene including it",
-        description="Write NAME.xml (the vehicle) and NAME_scene.xml (a scene that includes it).")
+        "generate",
+        help="write the MuJoCo model (MJCF) of a spec and a scene including it",
+        description="Write NAME.xml (the vehicle) and NAME_scene.xml (a scene that includes it).",
+    )
     add_spec_argument(p)
-    p.add_argument("-o", "--output", required=True, help="output model file, e.g. models/reference_wall.xml")
-    p.add_argument("--vehicle", choices=("tensegrity", "prop_guard"), default="tensegrity",
-                   help="the tensegrity or the paper's prop-guard comparison vehicle (e.g. models/table1_prop_guard.xml)")
-    p.add_argument("--variant", choices=VARIANTS, default="flexible",
-                   help="flexible: node bodies, string tendons, compliant rods (collisions); rigid: one body (flight)")
-    p.add_argument("--scene", choices=("ground", "wall", "tree"), default="ground", help="scene of NAME_scene.xml")
+    p.add_argument(
+        "-o", "--output", required=True, help="output model file, e.g. models/reference_wall.xml"
+    )
+    p.add_argument(
+        "--vehicle",
+        choices=("tensegrity", "prop_guard"),
+        default="tensegrity",
+        help="the tensegrity or the paper's prop-guard comparison vehicle (e.g. models/table1_prop_guard.xml)",
+    )
+    p.add_argument(
+        "--variant",
+        choices=VARIANTS,
+        default="flexible",
+        help="flexible: node bodies, string tendons, compliant rods (collisions); rigid: one body (flight)",
+    )
+    p.add_argument(
+        "--scene",
+        choices=("ground", "wall", "tree"),
+        default="ground",
+        help="scene of NAME_scene.xml",
+    )
     add_bending_arguments(p)
-    p.add_argument("--rod-contact", action="store_true",
-                   help="flexible: rods collide along their length (default: at the nodes, as the node model)")
+    p.add_argument(
+        "--rod-contact",
+        action="store_true",
+        help="flexible: rods collide along their length (default: at the nodes, as the node model)",
+    )
     p.set_defaults(func=_generate)
 
 
 def _generate(args: argparse.Namespace) -> int:
     note_unused_factor(args)
     spec = load_spec(args.spec)
-    net = build_network(spec, args.vehicle, args.bending_stiffness_factor, args.prop_guard_bending_factor)
+    net = build_network(
+        spec, args.vehicle, args.bending_stiffness_factor, args.prop_guard_bending_factor
+    )
     kw = {"rod_contact": True} if args.rod_contact and args.variant == "flexible" else {}
     model_path, scene_path = write_model(net, args.output, args.variant, args.scene, **kw)
     print(f"wrote {model_path} and {scene_path}")

@@ -13,56 +13,95 @@ import sys
 from ..backends import BACKENDS, DEFAULT_BACKEND, make_options
 from ..spec import DampingSpec, parse_damping_choice
 
+
 def add_spec_argument(p: argparse.ArgumentParser, default: str | None = None) -> None:
     """``--spec``, worded the same everywhere (``default``: a built-in spec name; None: the default vehicle)."""
-    p.add_argument("--spec", default=default,
-                   help=f"vehicle spec: a TOML file or a built-in name from models/ (default: {default or 'reference_wall'})")
+    p.add_argument(
+        "--spec",
+        default=default,
+        help=f"vehicle spec: a TOML file or a built-in name from models/ (default: {default or 'reference_wall'})",
+    )
 
 
 def add_vehicle_argument(p: argparse.ArgumentParser) -> None:
-    p.add_argument("--vehicle", choices=("tensegrity", "prop_guard"), default="tensegrity",
-                   help="the tensegrity vehicle (default) or the paper's prop-guarded comparison vehicle")
+    p.add_argument(
+        "--vehicle",
+        choices=("tensegrity", "prop_guard"),
+        default="tensegrity",
+        help="the tensegrity vehicle (default) or the paper's prop-guarded comparison vehicle",
+    )
 
 
 def add_backend_argument(p: argparse.ArgumentParser) -> None:
-    p.add_argument("--backend", choices=tuple(BACKENDS), default=DEFAULT_BACKEND,
-                   help="; ".join(f"{name}: {b.description}" + (" (default)" if name == DEFAULT_BACKEND else "")
-                                  for name, b in BACKENDS.items()))
+    p.add_argument(
+        "--backend",
+        choices=tuple(BACKENDS),
+        default=DEFAULT_BACKEND,
+        help="; ".join(
+            f"{name}: {b.description}" + (" (default)" if name == DEFAULT_BACKEND else "")
+            for name, b in BACKENDS.items()
+        ),
+    )
 
 
 def add_strict_argument(p: argparse.ArgumentParser) -> None:
-    p.add_argument("--strict", action="store_true",
-                   help="exit 1 when the result is a FAIL (a design check fails, or a re-orientation does not "
-                        "reach a takeoff face); without it a completed run exits 0 whatever its verdict")
+    p.add_argument(
+        "--strict",
+        action="store_true",
+        help="exit 1 when the result is a FAIL (a design check fails, or a re-orientation does not "
+        "reach a takeoff face); without it a completed run exits 0 whatever its verdict",
+    )
 
 
-EXIT_CODES = {0: "the run completed (whatever its verdict, unless --strict)", 1: "--strict and the verdict is FAIL",
-              2: "bad input (a field, a file, an option), with the reason", 3: "the simulation failed (unstable, diverged)",
-              130: "interrupted (Ctrl-C); a study says what it kept"}
+EXIT_CODES = {
+    0: "the run completed (whatever its verdict, unless --strict)",
+    1: "--strict and the verdict is FAIL",
+    2: "bad input (a field, a file, an option), with the reason",
+    3: "the simulation failed (unstable, diverged)",
+    130: "interrupted (Ctrl-C); a study says what it kept",
+}
 """The command's exit codes, one rule for every subcommand (README, "Exit codes")."""
 
 
 def add_bending_arguments(p: argparse.ArgumentParser) -> None:
     """``--bending-stiffness-factor`` (the tensegrity's joints) and ``--prop-guard-bending-factor``."""
-    p.add_argument("--bending-stiffness-factor", type=float, default=1.0, metavar="F",
-                   help="multiply the tensegrity's joint stiffness and damping by F (1: the paper's equations; "
-                        "16: what the paper's released collision code simulates); the prop guard is left alone")
-    p.add_argument("--prop-guard-bending-factor", type=float, default=1.0, metavar="G",
-                   help="multiply the prop guard's joint stiffness and damping by G (default 1, as in the "
-                        "paper's released code)")
+    p.add_argument(
+        "--bending-stiffness-factor",
+        type=float,
+        default=1.0,
+        metavar="F",
+        help="multiply the tensegrity's joint stiffness and damping by F (1: the paper's equations; "
+        "16: what the paper's released collision code simulates); the prop guard is left alone",
+    )
+    p.add_argument(
+        "--prop-guard-bending-factor",
+        type=float,
+        default=1.0,
+        metavar="G",
+        help="multiply the prop guard's joint stiffness and damping by G (default 1, as in the "
+        "paper's released code)",
+    )
 
 
-def add_stress_measure_argument(p: argparse.ArgumentParser, default: str | None = "elastic") -> None:
+def add_stress_measure_argument(
+    p: argparse.ArgumentParser, default: str | None = "elastic"
+) -> None:
     """``--stress-measure elastic|total`` (docs/stress.md); ``default=None`` lets the command take
     the measure of the run it reads (``render --trajectory``)."""
-    p.add_argument("--stress-measure", choices=("elastic", "total"), default=default,
-                   help="stress the checks judge with: elastic (default: Hooke forces and the rod's elastic "
-                        "curvature with its true E I, as the paper's figures) or total (Eq. BendingStress "
-                        "literally: the simulated moment with its damper, and the member dampers); reports "
-                        "carry both" + ("" if default else "; default: the saved report's, else elastic"))
+    p.add_argument(
+        "--stress-measure",
+        choices=("elastic", "total"),
+        default=default,
+        help="stress the checks judge with: elastic (default: Hooke forces and the rod's elastic "
+        "curvature with its true E I, as the paper's figures) or total (Eq. BendingStress "
+        "literally: the simulated moment with its damper, and the member dampers); reports "
+        "carry both" + ("" if default else "; default: the saved report's, else elastic"),
+    )
 
 
-def add_collision_options(p: argparse.ArgumentParser, measure_default: str | None = "elastic") -> None:
+def add_collision_options(
+    p: argparse.ArgumentParser, measure_default: str | None = "elastic"
+) -> None:
     """The options every collision command (``wall``, ``drop``, ``render``) shares: the vehicle,
     the backend and its step, the bending factors, the damping and the stress measure."""
     add_spec_argument(p)
@@ -76,28 +115,41 @@ def add_collision_options(p: argparse.ArgumentParser, measure_default: str | Non
 
 def add_damping_argument(p: argparse.ArgumentParser) -> None:
     """``--damping paper|material|ZETA`` for strings, rods and joints alike (docs/damping.md)."""
-    p.add_argument("--damping", default=None, metavar="CHOICE",
-                   help="member and joint damping for strings, rods and joints: paper (the paper's rule), "
-                        "material (the catalog's damping ratios) or a damping ratio zeta, e.g. 0.05 "
-                        "(default: the spec's [damping] table, else paper)")
+    p.add_argument(
+        "--damping",
+        default=None,
+        metavar="CHOICE",
+        help="member and joint damping for strings, rods and joints: paper (the paper's rule), "
+        "material (the catalog's damping ratios) or a damping ratio zeta, e.g. 0.05 "
+        "(default: the spec's [damping] table, else paper)",
+    )
 
 
 def note_unused_factor(args) -> None:
     """A one-vehicle command whose other vehicle's bending factor was given: say it does nothing
     (the factors are scoped per vehicle, docs/stress.md)."""
-    unused = {"prop_guard": ("--bending-stiffness-factor", args.bending_stiffness_factor),
-              "tensegrity": ("--prop-guard-bending-factor", args.prop_guard_bending_factor)}[args.vehicle]
+    unused = {
+        "prop_guard": ("--bending-stiffness-factor", args.bending_stiffness_factor),
+        "tensegrity": ("--prop-guard-bending-factor", args.prop_guard_bending_factor),
+    }[args.vehicle]
     if unused[1] != 1.0:
-        print(f"note: {unused[0]} {unused[1]:g} does not apply to the {args.vehicle.replace('_', ' ')} "
-              f"(use {'--prop-guard-bending-factor' if args.vehicle == 'prop_guard' else '--bending-stiffness-factor'})",
-              file=sys.stderr)
+        print(
+            f"note: {unused[0]} {unused[1]:g} does not apply to the {args.vehicle.replace('_', ' ')} "
+            f"(use {'--prop-guard-bending-factor' if args.vehicle == 'prop_guard' else '--bending-stiffness-factor'})",
+            file=sys.stderr,
+        )
 
 
 def add_timestep_argument(p: argparse.ArgumentParser) -> None:
     """``--timestep S``: the MuJoCo physics step (what an instability message asks to reduce)."""
-    p.add_argument("--timestep", type=float, default=None, metavar="S",
-                   help="MuJoCo backend: physics step in s (default: the backend's rule, about 4e-6 s; an "
-                        "unstable run says which to try)")
+    p.add_argument(
+        "--timestep",
+        type=float,
+        default=None,
+        metavar="S",
+        help="MuJoCo backend: physics step in s (default: the backend's rule, about 4e-6 s; an "
+        "unstable run says which to try)",
+    )
 
 
 def backend_options(args):
@@ -106,8 +158,10 @@ def backend_options(args):
     if step is None:
         return make_options(args.backend)
     if args.backend != "mujoco":
-        raise ValueError(f"--timestep {step:g} applies to the MuJoCo backend; the node model ({args.backend}) "
-                         "chooses its own steps (add --backend mujoco, or drop --timestep)")
+        raise ValueError(
+            f"--timestep {step:g} applies to the MuJoCo backend; the node model ({args.backend}) "
+            "chooses its own steps (add --backend mujoco, or drop --timestep)"
+        )
     if not (step > 0 and step < 1e-2):
         raise ValueError(f"--timestep = {step!r} s is out of range; allowed (0, 0.01) s")
     return make_options(args.backend, timestep=float(step))

@@ -7,33 +7,69 @@ import json
 from pathlib import Path
 
 from ..spec import load_spec
-from .options import add_backend_argument, add_spec_argument, add_bending_arguments, add_damping_argument, add_stress_measure_argument, with_damping
-from ..study.montecarlo import StudyConfig, read_directions, run_montecarlo, summary_text, compare_results, in_measure
-from ..study.figures import sphere_maps, scale_plot
-from ..study.sweep import make_executor, RESULTS_FILE, read_results
+from ..study.figures import scale_plot, sphere_maps
+from ..study.montecarlo import (
+    StudyConfig,
+    compare_results,
+    in_measure,
+    read_directions,
+    run_montecarlo,
+    summary_text,
+)
 from ..study.scale import run_scale_study
+from ..study.sweep import RESULTS_FILE, make_executor, read_results
+from .options import (
+    add_backend_argument,
+    add_bending_arguments,
+    add_damping_argument,
+    add_spec_argument,
+    add_stress_measure_argument,
+    with_damping,
+)
 
 
 def _common(p: argparse.ArgumentParser) -> None:
     add_spec_argument(p, "table1")
-    p.add_argument("--samples", type=int, default=2000, help="number of sampled collision directions (default 2000)")
+    p.add_argument(
+        "--samples",
+        type=int,
+        default=2000,
+        help="number of sampled collision directions (default 2000)",
+    )
     p.add_argument("--seed", type=int, default=0, help="direction seed (same seed = same numbers)")
     add_backend_argument(p)
     add_bending_arguments(p)
     add_damping_argument(p)
     add_stress_measure_argument(p)
-    p.add_argument("--prop-guard-joints", choices=("10", "8"), default="10",
-                   help="prop-guard centre: 10 joints (a straight joint per rod, default) or the 8-joint layout")
-    p.add_argument("--vehicles", default="tensegrity,prop_guard",
-                   help="comma-separated vehicles to run (default both; the summary pairs them)")
-    p.add_argument("--speed", type=float, default=None, help="impact speed m/s (default: the spec's)")
-    p.add_argument("--workers", type=int, default=None, help="worker processes (default: all cores)")
+    p.add_argument(
+        "--prop-guard-joints",
+        choices=("10", "8"),
+        default="10",
+        help="prop-guard centre: 10 joints (a straight joint per rod, default) or the 8-joint layout",
+    )
+    p.add_argument(
+        "--vehicles",
+        default="tensegrity,prop_guard",
+        help="comma-separated vehicles to run (default both; the summary pairs them)",
+    )
+    p.add_argument(
+        "--speed", type=float, default=None, help="impact speed m/s (default: the spec's)"
+    )
+    p.add_argument(
+        "--workers", type=int, default=None, help="worker processes (default: all cores)"
+    )
     p.add_argument("--executor", default="local", help="executor: local (process pool) or serial")
-    p.add_argument("--out", required=True, help="output directory (resumed if it holds the same study)")
+    p.add_argument(
+        "--out", required=True, help="output directory (resumed if it holds the same study)"
+    )
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.add_argument("--no-figures", action="store_true", help="skip the PNG figures")
-    p.add_argument("--rtol", type=float, default=None,
-                   help="node-model relative tolerance (montecarlo default: the solver's 1e-3; scale default: 1e-4)")
+    p.add_argument(
+        "--rtol",
+        type=float,
+        default=None,
+        help="node-model relative tolerance (montecarlo default: the solver's 1e-3; scale default: 1e-4)",
+    )
 
 
 SCALE_RTOL = 1e-4
@@ -41,41 +77,73 @@ SCALE_RTOL = 1e-4
 
 
 def add_commands(subparsers) -> None:
-    study = subparsers.add_parser("study", help="Monte Carlo comparison and scale study (paper Sec. II-B)")
+    study = subparsers.add_parser(
+        "study", help="Monte Carlo comparison and scale study (paper Sec. II-B)"
+    )
     sub = study.add_subparsers(dest="study_command", required=True)
 
-    mc = sub.add_parser("montecarlo", help="tensegrity vs prop guard over sampled wall-collision directions",
-                        description="Paper Fig. 4: max stress of both vehicles over one octant of collision "
-                                    "directions. Writes DIR/results.jsonl, DIR/summary.json and sphere-map PNGs.")
+    mc = sub.add_parser(
+        "montecarlo",
+        help="tensegrity vs prop guard over sampled wall-collision directions",
+        description="Paper Fig. 4: max stress of both vehicles over one octant of collision "
+        "directions. Writes DIR/results.jsonl, DIR/summary.json and sphere-map PNGs.",
+    )
     _common(mc)
-    mc.add_argument("--directions", default=None,
-                    help="CSV of x,y,z collision directions (study frame) to run instead of sampling")
+    mc.add_argument(
+        "--directions",
+        default=None,
+        help="CSV of x,y,z collision directions (study frame) to run instead of sampling",
+    )
     mc.set_defaults(func=cmd_montecarlo)
 
-    sc = sub.add_parser("scale", help="ratio of prop-guard to tensegrity max stress against scale (Fig. 5)",
-                        description="Scale both vehicles by s (lengths x s, masses and forces x s^3, materials "
-                                    "fixed) and run the Monte Carlo at each scale.")
+    sc = sub.add_parser(
+        "scale",
+        help="ratio of prop-guard to tensegrity max stress against scale (Fig. 5)",
+        description="Scale both vehicles by s (lengths x s, masses and forces x s^3, materials "
+        "fixed) and run the Monte Carlo at each scale.",
+    )
     _common(sc)
     # Below s = 1 the fixed wall is stiff against the shrunken vehicle, and rtol 1e-3 misses peaks by
     # up to 27 % at s = 0.1 (measured against rtol 1e-7); 1e-4 holds them within 0.5 %.
     sc.set_defaults(samples=200, rtol=SCALE_RTOL)
-    sc.add_argument("--scales", default="0.1,0.2,0.5,1,2,5,10", help="comma-separated scale factors")
-    sc.add_argument("--pretension-exponent", type=float, default=3.0,
-                    help="pre-tension scales with s^this (3: a force, default; 2: fixed pre-stress)")
-    sc.add_argument("--wall-exponent", type=float, default=0.0,
-                    help="wall stiffness scales with s^this (0: the same wall, default; 1: similar contact)")
-    sc.add_argument("--prop-guard", choices=("scaled", "fixed"), default="scaled",
-                    help="scaled: the prop guard is scaled with the tensegrity (default); fixed: it stays at "
-                         "scale 1, as the paper's released Monte Carlo script builds it")
+    sc.add_argument(
+        "--scales", default="0.1,0.2,0.5,1,2,5,10", help="comma-separated scale factors"
+    )
+    sc.add_argument(
+        "--pretension-exponent",
+        type=float,
+        default=3.0,
+        help="pre-tension scales with s^this (3: a force, default; 2: fixed pre-stress)",
+    )
+    sc.add_argument(
+        "--wall-exponent",
+        type=float,
+        default=0.0,
+        help="wall stiffness scales with s^this (0: the same wall, default; 1: similar contact)",
+    )
+    sc.add_argument(
+        "--prop-guard",
+        choices=("scaled", "fixed"),
+        default="scaled",
+        help="scaled: the prop guard is scaled with the tensegrity (default); fixed: it stays at "
+        "scale 1, as the paper's released Monte Carlo script builds it",
+    )
     sc.set_defaults(func=cmd_scale)
 
-    cp = sub.add_parser("compare", help="per-sample max-stress difference of two study runs (e.g. backends)",
-                        description="Match samples of two montecarlo output directories by index and vehicle "
-                                    "and report the per-sample difference of max stress (B relative to A).")
+    cp = sub.add_parser(
+        "compare",
+        help="per-sample max-stress difference of two study runs (e.g. backends)",
+        description="Match samples of two montecarlo output directories by index and vehicle "
+        "and report the per-sample difference of max stress (B relative to A).",
+    )
     cp.add_argument("a", help="study directory A (reference, e.g. the analytic run)")
     cp.add_argument("b", help="study directory B (e.g. the MuJoCo run of the same seed)")
-    cp.add_argument("--measure", choices=("elastic", "total"), default=None,
-                    help="compare the max stress in this stress measure (default: the runs' own, which must agree)")
+    cp.add_argument(
+        "--measure",
+        choices=("elastic", "total"),
+        default=None,
+        help="compare the max stress in this stress measure (default: the runs' own, which must agree)",
+    )
     cp.add_argument("--out", default=None, help="write the comparison as JSON here")
     cp.set_defaults(func=cmd_compare)
 
@@ -84,16 +152,27 @@ def _config(args, directions=None, spec=None):
     if args.workers is not None and args.workers < 1:
         raise ValueError(f"--workers = {args.workers} is out of range; allowed: integers >= 1")
     vehicles = tuple(v.strip() for v in args.vehicles.split(",") if v.strip())
-    return StudyConfig(spec=with_damping(spec or load_spec(args.spec), args.damping), seed=args.seed, vehicles=vehicles,
-                       bending_stiffness_factor=args.bending_stiffness_factor,
-                       prop_guard_bending_factor=args.prop_guard_bending_factor, stress_measure=args.stress_measure,
-                       backend=args.backend,
-                       centre_straight_joints=args.prop_guard_joints == "10", speed_mps=args.speed,
-                       directions=None if directions is None else tuple(map(tuple, directions)), rtol=args.rtol)
+    return StudyConfig(
+        spec=with_damping(spec or load_spec(args.spec), args.damping),
+        seed=args.seed,
+        vehicles=vehicles,
+        bending_stiffness_factor=args.bending_stiffness_factor,
+        prop_guard_bending_factor=args.prop_guard_bending_factor,
+        stress_measure=args.stress_measure,
+        backend=args.backend,
+        centre_straight_joints=args.prop_guard_joints == "10",
+        speed_mps=args.speed,
+        directions=None if directions is None else tuple(map(tuple, directions)),
+        rtol=args.rtol,
+    )
 
 
 def _factors_text(args) -> str:
-    pg = "" if args.prop_guard_bending_factor == 1.0 else f", prop guard {args.prop_guard_bending_factor:g}"
+    pg = (
+        ""
+        if args.prop_guard_bending_factor == 1.0
+        else f", prop guard {args.prop_guard_bending_factor:g}"
+    )
     return f"bending factor {args.bending_stiffness_factor:g}{pg}"
 
 
@@ -108,15 +187,25 @@ def cmd_montecarlo(args) -> int:
     config = _config(args, directions)
     out = Path(args.out)
     with make_executor(args.executor, args.workers) as ex:
-        res = run_montecarlo(config, None if directions is not None else args.samples, out, executor=ex,
-                             progress=not args.no_progress)
+        res = run_montecarlo(
+            config,
+            None if directions is not None else args.samples,
+            out,
+            executor=ex,
+            progress=not args.no_progress,
+        )
     print(summary_text(res.summary))
-    print(f"wall-clock {res.wall_clock_s:.1f} s on {ex.n_workers} worker(s); results in {out / 'results.jsonl'}, "
-          f"summary in {out / 'summary.json'}")
+    print(
+        f"wall-clock {res.wall_clock_s:.1f} s on {ex.n_workers} worker(s); results in {out / 'results.jsonl'}, "
+        f"summary in {out / 'summary.json'}"
+    )
     if not args.no_figures and len(config.vehicles) == 2:
-        png = sphere_maps(res.records, out / "sphere_maps.png",
-                          title=f"{config.spec.name}, {args.backend}, {_factors_text(args)}"
-                                f"{_joints_text(args)}, {args.stress_measure} stress, {res.summary['samples']} directions")
+        png = sphere_maps(
+            res.records,
+            out / "sphere_maps.png",
+            title=f"{config.spec.name}, {args.backend}, {_factors_text(args)}"
+            f"{_joints_text(args)}, {args.stress_measure} stress, {res.summary['samples']} directions",
+        )
         print(f"figure: {png}")
     return 0
 
@@ -133,25 +222,40 @@ def cmd_scale(args) -> int:
     config = _config(args)
     out = Path(args.out)
     with make_executor(args.executor, args.workers) as ex:
-        result = run_scale_study(config, scales, args.samples, out, pretension_exponent=args.pretension_exponent,
-                                 wall_exponent=args.wall_exponent, prop_guard_scaled=args.prop_guard == "scaled",
-                                 executor=ex, progress=not args.no_progress)
+        result = run_scale_study(
+            config,
+            scales,
+            args.samples,
+            out,
+            pretension_exponent=args.pretension_exponent,
+            wall_exponent=args.wall_exponent,
+            prop_guard_scaled=args.prop_guard == "scaled",
+            executor=ex,
+            progress=not args.no_progress,
+        )
     out.mkdir(parents=True, exist_ok=True)
     (out / "summary.json").write_text(json.dumps(result, indent=2, default=float) + "\n")
-    print(f"{'s':>6} {'prop guard MPa':>15} {'tensegrity MPa':>15} {'ratio of means':>15} {'median ratio':>13}")
+    print(
+        f"{'s':>6} {'prop guard MPa':>15} {'tensegrity MPa':>15} {'ratio of means':>15} {'median ratio':>13}"
+    )
     for r in result["rows"]:
         if r["ratio_of_means"] is None:
             print(f"{r['scale']:6g}  no paired results")
             continue
-        print(f"{r['scale']:6g} {r['mean_prop_guard_Pa'] / 1e6:15.1f} {r['mean_tensegrity_Pa'] / 1e6:15.1f} "
-              f"{r['ratio_of_means']:15.2f} {r['median_ratio']:13.2f}")
+        print(
+            f"{r['scale']:6g} {r['mean_prop_guard_Pa'] / 1e6:15.1f} {r['mean_tensegrity_Pa'] / 1e6:15.1f} "
+            f"{r['ratio_of_means']:15.2f} {r['median_ratio']:13.2f}"
+        )
     print(f"summary in {out / 'summary.json'}")
     if not args.no_figures:
-        png = scale_plot(result, out / "scale.png",
-                         title=f"scale study: {config.spec.name}, {args.backend}, {_factors_text(args)}"
-                               f"{_joints_text(args)}, {args.stress_measure} stress, {args.samples} directions per "
-                               f"scale, pre-tension ~ s^{args.pretension_exponent:g}, wall ~ s^{args.wall_exponent:g}, "
-                               f"prop guard {args.prop_guard}")
+        png = scale_plot(
+            result,
+            out / "scale.png",
+            title=f"scale study: {config.spec.name}, {args.backend}, {_factors_text(args)}"
+            f"{_joints_text(args)}, {args.stress_measure} stress, {args.samples} directions per "
+            f"scale, pre-tension ~ s^{args.pretension_exponent:g}, wall ~ s^{args.wall_exponent:g}, "
+            f"prop guard {args.prop_guard}",
+        )
         print(f"figure: {png}")
     return 0
 
@@ -173,11 +277,13 @@ def cmd_compare(args) -> int:
     if not result:
         raise ValueError(f"no sample is in both {args.a} and {args.b} with finite results")
     for veh, r in result.items():
-        print(f"{veh}: {r['matched']} samples; |max stress difference| median {r['median_abs_rel_diff'] * 100:.2f} %, "
-              f"worst {r['worst_abs_rel_diff'] * 100:.2f} % (sample {r['worst_index']}), mean signed "
-              f"{r['mean_rel_diff'] * 100:+.2f} %; same member {_pct(r['same_member_fraction'])}, same node "
-              f"{_pct(r['same_node_fraction'])}; means {r['mean_max_stress_Pa'][0] / 1e6:.1f} vs "
-              f"{r['mean_max_stress_Pa'][1] / 1e6:.1f} MPa")
+        print(
+            f"{veh}: {r['matched']} samples; |max stress difference| median {r['median_abs_rel_diff'] * 100:.2f} %, "
+            f"worst {r['worst_abs_rel_diff'] * 100:.2f} % (sample {r['worst_index']}), mean signed "
+            f"{r['mean_rel_diff'] * 100:+.2f} %; same member {_pct(r['same_member_fraction'])}, same node "
+            f"{_pct(r['same_node_fraction'])}; means {r['mean_max_stress_Pa'][0] / 1e6:.1f} vs "
+            f"{r['mean_max_stress_Pa'][1] / 1e6:.1f} MPa"
+        )
     if args.out:
         Path(args.out).write_text(json.dumps(result, indent=2) + "\n")
     return 0

@@ -27,7 +27,22 @@ MixerMatrixCol_COM, h = +1 right-handed); for reverse thrust the ``prop<k>_rever
 ``ctrl`` by hand.
 """
 
-from .generator import CONTACT_IMPEDANCE, VARIANTS, GeneratedModel, StarCentre, generate, star_centre
+from .generator import (
+    CONTACT_IMPEDANCE,
+    VARIANTS,
+    GeneratedModel,
+    StarCentre,
+    generate,
+    star_centre,
+)
 from .scenes import SCENES
 
-__all__ = ["generate", "GeneratedModel", "VARIANTS", "SCENES", "CONTACT_IMPEDANCE", "StarCentre", "star_centre"]
+__all__ = [
+    "generate",
+    "GeneratedModel",
+    "VARIANTS",
+    "SCENES",
+    "CONTACT_IMPEDANCE",
+    "StarCentre",
+    "star_centre",
+]

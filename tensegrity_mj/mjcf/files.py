@@ -18,8 +18,9 @@ from .generator import generate
 SCENE_SECTIONS = ("asset", "worldbody", "contact")
 
 
-def write_model(net: Network, path: str | Path, variant: str = "flexible", scene: str = "ground",
-                **generate_kw) -> tuple[Path, Path]:
+def write_model(
+    net: Network, path: str | Path, variant: str = "flexible", scene: str = "ground", **generate_kw
+) -> tuple[Path, Path]:
     """Write ``path`` (the vehicle) and ``<stem>_scene.xml`` beside it (scene including it).
 
     Args:
@@ -37,7 +38,9 @@ def write_model(net: Network, path: str | Path, variant: str = "flexible", scene
     if path.suffix != ".xml":
         raise ValueError(f"output {str(path)!r} must end in .xml")
     if scene is None:
-        raise ValueError("scene must be one of ground, wall, tree (the vehicle file is always written)")
+        raise ValueError(
+            "scene must be one of ground, wall, tree (the vehicle file is always written)"
+        )
     name = path.stem
     vehicle = generate(net, variant, None, name=name, **generate_kw)
     full = generate(net, variant, scene, name=name, **generate_kw)
@@ -49,8 +52,10 @@ def write_model(net: Network, path: str | Path, variant: str = "flexible", scene
     ref = full.model
     for attr in ("nbody", "njnt", "ngeom", "nsite", "ntendon", "nu", "nsensor", "npair"):
         if getattr(loaded, attr) != getattr(ref, attr):
-            raise RuntimeError(f"written scene {scene_path} compiles to {attr} = {getattr(loaded, attr)}, "
-                               f"the generated model has {getattr(ref, attr)}")
+            raise RuntimeError(
+                f"written scene {scene_path} compiles to {attr} = {getattr(loaded, attr)}, "
+                f"the generated model has {getattr(ref, attr)}"
+            )
     return path, scene_path
 
 
@@ -65,7 +70,7 @@ def _scene_xml(full_xml: str, include: str, model_name: str) -> str:
         keep = ET.SubElement(out, section)
         for child in el:
             if section == "worldbody" and child.tag == "body":
-                continue                                # the vehicle lives in the included file
+                continue  # the vehicle lives in the included file
             keep.append(child)
         if len(keep) == 0:
             out.remove(keep)

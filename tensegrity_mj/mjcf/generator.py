@@ -69,8 +69,12 @@ body (measured: 0.2 % at d = 1e-3; d = 0.9, the MuJoCo default, gives a 5x stiff
 RIGID_TIMESTEP_S = 1e-3
 """Physics step of the rigid model (flight and re-orientation control at 1 kHz)."""
 
-INTEGRATORS = {"euler": mujoco.mjtIntegrator.mjINT_EULER, "implicitfast": mujoco.mjtIntegrator.mjINT_IMPLICITFAST,
-               "implicit": mujoco.mjtIntegrator.mjINT_IMPLICIT, "rk4": mujoco.mjtIntegrator.mjINT_RK4}
+INTEGRATORS = {
+    "euler": mujoco.mjtIntegrator.mjINT_EULER,
+    "implicitfast": mujoco.mjtIntegrator.mjINT_IMPLICITFAST,
+    "implicit": mujoco.mjtIntegrator.mjINT_IMPLICIT,
+    "rk4": mujoco.mjtIntegrator.mjINT_RK4,
+}
 
 _ROD_RGBA = (0.15, 0.15, 0.17, 1.0)
 _STRING_RGBA = (0.95, 0.75, 0.10, 1.0)
@@ -167,11 +171,24 @@ class GeneratedModel:
 # Entry point
 # --------------------------------------------------------------------------------------------
 
-def generate(net: Network, variant: str = "flexible", scene: str | None = None, *,
-             timestep: float | None = None, gravity: bool = True, rod_contact: bool = False,
-             obstacle_stiffness_N_per_m: float | None = None, friction: float | None = None,
-             contact_damping_ratio: float = 0.0, com_offset_m=None, tree_radius_m: float = 0.05,
-             node_sensors: bool = False, integrator: str | None = None, name: str | None = None) -> GeneratedModel:
+
+def generate(
+    net: Network,
+    variant: str = "flexible",
+    scene: str | None = None,
+    *,
+    timestep: float | None = None,
+    gravity: bool = True,
+    rod_contact: bool = False,
+    obstacle_stiffness_N_per_m: float | None = None,
+    friction: float | None = None,
+    contact_damping_ratio: float = 0.0,
+    com_offset_m=None,
+    tree_radius_m: float = 0.05,
+    node_sensors: bool = False,
+    integrator: str | None = None,
+    name: str | None = None,
+) -> GeneratedModel:
     """Generate the MuJoCo model of a network.
 
     Args:
@@ -205,22 +222,38 @@ def generate(net: Network, variant: str = "flexible", scene: str | None = None, 
     if variant not in VARIANTS:
         raise ValueError(f"variant {variant!r} is unknown; allowed: {', '.join(VARIANTS)}")
     if scene not in scenes.SCENES:
-        raise ValueError(f"scene {scene!r} is unknown; allowed: None, {', '.join(s for s in scenes.SCENES if s)}")
+        raise ValueError(
+            f"scene {scene!r} is unknown; allowed: None, {', '.join(s for s in scenes.SCENES if s)}"
+        )
     if net.spec is None:
-        raise ValueError("the network carries no spec (thrust range, friction); build it with build_tensegrity(spec)")
+        raise ValueError(
+            "the network carries no spec (thrust range, friction); build it with build_tensegrity(spec)"
+        )
     if variant == "flexible" and net.kind not in ("tensegrity", "prop_guard"):
-        raise ValueError(f"the flexible MuJoCo model supports tensegrity and prop_guard networks; got a {net.kind!r} "
-                         "network (use the analytic backend for it)")
+        raise ValueError(
+            f"the flexible MuJoCo model supports tensegrity and prop_guard networks; got a {net.kind!r} "
+            "network (use the analytic backend for it)"
+        )
     if variant == "flexible" and net.kind == "prop_guard":
-        star_centre(net)                     # refuse layouts without a star equivalent before building
+        star_centre(net)  # refuse layouts without a star equivalent before building
     if not (math.isfinite(contact_damping_ratio) and contact_damping_ratio >= 0):
-        raise ValueError(f"contact_damping_ratio = {contact_damping_ratio!r} is out of range; allowed [0, inf)")
+        raise ValueError(
+            f"contact_damping_ratio = {contact_damping_ratio!r} is out of range; allowed [0, inf)"
+        )
     sp = net.spec
     if friction is None:
-        friction = sp.collision.ground_friction if variant == "flexible" else sp.reorientation.friction
-    k_o = sp.collision.obstacle_stiffness_N_per_m if obstacle_stiffness_N_per_m is None else obstacle_stiffness_N_per_m
+        friction = (
+            sp.collision.ground_friction if variant == "flexible" else sp.reorientation.friction
+        )
+    k_o = (
+        sp.collision.obstacle_stiffness_N_per_m
+        if obstacle_stiffness_N_per_m is None
+        else obstacle_stiffness_N_per_m
+    )
     if not (math.isfinite(k_o) and k_o > 0):
-        raise ValueError(f"obstacle_stiffness_N_per_m = {k_o!r} is out of range; allowed (0, inf) N/m")
+        raise ValueError(
+            f"obstacle_stiffness_N_per_m = {k_o!r} is out of range; allowed (0, inf) N/m"
+        )
     if timestep is None:
         if variant == "flexible":
             timestep = timestep_for(net, k_o)
@@ -233,8 +266,14 @@ def generate(net: Network, variant: str = "flexible", scene: str | None = None, 
     if integrator not in INTEGRATORS:
         raise ValueError(f"integrator {integrator!r} is unknown; allowed: {', '.join(INTEGRATORS)}")
 
-    b = _Builder(net, variant, name or (net.name if variant == "flexible" else f"{net.name}_rigid"), timestep, gravity,
-                 INTEGRATORS[integrator])
+    b = _Builder(
+        net,
+        variant,
+        name or (net.name if variant == "flexible" else f"{net.name}_rigid"),
+        timestep,
+        gravity,
+        INTEGRATORS[integrator],
+    )
     if variant == "flexible":
         b.flexible(rod_contact)
     else:
@@ -243,7 +282,9 @@ def generate(net: Network, variant: str = "flexible", scene: str | None = None, 
     b.imu()
     if node_sensors:
         b.node_sensors()
-    obstacles = scenes.add_scene(b.spec, scene, variant=variant, friction=friction, tree_radius_m=tree_radius_m)
+    obstacles = scenes.add_scene(
+        b.spec, scene, variant=variant, friction=friction, tree_radius_m=tree_radius_m
+    )
     info = {"timestep_s": timestep, "friction": friction, "gravity": bool(gravity)}
     model = b.spec.compile()
     if variant == "flexible" and obstacles:
@@ -251,8 +292,11 @@ def generate(net: Network, variant: str = "flexible", scene: str | None = None, 
         # contact mass estimate, so it needs the compiled model's inverse weights (two passes).
         pairs = b.contact_pairs(obstacles, model, k_o, contact_damping_ratio, friction)
         model = b.spec.compile()
-        info.update(obstacle_stiffness_N_per_m=k_o, contact_damping_ratio=contact_damping_ratio,
-                    contact_impedance=CONTACT_IMPEDANCE)
+        info.update(
+            obstacle_stiffness_N_per_m=k_o,
+            contact_damping_ratio=contact_damping_ratio,
+            contact_impedance=CONTACT_IMPEDANCE,
+        )
     else:
         pairs = []
     info.update(b.info)
@@ -263,6 +307,7 @@ def generate(net: Network, variant: str = "flexible", scene: str | None = None, 
 # --------------------------------------------------------------------------------------------
 # Builder
 # --------------------------------------------------------------------------------------------
+
 
 def _frame_quat(z_axis: np.ndarray, x_hint: np.ndarray) -> np.ndarray:
     """Unit quaternion (w, x, y, z) of a frame with the given z axis (x axis closest to x_hint)."""
@@ -286,7 +331,9 @@ def _perpendicular_axes(e: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 
 
 class _Builder:
-    def __init__(self, net: Network, variant: str, name: str, timestep: float, gravity: bool, integrator):
+    def __init__(
+        self, net: Network, variant: str, name: str, timestep: float, gravity: bool, integrator
+    ):
         self.net = net
         self.variant = variant
         s = mujoco.MjSpec()
@@ -356,13 +403,16 @@ class _Builder:
         if self.variant == "flexible":
             strings = net.strings
             self.uniform_strings = False
-            if len(strings):                       # the prop guard has none
+            if len(strings):  # the prop guard has none
                 st = s.add_default("string", main)
                 st.tendon.width = float(max(net.outer_radius[strings].max(), 5e-4))
                 st.tendon.rgba = list(_STRING_RGBA)
                 k, c, l0 = net.stiffness[strings], net.damping[strings], net.rest_length[strings]
-                self.uniform_strings = bool(np.ptp(k) <= 1e-9 * k.max() and np.ptp(c) <= 1e-9 * c.max()
-                                            and np.ptp(l0) <= 1e-12)
+                self.uniform_strings = bool(
+                    np.ptp(k) <= 1e-9 * k.max()
+                    and np.ptp(c) <= 1e-9 * c.max()
+                    and np.ptp(l0) <= 1e-12
+                )
                 if self.uniform_strings:
                     st.tendon.stiffness = [float(k[0]), 0, 0]
                     st.tendon.damping = [float(c[0]), 0, 0]
@@ -380,7 +430,11 @@ class _Builder:
         else:
             sv = s.add_default("string_visual", main)
             sv.geom.type = mujoco.mjtGeom.mjGEOM_CAPSULE
-            sv.geom.size = [float(max(net.outer_radius[net.strings].max(), 5e-4)) if len(net.strings) else 5e-4, 0, 0]
+            sv.geom.size = [
+                float(max(net.outer_radius[net.strings].max(), 5e-4)) if len(net.strings) else 5e-4,
+                0,
+                0,
+            ]
             sv.geom.rgba = list(_STRING_RGBA)
             sv.geom.group = 2
             rod_col.geom.contype = 1
@@ -410,28 +464,40 @@ class _Builder:
             body = s.body(self.node_body_name[i])
             body.mass = float(net.mass[i])
             body.ipos = [0.0, 0.0, 0.0]
-            body.inertia = [0.4 * float(net.mass[i]) * r_reg ** 2] * 3
+            body.inertia = [0.4 * float(net.mass[i]) * r_reg**2] * 3
             body.explicitinertial = True
         # Strings: tension-only dead-band spatial tendons between node sites.
         for m in net.strings:
             a, c = (int(v) for v in net.members[m])
-            kw = {} if self.uniform_strings else dict(
-                stiffness=[float(net.stiffness[m]), 0, 0], damping=[float(net.damping[m]), 0, 0],
-                springlength=[0.0, float(net.rest_length[m])])
+            kw = (
+                {}
+                if self.uniform_strings
+                else dict(
+                    stiffness=[float(net.stiffness[m]), 0, 0],
+                    damping=[float(net.damping[m]), 0, 0],
+                    springlength=[0.0, float(net.rest_length[m])],
+                )
+            )
             t = s.add_tendon(name=net.member_names[m], default=self.d_string, **kw)
             t.wrap_site(f"node{a}")
             t.wrap_site(f"node{c}")
             self.string_names[m] = net.member_names[m]
         if net.kind == "prop_guard":
-            self.imu_body, self.imu_pos = self.node_body_name[self.star.centre], np.zeros(3)   # the flight controller
+            self.imu_body, self.imu_pos = (
+                self.node_body_name[self.star.centre],
+                np.zeros(3),
+            )  # the flight controller
         else:
             self.imu_body = self.node_body_name[int(net.prop_nodes[0])]
             p0, p1 = int(net.prop_nodes[0]), int(net.prop_nodes[1])
-            self.imu_pos = 0.5 * (x0[p1] - x0[p0])      # middle of the first quadcopter piece, on its body
+            self.imu_pos = 0.5 * (
+                x0[p1] - x0[p0]
+            )  # middle of the first quadcopter piece, on its body
         self.info["gimbal_roots"] = list(self.gimbal_roots)
-        self.info.update(rod_axial="slide joints, k = EA/L0",
-                         node_rotational_inertia_kg_m2=[0.4 * float(mm) * r_reg ** 2
-                                                        for mm in net.mass])
+        self.info.update(
+            rod_axial="slide joints, k = EA/L0",
+            node_rotational_inertia_kg_m2=[0.4 * float(mm) * r_reg**2 for mm in net.mass],
+        )
         self.info.setdefault("bending", "one ball joint per design joint")
 
     def _chains(self, rod_contact: bool) -> None:
@@ -460,10 +526,14 @@ class _Builder:
                 # root piece gets three slides and two swing hinges normal to it (no spin).
                 e_ref = (x0[ref_nb] - x0[root]) / np.linalg.norm(x0[ref_nb] - x0[root])
                 for tag, axis in (("x", (1, 0, 0)), ("y", (0, 1, 0)), ("z", (0, 0, 1))):
-                    root_body.add_joint(name=f"node{root}_{tag}", type=mujoco.mjtJoint.mjJNT_SLIDE, axis=list(axis))
+                    root_body.add_joint(
+                        name=f"node{root}_{tag}", type=mujoco.mjtJoint.mjJNT_SLIDE, axis=list(axis)
+                    )
                 n1, n2 = _perpendicular_axes(e_ref)
                 for tag, axis in (("swing_a", n1), ("swing_b", n2)):
-                    root_body.add_joint(name=f"node{root}_{tag}", type=mujoco.mjtJoint.mjJNT_HINGE, axis=list(axis))
+                    root_body.add_joint(
+                        name=f"node{root}_{tag}", type=mujoco.mjtJoint.mjJNT_HINGE, axis=list(axis)
+                    )
                 self.gimbal_roots.append(f"node{root}")
             else:
                 root_body.add_freejoint(name=f"node{root}_free")
@@ -475,20 +545,28 @@ class _Builder:
                 k = ri + direction
                 while 0 <= k < len(chain):
                     child = chain[k]
-                    body = parent_body.add_body(name=f"node{child}", pos=list(x0[child] - x0[parent]))
+                    body = parent_body.add_body(
+                        name=f"node{child}", pos=list(x0[child] - x0[parent])
+                    )
                     self.node_body_name[child] = f"node{child}"
                     # Bending joint at the parent node between the parent's piece and this one?
                     other = parent_ref[0] if parent_ref[1] == parent else parent_ref[1]
                     jj = joint_at.get((parent, frozenset((other, child))))
                     if jj is not None:
                         jname = net.joint_names[jj]
-                        body.add_joint(name=jname, default=self.d_bend, pos=list(x0[parent] - x0[child]),
-                                       stiffness=[float(net.joint_stiffness[jj]), 0, 0],
-                                       damping=[float(net.joint_damping[jj]), 0, 0])
+                        body.add_joint(
+                            name=jname,
+                            default=self.d_bend,
+                            pos=list(x0[parent] - x0[child]),
+                            stiffness=[float(net.joint_stiffness[jj]), 0, 0],
+                            damping=[float(net.joint_damping[jj]), 0, 0],
+                        )
                         self.bend_joint_names[jj] = jname
                     elif _angle_between(x0, parent_ref, (parent, child)) > 1e-6:
-                        raise ValueError(f"rod {rid}: piece {parent}-{child} is not straight with its "
-                                         "neighbour and has no bending joint; cannot build a rigid chain")
+                        raise ValueError(
+                            f"rod {rid}: piece {parent}-{child} is not straight with its "
+                            "neighbour and has no bending joint; cannot build a rigid chain"
+                        )
                     self._piece_axial(body, parent_body, parent, child, rod_contact)
                     parent, parent_body, parent_ref = child, body, (parent, child)
                     k += direction
@@ -501,19 +579,35 @@ class _Builder:
         m = _member_index(net, parent, child)
         e = (x0[child] - x0[parent]) / np.linalg.norm(x0[child] - x0[parent])
         length_eq = float(np.linalg.norm(x0[child] - x0[parent]))
-        body.add_joint(name=net.member_names[m], default=self.d_axial, axis=list(e),
-                       stiffness=[float(net.stiffness[m]), 0, 0], damping=[float(net.damping[m]), 0, 0],
-                       springref=float(net.rest_length[m]) - length_eq)
+        body.add_joint(
+            name=net.member_names[m],
+            default=self.d_axial,
+            axis=list(e),
+            stiffness=[float(net.stiffness[m]), 0, 0],
+            damping=[float(net.damping[m]), 0, 0],
+            springref=float(net.rest_length[m]) - length_eq,
+        )
         self.rod_joint_name[m] = net.member_names[m]
-        body.add_geom(name=f"{net.member_names[m]}_visual", default=self.d_rod,
-                      fromto=[0.0, 0.0, 0.0, *list(x0[parent] - x0[child])],
-                      size=[float(net.outer_radius[m]), 0, 0])
+        body.add_geom(
+            name=f"{net.member_names[m]}_visual",
+            default=self.d_rod,
+            fromto=[0.0, 0.0, 0.0, *list(x0[parent] - x0[child])],
+            size=[float(net.outer_radius[m]), 0, 0],
+        )
         if rod_contact:
             mid = 0.5 * (x0[parent] - x0[child])
-            body.add_geom(name=f"{net.member_names[m]}_collision_{child}", default=self.d_rod_col,
-                          fromto=[0.0, 0.0, 0.0, *list(mid)], size=[float(net.outer_radius[m]), 0, 0])
-            parent_body.add_geom(name=f"{net.member_names[m]}_collision_{parent}", default=self.d_rod_col,
-                                 fromto=[0.0, 0.0, 0.0, *list(-mid)], size=[float(net.outer_radius[m]), 0, 0])
+            body.add_geom(
+                name=f"{net.member_names[m]}_collision_{child}",
+                default=self.d_rod_col,
+                fromto=[0.0, 0.0, 0.0, *list(mid)],
+                size=[float(net.outer_radius[m]), 0, 0],
+            )
+            parent_body.add_geom(
+                name=f"{net.member_names[m]}_collision_{parent}",
+                default=self.d_rod_col,
+                fromto=[0.0, 0.0, 0.0, *list(-mid)],
+                size=[float(net.outer_radius[m]), 0, 0],
+            )
         self._node_contents(body, child, rod_contact)
 
     def _star(self, rod_contact: bool) -> None:
@@ -538,39 +632,68 @@ class _Builder:
             arm = root.add_body(name=f"node{i}", pos=list(x0[i] - x0[c]))
             self.node_body_name[i] = f"node{i}"
             names = (f"centre_{c}_{i}_in_plane", f"centre_{c}_{i}_out_of_plane")
-            for name, axis, k, d in ((names[0], st.normal, st.stiffness_in_plane, st.damping_in_plane),
-                                     (names[1], np.cross(st.normal, e), st.stiffness_out_of_plane,
-                                      st.damping_out_of_plane)):
-                arm.add_joint(name=name, default=self.d_centre, pos=list(x0[c] - x0[i]), axis=list(axis),
-                              stiffness=[float(k), 0, 0], damping=[float(d), 0, 0])
+            for name, axis, k, d in (
+                (names[0], st.normal, st.stiffness_in_plane, st.damping_in_plane),
+                (
+                    names[1],
+                    np.cross(st.normal, e),
+                    st.stiffness_out_of_plane,
+                    st.damping_out_of_plane,
+                ),
+            ):
+                arm.add_joint(
+                    name=name,
+                    default=self.d_centre,
+                    pos=list(x0[c] - x0[i]),
+                    axis=list(axis),
+                    stiffness=[float(k), 0, 0],
+                    damping=[float(d), 0, 0],
+                )
             hinges[i] = names
             self._piece_axial(arm, root, c, i, rod_contact)
             body = arm.add_body(name=f"node{tip}", pos=list(x0[tip] - x0[i]))
             self.node_body_name[tip] = f"node{tip}"
             jj = joint_at[(i, frozenset((c, tip)))]
             if abs(net.joint_rest_angle[jj] - math.pi) > 1e-9:
-                raise ValueError(f"prop guard joint {net.joint_names[jj]}: rest angle {net.joint_rest_angle[jj]:g} rad; "
-                                 "the along-arm joints must be straight (pi)")
-            body.add_joint(name=net.joint_names[jj], default=self.d_bend, pos=list(x0[i] - x0[tip]),
-                           stiffness=[float(net.joint_stiffness[jj]), 0, 0],
-                           damping=[float(net.joint_damping[jj]), 0, 0])
+                raise ValueError(
+                    f"prop guard joint {net.joint_names[jj]}: rest angle {net.joint_rest_angle[jj]:g} rad; "
+                    "the along-arm joints must be straight (pi)"
+                )
+            body.add_joint(
+                name=net.joint_names[jj],
+                default=self.d_bend,
+                pos=list(x0[i] - x0[tip]),
+                stiffness=[float(net.joint_stiffness[jj]), 0, 0],
+                damping=[float(net.joint_damping[jj]), 0, 0],
+            )
             self.bend_joint_names[jj] = net.joint_names[jj]
             self._piece_axial(body, arm, i, tip, rod_contact)
         self.info.update(
             bending="ball joints along the arms; the six centre joints as a star of hinges (star_centre)",
             centre_hinges={f"node{i}": list(v) for i, v in hinges.items()},
-            centre_hinge_stiffness_Nm_per_rad={"in_plane": st.stiffness_in_plane, "out_of_plane": st.stiffness_out_of_plane},
-            centre_hinge_damping_Nms_per_rad={"in_plane": st.damping_in_plane, "out_of_plane": st.damping_out_of_plane})
+            centre_hinge_stiffness_Nm_per_rad={
+                "in_plane": st.stiffness_in_plane,
+                "out_of_plane": st.stiffness_out_of_plane,
+            },
+            centre_hinge_damping_Nms_per_rad={
+                "in_plane": st.damping_in_plane,
+                "out_of_plane": st.damping_out_of_plane,
+            },
+        )
 
     def _node_contents(self, body, i: int, rod_contact: bool) -> None:
         body.add_site(name=f"node{i}")
-        body.add_geom(name=f"node{i}", default=self.d_node, size=[float(self._node_radius(i)), 0, 0])
+        body.add_geom(
+            name=f"node{i}", default=self.d_node, size=[float(self._node_radius(i)), 0, 0]
+        )
         self.node_geom_name[i] = f"node{i}"
 
     def _node_radius(self, i: int) -> float:
         net = self.net
         rods = [m for m in net.rods if i in net.members[m]]
-        return float(max(net.outer_radius[rods])) if rods else float(net.outer_radius[net.rods].max())
+        return (
+            float(max(net.outer_radius[rods])) if rods else float(net.outer_radius[net.rods].max())
+        )
 
     # ---- rigid variant ---------------------------------------------------------------------
     def rigid(self, com_offset_m) -> None:
@@ -588,29 +711,56 @@ class _Builder:
             source = "spec quadcopter.inertia_kg_m2"
         else:
             r = x0 - com
-            inertia = np.einsum("n,nij->ij", net.mass, np.einsum("ni,ni->n", r, r)[:, None, None] * np.eye(3)
-                                - r[:, :, None] * r[:, None, :])
+            inertia = np.einsum(
+                "n,nij->ij",
+                net.mass,
+                np.einsum("ni,ni->n", r, r)[:, None, None] * np.eye(3)
+                - r[:, :, None] * r[:, None, :],
+            )
             source = "lumped node masses"
         body.mass = float(mass)
         body.ipos = list(com)
-        body.fullinertia = [inertia[0, 0], inertia[1, 1], inertia[2, 2], inertia[0, 1], inertia[0, 2], inertia[1, 2]]
+        body.fullinertia = [
+            inertia[0, 0],
+            inertia[1, 1],
+            inertia[2, 2],
+            inertia[0, 1],
+            inertia[0, 2],
+            inertia[1, 2],
+        ]
         body.explicitinertial = True
         for m in net.rods:
             a, c = (int(v) for v in net.members[m])
-            body.add_geom(name=f"{net.member_names[m]}", default=self.d_rod_col,
-                          fromto=[*x0[a], *x0[c]], size=[float(net.outer_radius[m]), 0, 0])
-            body.add_geom(name=f"{net.member_names[m]}_visual", default=self.d_rod,
-                          fromto=[*x0[a], *x0[c]], size=[float(net.outer_radius[m]), 0, 0])
+            body.add_geom(
+                name=f"{net.member_names[m]}",
+                default=self.d_rod_col,
+                fromto=[*x0[a], *x0[c]],
+                size=[float(net.outer_radius[m]), 0, 0],
+            )
+            body.add_geom(
+                name=f"{net.member_names[m]}_visual",
+                default=self.d_rod,
+                fromto=[*x0[a], *x0[c]],
+                size=[float(net.outer_radius[m]), 0, 0],
+            )
         for m in net.strings:
             a, c = (int(v) for v in net.members[m])
-            body.add_geom(name=f"{net.member_names[m]}_visual", default=self.d_string_visual, fromto=[*x0[a], *x0[c]])
+            body.add_geom(
+                name=f"{net.member_names[m]}_visual",
+                default=self.d_string_visual,
+                fromto=[*x0[a], *x0[c]],
+            )
         for i in range(net.n_nodes):
             body.add_site(name=f"node{i}", pos=list(x0[i]))
             self.node_body_name[i] = "vehicle"
         self.imu_body = "vehicle"
         self.imu_pos = com
-        self.info.update(mass_kg=float(mass), com_offset_m=[float(v) for v in com],
-                         inertia_kg_m2=inertia.tolist(), inertia_source=source)
+        self.info.update(
+            mass_kg=float(mass),
+            com_offset_m=[float(v) for v in com],
+            inertia_kg_m2=inertia.tolist(),
+            inertia_source=source,
+        )
 
     # ---- shared: propellers, IMU -----------------------------------------------------------
     def propellers(self) -> None:
@@ -622,40 +772,66 @@ class _Builder:
             name = self.prop_names[k]
             body.add_site(name=name, default=self.d_prop, pos=list(pos))
             h = float(net.prop_handedness[k])
-            s.add_actuator(name=name, default=self.d_prop, trntype=mujoco.mjtTrn.mjTRN_SITE, target=name,
-                           gear=[0, 0, 1, 0, 0, h * q.drag_torque_forward_m])
-            s.add_actuator(name=f"{name}_reverse_drag", default=self.d_rev, trntype=mujoco.mjtTrn.mjTRN_SITE,
-                           target=name, gear=[0, 0, 0, 0, 0, h * (q.drag_torque_reverse_m - q.drag_torque_forward_m)])
+            s.add_actuator(
+                name=name,
+                default=self.d_prop,
+                trntype=mujoco.mjtTrn.mjTRN_SITE,
+                target=name,
+                gear=[0, 0, 1, 0, 0, h * q.drag_torque_forward_m],
+            )
+            s.add_actuator(
+                name=f"{name}_reverse_drag",
+                default=self.d_rev,
+                trntype=mujoco.mjtTrn.mjTRN_SITE,
+                target=name,
+                gear=[0, 0, 0, 0, 0, h * (q.drag_torque_reverse_m - q.drag_torque_forward_m)],
+            )
 
     def imu(self) -> None:
         s = self.spec
         s.body(self.imu_body).add_site(name="imu", pos=list(self.imu_pos))
-        for sname, stype in (("imu_gyro", mujoco.mjtSensor.mjSENS_GYRO),
-                             ("imu_accelerometer", mujoco.mjtSensor.mjSENS_ACCELEROMETER),
-                             ("imu_quat", mujoco.mjtSensor.mjSENS_FRAMEQUAT),
-                             ("imu_pos", mujoco.mjtSensor.mjSENS_FRAMEPOS),
-                             ("imu_linvel", mujoco.mjtSensor.mjSENS_FRAMELINVEL)):
+        for sname, stype in (
+            ("imu_gyro", mujoco.mjtSensor.mjSENS_GYRO),
+            ("imu_accelerometer", mujoco.mjtSensor.mjSENS_ACCELEROMETER),
+            ("imu_quat", mujoco.mjtSensor.mjSENS_FRAMEQUAT),
+            ("imu_pos", mujoco.mjtSensor.mjSENS_FRAMEPOS),
+            ("imu_linvel", mujoco.mjtSensor.mjSENS_FRAMELINVEL),
+        ):
             s.add_sensor(name=sname, type=stype, objtype=mujoco.mjtObj.mjOBJ_SITE, objname="imu")
             self.sensor_names.append(sname)
 
     def node_sensors(self) -> None:
         s = self.spec
         for i in range(self.net.n_nodes):
-            for tag, stype in (("pos", mujoco.mjtSensor.mjSENS_FRAMEPOS), ("vel", mujoco.mjtSensor.mjSENS_FRAMELINVEL)):
-                s.add_sensor(name=f"node{i}_{tag}", type=stype, objtype=mujoco.mjtObj.mjOBJ_SITE, objname=f"node{i}")
+            for tag, stype in (
+                ("pos", mujoco.mjtSensor.mjSENS_FRAMEPOS),
+                ("vel", mujoco.mjtSensor.mjSENS_FRAMELINVEL),
+            ):
+                s.add_sensor(
+                    name=f"node{i}_{tag}",
+                    type=stype,
+                    objtype=mujoco.mjtObj.mjOBJ_SITE,
+                    objname=f"node{i}",
+                )
                 self.sensor_names.append(f"node{i}_{tag}")
 
     # ---- contacts (flexible): one explicit pair per node and obstacle ----------------------
-    def contact_pairs(self, obstacles: list, model: mujoco.MjModel, k_o: float, damping_ratio: float,
-                      friction: float) -> list:
+    def contact_pairs(
+        self,
+        obstacles: list,
+        model: mujoco.MjModel,
+        k_o: float,
+        damping_ratio: float,
+        friction: float,
+    ) -> list:
         s, net = self.spec, self.net
         pairs = []
         info = {}
         for i in range(net.n_nodes):
             bid = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, self.node_body_name[i])
-            inv_w = float(model.body_invweight0[bid, 0])          # 1 / contact mass MuJoCo assumes
+            inv_w = float(model.body_invweight0[bid, 0])  # 1 / contact mass MuJoCo assumes
             m_eff = 1.0 / inv_w
-            stiff_acc = k_o * inv_w                                # acceleration per metre
+            stiff_acc = k_o * inv_w  # acceleration per metre
             damp_acc = damping_ratio * 2.0 * math.sqrt(k_o * net.mass[i]) * inv_w
             info[f"node{i}"] = {"contact_mass_kg": m_eff, "solref": [-stiff_acc, -damp_acc]}
             for obst in obstacles:
@@ -699,7 +875,9 @@ class StarCentre:
 
 def _joint_lookup(net: Network) -> dict:
     """Joint index by (joint node m, {end node b, end node e})."""
-    return {(int(jm), frozenset((int(jb), int(je)))): jj for jj, (jb, jm, je) in enumerate(net.joints)}
+    return {
+        (int(jm), frozenset((int(jb), int(je)))): jj for jj, (jb, jm, je) in enumerate(net.joints)
+    }
 
 
 def star_centre(net: Network) -> StarCentre:
@@ -730,26 +908,37 @@ def star_centre(net: Network) -> StarCentre:
             unequal stiffness or damping, or a network that is not the flat "+" frame.
     """
     if net.info.get("centre_straight_joints") is False:
-        raise ValueError("centre_straight_joints = False (the prop guard's 8-joint layout) is not supported by the "
-                         "flexible MuJoCo model: without the straight centre joints the frame has a zero-stiffness "
-                         "fold at the centre and no star equivalent; allowed: centre_straight_joints = True (the "
-                         "default of build_prop_guard), or use the analytic backend")
+        raise ValueError(
+            "centre_straight_joints = False (the prop guard's 8-joint layout) is not supported by the "
+            "flexible MuJoCo model: without the straight centre joints the frame has a zero-stiffness "
+            "fold at the centre and no star equivalent; allowed: centre_straight_joints = True (the "
+            "default of build_prop_guard), or use the analytic backend"
+        )
     rods = net.rods
     count = np.bincount(net.members[rods].ravel(), minlength=net.n_nodes)
     hubs = np.flatnonzero(count > 2)
     if len(hubs) != 1 or count[hubs[0]] != 4:
-        raise ValueError(f"prop guard network {net.name!r}: expected one centre node with 4 rod pieces, "
-                         f"got rod pieces per node {count.tolist()}")
+        raise ValueError(
+            f"prop guard network {net.name!r}: expected one centre node with 4 rod pieces, "
+            f"got rod pieces per node {count.tolist()}"
+        )
     c = int(hubs[0])
     arms, tips = [], []
     for m in rods:
         a, b = (int(v) for v in net.members[m])
         if c in (a, b):
             i = b if a == c else a
-            out = [int(v) for k in rods for v in net.members[k] if i in net.members[k] and c not in net.members[k]]
+            out = [
+                int(v)
+                for k in rods
+                for v in net.members[k]
+                if i in net.members[k] and c not in net.members[k]
+            ]
             out = [v for v in out if v != i]
             if len(out) != 1 or count[out[0]] != 1:
-                raise ValueError(f"prop guard network {net.name!r}: arm node {i} must carry exactly one tip piece")
+                raise ValueError(
+                    f"prop guard network {net.name!r}: arm node {i} must carry exactly one tip piece"
+                )
             arms.append(i)
             tips.append(out[0])
     x0 = net.x0_body
@@ -757,21 +946,35 @@ def star_centre(net: Network) -> StarCentre:
     normal = np.cross(e[0], e[1])
     normal /= np.linalg.norm(normal)
     if np.abs((x0 - x0[c]) @ normal).max() > 1e-9:
-        raise ValueError(f"prop guard network {net.name!r}: the frame is not flat; the star centre needs a plane")
+        raise ValueError(
+            f"prop guard network {net.name!r}: the frame is not flat; the star centre needs a plane"
+        )
     pairs = {frozenset((arms[p], arms[q])) for p in range(4) for q in range(p + 1, 4)}
     at_centre = [q for q, j in enumerate(net.joints) if int(j[1]) == c]
     have = {frozenset((int(net.joints[q][0]), int(net.joints[q][2]))) for q in at_centre}
     if len(at_centre) != 6 or have != pairs:
-        raise ValueError(f"prop guard network {net.name!r}: the centre needs one joint for each of the 6 arm pairs "
-                         f"(10-joint layout), got {[net.joint_names[q] for q in at_centre]}")
+        raise ValueError(
+            f"prop guard network {net.name!r}: the centre needs one joint for each of the 6 arm pairs "
+            f"(10-joint layout), got {[net.joint_names[q] for q in at_centre]}"
+        )
     xi, cj = net.joint_stiffness[at_centre], net.joint_damping[at_centre]
     for field_name, v in (("joint_stiffness", xi), ("joint_damping", cj)):
         if np.ptp(v) > 1e-9 * np.abs(v).max():
-            raise ValueError(f"prop guard network {net.name!r}: {field_name} of the six centre joints must be equal "
-                             f"for the star equivalent, got {np.round(v, 9).tolist()}")
-    return StarCentre(centre=c, arms=tuple(arms), tips=tuple(tips), normal=normal, joints=tuple(at_centre),
-                      stiffness_in_plane=4.0 * float(xi[0]), damping_in_plane=4.0 * float(cj[0]),
-                      stiffness_out_of_plane=2.0 * float(xi[0]), damping_out_of_plane=2.0 * float(cj[0]))
+            raise ValueError(
+                f"prop guard network {net.name!r}: {field_name} of the six centre joints must be equal "
+                f"for the star equivalent, got {np.round(v, 9).tolist()}"
+            )
+    return StarCentre(
+        centre=c,
+        arms=tuple(arms),
+        tips=tuple(tips),
+        normal=normal,
+        joints=tuple(at_centre),
+        stiffness_in_plane=4.0 * float(xi[0]),
+        damping_in_plane=4.0 * float(cj[0]),
+        stiffness_out_of_plane=2.0 * float(xi[0]),
+        damping_out_of_plane=2.0 * float(cj[0]),
+    )
 
 
 def _chain(pieces: np.ndarray) -> list[int]:
@@ -796,8 +999,10 @@ def _chain(pieces: np.ndarray) -> list[int]:
 
 
 def _member_index(net: Network, a: int, b: int) -> int:
-    hit = np.flatnonzero(((net.members[:, 0] == a) & (net.members[:, 1] == b))
-                         | ((net.members[:, 0] == b) & (net.members[:, 1] == a)))
+    hit = np.flatnonzero(
+        ((net.members[:, 0] == a) & (net.members[:, 1] == b))
+        | ((net.members[:, 0] == b) & (net.members[:, 1] == a))
+    )
     if len(hit) != 1:
         raise ValueError(f"no unique member between nodes {a} and {b}")
     return int(hit[0])
@@ -813,6 +1018,7 @@ def _angle_between(x0: np.ndarray, p: tuple, q: tuple) -> float:
 # --------------------------------------------------------------------------------------------
 # Index maps
 # --------------------------------------------------------------------------------------------
+
 
 def _names(model: mujoco.MjModel, obj, count: int) -> dict:
     out = {}
@@ -832,13 +1038,29 @@ def _index(b: _Builder, model: mujoco.MjModel, scene, pairs, info) -> GeneratedM
     tendons = _names(model, mujoco.mjtObj.mjOBJ_TENDON, model.ntendon)
     actuators = _names(model, mujoco.mjtObj.mjOBJ_ACTUATOR, model.nu)
     sensors = _names(model, mujoco.mjtObj.mjOBJ_SENSOR, model.nsensor)
-    adr = {n: slice(int(model.sensor_adr[i]), int(model.sensor_adr[i] + model.sensor_dim[i])) for n, i in sensors.items()}
+    adr = {
+        n: slice(int(model.sensor_adr[i]), int(model.sensor_adr[i] + model.sensor_dim[i]))
+        for n, i in sensors.items()
+    }
     node_geom = np.array([geoms.get(g, -1) if g else -1 for g in b.node_geom_name])
-    bend = np.array([joints[n] if n else -1 for n in b.bend_joint_names], int) if b.bend_joint_names \
+    bend = (
+        np.array([joints[n] if n else -1 for n in b.bend_joint_names], int)
+        if b.bend_joint_names
         else np.zeros(0, int)
+    )
     return GeneratedModel(
-        spec=b.spec, network=net, variant=b.variant, scene=scene, model=model,
-        bodies=bodies, sites=sites, geoms=geoms, joints=joints, tendons=tendons, actuators=actuators, sensors=sensors,
+        spec=b.spec,
+        network=net,
+        variant=b.variant,
+        scene=scene,
+        model=model,
+        bodies=bodies,
+        sites=sites,
+        geoms=geoms,
+        joints=joints,
+        tendons=tendons,
+        actuators=actuators,
+        sensors=sensors,
         node_body=np.array([bodies[n] for n in b.node_body_name]),
         node_site=np.array([sites[n] for n in b.node_site_name]),
         node_geom=node_geom,
@@ -847,5 +1069,7 @@ def _index(b: _Builder, model: mujoco.MjModel, scene, pairs, info) -> GeneratedM
         bend_joint=bend,
         prop_actuator=np.array([actuators[n] for n in b.prop_names]),
         prop_reverse_actuator=np.array([actuators[f"{n}_reverse_drag"] for n in b.prop_names]),
-        sensor_adr=adr, contact_pairs=pairs, info=info,
+        sensor_adr=adr,
+        contact_pairs=pairs,
+        info=info,
     )

@@ -54,6 +54,12 @@ def highest_frequency(net: Network, obstacle_stiffness_N_per_m: float) -> float:
 def timestep_for(net: Network, obstacle_stiffness_N_per_m: float) -> float:
     """The default physics step (s) for a design and obstacle stiffness (``omega_max * dt = 0.5``)."""
     if not (math.isfinite(obstacle_stiffness_N_per_m) and obstacle_stiffness_N_per_m > 0):
-        raise ValueError(f"obstacle_stiffness_N_per_m = {obstacle_stiffness_N_per_m!r} is out of range; allowed (0, inf)")
+        raise ValueError(
+            f"obstacle_stiffness_N_per_m = {obstacle_stiffness_N_per_m!r} is out of range; allowed (0, inf)"
+        )
     dt = OMEGA_STEP / highest_frequency(net, obstacle_stiffness_N_per_m)
-    return max(STEP_GRID_S, math.floor(dt / STEP_GRID_S + 1e-9) * STEP_GRID_S) if dt >= STEP_GRID_S else dt
+    return (
+        max(STEP_GRID_S, math.floor(dt / STEP_GRID_S + 1e-9) * STEP_GRID_S)
+        if dt >= STEP_GRID_S
+        else dt
+    )

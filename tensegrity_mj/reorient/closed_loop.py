@@ -37,10 +37,13 @@ from pathlib import Path
 import numpy as np
 
 from .. import geometry
+from ..frames import rotation_onto
+from ..mjcf import generate
 from ..network import build_tensegrity
+from ..sim.log import route_mujoco_warnings
+from ..spec import VehicleSpec
 from ..viz.plots import save_figure
 from ..viz.render import draw_text
-from ..spec import VehicleSpec
 from .feasibility import feasibility_map
 from .mixer import ThrustMixer
 from .reference import ReferenceRotation
@@ -48,9 +51,6 @@ from .rotation import all_rotations
 from .routes import RoutePlan, plan_routes
 from .tracking import TrackingGains, desired_acceleration, torque_command
 from .vehicle import ReorientVehicle, reorient_vehicle
-from ..frames import rotation_onto
-from ..mjcf import generate
-from ..sim.log import route_mujoco_warnings
 
 SETTLE, ROTATE, DONE, FAILED = "settle", "rotate", "done", "failed"
 
@@ -105,13 +105,19 @@ class ReorientConfig:
     friction_use: float | None = 0.7
 
     def __post_init__(self):
-        checks = {"trajectory_time_s": self.trajectory_time_s, "control_rate_hz": self.control_rate_hz,
-                  "max_time_s": self.max_time_s, "push_duration_s": self.push_duration_s}
+        checks = {
+            "trajectory_time_s": self.trajectory_time_s,
+            "control_rate_hz": self.control_rate_hz,
+            "max_time_s": self.max_time_s,
+            "push_duration_s": self.push_duration_s,
+        }
         for name, value in checks.items():
             if not (math.isfinite(value) and value > 0):
                 raise ValueError(f"{name} = {value!r} is out of range; allowed (0, inf)")
         if not (isinstance(self.max_rotation_attempts, int) and self.max_rotation_attempts >= 1):
-            raise ValueError(f"max_rotation_attempts = {self.max_rotation_attempts!r} is out of range; allowed integers >= 1")
+            raise ValueError(
+                f"max_rotation_attempts = {self.max_rotation_attempts!r} is out of range; allowed integers >= 1"
+            )
         for name in ("settle_time_s", "settle_filter_s", "settle_timeout_s"):
             value = getattr(self, name)
             if not (math.isfinite(value) and value > 0):
@@ -120,7 +126,9 @@ class ReorientConfig:
             raise ValueError(f"push_N = {self.push_N!r} is out of range; allowed [0, inf) N")
         TrackingGains(self.zeta, self.omega_radps)
         if self.push_direction not in ("against", "along"):
-            raise ValueError(f"push_direction = {self.push_direction!r} is not allowed; allowed: against, along")
+            raise ValueError(
+                f"push_direction = {self.push_direction!r} is not allowed; allowed: against, along"
+            )
 
     @classmethod
     def from_spec(cls, spec: VehicleSpec, **overrides) -> "ReorientConfig":
@@ -129,10 +137,14 @@ class ReorientConfig:
         base = cls(trajectory_time_s=r.trajectory_time_s, zeta=r.zeta, omega_radps=r.omega_radps)
         # None means "the spec's value" for the spec-backed fields (CLI defaults); elsewhere it is a value.
         spec_backed = ("trajectory_time_s", "zeta", "omega_radps")
-        return replace(base, **{k: v for k, v in overrides.items() if v is not None or k not in spec_backed})
+        return replace(
+            base, **{k: v for k, v in overrides.items() if v is not None or k not in spec_backed}
+        )
 
 
-def thrust_sum_range(attitude: np.ndarray, weight_N: float, mu: float, use: float) -> tuple[float, float]:
+def thrust_sum_range(
+    attitude: np.ndarray, weight_N: float, mu: float, use: float
+) -> tuple[float, float]:
     """Bounds on the net thrust S = sum f_i that keep the vehicle from sliding (quasi-static).
 
     Net thrust S along body z has a vertical part S cos(phi) (lifting) and a horizontal part
@@ -158,8 +170,9 @@ def contact_face_from_up(normals_body: np.ndarray, up_body: np.ndarray) -> int:
     return int(np.argmin(normals_body @ (up_body / np.linalg.norm(up_body))))
 
 
-def resting_pose(vehicle_nodes_design: np.ndarray, face: int, radius_m: float,
-                 yaw_rad: float = 0.0) -> tuple[np.ndarray, np.ndarray]:
+def resting_pose(
+    vehicle_nodes_design: np.ndarray, face: int, radius_m: float, yaw_rad: float = 0.0
+) -> tuple[np.ndarray, np.ndarray]:
     """(position of the design origin (3,), attitude R (3, 3)) with ``face`` flat on z = 0.
 
     The lowest points are the face's three node ends (capsule radius ``radius_m``).
@@ -169,7 +182,7 @@ def resting_pose(vehicle_nodes_design: np.ndarray, face: int, radius_m: float,
     c, s = math.cos(yaw_rad), math.sin(yaw_rad)
     yaw = np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
     att = yaw @ rotation_onto(n, np.array([0.0, 0.0, -1.0]))
-    z = vehicle_nodes_design[:geometry.N_SHELL_NODES] @ att.T
+    z = vehicle_nodes_design[: geometry.N_SHELL_NODES] @ att.T
     return np.array([0.0, 0.0, radius_m - z[:, 2].min() + 1e-5]), att
 
 
@@ -194,7 +207,7 @@ class ReorientController:
 
     def __init__(self, vehicle: ReorientVehicle, plan: RoutePlan, config: ReorientConfig):
         self.vehicle, self.plan, self.config = vehicle, plan, config
-        self._plan0 = plan                        # an episode may drop rotations; the next starts afresh
+        self._plan0 = plan  # an episode may drop rotations; the next starts afresh
         self.gains = TrackingGains(config.zeta, config.omega_radps)
         self.rotations = all_rotations(vehicle)
         self.normals = vehicle.face_normals_body
@@ -203,7 +216,9 @@ class ReorientController:
 
     def mixer(self, pair) -> ThrustMixer:
         if pair not in self._mixers:
-            self._mixers[pair] = ThrustMixer.for_rotation(self.vehicle, self.rotations[pair], self.config.solver)
+            self._mixers[pair] = ThrustMixer.for_rotation(
+                self.vehicle, self.rotations[pair], self.config.solver
+            )
         return self._mixers[pair]
 
     def initialize_episode(self) -> None:
@@ -227,7 +242,9 @@ class ReorientController:
         self.message = ""
 
     # -- FSM ---------------------------------------------------------------------------------
-    def before_step(self, t: float, attitude: np.ndarray, gyro: np.ndarray, accel: np.ndarray) -> np.ndarray:
+    def before_step(
+        self, t: float, attitude: np.ndarray, gyro: np.ndarray, accel: np.ndarray
+    ) -> np.ndarray:
         """Thrust commands (4,) N for the next control period."""
         if self.state in (DONE, FAILED):
             return np.zeros(4)
@@ -241,7 +258,9 @@ class ReorientController:
             self._settle_since = t
         dt = 0.0 if self._t_last is None else max(t - self._t_last, 0.0)
         self._t_last = t
-        self._gyro_avg += (1.0 - math.exp(-dt / cfg.settle_filter_s)) * (np.asarray(gyro, float) - self._gyro_avg)
+        self._gyro_avg += (1.0 - math.exp(-dt / cfg.settle_filter_s)) * (
+            np.asarray(gyro, float) - self._gyro_avg
+        )
         timed_out = t - self._settle_since > cfg.settle_timeout_s
         if not timed_out:
             if np.linalg.norm(self._gyro_avg) > cfg.settle_rate_radps:
@@ -252,15 +271,17 @@ class ReorientController:
             if t - self._calm_since < cfg.settle_time_s:
                 return np.zeros(4)
         else:
-            self.message = (f"rest check timed out after {cfg.settle_timeout_s:g} s (averaged gyro "
-                            f"{np.linalg.norm(self._gyro_avg):.3f} rad/s above {cfg.settle_rate_radps:g}); "
-                            "went on with the accelerometer's face")
+            self.message = (
+                f"rest check timed out after {cfg.settle_timeout_s:g} s (averaged gyro "
+                f"{np.linalg.norm(self._gyro_avg):.3f} rad/s above {cfg.settle_rate_radps:g}); "
+                "went on with the accelerometer's face"
+            )
         self._settle_since = None
         face = contact_face_from_up(self.normals, accel)
         if self.records and self.records[-1].landed_on < 0:
             rec = self.records[-1]
-            rec.landed_on = face                       # where the last rotation really ended
-            if face == rec.face_from:                  # it did not leave its face: count the failure
+            rec.landed_on = face  # where the last rotation really ended
+            if face == rec.face_from:  # it did not leave its face: count the failure
                 pair = (rec.face_from, rec.face_to)
                 self._failed_attempts[pair] = self._failed_attempts.get(pair, 0) + 1
                 if self._failed_attempts[pair] >= cfg.max_rotation_attempts:
@@ -277,8 +298,12 @@ class ReorientController:
         nxt = self.plan.next_face(face)
         if nxt is None:
             self.state = FAILED
-            dropped = (f" after dropping the rotations {', '.join(f'{a}->{b}' for a, b in self.dropped_rotations)}, "
-                       f"each of which failed {cfg.max_rotation_attempts} times" if self.dropped_rotations else "")
+            dropped = (
+                f" after dropping the rotations {', '.join(f'{a}->{b}' for a, b in self.dropped_rotations)}, "
+                f"each of which failed {cfg.max_rotation_attempts} times"
+                if self.dropped_rotations
+                else ""
+            )
             self.message = f"face {face} has no route to a takeoff face{dropped}"
             return np.zeros(4)
         self._start_rotation(t, face, nxt)
@@ -287,7 +312,7 @@ class ReorientController:
     def _start_rotation(self, t, face, nxt) -> None:
         self._pair = (face, nxt)
         rot = self.rotations[self._pair]
-        self._ref = None                  # built from the first attitude reading of the rotation
+        self._ref = None  # built from the first attitude reading of the rotation
         self._ref_args = (rot.axis_body, rot.angle_rad, self.config.trajectory_time_s)
         self._t0 = t
         self._expected = nxt
@@ -303,8 +328,11 @@ class ReorientController:
         tau_ref = t - self._t0
         up = attitude.T @ np.array([0.0, 0.0, 1.0])
         down_angle = math.acos(float(np.clip(-self.normals[rot.face_to] @ up, -1, 1)))
-        if (tau_ref > 0.5 * cfg.trajectory_time_s and down_angle < cfg.landed_angle_rad
-                and float(np.linalg.norm(gyro)) < cfg.landed_rate_radps):
+        if (
+            tau_ref > 0.5 * cfg.trajectory_time_s
+            and down_angle < cfg.landed_angle_rad
+            and float(np.linalg.norm(gyro)) < cfg.landed_rate_radps
+        ):
             return self._end_rotation(t, rec)
         if tau_ref > cfg.trajectory_time_s + cfg.rotation_timeout_s:
             return self._end_rotation(t, rec)
@@ -312,7 +340,9 @@ class ReorientController:
         tau = torque_command(self.vehicle, rot, acc, attitude, gyro)
         bounds = None
         if cfg.friction_use is not None:
-            bounds = thrust_sum_range(attitude, self.vehicle.weight_N, self.vehicle.friction, cfg.friction_use)
+            bounds = thrust_sum_range(
+                attitude, self.vehicle.weight_N, self.vehicle.friction, cfg.friction_use
+            )
         t_mix = time.perf_counter()
         res = self.mixer(self._pair).mix(tau, bounds)
         self.mix_times_s.append(time.perf_counter() - t_mix)
@@ -364,21 +394,40 @@ class ReorientResult:
         return self.time_s / self.wall_time_s if self.wall_time_s > 0 else float("inf")
 
     def text(self) -> str:
-        status = "reached takeoff face" if self.success else f"FAILED ({self.message or 'time limit'})"
-        push = f", push {self.push_N:g} N at t = {self.push_applied_at_s:.2f} s" if self.push_applied_at_s else ""
-        return (f"faces: {' -> '.join(map(str, self.faces))}  [{status} in {self.time_s:.2f} s simulated, "
-                f"{len(self.rotations)} rotations, {self.replans} re-plans, peak |thrust| {self.peak_thrust_N:.2f} N"
-                f"{push}; {self.wall_time_s:.2f} s wall, {self.realtime_factor:.0f}x real time]")
+        status = (
+            "reached takeoff face" if self.success else f"FAILED ({self.message or 'time limit'})"
+        )
+        push = (
+            f", push {self.push_N:g} N at t = {self.push_applied_at_s:.2f} s"
+            if self.push_applied_at_s
+            else ""
+        )
+        return (
+            f"faces: {' -> '.join(map(str, self.faces))}  [{status} in {self.time_s:.2f} s simulated, "
+            f"{len(self.rotations)} rotations, {self.replans} re-plans, peak |thrust| {self.peak_thrust_N:.2f} N"
+            f"{push}; {self.wall_time_s:.2f} s wall, {self.realtime_factor:.0f}x real time]"
+        )
 
     def to_dict(self) -> dict:
-        return {"start_face": self.start_face, "faces": [int(f) for f in self.faces], "success": bool(self.success),
-                "time_s": float(self.time_s), "replans": self.replans, "peak_thrust_N": self.peak_thrust_N,
-                "wall_time_s": self.wall_time_s, "realtime_factor": self.realtime_factor, "push_N": self.push_N,
-                "push_applied_at_s": self.push_applied_at_s, "message": self.message,
-                "mix_time_median_us": self.mix_time_median_us, "config": self.config,
-                "video_error": self.video_error, "render_time_s": self.render_time_s,
-                "dropped_rotations": self.dropped_rotations,
-                "rotations": [dict(vars(r)) for r in self.rotations]}
+        return {
+            "start_face": self.start_face,
+            "faces": [int(f) for f in self.faces],
+            "success": bool(self.success),
+            "time_s": float(self.time_s),
+            "replans": self.replans,
+            "peak_thrust_N": self.peak_thrust_N,
+            "wall_time_s": self.wall_time_s,
+            "realtime_factor": self.realtime_factor,
+            "push_N": self.push_N,
+            "push_applied_at_s": self.push_applied_at_s,
+            "message": self.message,
+            "mix_time_median_us": self.mix_time_median_us,
+            "config": self.config,
+            "video_error": self.video_error,
+            "render_time_s": self.render_time_s,
+            "dropped_rotations": self.dropped_rotations,
+            "rotations": [dict(vars(r)) for r in self.rotations],
+        }
 
 
 class ReorientSim:
@@ -390,20 +439,27 @@ class ReorientSim:
 
     def __init__(self, spec: VehicleSpec, vehicle: ReorientVehicle | None = None):
         import mujoco
-        route_mujoco_warnings()                   # no MUJOCO_LOG.TXT in the user's folder
+
+        route_mujoco_warnings()  # no MUJOCO_LOG.TXT in the user's folder
         self.mujoco = mujoco
         self.net = build_tensegrity(spec)
         self.vehicle = reorient_vehicle(spec, net=self.net) if vehicle is None else vehicle
-        self.gm = generate(self.net, variant="rigid", scene="ground", com_offset_m=self.vehicle.com_offset_m,
-                           friction=self.vehicle.friction)
+        self.gm = generate(
+            self.net,
+            variant="rigid",
+            scene="ground",
+            com_offset_m=self.vehicle.com_offset_m,
+            friction=self.vehicle.friction,
+        )
         self.model = self.gm.model
         self.data = mujoco.MjData(self.model)
         self.body = self.gm.bodies["vehicle"]
         self.free_qpos = int(self.model.jnt_qposadr[self.gm.joints["vehicle_free"]])
         self.radius_m = float(self.net.outer_radius[self.net.rods].max())
         adr = self.gm.sensor_adr
-        self._quat, self._gyro, self._acc, self._vel = (adr[k] for k in ("imu_quat", "imu_gyro", "imu_accelerometer",
-                                                                         "imu_linvel"))
+        self._quat, self._gyro, self._acc, self._vel = (
+            adr[k] for k in ("imu_quat", "imu_gyro", "imu_accelerometer", "imu_linvel")
+        )
         self._act, self._rev = self.gm.prop_actuator, self.gm.prop_reverse_actuator
         self._mat = np.zeros(9)
 
@@ -420,8 +476,8 @@ class ReorientSim:
         quat = np.zeros(4)
         self.mujoco.mju_mat2Quat(quat, att.ravel())
         a = self.free_qpos
-        d.qpos[a:a + 3] = pos
-        d.qpos[a + 3:a + 7] = quat
+        d.qpos[a : a + 3] = pos
+        d.qpos[a + 3 : a + 7] = quat
         self.mujoco.mj_forward(m, d)
 
     def read(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -431,20 +487,32 @@ class ReorientSim:
         return self._mat.reshape(3, 3).copy(), sd[self._gyro].copy(), sd[self._acc].copy()
 
 
-def overlay_text(ctrl: "ReorientController", t: float, attitude: np.ndarray, thrust_N: np.ndarray) -> str:
+def overlay_text(
+    ctrl: "ReorientController", t: float, attitude: np.ndarray, thrust_N: np.ndarray
+) -> str:
     """The video overlay of a re-orientation: time, the face down now and the target, the four
     thrusts and the controller state."""
     face = contact_face_from_up(ctrl.normals, attitude[2])
     rotating = ctrl._pair if ctrl.state == ROTATE and ctrl._pair else None
-    route = f"lowest face {face}" + (f", rotation {rotating[0]} -> {rotating[1]}" if rotating else "")
+    route = f"lowest face {face}" + (
+        f", rotation {rotating[0]} -> {rotating[1]}" if rotating else ""
+    )
     thrusts = " ".join(f"{x:+.2f}" for x in np.asarray(thrust_N, float))
     return f"t = {t:5.2f} s   {ctrl.state}\n{route}\nthrust N: {thrusts}"
 
 
-def run_reorientation(spec: VehicleSpec, start_face: int, config: ReorientConfig | None = None, *,
-                      vehicle: ReorientVehicle | None = None, plan: RoutePlan | None = None,
-                      sim: ReorientSim | None = None, video: str | None = None, yaw_rad: float = 0.0,
-                      record: bool = False) -> ReorientResult:
+def run_reorientation(
+    spec: VehicleSpec,
+    start_face: int,
+    config: ReorientConfig | None = None,
+    *,
+    vehicle: ReorientVehicle | None = None,
+    plan: RoutePlan | None = None,
+    sim: ReorientSim | None = None,
+    video: str | None = None,
+    yaw_rad: float = 0.0,
+    record: bool = False,
+) -> ReorientResult:
     """Run one closed-loop re-orientation episode from ``start_face``.
 
     Args:
@@ -480,15 +548,27 @@ def run_reorientation(spec: VehicleSpec, start_face: int, config: ReorientConfig
     if video:
         try:
             renderer = sim.mujoco.Renderer(m, 480, 640)
-        except Exception as exc:                  # no GL here: run the episode, report why there is no video
-            video_error = (f"{type(exc).__name__}: {exc}; off-screen rendering needs MUJOCO_GL=egl (or osmesa) "
-                           "set before mujoco is imported")
+        except Exception as exc:  # no GL here: run the episode, report why there is no video
+            video_error = (
+                f"{type(exc).__name__}: {exc}; off-screen rendering needs MUJOCO_GL=egl (or osmesa) "
+                "set before mujoco is imported"
+            )
         cam = sim.mujoco.MjvCamera()
         cam.type = sim.mujoco.mjtCamera.mjCAMERA_TRACKING
         cam.trackbodyid = sim.body
         cam.distance, cam.elevation, cam.azimuth = 0.8, -25.0, 135.0
-    trace = {"t_s": [], "thrust_N": [], "lowest_face": [], "rate_radps": [], "state": [], "tilt_rad": []} \
-        if record else None
+    trace = (
+        {
+            "t_s": [],
+            "thrust_N": [],
+            "lowest_face": [],
+            "rate_radps": [],
+            "state": [],
+            "tilt_rad": [],
+        }
+        if record
+        else None
+    )
     wall0 = time.perf_counter()
     n_steps = int(math.ceil(config.max_time_s / dt_ctrl))
     for _ in range(n_steps):
@@ -514,7 +594,9 @@ def run_reorientation(spec: VehicleSpec, start_face: int, config: ReorientConfig
                 base = v / np.linalg.norm(v) if np.linalg.norm(v) > 1e-6 else np.array([1.0, 0.0])
                 base = -base if config.push_direction == "against" else base
                 a = rng.uniform(-math.pi / 6, math.pi / 6)
-                push_dir = np.array([[math.cos(a), -math.sin(a)], [math.sin(a), math.cos(a)]]) @ base
+                push_dir = (
+                    np.array([[math.cos(a), -math.sin(a)], [math.sin(a), math.cos(a)]]) @ base
+                )
                 push_applied = float(t)
             force = np.array([*(config.push_N * push_dir), 0.0])
             # Applied at the highest shell node (like a hand pushing the top): force at the CoM plus
@@ -532,34 +614,52 @@ def run_reorientation(spec: VehicleSpec, start_face: int, config: ReorientConfig
         if ctrl.state in (DONE, FAILED):
             break
         if not np.all(np.isfinite(d.qpos)):
-            ctrl.state, ctrl.message = FAILED, "simulation diverged (non-finite state); try a smaller timestep"
+            ctrl.state, ctrl.message = (
+                FAILED,
+                "simulation diverged (non-finite state); try a smaller timestep",
+            )
             break
-    wall = time.perf_counter() - wall0 - render_s        # the episode alone: rendering is reported apart
+    wall = time.perf_counter() - wall0 - render_s  # the episode alone: rendering is reported apart
     if video and frames:
         try:
             import imageio_ffmpeg
             import mediapy
+
             mediapy.set_ffmpeg(imageio_ffmpeg.get_ffmpeg_exe())
             Path(video).parent.mkdir(parents=True, exist_ok=True)
             mediapy.write_video(video, frames, fps=30)
-        except Exception as exc:                  # the episode's result must survive a failed encode
+        except Exception as exc:  # the episode's result must survive a failed encode
             video_error = f"writing {video} failed: {type(exc).__name__}: {exc}"
     mix = np.array(ctrl.mix_times_s) * 1e6
     cfg = {k: v for k, v in vars(config).items()}
-    return ReorientResult(start_face=int(start_face), faces=ctrl.faces, success=ctrl.state == DONE, time_s=float(d.time),
-                          rotations=ctrl.records, replans=ctrl.replans, peak_thrust_N=ctrl.peak_thrust_N,
-                          wall_time_s=wall, push_N=config.push_N, push_applied_at_s=push_applied,
-                          message=ctrl.message, mix_time_median_us=float(np.median(mix)) if len(mix) else float("nan"),
-                          config=cfg, video_error=video_error, render_time_s=render_s,
-                          dropped_rotations=[list(p) for p in ctrl.dropped_rotations],
-                          trace=None if trace is None else {k: np.array(v) for k, v in trace.items()})
+    return ReorientResult(
+        start_face=int(start_face),
+        faces=ctrl.faces,
+        success=ctrl.state == DONE,
+        time_s=float(d.time),
+        rotations=ctrl.records,
+        replans=ctrl.replans,
+        peak_thrust_N=ctrl.peak_thrust_N,
+        wall_time_s=wall,
+        push_N=config.push_N,
+        push_applied_at_s=push_applied,
+        message=ctrl.message,
+        mix_time_median_us=float(np.median(mix)) if len(mix) else float("nan"),
+        config=cfg,
+        video_error=video_error,
+        render_time_s=render_s,
+        dropped_rotations=[list(p) for p in ctrl.dropped_rotations],
+        trace=None if trace is None else {k: np.array(v) for k, v in trace.items()},
+    )
 
 
 def plot_episode(result: ReorientResult, path: str | Path, title: str = "") -> None:
     """Thrusts, contact face and body rate of a recorded episode (``run_reorientation(record=True)``)."""
     import matplotlib
+
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
+
     tr = result.trace
     if tr is None:
         raise ValueError("the result has no trace; run with record=True")
@@ -577,27 +677,56 @@ def plot_episode(result: ReorientResult, path: str | Path, title: str = "") -> N
     axes[2].set_xlabel("time (s)")
     for rec in result.rotations:
         for ax in axes:
-            ax.axvspan(rec.t_start_s, rec.t_end_s if np.isfinite(rec.t_end_s) else t[-1], color="0.9", zorder=0)
-        axes[1].annotate(f"{rec.face_from}->{rec.face_to}", (rec.t_start_s, rec.face_from), fontsize=8,
-                         xytext=(2, 4), textcoords="offset points")
+            ax.axvspan(
+                rec.t_start_s,
+                rec.t_end_s if np.isfinite(rec.t_end_s) else t[-1],
+                color="0.9",
+                zorder=0,
+            )
+        axes[1].annotate(
+            f"{rec.face_from}->{rec.face_to}",
+            (rec.t_start_s, rec.face_from),
+            fontsize=8,
+            xytext=(2, 4),
+            textcoords="offset points",
+        )
     if result.push_applied_at_s is not None:
         for ax in axes:
             ax.axvline(result.push_applied_at_s, color="tab:red", ls="--", lw=1)
-        axes[0].annotate(f"push {result.push_N:g} N", (result.push_applied_at_s, axes[0].get_ylim()[1]), color="tab:red",
-                         fontsize=8, xytext=(3, -12), textcoords="offset points")
-    fig.suptitle(title or f"start face {result.start_face}: {' -> '.join(map(str, result.faces))} "
-                          f"({'success' if result.success else 'failed'}, {result.time_s:.2f} s, {result.replans} re-plans; "
-                          "grey: rotations)")
+        axes[0].annotate(
+            f"push {result.push_N:g} N",
+            (result.push_applied_at_s, axes[0].get_ylim()[1]),
+            color="tab:red",
+            fontsize=8,
+            xytext=(3, -12),
+            textcoords="offset points",
+        )
+    fig.suptitle(
+        title
+        or f"start face {result.start_face}: {' -> '.join(map(str, result.faces))} "
+        f"({'success' if result.success else 'failed'}, {result.time_s:.2f} s, {result.replans} re-plans; "
+        "grey: rotations)"
+    )
     save_figure(fig, path, dpi=100)
 
 
-def run_all_faces(spec: VehicleSpec, config: ReorientConfig | None = None, *, vehicle: ReorientVehicle | None = None,
-                  faces=None, progress: bool = False) -> list[ReorientResult]:
+def run_all_faces(
+    spec: VehicleSpec,
+    config: ReorientConfig | None = None,
+    *,
+    vehicle: ReorientVehicle | None = None,
+    faces=None,
+    progress: bool = False,
+) -> list[ReorientResult]:
     """:func:`run_reorientation` from every non-takeoff face (default) with one shared model and plan."""
     sim = ReorientSim(spec, vehicle)
     plan = plan_routes(feasibility_map(sim.vehicle))
     config = ReorientConfig.from_spec(spec) if config is None else config
-    faces = [f for f in range(geometry.N_FACES) if f not in sim.vehicle.takeoff_faces] if faces is None else faces
+    faces = (
+        [f for f in range(geometry.N_FACES) if f not in sim.vehicle.takeoff_faces]
+        if faces is None
+        else faces
+    )
     out = []
     for f in faces:
         r = run_reorientation(spec, f, config, sim=sim, plan=plan)

@@ -46,7 +46,7 @@ class ConverterComparison:
     tau1_Nm: np.ndarray
     tau2_Nm: np.ndarray
     error_rate: np.ndarray
-    solve_time_s: np.ndarray     # (3,) wall time per method
+    solve_time_s: np.ndarray  # (3,) wall time per method
     grid: str = "reachable"
     scoring: str = "real"
 
@@ -59,8 +59,12 @@ class ConverterComparison:
         return self.error_rate.mean(axis=(1, 2))
 
     def summary(self) -> dict:
-        return {m: {"error_free_fraction": float(f), "mean_error_rate": float(e), "time_s": float(t)}
-                for m, f, e, t in zip(METHODS, self.error_free_fraction, self.mean_error_rate, self.solve_time_s)}
+        return {
+            m: {"error_free_fraction": float(f), "mean_error_rate": float(e), "time_s": float(t)}
+            for m, f, e, t in zip(
+                METHODS, self.error_free_fraction, self.mean_error_rate, self.solve_time_s
+            )
+        }
 
 
 def reachable_extent(mixer: ThrustMixer, direction: np.ndarray) -> float:
@@ -69,9 +73,16 @@ def reachable_extent(mixer: ThrustMixer, direction: np.ndarray) -> float:
     return float(np.abs(mixer.torque(vertices) @ direction).max())
 
 
-def compare_converters(vehicle: ReorientVehicle, face_from: int = 3, face_to: int = 4, n: int = 100,
-                       span: float = 0.6, solver: str = "daqp", grid: str = "reachable",
-                       scoring: str = "real") -> ConverterComparison:
+def compare_converters(
+    vehicle: ReorientVehicle,
+    face_from: int = 3,
+    face_to: int = 4,
+    n: int = 100,
+    span: float = 0.6,
+    solver: str = "daqp",
+    grid: str = "reachable",
+    scoring: str = "real",
+) -> ConverterComparison:
     """Error rates of the three converters over an n x n grid of torque commands.
 
     Args:
@@ -103,8 +114,12 @@ def compare_converters(vehicle: ReorientVehicle, face_from: int = 3, face_to: in
         times.append(time.perf_counter() - t0)
     rates = [error_rate(mixer, f, tau).reshape(n, n) for f in thrusts]
     if scoring == "released":
-        rates[0], rates[1] = (_best_guess_rates(mixer, tau, zero_sum).reshape(n, n) for zero_sum in (True, False))
-    return ConverterComparison(face_from, face_to, e1, e2, t1, t2, np.array(rates), np.array(times), grid, scoring)
+        rates[0], rates[1] = (
+            _best_guess_rates(mixer, tau, zero_sum).reshape(n, n) for zero_sum in (True, False)
+        )
+    return ConverterComparison(
+        face_from, face_to, e1, e2, t1, t2, np.array(rates), np.array(times), grid, scoring
+    )
 
 
 def _best_guess_rates(mixer: ThrustMixer, tau: np.ndarray, zero_sum: bool) -> np.ndarray:
@@ -124,22 +139,48 @@ def _best_guess_rates(mixer: ThrustMixer, tau: np.ndarray, zero_sum: bool) -> np
 def plot_comparison(cmp: ConverterComparison, path: str | Path) -> None:
     """Three error-rate maps side by side (darker = larger error), like the paper's Fig. 10."""
     import matplotlib
+
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
     fig, axes = plt.subplots(1, 3, figsize=(14, 4.8), sharey=True)
     extent = [cmp.tau1_Nm[0], cmp.tau1_Nm[-1], cmp.tau2_Nm[0], cmp.tau2_Nm[-1]]
     for k, ax in enumerate(axes):
-        im = ax.imshow(np.clip(cmp.error_rate[k], 0, 1), origin="lower", extent=extent, cmap="Greys",
-                       vmin=0, vmax=1, aspect="auto")
-        ax.contour(cmp.tau1_Nm, cmp.tau2_Nm, cmp.error_rate[k], levels=[ERROR_FREE_RATE], colors="tab:red",
-                   linewidths=1.0)
-        ax.set_title(f"{k + 1}) {METHODS[k]}\nerror-free {100 * cmp.error_free_fraction[k]:.1f} %, "
-                     f"mean error rate {cmp.mean_error_rate[k]:.3f}", fontsize=10)
+        im = ax.imshow(
+            np.clip(cmp.error_rate[k], 0, 1),
+            origin="lower",
+            extent=extent,
+            cmap="Greys",
+            vmin=0,
+            vmax=1,
+            aspect="auto",
+        )
+        ax.contour(
+            cmp.tau1_Nm,
+            cmp.tau2_Nm,
+            cmp.error_rate[k],
+            levels=[ERROR_FREE_RATE],
+            colors="tab:red",
+            linewidths=1.0,
+        )
+        ax.set_title(
+            f"{k + 1}) {METHODS[k]}\nerror-free {100 * cmp.error_free_fraction[k]:.1f} %, "
+            f"mean error rate {cmp.mean_error_rate[k]:.3f}",
+            fontsize=10,
+        )
         ax.set_xlabel("torque along axis-1 (rotation axis), N m")
     axes[0].set_ylabel("torque along axis-2 (rotation point -> CoM), N m")
-    fig.colorbar(im, ax=axes, fraction=0.02, pad=0.01, label="error rate |tau_real - tau_cmd| / |tau_cmd| (clipped at 1)")
-    fig.suptitle(f"Thrust conversion error rate, rotation face {cmp.face_from} -> {cmp.face_to} "
-                 f"({cmp.error_rate.shape[1]} x {cmp.error_rate.shape[2]} commands; red: error-free boundary)",
-                 fontsize=11, y=1.03)
+    fig.colorbar(
+        im,
+        ax=axes,
+        fraction=0.02,
+        pad=0.01,
+        label="error rate |tau_real - tau_cmd| / |tau_cmd| (clipped at 1)",
+    )
+    fig.suptitle(
+        f"Thrust conversion error rate, rotation face {cmp.face_from} -> {cmp.face_to} "
+        f"({cmp.error_rate.shape[1]} x {cmp.error_rate.shape[2]} commands; red: error-free boundary)",
+        fontsize=11,
+        y=1.03,
+    )
     save_figure(fig, path, bbox_tight=True)

@@ -23,14 +23,19 @@ takeoff face; truncation at ``max_time_s``.
 
 from __future__ import annotations
 
-
 import dm_env
 import numpy as np
 from dm_env import specs
 
 from .. import geometry
 from ..spec import VehicleSpec
-from .closed_loop import ReorientConfig, ReorientController, ReorientSim, contact_face_from_up, thrust_sum_range
+from .closed_loop import (
+    ReorientConfig,
+    ReorientController,
+    ReorientSim,
+    contact_face_from_up,
+    thrust_sum_range,
+)
 from .feasibility import feasibility_map
 from .mixer import ThrustMixer
 from .routes import plan_routes
@@ -48,8 +53,14 @@ class ReorientEnv(dm_env.Environment):
         seed: RNG seed for start faces (same seed = same sequence).
     """
 
-    def __init__(self, spec: VehicleSpec, action: str = "thrust", start_faces=None,
-                 config: ReorientConfig | None = None, seed: int = 0):
+    def __init__(
+        self,
+        spec: VehicleSpec,
+        action: str = "thrust",
+        start_faces=None,
+        config: ReorientConfig | None = None,
+        seed: int = 0,
+    ):
         if action not in ("thrust", "torque"):
             raise ValueError(f"action = {action!r} is not allowed; allowed: thrust, torque")
         self.action_kind = action
@@ -58,8 +69,11 @@ class ReorientEnv(dm_env.Environment):
         self.config = ReorientConfig.from_spec(spec) if config is None else config
         self.plan = plan_routes(feasibility_map(self.vehicle))
         self.normals = self.vehicle.face_normals_body
-        faces = [f for f in range(geometry.N_FACES) if f not in self.vehicle.takeoff_faces] \
-            if start_faces is None else [geometry.check_face(f) for f in start_faces]
+        faces = (
+            [f for f in range(geometry.N_FACES) if f not in self.vehicle.takeoff_faces]
+            if start_faces is None
+            else [geometry.check_face(f) for f in start_faces]
+        )
         self.start_faces = list(faces)
         self._rng = np.random.default_rng(seed)
         m = self.sim.model
@@ -75,7 +89,9 @@ class ReorientEnv(dm_env.Environment):
             "attitude": specs.Array((4,), np.float64, "attitude"),
             "body_rate": specs.Array((3,), np.float64, "body_rate"),
             "accelerometer": specs.Array((3,), np.float64, "accelerometer"),
-            "contact_face": specs.BoundedArray((), np.int64, 0, geometry.N_FACES - 1, "contact_face"),
+            "contact_face": specs.BoundedArray(
+                (), np.int64, 0, geometry.N_FACES - 1, "contact_face"
+            ),
             "next_face": specs.BoundedArray((), np.int64, -1, geometry.N_FACES - 1, "next_face"),
             "time": specs.Array((), np.float64, "time"),
         }
@@ -88,7 +104,9 @@ class ReorientEnv(dm_env.Environment):
 
     # -- episode -----------------------------------------------------------------------------
     def reset(self, face: int | None = None) -> dm_env.TimeStep:
-        face = int(self._rng.choice(self.start_faces)) if face is None else geometry.check_face(face)
+        face = (
+            int(self._rng.choice(self.start_faces)) if face is None else geometry.check_face(face)
+        )
         self.start_face = face
         self.sim.reset(face)
         self._t0 = self.sim.data.time
@@ -102,8 +120,14 @@ class ReorientEnv(dm_env.Environment):
         nxt = self.plan.next_face(face)
         quat = self.sim.data.sensordata[self.sim._quat].copy()
         self._last = (att, face, nxt)
-        return {"attitude": quat, "body_rate": gyro, "accelerometer": acc, "contact_face": np.int64(face),
-                "next_face": np.int64(-1 if nxt is None else nxt), "time": np.float64(self.sim.data.time - self._t0)}
+        return {
+            "attitude": quat,
+            "body_rate": gyro,
+            "accelerometer": acc,
+            "contact_face": np.int64(face),
+            "next_face": np.int64(-1 if nxt is None else nxt),
+            "time": np.float64(self.sim.data.time - self._t0),
+        }
 
     def thrust_for(self, action: np.ndarray) -> np.ndarray:
         """The thrusts an action means (clipped thrusts, or the QP mixer's for a torque).
@@ -136,11 +160,20 @@ class ReorientEnv(dm_env.Environment):
         self.sim.mujoco.mj_step(self.sim.model, self.sim.data, nstep=self.n_sub)
         obs = self._observation()
         dt = self.n_sub * self.sim.model.opt.timestep
-        self._calm = self._calm + dt if np.linalg.norm(obs["body_rate"]) < self.config.settle_rate_radps else 0.0
-        if int(obs["contact_face"]) in self.vehicle.takeoff_faces and self._calm >= self.config.settle_time_s:
+        self._calm = (
+            self._calm + dt
+            if np.linalg.norm(obs["body_rate"]) < self.config.settle_rate_radps
+            else 0.0
+        )
+        if (
+            int(obs["contact_face"]) in self.vehicle.takeoff_faces
+            and self._calm >= self.config.settle_time_s
+        ):
             self._reset_next = True
             return dm_env.termination(1.0, obs)
-        if float(obs["time"]) >= self.config.max_time_s or not np.all(np.isfinite(self.sim.data.qpos)):
+        if float(obs["time"]) >= self.config.max_time_s or not np.all(
+            np.isfinite(self.sim.data.qpos)
+        ):
             self._reset_next = True
             return dm_env.truncation(0.0, obs)
         return dm_env.transition(0.0, obs)
@@ -161,7 +194,9 @@ class ControllerPolicy:
         q = obs["attitude"]
         r = np.zeros(9)
         self.env.sim.mujoco.mju_quat2Mat(r, q)
-        return self.controller.before_step(float(obs["time"]), r.reshape(3, 3), obs["body_rate"], obs["accelerometer"])
+        return self.controller.before_step(
+            float(obs["time"]), r.reshape(3, 3), obs["body_rate"], obs["accelerometer"]
+        )
 
 
 def run_episode(env: ReorientEnv, policy: ControllerPolicy, face: int) -> dict:
@@ -179,5 +214,11 @@ def run_episode(env: ReorientEnv, policy: ControllerPolicy, face: int) -> dict:
     faces = list(policy.controller.faces) or [face]
     if int(ts.observation["contact_face"]) != faces[-1]:
         faces.append(int(ts.observation["contact_face"]))
-    return {"start_face": face, "success": bool(ts.discount == 0.0 and ret > 0), "time_s": float(ts.observation["time"]),
-            "peak_thrust_N": peak, "faces": faces, "return": ret}
+    return {
+        "start_face": face,
+        "success": bool(ts.discount == 0.0 and ret > 0),
+        "time_s": float(ts.observation["time"]),
+        "peak_thrust_N": peak,
+        "faces": faces,
+        "return": ret,
+    }

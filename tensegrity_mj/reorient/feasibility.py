@@ -49,7 +49,9 @@ def _clarabel():
     try:
         import clarabel
     except ModuleNotFoundError as exc:  # pragma: no cover - dependency note
-        raise ModuleNotFoundError("the feasibility SOCPs need the 'clarabel' package: pip install clarabel") from exc
+        raise ModuleNotFoundError(
+            "the feasibility SOCPs need the 'clarabel' package: pip install clarabel"
+        ) from exc
     return clarabel
 
 
@@ -93,7 +95,9 @@ class PairFeasibility:
 class _PairProblem:
     """The constraint data of one pair, with the 16 sign patterns as cheap variations."""
 
-    def __init__(self, vehicle: ReorientVehicle, rot: FaceRotation, zero_thrust_sum: bool, payload: bool):
+    def __init__(
+        self, vehicle: ReorientVehicle, rot: FaceRotation, zero_thrust_sum: bool, payload: bool
+    ):
         v = rot.ground_normal_body
         n_r = rot.point_body
         g = vehicle.gravity_mps2
@@ -101,25 +105,25 @@ class _PairProblem:
         mu = vehicle.friction
         self.vehicle, self.rot, self.payload = vehicle, rot, payload
         ez = np.array([0.0, 0.0, 1.0])
-        arms = rot.prop_moment_arms(vehicle)                     # (3, 4)
+        arms = rot.prop_moment_arms(vehicle)  # (3, 4)
 
         rows_eq = np.zeros((6 + int(zero_thrust_sum), _N_VAR))
         b_eq = np.zeros(len(rows_eq))
         rows_eq[0:3, 0:4] = ez[:, None]
         rows_eq[0:3, 4:7] = np.eye(3)
         rows_eq[0:3, 7:10] = np.eye(3)
-        b_eq[0:3] = m0 * g * v                                    # = -w
+        b_eq[0:3] = m0 * g * v  # = -w
         rows_eq[3:6, 0:4] = arms
         rows_eq[3:6, 4:7] = _skew(rot.contacts_body[0] - n_r)
         rows_eq[3:6, 7:10] = _skew(rot.contacts_body[1] - n_r)
-        b_eq[3:6] = -m0 * g * np.cross(n_r, v)                    # = S(n_r) w
+        b_eq[3:6] = -m0 * g * np.cross(n_r, v)  # = S(n_r) w
         if payload:
             rows_eq[0:3, 10] = -g * v
             rows_eq[3:6, 10] = g * np.cross(n_r, v)
         if zero_thrust_sum:
             rows_eq[6, 0:4] = 1.0
         self.rows_eq, self.b_eq = rows_eq, b_eq
-        self.drag_rows = 5                                       # moment z row carries the drag torques
+        self.drag_rows = 5  # moment z row carries the drag torques
         self.handedness = vehicle.handedness
 
         # Nonnegative rows: 8 thrust bounds (filled per pattern), 2 normal forces, payload bound.
@@ -136,15 +140,19 @@ class _PairProblem:
         t1, t2 = _tangent_basis(v)
         rows_soc = np.zeros((6, _N_VAR))
         for k, col in enumerate((4, 7)):
-            rows_soc[3 * k, col:col + 3] = -mu * v
-            rows_soc[3 * k + 1, col:col + 3] = -t1
-            rows_soc[3 * k + 2, col:col + 3] = -t2
+            rows_soc[3 * k, col : col + 3] = -mu * v
+            rows_soc[3 * k + 1, col : col + 3] = -t1
+            rows_soc[3 * k + 2, col : col + 3] = -t2
         self.rows_soc = rows_soc
         self.q = np.zeros(_N_VAR)
         self.q[10] = -1.0 if payload else 1.0
         cl = _clarabel()
-        self.cones = [cl.ZeroConeT(len(rows_eq)), cl.NonnegativeConeT(n_nn),
-                      cl.SecondOrderConeT(3), cl.SecondOrderConeT(3)]
+        self.cones = [
+            cl.ZeroConeT(len(rows_eq)),
+            cl.NonnegativeConeT(n_nn),
+            cl.SecondOrderConeT(3),
+            cl.SecondOrderConeT(3),
+        ]
         self.settings = cl.DefaultSettings()
         self.settings.verbose = False
         self.P = sp.csc_matrix((_N_VAR, _N_VAR))
@@ -177,7 +185,9 @@ class _PairProblem:
         return float("nan"), None
 
 
-def _best_pattern(problem: _PairProblem, patterns: np.ndarray) -> tuple[float, np.ndarray | None, np.ndarray]:
+def _best_pattern(
+    problem: _PairProblem, patterns: np.ndarray
+) -> tuple[float, np.ndarray | None, np.ndarray]:
     best_val, best_x, best_signs = float("nan"), None, patterns[0]
     for signs in patterns:
         val, x = problem.solve(signs)
@@ -189,7 +199,9 @@ def _best_pattern(problem: _PairProblem, patterns: np.ndarray) -> tuple[float, n
     return best_val, best_x, best_signs
 
 
-def pair_feasibility(vehicle: ReorientVehicle, rot: FaceRotation, zero_thrust_sum: bool = False) -> PairFeasibility:
+def pair_feasibility(
+    vehicle: ReorientVehicle, rot: FaceRotation, zero_thrust_sum: bool = False
+) -> PairFeasibility:
     """Feasibility and thrust margin of one rotation, best over the 16 thrust-sign patterns.
 
     Args:
@@ -203,13 +215,29 @@ def pair_feasibility(vehicle: ReorientVehicle, rot: FaceRotation, zero_thrust_su
     problem = _PairProblem(vehicle, rot, zero_thrust_sum, payload=False)
     u, x, signs = _best_pattern(problem, SIGN_PATTERNS)
     if x is None:
-        return PairFeasibility(rot.face_from, rot.face_to, float("-inf"), np.full(4, np.nan),
-                               np.full((2, 3), np.nan), signs, rot)
-    return PairFeasibility(rot.face_from, rot.face_to, 1.0 - u, x[0:4].copy(),
-                           np.vstack([x[4:7], x[7:10]]), signs.copy(), rot)
+        return PairFeasibility(
+            rot.face_from,
+            rot.face_to,
+            float("-inf"),
+            np.full(4, np.nan),
+            np.full((2, 3), np.nan),
+            signs,
+            rot,
+        )
+    return PairFeasibility(
+        rot.face_from,
+        rot.face_to,
+        1.0 - u,
+        x[0:4].copy(),
+        np.vstack([x[4:7], x[7:10]]),
+        signs.copy(),
+        rot,
+    )
 
 
-def pair_max_payload(vehicle: ReorientVehicle, rot: FaceRotation, zero_thrust_sum: bool = False) -> float:
+def pair_max_payload(
+    vehicle: ReorientVehicle, rot: FaceRotation, zero_thrust_sum: bool = False
+) -> float:
     """Largest extra mass at the CoM (kg) for which the rotation stays feasible (full thrust range).
 
     Negative: the rotation is infeasible even for the bare vehicle, by that much mass; -m (minus the
@@ -225,7 +253,7 @@ class FeasibilityMap:
     """Feasibility of all 60 ordered neighbour pairs of one vehicle."""
 
     vehicle: ReorientVehicle
-    pairs: dict = field(default_factory=dict)          # (a, b) -> PairFeasibility
+    pairs: dict = field(default_factory=dict)  # (a, b) -> PairFeasibility
     zero_thrust_sum: bool = False
 
     @property
@@ -243,10 +271,17 @@ class FeasibilityMap:
 def feasibility_map(vehicle: ReorientVehicle, zero_thrust_sum: bool = False) -> FeasibilityMap:
     """Solve :func:`pair_feasibility` for every ordered neighbour pair."""
     rots = all_rotations(vehicle)
-    return FeasibilityMap(vehicle, {k: pair_feasibility(vehicle, r, zero_thrust_sum) for k, r in rots.items()},
-                          zero_thrust_sum)
+    return FeasibilityMap(
+        vehicle,
+        {k: pair_feasibility(vehicle, r, zero_thrust_sum) for k, r in rots.items()},
+        zero_thrust_sum,
+    )
 
 
-def payload_map(vehicle: ReorientVehicle, zero_thrust_sum: bool = False) -> dict[tuple[int, int], float]:
+def payload_map(
+    vehicle: ReorientVehicle, zero_thrust_sum: bool = False
+) -> dict[tuple[int, int], float]:
     """:func:`pair_max_payload` for every ordered neighbour pair (kg)."""
-    return {k: pair_max_payload(vehicle, r, zero_thrust_sum) for k, r in all_rotations(vehicle).items()}
+    return {
+        k: pair_max_payload(vehicle, r, zero_thrust_sum) for k, r in all_rotations(vehicle).items()
+    }

@@ -39,14 +39,22 @@ def _check_solver(solver: str) -> str:
     if solver not in SOLVERS:
         raise ValueError(f"mixer solver {solver!r} is not supported; allowed: {', '.join(SOLVERS)}")
     import qpsolvers
+
     if solver not in qpsolvers.available_solvers:
-        raise ValueError(f"mixer solver {solver!r} is not installed; available: "
-                         f"{', '.join(s for s in SOLVERS if s in qpsolvers.available_solvers)}")
+        raise ValueError(
+            f"mixer solver {solver!r} is not installed; available: "
+            f"{', '.join(s for s in SOLVERS if s in qpsolvers.available_solvers)}"
+        )
     return solver
 
 
-def mixer_matrix(arms: np.ndarray, handedness: np.ndarray, kappa_forward: float, kappa_reverse: float,
-                 signs: np.ndarray) -> np.ndarray:
+def mixer_matrix(
+    arms: np.ndarray,
+    handedness: np.ndarray,
+    kappa_forward: float,
+    kappa_reverse: float,
+    signs: np.ndarray,
+) -> np.ndarray:
     """m_{r,i} columns (3, 4) for a thrust-sign pattern (Eq. MixerMatrixColumn_nr)."""
     kappa = np.where(np.asarray(signs) >= 0, kappa_forward, kappa_reverse)
     out = np.array(arms, float, copy=True)
@@ -81,33 +89,42 @@ class ThrustMixer:
         solver: qpsolvers backend, ``"daqp"`` (default) or ``"osqp"``.
     """
 
-    def __init__(self, arms, handedness, kappa_forward, kappa_reverse, thrust_min, thrust_max, solver="daqp"):
+    def __init__(
+        self, arms, handedness, kappa_forward, kappa_reverse, thrust_min, thrust_max, solver="daqp"
+    ):
         self.solver = _check_solver(solver)
         self.arms = np.asarray(arms, float)
         self.handedness = np.asarray(handedness, float)
         self.kappa = (float(kappa_forward), float(kappa_reverse))
         self.f_min, self.f_max = float(thrust_min), float(thrust_max)
         if not self.f_min < 0 < self.f_max:
-            raise ValueError(f"thrust range [{self.f_min}, {self.f_max}] N must contain 0 strictly inside")
-        self.matrices = np.stack([mixer_matrix(self.arms, self.handedness, *self.kappa, s) for s in _PATTERNS])
-        self.pinvs = np.linalg.pinv(self.matrices)                      # (16, 4, 3)
+            raise ValueError(
+                f"thrust range [{self.f_min}, {self.f_max}] N must contain 0 strictly inside"
+            )
+        self.matrices = np.stack(
+            [mixer_matrix(self.arms, self.handedness, *self.kappa, s) for s in _PATTERNS]
+        )
+        self.pinvs = np.linalg.pinv(self.matrices)  # (16, 4, 3)
         self.lb = np.where(_PATTERNS > 0, 0.0, self.f_min)
         self.ub = np.where(_PATTERNS > 0, self.f_max, 0.0)
-        self._solver_kw = {"eps_abs": 1e-9, "eps_rel": 1e-9, "polishing": False, "max_iter": 4000} \
-            if solver == "osqp" else {}
+        self._solver_kw = (
+            {"eps_abs": 1e-9, "eps_rel": 1e-9, "polishing": False, "max_iter": 4000}
+            if solver == "osqp"
+            else {}
+        )
         self._eye2 = 2.0 * np.eye(4)
-        _, sv, vt = np.linalg.svd(self.matrices)                         # (16, 3), (16, 4, 4)
+        _, sv, vt = np.linalg.svd(self.matrices)  # (16, 3), (16, 4, 4)
         self._null = vt[:, 3, :] if np.all(sv[:, 2] > 1e-9 * sv[:, 0]) else None
         if self._null is not None and np.any(np.abs(self._null) < 1e-9):
-            self._null = None                      # a thrust outside the null direction: use the QP path
+            self._null = None  # a thrust outside the null direction: use the QP path
         if self._null is not None:
             null_sum = self._null.sum(axis=1)
             if np.any(np.abs(null_sum) < 1e-9):
-                self._null = None                  # the null direction keeps the thrust sum: use the QP path
+                self._null = None  # the null direction keeps the thrust sum: use the QP path
         if self._null is not None:
-            inv = 1.0 / self._null                                       # (16, 4)
+            inv = 1.0 / self._null  # (16, 4)
             pos = self._null > 0
-            self._null_inv = np.ascontiguousarray(inv.T)                 # (4, 16) layout of _stage1
+            self._null_inv = np.ascontiguousarray(inv.T)  # (4, 16) layout of _stage1
             self._lam_lo = np.ascontiguousarray((np.where(pos, self.lb, self.ub) * inv).T)
             self._lam_hi = np.ascontiguousarray((np.where(pos, self.ub, self.lb) * inv).T)
             self._pinv_rows = np.ascontiguousarray(self.pinvs.transpose(1, 0, 2).reshape(64, 3))
@@ -115,7 +132,7 @@ class ThrustMixer:
             self._sum_pos = null_sum > 0
         self._sum = None
         self.closed_form = True
-        self._pattern_index = np.array([8, 4, 2, 1])                     # row of _PATTERNS for a sign vector
+        self._pattern_index = np.array([8, 4, 2, 1])  # row of _PATTERNS for a sign vector
         self._hk_forward = self.handedness * self.kappa[0]
         self._hk_reverse = self.handedness * self.kappa[1]
         self._reg = 1e-9
@@ -126,13 +143,20 @@ class ThrustMixer:
 
     @classmethod
     def for_rotation(cls, vehicle, rot, solver: str = "daqp") -> "ThrustMixer":
-        return cls(rot.prop_moment_arms(vehicle), vehicle.handedness, vehicle.kappa_forward_m,
-                   vehicle.kappa_reverse_m, vehicle.thrust_min_N, vehicle.thrust_max_N, solver)
+        return cls(
+            rot.prop_moment_arms(vehicle),
+            vehicle.handedness,
+            vehicle.kappa_forward_m,
+            vehicle.kappa_reverse_m,
+            vehicle.thrust_min_N,
+            vehicle.thrust_max_N,
+            solver,
+        )
 
     def torque(self, thrust: np.ndarray) -> np.ndarray:
         """Torque (3,) or (B, 3) the thrusts (4,) or (B, 4) really produce (Eq. ThrustTorque)."""
         f = np.asarray(thrust, float)
-        if f.ndim == 1:                                                  # hot path: one command
+        if f.ndim == 1:  # hot path: one command
             k = int(self._pattern_index @ (f < 0))
             return self.matrices[k] @ f
         tau = f @ self.arms.T
@@ -143,6 +167,7 @@ class ThrustMixer:
     def _qp(self, p, q, a, b, lb, ub, sum_weights=None):
         """One QP through qpsolvers; ``sum_weights`` (n,) adds the thrust-sum range as G x <= h."""
         import qpsolvers
+
         g = h = None
         if sum_weights is not None and self._sum is not None:
             lo, hi = self._sum
@@ -159,14 +184,18 @@ class ThrustMixer:
             import warnings
 
             import scipy.sparse as sp
+
             p = sp.csc_matrix(p)
             a = None if a is None else sp.csc_matrix(a)
             g = None if g is None else sp.csc_matrix(g)
-            with warnings.catch_warnings():                              # infeasible stage-1 orthants are expected
+            with warnings.catch_warnings():  # infeasible stage-1 orthants are expected
                 warnings.simplefilter("ignore")
-                return qpsolvers.solve_qp(p, q, G=g, h=h, A=a, b=b, lb=lb, ub=ub, solver=self.solver,
-                                          **self._solver_kw)
-        return qpsolvers.solve_qp(p, q, G=g, h=h, A=a, b=b, lb=lb, ub=ub, solver=self.solver, **self._solver_kw)
+                return qpsolvers.solve_qp(
+                    p, q, G=g, h=h, A=a, b=b, lb=lb, ub=ub, solver=self.solver, **self._solver_kw
+                )
+        return qpsolvers.solve_qp(
+            p, q, G=g, h=h, A=a, b=b, lb=lb, ub=ub, solver=self.solver, **self._solver_kw
+        )
 
     # -- stages ----------------------------------------------------------------------------
     def _stage1(self, tau: np.ndarray):
@@ -180,13 +209,13 @@ class ThrustMixer:
         if self._null is None:
             return self._stage1_qp(tau)
         # Arrays are laid out (4 thrusts, 16 orthants): reductions over thrusts are row operations.
-        f0 = np.dot(self._pinv_rows, tau).reshape(4, 16)                 # least-norm solution per orthant
+        f0 = np.dot(self._pinv_rows, tau).reshape(4, 16)  # least-norm solution per orthant
         # Per component the lambda interval is [(L - f0) / n, (U - f0) / n] with L, U the bounds
         # swapped where n < 0: g = f0 / n and the precomputed L / n, U / n give all 64 interval ends.
         g = f0 * self._null_inv
         lo = np.maximum.reduce(self._lam_lo - g)
         hi = np.minimum.reduce(self._lam_hi - g)
-        if self._sum is not None:                                        # thrust-sum range: one more interval
+        if self._sum is not None:  # thrust-sum range: one more interval
             s0 = np.add.reduce(f0)
             s_lo, s_hi = self._sum
             lo = np.maximum(lo, (np.where(self._sum_pos, s_lo, s_hi) - s0) * self._sum_inv)
@@ -204,18 +233,20 @@ class ThrustMixer:
 
     def _stage1_qp(self, tau: np.ndarray):
         """Stage 1 through the QP backend: branch and bound over orthants (pseudo-inverse bounds)."""
-        sol = self.pinvs @ tau                                           # (16, 4) least-norm per orthant
+        sol = self.pinvs @ tau  # (16, 4) least-norm per orthant
         lower = np.einsum("ki,ki->k", sol, sol)
         best_cost, best, calls = np.inf, None, 0
         for k in np.argsort(lower):
             if lower[k] >= best_cost - 1e-15:
                 break
             calls += 1
-            f = self._qp(self._eye2, np.zeros(4), self.matrices[k], tau, self.lb[k], self.ub[k], self._ones4)
+            f = self._qp(
+                self._eye2, np.zeros(4), self.matrices[k], tau, self.lb[k], self.ub[k], self._ones4
+            )
             if f is None:
                 continue
             if np.max(np.abs(self.matrices[k] @ f - tau)) > 1e-7 * (1.0 + np.abs(tau).max()):
-                continue                                                 # solver returned an inexact point
+                continue  # solver returned an inexact point
             c = float(f @ f)
             if c < best_cost:
                 best_cost, best = c, np.clip(f, self.lb[k], self.ub[k])
@@ -229,7 +260,7 @@ class ThrustMixer:
         no propeller uses both parts is feasible for the true problem, hence optimal. A propeller
         that uses both is branched on (forward only / reverse only), best bound first.
         """
-        m = np.hstack([self.matrices[0], -self.matrices[-1]])          # all forward | all reverse
+        m = np.hstack([self.matrices[0], -self.matrices[-1]])  # all forward | all reverse
         mtm = m.T @ m
         p = 2.0 * (mtm + self._reg * np.trace(mtm) / 2.0 * np.eye(8))
         q = -2.0 * m.T @ tau
@@ -255,14 +286,16 @@ class ThrustMixer:
                 best, best_val = g, val
                 continue
             i = int(both[np.argmax(np.minimum(g[:4], g[4:])[both])])
-            for off in (i + 4, i) if g[i] >= g[i + 4] else (i, i + 4):     # explore the larger part last
+            for off in (
+                (i + 4, i) if g[i] >= g[i + 4] else (i, i + 4)
+            ):  # explore the larger part last
                 child = ub.copy()
                 child[off] = 0.0
                 stack.append(child)
-            if calls > 64:                                               # pragma: no cover - safety net
+            if calls > 64:  # pragma: no cover - safety net
                 f, more = self._stage2_orthants(tau)
                 return f, calls + more
-        if best is None:                                                 # pragma: no cover - solver failure
+        if best is None:  # pragma: no cover - solver failure
             return self._stage2_orthants(tau)
         return np.clip(best[:4] - best[4:], self.f_min, self.f_max), calls
 
@@ -278,7 +311,9 @@ class ThrustMixer:
                 continue
             f = np.clip(f, self.lb[k], self.ub[k])
             err = float(np.sum((m @ f - tau) ** 2))
-            if err < best_err - 1e-15 or (err <= best_err + 1e-15 and best is not None and f @ f < best @ best):
+            if err < best_err - 1e-15 or (
+                err <= best_err + 1e-15 and best is not None and f @ f < best @ best
+            ):
                 best_err, best = err, f
         return best, calls
 
@@ -295,20 +330,24 @@ class ThrustMixer:
         if thrust_sum_range_N is not None:
             lo, hi = (float(x) for x in thrust_sum_range_N)
             if not lo <= 0.0 <= hi:
-                raise ValueError(f"thrust_sum_range_N = {thrust_sum_range_N!r} must contain 0 (lo <= 0 <= hi)")
+                raise ValueError(
+                    f"thrust_sum_range_N = {thrust_sum_range_N!r} must contain 0 (lo <= 0 <= hi)"
+                )
             self._sum = (lo, hi)
         else:
             self._sum = None
         self._last_orthant = None
         f, calls = self._stage1(tau) if self.closed_form else self._stage1_qp(tau)
         stage = 1
-        if f is not None and self._last_orthant is not None:            # f lies in that orthant (or on its faces)
+        if (
+            f is not None and self._last_orthant is not None
+        ):  # f lies in that orthant (or on its faces)
             return MixResult(f, self.matrices[self._last_orthant] @ f, 1, calls)
         if f is None:
             f, more = self._stage2(tau)
             calls += more
             stage = 2
-            if f is None:                                                # pragma: no cover - solver failure
+            if f is None:  # pragma: no cover - solver failure
                 f = np.zeros(4)
         return MixResult(f, self.torque(f), stage, calls)
 
@@ -333,16 +372,20 @@ class ThrustMixer:
 
     def pseudo_inverse(self, tau: np.ndarray) -> np.ndarray:
         """Baseline 2: least-norm pseudo-inverse thrusts, then saturated. (B, 4)."""
+
         def solve(signs, t):
             return np.einsum("bij,bj->bi", np.linalg.pinv(self._matrices_for(signs)), t)
+
         return np.clip(self._fixed_point(solve, tau), self.f_min, self.f_max)
 
     def zero_sum(self, tau: np.ndarray) -> np.ndarray:
         """Baseline 1: Eq. ThrustTorque plus sum f_i = 0 solved as a 4x4 system, then saturated. (B, 4)."""
+
         def solve(signs, t):
             m = np.concatenate([self._matrices_for(signs), np.ones((len(signs), 1, 4))], axis=1)
             rhs = np.concatenate([t, np.zeros((len(t), 1))], axis=1)
             return np.linalg.solve(m, rhs[..., None])[..., 0]
+
         return np.clip(self._fixed_point(solve, tau), self.f_min, self.f_max)
 
     def optimal(self, tau: np.ndarray) -> np.ndarray:
@@ -353,4 +396,6 @@ class ThrustMixer:
 def error_rate(mixer: ThrustMixer, thrust: np.ndarray, tau_cmd: np.ndarray) -> np.ndarray:
     """|tau_real - tau_cmd| / |tau_cmd| with tau_real the torque the thrusts really produce."""
     tau_cmd = np.atleast_2d(tau_cmd)
-    return np.linalg.norm(mixer.torque(thrust) - tau_cmd, axis=-1) / np.maximum(np.linalg.norm(tau_cmd, axis=-1), 1e-300)
+    return np.linalg.norm(mixer.torque(thrust) - tau_cmd, axis=-1) / np.maximum(
+        np.linalg.norm(tau_cmd, axis=-1), 1e-300
+    )

@@ -35,10 +35,12 @@ def overall_capacity(pair_capacity_kg: dict, takeoff_faces) -> tuple[float, list
     values = np.unique([v for v in pair_capacity_kg.values() if np.isfinite(v)])[::-1]
 
     def connected(t):
-        _, unreachable = shortest_routes({k: v for k, v in pair_capacity_kg.items() if v >= t}, takeoff_faces)
+        _, unreachable = shortest_routes(
+            {k: v for k, v in pair_capacity_kg.items() if v >= t}, takeoff_faces
+        )
         return not unreachable
 
-    lo, hi = 0, len(values) - 1          # values descending; find the first (largest) t that connects
+    lo, hi = 0, len(values) - 1  # values descending; find the first (largest) t that connects
     if not len(values) or not connected(values[-1]):
         return float("-inf"), []
     while lo < hi:
@@ -68,24 +70,34 @@ class PayloadCapacity:
     fixed_routes_limiting_zero_sum: list = None
 
     def text(self) -> str:
-        return (f"payload capacity, planned routes kept: {self.fixed_routes_kg * 1e3:.1f} g (limited by "
-                f"{self.fixed_routes_limiting}), with zero thrust sum {self.fixed_routes_zero_sum_kg * 1e3:.1f} g "
-                f"(limited by {self.fixed_routes_limiting_zero_sum}); re-planned (some route from every face): "
-                f"{self.capacity_kg * 1e3:.1f} g (limited by {self.limiting_pairs}), with zero thrust sum "
-                f"{self.capacity_zero_sum_kg * 1e3:.1f} g (limited by {self.limiting_pairs_zero_sum}); "
-                f"{self.solve_time_s:.2f} s")
+        return (
+            f"payload capacity, planned routes kept: {self.fixed_routes_kg * 1e3:.1f} g (limited by "
+            f"{self.fixed_routes_limiting}), with zero thrust sum {self.fixed_routes_zero_sum_kg * 1e3:.1f} g "
+            f"(limited by {self.fixed_routes_limiting_zero_sum}); re-planned (some route from every face): "
+            f"{self.capacity_kg * 1e3:.1f} g (limited by {self.limiting_pairs}), with zero thrust sum "
+            f"{self.capacity_zero_sum_kg * 1e3:.1f} g (limited by {self.limiting_pairs_zero_sum}); "
+            f"{self.solve_time_s:.2f} s"
+        )
 
     def to_dict(self) -> dict:
         def pairs(d):
             return [[int(a), int(b), float(v)] for (a, b), v in sorted(d.items())]
-        return {"fixed_routes_kg": self.fixed_routes_kg, "fixed_routes_zero_sum_kg": self.fixed_routes_zero_sum_kg,
-                "fixed_routes_limiting": [list(map(int, k)) for k in self.fixed_routes_limiting or []],
-                "fixed_routes_limiting_zero_sum": [list(map(int, k)) for k in self.fixed_routes_limiting_zero_sum or []],
-                "capacity_kg": self.capacity_kg, "capacity_zero_sum_kg": self.capacity_zero_sum_kg,
-                "limiting_pairs": [list(map(int, k)) for k in self.limiting_pairs],
-                "limiting_pairs_zero_sum": [list(map(int, k)) for k in self.limiting_pairs_zero_sum],
-                "per_pair_kg": pairs(self.per_pair_kg), "per_pair_zero_sum_kg": pairs(self.per_pair_zero_sum_kg),
-                "solve_time_s": self.solve_time_s}
+
+        return {
+            "fixed_routes_kg": self.fixed_routes_kg,
+            "fixed_routes_zero_sum_kg": self.fixed_routes_zero_sum_kg,
+            "fixed_routes_limiting": [list(map(int, k)) for k in self.fixed_routes_limiting or []],
+            "fixed_routes_limiting_zero_sum": [
+                list(map(int, k)) for k in self.fixed_routes_limiting_zero_sum or []
+            ],
+            "capacity_kg": self.capacity_kg,
+            "capacity_zero_sum_kg": self.capacity_zero_sum_kg,
+            "limiting_pairs": [list(map(int, k)) for k in self.limiting_pairs],
+            "limiting_pairs_zero_sum": [list(map(int, k)) for k in self.limiting_pairs_zero_sum],
+            "per_pair_kg": pairs(self.per_pair_kg),
+            "per_pair_zero_sum_kg": pairs(self.per_pair_zero_sum_kg),
+            "solve_time_s": self.solve_time_s,
+        }
 
 
 def payload_capacity(vehicle: ReorientVehicle) -> PayloadCapacity:
@@ -96,11 +108,24 @@ def payload_capacity(vehicle: ReorientVehicle) -> PayloadCapacity:
     cap, lim = overall_capacity(free, vehicle.takeoff_faces)
     cap0, lim0 = overall_capacity(zero, vehicle.takeoff_faces)
     fixed, fixed0 = (fixed_route_capacity(vehicle, d, z) for d, z in ((free, False), (zero, True)))
-    return PayloadCapacity(free, zero, cap, cap0, lim, lim0, time.perf_counter() - t0,
-                           fixed[0], fixed0[0], fixed[1], fixed0[1])
+    return PayloadCapacity(
+        free,
+        zero,
+        cap,
+        cap0,
+        lim,
+        lim0,
+        time.perf_counter() - t0,
+        fixed[0],
+        fixed0[0],
+        fixed[1],
+        fixed0[1],
+    )
 
 
-def fixed_route_capacity(vehicle: ReorientVehicle, pair_capacity_kg: dict, zero_thrust_sum: bool) -> tuple[float, list]:
+def fixed_route_capacity(
+    vehicle: ReorientVehicle, pair_capacity_kg: dict, zero_thrust_sum: bool
+) -> tuple[float, list]:
     """Smallest payload capacity among the rotations the bare vehicle's routes use (kg, limiting pairs).
 
     -inf if some face has no route even without payload.

@@ -34,7 +34,9 @@ class ReferenceRotation:
 
     def __post_init__(self):
         if not (np.isfinite(self.duration_s) and self.duration_s > 0):
-            raise ValueError(f"trajectory time T = {self.duration_s!r} s is out of range; allowed (0, inf) s")
+            raise ValueError(
+                f"trajectory time T = {self.duration_s!r} s is out of range; allowed (0, inf) s"
+            )
         k = skew(np.asarray(self.axis_body, float))
         object.__setattr__(self, "_k", k)
         object.__setattr__(self, "_k2", k @ k)
@@ -42,7 +44,7 @@ class ReferenceRotation:
     @property
     def acceleration_radps2(self) -> float:
         """|theta_ddot_ref| = 4 Theta_r / T^2 (Eq. AngAccValue)."""
-        return 4.0 * self.angle_rad / self.duration_s ** 2
+        return 4.0 * self.angle_rad / self.duration_s**2
 
     def scalar(self, t: float) -> tuple[float, float, float]:
         """(theta, theta_dot, theta_ddot) at time t (s) since the start; held at the end."""
@@ -60,5 +62,7 @@ class ReferenceRotation:
         """(R_ref, Theta_ref, Theta_dot_ref, Theta_ddot_ref) at t: attitude and body-frame vectors."""
         th, thd, thdd = self.scalar(t)
         s = self.axis_body
-        rot = np.eye(3) + math.sin(th) * self._k + (1.0 - math.cos(th)) * self._k2   # f_Rv(th s), |s| = 1
+        rot = (
+            np.eye(3) + math.sin(th) * self._k + (1.0 - math.cos(th)) * self._k2
+        )  # f_Rv(th s), |s| = 1
         return self.start_attitude @ rot, th * s, thd * s, thdd * s

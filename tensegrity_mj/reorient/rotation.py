@@ -29,12 +29,12 @@ class FaceRotation:
 
     face_from: int
     face_to: int
-    edge_nodes: tuple          # the two shared nodes (stay on the ground)
-    lift_node: int             # node of face_from that leaves the ground
-    land_node: int             # node of face_to that touches down
-    axis_body: np.ndarray      # s_r, unit
-    angle_rad: float           # Theta_r
-    point_body: np.ndarray     # n_r, on the edge line
+    edge_nodes: tuple  # the two shared nodes (stay on the ground)
+    lift_node: int  # node of face_from that leaves the ground
+    land_node: int  # node of face_to that touches down
+    axis_body: np.ndarray  # s_r, unit
+    angle_rad: float  # Theta_r
+    point_body: np.ndarray  # n_r, on the edge line
     contacts_body: np.ndarray  # (2, 3) the edge nodes n_1, n_2
     ground_normal_body: np.ndarray  # v_a: the ground's upward normal seen from the body (= -n_a)
     inertia_point: np.ndarray  # J_r (3, 3), kg m^2
@@ -57,7 +57,9 @@ class FaceRotation:
         h = vehicle.handedness[None, :]
         return arms + h * vehicle.kappa_forward_m * ez, arms + h * vehicle.kappa_reverse_m * ez
 
-    def gravity_torque(self, vehicle: ReorientVehicle, gravity_body: np.ndarray | None = None) -> np.ndarray:
+    def gravity_torque(
+        self, vehicle: ReorientVehicle, gravity_body: np.ndarray | None = None
+    ) -> np.ndarray:
         """tau_g: torque of the weight about n_r, ``(o - n_r) x (m g)`` (N m, body frame).
 
         Args:
@@ -79,13 +81,22 @@ def _rotation(vehicle: ReorientVehicle, a: int, b: int, normals: np.ndarray) -> 
     axis /= np.linalg.norm(axis)
     angle = float(np.arccos(np.clip(n_a @ n_b, -1.0, 1.0)))
     p_i = vehicle.nodes_body[i]
-    point = p_i - (p_i @ axis) * axis           # foot of the perpendicular from o (= 0)
+    point = p_i - (p_i @ axis) * axis  # foot of the perpendicular from o (= 0)
     m = vehicle.mass_kg
     j_r = vehicle.inertia_body + m * ((point @ point) * np.eye(3) - np.outer(point, point))
-    return FaceRotation(face_from=a, face_to=b, edge_nodes=(int(i), int(j)), lift_node=lift, land_node=land,
-                        axis_body=axis, angle_rad=angle, point_body=point,
-                        contacts_body=vehicle.nodes_body[[i, j]].copy(), ground_normal_body=-n_a,
-                        inertia_point=j_r)
+    return FaceRotation(
+        face_from=a,
+        face_to=b,
+        edge_nodes=(int(i), int(j)),
+        lift_node=lift,
+        land_node=land,
+        axis_body=axis,
+        angle_rad=angle,
+        point_body=point,
+        contacts_body=vehicle.nodes_body[[i, j]].copy(),
+        ground_normal_body=-n_a,
+        inertia_point=j_r,
+    )
 
 
 def face_rotation(vehicle: ReorientVehicle, face_from: int, face_to: int) -> FaceRotation:

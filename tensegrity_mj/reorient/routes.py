@@ -52,8 +52,16 @@ class RoutePlan:
         make (a centre-of-mass error) must not be retried forever."""
         a, b = (int(pair[0]), int(pair[1]))
         feasible = [p for p in self.feasible_pairs if (int(p[0]), int(p[1])) != (a, b)]
-        routes, unreachable = shortest_routes({(int(x), int(y)): m for x, y, m in feasible}, self.takeoff_faces)
-        return RoutePlan(routes, unreachable, feasible, list(self.infeasible_pairs) + [[a, b]], self.takeoff_faces)
+        routes, unreachable = shortest_routes(
+            {(int(x), int(y)): m for x, y, m in feasible}, self.takeoff_faces
+        )
+        return RoutePlan(
+            routes,
+            unreachable,
+            feasible,
+            list(self.infeasible_pairs) + [[a, b]],
+            self.takeoff_faces,
+        )
 
     def to_dict(self) -> dict:
         return {
@@ -73,8 +81,11 @@ class RoutePlan:
         Path(path).write_text(json.dumps(out, indent=2))
 
 
-def shortest_routes(edges: dict[tuple[int, int], float], takeoff_faces=geometry.TAKEOFF_FACES,
-                    n_faces: int = geometry.N_FACES) -> tuple[dict, list]:
+def shortest_routes(
+    edges: dict[tuple[int, int], float],
+    takeoff_faces=geometry.TAKEOFF_FACES,
+    n_faces: int = geometry.N_FACES,
+) -> tuple[dict, list]:
     """Shortest routes to any takeoff face over directed ``edges`` ((a, b) -> margin).
 
     Returns:
@@ -117,13 +128,19 @@ def plan_routes(fmap: FeasibilityMap) -> RoutePlan:
     """Connection graph of a feasibility map and its shortest routes to the takeoff faces."""
     edges = {(a, b): m for a, b, m in fmap.feasible_pairs}
     routes, unreachable = shortest_routes(edges, fmap.vehicle.takeoff_faces)
-    return RoutePlan(routes, unreachable, fmap.feasible_pairs, fmap.infeasible_pairs,
-                     tuple(fmap.vehicle.takeoff_faces))
+    return RoutePlan(
+        routes,
+        unreachable,
+        fmap.feasible_pairs,
+        fmap.infeasible_pairs,
+        tuple(fmap.vehicle.takeoff_faces),
+    )
 
 
 # --------------------------------------------------------------------------------------------
 # Figure (Fig. 9-like)
 # --------------------------------------------------------------------------------------------
+
 
 def face_layout(nodes: np.ndarray) -> np.ndarray:
     """2-D positions (20, 2) of the faces for drawing the face graph (a dodecahedron graph).
@@ -146,6 +163,7 @@ def face_layout(nodes: np.ndarray) -> np.ndarray:
 def plot_routes(plan: RoutePlan, nodes: np.ndarray, path: str | Path, title: str = "") -> None:
     """Two panels like the paper's Fig. 9: (a) feasible rotations, (b) shortest routes."""
     import matplotlib
+
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
     from matplotlib.patches import FancyArrowPatch
@@ -157,16 +175,35 @@ def plot_routes(plan: RoutePlan, nodes: np.ndarray, path: str | Path, title: str
 
     def node(ax, f, colour):
         ax.scatter(*xy[f], s=520, c=colour, edgecolors="k", zorder=3)
-        ax.text(*xy[f], str(f), ha="center", va="center", fontsize=10, zorder=4,
-                color="w" if colour in ("tab:red",) else "k")
+        ax.text(
+            *xy[f],
+            str(f),
+            ha="center",
+            va="center",
+            fontsize=10,
+            zorder=4,
+            color="w" if colour in ("tab:red",) else "k",
+        )
 
     def arrow(ax, a, b, colour, lw, offset, style="-|>", ls="-"):
         p, q = xy[a], xy[b]
         d = q - p
         perp = np.array([-d[1], d[0]]) / (np.linalg.norm(d) + 1e-12)
         p, q = p + offset * perp, q + offset * perp
-        ax.add_patch(FancyArrowPatch(p, q, arrowstyle=style, mutation_scale=12, color=colour, lw=lw,
-                                     linestyle=ls, shrinkA=13, shrinkB=13, zorder=2))
+        ax.add_patch(
+            FancyArrowPatch(
+                p,
+                q,
+                arrowstyle=style,
+                mutation_scale=12,
+                color=colour,
+                lw=lw,
+                linestyle=ls,
+                shrinkA=13,
+                shrinkB=13,
+                zorder=2,
+            )
+        )
 
     ax = axes[0]
     for (a, b), m in margins.items():
@@ -174,20 +211,34 @@ def plot_routes(plan: RoutePlan, nodes: np.ndarray, path: str | Path, title: str
     for a, b in plan.infeasible_pairs:
         arrow(ax, a, b, "0.6", 1.0, 0.035, ls="--")
     for f in range(geometry.N_FACES):
-        node(ax, f, "tab:red" if f in plan.takeoff_faces else ("0.75" if f in plan.unreachable else "w"))
+        node(
+            ax,
+            f,
+            "tab:red" if f in plan.takeoff_faces else ("0.75" if f in plan.unreachable else "w"),
+        )
     sm = plt.cm.ScalarMappable(cmap=cmap, norm=plt.Normalize(0, 1))
     fig.colorbar(sm, ax=ax, fraction=0.04, pad=0.02, label="thrust margin 1 - u*")
-    ax.set_title(f"(a) feasible rotations ({len(plan.feasible_pairs)}), grey dashed: infeasible "
-                 f"({len(plan.infeasible_pairs)})", fontsize=10)
+    ax.set_title(
+        f"(a) feasible rotations ({len(plan.feasible_pairs)}), grey dashed: infeasible "
+        f"({len(plan.infeasible_pairs)})",
+        fontsize=10,
+    )
     ax = axes[1]
     for f, r in plan.routes.items():
         if len(r) > 1:
             arrow(ax, r[0], r[1], "tab:blue", 2.0, 0.0)
     for f in range(geometry.N_FACES):
-        node(ax, f, "tab:red" if f in plan.takeoff_faces else ("0.75" if f in plan.unreachable else "w"))
+        node(
+            ax,
+            f,
+            "tab:red" if f in plan.takeoff_faces else ("0.75" if f in plan.unreachable else "w"),
+        )
     longest = len(plan.longest_route) - 1
-    ax.set_title(f"(b) shortest routes to faces {', '.join(map(str, plan.takeoff_faces))} "
-                 f"(longest: {longest} rotations; unreachable: {plan.unreachable or 'none'})", fontsize=10)
+    ax.set_title(
+        f"(b) shortest routes to faces {', '.join(map(str, plan.takeoff_faces))} "
+        f"(longest: {longest} rotations; unreachable: {plan.unreachable or 'none'})",
+        fontsize=10,
+    )
     for ax in axes:
         ax.set_aspect("equal")
         ax.axis("off")

@@ -81,12 +81,15 @@ def parse_com_offset(text: str) -> tuple[float, float, float]:
     except ValueError:
         parts = []
     if len(parts) != 3 or not all(np.isfinite(parts)):
-        raise ValueError(f"--com-offset = {text!r} must be three numbers X,Y,Z in metres, e.g. 0,0,0.01")
+        raise ValueError(
+            f"--com-offset = {text!r} must be three numbers X,Y,Z in metres, e.g. 0,0,0.01"
+        )
     return tuple(parts)
 
 
-def reorient_vehicle(spec: VehicleSpec, com_offset_m=None, net: Network | None = None,
-                     friction: float | None = None) -> ReorientVehicle:
+def reorient_vehicle(
+    spec: VehicleSpec, com_offset_m=None, net: Network | None = None, friction: float | None = None
+) -> ReorientVehicle:
     """Build the re-orientation model of a spec.
 
     Args:
@@ -107,23 +110,37 @@ def reorient_vehicle(spec: VehicleSpec, com_offset_m=None, net: Network | None =
         raise ValueError(f"com_offset_m = {com_offset_m!r} must be three finite numbers (m)")
     # The centre of mass of a vehicle inside its shell lies inside the shell: every face plane's
     # inner side (the planner's face-to-face rotations assume it).
-    shell = net.x0_body[:geometry.N_SHELL_NODES]
+    shell = net.x0_body[: geometry.N_SHELL_NODES]
     depth = geometry.face_plane_distances(np.stack([com, shell.mean(axis=0)]), shell)
     if depth[0].min() <= 0:
-        raise ValueError(f"com_offset_m = {com.tolist()} m lies outside the shell (beyond face {int(np.argmin(depth[0]))}'s "
-                         f"plane by {-depth[0].min() * 1e3:.1f} mm); allowed: a point inside the shell (its centre "
-                         f"is {depth[1].min() * 1e3:.0f} mm from the nearest face plane)")
+        raise ValueError(
+            f"com_offset_m = {com.tolist()} m lies outside the shell (beyond face {int(np.argmin(depth[0]))}'s "
+            f"plane by {-depth[0].min() * 1e3:.1f} mm); allowed: a point inside the shell (its centre "
+            f"is {depth[1].min() * 1e3:.0f} mm from the nearest face plane)"
+        )
     x = net.x0_body - com
     if q.inertia_kg_m2 is not None:
         inertia = np.diag(np.asarray(q.inertia_kg_m2, float))
     else:
-        inertia = np.einsum("n,nij->ij", net.mass, np.einsum("ni,ni->n", x, x)[:, None, None] * np.eye(3)
-                            - x[:, :, None] * x[:, None, :])
+        inertia = np.einsum(
+            "n,nij->ij",
+            net.mass,
+            np.einsum("ni,ni->n", x, x)[:, None, None] * np.eye(3) - x[:, :, None] * x[:, None, :],
+        )
     mu = spec.reorientation.friction if friction is None else friction
     return ReorientVehicle(
-        nodes_body=x[:geometry.N_SHELL_NODES].copy(), prop_body=x[net.prop_nodes].copy(),
-        handedness=np.asarray(net.prop_handedness, float), kappa_forward_m=q.drag_torque_forward_m,
-        kappa_reverse_m=q.drag_torque_reverse_m, thrust_min_N=q.thrust_min_N, thrust_max_N=q.thrust_max_N,
-        mass_kg=net.total_mass, inertia_body=inertia, com_offset_m=com, gravity_mps2=STANDARD_GRAVITY_MPS2,
-        friction=float(mu), takeoff_faces=tuple(spec.reorientation.takeoff_faces), name=spec.name,
+        nodes_body=x[: geometry.N_SHELL_NODES].copy(),
+        prop_body=x[net.prop_nodes].copy(),
+        handedness=np.asarray(net.prop_handedness, float),
+        kappa_forward_m=q.drag_torque_forward_m,
+        kappa_reverse_m=q.drag_torque_reverse_m,
+        thrust_min_N=q.thrust_min_N,
+        thrust_max_N=q.thrust_max_N,
+        mass_kg=net.total_mass,
+        inertia_body=inertia,
+        com_offset_m=com,
+        gravity_mps2=STANDARD_GRAVITY_MPS2,
+        friction=float(mu),
+        takeoff_faces=tuple(spec.reorientation.takeoff_faces),
+        name=spec.name,
     )

@@ -6,6 +6,7 @@ the energy check) and stops with a message saying what to change, so the file is
 text stays available on the ``tensegrity_mj.mujoco`` logger (level DEBUG). A handler the user set
 is left alone. MuJoCo calls it from its rollout threads too (checked with two threads).
 """
+
 from __future__ import annotations
 
 import logging
@@ -16,5 +17,6 @@ LOGGER = logging.getLogger("tensegrity_mj.mujoco")
 def route_mujoco_warnings() -> None:
     """Install the handler once per process (idempotent)."""
     import mujoco
+
     if mujoco.get_mju_user_warning() is None:
         mujoco.set_mju_user_warning(lambda message: LOGGER.debug("MuJoCo warning: %s", message))

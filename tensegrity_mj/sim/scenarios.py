@@ -36,13 +36,13 @@ import numpy as np
 from ..errors import SimulationError
 from ..forces import joint_moments, node_forces, potential_energy
 from ..mjcf import GeneratedModel, generate
-from .log import route_mujoco_warnings
+from ..mjcf.timestep import timestep_for
 from ..network import Network
 from ..scenario import GRAVITY_MPS2, HalfSpace, Scenario
 from ..trajectory import Trajectory
-from ..mjcf.timestep import timestep_for
+from .log import route_mujoco_warnings
 
-route_mujoco_warnings()        # no MUJOCO_LOG.TXT in the user's folder (mujoco_log.py)
+route_mujoco_warnings()  # no MUJOCO_LOG.TXT in the user's folder (mujoco_log.py)
 
 ENERGY_GROWTH_TOLERANCE = 0.02
 """Allowed rise of the total mechanical energy above its initial value (fraction): the model
@@ -61,14 +61,16 @@ class _Setup:
     obstacle: str
     normal: np.ndarray
     node_radius: np.ndarray
-    pos_adr: np.ndarray     # (N, 3) sensordata indices of node positions
-    vel_adr: np.ndarray     # (N, 3) of node velocities
-    con_found: np.ndarray   # (N,) sensordata index of "found" per node contact sensor
-    con_force: np.ndarray   # (N, 3) of the contact force
-    ball: np.ndarray        # (B,) the design joints that are MuJoCo ball joints (all but the prop guard's centre)
-    ball_quat: np.ndarray   # (B, 4) of each bending ball joint's quaternion
-    ball_vel: np.ndarray    # (B, 3) of its angular velocity (child frame)
-    ball_axis: np.ndarray   # (B, 3) the child piece's axis in the child frame
+    pos_adr: np.ndarray  # (N, 3) sensordata indices of node positions
+    vel_adr: np.ndarray  # (N, 3) of node velocities
+    con_found: np.ndarray  # (N,) sensordata index of "found" per node contact sensor
+    con_force: np.ndarray  # (N, 3) of the contact force
+    ball: (
+        np.ndarray
+    )  # (B,) the design joints that are MuJoCo ball joints (all but the prop guard's centre)
+    ball_quat: np.ndarray  # (B, 4) of each bending ball joint's quaternion
+    ball_vel: np.ndarray  # (B, 3) of its angular velocity (child frame)
+    ball_axis: np.ndarray  # (B, 3) the child piece's axis in the child frame
     nstate: int
 
 
@@ -77,23 +79,52 @@ def clear_model_cache() -> None:
     _CACHE.clear()
 
 
-def model_for(net: Network, scenario: Scenario, timestep: float | None = None, *, rod_contact: bool = False,
-              contact_damping_ratio: float = 0.0) -> GeneratedModel:
+def model_for(
+    net: Network,
+    scenario: Scenario,
+    timestep: float | None = None,
+    *,
+    rod_contact: bool = False,
+    contact_damping_ratio: float = 0.0,
+) -> GeneratedModel:
     """The (cached) flexible model of ``net`` for a scenario's obstacle, gravity and stiffness."""
-    dt = timestep_for(net, scenario.obstacle_stiffness_N_per_m) if timestep is None else float(timestep)
+    dt = (
+        timestep_for(net, scenario.obstacle_stiffness_N_per_m)
+        if timestep is None
+        else float(timestep)
+    )
     if not (math.isfinite(dt) and dt > 0):
-        raise ValueError(f"timestep = {timestep!r} s is out of range; allowed (0, inf) s (default: timestep_for(net, k_o))")
+        raise ValueError(
+            f"timestep = {timestep!r} s is out of range; allowed (0, inf) s (default: timestep_for(net, k_o))"
+        )
     scene = "wall" if scenario.kind == "wall" else "ground"
     friction = 0.0 if scenario.kind == "wall" else float(scenario.friction)
-    key = (id(net), scene, bool(scenario.gravity), dt, float(scenario.obstacle_stiffness_N_per_m), friction,
-           bool(rod_contact), float(contact_damping_ratio))
+    key = (
+        id(net),
+        scene,
+        bool(scenario.gravity),
+        dt,
+        float(scenario.obstacle_stiffness_N_per_m),
+        friction,
+        bool(rod_contact),
+        float(contact_damping_ratio),
+    )
     gm = _CACHE.get(key)
     if gm is not None and gm.network is net:
         _CACHE.move_to_end(key)
         return gm
-    gm = generate(net, "flexible", scene, timestep=dt, gravity=scenario.gravity, rod_contact=rod_contact,
-                  obstacle_stiffness_N_per_m=scenario.obstacle_stiffness_N_per_m, friction=friction,
-                  contact_damping_ratio=contact_damping_ratio, node_sensors=True)
+    gm = generate(
+        net,
+        "flexible",
+        scene,
+        timestep=dt,
+        gravity=scenario.gravity,
+        rod_contact=rod_contact,
+        obstacle_stiffness_N_per_m=scenario.obstacle_stiffness_N_per_m,
+        friction=friction,
+        contact_damping_ratio=contact_damping_ratio,
+        node_sensors=True,
+    )
     _add_contact_sensors(gm, scene)
     _CACHE[key] = gm
     while len(_CACHE) > _CACHE_SIZE:
@@ -107,53 +138,98 @@ def _add_contact_sensors(gm: GeneratedModel, obstacle: str) -> None:
     s = gm.spec
     for q in np.flatnonzero(gm.bend_joint >= 0):
         name = gm.network.joint_names[q]
-        s.add_sensor(name=f"{name}_quat", type=mujoco.mjtSensor.mjSENS_BALLQUAT,
-                     objtype=mujoco.mjtObj.mjOBJ_JOINT, objname=name)
-        s.add_sensor(name=f"{name}_angvel", type=mujoco.mjtSensor.mjSENS_BALLANGVEL,
-                     objtype=mujoco.mjtObj.mjOBJ_JOINT, objname=name)
+        s.add_sensor(
+            name=f"{name}_quat",
+            type=mujoco.mjtSensor.mjSENS_BALLQUAT,
+            objtype=mujoco.mjtObj.mjOBJ_JOINT,
+            objname=name,
+        )
+        s.add_sensor(
+            name=f"{name}_angvel",
+            type=mujoco.mjtSensor.mjSENS_BALLANGVEL,
+            objtype=mujoco.mjtObj.mjOBJ_JOINT,
+            objname=name,
+        )
     for i in range(gm.network.n_nodes):
         name = f"node{i}_contact"
-        sen = s.add_sensor(name=name, type=mujoco.mjtSensor.mjSENS_CONTACT,
-                           objtype=mujoco.mjtObj.mjOBJ_GEOM, objname=f"node{i}",
-                           reftype=mujoco.mjtObj.mjOBJ_GEOM, refname=obstacle)
-        sen.intprm[0] = 1 | 2            # data = found | force
-        sen.intprm[1] = 3                # reduce = netforce (global frame)
-        sen.intprm[2] = 1                # num = 1
+        sen = s.add_sensor(
+            name=name,
+            type=mujoco.mjtSensor.mjSENS_CONTACT,
+            objtype=mujoco.mjtObj.mjOBJ_GEOM,
+            objname=f"node{i}",
+            reftype=mujoco.mjtObj.mjOBJ_GEOM,
+            refname=obstacle,
+        )
+        sen.intprm[0] = 1 | 2  # data = found | force
+        sen.intprm[1] = 3  # reduce = netforce (global frame)
+        sen.intprm[2] = 1  # num = 1
     model = s.compile()
     gm.model = model
     for i in range(model.nsensor):
         n = mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_SENSOR, i)
         gm.sensors[n] = i
-        gm.sensor_adr[n] = slice(int(model.sensor_adr[i]), int(model.sensor_adr[i] + model.sensor_dim[i]))
+        gm.sensor_adr[n] = slice(
+            int(model.sensor_adr[i]), int(model.sensor_adr[i] + model.sensor_dim[i])
+        )
 
 
 def _setup(gm: GeneratedModel, scenario: Scenario) -> _Setup:
     net = gm.network
     n = net.n_nodes
     adr = gm.sensor_adr
-    pos = np.array([np.arange(adr[f"node{i}_pos"].start, adr[f"node{i}_pos"].stop) for i in range(n)])
-    vel = np.array([np.arange(adr[f"node{i}_vel"].start, adr[f"node{i}_vel"].stop) for i in range(n)])
+    pos = np.array(
+        [np.arange(adr[f"node{i}_pos"].start, adr[f"node{i}_pos"].stop) for i in range(n)]
+    )
+    vel = np.array(
+        [np.arange(adr[f"node{i}_vel"].start, adr[f"node{i}_vel"].stop) for i in range(n)]
+    )
     found = np.array([adr[f"node{i}_contact"].start for i in range(n)])
-    force = np.array([np.arange(adr[f"node{i}_contact"].start + 1, adr[f"node{i}_contact"].start + 4)
-                      for i in range(n)])
+    force = np.array(
+        [
+            np.arange(adr[f"node{i}_contact"].start + 1, adr[f"node{i}_contact"].start + 4)
+            for i in range(n)
+        ]
+    )
     radius = gm.model.geom_size[gm.node_geom, 0].copy()
     nstate = mujoco.mj_stateSize(gm.model, mujoco.mjtState.mjSTATE_FULLPHYSICS)
     ball = np.flatnonzero(gm.bend_joint >= 0)
     names = [net.joint_names[q] for q in ball]
-    bq = np.array([np.arange(adr[f"{q}_quat"].start, adr[f"{q}_quat"].stop) for q in names], int).reshape(-1, 4)
-    bv = np.array([np.arange(adr[f"{q}_angvel"].start, adr[f"{q}_angvel"].stop) for q in names], int).reshape(-1, 3)
+    bq = np.array(
+        [np.arange(adr[f"{q}_quat"].start, adr[f"{q}_quat"].stop) for q in names], int
+    ).reshape(-1, 4)
+    bv = np.array(
+        [np.arange(adr[f"{q}_angvel"].start, adr[f"{q}_angvel"].stop) for q in names], int
+    ).reshape(-1, 3)
     axes = []
     for q in ball:
         b, m, e = net.joints[q]
         child = b if gm.node_body[b] == gm.model.jnt_bodyid[gm.bend_joint[q]] else e
-        a = net.x0_body[child] - net.x0_body[m]            # body frames keep the design orientation
+        a = net.x0_body[child] - net.x0_body[m]  # body frames keep the design orientation
         axes.append(a / np.linalg.norm(a))
-    return _Setup(gm, "wall" if scenario.kind == "wall" else "ground", scenario.normal, radius, pos, vel,
-                  found, force, ball, bq, bv, np.array(axes).reshape(-1, 3), nstate)
+    return _Setup(
+        gm,
+        "wall" if scenario.kind == "wall" else "ground",
+        scenario.normal,
+        radius,
+        pos,
+        vel,
+        found,
+        force,
+        ball,
+        bq,
+        bv,
+        np.array(axes).reshape(-1, 3),
+        nstate,
+    )
 
 
-def ball_joint_moments(net: Network, quat: np.ndarray, angvel: np.ndarray, axis: np.ndarray,
-                       joints: np.ndarray | None = None) -> np.ndarray:
+def ball_joint_moments(
+    net: Network,
+    quat: np.ndarray,
+    angvel: np.ndarray,
+    axis: np.ndarray,
+    joints: np.ndarray | None = None,
+) -> np.ndarray:
     """Bending moment (T, B) N m that MuJoCo's ball joints apply: |xi r + c omega| without its
     component along the child piece (twist), r the rotation vector of the joint quaternion.
     ``joints``: the design joints (B,) the columns belong to (default: all)."""
@@ -182,11 +258,15 @@ def place(gm: GeneratedModel, scenario: Scenario) -> tuple[mujoco.MjModel, np.nd
     rot = np.asarray(scenario.attitude, float)
     shift = x[0] - rot @ net.x0_body[0]
     if not np.allclose(x - net.x0_body @ rot.T, shift, atol=1e-9):
-        raise ValueError("scenario.initial_state is not a rigid placement of the design shape; "
-                         "the MuJoCo backend starts from the equilibrium shape")
+        raise ValueError(
+            "scenario.initial_state is not a rigid placement of the design shape; "
+            "the MuJoCo backend starts from the equilibrium shape"
+        )
     if not np.allclose(v, v[0], atol=1e-12):
-        raise ValueError("scenario.initial_state velocities differ between nodes; the MuJoCo backend needs a "
-                         "uniform initial velocity")
+        raise ValueError(
+            "scenario.initial_state velocities differ between nodes; the MuJoCo backend needs a "
+            "uniform initial velocity"
+        )
     radius = float(model.geom_size[gm.node_geom, 0].max())
     shift = shift + radius * scenario.normal
     quat = np.zeros(4)
@@ -201,24 +281,32 @@ def place(gm: GeneratedModel, scenario: Scenario) -> tuple[mujoco.MjModel, np.nd
         if gm.model.body(bid).name in gimbal:
             model.body_pos[bid] = rot @ net.x0_body[i] + shift
             model.body_quat[bid] = quat
-            for k in range(3):                       # slides along the root's own (rotated) axes
+            for k in range(3):  # slides along the root's own (rotated) axes
                 j = model.body_jntadr[bid] + k
                 data.qvel[model.jnt_dofadr[j]] = v[0] @ rot[:, k]
         else:
             j = model.body_jntadr[bid]
             qa, va = model.jnt_qposadr[j], model.jnt_dofadr[j]
-            data.qpos[qa:qa + 3] = rot @ net.x0_body[i] + shift
-            data.qpos[qa + 3:qa + 7] = quat
-            data.qvel[va:va + 3] = v[0]
-            data.qvel[va + 3:va + 6] = 0.0
+            data.qpos[qa : qa + 3] = rot @ net.x0_body[i] + shift
+            data.qpos[qa + 3 : qa + 7] = quat
+            data.qvel[va : va + 3] = v[0]
+            data.qvel[va + 3 : va + 6] = 0.0
     state = np.empty(mujoco.mj_stateSize(model, mujoco.mjtState.mjSTATE_FULLPHYSICS))
     mujoco.mj_getState(model, data, state, mujoco.mjtState.mjSTATE_FULLPHYSICS)
     return model, state
 
 
-def energy(net: Network, x: np.ndarray, v: np.ndarray, contact_stiffness_N_per_m: float, normal: np.ndarray,
-           surface_offset_m: float = 0.0, gravity: bool = False, euler_step_s: float = 0.0,
-           consecutive_steps: bool = False) -> np.ndarray:
+def energy(
+    net: Network,
+    x: np.ndarray,
+    v: np.ndarray,
+    contact_stiffness_N_per_m: float,
+    normal: np.ndarray,
+    surface_offset_m: float = 0.0,
+    gravity: bool = False,
+    euler_step_s: float = 0.0,
+    consecutive_steps: bool = False,
+) -> np.ndarray:
     """Total mechanical energy (T,) J of node states: kinetic + members + bending + penalty contact
     (+ gravity, relative to the heights of the first sample, so the first value is the kinetic plus
     elastic energy). ``surface_offset_m``: node-centre height above the obstacle at first touch.
@@ -233,22 +321,35 @@ def energy(net: Network, x: np.ndarray, v: np.ndarray, contact_stiffness_N_per_m
     is -(U_n - U_(n-1)) / 2 to the same order: the potential energy averaged over the two samples,
     without evaluating forces (the force route costs about as much as the MuJoCo run itself)."""
     ke = 0.5 * np.einsum("n,tnk->t", net.mass, v * v)
-    obstacle = HalfSpace(tuple(np.asarray(normal, float)), surface_offset_m, contact_stiffness_N_per_m)
+    obstacle = HalfSpace(
+        tuple(np.asarray(normal, float)), surface_offset_m, contact_stiffness_N_per_m
+    )
     pe = potential_energy(net, x, (obstacle,), gravity, x[:1, :, 2])
     pen = obstacle.penetration(x)
     if euler_step_s > 0 and consecutive_steps:
         pe = 0.5 * (pe + np.concatenate([pe[:1], pe[:-1]]))
     elif euler_step_s > 0:
-        f = node_forces(net, x, np.zeros_like(v)) + contact_stiffness_N_per_m * pen[..., None] * normal
+        f = (
+            node_forces(net, x, np.zeros_like(v))
+            + contact_stiffness_N_per_m * pen[..., None] * normal
+        )
         if gravity:
             f[..., 2] -= GRAVITY_MPS2 * net.mass
         pe = pe + 0.5 * euler_step_s * np.einsum("tnk,tnk->t", f, v)
     return ke + pe
 
 
-def simulate(net: Network, scenario: Scenario, timestep: float | None = None, *, record_every: int = 1,
-             rod_contact: bool = False, contact_damping_ratio: float = 0.0,
-             check_energy: bool = True, terminate: bool = True) -> Trajectory:
+def simulate(
+    net: Network,
+    scenario: Scenario,
+    timestep: float | None = None,
+    *,
+    record_every: int = 1,
+    rod_contact: bool = False,
+    contact_damping_ratio: float = 0.0,
+    check_energy: bool = True,
+    terminate: bool = True,
+) -> Trajectory:
     """Run a wall or drop collision in MuJoCo (same call shape as ``analytic.solver.simulate``).
 
     Args:
@@ -268,14 +369,31 @@ def simulate(net: Network, scenario: Scenario, timestep: float | None = None, *,
     Raises:
         SimulationError: MuJoCo warning, NaN or energy growth, with what to change.
     """
-    return simulate_batch(net, [scenario], timestep, record_every=record_every, rod_contact=rod_contact,
-                          contact_damping_ratio=contact_damping_ratio, check_energy=check_energy,
-                          terminate=terminate, nthread=0)[0]
+    return simulate_batch(
+        net,
+        [scenario],
+        timestep,
+        record_every=record_every,
+        rod_contact=rod_contact,
+        contact_damping_ratio=contact_damping_ratio,
+        check_energy=check_energy,
+        terminate=terminate,
+        nthread=0,
+    )[0]
 
 
-def simulate_batch(net: Network, scenarios, timestep: float | None = None, *, nthread: int | None = None,
-                   record_every: int = 1, rod_contact: bool = False, contact_damping_ratio: float = 0.0,
-                   check_energy: bool = True, terminate: bool = True) -> list[Trajectory]:
+def simulate_batch(
+    net: Network,
+    scenarios,
+    timestep: float | None = None,
+    *,
+    nthread: int | None = None,
+    record_every: int = 1,
+    rod_contact: bool = False,
+    contact_damping_ratio: float = 0.0,
+    check_energy: bool = True,
+    terminate: bool = True,
+) -> list[Trajectory]:
     """Many collisions of one design in parallel native threads (``mujoco.rollout``).
 
     Scenarios that share obstacle kind, gravity, stiffness and friction share one compiled model;
@@ -298,23 +416,36 @@ def simulate_batch(net: Network, scenarios, timestep: float | None = None, *, nt
         raise ValueError(f"record_every = {record_every!r} must be an integer >= 1")
     if nthread is None:
         import os
+
         nthread = os.cpu_count() or 1
     groups: dict = {}
     for k, sc in enumerate(scenarios):
         if not isinstance(sc, Scenario):
-            raise ValueError(f"scenario {k} is a {type(sc).__name__}, expected tensegrity_mj.scenario.Scenario")
-        gm = model_for(net, sc, timestep, rod_contact=rod_contact, contact_damping_ratio=contact_damping_ratio)
+            raise ValueError(
+                f"scenario {k} is a {type(sc).__name__}, expected tensegrity_mj.scenario.Scenario"
+            )
+        gm = model_for(
+            net, sc, timestep, rod_contact=rod_contact, contact_damping_ratio=contact_damping_ratio
+        )
         groups.setdefault(id(gm), (gm, []))[1].append(k)
     out: list = [None] * len(scenarios)
     for gm, idx in groups.values():
-        trajs = _run_group(gm, [scenarios[k] for k in idx], nthread, record_every, check_energy, terminate)
+        trajs = _run_group(
+            gm, [scenarios[k] for k in idx], nthread, record_every, check_energy, terminate
+        )
         for k, tr in zip(idx, trajs):
             out[k] = tr
     return out
 
 
-def _run_group(gm: GeneratedModel, scenarios: list, nthread: int, record_every: int,
-               check_energy: bool, terminate: bool) -> list[Trajectory]:
+def _run_group(
+    gm: GeneratedModel,
+    scenarios: list,
+    nthread: int,
+    record_every: int,
+    check_energy: bool,
+    terminate: bool,
+) -> list[Trajectory]:
     net, model = gm.network, gm.model
     st = _setup(gm, scenarios[0])
     dt = float(model.opt.timestep)
@@ -343,21 +474,31 @@ def _run_group(gm: GeneratedModel, scenarios: list, nthread: int, record_every: 
             active = np.flatnonzero(~done)
             nstep = int(min(chunk, (max_steps[active] - steps_run[active]).max()))
             na = len(active)
-            if out_state.shape[:2] != (na, nstep):        # reuse output buffers between chunks
+            if out_state.shape[:2] != (na, nstep):  # reuse output buffers between chunks
                 out_state = np.empty((na, nstep, st.nstate))
                 out_sens = np.empty((na, nstep, model.nsensordata))
-            state_out, sens = roll.rollout([models[k] for k in active], datas,
-                                           states[active], nstep=nstep, state=out_state, sensordata=out_sens,
-                                           skip_checks=True)
+            state_out, sens = roll.rollout(
+                [models[k] for k in active],
+                datas,
+                states[active],
+                nstep=nstep,
+                state=out_state,
+                sensordata=out_sens,
+                skip_checks=True,
+            )
             _check_warnings(datas, gm, scenarios[active[0]], dt)
             for a, k in enumerate(active):
                 s_k = sens[a]
                 if not np.all(np.isfinite(state_out[a])):
-                    raise SimulationError(_unstable_message("the state became NaN/inf", scenarios[k], dt, steps_run[k] * dt))
-                x = s_k[:, st.pos_adr]                       # (nstep, N, 3), state before each step
+                    raise SimulationError(
+                        _unstable_message(
+                            "the state became NaN/inf", scenarios[k], dt, steps_run[k] * dt
+                        )
+                    )
+                x = s_k[:, st.pos_adr]  # (nstep, N, 3), state before each step
                 v = s_k[:, st.vel_adr]
-                vn = (v @ normal) @ w                        # centre-of-mass normal velocity
-                pen = surface - x @ normal                   # > 0: node in contact
+                vn = (v @ normal) @ w  # centre-of-mass normal velocity
+                pen = surface - x @ normal  # > 0: node in contact
                 take = nstep
                 hit = np.flatnonzero(vn >= scenarios[k].rebound_speed_mps) if terminate else []
                 if len(hit):
@@ -371,12 +512,15 @@ def _run_group(gm: GeneratedModel, scenarios: list, nthread: int, record_every: 
                 take = min(take, remaining)
                 # Keep every record_every-th step of the whole run (and always the last one).
                 first = (-steps_run[k]) % record_every
-                keep = s_k[first:take:record_every].copy()      # the buffer is reused next chunk
+                keep = s_k[first:take:record_every].copy()  # the buffer is reused next chunk
                 sens_chunks[k].append(keep)
                 time_chunks[k].append((steps_run[k] + np.arange(first, take, record_every)) * dt)
-                if record_every > 1 and (take - 1 - first) % record_every and \
-                        (status[k] != "duration" or steps_run[k] + take >= max_steps[k]):
-                    sens_chunks[k].append(s_k[take - 1:take].copy())
+                if (
+                    record_every > 1
+                    and (take - 1 - first) % record_every
+                    and (status[k] != "duration" or steps_run[k] + take >= max_steps[k])
+                ):
+                    sens_chunks[k].append(s_k[take - 1 : take].copy())
                     time_chunks[k].append(np.array([(steps_run[k] + take - 1) * dt]))
                 steps_run[k] += take
                 states[k] = state_out[a, take - 1].copy()
@@ -391,7 +535,7 @@ def _run_group(gm: GeneratedModel, scenarios: list, nthread: int, record_every: 
         x = s_all[:, st.pos_adr]
         v = s_all[:, st.vel_adr]
         found = s_all[:, st.con_found] > 0
-        fc = -s_all[:, st.con_force] * found[..., None]   # sensor: force of node on obstacle
+        fc = -s_all[:, st.con_force] * found[..., None]  # sensor: force of node on obstacle
         if check_energy:
             _check_energy(net, sc, x, v, t, surface, dt, consecutive=record_every == 1)
         # Every joint with a MuJoCo ball joint gets the moment MuJoCo applied, not the node model's
@@ -402,24 +546,52 @@ def _run_group(gm: GeneratedModel, scenarios: list, nthread: int, record_every: 
         all_ball = len(st.ball) == len(net.joints)
         moment = np.zeros((len(t), len(net.joints))) if all_ball else joint_moments(net, x, v)[0]
         if len(st.ball):
-            moment[:, st.ball] = ball_joint_moments(net, s_all[:, st.ball_quat], s_all[:, st.ball_vel],
-                                                    st.ball_axis, st.ball)
-        extras = {"timestep_s": dt, "steps": int(stop_step[k]), "record_every": record_every,
-                  "node_surface_offset_m": surface, "batch_size": len(scenarios), "nthread": nthreads,
-                  "batch_wall_clock_s": wall_clock}
+            moment[:, st.ball] = ball_joint_moments(
+                net, s_all[:, st.ball_quat], s_all[:, st.ball_vel], st.ball_axis, st.ball
+            )
+        extras = {
+            "timestep_s": dt,
+            "steps": int(stop_step[k]),
+            "record_every": record_every,
+            "node_surface_offset_m": surface,
+            "batch_size": len(scenarios),
+            "nthread": nthreads,
+            "batch_wall_clock_s": wall_clock,
+        }
         if len(st.ball):
             extras["joint_moment_source"] = (
-                "mujoco ball joints (spring + damper, bending part)" if all_ball else
-                "mujoco ball joints (spring + damper, bending part); centre joints: node-model formula on "
-                "mujoco node states")
-        tr = Trajectory.from_states(net, t, x, v, fc, joint_moment=moment, scenario=sc, backend="mujoco",
-                                    solve_time_s=wall_clock / len(scenarios), status=status[k], extras=extras)
+                "mujoco ball joints (spring + damper, bending part)"
+                if all_ball
+                else "mujoco ball joints (spring + damper, bending part); centre joints: node-model formula on "
+                "mujoco node states"
+            )
+        tr = Trajectory.from_states(
+            net,
+            t,
+            x,
+            v,
+            fc,
+            joint_moment=moment,
+            scenario=sc,
+            backend="mujoco",
+            solve_time_s=wall_clock / len(scenarios),
+            status=status[k],
+            extras=extras,
+        )
         out.append(tr)
     return out
 
 
-def _check_energy(net: Network, sc: Scenario, x: np.ndarray, v: np.ndarray, t: np.ndarray, surface: float,
-                  dt: float, consecutive: bool) -> None:
+def _check_energy(
+    net: Network,
+    sc: Scenario,
+    x: np.ndarray,
+    v: np.ndarray,
+    t: np.ndarray,
+    surface: float,
+    dt: float,
+    consecutive: bool,
+) -> None:
     """Raise if the energy grows by more than ENERGY_GROWTH_TOLERANCE of its initial value.
 
     Always checked: the modified energy semi-implicit Euler conserves (``energy(...,
@@ -431,13 +603,28 @@ def _check_energy(net: Network, sc: Scenario, x: np.ndarray, v: np.ndarray, t: n
     if dt > timestep_for(net, sc.obstacle_stiffness_N_per_m) * (1.0 + 1e-9):
         checks.append((False, "total energy"))
     for modified, label in checks:
-        e = energy(net, x, v, sc.obstacle_stiffness_N_per_m, sc.normal, surface, sc.gravity,
-                   euler_step_s=dt if modified else 0.0, consecutive_steps=consecutive)
-        growth = (e.max() - e[0]) / e[0]            # e[0] > 0: kinetic + pre-stress energy
+        e = energy(
+            net,
+            x,
+            v,
+            sc.obstacle_stiffness_N_per_m,
+            sc.normal,
+            surface,
+            sc.gravity,
+            euler_step_s=dt if modified else 0.0,
+            consecutive_steps=consecutive,
+        )
+        growth = (e.max() - e[0]) / e[0]  # e[0] > 0: kinetic + pre-stress energy
         if growth > ENERGY_GROWTH_TOLERANCE:
             when = t[int(np.argmax(e))]
-            raise SimulationError(_unstable_message(
-                f"the {label} grew by {growth * 100:.1f} % (to t = {when * 1e3:.3f} ms)", sc, dt, when))
+            raise SimulationError(
+                _unstable_message(
+                    f"the {label} grew by {growth * 100:.1f} % (to t = {when * 1e3:.3f} ms)",
+                    sc,
+                    dt,
+                    when,
+                )
+            )
 
 
 def _check_warnings(datas, gm: GeneratedModel, scenario: Scenario, dt: float) -> None:
@@ -446,12 +633,17 @@ def _check_warnings(datas, gm: GeneratedModel, scenario: Scenario, dt: float) ->
         if counts.any():
             i = int(np.flatnonzero(counts)[0])
             name = mujoco.mjtWarning(i).name
-            raise SimulationError(_unstable_message(f"MuJoCo warning {name} (index {d.warning[i].lastinfo})",
-                                                    scenario, dt, d.time))
+            raise SimulationError(
+                _unstable_message(
+                    f"MuJoCo warning {name} (index {d.warning[i].lastinfo})", scenario, dt, d.time
+                )
+            )
 
 
 def _unstable_message(what: str, scenario: Scenario, dt: float, t: float) -> str:
-    return (f"MuJoCo {scenario.kind} at {scenario.speed_mps:g} m/s went unstable: {what} at t = {t * 1e3:.3f} ms "
-            f"with timestep {dt * 1e6:g} us; reduce the timestep (--timestep {dt / 2:.3g} on the command line, "
-            f"timestep={dt / 2:.3g} in simulate()) or lower the obstacle stiffness "
-            f"({scenario.obstacle_stiffness_N_per_m:.3g} N/m, collision.obstacle_stiffness_N_per_m)")
+    return (
+        f"MuJoCo {scenario.kind} at {scenario.speed_mps:g} m/s went unstable: {what} at t = {t * 1e3:.3f} ms "
+        f"with timestep {dt * 1e6:g} us; reduce the timestep (--timestep {dt / 2:.3g} on the command line, "
+        f"timestep={dt / 2:.3g} in simulate()) or lower the obstacle stiffness "
+        f"({scenario.obstacle_stiffness_N_per_m:.3g} N/m, collision.obstacle_stiffness_N_per_m)"
+    )

@@ -17,18 +17,25 @@ from pathlib import Path
 import numpy as np
 from scipy.spatial.transform import Rotation
 
-from .. import stress
+from .. import analytic, forces, stress
 from ..analytic.solver import simulate as simulate_analytic
+from ..frames import yaw_pitch_roll_deg
 from ..network import Network
 from ..scenario import Scenario
-from ..frames import yaw_pitch_roll_deg
 from ..sim.scenarios import simulate_batch
 from .montecarlo import collision_attitude, sample_directions
-from .. import analytic, forces
 
-QUANTITIES = ("string_stress_Pa", "rod_stress_Pa", "bending_stress_Pa", "node_stress_Pa",
-              "bending_stress_elastic_Pa", "node_stress_elastic_Pa", "bending_stress_total_Pa", "node_stress_total_Pa",
-              "min_prop_clearance_m")
+QUANTITIES = (
+    "string_stress_Pa",
+    "rod_stress_Pa",
+    "bending_stress_Pa",
+    "node_stress_Pa",
+    "bending_stress_elastic_Pa",
+    "node_stress_elastic_Pa",
+    "bending_stress_total_Pa",
+    "node_stress_total_Pa",
+    "min_prop_clearance_m",
+)
 TARGETS = {  # (median, worst) allowed |relative difference| (issue 3, item 4)
     "string_stress_Pa": (0.05, 0.15),
     "rod_stress_Pa": (0.05, 0.15),
@@ -43,7 +50,9 @@ def study_attitudes(n: int, seed: int, vehicle: str = "prop_guard") -> np.ndarra
     (``study.montecarlo.collision_attitude`` of ``sample_directions(seed, n)``)."""
     if not (isinstance(n, int) and n >= 0):
         raise ValueError(f"number of attitudes = {n!r} must be an integer >= 0")
-    return np.array([collision_attitude(d, vehicle) for d in sample_directions(seed, n)]).reshape(n, 3, 3)
+    return np.array([collision_attitude(d, vehicle) for d in sample_directions(seed, n)]).reshape(
+        n, 3, 3
+    )
 
 
 def random_attitudes(n: int, seed: int) -> np.ndarray:
@@ -59,23 +68,43 @@ def _code_version() -> str:
     """Hash of the node model's source (forces, analytic model and solver, stress analysis), so a
     change there invalidates cached peaks."""
     root = Path(forces.__file__).parent
-    files = [root / "forces.py", root / "stress.py", *sorted(Path(analytic.__file__).parent.glob("*.py"))]
+    files = [
+        root / "forces.py",
+        root / "stress.py",
+        *sorted(Path(analytic.__file__).parent.glob("*.py")),
+    ]
     return hashlib.sha1(b"".join(f.read_bytes() for f in files if f.exists())).hexdigest()[:12]
 
 
 def _key(net: Network, sc: Scenario, options: dict | None = None, measure: str = "elastic") -> str:
-    payload = json.dumps({"v": CACHE_VERSION, "code": _code_version(), "net": net.name, "bsf": net.bending_stiffness_factor,
-                          "measure": measure, "c": [round(float(v), 9) for v in net.damping],
-                          "cj": [round(float(v), 12) for v in net.joint_damping],
-                          **({"options": options} if options else {}),
-                          "law": net.joint_damping_law,
-                          "k": [round(float(v), 9) for v in net.stiffness], "m": [float(v) for v in net.mass],
-                          "scenario": sc.describe(), "R": np.round(sc.attitude, 12).tolist()}, sort_keys=True)
+    payload = json.dumps(
+        {
+            "v": CACHE_VERSION,
+            "code": _code_version(),
+            "net": net.name,
+            "bsf": net.bending_stiffness_factor,
+            "measure": measure,
+            "c": [round(float(v), 9) for v in net.damping],
+            "cj": [round(float(v), 12) for v in net.joint_damping],
+            **({"options": options} if options else {}),
+            "law": net.joint_damping_law,
+            "k": [round(float(v), 9) for v in net.stiffness],
+            "m": [float(v) for v in net.mass],
+            "scenario": sc.describe(),
+            "R": np.round(sc.attitude, 12).tolist(),
+        },
+        sort_keys=True,
+    )
     return hashlib.sha1(payload.encode()).hexdigest()[:16]
 
 
-def analytic_peaks(net: Network, sc: Scenario, cache_dir: str | Path | None = None,
-                   options: dict | None = None, measure: str = "elastic") -> dict:
+def analytic_peaks(
+    net: Network,
+    sc: Scenario,
+    cache_dir: str | Path | None = None,
+    options: dict | None = None,
+    measure: str = "elastic",
+) -> dict:
     """Peaks of the node model for one case (``stress.analyze(..., measure=measure).peaks`` + solve
     time), cached. ``options``: keyword arguments of the node model's ``simulate`` (e.g. ``rtol``,
     ``atol_m``)."""
@@ -101,7 +130,9 @@ def relative_differences(mj: dict, an: dict) -> dict:
     out = {}
     for q in QUANTITIES:
         a, m = an.get(q), mj.get(q)
-        if a is None or m is None or (a == 0 and m == 0):       # not in this vehicle (the prop guard: strings, shell)
+        if (
+            a is None or m is None or (a == 0 and m == 0)
+        ):  # not in this vehicle (the prop guard: strings, shell)
             out[q] = None
             continue
         out[q] = (m - a) / abs(a) if a != 0 else float("inf")
@@ -110,8 +141,14 @@ def relative_differences(mj: dict, an: dict) -> dict:
     return out
 
 
-def run_cases(net: Network, scenarios: list, cache_dir: str | Path | None = None, nthread: int = 0,
-              analytic_options: dict | None = None, measure: str = "elastic") -> list[dict]:
+def run_cases(
+    net: Network,
+    scenarios: list,
+    cache_dir: str | Path | None = None,
+    nthread: int = 0,
+    analytic_options: dict | None = None,
+    measure: str = "elastic",
+) -> list[dict]:
     """Run every scenario with both backends; one row per case with peaks and differences.
     ``analytic_options``: passed to the node model's ``simulate`` (default: its tolerances);
     ``measure``: the stress measure of the plain bending and node peaks."""
@@ -120,12 +157,21 @@ def run_cases(net: Network, scenarios: list, cache_dir: str | Path | None = None
     mj_wall = time.perf_counter() - t0
     rows = []
     for sc, tr in zip(scenarios, trajs):
-        mj = {k: (None if v is None else float(v)) for k, v in stress.analyze(tr, measure=measure).peaks.items()}
+        mj = {
+            k: (None if v is None else float(v))
+            for k, v in stress.analyze(tr, measure=measure).peaks.items()
+        }
         mj.update(status=tr.status, t_end_s=float(tr.t[-1]))
         an = analytic_peaks(net, sc, cache_dir, analytic_options, measure)
         ypr = yaw_pitch_roll_deg(sc.attitude)
-        rows.append({"attitude_yaw_pitch_roll_deg": [float(a) for a in ypr], "mujoco": mj, "analytic": an,
-                     "rel_diff": relative_differences(mj, an)})
+        rows.append(
+            {
+                "attitude_yaw_pitch_roll_deg": [float(a) for a in ypr],
+                "mujoco": mj,
+                "analytic": an,
+                "rel_diff": relative_differences(mj, an),
+            }
+        )
     for r in rows:
         r["mujoco"]["solve_time_s"] = mj_wall / len(rows)
     return rows
@@ -140,10 +186,18 @@ def summarize(rows: list[dict]) -> dict:
             continue
         a = np.abs(vals)
         worst = int(np.argmax(a))
-        out[q] = {"median_abs": float(np.median(a)), "worst_abs": float(a[worst]), "worst_signed": float(vals[worst]),
-                  "mean_signed": float(vals.mean()), "n": int(len(vals))}
+        out[q] = {
+            "median_abs": float(np.median(a)),
+            "worst_abs": float(a[worst]),
+            "worst_signed": float(vals[worst]),
+            "mean_signed": float(vals.mean()),
+            "n": int(len(vals)),
+        }
         if q in TARGETS:
             med_t, worst_t = TARGETS[q]
-            out[q].update(target_median=med_t, target_worst=worst_t,
-                          meets_target=bool(out[q]["median_abs"] <= med_t and out[q]["worst_abs"] <= worst_t))
+            out[q].update(
+                target_median=med_t,
+                target_worst=worst_t,
+                meets_target=bool(out[q]["median_abs"] <= med_t and out[q]["worst_abs"] <= worst_t),
+            )
     return out

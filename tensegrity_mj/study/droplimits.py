@@ -37,9 +37,9 @@ from scipy.optimize import brentq
 from .. import geometry
 from ..backends import DEFAULT_BACKEND, options_record
 from ..collision import run_collision
+from ..frames import rotation_onto, yaw_pitch_roll_deg
 from ..network import Network
 from ..scenario import drop_scenario, drop_speed
-from ..frames import rotation_onto, yaw_pitch_roll_deg
 from ..stress import DEFAULT_STRESS_MEASURE, StressReport
 from .sweep import FolderLock
 
@@ -60,8 +60,11 @@ class DropAttitude:
 
     def describe(self) -> dict:
         ypr = yaw_pitch_roll_deg(self.matrix)
-        return {"attitude": self.name, "down_body": [float(c) for c in self.down_body],
-                "attitude_yaw_pitch_roll_deg": [round(float(a), 3) for a in ypr]}
+        return {
+            "attitude": self.name,
+            "down_body": [float(c) for c in self.down_body],
+            "attitude_yaw_pitch_roll_deg": [round(float(a), 3) for a in ypr],
+        }
 
 
 def _unit(v) -> tuple:
@@ -74,8 +77,12 @@ def named_attitudes(net: Network) -> list[DropAttitude]:
     x = net.x0_body - net.mass @ net.x0_body / net.mass.sum()
     out = [DropAttitude("props-up", (0.0, 0.0, -1.0)), DropAttitude("props-down", (0.0, 0.0, 1.0))]
     if net.face_nodes is not None:
-        normals = geometry.face_normals(x[:geometry.N_SHELL_NODES])
-        takeoff = net.spec.reorientation.takeoff_faces[0] if net.spec is not None else geometry.TAKEOFF_FACES[0]
+        normals = geometry.face_normals(x[: geometry.N_SHELL_NODES])
+        takeoff = (
+            net.spec.reorientation.takeoff_faces[0]
+            if net.spec is not None
+            else geometry.TAKEOFF_FACES[0]
+        )
         other = next(f for f in range(len(normals)) if f not in geometry.TAKEOFF_FACES)
         out.append(DropAttitude(f"face-{takeoff}-down", _unit(normals[takeoff])))
         out.append(DropAttitude(f"face-{other}-down", _unit(normals[other])))
@@ -85,7 +92,11 @@ def named_attitudes(net: Network) -> list[DropAttitude]:
         a, b = geometry.shared_edge(other, nb)
         out.append(DropAttitude(f"edge-{a}-{b}-down", _unit(normals[other] + normals[nb])))
     else:
-        tips = [n for n in range(net.n_nodes) if n not in set(net.prop_nodes) and np.linalg.norm(x[n]) > 1e-9]
+        tips = [
+            n
+            for n in range(net.n_nodes)
+            if n not in set(net.prop_nodes) and np.linalg.norm(x[n]) > 1e-9
+        ]
         tip = x[tips[0]] / np.linalg.norm(x[tips[0]])
         out.append(DropAttitude(f"tip-{tips[0]}-down", _unit(tip)))
         out.append(DropAttitude("arm-45deg", _unit(tip + np.array([0.0, 0.0, -1.0]))))
@@ -117,12 +128,22 @@ def with_safety_factor(net: Network, factor: float | None) -> Network:
         return net
     if not (isinstance(factor, (int, float)) and math.isfinite(factor) and factor > 0):
         raise ValueError(f"safety factor = {factor!r} is out of range; allowed (0, inf)")
-    return dataclasses.replace(net, safety=dataclasses.replace(net.safety, string_factor=float(factor),
-                                                              rod_factor=float(factor)))
+    return dataclasses.replace(
+        net,
+        safety=dataclasses.replace(
+            net.safety, string_factor=float(factor), rod_factor=float(factor)
+        ),
+    )
 
 
-def drop(net: Network, height_m: float, attitude: np.ndarray | None = None, backend: str = DEFAULT_BACKEND,
-         stress_measure: str = DEFAULT_STRESS_MEASURE, options=None):
+def drop(
+    net: Network,
+    height_m: float,
+    attitude: np.ndarray | None = None,
+    backend: str = DEFAULT_BACKEND,
+    stress_measure: str = DEFAULT_STRESS_MEASURE,
+    options=None,
+):
     """Simulate and analyse one drop from ``height_m`` (``options``: the backend's options
     dataclass). Returns (trajectory, report)."""
     if net.spec is None:
@@ -149,13 +170,15 @@ class LimitResult:
     """Highest survivable drop of one attitude."""
 
     attitude: DropAttitude
-    limit_height_m: float          # highest passing height found (0 if even h_min fails)
-    fail_height_m: float | None    # lowest failing height found (None if h_max passes)
+    limit_height_m: float  # highest passing height found (0 if even h_min fails)
+    fail_height_m: float | None  # lowest failing height found (None if h_max passes)
     failing_check: str | None
     failing_member: str | None
     simulations: int
     elapsed_s: float
-    bound: str = "bracketed"       # "bracketed", "below_range" (fails at h_min), "above_range" (passes h_max)
+    bound: str = (
+        "bracketed"  # "bracketed", "below_range" (fails at h_min), "above_range" (passes h_max)
+    )
     evaluations: list = field(default_factory=list)
 
     @property
@@ -163,21 +186,47 @@ class LimitResult:
         return drop_speed(self.limit_height_m) if self.limit_height_m > 0 else 0.0
 
     def to_dict(self) -> dict:
-        return {**self.attitude.describe(), "limit_height_m": self.limit_height_m,
-                "limit_speed_mps": self.limit_speed_mps, "fail_height_m": self.fail_height_m,
-                "failing_check": self.failing_check, "failing_member": self.failing_member, "bound": self.bound,
-                "simulations": self.simulations, "elapsed_s": self.elapsed_s, "evaluations": self.evaluations}
+        return {
+            **self.attitude.describe(),
+            "limit_height_m": self.limit_height_m,
+            "limit_speed_mps": self.limit_speed_mps,
+            "fail_height_m": self.fail_height_m,
+            "failing_check": self.failing_check,
+            "failing_member": self.failing_member,
+            "bound": self.bound,
+            "simulations": self.simulations,
+            "elapsed_s": self.elapsed_s,
+            "evaluations": self.evaluations,
+        }
 
     @classmethod
     def from_dict(cls, d: dict) -> "LimitResult":
-        return cls(DropAttitude(d["attitude"], tuple(d["down_body"])), d["limit_height_m"], d["fail_height_m"],
-                   d["failing_check"], d["failing_member"], d["simulations"], d["elapsed_s"], d["bound"],
-                   d.get("evaluations", []))
+        return cls(
+            DropAttitude(d["attitude"], tuple(d["down_body"])),
+            d["limit_height_m"],
+            d["fail_height_m"],
+            d["failing_check"],
+            d["failing_member"],
+            d["simulations"],
+            d["elapsed_s"],
+            d["bound"],
+            d.get("evaluations", []),
+        )
 
 
-def find_limit(net: Network, attitude: DropAttitude, *, checks: tuple | None = None, backend: str = "analytic",
-               h_min_m: float = 0.05, h_max_m: float = 100.0, rtol: float = 0.01, h_start_m: float = 2.0,
-               stress_measure: str = DEFAULT_STRESS_MEASURE, options=None) -> LimitResult:
+def find_limit(
+    net: Network,
+    attitude: DropAttitude,
+    *,
+    checks: tuple | None = None,
+    backend: str = "analytic",
+    h_min_m: float = 0.05,
+    h_max_m: float = 100.0,
+    rtol: float = 0.01,
+    h_start_m: float = 2.0,
+    stress_measure: str = DEFAULT_STRESS_MEASURE,
+    options=None,
+) -> LimitResult:
     """Highest drop height (m) at which every chosen check passes, for one attitude.
 
     Args:
@@ -195,9 +244,13 @@ def find_limit(net: Network, attitude: DropAttitude, *, checks: tuple | None = N
     """
     for name, value in (("h_min_m", h_min_m), ("h_max_m", h_max_m), ("h_start_m", h_start_m)):
         if not (math.isfinite(value) and value > 0):
-            raise ValueError(f"drop search {name} = {value!r} m is out of range; allowed (0, inf) m")
+            raise ValueError(
+                f"drop search {name} = {value!r} m is out of range; allowed (0, inf) m"
+            )
     if h_min_m >= h_max_m:
-        raise ValueError(f"drop search range [{h_min_m:g}, {h_max_m:g}] m is empty; need h_min_m < h_max_m")
+        raise ValueError(
+            f"drop search range [{h_min_m:g}, {h_max_m:g}] m is empty; need h_min_m < h_max_m"
+        )
     if not 0 < rtol < 0.5:
         raise ValueError(f"drop search rtol = {rtol!r} is out of range; allowed (0, 0.5)")
     R = attitude.matrix
@@ -242,24 +295,56 @@ def find_limit(net: Network, attitude: DropAttitude, *, checks: tuple | None = N
         fail = min(failing)
         limit = max(k for k in passing if k < fail)
     crit = cache[fail] if fail is not None else (None, None, None)
-    evals = [{"height_m": k, "utilisation": v[0], "check": v[1], "member": v[2]} for k, v in sorted(cache.items())]
-    return LimitResult(attitude, float(limit), None if fail is None else float(fail), crit[1], crit[2], len(cache),
-                       time.perf_counter() - t0, bound, evals)
+    evals = [
+        {"height_m": k, "utilisation": v[0], "check": v[1], "member": v[2]}
+        for k, v in sorted(cache.items())
+    ]
+    return LimitResult(
+        attitude,
+        float(limit),
+        None if fail is None else float(fail),
+        crit[1],
+        crit[2],
+        len(cache),
+        time.perf_counter() - t0,
+        bound,
+        evals,
+    )
 
 
-def search_config(net: Network, *, checks, backend: str, h_min_m: float, h_max_m: float, rtol: float,
-                  stress_measure: str = DEFAULT_STRESS_MEASURE, options=None) -> dict:
+def search_config(
+    net: Network,
+    *,
+    checks,
+    backend: str,
+    h_min_m: float,
+    h_max_m: float,
+    rtol: float,
+    stress_measure: str = DEFAULT_STRESS_MEASURE,
+    options=None,
+) -> dict:
     """What identifies a search, so a resumed run only reuses results of the same search
     (``options``: the backend's, e.g. a MuJoCo timestep)."""
     record = options_record(options)
-    return {**({"options": record} if record else {}),"vehicle": net.name, "kind": net.kind, "total_mass_kg": round(net.total_mass, 9),
-            "bending_stiffness_factor": net.bending_stiffness_factor,
-            "bending_factors": net.info.get("bending_factors", {net.kind: net.bending_stiffness_factor}),
-            "stress_measure": stress_measure,
-            "damping": net.info.get("damping", "paper"),
-            "string_factor": net.safety.string_factor, "rod_factor": net.safety.rod_factor,
-            "checks": None if checks is None else sorted(checks), "backend": backend,
-            "h_min_m": h_min_m, "h_max_m": h_max_m, "rtol": rtol}
+    return {
+        **({"options": record} if record else {}),
+        "vehicle": net.name,
+        "kind": net.kind,
+        "total_mass_kg": round(net.total_mass, 9),
+        "bending_stiffness_factor": net.bending_stiffness_factor,
+        "bending_factors": net.info.get(
+            "bending_factors", {net.kind: net.bending_stiffness_factor}
+        ),
+        "stress_measure": stress_measure,
+        "damping": net.info.get("damping", "paper"),
+        "string_factor": net.safety.string_factor,
+        "rod_factor": net.safety.rod_factor,
+        "checks": None if checks is None else sorted(checks),
+        "backend": backend,
+        "h_min_m": h_min_m,
+        "h_max_m": h_max_m,
+        "rtol": rtol,
+    }
 
 
 def config_key(config: dict) -> str:
@@ -271,24 +356,43 @@ def _find_limit_task(args: tuple) -> "LimitResult":
     return find_limit(net, att, **kw)
 
 
-def search_limits(net: Network, attitudes: list[DropAttitude], jsonl: str | Path | None = None, *,
-                  checks: tuple | None = None, backend: str = "analytic", h_min_m: float = 0.05,
-                  h_max_m: float = 100.0, rtol: float = 0.01, progress: bool = True, executor=None,
-                  stress_measure: str = DEFAULT_STRESS_MEASURE, options=None) -> list[LimitResult]:
+def search_limits(
+    net: Network,
+    attitudes: list[DropAttitude],
+    jsonl: str | Path | None = None,
+    *,
+    checks: tuple | None = None,
+    backend: str = "analytic",
+    h_min_m: float = 0.05,
+    h_max_m: float = 100.0,
+    rtol: float = 0.01,
+    progress: bool = True,
+    executor=None,
+    stress_measure: str = DEFAULT_STRESS_MEASURE,
+    options=None,
+) -> list[LimitResult]:
     """:func:`find_limit` for every attitude, appending each result to ``jsonl`` as it finishes.
 
     Lines already in ``jsonl`` with the same search configuration and attitude are reused, so an
     interrupted search resumes. ``executor`` (``tensegrity_mj.study.sweep.make_executor``) runs
     attitudes in parallel; None runs them here. Returns the results in the order of ``attitudes``.
     """
-    config = search_config(net, checks=checks, backend=backend, h_min_m=h_min_m, h_max_m=h_max_m, rtol=rtol,
-                           stress_measure=stress_measure, options=options)
+    config = search_config(
+        net,
+        checks=checks,
+        backend=backend,
+        h_min_m=h_min_m,
+        h_max_m=h_max_m,
+        rtol=rtol,
+        stress_measure=stress_measure,
+        options=options,
+    )
     key = config_key(config)
     path = Path(jsonl) if jsonl is not None else None
     if path is not None:
         path.parent.mkdir(parents=True, exist_ok=True)
     # One writer per folder, as for the study sweeps (tensegrity_mj.study.sweep).
-    with (FolderLock(path.parent) if path is not None else contextlib.nullcontext()):
+    with FolderLock(path.parent) if path is not None else contextlib.nullcontext():
         done: dict[tuple, LimitResult] = {}
         if path is not None and path.exists():
             for line in path.read_text().splitlines():
@@ -297,13 +401,20 @@ def search_limits(net: Network, attitudes: list[DropAttitude], jsonl: str | Path
                 try:
                     d = json.loads(line)
                 except json.JSONDecodeError:
-                    continue                      # a line cut off by an interruption
+                    continue  # a line cut off by an interruption
                 if d.get("config_key") == key:
                     r = LimitResult.from_dict(d)
                     done[_attitude_key(r.attitude)] = r
         todo = [a for a in attitudes if _attitude_key(a) not in done]
-        kw = dict(checks=checks, backend=backend, h_min_m=h_min_m, h_max_m=h_max_m, rtol=rtol,
-                  stress_measure=stress_measure, options=options)
+        kw = dict(
+            checks=checks,
+            backend=backend,
+            h_min_m=h_min_m,
+            h_max_m=h_max_m,
+            rtol=rtol,
+            stress_measure=stress_measure,
+            options=options,
+        )
         items = [(net, a, kw) for a in todo]
         if executor is None:
             finished = ((item, _find_limit_task(item)) for item in items)
@@ -312,16 +423,19 @@ def search_limits(net: Network, attitudes: list[DropAttitude], jsonl: str | Path
         bar = None
         if progress and todo:
             from tqdm import tqdm
+
             bar = tqdm(total=len(todo), desc=f"drop limit ({net.name}, {backend})", unit="attitude")
         if path is not None:
             if path.exists() and path.stat().st_size and not path.read_bytes().endswith(b"\n"):
-                with path.open("a") as fh:        # finish a line torn by an interruption
+                with path.open("a") as fh:  # finish a line torn by an interruption
                     fh.write("\n")
         for item, r in finished:
             done[_attitude_key(item[1])] = r
             if path is not None:
                 with path.open("a") as fh:
-                    fh.write(json.dumps({"config_key": key, "config": config, **r.to_dict()}) + "\n")
+                    fh.write(
+                        json.dumps({"config_key": key, "config": config, **r.to_dict()}) + "\n"
+                    )
             if bar is not None:
                 bar.update(1)
         if bar is not None:
@@ -354,6 +468,7 @@ def summarize(results: list[LimitResult]) -> dict:
 
     def stat(fn):
         return float(fn(h)) if len(h) else None
+
     return {
         "attitudes": len(results),
         "worst": worst.to_dict(),
@@ -361,8 +476,10 @@ def summarize(results: list[LimitResult]) -> dict:
         "worst_height_m": None if below else stat(np.min),
         "worst_speed_mps": None if below else worst.limit_speed_mps,
         "statistics_over_attitudes": len(inside),
-        "median_height_m": stat(np.median), "mean_height_m": stat(np.mean),
-        "p10_height_m": stat(lambda a: np.percentile(a, 10)), "p90_height_m": stat(lambda a: np.percentile(a, 90)),
+        "median_height_m": stat(np.median),
+        "mean_height_m": stat(np.mean),
+        "p10_height_m": stat(lambda a: np.percentile(a, 10)),
+        "p90_height_m": stat(lambda a: np.percentile(a, 90)),
         "best_height_m": stat(np.max),
         "first_failure_counts": dict(sorted(failing.items(), key=lambda kv: -kv[1])),
         "failing_check_counts": dict(sorted(checks.items(), key=lambda kv: -kv[1])),
@@ -377,20 +494,30 @@ def summary_text(summary: dict, title: str = "") -> str:
     lines.append(f"  attitudes: {summary['attitudes']}")
     first = f"first to fail: {w['failing_check']} ({w['failing_member']})"
     if summary["worst_below_h_min"]:
-        lines.append(f"  worst case: below h_min ({summary['below_range']} attitude(s) fail even at the lowest height "
-                     f"searched, e.g. {w['attitude']}, {first}); lower --h-min to find their limit")
+        lines.append(
+            f"  worst case: below h_min ({summary['below_range']} attitude(s) fail even at the lowest height "
+            f"searched, e.g. {w['attitude']}, {first}); lower --h-min to find their limit"
+        )
     else:
-        lines.append(f"  worst case: {summary['worst_height_m']:.2f} m ({summary['worst_speed_mps']:.1f} m/s), attitude "
-                     f"{w['attitude']}, {first}")
+        lines.append(
+            f"  worst case: {summary['worst_height_m']:.2f} m ({summary['worst_speed_mps']:.1f} m/s), attitude "
+            f"{w['attitude']}, {first}"
+        )
     n, excl = summary["statistics_over_attitudes"], summary["below_range"]
     if n:
-        lines.append(f"  distribution of the limit height{f' (over {n}, without the {excl} below h_min)' if excl else ''}: "
-                     f"p10 {summary['p10_height_m']:.2f} m, median {summary['median_height_m']:.2f} m, p90 "
-                     f"{summary['p90_height_m']:.2f} m, best {summary['best_height_m']:.2f} m")
-    lines.append("  first component to fail (attitudes): "
-                 + ", ".join(f"{k} x{v}" for k, v in summary["first_failure_counts"].items()))
+        lines.append(
+            f"  distribution of the limit height{f' (over {n}, without the {excl} below h_min)' if excl else ''}: "
+            f"p10 {summary['p10_height_m']:.2f} m, median {summary['median_height_m']:.2f} m, p90 "
+            f"{summary['p90_height_m']:.2f} m, best {summary['best_height_m']:.2f} m"
+        )
+    lines.append(
+        "  first component to fail (attitudes): "
+        + ", ".join(f"{k} x{v}" for k, v in summary["first_failure_counts"].items())
+    )
     if summary["above_range"]:
-        lines.append(f"  {summary['above_range']} attitude(s) pass at h_max: their limit is a lower bound")
+        lines.append(
+            f"  {summary['above_range']} attitude(s) pass at h_max: their limit is a lower bound"
+        )
     return "\n".join(lines)
 
 
@@ -402,8 +529,9 @@ STRUCTURAL_CHECKS = ("string_strength", "rod_strength", "joint_node_strength")
 """The checks that mean something breaks (exposure means a propeller pokes out)."""
 
 
-def utilisation_curves(net: Network, attitude: DropAttitude, heights_m, backend: str = DEFAULT_BACKEND,
-                       options=None) -> dict:
+def utilisation_curves(
+    net: Network, attitude: DropAttitude, heights_m, backend: str = DEFAULT_BACKEND, options=None
+) -> dict:
     """Unfactored utilisation (peak stress / allowable, safety factors 1) of each structural check
     and the propeller clearance over a grid of drop heights, for one attitude.
 
@@ -416,7 +544,11 @@ def utilisation_curves(net: Network, attitude: DropAttitude, heights_m, backend:
     h = np.asarray(heights_m, float)
     out: dict = {"heights_m": h, "speed_mps": np.array([drop_speed(v) for v in h])}
     for name in STRUCTURAL_CHECKS:
-        out[name] = {"utilisation": np.full(len(h), np.nan), "member": [""] * len(h), "peak_Pa": np.full(len(h), np.nan)}
+        out[name] = {
+            "utilisation": np.full(len(h), np.nan),
+            "member": [""] * len(h),
+            "peak_Pa": np.full(len(h), np.nan),
+        }
     clearance = []
     R = attitude.matrix
     for k, hk in enumerate(h):

@@ -12,8 +12,10 @@ from .montecarlo import paired
 
 def _mpl():
     import matplotlib
+
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
+
     return plt
 
 
@@ -39,6 +41,7 @@ def _interpolate(points: np.ndarray, values: np.ndarray, gx, gy, gz, log: bool) 
     and everywhere with fewer than ``MIN_SURFACE_SAMPLES``, so a handful of samples does not paint
     a smooth surface it cannot support."""
     from scipy.spatial import cKDTree
+
     grid = np.stack([gx.ravel(), gy.ravel(), gz.ravel()], axis=1)
     vals = np.log(values) if log else values
     k = min(8, len(points))
@@ -57,22 +60,45 @@ def _interpolate(points: np.ndarray, values: np.ndarray, gx, gy, gz, log: bool) 
 
 def _sphere_panel(fig, pos, points, values, title, cbar_label, cmap, log, centre=None, limits=None):
     from matplotlib import cm, colors
+
     ax = fig.add_subplot(*pos, projection="3d")
     th, ph, gx, gy, gz = _octant_grid()
     surf_vals = _interpolate(points, values, gx, gy, gz, log)
     lo, hi = (np.nanmin(values), np.nanmax(values)) if limits is None else limits
-    if centre is not None:                     # symmetric (in log) about centre: ratio 1 is white
+    if centre is not None:  # symmetric (in log) about centre: ratio 1 is white
         span = max(hi / centre, centre / lo)
         lo, hi = centre / span, centre * span
     norm = colors.LogNorm(lo, hi) if log and lo > 0 else colors.Normalize(lo, hi)
-    cmap_obj = cm.get_cmap(cmap) if hasattr(cm, "get_cmap") else __import__("matplotlib").colormaps[cmap]
+    cmap_obj = (
+        cm.get_cmap(cmap) if hasattr(cm, "get_cmap") else __import__("matplotlib").colormaps[cmap]
+    )
     faces = cmap_obj(norm(np.nan_to_num(surf_vals, nan=lo)))
-    faces[np.isnan(surf_vals)] = (1.0, 1.0, 1.0, 0.0)          # unsupported by samples: left blank
-    ax.plot_surface(gx, gy, gz, facecolors=faces, rstride=1, cstride=1, linewidth=0,
-                    antialiased=False, shade=False, alpha=0.95)
+    faces[np.isnan(surf_vals)] = (1.0, 1.0, 1.0, 0.0)  # unsupported by samples: left blank
+    ax.plot_surface(
+        gx,
+        gy,
+        gz,
+        facecolors=faces,
+        rstride=1,
+        cstride=1,
+        linewidth=0,
+        antialiased=False,
+        shade=False,
+        alpha=0.95,
+    )
     r = 1.02
-    ax.scatter(points[:, 0] * r, points[:, 1] * r, points[:, 2] * r, c=values, cmap=cmap_obj, norm=norm, s=4,
-               edgecolors="k", linewidths=0.15, depthshade=False)
+    ax.scatter(
+        points[:, 0] * r,
+        points[:, 1] * r,
+        points[:, 2] * r,
+        c=values,
+        cmap=cmap_obj,
+        norm=norm,
+        s=4,
+        edgecolors="k",
+        linewidths=0.15,
+        depthshade=False,
+    )
     ax.set_xlabel("$e_x$ (octant: $x \\leq 0$)")
     ax.set_ylabel("$e_y$")
     ax.set_zlabel("$e_z$")
@@ -80,7 +106,7 @@ def _sphere_panel(fig, pos, points, values, title, cbar_label, cmap, log, centre
     ax.set_ylim(0, 1.1)
     ax.set_zlim(0, 1.1)
     ax.set_box_aspect((1, 1, 1))
-    ax.view_init(elev=30, azim=135)        # look from the octant's centre (-1, 1, 1)
+    ax.view_init(elev=30, azim=135)  # look from the octant's centre (-1, 1, 1)
     ax.set_title(title, fontsize=10)
     sm = cm.ScalarMappable(norm=norm, cmap=cmap_obj)
     fig.colorbar(sm, ax=ax, shrink=0.6, pad=0.1, label=cbar_label)
@@ -100,13 +126,43 @@ def sphere_maps(records: list[dict], path: str | Path, title: str = "") -> Path:
     dirs = {r["index"]: np.asarray(r["direction"], float) for r in records}
     pts = np.array([dirs[i] for i in idx])
     fig = plt.figure(figsize=(15, 5.2))
-    both = (min(pg.min(), te.min()) / 1e6, max(pg.max(), te.max()) / 1e6)    # one scale: comparable by eye
-    _sphere_panel(fig, (1, 3, 1), pts, pg / 1e6, "prop guard: max stress", "MPa (same scale both)", "viridis",
-                  log=True, limits=both)
-    _sphere_panel(fig, (1, 3, 2), pts, te / 1e6, "tensegrity: max stress", "MPa (same scale both)", "viridis",
-                  log=True, limits=both)
-    _sphere_panel(fig, (1, 3, 3), pts, pg / te, "ratio prop guard / tensegrity", "ratio (>1: tensegrity better)",
-                  "coolwarm", log=True, centre=1.0)
+    both = (
+        min(pg.min(), te.min()) / 1e6,
+        max(pg.max(), te.max()) / 1e6,
+    )  # one scale: comparable by eye
+    _sphere_panel(
+        fig,
+        (1, 3, 1),
+        pts,
+        pg / 1e6,
+        "prop guard: max stress",
+        "MPa (same scale both)",
+        "viridis",
+        log=True,
+        limits=both,
+    )
+    _sphere_panel(
+        fig,
+        (1, 3, 2),
+        pts,
+        te / 1e6,
+        "tensegrity: max stress",
+        "MPa (same scale both)",
+        "viridis",
+        log=True,
+        limits=both,
+    )
+    _sphere_panel(
+        fig,
+        (1, 3, 3),
+        pts,
+        pg / te,
+        "ratio prop guard / tensegrity",
+        "ratio (>1: tensegrity better)",
+        "coolwarm",
+        log=True,
+        centre=1.0,
+    )
     if title:
         fig.suptitle(title, fontsize=11)
     return save_figure(fig, path)
@@ -120,8 +176,13 @@ def scale_plot(result: dict, path: str | Path, title: str = "") -> Path:
     fig, (ax, ax2) = plt.subplots(1, 2, figsize=(11, 4.2))
     ax.plot(s, [r["ratio_of_means"] for r in rows], "o-", label="ratio of mean max stresses")
     ax.plot(s, [r["median_ratio"] for r in rows], "s--", label="median of per-sample ratios")
-    ax.fill_between(s, [r["ratio_q25"] for r in rows], [r["ratio_q75"] for r in rows], alpha=0.2,
-                    label="per-sample ratio, 25-75 %")
+    ax.fill_between(
+        s,
+        [r["ratio_q25"] for r in rows],
+        [r["ratio_q75"] for r in rows],
+        alpha=0.2,
+        label="per-sample ratio, 25-75 %",
+    )
     ax.axhline(1.0, color="k", lw=0.8)
     ax.set_xscale("log")
     ax.set_xlabel("scale factor s")
@@ -134,12 +195,18 @@ def scale_plot(result: dict, path: str | Path, title: str = "") -> Path:
     ax2.set_ylabel("mean max stress (MPa)")
     ax2.legend(fontsize=8)
     ax2.grid(True, which="both", alpha=0.3)
-    fig.suptitle(title or f"scale study ({result['samples_per_scale']} directions per scale, "
-                 f"bending factor {result['bending_stiffness_factor']:g})", fontsize=11)
+    fig.suptitle(
+        title
+        or f"scale study ({result['samples_per_scale']} directions per scale, "
+        f"bending factor {result['bending_stiffness_factor']:g})",
+        fontsize=11,
+    )
     return save_figure(fig, path)
 
 
-def scale_comparison_plot(results: dict, path: str | Path, reference: dict | None = None, title: str = "") -> Path:
+def scale_comparison_plot(
+    results: dict, path: str | Path, reference: dict | None = None, title: str = ""
+) -> Path:
     """Several scale studies in one PNG: ratio of means (left) and each vehicle's mean max stress
     (right) against the scale factor, one line style per study.
 
@@ -160,7 +227,14 @@ def scale_comparison_plot(results: dict, path: str | Path, reference: dict | Non
         ax2.loglog(s, [r["mean_tensegrity_Pa"] / 1e6 for r in rows], "s-", color=colour)
         ax2.loglog(s, [r["mean_prop_guard_Pa"] / 1e6 for r in rows], "^--", color=colour, alpha=0.7)
     if reference:
-        ax.plot(reference["scale"], reference["ratio"], "kx", ms=9, mew=2, label=reference.get("label", "reference"))
+        ax.plot(
+            reference["scale"],
+            reference["ratio"],
+            "kx",
+            ms=9,
+            mew=2,
+            label=reference.get("label", "reference"),
+        )
     ax.axhline(1.0, color="k", lw=0.8)
     ax.set_xscale("log")
     ax.set_yscale("log")
@@ -171,7 +245,7 @@ def scale_comparison_plot(results: dict, path: str | Path, reference: dict | Non
     ax2.set_xlabel("scale factor s")
     ax2.set_ylabel("mean max stress (MPa)")
     ax2.grid(True, which="both", alpha=0.3)
-    ax2.plot([], [], "ks-", label="tensegrity")            # one key for the markers; colours as on the left
+    ax2.plot([], [], "ks-", label="tensegrity")  # one key for the markers; colours as on the left
     ax2.plot([], [], "k^--", alpha=0.7, label="prop guard")
     ax2.legend(fontsize=8, loc="upper right")
     if title:

@@ -30,8 +30,8 @@ import numpy as np
 from .. import stress
 from ..backends import get_backend
 from ..forces import joint_moments, member_forces
-from ..network import Network, build_prop_guard, build_tensegrity, check_bending_factor
 from ..frames import attitude_matrix, rotation_onto
+from ..network import Network, build_prop_guard, build_tensegrity, check_bending_factor
 from ..scenario import wall_scenario
 from ..spec import VehicleSpec, load_spec
 from .sweep import Executor, run_sweep, sample_rng
@@ -47,12 +47,15 @@ TRAVEL_DIRECTION_WORLD = np.array([-1.0, 0.0, 0.0])
 # Directions and attitudes
 # --------------------------------------------------------------------------------------------
 
+
 def octant_direction(rng: np.random.Generator) -> np.ndarray:
     """One direction on the study octant (x < 0, y > 0, z > 0), uniform on the sphere's surface."""
     theta = rng.uniform(0.5 * math.pi, math.pi)
     u = rng.uniform(0.0, 0.5)
     phi = math.acos(1.0 - 2.0 * u)
-    return np.array([math.sin(phi) * math.cos(theta), math.sin(phi) * math.sin(theta), math.cos(phi)])
+    return np.array(
+        [math.sin(phi) * math.cos(theta), math.sin(phi) * math.sin(theta), math.cos(phi)]
+    )
 
 
 def sample_direction(seed: int, index: int) -> np.ndarray:
@@ -77,8 +80,10 @@ def read_directions(path: str | Path) -> np.ndarray:
     try:
         lines = path.read_text(encoding="utf-8").splitlines()
     except UnicodeDecodeError:
-        raise ValueError(f"--directions {path}: not a UTF-8 text file (a binary or UTF-16 file?); expected CSV "
-                         "rows x,y,z") from None
+        raise ValueError(
+            f"--directions {path}: not a UTF-8 text file (a binary or UTF-16 file?); expected CSV "
+            "rows x,y,z"
+        ) from None
     for line_no, row in enumerate(csv.reader(lines), 1):
         cells = [c.strip() for c in row if c.strip()]
         if not cells or cells[0].startswith("#"):
@@ -87,11 +92,15 @@ def read_directions(path: str | Path) -> np.ndarray:
             vec = np.array([float(c) for c in cells], float)
         except ValueError:
             if line_no == 1 and not rows:
-                continue                         # header
-            raise ValueError(f"--directions {path}: line {line_no} {row!r} is not three numbers x,y,z") from None
+                continue  # header
+            raise ValueError(
+                f"--directions {path}: line {line_no} {row!r} is not three numbers x,y,z"
+            ) from None
         if vec.shape != (3,) or not np.all(np.isfinite(vec)) or np.linalg.norm(vec) < 1e-12:
-            raise ValueError(f"--directions {path}: line {line_no} {row!r} must be three finite numbers x,y,z, "
-                             "not all zero")
+            raise ValueError(
+                f"--directions {path}: line {line_no} {row!r} must be three finite numbers x,y,z, "
+                "not all zero"
+            )
         rows.append(vec / np.linalg.norm(vec))
     if not rows:
         raise ValueError(f"--directions {path}: no directions found (expected CSV rows x,y,z)")
@@ -119,6 +128,7 @@ def spherical_angles(direction: np.ndarray) -> tuple[float, float]:
 # --------------------------------------------------------------------------------------------
 # One study case
 # --------------------------------------------------------------------------------------------
+
 
 @dataclass(frozen=True)
 class StudyConfig:
@@ -160,21 +170,31 @@ class StudyConfig:
     rtol: float | None = None
 
     def __post_init__(self):
-        get_backend(self.backend)               # a ValueError names the registered backends
+        get_backend(self.backend)  # a ValueError names the registered backends
         bad = [v for v in self.vehicles if v not in VEHICLES]
         if bad or not self.vehicles:
-            raise ValueError(f"vehicles {self.vehicles!r}: allowed a non-empty subset of {', '.join(VEHICLES)}")
+            raise ValueError(
+                f"vehicles {self.vehicles!r}: allowed a non-empty subset of {', '.join(VEHICLES)}"
+            )
         check_bending_factor(self.bending_stiffness_factor)
         check_bending_factor(self.prop_guard_bending_factor, "prop_guard_bending_factor")
         stress.check_measure(self.stress_measure)
         if self.rtol is not None and not (math.isfinite(self.rtol) and 1e-12 <= self.rtol <= 0.1):
             raise ValueError(f"rtol = {self.rtol!r} is out of range; allowed [1e-12, 0.1]")
         if not (math.isfinite(self.length_scale) and self.length_scale > 0):
-            raise ValueError(f"length_scale = {self.length_scale!r} is out of range; allowed (0, inf)")
-        if self.backend == "mujoco" and "prop_guard" in self.vehicles and not self.centre_straight_joints:
-            raise ValueError("centre_straight_joints = False (the 8-joint prop guard) has no MuJoCo model (its centre "
-                             "folds freely out of plane; see tensegrity_mj.mjcf.generator); use --backend analytic "
-                             "or the 10-joint layout")
+            raise ValueError(
+                f"length_scale = {self.length_scale!r} is out of range; allowed (0, inf)"
+            )
+        if (
+            self.backend == "mujoco"
+            and "prop_guard" in self.vehicles
+            and not self.centre_straight_joints
+        ):
+            raise ValueError(
+                "centre_straight_joints = False (the 8-joint prop guard) has no MuJoCo model (its centre "
+                "folds freely out of plane; see tensegrity_mj.mjcf.generator); use --backend analytic "
+                "or the 10-joint layout"
+            )
 
     def direction(self, index: int) -> np.ndarray:
         if self.directions is not None:
@@ -185,16 +205,24 @@ class StudyConfig:
         """JSON-able description: what a resumed study must match."""
         s = self.spec
         return {
-            "spec": s.name, "spec_source": s.source,
-            "spec_tables": {k: _plain(asdict(getattr(s, k))) for k in ("shell", "quadcopter", "collision")},
+            "spec": s.name,
+            "spec_source": s.source,
+            "spec_tables": {
+                k: _plain(asdict(getattr(s, k))) for k in ("shell", "quadcopter", "collision")
+            },
             "seed": None if self.directions is not None else self.seed,
-            "directions": None if self.directions is None else [list(map(float, d)) for d in self.directions],
+            "directions": None
+            if self.directions is None
+            else [list(map(float, d)) for d in self.directions],
             "bending_stiffness_factor": self.bending_stiffness_factor,
-            "prop_guard_bending_factor": self.prop_guard_bending_factor, "stress_measure": self.stress_measure,
+            "prop_guard_bending_factor": self.prop_guard_bending_factor,
+            "stress_measure": self.stress_measure,
             "damping": asdict(s.damping),
             "backend": self.backend,
-            "vehicles": list(self.vehicles), "centre_straight_joints": self.centre_straight_joints,
-            "speed_mps": self.speed_mps, "label": self.label,
+            "vehicles": list(self.vehicles),
+            "centre_straight_joints": self.centre_straight_joints,
+            "speed_mps": self.speed_mps,
+            "label": self.label,
             **({"length_scale": self.length_scale} if self.length_scale != 1.0 else {}),
             **({"rtol": self.rtol} if self.rtol is not None else {}),
         }
@@ -213,15 +241,23 @@ _NETWORK_CACHE: dict = {}
 
 def study_network(config: StudyConfig, vehicle: str) -> Network:
     """The vehicle's network for a study (built once per process and reused by later samples)."""
-    key = (config.spec, vehicle, config.bending_stiffness_factor, config.prop_guard_bending_factor,
-           config.centre_straight_joints)
+    key = (
+        config.spec,
+        vehicle,
+        config.bending_stiffness_factor,
+        config.prop_guard_bending_factor,
+        config.centre_straight_joints,
+    )
     net = _NETWORK_CACHE.get(key)
     if net is None:
         if vehicle == "tensegrity":
             net = build_tensegrity(config.spec, config.bending_stiffness_factor)
         else:
-            net = build_prop_guard(config.spec, config.prop_guard_bending_factor,
-                                   centre_straight_joints=config.centre_straight_joints)
+            net = build_prop_guard(
+                config.spec,
+                config.prop_guard_bending_factor,
+                centre_straight_joints=config.centre_straight_joints,
+            )
         if len(_NETWORK_CACHE) > 64:
             _NETWORK_CACHE.clear()
         _NETWORK_CACHE[key] = net
@@ -248,7 +284,7 @@ def _decompose(traj, rep: stress.StressReport) -> dict:
         x, v = traj.dense(np.array([t_max]))
     else:
         k = int(np.argmin(np.abs(traj.t - t_max)))
-        x, v = traj.x[k:k + 1], traj.v[k:k + 1]
+        x, v = traj.x[k : k + 1], traj.v[k : k + 1]
     tension, damping, _ = member_forces(net, x, v)
     moment = joint_moments(net, x, v)[0] if len(net.joints) else np.zeros((1, 0))
     node = rep.max_stress_node
@@ -257,17 +293,33 @@ def _decompose(traj, rep: stress.StressReport) -> dict:
     parts = {}
     for measure in stress.STRESS_MEASURES:
         _, rod, bending, _, _ = stress.stress_from_loads(
-            net, *stress.measured_loads(net, measure, x, tension, damping, moment))
-        parts[measure] = (float(np.abs(rod[0, cols]).max()) if cols else 0.0,
-                          float(bending[0, joints].max()) if joints else 0.0)
+            net, *stress.measured_loads(net, measure, x, tension, damping, moment)
+        )
+        parts[measure] = (
+            float(np.abs(rod[0, cols]).max()) if cols else 0.0,
+            float(bending[0, joints].max()) if joints else 0.0,
+        )
     chosen = rep.info.get("stress_measure", stress.DEFAULT_STRESS_MEASURE)
-    return {"axial_stress_at_max_Pa": parts[chosen][0], "bending_stress_at_max_Pa": parts[chosen][1],
-            "bending_elastic_stress_at_max_Pa": parts["elastic"][1],
-            "bending_total_stress_at_max_Pa": parts["total"][1]}
+    return {
+        "axial_stress_at_max_Pa": parts[chosen][0],
+        "bending_stress_at_max_Pa": parts[chosen][1],
+        "bending_elastic_stress_at_max_Pa": parts["elastic"][1],
+        "bending_total_stress_at_max_Pa": parts["total"][1],
+    }
 
 
-PHYSICS_SOURCES = ("analytic/*.py", "sim/*.py", "mjcf/*.py", "forces.py", "network.py", "stress.py", "scenario.py",
-                   "trajectory.py", "spec.py", "geometry.py")
+PHYSICS_SOURCES = (
+    "analytic/*.py",
+    "sim/*.py",
+    "mjcf/*.py",
+    "forces.py",
+    "network.py",
+    "stress.py",
+    "scenario.py",
+    "trajectory.py",
+    "spec.py",
+    "geometry.py",
+)
 _CODE_VERSION: str | None = None
 
 
@@ -279,6 +331,7 @@ def code_version() -> str:
     global _CODE_VERSION
     if _CODE_VERSION is None:
         import hashlib
+
         root = Path(__file__).resolve().parent.parent
         h = hashlib.sha1()
         for pattern in PHYSICS_SOURCES:
@@ -296,31 +349,51 @@ def run_case(config: StudyConfig, direction: np.ndarray, vehicle: str) -> dict:
     attitude = collision_attitude(direction, vehicle)
     scen = wall_scenario(spec, speed_mps=config.speed_mps, attitude=attitude)
     t0 = time.perf_counter()
-    rec = {"vehicle": vehicle, "direction": [float(c) for c in direction], "code_version": code_version()}
+    rec = {
+        "vehicle": vehicle,
+        "direction": [float(c) for c in direction],
+        "code_version": code_version(),
+    }
     theta, phi = spherical_angles(direction)
     rec.update(theta_rad=theta, phi_rad=phi)
     rec["stress_measure"] = config.stress_measure
     try:
         traj = get_backend(config.backend).simulate(net, scen, study_options(config))
         rep = stress.analyze(traj, measure=config.stress_measure)
-    except RuntimeError as exc:                     # SimulationError and friends: keep the study going
+    except RuntimeError as exc:  # SimulationError and friends: keep the study going
         nan = float("nan")
-        rec.update(max_stress_Pa=nan, max_stress_elastic_Pa=nan, max_stress_total_Pa=nan, member=None, node=None,
-                   status="error", error=str(exc), wall_time_s=time.perf_counter() - t0)
+        rec.update(
+            max_stress_Pa=nan,
+            max_stress_elastic_Pa=nan,
+            max_stress_total_Pa=nan,
+            member=None,
+            node=None,
+            status="error",
+            error=str(exc),
+            wall_time_s=time.perf_counter() - t0,
+        )
         return rec
     rec.update(
         max_stress_Pa=float(rep.max_stress_Pa),
         max_stress_elastic_Pa=float(rep.peaks["node_stress_elastic_Pa"]),
         max_stress_total_Pa=float(rep.peaks["node_stress_total_Pa"]),
-        member=rep.max_stress_member, node=int(rep.max_stress_node),
+        member=rep.max_stress_member,
+        node=int(rep.max_stress_node),
         max_stress_time_s=float(rep.info.get("max_stress_time_s", float("nan"))),
         **_decompose(traj, rep),
-        rod_stress_Pa=float(rep.peaks["rod_stress_Pa"]), rod_member=rep.peak_members["rod"],
-        bending_stress_Pa=float(rep.peaks["bending_stress_Pa"]), bending_joint=rep.peak_members["bending"],
-        string_stress_Pa=float(rep.peaks["string_stress_Pa"]), string_member=rep.peak_members["string"],
+        rod_stress_Pa=float(rep.peaks["rod_stress_Pa"]),
+        rod_member=rep.peak_members["rod"],
+        bending_stress_Pa=float(rep.peaks["bending_stress_Pa"]),
+        bending_joint=rep.peak_members["bending"],
+        string_stress_Pa=float(rep.peaks["string_stress_Pa"]),
+        string_member=rep.peak_members["string"],
         min_prop_clearance_m=rep.peaks.get("min_prop_clearance_m"),
-        status=traj.status, end_time_s=float(traj.t[-1]), steps=int(len(traj.t) - 1),
-        backend=traj.backend, solve_time_s=float(traj.solve_time_s), wall_time_s=time.perf_counter() - t0,
+        status=traj.status,
+        end_time_s=float(traj.t[-1]),
+        steps=int(len(traj.t) - 1),
+        backend=traj.backend,
+        solve_time_s=float(traj.solve_time_s),
+        wall_time_s=time.perf_counter() - t0,
     )
     return rec
 
@@ -339,6 +412,7 @@ TIMING_FIELDS = ("solve_time_s", "wall_time_s")
 # The study
 # --------------------------------------------------------------------------------------------
 
+
 @dataclass
 class StudyResult:
     records: list
@@ -348,8 +422,14 @@ class StudyResult:
     extra: dict = field(default_factory=dict)
 
 
-def run_montecarlo(config: StudyConfig, n_samples: int | None, out_dir: str | Path, *,
-                   executor: Executor | None = None, progress: bool = True) -> StudyResult:
+def run_montecarlo(
+    config: StudyConfig,
+    n_samples: int | None,
+    out_dir: str | Path,
+    *,
+    executor: Executor | None = None,
+    progress: bool = True,
+) -> StudyResult:
     """Run (or resume) a Monte Carlo study into ``out_dir`` and write ``summary.json``.
 
     Args:
@@ -367,12 +447,21 @@ def run_montecarlo(config: StudyConfig, n_samples: int | None, out_dir: str | Pa
         n = n_samples
     out_dir = Path(out_dir)
     t0 = time.perf_counter()
-    records = run_sweep(partial(run_sample, config), range(n), out_dir, config=config.describe(),
-                        executor=executor, records_per_sample=len(config.vehicles), progress=progress,
-                        desc=f"monte carlo {config.label}".strip())
+    records = run_sweep(
+        partial(run_sample, config),
+        range(n),
+        out_dir,
+        config=config.describe(),
+        executor=executor,
+        records_per_sample=len(config.vehicles),
+        progress=progress,
+        desc=f"monte carlo {config.label}".strip(),
+    )
     wall = time.perf_counter() - t0
     summary = summarize(records)
-    summary["config"] = {k: v for k, v in config.describe().items() if k not in ("directions", "spec_tables")}
+    summary["config"] = {
+        k: v for k, v in config.describe().items() if k not in ("directions", "spec_tables")
+    }
     summary["wall_clock_s_this_run"] = wall
     _write_json(out_dir / "summary.json", summary)
     return StudyResult(records=records, summary=summary, out_dir=out_dir, wall_clock_s=wall)
@@ -380,10 +469,13 @@ def run_montecarlo(config: StudyConfig, n_samples: int | None, out_dir: str | Pa
 
 def _write_json(path: Path, data: dict) -> None:
     import json
+
     path.write_text(json.dumps(data, indent=2, default=float) + "\n")
 
 
-def paired(records: list[dict], a: str = "prop_guard", b: str = "tensegrity") -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def paired(
+    records: list[dict], a: str = "prop_guard", b: str = "tensegrity"
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """(indices, stress_a, stress_b) of samples where both vehicles have a finite max stress."""
     by = {}
     for r in records:
@@ -418,9 +510,20 @@ def in_measure(records: list[dict], measure: str) -> list[dict]:
         if r.get("stress_measure", stress.DEFAULT_STRESS_MEASURE) == measure:
             out.append(r)
             continue
-        drop = ("member", "node", "axial_stress_at_max_Pa", "bending_stress_at_max_Pa", "max_stress_time_s")
-        out.append({**{k: v for k, v in r.items() if k not in drop},
-                    "max_stress_Pa": r.get(f"max_stress_{measure}_Pa", float("nan")), "stress_measure": measure})
+        drop = (
+            "member",
+            "node",
+            "axial_stress_at_max_Pa",
+            "bending_stress_at_max_Pa",
+            "max_stress_time_s",
+        )
+        out.append(
+            {
+                **{k: v for k, v in r.items() if k not in drop},
+                "max_stress_Pa": r.get(f"max_stress_{measure}_Pa", float("nan")),
+                "stress_measure": measure,
+            }
+        )
     return out
 
 
@@ -443,10 +546,14 @@ def summarize(records: list[dict], measures: bool = True) -> dict:
         ok = np.isfinite(s)
         members = Counter(r["member"] for r in rs if r.get("member"))
         nodes = Counter(str(r["node"]) for r in rs if r.get("node") is not None)
-        bend_share = [r["bending_stress_at_max_Pa"] / r["max_stress_Pa"] for r in rs
-                      if r.get("bending_stress_at_max_Pa") is not None and r["max_stress_Pa"] > 0]
+        bend_share = [
+            r["bending_stress_at_max_Pa"] / r["max_stress_Pa"]
+            for r in rs
+            if r.get("bending_stress_at_max_Pa") is not None and r["max_stress_Pa"] > 0
+        ]
         out["vehicles"][veh] = {
-            "n": int(ok.sum()), "errors": int((~ok).sum()),
+            "n": int(ok.sum()),
+            "errors": int((~ok).sum()),
             "mean_max_stress_Pa": float(s[ok].mean()) if ok.any() else None,
             "median_max_stress_Pa": float(np.median(s[ok])) if ok.any() else None,
             "p90_max_stress_Pa": float(np.percentile(s[ok], 90)) if ok.any() else None,
@@ -454,7 +561,9 @@ def summarize(records: list[dict], measures: bool = True) -> dict:
             "max_max_stress_Pa": float(s[ok].max()) if ok.any() else None,
             "max_stress_member_counts": dict(members.most_common(8)),
             "max_stress_node_counts": dict(nodes.most_common(8)),
-            "bending_share_of_max_stress_median": float(statistics.median(bend_share)) if bend_share else None,
+            "bending_share_of_max_stress_median": float(statistics.median(bend_share))
+            if bend_share
+            else None,
             "status_counts": dict(Counter(r.get("status") for r in rs)),
             "mean_solve_time_s": float(np.mean([r.get("solve_time_s", np.nan) for r in rs])),
         }
@@ -466,20 +575,35 @@ def summarize(records: list[dict], measures: bool = True) -> dict:
         out["fraction_tensegrity_below_half_prop_guard"] = float(np.mean(te < 0.5 * pg))
         out["fraction_prop_guard_better"] = float(np.mean(pg < te))
         out["ratio_prop_guard_over_tensegrity"] = {
-            "of_means": float(pg.mean() / te.mean()), "median": float(np.median(ratio)),
-            "mean": float(ratio.mean()), "min": float(ratio.min()), "max": float(ratio.max())}
+            "of_means": float(pg.mean() / te.mean()),
+            "median": float(np.median(ratio)),
+            "mean": float(ratio.mean()),
+            "min": float(ratio.min()),
+            "max": float(ratio.max()),
+        }
     if measures and any("max_stress_elastic_Pa" in r for r in records):
-        out["by_measure"] = {m: _headline(summarize(in_measure(records, m), measures=False))
-                             for m in stress.STRESS_MEASURES}
+        out["by_measure"] = {
+            m: _headline(summarize(in_measure(records, m), measures=False))
+            for m in stress.STRESS_MEASURES
+        }
     return out
 
 
 def _headline(summary: dict) -> dict:
     """The numbers the paper reports (Fig. 4) from a summary."""
-    out = {veh: {k: v[k] for k in ("n", "mean_max_stress_Pa", "median_max_stress_Pa", "p90_max_stress_Pa")}
-           for veh, v in summary["vehicles"].items()}
-    for k in ("paired_samples", "fraction_tensegrity_below_half_prop_guard", "fraction_prop_guard_better",
-              "ratio_prop_guard_over_tensegrity"):
+    out = {
+        veh: {
+            k: v[k]
+            for k in ("n", "mean_max_stress_Pa", "median_max_stress_Pa", "p90_max_stress_Pa")
+        }
+        for veh, v in summary["vehicles"].items()
+    }
+    for k in (
+        "paired_samples",
+        "fraction_tensegrity_below_half_prop_guard",
+        "fraction_prop_guard_better",
+        "ratio_prop_guard_over_tensegrity",
+    ):
         if k in summary:
             out[k] = summary[k]
     return out
@@ -501,13 +625,19 @@ def compare_results(records_a: list[dict], records_b: list[dict]) -> dict:
         Per vehicle: matched samples, median and worst |relative difference|, signed mean, and how
         often the same member and node carry the max stress.
     """
+
     def key(r):
         return r["index"], r["vehicle"]
-    measures = [sorted({r.get("stress_measure", stress.DEFAULT_STRESS_MEASURE) for r in recs})
-                for recs in (records_a, records_b)]
+
+    measures = [
+        sorted({r.get("stress_measure", stress.DEFAULT_STRESS_MEASURE) for r in recs})
+        for recs in (records_a, records_b)
+    ]
     if measures[0] != measures[1]:
-        raise ValueError(f"the two runs are in different stress measures ({', '.join(measures[0])} against "
-                         f"{', '.join(measures[1])}); compare them in one measure (study compare --measure)")
+        raise ValueError(
+            f"the two runs are in different stress measures ({', '.join(measures[0])} against "
+            f"{', '.join(measures[1])}); compare them in one measure (study compare --measure)"
+        )
     a = {key(r): r for r in unique_records(records_a)}
     out = {}
     for veh in VEHICLES:
@@ -517,21 +647,35 @@ def compare_results(records_a: list[dict], records_b: list[dict]) -> dict:
             if r["vehicle"] != veh or ra is None:
                 continue
             if not np.allclose(ra["direction"], r["direction"], atol=1e-12):
-                raise ValueError(f"sample {r['index']} has different directions in the two runs; "
-                                 "compare runs of the same seed or directions file")
+                raise ValueError(
+                    f"sample {r['index']} has different directions in the two runs; "
+                    "compare runs of the same seed or directions file"
+                )
             pairs.append((ra, r))
-        ok = [(x, y) for x, y in pairs if math.isfinite(x["max_stress_Pa"]) and math.isfinite(y["max_stress_Pa"])]
+        ok = [
+            (x, y)
+            for x, y in pairs
+            if math.isfinite(x["max_stress_Pa"]) and math.isfinite(y["max_stress_Pa"])
+        ]
         if not ok:
             continue
-        rel = np.array([(y["max_stress_Pa"] - x["max_stress_Pa"]) / x["max_stress_Pa"] for x, y in ok])
+        rel = np.array(
+            [(y["max_stress_Pa"] - x["max_stress_Pa"]) / x["max_stress_Pa"] for x, y in ok]
+        )
         worst = int(np.argmax(np.abs(rel)))
         out[veh] = {
-            "matched": len(ok), "unmatched_or_failed": len(pairs) - len(ok),
-            "median_abs_rel_diff": float(np.median(np.abs(rel))), "worst_abs_rel_diff": float(np.abs(rel[worst])),
-            "worst_index": int(ok[worst][0]["index"]), "mean_rel_diff": float(rel.mean()),
-            "same_member_fraction": _agreement(ok, "member"), "same_node_fraction": _agreement(ok, "node"),
-            "mean_max_stress_Pa": [float(np.mean([x["max_stress_Pa"] for x, _ in ok])),
-                                   float(np.mean([y["max_stress_Pa"] for _, y in ok]))],
+            "matched": len(ok),
+            "unmatched_or_failed": len(pairs) - len(ok),
+            "median_abs_rel_diff": float(np.median(np.abs(rel))),
+            "worst_abs_rel_diff": float(np.abs(rel[worst])),
+            "worst_index": int(ok[worst][0]["index"]),
+            "mean_rel_diff": float(rel.mean()),
+            "same_member_fraction": _agreement(ok, "member"),
+            "same_node_fraction": _agreement(ok, "node"),
+            "mean_max_stress_Pa": [
+                float(np.mean([x["max_stress_Pa"] for x, _ in ok])),
+                float(np.mean([y["max_stress_Pa"] for _, y in ok])),
+            ],
         }
     return out
 
@@ -541,30 +685,42 @@ def summary_text(summary: dict) -> str:
     measure = summary.get("stress_measure", stress.DEFAULT_STRESS_MEASURE)
     lines = [f"{summary['samples']} samples, {measure} stress"]
     if len(summary.get("code_versions", {})) > 1:
-        lines.append(f"  WARNING: samples come from {len(summary['code_versions'])} versions of the physics code "
-                     f"{summary['code_versions']}; delete the study directory and re-run for one model")
+        lines.append(
+            f"  WARNING: samples come from {len(summary['code_versions'])} versions of the physics code "
+            f"{summary['code_versions']}; delete the study directory and re-run for one model"
+        )
     for veh, s in summary["vehicles"].items():
         if s["mean_max_stress_Pa"] is None:
             lines.append(f"  {veh:<11} no finite results ({s['errors']} errors)")
             continue
         top_m = next(iter(s["max_stress_member_counts"]), "-")
         top_n = next(iter(s["max_stress_node_counts"]), "-")
-        lines.append(f"  {veh:<11} mean {s['mean_max_stress_Pa'] / 1e6:8.1f} MPa  median "
-                     f"{s['median_max_stress_Pa'] / 1e6:8.1f} MPa  (most often at {top_m}, node {top_n}; "
-                     f"{s['errors']} errors)")
+        lines.append(
+            f"  {veh:<11} mean {s['mean_max_stress_Pa'] / 1e6:8.1f} MPa  median "
+            f"{s['median_max_stress_Pa'] / 1e6:8.1f} MPa  (most often at {top_m}, node {top_n}; "
+            f"{s['errors']} errors)"
+        )
     if "paired_samples" in summary:
         r = summary["ratio_prop_guard_over_tensegrity"]
-        lines.append(f"  tensegrity < half the prop guard: {summary['fraction_tensegrity_below_half_prop_guard'] * 100:.1f} %"
-                     f"   prop guard better: {summary['fraction_prop_guard_better'] * 100:.1f} %"
-                     f"   ratio of means {r['of_means']:.2f}, median ratio {r['median']:.2f}")
+        lines.append(
+            f"  tensegrity < half the prop guard: {summary['fraction_tensegrity_below_half_prop_guard'] * 100:.1f} %"
+            f"   prop guard better: {summary['fraction_prop_guard_better'] * 100:.1f} %"
+            f"   ratio of means {r['of_means']:.2f}, median ratio {r['median']:.2f}"
+        )
     for other, h in summary.get("by_measure", {}).items():
         if other == measure:
             continue
-        means = ", ".join(f"{veh} mean {v['mean_max_stress_Pa'] / 1e6:.1f} MPa" for veh, v in h.items()
-                          if isinstance(v, dict) and v.get("mean_max_stress_Pa") is not None)
-        frac = (f"; tensegrity < half the prop guard {h['fraction_tensegrity_below_half_prop_guard'] * 100:.1f} %, "
-                f"prop guard better {h['fraction_prop_guard_better'] * 100:.1f} %"
-                if "fraction_prop_guard_better" in h else "")
+        means = ", ".join(
+            f"{veh} mean {v['mean_max_stress_Pa'] / 1e6:.1f} MPa"
+            for veh, v in h.items()
+            if isinstance(v, dict) and v.get("mean_max_stress_Pa") is not None
+        )
+        frac = (
+            f"; tensegrity < half the prop guard {h['fraction_tensegrity_below_half_prop_guard'] * 100:.1f} %, "
+            f"prop guard better {h['fraction_prop_guard_better'] * 100:.1f} %"
+            if "fraction_prop_guard_better" in h
+            else ""
+        )
         lines.append(f"  in the {other} measure: {means}{frac}")
     return "\n".join(lines)
 
@@ -576,5 +732,16 @@ def load_config_spec(spec: str | VehicleSpec | None) -> VehicleSpec:
     return load_spec(spec or "table1")
 
 
-__all__ = ["StudyConfig", "run_montecarlo", "run_case", "run_sample", "summarize", "sample_direction",
-           "sample_directions", "collision_attitude", "design_to_study", "read_directions", "replace"]
+__all__ = [
+    "StudyConfig",
+    "run_montecarlo",
+    "run_case",
+    "run_sample",
+    "summarize",
+    "sample_direction",
+    "sample_directions",
+    "collision_attitude",
+    "design_to_study",
+    "read_directions",
+    "replace",
+]

@@ -27,11 +27,11 @@ from pathlib import Path
 
 import numpy as np
 
+from ..errors import SpecError
+from ..network import build_prop_guard, build_tensegrity
 from ..spec import VehicleSpec
 from .montecarlo import StudyConfig, paired, run_montecarlo, summarize
 from .sweep import Executor
-from ..network import build_prop_guard, build_tensegrity
-from ..errors import SpecError
 
 DEFAULT_SCALES = (0.1, 0.2, 0.5, 1.0, 2.0, 5.0, 10.0)
 
@@ -40,8 +40,9 @@ def _times(value, factor):
     return None if value is None else value * factor
 
 
-def scaled_spec(spec: VehicleSpec, s: float, pretension_exponent: float = 3.0,
-                wall_exponent: float = 0.0) -> VehicleSpec:
+def scaled_spec(
+    spec: VehicleSpec, s: float, pretension_exponent: float = 3.0, wall_exponent: float = 0.0
+) -> VehicleSpec:
     """The spec scaled by ``s``: lengths x s, masses and forces x s^3, materials fixed.
 
     Args:
@@ -53,22 +54,40 @@ def scaled_spec(spec: VehicleSpec, s: float, pretension_exponent: float = 3.0,
     if not (isinstance(s, (int, float)) and math.isfinite(s) and s > 0):
         raise ValueError(f"scale factor s = {s!r} is out of range; allowed (0, inf)")
     sh, q, c = spec.shell, spec.quadcopter, spec.collision
-    m3 = s ** 3
+    m3 = s**3
     shell = dataclasses.replace(
-        sh, mass_kg=sh.mass_kg * m3, pretension_N=sh.pretension_N * s ** pretension_exponent,
-        rod_length_m=_times(sh.rod_length_m, s), rod_outer_radius_m=_times(sh.rod_outer_radius_m, s),
-        rod_inner_radius_m=sh.rod_inner_radius_m * s, string_radius_m=_times(sh.string_radius_m, s))
+        sh,
+        mass_kg=sh.mass_kg * m3,
+        pretension_N=sh.pretension_N * s**pretension_exponent,
+        rod_length_m=_times(sh.rod_length_m, s),
+        rod_outer_radius_m=_times(sh.rod_outer_radius_m, s),
+        rod_inner_radius_m=sh.rod_inner_radius_m * s,
+        string_radius_m=_times(sh.string_radius_m, s),
+    )
     quad = dataclasses.replace(
-        q, mass_kg=q.mass_kg * m3, prop_diameter_m=q.prop_diameter_m * s, prop_node_offset_m=q.prop_node_offset_m * s,
-        thrust_min_N=q.thrust_min_N * m3, thrust_max_N=q.thrust_max_N * m3,
+        q,
+        mass_kg=q.mass_kg * m3,
+        prop_diameter_m=q.prop_diameter_m * s,
+        prop_node_offset_m=q.prop_node_offset_m * s,
+        thrust_min_N=q.thrust_min_N * m3,
+        thrust_max_N=q.thrust_max_N * m3,
         thrust_max_continuous_N=q.thrust_max_continuous_N * m3,
-        drag_torque_forward_m=q.drag_torque_forward_m * s, drag_torque_reverse_m=q.drag_torque_reverse_m * s,
-        inertia_kg_m2=None if q.inertia_kg_m2 is None else tuple(i * s ** 5 for i in q.inertia_kg_m2),
-        com_offset_m=tuple(o * s for o in q.com_offset_m))
-    coll = dataclasses.replace(c, obstacle_stiffness_N_per_m=c.obstacle_stiffness_N_per_m * s ** wall_exponent,
-                               duration_s=c.duration_s * s)
-    safety = dataclasses.replace(spec.safety, min_prop_clearance_m=spec.safety.min_prop_clearance_m * s)
-    return spec.replace(name=f"{spec.name}_x{s:g}", shell=shell, quadcopter=quad, collision=coll, safety=safety)
+        drag_torque_forward_m=q.drag_torque_forward_m * s,
+        drag_torque_reverse_m=q.drag_torque_reverse_m * s,
+        inertia_kg_m2=None if q.inertia_kg_m2 is None else tuple(i * s**5 for i in q.inertia_kg_m2),
+        com_offset_m=tuple(o * s for o in q.com_offset_m),
+    )
+    coll = dataclasses.replace(
+        c,
+        obstacle_stiffness_N_per_m=c.obstacle_stiffness_N_per_m * s**wall_exponent,
+        duration_s=c.duration_s * s,
+    )
+    safety = dataclasses.replace(
+        spec.safety, min_prop_clearance_m=spec.safety.min_prop_clearance_m * s
+    )
+    return spec.replace(
+        name=f"{spec.name}_x{s:g}", shell=shell, quadcopter=quad, collision=coll, safety=safety
+    )
 
 
 def _check_scaled_design(spec: VehicleSpec, s: float, pretension_exponent: float) -> None:
@@ -79,18 +98,29 @@ def _check_scaled_design(spec: VehicleSpec, s: float, pretension_exponent: float
         build_prop_guard(spec)
     except SpecError as exc:
         detail = str(exc).replace(f"{spec.source}: ", "")
-        raise ValueError(f"scale factor s = {s:g} gives no valid design (the spec scaled: lengths x s, masses and "
-                         f"forces x s^3, pre-tension x s^{pretension_exponent:g}): {detail}; use a smaller scale "
-                         "factor") from None
+        raise ValueError(
+            f"scale factor s = {s:g} gives no valid design (the spec scaled: lengths x s, masses and "
+            f"forces x s^3, pre-tension x s^{pretension_exponent:g}): {detail}; use a smaller scale "
+            "factor"
+        ) from None
 
 
 def scale_label(s: float) -> str:
     return f"s={s:g}"
 
 
-def run_scale_study(base: StudyConfig, scales, n_samples: int, out_dir: str | Path, *,
-                    pretension_exponent: float = 3.0, wall_exponent: float = 0.0, prop_guard_scaled: bool = True,
-                    executor: Executor | None = None, progress: bool = True) -> dict:
+def run_scale_study(
+    base: StudyConfig,
+    scales,
+    n_samples: int,
+    out_dir: str | Path,
+    *,
+    pretension_exponent: float = 3.0,
+    wall_exponent: float = 0.0,
+    prop_guard_scaled: bool = True,
+    executor: Executor | None = None,
+    progress: bool = True,
+) -> dict:
     """The Monte Carlo at every scale (same directions), resumable per scale in ``out_dir/s_<s>``.
 
     With ``prop_guard_scaled=False`` the prop guard runs once at scale 1 (``out_dir/prop_guard_s_1``)
@@ -101,46 +131,72 @@ def run_scale_study(base: StudyConfig, scales, n_samples: int, out_dir: str | Pa
         ``out_dir/summary.json`` by the CLI).
     """
     if not prop_guard_scaled and "tensegrity" not in base.vehicles:
-        raise ValueError("prop_guard_scaled=False (--prop-guard fixed) pairs a scale-1 prop guard with every scale's "
-                         "tensegrity; run it with the tensegrity among the vehicles")
+        raise ValueError(
+            "prop_guard_scaled=False (--prop-guard fixed) pairs a scale-1 prop guard with every scale's "
+            "tensegrity; run it with the tensegrity among the vehicles"
+        )
     rows = []
     fixed_guard: list[dict] = []
     if not prop_guard_scaled and "prop_guard" in base.vehicles:
         cfg = dataclasses.replace(base, vehicles=("prop_guard",), label="prop guard at s=1")
-        fixed_guard = run_montecarlo(cfg, n_samples, Path(out_dir) / "prop_guard_s_1", executor=executor,
-                                     progress=progress).records
+        fixed_guard = run_montecarlo(
+            cfg, n_samples, Path(out_dir) / "prop_guard_s_1", executor=executor, progress=progress
+        ).records
     for s in scales:
         spec = scaled_spec(base.spec, s, pretension_exponent, wall_exponent)
         _check_scaled_design(spec, s, pretension_exponent)
-        vehicles = base.vehicles if prop_guard_scaled else tuple(v for v in base.vehicles if v != "prop_guard")
-        cfg = dataclasses.replace(base, spec=spec, label=scale_label(s), length_scale=base.length_scale * s,
-                                  vehicles=vehicles)
-        res = run_montecarlo(cfg, n_samples, Path(out_dir) / f"s_{s:g}", executor=executor, progress=progress)
+        vehicles = (
+            base.vehicles
+            if prop_guard_scaled
+            else tuple(v for v in base.vehicles if v != "prop_guard")
+        )
+        cfg = dataclasses.replace(
+            base,
+            spec=spec,
+            label=scale_label(s),
+            length_scale=base.length_scale * s,
+            vehicles=vehicles,
+        )
+        res = run_montecarlo(
+            cfg, n_samples, Path(out_dir) / f"s_{s:g}", executor=executor, progress=progress
+        )
         records = res.records + fixed_guard
         summary = summarize(records) if fixed_guard else res.summary
         _, pg, te = paired(records)
         v = summary["vehicles"]
         by = summary.get("by_measure", {})
-        rows.append({
-            "scale": s, "paired_samples": int(len(pg)),
-            "mean_prop_guard_Pa": float(pg.mean()) if len(pg) else None,
-            "mean_tensegrity_Pa": float(te.mean()) if len(te) else None,
-            "median_prop_guard_Pa": float(np.median(pg)) if len(pg) else None,
-            "median_tensegrity_Pa": float(np.median(te)) if len(te) else None,
-            "ratio_of_means": float(pg.mean() / te.mean()) if len(pg) else None,
-            "median_ratio": float(np.median(pg / te)) if len(pg) else None,
-            "ratio_q25": float(np.percentile(pg / te, 25)) if len(pg) else None,
-            "ratio_q75": float(np.percentile(pg / te, 75)) if len(pg) else None,
-            "fraction_prop_guard_better": summary.get("fraction_prop_guard_better"),
-            "top_member": {k: next(iter(v[k]["max_stress_member_counts"]), None) for k in v},
-            "bending_share_median": {k: v[k]["bending_share_of_max_stress_median"] for k in v},
-            "errors": {k: v[k]["errors"] for k in v},
-            "ratio_of_means_by_measure": {m: h.get("ratio_prop_guard_over_tensegrity", {}).get("of_means")
-                                          for m, h in by.items()},
-        })
-    return {"scales": list(scales), "samples_per_scale": n_samples, "pretension_exponent": pretension_exponent,
-            "wall_exponent": wall_exponent, "prop_guard_scaled": prop_guard_scaled,
-            "bending_stiffness_factor": base.bending_stiffness_factor,
-            "prop_guard_bending_factor": base.prop_guard_bending_factor, "stress_measure": base.stress_measure,
-            "damping": dataclasses.asdict(base.spec.damping),
-            "backend": base.backend, "rows": rows}
+        rows.append(
+            {
+                "scale": s,
+                "paired_samples": int(len(pg)),
+                "mean_prop_guard_Pa": float(pg.mean()) if len(pg) else None,
+                "mean_tensegrity_Pa": float(te.mean()) if len(te) else None,
+                "median_prop_guard_Pa": float(np.median(pg)) if len(pg) else None,
+                "median_tensegrity_Pa": float(np.median(te)) if len(te) else None,
+                "ratio_of_means": float(pg.mean() / te.mean()) if len(pg) else None,
+                "median_ratio": float(np.median(pg / te)) if len(pg) else None,
+                "ratio_q25": float(np.percentile(pg / te, 25)) if len(pg) else None,
+                "ratio_q75": float(np.percentile(pg / te, 75)) if len(pg) else None,
+                "fraction_prop_guard_better": summary.get("fraction_prop_guard_better"),
+                "top_member": {k: next(iter(v[k]["max_stress_member_counts"]), None) for k in v},
+                "bending_share_median": {k: v[k]["bending_share_of_max_stress_median"] for k in v},
+                "errors": {k: v[k]["errors"] for k in v},
+                "ratio_of_means_by_measure": {
+                    m: h.get("ratio_prop_guard_over_tensegrity", {}).get("of_means")
+                    for m, h in by.items()
+                },
+            }
+        )
+    return {
+        "scales": list(scales),
+        "samples_per_scale": n_samples,
+        "pretension_exponent": pretension_exponent,
+        "wall_exponent": wall_exponent,
+        "prop_guard_scaled": prop_guard_scaled,
+        "bending_stiffness_factor": base.bending_stiffness_factor,
+        "prop_guard_bending_factor": base.prop_guard_bending_factor,
+        "stress_measure": base.stress_measure,
+        "damping": dataclasses.asdict(base.spec.damping),
+        "backend": base.backend,
+        "rows": rows,
+    }

@@ -58,7 +58,7 @@ class FolderLock:
     def __enter__(self):
         try:
             import fcntl
-        except ImportError:                         # pragma: no cover (not POSIX)
+        except ImportError:  # pragma: no cover (not POSIX)
             return self
         fd = os.open(self.path, os.O_RDWR | os.O_CREAT, 0o644)
         try:
@@ -66,13 +66,20 @@ class FolderLock:
         except BlockingIOError:
             holder = os.read(fd, 64).decode(errors="replace").strip() or "?"
             os.close(fd)
-            raise SweepLocked(f"{self.path.parent} is being written by another run (pid {holder}); wait for it "
-                              "to finish or use another --out directory") from None
-        except OSError as exc:                      # a file system without locks (some network mounts)
+            raise SweepLocked(
+                f"{self.path.parent} is being written by another run (pid {holder}); wait for it "
+                "to finish or use another --out directory"
+            ) from None
+        except OSError as exc:  # a file system without locks (some network mounts)
             import warnings
+
             os.close(fd)
-            warnings.warn(f"{self.path}: cannot lock the sweep folder ({exc.strerror}); make sure only one run "
-                          "writes into it", RuntimeWarning, stacklevel=2)
+            warnings.warn(
+                f"{self.path}: cannot lock the sweep folder ({exc.strerror}); make sure only one run "
+                "writes into it",
+                RuntimeWarning,
+                stacklevel=2,
+            )
             return self
         os.ftruncate(fd, 0)
         os.write(fd, f"{os.getpid()}\n".encode())
@@ -81,7 +88,7 @@ class FolderLock:
 
     def __exit__(self, *exc):
         if self._fd is not None:
-            os.close(self._fd)                      # releases the flock
+            os.close(self._fd)  # releases the flock
             self._fd = None
 
 
@@ -100,13 +107,16 @@ def sample_rng(seed: int, index: int) -> np.random.Generator:
 # Executors
 # --------------------------------------------------------------------------------------------
 
+
 class Executor(abc.ABC):
     """Where the samples of a sweep run. Subclasses implement :meth:`imap_unordered`."""
 
     n_workers: int = 1
 
     @abc.abstractmethod
-    def imap_unordered(self, fn: Callable[[Any], Any], items: Iterable[Any]) -> Iterator[tuple[Any, Any]]:
+    def imap_unordered(
+        self, fn: Callable[[Any], Any], items: Iterable[Any]
+    ) -> Iterator[tuple[Any, Any]]:
         """Yield ``(item, fn(item))`` pairs as they finish, in any order.
 
         An exception raised by ``fn`` propagates out of the iterator (after the pairs already
@@ -143,6 +153,7 @@ def _worker_init() -> None:
         os.environ[var] = "1"
     import scipy.linalg  # noqa: F401  (loads SciPy's BLAS/LAPACK so the limit below reaches it)
     from threadpoolctl import threadpool_limits
+
     threadpool_limits(limits=1)
 
 
@@ -164,7 +175,9 @@ class LocalExecutor(Executor):
     def _ensure_pool(self) -> cf.ProcessPoolExecutor:
         if self._pool is None:
             ctx = multiprocessing.get_context(self._start_method) if self._start_method else None
-            self._pool = cf.ProcessPoolExecutor(self.n_workers, mp_context=ctx, initializer=_worker_init)
+            self._pool = cf.ProcessPoolExecutor(
+                self.n_workers, mp_context=ctx, initializer=_worker_init
+            )
         return self._pool
 
     def imap_unordered(self, fn, items):
@@ -201,7 +214,10 @@ class LocalExecutor(Executor):
             self._pool = None
 
 
-EXECUTORS: dict[str, Callable[..., Executor]] = {"local": LocalExecutor, "serial": lambda workers=None: SerialExecutor()}
+EXECUTORS: dict[str, Callable[..., Executor]] = {
+    "local": LocalExecutor,
+    "serial": lambda workers=None: SerialExecutor(),
+}
 """Executor factories by name; ``make_executor(name, workers)``. Add "dask"/"ray" here."""
 
 
@@ -215,6 +231,7 @@ def make_executor(name: str = "local", workers: int | None = None) -> Executor:
 # --------------------------------------------------------------------------------------------
 # Results file
 # --------------------------------------------------------------------------------------------
+
 
 def _json_default(obj):
     if isinstance(obj, np.ndarray):
@@ -243,21 +260,25 @@ def read_results(path: str | Path, repair: bool = False) -> list[dict]:
     while pos < len(data):
         nl = data.find(b"\n", pos)
         if nl < 0:
-            break                                   # no newline: the last write was cut short
+            break  # no newline: the last write was cut short
         line = data[pos:nl].strip()
         if line:
             try:
                 rec = json.loads(line)
                 if not (isinstance(rec, dict) and isinstance(rec.get("index"), int)):
                     line_no = data.count(b"\n", 0, pos) + 1
-                    raise ValueError(f"{path}: line {line_no} is not a results record (a JSON object with an "
-                                     "integer index); the file is not a sweep's results.jsonl or is corrupt")
+                    raise ValueError(
+                        f"{path}: line {line_no} is not a results record (a JSON object with an "
+                        "integer index); the file is not a sweep's results.jsonl or is corrupt"
+                    )
                 records.append(rec)
             except (json.JSONDecodeError, UnicodeDecodeError):
-                if data.find(b"\n", nl + 1) >= 0:   # a bad line followed by good ones is corruption
+                if data.find(b"\n", nl + 1) >= 0:  # a bad line followed by good ones is corruption
                     line_no = data.count(b"\n", 0, pos) + 1
-                    raise ValueError(f"{path}: line {line_no} is not JSON; "
-                                     "the results file is corrupt (delete it to start again)") from None
+                    raise ValueError(
+                        f"{path}: line {line_no} is not JSON; "
+                        "the results file is corrupt (delete it to start again)"
+                    ) from None
                 break
         pos = good_end = nl + 1
     if repair and good_end < len(data):
@@ -277,7 +298,7 @@ class ResultsWriter:
     def append(self, records: Sequence[dict]) -> None:
         blob = "".join(_dumps(r) + "\n" for r in records).encode()
         view = memoryview(blob)
-        while view:                               # one call for any sane size; loop is a safeguard
+        while view:  # one call for any sane size; loop is a safeguard
             n = os.write(self._fd, view)
             view = view[n:]
         if self._fsync:
@@ -299,13 +320,18 @@ class ResultsWriter:
 # Runner
 # --------------------------------------------------------------------------------------------
 
+
 def _same_config(old, new) -> bool:
     """Equal configurations, where a key missing from ``old`` and empty in ``new`` (None, "", [] or
     {}) counts as equal (an optional spec field added since the sweep started, at its default)."""
     if isinstance(old, dict) and isinstance(new, dict):
         keys = set(old) | set(new)
-        return all(_same_config(old[k], new[k]) if (k in old and k in new) else
-                   (k not in old and new[k] in (None, "", [], {})) for k in keys)
+        return all(
+            _same_config(old[k], new[k])
+            if (k in old and k in new)
+            else (k not in old and new[k] in (None, "", [], {}))
+            for k in keys
+        )
     return old == new
 
 
@@ -327,19 +353,31 @@ def _check_config(out_dir: Path, config: dict) -> None:
         except (json.JSONDecodeError, UnicodeDecodeError):
             old = None
         if not isinstance(old, dict):
-            raise ValueError(f"{path} is not a sweep configuration (empty or not JSON); delete it (and the folder's "
-                             "results, which it describes) or use another --out directory")
-        old.pop("indices", None)                    # written by earlier versions; not part of the config
+            raise ValueError(
+                f"{path} is not a sweep configuration (empty or not JSON); delete it (and the folder's "
+                "results, which it describes) or use another --out directory"
+            )
+        old.pop("indices", None)  # written by earlier versions; not part of the config
         diff = config_differences(old, new)
         if diff:
-            raise ValueError(f"{out_dir} holds a different sweep (differs in: {', '.join(diff)}); "
-                             "use another --out directory or delete this one to start again")
+            raise ValueError(
+                f"{out_dir} holds a different sweep (differs in: {', '.join(diff)}); "
+                "use another --out directory or delete this one to start again"
+            )
     path.write_text(json.dumps(new, sort_keys=True, indent=1) + "\n")
 
 
-def run_sweep(task: Callable[[int], list[dict]], indices: Sequence[int], out_dir: str | Path, *,
-              config: dict | None = None, executor: Executor | None = None, records_per_sample: int | None = None,
-              progress: bool = True, desc: str = "samples") -> list[dict]:
+def run_sweep(
+    task: Callable[[int], list[dict]],
+    indices: Sequence[int],
+    out_dir: str | Path,
+    *,
+    config: dict | None = None,
+    executor: Executor | None = None,
+    records_per_sample: int | None = None,
+    progress: bool = True,
+    desc: str = "samples",
+) -> list[dict]:
     """Run ``task`` for every sample index not yet in ``out_dir/results.jsonl``; return all records.
 
     Args:
@@ -365,10 +403,14 @@ def run_sweep(task: Callable[[int], list[dict]], indices: Sequence[int], out_dir
     if len(set(indices)) != len(indices):
         raise ValueError("sweep indices must be unique")
     with FolderLock(out_dir):
-        return _run_locked(task, indices, out_dir, config, executor, records_per_sample, progress, desc)
+        return _run_locked(
+            task, indices, out_dir, config, executor, records_per_sample, progress, desc
+        )
 
 
-def _run_locked(task, indices, out_dir: Path, config, executor, records_per_sample, progress, desc) -> list[dict]:
+def _run_locked(
+    task, indices, out_dir: Path, config, executor, records_per_sample, progress, desc
+) -> list[dict]:
     _check_config(out_dir, config or {})
     path = out_dir / RESULTS_FILE
     by_index: dict[int, list[dict]] = {}
@@ -378,9 +420,9 @@ def _run_locked(task, indices, out_dir: Path, config, executor, records_per_samp
     if records_per_sample is not None:
         torn = [i for i, recs in by_index.items() if len(recs) < records_per_sample]
         doubled = [i for i, recs in by_index.items() if len(recs) > records_per_sample]
-        for i in torn:                             # samples cut short: run again
+        for i in torn:  # samples cut short: run again
             del by_index[i]
-        for i in doubled:                          # a sample written twice (an unlocked writer): keep its first copy
+        for i in doubled:  # a sample written twice (an unlocked writer): keep its first copy
             by_index[i] = by_index[i][:records_per_sample]
         if torn or doubled:
             _rewrite(path, [r for i in by_index for r in by_index[i]])
@@ -392,8 +434,14 @@ def _run_locked(task, indices, out_dir: Path, config, executor, records_per_samp
     bar = None
     if progress:
         from tqdm.auto import tqdm
-        bar = tqdm(total=len(indices), initial=len(indices) - len(todo), desc=desc, unit="sample",
-                   dynamic_ncols=True)
+
+        bar = tqdm(
+            total=len(indices),
+            initial=len(indices) - len(todo),
+            desc=desc,
+            unit="sample",
+            dynamic_ncols=True,
+        )
     try:
         with ResultsWriter(path) as writer:
             for index, records in executor.imap_unordered(task, todo):
@@ -404,8 +452,10 @@ def _run_locked(task, indices, out_dir: Path, config, executor, records_per_samp
                     bar.update(1)
     except KeyboardInterrupt:
         done = sum(1 for i in indices if i in by_index)
-        raise SweepInterrupted(f"interrupted: {done} of {len(indices)} samples are saved in {path}; "
-                               "run the same command again to resume from there") from None
+        raise SweepInterrupted(
+            f"interrupted: {done} of {len(indices)} samples are saved in {path}; "
+            "run the same command again to resume from there"
+        ) from None
     finally:
         if bar is not None:
             bar.close()

@@ -19,8 +19,13 @@ from ..network import Network
 from ..sim.scenarios import clear_model_cache, energy, model_for, simulate
 
 
-def measure(net: Network, scenario, steps_s=(0.5e-6, 1e-6, 2e-6, 4e-6, 8e-6), integrators=("euler",),
-            rtol: float = 1e-7) -> list[dict]:
+def measure(
+    net: Network,
+    scenario,
+    steps_s=(0.5e-6, 1e-6, 2e-6, 4e-6, 8e-6),
+    integrators=("euler",),
+    rtol: float = 1e-7,
+) -> list[dict]:
     """The timestep study behind the step rule's table, for any design and scenario.
 
     For each integrator and step: relative differences of the peak string tension, rod compression
@@ -28,17 +33,29 @@ def measure(net: Network, scenario, steps_s=(0.5e-6, 1e-6, 2e-6, 4e-6, 8e-6), in
     of the MuJoCo run, and the min/max drift of the total energy with all damping switched off.
     Steps that go unstable are reported with ``unstable`` set to the error message.
     """
+
     def peaks(tr):
-        return np.array([tr.member_tension[:, net.is_string].max(), (-tr.member_tension[:, ~net.is_string]).max(),
-                         tr.joint_moment.max(), tr.t[-1]])
+        return np.array(
+            [
+                tr.member_tension[:, net.is_string].max(),
+                (-tr.member_tension[:, ~net.is_string]).max(),
+                tr.joint_moment.max(),
+                tr.t[-1],
+            ]
+        )
 
     ref = peaks(simulate_analytic(net, scenario, rtol=rtol, atol_m=1e-10))
-    undamped = dataclasses.replace(net, damping=np.zeros_like(net.damping), joint_damping=np.zeros_like(net.joint_damping))
+    undamped = dataclasses.replace(
+        net, damping=np.zeros_like(net.damping), joint_damping=np.zeros_like(net.joint_damping)
+    )
     rows = []
     for integ in integrators:
         for dt in steps_s:
-            row = {"integrator": integ, "timestep_s": dt,
-                   "omega_dt": dt * highest_frequency(net, scenario.obstacle_stiffness_N_per_m)}
+            row = {
+                "integrator": integ,
+                "timestep_s": dt,
+                "omega_dt": dt * highest_frequency(net, scenario.obstacle_stiffness_N_per_m),
+            }
             try:
                 for which, n in (("damped", net), ("undamped", undamped)):
                     clear_model_cache()
@@ -51,11 +68,23 @@ def measure(net: Network, scenario, steps_s=(0.5e-6, 1e-6, 2e-6, 4e-6, 8e-6), in
                         d = peaks(tr) / ref - 1.0
                         row.update(string=d[0], rod=d[1], bending=d[2], collision_time=d[3])
                     else:
-                        e = energy(n, tr.x, tr.v, scenario.obstacle_stiffness_N_per_m, scenario.normal,
-                                   tr.extras["node_surface_offset_m"], scenario.gravity)
-                        row.update(energy_min=float(e.min() / e[0] - 1.0), energy_max=float(e.max() / e[0] - 1.0))
+                        e = energy(
+                            n,
+                            tr.x,
+                            tr.v,
+                            scenario.obstacle_stiffness_N_per_m,
+                            scenario.normal,
+                            tr.extras["node_surface_offset_m"],
+                            scenario.gravity,
+                        )
+                        row.update(
+                            energy_min=float(e.min() / e[0] - 1.0),
+                            energy_max=float(e.max() / e[0] - 1.0),
+                        )
                         if row["energy_max"] > 0.02:
-                            row["unstable"] = f"undamped energy grew {row['energy_max'] * 100:.1f} %"
+                            row["unstable"] = (
+                                f"undamped energy grew {row['energy_max'] * 100:.1f} %"
+                            )
             except SimulationError as exc:
                 row["unstable"] = str(exc)
             rows.append(row)

@@ -17,8 +17,10 @@ def pyplot():
     """matplotlib's pyplot on the Agg backend, imported when a figure is drawn: importing the
     package must not choose a backend for the user's own plots."""
     import matplotlib
+
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
+
     return plt
 
 
@@ -44,24 +46,60 @@ def stress_panels(traj: Trajectory, report: StressReport) -> list[dict]:
     measure = report.info.get("stress_measure", DEFAULT_STRESS_MEASURE)
     hist = stress_history(traj, measure)
     names = np.array(net.member_names)
-    rod_allow = min(net.rod_material.yield_strength_Pa, float(net.buckling_stress[net.rods].min())) / net.safety.rod_factor
+    rod_allow = (
+        min(net.rod_material.yield_strength_Pa, float(net.buckling_stress[net.rods].min()))
+        / net.safety.rod_factor
+    )
     specs = []
     if len(net.strings):
-        specs.append(("string stress (MPa)", hist.string, names[net.strings],
-                      net.string_material.yield_strength_Pa / net.safety.string_factor, "allowable: strength / eta_s"))
-    specs.append(("rod compression stress (MPa)", hist.rod, names[net.rods], rod_allow,
-                  "allowable: min(yield, Euler buckling) / eta_r"))
+        specs.append(
+            (
+                "string stress (MPa)",
+                hist.string,
+                names[net.strings],
+                net.string_material.yield_strength_Pa / net.safety.string_factor,
+                "allowable: strength / eta_s",
+            )
+        )
+    specs.append(
+        (
+            "rod compression stress (MPa)",
+            hist.rod,
+            names[net.rods],
+            rod_allow,
+            "allowable: min(yield, Euler buckling) / eta_r",
+        )
+    )
     if len(net.joints):
         joints = np.array(net.joint_names)
-        specs.append((f"{measure} bending stress at joints (MPa)", hist.bending, joints, None, None))
-        specs.append(("joint node stress (MPa)", hist.joint_node, joints,
-                      net.rod_material.yield_strength_Pa / net.safety.rod_factor, "allowable: rod yield / eta_r"))
+        specs.append(
+            (f"{measure} bending stress at joints (MPa)", hist.bending, joints, None, None)
+        )
+        specs.append(
+            (
+                "joint node stress (MPa)",
+                hist.joint_node,
+                joints,
+                net.rod_material.yield_strength_Pa / net.safety.rod_factor,
+                "allowable: rod yield / eta_r",
+            )
+        )
     panels = []
     for label, data, cols, limit, limit_label in specs:
         k, c = np.unravel_index(int(np.argmax(data)), data.shape)
-        panels.append({"label": label, "data": data, "columns": list(cols), "limit_Pa": limit,
-                       "limit_label": limit_label, "peak_Pa": float(data[k, c]), "peak_time_s": float(traj.t[k]),
-                       "peak_member": str(cols[c]), "peak_column": int(c)})
+        panels.append(
+            {
+                "label": label,
+                "data": data,
+                "columns": list(cols),
+                "limit_Pa": limit,
+                "limit_label": limit_label,
+                "peak_Pa": float(data[k, c]),
+                "peak_time_s": float(traj.t[k]),
+                "peak_member": str(cols[c]),
+                "peak_column": int(c),
+            }
+        )
     return panels
 
 
@@ -74,16 +112,35 @@ def plot_stress(traj: Trajectory, report: StressReport, path: str | Path) -> Pat
     measure = report.info.get("stress_measure", DEFAULT_STRESS_MEASURE)
     panels = stress_panels(traj, report)
     t_ms = traj.t * 1e3
-    fig, axes = plt.subplots(len(panels), 1, figsize=(10, 2.4 * len(panels)), sharex=True, squeeze=False)
+    fig, axes = plt.subplots(
+        len(panels), 1, figsize=(10, 2.4 * len(panels)), sharex=True, squeeze=False
+    )
     for ax, pn in zip(axes[:, 0], panels):
         data = pn["data"] / 1e6
         ax.plot(t_ms, data, color="0.75", lw=0.6)
-        ax.plot(t_ms, data[:, pn["peak_column"]], color="C0", lw=1.4, label=f"{pn['peak_member']} (peak)")
-        ax.plot(pn["peak_time_s"] * 1e3, pn["peak_Pa"] / 1e6, "o", color="C3", ms=5,
-                label=f"peak {pn['peak_Pa'] / 1e6:.1f} MPa at {pn['peak_time_s'] * 1e3:.2f} ms")
+        ax.plot(
+            t_ms,
+            data[:, pn["peak_column"]],
+            color="C0",
+            lw=1.4,
+            label=f"{pn['peak_member']} (peak)",
+        )
+        ax.plot(
+            pn["peak_time_s"] * 1e3,
+            pn["peak_Pa"] / 1e6,
+            "o",
+            color="C3",
+            ms=5,
+            label=f"peak {pn['peak_Pa'] / 1e6:.1f} MPa at {pn['peak_time_s'] * 1e3:.2f} ms",
+        )
         if pn["limit_Pa"] is not None:
-            ax.axhline(pn["limit_Pa"] / 1e6, color="k", ls="--", lw=1,
-                       label=f"{pn['limit_label']} = {pn['limit_Pa'] / 1e6:.1f} MPa")
+            ax.axhline(
+                pn["limit_Pa"] / 1e6,
+                color="k",
+                ls="--",
+                lw=1,
+                label=f"{pn['limit_label']} = {pn['limit_Pa'] / 1e6:.1f} MPa",
+            )
         ax.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), fontsize=8, frameon=False)
         ax.set_title(pn["label"], loc="left", fontsize=9)
         ax.set_ylabel("MPa", fontsize=9)
@@ -91,9 +148,17 @@ def plot_stress(traj: Trajectory, report: StressReport, path: str | Path) -> Pat
     axes[-1, 0].set_xlabel("time (ms)")
     scen = traj.scenario
     crit = report.critical_member
-    verdict = (f"{'PASS' if report.passed else 'FAIL'}: critical {crit['member']} ({crit['check']}), "
-               f"margin {crit['margin'] * 100:+.1f} %") if isinstance(crit.get("margin"), float) else \
-        f"{'PASS' if report.passed else 'FAIL'}"
-    fig.suptitle(f"{net.name}: {scen.kind} at {scen.speed_mps:.2f} m/s, {traj.backend} backend, "
-                 f"bending factor {net.bending_stiffness_factor:g}, {measure} stress\n{verdict}", fontsize=10)
+    verdict = (
+        (
+            f"{'PASS' if report.passed else 'FAIL'}: critical {crit['member']} ({crit['check']}), "
+            f"margin {crit['margin'] * 100:+.1f} %"
+        )
+        if isinstance(crit.get("margin"), float)
+        else f"{'PASS' if report.passed else 'FAIL'}"
+    )
+    fig.suptitle(
+        f"{net.name}: {scen.kind} at {scen.speed_mps:.2f} m/s, {traj.backend} backend, "
+        f"bending factor {net.bending_stiffness_factor:g}, {measure} stress\n{verdict}",
+        fontsize=10,
+    )
     return save_figure(fig, path, bbox_tight=True)

@@ -34,8 +34,8 @@ from pathlib import Path
 
 import numpy as np
 
+from ..stress import check_measure, stress_history, utilisation_history
 from ..trajectory import Trajectory
-from ..stress import stress_history, utilisation_history, check_measure
 
 DEFAULT_SLOWMO = 200.0
 """Default slow-motion factor: a 5 ms impact becomes a 1 s clip."""
@@ -47,7 +47,7 @@ MAX_AUTO_VIDEO_S = 10.0
 _GREEN = np.array([0.10, 0.75, 0.20])
 _YELLOW = np.array([0.95, 0.85, 0.10])
 _RED = np.array([0.95, 0.10, 0.08])
-_OVER = np.array([0.85, 0.10, 0.85])       # beyond the design limit
+_OVER = np.array([0.85, 0.10, 0.85])  # beyond the design limit
 _NODE_RGBA = np.array([0.25, 0.25, 0.28, 1.0], np.float32)
 _PROP_RGBA = np.array([0.55, 0.60, 0.75, 0.55], np.float32)
 
@@ -86,12 +86,12 @@ def ratio_colour(ratio: np.ndarray) -> np.ndarray:
 class _Loads:
     """Per-sample data the frames need, precomputed once per trajectory."""
 
-    piece_ratio: np.ndarray   # (T, M) utilisation of each member (rods include their end joints)
-    joint_ratio: np.ndarray   # (T, J)
-    peak_stress: np.ndarray   # (T,) largest stress over members and joints at the sample (Pa)
-    peak_where: np.ndarray    # (T,) index into names of where that stress is
-    peak_ratio: np.ndarray    # (T,) largest utilisation at the sample
-    ratio_where: np.ndarray   # (T,) index into names
+    piece_ratio: np.ndarray  # (T, M) utilisation of each member (rods include their end joints)
+    joint_ratio: np.ndarray  # (T, J)
+    peak_stress: np.ndarray  # (T,) largest stress over members and joints at the sample (Pa)
+    peak_where: np.ndarray  # (T,) index into names of where that stress is
+    peak_ratio: np.ndarray  # (T,) largest utilisation at the sample
+    ratio_where: np.ndarray  # (T,) index into names
     names: tuple
 
 
@@ -101,7 +101,7 @@ def _loads(traj: Trajectory, utilisation: dict | None, measure: str) -> _Loads:
     util = utilisation_history(traj, measure) if utilisation is None else utilisation
     member, joint = np.asarray(util["member"], float), np.asarray(util["joint"], float)
     piece = member.copy()
-    for q, (b, m, e) in enumerate(net.joints):        # a rod piece shows the joints at its ends
+    for q, (b, m, e) in enumerate(net.joints):  # a rod piece shows the joints at its ends
         for k in np.flatnonzero(~net.is_string):
             i, j = net.members[k]
             if m in (i, j) and ({i, j} & {b, e}):
@@ -111,10 +111,17 @@ def _loads(traj: Trajectory, utilisation: dict | None, measure: str) -> _Loads:
     stress = np.zeros((len(traj.t), net.n_members + len(net.joints)))
     stress[:, net.strings] = hist.string
     stress[:, net.rods] = np.abs(hist.rod)
-    stress[:, net.n_members:] = hist.joint_node
+    stress[:, net.n_members :] = hist.joint_node
     ratio = np.concatenate([member, joint], axis=1)
-    return _Loads(piece, joint, stress.max(axis=1), stress.argmax(axis=1), ratio.max(axis=1),
-                  ratio.argmax(axis=1), names)
+    return _Loads(
+        piece,
+        joint,
+        stress.max(axis=1),
+        stress.argmax(axis=1),
+        ratio.max(axis=1),
+        ratio.argmax(axis=1),
+        names,
+    )
 
 
 def _obstacle_xml(traj: Trajectory, extent_m: float) -> tuple[str, int]:
@@ -128,10 +135,15 @@ def _obstacle_xml(traj: Trajectory, extent_m: float) -> tuple[str, int]:
         # vehicle below the lowest node gives the picture a horizon (the wall test has no ground).
         thick = 0.5 * extent_m
         floor_z = float(np.asarray(traj.x[0])[:, 2].min()) - 0.5 * extent_m
-        return (f'<geom name="wall" type="box" pos="{-thick:g} 0 0" size="{thick:g} {size:g} {size:g}" '
-                f'material="wall"/>\n    <geom name="floor" type="plane" pos="0 0 {floor_z:g}" '
-                f'size="{size:g} {size:g} 0.01" material="ground"/>'), repeat
-    return f'<geom name="ground" type="plane" size="{size:g} {size:g} 0.01" material="ground"/>', repeat
+        return (
+            f'<geom name="wall" type="box" pos="{-thick:g} 0 0" size="{thick:g} {size:g} {size:g}" '
+            f'material="wall"/>\n    <geom name="floor" type="plane" pos="0 0 {floor_z:g}" '
+            f'size="{size:g} {size:g} 0.01" material="ground"/>'
+        ), repeat
+    return (
+        f'<geom name="ground" type="plane" size="{size:g} {size:g} 0.01" material="ground"/>',
+        repeat,
+    )
 
 
 class _Sampler:
@@ -146,7 +158,11 @@ class _Sampler:
         t = min(max(t, self.t[0]), self.t[-1])
         if traj.dense is not None:
             return np.asarray(traj.dense(np.array([t]))[0][0])
-        k = int(np.clip(np.searchsorted(self.t, t) - 1, 0, len(self.t) - 2)) if len(self.t) > 1 else 0
+        k = (
+            int(np.clip(np.searchsorted(self.t, t) - 1, 0, len(self.t) - 2))
+            if len(self.t) > 1
+            else 0
+        )
         if len(self.t) == 1:
             return traj.x[0]
         w = (t - self.t[k]) / max(self.t[k + 1] - self.t[k], 1e-30)
@@ -160,7 +176,11 @@ class _Sampler:
         last = max(hi - 1, 0)
         if hi > lo:
             sl = slice(lo, hi)
-            return self.loads.piece_ratio[sl].max(axis=0), self.loads.joint_ratio[sl].max(axis=0), last
+            return (
+                self.loads.piece_ratio[sl].max(axis=0),
+                self.loads.joint_ratio[sl].max(axis=0),
+                last,
+            )
         return self.loads.piece_ratio[last], self.loads.joint_ratio[last], last
 
 
@@ -192,16 +212,28 @@ class TrajectoryRenderer:
         msaa_samples: multisample anti-aliasing of the off-screen buffer (0 = off).
     """
 
-    def __init__(self, traj: Trajectory, width: int = 640, height: int = 480, utilisation: dict | None = None,
-                 azimuth_deg: float | None = None, elevation_deg: float = -18.0, distance_scale: float = 3.2,
-                 show_vehicle: bool = True, msaa_samples: int = MSAA_SAMPLES, measure: str = "elastic"):
+    def __init__(
+        self,
+        traj: Trajectory,
+        width: int = 640,
+        height: int = 480,
+        utilisation: dict | None = None,
+        azimuth_deg: float | None = None,
+        elevation_deg: float = -18.0,
+        distance_scale: float = 3.2,
+        show_vehicle: bool = True,
+        msaa_samples: int = MSAA_SAMPLES,
+        measure: str = "elastic",
+    ):
         _ensure_offscreen_gl()
         check_measure(measure)
         import mujoco
 
         for name, value in (("width", width), ("height", height)):
             if not (isinstance(value, (int, np.integer)) and 16 <= value <= 4096):
-                raise ValueError(f"video {name} = {value!r} px is out of range; allowed integers [16, 4096]")
+                raise ValueError(
+                    f"video {name} = {value!r} px is out of range; allowed integers [16, 4096]"
+                )
         self._mj = mujoco
         self.traj = traj
         self.net = traj.network
@@ -211,7 +243,9 @@ class TrajectoryRenderer:
         x0 = np.asarray(traj.x[0])
         self.extent_m = float(np.ptp(x0, axis=0).max())
         obstacle, repeat = _obstacle_xml(traj, self.extent_m)
-        xml = _SCENE_XML.format(width=width, height=height, obstacle=obstacle, repeat=repeat, samples=int(msaa_samples))
+        xml = _SCENE_XML.format(
+            width=width, height=height, obstacle=obstacle, repeat=repeat, samples=int(msaa_samples)
+        )
         self.model = mujoco.MjModel.from_xml_string(xml)
         self.model.vis.map.znear = 0.01
         self.data = mujoco.MjData(self.model)
@@ -223,15 +257,19 @@ class TrajectoryRenderer:
         self.camera = mujoco.MjvCamera()
         self.camera.type = mujoco.mjtCamera.mjCAMERA_FREE
         # Wall: look along the wall (it stands at the left of the frame); drop: a three-quarter view.
-        self.camera.azimuth = (115.0 if kind == "wall" else 135.0) if azimuth_deg is None else azimuth_deg
+        self.camera.azimuth = (
+            (115.0 if kind == "wall" else 135.0) if azimuth_deg is None else azimuth_deg
+        )
         self.camera.elevation = elevation_deg
         self.camera.distance = distance_scale * self.extent_m
         self.mass = np.asarray(self.net.mass, float)
         # Propeller-disc orientation: the handedness of the first three prop nodes with the body-z axis.
         p = self.net.prop_nodes
         xb = self.net.x0_body
-        self._prop_sign = float(np.sign(np.dot(np.cross(xb[p[1]] - xb[p[0]], xb[p[2]] - xb[p[0]]), [0.0, 0.0, 1.0]))
-                                or 1.0)
+        self._prop_sign = float(
+            np.sign(np.dot(np.cross(xb[p[1]] - xb[p[0]], xb[p[2]] - xb[p[0]]), [0.0, 0.0, 1.0]))
+            or 1.0
+        )
         self._rod_radius = np.where(self.net.is_string, 0.0, self.net.outer_radius)
         # Strings are thin: drawn a little thicker than life so they show at video resolution.
         self._string_radius = max(0.0015, 0.004 * self.extent_m)
@@ -252,18 +290,31 @@ class TrajectoryRenderer:
         if scn.ngeom >= scn.maxgeom:
             return None
         g = scn.geoms[scn.ngeom]
-        self._mj.mjv_initGeom(g, kind, np.asarray(size, float), np.asarray(pos, float),
-                              np.asarray(mat, float).ravel(), np.asarray(rgba, np.float32))
+        self._mj.mjv_initGeom(
+            g,
+            kind,
+            np.asarray(size, float),
+            np.asarray(pos, float),
+            np.asarray(mat, float).ravel(),
+            np.asarray(rgba, np.float32),
+        )
         scn.ngeom += 1
         return g
 
     def _connector(self, a, b, radius, rgba):
         g = self._add(self._mj.mjtGeom.mjGEOM_CAPSULE, np.zeros(3), np.zeros(3), np.eye(3), rgba)
         if g is not None:
-            self._mj.mjv_connector(g, self._mj.mjtGeom.mjGEOM_CAPSULE, radius, np.asarray(a, float),
-                                   np.asarray(b, float))
+            self._mj.mjv_connector(
+                g,
+                self._mj.mjtGeom.mjGEOM_CAPSULE,
+                radius,
+                np.asarray(a, float),
+                np.asarray(b, float),
+            )
 
-    def _draw_vehicle(self, x: np.ndarray, piece_ratio: np.ndarray, joint_ratio: np.ndarray) -> None:
+    def _draw_vehicle(
+        self, x: np.ndarray, piece_ratio: np.ndarray, joint_ratio: np.ndarray
+    ) -> None:
         net, mj = self.net, self._mj
         colours = ratio_colour(piece_ratio)
         for k, (i, j) in enumerate(net.members):
@@ -273,17 +324,28 @@ class TrajectoryRenderer:
         node_r = 1.4 * max(float(self._rod_radius.max()), 0.002)
         joint_nodes = {int(m): q for q, (_, m, _) in enumerate(net.joints)}
         for n in range(net.n_nodes):
-            rgba = _NODE_RGBA if n not in joint_nodes else np.r_[ratio_colour(joint_ratio[joint_nodes[n]]), 1.0]
+            rgba = (
+                _NODE_RGBA
+                if n not in joint_nodes
+                else np.r_[ratio_colour(joint_ratio[joint_nodes[n]]), 1.0]
+            )
             self._add(mj.mjtGeom.mjGEOM_SPHERE, [node_r, 0, 0], x[n], np.eye(3), rgba)
         p = net.prop_nodes
         axis = self._prop_sign * np.cross(x[p[1]] - x[p[0]], x[p[2]] - x[p[0]])
         axis /= max(np.linalg.norm(axis), 1e-12)
         frame = _frame_with_z(axis)
         for n in p:
-            self._add(mj.mjtGeom.mjGEOM_CYLINDER, [net.prop_radius_m, 0.0008, 0], x[n] + 0.004 * axis, frame,
-                      _PROP_RGBA)
+            self._add(
+                mj.mjtGeom.mjGEOM_CYLINDER,
+                [net.prop_radius_m, 0.0008, 0],
+                x[n] + 0.004 * axis,
+                frame,
+                _PROP_RGBA,
+            )
 
-    def frame(self, t: float, t_prev: float | None = None, overlay: str | None = None) -> np.ndarray:
+    def frame(
+        self, t: float, t_prev: float | None = None, overlay: str | None = None
+    ) -> np.ndarray:
         """One RGB frame (H, W, 3) uint8 at simulated time ``t`` (s).
 
         Args:
@@ -304,14 +366,16 @@ class TrajectoryRenderer:
 
     def default_overlay(self, t: float, last: int, slowmo: float | None = None) -> str:
         L = self.loads
-        k = int(np.argmax(L.peak_stress[:last + 1]))
-        q = int(np.argmax(L.peak_ratio[:last + 1]))
+        k = int(np.argmax(L.peak_stress[: last + 1]))
+        q = int(np.argmax(L.peak_ratio[: last + 1]))
         scen = self.traj.scenario
         head = f"{getattr(scen, 'kind', '')} {getattr(scen, 'speed_mps', float('nan')):.1f} m/s, {self.traj.backend}"
         speed = f"   ({slowmo:g}x slow motion)" if slowmo else ""
-        return (f"{head}\nt = {t * 1e3:6.2f} ms{speed}\n"
-                f"peak {self.measure} stress so far {L.peak_stress[k] / 1e6:7.1f} MPa ({L.names[L.peak_where[k]]})\n"
-                f"peak utilisation so far {L.peak_ratio[q]:5.2f} ({L.names[L.ratio_where[q]]})")
+        return (
+            f"{head}\nt = {t * 1e3:6.2f} ms{speed}\n"
+            f"peak {self.measure} stress so far {L.peak_stress[k] / 1e6:7.1f} MPa ({L.names[L.peak_where[k]]})\n"
+            f"peak utilisation so far {L.peak_ratio[q]:5.2f} ({L.names[L.ratio_where[q]]})"
+        )
 
 
 def _frame_with_z(z: np.ndarray) -> np.ndarray:
@@ -345,15 +409,25 @@ def draw_text(img: np.ndarray, text: str) -> np.ndarray:
     return np.asarray(pil)
 
 
-def render_frame(traj: Trajectory, t: float | None = None, *, width: int = 320, height: int = 240,
-                 utilisation: dict | None = None, show_vehicle: bool = True, overlay: str | None = "",
-                 measure: str = "elastic") -> np.ndarray:
+def render_frame(
+    traj: Trajectory,
+    t: float | None = None,
+    *,
+    width: int = 320,
+    height: int = 240,
+    utilisation: dict | None = None,
+    show_vehicle: bool = True,
+    overlay: str | None = "",
+    measure: str = "elastic",
+) -> np.ndarray:
     """One RGB frame (height, width, 3) uint8 of ``traj`` at time ``t`` (default: the first sample).
 
     ``overlay=""`` (default) draws no text; None draws the standard time/stress overlay.
     """
     t = float(traj.t[0]) if t is None else float(t)
-    with TrajectoryRenderer(traj, width, height, utilisation, show_vehicle=show_vehicle, measure=measure) as r:
+    with TrajectoryRenderer(
+        traj, width, height, utilisation, show_vehicle=show_vehicle, measure=measure
+    ) as r:
         return r.frame(t, overlay=overlay)
 
 
@@ -363,9 +437,19 @@ def frame_times(t0: float, t1: float, slowmo: float, fps: float) -> np.ndarray:
     return t0 + np.arange(n) / (fps * slowmo)
 
 
-def render_trajectory(traj: Trajectory, path: str | Path, *, slowmo: float | None = None, fps: int = 30,
-                      width: int = 640, height: int = 480, report=None, utilisation: dict | None = None,
-                      progress: bool = False, measure: str | None = None) -> Path:
+def render_trajectory(
+    traj: Trajectory,
+    path: str | Path,
+    *,
+    slowmo: float | None = None,
+    fps: int = 30,
+    width: int = 640,
+    height: int = 480,
+    report=None,
+    utilisation: dict | None = None,
+    progress: bool = False,
+    measure: str | None = None,
+) -> Path:
     """Write an MP4 of ``traj`` in slow motion with stress colouring and an overlay.
 
     Args:
@@ -389,29 +473,40 @@ def render_trajectory(traj: Trajectory, path: str | Path, *, slowmo: float | Non
 
     duration = float(traj.t[-1] - traj.t[0])
     if slowmo is None:
-        slowmo = DEFAULT_SLOWMO if duration <= 0 else min(DEFAULT_SLOWMO, MAX_AUTO_VIDEO_S / duration)
+        slowmo = (
+            DEFAULT_SLOWMO if duration <= 0 else min(DEFAULT_SLOWMO, MAX_AUTO_VIDEO_S / duration)
+        )
     if not (isinstance(slowmo, (int, float)) and math.isfinite(slowmo) and slowmo > 0):
-        raise ValueError(f"slowmo = {slowmo!r} is out of range; allowed (0, inf) (video s per simulated s)")
+        raise ValueError(
+            f"slowmo = {slowmo!r} is out of range; allowed (0, inf) (video s per simulated s)"
+        )
     if not (isinstance(fps, (int, np.integer)) and 1 <= fps <= 240):
         raise ValueError(f"fps = {fps!r} is out of range; allowed integers [1, 240]")
     if width % 2 or height % 2:
         raise ValueError(f"video size {width}x{height} px must be even in both directions (H.264)")
     path = Path(path)
     if path.suffix.lower() not in (".mp4", ".m4v", ".mov"):
-        raise ValueError(f"video file {path} must end in .mp4 (H.264 through ffmpeg); "
-                         "write a still frame with a .png name through `tensegrity-mj render`")
+        raise ValueError(
+            f"video file {path} must end in .mp4 (H.264 through ffmpeg); "
+            "write a still frame with a .png name through `tensegrity-mj render`"
+        )
     path.parent.mkdir(parents=True, exist_ok=True)
     verdict = _verdict(report)
     times = frame_times(float(traj.t[0]), float(traj.t[-1]), slowmo, fps)
     frames = np.empty((len(times), height, width, 3), np.uint8)
     t_start = time.perf_counter()
     if measure is None:
-        info = (report.to_dict() if hasattr(report, "to_dict") else dict(report)) if report is not None else {}
+        info = (
+            (report.to_dict() if hasattr(report, "to_dict") else dict(report))
+            if report is not None
+            else {}
+        )
         measure = info.get("stress_measure", "elastic")
     with TrajectoryRenderer(traj, width, height, utilisation, measure=measure) as r:
         it = range(len(times))
         if progress:
             from tqdm import tqdm
+
             it = tqdm(it, desc="render", unit="frame")
         prev = times[0]
         for k in it:
@@ -423,8 +518,13 @@ def render_trajectory(traj: Trajectory, path: str | Path, *, slowmo: float | Non
     mediapy.set_ffmpeg(imageio_ffmpeg.get_ffmpeg_exe())
     mediapy.write_video(path, frames, fps=fps)
     global last_render_stats
-    last_render_stats = {"frames": len(times), "render_s": t_render, "total_s": time.perf_counter() - t_start,
-                         "fps_rendered": len(times) / max(t_render, 1e-9), "slowmo": slowmo}
+    last_render_stats = {
+        "frames": len(times),
+        "render_s": t_render,
+        "total_s": time.perf_counter() - t_start,
+        "fps_rendered": len(times) / max(t_render, 1e-9),
+        "slowmo": slowmo,
+    }
     return path
 
 
