@@ -109,7 +109,8 @@ class NodeModel:
         return np.concatenate((ys[:, n3:], a), axis=1)
 
     def _count_evaluations(self, k: int, when: str) -> None:
-        """Count k right-hand-side evaluations; past ``max_rhs_evals`` stop (at time ``when``, s)."""
+        """Count k right-hand-side evaluations; past ``max_rhs_evals`` stop
+        (at time ``when``, s)."""
         self.n_rhs += k
         if self.max_rhs_evals is not None and self.n_rhs > self.max_rhs_evals:
             raise FloatingPointError(
@@ -165,10 +166,11 @@ class NodeModel:
             np.concatenate(index), np.concatenate(values), minlength=n3 * 2 * n3
         ).reshape(n3, 2 * n3)
 
-        # Obstacles: f = k_o (offset - n.x) n when penetrating. For the Newton iteration matrix a node
-        # that reaches the obstacle within the solver's next step at its current speed counts as in
-        # contact already (``contact_lookahead_s``): the penalty spring's kink then no longer makes
-        # Newton fail at every contact onset. The right-hand side, and so the solution, is unchanged.
+        # Obstacles: f = k_o (offset - n.x) n when penetrating. For the Newton iteration matrix a
+        # node that reaches the obstacle within the solver's next step at its current speed counts
+        # as in contact already (``contact_lookahead_s``): the penalty spring's kink then no longer
+        # makes Newton fail at every contact onset. The right-hand side, and so the solution, is
+        # unchanged.
         if self.obstacles:
             depth = self.ob_offset[None, :] - x @ self.ob_normal_t  # (N, O)
             ahead = (
@@ -189,7 +191,8 @@ class NodeModel:
 
     def _jacobian_index(self) -> tuple[np.ndarray, np.ndarray]:
         """Flat indices into the (3N, 6N) lower half [K | C] of the Jacobian for the member blocks
-        (as stacked in :meth:`jac`) and the joint blocks (as :meth:`_joint_derivatives` orders them)."""
+        (as stacked in :meth:`jac`) and the joint blocks (as :meth:`_joint_derivatives` orders
+        them)."""
         net, n3 = self.net, 3 * self.n
         width = 2 * n3
         comp = np.arange(3)
@@ -215,7 +218,8 @@ class NodeModel:
         return member_idx, joint_idx
 
     def _joint_derivatives(self, x, v) -> np.ndarray:
-        """Joint blocks of the Jacobian by forward differences of the joint kernel, all joints at once.
+        """Joint blocks of the Jacobian by forward differences of the joint kernel,
+        all joints at once.
 
         A joint's forces depend on its pieces u = x_b - x_m, w = x_e - x_m and their rates only, so
         the unperturbed pieces and 12 perturbations (u, w, du, dw x axis) of every joint are one

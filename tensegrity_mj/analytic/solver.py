@@ -31,7 +31,8 @@ DEFAULT_ATOL_M = 1e-6
 reference wall case every stress peak agrees with an rtol = 1e-7, atol = 1e-10 m run to within
 0.2 %, because peaks are refined with the dense output between accepted steps."""
 DEFAULT_ATOL_MPS = DEFAULT_ATOL_M * 1e3
-"""Velocity tolerance (m/s) that goes with DEFAULT_ATOL_M (``simulate``'s atol_mps = atol_m x 1e3)."""
+"""Velocity tolerance (m/s) that goes with DEFAULT_ATOL_M
+(``simulate``'s atol_mps = atol_m x 1e3)."""
 
 
 _COLLOCATION_ARGS = (
@@ -215,7 +216,8 @@ class _Radau(Radau):
         def lu(a):
             getrf = funcs[a.dtype.type if a.dtype.type in funcs else np.float64][0]
             diag = a[0, 0]
-            # [[a I, -I], ...]: a spot check of the top blocks (the node model's Jacobian always has them)
+            # [[a I, -I], ...]: a spot check of the top blocks (the node model's Jacobian always
+            # has them)
             structured = (
                 even
                 and diag != 0
@@ -389,8 +391,9 @@ def simulate(
     solve_time = time.perf_counter() - t0
     if not pinned:
         warnings.warn(
-            "the node model could not set BLAS/LAPACK to one thread (another thread holds a threadpoolctl "
-            "limit?): this run's roundoff, and so its Radau steps, may differ from a single-threaded run",
+            "the node model could not set BLAS/LAPACK to one thread (another thread holds a "
+            "threadpoolctl limit?): this run's roundoff, and so its Radau steps, may differ from a "
+            "single-threaded run",
             RuntimeWarning,
             stacklevel=2,
         )

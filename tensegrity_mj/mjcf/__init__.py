@@ -11,10 +11,11 @@ API::
     gm.bodies, gm.sites, gm.geoms, gm.joints, gm.tendons, gm.actuators, gm.sensors  # name -> index
     gm.node_body[i], gm.node_site[i]    # node -> (body, site)
     gm.prop_actuator, gm.prop_reverse_actuator, gm.thrust_ctrl(f), gm.set_thrust(data, f)
-    gm.sensor(data, "imu_gyro")         # IMU: imu_gyro, imu_accelerometer, imu_quat, imu_pos, imu_linvel
+    gm.sensor(data, "imu_gyro")         # IMU: imu_gyro, imu_accelerometer, imu_quat, imu_pos,
+                                        # imu_linvel
 
-Names: bodies ``node<i>`` (flexible) or ``vehicle`` (rigid); sites ``node<i>``, ``prop<k>``, ``imu``;
-tendons = string member names (``string_0_4``); slide joints = rod member names
+Names: bodies ``node<i>`` (flexible) or ``vehicle`` (rigid); sites ``node<i>``, ``prop<k>``,
+``imu``; tendons = string member names (``string_0_4``); slide joints = rod member names
 (``rod2_4_12``, prop guard ``arm0_0_1``); ball joints ``joint_<b>_<m>_<e>``; prop-guard centre
 hinges ``centre_0_<i>_in_plane`` / ``centre_0_<i>_out_of_plane`` (``gm.info["centre_hinges"]``,
 ``star_centre``); actuators ``prop<k>`` and

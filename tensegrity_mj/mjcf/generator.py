@@ -16,10 +16,11 @@ Two variants of the same design (DESIGN.md "The one idea"):
     m with the design's xi and c (``net.joint_stiffness``/``joint_damping``, already times
     ``bending_stiffness_factor``): MuJoCo's ball spring acts on the rotation vector of the relative
     rotation, so for untwisted pieces its moment is xi theta about the axis normal to both pieces,
-    the node model's Eq. bendingMoment; its twist stiffness (also xi) keeps the pieces untwisted. Strings are spatial tendons between node sites with
-    ``springlength="0 L0"`` (tension-only dead band), the design's stiffness and damping. Rods are
-    drawn as capsules (visual); contact happens at node spheres of the rod radius, the node model's
-    contact points (``rod_contact=True`` adds collision half-capsules along the rods).
+    the node model's Eq. bendingMoment; its twist stiffness (also xi) keeps the pieces untwisted.
+    Strings are spatial tendons between node sites with ``springlength="0 L0"`` (tension-only dead
+    band), the design's stiffness and damping. Rods are drawn as capsules (visual); contact happens
+    at node spheres of the rod radius, the node model's contact points (``rod_contact=True`` adds
+    collision half-capsules along the rods).
 
     The prop guard (``net.kind == "prop_guard"``) is a star, not a chain: its six centre joints
     (two straight, four cross, all pairs of the four arms) close loops no tree of bodies can carry
@@ -43,8 +44,8 @@ Both carry four propeller site actuators (thrust along the body z axis, ``ctrl``
 newton through ``gear="0 0 1 0 0 h*kappa"``, Eq. MixerMatrixCol_COM) plus, per propeller, a
 ``<name>_reverse_drag`` torque actuator (ctrlrange [thrust_min, 0], gear h (kappa_reverse -
 kappa_forward)) that turns the drag coefficient into ``kappa_reverse`` for reverse thrust. Set
-thrusts with :meth:`GeneratedModel.thrust_ctrl` / :meth:`GeneratedModel.set_thrust`, which fill both.
-An IMU site carries gyro, accelerometer, framequat, framepos and framelinvel sensors.
+thrusts with :meth:`GeneratedModel.thrust_ctrl` / :meth:`GeneratedModel.set_thrust`, which fill
+both. An IMU site carries gyro, accelerometer, framequat, framepos and framelinvel sensors.
 """
 
 from __future__ import annotations
@@ -192,7 +193,8 @@ def generate(
     """Generate the MuJoCo model of a network.
 
     Args:
-        net: the design (``build_tensegrity(spec)`` or ``build_prop_guard(spec)``: the 10-joint layout).
+        net: the design (``build_tensegrity(spec)`` or ``build_prop_guard(spec)``: the 10-joint
+            layout).
         variant: "flexible" (node bodies, strings, compliant rods, bending joints) or "rigid" (one
             body; flight and re-orientation).
         scene: None (vehicle only), "ground" (plane z = 0), "wall" (plane x = 0, normal +x) or
@@ -227,12 +229,13 @@ def generate(
         )
     if net.spec is None:
         raise ValueError(
-            "the network carries no spec (thrust range, friction); build it with build_tensegrity(spec)"
+            "the network carries no spec (thrust range, friction); build it with "
+            "build_tensegrity(spec)"
         )
     if variant == "flexible" and net.kind not in ("tensegrity", "prop_guard"):
         raise ValueError(
-            f"the flexible MuJoCo model supports tensegrity and prop_guard networks; got a {net.kind!r} "
-            "network (use the analytic backend for it)"
+            "the flexible MuJoCo model supports tensegrity and prop_guard networks; got a "
+            f"{net.kind!r} network (use the analytic backend for it)"
         )
     if variant == "flexible" and net.kind == "prop_guard":
         star_centre(net)  # refuse layouts without a star equivalent before building
@@ -572,9 +575,10 @@ class _Builder:
                     k += direction
 
     def _piece_axial(self, body, parent_body, parent: int, child: int, rod_contact: bool) -> None:
-        """The rest of a rod piece's child body, after its rotation joints: the slide along the piece
-        (axial compliance, zero force at the rest length), the visual capsule (on the child body,
-        which carries the piece's orientation), optional collision half-capsules, the node sphere."""
+        """The rest of a rod piece's child body, after its rotation joints: the slide along the
+        piece (axial compliance, zero force at the rest length), the visual capsule (on the child
+        body, which carries the piece's orientation), optional collision half-capsules, the node
+        sphere."""
         net, x0 = self.net, self.net.x0_body
         m = _member_index(net, parent, child)
         e = (x0[child] - x0[parent]) / np.linalg.norm(x0[child] - x0[parent])
@@ -656,8 +660,8 @@ class _Builder:
             jj = joint_at[(i, frozenset((c, tip)))]
             if abs(net.joint_rest_angle[jj] - math.pi) > 1e-9:
                 raise ValueError(
-                    f"prop guard joint {net.joint_names[jj]}: rest angle {net.joint_rest_angle[jj]:g} rad; "
-                    "the along-arm joints must be straight (pi)"
+                    f"prop guard joint {net.joint_names[jj]}: rest angle "
+                    f"{net.joint_rest_angle[jj]:g} rad; the along-arm joints must be straight (pi)"
                 )
             body.add_joint(
                 name=net.joint_names[jj],
@@ -669,7 +673,10 @@ class _Builder:
             self.bend_joint_names[jj] = net.joint_names[jj]
             self._piece_axial(body, arm, i, tip, rod_contact)
         self.info.update(
-            bending="ball joints along the arms; the six centre joints as a star of hinges (star_centre)",
+            bending=(
+                "ball joints along the arms; the six centre joints as a star of hinges "
+                "(star_centre)"
+            ),
             centre_hinges={f"node{i}": list(v) for i, v in hinges.items()},
             centre_hinge_stiffness_Nm_per_rad={
                 "in_plane": st.stiffness_in_plane,
@@ -892,8 +899,8 @@ def star_centre(net: Network) -> StarCentre:
 
     - in plane (arm rotations a_i): every pair resists, 1/2 xi sum_{i<j} (a_i - a_j)^2 =
       1/2 xi a^T (4 I - 1 1^T) a (the Laplacian of the complete graph K4); four hinges k to a centre
-      turned by rho give 1/2 k sum (a_i - rho)^2, minimised at rho = mean(a): 1/2 k a^T (I - 1 1^T / 4) a.
-      So k_in = 4 xi.
+      turned by rho give 1/2 k sum (a_i - rho)^2, minimised at rho = mean(a):
+      1/2 k a^T (I - 1 1^T / 4) a. So k_in = 4 xi.
     - out of plane (arm rotations r_i about the in-plane axis normal to the arm): only the straight
       joints resist, 1/2 xi (r_1 - r_3)^2 per rod (a cross joint's angle changes at second order
       only); two hinges k and the centre minimised out give 1/2 (k / 2) (r_1 - r_3)^2. So
@@ -909,10 +916,11 @@ def star_centre(net: Network) -> StarCentre:
     """
     if net.info.get("centre_straight_joints") is False:
         raise ValueError(
-            "centre_straight_joints = False (the prop guard's 8-joint layout) is not supported by the "
-            "flexible MuJoCo model: without the straight centre joints the frame has a zero-stiffness "
-            "fold at the centre and no star equivalent; allowed: centre_straight_joints = True (the "
-            "default of build_prop_guard), or use the analytic backend"
+            "centre_straight_joints = False (the prop guard's 8-joint layout) is not supported by "
+            "the flexible MuJoCo model: without the straight centre joints the frame has a "
+            "zero-stiffness fold at the centre and no star equivalent; allowed: "
+            "centre_straight_joints = True (the default of build_prop_guard), or use the analytic "
+            "backend"
         )
     rods = net.rods
     count = np.bincount(net.members[rods].ravel(), minlength=net.n_nodes)
@@ -937,7 +945,8 @@ def star_centre(net: Network) -> StarCentre:
             out = [v for v in out if v != i]
             if len(out) != 1 or count[out[0]] != 1:
                 raise ValueError(
-                    f"prop guard network {net.name!r}: arm node {i} must carry exactly one tip piece"
+                    f"prop guard network {net.name!r}: arm node {i} must carry exactly one tip "
+                    "piece"
                 )
             arms.append(i)
             tips.append(out[0])
@@ -954,15 +963,15 @@ def star_centre(net: Network) -> StarCentre:
     have = {frozenset((int(net.joints[q][0]), int(net.joints[q][2]))) for q in at_centre}
     if len(at_centre) != 6 or have != pairs:
         raise ValueError(
-            f"prop guard network {net.name!r}: the centre needs one joint for each of the 6 arm pairs "
-            f"(10-joint layout), got {[net.joint_names[q] for q in at_centre]}"
+            f"prop guard network {net.name!r}: the centre needs one joint for each of the 6 arm "
+            f"pairs (10-joint layout), got {[net.joint_names[q] for q in at_centre]}"
         )
     xi, cj = net.joint_stiffness[at_centre], net.joint_damping[at_centre]
     for field_name, v in (("joint_stiffness", xi), ("joint_damping", cj)):
         if np.ptp(v) > 1e-9 * np.abs(v).max():
             raise ValueError(
-                f"prop guard network {net.name!r}: {field_name} of the six centre joints must be equal "
-                f"for the star equivalent, got {np.round(v, 9).tolist()}"
+                f"prop guard network {net.name!r}: {field_name} of the six centre joints must be "
+                f"equal for the star equivalent, got {np.round(v, 9).tolist()}"
             )
     return StarCentre(
         centre=c,

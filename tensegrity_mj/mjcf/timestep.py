@@ -52,10 +52,12 @@ def highest_frequency(net: Network, obstacle_stiffness_N_per_m: float) -> float:
 
 
 def timestep_for(net: Network, obstacle_stiffness_N_per_m: float) -> float:
-    """The default physics step (s) for a design and obstacle stiffness (``omega_max * dt = 0.5``)."""
+    """The default physics step (s) for a design and obstacle stiffness
+    (``omega_max * dt = 0.5``)."""
     if not (math.isfinite(obstacle_stiffness_N_per_m) and obstacle_stiffness_N_per_m > 0):
         raise ValueError(
-            f"obstacle_stiffness_N_per_m = {obstacle_stiffness_N_per_m!r} is out of range; allowed (0, inf)"
+            f"obstacle_stiffness_N_per_m = {obstacle_stiffness_N_per_m!r} is out of range; allowed "
+            "(0, inf)"
         )
     dt = OMEGA_STEP / highest_frequency(net, obstacle_stiffness_N_per_m)
     return (

@@ -95,7 +95,8 @@ def model_for(
     )
     if not (math.isfinite(dt) and dt > 0):
         raise ValueError(
-            f"timestep = {timestep!r} s is out of range; allowed (0, inf) s (default: timestep_for(net, k_o))"
+            f"timestep = {timestep!r} s is out of range; allowed (0, inf) s (default: "
+            "timestep_for(net, k_o))"
         )
     scene = "wall" if scenario.kind == "wall" else "ground"
     friction = 0.0 if scenario.kind == "wall" else float(scenario.friction)
@@ -404,7 +405,8 @@ def simulate_batch(
         scenarios: sequence of :class:`Scenario`.
         timestep: physics step (s).
         nthread: rollout threads (None: all cores; 0: the calling thread only).
-        record_every, rod_contact, contact_damping_ratio, check_energy, terminate: as in :func:`simulate`.
+        record_every, rod_contact, contact_damping_ratio, check_energy, terminate: as in
+            :func:`simulate`.
 
     Returns:
         One trajectory per scenario, in order.
@@ -540,9 +542,9 @@ def _run_group(
             _check_energy(net, sc, x, v, t, surface, dt, consecutive=record_every == 1)
         # Every joint with a MuJoCo ball joint gets the moment MuJoCo applied, not the node model's
         # formula evaluated on MuJoCo's node states: the two damp the joints differently (see
-        # docs/README_mujoco.md), and a stress analysis of a MuJoCo run should see MuJoCo's. The prop
-        # guard's six centre joints have no one-to-one MuJoCo joint (a star of hinges stands for
-        # them): their moments are the node model's formula on MuJoCo's node states.
+        # docs/README_mujoco.md), and a stress analysis of a MuJoCo run should see MuJoCo's. The
+        # prop guard's six centre joints have no one-to-one MuJoCo joint (a star of hinges stands
+        # for them): their moments are the node model's formula on MuJoCo's node states.
         all_ball = len(st.ball) == len(net.joints)
         moment = np.zeros((len(t), len(net.joints))) if all_ball else joint_moments(net, x, v)[0]
         if len(st.ball):
@@ -562,8 +564,8 @@ def _run_group(
             extras["joint_moment_source"] = (
                 "mujoco ball joints (spring + damper, bending part)"
                 if all_ball
-                else "mujoco ball joints (spring + damper, bending part); centre joints: node-model formula on "
-                "mujoco node states"
+                else "mujoco ball joints (spring + damper, bending part); centre joints: "
+                "node-model formula on mujoco node states"
             )
         tr = Trajectory.from_states(
             net,
@@ -642,8 +644,9 @@ def _check_warnings(datas, gm: GeneratedModel, scenario: Scenario, dt: float) ->
 
 def _unstable_message(what: str, scenario: Scenario, dt: float, t: float) -> str:
     return (
-        f"MuJoCo {scenario.kind} at {scenario.speed_mps:g} m/s went unstable: {what} at t = {t * 1e3:.3f} ms "
-        f"with timestep {dt * 1e6:g} us; reduce the timestep (--timestep {dt / 2:.3g} on the command line, "
-        f"timestep={dt / 2:.3g} in simulate()) or lower the obstacle stiffness "
-        f"({scenario.obstacle_stiffness_N_per_m:.3g} N/m, collision.obstacle_stiffness_N_per_m)"
+        f"MuJoCo {scenario.kind} at {scenario.speed_mps:g} m/s went unstable: {what} at t = "
+        f"{t * 1e3:.3f} ms with timestep {dt * 1e6:g} us; reduce the timestep (--timestep "
+        f"{dt / 2:.3g} on the command line, timestep={dt / 2:.3g} in simulate()) or lower the "
+        f"obstacle stiffness ({scenario.obstacle_stiffness_N_per_m:.3g} N/m, "
+        "collision.obstacle_stiffness_N_per_m)"
     )
