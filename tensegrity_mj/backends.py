@@ -86,7 +86,8 @@ class AnalyticOptions:
 
     def scaled(self, length_scale: float) -> AnalyticOptions:
         """The same relative accuracy for a design ``length_scale`` times the size: positions to
-        ``atol_m`` x scale, velocities to the default velocity tolerance (the scale study's rule)."""
+        ``atol_m`` x scale, velocities to the default velocity tolerance (the scale study's
+        rule)."""
         if length_scale == 1.0:
             return self
         return dataclasses.replace(
@@ -184,7 +185,8 @@ def _options(backend: Backend, options):
         return backend.Options()
     if not isinstance(options, backend.Options):
         raise ValueError(
-            f"backend {backend.name!r} takes {backend.Options.__name__}, got {type(options).__name__}"
+            f"backend {backend.name!r} takes {backend.Options.__name__}, got "
+            f"{type(options).__name__}"
         )
     return options
 
@@ -225,7 +227,8 @@ def make_options(backend: str, **values) -> Any:
     unknown = sorted(set(values) - fields)
     if unknown:
         raise ValueError(
-            f"backend {backend!r} has no option {', '.join(unknown)}; allowed: {', '.join(sorted(fields))}"
+            f"backend {backend!r} has no option {', '.join(unknown)}; allowed: "
+            f"{', '.join(sorted(fields))}"
         )
     return b.Options(**values)
 

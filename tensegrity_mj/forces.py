@@ -36,7 +36,8 @@ def gather_matrix(net: Network) -> np.ndarray:
 
 
 def gathered(net: Network, x: np.ndarray, v: np.ndarray) -> np.ndarray:
-    """(..., 2, M + 2J, 3) member and joint-piece vectors of positions (index 0) and velocities (1)."""
+    """(..., 2, M + 2J, 3) member and joint-piece vectors of positions (index 0)
+    and velocities (1)."""
     return gather_matrix(net) @ np.stack([x, v], axis=-3)
 
 
@@ -64,8 +65,8 @@ def member_forces(
     Returns:
         (elastic, damping, e): ``elastic`` (..., M) N, tension positive: for strings
         T = K^s (L - L^s) when taut, else 0 (Eq. tensile force); for rods -C = K^r (L - L^r)
-        (Eq. compression force). ``damping`` (..., M) N: D = c (v_j - v_i) . e (Eq. D_ij), acting for
-        strings and rods, slack or not. ``e`` (..., M, 3) unit vectors from node i to node j.
+        (Eq. compression force). ``damping`` (..., M) N: D = c (v_j - v_i) . e (Eq. D_ij), acting
+        for strings and rods, slack or not. ``e`` (..., M, 3) unit vectors from node i to node j.
     """
     elastic, damping, length, d = _member_terms(net, gathered(net, x, v))
     return elastic, damping, d / length[..., None]
@@ -87,8 +88,8 @@ def joint_moments(
     Eq. bendingMoment, M = xi (phi - phi0) + c phi_dot, with the angle's gradient as force pattern.
 
     Returns:
-        (moment, f_b, f_e): moment magnitudes (..., J) N m, and forces (..., J, 3) on the joint's end
-        nodes b and e; the joint node m carries -(f_b + f_e).
+        (moment, f_b, f_e): moment magnitudes (..., J) N m, and forces (..., J, 3) on the joint's
+        end nodes b and e; the joint node m carries -(f_b + f_e).
     """
     nj = len(net.joints)
     mag, f2 = _joint_terms(net, gathered(net, x, v), net.n_members, True)
@@ -134,7 +135,8 @@ def _joint_terms(net: Network, d2: np.ndarray, nm: int, need_moment: bool):
     # Weight of the bending-axis projection: 1 for angled joints, theta^2 / (theta^2 + blend^2) for
     # straight ones (the axis is set by roundoff near theta = 0, the straight rod the shell starts
     # as), 0 for straight ones under the relative-rotation law. With it the damping rate is
-    # (1 - w) omega_rel + w (omega_rel . n) n, so M = (xi (phi - phi0) + c w omega_rel . n) n + c (1 - w) omega_rel.
+    # (1 - w) omega_rel + w (omega_rel . n) n, so
+    # M = (xi (phi - phi0) + c w omega_rel . n) n + c (1 - w) omega_rel.
     theta2 = alpha * (np.pi - phi) ** 2
     c_axis = c * theta2 / (theta2 + beta)
     along = np.add.reduce(rel * n_axis, axis=-1)

@@ -26,7 +26,8 @@ def attitude_matrix(
 
 
 def parse_attitude(text: str | None) -> np.ndarray:
-    """Parse ``"yaw=-90,roll=45"`` (degrees, any subset of yaw/pitch/roll) into a rotation matrix."""
+    """Parse ``"yaw=-90,roll=45"`` (degrees, any subset of yaw/pitch/roll)
+    into a rotation matrix."""
     angles = {"yaw": 0.0, "pitch": 0.0, "roll": 0.0}
     seen: set[str] = set()
     if text:
@@ -43,7 +44,8 @@ def parse_attitude(text: str | None) -> np.ndarray:
                 raise ValueError(f"attitude angle {key!r} is unknown; allowed: yaw, pitch, roll")
             if key in seen:
                 raise ValueError(
-                    f"attitude {text!r} gives {key} twice; give each of yaw, pitch, roll at most once"
+                    f"attitude {text!r} gives {key} twice; give each of yaw, pitch, roll at most "
+                    "once"
                 )
             seen.add(key)
             try:

@@ -97,9 +97,10 @@ class Network:
         """Effective Euler buckling length per member (m); inf for strings.
 
         ``buckling_length_rule = "full_rod"`` (default): a rod piece buckles with its whole rod (the
-        sum of the rest lengths of the pieces with its ``rod_id``): the tube is continuous through the
-        quadcopter nodes and held only at its ends. ``"piece"``: the piece's own rest length, the
-        literal reading of Eq. RodBucklingLimit with L^r_ij of a short rod (far less conservative).
+        sum of the rest lengths of the pieces with its ``rod_id``): the tube is continuous through
+        the quadcopter nodes and held only at its ends. ``"piece"``: the piece's own rest length,
+        the literal reading of Eq. RodBucklingLimit with L^r_ij of a short rod (far less
+        conservative).
         """
         if self.buckling_length_rule == "piece":
             length = self.rest_length.copy()
@@ -114,8 +115,8 @@ class Network:
 
     @property
     def buckling_stress(self) -> np.ndarray:
-        """Euler buckling stress per member, pi^2 E I / (A L_b^2) (Eq. RodBucklingLimit), Pa; inf for
-        strings. L_b from :attr:`buckling_length`."""
+        """Euler buckling stress per member, pi^2 E I / (A L_b^2) (Eq. RodBucklingLimit), Pa; inf
+        for strings. L_b from :attr:`buckling_length`."""
         with np.errstate(divide="ignore", invalid="ignore"):
             s = (
                 math.pi**2
@@ -225,9 +226,9 @@ def critical_member_damping(
     masses (DESIGN.md "Damping").
 
     Not critical damping of the member: a spring k between free masses m1, m2 oscillates with the
-    reduced mass mu = m1 m2 / (m1 + m2), so this is sqrt(m_eq / mu) = (m1 + m2) / sqrt(2 m1 m2) times
-    :func:`member_critical_damping`: sqrt 2 for equal ends, 2.92 for a 4.2 g shell node on a 62.5 g
-    quadcopter node. Kept as the default so the paper's numbers stay reproducible.
+    reduced mass mu = m1 m2 / (m1 + m2), so this is sqrt(m_eq / mu) = (m1 + m2) / sqrt(2 m1 m2)
+    times :func:`member_critical_damping`: sqrt 2 for equal ends, 2.92 for a 4.2 g shell node on a
+    62.5 g quadcopter node. Kept as the default so the paper's numbers stay reproducible.
     """
     m_eq = 0.5 * (mass[members[:, 0]] + mass[members[:, 1]])
     return 2.0 * np.sqrt(stiffness * m_eq)
@@ -255,9 +256,10 @@ def member_damping(
     strings: float | None = None,
     rods: float | None = None,
 ) -> np.ndarray:
-    """Member damping c (N s/m) per kind: ``None`` is the paper's rule (:func:`critical_member_damping`),
-    a number zeta gives zeta x :func:`member_critical_damping`. ``strings`` applies to the strings,
-    ``rods`` to the rod pieces. With both ``None`` the result is the paper rule's array unchanged."""
+    """Member damping c (N s/m) per kind: ``None`` is the paper's rule
+    (:func:`critical_member_damping`), a number zeta gives zeta x :func:`member_critical_damping`.
+    ``strings`` applies to the strings, ``rods`` to the rod pieces. With both ``None`` the result
+    is the paper rule's array unchanged."""
     paper = critical_member_damping(stiffness, mass, members)
     if strings is None and rods is None:
         return paper
@@ -268,7 +270,8 @@ def member_damping(
 
 
 def joint_effective_inertia(x0: np.ndarray, mass: np.ndarray, joints: np.ndarray) -> np.ndarray:
-    """Effective inertia (kg m^2) of each joint's angle phi as a coordinate of its free three-body system.
+    """Effective inertia (kg m^2) of each joint's angle phi as a coordinate of
+    its free three-body system.
 
     For a joint (b, m, e) with pieces u = x_b - x_m (length l1) and w = x_e - x_m (length l2) at the
     rest geometry, J_eff = 1 / sum_i |grad_i phi|^2 / m_i: the kinetic energy of the cheapest motion
@@ -308,11 +311,11 @@ def joint_bending(
     ``zeta = None`` (``damping = "paper"``): the paper's rule c = 2 sqrt(xi J_eq),
     J_eq = (m_b l_bm^2 + m_e l_me^2) / 2 (the end masses about the joint node held fixed; it ignores
     that the joint node moves too, so it is 2.6-3 x the joint's true critical damping on the
-    tensegrities). A number zeta: c = 2 zeta sqrt(xi J_eff), J_eff from :func:`joint_effective_inertia`:
-    for the joint spring alone on its three free nodes the bending mode then has damping ratio
-    exactly zeta (phi'' + c phi' / J_eff + xi phi / J_eff = 0 along the mass-weighted gradient).
-    Both use the joint's own xi; a ``bending_stiffness_factor`` F later scales xi and c alike (so
-    the ratio against the scaled stiffness is sqrt(F) zeta).
+    tensegrities). A number zeta: c = 2 zeta sqrt(xi J_eff), J_eff from
+    :func:`joint_effective_inertia`: for the joint spring alone on its three free nodes the bending
+    mode then has damping ratio exactly zeta (phi'' + c phi' / J_eff + xi phi / J_eff = 0 along the
+    mass-weighted gradient). Both use the joint's own xi; a ``bending_stiffness_factor`` F later
+    scales xi and c alike (so the ratio against the scaled stiffness is sqrt(F) zeta).
 
     ``shared_node`` (numeric zeta only): every joint at that node gets the smallest c among them.
     The prop guard's six centre joints share its centre node, and MuJoCo's star equivalent of them
@@ -412,7 +415,8 @@ TENSEGRITY_JOINTS = np.array([(4, 12, 13), (12, 13, 5), (6, 14, 15), (14, 15, 7)
 
 
 def _shell_with_quad_nodes(rod_length: float, prop_offset: float) -> np.ndarray:
-    """Shell nodes plus quadcopter nodes at +- prop_offset from the midpoints of rods (4,5), (6,7)."""
+    """Shell nodes plus quadcopter nodes at +- prop_offset from the midpoints of
+    rods (4,5), (6,7)."""
     x = geometry.shell_nodes(rod_length)
     quad = []
     for a, b in (geometry.RODS[2], geometry.RODS[3]):
@@ -463,8 +467,8 @@ def build_tensegrity(spec: VehicleSpec, bending_stiffness_factor: float = 1.0) -
         length = sh.rod_length_m
     if offset >= 0.5 * length:
         raise SpecError(
-            f"{spec.source}: quadcopter.prop_node_offset_m = {offset:g} m puts the quadcopter nodes "
-            f"off the {length:g} m rods; allowed (0, {0.5 * length:g}) m"
+            f"{spec.source}: quadcopter.prop_node_offset_m = {offset:g} m puts the quadcopter "
+            f"nodes off the {length:g} m rods; allowed (0, {0.5 * length:g}) m"
         )
     x_full = _shell_with_quad_nodes(length, offset)
     shell_x = x_full[:12]
@@ -500,17 +504,17 @@ def build_tensegrity(spec: VehicleSpec, bending_stiffness_factor: float = 1.0) -
         if clear.min() < limit:
             p, f = np.unravel_index(np.argmin(clear), clear.shape)
             raise SpecError(
-                f"{spec.source}: quadcopter.prop_diameter_m = {q.prop_diameter_m:g} m does not fit inside the shell: "
-                f"propeller {p}'s disc "
+                f"{spec.source}: quadcopter.prop_diameter_m = {q.prop_diameter_m:g} m does not fit "
+                f"inside the shell: propeller {p}'s disc "
                 + (
                     f"reaches {-clear[p, f] * 1e3:.1f} mm past"
                     if clear[p, f] < 0
                     else f"is only {clear[p, f] * 1e3:.1f} mm inside"
                 )
                 + f" face {f}'s plane at rest, below "
-                f"safety.min_prop_clearance_m = {limit * 1e3:g} mm (shell.rod_length_m = {length:g} m, "
-                f"quadcopter.prop_node_offset_m = {offset:g} m); use a smaller propeller, longer rods or "
-                "another offset"
+                f"safety.min_prop_clearance_m = {limit * 1e3:g} mm (shell.rod_length_m = "
+                f"{length:g} m, quadcopter.prop_node_offset_m = {offset:g} m); use a smaller "
+                "propeller, longer rods or another offset"
             )
     info.update(rod_outer_radius_m=r_o, rod_inner_radius_m=r_i, string_radius_m=r_s)
     i_rod = tube_second_moment(r_o, r_i)

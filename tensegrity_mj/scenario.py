@@ -1,9 +1,10 @@
 """Collision scenarios shared by both backends: obstacles, gravity, initial states.
 
-Attitudes follow :mod:`tensegrity_mj.frames` (docs/conventions.md, "Frames"). World z is up. The wall of a wall test
-is the plane x = 0 with normal +x; the vehicle comes from x > 0 moving in -x, one node just
-touching at t = 0. A drop starts with the lowest node just touching the ground (z = 0) at the
-impact speed (free fall before the impact does not deform a free body, so it is not simulated).
+Attitudes follow :mod:`tensegrity_mj.frames` (docs/conventions.md, "Frames"). World z is up. The
+wall of a wall test is the plane x = 0 with normal +x; the vehicle comes from x > 0 moving in -x,
+one node just touching at t = 0. A drop starts with the lowest node just touching the ground
+(z = 0) at the impact speed (free fall before the impact does not deform a free body, so it is
+not simulated).
 """
 
 from __future__ import annotations
@@ -135,8 +136,8 @@ def check_impact_speed(net: Network, scenario: Scenario) -> None:
     c = math.sqrt(mat.youngs_modulus_Pa / mat.density_kg_m3)
     if scenario.speed_mps >= c:
         raise ValueError(
-            f"impact speed {scenario.speed_mps:g} m/s is out of range for this model: at or above the "
-            f"speed of sound in the rods ({c:.0f} m/s, sqrt(E / rho) of {mat.name}) a lumped "
+            f"impact speed {scenario.speed_mps:g} m/s is out of range for this model: at or above "
+            f"the speed of sound in the rods ({c:.0f} m/s, sqrt(E / rho) of {mat.name}) a lumped "
             f"spring-mass model does not hold; allowed (0, {c:.0f}) m/s"
         )
 

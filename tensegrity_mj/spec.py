@@ -274,7 +274,8 @@ class QuadcopterSpec:
     mass_kg: float
     prop_diameter_m: float
     prop_node_offset_m: float
-    """Distance of each quadcopter node (propeller centre) from its rod's midpoint, along the rod."""
+    """Distance of each quadcopter node (propeller centre) from its rod's midpoint,
+    along the rod."""
     prop_handedness: tuple
     """+1 right-handed, -1 left-handed, for the propellers at quadcopter nodes 12, 13, 14, 15."""
     thrust_min_N: float
@@ -335,7 +336,10 @@ MAX_DAMPING_RATIO = 100.0
 
 
 def _damping_allowed() -> str:
-    return f'allowed: "paper", "material" or a damping ratio zeta in [0, {MAX_DAMPING_RATIO:g}] (finite)'
+    return (
+        'allowed: "paper", "material" or a damping ratio zeta in '
+        f"[0, {MAX_DAMPING_RATIO:g}] (finite)"
+    )
 
 
 def parse_damping_choice(value: Any, field_name: str = "damping") -> str | float:
@@ -370,11 +374,11 @@ class DampingSpec:
     """How members and joints are damped, per member kind (strings, rods, bending joints).
 
     Each is ``"paper"`` (default: the paper's rule c = 2 sqrt(k m_eq), m_eq the mean end mass, and
-    c = 2 sqrt(xi J_eq) for joints; 1.4-3 x true critical damping on the tensegrities, up to 5.2 x at
-    the prop guard's centre), ``"material"`` (zeta from the
+    c = 2 sqrt(xi J_eq) for joints; 1.4-3 x true critical damping on the tensegrities, up to 5.2 x
+    at the prop guard's centre), ``"material"`` (zeta from the
     member's catalog ``damping_ratio``: strings the string material, rods and joints the rod
-    material) or a number: the damping ratio zeta against the member's true critical damping (two-body
-    reduced mass for members, the joint angle's own effective inertia for joints). See
+    material) or a number: the damping ratio zeta against the member's true critical damping
+    (two-body reduced mass for members, the joint angle's own effective inertia for joints). See
     :mod:`tensegrity_mj.network` (``member_damping``, ``joint_bending``) and docs/damping.md.
     """
 

@@ -86,10 +86,12 @@ class StressHistory:
         string: (T, S) sigma^s = T / A^s (Eq. StringStress), strings in ``net.strings`` order.
         rod: (T, R) sigma^r = C / A^r, compression positive, rod pieces in ``net.rods`` order.
         bending: (T, J) sigma^b = M r / I (Eq. BendingStress).
-        joint_node: (T, J) sigma^b + max |sigma^r| of the rod pieces at the joint node (Eq. NodeStress).
+        joint_node: (T, J) sigma^b + max |sigma^r| of the rod pieces at the joint node
+            (Eq. NodeStress).
         node: (T, N) per node: largest |rod axial stress| at the node + largest bending stress there
             (the Monte Carlo measure).
-        clearance: (T, P) smallest propeller-disc clearance from any face plane (m); None without a shell.
+        clearance: (T, P) smallest propeller-disc clearance from any face plane (m); None without a
+            shell.
     """
 
     t: np.ndarray
@@ -331,24 +333,27 @@ class StressReport:
             f"t = {self.info.get('end_time_s', 0) * 1e3:.2f} ms ({self.info.get('status', '')}), "
             f"solve {self.solve_time_s:.3f} s",
             f"  peaks ({measure} stress{both}):",
-            f"    string tension   {p['string_force_N']:9.2f} N    stress {p['string_stress_Pa'] / 1e6:8.2f} MPa"
-            f"   ({self.peak_members['string']})",
-            f"    rod compression  {p['rod_force_N']:9.2f} N    stress {p['rod_stress_Pa'] / 1e6:8.2f} MPa"
-            f"   ({self.peak_members['rod']})",
-            f"    bending stress                 {p['bending_stress_Pa'] / 1e6:8.2f} MPa   ({self.peak_members['bending']})",
-            f"    node stress                    {p['node_stress_Pa'] / 1e6:8.2f} MPa   ({self.peak_members['node']})",
+            f"    string tension   {p['string_force_N']:9.2f} N    stress "
+            f"{p['string_stress_Pa'] / 1e6:8.2f} MPa   ({self.peak_members['string']})",
+            f"    rod compression  {p['rod_force_N']:9.2f} N    stress "
+            f"{p['rod_stress_Pa'] / 1e6:8.2f} MPa   ({self.peak_members['rod']})",
+            f"    bending stress                 {p['bending_stress_Pa'] / 1e6:8.2f} MPa   "
+            f"({self.peak_members['bending']})",
+            f"    node stress                    {p['node_stress_Pa'] / 1e6:8.2f} MPa   "
+            f"({self.peak_members['node']})",
         ]
         if p.get("min_prop_clearance_m") is not None:
             lines.append(f"    min prop clearance {p['min_prop_clearance_m'] * 1e3:8.2f} mm")
         lines.append("  checks:")
         for name, c in self.checks.items():
             lines.append(
-                f"    {'PASS' if c.passed else 'FAIL'}  {name:<18} margin {c.margin * 100:+8.1f} %   "
-                f"({c.member}; {c.equation})"
+                f"    {'PASS' if c.passed else 'FAIL'}  {name:<18} margin {c.margin * 100:+8.1f} "
+                f"%   ({c.member}; {c.equation})"
             )
         cm = self.critical_member
         lines.append(
-            f"  critical: {cm['member']} in check '{cm['check']}', margin {cm['margin'] * 100:+.1f} %"
+            f"  critical: {cm['member']} in check '{cm['check']}', margin "
+            f"{cm['margin'] * 100:+.1f} %"
         )
         lines.append(f"  overall: {'PASS' if self.passed else 'FAIL'}")
         lines += [f"  WARNING: {w}" for w in self.info.get("warnings", [])]
@@ -407,7 +412,8 @@ def analyze(
     sf = net.safety
 
     def pick(which: int):
-        """Stress series ``which`` of stress_from_loads (0 string, 1 rod, 2 bending, 3 joint node, 4 node)."""
+        """Stress series ``which`` of stress_from_loads (0 string, 1 rod, 2 bending, 3 joint node,
+        4 node)."""
         return lambda x, tension, moment: stress_from_loads(net, tension, moment)[which]
 
     def peak(series, which, m=measure):
@@ -468,8 +474,8 @@ def analyze(
         v, _, c = peak(other_hist.rod, 1, other)
         peaks["rod_force_with_damper_N"] = v * net.area[r_idx[c]]
     if len(net.joints):
-        # Share of the simulated joint spring in the simulated moment at the largest moment: how much
-        # of the "total" bending is the dashpot's.
+        # Share of the simulated joint spring in the simulated moment at the largest moment: how
+        # much of the "total" bending is the dashpot's.
         k_b, q_b = np.unravel_index(int(np.argmax(traj.joint_moment)), traj.joint_moment.shape)
         spring = abs(net.joint_stiffness[q_b] * joint_angles(net, traj.x[k_b])[q_b])
         peaks["bending_spring_share"] = float(spring / max(traj.joint_moment[k_b, q_b], 1e-30))
@@ -499,7 +505,8 @@ def analyze(
     util = sf.rod_factor * np.maximum(hist.rod, 0.0) / allow  # compression vs yield and buckling
     k, c = np.unravel_index(int(np.argmax(util)), util.shape)
     rod_peak = float(hist.rod[k, c])
-    # Refine against the same allowable: the refined rod peak sits on the same piece when it is critical.
+    # Refine against the same allowable: the refined rod peak sits on the same piece when it is
+    # critical.
     if names[r_idx[c]] == where["rod"]:
         rod_peak = max(rod_peak, peaks["rod_stress_Pa"])
     checks["rod_strength"] = Check(
@@ -549,7 +556,8 @@ def analyze(
                 0.0,
                 1.0,
                 "vehicle",
-                "run ended while still moving into the obstacle: the peaks are not final; raise duration_s",
+                "run ended while still moving into the obstacle: the peaks are not final; raise "
+                "duration_s",
             )
     crit = min(checks.values(), key=lambda c: c.margin)
     critical = {"check": crit.name, "member": crit.member, "margin": _f(crit.margin)}
@@ -563,9 +571,9 @@ def analyze(
     if strain[k_s, m_s] > MAX_MODEL_STRAIN:
         warnings.append(
             f"member {names[m_s]} reaches {strain[k_s, m_s] * 100:.0f} % strain (model limit "
-            f"{MAX_MODEL_STRAIN * 100:.0f} %): the run has left the linear-spring model's assumptions "
-            "and every member material has failed long before; these numbers are not predictions "
-            "(lower the impact speed)"
+            f"{MAX_MODEL_STRAIN * 100:.0f} %): the run has left the linear-spring model's "
+            "assumptions and every member material has failed long before; these numbers are not "
+            "predictions (lower the impact speed)"
         )
     info = {
         "max_member_strain": float(strain[k_s, m_s]),

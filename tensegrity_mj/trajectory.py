@@ -33,13 +33,15 @@ class Trajectory:
         backend: "analytic" or "mujoco".
         t: (T,) s, every accepted solver step (analytic) or every physics step (MuJoCo).
         x, v: (T, N, 3) node positions (m) and velocities (m/s).
-        member_tension: (T, M) elastic axial force, tension positive (N); rods negative in compression.
+        member_tension: (T, M) elastic axial force, tension positive (N); rods negative in
+            compression.
         member_damping: (T, M) damper force along each member (N).
         joint_moment: (T, J) bending moment magnitude at each joint (N m), spring + damper.
         contact_force: (T, N, 3) obstacle force on each node (N).
         solve_time_s: wall-clock of the simulation alone.
         status: why the run stopped: "rebound", "separation" or "duration".
-        dense: optional callable t -> (x, v) between samples (analytic dense output), for true peaks.
+        dense: optional callable t -> (x, v) between samples (analytic dense output), for true
+            peaks.
         extras: backend-specific data (step counts, timestep, ...).
     """
 
@@ -199,7 +201,8 @@ def read_report(path: Path) -> dict:
         data = None
     if not isinstance(data, dict):
         raise ValueError(
-            f"{path} is not a tensegrity-mj report (not a JSON object); pass --spec/--vehicle instead"
+            f"{path} is not a tensegrity-mj report (not a JSON object); pass --spec/--vehicle "
+            "instead"
         )
     return data
 
@@ -219,7 +222,8 @@ def load(path: str | Path, net: Network | None = None) -> Trajectory:
             rep = path.with_name("report.json")
             if not rep.exists():
                 raise ValueError(
-                    f"{path}: it names no vehicle and has no report.json beside it; pass --spec/--vehicle"
+                    f"{path}: it names no vehicle and has no report.json beside it; pass "
+                    "--spec/--vehicle"
                 )
             info = read_report(rep)
         spec_info = info.get("spec") or {}
@@ -253,23 +257,23 @@ def load(path: str | Path, net: Network | None = None) -> Trajectory:
     # wrong vehicle's utilisation.
     if not np.allclose(data["node_mass"], net.mass, rtol=1e-9, atol=0.0):
         raise ValueError(
-            f"{path} was written for a vehicle of other node masses ({data['node_mass'].sum():.4g} kg "
-            f"against {net.total_mass:.4g} kg for {net.name}); pass the --spec/--vehicle/--structure-mass "
-            "it was run with"
+            f"{path} was written for a vehicle of other node masses ({data['node_mass'].sum():.4g} "
+            f"kg against {net.total_mass:.4g} kg for {net.name}); pass the "
+            "--spec/--vehicle/--structure-mass it was run with"
         )
     x = np.asarray(data["x"], float)
     if not np.all(np.isfinite(x)):
         k = int(np.argmax(~np.all(np.isfinite(x), axis=(1, 2))))
         raise ValueError(
-            f"{path}: node positions are not finite from t = {data['t'][k] * 1e3:.3f} ms on (the run "
-            "diverged); nothing to render"
+            f"{path}: node positions are not finite from t = {data['t'][k] * 1e3:.3f} ms on (the "
+            "run diverged); nothing to render"
         )
     strain0 = np.abs(net.member_lengths(x[0]) - net.rest_length) / net.rest_length
     if strain0.max() > 0.02:
         raise ValueError(
-            f"{path} does not fit vehicle {net.name}: its first frame stretches {net.member_names[int(np.argmax(strain0))]} "
-            f"by {strain0.max() * 100:.0f} % from the design's rest length; pass the --spec/--vehicle it "
-            "was run with"
+            f"{path} does not fit vehicle {net.name}: its first frame stretches "
+            f"{net.member_names[int(np.argmax(strain0))]} by {strain0.max() * 100:.0f} % from the "
+            "design's rest length; pass the --spec/--vehicle it was run with"
         )
     sc = data["scenario"]
     scenario = None
