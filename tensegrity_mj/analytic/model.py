@@ -26,7 +26,7 @@ class NodeModel:
     Args:
         net: the network (design).
         obstacles: penalty half-spaces.
-        gravity: include gravity (-z, 9.81 m/s^2).
+        gravity: include gravity (-z, ``scenario.GRAVITY_MPS2``).
     """
 
     def __init__(

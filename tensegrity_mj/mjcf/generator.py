@@ -57,6 +57,7 @@ import mujoco
 import numpy as np
 
 from ..network import Network
+from ..scenario import GRAVITY_MPS2
 from . import scenes
 from .timestep import timestep_for
 
@@ -201,7 +202,7 @@ def generate(
             "tree" (vertical cylinder whose surface touches x = 0 from x < 0).
         timestep: physics step (s); default: ``sim.timestep.timestep_for(net, k_o)`` for
             flexible models (omega_max dt = 0.5, measured), 1 ms for rigid ones.
-        gravity: include gravity (-z, 9.81 m/s^2).
+        gravity: include gravity (-z, ``scenario.GRAVITY_MPS2``).
         rod_contact: flexible only: rods collide along their length (half-capsules on the node
             bodies), not only at the nodes as in the node model.
         obstacle_stiffness_N_per_m: k_o per contacting node (flexible; default: the spec's
@@ -346,7 +347,7 @@ class _Builder:
         s.option.timestep = timestep
         s.option.integrator = integrator
         s.option.cone = mujoco.mjtCone.mjCONE_ELLIPTIC
-        s.option.gravity = [0.0, 0.0, -9.81] if gravity else [0.0, 0.0, 0.0]
+        s.option.gravity = [0.0, 0.0, -GRAVITY_MPS2] if gravity else [0.0, 0.0, 0.0]
         s.visual.global_.offwidth = 1280
         s.visual.global_.offheight = 720
         self.spec = s

@@ -13,9 +13,8 @@ import numpy as np
 
 from .. import geometry
 from ..network import Network, build_tensegrity
+from ..scenario import GRAVITY_MPS2
 from ..spec import VehicleSpec
-
-STANDARD_GRAVITY_MPS2 = 9.81
 
 
 @dataclass(frozen=True, eq=False)
@@ -114,9 +113,10 @@ def reorient_vehicle(
     depth = geometry.face_plane_distances(np.stack([com, shell.mean(axis=0)]), shell)
     if depth[0].min() <= 0:
         raise ValueError(
-            f"com_offset_m = {com.tolist()} m lies outside the shell (beyond face {int(np.argmin(depth[0]))}'s "
-            f"plane by {-depth[0].min() * 1e3:.1f} mm); allowed: a point inside the shell (its centre "
-            f"is {depth[1].min() * 1e3:.0f} mm from the nearest face plane)"
+            f"com_offset_m = {com.tolist()} m lies outside the shell (beyond face "
+            f"{int(np.argmin(depth[0]))}'s plane by {-depth[0].min() * 1e3:.1f} mm); allowed: a "
+            f"point inside the shell (its centre is {depth[1].min() * 1e3:.0f} mm from the nearest "
+            "face plane)"
         )
     x = net.x0_body - com
     if q.inertia_kg_m2 is not None:
@@ -139,7 +139,7 @@ def reorient_vehicle(
         mass_kg=net.total_mass,
         inertia_body=inertia,
         com_offset_m=com,
-        gravity_mps2=STANDARD_GRAVITY_MPS2,
+        gravity_mps2=GRAVITY_MPS2,
         friction=float(mu),
         takeoff_faces=tuple(spec.reorientation.takeoff_faces),
         name=spec.name,

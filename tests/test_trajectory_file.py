@@ -1,0 +1,44 @@
+"""A saved trajectory reopens on its own: the .npz embeds the spec and the design it was run with
+(issue 11, item 1), so no report.json is needed beside it, and the design it rebuilds is the one
+that was simulated, damping choice and bending factors included."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from tensegrity_mj.collision import run_collision
+from tensegrity_mj.network import build_network
+from tensegrity_mj.scenario import wall_scenario
+from tensegrity_mj.spec import DampingSpec
+from tensegrity_mj.trajectory import load, load_trajectory_arrays
+
+
+@pytest.mark.parametrize("vehicle", ["tensegrity", "prop_guard"])
+def test_a_trajectory_reopens_without_a_report(tmp_path, table1_spec, vehicle):
+    spec = table1_spec.replace(damping=DampingSpec.uniform("material"))
+    net = build_network(spec, vehicle, 16.0, 2.0)
+    traj, _ = run_collision(net, wall_scenario(spec, 2.0, duration_s=0.002))
+    path = tmp_path / "trajectory.npz"
+    traj.save(path)
+    assert not (tmp_path / "report.json").exists()
+    again = load(path)
+    rebuilt = again.network
+    assert rebuilt.kind == net.kind and rebuilt.member_names == net.member_names
+    np.testing.assert_array_equal(rebuilt.joint_stiffness, net.joint_stiffness)
+    np.testing.assert_array_equal(rebuilt.damping, net.damping)
+    np.testing.assert_array_equal(rebuilt.mass, net.mass)
+    assert rebuilt.info["bending_factors"] == net.info["bending_factors"]
+    np.testing.assert_array_equal(again.x, traj.x)
+    assert again.scenario.describe() == traj.scenario.describe()
+    vehicle_record = load_trajectory_arrays(path)["vehicle"]
+    assert vehicle_record["spec"]["name"] == "table1"
+    assert vehicle_record["design"]["kind"] == net.kind
+
+
+def test_a_trajectory_of_another_design_is_refused(tmp_path, ref_spec, table1_spec):
+    traj, _ = run_collision(build_network(ref_spec), wall_scenario(ref_spec, 2.0, duration_s=0.001))
+    path = tmp_path / "trajectory.npz"
+    traj.save(path)
+    with pytest.raises(ValueError, match="other node masses|members differ|does not fit"):
+        load(path, build_network(table1_spec))
