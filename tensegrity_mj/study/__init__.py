@@ -1,9 +1,15 @@
-"""Studies over many collisions: the paper's Monte Carlo comparison (tensegrity vs prop guard),
-the scale study, and the resumable parallel sweep runner they run on.
+"""Analyses over many collisions, all on one resumable sweep runner with one provenance rule.
 
-- :mod:`.sweep`: executors (local process pool; pluggable) and the resumable JSONL runner.
-- :mod:`.montecarlo`: directions, study frames, one wall case, the study and its summary.
+- :mod:`.sweep`: executors (local process pool; pluggable), the folder lock and the resumable
+  JSONL runner every study below runs on.
+- :mod:`.montecarlo`: the paper's Monte Carlo comparison (tensegrity vs prop guard): directions,
+  study frames, one wall case, the study and its summary.
 - :mod:`.scale`: geometrically scaled specs and the ratio of max stresses against scale.
+- :mod:`.droplimits`: drop tests: named and random attitudes, the highest survivable drop height.
+- :mod:`.crosscheck`: the node model against MuJoCo, case by case.
+- :mod:`.timestep`: the timestep study behind the MuJoCo backend's step rule.
 - :mod:`.figures`: Fig. 4-like sphere maps and the Fig. 5-like scale plot.
-- :mod:`.cli`: ``tensegrity-mj study montecarlo`` and ``tensegrity-mj study scale``.
+
+The command line for them is :mod:`tensegrity_mj.cli.study` and :mod:`tensegrity_mj.cli.collision`
+(``drop --find-limit``).
 """
