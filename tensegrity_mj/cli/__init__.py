@@ -24,7 +24,8 @@ from . import collision, generate, reorient, study
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="tensegrity-mj",
-        description="MuJoCo sandbox for collision-resilient tensegrity aerial vehicles (paper Secs. II-IV)",
+        description="MuJoCo sandbox for collision-resilient tensegrity aerial vehicles "
+        "(paper Secs. II-IV)",
     )
     parser.add_argument("--version", action="version", version=f"tensegrity-mj {__version__}")
     sub = parser.add_subparsers(dest="command", required=True)

@@ -1,5 +1,5 @@
-"""``tensegrity-mj generate``: write the MuJoCo model of a spec (tensegrity or prop guard) and a scene
-that includes it."""
+"""``tensegrity-mj generate``: write the MuJoCo model of a spec (tensegrity or prop guard) and a
+scene that includes it."""
 
 from __future__ import annotations
 
@@ -26,13 +26,15 @@ def add_commands(subparsers) -> None:
         "--vehicle",
         choices=("tensegrity", "prop_guard"),
         default="tensegrity",
-        help="the tensegrity or the paper's prop-guard comparison vehicle (e.g. models/table1_prop_guard.xml)",
+        help="the tensegrity or the paper's prop-guard comparison vehicle "
+        "(e.g. models/table1_prop_guard.xml)",
     )
     p.add_argument(
         "--variant",
         choices=VARIANTS,
         default="flexible",
-        help="flexible: node bodies, string tendons, compliant rods (collisions); rigid: one body (flight)",
+        help="flexible: node bodies, string tendons, compliant rods (collisions); "
+        "rigid: one body (flight)",
     )
     p.add_argument(
         "--scene",
@@ -62,7 +64,8 @@ def _generate(args: argparse.Namespace) -> int:
 
 
 def main(argv: list[str] | None = None) -> int:
-    """``python -m tensegrity_mj.mjcf.cli generate ...`` (the same as ``tensegrity-mj generate``)."""
+    """``python -m tensegrity_mj.mjcf.cli generate ...`` (the same as
+    ``tensegrity-mj generate``)."""
     parser = argparse.ArgumentParser(prog="tensegrity-mj")
     add_commands(parser.add_subparsers(dest="command", required=True))
     args = parser.parse_args(argv)

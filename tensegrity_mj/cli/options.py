@@ -15,11 +15,13 @@ from ..spec import DampingSpec, parse_damping_choice
 
 
 def add_spec_argument(p: argparse.ArgumentParser, default: str | None = None) -> None:
-    """``--spec``, worded the same everywhere (``default``: a built-in spec name; None: the default vehicle)."""
+    """``--spec``, worded the same everywhere (``default``: a built-in spec name; None: the default
+    vehicle)."""
     p.add_argument(
         "--spec",
         default=default,
-        help=f"vehicle spec: a TOML file or a built-in name from models/ (default: {default or 'reference_wall'})",
+        help="vehicle spec: a TOML file or a built-in name from models/ "
+        f"(default: {default or 'reference_wall'})",
     )
 
 
@@ -64,14 +66,16 @@ EXIT_CODES = {
 
 
 def add_bending_arguments(p: argparse.ArgumentParser) -> None:
-    """``--bending-stiffness-factor`` (the tensegrity's joints) and ``--prop-guard-bending-factor``."""
+    """``--bending-stiffness-factor`` (the tensegrity's joints) and
+    ``--prop-guard-bending-factor``."""
     p.add_argument(
         "--bending-stiffness-factor",
         type=float,
         default=1.0,
         metavar="F",
-        help="multiply the tensegrity's joint stiffness and damping by F (1: the paper's equations; "
-        "16: what the paper's released collision code simulates); the prop guard is left alone",
+        help="multiply the tensegrity's joint stiffness and damping by F (1: the paper's "
+        "equations; 16: what the paper's released collision code simulates); the prop guard is "
+        "left alone",
     )
     p.add_argument(
         "--prop-guard-bending-factor",
@@ -134,8 +138,14 @@ def note_unused_factor(args) -> None:
     }[args.vehicle]
     if unused[1] != 1.0:
         print(
-            f"note: {unused[0]} {unused[1]:g} does not apply to the {args.vehicle.replace('_', ' ')} "
-            f"(use {'--prop-guard-bending-factor' if args.vehicle == 'prop_guard' else '--bending-stiffness-factor'})",
+            f"note: {unused[0]} {unused[1]:g} does not apply to the "
+            f"{args.vehicle.replace('_', ' ')} (use "
+            + (
+                "--prop-guard-bending-factor"
+                if args.vehicle == "prop_guard"
+                else "--bending-stiffness-factor"
+            )
+            + ")",
             file=sys.stderr,
         )
 

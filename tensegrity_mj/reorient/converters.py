@@ -68,7 +68,8 @@ class ConverterComparison:
 
 
 def reachable_extent(mixer: ThrustMixer, direction: np.ndarray) -> float:
-    """Largest |direction . tau| any thrusts in bounds produce (the max sits on an orthant-box vertex)."""
+    """Largest |direction . tau| any thrusts in bounds produce
+    (the max sits on an orthant-box vertex)."""
     vertices = np.array(list(itertools.product((mixer.f_min, 0.0, mixer.f_max), repeat=4)))
     return float(np.abs(mixer.torque(vertices) @ direction).max())
 
@@ -88,7 +89,8 @@ def compare_converters(
     Args:
         span: grid half-width as a multiple of the reachable torque along each axis
             (``grid="reachable"``).
-        grid: "reachable" or "paper" (+-0.2 N m on both axes, the released analysis', see ``GRIDS``).
+        grid: "reachable" or "paper" (+-0.2 N m on both axes, the released analysis', see
+            ``GRIDS``).
         scoring: "real" or "released" (see ``SCORINGS``).
     """
     if not (isinstance(n, int) and n >= 2):
@@ -179,7 +181,8 @@ def plot_comparison(cmp: ConverterComparison, path: str | Path) -> None:
     )
     fig.suptitle(
         f"Thrust conversion error rate, rotation face {cmp.face_from} -> {cmp.face_to} "
-        f"({cmp.error_rate.shape[1]} x {cmp.error_rate.shape[2]} commands; red: error-free boundary)",
+        f"({cmp.error_rate.shape[1]} x {cmp.error_rate.shape[2]} commands; red: error-free "
+        "boundary)",
         fontsize=11,
         y=1.03,
     )

@@ -70,7 +70,8 @@ class PairFeasibility:
     """Best thrust-sign pattern for one ordered pair.
 
     Attributes:
-        margin: thrust margin 1 - u* (see module docstring); -inf if no pattern is feasible at any u.
+        margin: thrust margin 1 - u* (see module docstring); -inf if no pattern is
+            feasible at any u.
         feasible: margin >= -FEASIBLE_TOL.
         thrust_N: (4,) thrusts of the best pattern at u* (nan if none).
         contact_force_N: (2, 3) reaction forces at the edge nodes, body frame (nan if none).
@@ -158,7 +159,8 @@ class _PairProblem:
         self.P = sp.csc_matrix((_N_VAR, _N_VAR))
 
     def solve(self, signs: np.ndarray) -> tuple[float, np.ndarray | None]:
-        """Solve one sign pattern: (objective value, x) or (nan, None) if the pattern is infeasible."""
+        """Solve one sign pattern: (objective value, x) or (nan, None)
+        if the pattern is infeasible."""
         veh = self.vehicle
         eq = self.rows_eq.copy()
         kappa = np.where(signs > 0, veh.kappa_forward_m, veh.kappa_reverse_m)

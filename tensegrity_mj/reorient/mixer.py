@@ -1,10 +1,10 @@
 """Torque -> thrust conversion (paper Sec. III-E, Eqs. ThrustTorque, thrustMappingFeasible,
 thrustMappingInfeasible) and the two baselines of Fig. 10.
 
-The torque of unit thrust about the rotation point is ``m_{r,i} = (p_i - n_r) x e_z + h_i kappa e_z``
-with ``kappa`` the forward or the reverse drag-torque coefficient depending on the sign of f_i, so
-the map is linear only within one thrust-sign orthant. The mixer therefore solves the QPs per
-orthant and keeps the global optimum:
+The torque of unit thrust about the rotation point is
+``m_{r,i} = (p_i - n_r) x e_z + h_i kappa e_z`` with ``kappa`` the forward or the reverse
+drag-torque coefficient depending on the sign of f_i, so the map is linear only within one
+thrust-sign orthant. The mixer therefore solves the QPs per orthant and keeps the global optimum:
 
 - **stage 1** (Eq. thrustMappingFeasible): least sum of squared thrusts with the torque met exactly
   and ``f_min <= f_i <= f_max``. Three equations in four thrusts leave a line of solutions per
@@ -202,16 +202,18 @@ class ThrustMixer:
         """Exact stage 1 over all orthants at once.
 
         Within an orthant the equality M f = tau (3 equations, 4 thrusts) leaves a line
-        f = f0 + lambda n (f0 = pseudo-inverse solution, n the unit null vector of M, f0 . n = 0), so
-        the QP reduces to the interval of lambda allowed by the bounds and the optimum is the point of
-        that interval closest to 0. Falls back to the QP backend if a matrix is rank deficient.
+        f = f0 + lambda n (f0 = pseudo-inverse solution, n the unit null vector of M, f0 . n = 0),
+        so the QP reduces to the interval of lambda allowed by the bounds and the optimum is the
+        point of that interval closest to 0. Falls back to the QP backend if a matrix is rank
+        deficient.
         """
         if self._null is None:
             return self._stage1_qp(tau)
         # Arrays are laid out (4 thrusts, 16 orthants): reductions over thrusts are row operations.
         f0 = np.dot(self._pinv_rows, tau).reshape(4, 16)  # least-norm solution per orthant
         # Per component the lambda interval is [(L - f0) / n, (U - f0) / n] with L, U the bounds
-        # swapped where n < 0: g = f0 / n and the precomputed L / n, U / n give all 64 interval ends.
+        # swapped where n < 0: g = f0 / n and the precomputed L / n, U / n give all 64 interval
+        # ends.
         g = f0 * self._null_inv
         lo = np.maximum.reduce(self._lam_lo - g)
         hi = np.minimum.reduce(self._lam_hi - g)
@@ -232,7 +234,8 @@ class ThrustMixer:
         return np.minimum(np.maximum(f, self.lb[k]), self.ub[k]), 0
 
     def _stage1_qp(self, tau: np.ndarray):
-        """Stage 1 through the QP backend: branch and bound over orthants (pseudo-inverse bounds)."""
+        """Stage 1 through the QP backend: branch and bound over orthants
+        (pseudo-inverse bounds)."""
         sol = self.pinvs @ tau  # (16, 4) least-norm per orthant
         lower = np.einsum("ki,ki->k", sol, sol)
         best_cost, best, calls = np.inf, None, 0
@@ -379,7 +382,8 @@ class ThrustMixer:
         return np.clip(self._fixed_point(solve, tau), self.f_min, self.f_max)
 
     def zero_sum(self, tau: np.ndarray) -> np.ndarray:
-        """Baseline 1: Eq. ThrustTorque plus sum f_i = 0 solved as a 4x4 system, then saturated. (B, 4)."""
+        """Baseline 1: Eq. ThrustTorque plus sum f_i = 0 solved as a 4x4 system, then saturated.
+        (B, 4)."""
 
         def solve(signs, t):
             m = np.concatenate([self._matrices_for(signs), np.ones((len(signs), 1, 4))], axis=1)

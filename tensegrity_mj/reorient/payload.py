@@ -71,12 +71,13 @@ class PayloadCapacity:
 
     def text(self) -> str:
         return (
-            f"payload capacity, planned routes kept: {self.fixed_routes_kg * 1e3:.1f} g (limited by "
-            f"{self.fixed_routes_limiting}), with zero thrust sum {self.fixed_routes_zero_sum_kg * 1e3:.1f} g "
-            f"(limited by {self.fixed_routes_limiting_zero_sum}); re-planned (some route from every face): "
-            f"{self.capacity_kg * 1e3:.1f} g (limited by {self.limiting_pairs}), with zero thrust sum "
-            f"{self.capacity_zero_sum_kg * 1e3:.1f} g (limited by {self.limiting_pairs_zero_sum}); "
-            f"{self.solve_time_s:.2f} s"
+            f"payload capacity, planned routes kept: {self.fixed_routes_kg * 1e3:.1f} g (limited "
+            f"by {self.fixed_routes_limiting}), with zero thrust sum "
+            f"{self.fixed_routes_zero_sum_kg * 1e3:.1f} g (limited by "
+            f"{self.fixed_routes_limiting_zero_sum}); re-planned (some route from every face): "
+            f"{self.capacity_kg * 1e3:.1f} g (limited by {self.limiting_pairs}), with zero thrust "
+            f"sum {self.capacity_zero_sum_kg * 1e3:.1f} g (limited by "
+            f"{self.limiting_pairs_zero_sum}); {self.solve_time_s:.2f} s"
         )
 
     def to_dict(self) -> dict:
@@ -126,7 +127,8 @@ def payload_capacity(vehicle: ReorientVehicle) -> PayloadCapacity:
 def fixed_route_capacity(
     vehicle: ReorientVehicle, pair_capacity_kg: dict, zero_thrust_sum: bool
 ) -> tuple[float, list]:
-    """Smallest payload capacity among the rotations the bare vehicle's routes use (kg, limiting pairs).
+    """Smallest payload capacity among the rotations the bare vehicle's routes use
+    (kg, limiting pairs).
 
     -inf if some face has no route even without payload.
     """

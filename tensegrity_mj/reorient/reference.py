@@ -18,7 +18,8 @@ from ..frames import skew
 
 @dataclass(frozen=True)
 class ReferenceRotation:
-    """Two-piece constant-acceleration rotation by ``angle_rad`` about ``axis_body`` in ``duration_s``.
+    """Two-piece constant-acceleration rotation by ``angle_rad`` about ``axis_body`` in
+    ``duration_s``.
 
     Attributes:
         start_attitude: R_s (3, 3), body -> world, at t = 0.
@@ -59,7 +60,8 @@ class ReferenceRotation:
         return self.angle_rad, 0.0, 0.0
 
     def __call__(self, t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-        """(R_ref, Theta_ref, Theta_dot_ref, Theta_ddot_ref) at t: attitude and body-frame vectors."""
+        """(R_ref, Theta_ref, Theta_dot_ref, Theta_ddot_ref) at t:
+        attitude and body-frame vectors."""
         th, thd, thdd = self.scalar(t)
         s = self.axis_body
         rot = (

@@ -51,7 +51,8 @@ class FaceRotation:
         return np.cross(vehicle.prop_body - self.point_body, ez).T
 
     def mixer_matrices(self, vehicle: ReorientVehicle) -> tuple[np.ndarray, np.ndarray]:
-        """Columns m_{r,i} (Eq. MixerMatrixColumn_nr) for forward and for reverse thrust: (3, 4) each."""
+        """Columns m_{r,i} (Eq. MixerMatrixColumn_nr) for forward and for reverse thrust:
+        (3, 4) each."""
         arms = self.prop_moment_arms(vehicle)
         ez = np.array([0.0, 0.0, 1.0])[:, None]
         h = vehicle.handedness[None, :]

@@ -2,7 +2,8 @@
 
 Desired angular acceleration, a second-order error response:
 
-    Theta_ddot_d = Theta_ddot_ref + 2 zeta_r omega_r (Theta_dot_ref - omega_hat) + omega_r^2 delta_r,
+    Theta_ddot_d = Theta_ddot_ref + 2 zeta_r omega_r (Theta_dot_ref - omega_hat)
+                   + omega_r^2 delta_r,
     delta_r = f_vR(R^-1 R_ref)                       (attitude error, body-frame rotation vector)
 
 and the torque command about the rotation point:

@@ -1,4 +1,5 @@
-"""Study figures: Fig. 4-like sphere maps over the octant and the Fig. 5-like scale plot (PNG, Agg)."""
+"""Study figures: Fig. 4-like sphere maps over the octant and the Fig. 5-like scale plot
+(PNG, Agg)."""
 
 from __future__ import annotations
 

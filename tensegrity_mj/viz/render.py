@@ -40,7 +40,8 @@ from ..trajectory import Trajectory
 DEFAULT_SLOWMO = 200.0
 """Default slow-motion factor: a 5 ms impact becomes a 1 s clip."""
 MSAA_SAMPLES = 0
-"""Off-screen multisampling. MuJoCo's default (4) makes frames 2-3x slower in software GL (llvmpipe, measured)."""
+"""Off-screen multisampling. MuJoCo's default (4) makes frames 2-3x slower in software GL
+(llvmpipe, measured)."""
 MAX_AUTO_VIDEO_S = 10.0
 """With ``slowmo=None`` the factor is lowered so the clip lasts at most this long (s)."""
 
@@ -256,14 +257,16 @@ class TrajectoryRenderer:
         kind = getattr(traj.scenario, "kind", "drop")
         self.camera = mujoco.MjvCamera()
         self.camera.type = mujoco.mjtCamera.mjCAMERA_FREE
-        # Wall: look along the wall (it stands at the left of the frame); drop: a three-quarter view.
+        # Wall: look along the wall (it stands at the left of the frame); drop: a three-quarter
+        # view.
         self.camera.azimuth = (
             (115.0 if kind == "wall" else 135.0) if azimuth_deg is None else azimuth_deg
         )
         self.camera.elevation = elevation_deg
         self.camera.distance = distance_scale * self.extent_m
         self.mass = np.asarray(self.net.mass, float)
-        # Propeller-disc orientation: the handedness of the first three prop nodes with the body-z axis.
+        # Propeller-disc orientation: the handedness of the first three prop nodes with the body-z
+        # axis.
         p = self.net.prop_nodes
         xb = self.net.x0_body
         self._prop_sign = float(
@@ -369,11 +372,15 @@ class TrajectoryRenderer:
         k = int(np.argmax(L.peak_stress[: last + 1]))
         q = int(np.argmax(L.peak_ratio[: last + 1]))
         scen = self.traj.scenario
-        head = f"{getattr(scen, 'kind', '')} {getattr(scen, 'speed_mps', float('nan')):.1f} m/s, {self.traj.backend}"
+        head = (
+            f"{getattr(scen, 'kind', '')} {getattr(scen, 'speed_mps', float('nan')):.1f} m/s, "
+            f"{self.traj.backend}"
+        )
         speed = f"   ({slowmo:g}x slow motion)" if slowmo else ""
         return (
             f"{head}\nt = {t * 1e3:6.2f} ms{speed}\n"
-            f"peak {self.measure} stress so far {L.peak_stress[k] / 1e6:7.1f} MPa ({L.names[L.peak_where[k]]})\n"
+            f"peak {self.measure} stress so far {L.peak_stress[k] / 1e6:7.1f} MPa "
+            f"({L.names[L.peak_where[k]]})\n"
             f"peak utilisation so far {L.peak_ratio[q]:5.2f} ({L.names[L.ratio_where[q]]})"
         )
 
