@@ -64,8 +64,8 @@ def main(argv=None) -> int:
     args = p.parse_args(argv)
 
     print(
-        f"mujoco {mujoco.__version__}, {os.cpu_count()} cores, load average {os.getloadavg()[0]:.1f} "
-        "(figures scale with contention; CPU time is less affected)"
+        f"mujoco {mujoco.__version__}, {os.cpu_count()} cores, load average "
+        f"{os.getloadavg()[0]:.1f} (figures scale with contention; CPU time is less affected)"
     )
     spec = load_spec("reference_wall")
     net = build_tensegrity(spec)
@@ -77,18 +77,20 @@ def main(argv=None) -> int:
     print(f"\n1. physics steps per second (one thread), timestep {model.opt.timestep * 1e6:g} us")
     w, c = steps_per_second(model, state, 5000)
     print(
-        f"   flexible wall model, 16 nodes / {model.nv} dof / {model.ntendon} tendons / {model.nsensor} sensors, "
-        f"in contact: {w:9.0f} steps/s wall, {c:9.0f} steps/s CPU"
+        f"   flexible wall model, 16 nodes / {model.nv} dof / {model.ntendon} tendons / "
+        f"{model.nsensor} sensors, in contact: {w:9.0f} steps/s wall, {c:9.0f} steps/s CPU"
     )
     bare = generate(net, "flexible", None, gravity=False).model
     w, c = steps_per_second(bare, None, 5000)
     print(
-        f"   flexible model without scene or recording sensors:          {w:9.0f} steps/s wall, {c:9.0f} steps/s CPU"
+        f"   flexible model without scene or recording sensors:          {w:9.0f} steps/s wall, "
+        f"{c:9.0f} steps/s CPU"
     )
     rigid = generate(net, "rigid", "ground").model
     w, c = steps_per_second(rigid, None, 20000)
     print(
-        f"   rigid model on the ground (1 ms step):                      {w:9.0f} steps/s wall, {c:9.0f} steps/s CPU"
+        f"   rigid model on the ground (1 ms step):                      {w:9.0f} steps/s wall, "
+        f"{c:9.0f} steps/s CPU"
     )
 
     # 2. Reference wall case.
@@ -106,7 +108,8 @@ def main(argv=None) -> int:
     sc_full = wall_scenario(spec, 5.0, parse_attitude("yaw=-90,roll=45"))
     w_full, c_full, trf = timed(lambda: simulate(net, sc_full, terminate=False), 1)
     print(
-        f"   MuJoCo, the full 0.05 s without the rebound stop: {w_full:.3f} s wall, {c_full:.3f} s CPU"
+        f"   MuJoCo, the full 0.05 s without the rebound stop: {w_full:.3f} s wall, "
+        f"{c_full:.3f} s CPU"
     )
     model_for.__globals__["_CACHE"].clear()
     w_gen, c_gen, _ = timed(lambda: model_for(net, sc), 1)
@@ -121,19 +124,22 @@ def main(argv=None) -> int:
     w_d, c_d, td = timed(lambda: simulate(net_ev, drop, record_every=25, terminate=False), 1)
     print(
         f"\n3. 1 s drop of the experimental vehicle from 7 m (11.7 m/s), bounce and settle, step "
-        f"{td.extras['timestep_s'] * 1e6:g} us ({td.extras['steps']} steps): {w_d:.2f} s wall, {c_d:.2f} s CPU; "
-        f"at rest at the end: centre-of-mass speed {np.linalg.norm(td.com_velocity[-1]) * 1e3:.1f} mm/s"
+        f"{td.extras['timestep_s'] * 1e6:g} us ({td.extras['steps']} steps): {w_d:.2f} s wall, "
+        f"{c_d:.2f} s CPU; at rest at the end: centre-of-mass speed "
+        f"{np.linalg.norm(td.com_velocity[-1]) * 1e3:.1f} mm/s"
     )
     w_r, c_r, trd = timed(lambda: simulate(net_ev, drop), 1)
     print(
-        f"   the same drop stopped at rebound ({trd.t[-1] * 1e3:.1f} ms): {w_r:.3f} s wall, {c_r:.3f} s CPU"
+        f"   the same drop stopped at rebound ({trd.t[-1] * 1e3:.1f} ms): {w_r:.3f} s wall, "
+        f"{c_r:.3f} s CPU"
     )
 
     # 4. Batch of wall collisions.
     atts = random_attitudes(args.batch, args.seed)
     batch = [wall_scenario(spec, 5.0, a) for a in atts]
     print(
-        f"\n4. batch of {args.batch} wall collisions (random attitudes, seed {args.seed}), mujoco.rollout"
+        f"\n4. batch of {args.batch} wall collisions (random attitudes, seed {args.seed}), "
+        "mujoco.rollout"
     )
     for nthread in (1, 2):
         w0, c0 = time.perf_counter(), time.process_time()
@@ -141,26 +147,27 @@ def main(argv=None) -> int:
         w_b, c_b = time.perf_counter() - w0, time.process_time() - c0
         sim_ms = np.mean([t.t[-1] for t in trajs]) * 1e3
         print(
-            f"   {nthread} thread(s): {w_b:.2f} s wall ({args.batch / w_b:.1f} collisions/s), {c_b:.2f} s CPU; "
-            f"mean collision {sim_ms:.2f} ms simulated"
+            f"   {nthread} thread(s): {w_b:.2f} s wall ({args.batch / w_b:.1f} collisions/s), "
+            f"{c_b:.2f} s CPU; mean collision {sim_ms:.2f} ms simulated"
         )
 
     # 5. Timestep study.
     if not args.no_timestep_study:
         print(
-            "\n5. timestep study, reference wall case: relative peak differences vs the node model (rtol 1e-7), "
-            "energy drift with all damping off"
+            "\n5. timestep study, reference wall case: relative peak differences vs the node model "
+            "(rtol 1e-7), energy drift with all damping off"
         )
         print(
-            "   integrator   step   omega*dt   string     rod   bending  coll.time   energy min/max    wall"
+            "   integrator   step   omega*dt   string     rod   bending  coll.time"
+            "   energy min/max    wall"
         )
         for r in measure(
             net, sc, steps_s=(1e-6, 2e-6, 4e-6, 8e-6, 12e-6), integrators=("euler", "implicitfast")
         ):
             if "unstable" in r and "string" not in r:
                 print(
-                    f"   {r['integrator']:12s} {r['timestep_s'] * 1e6:4.1f}us {r['omega_dt']:6.2f}    "
-                    f"unstable: {r['unstable'][:70]}"
+                    f"   {r['integrator']:12s} {r['timestep_s'] * 1e6:4.1f}us "
+                    f"{r['omega_dt']:6.2f}    unstable: {r['unstable'][:70]}"
                 )
                 continue
             flag = "   UNSTABLE" if "unstable" in r else ""

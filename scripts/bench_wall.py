@@ -50,7 +50,8 @@ def main():
     ap.add_argument("--repeats", type=int, default=5)
     args = ap.parse_args()
     print(
-        f"host speed: numpy reference loop {host_speed_s():.3f} s (0.17-0.33 s seen on this machine)"
+        f"host speed: numpy reference loop {host_speed_s():.3f} s "
+        "(0.17-0.33 s seen on this machine)"
     )
     spec = load_spec("reference_wall")
     scen = wall_scenario(spec, 5.0, parse_attitude("yaw=-90,roll=45"))
@@ -68,12 +69,13 @@ def main():
         ref = analyze(simulate(net, scen, rtol=1e-7, atol_m=1e-10))
         print(f"\nreference wall case, bending_stiffness_factor {factor:g}")
         print(
-            f"  solve time median {statistics.median(times):.3f} s (min {min(times):.3f}, {args.repeats} runs); "
-            f"stress analysis {t_an:.3f} s; target <= 0.25 s"
+            f"  solve time median {statistics.median(times):.3f} s (min {min(times):.3f}, "
+            f"{args.repeats} runs); stress analysis {t_an:.3f} s; target <= 0.25 s"
         )
         print(
-            f"  Radau: {traj.extras['steps']} steps, {traj.extras['rhs_evals']} rhs, {traj.extras['jac_evals']} jac, "
-            f"{traj.extras['lu_decompositions']} LU; ended at {traj.t[-1] * 1e3:.2f} ms ({traj.status})"
+            f"  Radau: {traj.extras['steps']} steps, {traj.extras['rhs_evals']} rhs, "
+            f"{traj.extras['jac_evals']} jac, {traj.extras['lu_decompositions']} LU; ended at "
+            f"{traj.t[-1] * 1e3:.2f} ms ({traj.status})"
         )
         for q in QUANTITIES:
             a, b = rep.peaks[q], ref.peaks[q]
@@ -86,7 +88,8 @@ def main():
         print(f"  critical: {rep.critical_member}")
         print(
             f"  peaks at output points every 0.1 ms (paper's released code reads peaks this way): "
-            f"node stress {analyze(traj, output_interval_s=1e-4).peaks['node_stress_Pa'] / 1e6:.1f} MPa"
+            "node stress "
+            f"{analyze(traj, output_interval_s=1e-4).peaks['node_stress_Pa'] / 1e6:.1f} MPa"
         )
     print(f"host speed after: numpy reference loop {host_speed_s():.3f} s")
 

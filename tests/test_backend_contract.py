@@ -34,7 +34,8 @@ from tensegrity_mj.study.sweep import SerialExecutor
 from tensegrity_mj.trajectory import Trajectory
 
 TOLERANCES = {
-    # impulse vs momentum change (relative), undamped energy drift (relative), tangential velocity (m/s)
+    # impulse vs momentum change (relative), undamped energy drift (relative), tangential velocity
+    # (m/s)
     "analytic": {"impulse": 0.02, "energy": 2e-3, "tangential": 1e-9},
     "mujoco": {"impulse": 2e-3, "energy": 0.015, "tangential": 5e-4},
 }

@@ -106,7 +106,8 @@ def test_a_run_cut_short_fails_the_completeness_check(tmp_path):
 
 def test_messages_name_what_the_user_can_change(tmp_path, capsys):
     """An impossible scale blames the scale, not a spec field; --timestep exists for the MuJoCo
-    backend the instability message points to, and is refused for the node model (issue 12, item 8)."""
+    backend the instability message points to, and is refused for the node model
+    (issue 12, item 8)."""
     assert (
         main(
             [
@@ -142,8 +143,8 @@ def test_messages_name_what_the_user_can_change(tmp_path, capsys):
 
 
 def test_exit_codes_follow_one_rule_and_every_option_has_help(tmp_path, capsys):
-    """A completed run exits 0 whatever its verdict; --strict turns a FAIL into 1 (issue 12, item 11).
-    The reference case fails rod buckling, so it shows both."""
+    """A completed run exits 0 whatever its verdict; --strict turns a FAIL into 1
+    (issue 12, item 11). The reference case fails rod buckling, so it shows both."""
     from tensegrity_mj.cli import build_parser
     from tensegrity_mj.cli.options import EXIT_CODES
 

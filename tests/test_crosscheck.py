@@ -20,8 +20,9 @@ def reference_row():
 
 
 def test_reference_case_peaks_agree(reference_row):
-    """Measured: string +0.3 %, rod +1.2 %, total bending -0.2 %, total node +1.4 %, clearance 23 um;
-    the bound is 2 %, inside the issue's 5 %/10 % targets, so a regression in either backend shows.
+    """Measured: string +0.3 %, rod +1.2 %, total bending -0.2 %, total node +1.4 %,
+    clearance 23 um; the bound is 2 %, inside the issue's 5 %/10 % targets, so a regression in
+    either backend shows.
 
     The elastic bending peak differs by -7.3 %: MuJoCo's ball joints damp the whole relative
     rotation of the short rods, the paper's joint only the bending rate (docs/stress.md). The node
@@ -62,7 +63,8 @@ def test_reference_case_collision_time_agrees(reference_row):
     assert reference_row["mujoco"]["t_end_s"] == pytest.approx(
         reference_row["analytic"]["t_end_s"], rel=0.03
     ), (
-        "collision times differ; if the node model's joint damping law changed, see docs/README_mujoco.md"
+        "collision times differ; if the node model's joint damping law changed, see "
+        "docs/README_mujoco.md"
     )
 
 
@@ -76,7 +78,8 @@ def test_summary_reports_targets(reference_row):
 def test_undamped_joints_agree_on_a_precessing_case():
     """Attitude 9 of the cross-check (seed 0) is where the bending plane turns fastest and the two
     backends' joint damping laws differ most (bending +37 %). With the joint dampers off the laws
-    coincide, and the backends agree (measured 0.1 %): the residual is the damping law, nothing else."""
+    coincide, and the backends agree (measured 0.1 %): the residual is the damping law, nothing
+    else."""
     import dataclasses
 
     import numpy as np

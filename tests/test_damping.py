@@ -78,7 +78,8 @@ def _sub_network(net, nodes, members=(), joints=()):
 
 
 def _mode_damping_ratios(net, h=1e-8):
-    """Damping ratios -Re(lambda)/|lambda| of the non-rigid modes of the network linearised at x0."""
+    """Damping ratios -Re(lambda)/|lambda| of the non-rigid modes of the network
+    linearised at x0."""
     x0 = net.x0_body
     n = 3 * net.n_nodes
     k = np.zeros((n, n))
@@ -122,7 +123,8 @@ def test_single_member_mode_has_the_requested_damping_ratio(ref_net, zeta):
 @pytest.mark.parametrize("zeta", [0.01, 0.3])
 @pytest.mark.parametrize("which", ["straight", "right_angle"])
 def test_single_joint_mode_has_the_requested_damping_ratio(ref_net, guard_net, zeta, which):
-    """One joint on its three free nodes (no members): the bending mode(s) damped at exactly zeta."""
+    """One joint on its three free nodes (no members):
+    the bending mode(s) damped at exactly zeta."""
     net, j = (ref_net, 0) if which == "straight" else (guard_net, 6)  # (4, 12, 13) or (1, 0, 2)
     b, m, e = net.joints[j]
     assert net.joint_rest_angle[j] == pytest.approx(math.pi if which == "straight" else math.pi / 2)
@@ -145,7 +147,8 @@ def test_single_joint_mode_has_the_requested_damping_ratio(ref_net, guard_net, z
 
 
 def test_paper_joint_rule_is_not_critical_on_its_own_mode(ref_net):
-    """The same single-joint system with the paper's c: its ratio is c_paper / c_crit (2.79 here)."""
+    """The same single-joint system with the paper's c:
+    its ratio is c_paper / c_crit (2.79 here)."""
     b, m, e = ref_net.joints[0]
     sub = _sub_network(ref_net, [b, m, e], joints=[0])
     ratios, _ = _mode_damping_ratios(
@@ -172,7 +175,8 @@ def test_zeta_one_is_two_body_critical_damping(ref_spec):
     assert np.allclose(
         member_critical_damping(net.stiffness, net.mass, net.members), net.damping, rtol=1e-14
     )
-    # joints: 2 sqrt(xi J_eff) with J_eff = 1 / sum |grad phi|^2 / m (straight: (1/l1 + 1/l2)^2 at m)
+    # joints: 2 sqrt(xi J_eff) with J_eff = 1 / sum |grad phi|^2 / m
+    # (straight: (1/l1 + 1/l2)^2 at m)
     b, m, e = net.joints.T
     l1 = np.linalg.norm(net.x0_body[b] - net.x0_body[m], axis=1)
     l2 = np.linalg.norm(net.x0_body[e] - net.x0_body[m], axis=1)
@@ -414,7 +418,8 @@ def test_parse_damping_choice_for_a_cli_flag():
 def test_low_damping_wall_case_is_stable_and_backends_agree(ref_spec):
     """zeta = 0.01 everywhere: no SimulationError, peaks far above the paper rule's, and the node
     model's default tolerance, a tight run and MuJoCo within the few per cent these low-damping
-    peaks are determined to (the motion is sensitive to roundoff after about 5 ms; docs/damping.md)."""
+    peaks are determined to (the motion is sensitive to roundoff after about 5 ms;
+    docs/damping.md)."""
     from tensegrity_mj import stress
     from tensegrity_mj.analytic.solver import simulate as simulate_node
     from tensegrity_mj.scenario import wall_scenario

@@ -83,7 +83,8 @@ def test_find_limit_brackets_the_first_failure(net):
     r = droptest.find_limit(net, props_up, checks=checks, rtol=0.01)
     assert r.bound == "bracketed"
     assert r.limit_height_m < r.fail_height_m <= r.limit_height_m * 1.011 + 1e-4
-    # The bracket is real: a drop from the limit passes the chosen checks and one from the failing height fails.
+    # The bracket is real: a drop from the limit passes the chosen checks and one from the failing
+    # height fails.
     _, ok = droptest.drop(net, r.limit_height_m, props_up.matrix)
     _, bad = droptest.drop(net, r.fail_height_m, props_up.matrix)
     assert (

@@ -1,5 +1,6 @@
 """Off-screen rendering on a machine without a display, with MUJOCO_GL left unset (issue 12,
-item 4): the package picks EGL before MuJoCo is imported, in a fresh interpreter, as the CLI runs."""
+item 4): the package picks EGL before MuJoCo is imported, in a fresh interpreter,
+as the CLI runs."""
 
 from __future__ import annotations
 

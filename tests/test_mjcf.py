@@ -51,7 +51,8 @@ def test_flexible_design_pose_is_prestressed_equilibrium(ref, flex):
     j = flex.rod_joint[r]
     f_rod = -m.jnt_stiffness[j] * (d.qpos[m.jnt_qposadr[j]] - m.qpos_spring[m.jnt_qposadr[j]])
     np.testing.assert_allclose(-f_rod, net.prestress_tension[r], rtol=1e-6)
-    # Equilibrium: accelerations vanish against the pre-stress scale (20 N on a 4 g node ~ 5e3 m/s^2).
+    # Equilibrium: accelerations vanish against the pre-stress scale
+    # (20 N on a 4 g node ~ 5e3 m/s^2).
     assert np.abs(d.qacc).max() < 1e-5
 
 

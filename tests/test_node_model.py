@@ -58,7 +58,8 @@ def loop_accelerations(net, x, v, obstacles=(), gravity=False):
                 w_axis = theta**2 / (theta**2 + BENDING_AXIS_BLEND_RAD**2)
                 damp = w_axis * (rel @ axis) * axis + (1 - w_axis) * rel
             moment = net.joint_stiffness[q] * theta * axis + net.joint_damping[q] * damp
-            # Eq. bending_force_j: forces at the rod ends perpendicular to the rods, magnitude M / L.
+            # Eq. bending_force_j: forces at the rod ends perpendicular to the rods,
+            # magnitude M / L.
             fb = np.cross(moment, u) / lu**2
             fe = np.cross(w, moment) / lw**2
         else:
@@ -173,7 +174,8 @@ def free_flight_momenta(net, seed=5, t_end=0.001):
 
 
 def test_momentum_conserved_without_obstacle(ref_net):
-    """The paper's joint law (moment about the bending axis) conserves linear and angular momentum."""
+    """The paper's joint law (moment about the bending axis) conserves
+    linear and angular momentum."""
     p, lmom = free_flight_momenta(ref_net)
     assert np.abs(p - p[0]).max() < 1e-9 * np.abs(p[0]).max() + 1e-12
     # exact but for the blend into the ball-joint rate below 1e-4 rad (a 1e-5 share at these bends)
@@ -225,7 +227,8 @@ def test_solver_stops_with_message_when_state_goes_nan(ref_net, monkeypatch):
 
 def test_ball_joint_damping_law_conserves_linear_momentum_only(ref_net):
     """The "relative_rotation" law (what MuJoCo's damped ball joints do) damps a turning bending
-    plane too; point masses cannot carry the twist part of that moment, so angular momentum drifts."""
+    plane too; point masses cannot carry the twist part of that moment, so angular momentum
+    drifts."""
     p, lmom = free_flight_momenta(ref_net.with_joint_damping_law("relative_rotation"))
     assert np.abs(p - p[0]).max() < 1e-9 * np.abs(p[0]).max() + 1e-12
     assert np.abs(lmom - lmom[0]).max() > 1e-3 * np.abs(lmom[0]).max()
@@ -234,7 +237,8 @@ def test_ball_joint_damping_law_conserves_linear_momentum_only(ref_net):
 
 
 def test_straight_joint_damping_is_defined_at_zero_deflection(ref_net):
-    """At the exactly straight start the bending axis is roundoff; the moment must not depend on it."""
+    """At the exactly straight start the bending axis is roundoff;
+    the moment must not depend on it."""
     x = ref_net.x0_body.copy()
     v = np.zeros_like(x)
     v[13, 2] = 1.0  # quadcopter node 13 moving perpendicular to its rod
@@ -384,7 +388,8 @@ def test_batched_stage_newton_reproduces_scipy_iteration_exactly(ref_net, monkey
     batched = simulate(ref_net, scen)
     if not batched.extras["stage_batching"]:
         pytest.skip(
-            "this SciPy's solve_collocation_system is not a checked one: the node model runs unbatched"
+            "this SciPy's solve_collocation_system is not a checked one: the node model runs "
+            "unbatched"
         )
     assert hasattr(scipy_radau.solve_collocation_system, "scipy_collocation")
     assert batched.extras["blas_single_thread"]

@@ -34,7 +34,8 @@ def test_rest_pose_and_face_detection_on_every_face(sim):
             mujoco.mj_step(m, d)
         att, gyro, acc = sim.read()
         assert contact_face_from_up(sim.vehicle.face_normals_body, acc) == face
-        # Resting: accelerometer reads +g up, the face's normal points down, the vehicle has not moved.
+        # Resting: accelerometer reads +g up, the face's normal points down, the vehicle has not
+        # moved.
         assert np.linalg.norm(acc) == pytest.approx(9.81, rel=1e-3)
         n_world = att @ sim.vehicle.face_normals_body[face]
         assert n_world[2] == pytest.approx(-1.0, abs=1e-3)

@@ -43,8 +43,9 @@ def test_torque_action_is_mixed_and_gravity_offset_holds_still(spec):
     for _ in range(100):  # settle onto the ground
         ts = env.step(np.zeros(3))
     assert int(ts.observation["contact_face"]) == 3 and int(ts.observation["next_face"]) == 4
-    # A torque equal to the weight's moment about the edge balances the vehicle on it (Eq. force_eq_edge..):
-    # it must not rotate back, and it does not land on face 4 either within 0.2 s.
+    # A torque equal to the weight's moment about the edge balances the vehicle on it
+    # (Eq. force_eq_edge..): it must not rotate back, and it does not land on face 4 either
+    # within 0.2 s.
     rot = env._rots[(3, 4)]
     for _ in range(100):
         ts = env.step(-rot.gravity_torque(env.vehicle))

@@ -1,4 +1,5 @@
-"""Feasibility SOCPs (Eqs. force_eq_edge .. thrustrange): hand case, constraints, independent solver."""
+"""Feasibility SOCPs (Eqs. force_eq_edge .. thrustrange): hand case, constraints,
+independent solver."""
 
 import numpy as np
 import pytest
@@ -126,7 +127,8 @@ def _slsqp_u(v, r, signs):
 
 @pytest.mark.parametrize("pair", [(3, 4), (2, 16), (17, 10)])
 def test_margin_matches_independent_nlp_solver(spec, pair):
-    # These pairs are friction-limited at mu = 0.2 (their margin grows with mu), so the exact cone matters.
+    # These pairs are friction-limited at mu = 0.2 (their margin grows with mu), so the exact cone
+    # matters.
     v = reorient_vehicle(spec)
     p = pair_feasibility(v, face_rotation(v, *pair))
     assert p.margin < pair_feasibility(v.with_friction(10.0), face_rotation(v, *pair)).margin - 0.02

@@ -44,7 +44,8 @@ def test_axis_is_unit_edge_and_rotation_lands_next_face(rots, spec):
         assert np.linalg.norm(r.axis_body) == pytest.approx(1.0, abs=1e-12)
         edge = np.subtract(*v.nodes_body[list(r.edge_nodes)])
         assert np.linalg.norm(np.cross(edge, r.axis_body)) < 1e-12
-        # Body rotation by +Theta about s_r takes face b's normal onto face a's (b lands on the ground).
+        # Body rotation by +Theta about s_r takes face b's normal onto face a's (b lands on the
+        # ground).
         np.testing.assert_allclose(
             _rotvec_matrix(r.axis_body, r.angle_rad) @ normals[b], normals[a], atol=1e-12
         )

@@ -92,8 +92,8 @@ def test_payload_capacity_is_the_route_bottleneck(spec):
         below = plan_routes(feasibility_map(v.with_payload(mass - 2e-4), zero_thrust_sum=zero))
         above = plan_routes(feasibility_map(v.with_payload(mass + 2e-3), zero_thrust_sum=zero))
         assert below.unreachable == [] and above.unreachable != []
-    # Paper Sec. IV-B (its planner assumes zero CoM offset): the planned paths fail beyond 12 g with the
-    # zero-thrust-sum constraint and beyond 30 g without it.
+    # Paper Sec. IV-B (its planner assumes zero CoM offset): the planned paths fail beyond 12 g
+    # with the zero-thrust-sum constraint and beyond 30 g without it.
     assert cap.fixed_routes_zero_sum_kg == pytest.approx(0.012, abs=0.001)
     assert cap.fixed_routes_kg == pytest.approx(0.030, abs=0.001)
     assert cap.capacity_kg >= cap.fixed_routes_kg

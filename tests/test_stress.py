@@ -33,7 +33,8 @@ def test_stress_formulas_by_hand(ref_net):
     i_rod = math.pi * (0.004**4 - 0.003**4) / 4
     assert rod[0, 0] == pytest.approx(100.0 / a_rod)
     assert bending[0, 0] == pytest.approx(2.0 * 0.004 / i_rod)
-    # node 12 joins rod pieces (4,12) and (12,13): sigma_j = sigma_b + max |sigma_r| (Eq. NodeStress)
+    # node 12 joins rod pieces (4,12) and (12,13): sigma_j = sigma_b + max |sigma_r|
+    # (Eq. NodeStress)
     piece_4_12 = list(net.rods).index(net.member_names.index("rod2_4_12"))
     expect = bending[0, 0] + abs(rod[0, piece_4_12])
     assert joint_node[0, 0] == pytest.approx(expect)

@@ -83,8 +83,8 @@ def test_total_minus_elastic_is_the_damper_term(ref_net):
 
 
 def test_factor_leaves_the_prop_guard_bit_identical(table1_spec):
-    """``--bending-stiffness-factor`` is the tensegrity's (the released code's 16x joint loop is in its
-    collision model only); the prop guard takes its own factor."""
+    """``--bending-stiffness-factor`` is the tensegrity's (the released code's 16x joint loop is in
+    its collision model only); the prop guard takes its own factor."""
     plain = build_prop_guard(table1_spec)
     scoped = build_network(table1_spec, "prop_guard", 16.0)
     for name in ("joint_stiffness", "joint_damping", "stiffness", "damping", "mass", "x0_body"):
@@ -98,7 +98,8 @@ def test_factor_leaves_the_prop_guard_bit_identical(table1_spec):
 
 
 def test_report_carries_both_measures_and_names_its_own(ref_spec):
-    """A static bent shape as a two-sample trajectory: elastic and total bending peaks in every report."""
+    """A static bent shape as a two-sample trajectory:
+    elastic and total bending peaks in every report."""
     from tensegrity_mj.stress import analyze
 
     net = build_network(ref_spec, "tensegrity", 16.0)

@@ -1,4 +1,5 @@
-"""The Monte Carlo comparison and the scale study: directions, frames, attitudes, scaling, summary."""
+"""The Monte Carlo comparison and the scale study: directions, frames,
+attitudes, scaling, summary."""
 
 from __future__ import annotations
 
@@ -277,7 +278,8 @@ def test_scale_study_tolerances_hold_the_small_scale_peaks(table1_spec):
 
 def test_scale_study_can_keep_the_prop_guard_at_scale_1(tmp_path, table1_spec):
     """``prop_guard_scaled=False`` (the released Monte Carlo script's prop guard): one scale-1 prop
-    guard run paired with every scale's tensegrity; with it scaled, the prop guard changes with s."""
+    guard run paired with every scale's tensegrity; with it scaled,
+    the prop guard changes with s."""
     from tensegrity_mj.study.scale import run_scale_study
     from tensegrity_mj.study.sweep import SerialExecutor
 
