@@ -1,4 +1,6 @@
-"""Icosahedron tensegrity geometry: nodes, rods, strings, faces, neighbours (DESIGN.md conventions).
+"""Icosahedron tensegrity geometry: nodes, rods, strings, faces, neighbours.
+
+Conventions: docs/conventions.md, "Face numbering and neighbours" and "Node numbering".
 
 Face numbers match the paper (Fig. 8): faces are the node triples ``i0 < i1 < i2`` in lexicographic
 order whose centroid lies at least 0.4 rod lengths from the centre; face 4 is (0, 8, 10) and face 9

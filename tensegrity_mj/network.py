@@ -5,9 +5,10 @@ members (rods and strings), bending joints, stiffness, damping, rest lengths and
 analytic node model, the MuJoCo generator, the stress analysis and the studies all read it; none
 recomputes stiffness, masses or lengths on its own.
 
-Conventions (DESIGN.md): body frame = design frame, thrust along +z; the quadcopter hangs on rods
-(4,5) and (6,7), split by quadcopter nodes 12..15 into three short rods each, with bending joints
-(4,12,13) (12,13,5) (6,14,15) (14,15,7).
+Conventions (docs/conventions.md, "Frames", "Node numbering", "Member naming"): body frame =
+design frame, thrust along +z; the quadcopter hangs on rods (4,5) and (6,7), split by quadcopter
+nodes 12..15 into three short rods each, with bending joints (4,12,13) (12,13,5) (6,14,15)
+(14,15,7).
 """
 
 from __future__ import annotations
@@ -223,7 +224,7 @@ def critical_member_damping(
     stiffness: np.ndarray, mass: np.ndarray, members: np.ndarray
 ) -> np.ndarray:
     """The paper's rule (``damping = "paper"``): c = 2 sqrt(k m_eq), m_eq the mean of the two end
-    masses (DESIGN.md "Damping").
+    masses (docs/conventions.md, "Damping").
 
     Not critical damping of the member: a spring k between free masses m1, m2 oscillates with the
     reduced mass mu = m1 m2 / (m1 + m2), so this is sqrt(m_eq / mu) = (m1 + m2) / sqrt(2 m1 m2)
@@ -434,7 +435,8 @@ def prop_centre_plane_distance(rod_length: float, prop_offset: float) -> float:
 
 def size_shell_from_propellers(prop_radius: float, prop_offset: float | None = None) -> float:
     """Smallest rod length for which every propeller centre lies one prop radius from the nearest
-    face plane (DESIGN.md, Table I; for node 12 the limiting face is (0, 2, 4))."""
+    face plane (docs/conventions.md, "Parameter sets", Table I; for node 12 the limiting face is
+    (0, 2, 4))."""
     offset = prop_radius if prop_offset is None else prop_offset
     f = lambda length: prop_centre_plane_distance(length, offset) - prop_radius  # noqa: E731
     hi = 10 * (prop_radius + offset)
@@ -630,7 +632,8 @@ def build_tensegrity(spec: VehicleSpec, bending_stiffness_factor: float = 1.0) -
 def build_prop_guard(
     spec: VehicleSpec, bending_stiffness_factor: float = 1.0, centre_straight_joints: bool = True
 ) -> Network:
-    """The paper's comparison vehicle: a flat "+" prop-guard frame (DESIGN.md, Table I).
+    """The paper's comparison vehicle: a flat "+" prop-guard frame (Table I; docs/conventions.md,
+    "Node numbering").
 
     Nine nodes in the body frame's z = 0 plane: centre (0), motor nodes 1..4 at prop radius x sqrt 2
     along +x, +y, -x, -y, guard tips 5..8 one prop radius further out. Eight rod pieces; the frame
@@ -737,12 +740,13 @@ def build_network(
 ) -> Network:
     """Build the named vehicle ("tensegrity" or "prop_guard") from a spec.
 
-    The two factors are scoped like the behaviour they emulate (DESIGN notes in docs/stress.md):
-    the paper's released collision code adds the tensegrity's joint forces once per node, i.e. 16
-    times, and has no such loop for the prop guard. So ``bending_stiffness_factor`` multiplies the
-    tensegrity's joint stiffness and damping only; the prop guard takes its own
-    ``prop_guard_bending_factor`` (default 1, as in the released code). Both are recorded in
-    ``net.info["bending_factors"]``, so every report says which were asked for.
+    The two factors are scoped like the behaviour they emulate (docs/conventions.md,
+    "Bending-stiffness factor"): the paper's released collision code adds the tensegrity's joint
+    forces once per node, i.e. 16 times, and has no such loop for the prop guard. So
+    ``bending_stiffness_factor`` multiplies the tensegrity's joint stiffness and damping only;
+    the prop guard takes its own ``prop_guard_bending_factor`` (default 1, as in the released
+    code). Both are recorded in ``net.info["bending_factors"]``, so every report says which were
+    asked for.
     """
     check_bending_factor(bending_stiffness_factor)
     check_bending_factor(prop_guard_bending_factor, "prop_guard_bending_factor")

@@ -6,8 +6,8 @@ inside numpy or MuJoCo for a typo in a spec.
 
 A spec has the tables ``[shell]``, ``[quadcopter]``, ``[collision]``, ``[safety]``,
 ``[reorientation]`` and the optional ``[damping]`` (docs/damping.md); see
-``models/reference_wall.toml`` for a commented example and the README ("Writing a vehicle spec")
-for the full field list.
+``models/reference_wall.toml`` for a commented example and docs/vehicle_specs.md for the full
+field list.
 """
 
 from __future__ import annotations

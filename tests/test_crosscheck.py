@@ -37,7 +37,7 @@ def test_reference_case_peaks_agree(reference_row):
     ):
         assert abs(d[q]) < 0.02, (
             f"{q}: MuJoCo differs by {d[q] * 100:+.2f} % from the node model; if the node "
-            "model's joint damping law changed, see docs/README_mujoco.md (bending damping)"
+            "model's joint damping law changed, see docs/mujoco_backend.md (Cross-check)"
         )
     assert -0.09 < d["bending_stress_elastic_Pa"] < -0.05
     assert abs(d["min_prop_clearance_diff_m"]) < 5e-5
@@ -59,12 +59,12 @@ def test_elastic_bending_gap_is_the_damping_law(reference_row):
 def test_reference_case_collision_time_agrees(reference_row):
     assert reference_row["mujoco"]["status"] == reference_row["analytic"]["status"] == "rebound"
     # Measured +1.9 % (rebound at 10.74 ms vs 10.55 ms): the node model leaves the precession of the
-    # bending plane undamped, MuJoCo's ball joints damp it (README_mujoco.md, "bending damping").
+    # bending plane undamped, MuJoCo's ball joints damp it (docs/mujoco_backend.md, "Cross-check").
     assert reference_row["mujoco"]["t_end_s"] == pytest.approx(
         reference_row["analytic"]["t_end_s"], rel=0.03
     ), (
         "collision times differ; if the node model's joint damping law changed, see "
-        "docs/README_mujoco.md"
+        "docs/mujoco_backend.md (Cross-check)"
     )
 
 

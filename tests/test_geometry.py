@@ -1,4 +1,5 @@
-"""Icosahedron geometry follows DESIGN.md's conventions (paper's face numbers)."""
+"""Icosahedron geometry follows docs/conventions.md, "Face numbering and neighbours" (the
+paper's face numbers)."""
 
 import numpy as np
 import pytest

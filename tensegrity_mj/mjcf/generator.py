@@ -1,6 +1,6 @@
 """Build MuJoCo models of a :class:`~tensegrity_mj.network.Network` with ``mujoco.MjSpec``.
 
-Two variants of the same design (DESIGN.md "The one idea"):
+Two variants of the same design (docs/mujoco_backend.md, "The two models"):
 
 ``flexible`` (the collision sandbox; the node model's physics in MuJoCo)
     One body per node, carrying that node's lumped mass (the quadcopter mass at the quadcopter
@@ -200,7 +200,7 @@ def generate(
             body; flight and re-orientation).
         scene: None (vehicle only), "ground" (plane z = 0), "wall" (plane x = 0, normal +x) or
             "tree" (vertical cylinder whose surface touches x = 0 from x < 0).
-        timestep: physics step (s); default: ``sim.timestep.timestep_for(net, k_o)`` for
+        timestep: physics step (s); default: ``mjcf.timestep.timestep_for(net, k_o)`` for
             flexible models (omega_max dt = 0.5, measured), 1 ms for rigid ones.
         gravity: include gravity (-z, ``scenario.GRAVITY_MPS2``).
         rod_contact: flexible only: rods collide along their length (half-capsules on the node

@@ -1,4 +1,4 @@
-"""Scenes around a generated vehicle: ground plane, wall, tree (DESIGN.md world conventions).
+"""Scenes around a generated vehicle: ground plane, wall, tree (docs/conventions.md, "Frames").
 
 World z is up. The ground is the plane z = 0. The wall of a wall test is the plane x = 0 with
 normal +x (the vehicle comes from x > 0, moving in -x). The tree is a vertical cylinder whose

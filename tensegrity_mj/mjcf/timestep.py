@@ -1,28 +1,16 @@
 """The MuJoCo backend's physics step, chosen by measurement (docs/mujoco_backend.md, "Timestep").
 
-Measured on the reference wall case (5 m/s, yaw -90, roll 45; semi-implicit Euler; peaks of
-string tension, rod compression, bending moment and the collision time against the node model at
-rtol 1e-7; energy with all damping off), ``scripts/bench_mujoco.py`` reprints it:
-
-==========  ================  =====================================  ===========================
-step (us)   omega_max * step  peaks vs node model: string/rod/bend    undamped energy (min/max)
-==========  ================  =====================================  ===========================
-1           0.12              +0.29 / +0.85 / -0.35 %                 -0.21 / +0.24 %
-2           0.25              +0.30 / +0.93 / -0.34 %                 -0.35 / +0.48 %
-4           0.50              +0.31 / +1.15 / -0.23 %                 -0.85 / +0.70 %
-8           1.0               +0.35 / +1.24 / +0.91 %                 -1.76 / +1.47 %
-12          1.5               unstable: energy grows above the 2 % tolerance in the first steps
-==========  ================  =====================================  ===========================
-
-The offset that does not shrink with the step (and the +1.9 % in collision time) is the bending
-damping law (README_mujoco.md); against its own 1 us run the 4 us step is within 0.3 %.
-``implicitfast`` is less accurate at the same step (rod +2.0 % at 4 us) and not faster here, so
-the flexible model uses Euler (joint damping implicit, the rest explicit).
-
-So the step is set from the stiffest node oscillator of the design and obstacle,
+The flexible model is integrated with semi-implicit Euler (joint damping implicit, the rest
+explicit), which is stable and accurate only while the step resolves the fastest oscillation of
+the design against its obstacle. The rule: take the stiffest node oscillator,
 omega_max = max_i sqrt((k_o + 2 sum of incident member stiffness) / m_i) (a Gershgorin bound on
-the network's highest frequency), as ``omega_max * step <= 0.5``, rounded down to 0.5 us. For
-the reference wall case that is 4 us (the wall contact on a 4.2 g rod-end node dominates).
+the network's highest frequency), and set ``omega_max * step <= 0.5``, rounded down to 0.5 us.
+At that ratio the peaks agree with the step's own fine-step limit and the undamped energy stays
+bounded; about three times it the explicit step goes unstable. For the reference wall case the
+rule gives 4 us (the wall contact on a 4.2 g rod-end node dominates). ``implicitfast`` was
+measured to be less accurate at the same step and not faster, so it is not the default. The
+measured table (peaks and energy against the step) is in docs/mujoco_backend.md, "Timestep";
+``scripts/bench_mujoco.py`` reprints it.
 """
 
 from __future__ import annotations
@@ -37,7 +25,8 @@ DEFAULT_TIMESTEP_S = 4e-6
 """The rule's value for the reference wall case (k_o = 4.67e7 N/m, 4.17 g rod-end nodes)."""
 
 OMEGA_STEP = 0.5
-"""omega_max * timestep of the default step (measured accurate and stable, see the table)."""
+"""omega_max * timestep of the default step (measured accurate and stable: docs/mujoco_backend.md,
+"Timestep")."""
 
 STEP_GRID_S = 0.5e-6
 

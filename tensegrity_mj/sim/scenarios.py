@@ -357,7 +357,7 @@ def simulate(
         net: the design (a tensegrity or a 10-joint prop-guard network).
         scenario: ``wall_scenario(...)`` or ``drop_scenario(...)``.
         timestep: physics step (s); default ``timestep_for(net, k_o)`` (omega_max dt = 0.5, chosen
-            by measurement, see :mod:`tensegrity_mj.sim.timestep`; 4 us for the reference case).
+            by measurement, see :mod:`tensegrity_mj.mjcf.timestep`; 4 us for the reference case).
         record_every: keep every k-th physics step in the trajectory (1: all).
         rod_contact: rods collide along their length too (the node model: nodes only).
         contact_damping_ratio: obstacle contact damping as a fraction of critical (node model: 0).
@@ -542,9 +542,10 @@ def _run_group(
             _check_energy(net, sc, x, v, t, surface, dt, consecutive=record_every == 1)
         # Every joint with a MuJoCo ball joint gets the moment MuJoCo applied, not the node model's
         # formula evaluated on MuJoCo's node states: the two damp the joints differently (see
-        # docs/README_mujoco.md), and a stress analysis of a MuJoCo run should see MuJoCo's. The
-        # prop guard's six centre joints have no one-to-one MuJoCo joint (a star of hinges stands
-        # for them): their moments are the node model's formula on MuJoCo's node states.
+        # docs/mujoco_backend.md, "Cross-check"), and a stress analysis of a MuJoCo run should
+        # see MuJoCo's. The prop guard's six centre joints have no one-to-one MuJoCo joint (a
+        # star of hinges stands for them): their moments are the node model's formula on
+        # MuJoCo's node states.
         all_ball = len(st.ball) == len(net.joints)
         moment = np.zeros((len(t), len(net.joints))) if all_ball else joint_moments(net, x, v)[0]
         if len(st.ball):
