@@ -36,7 +36,7 @@ QUANTITIES = (
     "node_stress_total_Pa",
     "min_prop_clearance_m",
 )
-TARGETS = {  # (median, worst) allowed |relative difference| (issue 3, item 4)
+TARGETS = {  # (median, worst) allowed |relative difference|, docs/mujoco_backend.md "Cross-check"
     "string_stress_Pa": (0.05, 0.15),
     "rod_stress_Pa": (0.05, 0.15),
     "bending_stress_Pa": (0.10, 0.25),

@@ -1,17 +1,18 @@
 """The paper's Monte Carlo comparison (Sec. II-B, Table I, Fig. 4): tensegrity vs prop guard.
 
-Each sample is a collision direction v on one octant of the study-frame sphere (DESIGN.md:
-theta ~ U[pi/2, pi], phi = arccos(1 - 2u), u ~ U[0, 0.5], v = (sin phi cos theta,
-sin phi sin theta, cos phi), so x < 0, y > 0, z > 0). Both vehicles hit the wall with v as the
-side that hits first: attitude = the smallest rotation taking v (study frame) onto the direction
-of travel (-x, into the wall), composed with the vehicle's design -> study frame turn
-(tensegrity: yaw -90 deg, so the quadcopter rods lie along e_x as in the paper's Fig. 3; prop
-guard: yaw +45 deg, arms at 45 deg to e_x and e_y). Every node moves at the spec's speed toward
-the wall, one node just touching at t = 0; the run stops when the centre of mass rebounds at the
-spec's rebound speed (or at its duration). The sample's value is ``stress.analyze(traj).max_stress_Pa``:
-max over time and nodes of (largest rod axial stress at the node + bending stress there), in the
-study's stress measure (default "elastic", as the paper's figures; every record also carries the
-other measure's value, ``max_stress_elastic_Pa`` and ``max_stress_total_Pa``).
+Each sample is a collision direction v on one octant of the study-frame sphere
+(docs/conventions.md, "Study frame": theta ~ U[pi/2, pi], phi = arccos(1 - 2u), u ~ U[0, 0.5],
+v = (sin phi cos theta, sin phi sin theta, cos phi), so x < 0, y > 0, z > 0). Both vehicles hit
+the wall with v as the side that hits first: attitude = the smallest rotation taking v (study
+frame) onto the direction of travel (-x, into the wall), composed with the vehicle's design ->
+study frame turn (tensegrity: yaw -90 deg, so the quadcopter rods lie along e_x as in the paper's
+Fig. 3; prop guard: yaw +45 deg, arms at 45 deg to e_x and e_y). Every node moves at the spec's
+speed toward the wall, one node just touching at t = 0; the run stops when the centre of mass
+rebounds at the spec's rebound speed (or at its duration). The sample's value is
+``stress.analyze(traj).max_stress_Pa``: max over time and nodes of (largest rod axial stress at
+the node + bending stress there), in the study's stress measure (default "elastic", as the
+paper's figures; every record also carries the other measure's value, ``max_stress_elastic_Pa``
+and ``max_stress_total_Pa``).
 """
 
 from __future__ import annotations
@@ -38,7 +39,7 @@ from .sweep import Executor, run_sweep, sample_rng
 
 VEHICLES = ("tensegrity", "prop_guard")
 STUDY_FRAME_YAW_DEG = {"tensegrity": -90.0, "prop_guard": 45.0}
-"""Design frame -> study frame turn per vehicle (DESIGN.md "Study frame")."""
+"""Design frame -> study frame turn per vehicle (docs/conventions.md, "Study frame")."""
 TRAVEL_DIRECTION_WORLD = np.array([-1.0, 0.0, 0.0])
 """Direction of travel in a wall test: into the wall x = 0, whose normal is +x."""
 
