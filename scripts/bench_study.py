@@ -6,7 +6,7 @@ per-case solve and analysis times per vehicle, and the projected time of the pap
 study (target: <= 10 min on this 2-core machine; the paper's released code takes about 50 s per
 sample pair here, about 28 h for the study).
 
-    python scripts/bench_study.py                       # 40 samples, analytic and (if present) MuJoCo
+    python scripts/bench_study.py               # 40 samples, analytic and MuJoCo
     python scripts/bench_study.py --samples 2000 --backends analytic   # the real thing
     python scripts/bench_study.py --from runs/mc_f1     # read a finished study's per-case times
 
@@ -63,12 +63,14 @@ def print_cases(cases: dict, workers: int) -> None:
     for veh, c in cases.items():
         total += c["case_mean_s"]
         print(
-            f"    {veh:<11} {c['n']:5d} cases: solve {c['solve_mean_s']:.3f} s mean ({c['solve_median_s']:.3f} median), "
+            f"    {veh:<11} {c['n']:5d} cases: solve {c['solve_mean_s']:.3f} s mean "
+            f"({c['solve_median_s']:.3f} median), "
             f"analysis {c['analysis_mean_s']:.3f} s, {c['steps_median']:.0f} steps median"
         )
     proj = total * STUDY_SAMPLES / workers
     print(
-        f"    sum of per-case means {total:.3f} s/sample -> {STUDY_SAMPLES} samples on {workers} workers "
+        f"    sum of per-case means {total:.3f} s/sample -> {STUDY_SAMPLES} samples on {workers} "
+        "workers "
         f"~ {proj / 60:.1f} min (from per-case times, no pool overhead)"
     )
 
@@ -91,11 +93,13 @@ def main(argv=None) -> int:
     from bench_wall import host_speed_s
 
     print(
-        f"host speed: numpy reference loop {host_speed_s():.3f} s (0.17-0.33 s seen on this machine; it varies by "
+        f"host speed: numpy reference loop {host_speed_s():.3f} s (0.17-0.33 s seen on this "
+        "machine; it varies by "
         "25-50 % from run to run, and two processes on its two vCPUs give 1.3-1.5x one)"
     )
     print(
-        f"machine: {os.cpu_count()} cores; paper's released code: ~{PAPER_CODE_S_PER_PAIR:.0f} s per sample pair, "
+        f"machine: {os.cpu_count()} cores; paper's released code: ~{PAPER_CODE_S_PER_PAIR:.0f} s "
+        "per sample pair, "
         f"~{PAPER_CODE_S_PER_PAIR * STUDY_SAMPLES / 3600:.0f} h for {STUDY_SAMPLES} samples"
     )
     if args.from_dir:
@@ -107,12 +111,6 @@ def main(argv=None) -> int:
     spec = load_spec("table1")
     for backend in [b.strip() for b in args.backends.split(",") if b.strip()]:
         vehicles = ("tensegrity", "prop_guard")
-        if backend == "mujoco":
-            try:
-                import tensegrity_mj.sim  # noqa: F401
-            except ImportError as exc:
-                print(f"{backend}: not available ({exc})")
-                continue
         cfg = StudyConfig(
             spec,
             seed=args.seed,
@@ -128,10 +126,13 @@ def main(argv=None) -> int:
         rate = args.samples / wall
         proj = STUDY_SAMPLES / rate
         print(
-            f"{backend} ({', '.join(vehicles)}; factor {args.bending_stiffness_factor:g}, {args.stress_measure} "
+            f"{backend} ({', '.join(vehicles)}; factor {args.bending_stiffness_factor:g}, "
+            f"{args.stress_measure} "
             f"stress): {args.samples} samples in "
-            f"{wall:.1f} s on {args.workers} workers = {wall / args.samples:.3f} s/sample -> {STUDY_SAMPLES} samples "
-            f"~ {proj / 60:.1f} min (target {TARGET_S / 60:.0f} min: {'met' if proj <= TARGET_S else 'missed'}; "
+            f"{wall:.1f} s on {args.workers} workers = {wall / args.samples:.3f} s/sample -> "
+            f"{STUDY_SAMPLES} samples "
+            f"~ {proj / 60:.1f} min (target {TARGET_S / 60:.0f} min: "
+            f"{'met' if proj <= TARGET_S else 'missed'}; "
             f"{PAPER_CODE_S_PER_PAIR * STUDY_SAMPLES / proj:.0f}x the paper's code)"
         )
         print_cases(per_case(res.records), args.workers)

@@ -13,11 +13,14 @@ Carlo study's attitudes of samples 0..N-1 (``study.montecarlo.collision_attitude
 Usage::
 
     python scripts/crosscheck.py [--spec reference_wall] [--n 20] [--seed 0] [--speed 5]
-    python scripts/crosscheck.py --vehicle prop_guard [--n 20] [--joint-damping-law relative_rotation]
+    python scripts/crosscheck.py --vehicle prop_guard [--n 20]
+        [--joint-damping-law relative_rotation]
         [--node-rtol 1e-6 --node-atol 1e-9]   # node model tight, to separate its tolerance
 
-Analytic peaks are cached in ``runs/crosscheck/`` (delete it to recompute). For the prop guard the
-node stress is the study's max stress (``stress.analyze(traj).max_stress_Pa``).
+The node model's cases run on the study sweep runner into ``runs/crosscheck/analytic.jsonl``
+(``study.crosscheck.analytic_cases``): an interrupted run resumes, a rerun reuses every case of the
+same design, options and physics code, and ``--workers N`` runs them in parallel. For the prop
+guard the node stress is the study's max stress (``stress.analyze(traj).max_stress_Pa``).
 """
 
 from __future__ import annotations
@@ -35,12 +38,12 @@ import numpy as np  # noqa: E402
 
 from tensegrity_mj import stress  # noqa: E402
 from tensegrity_mj.analytic.solver import simulate as simulate_analytic  # noqa: E402
-from tensegrity_mj.frames import parse_attitude
+from tensegrity_mj.frames import parse_attitude  # noqa: E402
 from tensegrity_mj.network import build_network  # noqa: E402
 from tensegrity_mj.scenario import wall_scenario  # noqa: E402
 from tensegrity_mj.sim import simulate  # noqa: E402
 from tensegrity_mj.spec import load_spec  # noqa: E402
-from tensegrity_mj.study.crosscheck import (
+from tensegrity_mj.study.crosscheck import (  # noqa: E402
     QUANTITIES,
     TARGETS,
     random_attitudes,
@@ -48,6 +51,8 @@ from tensegrity_mj.study.crosscheck import (
     study_attitudes,
     summarize,
 )
+from tensegrity_mj.study.sweep import make_executor  # noqa: E402
+from tensegrity_mj.trajectory import Trajectory  # noqa: E402
 from tensegrity_mj.viz.plots import save_figure  # noqa: E402
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -75,7 +80,8 @@ def main(argv=None) -> int:
         "--n",
         type=int,
         default=20,
-        help="tensegrity: random attitudes besides the reference case; prop guard: study samples 0..n-1",
+        help="tensegrity: random attitudes besides the reference case; "
+        "prop guard: study samples 0..n-1",
     )
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--speed", type=float, default=5.0, help="impact speed (m/s)")
@@ -96,13 +102,15 @@ def main(argv=None) -> int:
         "--joint-damping-law",
         default="bending_axis",
         choices=("bending_axis", "relative_rotation"),
-        help="node model's joint damping: the paper's (bending axis) or a ball joint's, as MuJoCo's",
+        help="node model's joint damping: the paper's (bending axis) or a ball joint's, "
+        "as MuJoCo's",
     )
     p.add_argument(
         "--node-rtol",
         type=float,
         default=None,
-        help="node model's Radau rtol (default: its own, 1e-3); e.g. 1e-6 to take its tolerance out",
+        help="node model's Radau rtol (default: its own, 1e-3); "
+        "e.g. 1e-6 to take its tolerance out",
     )
     p.add_argument(
         "--node-atol",
@@ -113,6 +121,10 @@ def main(argv=None) -> int:
     p.add_argument("--cache", default=str(ROOT / "runs" / "crosscheck"))
     p.add_argument("--docs", default=str(ROOT / "docs"))
     p.add_argument("--nthread", type=int, default=2, help="rollout threads for the MuJoCo batch")
+    p.add_argument(
+        "--workers", type=int, default=1, help="processes for the node model's cases (default 1)"
+    )
+    p.add_argument("--no-progress", action="store_true", help="no progress bar")
     args = p.parse_args(argv)
 
     pg = args.vehicle == "prop_guard"
@@ -132,20 +144,26 @@ def main(argv=None) -> int:
         if args.n < 1:
             raise SystemExit("--n must be >= 1 for the prop guard (study samples 0..n-1)")
         attitudes = list(study_attitudes(args.n, args.seed, "prop_guard"))
-        what = f"study attitudes of samples 0..{args.n - 1} (seed {args.seed}; sample 0 is the reference case)"
+        what = (
+            f"study attitudes of samples 0..{args.n - 1} "
+            f"(seed {args.seed}; sample 0 is the reference case)"
+        )
     else:
         attitudes = [parse_attitude(args.attitude)] + list(random_attitudes(args.n, args.seed))
         what = f"reference case ({args.attitude}) + {args.n} random attitudes (seed {args.seed})"
     scenarios = [wall_scenario(spec, args.speed, a) for a in attitudes]
     t0 = time.perf_counter()
-    rows = run_cases(
-        net,
-        scenarios,
-        cache_dir=args.cache,
-        nthread=args.nthread,
-        analytic_options=node_options,
-        measure=args.stress_measure,
-    )
+    with make_executor("local" if args.workers > 1 else "serial", args.workers) as ex:
+        rows = run_cases(
+            net,
+            scenarios,
+            cache_dir=args.cache,
+            nthread=args.nthread,
+            analytic_options=node_options,
+            measure=args.stress_measure,
+            executor=ex,
+            progress=not args.no_progress,
+        )
     summary = summarize(rows)
     elapsed = time.perf_counter() - t0
 
@@ -162,10 +180,12 @@ def main(argv=None) -> int:
         a, m, d = ref["analytic"][q], ref["mujoco"][q], ref["rel_diff"][q]
         unit, scale = ("mm", 1e3) if q.endswith("_m") else ("MPa", 1e-6)
         print(
-            f"  {LABELS[q]:20s} {a * scale:10.3f} {unit:3s} {m * scale:10.3f} {unit:3s} {d * 100:+8.2f} %"
+            f"  {LABELS[q]:20s} {a * scale:10.3f} {unit:3s} {m * scale:10.3f} {unit:3s} "
+            f"{d * 100:+8.2f} %"
         )
     print(
-        f"  {'collision time':20s} {ref['analytic']['t_end_s'] * 1e3:10.3f} ms  {ref['mujoco']['t_end_s'] * 1e3:10.3f} ms "
+        f"  {'collision time':20s} {ref['analytic']['t_end_s'] * 1e3:10.3f} ms  "
+        f"{ref['mujoco']['t_end_s'] * 1e3:10.3f} ms "
         f"{(ref['mujoco']['t_end_s'] / ref['analytic']['t_end_s'] - 1) * 100:+8.2f} %"
     )
     print(f"\nall {len(rows)} cases: |relative difference| (MuJoCo vs node model)")
@@ -173,11 +193,13 @@ def main(argv=None) -> int:
     for q, s in summary.items():
         if q == "min_prop_clearance_diff_m":
             print(
-                f"  {LABELS[q]:22s} {s['median_abs'] * 1e3:6.3f}mm {s['worst_abs'] * 1e3:6.3f}mm   (absolute)"
+                f"  {LABELS[q]:22s} {s['median_abs'] * 1e3:6.3f}mm "
+                f"{s['worst_abs'] * 1e3:6.3f}mm   (absolute)"
             )
             continue
         tgt = (
-            f"{TARGETS[q][0] * 100:.0f} % / {TARGETS[q][1] * 100:.0f} %  {'met' if s['meets_target'] else 'MISSED'}"
+            f"{TARGETS[q][0] * 100:.0f} % / {TARGETS[q][1] * 100:.0f} %  "
+            f"{'met' if s['meets_target'] else 'MISSED'}"
             if q in TARGETS
             else "-"
         )
@@ -187,7 +209,8 @@ def main(argv=None) -> int:
     t_an = np.array([r["analytic"]["solve_time_s"] for r in rows])
     t_mj = np.array([r["mujoco"]["solve_time_s"] for r in rows])
     print(
-        f"\nwall-clock per case: node model {np.median(t_an):.2f} s (median, cached runs show their first time), "
+        f"\nwall-clock per case: node model {np.median(t_an):.2f} s "
+        "(median, cached runs show their first time), "
         f"MuJoCo {np.median(t_mj):.3f} s (batch on {args.nthread} threads); total {elapsed:.1f} s"
     )
 
@@ -219,7 +242,8 @@ def main(argv=None) -> int:
     )
     plot_peaks(rows, docs / f"crosscheck_peaks{suffix}.png", net.name, study_samples=pg)
     print(
-        f"wrote {out_dir / f'crosscheck{suffix}.json'}, {docs / f'crosscheck_reference{suffix}.png'}, "
+        f"wrote {out_dir / f'crosscheck{suffix}.json'}, "
+        f"{docs / f'crosscheck_reference{suffix}.png'}, "
         f"{docs / f'crosscheck_peaks{suffix}.png'}"
     )
     return 0
@@ -239,8 +263,6 @@ def plot_reference(
     # Node model on a fine grid from its dense output, so its curve is as smooth as MuJoCo's.
     grid = np.linspace(0.0, ta.t[-1], 2000)
     xa, va = ta.dense(grid)
-    from tensegrity_mj.trajectory import Trajectory
-
     ta_fine = Trajectory.from_states(
         net, grid, xa, va, np.zeros_like(xa), scenario=sc, backend="analytic"
     )
@@ -300,7 +322,8 @@ def plot_reference(
     axes[0, 0].legend(fontsize=9)
     ypr = sc.describe()["attitude_yaw_pitch_roll_deg"]
     fig.suptitle(
-        f"{net.name}: wall at {sc.speed_mps:g} m/s, yaw {ypr[0]:.0f} pitch {ypr[1]:.0f} roll {ypr[2]:.0f} deg "
+        f"{net.name}: wall at {sc.speed_mps:g} m/s, "
+        f"yaw {ypr[0]:.0f} pitch {ypr[1]:.0f} roll {ypr[2]:.0f} deg "
         f"- node model vs MuJoCo (dt {tm.extras['timestep_s'] * 1e6:g} us)",
         fontsize=11,
     )

@@ -1,8 +1,9 @@
 """Damping sensitivity: how much the member and joint dampers, rather than the structure, decide
 the stresses (docs/stress.md, "Damping sensitivity").
 
-For each damping choice (the paper's rule, then damping ratios zeta = 1, 0.3, 0.1, 0.03, 0.01 against
-true critical damping, and the catalog's "material" ratios; strings, rods and joints alike):
+For each damping choice (the paper's rule, then damping ratios zeta = 1, 0.3, 0.1, 0.03, 0.01
+against true critical damping, and the catalog's "material" ratios; strings, rods and joints
+alike):
 
 - the reference wall case (models/reference_wall.toml) at bending factor 1 and 16: string and rod
   peaks, bending and node stress in both stress measures, and the member that governs;
@@ -36,7 +37,8 @@ CHOICES = ("paper", "1", "0.3", "0.1", "0.03", "0.01", "material")
 def reference_rows(factor: float) -> None:
     print(f"\nreference wall case, bending factor {factor:g} (node model, default tolerances)")
     print(
-        f"{'damping':>9} {'string N':>9} {'rod N':>8} {'bend el MPa':>12} {'bend tot MPa':>13} {'node el MPa':>12} "
+        f"{'damping':>9} {'string N':>9} {'rod N':>8} {'bend el MPa':>12} {'bend tot MPa':>13} "
+        f"{'node el MPa':>12} "
         f"{'node tot MPa':>13}  governs (elastic)"
     )
     for choice in CHOICES:
@@ -44,7 +46,8 @@ def reference_rows(factor: float) -> None:
         rep = analyze(simulate(build_network(spec, "tensegrity", factor), wall_scenario(spec)))
         p = rep.peaks
         print(
-            f"{choice:>9} {p['string_force_N']:9.1f} {p['rod_force_N']:8.0f} {p['bending_stress_elastic_Pa'] / 1e6:12.1f} "
+            f"{choice:>9} {p['string_force_N']:9.1f} {p['rod_force_N']:8.0f} "
+            f"{p['bending_stress_elastic_Pa'] / 1e6:12.1f} "
             f"{p['bending_stress_total_Pa'] / 1e6:13.1f} {p['node_stress_elastic_Pa'] / 1e6:12.1f} "
             f"{p['node_stress_total_Pa'] / 1e6:13.1f}  {rep.critical_member['member']} "
             f"({rep.critical_member['check']})"
@@ -53,10 +56,12 @@ def reference_rows(factor: float) -> None:
 
 def study_rows(samples: int, factor: float, workers: int, out: Path) -> None:
     print(
-        f"\nTable I Monte Carlo, {samples} directions (seed 0), bending factor {factor:g}, prop guard factor 1"
+        f"\nTable I Monte Carlo, {samples} directions (seed 0), bending factor {factor:g}, prop "
+        "guard factor 1"
     )
     print(
-        f"{'damping':>9} {'measure':>8} {'tens mean':>10} {'pg mean':>8} {'te<pg/2':>8} {'pg better':>9} "
+        f"{'damping':>9} {'measure':>8} {'tens mean':>10} {'pg mean':>8} {'te<pg/2':>8} "
+        f"{'pg better':>9} "
         f"{'ratio':>6}  tensegrity governed by / prop guard by"
     )
     for choice in CHOICES:
@@ -79,7 +84,8 @@ def study_rows(samples: int, factor: float, workers: int, out: Path) -> None:
             print(
                 f"{choice:>9} {measure:>8} {h['tensegrity']['mean_max_stress_Pa'] / 1e6:10.1f} "
                 f"{h['prop_guard']['mean_max_stress_Pa'] / 1e6:8.1f} "
-                f"{h['fraction_tensegrity_below_half_prop_guard'] * 100:7.1f}% {h['fraction_prop_guard_better'] * 100:8.1f}% "
+                f"{h['fraction_tensegrity_below_half_prop_guard'] * 100:7.1f}% "
+                f"{h['fraction_prop_guard_better'] * 100:8.1f}% "
                 f"{h['ratio_prop_guard_over_tensegrity']['of_means']:6.2f}  "
                 + (
                     f"{top['tensegrity']} / {top['prop_guard']}  ({time.perf_counter() - t0:.0f} s)"

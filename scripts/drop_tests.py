@@ -8,8 +8,8 @@ fractured after 3.25 m (8.0 m/s). This script predicts those drops with the sand
   the same spec (``network.build_prop_guard``) with its frame mass set so the vehicle weighs
   250 g (frame = 250 g - the spec's 205 g quadcopter; the frame material is the spec's rod
   material, carbon tube: the catalog has no entry for the commercial frame's plastic);
-- attitudes: the named ones of ``tensegrity_mj.droptest`` plus seeded random ones (unknown in the
-  experiments), each dropped from a grid of heights that includes 3.25, 7 and 10.5 m;
+- attitudes: the named ones of ``tensegrity_mj.study.droplimits`` plus seeded random ones (unknown
+  in the experiments), each dropped from a grid of heights that includes 3.25, 7 and 10.5 m;
 - per check (string strength, rod strength and buckling, joint-node strength, Eqs.
   StringStressLimit, RodStressLimit, RodBucklingLimit, RodJointStressLimit) the unfactored
   utilisation (peak stress / catalog allowable) against height; a check fails where eta x
@@ -17,7 +17,10 @@ fractured after 3.25 m (8.0 m/s). This script predicts those drops with the sand
 - no strength is fitted: the calibration section only *reports* which strengths the observations
   imply, and what they would predict for the other drops.
 
-Prints the table and writes ``docs/drop_limits.png`` and ``docs/drop_utilisation.png``.
+Prints the table and writes ``docs/drop_limits.png`` and ``docs/drop_utilisation.png``. The
+curves of every attitude are kept in ``runs/drop_tests/curves_*.jsonl`` as they finish
+(``study.droplimits.sweep_curves`` on the study sweep runner): an interrupted run resumes, and a
+rerun with the same settings reuses them.
 
 Usage::
 
@@ -37,11 +40,13 @@ from pathlib import Path
 
 import numpy as np
 
+from tensegrity_mj.backends import make_options
 from tensegrity_mj.cli.options import with_damping
 from tensegrity_mj.network import build_prop_guard, build_tensegrity
 from tensegrity_mj.scenario import drop_speed
 from tensegrity_mj.spec import load_spec
 from tensegrity_mj.study import droplimits as droptest
+from tensegrity_mj.study.sweep import make_executor
 from tensegrity_mj.viz.plots import save_figure
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -78,67 +83,6 @@ def vehicles(spec):
 def height_grid() -> np.ndarray:
     obs = [h for v in PAPER.values() for h, _, _ in v]
     return np.unique(np.round(np.r_[np.geomspace(0.1, 60.0, 15), obs], 6))
-
-
-def run_curves(
-    net, attitudes, heights, backend, workers, cache: Path, options: dict | None = None
-) -> list[dict]:
-    """Utilisation curves per attitude, cached in a JSON-lines file (resumable)."""
-    from tensegrity_mj.study.sweep import make_executor
-
-    options = options or {}
-    key = {
-        "vehicle": net.name,
-        "kind": net.kind,
-        "mass": round(net.total_mass, 9),
-        "backend": backend,
-        "damping": net.info.get("damping"),
-        "bending_factor": net.bending_stiffness_factor,
-        "heights": [float(h) for h in heights],
-        **({"options": options} if options else {}),
-    }
-    done = {}
-    if cache.exists():
-        for line in cache.read_text().splitlines():
-            try:
-                d = json.loads(line)
-            except json.JSONDecodeError:
-                continue
-            if d["key"] == key:
-                done[d["attitude"]] = d
-    todo = [a for a in attitudes if a.name not in done]
-    if todo:
-        from tqdm import tqdm
-
-        items = [(net, a, heights, backend, options) for a in todo]
-        with (
-            make_executor("local" if workers > 1 else "serial", workers) as ex,
-            cache.open("a") as fh,
-        ):
-            for item, c in tqdm(
-                ex.imap_unordered(droptest.curve_task, items),
-                total=len(items),
-                desc=f"{net.kind} drops ({backend})",
-                unit="attitude",
-            ):
-                rec = {
-                    "key": key,
-                    "attitude": item[1].name,
-                    "down_body": list(item[1].down_body),
-                    **{k: _jsonable(v) for k, v in c.items()},
-                }
-                fh.write(json.dumps(rec) + "\n")
-                fh.flush()
-                done[item[1].name] = rec
-    return [done[a.name] for a in attitudes]
-
-
-def _jsonable(v):
-    if isinstance(v, np.ndarray):
-        return v.tolist()
-    if isinstance(v, dict):
-        return {k: _jsonable(x) for k, x in v.items()}
-    return v
 
 
 def limits(curves: list[dict], factor: float, checks=droptest.STRUCTURAL_CHECKS) -> dict:
@@ -214,7 +158,8 @@ def main(argv=None) -> int:
         "--no-verify", action="store_true", help="skip the bisection check of the worst case"
     )
     args = ap.parse_args(argv)
-    # Scenario.describe() warns for attitudes at gimbal lock (the yaw/pitch/roll record is still valid).
+    # Scenario.describe() warns for attitudes at gimbal lock (the yaw/pitch/roll record is still
+    # valid).
     warnings.filterwarnings("ignore", message="Gimbal lock detected")
 
     spec = with_damping(load_spec("experimental_vehicle"), args.damping)
@@ -228,32 +173,40 @@ def main(argv=None) -> int:
     t0 = time.perf_counter()
     curves, atts = {}, {}
     backends = dict.fromkeys(nets, args.backend)  # both vehicles on one backend (headers, titles)
-    options = {"timestep": args.timestep} if (args.backend == "mujoco" and args.timestep) else {}
-    options["stress_measure"] = args.stress_measure
-    for kind, net in nets.items():
-        atts[kind] = droptest.drop_attitudes(net, args.attitudes, args.seed)
-        curves[kind] = run_curves(
-            net,
-            atts[kind],
-            heights,
-            args.backend,
-            args.workers,
-            out / f"curves_{kind}_{args.backend}{variant}.jsonl",
-            options,
-        )
+    timestep = {"timestep": args.timestep} if (args.backend == "mujoco" and args.timestep) else {}
+    run = dict(
+        backend=args.backend,
+        stress_measure=args.stress_measure,
+        options=make_options(args.backend, **timestep),
+    )
+    with make_executor("local" if args.workers > 1 else "serial", args.workers) as ex:
+        for kind, net in nets.items():
+            atts[kind] = droptest.drop_attitudes(net, args.attitudes, args.seed)
+            curves[kind] = droptest.sweep_curves(  # resumable (study.sweep.run_sweep)
+                net,
+                atts[kind],
+                heights,
+                out / f"curves_{kind}_{args.backend}{variant}.jsonl",
+                executor=ex,
+                **run,
+            )
     eta = spec.safety.rod_factor
     if spec.safety.string_factor != eta:
         print(
-            f"note: eta_s = {spec.safety.string_factor:g} and eta_r = {eta:g} differ; the design column uses eta_r"
+            f"note: eta_s = {spec.safety.string_factor:g} and eta_r = {eta:g} differ; the design "
+            "column uses eta_r"
         )
     print(
-        f"Drop tests of the experimental vehicle ({', '.join(f'{k}: {b} backend' for k, b in backends.items())}; "
-        f"{args.attitudes} attitudes, seed {args.seed}; {args.stress_measure} stress, damping {args.damping}; "
+        "Drop tests of the experimental vehicle "
+        f"({', '.join(f'{k}: {b} backend' for k, b in backends.items())}; "
+        f"{args.attitudes} attitudes, seed {args.seed}; {args.stress_measure} stress, damping "
+        f"{args.damping}; "
         f"{time.perf_counter() - t0:.0f} s)\n"
     )
     m = nets["tensegrity"]
     print(
-        "catalog allowables: string {:.0f} MPa ({}), rod yield {:.0f} MPa ({}), Euler buckling of the full "
+        "catalog allowables: string {:.0f} MPa ({}), rod yield {:.0f} MPa ({}), Euler buckling of "
+        "the full "
         "rods {:.1f} MPa (E {:.0f} GPa, I {:.3g} m^4, L {:.2f} m)".format(
             m.string_material.yield_strength_Pa / 1e6,
             m.string_material.name,
@@ -267,13 +220,15 @@ def main(argv=None) -> int:
     )
     pg = nets["prop_guard"]
     print(
-        f"prop guard: {pg.total_mass * 1e3:.0f} g ({(pg.total_mass - spec.quadcopter.mass_kg) * 1e3:.0f} g frame of "
+        f"prop guard: {pg.total_mass * 1e3:.0f} g "
+        f"({(pg.total_mass - spec.quadcopter.mass_kg) * 1e3:.0f} g frame of "
         f"{pg.rod_material.name}, solid rods r = {pg.outer_radius[0] * 1e3:.2f} mm)\n"
     )
 
     table = {}
     header = (
-        f"{'vehicle':<11} {'criterion':<26} {'eta':>4}  {'worst m':>7} {'m/s':>5}  {'median m':>8} {'m/s':>5}  "
+        f"{'vehicle':<11} {'criterion':<26} {'eta':>4}  {'worst m':>7} {'m/s':>5}  {'median m':>8} "
+        f"{'m/s':>5}  "
         f"{'p90 m':>6}  first to fail (worst attitude)          paper"
     )
     print(header)
@@ -302,8 +257,10 @@ def main(argv=None) -> int:
                 finite = np.minimum(hs, 1e9)  # "never fails in range" sorts last
                 med, p90 = float(np.median(finite)), float(np.percentile(finite, 90))
                 print(
-                    f"{kind:<11} {label:<26} {factor:4.1f}  {fmt_h(hs[w]):>7} {speed(hs[w]):>5}  {fmt_h(med):>8} "
-                    f"{speed(med):>5}  {fmt_h(p90):>6}  {first:<38} {obs if label.startswith('first') and factor == 1.0 else ''}"
+                    f"{kind:<11} {label:<26} {factor:4.1f}  {fmt_h(hs[w]):>7} {speed(hs[w]):>5}  "
+                    f"{fmt_h(med):>8} "
+                    f"{speed(med):>5}  {fmt_h(p90):>6}  {first:<38} "
+                    f"{obs if label.startswith('first') and factor == 1.0 else ''}"
                 )
         print()
 
@@ -330,8 +287,10 @@ def main(argv=None) -> int:
                 ]
             )
             print(
-                f"tensegrity propeller clearance at {h:g} m: median {np.median(c) * 1e3:+.1f} mm, worst "
-                f"{c.min() * 1e3:+.1f} mm (spec threshold {spec.safety.min_prop_clearance_m * 1e3:+.1f} mm; rest "
+                f"tensegrity propeller clearance at {h:g} m: median {np.median(c) * 1e3:+.1f} mm, "
+                "worst "
+                f"{c.min() * 1e3:+.1f} mm (spec threshold "
+                f"{spec.safety.min_prop_clearance_m * 1e3:+.1f} mm; rest "
                 f"{m.info['rest_prop_clearance_m'] * 1e3:+.1f} mm)"
             )
 
@@ -340,9 +299,12 @@ def main(argv=None) -> int:
     s7, s10 = peak_at(tc, "string_strength", 7.0), peak_at(tc, "string_strength", 10.5)
     sy = m.string_material.yield_strength_Pa
     print(
-        f"  string: peak string stress at 7 m {np.median(s7) / 1e6:.0f} MPa median / {s7.max() / 1e6:.0f} MPa worst "
-        f"attitude; at 10.5 m {np.median(s10) / 1e6:.0f} / {s10.max() / 1e6:.0f} MPa. Survive 7 m and snap at 10.5 m "
-        f"in a typical (median) attitude bracket the string's strength in [{np.median(s7) / 1e6:.0f}, "
+        f"  string: peak string stress at 7 m {np.median(s7) / 1e6:.0f} MPa median / "
+        f"{s7.max() / 1e6:.0f} MPa worst "
+        f"attitude; at 10.5 m {np.median(s10) / 1e6:.0f} / {s10.max() / 1e6:.0f} MPa. Survive 7 m "
+        "and snap at 10.5 m "
+        "in a typical (median) attitude bracket the string's strength in "
+        f"[{np.median(s7) / 1e6:.0f}, "
         f"{np.median(s10) / 1e6:.0f}] MPa; the catalog says {sy / 1e6:.0f} MPa (lower bound), "
         f"{m.string_material.ultimate_strength_Pa / 1e6:.0f} MPa (upper)."
     )
@@ -350,24 +312,29 @@ def main(argv=None) -> int:
     r7 = peak_at(tc, "rod_strength", 7.0)
     buck = float(m.buckling_stress[m.rods].min())
     print(
-        f"  tensegrity rods: survived 7 m, so the rods carried {np.median(r7) / 1e6:.0f} MPa median / "
+        f"  tensegrity rods: survived 7 m, so the rods carried {np.median(r7) / 1e6:.0f} MPa "
+        "median / "
         f"{r7.max() / 1e6:.0f} MPa worst compression (Euler limit {buck / 1e6:.1f} MPa: "
-        f"{r7.max() / buck:.1f}x over) and the quadcopter joints {np.median(j7) / 1e6:.0f} / {j7.max() / 1e6:.0f} MPa "
+        f"{r7.max() / buck:.1f}x over) and the quadcopter joints {np.median(j7) / 1e6:.0f} / "
+        f"{j7.max() / 1e6:.0f} MPa "
         f"(catalog rod strength {m.rod_material.yield_strength_Pa / 1e6:.0f} MPa)."
     )
     e_needed = m.rod_material.youngs_modulus_Pa * r7.max() / buck
     print(
-        f"  Euler buckling would allow the worst 7 m drop with E >= {e_needed / 1e9:.0f} GPa (catalog "
+        f"  Euler buckling would allow the worst 7 m drop with E >= {e_needed / 1e9:.0f} GPa "
+        "(catalog "
         f"{m.rod_material.youngs_modulus_Pa / 1e9:.0f} GPa, models/materials.toml)."
     )
     pj = peak_at(curves["prop_guard"], "joint_node_strength", 3.25)
     cal = float(np.median(pj))
     print(
-        f"  prop guard: at 3.25 m its peak joint stress is {cal / 1e6:.0f} MPa median / {pj.max() / 1e6:.0f} MPa worst; "
+        f"  prop guard: at 3.25 m its peak joint stress is {cal / 1e6:.0f} MPa median / "
+        f"{pj.max() / 1e6:.0f} MPa worst; "
         f"a frame strength calibrated to break there in a median attitude is {cal / 1e6:.0f} MPa "
         f"(catalog {pg.rod_material.name}: {pg.rod_material.yield_strength_Pa / 1e6:.0f} MPa)."
     )
-    # Prediction for the others with that calibrated strength applied to the tensegrity's joint check.
+    # Prediction for the others with that calibrated strength applied to the tensegrity's joint
+    # check.
     util_t = [
         np.asarray(cv["joint_node_strength"]["utilisation"])
         * m.rod_material.yield_strength_Pa
@@ -378,8 +345,10 @@ def main(argv=None) -> int:
         [droptest.crossing_height(cv["heights_m"], u, 1.0) for cv, u in zip(tc, util_t)]
     )
     print(
-        f"  -> with that strength for the tensegrity's joints (same calibrated material), the tensegrity's joint "
-        f"limit would be {fmt_h(lim_cal.min())} m worst / {fmt_h(float(np.median(lim_cal)))} m median "
+        "  -> with that strength for the tensegrity's joints (same calibrated material), the "
+        "tensegrity's joint "
+        f"limit would be {fmt_h(lim_cal.min())} m worst / {fmt_h(float(np.median(lim_cal)))} m "
+        "median "
         f"(observed: survived 7 m)."
     )
 
@@ -390,13 +359,14 @@ def main(argv=None) -> int:
             net1,
             atts["tensegrity"][w],
             checks=droptest.STRUCTURAL_CHECKS,
-            backend=args.backend,
             h_min_m=0.05,
-            **options,
+            **run,
         )
         print(
-            f"\nbisection check (drop --find-limit method) of the worst tensegrity attitude {atts['tensegrity'][w].name}: "
-            f"{r.limit_height_m:.3f} m ({r.failing_check}, {r.failing_member}) vs grid interpolation "
+            "\nbisection check (drop --find-limit method) of the worst tensegrity attitude "
+            f"{atts['tensegrity'][w].name}: "
+            f"{r.limit_height_m:.3f} m ({r.failing_check}, {r.failing_member}) vs grid "
+            "interpolation "
             f"{table['tensegrity'][1.0]['first'][w]:.3f} m, {r.simulations} simulations"
         )
 
@@ -430,7 +400,8 @@ def main(argv=None) -> int:
         )
     )
     print(
-        f"\nwrote {docs / f'drop_limits{suffix}.png'}, {docs / f'drop_utilisation{suffix}.png'}, {summary_path}"
+        f"\nwrote {docs / f'drop_limits{suffix}.png'}, {docs / f'drop_utilisation{suffix}.png'}, "
+        f"{summary_path}"
     )
     return 0
 

@@ -9,13 +9,15 @@ choices its text leaves open move the answer:
   from: pre-tension scaled with mass (s^3), wall fixed, prop guard at scale 1;
 - ``consistent``: both vehicles scaled, pre-tension x s^3 (a force, as the paper's text scales
   forces), wall fixed (the same wall);
-- ``prestress``: as ``consistent`` but pre-tension x s^2, so the strings' pre-stress stays Table I's.
+- ``prestress``: as ``consistent`` but pre-tension x s^2, so the strings' pre-stress stays
+  Table I's.
 
 Each runs ``study scale`` (resumable, ``--out/scale_f<F>_<treatment>``; the same folders the
 ``tensegrity-mj study scale`` commands in docs/stress.md write). Prints the ratio of mean max
 stresses per scale and treatment, and draws them beside the ratios of the paper's result files.
 
-    python scripts/scale_treatments.py [--factor 16] [--samples 100] [--out runs/study] [--figure PNG]
+    python scripts/scale_treatments.py [--factor 16] [--samples 100] [--out runs/study]
+        [--figure PNG]
 """
 
 from __future__ import annotations
@@ -77,7 +79,8 @@ def main(argv=None) -> int:
                 json.dumps(results[name], indent=2, default=float) + "\n"
             )
     print(
-        f"scale study, bending factor {args.factor:g}, {args.samples} directions per scale, elastic stress"
+        f"scale study, bending factor {args.factor:g}, {args.samples} directions per scale, "
+        "elastic stress"
     )
     print(f"{'s':>5} " + " ".join(f"{n + ': PG / T MPa, ratio':>34}" for n in TREATMENTS))
     for k, s in enumerate(DEFAULT_SCALES):

@@ -247,7 +247,7 @@ def _cmd_find_limit(args, net) -> int:
         results = droplimits.search_limits(
             net,
             attitudes,
-            out / "limits.jsonl",
+            out / droplimits.LIMITS_FILE,
             checks=checks,
             backend=args.backend,
             h_min_m=args.h_min,
@@ -276,11 +276,9 @@ def _cmd_find_limit(args, net) -> int:
             if r.bound == "below_range"
             else f"{r.limit_height_m:8.2f} {r.limit_speed_mps:6.1f}"
         )
-        print(
-            f"  {r.attitude.name:<22} {limit}  "
-            f"{r.failing_check} ({r.failing_member}){'' if r.bound == 'bracketed' else '  [' + r.bound + ']'}"
-        )
-    print(f"  wrote {out / 'limits.jsonl'} and {out / 'limits_summary.json'}")
+        bound = "" if r.bound == "bracketed" else f"  [{r.bound}]"
+        print(f"  {r.attitude.name:<22} {limit}  {r.failing_check} ({r.failing_member}){bound}")
+    print(f"  wrote {out / droplimits.LIMITS_FILE} and {out / 'limits_summary.json'}")
     return 0
 
 

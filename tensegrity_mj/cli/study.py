@@ -45,7 +45,8 @@ def _common(p: argparse.ArgumentParser) -> None:
         "--prop-guard-joints",
         choices=("10", "8"),
         default="10",
-        help="prop-guard centre: 10 joints (a straight joint per rod, default) or the 8-joint layout",
+        help="prop-guard centre: 10 joints (a straight joint per rod, default) or the 8-joint "
+        "layout",
     )
     p.add_argument(
         "--vehicles",
@@ -68,7 +69,8 @@ def _common(p: argparse.ArgumentParser) -> None:
         "--rtol",
         type=float,
         default=None,
-        help="node-model relative tolerance (montecarlo default: the solver's 1e-3; scale default: 1e-4)",
+        help="node-model relative tolerance (montecarlo default: the solver's 1e-3; scale "
+        "default: 1e-4)",
     )
 
 
@@ -103,8 +105,8 @@ def add_commands(subparsers) -> None:
         "fixed) and run the Monte Carlo at each scale.",
     )
     _common(sc)
-    # Below s = 1 the fixed wall is stiff against the shrunken vehicle, and rtol 1e-3 misses peaks by
-    # up to 27 % at s = 0.1 (measured against rtol 1e-7); 1e-4 holds them within 0.5 %.
+    # Below s = 1 the fixed wall is stiff against the shrunken vehicle, and rtol 1e-3 misses peaks
+    # by up to 27 % at s = 0.1 (measured against rtol 1e-7); 1e-4 holds them within 0.5 %.
     sc.set_defaults(samples=200, rtol=SCALE_RTOL)
     sc.add_argument(
         "--scales", default="0.1,0.2,0.5,1,2,5,10", help="comma-separated scale factors"
@@ -142,7 +144,8 @@ def add_commands(subparsers) -> None:
         "--measure",
         choices=("elastic", "total"),
         default=None,
-        help="compare the max stress in this stress measure (default: the runs' own, which must agree)",
+        help="compare the max stress in this stress measure (default: the runs' own, which must "
+        "agree)",
     )
     cp.add_argument("--out", default=None, help="write the comparison as JSON here")
     cp.set_defaults(func=cmd_compare)
@@ -196,7 +199,8 @@ def cmd_montecarlo(args) -> int:
         )
     print(summary_text(res.summary))
     print(
-        f"wall-clock {res.wall_clock_s:.1f} s on {ex.n_workers} worker(s); results in {out / 'results.jsonl'}, "
+        f"wall-clock {res.wall_clock_s:.1f} s on {ex.n_workers} worker(s); results in "
+        f"{out / 'results.jsonl'}, "
         f"summary in {out / 'summary.json'}"
     )
     if not args.no_figures and len(config.vehicles) == 2:
@@ -204,7 +208,8 @@ def cmd_montecarlo(args) -> int:
             res.records,
             out / "sphere_maps.png",
             title=f"{config.spec.name}, {args.backend}, {_factors_text(args)}"
-            f"{_joints_text(args)}, {args.stress_measure} stress, {res.summary['samples']} directions",
+            f"{_joints_text(args)}, {args.stress_measure} stress, {res.summary['samples']} "
+            "directions",
         )
         print(f"figure: {png}")
     return 0
@@ -236,14 +241,16 @@ def cmd_scale(args) -> int:
     out.mkdir(parents=True, exist_ok=True)
     (out / "summary.json").write_text(json.dumps(result, indent=2, default=float) + "\n")
     print(
-        f"{'s':>6} {'prop guard MPa':>15} {'tensegrity MPa':>15} {'ratio of means':>15} {'median ratio':>13}"
+        f"{'s':>6} {'prop guard MPa':>15} {'tensegrity MPa':>15} {'ratio of means':>15} "
+        f"{'median ratio':>13}"
     )
     for r in result["rows"]:
         if r["ratio_of_means"] is None:
             print(f"{r['scale']:6g}  no paired results")
             continue
         print(
-            f"{r['scale']:6g} {r['mean_prop_guard_Pa'] / 1e6:15.1f} {r['mean_tensegrity_Pa'] / 1e6:15.1f} "
+            f"{r['scale']:6g} {r['mean_prop_guard_Pa'] / 1e6:15.1f} "
+            f"{r['mean_tensegrity_Pa'] / 1e6:15.1f} "
             f"{r['ratio_of_means']:15.2f} {r['median_ratio']:13.2f}"
         )
     print(f"summary in {out / 'summary.json'}")
@@ -253,7 +260,8 @@ def cmd_scale(args) -> int:
             out / "scale.png",
             title=f"scale study: {config.spec.name}, {args.backend}, {_factors_text(args)}"
             f"{_joints_text(args)}, {args.stress_measure} stress, {args.samples} directions per "
-            f"scale, pre-tension ~ s^{args.pretension_exponent:g}, wall ~ s^{args.wall_exponent:g}, "
+            f"scale, pre-tension ~ s^{args.pretension_exponent:g}, wall ~ "
+            f"s^{args.wall_exponent:g}, "
             f"prop guard {args.prop_guard}",
         )
         print(f"figure: {png}")
@@ -278,9 +286,11 @@ def cmd_compare(args) -> int:
         raise ValueError(f"no sample is in both {args.a} and {args.b} with finite results")
     for veh, r in result.items():
         print(
-            f"{veh}: {r['matched']} samples; |max stress difference| median {r['median_abs_rel_diff'] * 100:.2f} %, "
+            f"{veh}: {r['matched']} samples; |max stress difference| median "
+            f"{r['median_abs_rel_diff'] * 100:.2f} %, "
             f"worst {r['worst_abs_rel_diff'] * 100:.2f} % (sample {r['worst_index']}), mean signed "
-            f"{r['mean_rel_diff'] * 100:+.2f} %; same member {_pct(r['same_member_fraction'])}, same node "
+            f"{r['mean_rel_diff'] * 100:+.2f} %; same member {_pct(r['same_member_fraction'])}, "
+            "same node "
             f"{_pct(r['same_node_fraction'])}; means {r['mean_max_stress_Pa'][0] / 1e6:.1f} vs "
             f"{r['mean_max_stress_Pa'][1] / 1e6:.1f} MPa"
         )

@@ -3,27 +3,32 @@
 Both trajectories go through the same stress analysis (``stress.analyze``); the compared numbers
 are the peak string, rod, bending and node stress (in the chosen stress measure, and the bending
 and node peaks in both measures) and the minimum propeller clearance. Analytic
-runs are slow (about a second each), so their peaks can be cached as JSON keyed by the case and
-a hash of the node model's source.
+runs are slow (about a second each), so they run on the study sweep runner
+(:func:`tensegrity_mj.study.sweep.run_sweep`, one sample per case) into a shared results file
+``DIR/analytic.jsonl``: a case is reused when the same design, node-model options, stress measure
+and code version (:func:`~tensegrity_mj.study.provenance.code_version`, part of the
+configuration: cached peaks must not outlive the code) ran the same scenario. The MuJoCo cases
+run as one threaded batch each time (a few milliseconds a case).
 """
 
 from __future__ import annotations
 
-import hashlib
-import json
 import time
+from functools import partial
 from pathlib import Path
 
 import numpy as np
 from scipy.spatial.transform import Rotation
 
-from .. import analytic, forces, stress
+from .. import stress
 from ..analytic.solver import simulate as simulate_analytic
 from ..frames import yaw_pitch_roll_deg
 from ..network import Network
 from ..scenario import Scenario
 from ..sim.scenarios import simulate_batch
 from .montecarlo import collision_attitude, sample_directions
+from .provenance import code_version
+from .sweep import RUNNER_FIELDS, Executor, SerialExecutor, run_sweep
 
 QUANTITIES = (
     "string_stress_Pa",
@@ -42,7 +47,10 @@ TARGETS = {  # (median, worst) allowed |relative difference|, docs/mujoco_backen
     "bending_stress_Pa": (0.10, 0.25),
     "node_stress_Pa": (0.10, 0.25),
 }
-CACHE_VERSION = 1
+CACHE_VERSION = 2
+"""Version of the analytic cases' record layout (part of their configuration)."""
+ANALYTIC_FILE = "analytic.jsonl"
+"""The analytic cases' results file in the cache folder."""
 
 
 def study_attitudes(n: int, seed: int, vehicle: str = "prop_guard") -> np.ndarray:
@@ -64,65 +72,68 @@ def random_attitudes(n: int, seed: int) -> np.ndarray:
     return Rotation.random(n, random_state=np.random.default_rng(seed)).as_matrix().reshape(n, 3, 3)
 
 
-def _code_version() -> str:
-    """Hash of the node model's source (forces, analytic model and solver, stress analysis), so a
-    change there invalidates cached peaks."""
-    root = Path(forces.__file__).parent
-    files = [
-        root / "forces.py",
-        root / "stress.py",
-        *sorted(Path(analytic.__file__).parent.glob("*.py")),
-    ]
-    return hashlib.sha1(b"".join(f.read_bytes() for f in files if f.exists())).hexdigest()[:12]
+def analytic_config(net: Network, options: dict | None = None, measure: str = "elastic") -> dict:
+    """What identifies the node model's runs of a design (the run_sweep configuration of the
+    analytic cases): the design's stiffness, damping and mass, the solver options, the stress
+    measure and the code version."""
+    return {
+        "cache_version": CACHE_VERSION,
+        "code_version": code_version(),
+        "vehicle": net.name,
+        "bending_stiffness_factor": net.bending_stiffness_factor,
+        "measure": measure,
+        "damping": [round(float(v), 9) for v in net.damping],
+        "joint_damping": [round(float(v), 12) for v in net.joint_damping],
+        **({"options": options} if options else {}),
+        "joint_damping_law": net.joint_damping_law,
+        "stiffness": [round(float(v), 9) for v in net.stiffness],
+        "mass": [float(v) for v in net.mass],
+    }
 
 
-def _key(net: Network, sc: Scenario, options: dict | None = None, measure: str = "elastic") -> str:
-    payload = json.dumps(
-        {
-            "v": CACHE_VERSION,
-            "code": _code_version(),
-            "net": net.name,
-            "bsf": net.bending_stiffness_factor,
-            "measure": measure,
-            "c": [round(float(v), 9) for v in net.damping],
-            "cj": [round(float(v), 12) for v in net.joint_damping],
-            **({"options": options} if options else {}),
-            "law": net.joint_damping_law,
-            "k": [round(float(v), 9) for v in net.stiffness],
-            "m": [float(v) for v in net.mass],
-            "scenario": sc.describe(),
-            "R": np.round(sc.attitude, 12).tolist(),
-        },
-        sort_keys=True,
-    )
-    return hashlib.sha1(payload.encode()).hexdigest()[:16]
+def case_key(sc: Scenario) -> dict:
+    """What identifies a scenario among the cached cases."""
+    return {"scenario": sc.describe(), "attitude": np.round(sc.attitude, 12).tolist()}
 
 
-def analytic_peaks(
-    net: Network,
-    sc: Scenario,
-    cache_dir: str | Path | None = None,
-    options: dict | None = None,
-    measure: str = "elastic",
-) -> dict:
-    """Peaks of the node model for one case (``stress.analyze(..., measure=measure).peaks`` + solve
-    time), cached. ``options``: keyword arguments of the node model's ``simulate`` (e.g. ``rtol``,
-    ``atol_m``)."""
-    options = dict(options or {})
-    path = None
-    if cache_dir is not None:
-        path = Path(cache_dir) / f"analytic_{_key(net, sc, options, measure)}.json"
-        if path.exists():
-            return json.loads(path.read_text())
+def _analytic_sample(net: Network, scenarios: tuple, options: dict, measure: str, index: int):
     t0 = time.perf_counter()
-    traj = simulate_analytic(net, sc, **options)
+    traj = simulate_analytic(net, scenarios[index], **options)
     rep = stress.analyze(traj, measure=measure)
     out = {k: (None if v is None else float(v)) for k, v in rep.peaks.items()}
     out.update(solve_time_s=time.perf_counter() - t0, status=traj.status, t_end_s=float(traj.t[-1]))
-    if path is not None:
-        path.parent.mkdir(parents=True, exist_ok=True)
-        path.write_text(json.dumps(out, indent=1))
-    return out
+    return [out]
+
+
+def analytic_cases(
+    net: Network,
+    scenarios: list,
+    cache_dir: str | Path | None = None,
+    options: dict | None = None,
+    measure: str = "elastic",
+    executor: Executor | None = None,
+    progress: bool = False,
+) -> list[dict]:
+    """Peaks of the node model for every scenario (``stress.analyze(..., measure=measure).peaks``
+    + solve time, status, end time), resumable in ``cache_dir/analytic.jsonl`` (None: not kept).
+    ``options``: keyword arguments of the node model's ``simulate`` (e.g. ``rtol``, ``atol_m``);
+    ``executor``: where the cases run (None: here, one after another)."""
+    options = dict(options or {})
+    records = run_sweep(
+        partial(_analytic_sample, net, tuple(scenarios), options, measure),
+        range(len(scenarios)),
+        cache_dir,
+        config=analytic_config(net, options, measure),
+        executor=SerialExecutor() if executor is None else executor,
+        records_per_sample=1,
+        progress=progress,
+        desc=f"node model ({net.name})",
+        results_file=ANALYTIC_FILE,
+        shared=True,
+        sample_keys=[case_key(sc) for sc in scenarios],
+        unit="case",
+    )
+    return [{k: v for k, v in r.items() if k not in RUNNER_FIELDS} for r in records]
 
 
 def relative_differences(mj: dict, an: dict) -> dict:
@@ -148,21 +159,28 @@ def run_cases(
     nthread: int = 0,
     analytic_options: dict | None = None,
     measure: str = "elastic",
+    executor: Executor | None = None,
+    progress: bool = False,
 ) -> list[dict]:
     """Run every scenario with both backends; one row per case with peaks and differences.
-    ``analytic_options``: passed to the node model's ``simulate`` (default: its tolerances);
-    ``measure``: the stress measure of the plain bending and node peaks."""
+
+    ``cache_dir``: the folder of the node model's resumable cases (:func:`analytic_cases`; None:
+    not kept); ``nthread``: threads of the MuJoCo batch; ``analytic_options``: passed to the node
+    model's ``simulate`` (default: its tolerances); ``measure``: the stress measure of the plain
+    bending and node peaks; ``executor``: where the node model's cases run (None: here)."""
     t0 = time.perf_counter()
     trajs = simulate_batch(net, scenarios, nthread=nthread)
     mj_wall = time.perf_counter() - t0
+    analytic = analytic_cases(
+        net, scenarios, cache_dir, analytic_options, measure, executor, progress
+    )
     rows = []
-    for sc, tr in zip(scenarios, trajs):
+    for sc, tr, an in zip(scenarios, trajs, analytic):
         mj = {
             k: (None if v is None else float(v))
             for k, v in stress.analyze(tr, measure=measure).peaks.items()
         }
         mj.update(status=tr.status, t_end_s=float(tr.t[-1]))
-        an = analytic_peaks(net, sc, cache_dir, analytic_options, measure)
         ypr = yaw_pitch_roll_deg(sc.attitude)
         rows.append(
             {

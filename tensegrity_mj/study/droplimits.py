@@ -10,8 +10,12 @@ eta_r, so ``safety_factor=1`` asks "does anything break" instead of "does the de
 The limit search brackets and then bisects (Brent's method on the utilisation of the critical
 check minus one) the height at which the first check fails, per attitude. It assumes utilisation
 grows with height, which holds for every case tried (stresses scale roughly with impact speed).
-Results are appended to a JSON-lines file as each attitude finishes, so an interrupted search
-resumes where it stopped with the same seed.
+The search over attitudes (:func:`search_limits`) and the utilisation curves of the drop-test
+study (:func:`sweep_curves`) run on the study sweep runner
+(:func:`tensegrity_mj.study.sweep.run_sweep`: one sample per attitude, in a results file that
+several searches may share). Each attitude's result is appended as it finishes, so an interrupted
+search resumes where it stopped, and a search reuses only the results of its own configuration
+(:func:`search_config`).
 
 Attitudes (body -> world, ``rotation_onto(down_body, -z)``: the named body direction points down;
 a drop onto a frictionless plane does not depend on the heading): for a tensegrity the quadcopter
@@ -22,13 +26,11 @@ guard tip down and an arm at 45 degrees; then seeded uniform random directions t
 
 from __future__ import annotations
 
-import contextlib
 import dataclasses
-import hashlib
-import json
 import math
 import time
 from dataclasses import dataclass, field
+from functools import partial
 from pathlib import Path
 
 import numpy as np
@@ -41,7 +43,9 @@ from ..frames import rotation_onto, yaw_pitch_roll_deg
 from ..network import Network
 from ..scenario import drop_scenario, drop_speed
 from ..stress import DEFAULT_STRESS_MEASURE, StressReport
-from .sweep import FolderLock
+from .provenance import canonical
+from .provenance import config_key as config_key  # the one configuration key (re-exported)
+from .sweep import Executor, SerialExecutor, run_sweep
 
 DOWN_WORLD = np.array([0.0, 0.0, -1.0])
 
@@ -233,10 +237,12 @@ def find_limit(
         net: the vehicle (its ``safety`` factors are the ones used).
         attitude: which way it falls.
         checks: names of the checks that count (None: all of ``analyze``'s checks).
-        backend: "analytic" or "mujoco".
-        h_min_m, h_max_m: search range (m); outside it the result says ``below_range``/``above_range``.
+        backend: a registered backend's name (``tensegrity_mj.backends``).
+        h_min_m, h_max_m: search range (m); outside it the result says ``below_range`` or
+            ``above_range``.
         rtol: relative tolerance on the limit height.
-        h_start_m: first height tried; the next guesses scale it by the utilisation (stress ~ speed).
+        h_start_m: first height tried; the next guesses scale it by the utilisation
+            (stress ~ speed).
 
     Returns:
         A :class:`LimitResult`; ``failing_check``/``failing_member`` are the critical check at the
@@ -347,13 +353,12 @@ def search_config(
     }
 
 
-def config_key(config: dict) -> str:
-    return hashlib.sha1(json.dumps(config, sort_keys=True).encode()).hexdigest()[:12]
+LIMITS_FILE = "limits.jsonl"
+"""Default name of a search's results file (``drop --find-limit`` writes ``DIR/limits.jsonl``)."""
 
 
-def _find_limit_task(args: tuple) -> "LimitResult":
-    net, att, kw = args
-    return find_limit(net, att, **kw)
+def _limit_sample(net: Network, attitudes: tuple, kw: dict, index: int) -> list[dict]:
+    return [find_limit(net, attitudes[index], **kw).to_dict()]
 
 
 def search_limits(
@@ -367,15 +372,18 @@ def search_limits(
     h_max_m: float = 100.0,
     rtol: float = 0.01,
     progress: bool = True,
-    executor=None,
+    executor: Executor | None = None,
     stress_measure: str = DEFAULT_STRESS_MEASURE,
     options=None,
 ) -> list[LimitResult]:
     """:func:`find_limit` for every attitude, appending each result to ``jsonl`` as it finishes.
 
-    Lines already in ``jsonl`` with the same search configuration and attitude are reused, so an
-    interrupted search resumes. ``executor`` (``tensegrity_mj.study.sweep.make_executor``) runs
-    attitudes in parallel; None runs them here. Returns the results in the order of ``attitudes``.
+    One sample of :func:`~tensegrity_mj.study.sweep.run_sweep` per attitude, in a shared results
+    file: lines already in ``jsonl`` with the same search configuration (:func:`search_config`)
+    and attitude are reused, so an interrupted search resumes; lines of other searches stay and
+    are left alone. The folder is locked while the search runs. ``executor``
+    (``tensegrity_mj.study.sweep.make_executor``) runs attitudes in parallel; None runs them here.
+    ``jsonl`` None keeps nothing. Returns the results in the order of ``attitudes``.
     """
     config = search_config(
         net,
@@ -387,64 +395,36 @@ def search_limits(
         stress_measure=stress_measure,
         options=options,
     )
-    key = config_key(config)
-    path = Path(jsonl) if jsonl is not None else None
-    if path is not None:
-        path.parent.mkdir(parents=True, exist_ok=True)
-    # One writer per folder, as for the study sweeps (tensegrity_mj.study.sweep).
-    with FolderLock(path.parent) if path is not None else contextlib.nullcontext():
-        done: dict[tuple, LimitResult] = {}
-        if path is not None and path.exists():
-            for line in path.read_text().splitlines():
-                if not line.strip():
-                    continue
-                try:
-                    d = json.loads(line)
-                except json.JSONDecodeError:
-                    continue  # a line cut off by an interruption
-                if d.get("config_key") == key:
-                    r = LimitResult.from_dict(d)
-                    done[_attitude_key(r.attitude)] = r
-        todo = [a for a in attitudes if _attitude_key(a) not in done]
-        kw = dict(
-            checks=checks,
-            backend=backend,
-            h_min_m=h_min_m,
-            h_max_m=h_max_m,
-            rtol=rtol,
-            stress_measure=stress_measure,
-            options=options,
-        )
-        items = [(net, a, kw) for a in todo]
-        if executor is None:
-            finished = ((item, _find_limit_task(item)) for item in items)
-        else:
-            finished = executor.imap_unordered(_find_limit_task, items)
-        bar = None
-        if progress and todo:
-            from tqdm import tqdm
-
-            bar = tqdm(total=len(todo), desc=f"drop limit ({net.name}, {backend})", unit="attitude")
-        if path is not None:
-            if path.exists() and path.stat().st_size and not path.read_bytes().endswith(b"\n"):
-                with path.open("a") as fh:  # finish a line torn by an interruption
-                    fh.write("\n")
-        for item, r in finished:
-            done[_attitude_key(item[1])] = r
-            if path is not None:
-                with path.open("a") as fh:
-                    fh.write(
-                        json.dumps({"config_key": key, "config": config, **r.to_dict()}) + "\n"
-                    )
-            if bar is not None:
-                bar.update(1)
-        if bar is not None:
-            bar.close()
-        return [done[_attitude_key(a)] for a in attitudes]
+    kw = dict(
+        checks=checks,
+        backend=backend,
+        h_min_m=h_min_m,
+        h_max_m=h_max_m,
+        rtol=rtol,
+        stress_measure=stress_measure,
+        options=options,
+    )
+    path = None if jsonl is None else Path(jsonl)
+    records = run_sweep(
+        partial(_limit_sample, net, tuple(attitudes), kw),
+        range(len(attitudes)),
+        None if path is None else path.parent,
+        config=config,
+        executor=SerialExecutor() if executor is None else executor,
+        records_per_sample=1,
+        progress=progress,
+        desc=f"drop limit ({net.name}, {backend})",
+        results_file=LIMITS_FILE if path is None else path.name,
+        shared=True,
+        sample_keys=[_attitude_key(a) for a in attitudes],
+        unit="attitude",
+    )
+    return [LimitResult.from_dict(r) for r in records]
 
 
-def _attitude_key(a: DropAttitude) -> tuple:
-    return (a.name,) + tuple(round(float(c), 9) for c in a.down_body)
+def _attitude_key(a: DropAttitude) -> list:
+    """What identifies an attitude among a search's results: its name and down direction."""
+    return [a.name] + [round(float(c), 9) for c in a.down_body]
 
 
 def summarize(results: list[LimitResult]) -> dict:
@@ -495,18 +475,20 @@ def summary_text(summary: dict, title: str = "") -> str:
     first = f"first to fail: {w['failing_check']} ({w['failing_member']})"
     if summary["worst_below_h_min"]:
         lines.append(
-            f"  worst case: below h_min ({summary['below_range']} attitude(s) fail even at the lowest height "
-            f"searched, e.g. {w['attitude']}, {first}); lower --h-min to find their limit"
+            f"  worst case: below h_min ({summary['below_range']} attitude(s) fail even at the "
+            f"lowest height searched, e.g. {w['attitude']}, {first}); lower --h-min to find "
+            "their limit"
         )
     else:
         lines.append(
-            f"  worst case: {summary['worst_height_m']:.2f} m ({summary['worst_speed_mps']:.1f} m/s), attitude "
-            f"{w['attitude']}, {first}"
+            f"  worst case: {summary['worst_height_m']:.2f} m "
+            f"({summary['worst_speed_mps']:.1f} m/s), attitude {w['attitude']}, {first}"
         )
     n, excl = summary["statistics_over_attitudes"], summary["below_range"]
     if n:
         lines.append(
-            f"  distribution of the limit height{f' (over {n}, without the {excl} below h_min)' if excl else ''}: "
+            "  distribution of the limit height"
+            f"{f' (over {n}, without the {excl} below h_min)' if excl else ''}: "
             f"p10 {summary['p10_height_m']:.2f} m, median {summary['median_height_m']:.2f} m, p90 "
             f"{summary['p90_height_m']:.2f} m, best {summary['best_height_m']:.2f} m"
         )
@@ -530,10 +512,16 @@ STRUCTURAL_CHECKS = ("string_strength", "rod_strength", "joint_node_strength")
 
 
 def utilisation_curves(
-    net: Network, attitude: DropAttitude, heights_m, backend: str = DEFAULT_BACKEND, options=None
+    net: Network,
+    attitude: DropAttitude,
+    heights_m,
+    backend: str = DEFAULT_BACKEND,
+    options=None,
+    stress_measure: str = DEFAULT_STRESS_MEASURE,
 ) -> dict:
     """Unfactored utilisation (peak stress / allowable, safety factors 1) of each structural check
-    and the propeller clearance over a grid of drop heights, for one attitude.
+    and the propeller clearance over a grid of drop heights, for one attitude (``options``: the
+    backend's options dataclass; ``stress_measure``: what the checks judge with).
 
     Returns:
         {"heights_m": (H,), "speed_mps": (H,), check: {"utilisation": (H,), "member": [H names],
@@ -552,7 +540,7 @@ def utilisation_curves(
     clearance = []
     R = attitude.matrix
     for k, hk in enumerate(h):
-        _, report = drop(unit, float(hk), R, backend, options=options)
+        _, report = drop(unit, float(hk), R, backend, stress_measure, options)
         for name in STRUCTURAL_CHECKS:
             c = report.checks.get(name)
             if c is None:
@@ -583,8 +571,78 @@ def crossing_height(heights_m: np.ndarray, values: np.ndarray, level: float = 1.
     return float(math.exp(lh0 + w * (lh1 - lh0)))
 
 
-def curve_task(args: tuple) -> dict:
-    """Picklable ``utilisation_curves`` call for executors: args = (net, attitude, heights, backend[,
-    the backend's options dataclass, e.g. MujocoOptions(timestep=2e-6)])."""
-    net, attitude, heights, backend, *rest = args
-    return utilisation_curves(net, attitude, heights, backend, rest[0] if rest else None)
+def curve_config(
+    net: Network,
+    heights_m,
+    *,
+    backend: str = DEFAULT_BACKEND,
+    stress_measure: str = DEFAULT_STRESS_MEASURE,
+    options=None,
+) -> dict:
+    """What identifies a set of utilisation curves (as :func:`search_config` for a search)."""
+    record = options_record(options)
+    return {
+        **({"options": record} if record else {}),
+        "vehicle": net.name,
+        "kind": net.kind,
+        "total_mass_kg": round(net.total_mass, 9),
+        "bending_factors": net.info.get(
+            "bending_factors", {net.kind: net.bending_stiffness_factor}
+        ),
+        "damping": net.info.get("damping", "paper"),
+        "stress_measure": stress_measure,
+        "backend": backend,
+        "heights_m": [float(h) for h in heights_m],
+    }
+
+
+def _curve_sample(net, attitudes, heights_m, backend, options, stress_measure, index) -> list:
+    att = attitudes[index]
+    curves = utilisation_curves(net, att, heights_m, backend, options, stress_measure)
+    return [canonical({**att.describe(), **curves})]
+
+
+def sweep_curves(
+    net: Network,
+    attitudes: list[DropAttitude],
+    heights_m,
+    jsonl: str | Path | None = None,
+    *,
+    backend: str = DEFAULT_BACKEND,
+    stress_measure: str = DEFAULT_STRESS_MEASURE,
+    options=None,
+    executor: Executor | None = None,
+    progress: bool = True,
+) -> list[dict]:
+    """:func:`utilisation_curves` for every attitude, resumable as :func:`search_limits` is (one
+    sample per attitude in the shared results file ``jsonl``, configuration
+    :func:`curve_config`).
+
+    Returns one record per attitude, in order: the attitude's fields (``DropAttitude.describe``)
+    and its curves with lists for arrays.
+    """
+    path = None if jsonl is None else Path(jsonl)
+    return run_sweep(
+        partial(
+            _curve_sample,
+            net,
+            tuple(attitudes),
+            np.asarray(heights_m, float),
+            backend,
+            options,
+            stress_measure,
+        ),
+        range(len(attitudes)),
+        None if path is None else path.parent,
+        config=curve_config(
+            net, heights_m, backend=backend, stress_measure=stress_measure, options=options
+        ),
+        executor=SerialExecutor() if executor is None else executor,
+        records_per_sample=1,
+        progress=progress,
+        desc=f"{net.kind} drops ({backend})",
+        results_file="curves.jsonl" if path is None else path.name,
+        shared=True,
+        sample_keys=[_attitude_key(a) for a in attitudes],
+        unit="attitude",
+    )

@@ -35,6 +35,7 @@ from ..frames import attitude_matrix, rotation_onto
 from ..network import Network, build_prop_guard, build_tensegrity, check_bending_factor
 from ..scenario import wall_scenario
 from ..spec import VehicleSpec, load_spec
+from .provenance import code_version
 from .sweep import Executor, run_sweep, sample_rng
 
 VEHICLES = ("tensegrity", "prop_guard")
@@ -307,40 +308,6 @@ def _decompose(traj, rep: stress.StressReport) -> dict:
         "bending_elastic_stress_at_max_Pa": parts["elastic"][1],
         "bending_total_stress_at_max_Pa": parts["total"][1],
     }
-
-
-PHYSICS_SOURCES = (
-    "analytic/*.py",
-    "sim/*.py",
-    "mjcf/*.py",
-    "forces.py",
-    "network.py",
-    "stress.py",
-    "scenario.py",
-    "trajectory.py",
-    "spec.py",
-    "geometry.py",
-)
-_CODE_VERSION: str | None = None
-
-
-def code_version() -> str:
-    """Short hash of the physics sources this process runs (read once per process).
-
-    Recorded with every sample so a study resumed across a change of the model is visible in its
-    summary (``code_versions``) instead of silently mixing two models."""
-    global _CODE_VERSION
-    if _CODE_VERSION is None:
-        import hashlib
-
-        root = Path(__file__).resolve().parent.parent
-        h = hashlib.sha1()
-        for pattern in PHYSICS_SOURCES:
-            for f in sorted(root.glob(pattern)):
-                h.update(f.name.encode())
-                h.update(f.read_bytes())
-        _CODE_VERSION = h.hexdigest()[:10]
-    return _CODE_VERSION
 
 
 def run_case(config: StudyConfig, direction: np.ndarray, vehicle: str) -> dict:
@@ -687,8 +654,9 @@ def summary_text(summary: dict) -> str:
     lines = [f"{summary['samples']} samples, {measure} stress"]
     if len(summary.get("code_versions", {})) > 1:
         lines.append(
-            f"  WARNING: samples come from {len(summary['code_versions'])} versions of the physics code "
-            f"{summary['code_versions']}; delete the study directory and re-run for one model"
+            f"  WARNING: samples come from {len(summary['code_versions'])} versions of the "
+            f"physics code {summary['code_versions']}; delete the study directory and re-run for "
+            "one model"
         )
     for veh, s in summary["vehicles"].items():
         if s["mean_max_stress_Pa"] is None:

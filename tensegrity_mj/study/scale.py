@@ -49,7 +49,8 @@ def scaled_spec(
         spec: the base spec (Table I).
         s: scale factor, > 0.
         pretension_exponent: pre-tension scales with s ** this (3: a force; 2: fixed pre-stress).
-        wall_exponent: obstacle stiffness scales with s ** this (0: the same wall; 1: similar contact).
+        wall_exponent: obstacle stiffness scales with s ** this (0: the same wall; 1: similar
+            contact).
     """
     if not (isinstance(s, (int, float)) and math.isfinite(s) and s > 0):
         raise ValueError(f"scale factor s = {s!r} is out of range; allowed (0, inf)")
@@ -99,9 +100,9 @@ def _check_scaled_design(spec: VehicleSpec, s: float, pretension_exponent: float
     except SpecError as exc:
         detail = str(exc).replace(f"{spec.source}: ", "")
         raise ValueError(
-            f"scale factor s = {s:g} gives no valid design (the spec scaled: lengths x s, masses and "
-            f"forces x s^3, pre-tension x s^{pretension_exponent:g}): {detail}; use a smaller scale "
-            "factor"
+            f"scale factor s = {s:g} gives no valid design (the spec scaled: lengths x s, masses "
+            f"and forces x s^3, pre-tension x s^{pretension_exponent:g}): {detail}; use a smaller "
+            "scale factor"
         ) from None
 
 
@@ -123,8 +124,8 @@ def run_scale_study(
 ) -> dict:
     """The Monte Carlo at every scale (same directions), resumable per scale in ``out_dir/s_<s>``.
 
-    With ``prop_guard_scaled=False`` the prop guard runs once at scale 1 (``out_dir/prop_guard_s_1``)
-    and the scales run the tensegrity alone.
+    With ``prop_guard_scaled=False`` the prop guard runs once at scale 1
+    (``out_dir/prop_guard_s_1``) and the scales run the tensegrity alone.
 
     Returns:
         {"scales": [...], "rows": [per-scale summary rows], ...} (also written to
@@ -132,8 +133,8 @@ def run_scale_study(
     """
     if not prop_guard_scaled and "tensegrity" not in base.vehicles:
         raise ValueError(
-            "prop_guard_scaled=False (--prop-guard fixed) pairs a scale-1 prop guard with every scale's "
-            "tensegrity; run it with the tensegrity among the vehicles"
+            "prop_guard_scaled=False (--prop-guard fixed) pairs a scale-1 prop guard with every "
+            "scale's tensegrity; run it with the tensegrity among the vehicles"
         )
     rows = []
     fixed_guard: list[dict] = []

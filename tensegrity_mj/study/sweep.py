@@ -1,16 +1,31 @@
-"""A resumable, parallel sweep runner for sample studies (Monte Carlo, wall and drop sweeps).
+"""The one resumable, parallel sweep runner of the package's studies.
 
-A sweep is a list of sample indices and a picklable task ``task(index) -> list[dict]`` whose
-result depends on the index alone (its random inputs are drawn from ``sample_rng(seed, index)``),
-so a sweep gives the same numbers whatever the number of workers or the order samples finish in.
+The Monte Carlo and scale studies, the drop-limit search, the drop-test curves and the cross-check
+all run on :func:`run_sweep`, with one configuration key and one code-version hash
+(:mod:`tensegrity_mj.study.provenance`). A sweep is a list of sample indices and a picklable task
+``task(index) -> list[dict]`` whose result depends on the index alone (its random inputs are drawn
+from ``sample_rng(seed, index)``), so a sweep gives the same numbers whatever the number of workers
+or the order samples finish in. Every record carries ``index`` and ``code_version``.
 
-Results go to ``DIR/results.jsonl``: one JSON object a line, every object carries ``index``.
-Each finished sample's lines are appended with a single ``write`` system call and flushed at
-once, so an interrupted sweep loses at most the samples that were running. Running the same sweep
-again with the same ``DIR`` resumes: finished samples are read back, a torn last line is cut off,
-and only the missing samples run (also when the sample count grew: a sweep can be extended). ``DIR/sweep.json`` holds the sweep's configuration; resuming
-with a different configuration is refused. Once every sample is done the file is rewritten in
-index order (atomically), so it reads in the order the samples were given.
+Results go to ``DIR/results.jsonl`` (or another name: ``results_file``), one JSON object a line.
+Each finished sample's lines are appended with a single ``write`` system call and flushed at once,
+so an interrupted sweep loses at most the samples that were running. Running the same sweep again
+with the same ``DIR`` resumes: finished samples are read back, a torn last line is mended, and only
+the missing samples run (also when the sample count grew: a sweep can be extended).
+
+A folder holds its results in one of two ways:
+
+- its own sweep (the default): ``DIR/sweep.json`` holds the configuration and resuming with a
+  different one is refused; once every sample is done the file is rewritten in index order
+  (atomically), so it reads in the order the samples were given, and a torn tail is cut off;
+- a shared file (``shared=True``: ``limits.jsonl``, the cross-check's and the drop tests' caches):
+  every record carries its configuration and ``config_key`` and the key of its sample (an
+  attitude, a scenario), a run reuses exactly the records of its own configuration and samples and
+  leaves the others alone, and the file is only ever appended to (a torn line is closed and
+  skipped).
+
+Two writers never fill one folder: a sweep holds ``DIR/sweep.lock`` (:class:`FolderLock`) for its
+whole life, and a second run into the folder is refused with a message (:class:`SweepLocked`).
 
 Executors hide where samples run. :class:`LocalExecutor` uses a process pool over the local
 cores (or runs in-process with one worker); a cluster executor (Dask, Ray) only has to implement
@@ -30,9 +45,13 @@ from typing import Any, Callable, Iterable, Iterator, Sequence
 
 import numpy as np
 
+from .provenance import canonical, code_version, config_differences, config_key, json_default
+
 RESULTS_FILE = "results.jsonl"
 CONFIG_FILE = "sweep.json"
 LOCK_FILE = "sweep.lock"
+RUNNER_FIELDS = ("index", "sample", "config_key", "config")
+"""Fields the runner adds to a record (besides ``code_version``)."""
 
 
 class SweepInterrupted(KeyboardInterrupt):
@@ -48,7 +67,9 @@ class FolderLock:
 
     ``fcntl.flock`` is released by the kernel when the process ends, however it ends, so a killed
     run never leaves a stale lock behind; the file itself may stay (it holds the last writer's pid).
-    On a system without ``fcntl`` no lock is taken.
+    A forked child (a pool worker) closes its copy of the descriptor at once: the lock belongs to
+    the sweep, and a worker that outlives it (one executor serving several sweeps) must not keep
+    the folder locked. On a system without ``fcntl`` no lock is taken.
     """
 
     def __init__(self, out_dir: Path):
@@ -75,8 +96,8 @@ class FolderLock:
 
             os.close(fd)
             warnings.warn(
-                f"{self.path}: cannot lock the sweep folder ({exc.strerror}); make sure only one run "
-                "writes into it",
+                f"{self.path}: cannot lock the sweep folder ({exc.strerror}); make sure only one "
+                "run writes into it",
                 RuntimeWarning,
                 stacklevel=2,
             )
@@ -84,12 +105,31 @@ class FolderLock:
         os.ftruncate(fd, 0)
         os.write(fd, f"{os.getpid()}\n".encode())
         self._fd = fd
+        _HELD_LOCKS.add(self)
         return self
 
     def __exit__(self, *exc):
+        _HELD_LOCKS.discard(self)
         if self._fd is not None:
             os.close(self._fd)  # releases the flock
             self._fd = None
+
+
+_HELD_LOCKS: set[FolderLock] = set()
+
+
+def _drop_locks_in_child() -> None:
+    for lock in _HELD_LOCKS:
+        try:
+            os.close(lock._fd)
+        except OSError:
+            pass
+        lock._fd = None
+    _HELD_LOCKS.clear()
+
+
+if hasattr(os, "register_at_fork"):
+    os.register_at_fork(after_in_child=_drop_locks_in_child)
 
 
 def sample_rng(seed: int, index: int) -> np.random.Generator:
@@ -233,29 +273,27 @@ def make_executor(name: str = "local", workers: int | None = None) -> Executor:
 # --------------------------------------------------------------------------------------------
 
 
-def _json_default(obj):
-    if isinstance(obj, np.ndarray):
-        return obj.tolist()
-    if isinstance(obj, np.generic):
-        return obj.item()
-    raise TypeError(f"{type(obj).__name__} is not JSON serialisable")
-
-
 def _dumps(record: dict) -> str:
-    return json.dumps(record, default=_json_default, allow_nan=True)
+    return json.dumps(record, default=json_default, allow_nan=True)
 
 
-def read_results(path: str | Path, repair: bool = False) -> list[dict]:
-    """Read a ``results.jsonl``; a torn last line (interrupted write) is skipped.
+def read_results(path: str | Path, repair: bool = False, shared: bool = False) -> list[dict]:
+    """Read a results file; a torn last line (interrupted write) is skipped.
 
     Args:
         path: the file (missing file: no records).
-        repair: also cut the torn tail off the file, so later appends start on a fresh line.
+        repair: also mend the torn tail, so later appends start on a fresh line: cut it off (a
+            sweep's own ``results.jsonl``), or close it with a newline (``shared``).
+        shared: a file that several configurations share (``run_sweep(..., shared=True)``): it is
+            only ever appended to, so a line torn by an interruption stays in it, closed; lines
+            that are not JSON objects are skipped instead of being an error.
     """
     path = Path(path)
     if not path.exists():
         return []
     data = path.read_bytes()
+    if shared:
+        return _read_shared(path, data, repair)
     records, good_end, pos = [], 0, 0
     while pos < len(data):
         nl = data.find(b"\n", pos)
@@ -284,6 +322,21 @@ def read_results(path: str | Path, repair: bool = False) -> list[dict]:
     if repair and good_end < len(data):
         with open(path, "r+b") as fh:
             fh.truncate(good_end)
+    return records
+
+
+def _read_shared(path: Path, data: bytes, repair: bool) -> list[dict]:
+    records = []
+    for line in data.splitlines():
+        try:
+            rec = json.loads(line)
+        except (json.JSONDecodeError, UnicodeDecodeError):
+            continue  # a line torn by an interruption (closed by an earlier repair)
+        if isinstance(rec, dict):
+            records.append(rec)
+    if repair and data and not data.endswith(b"\n"):
+        with open(path, "ab") as fh:
+            fh.write(b"\n")
     return records
 
 
@@ -316,37 +369,26 @@ class ResultsWriter:
         self.close()
 
 
+def _rewrite(path: Path, records: list[dict]) -> None:
+    tmp = path.with_suffix(path.suffix + ".tmp")
+    with open(tmp, "w") as fh:
+        for r in records:
+            fh.write(_dumps(r) + "\n")
+        fh.flush()
+        os.fsync(fh.fileno())
+    os.replace(tmp, path)
+
+
 # --------------------------------------------------------------------------------------------
-# Runner
+# Where a sweep keeps its records: its own file, a shared file, or memory
 # --------------------------------------------------------------------------------------------
-
-
-def _same_config(old, new) -> bool:
-    """Equal configurations, where a key missing from ``old`` and empty in ``new`` (None, "", [] or
-    {}) counts as equal (an optional spec field added since the sweep started, at its default)."""
-    if isinstance(old, dict) and isinstance(new, dict):
-        keys = set(old) | set(new)
-        return all(
-            _same_config(old[k], new[k])
-            if (k in old and k in new)
-            else (k not in old and new[k] in (None, "", [], {}))
-            for k in keys
-        )
-    return old == new
-
-
-def config_differences(old: dict, new: dict) -> list[str]:
-    """The top-level keys in which two run configurations differ (``_same_config``'s rule: a key
-    new since ``old`` was written and at its empty default does not count)."""
-    new = json.loads(json.dumps(new, default=_json_default, sort_keys=True))
-    return sorted(k for k in set(old) | set(new) if not _same_config(old.get(k), new.get(k)))
 
 
 def _check_config(out_dir: Path, config: dict) -> None:
     """Refuse to resume a sweep with another configuration. The sample count may change: samples
     are independent, so a sweep can be extended (or a prefix re-summarised) without redoing any."""
     path = out_dir / CONFIG_FILE
-    new = json.loads(json.dumps(config, default=_json_default, sort_keys=True))
+    new = canonical(config)
     if path.exists():
         try:
             old = json.loads(path.read_text())
@@ -354,8 +396,8 @@ def _check_config(out_dir: Path, config: dict) -> None:
             old = None
         if not isinstance(old, dict):
             raise ValueError(
-                f"{path} is not a sweep configuration (empty or not JSON); delete it (and the folder's "
-                "results, which it describes) or use another --out directory"
+                f"{path} is not a sweep configuration (empty or not JSON); delete it (and the "
+                "folder's results, which it describes) or use another --out directory"
             )
         old.pop("indices", None)  # written by earlier versions; not part of the config
         diff = config_differences(old, new)
@@ -367,67 +409,198 @@ def _check_config(out_dir: Path, config: dict) -> None:
     path.write_text(json.dumps(new, sort_keys=True, indent=1) + "\n")
 
 
+class _Store:
+    """Records of one sweep in memory (no folder): nothing is saved, nothing resumes."""
+
+    path: Path | None = None
+
+    def __init__(self, indices: list[int], records_per_sample: int | None):
+        self.indices = indices
+        self.records_per_sample = records_per_sample
+        self.by_index: dict[int, list[dict]] = {}
+
+    def stamp(self, index: int, records: list[dict]) -> list[dict]:
+        out = [{"index": index, **r} for r in records]
+        for r in out:
+            r.setdefault("code_version", code_version())
+        return out
+
+    def open(self) -> None:
+        pass
+
+    def append(self, index: int, records: list[dict]) -> None:
+        self.by_index[index] = records
+
+    def close(self) -> None:
+        pass
+
+    def finish(self) -> list[dict]:
+        return [r for i in self.indices if i in self.by_index for r in self.by_index[i]]
+
+
+class _OwnedFile(_Store):
+    """A folder that holds one sweep: ``sweep.json`` pins its configuration, the results file is
+    its own (rewritten in index order at the end, a torn tail cut off)."""
+
+    def __init__(self, indices, records_per_sample, path: Path, config: dict):
+        super().__init__(indices, records_per_sample)
+        self.path = path
+        _check_config(path.parent, config)
+        for rec in read_results(path, repair=True):
+            self.by_index.setdefault(int(rec["index"]), []).append(rec)
+        n = records_per_sample
+        if n is not None:
+            torn = [i for i, recs in self.by_index.items() if len(recs) < n]
+            doubled = [i for i, recs in self.by_index.items() if len(recs) > n]
+            for i in torn:  # samples cut short: run again
+                del self.by_index[i]
+            for i in doubled:  # a sample written twice (an unlocked writer): keep its first copy
+                self.by_index[i] = self.by_index[i][:n]
+            if torn or doubled:
+                _rewrite(path, [r for i in self.by_index for r in self.by_index[i]])
+        self._writer: ResultsWriter | None = None
+
+    def open(self) -> None:
+        self._writer = ResultsWriter(self.path)
+
+    def append(self, index, records) -> None:
+        self._writer.append(records)
+        super().append(index, records)
+
+    def close(self) -> None:
+        if self._writer is not None:
+            self._writer.close()
+
+    def finish(self) -> list[dict]:
+        ordered = super().finish()
+        wanted = set(self.indices)
+        extra = [r for i in self.by_index if i not in wanted for r in self.by_index[i]]
+        _rewrite(self.path, ordered + extra)
+        return ordered
+
+
+class _SharedFile(_OwnedFile):
+    """A results file that several configurations share, appended to only. Every record carries
+    its configuration (``config``, ``config_key``) and its sample's key (``sample``); a sample is
+    done when a record of the same configuration key and sample key is on file, whatever its
+    position in an earlier run."""
+
+    def __init__(self, indices, records_per_sample, path: Path, config: dict, sample_keys: list):
+        _Store.__init__(self, indices, records_per_sample)
+        self.path = path
+        self.config = canonical(config)
+        self.key = config_key(self.config)
+        self.sample_of = dict(zip(indices, sample_keys))
+        found: dict[str, dict] = {}
+        for rec in read_results(path, repair=True, shared=True):
+            if rec.get("config_key") == self.key and "sample" in rec:
+                found.setdefault(_sample_id(rec["sample"]), rec)  # first copy wins
+        for i in indices:
+            rec = found.get(_sample_id(self.sample_of[i]))
+            if rec is not None:
+                self.by_index[i] = [{**rec, "index": i}]
+        self._writer = None
+
+    def stamp(self, index, records) -> list[dict]:
+        if len(records) != 1:
+            raise ValueError(
+                f"a sample of a shared results file is one record; sample {index} gave "
+                f"{len(records)}"
+            )
+        rec = {"index": index, "sample": self.sample_of[index], "config_key": self.key}
+        rec.update(records[0])
+        rec.setdefault("code_version", code_version())
+        rec["config"] = self.config
+        return [rec]
+
+    def finish(self) -> list[dict]:
+        return _Store.finish(self)
+
+
+def _sample_id(sample) -> str:
+    return json.dumps(sample, sort_keys=True)
+
+
+# --------------------------------------------------------------------------------------------
+# Runner
+# --------------------------------------------------------------------------------------------
+
+
 def run_sweep(
     task: Callable[[int], list[dict]],
     indices: Sequence[int],
-    out_dir: str | Path,
+    out_dir: str | Path | None,
     *,
     config: dict | None = None,
     executor: Executor | None = None,
     records_per_sample: int | None = None,
     progress: bool = True,
     desc: str = "samples",
+    results_file: str = RESULTS_FILE,
+    shared: bool = False,
+    sample_keys: Sequence | None = None,
+    unit: str = "sample",
 ) -> list[dict]:
-    """Run ``task`` for every sample index not yet in ``out_dir/results.jsonl``; return all records.
+    """Run ``task`` for every sample index whose records are not yet on file; return all records.
 
     Args:
         task: picklable ``task(index) -> list[dict]`` (a top-level function or a
             ``functools.partial`` of one); its result must depend on ``index`` only. The runner adds
-            ``index`` to every record.
+            ``index`` and ``code_version`` (:func:`~tensegrity_mj.study.provenance.code_version`,
+            unless the task set it) to every record.
         indices: the sample indices of the sweep, in the order the final file should list them.
-        out_dir: directory for ``results.jsonl`` and ``sweep.json`` (created).
-        config: JSON-able description of the sweep (seed, spec, backend, ...); resuming with a
-            different one raises ``ValueError``.
+        out_dir: directory for the results file (created), locked for the sweep's life
+            (:class:`FolderLock`); None: keep the records in memory only (nothing resumes).
+        config: JSON-able description of the sweep (seed, spec, backend, ...). By default it is
+            written to ``out_dir/sweep.json`` and resuming with a different one raises
+            ``ValueError``; with ``shared`` it is each record's configuration instead.
         executor: where samples run (default: :class:`LocalExecutor` over all cores).
         records_per_sample: when given, a sample with fewer records on file counts as unfinished.
         progress: show a tqdm bar.
         desc: the bar's label.
+        results_file: the results file's name in ``out_dir``.
+        shared: the results file may hold several configurations' samples (a drop-limit search's
+            ``limits.jsonl``, a cache): no ``sweep.json``, every record carries ``config``,
+            ``config_key`` (:func:`~tensegrity_mj.study.provenance.config_key`) and ``sample``,
+            records of other configurations are kept, and the file is only ever appended to (a
+            torn line is closed and skipped). A sample is then one record.
+        sample_keys: with ``shared``, a JSON-able key per index that identifies the sample (an
+            attitude, a scenario), so a sample is reused only for the same configuration and key,
+            whatever its index in an earlier run (default: the index).
+        unit: the bar's unit.
 
     Returns:
         Every record of ``indices``, in that order (records of one sample in task order). Records of
         other indices already on file (a longer earlier run) stay in the file, after these.
     """
-    out_dir = Path(out_dir)
-    out_dir.mkdir(parents=True, exist_ok=True)
     indices = [int(i) for i in indices]
     if len(set(indices)) != len(indices):
         raise ValueError("sweep indices must be unique")
+    if sample_keys is not None:
+        if not shared:
+            raise ValueError("sample_keys identify samples of a shared results file (shared=True)")
+        sample_keys = [canonical(k) for k in sample_keys]
+        if len(sample_keys) != len(indices):
+            raise ValueError(f"{len(sample_keys)} sample keys for {len(indices)} indices")
+    if shared and records_per_sample not in (None, 1):
+        raise ValueError("a sample of a shared results file is one record (records_per_sample=1)")
+    if out_dir is None:
+        return _run(task, _Store(indices, records_per_sample), executor, progress, desc, unit)
+    out_dir = Path(out_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
     with FolderLock(out_dir):
-        return _run_locked(
-            task, indices, out_dir, config, executor, records_per_sample, progress, desc
-        )
+        path = out_dir / results_file
+        if shared:
+            keys = indices if sample_keys is None else sample_keys
+            store = _SharedFile(indices, records_per_sample, path, config or {}, keys)
+        else:
+            store = _OwnedFile(indices, records_per_sample, path, config or {})
+        return _run(task, store, executor, progress, desc, unit)
 
 
-def _run_locked(
-    task, indices, out_dir: Path, config, executor, records_per_sample, progress, desc
-) -> list[dict]:
-    _check_config(out_dir, config or {})
-    path = out_dir / RESULTS_FILE
-    by_index: dict[int, list[dict]] = {}
-    for rec in read_results(path, repair=True):
-        by_index.setdefault(int(rec["index"]), []).append(rec)
-    wanted = set(indices)
-    if records_per_sample is not None:
-        torn = [i for i, recs in by_index.items() if len(recs) < records_per_sample]
-        doubled = [i for i, recs in by_index.items() if len(recs) > records_per_sample]
-        for i in torn:  # samples cut short: run again
-            del by_index[i]
-        for i in doubled:  # a sample written twice (an unlocked writer): keep its first copy
-            by_index[i] = by_index[i][:records_per_sample]
-        if torn or doubled:
-            _rewrite(path, [r for i in by_index for r in by_index[i]])
-    todo = [i for i in indices if i not in by_index]
-
+def _run(task, store: _Store, executor, progress, desc, unit) -> list[dict]:
+    indices = store.indices
+    todo = [i for i in indices if i not in store.by_index]
     own_executor = executor is None
     if own_executor:
         executor = LocalExecutor()
@@ -439,40 +612,26 @@ def _run_locked(
             total=len(indices),
             initial=len(indices) - len(todo),
             desc=desc,
-            unit="sample",
+            unit=unit,
             dynamic_ncols=True,
         )
     try:
-        with ResultsWriter(path) as writer:
-            for index, records in executor.imap_unordered(task, todo):
-                records = [{"index": index, **r} for r in records]
-                writer.append(records)
-                by_index[index] = records
-                if bar is not None:
-                    bar.update(1)
+        store.open()
+        for index, records in executor.imap_unordered(task, todo):
+            store.append(index, store.stamp(index, records))
+            if bar is not None:
+                bar.update(1)
     except KeyboardInterrupt:
-        done = sum(1 for i in indices if i in by_index)
+        done = sum(1 for i in indices if i in store.by_index)
+        where = f"are saved in {store.path}" if store.path else "ran (none saved: no folder)"
         raise SweepInterrupted(
-            f"interrupted: {done} of {len(indices)} samples are saved in {path}; "
+            f"interrupted: {done} of {len(indices)} samples {where}; "
             "run the same command again to resume from there"
         ) from None
     finally:
+        store.close()
         if bar is not None:
             bar.close()
         if own_executor:
             executor.close()
-
-    ordered = [r for i in indices if i in by_index for r in by_index[i]]
-    extra = [r for i in by_index if i not in wanted for r in by_index[i]]
-    _rewrite(path, ordered + extra)
-    return ordered
-
-
-def _rewrite(path: Path, records: list[dict]) -> None:
-    tmp = path.with_suffix(path.suffix + ".tmp")
-    with open(tmp, "w") as fh:
-        for r in records:
-            fh.write(_dumps(r) + "\n")
-        fh.flush()
-        os.fsync(fh.fileno())
-    os.replace(tmp, path)
+    return store.finish()
