@@ -672,7 +672,8 @@ def summary_text(summary: dict) -> str:
     if "paired_samples" in summary:
         r = summary["ratio_prop_guard_over_tensegrity"]
         lines.append(
-            f"  tensegrity < half the prop guard: {summary['fraction_tensegrity_below_half_prop_guard'] * 100:.1f} %"
+            "  tensegrity < half the prop guard: "
+            f"{summary['fraction_tensegrity_below_half_prop_guard'] * 100:.1f} %"
             f"   prop guard better: {summary['fraction_prop_guard_better'] * 100:.1f} %"
             f"   ratio of means {r['of_means']:.2f}, median ratio {r['median']:.2f}"
         )
@@ -685,7 +686,8 @@ def summary_text(summary: dict) -> str:
             if isinstance(v, dict) and v.get("mean_max_stress_Pa") is not None
         )
         frac = (
-            f"; tensegrity < half the prop guard {h['fraction_tensegrity_below_half_prop_guard'] * 100:.1f} %, "
+            "; tensegrity < half the prop guard "
+            f"{h['fraction_tensegrity_below_half_prop_guard'] * 100:.1f} %, "
             f"prop guard better {h['fraction_prop_guard_better'] * 100:.1f} %"
             if "fraction_prop_guard_better" in h
             else ""
