@@ -36,6 +36,7 @@ import numpy as np
 
 from ..stress import check_measure, stress_history, utilisation_history
 from ..trajectory import Trajectory
+from .video import check_mp4_path, write_mp4
 
 DEFAULT_SLOWMO = 200.0
 """Default slow-motion factor: a 5 ms impact becomes a 1 s clip."""
@@ -475,9 +476,6 @@ def render_trajectory(
     Returns:
         The path written. ``traj.extras`` is not touched; render timing is in ``last_render_stats``.
     """
-    import imageio_ffmpeg
-    import mediapy
-
     duration = float(traj.t[-1] - traj.t[0])
     if slowmo is None:
         slowmo = (
@@ -491,13 +489,9 @@ def render_trajectory(
         raise ValueError(f"fps = {fps!r} is out of range; allowed integers [1, 240]")
     if width % 2 or height % 2:
         raise ValueError(f"video size {width}x{height} px must be even in both directions (H.264)")
-    path = Path(path)
-    if path.suffix.lower() not in (".mp4", ".m4v", ".mov"):
-        raise ValueError(
-            f"video file {path} must end in .mp4 (H.264 through ffmpeg); "
-            "write a still frame with a .png name through `tensegrity-mj render`"
-        )
-    path.parent.mkdir(parents=True, exist_ok=True)
+    path = check_mp4_path(
+        path, "write a still frame with a .png name through `tensegrity-mj render`"
+    )
     verdict = _verdict(report)
     times = frame_times(float(traj.t[0]), float(traj.t[-1]), slowmo, fps)
     frames = np.empty((len(times), height, width, 3), np.uint8)
@@ -522,8 +516,7 @@ def render_trajectory(
             frames[k] = r.frame(times[k], prev, overlay=text)
             prev = times[k]
     t_render = time.perf_counter() - t_start
-    mediapy.set_ffmpeg(imageio_ffmpeg.get_ffmpeg_exe())
-    mediapy.write_video(path, frames, fps=fps)
+    write_mp4(path, frames, fps)
     global last_render_stats
     last_render_stats = {
         "frames": len(times),
