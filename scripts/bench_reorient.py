@@ -1,6 +1,7 @@
 """Benchmarks of the re-orientation chain (issue 4), printed as figures.
 
-    python scripts/bench_reorient.py [--spec experimental_vehicle] [--quick] [--json runs/bench_reorient.json]
+    python scripts/bench_reorient.py [--spec experimental_vehicle] [--quick]
+        [--json runs/bench_reorient.json]
 
 1. Mixer call time per backend (median, p99): on the torque commands of a closed-loop episode
    (start face 12, the mixer as the controller calls it) and on the 100 x 100 Fig. 10 grid
@@ -25,6 +26,16 @@ from pathlib import Path
 
 import numpy as np
 
+from tensegrity_mj.reorient import mixer as mixer_mod
+from tensegrity_mj.reorient.closed_loop import run_all_faces, run_reorientation
+from tensegrity_mj.reorient.converters import compare_converters
+from tensegrity_mj.reorient.env import ReorientConfig
+from tensegrity_mj.reorient.feasibility import feasibility_map
+from tensegrity_mj.reorient.payload import payload_capacity
+from tensegrity_mj.reorient.rotation import face_rotation
+from tensegrity_mj.reorient.vehicle import reorient_vehicle
+from tensegrity_mj.spec import load_spec
+
 
 def _stats(samples_s, cpu_s=None) -> dict:
     a = np.asarray(samples_s) * 1e6
@@ -40,11 +51,6 @@ def _stats(samples_s, cpu_s=None) -> dict:
 
 
 def bench_mixer(spec, vehicle, quick: bool) -> dict:
-    from tensegrity_mj.reorient import mixer as mixer_mod
-    from tensegrity_mj.reorient.closed_loop import run_reorientation
-    from tensegrity_mj.reorient.converters import compare_converters
-    from tensegrity_mj.reorient.rotation import face_rotation
-
     # Record the controller's calls during one episode.
     calls = []
     original = mixer_mod.ThrustMixer.mix
@@ -99,13 +105,13 @@ def bench_mixer(spec, vehicle, quick: bool) -> dict:
                 },
                 "fig10_grid": _stats(gt, gc),
             }
+            cl, grid10 = out[key]["closed_loop"], out[key]["fig10_grid"]
             print(
-                f"  mixer {key:24s} closed-loop commands: median {out[key]['closed_loop']['median_us']:7.1f} us, "
-                f"p99 {out[key]['closed_loop']['p99_us']:8.1f} us (n = {len(times)}, stage 2: "
-                f"{100 * out[key]['closed_loop']['stage2_fraction']:.1f} %); Fig. 10 grid: median "
-                f"{out[key]['fig10_grid']['median_us']:8.1f} us, p99 {out[key]['fig10_grid']['p99_us']:8.1f} us; "
-                f"CPU time: median {out[key]['closed_loop']['cpu_median_us']:.1f} us, p99 "
-                f"{out[key]['closed_loop']['cpu_p99_us']:.1f} us",
+                f"  mixer {key:24s} closed-loop commands: median {cl['median_us']:7.1f} us, "
+                f"p99 {cl['p99_us']:8.1f} us (n = {len(times)}, stage 2: "
+                f"{100 * cl['stage2_fraction']:.1f} %); Fig. 10 grid: median "
+                f"{grid10['median_us']:8.1f} us, p99 {grid10['p99_us']:8.1f} us; "
+                f"CPU time: median {cl['cpu_median_us']:.1f} us, p99 {cl['cpu_p99_us']:.1f} us",
                 flush=True,
             )
     return out
@@ -117,13 +123,6 @@ def main(argv=None) -> int:
     p.add_argument("--quick", action="store_true", help="smaller samples (smoke run)")
     p.add_argument("--json", default="runs/bench_reorient.json")
     a = p.parse_args(argv)
-
-    from tensegrity_mj.reorient.closed_loop import ReorientConfig, run_all_faces
-    from tensegrity_mj.reorient.converters import compare_converters
-    from tensegrity_mj.reorient.feasibility import feasibility_map
-    from tensegrity_mj.reorient.payload import payload_capacity
-    from tensegrity_mj.reorient.vehicle import reorient_vehicle
-    from tensegrity_mj.spec import load_spec
 
     spec = load_spec(a.spec)
     vehicle = reorient_vehicle(spec)
@@ -141,8 +140,8 @@ def main(argv=None) -> int:
         t.append(time.perf_counter() - t0)
     res["feasibility_map_s"] = float(np.median(t))
     print(
-        f"2. feasibility map: {np.median(t):.3f} s median of {reps} (min {min(t):.3f} s; target 0.5 s, paper's code "
-        f"~5 s): {len(fmap.feasible_pairs)} feasible pairs"
+        f"2. feasibility map: {np.median(t):.3f} s median of {reps} (min {min(t):.3f} s; target "
+        f"0.5 s, paper's code ~5 s): {len(fmap.feasible_pairs)} feasible pairs"
     )
 
     t = []
@@ -162,8 +161,8 @@ def main(argv=None) -> int:
     res["converters_s"] = time.perf_counter() - t0
     res["converters"] = cmp.summary()
     print(
-        f"4. converter comparison {n} x {n}, three methods: {res['converters_s']:.2f} s (target 5 s, paper's "
-        f"code 23 min); "
+        f"4. converter comparison {n} x {n}, three methods: {res['converters_s']:.2f} s "
+        "(target 5 s, paper's code 23 min); "
         + "; ".join(
             f"{k}: error-free {100 * v['error_free_fraction']:.1f} %, {v['time_s']:.2f} s"
             for k, v in cmp.summary().items()
@@ -197,9 +196,9 @@ def main(argv=None) -> int:
         "load_average_end": os.getloadavg()[0],
     }
     print(
-        f"5. closed loop, {len(runs)} start faces: {sum(r.success for r in runs)} successes; {sim:.1f} s simulated in "
-        f"{wall:.1f} s wall ({sim / wall:.1f}x real time) / {cpu:.1f} s CPU ({sim / cpu:.1f}x); target 10x; "
-        f"load average {os.getloadavg()[0]:.1f}"
+        f"5. closed loop, {len(runs)} start faces: {sum(r.success for r in runs)} successes; "
+        f"{sim:.1f} s simulated in {wall:.1f} s wall ({sim / wall:.1f}x real time) / {cpu:.1f} s "
+        f"CPU ({sim / cpu:.1f}x); target 10x; load average {os.getloadavg()[0]:.1f}"
     )
     Path(a.json).parent.mkdir(parents=True, exist_ok=True)
     Path(a.json).write_text(json.dumps(res, indent=1))

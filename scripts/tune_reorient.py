@@ -1,12 +1,17 @@
 """Sweep the re-orientation controller's T, zeta_r, omega_r over all 18 start faces (dm_env task).
 
-Each combination runs the paper's controller (FSM + tracking controller + QP mixer) as the policy of
-:class:`tensegrity_mj.reorient.env.ReorientEnv` from every non-takeoff face and reports the success
-rate, the mean time to reach a takeoff face (successful episodes) and the peak |thrust|.
+Each combination runs the paper's controller (:class:`~tensegrity_mj.reorient.closed_loop.
+ControllerPolicy`) on the task (:class:`~tensegrity_mj.reorient.env.ReorientEnv`) through the one
+episode loop (:func:`~tensegrity_mj.reorient.closed_loop.run_episode`) from every non-takeoff face,
+and reports the success rate, the mean time to reach a takeoff face (successful episodes) and the
+peak |thrust|. The combinations run on :func:`tensegrity_mj.study.sweep.run_sweep`, one a sample:
+``OUT/results.jsonl`` keeps each finished one, so an interrupted sweep resumes with the same
+command, and a larger grid reuses the combinations already on file (same spec, push, time limit
+and code version).
 
     python scripts/tune_reorient.py [--spec experimental_vehicle] [--T 0.3,0.4,0.6,1]
-        [--zeta 0.5,1] [--omega 5,10,20] [--push 0] [--workers 2]
-        [--json runs/tune_reorient.json] [--figure docs/reorient_tuning.png]
+        [--zeta 0.5,1] [--omega 5,10,20] [--push 0] [--max-time 20] [--workers 2]
+        [--out runs/tune_reorient] [--figure docs/reorient_tuning.png] [--replot DIR]
 """
 
 from __future__ import annotations
@@ -15,10 +20,21 @@ import argparse
 import itertools
 import json
 import time
-from concurrent.futures import ProcessPoolExecutor
+from dataclasses import asdict
+from functools import partial
 from pathlib import Path
 
 import numpy as np
+
+from tensegrity_mj.reorient.closed_loop import ControllerPolicy, run_episode
+from tensegrity_mj.reorient.env import ReorientConfig, ReorientEnv
+from tensegrity_mj.spec import load_spec
+from tensegrity_mj.study.provenance import code_version
+from tensegrity_mj.study.sweep import LocalExecutor, run_sweep
+from tensegrity_mj.viz.plots import save_figure
+
+SWEPT = ("trajectory_time_s", "zeta", "omega_radps")
+RUNNER_KEYS = ("index", "sample", "config", "config_key", "code_version")
 
 
 def _floats(text: str) -> list[float]:
@@ -33,37 +49,36 @@ def _floats(text: str) -> list[float]:
     return out
 
 
-def _run_combo(args) -> dict:
-    spec_name, t, zeta, omega, push, max_time = args
-    from tensegrity_mj.reorient.closed_loop import ReorientConfig
-    from tensegrity_mj.reorient.env import ControllerPolicy, ReorientEnv, run_episode
-    from tensegrity_mj.spec import load_spec
-
+def run_combo(spec_name: str, push: float, max_time: float, combos: tuple, index: int) -> list:
+    """The sweep's task: the 18 episodes of combination ``combos[index]`` = (T, zeta, omega)."""
+    t, zeta, omega = combos[index]
     spec = load_spec(spec_name)
     cfg = ReorientConfig.from_spec(
         spec, trajectory_time_s=t, zeta=zeta, omega_radps=omega, push_N=push, max_time_s=max_time
     )
     env = ReorientEnv(spec, config=cfg)
-    policy = ControllerPolicy(env, cfg)
+    policy = ControllerPolicy(env)
     t0 = time.perf_counter()
     episodes = [run_episode(env, policy, f) for f in env.start_faces]
     wall = time.perf_counter() - t0
     ok = [e for e in episodes if e["success"]]
-    return {
-        "T_s": t,
-        "zeta": zeta,
-        "omega_radps": omega,
-        "push_N": push,
-        "success_rate": len(ok) / len(episodes),
-        "successes": len(ok),
-        "episodes": len(episodes),
-        "mean_time_s": float(np.mean([e["time_s"] for e in ok])) if ok else float("nan"),
-        "max_time_s": float(np.max([e["time_s"] for e in ok])) if ok else float("nan"),
-        "peak_thrust_N": float(np.max([e["peak_thrust_N"] for e in episodes])),
-        "failed_faces": [e["start_face"] for e in episodes if not e["success"]],
-        "simulated_s": float(sum(e["time_s"] for e in episodes)),
-        "wall_s": wall,
-    }
+    return [
+        {
+            "T_s": t,
+            "zeta": zeta,
+            "omega_radps": omega,
+            "push_N": push,
+            "success_rate": len(ok) / len(episodes),
+            "successes": len(ok),
+            "episodes": len(episodes),
+            "mean_time_s": float(np.mean([e["time_s"] for e in ok])) if ok else float("nan"),
+            "max_time_s": float(np.max([e["time_s"] for e in ok])) if ok else float("nan"),
+            "peak_thrust_N": float(np.max([e["peak_thrust_N"] for e in episodes])),
+            "failed_faces": [e["start_face"] for e in episodes if not e["success"]],
+            "simulated_s": float(sum(e["time_s"] for e in episodes)),
+            "wall_s": wall,
+        }
+    ]
 
 
 def plot(rows: list[dict], path: str, title: str) -> None:
@@ -71,8 +86,6 @@ def plot(rows: list[dict], path: str, title: str) -> None:
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
-
-    from tensegrity_mj.viz.plots import save_figure
 
     ts = sorted({r["T_s"] for r in rows})
     zs = sorted({r["zeta"] for r in rows})
@@ -134,49 +147,77 @@ def main(argv=None) -> int:
     )
     p.add_argument("--max-time", type=float, default=20.0, help="episode limit (simulated s)")
     p.add_argument("--workers", type=int, default=2)
-    p.add_argument("--json", default="runs/tune_reorient.json")
+    p.add_argument(
+        "--out",
+        default="runs/tune_reorient",
+        help="sweep folder: results.jsonl (resumable) and summary.json",
+    )
     p.add_argument("--figure", default="docs/reorient_tuning.png")
     p.add_argument(
         "--replot",
         default=None,
-        metavar="JSON",
-        help="only redraw the figure from a previous --json",
+        metavar="DIR",
+        help="only redraw the figure from a previous --out folder (or its summary.json)",
     )
     a = p.parse_args(argv)
     if a.replot:
-        d = json.loads(Path(a.replot).read_text())
+        src = Path(a.replot)
+        d = json.loads((src / "summary.json" if src.is_dir() else src).read_text())
         plot(d["rows"], a.figure, f"{d['spec']}: re-orientation from the 18 non-takeoff faces")
         print(f"wrote {a.figure}")
         return 0
-    combos = [
-        (a.spec, t, z, w, a.push, a.max_time) for t, z, w in itertools.product(a.T, a.zeta, a.omega)
-    ]
+    combos = tuple(itertools.product(a.T, a.zeta, a.omega))
+    base = asdict(ReorientConfig.from_spec(load_spec(a.spec), push_N=a.push, max_time_s=a.max_time))
+    config = {
+        "study": "tune_reorient",
+        "spec": a.spec,
+        "code_version": code_version(),
+        "config": {k: v for k, v in base.items() if k not in SWEPT},
+    }
     t0 = time.perf_counter()
-    with ProcessPoolExecutor(max_workers=max(1, a.workers)) as pool:
-        rows = list(pool.map(_run_combo, combos))
+    with LocalExecutor(max(1, a.workers)) as executor:
+        records = run_sweep(
+            partial(run_combo, a.spec, a.push, a.max_time, combos),
+            range(len(combos)),
+            a.out,
+            config=config,
+            executor=executor,
+            records_per_sample=1,
+            desc="combinations",
+            shared=True,
+            sample_keys=[{"T_s": t, "zeta": z, "omega_radps": w} for t, z, w in combos],
+            unit="combination",
+        )
     wall = time.perf_counter() - t0
+    rows = [{k: v for k, v in r.items() if k not in RUNNER_KEYS} for r in records]
     print(
-        f"{'T':>5} {'zeta':>5} {'omega':>6} {'success':>8} {'mean t':>7} {'max t':>6} {'peak f':>7}  failed"
+        f"{'T':>5} {'zeta':>5} {'omega':>6} {'success':>8} {'mean t':>7} {'max t':>6} "
+        f"{'peak f':>7}  failed"
     )
     for r in rows:
         print(
-            f"{r['T_s']:5.2f} {r['zeta']:5.2f} {r['omega_radps']:6.1f} {r['successes']:4d}/{r['episodes']:<3d} "
-            f"{r['mean_time_s']:7.2f} {r['max_time_s']:6.2f} {r['peak_thrust_N']:7.2f}  {r['failed_faces'] or ''}"
+            f"{r['T_s']:5.2f} {r['zeta']:5.2f} {r['omega_radps']:6.1f} "
+            f"{r['successes']:4d}/{r['episodes']:<3d} {r['mean_time_s']:7.2f} "
+            f"{r['max_time_s']:6.2f} {r['peak_thrust_N']:7.2f}  {r['failed_faces'] or ''}"
         )
     sim = sum(r["simulated_s"] for r in rows)
+    ran = sum(r["wall_s"] for r in rows)
     print(
-        f"{len(rows)} combinations x 18 faces: {sim:.0f} s simulated in {wall:.0f} s wall "
-        f"({a.workers} workers, {sim / wall:.1f}x real time overall)"
+        f"{len(rows)} combinations x 18 faces: {sim:.0f} s simulated, {ran:.0f} s of episodes "
+        f"({sim / max(ran, 1e-9):.1f}x real time a worker); this run {wall:.0f} s wall "
+        f"({a.workers} workers; combinations already in {a.out} are reused, not run again)"
     )
-    Path(a.json).parent.mkdir(parents=True, exist_ok=True)
-    Path(a.json).write_text(json.dumps({"spec": a.spec, "rows": rows, "wall_s": wall}, indent=1))
+    summary = Path(a.out) / "summary.json"
+    summary.write_text(
+        json.dumps({"spec": a.spec, "config": config, "rows": rows, "wall_s": wall}, indent=1)
+    )
     plot(
         rows,
         a.figure,
         f"{a.spec}: re-orientation from the 18 non-takeoff faces"
         + (f", push {a.push:g} N" if a.push else ""),
     )
-    print(f"wrote {a.json} and {a.figure}")
+    print(f"wrote {summary} and {a.figure}")
     return 0
 
 

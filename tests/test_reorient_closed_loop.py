@@ -7,11 +7,11 @@ import numpy as np
 import pytest
 
 from tensegrity_mj.cli import main
-from tensegrity_mj.reorient.closed_loop import (
+from tensegrity_mj.reorient.closed_loop import run_reorientation
+from tensegrity_mj.reorient.env import (
     ReorientConfig,
     ReorientSim,
     contact_face_from_up,
-    run_reorientation,
     thrust_sum_range,
 )
 
@@ -221,7 +221,8 @@ def test_a_rotation_that_keeps_failing_is_dropped_and_replanned(spec):
 
 def test_video_overlay_says_time_faces_thrusts_and_state(spec):
     """The re-orientation video's overlay (issue 12, item 14), and that it is drawn on the frame."""
-    from tensegrity_mj.reorient.closed_loop import ReorientController, overlay_text, resting_pose
+    from tensegrity_mj.reorient.closed_loop import ReorientController, overlay_text
+    from tensegrity_mj.reorient.env import resting_pose
     from tensegrity_mj.reorient.feasibility import feasibility_map
     from tensegrity_mj.reorient.routes import plan_routes
     from tensegrity_mj.reorient.vehicle import reorient_vehicle

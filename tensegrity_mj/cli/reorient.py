@@ -9,7 +9,8 @@ import time
 from pathlib import Path
 
 from .. import geometry
-from ..reorient.closed_loop import ReorientConfig, run_reorientation
+from ..reorient.closed_loop import run_reorientation
+from ..reorient.env import ReorientConfig
 from ..reorient.feasibility import feasibility_map
 from ..reorient.payload import payload_capacity
 from ..reorient.routes import plan_routes, plot_routes
@@ -24,7 +25,8 @@ def _add_spec(p: argparse.ArgumentParser) -> None:
         "--com-offset",
         default=None,
         metavar="X,Y,Z",
-        help="centre-of-mass offset in the design frame (m); default: the spec's quadcopter.com_offset_m",
+        help="centre-of-mass offset in the design frame (m); "
+        "default: the spec's quadcopter.com_offset_m",
     )
     p.add_argument(
         "--friction",
@@ -63,14 +65,17 @@ def _plan(args) -> int:
     for f, r in sorted(plan.routes.items()):
         print(f"  face {f:2d}: {' -> '.join(map(str, r))}")
     print(
-        f"unreachable: {plan.unreachable or 'none'}; longest route: {' -> '.join(map(str, plan.longest_route))}"
+        f"unreachable: {plan.unreachable or 'none'}; "
+        f"longest route: {' -> '.join(map(str, plan.longest_route))}"
     )
     extra = {
         "spec": spec.name,
         "com_offset_m": vehicle.com_offset_m.tolist(),
         "friction": vehicle.friction,
         "zero_thrust_sum": bool(args.zero_thrust_sum),
-        "margin_definition": "1 - u*, u* = smallest fraction of the thrust limits [f_min, f_max] that suffices",
+        "margin_definition": (
+            "1 - u*, u* = smallest fraction of the thrust limits [f_min, f_max] that suffices"
+        ),
     }
     if args.payload:
         cap = payload_capacity(vehicle)
@@ -154,7 +159,8 @@ def add_commands(subparsers) -> None:
         type=float,
         default=0.0,
         metavar="N",
-        help="horizontal push (N) at the top shell node for 0.1 s in the middle of the first rotation",
+        help="horizontal push (N) at the top shell node for 0.1 s in the middle of the first "
+        "rotation",
     )
     p.add_argument(
         "--push-direction",

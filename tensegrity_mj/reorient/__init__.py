@@ -10,9 +10,13 @@ face (4 or 9). The chain, one module a step:
 - :mod:`.payload`      payload capacity with and without the zero-thrust-sum constraint
 - :mod:`.reference`    two-piece constant-acceleration reference (Eq. AngAccValue)
 - :mod:`.tracking`     tracking controller (desired angular acceleration, torque command)
-- :mod:`.mixer`        QP thrust mixer (Eqs. thrustMappingFeasible / thrustMappingInfeasible), baselines
+- :mod:`.mixer`        QP thrust mixer (Eqs. thrustMappingFeasible / thrustMappingInfeasible),
+                       baselines
 - :mod:`.converters`   Fig. 10-like comparison of the three torque-to-thrust converters
-- :mod:`.closed_loop`  MuJoCo closed loop: face detection, finite-state machine, pushes
-- :mod:`.env`          dm_env environment for tuning
-- :mod:`.cli`          ``tensegrity-mj plan`` and ``tensegrity-mj reorient``
+- :mod:`.env`          the MuJoCo plant (physics) and the dm_env task that drives it: start pose,
+                       one action a control step, push, rest check, end of an episode
+- :mod:`.closed_loop`  the paper's controller as a policy (finite-state machine, tracking, mixer)
+                       and the one episode loop with its observers (trace, video)
+
+``tensegrity-mj plan`` and ``tensegrity-mj reorient`` are in :mod:`tensegrity_mj.cli.reorient`.
 """

@@ -1,193 +1,66 @@
-"""Closed-loop re-orientation in MuJoCo (paper Sec. III-C to III-E, Sec. IV-B "Videos").
+"""Closed-loop re-orientation in MuJoCo (paper Sec. III-C to III-E, Sec. IV-B "Videos"): the
+paper's controller as a policy, and the one episode loop that runs a policy on the task.
 
-The rigid variant of the MuJoCo model (``tensegrity_mj.mjcf.generate(net, "rigid", "ground")``: one
-free body, rod capsules, spec mass and inertia at the CoM, four thrust actuators along body z with
-forward drag torque plus a reverse-drag correction actuator each, IMU site) rests on a face on the
-ground, friction from the spec's ``reorientation.friction``. A controller runs at
-``control_rate_hz`` (default 500 Hz) on the IMU readings (gyro, accelerometer) and the attitude
-quaternion, as a small finite-state machine:
+The pieces, split along dm_control's lines:
 
-``SETTLE`` wait until the body rates are small, then detect the contact face from the accelerometer
-(gravity direction in the body frame) -> ``DONE`` on a takeoff face, else plan (route from the
-connection graph) -> ``ROTATE`` track the two-piece reference about the shared edge (tracking
-controller + QP mixer) until the target face is down (thrust off) or the rotation times out ->
-``SETTLE``; landing on an unexpected face simply re-plans from there.
+- physics and task: :class:`~tensegrity_mj.reorient.env.ReorientSim` (the rigid MuJoCo vehicle on
+  the ground) driven by :class:`~tensegrity_mj.reorient.env.ReorientEnv` (the dm_env task: start
+  pose, one action per control period, the push, the end of an episode);
+- policy: :class:`ReorientController`, observation -> four thrusts (N), with the finite-state
+  machine, the tracking controller and the QP mixer (one :class:`~tensegrity_mj.reorient.env.
+  MixerBank`); :class:`ControllerPolicy` is the same controller set up for a task;
+- loop: :func:`run_episode` runs a policy on the task, with observers (:class:`TraceRecorder`,
+  :class:`VideoRecorder`) plugged in. ``tensegrity-mj reorient`` (:func:`run_reorientation`), the
+  dm_env users and ``scripts/tune_reorient.py`` all run it.
 
-A push (``push_N``) is a horizontal force at the highest shell node for ``push_duration_s`` in the
-middle of the first rotation, against (or along) the CoM's horizontal motion, turned by a seeded
-random angle within +-30 deg.
+The controller runs at ``control_rate_hz`` (default 500 Hz) on the IMU readings (gyro,
+accelerometer) and the attitude quaternion, as a small finite-state machine:
 
-Reverse thrust's larger drag torque: the generator's ``prop<k>_reverse_drag`` actuators add
-``h (kappa_r - kappa_f) min(f, 0)`` about body z; the controller writes them with the
-``GeneratedModel.set_thrust`` convention (through the generator's actuator index maps), so the
-plant's drag torque is the same piecewise-linear function of thrust that the mixer models.
-
-Friction: the mixer is given a range for the net thrust (:func:`thrust_sum_range`) so that its
-least-norm thrusts do not push the vehicle sideways harder than friction holds (an extension of
-the paper's mixer; ``friction_use=None`` turns it off).
+``SETTLE`` wait until the body is at rest (:class:`~tensegrity_mj.reorient.env.RestDetector`),
+then detect the contact face from the accelerometer (gravity direction in the body frame) ->
+``DONE`` on a takeoff face, else plan (route from the connection graph) -> ``ROTATE`` track the
+two-piece reference about the shared edge (tracking controller + QP mixer) until the target face
+is down (thrust off) or the rotation times out -> ``SETTLE``; landing on an unexpected face simply
+re-plans from there.
 """
 
 from __future__ import annotations
 
 import math
 import time
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, field
 from pathlib import Path
 
+import dm_env
 import numpy as np
 
 from .. import geometry
-from ..frames import rotation_onto
-from ..mjcf import generate
-from ..network import build_tensegrity
-from ..sim.log import route_mujoco_warnings
 from ..spec import VehicleSpec
 from ..viz.plots import save_figure
 from ..viz.render import draw_text
+from ..viz.video import check_mp4_path, write_mp4
+from .env import (
+    MixerBank,
+    ReorientConfig,
+    ReorientEnv,
+    ReorientSim,
+    RestDetector,
+    attitude_matrix,
+    contact_face_from_up,
+)
 from .feasibility import feasibility_map
-from .mixer import ThrustMixer
 from .reference import ReferenceRotation
-from .rotation import all_rotations
 from .routes import RoutePlan, plan_routes
 from .tracking import TrackingGains, desired_acceleration, torque_command
-from .vehicle import ReorientVehicle, reorient_vehicle
+from .vehicle import ReorientVehicle
 
 SETTLE, ROTATE, DONE, FAILED = "settle", "rotate", "done", "failed"
 
 
-@dataclass(frozen=True)
-class ReorientConfig:
-    """Controller and episode settings (SI units).
-
-    Attributes:
-        trajectory_time_s: T of each face rotation (Eq. AngAccValue).
-        zeta, omega_radps: tracking gains zeta_r, omega_r.
-        solver: mixer QP backend.
-        control_rate_hz: controller rate (the physics runs at the model's timestep).
-        max_time_s: episode limit (simulated).
-        settle_rate_radps, settle_time_s: "at rest" = the gyro's moving average (time constant
-            ``settle_filter_s``, so sensor noise averages out) below this rate for this long.
-        settle_timeout_s: if the vehicle never reads as at rest this long (a noisy or biased gyro),
-            the controller goes on with the face the accelerometer sees, and says so in ``message``.
-        landed_angle_rad, landed_rate_radps: the rotation is over (thrust off) when the target face's
-            normal is this close to -z and the body turns slower than this (passing through the
-            target attitude fast keeps the controller braking).
-        rotation_timeout_s: a rotation is abandoned this long after its reference ends.
-        max_rotation_attempts: a rotation that leaves the vehicle on its start face this many times
-            is dropped from the plan (re-planned without it; failure, with the reason, if no route
-            is left).
-        push_N, push_duration_s, push_seed: the disturbance (0 N: none).
-        push_direction: "against" the CoM's horizontal motion (holds the rotation back) or
-            "along" it (throws the vehicle over).
-        friction_use: keep the net thrust's horizontal push within this fraction of the static
-            friction budget mu (m g - vertical thrust) (:func:`thrust_sum_range`); None: the paper's
-            mixer without it.
-    """
-
-    trajectory_time_s: float = 1.0
-    zeta: float = 0.7
-    omega_radps: float = 10.0
-    solver: str = "daqp"
-    control_rate_hz: float = 500.0
-    max_time_s: float = 30.0
-    settle_rate_radps: float = 0.05
-    settle_time_s: float = 0.1
-    settle_filter_s: float = 0.05
-    settle_timeout_s: float = 5.0
-    landed_angle_rad: float = math.radians(3.0)
-    landed_rate_radps: float = 1.0
-    rotation_timeout_s: float = 1.0
-    max_rotation_attempts: int = 3
-    push_N: float = 0.0
-    push_duration_s: float = 0.1
-    push_seed: int = 0
-    push_direction: str = "along"
-    friction_use: float | None = 0.7
-
-    def __post_init__(self):
-        checks = {
-            "trajectory_time_s": self.trajectory_time_s,
-            "control_rate_hz": self.control_rate_hz,
-            "max_time_s": self.max_time_s,
-            "push_duration_s": self.push_duration_s,
-        }
-        for name, value in checks.items():
-            if not (math.isfinite(value) and value > 0):
-                raise ValueError(f"{name} = {value!r} is out of range; allowed (0, inf)")
-        if not (isinstance(self.max_rotation_attempts, int) and self.max_rotation_attempts >= 1):
-            raise ValueError(
-                f"max_rotation_attempts = {self.max_rotation_attempts!r} is out of range; allowed integers >= 1"
-            )
-        for name in ("settle_time_s", "settle_filter_s", "settle_timeout_s"):
-            value = getattr(self, name)
-            if not (math.isfinite(value) and value > 0):
-                raise ValueError(f"{name} = {value!r} is out of range; allowed (0, inf) s")
-        if not (math.isfinite(self.push_N) and self.push_N >= 0):
-            raise ValueError(f"push_N = {self.push_N!r} is out of range; allowed [0, inf) N")
-        TrackingGains(self.zeta, self.omega_radps)
-        if self.push_direction not in ("against", "along"):
-            raise ValueError(
-                f"push_direction = {self.push_direction!r} is not allowed; allowed: against, along"
-            )
-
-    @classmethod
-    def from_spec(cls, spec: VehicleSpec, **overrides) -> "ReorientConfig":
-        """Settings from the spec's ``[reorientation]`` table, with keyword overrides."""
-        r = spec.reorientation
-        base = cls(trajectory_time_s=r.trajectory_time_s, zeta=r.zeta, omega_radps=r.omega_radps)
-        # None means "the spec's value" for the spec-backed fields (CLI defaults); elsewhere it is a value.
-        spec_backed = ("trajectory_time_s", "zeta", "omega_radps")
-        return replace(
-            base, **{k: v for k, v in overrides.items() if v is not None or k not in spec_backed}
-        )
-
-
-def thrust_sum_range(
-    attitude: np.ndarray, weight_N: float, mu: float, use: float
-) -> tuple[float, float]:
-    """Bounds on the net thrust S = sum f_i that keep the vehicle from sliding (quasi-static).
-
-    Net thrust S along body z has a vertical part S cos(phi) (lifting) and a horizontal part
-    |S| sin(phi); not sliding needs |S| sin(phi) <= c mu (W - S cos(phi)) with c = ``use``. This
-    extends the paper's mixer, which ignores friction: on faces where body z is almost horizontal
-    (faces 0, 1, 5, 6) its least-norm thrusts push the vehicle sideways harder than mu = 0.2 holds.
-
-    Returns:
-        (lo, hi) in N (+-inf where unbounded).
-    """
-    cos_phi = float(attitude[2, 2])
-    sin_phi = math.sqrt(max(0.0, 1.0 - cos_phi * cos_phi))
-    cm = use * mu
-    den_hi = sin_phi + cm * cos_phi
-    den_lo = sin_phi - cm * cos_phi
-    hi = cm * weight_N / den_hi if den_hi > 1e-9 else math.inf
-    lo = -cm * weight_N / den_lo if den_lo > 1e-9 else -math.inf
-    return lo, hi
-
-
-def contact_face_from_up(normals_body: np.ndarray, up_body: np.ndarray) -> int:
-    """The face whose outward normal points most nearly down (against ``up_body``)."""
-    return int(np.argmin(normals_body @ (up_body / np.linalg.norm(up_body))))
-
-
-def resting_pose(
-    vehicle_nodes_design: np.ndarray, face: int, radius_m: float, yaw_rad: float = 0.0
-) -> tuple[np.ndarray, np.ndarray]:
-    """(position of the design origin (3,), attitude R (3, 3)) with ``face`` flat on z = 0.
-
-    The lowest points are the face's three node ends (capsule radius ``radius_m``).
-    """
-    geometry.check_face(face)
-    n = geometry.face_normals(vehicle_nodes_design)[face]
-    c, s = math.cos(yaw_rad), math.sin(yaw_rad)
-    yaw = np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
-    att = yaw @ rotation_onto(n, np.array([0.0, 0.0, -1.0]))
-    z = vehicle_nodes_design[: geometry.N_SHELL_NODES] @ att.T
-    return np.array([0.0, 0.0, radius_m - z[:, 2].min() + 1e-5]), att
-
-
 @dataclass
 class RotationRecord:
+    """One face rotation of an episode (times in s of simulated time, thrust in N)."""
+
     face_from: int
     face_to: int
     t_start_s: float
@@ -199,27 +72,39 @@ class RotationRecord:
 
 
 class ReorientController:
-    """The re-orientation FSM. Hooks named for when they run (dm_control style).
+    """The re-orientation policy: finite-state machine, tracking controller, QP mixer.
 
-    ``initialize_episode()`` before the first step; ``before_step(t, quat, gyro, accel)`` returns the
-    four thrust commands (N) to hold until the next control step.
+    Hooks named for when they run (dm_control style): ``initialize_episode()`` before the first
+    step; ``before_step(t, attitude, gyro, accel)`` returns the four thrust commands (N) to hold
+    until the next control step. As a policy of :class:`~tensegrity_mj.reorient.env.ReorientEnv`
+    (thrust actions), ``controller(timestep)`` does the same from the task's observation, and
+    :attr:`finished` says when it has reached a takeoff face or given up.
+
+    Args:
+        vehicle: re-orientation model; plan: route plan; config: settings.
+        mixers: the mixer cache to use (a task's :attr:`~ReorientEnv.mixers`; default: its own).
     """
 
-    def __init__(self, vehicle: ReorientVehicle, plan: RoutePlan, config: ReorientConfig):
+    def __init__(
+        self,
+        vehicle: ReorientVehicle,
+        plan: RoutePlan,
+        config: ReorientConfig,
+        *,
+        mixers: MixerBank | None = None,
+    ):
         self.vehicle, self.plan, self.config = vehicle, plan, config
         self._plan0 = plan  # an episode may drop rotations; the next starts afresh
         self.gains = TrackingGains(config.zeta, config.omega_radps)
-        self.rotations = all_rotations(vehicle)
+        self.mixers = MixerBank(vehicle, solver=config.solver) if mixers is None else mixers
+        self.rotations = self.mixers.rotations
         self.normals = vehicle.face_normals_body
-        self._mixers: dict = {}
+        self.rest = RestDetector(config)
         self.initialize_episode()
 
-    def mixer(self, pair) -> ThrustMixer:
-        if pair not in self._mixers:
-            self._mixers[pair] = ThrustMixer.for_rotation(
-                self.vehicle, self.rotations[pair], self.config.solver
-            )
-        return self._mixers[pair]
+    def mixer(self, pair):
+        """The QP mixer of the rotation ``pair`` = (from face, to face)."""
+        return self.mixers.mixer(pair)
 
     def initialize_episode(self) -> None:
         self.state = SETTLE
@@ -227,12 +112,10 @@ class ReorientController:
         self.faces: list[int] = []
         self.records: list[RotationRecord] = []
         self.replans = 0
-        self._calm_since: float | None = None
+        self.rest.reset()
         self._settle_since: float | None = None
         self._failed_attempts: dict[tuple[int, int], int] = {}
         self.dropped_rotations: list[tuple[int, int]] = []
-        self._gyro_avg = np.zeros(3)
-        self._t_last: float | None = None
         self._expected: int | None = None
         self._ref: ReferenceRotation | None = None
         self._pair = None
@@ -240,6 +123,22 @@ class ReorientController:
         self.mix_times_s: list[float] = []
         self.peak_thrust_N = 0.0
         self.message = ""
+
+    # -- policy interface --------------------------------------------------------------------
+    def __call__(self, timestep: dm_env.TimeStep) -> np.ndarray:
+        """Thrust commands (4,) N from a :class:`ReorientEnv` observation."""
+        obs = timestep.observation
+        return self.before_step(
+            float(obs["time"]),
+            attitude_matrix(obs["attitude"]),
+            obs["body_rate"],
+            obs["accelerometer"],
+        )
+
+    @property
+    def finished(self) -> bool:
+        """True once on a takeoff face (``DONE``) or out of routes (``FAILED``)."""
+        return self.state in (DONE, FAILED)
 
     # -- FSM ---------------------------------------------------------------------------------
     def before_step(
@@ -256,24 +155,14 @@ class ReorientController:
         cfg = self.config
         if self._settle_since is None:
             self._settle_since = t
-        dt = 0.0 if self._t_last is None else max(t - self._t_last, 0.0)
-        self._t_last = t
-        self._gyro_avg += (1.0 - math.exp(-dt / cfg.settle_filter_s)) * (
-            np.asarray(gyro, float) - self._gyro_avg
-        )
-        timed_out = t - self._settle_since > cfg.settle_timeout_s
-        if not timed_out:
-            if np.linalg.norm(self._gyro_avg) > cfg.settle_rate_radps:
-                self._calm_since = None
-                return np.zeros(4)
-            if self._calm_since is None:
-                self._calm_since = t
-            if t - self._calm_since < cfg.settle_time_s:
+        at_rest = self.rest.update(t, gyro)
+        if not t - self._settle_since > cfg.settle_timeout_s:
+            if not at_rest:
                 return np.zeros(4)
         else:
             self.message = (
                 f"rest check timed out after {cfg.settle_timeout_s:g} s (averaged gyro "
-                f"{np.linalg.norm(self._gyro_avg):.3f} rad/s above {cfg.settle_rate_radps:g}); "
+                f"{self.rest.averaged_rate_radps:.3f} rad/s above {cfg.settle_rate_radps:g}); "
                 "went on with the accelerometer's face"
             )
         self._settle_since = None
@@ -291,7 +180,7 @@ class ReorientController:
             self.faces.append(face)
         if self._expected is not None and face != self._expected:
             self.replans += 1
-        self._calm_since = None
+        self.rest.restart_hold()
         if face in self.vehicle.takeoff_faces:
             self.state = DONE
             return np.zeros(4)
@@ -299,7 +188,8 @@ class ReorientController:
         if nxt is None:
             self.state = FAILED
             dropped = (
-                f" after dropping the rotations {', '.join(f'{a}->{b}' for a, b in self.dropped_rotations)}, "
+                " after dropping the rotations "
+                f"{', '.join(f'{a}->{b}' for a, b in self.dropped_rotations)}, "
                 f"each of which failed {cfg.max_rotation_attempts} times"
                 if self.dropped_rotations
                 else ""
@@ -338,13 +228,8 @@ class ReorientController:
             return self._end_rotation(t, rec)
         acc = desired_acceleration(self._ref, self.gains, tau_ref, attitude, gyro)
         tau = torque_command(self.vehicle, rot, acc, attitude, gyro)
-        bounds = None
-        if cfg.friction_use is not None:
-            bounds = thrust_sum_range(
-                attitude, self.vehicle.weight_N, self.vehicle.friction, cfg.friction_use
-            )
         t_mix = time.perf_counter()
-        res = self.mixer(self._pair).mix(tau, bounds)
+        res = self.mixers.mix(self._pair, tau, attitude, cfg.friction_use)
         self.mix_times_s.append(time.perf_counter() - t_mix)
         f = res.thrust_N
         rec.steps += 1
@@ -357,8 +242,223 @@ class ReorientController:
     def _end_rotation(self, t, rec) -> np.ndarray:
         rec.t_end_s = t
         self.state = SETTLE
-        self._calm_since = None
+        self.rest.restart_hold()
         return np.zeros(4)
+
+
+class ControllerPolicy(ReorientController):
+    """The controller set up for a task: the task's vehicle, plan, settings and mixer cache.
+
+    Args:
+        env: the task; config: controller settings (default: the task's).
+    """
+
+    def __init__(self, env: ReorientEnv, config: ReorientConfig | None = None):
+        config = env.config if config is None else config
+        shared = env.mixers if env.mixers.solver == config.solver else None
+        super().__init__(env.vehicle, env.plan, config, mixers=shared)
+
+
+# -- the loop and its observers -------------------------------------------------------------
+
+
+class EpisodeObserver:
+    """Something plugged into :func:`run_episode`; the hooks (no-ops here) are named for when they
+    run."""
+
+    def initialize_episode(self, env: ReorientEnv) -> None:
+        """After the task's reset, before the first step."""
+
+    def after_step(
+        self,
+        env: ReorientEnv,
+        before: dm_env.TimeStep,
+        thrust_N: np.ndarray,
+        after: dm_env.TimeStep,
+    ) -> None:
+        """After each control step: the observation the action was chosen on (``before``), the
+        thrusts the plant got, and the new time step."""
+
+    def end_episode(self, env: ReorientEnv) -> None:
+        """After the last step (not counted in the episode's wall-clock time)."""
+
+
+class TraceRecorder(EpisodeObserver):
+    """Per control step: ``t_s``, ``thrust_N`` (T, 4), ``lowest_face`` (the face pointing most
+    nearly down), ``rate_radps`` |omega|, ``state`` (the policy's, if it has one) and
+    ``tilt_rad`` (angle of body z from world up), all at the observation the thrust was chosen on.
+    """
+
+    KEYS = ("t_s", "thrust_N", "lowest_face", "rate_radps", "state", "tilt_rad")
+
+    def __init__(self, policy=None):
+        self.policy = policy
+        self._rows: dict[str, list] = {k: [] for k in self.KEYS}
+
+    def initialize_episode(self, env) -> None:
+        self._rows = {k: [] for k in self.KEYS}
+
+    def after_step(self, env, before, thrust_N, after) -> None:
+        obs, rows = before.observation, self._rows
+        att = attitude_matrix(obs["attitude"])
+        rows["t_s"].append(float(obs["time"]))
+        rows["thrust_N"].append(np.array(thrust_N, float))
+        rows["lowest_face"].append(int(obs["contact_face"]))
+        rows["rate_radps"].append(float(np.linalg.norm(obs["body_rate"])))
+        rows["state"].append(getattr(self.policy, "state", ""))
+        rows["tilt_rad"].append(math.acos(float(np.clip(att[2, 2], -1, 1))))
+
+    @property
+    def trace(self) -> dict:
+        """The recorded arrays by key."""
+        return {k: np.array(v) for k, v in self._rows.items()}
+
+
+def overlay_text(
+    ctrl: "ReorientController", t: float, attitude: np.ndarray, thrust_N: np.ndarray
+) -> str:
+    """The video overlay of a re-orientation: time, the face down now and the target, the four
+    thrusts and the controller state."""
+    face = contact_face_from_up(ctrl.normals, attitude[2])
+    rotating = ctrl._pair if ctrl.state == ROTATE and ctrl._pair else None
+    route = f"lowest face {face}" + (
+        f", rotation {rotating[0]} -> {rotating[1]}" if rotating else ""
+    )
+    thrusts = " ".join(f"{x:+.2f}" for x in np.asarray(thrust_N, float))
+    return f"t = {t:5.2f} s   {ctrl.state}\n{route}\nthrust N: {thrusts}"
+
+
+class VideoRecorder(EpisodeObserver):
+    """Off-screen frames from a camera tracking the vehicle, with :func:`overlay_text`, written as
+    an MP4 at the end (:func:`~tensegrity_mj.viz.video.write_mp4`).
+
+    A video that cannot be made (no GL renderer, a failed encode) does not stop the episode:
+    :attr:`error` says why. :attr:`render_time_s` is the wall-clock spent rendering.
+
+    Args:
+        path: the MP4 to write (checked here: .mp4, .m4v or .mov).
+        controller: whose state and rotation the overlay shows.
+        fps: frames per simulated second; width, height: frame size (px).
+    """
+
+    def __init__(
+        self,
+        path: str | Path,
+        controller: ReorientController,
+        fps: int = 30,
+        width: int = 640,
+        height: int = 480,
+    ):
+        self.path = check_mp4_path(path)
+        self.controller, self.fps, self.width, self.height = controller, fps, width, height
+        self.frames: list[np.ndarray] = []
+        self.error: str | None = None
+        self.render_time_s = 0.0
+        self._renderer = None
+
+    def initialize_episode(self, env) -> None:
+        mujoco = env.sim.mujoco
+        self.frames, self.error, self.render_time_s, self._next_s = [], None, 0.0, 0.0
+        try:
+            self._renderer = mujoco.Renderer(env.sim.model, self.height, self.width)
+        except Exception as exc:  # no GL here: run the episode, report why there is no video
+            self._renderer = None
+            self.error = (
+                f"{type(exc).__name__}: {exc}; off-screen rendering needs MUJOCO_GL=egl (or "
+                "osmesa) set before mujoco is imported"
+            )
+        self._camera = cam = mujoco.MjvCamera()
+        cam.type = mujoco.mjtCamera.mjCAMERA_TRACKING
+        cam.trackbodyid = env.sim.body
+        cam.distance, cam.elevation, cam.azimuth = 0.8, -25.0, 135.0
+
+    def after_step(self, env, before, thrust_N, after) -> None:
+        t = env.sim.data.time
+        if self._renderer is None or t < self._next_s:
+            return
+        t_render = time.perf_counter()
+        self._renderer.update_scene(env.sim.data, self._camera)
+        att = attitude_matrix(before.observation["attitude"])
+        text = overlay_text(self.controller, t, att, thrust_N)
+        self.frames.append(draw_text(self._renderer.render(), text))
+        self.render_time_s += time.perf_counter() - t_render
+        self._next_s += 1.0 / self.fps
+
+    def end_episode(self, env) -> None:
+        if self._renderer is not None:
+            self._renderer.close()
+            self._renderer = None
+        if not self.frames:
+            return
+        try:
+            write_mp4(self.path, self.frames, self.fps)
+        except Exception as exc:  # the episode's result must survive a failed encode
+            self.error = f"writing {self.path} failed: {type(exc).__name__}: {exc}"
+
+
+def run_episode(
+    env: ReorientEnv,
+    policy,
+    face: int | None = None,
+    *,
+    observers=(),
+    stop_when_finished: bool = False,
+    yaw_rad: float = 0.0,
+) -> dict:
+    """The one re-orientation episode loop: reset the task on ``face``, then policy -> task step
+    -> observers until the task ends the episode.
+
+    Args:
+        env: the task.
+        policy: ``initialize_episode()`` and ``policy(timestep) -> action``; optionally
+            ``finished`` (:class:`ReorientController`) and ``faces`` (the faces it settled on).
+        face: start face (default: the task draws one).
+        observers: :class:`EpisodeObserver` instances, called in order after every step.
+        stop_when_finished: also stop when the policy says it is ``finished`` (the controller's
+            own rest check on a takeoff face, or out of routes), as ``tensegrity-mj reorient``
+            does; otherwise only the task ends the episode.
+        yaw_rad: heading of the start pose.
+
+    Returns:
+        ``start_face``, ``success`` (the task's termination reward), ``time_s`` (simulated),
+        ``peak_thrust_N``, ``faces`` (the policy's, or the start face, and the final contact face
+        if it differs), ``return``, ``steps``, ``end`` (the task's :attr:`~ReorientEnv.end_reason`
+        or "policy finished") and ``wall_time_s`` (the loop, without the observers' end hooks).
+    """
+    policy.initialize_episode()
+    ts = env.reset(face, yaw_rad)
+    for observer in observers:
+        observer.initialize_episode(env)
+    peak, ret, steps = 0.0, 0.0, 0
+    wall0 = time.perf_counter()
+    while not ts.last():
+        before, ts = ts, env.step(policy(ts))
+        thrust = env.last_thrust_N
+        steps += 1
+        peak = max(peak, float(np.abs(thrust).max()))
+        ret += ts.reward or 0.0
+        for observer in observers:
+            observer.after_step(env, before, thrust, ts)
+        if stop_when_finished and getattr(policy, "finished", False):
+            break
+    wall = time.perf_counter() - wall0
+    for observer in observers:
+        observer.end_episode(env)
+    start = env.start_face
+    faces = list(getattr(policy, "faces", ())) or [start]
+    if int(ts.observation["contact_face"]) != faces[-1]:
+        faces.append(int(ts.observation["contact_face"]))
+    return {
+        "start_face": start,
+        "success": bool(ts.discount == 0.0 and ret > 0),
+        "time_s": float(ts.observation["time"]),
+        "peak_thrust_N": peak,
+        "faces": faces,
+        "return": ret,
+        "steps": steps,
+        "end": env.end_reason if ts.last() else "policy finished",
+        "wall_time_s": wall,
+    }
 
 
 @dataclass
@@ -385,9 +485,8 @@ class ReorientResult:
     render_time_s: float = 0.0
     """Wall-clock spent rendering video frames (not in ``wall_time_s``)."""
     trace: dict | None = None
-    """With ``record=True``: per control step ``t_s``, ``thrust_N`` (T, 4), ``lowest_face`` (the face
-    pointing most nearly down), ``rate_radps`` |omega|, ``state`` and ``tilt_rad`` (angle of body z
-    from world up)."""
+    """With ``record=True``: the :class:`TraceRecorder` arrays (per control step ``t_s``,
+    ``thrust_N`` (T, 4), ``lowest_face``, ``rate_radps``, ``state``, ``tilt_rad``)."""
 
     @property
     def realtime_factor(self) -> float:
@@ -403,8 +502,9 @@ class ReorientResult:
             else ""
         )
         return (
-            f"faces: {' -> '.join(map(str, self.faces))}  [{status} in {self.time_s:.2f} s simulated, "
-            f"{len(self.rotations)} rotations, {self.replans} re-plans, peak |thrust| {self.peak_thrust_N:.2f} N"
+            f"faces: {' -> '.join(map(str, self.faces))}  [{status} in {self.time_s:.2f} s "
+            f"simulated, {len(self.rotations)} rotations, {self.replans} re-plans, peak |thrust| "
+            f"{self.peak_thrust_N:.2f} N"
             f"{push}; {self.wall_time_s:.2f} s wall, {self.realtime_factor:.0f}x real time]"
         )
 
@@ -430,77 +530,6 @@ class ReorientResult:
         }
 
 
-class ReorientSim:
-    """The MuJoCo side: model, initial pose, sensor reading, thrust writing, pushes.
-
-    Args:
-        spec: vehicle spec; vehicle: its :class:`ReorientVehicle` (CoM offset / friction override).
-    """
-
-    def __init__(self, spec: VehicleSpec, vehicle: ReorientVehicle | None = None):
-        import mujoco
-
-        route_mujoco_warnings()  # no MUJOCO_LOG.TXT in the user's folder
-        self.mujoco = mujoco
-        self.net = build_tensegrity(spec)
-        self.vehicle = reorient_vehicle(spec, net=self.net) if vehicle is None else vehicle
-        self.gm = generate(
-            self.net,
-            variant="rigid",
-            scene="ground",
-            com_offset_m=self.vehicle.com_offset_m,
-            friction=self.vehicle.friction,
-        )
-        self.model = self.gm.model
-        self.data = mujoco.MjData(self.model)
-        self.body = self.gm.bodies["vehicle"]
-        self.free_qpos = int(self.model.jnt_qposadr[self.gm.joints["vehicle_free"]])
-        self.radius_m = float(self.net.outer_radius[self.net.rods].max())
-        adr = self.gm.sensor_adr
-        self._quat, self._gyro, self._acc, self._vel = (
-            adr[k] for k in ("imu_quat", "imu_gyro", "imu_accelerometer", "imu_linvel")
-        )
-        self._act, self._rev = self.gm.prop_actuator, self.gm.prop_reverse_actuator
-        self._mat = np.zeros(9)
-
-    def set_thrust(self, thrust_N: np.ndarray) -> None:
-        """Same as ``GeneratedModel.set_thrust`` (thrust actuators get f, reverse-drag ones min(f, 0)),
-        through the generator's index maps without the per-call allocation."""
-        self.data.ctrl[self._act] = thrust_N
-        self.data.ctrl[self._rev] = np.minimum(thrust_N, 0.0)
-
-    def reset(self, face: int, yaw_rad: float = 0.0) -> None:
-        m, d = self.model, self.data
-        self.mujoco.mj_resetData(m, d)
-        pos, att = resting_pose(self.net.x0_body, face, self.radius_m, yaw_rad)
-        quat = np.zeros(4)
-        self.mujoco.mju_mat2Quat(quat, att.ravel())
-        a = self.free_qpos
-        d.qpos[a : a + 3] = pos
-        d.qpos[a + 3 : a + 7] = quat
-        self.mujoco.mj_forward(m, d)
-
-    def read(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """(attitude R body->world from the IMU quaternion, gyro (body, rad/s), accelerometer (body, m/s^2))."""
-        sd = self.data.sensordata
-        self.mujoco.mju_quat2Mat(self._mat, sd[self._quat])
-        return self._mat.reshape(3, 3).copy(), sd[self._gyro].copy(), sd[self._acc].copy()
-
-
-def overlay_text(
-    ctrl: "ReorientController", t: float, attitude: np.ndarray, thrust_N: np.ndarray
-) -> str:
-    """The video overlay of a re-orientation: time, the face down now and the target, the four
-    thrusts and the controller state."""
-    face = contact_face_from_up(ctrl.normals, attitude[2])
-    rotating = ctrl._pair if ctrl.state == ROTATE and ctrl._pair else None
-    route = f"lowest face {face}" + (
-        f", rotation {rotating[0]} -> {rotating[1]}" if rotating else ""
-    )
-    thrusts = " ".join(f"{x:+.2f}" for x in np.asarray(thrust_N, float))
-    return f"t = {t:5.2f} s   {ctrl.state}\n{route}\nthrust N: {thrusts}"
-
-
 def run_reorientation(
     spec: VehicleSpec,
     start_face: int,
@@ -513,7 +542,12 @@ def run_reorientation(
     yaw_rad: float = 0.0,
     record: bool = False,
 ) -> ReorientResult:
-    """Run one closed-loop re-orientation episode from ``start_face``.
+    """One closed-loop re-orientation episode from ``start_face`` (``tensegrity-mj reorient``).
+
+    The controller (:class:`ControllerPolicy`) runs on the task (:class:`ReorientEnv`, which
+    applies ``config``'s push) through :func:`run_episode`, with a :class:`TraceRecorder` and a
+    :class:`VideoRecorder` plugged in when asked for. The episode ends when the controller has
+    reached a takeoff face (its own rest check) or given up, or when the task ends it.
 
     Args:
         spec: vehicle spec.
@@ -532,129 +566,74 @@ def run_reorientation(
     """
     geometry.check_face(start_face)
     config = ReorientConfig.from_spec(spec) if config is None else config
-    sim = ReorientSim(spec, vehicle) if sim is None else sim
-    vehicle = sim.vehicle
-    plan = plan_routes(feasibility_map(vehicle)) if plan is None else plan
-    ctrl = ReorientController(vehicle, plan, config)
-    m, d = sim.model, sim.data
-    sim.reset(start_face, yaw_rad)
-    n_sub = max(1, int(round(1.0 / (config.control_rate_hz * m.opt.timestep))))
-    dt_ctrl = n_sub * m.opt.timestep
-    rng = np.random.default_rng(config.push_seed)
-    push_at = push_dir = None
-    push_applied = None
-    frames, renderer, next_frame = [], None, 0.0
-    video_error, render_s = None, 0.0
-    if video:
-        try:
-            renderer = sim.mujoco.Renderer(m, 480, 640)
-        except Exception as exc:  # no GL here: run the episode, report why there is no video
-            video_error = (
-                f"{type(exc).__name__}: {exc}; off-screen rendering needs MUJOCO_GL=egl (or osmesa) "
-                "set before mujoco is imported"
-            )
-        cam = sim.mujoco.MjvCamera()
-        cam.type = sim.mujoco.mjtCamera.mjCAMERA_TRACKING
-        cam.trackbodyid = sim.body
-        cam.distance, cam.elevation, cam.azimuth = 0.8, -25.0, 135.0
-    trace = (
-        {
-            "t_s": [],
-            "thrust_N": [],
-            "lowest_face": [],
-            "rate_radps": [],
-            "state": [],
-            "tilt_rad": [],
-        }
-        if record
-        else None
+    env = ReorientEnv(spec, config=config, sim=sim, vehicle=vehicle, plan=plan)
+    ctrl = ControllerPolicy(env)
+    trace = TraceRecorder(ctrl) if record else None
+    recorder = VideoRecorder(video, ctrl) if video else None
+    observers = [o for o in (trace, recorder) if o is not None]
+    episode = run_episode(
+        env, ctrl, start_face, observers=observers, stop_when_finished=True, yaw_rad=yaw_rad
     )
-    wall0 = time.perf_counter()
-    n_steps = int(math.ceil(config.max_time_s / dt_ctrl))
-    for _ in range(n_steps):
-        t = d.time
-        att, gyro, acc = sim.read()
-        f = ctrl.before_step(t, att, gyro, acc)
-        sim.set_thrust(f)
-        if trace is not None:
-            trace["t_s"].append(t)
-            trace["thrust_N"].append(np.array(f, float))
-            trace["lowest_face"].append(contact_face_from_up(ctrl.normals, att[2]))
-            trace["rate_radps"].append(float(np.linalg.norm(gyro)))
-            trace["state"].append(ctrl.state)
-            trace["tilt_rad"].append(math.acos(float(np.clip(att[2, 2], -1, 1))))
-        # Disturbance: halfway through the first rotation, along (default) or against the CoM's
-        # horizontal motion (config.push_direction), within +-30 deg of it.
-        if config.push_N > 0 and push_at is None and ctrl.records:
-            push_at = ctrl.records[0].t_start_s + 0.5 * config.trajectory_time_s
-        d.xfrc_applied[sim.body, :] = 0.0
-        if push_at is not None and push_at <= t < push_at + config.push_duration_s:
-            if push_dir is None:
-                v = d.sensordata[sim._vel][:2].copy()
-                base = v / np.linalg.norm(v) if np.linalg.norm(v) > 1e-6 else np.array([1.0, 0.0])
-                base = -base if config.push_direction == "against" else base
-                a = rng.uniform(-math.pi / 6, math.pi / 6)
-                push_dir = (
-                    np.array([[math.cos(a), -math.sin(a)], [math.sin(a), math.cos(a)]]) @ base
-                )
-                push_applied = float(t)
-            force = np.array([*(config.push_N * push_dir), 0.0])
-            # Applied at the highest shell node (like a hand pushing the top): force at the CoM plus
-            # its moment (xfrc_applied takes both in the world frame).
-            arm = att @ (sim.vehicle.nodes_body[int(np.argmax(sim.vehicle.nodes_body @ att[2]))])
-            d.xfrc_applied[sim.body, :3] = force
-            d.xfrc_applied[sim.body, 3:] = np.cross(arm, force)
-        sim.mujoco.mj_step(m, d, nstep=n_sub)
-        if renderer is not None and d.time >= next_frame:
-            t_render = time.perf_counter()
-            renderer.update_scene(d, cam)
-            frames.append(draw_text(renderer.render(), overlay_text(ctrl, d.time, att, f)))
-            render_s += time.perf_counter() - t_render
-            next_frame += 1.0 / 30.0
-        if ctrl.state in (DONE, FAILED):
-            break
-        if not np.all(np.isfinite(d.qpos)):
-            ctrl.state, ctrl.message = (
-                FAILED,
-                "simulation diverged (non-finite state); try a smaller timestep",
-            )
-            break
-    wall = time.perf_counter() - wall0 - render_s  # the episode alone: rendering is reported apart
-    if video and frames:
-        try:
-            import imageio_ffmpeg
-            import mediapy
-
-            mediapy.set_ffmpeg(imageio_ffmpeg.get_ffmpeg_exe())
-            Path(video).parent.mkdir(parents=True, exist_ok=True)
-            mediapy.write_video(video, frames, fps=30)
-        except Exception as exc:  # the episode's result must survive a failed encode
-            video_error = f"writing {video} failed: {type(exc).__name__}: {exc}"
+    if env.end_reason == "diverged" and not ctrl.finished:
+        ctrl.state = FAILED
+        ctrl.message = "simulation diverged (non-finite state); try a smaller timestep"
+    faces = list(ctrl.faces)
+    last = episode["faces"][-1]  # the contact face at the end
+    if env.end_reason == "rest on a takeoff face" and faces[-1:] != [last]:
+        faces.append(last)  # the task saw it at rest there before the controller did
+    render_s = recorder.render_time_s if recorder else 0.0
     mix = np.array(ctrl.mix_times_s) * 1e6
-    cfg = {k: v for k, v in vars(config).items()}
     return ReorientResult(
         start_face=int(start_face),
-        faces=ctrl.faces,
-        success=ctrl.state == DONE,
-        time_s=float(d.time),
+        faces=faces,
+        success=ctrl.state == DONE or episode["success"],
+        time_s=float(env.sim.data.time),
         rotations=ctrl.records,
         replans=ctrl.replans,
         peak_thrust_N=ctrl.peak_thrust_N,
-        wall_time_s=wall,
+        wall_time_s=episode["wall_time_s"] - render_s,  # the episode alone
         push_N=config.push_N,
-        push_applied_at_s=push_applied,
+        push_applied_at_s=env.push.applied_at_s,
         message=ctrl.message,
         mix_time_median_us=float(np.median(mix)) if len(mix) else float("nan"),
-        config=cfg,
-        video_error=video_error,
+        config=dict(vars(config)),
+        video_error=recorder.error if recorder else None,
         render_time_s=render_s,
         dropped_rotations=[list(p) for p in ctrl.dropped_rotations],
-        trace=None if trace is None else {k: np.array(v) for k, v in trace.items()},
+        trace=None if trace is None else trace.trace,
     )
 
 
+def run_all_faces(
+    spec: VehicleSpec,
+    config: ReorientConfig | None = None,
+    *,
+    vehicle: ReorientVehicle | None = None,
+    faces=None,
+    progress: bool = False,
+) -> list[ReorientResult]:
+    """:func:`run_reorientation` from every non-takeoff face (default) with one shared model and
+    plan."""
+    sim = ReorientSim(spec, vehicle)
+    plan = plan_routes(feasibility_map(sim.vehicle))
+    config = ReorientConfig.from_spec(spec) if config is None else config
+    faces = (
+        [f for f in range(geometry.N_FACES) if f not in sim.vehicle.takeoff_faces]
+        if faces is None
+        else faces
+    )
+    out = []
+    for f in faces:
+        r = run_reorientation(spec, f, config, sim=sim, plan=plan)
+        if progress:
+            print(f"  start {f:2d}: {r.text()}", flush=True)
+        out.append(r)
+    return out
+
+
 def plot_episode(result: ReorientResult, path: str | Path, title: str = "") -> None:
-    """Thrusts, contact face and body rate of a recorded episode (``run_reorientation(record=True)``)."""
+    """Thrusts, contact face and body rate of a recorded episode
+    (``run_reorientation(record=True)``)."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -704,33 +683,7 @@ def plot_episode(result: ReorientResult, path: str | Path, title: str = "") -> N
     fig.suptitle(
         title
         or f"start face {result.start_face}: {' -> '.join(map(str, result.faces))} "
-        f"({'success' if result.success else 'failed'}, {result.time_s:.2f} s, {result.replans} re-plans; "
-        "grey: rotations)"
+        f"({'success' if result.success else 'failed'}, {result.time_s:.2f} s, "
+        f"{result.replans} re-plans; grey: rotations)"
     )
     save_figure(fig, path, dpi=100)
-
-
-def run_all_faces(
-    spec: VehicleSpec,
-    config: ReorientConfig | None = None,
-    *,
-    vehicle: ReorientVehicle | None = None,
-    faces=None,
-    progress: bool = False,
-) -> list[ReorientResult]:
-    """:func:`run_reorientation` from every non-takeoff face (default) with one shared model and plan."""
-    sim = ReorientSim(spec, vehicle)
-    plan = plan_routes(feasibility_map(sim.vehicle))
-    config = ReorientConfig.from_spec(spec) if config is None else config
-    faces = (
-        [f for f in range(geometry.N_FACES) if f not in sim.vehicle.takeoff_faces]
-        if faces is None
-        else faces
-    )
-    out = []
-    for f in faces:
-        r = run_reorientation(spec, f, config, sim=sim, plan=plan)
-        if progress:
-            print(f"  start {f:2d}: {r.text()}", flush=True)
-        out.append(r)
-    return out

@@ -1,8 +1,19 @@
-"""A ``dm_env`` environment for the re-orientation task (controller tuning, learning).
+"""The re-orientation task: the MuJoCo plant and the ``dm_env`` environment that drives it.
 
-Episode: the rigid MuJoCo vehicle (:class:`~tensegrity_mj.reorient.closed_loop.ReorientSim`) starts
-at rest on a non-takeoff face; each step holds an action for one control period (default 2 ms,
-500 Hz).
+Split along dm_control's lines:
+
+- :class:`ReorientSim` is the **physics**: the rigid variant of the MuJoCo model
+  (``tensegrity_mj.mjcf.generate(net, "rigid", "ground")``: one free body, rod capsules, spec mass
+  and inertia at the CoM, four thrust actuators along body z with forward drag torque plus a
+  reverse-drag correction actuator each, IMU site), reset onto a face, thrust written, stepped,
+  the IMU read. Ground friction comes from the spec's ``reorientation.friction``.
+- :class:`ReorientEnv` is the **task**: it starts an episode at rest on a face, holds an action for
+  one control period (``control_rate_hz``, default 500 Hz), applies the push, and says when the
+  episode ends.
+- The **policy** (the paper's controller, :class:`~tensegrity_mj.reorient.closed_loop.
+  ReorientController`) and the one episode loop (:func:`~tensegrity_mj.reorient.closed_loop.
+  run_episode`), which ``tensegrity-mj reorient`` and the tuning sweep both run, are in
+  :mod:`.closed_loop`.
 
 Observations (dict, body frame unless named otherwise):
     ``attitude``       (4,) unit quaternion (w, x, y, z) body -> world, from the IMU site
@@ -15,42 +26,426 @@ Observations (dict, body frame unless named otherwise):
 Actions:
     ``action="thrust"``: (4,) propeller thrusts in N within [thrust_min_N, thrust_max_N];
     ``action="torque"``: (3,) torque about the rotation point of the planned rotation
-    ``contact_face -> next_face``, converted by the QP mixer.
+    ``contact_face -> next_face``, converted by the QP mixer (:class:`MixerBank`).
 
-Reward 1 and termination when the vehicle rests (|omega| < settle rate for the settle time) on a
-takeoff face; truncation at ``max_time_s``.
+Reward 1 and termination when the vehicle rests (:class:`RestDetector`, the rule the controller's
+own settle state uses) on a takeoff face; truncation after ``max_time_s`` (counted in control
+steps) or when the simulation diverges (:attr:`ReorientEnv.end_reason` says which).
+
+Push (``push_N`` > 0): a horizontal force at the highest shell node for ``push_duration_s``,
+``trajectory_time_s / 2`` after the first rotation began (the last control step before the
+thrusters first turn on), along (or against) the CoM's horizontal motion, turned by a seeded random
+angle within +-30 deg.
+
+Reverse thrust's larger drag torque: the generator's ``prop<k>_reverse_drag`` actuators add
+``h (kappa_r - kappa_f) min(f, 0)`` about body z; :meth:`ReorientSim.set_thrust` writes them with
+the ``GeneratedModel.set_thrust`` convention (through the generator's actuator index maps), so the
+plant's drag torque is the same piecewise-linear function of thrust that the mixer models.
+
+Friction: the mixer is given a range for the net thrust (:func:`thrust_sum_range`) so that its
+least-norm thrusts do not push the vehicle sideways harder than friction holds (an extension of
+the paper's mixer; ``friction_use=None`` turns it off).
 """
 
 from __future__ import annotations
+
+import math
+from dataclasses import dataclass, replace
 
 import dm_env
 import numpy as np
 from dm_env import specs
 
 from .. import geometry
+from ..frames import rotation_onto
+from ..mjcf import generate
+from ..network import build_tensegrity
+from ..sim.log import route_mujoco_warnings
 from ..spec import VehicleSpec
-from .closed_loop import (
-    ReorientConfig,
-    ReorientController,
-    ReorientSim,
-    contact_face_from_up,
-    thrust_sum_range,
-)
 from .feasibility import feasibility_map
-from .mixer import ThrustMixer
-from .routes import plan_routes
+from .mixer import MixResult, ThrustMixer
+from .rotation import FaceRotation, all_rotations
+from .routes import RoutePlan, plan_routes
+from .tracking import TrackingGains
+from .vehicle import ReorientVehicle, reorient_vehicle
+
+
+@dataclass(frozen=True)
+class ReorientConfig:
+    """Controller and episode settings (SI units).
+
+    Attributes:
+        trajectory_time_s: T of each face rotation (Eq. AngAccValue).
+        zeta, omega_radps: tracking gains zeta_r, omega_r.
+        solver: mixer QP backend.
+        control_rate_hz: controller rate (the physics runs at the model's timestep).
+        max_time_s: episode limit (simulated).
+        settle_rate_radps, settle_time_s: "at rest" = the gyro's moving average (time constant
+            ``settle_filter_s``, so sensor noise averages out) below this rate for this long.
+        settle_timeout_s: if the vehicle never reads as at rest this long (a noisy or biased
+            gyro), the controller goes on with the face the accelerometer sees, and says so in
+            ``message``.
+        landed_angle_rad, landed_rate_radps: the rotation is over (thrust off) when the target
+            face's normal is this close to -z and the body turns slower than this (passing through
+            the target attitude fast keeps the controller braking).
+        rotation_timeout_s: a rotation is abandoned this long after its reference ends.
+        max_rotation_attempts: a rotation that leaves the vehicle on its start face this many
+            times is dropped from the plan (re-planned without it; failure, with the reason, if no
+            route is left).
+        push_N, push_duration_s, push_seed: the disturbance (0 N: none).
+        push_direction: "against" the CoM's horizontal motion (holds the rotation back) or
+            "along" it (throws the vehicle over).
+        friction_use: keep the net thrust's horizontal push within this fraction of the static
+            friction budget mu (m g - vertical thrust) (:func:`thrust_sum_range`); None: the
+            paper's mixer without it.
+    """
+
+    trajectory_time_s: float = 1.0
+    zeta: float = 0.7
+    omega_radps: float = 10.0
+    solver: str = "daqp"
+    control_rate_hz: float = 500.0
+    max_time_s: float = 30.0
+    settle_rate_radps: float = 0.05
+    settle_time_s: float = 0.1
+    settle_filter_s: float = 0.05
+    settle_timeout_s: float = 5.0
+    landed_angle_rad: float = math.radians(3.0)
+    landed_rate_radps: float = 1.0
+    rotation_timeout_s: float = 1.0
+    max_rotation_attempts: int = 3
+    push_N: float = 0.0
+    push_duration_s: float = 0.1
+    push_seed: int = 0
+    push_direction: str = "along"
+    friction_use: float | None = 0.7
+
+    def __post_init__(self):
+        checks = {
+            "trajectory_time_s": self.trajectory_time_s,
+            "control_rate_hz": self.control_rate_hz,
+            "max_time_s": self.max_time_s,
+            "push_duration_s": self.push_duration_s,
+        }
+        for name, value in checks.items():
+            if not (math.isfinite(value) and value > 0):
+                raise ValueError(f"{name} = {value!r} is out of range; allowed (0, inf)")
+        if not (isinstance(self.max_rotation_attempts, int) and self.max_rotation_attempts >= 1):
+            raise ValueError(
+                f"max_rotation_attempts = {self.max_rotation_attempts!r} is out of range; "
+                "allowed integers >= 1"
+            )
+        for name in ("settle_time_s", "settle_filter_s", "settle_timeout_s"):
+            value = getattr(self, name)
+            if not (math.isfinite(value) and value > 0):
+                raise ValueError(f"{name} = {value!r} is out of range; allowed (0, inf) s")
+        if not (math.isfinite(self.push_N) and self.push_N >= 0):
+            raise ValueError(f"push_N = {self.push_N!r} is out of range; allowed [0, inf) N")
+        TrackingGains(self.zeta, self.omega_radps)
+        if self.push_direction not in ("against", "along"):
+            raise ValueError(
+                f"push_direction = {self.push_direction!r} is not allowed; allowed: against, along"
+            )
+
+    @classmethod
+    def from_spec(cls, spec: VehicleSpec, **overrides) -> "ReorientConfig":
+        """Settings from the spec's ``[reorientation]`` table, with keyword overrides."""
+        r = spec.reorientation
+        base = cls(trajectory_time_s=r.trajectory_time_s, zeta=r.zeta, omega_radps=r.omega_radps)
+        # None means "the spec's value" for the spec-backed fields (CLI defaults); elsewhere it is
+        # a value.
+        spec_backed = ("trajectory_time_s", "zeta", "omega_radps")
+        return replace(
+            base, **{k: v for k, v in overrides.items() if v is not None or k not in spec_backed}
+        )
+
+
+def thrust_sum_range(
+    attitude: np.ndarray, weight_N: float, mu: float, use: float
+) -> tuple[float, float]:
+    """Bounds on the net thrust S = sum f_i that keep the vehicle from sliding (quasi-static).
+
+    Net thrust S along body z has a vertical part S cos(phi) (lifting) and a horizontal part
+    |S| sin(phi); not sliding needs |S| sin(phi) <= c mu (W - S cos(phi)) with c = ``use``. This
+    extends the paper's mixer, which ignores friction: on faces where body z is almost horizontal
+    (faces 0, 1, 5, 6) its least-norm thrusts push the vehicle sideways harder than mu = 0.2 holds.
+
+    Returns:
+        (lo, hi) in N (+-inf where unbounded).
+    """
+    cos_phi = float(attitude[2, 2])
+    sin_phi = math.sqrt(max(0.0, 1.0 - cos_phi * cos_phi))
+    cm = use * mu
+    den_hi = sin_phi + cm * cos_phi
+    den_lo = sin_phi - cm * cos_phi
+    hi = cm * weight_N / den_hi if den_hi > 1e-9 else math.inf
+    lo = -cm * weight_N / den_lo if den_lo > 1e-9 else -math.inf
+    return lo, hi
+
+
+def contact_face_from_up(normals_body: np.ndarray, up_body: np.ndarray) -> int:
+    """The face whose outward normal points most nearly down (against ``up_body``)."""
+    up = np.asarray(up_body, float)
+    return int((normals_body @ (up / math.sqrt(up.dot(up)))).argmin())  # sqrt(u.u): norm's bits
+
+
+def attitude_matrix(quat: np.ndarray) -> np.ndarray:
+    """R (3, 3) body -> world of a unit quaternion (w, x, y, z), as :meth:`ReorientSim.read`
+    computes it (MuJoCo's ``mju_quat2Mat``, so both give the same bits)."""
+    import mujoco
+
+    mat = np.zeros(9)
+    mujoco.mju_quat2Mat(mat, np.asarray(quat, float))
+    return mat.reshape(3, 3)
+
+
+def resting_pose(
+    vehicle_nodes_design: np.ndarray, face: int, radius_m: float, yaw_rad: float = 0.0
+) -> tuple[np.ndarray, np.ndarray]:
+    """(position of the design origin (3,), attitude R (3, 3)) with ``face`` flat on z = 0.
+
+    The lowest points are the face's three node ends (capsule radius ``radius_m``).
+    """
+    geometry.check_face(face)
+    n = geometry.face_normals(vehicle_nodes_design)[face]
+    c, s = math.cos(yaw_rad), math.sin(yaw_rad)
+    yaw = np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+    att = yaw @ rotation_onto(n, np.array([0.0, 0.0, -1.0]))
+    z = vehicle_nodes_design[: geometry.N_SHELL_NODES] @ att.T
+    return np.array([0.0, 0.0, radius_m - z[:, 2].min() + 1e-5]), att
+
+
+class RestDetector:
+    """The one "at rest" rule: the gyro's moving average below ``settle_rate_radps`` for
+    ``settle_time_s``.
+
+    The average is a first-order filter with time constant ``settle_filter_s`` over the samples it
+    is given (a gap between samples weighs the new one by ``1 - exp(-gap / tau)``), so sensor noise
+    averages out. The controller feeds it while it waits between rotations; the task feeds it every
+    step to decide when the episode is over.
+    """
+
+    def __init__(self, config: ReorientConfig):
+        self.rate_radps = config.settle_rate_radps
+        self.hold_s = config.settle_time_s
+        self.filter_s = config.settle_filter_s
+        self.reset()
+
+    def reset(self) -> None:
+        """Forget everything (episode start): the average starts at zero (the vehicle at rest)."""
+        self.rate_avg = np.zeros(3)
+        self._t_last: float | None = None
+        self._calm_since: float | None = None
+
+    def restart_hold(self) -> None:
+        """Start the hold time again (the average is kept), e.g. after a rotation."""
+        self._calm_since = None
+
+    @property
+    def averaged_rate_radps(self) -> float:
+        """|moving average of the gyro| (rad/s)."""
+        return float(np.linalg.norm(self.rate_avg))
+
+    def update(self, t: float, gyro: np.ndarray) -> bool:
+        """Add the gyro sample (rad/s, body) at time ``t`` (s); True when at rest."""
+        dt = 0.0 if self._t_last is None else max(t - self._t_last, 0.0)
+        self._t_last = t
+        self.rate_avg += (1.0 - math.exp(-dt / self.filter_s)) * (
+            np.asarray(gyro, float) - self.rate_avg
+        )
+        if math.sqrt(self.rate_avg.dot(self.rate_avg)) > self.rate_radps:  # |avg|, cheaply
+            self._calm_since = None
+            return False
+        if self._calm_since is None:
+            self._calm_since = t
+        return not (t - self._calm_since < self.hold_s)
+
+
+class MixerBank:
+    """The QP mixer of every rotation, built on first use (one cache for the controller and for the
+    task's torque actions).
+
+    Args:
+        vehicle: the re-orientation model.
+        rotations: ``{(from, to): FaceRotation}`` (default: :func:`all_rotations` of ``vehicle``).
+        solver: QP backend of the mixers.
+    """
+
+    def __init__(
+        self,
+        vehicle: ReorientVehicle,
+        rotations: dict[tuple[int, int], FaceRotation] | None = None,
+        solver: str = "daqp",
+    ):
+        self.vehicle, self.solver = vehicle, solver
+        self.rotations = all_rotations(vehicle) if rotations is None else rotations
+        self._mixers: dict[tuple[int, int], ThrustMixer] = {}
+
+    def mixer(self, pair: tuple[int, int]) -> ThrustMixer:
+        """The mixer of the rotation ``pair`` = (from face, to face)."""
+        if pair not in self._mixers:
+            self._mixers[pair] = ThrustMixer.for_rotation(
+                self.vehicle, self.rotations[pair], self.solver
+            )
+        return self._mixers[pair]
+
+    def mix(
+        self,
+        pair: tuple[int, int],
+        torque_Nm: np.ndarray,
+        attitude: np.ndarray,
+        friction_use: float | None,
+    ) -> MixResult:
+        """Thrusts for ``torque_Nm`` about the rotation point of ``pair``; with ``friction_use``
+        the net thrust is held inside the no-slip range (:func:`thrust_sum_range`) at
+        ``attitude`` (R body -> world)."""
+        bounds = None
+        if friction_use is not None:
+            v = self.vehicle
+            bounds = thrust_sum_range(attitude, v.weight_N, v.friction, friction_use)
+        return self.mixer(pair).mix(torque_Nm, bounds)
+
+
+class ReorientSim:
+    """The physics: the rigid MuJoCo model, its resting pose, sensor reading and thrust writing.
+
+    Args:
+        spec: vehicle spec; vehicle: its :class:`ReorientVehicle` (CoM offset / friction override).
+    """
+
+    def __init__(self, spec: VehicleSpec, vehicle: ReorientVehicle | None = None):
+        import mujoco
+
+        route_mujoco_warnings()  # no MUJOCO_LOG.TXT in the user's folder
+        self.mujoco = mujoco
+        self.net = build_tensegrity(spec)
+        self.vehicle = reorient_vehicle(spec, net=self.net) if vehicle is None else vehicle
+        self.gm = generate(
+            self.net,
+            variant="rigid",
+            scene="ground",
+            com_offset_m=self.vehicle.com_offset_m,
+            friction=self.vehicle.friction,
+        )
+        self.model = self.gm.model
+        self.data = mujoco.MjData(self.model)
+        self.body = self.gm.bodies["vehicle"]
+        self.free_qpos = int(self.model.jnt_qposadr[self.gm.joints["vehicle_free"]])
+        self.radius_m = float(self.net.outer_radius[self.net.rods].max())
+        adr = self.gm.sensor_adr
+        self._quat, self._gyro, self._acc, self._vel = (
+            adr[k] for k in ("imu_quat", "imu_gyro", "imu_accelerometer", "imu_linvel")
+        )
+        self._act, self._rev = self.gm.prop_actuator, self.gm.prop_reverse_actuator
+        self._mat = np.zeros(9)
+
+    def set_thrust(self, thrust_N: np.ndarray) -> None:
+        """Same as ``GeneratedModel.set_thrust`` (thrust actuators get f, reverse-drag ones
+        min(f, 0)), through the generator's index maps without the per-call allocation."""
+        self.data.ctrl[self._act] = thrust_N
+        self.data.ctrl[self._rev] = np.minimum(thrust_N, 0.0)
+
+    def reset(self, face: int, yaw_rad: float = 0.0) -> None:
+        """At rest with ``face`` flat on the ground, heading ``yaw_rad``, time 0."""
+        m, d = self.model, self.data
+        self.mujoco.mj_resetData(m, d)
+        pos, att = resting_pose(self.net.x0_body, face, self.radius_m, yaw_rad)
+        quat = np.zeros(4)
+        self.mujoco.mju_mat2Quat(quat, att.ravel())
+        a = self.free_qpos
+        d.qpos[a : a + 3] = pos
+        d.qpos[a + 3 : a + 7] = quat
+        self.mujoco.mj_forward(m, d)
+
+    def step(self, n_steps: int) -> None:
+        """Advance ``n_steps`` physics steps with the thrust and applied force held."""
+        self.mujoco.mj_step(self.model, self.data, nstep=n_steps)
+
+    def read(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(attitude R body->world from the IMU quaternion, gyro (body, rad/s), accelerometer
+        (body, m/s^2))."""
+        sd = self.data.sensordata
+        self.mujoco.mju_quat2Mat(self._mat, sd[self._quat])
+        return self._mat.reshape(3, 3).copy(), sd[self._gyro].copy(), sd[self._acc].copy()
+
+    def quaternion(self) -> np.ndarray:
+        """The IMU's attitude quaternion (w, x, y, z) body -> world."""
+        return self.data.sensordata[self._quat].copy()
+
+    def horizontal_velocity(self) -> np.ndarray:
+        """(2,) the IMU's linear velocity in the world x-y plane, m/s."""
+        return self.data.sensordata[self._vel][:2].copy()
+
+    def apply_push(self, force_world_N: np.ndarray, arm_world_m: np.ndarray) -> None:
+        """A force (world frame) at ``arm_world_m`` from the body origin, until cleared: force at
+        the CoM plus its moment (``xfrc_applied`` takes both in the world frame)."""
+        self.data.xfrc_applied[self.body, :3] = force_world_N
+        self.data.xfrc_applied[self.body, 3:] = np.cross(arm_world_m, force_world_N)
+
+    def clear_push(self) -> None:
+        self.data.xfrc_applied[self.body, :] = 0.0
+
+    def finite(self) -> bool:
+        """False once the state has diverged (non-finite positions)."""
+        return bool(np.isfinite(self.data.qpos).all())
+
+
+class Push:
+    """The disturbance of :class:`ReorientConfig` (``push_N`` for ``push_duration_s``), armed
+    ``trajectory_time_s / 2`` after the first rotation began."""
+
+    def __init__(self, config: ReorientConfig):
+        self.config = config
+        self.reset()
+
+    def reset(self) -> None:
+        self._rng = np.random.default_rng(self.config.push_seed)
+        self.start_s: float | None = None
+        self.applied_at_s: float | None = None
+        self._direction: np.ndarray | None = None
+
+    def arm(self, rotation_start_s: float) -> None:
+        """The first rotation began at ``rotation_start_s``: push halfway through it."""
+        if self.start_s is None:
+            self.start_s = rotation_start_s + 0.5 * self.config.trajectory_time_s
+
+    def before_step(self, sim: ReorientSim, t: float, attitude: np.ndarray) -> None:
+        """Apply the push at time ``t`` (s) if it is on (``attitude``: R body -> world now)."""
+        cfg = self.config
+        sim.clear_push()
+        if self.start_s is None or not (self.start_s <= t < self.start_s + cfg.push_duration_s):
+            return
+        if self._direction is None:
+            # Along (or against) the CoM's horizontal motion, within +-30 deg of it.
+            v = sim.horizontal_velocity()
+            base = v / np.linalg.norm(v) if np.linalg.norm(v) > 1e-6 else np.array([1.0, 0.0])
+            base = -base if cfg.push_direction == "against" else base
+            a = self._rng.uniform(-math.pi / 6, math.pi / 6)
+            self._direction = (
+                np.array([[math.cos(a), -math.sin(a)], [math.sin(a), math.cos(a)]]) @ base
+            )
+            self.applied_at_s = float(t)
+        force = np.array([*(cfg.push_N * self._direction), 0.0])
+        # Applied at the highest shell node, like a hand pushing the top.
+        nodes = sim.vehicle.nodes_body
+        sim.apply_push(force, attitude @ nodes[int(np.argmax(nodes @ attitude[2]))])
 
 
 class ReorientEnv(dm_env.Environment):
-    """dm_env re-orientation task.
+    """The dm_env re-orientation task.
 
     Args:
         spec: vehicle spec.
         action: "thrust" (4 thrusts) or "torque" (3-vector about the rotation point, mixed).
         start_faces: faces to start from (drawn uniformly with ``seed``; default: the 18
             non-takeoff faces); or call ``reset(face=...)``.
-        config: timing and settle thresholds (:class:`ReorientConfig`).
+        config: timing, settle thresholds and push (:class:`ReorientConfig`).
         seed: RNG seed for start faces (same seed = same sequence).
+        sim: a :class:`ReorientSim` to reuse (sweeps); default: built from ``spec`` and
+            ``vehicle``.
+        vehicle: re-orientation model (default: from the spec); its CoM offset and friction also
+            set the MuJoCo model's. Ignored with ``sim``.
+        plan: route plan behind the ``next_face`` observation (default: planned for the vehicle).
     """
 
     def __init__(
@@ -60,14 +455,18 @@ class ReorientEnv(dm_env.Environment):
         start_faces=None,
         config: ReorientConfig | None = None,
         seed: int = 0,
+        *,
+        sim: ReorientSim | None = None,
+        vehicle: ReorientVehicle | None = None,
+        plan: RoutePlan | None = None,
     ):
         if action not in ("thrust", "torque"):
             raise ValueError(f"action = {action!r} is not allowed; allowed: thrust, torque")
         self.action_kind = action
-        self.sim = ReorientSim(spec)
+        self.sim = ReorientSim(spec, vehicle) if sim is None else sim
         self.vehicle = self.sim.vehicle
         self.config = ReorientConfig.from_spec(spec) if config is None else config
-        self.plan = plan_routes(feasibility_map(self.vehicle))
+        self.plan = plan_routes(feasibility_map(self.vehicle)) if plan is None else plan
         self.normals = self.vehicle.face_normals_body
         faces = (
             [f for f in range(geometry.N_FACES) if f not in self.vehicle.takeoff_faces]
@@ -76,12 +475,29 @@ class ReorientEnv(dm_env.Environment):
         )
         self.start_faces = list(faces)
         self._rng = np.random.default_rng(seed)
-        m = self.sim.model
-        self.n_sub = max(1, int(round(1.0 / (self.config.control_rate_hz * m.opt.timestep))))
-        self._mixers: dict = {}
-        self._rots = ReorientController(self.vehicle, self.plan, self.config).rotations
+        self._rots = all_rotations(self.vehicle)
+        self.mixers = MixerBank(self.vehicle, self._rots, self.config.solver)
+        self._rest = RestDetector(self.config)
+        self.push = Push(self.config)
         self._reset_next = True
-        self._calm = 0.0
+        self.last_thrust_N = np.zeros(4)
+        """The thrusts (N) the plant got in the last step (after clipping or mixing)."""
+        self.end_reason = ""
+        """Why the last episode ended: "rest on a takeoff face", "time limit", "diverged"."""
+
+    @property
+    def control_substeps(self) -> int:
+        """Physics steps per control step."""
+        return max(1, int(round(1.0 / (self.config.control_rate_hz * self.sim.model.opt.timestep))))
+
+    @property
+    def control_period_s(self) -> float:
+        return self.control_substeps * self.sim.model.opt.timestep
+
+    @property
+    def max_steps(self) -> int:
+        """Control steps of an episode that runs to ``max_time_s``."""
+        return int(math.ceil(self.config.max_time_s / self.control_period_s))
 
     # -- specs -------------------------------------------------------------------------------
     def observation_spec(self):
@@ -103,25 +519,35 @@ class ReorientEnv(dm_env.Environment):
         return specs.Array((3,), np.float64, "torque_Nm")
 
     # -- episode -----------------------------------------------------------------------------
-    def reset(self, face: int | None = None) -> dm_env.TimeStep:
+    def reset(self, face: int | None = None, yaw_rad: float = 0.0) -> dm_env.TimeStep:
+        """A new episode at rest on ``face`` (default: drawn from ``start_faces``)."""
         face = (
             int(self._rng.choice(self.start_faces)) if face is None else geometry.check_face(face)
         )
         self.start_face = face
-        self.sim.reset(face)
+        self.sim.reset(face, yaw_rad)
         self._t0 = self.sim.data.time
-        self._calm = 0.0
+        self._n_sub, self._max_steps = self.control_substeps, self.max_steps
+        self._steps = 0
+        self._rest = RestDetector(self.config)  # the config may have been replaced
+        self.push = Push(self.config)
+        if self.mixers.solver != self.config.solver:
+            self.mixers = MixerBank(self.vehicle, self._rots, self.config.solver)
+        self._t_prev = self._t0  # the last control step's time (a rotation's start for the push)
+        self.last_thrust_N = np.zeros(4)
+        self.end_reason = ""
         self._reset_next = False
-        return dm_env.restart(self._observation())
+        obs = self._observation()
+        self._rest.update(float(obs["time"]), obs["body_rate"])
+        return dm_env.restart(obs)
 
     def _observation(self) -> dict:
         att, gyro, acc = self.sim.read()
-        face = contact_face_from_up(self.normals, att.T @ np.array([0.0, 0.0, 1.0]))
+        face = contact_face_from_up(self.normals, att[2])  # world up in the body frame
         nxt = self.plan.next_face(face)
-        quat = self.sim.data.sensordata[self.sim._quat].copy()
         self._last = (att, face, nxt)
         return {
-            "attitude": quat,
+            "attitude": self.sim.quaternion(),
             "body_rate": gyro,
             "accelerometer": acc,
             "contact_face": np.int64(face),
@@ -135,90 +561,41 @@ class ReorientEnv(dm_env.Environment):
         A torque is mixed like the closed loop does it: with ``config.friction_use`` (default 0.7)
         the net thrust is held inside the no-slip range (``thrust_sum_range``), so the task's
         default cannot skid the vehicle across the ground (the paper's mixer, ``friction_use=None``,
-        slides it 6.8 m at up to 5.5 m/s from face 1, docs/README_reorient.md)."""
+        slides it 6.8 m at up to 5.5 m/s from face 1, docs/reorientation.md)."""
         v = self.vehicle
         a = np.asarray(action, float)
         if self.action_kind == "thrust":
-            return np.clip(a, v.thrust_min_N, v.thrust_max_N)
-        _, face, nxt = self._last
+            return a.clip(v.thrust_min_N, v.thrust_max_N)
+        att, face, nxt = self._last
         if nxt is None:
             return np.zeros(4)
-        pair = (face, nxt)
-        if pair not in self._mixers:
-            self._mixers[pair] = ThrustMixer.for_rotation(v, self._rots[pair], self.config.solver)
-        bounds = None
-        if self.config.friction_use is not None:
-            att = self._last[0]
-            bounds = thrust_sum_range(att, v.weight_N, v.friction, self.config.friction_use)
-        return self._mixers[pair].mix(a, bounds).thrust_N
+        return self.mixers.mix((face, nxt), a, att, self.config.friction_use).thrust_N
 
     def step(self, action) -> dm_env.TimeStep:
         if self._reset_next:
             return self.reset()
         f = self.thrust_for(action)
         self.sim.set_thrust(f)
-        self.sim.mujoco.mj_step(self.sim.model, self.sim.data, nstep=self.n_sub)
+        t = self.sim.data.time
+        if self.config.push_N > 0:
+            if f.any() and not self.last_thrust_N.any():
+                self.push.arm(self._t_prev)  # the rotation began at the last thrust-off step
+            self.push.before_step(self.sim, t, self._last[0])
+        self.last_thrust_N = f
+        self._t_prev = t
+        self.sim.step(self._n_sub)
+        self._steps += 1
         obs = self._observation()
-        dt = self.n_sub * self.sim.model.opt.timestep
-        self._calm = (
-            self._calm + dt
-            if np.linalg.norm(obs["body_rate"]) < self.config.settle_rate_radps
-            else 0.0
-        )
-        if (
-            int(obs["contact_face"]) in self.vehicle.takeoff_faces
-            and self._calm >= self.config.settle_time_s
-        ):
-            self._reset_next = True
-            return dm_env.termination(1.0, obs)
-        if float(obs["time"]) >= self.config.max_time_s or not np.all(
-            np.isfinite(self.sim.data.qpos)
-        ):
-            self._reset_next = True
-            return dm_env.truncation(0.0, obs)
+        if not self.sim.finite():
+            return self._end(dm_env.truncation(0.0, obs), "diverged")
+        at_rest = self._rest.update(float(obs["time"]), obs["body_rate"])
+        if at_rest and self._last[1] in self.vehicle.takeoff_faces:
+            return self._end(dm_env.termination(1.0, obs), "rest on a takeoff face")
+        if self._steps >= self._max_steps:
+            return self._end(dm_env.truncation(0.0, obs), "time limit")
         return dm_env.transition(0.0, obs)
 
-
-class ControllerPolicy:
-    """The paper's controller (:class:`ReorientController`) as a thrust policy for :class:`ReorientEnv`."""
-
-    def __init__(self, env: ReorientEnv, config: ReorientConfig | None = None):
-        self.env = env
-        self.controller = ReorientController(env.vehicle, env.plan, config or env.config)
-
-    def initialize_episode(self) -> None:
-        self.controller.initialize_episode()
-
-    def __call__(self, timestep: dm_env.TimeStep) -> np.ndarray:
-        obs = timestep.observation
-        q = obs["attitude"]
-        r = np.zeros(9)
-        self.env.sim.mujoco.mju_quat2Mat(r, q)
-        return self.controller.before_step(
-            float(obs["time"]), r.reshape(3, 3), obs["body_rate"], obs["accelerometer"]
-        )
-
-
-def run_episode(env: ReorientEnv, policy: ControllerPolicy, face: int) -> dict:
-    """One episode: success, time to the takeoff face, peak |thrust|, and the settled-face sequence."""
-    policy.initialize_episode()
-    ts = env.reset(face)
-    peak, ret = 0.0, 0.0
-    while True:
-        a = policy(ts)
-        peak = max(peak, float(np.abs(env.thrust_for(a)).max()))
-        ts = env.step(a)
-        ret += ts.reward or 0.0
-        if ts.last():
-            break
-    faces = list(policy.controller.faces) or [face]
-    if int(ts.observation["contact_face"]) != faces[-1]:
-        faces.append(int(ts.observation["contact_face"]))
-    return {
-        "start_face": face,
-        "success": bool(ts.discount == 0.0 and ret > 0),
-        "time_s": float(ts.observation["time"]),
-        "peak_thrust_N": peak,
-        "faces": faces,
-        "return": ret,
-    }
+    def _end(self, timestep: dm_env.TimeStep, reason: str) -> dm_env.TimeStep:
+        self._reset_next = True
+        self.end_reason = reason
+        return timestep
