@@ -13,7 +13,7 @@ import numpy as np
 import tensegrity_mj                       # chooses MUJOCO_GL before mujoco is imported
 import os, mujoco
 assert os.environ["MUJOCO_GL"] == "egl", os.environ.get("MUJOCO_GL")
-from tensegrity_mj.reorient.closed_loop import ReorientSim
+from tensegrity_mj.reorient.env import ReorientSim
 from tensegrity_mj.spec import load_spec
 sim = ReorientSim(load_spec("experimental_vehicle"))
 sim.reset(3, 0.0)

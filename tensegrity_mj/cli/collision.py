@@ -93,7 +93,8 @@ def build_vehicle(args):
     if args.structure_mass is not None:
         if not (np.isfinite(args.structure_mass) and args.structure_mass > 0):
             raise SpecError(
-                f"--structure-mass = {args.structure_mass!r} kg is out of range; allowed (0, inf) kg"
+                f"--structure-mass = {args.structure_mass!r} kg is out of range; "
+                "allowed (0, inf) kg"
             )
         spec = spec.replace(
             shell=dataclasses.replace(spec.shell, mass_kg=float(args.structure_mass))
@@ -112,9 +113,10 @@ def _add_drop(sub) -> None:
     p = sub.add_parser(
         "drop",
         help="drop onto the ground: stress report (or --find-limit: highest survivable height)",
-        description="One drop (--height or --speed) with the wall command's outputs, or --find-limit: bisect "
-        "the highest drop height at which every design check passes, over a seeded set of "
-        "attitudes (face, node and edge down, quadcopter rods horizontal, random).",
+        description="One drop (--height or --speed) with the wall command's outputs, or "
+        "--find-limit: bisect the highest drop height at which every design check passes, "
+        "over a seeded set of attitudes (face, node and edge down, quadcopter rods horizontal, "
+        "random).",
     )
     _vehicle_options(p)
     g = p.add_mutually_exclusive_group()
@@ -309,14 +311,14 @@ def _add_render(sub) -> None:
     p = sub.add_parser(
         "render",
         help="slow-motion MP4 of a saved trajectory or a fresh wall/drop run",
-        description="Off-screen (MUJOCO_GL=egl) video: members coloured green to red by utilisation, a camera "
-        "following the vehicle, time and peak stress overlaid.",
+        description="Off-screen (MUJOCO_GL=egl) video: members coloured green to red by "
+        "utilisation, a camera following the vehicle, time and peak stress overlaid.",
     )
     p.add_argument(
         "--trajectory",
         default=None,
-        help="a trajectory.npz written by wall/drop (the vehicle is read from report.json beside it, "
-        "or from --spec/--vehicle)",
+        help="a trajectory.npz written by wall/drop (the vehicle is the one the file embeds, for "
+        "older files the one report.json beside it names, or --spec/--vehicle)",
     )
     _vehicle_options(p, measure_default=None)
     p.add_argument(
@@ -389,8 +391,9 @@ def _cmd_render(args) -> int:
     )
     s = render.last_render_stats
     print(
-        f"wrote {path}: {s['frames']} frames at {s['slowmo']:g}x slow motion, rendered in {s['render_s']:.1f} s "
-        f"({s['fps_rendered']:.1f} frames/s), {s['total_s']:.1f} s with encoding"
+        f"wrote {path}: {s['frames']} frames at {s['slowmo']:g}x slow motion, "
+        f"rendered in {s['render_s']:.1f} s ({s['fps_rendered']:.1f} frames/s), "
+        f"{s['total_s']:.1f} s with encoding"
     )
     return 0
 
@@ -448,7 +451,8 @@ def add_wall_command(sub) -> None:
     p.add_argument(
         "--attitude",
         default=None,
-        help="body->world attitude, degrees, e.g. yaw=-90,roll=45 (default: the spec's collision.attitude)",
+        help="body->world attitude, degrees, e.g. yaw=-90,roll=45 "
+        "(default: the spec's collision.attitude)",
     )
     p.add_argument(
         "--duration",

@@ -193,9 +193,9 @@ class StudyConfig:
             and not self.centre_straight_joints
         ):
             raise ValueError(
-                "centre_straight_joints = False (the 8-joint prop guard) has no MuJoCo model (its centre "
-                "folds freely out of plane; see tensegrity_mj.mjcf.generator); use --backend analytic "
-                "or the 10-joint layout"
+                "centre_straight_joints = False (the 8-joint prop guard) has no MuJoCo model "
+                "(its centre folds freely out of plane; see tensegrity_mj.mjcf.generator); use "
+                "--backend analytic or the 10-joint layout"
             )
 
     def direction(self, index: int) -> np.ndarray:
