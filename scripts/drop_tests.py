@@ -40,12 +40,17 @@ from pathlib import Path
 
 import numpy as np
 
-from tensegrity_mj.backends import make_options
-from tensegrity_mj.cli.options import with_damping
+from tensegrity_mj.cli.options import (
+    add_backend_argument,
+    add_stress_measure_argument,
+    add_timestep_argument,
+    backend_options,
+    with_damping,
+)
 from tensegrity_mj.network import build_prop_guard, build_tensegrity
 from tensegrity_mj.scenario import drop_speed
 from tensegrity_mj.spec import load_spec
-from tensegrity_mj.study import droplimits as droptest
+from tensegrity_mj.study import droplimits
 from tensegrity_mj.study.sweep import make_executor
 from tensegrity_mj.viz.plots import save_figure
 
@@ -85,13 +90,13 @@ def height_grid() -> np.ndarray:
     return np.unique(np.round(np.r_[np.geomspace(0.1, 60.0, 15), obs], 6))
 
 
-def limits(curves: list[dict], factor: float, checks=droptest.STRUCTURAL_CHECKS) -> dict:
+def limits(curves: list[dict], factor: float, checks=droplimits.STRUCTURAL_CHECKS) -> dict:
     """Per check and overall: the limit height of every attitude at safety factor ``factor``."""
     out = {}
     for name in checks:
         out[name] = np.array(
             [
-                droptest.crossing_height(c["heights_m"], c[name]["utilisation"], 1.0 / factor)
+                droplimits.crossing_height(c["heights_m"], c[name]["utilisation"], 1.0 / factor)
                 for c in curves
             ]
         )
@@ -133,20 +138,10 @@ def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--attitudes", type=int, default=24)
     ap.add_argument("--seed", type=int, default=0)
-    ap.add_argument("--backend", choices=("analytic", "mujoco"), default="analytic")
+    add_backend_argument(ap)
     ap.add_argument("--workers", type=int, default=2)
-    ap.add_argument(
-        "--timestep",
-        type=float,
-        default=None,
-        help="MuJoCo physics step, s (default: the backend's rule, tensegrity_mj.sim.timestep)",
-    )
-    ap.add_argument(
-        "--stress-measure",
-        choices=("elastic", "total"),
-        default="elastic",
-        help="stress the checks judge with (docs/stress.md)",
-    )
+    add_timestep_argument(ap)
+    add_stress_measure_argument(ap)
     ap.add_argument(
         "--damping",
         default="paper",
@@ -173,16 +168,15 @@ def main(argv=None) -> int:
     t0 = time.perf_counter()
     curves, atts = {}, {}
     backends = dict.fromkeys(nets, args.backend)  # both vehicles on one backend (headers, titles)
-    timestep = {"timestep": args.timestep} if (args.backend == "mujoco" and args.timestep) else {}
     run = dict(
         backend=args.backend,
         stress_measure=args.stress_measure,
-        options=make_options(args.backend, **timestep),
+        options=backend_options(args),
     )
     with make_executor("local" if args.workers > 1 else "serial", args.workers) as ex:
         for kind, net in nets.items():
-            atts[kind] = droptest.drop_attitudes(net, args.attitudes, args.seed)
-            curves[kind] = droptest.sweep_curves(  # resumable (study.sweep.run_sweep)
+            atts[kind] = droplimits.drop_attitudes(net, args.attitudes, args.seed)
+            curves[kind] = droplimits.sweep_curves(  # resumable (study.sweep.run_sweep)
                 net,
                 atts[kind],
                 heights,
@@ -237,7 +231,7 @@ def main(argv=None) -> int:
         obs = "; ".join(f"{h:g} m ({v:g} m/s): {o}" for h, v, o in PAPER[kind])
         checks = [
             c
-            for c in droptest.STRUCTURAL_CHECKS
+            for c in droplimits.STRUCTURAL_CHECKS
             if any(np.nanmax(cv[c]["utilisation"]) > 0 for cv in curves[kind])
         ]
         table[kind] = {}
@@ -342,7 +336,7 @@ def main(argv=None) -> int:
         for cv in tc
     ]
     lim_cal = np.array(
-        [droptest.crossing_height(cv["heights_m"], u, 1.0) for cv, u in zip(tc, util_t)]
+        [droplimits.crossing_height(cv["heights_m"], u, 1.0) for cv, u in zip(tc, util_t)]
     )
     print(
         "  -> with that strength for the tensegrity's joints (same calibrated material), the "
@@ -354,11 +348,11 @@ def main(argv=None) -> int:
 
     if not args.no_verify:
         w = int(np.argmin(table["tensegrity"][1.0]["first"]))
-        net1 = droptest.with_safety_factor(nets["tensegrity"], 1.0)
-        r = droptest.find_limit(
+        net1 = droplimits.with_safety_factor(nets["tensegrity"], 1.0)
+        r = droplimits.find_limit(
             net1,
             atts["tensegrity"][w],
-            checks=droptest.STRUCTURAL_CHECKS,
+            checks=droplimits.STRUCTURAL_CHECKS,
             h_min_m=0.05,
             **run,
         )
@@ -418,7 +412,7 @@ def plot_limits(table, atts, eta, path, backends):
         labels, pos = [], 0
         for factor, marker in ((1.0, "o"), (eta, "s")):
             lim = table[kind][factor]
-            for check in droptest.STRUCTURAL_CHECKS:
+            for check in droplimits.STRUCTURAL_CHECKS:
                 if check not in lim:
                     continue
                 hs = np.clip(lim[check], 0.08, Y_CAP_M)
