@@ -27,17 +27,18 @@ PLACEHOLDERS = {  # README placeholder -> a value of the right kind
     "ZETA": "0.05",
     "S": "reference_wall",
 }
-NUMBERS = {"H": "1", "F": "16", "G": "1", "N": "2", "SECONDS": "4e-6"}
+NUMBERS = {"H": "1", "F": "16", "G": "1", "N": "2", "SECONDS": "4e-6", "KG": "0.1"}
 
 
-def readme_commands() -> list[str]:
+def readme_commands(path: Path = README) -> list[str]:
     """Every ``tensegrity-mj`` command in the README (code blocks and inline code), as written;
     a bare ``tensegrity-mj <subcommand>`` in prose (a name, not a command line) is left out
     unless it is complete as it stands (``demo``)."""
-    text = README.read_text()
+    text = path.read_text()
     spans = []
     for block in re.findall(r"```[^\n]*\n(.*?)```", text, flags=re.S):
-        spans += block.splitlines()
+        block = re.sub(r"\\\n\s*", " ", block)  # a shell line continued with a backslash
+        spans += [re.sub(r"\s+#\s.*$", "", line) for line in block.splitlines()]  # comments
     text = re.sub(r"```.*?```", "", text, flags=re.S)
     spans += re.findall(r"`([^`\n]*tensegrity-mj [^`\n]*)`", text)
     found = []
@@ -77,6 +78,21 @@ def test_every_readme_command_parses(cmd):
         parser.parse_args(concrete(cmd))
     except SystemExit as exc:
         pytest.fail(f"README command {cmd!r} does not parse with the CLI (exit {exc.code})")
+
+
+DOCS = sorted((README.parent / "docs").glob("*.md"))
+
+
+@pytest.mark.parametrize(
+    "page, cmd",
+    [(page.name, cmd) for page in DOCS for cmd in readme_commands(page)],
+)
+def test_every_command_in_the_docs_parses(page, cmd):
+    """The docs pages show many more commands than the README; they must not drift either."""
+    try:
+        build_parser().parse_args(concrete(cmd))
+    except SystemExit as exc:
+        pytest.fail(f"docs/{page} command {cmd!r} does not parse with the CLI (exit {exc.code})")
 
 
 def test_the_quick_readme_commands_run(tmp_path, monkeypatch):
