@@ -1,4 +1,4 @@
-"""``tensegrity-mj plan`` and ``tensegrity-mj reorient`` (plugins of :mod:`tensegrity_mj.cli`)."""
+"""``tensegrity-mj plan`` and ``reorient``: the re-orientation plan and the closed loop."""
 
 from __future__ import annotations
 

@@ -1,4 +1,4 @@
-"""``tensegrity-mj study montecarlo`` and ``tensegrity-mj study scale``."""
+"""``tensegrity-mj study montecarlo``, ``study scale`` and ``study compare``."""
 
 from __future__ import annotations
 
