@@ -166,3 +166,14 @@ def test_exit_codes_follow_one_rule_and_every_option_has_help(tmp_path, capsys):
         if a.dest == "spec"
     }
     assert len(specs) == 1
+
+
+def test_render_films_a_fresh_drop(tmp_path):
+    """``render --scenario drop`` simulates the drop it was asked for (it used to reach the
+    renderer without a trajectory and crash with a NameError)."""
+    out = tmp_path / "drop.png"
+    argv = ["render", "--spec", "experimental_vehicle", "--scenario", "drop", "--height", "0.5"]
+    assert main(argv + ["--size", "96x64", "-o", str(out)]) == 0
+    assert out.stat().st_size > 1000
+    both = ["render", "--scenario", "drop", "--height", "1", "--speed", "2", "-o", str(out)]
+    assert main(both) == 2  # exactly one of --height and --speed
