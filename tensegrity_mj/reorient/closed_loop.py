@@ -48,9 +48,8 @@ from .env import (
     attitude_matrix,
     contact_face_from_up,
 )
-from .feasibility import feasibility_map
 from .reference import ReferenceRotation
-from .routes import RoutePlan, plan_routes
+from .routes import RoutePlan, plan_for
 from .tracking import TrackingGains, desired_acceleration, torque_command
 from .vehicle import ReorientVehicle
 
@@ -555,7 +554,8 @@ def run_reorientation(
         config: controller settings (default: from the spec).
         vehicle: re-orientation model (default: from the spec); its CoM offset and friction also
             set the MuJoCo model's.
-        plan: route plan (default: planned for ``vehicle``).
+        plan: route plan (default: ``vehicle``'s, planned once per design and process,
+            :func:`~tensegrity_mj.reorient.routes.plan_for`).
         sim: a :class:`ReorientSim` to reuse (sweeps).
         video: MP4 path (off-screen rendering, slow).
         yaw_rad: heading of the start pose.
@@ -615,7 +615,7 @@ def run_all_faces(
     """:func:`run_reorientation` from every non-takeoff face (default) with one shared model and
     plan."""
     sim = ReorientSim(spec, vehicle)
-    plan = plan_routes(feasibility_map(sim.vehicle))
+    plan = plan_for(sim.vehicle)
     config = ReorientConfig.from_spec(spec) if config is None else config
     faces = (
         [f for f in range(geometry.N_FACES) if f not in sim.vehicle.takeoff_faces]

@@ -62,10 +62,9 @@ from ..mjcf import generate
 from ..network import build_tensegrity
 from ..sim.log import route_mujoco_warnings
 from ..spec import VehicleSpec
-from .feasibility import feasibility_map
 from .mixer import MixResult, ThrustMixer
 from .rotation import FaceRotation, all_rotations
-from .routes import RoutePlan, plan_routes
+from .routes import RoutePlan, plan_for
 from .tracking import TrackingGains
 from .vehicle import ReorientVehicle, reorient_vehicle
 
@@ -445,7 +444,8 @@ class ReorientEnv(dm_env.Environment):
             ``vehicle``.
         vehicle: re-orientation model (default: from the spec); its CoM offset and friction also
             set the MuJoCo model's. Ignored with ``sim``.
-        plan: route plan behind the ``next_face`` observation (default: planned for the vehicle).
+        plan: route plan behind the ``next_face`` observation (default: the vehicle's, planned once
+            per design and process, :func:`~.routes.plan_for`).
     """
 
     def __init__(
@@ -466,7 +466,7 @@ class ReorientEnv(dm_env.Environment):
         self.sim = ReorientSim(spec, vehicle) if sim is None else sim
         self.vehicle = self.sim.vehicle
         self.config = ReorientConfig.from_spec(spec) if config is None else config
-        self.plan = plan_routes(feasibility_map(self.vehicle)) if plan is None else plan
+        self.plan = plan_for(self.vehicle) if plan is None else plan
         self.normals = self.vehicle.face_normals_body
         faces = (
             [f for f in range(geometry.N_FACES) if f not in self.vehicle.takeoff_faces]

@@ -8,6 +8,7 @@ largest thrust margin is kept (the paper asks only for shortest).
 from __future__ import annotations
 
 import json
+from collections import OrderedDict
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -15,7 +16,8 @@ import numpy as np
 
 from .. import geometry
 from ..viz.plots import save_figure
-from .feasibility import FeasibilityMap
+from .feasibility import FeasibilityMap, feasibility_map
+from .vehicle import ReorientVehicle
 
 
 @dataclass(frozen=True)
@@ -135,6 +137,58 @@ def plan_routes(fmap: FeasibilityMap) -> RoutePlan:
         fmap.infeasible_pairs,
         tuple(fmap.vehicle.takeoff_faces),
     )
+
+
+class PlanCache:
+    """Feasibility maps and their route plans by design, in memory (least recently used first out).
+
+    The plan depends on the vehicle alone (:attr:`ReorientVehicle.design_key`: nodes, CoM,
+    propellers, drag torques, thrust range, mass, inertia, gravity, friction, takeoff faces) and on
+    ``zero_thrust_sum``; no field of the controller's settings enters it. Its 960 SOCPs take about
+    0.2 s, which a sweep of episodes on one design would otherwise pay every episode.
+
+    Args:
+        maxsize: designs kept.
+    """
+
+    def __init__(self, maxsize: int = 32):
+        self.maxsize = maxsize
+        self._entries: OrderedDict[tuple, tuple[FeasibilityMap, RoutePlan]] = OrderedDict()
+        self.hits = self.misses = 0
+
+    def get(
+        self, vehicle: ReorientVehicle, zero_thrust_sum: bool = False
+    ) -> tuple[FeasibilityMap, RoutePlan]:
+        """(feasibility map, route plan) of ``vehicle``, solved on the first request only."""
+        key = (vehicle.design_key, bool(zero_thrust_sum))
+        entry = self._entries.get(key)
+        if entry is not None:
+            self.hits += 1
+            self._entries.move_to_end(key)
+            return entry
+        self.misses += 1
+        fmap = feasibility_map(vehicle, zero_thrust_sum=zero_thrust_sum)
+        entry = self._entries[key] = (fmap, plan_routes(fmap))
+        while len(self._entries) > self.maxsize:
+            self._entries.popitem(last=False)
+        return entry
+
+    def clear(self) -> None:
+        self._entries.clear()
+        self.hits = self.misses = 0
+
+    def __len__(self) -> int:
+        return len(self._entries)
+
+
+PLANS = PlanCache()
+"""The process's plan cache (:func:`plan_for`)."""
+
+
+def plan_for(vehicle: ReorientVehicle, zero_thrust_sum: bool = False) -> RoutePlan:
+    """The route plan of ``vehicle`` from the process's :data:`PLANS` cache: the same object for
+    the same design, planned once."""
+    return PLANS.get(vehicle, zero_thrust_sum)[1]
 
 
 # --------------------------------------------------------------------------------------------

@@ -7,7 +7,7 @@ center of mass"), i.e. design-frame positions minus the spec's ``quadcopter.com_
 
 from __future__ import annotations
 
-from dataclasses import dataclass, replace
+from dataclasses import dataclass, fields, replace
 
 import numpy as np
 
@@ -49,6 +49,25 @@ class ReorientVehicle:
     friction: float
     takeoff_faces: tuple
     name: str = "vehicle"
+
+    @property
+    def design_key(self) -> tuple:
+        """Every field but the name, arrays by their exact bits: equal keys mean equal physics, so
+        whatever is computed from the vehicle alone (the plan, :func:`~.routes.plan_for`) can be
+        reused."""
+        out = []
+        for f in fields(self):
+            if f.name == "name":
+                continue
+            value = getattr(self, f.name)
+            if isinstance(value, np.ndarray):
+                value = (value.shape, value.dtype.str, value.tobytes())
+            elif isinstance(value, (list, tuple)):
+                value = tuple(int(x) for x in value)
+            else:
+                value = float(value)
+            out.append((f.name, value))
+        return tuple(out)
 
     @property
     def weight_N(self) -> float:
