@@ -310,13 +310,28 @@ def _decompose(traj, rep: stress.StressReport) -> dict:
     }
 
 
+def case_scenario(config: StudyConfig, direction: np.ndarray, vehicle: str):
+    """The wall scenario of one study case: ``direction`` (study frame) hits first."""
+    attitude = collision_attitude(direction, vehicle)
+    return wall_scenario(config.spec, speed_mps=config.speed_mps, attitude=attitude)
+
+
 def run_case(config: StudyConfig, direction: np.ndarray, vehicle: str) -> dict:
     """One wall collision of one vehicle; a JSON-able record of its max stress and where it sits."""
     net = study_network(config, vehicle)
-    spec = config.spec
-    attitude = collision_attitude(direction, vehicle)
-    scen = wall_scenario(spec, speed_mps=config.speed_mps, attitude=attitude)
+    scen = case_scenario(config, direction, vehicle)
     t0 = time.perf_counter()
+    try:
+        traj = get_backend(config.backend).simulate(net, scen, study_options(config))
+    except RuntimeError as exc:  # SimulationError and friends: keep the study going
+        return case_record(config, direction, vehicle, exc, t0)
+    return case_record(config, direction, vehicle, traj, t0)
+
+
+def case_record(config: StudyConfig, direction: np.ndarray, vehicle: str, traj, t0: float) -> dict:
+    """The record of one case from its trajectory (or the RuntimeError its run raised): the stress
+    analysis and where the max sits. ``t0``: ``perf_counter()`` when the case started (its
+    ``wall_time_s`` runs from there)."""
     rec = {
         "vehicle": vehicle,
         "direction": [float(c) for c in direction],
@@ -326,7 +341,8 @@ def run_case(config: StudyConfig, direction: np.ndarray, vehicle: str) -> dict:
     rec.update(theta_rad=theta, phi_rad=phi)
     rec["stress_measure"] = config.stress_measure
     try:
-        traj = get_backend(config.backend).simulate(net, scen, study_options(config))
+        if isinstance(traj, RuntimeError):
+            raise traj
         rep = stress.analyze(traj, measure=config.stress_measure)
     except RuntimeError as exc:  # SimulationError and friends: keep the study going
         nan = float("nan")
@@ -372,6 +388,40 @@ def run_sample(config: StudyConfig, index: int) -> list[dict]:
     return [run_case(config, d, v) for v in config.vehicles]
 
 
+def run_samples(config: StudyConfig, nthread: int, indices: tuple) -> dict[int, list[dict]]:
+    """Samples ``indices`` at once (a chunk of a batched study): per vehicle, one
+    ``simulate_batch`` of every sample's collision on ``nthread`` threads (the MuJoCo backend: one
+    threaded ``mujoco.rollout`` per design), then each case's analysis. The records are
+    :func:`run_sample`'s, bit for bit (timings aside): a case's run does not depend on the batch
+    it runs in. A batch that raises (one case went unstable) runs its cases one by one instead,
+    so the failing case gets its error record as in the per-sample path.
+
+    Returns:
+        {index: records}, the records of each index in vehicle order.
+    """
+    directions = [config.direction(i) for i in indices]
+    by_vehicle = [_run_cases(config, directions, v, nthread) for v in config.vehicles]
+    return {i: [recs[k] for recs in by_vehicle] for k, i in enumerate(indices)}
+
+
+def _run_cases(config: StudyConfig, directions: list, vehicle: str, nthread: int) -> list[dict]:
+    net = study_network(config, vehicle)
+    scenarios = [case_scenario(config, d, vehicle) for d in directions]
+    options = study_options(config)
+    if "nthread" in {f.name for f in fields(options)}:
+        options = replace(options, nthread=nthread)
+    t0 = time.perf_counter()
+    try:
+        trajs = get_backend(config.backend).simulate_batch(net, scenarios, options)
+    except RuntimeError:
+        return [run_case(config, d, vehicle) for d in directions]
+    share = (time.perf_counter() - t0) / len(directions)  # a case's part of the batch
+    out = []
+    for d, traj in zip(directions, trajs):
+        out.append(case_record(config, d, vehicle, traj, time.perf_counter() - share))
+    return out
+
+
 # Fields that vary between identical runs (timings): excluded when comparing results.
 TIMING_FIELDS = ("solve_time_s", "wall_time_s")
 
@@ -390,6 +440,12 @@ class StudyResult:
     extra: dict = field(default_factory=dict)
 
 
+CHUNK_SIZE = {"mujoco": 32}
+"""Samples per batch of a study by backend (``run_montecarlo``'s default ``chunk_size``); a backend
+not named runs sample by sample. Chosen by measurement (docs/structural_study.md, "Batched MuJoCo
+studies")."""
+
+
 def run_montecarlo(
     config: StudyConfig,
     n_samples: int | None,
@@ -397,6 +453,8 @@ def run_montecarlo(
     *,
     executor: Executor | None = None,
     progress: bool = True,
+    chunk_size: int | None = None,
+    threads: int | None = None,
 ) -> StudyResult:
     """Run (or resume) a Monte Carlo study into ``out_dir`` and write ``summary.json``.
 
@@ -406,6 +464,12 @@ def run_montecarlo(
         out_dir: results directory (``results.jsonl``, ``sweep.json``, ``summary.json``).
         executor: where samples run (default: a process pool over all cores).
         progress: tqdm bar.
+        chunk_size: samples per batch (:func:`run_samples`: one ``simulate_batch`` per vehicle,
+            an item of the executor); 1 runs sample by sample (:func:`run_sample`); None: the
+            backend's :data:`CHUNK_SIZE` (1 if it has none). The records are the same either way.
+        threads: native threads of a batch in each worker (the MuJoCo rollout's ``nthread``);
+            None: 1, the calling thread (see :data:`CHUNK_SIZE`'s measurement). Not part of the
+            study's configuration: it changes how fast samples run, not their numbers.
     """
     if config.directions is not None:
         n = len(config.directions)
@@ -413,10 +477,19 @@ def run_montecarlo(
         if not (isinstance(n_samples, int) and n_samples >= 1):
             raise ValueError(f"--samples = {n_samples!r} is out of range; allowed: integers >= 1")
         n = n_samples
+    if chunk_size is None:
+        chunk_size = CHUNK_SIZE.get(config.backend, 1)
+    if not (isinstance(chunk_size, int) and chunk_size >= 1):
+        raise ValueError(f"--chunk-size = {chunk_size!r} is out of range; allowed: integers >= 1")
+    if threads is None:
+        threads = 1
+    if not (isinstance(threads, int) and threads >= 1):
+        raise ValueError(f"--threads = {threads!r} is out of range; allowed: integers >= 1")
+    batched = chunk_size > 1
     out_dir = Path(out_dir)
     t0 = time.perf_counter()
     records = run_sweep(
-        partial(run_sample, config),
+        None if batched else partial(run_sample, config),
         range(n),
         out_dir,
         config=config.describe(),
@@ -424,6 +497,8 @@ def run_montecarlo(
         records_per_sample=len(config.vehicles),
         progress=progress,
         desc=f"monte carlo {config.label}".strip(),
+        batch_task=partial(run_samples, config, threads if threads > 1 else 0) if batched else None,
+        chunk_size=chunk_size if batched else None,
     )
     wall = time.perf_counter() - t0
     summary = summarize(records)

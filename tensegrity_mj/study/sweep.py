@@ -24,6 +24,15 @@ A folder holds its results in one of two ways:
   leaves the others alone, and the file is only ever appended to (a torn line is closed and
   skipped).
 
+A sweep can also run in chunks (``batch_task`` and ``chunk_size``): the samples still to run are cut
+into chunks of consecutive indices, a chunk is one item of the executor, and the batch task returns
+the records of every sample of its chunk (``batch_task(indices) -> {index: records}``), so a
+backend can run a chunk's collisions in one batched, threaded call (the MuJoCo Monte Carlo: one
+``mujoco.rollout`` per design). Records are still written sample by sample as each chunk finishes,
+so resuming, the configuration key, de-duplication and the lock are the per-sample runner's; an
+interrupted chunk saves none of its samples, and they run again (in a chunk of their own) on
+resume. A batch task's records must equal the per-sample task's, whatever chunk a sample lands in.
+
 Two writers never fill one folder: a sweep holds ``DIR/sweep.lock`` (:class:`FolderLock`) for its
 whole life, and a second run into the folder is refused with a message (:class:`SweepLocked`).
 
@@ -527,7 +536,7 @@ def _sample_id(sample) -> str:
 
 
 def run_sweep(
-    task: Callable[[int], list[dict]],
+    task: Callable[[int], list[dict]] | None,
     indices: Sequence[int],
     out_dir: str | Path | None,
     *,
@@ -540,6 +549,8 @@ def run_sweep(
     shared: bool = False,
     sample_keys: Sequence | None = None,
     unit: str = "sample",
+    batch_task: Callable[[tuple], dict[int, list[dict]]] | None = None,
+    chunk_size: int | None = None,
 ) -> list[dict]:
     """Run ``task`` for every sample index whose records are not yet on file; return all records.
 
@@ -568,6 +579,12 @@ def run_sweep(
             attitude, a scenario), so a sample is reused only for the same configuration and key,
             whatever its index in an earlier run (default: the index).
         unit: the bar's unit.
+        batch_task: chunked mode instead of ``task`` (which may then be None): picklable
+            ``batch_task(chunk) -> {index: records}``, ``chunk`` a tuple of up to ``chunk_size``
+            indices still to run, consecutive in the order of ``indices``; it returns every index
+            of the chunk, and each index's records must be what ``task(index)`` would give. A
+            chunk is one item of the executor; its samples are saved one by one when it finishes.
+        chunk_size: samples per chunk (an integer >= 1; only with ``batch_task``).
 
     Returns:
         Every record of ``indices``, in that order (records of one sample in task order). Records of
@@ -576,6 +593,16 @@ def run_sweep(
     indices = [int(i) for i in indices]
     if len(set(indices)) != len(indices):
         raise ValueError("sweep indices must be unique")
+    if batch_task is None:
+        if task is None:
+            raise ValueError("run_sweep needs a task (per sample) or a batch_task (per chunk)")
+        if chunk_size is not None:
+            raise ValueError(
+                "chunk_size sizes the chunks of a batch_task; give one, or no chunk_size"
+            )
+    elif not (isinstance(chunk_size, int) and not isinstance(chunk_size, bool) and chunk_size >= 1):
+        raise ValueError(f"chunk_size = {chunk_size!r} is out of range; allowed: integers >= 1")
+    work = _Work(task, batch_task, chunk_size)
     if sample_keys is not None:
         if not shared:
             raise ValueError("sample_keys identify samples of a shared results file (shared=True)")
@@ -585,7 +612,7 @@ def run_sweep(
     if shared and records_per_sample not in (None, 1):
         raise ValueError("a sample of a shared results file is one record (records_per_sample=1)")
     if out_dir is None:
-        return _run(task, _Store(indices, records_per_sample), executor, progress, desc, unit)
+        return _run(work, _Store(indices, records_per_sample), executor, progress, desc, unit)
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     with FolderLock(out_dir):
@@ -595,10 +622,34 @@ def run_sweep(
             store = _SharedFile(indices, records_per_sample, path, config or {}, keys)
         else:
             store = _OwnedFile(indices, records_per_sample, path, config or {})
-        return _run(task, store, executor, progress, desc, unit)
+        return _run(work, store, executor, progress, desc, unit)
 
 
-def _run(task, store: _Store, executor, progress, desc, unit) -> list[dict]:
+class _Work:
+    """What the executor runs: one item per sample (``task``), or per chunk (``batch_task``)."""
+
+    def __init__(self, task, batch_task, chunk_size):
+        self.task, self.batch_task, self.chunk_size = task, batch_task, chunk_size
+
+    def run(self, executor: Executor, todo: list[int]) -> Iterator[tuple[int, list[dict]]]:
+        """Yield ``(index, records)`` of every sample in ``todo`` as its item finishes."""
+        if self.batch_task is None:
+            yield from executor.imap_unordered(self.task, todo)
+            return
+        n = self.chunk_size
+        chunks = [tuple(todo[k : k + n]) for k in range(0, len(todo), n)]
+        for chunk, by_index in executor.imap_unordered(self.batch_task, chunks):
+            if not isinstance(by_index, dict) or set(by_index) != set(chunk):
+                got = sorted(by_index) if isinstance(by_index, dict) else type(by_index).__name__
+                raise ValueError(
+                    f"batch task returned {got} for the chunk {list(chunk)}; it must return a "
+                    "dict with every index of its chunk"
+                )
+            for index in chunk:
+                yield index, by_index[index]
+
+
+def _run(work: _Work, store: _Store, executor, progress, desc, unit) -> list[dict]:
     indices = store.indices
     todo = [i for i in indices if i not in store.by_index]
     own_executor = executor is None
@@ -617,7 +668,7 @@ def _run(task, store: _Store, executor, progress, desc, unit) -> list[dict]:
         )
     try:
         store.open()
-        for index, records in executor.imap_unordered(task, todo):
+        for index, records in work.run(executor, todo):
             store.append(index, store.stamp(index, records))
             if bar is not None:
                 bar.update(1)
