@@ -23,6 +23,7 @@ from dataclasses import dataclass
 from typing import Any, Protocol, Sequence, runtime_checkable
 
 from . import analytic, sim
+from .analytic.kernels import KERNELS
 from .analytic.solver import DEFAULT_ATOL_M, DEFAULT_ATOL_MPS, DEFAULT_RTOL, MAX_RHS_EVALS
 from .network import Network
 from .scenario import Scenario
@@ -66,6 +67,10 @@ class AnalyticOptions:
         atol_mps: absolute velocity tolerance (m/s); None: ``atol_m`` x 1e3.
         first_step: initial step (s); None: SciPy chooses.
         max_rhs_evals: work limit of one run (beyond it the run stops with a SimulationError).
+        kernel: "numba" (default: the right-hand side, Jacobian and Radau loop compiled,
+            :mod:`tensegrity_mj.analytic.kernels`) or "numpy" (SciPy's Radau on the vectorized
+            numpy model, the reference it is checked against; docs/node_model.md, "Compiled
+            kernels").
     """
 
     rtol: float = DEFAULT_RTOL
@@ -73,6 +78,7 @@ class AnalyticOptions:
     atol_mps: float | None = None
     first_step: float | None = None
     max_rhs_evals: int = MAX_RHS_EVALS
+    kernel: str = "numba"
 
     def __post_init__(self):
         for name in ("rtol", "atol_m", "atol_mps", "first_step"):
@@ -82,6 +88,11 @@ class AnalyticOptions:
         if not (isinstance(self.max_rhs_evals, int) and self.max_rhs_evals > 0):
             raise ValueError(
                 f"analytic option max_rhs_evals = {self.max_rhs_evals!r} must be a positive integer"
+            )
+        if self.kernel not in KERNELS:
+            raise ValueError(
+                f"analytic option kernel = {self.kernel!r} is unknown; allowed: "
+                f"{', '.join(KERNELS)}"
             )
 
     def scaled(self, length_scale: float) -> AnalyticOptions:

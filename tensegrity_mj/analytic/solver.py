@@ -23,6 +23,7 @@ from ..errors import SimulationError
 from ..network import Network
 from ..scenario import Scenario
 from ..trajectory import Trajectory
+from . import kernels
 from .model import NodeModel
 
 DEFAULT_RTOL = 1e-3
@@ -318,6 +319,7 @@ def simulate(
     first_step: float | None = None,
     max_rhs_evals: int = MAX_RHS_EVALS,
     atol_mps: float | None = None,
+    kernel: str = "numpy",
 ) -> Trajectory:
     """Run the node model (Eq. ODE) for a collision scenario.
 
@@ -330,6 +332,10 @@ def simulate(
         atol_mps: absolute tolerance on velocities (m/s); None: atol_m x 1e3 (1/s).
         first_step: initial step (s); None lets SciPy choose.
         max_rhs_evals: stop with SimulationError after this many right-hand-side evaluations.
+        kernel: "numpy" (SciPy's Radau on :class:`NodeModel`, the reference) or "numba" (the same
+            method and model compiled, :mod:`tensegrity_mj.analytic.kernels`; about 10x faster,
+            peaks within 1e-9 relative). The backend (``AnalyticOptions.kernel``) defaults to
+            "numba"; this function to "numpy", the implementation the other is checked against.
 
     Returns:
         The trajectory at every accepted step, with ``dense`` set for true-peak refinement.
@@ -365,23 +371,40 @@ def simulate(
     if atol_mps is None:
         atol_mps = atol_m * 1e3
     atol = np.r_[np.full(n3, atol_m), np.full(n3, atol_mps)]
+    if kernel not in kernels.KERNELS:
+        raise ValueError(f"kernel {kernel!r} is unknown; allowed: {', '.join(kernels.KERNELS)}")
     t0 = time.perf_counter()
     try:
         with single_threaded_blas() as pinned:
-            sol = solve_ivp(
-                model.rhs,
-                (0.0, scenario.duration_s),
-                y0,
-                method=_Radau,
-                jac=model.jac,
-                rtol=rtol,
-                atol=atol,
-                dense_output=True,
-                events=(rebound, separation),
-                first_step=first_step,
-                step_hook=model.set_contact_lookahead,
-                stage_rhs=model.rhs_stages,
-            )
+            if kernel == "numba":
+                sol = kernels.solve(
+                    net,
+                    scenario.obstacles(),
+                    scenario.gravity,
+                    y0,
+                    scenario.duration_s,
+                    rtol,
+                    atol,
+                    first_step,
+                    max_rhs_evals,
+                    (rebound, separation),
+                    (w, normal, scenario.rebound_speed_mps),
+                )
+            else:
+                sol = solve_ivp(
+                    model.rhs,
+                    (0.0, scenario.duration_s),
+                    y0,
+                    method=_Radau,
+                    jac=model.jac,
+                    rtol=rtol,
+                    atol=atol,
+                    dense_output=True,
+                    events=(rebound, separation),
+                    first_step=first_step,
+                    step_hook=model.set_contact_lookahead,
+                    stage_rhs=model.rhs_stages,
+                )
     except (FloatingPointError, ValueError) as exc:
         raise SimulationError(
             f"node model went unstable in a {scenario.kind} at {scenario.speed_mps:g} m/s ({exc}); "
@@ -437,7 +460,8 @@ def simulate(
             "atol_m": atol_m,
             "atol_mps": atol_mps,
             "blas_single_thread": bool(pinned),
-            "stage_batching": _install_stage_collocation(),
+            "stage_batching": kernel == "numpy" and _install_stage_collocation(),
+            "kernel": kernel,
         },
     )
     return traj

@@ -1,0 +1,164 @@
+"""The compiled node model (tensegrity_mj.analytic.kernels) against the numpy path it replaces.
+
+Three levels: the compiled right-hand side and Jacobian equal NodeModel's to roundoff; the compiled
+Radau loop takes SciPy Radau's steps (the same work counters and step times to roundoff until the
+step-size control has amplified the roundoff); the stress peaks of whole collisions agree within
+the numpy path's own roundoff floor (docs/node_model.md, "Compiled kernels": a 1-ulp change of
+the impact speed moves the numpy path's peaks by up to ~1e-3, so no implementation that rounds
+differently can agree to 1e-6 on every case).
+"""
+
+import argparse
+import dataclasses
+
+import numpy as np
+import pytest
+
+from tensegrity_mj.analytic import kernels
+from tensegrity_mj.analytic.model import NodeModel
+from tensegrity_mj.analytic.solver import simulate
+from tensegrity_mj.backends import AnalyticOptions, make_options, options_record
+from tensegrity_mj.cli.options import backend_options
+from tensegrity_mj.errors import SimulationError
+from tensegrity_mj.frames import parse_attitude
+from tensegrity_mj.scenario import wall, wall_scenario
+from tensegrity_mj.spec import load_spec
+from tensegrity_mj.stress import analyze
+from tensegrity_mj.study.montecarlo import StudyConfig, case_scenario, study_network
+
+PEAKS = ("string_stress_Pa", "rod_stress_Pa", "bending_stress_Pa", "node_stress_Pa")
+
+PEAK_RTOL = 5e-3
+"""Agreement of the two kernels' peaks: the numpy path's own roundoff floor. Measured on the
+reference case and 50 Table I samples of each vehicle (docs/node_model.md): compiled vs numpy up
+to 2.2e-3; numpy vs numpy with the impact speed changed by one ulp up to the same order."""
+
+
+def reference_case(net):
+    return wall_scenario(net.spec, 5.0, parse_attitude("yaw=-90,roll=45"))
+
+
+def perturbed_state(net, seed):
+    rng = np.random.default_rng(seed)
+    x = net.x0_body + 2e-3 * rng.standard_normal(net.x0_body.shape)
+    x[:, 0] -= x[:, 0].min() + 1e-3  # the lowest nodes inside the wall
+    v = rng.standard_normal(x.shape)
+    return x, v
+
+
+@pytest.mark.parametrize("which", ["ref_net", "guard_net"])
+def test_compiled_rhs_and_jacobian_equal_the_numpy_model(which, request):
+    """Accelerations to roundoff (1e-13 of the largest); Jacobian blocks K/m and C/m to the forward
+    differences' accuracy in the joint blocks (1e-8 of the largest entry), contact look-ahead
+    included."""
+    net = request.getfixturevalue(which)
+    obstacles = (wall(4.7e7),)
+    model = NodeModel(net, obstacles, gravity=True)
+    params = kernels.kernel_params(net, obstacles, True)
+    n3 = 3 * net.n_nodes
+    for seed in range(3):
+        x, v = perturbed_state(net, seed)
+        y = np.r_[x.ravel(), v.ravel()]
+        dy = np.empty_like(y)
+        total = kernels.rhs(params, y, dy)
+        ref = model.rhs(0.0, y)
+        np.testing.assert_allclose(dy, ref, rtol=0, atol=1e-13 * np.abs(ref).max())
+        assert total == pytest.approx(ref[n3:].sum(), rel=1e-9)
+        model.set_contact_lookahead(1e-5)
+        jac = model.jac(0.0, y)
+        kk, cc = np.empty((n3, n3)), np.empty((n3, n3))
+        kernels.jacobian_blocks(params, y, 1e-5, kk, cc)
+        np.testing.assert_allclose(kk, jac[n3:, :n3], rtol=0, atol=1e-8 * np.abs(jac).max())
+        np.testing.assert_allclose(
+            cc, jac[n3:, n3:], rtol=0, atol=1e-8 * np.abs(jac[n3:, n3:]).max()
+        )
+    y[0] = np.nan
+    assert not np.isfinite(kernels.rhs(params, y, dy))
+
+
+def test_compiled_radau_takes_scipys_steps(ref_net):
+    """On the reference wall case the compiled loop's accepted steps are SciPy Radau's to 1e-9
+    relative for the first 15 (of about 124) steps, with the same evaluation, Jacobian and LU
+    counts after each; the run ends the same way within a few steps."""
+    scen = reference_case(ref_net)
+    numpy_run = simulate(ref_net, scen, kernel="numpy")
+    numba_run = simulate(ref_net, scen, kernel="numba")
+    np.testing.assert_allclose(numba_run.t[:16], numpy_run.t[:16], rtol=1e-9, atol=0)
+    np.testing.assert_allclose(numba_run.x[:16], numpy_run.x[:16], rtol=0, atol=1e-12)
+    assert numba_run.status == numpy_run.status == "rebound"
+    assert abs(numba_run.extras["steps"] - numpy_run.extras["steps"]) <= 5
+    assert numba_run.t[-1] == pytest.approx(numpy_run.t[-1], rel=1e-3)
+    assert numba_run.extras["kernel"] == "numba" and numpy_run.extras["kernel"] == "numpy"
+    x, v = numba_run.dense(numba_run.t[5] + 0.5 * (numba_run.t[6] - numba_run.t[5]))
+    xr, vr = numpy_run.dense(numpy_run.t[5] + 0.5 * (numpy_run.t[6] - numpy_run.t[5]))
+    np.testing.assert_allclose(x, xr, rtol=0, atol=1e-12)
+
+
+def _agreement(net, scen):
+    a = analyze(simulate(net, scen, kernel="numpy")).peaks
+    b = analyze(simulate(net, scen, kernel="numba")).peaks
+    return {q: abs(a[q] - b[q]) / max(abs(a[q]), 1e-300) for q in PEAKS}
+
+
+def _study_cases(n):
+    config = StudyConfig(load_spec("table1"))
+    for i in range(n):
+        for vehicle in config.vehicles:
+            yield (
+                vehicle,
+                i,
+                study_network(config, vehicle),
+                case_scenario(config, config.direction(i), vehicle),
+            )
+
+
+def test_kernel_peaks_agree_on_the_reference_case_and_study_cases(ref_net):
+    """The reference wall case and the first three Table I samples (both vehicles): every stress
+    peak of the compiled path within PEAK_RTOL of the numpy path's."""
+    worst = _agreement(ref_net, reference_case(ref_net))
+    assert max(worst.values()) < PEAK_RTOL, worst
+    for vehicle, i, net, scen in _study_cases(3):
+        diff = _agreement(net, scen)
+        assert max(diff.values()) < PEAK_RTOL, (vehicle, i, diff)
+
+
+@pytest.mark.slow
+def test_kernel_peaks_agree_on_50_study_samples():
+    """50 Table I samples of both vehicles (100 collisions): PEAK_RTOL, and most cases far
+    closer (median of the worst peak per case below 1e-4)."""
+    worst = []
+    for vehicle, i, net, scen in _study_cases(50):
+        diff = _agreement(net, scen)
+        assert max(diff.values()) < PEAK_RTOL, (vehicle, i, diff)
+        worst.append(max(diff.values()))
+    assert np.median(worst) < 1e-4
+
+
+def test_compiled_path_stops_like_the_numpy_path(ref_net):
+    """The work limit and non-finite states end a compiled run with the numpy path's errors."""
+    scen = reference_case(ref_net)
+    for kernel in ("numpy", "numba"):
+        with pytest.raises(SimulationError, match="right-hand-side evaluations"):
+            simulate(ref_net, scen, kernel=kernel, max_rhs_evals=200)
+    broken = dataclasses.replace(ref_net, mass=ref_net.mass * np.nan)
+    with pytest.raises(SimulationError, match="not finite"):
+        simulate(broken, scen, kernel="numba")
+    with pytest.raises(ValueError, match="allowed: numba, numpy"):
+        simulate(ref_net, scen, kernel="fortran")
+
+
+def test_kernel_option_and_its_record():
+    """AnalyticOptions.kernel: numba by default (so a default study's recorded options stay
+    empty and its configuration key unchanged), numpy recorded when chosen, others refused; the
+    command line's --kernel is refused for MuJoCo."""
+    assert AnalyticOptions().kernel == "numba"
+    assert options_record(AnalyticOptions()) == {}
+    assert options_record(make_options("analytic", kernel="numpy")) == {"kernel": "numpy"}
+    with pytest.raises(ValueError, match="kernel"):
+        AnalyticOptions(kernel="fortran")
+    args = argparse.Namespace(backend="analytic", kernel="numpy", timestep=None)
+    assert backend_options(args).kernel == "numpy"
+    with pytest.raises(ValueError, match="--kernel numpy applies to the analytic backend"):
+        backend_options(argparse.Namespace(backend="mujoco", kernel="numpy", timestep=None))
+    with pytest.raises(ValueError, match="--timestep"):
+        backend_options(argparse.Namespace(backend="analytic", kernel="numba", timestep=1e-6))
