@@ -33,6 +33,7 @@ from ..viz import render
 from ..viz.render import render_trajectory
 from .options import (
     add_collision_options,
+    add_executor_arguments,
     add_strict_argument,
     backend_options,
     note_unused_factor,
@@ -179,9 +180,11 @@ def _add_drop(sub) -> None:
     lim.add_argument(
         "--workers",
         type=int,
-        default=1,
-        help="attitudes searched in parallel processes (default 1; the machine has 2 cores)",
+        default=None,
+        help="attitudes searched in parallel processes (default 1, in this process; with "
+        "--executor dask and no --scheduler: all cores)",
     )
+    add_executor_arguments(lim)
     lim.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.set_defaults(func=_cmd_drop)
 
@@ -243,9 +246,12 @@ def _cmd_find_limit(args, net) -> int:
         options=backend_options(args),
     )
     _refuse_other_search(out / "limits_summary.json", config)
-    if not (isinstance(args.workers, int) and args.workers >= 1):
-        raise ValueError(f"--workers = {args.workers!r} is out of range; allowed: integers >= 1")
-    with make_executor("local" if args.workers > 1 else "serial", args.workers) as ex:
+    workers, executor = args.workers, args.executor
+    if not (workers is None or (isinstance(workers, int) and workers >= 1)):
+        raise ValueError(f"--workers = {workers!r} is out of range; allowed: integers >= 1")
+    if executor == "local" and (workers or 1) == 1:
+        executor, workers = "serial", 1  # one attitude at a time: no pool to start
+    with make_executor(executor, workers, args.scheduler) as ex:
         results = droplimits.search_limits(
             net,
             attitudes,

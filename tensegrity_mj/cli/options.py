@@ -10,9 +10,10 @@ from __future__ import annotations
 import argparse
 import sys
 
-from ..analytic.kernels import KERNELS
 from ..backends import BACKENDS, DEFAULT_BACKEND, make_options
 from ..spec import DampingSpec, parse_damping_choice
+from ..study import dask_executor  # noqa: F401  (registers "dask"; Dask itself loads only when used)
+from ..study.sweep import EXECUTORS
 
 
 def add_spec_argument(p: argparse.ArgumentParser, default: str | None = None) -> None:
@@ -53,6 +54,26 @@ def add_strict_argument(p: argparse.ArgumentParser) -> None:
         action="store_true",
         help="exit 1 when the result is a FAIL (a design check fails, or a re-orientation does not "
         "reach a takeoff face); without it a completed run exits 0 whatever its verdict",
+    )
+
+
+def add_executor_arguments(p: argparse.ArgumentParser) -> None:
+    """``--executor local|serial|dask`` and ``--scheduler ADDRESS`` for every sweep
+    (docs/cluster.md); ``--workers`` stays with each command, whose default differs."""
+    p.add_argument(
+        "--executor",
+        choices=tuple(EXECUTORS),
+        default="local",
+        help="where samples run: local (a process pool of --workers processes, default), serial "
+        "(in this process) or dask (Dask distributed: a local cluster of --workers processes, or "
+        "the cluster at --scheduler; pip install tensegrity-mj[cluster]; docs/cluster.md)",
+    )
+    p.add_argument(
+        "--scheduler",
+        default=None,
+        metavar="ADDRESS",
+        help="with --executor dask: the running Dask scheduler to use, tcp://HOST:8786 or the "
+        "JSON file `dask scheduler --scheduler-file` writes (default: start a local cluster)",
     )
 
 
@@ -116,7 +137,6 @@ def add_collision_options(
     add_damping_argument(p)
     add_stress_measure_argument(p, measure_default)
     add_timestep_argument(p)
-    add_kernel_argument(p)
 
 
 def add_damping_argument(p: argparse.ArgumentParser) -> None:
@@ -164,32 +184,11 @@ def add_timestep_argument(p: argparse.ArgumentParser) -> None:
     )
 
 
-def add_kernel_argument(p: argparse.ArgumentParser) -> None:
-    """``--kernel numba|numpy``: the node model's implementation (docs/node_model.md, "Compiled
-    kernels")."""
-    p.add_argument(
-        "--kernel",
-        choices=KERNELS,
-        default=None,
-        help="analytic backend: numba (default: the model and its Radau loop compiled) or numpy "
-        "(SciPy's Radau on the numpy model, the reference the compiled one is checked against)",
-    )
-
-
 def backend_options(args):
-    """The backend's options dataclass the command's flags ask for (``--timestep`` is MuJoCo's,
-    ``--kernel`` the node model's)."""
+    """The backend's options dataclass the command's flags ask for (``--timestep`` is MuJoCo's)."""
     step = getattr(args, "timestep", None)
-    kernel = getattr(args, "kernel", None)
-    if kernel is not None:
-        if args.backend != "analytic":
-            raise ValueError(
-                f"--kernel {kernel} applies to the analytic backend (the node model); MuJoCo "
-                f"({args.backend}) has no such choice (add --backend analytic, or drop --kernel)"
-            )
-    values = {} if kernel is None else {"kernel": kernel}
     if step is None:
-        return make_options(args.backend, **values)
+        return make_options(args.backend)
     if args.backend != "mujoco":
         raise ValueError(
             f"--timestep {step:g} applies to the MuJoCo backend; the node model ({args.backend}) "

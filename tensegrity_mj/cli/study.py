@@ -22,6 +22,7 @@ from .options import (
     add_backend_argument,
     add_bending_arguments,
     add_damping_argument,
+    add_executor_arguments,
     add_spec_argument,
     add_stress_measure_argument,
     with_damping,
@@ -59,7 +60,7 @@ def _common(p: argparse.ArgumentParser) -> None:
     p.add_argument(
         "--workers", type=int, default=None, help="worker processes (default: all cores)"
     )
-    p.add_argument("--executor", default="local", help="executor: local (process pool) or serial")
+    add_executor_arguments(p)
     p.add_argument(
         "--out", required=True, help="output directory (resumed if it holds the same study)"
     )
@@ -189,7 +190,7 @@ def cmd_montecarlo(args) -> int:
     directions = read_directions(args.directions) if args.directions else None
     config = _config(args, directions)
     out = Path(args.out)
-    with make_executor(args.executor, args.workers) as ex:
+    with make_executor(args.executor, args.workers, args.scheduler) as ex:
         res = run_montecarlo(
             config,
             None if directions is not None else args.samples,
@@ -226,7 +227,7 @@ def cmd_scale(args) -> int:
         raise ValueError(f"--samples = {args.samples} is out of range; allowed: integers >= 1")
     config = _config(args)
     out = Path(args.out)
-    with make_executor(args.executor, args.workers) as ex:
+    with make_executor(args.executor, args.workers, args.scheduler) as ex:
         result = run_scale_study(
             config,
             scales,

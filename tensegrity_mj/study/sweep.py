@@ -267,13 +267,24 @@ EXECUTORS: dict[str, Callable[..., Executor]] = {
     "local": LocalExecutor,
     "serial": lambda workers=None: SerialExecutor(),
 }
-"""Executor factories by name; ``make_executor(name, workers)``. Add "dask"/"ray" here."""
+"""Executor factories by name; ``make_executor(name, workers)``. ``dask`` is added by
+:mod:`tensegrity_mj.study.dask_executor` (which imports this module)."""
 
 
-def make_executor(name: str = "local", workers: int | None = None) -> Executor:
-    """An executor by name (``local``: process pool over the cores; ``serial``: in-process)."""
+def make_executor(
+    name: str = "local", workers: int | None = None, scheduler: str | None = None
+) -> Executor:
+    """An executor by name (``local``: process pool over the cores; ``serial``: in-process;
+    ``dask``: Dask distributed, a local cluster of ``workers`` processes or the cluster at the
+    ``scheduler`` address, registered by :mod:`tensegrity_mj.study.dask_executor`)."""
+    if name == "dask":  # registered on import of dask_executor (which imports this module)
+        if name not in EXECUTORS:
+            raise ValueError("executor 'dask': import tensegrity_mj.study.dask_executor first")
+        return EXECUTORS[name](workers=workers, scheduler=scheduler)
     if name not in EXECUTORS:
         raise ValueError(f"executor {name!r} is unknown; allowed: {', '.join(EXECUTORS)}")
+    if scheduler is not None:
+        raise ValueError(f"--scheduler {scheduler} is a Dask scheduler (add --executor dask)")
     return EXECUTORS[name](workers=workers)
 
 

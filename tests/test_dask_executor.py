@@ -1,0 +1,126 @@
+"""The Dask executor: a study on a local Dask cluster gives the local pool's records bit for bit,
+also when a worker is killed mid-run (its sample is run again, no saved record is lost), and its
+errors say what to do.
+
+The reference is a 20-sample Table I study on the analytic backend run by ``LocalExecutor(2)``;
+every record is compared as its JSON line, without the timings and ``code_version`` (the physics
+source hash, which moves while the tree is being edited). About 20 s in all.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import socket
+import sys
+
+import pytest
+
+from tensegrity_mj.cli import main
+from tensegrity_mj.errors import UserError
+from tensegrity_mj.study.dask_executor import DaskExecutor
+from tensegrity_mj.study.montecarlo import TIMING_FIELDS, StudyConfig, run_montecarlo
+from tensegrity_mj.study.sweep import LocalExecutor, make_executor, read_results
+
+N_SAMPLES = 20
+KILL_AFTER = 3
+"""Samples saved before a worker is killed."""
+
+
+def _lines(records: list[dict]) -> list[str]:
+    """Each record as its JSON line, less what varies between identical runs."""
+    drop = set(TIMING_FIELDS) | {"code_version"}
+    return [json.dumps({k: v for k, v in r.items() if k not in drop}) for r in records]
+
+
+@pytest.fixture(scope="module")
+def config(table1_spec):
+    return StudyConfig(spec=table1_spec)
+
+
+@pytest.fixture(scope="module")
+def reference(config, tmp_path_factory) -> list[str]:
+    out = tmp_path_factory.mktemp("local_pool")
+    with LocalExecutor(2) as ex:
+        run_montecarlo(config, N_SAMPLES, out, executor=ex, progress=False)
+    lines = _lines(read_results(out / "results.jsonl"))
+    assert len(lines) == 2 * N_SAMPLES
+    return lines
+
+
+def test_cli_dask_local_cluster_matches_local_pool(reference, tmp_path):
+    """``study montecarlo --executor dask --workers 2``: a LocalCluster of 2 processes."""
+    argv = ["study", "montecarlo", "--samples", str(N_SAMPLES), "--out", str(tmp_path)]
+    argv += ["--executor", "dask", "--workers", "2", "--no-progress", "--no-figures"]
+    assert main(argv) == 0
+    assert _lines(read_results(tmp_path / "results.jsonl")) == reference
+
+
+class _KillOneWorker(DaskExecutor):
+    """Once ``KILL_AFTER`` samples are saved, SIGKILLs a worker process that is running a sample
+    (its pid from ``client.run(os.getpid)``) and notes what was on file and what it ran."""
+
+    out_dir = None
+    killed: dict = {}
+
+    def imap_unordered(self, fn, items):
+        items = list(items)
+        for n, pair in enumerate(super().imap_unordered(fn, items), 1):
+            yield pair  # the runner saves this sample before the generator resumes
+            if n == KILL_AFTER:
+                self.killed = self._kill_busy_worker(items)
+
+    def _kill_busy_worker(self, items) -> dict:
+        pids = self.client.run(os.getpid)
+        busy = {a: keys for a, keys in self.client.processing().items() if keys}
+        assert busy, "no worker is running a sample to kill"
+        address, keys = next(iter(busy.items()))
+        saved = read_results(self.out_dir / "results.jsonl")
+        os.kill(pids[address], signal.SIGKILL)
+        # keys are "sample-<run>-<position in items>"
+        running = [items[int(str(k).rsplit("-", 1)[1])] for k in keys]
+        return {"pid": pids[address], "running": running, "saved": saved}
+
+
+def test_killed_worker_loses_no_record_and_its_sample_is_rerun(config, reference, tmp_path):
+    with _KillOneWorker(workers=2) as ex:
+        ex.out_dir = tmp_path
+        run_montecarlo(config, N_SAMPLES, tmp_path, executor=ex, progress=False)
+        pids_after = set(ex.client.run(os.getpid).values())
+    killed = ex.killed
+    assert killed["pid"] not in pids_after  # the nanny started a new worker in its place
+
+    records = read_results(tmp_path / "results.jsonl")
+    assert _lines(records) == reference
+    pairs = [(r["index"], r["vehicle"]) for r in records]
+    assert len(pairs) == len(set(pairs)) == 2 * N_SAMPLES  # every sample exactly once
+
+    saved = killed["saved"]
+    assert len(saved) == 2 * KILL_AFTER
+    assert set(_lines(saved)) <= set(reference)  # what was saved before the kill stayed
+    saved_indices = {r["index"] for r in saved}
+    assert killed["running"] and not saved_indices & set(killed["running"])
+    assert set(killed["running"]) <= {r["index"] for r in records}  # ... and was run again
+
+
+def test_missing_dask_says_how_to_install(monkeypatch):
+    monkeypatch.setitem(sys.modules, "dask.distributed", None)  # import raises ImportError
+    with pytest.raises(UserError, match=r"pip install tensegrity-mj\[cluster\]"):
+        make_executor("dask", 2)
+
+
+def test_unreachable_scheduler_is_named():
+    with socket.socket() as s:  # a loopback port nobody listens on
+        s.bind(("127.0.0.1", 0))
+        port = s.getsockname()[1]
+    address = f"tcp://127.0.0.1:{port}"
+    with pytest.raises(UserError, match=f"cannot reach the Dask scheduler at {address}"):
+        DaskExecutor(scheduler=address, connect_timeout_s=1.0)
+
+
+def test_scheduler_options_are_checked():
+    with pytest.raises(ValueError, match="add --executor dask"):
+        make_executor("local", 2, scheduler="tcp://127.0.0.1:8786")
+    with pytest.raises(UserError, match="drop --workers"):
+        make_executor("dask", 2, scheduler="tcp://127.0.0.1:8786")
