@@ -10,6 +10,7 @@ from __future__ import annotations
 import argparse
 import sys
 
+from ..analytic.kernels import KERNELS
 from ..backends import BACKENDS, DEFAULT_BACKEND, make_options
 from ..spec import DampingSpec, parse_damping_choice
 from ..study import dask_executor  # noqa: F401  (registers "dask"; Dask itself loads only when used)
@@ -137,6 +138,7 @@ def add_collision_options(
     add_damping_argument(p)
     add_stress_measure_argument(p, measure_default)
     add_timestep_argument(p)
+    add_kernel_argument(p)
 
 
 def add_damping_argument(p: argparse.ArgumentParser) -> None:
@@ -184,11 +186,32 @@ def add_timestep_argument(p: argparse.ArgumentParser) -> None:
     )
 
 
+def add_kernel_argument(p: argparse.ArgumentParser) -> None:
+    """``--kernel numba|numpy``: the node model's implementation (docs/node_model.md, "Compiled
+    kernels")."""
+    p.add_argument(
+        "--kernel",
+        choices=KERNELS,
+        default=None,
+        help="analytic backend: numba (default: the model and its Radau loop compiled) or numpy "
+        "(SciPy's Radau on the numpy model, the reference the compiled one is checked against)",
+    )
+
+
 def backend_options(args):
-    """The backend's options dataclass the command's flags ask for (``--timestep`` is MuJoCo's)."""
+    """The backend's options dataclass the command's flags ask for (``--timestep`` is MuJoCo's,
+    ``--kernel`` the node model's)."""
     step = getattr(args, "timestep", None)
+    kernel = getattr(args, "kernel", None)
+    if kernel is not None:
+        if args.backend != "analytic":
+            raise ValueError(
+                f"--kernel {kernel} applies to the analytic backend (the node model); MuJoCo "
+                f"({args.backend}) has no such choice (add --backend analytic, or drop --kernel)"
+            )
+    values = {} if kernel is None else {"kernel": kernel}
     if step is None:
-        return make_options(args.backend)
+        return make_options(args.backend, **values)
     if args.backend != "mujoco":
         raise ValueError(
             f"--timestep {step:g} applies to the MuJoCo backend; the node model ({args.backend}) "
