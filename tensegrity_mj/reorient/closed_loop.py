@@ -50,7 +50,7 @@ from .env import (
 )
 from .reference import ReferenceRotation
 from .routes import RoutePlan, plan_for
-from .tracking import TrackingGains, desired_acceleration, torque_command
+from .tracking import RotationTracker, TrackingGains
 from .vehicle import ReorientVehicle
 
 SETTLE, ROTATE, DONE, FAILED = "settle", "rotate", "done", "failed"
@@ -213,29 +213,35 @@ class ReorientController:
         rec = self.records[-1]
         if self._ref is None:
             self._ref = ReferenceRotation(attitude.copy(), *self._ref_args)
-        rot = self.rotations[self._pair]
+            rot = self.rotations[self._pair]
+            # The tracking law (desired_acceleration, torque_command) with what is fixed for
+            # the rotation prepared once.
+            self._tracker = RotationTracker(self.vehicle, rot, self.gains, self._ref)
+            self._down = (-self.normals[rot.face_to]).tolist()
         tau_ref = t - self._t0
-        up = attitude.T @ np.array([0.0, 0.0, 1.0])
-        down_angle = math.acos(float(np.clip(-self.normals[rot.face_to] @ up, -1, 1)))
-        if (
-            tau_ref > 0.5 * cfg.trajectory_time_s
-            and down_angle < cfg.landed_angle_rad
-            and float(np.linalg.norm(gyro)) < cfg.landed_rate_radps
-        ):
-            return self._end_rotation(t, rec)
+        if tau_ref > 0.5 * cfg.trajectory_time_s:
+            # Landed: the target face's normal near -z (up = R^T e_z, row 2 of R), body slow.
+            u0, u1, u2 = attitude[2].tolist()
+            d0, d1, d2 = self._down
+            down_angle = math.acos(min(max(d0 * u0 + d1 * u1 + d2 * u2, -1.0), 1.0))
+            if down_angle < cfg.landed_angle_rad:
+                w0, w1, w2 = gyro.tolist()
+                if math.sqrt(w0 * w0 + w1 * w1 + w2 * w2) < cfg.landed_rate_radps:
+                    return self._end_rotation(t, rec)
         if tau_ref > cfg.trajectory_time_s + cfg.rotation_timeout_s:
             return self._end_rotation(t, rec)
-        acc = desired_acceleration(self._ref, self.gains, tau_ref, attitude, gyro)
-        tau = torque_command(self.vehicle, rot, acc, attitude, gyro)
+        tau = self._tracker.torque(tau_ref, attitude, gyro)
         t_mix = time.perf_counter()
         res = self.mixers.mix(self._pair, tau, attitude, cfg.friction_use)
         self.mix_times_s.append(time.perf_counter() - t_mix)
         f = res.thrust_N
         rec.steps += 1
         rec.stage2_steps += res.stage == 2
-        peak = float(np.abs(f).max())
-        rec.peak_thrust_N = max(rec.peak_thrust_N, peak)
-        self.peak_thrust_N = max(self.peak_thrust_N, peak)
+        peak = max(map(abs, f.tolist()))  # = |f|.max()
+        if peak > rec.peak_thrust_N:
+            rec.peak_thrust_N = peak
+        if peak > self.peak_thrust_N:
+            self.peak_thrust_N = peak
         return f
 
     def _end_rotation(self, t, rec) -> np.ndarray:
@@ -434,7 +440,7 @@ def run_episode(
         before, ts = ts, env.step(policy(ts))
         thrust = env.last_thrust_N
         steps += 1
-        peak = max(peak, float(np.abs(thrust).max()))
+        peak = max(peak, max(map(abs, thrust.tolist())))  # = |thrust|.max()
         ret += ts.reward or 0.0
         for observer in observers:
             observer.after_step(env, before, thrust, ts)

@@ -53,6 +53,7 @@ import math
 from dataclasses import dataclass, replace
 
 import dm_env
+import mujoco
 import numpy as np
 from dm_env import specs
 
@@ -191,11 +192,9 @@ def contact_face_from_up(normals_body: np.ndarray, up_body: np.ndarray) -> int:
 def attitude_matrix(quat: np.ndarray) -> np.ndarray:
     """R (3, 3) body -> world of a unit quaternion (w, x, y, z), as :meth:`ReorientSim.read`
     computes it (MuJoCo's ``mju_quat2Mat``, so both give the same bits)."""
-    import mujoco
-
-    mat = np.zeros(9)
-    mujoco.mju_quat2Mat(mat, np.asarray(quat, float))
-    return mat.reshape(3, 3)
+    mat = np.empty((3, 3))
+    mujoco.mju_quat2Mat(mat.reshape(9), np.asarray(quat, float))
+    return mat
 
 
 def resting_pose(
@@ -232,13 +231,18 @@ class RestDetector:
 
     def reset(self) -> None:
         """Forget everything (episode start): the average starts at zero (the vehicle at rest)."""
-        self.rate_avg = np.zeros(3)
+        self._avg = (0.0, 0.0, 0.0)  # plain floats: this runs every control step
         self._t_last: float | None = None
         self._calm_since: float | None = None
 
     def restart_hold(self) -> None:
         """Start the hold time again (the average is kept), e.g. after a rotation."""
         self._calm_since = None
+
+    @property
+    def rate_avg(self) -> np.ndarray:
+        """(3,) the gyro's moving average (rad/s, body)."""
+        return np.array(self._avg)
 
     @property
     def averaged_rate_radps(self) -> float:
@@ -249,10 +253,12 @@ class RestDetector:
         """Add the gyro sample (rad/s, body) at time ``t`` (s); True when at rest."""
         dt = 0.0 if self._t_last is None else max(t - self._t_last, 0.0)
         self._t_last = t
-        self.rate_avg += (1.0 - math.exp(-dt / self.filter_s)) * (
-            np.asarray(gyro, float) - self.rate_avg
-        )
-        if math.sqrt(self.rate_avg.dot(self.rate_avg)) > self.rate_radps:  # |avg|, cheaply
+        c = 1.0 - math.exp(-dt / self.filter_s)
+        g0, g1, g2 = gyro.tolist() if isinstance(gyro, np.ndarray) else map(float, gyro)
+        a0, a1, a2 = self._avg
+        a0, a1, a2 = a0 + c * (g0 - a0), a1 + c * (g1 - a1), a2 + c * (g2 - a2)
+        self._avg = (a0, a1, a2)
+        if math.sqrt(a0 * a0 + a1 * a1 + a2 * a2) > self.rate_radps:  # |avg|
             self._calm_since = None
             return False
         if self._calm_since is None:
@@ -305,6 +311,15 @@ class MixerBank:
         return self.mixer(pair).mix(torque_Nm, bounds)
 
 
+def _as_slice(index) -> slice | np.ndarray:
+    """An index array as the equal slice if it is evenly spaced (a slice writes without a
+    gather), else the array."""
+    idx = np.asarray(index, int).ravel()
+    if len(idx) >= 2 and idx[1] > idx[0] and np.all(np.diff(idx) == idx[1] - idx[0]):
+        return slice(int(idx[0]), int(idx[-1]) + 1, int(idx[1] - idx[0]))
+    return idx
+
+
 class ReorientSim:
     """The physics: the rigid MuJoCo model, its resting pose, sensor reading and thrust writing.
 
@@ -313,8 +328,6 @@ class ReorientSim:
     """
 
     def __init__(self, spec: VehicleSpec, vehicle: ReorientVehicle | None = None):
-        import mujoco
-
         route_mujoco_warnings()  # no MUJOCO_LOG.TXT in the user's folder
         self.mujoco = mujoco
         self.net = build_tensegrity(spec)
@@ -335,14 +348,17 @@ class ReorientSim:
         self._quat, self._gyro, self._acc, self._vel = (
             adr[k] for k in ("imu_quat", "imu_gyro", "imu_accelerometer", "imu_linvel")
         )
-        self._act, self._rev = self.gm.prop_actuator, self.gm.prop_reverse_actuator
-        self._mat = np.zeros(9)
+        self._act = _as_slice(self.gm.prop_actuator)
+        self._rev = _as_slice(self.gm.prop_reverse_actuator)
+        # MjData's arrays as numpy views, taken once (each attribute access builds a new view).
+        d = self.data
+        self._ctrl, self._sd, self._qpos = d.ctrl, d.sensordata, d.qpos
 
     def set_thrust(self, thrust_N: np.ndarray) -> None:
         """Same as ``GeneratedModel.set_thrust`` (thrust actuators get f, reverse-drag ones
         min(f, 0)), through the generator's index maps without the per-call allocation."""
-        self.data.ctrl[self._act] = thrust_N
-        self.data.ctrl[self._rev] = np.minimum(thrust_N, 0.0)
+        self._ctrl[self._act] = thrust_N
+        np.minimum(thrust_N, 0.0, out=self._ctrl[self._rev])
 
     def reset(self, face: int, yaw_rad: float = 0.0) -> None:
         """At rest with ``face`` flat on the ground, heading ``yaw_rad``, time 0."""
@@ -363,13 +379,14 @@ class ReorientSim:
     def read(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """(attitude R body->world from the IMU quaternion, gyro (body, rad/s), accelerometer
         (body, m/s^2))."""
-        sd = self.data.sensordata
-        self.mujoco.mju_quat2Mat(self._mat, sd[self._quat])
-        return self._mat.reshape(3, 3).copy(), sd[self._gyro].copy(), sd[self._acc].copy()
+        sd = self._sd
+        mat = np.empty((3, 3))
+        mujoco.mju_quat2Mat(mat.reshape(9), sd[self._quat])
+        return mat, sd[self._gyro].copy(), sd[self._acc].copy()
 
     def quaternion(self) -> np.ndarray:
         """The IMU's attitude quaternion (w, x, y, z) body -> world."""
-        return self.data.sensordata[self._quat].copy()
+        return self._sd[self._quat].copy()
 
     def horizontal_velocity(self) -> np.ndarray:
         """(2,) the IMU's linear velocity in the world x-y plane, m/s."""
@@ -386,7 +403,7 @@ class ReorientSim:
 
     def finite(self) -> bool:
         """False once the state has diverged (non-finite positions)."""
-        return bool(np.isfinite(self.data.qpos).all())
+        return all(map(math.isfinite, self._qpos.tolist()))
 
 
 class Push:
@@ -476,6 +493,8 @@ class ReorientEnv(dm_env.Environment):
         self.start_faces = list(faces)
         self._rng = np.random.default_rng(seed)
         self._rots = all_rotations(self.vehicle)
+        self._thrust_lo, self._thrust_hi = self.vehicle.thrust_min_N, self.vehicle.thrust_max_N
+        self._takeoff = frozenset(self.vehicle.takeoff_faces)
         self.mixers = MixerBank(self.vehicle, self._rots, self.config.solver)
         self._rest = RestDetector(self.config)
         self.push = Push(self.config)
@@ -537,22 +556,25 @@ class ReorientEnv(dm_env.Environment):
         self.last_thrust_N = np.zeros(4)
         self.end_reason = ""
         self._reset_next = False
+        # The plan's next face of every face, looked up once an episode (the plan is fixed).
+        self._next_of = [self.plan.next_face(f) for f in range(geometry.N_FACES)]
         obs = self._observation()
         self._rest.update(float(obs["time"]), obs["body_rate"])
         return dm_env.restart(obs)
 
     def _observation(self) -> dict:
-        att, gyro, acc = self.sim.read()
+        sim = self.sim
+        att, gyro, acc = sim.read()
         face = contact_face_from_up(self.normals, att[2])  # world up in the body frame
-        nxt = self.plan.next_face(face)
+        nxt = self._next_of[face]
         self._last = (att, face, nxt)
         return {
-            "attitude": self.sim.quaternion(),
+            "attitude": sim.quaternion(),
             "body_rate": gyro,
             "accelerometer": acc,
             "contact_face": np.int64(face),
             "next_face": np.int64(-1 if nxt is None else nxt),
-            "time": np.float64(self.sim.data.time - self._t0),
+            "time": np.float64(sim.data.time - self._t0),
         }
 
     def thrust_for(self, action: np.ndarray) -> np.ndarray:
@@ -562,10 +584,9 @@ class ReorientEnv(dm_env.Environment):
         the net thrust is held inside the no-slip range (``thrust_sum_range``), so the task's
         default cannot skid the vehicle across the ground (the paper's mixer, ``friction_use=None``,
         slides it 6.8 m at up to 5.5 m/s from face 1, docs/reorientation.md)."""
-        v = self.vehicle
         a = np.asarray(action, float)
-        if self.action_kind == "thrust":
-            return a.clip(v.thrust_min_N, v.thrust_max_N)
+        if self.action_kind == "thrust":  # = a.clip(lo, hi), without clip's Python wrapper
+            return np.minimum(np.maximum(a, self._thrust_lo), self._thrust_hi)
         att, face, nxt = self._last
         if nxt is None:
             return np.zeros(4)
@@ -575,21 +596,22 @@ class ReorientEnv(dm_env.Environment):
         if self._reset_next:
             return self.reset()
         f = self.thrust_for(action)
-        self.sim.set_thrust(f)
-        t = self.sim.data.time
+        sim = self.sim
+        sim.set_thrust(f)
+        t = sim.data.time
         if self.config.push_N > 0:
             if f.any() and not self.last_thrust_N.any():
                 self.push.arm(self._t_prev)  # the rotation began at the last thrust-off step
-            self.push.before_step(self.sim, t, self._last[0])
+            self.push.before_step(sim, t, self._last[0])
         self.last_thrust_N = f
         self._t_prev = t
-        self.sim.step(self._n_sub)
+        sim.step(self._n_sub)
         self._steps += 1
         obs = self._observation()
-        if not self.sim.finite():
+        if not sim.finite():
             return self._end(dm_env.truncation(0.0, obs), "diverged")
         at_rest = self._rest.update(float(obs["time"]), obs["body_rate"])
-        if at_rest and self._last[1] in self.vehicle.takeoff_faces:
+        if at_rest and self._last[1] in self._takeoff:
             return self._end(dm_env.termination(1.0, obs), "rest on a takeoff face")
         if self._steps >= self._max_steps:
             return self._end(dm_env.truncation(0.0, obs), "time limit")

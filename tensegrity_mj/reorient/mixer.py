@@ -25,6 +25,7 @@ thrust signs are resolved by fixed-point iteration (kappa from the previous pass
 
 from __future__ import annotations
 
+import ctypes
 import itertools
 from dataclasses import dataclass
 
@@ -33,6 +34,7 @@ import numpy as np
 SOLVERS = ("daqp", "osqp")
 _PATTERNS = np.array(list(itertools.product((1.0, -1.0), repeat=4)))
 _SIGN_TOL = 1e-12
+_BIG = 1e300  # stands in for an infinite thrust-sum bound (0 * inf would be nan)
 
 
 def _check_solver(solver: str) -> str:
@@ -46,6 +48,30 @@ def _check_solver(solver: str) -> str:
             f"{', '.join(s for s in SOLVERS if s in qpsolvers.available_solvers)}"
         )
     return solver
+
+
+def _daqp_solve_qp(p, q, g, h, a, b, lb, ub):
+    """``qpsolvers.solve_qp(..., solver="daqp")`` without its checks and conversions: the same
+    arrays handed to ``daqp.solve`` (qpsolvers 4's ``daqp_solve_problem``), so the same solution,
+    for a mixer's small dense QPs that run inside the control loop. None if not solved."""
+    import daqp
+
+    ms, mineq, meq = len(lb), 0 if g is None else len(g), 0 if a is None else len(a)
+    bupper = np.empty(ms + mineq + meq)
+    blower = np.full(ms + mineq + meq, -1e30)
+    bupper[:ms], blower[:ms] = ub, lb
+    if mineq:
+        bupper[ms : ms + mineq] = h
+    if meq:
+        bupper[ms + mineq :] = b
+    if mineq and meq:
+        a_all = np.vstack([g, a])
+    else:
+        a_all = g if mineq else (a if meq else np.zeros((0, len(q))))
+    sense = np.zeros(ms + mineq + meq, dtype=ctypes.c_int)
+    sense[ms + mineq :] = 5  # equality rows
+    x, _, exitflag, _ = daqp.solve(p, q, a_all, bupper, blower, sense, primal_start=None)
+    return x if exitflag > 0 else None
 
 
 def mixer_matrix(
@@ -130,6 +156,7 @@ class ThrustMixer:
             self._pinv_rows = np.ascontiguousarray(self.pinvs.transpose(1, 0, 2).reshape(64, 3))
             self._sum_inv = 1.0 / null_sum
             self._sum_pos = null_sum > 0
+            self._prepare_stage1()
         self._sum = None
         self.closed_form = True
         self._pattern_index = np.array([8, 4, 2, 1])  # row of _PATTERNS for a sign vector
@@ -140,6 +167,7 @@ class ThrustMixer:
         self._split_sum = np.r_[np.ones(4), -np.ones(4)]
         self._split_lb = np.zeros(8)
         self._split_ub = np.r_[np.full(4, self.f_max), np.full(4, -self.f_min)]
+        self._split = None  # stage 2's matrices, built on its first call
 
     @classmethod
     def for_rotation(cls, vehicle, rot, solver: str = "daqp") -> "ThrustMixer":
@@ -193,9 +221,7 @@ class ThrustMixer:
                 return qpsolvers.solve_qp(
                     p, q, G=g, h=h, A=a, b=b, lb=lb, ub=ub, solver=self.solver, **self._solver_kw
                 )
-        return qpsolvers.solve_qp(
-            p, q, G=g, h=h, A=a, b=b, lb=lb, ub=ub, solver=self.solver, **self._solver_kw
-        )
+        return _daqp_solve_qp(p, q, g, h, a, b, lb, ub)
 
     # -- stages ----------------------------------------------------------------------------
     def _stage1(self, tau: np.ndarray):
@@ -206,24 +232,95 @@ class ThrustMixer:
         so the QP reduces to the interval of lambda allowed by the bounds and the optimum is the
         point of that interval closest to 0. Falls back to the QP backend if a matrix is rank
         deficient.
+
+        Every interval end is affine in (tau, S_lo, S_hi) and ``|f0|^2`` is a quadratic form in
+        tau, so one product with a matrix prepared per rotation pair (:meth:`_prepare_stage1`)
+        gives all 160 ends and 16 costs; a dozen numpy calls remain. :meth:`_stage1_plain` is the
+        same computation step by step (the test oracle; equal to rounding).
         """
         if self._null is None:
             return self._stage1_qp(tau)
-        # Arrays are laid out (4 thrusts, 16 orthants): reductions over thrusts are row operations.
-        f0 = np.dot(self._pinv_rows, tau).reshape(4, 16)  # least-norm solution per orthant
-        # Per component the lambda interval is [(L - f0) / n, (U - f0) / n] with L, U the bounds
-        # swapped where n < 0: g = f0 / n and the precomputed L / n, U / n give all 64 interval
-        # ends.
+        t0, t1, t2 = tau.tolist()
+        s_lo, s_hi = (-_BIG, _BIG) if self._sum is None else self._sum
+        x = np.array(
+            [t0, t1, t2, 1.0, max(s_lo, -_BIG), min(s_hi, _BIG)]
+            + [t0 * t0, t1 * t1, t2 * t2, t0 * t1, t0 * t2, t1 * t2]
+        )
+        np.dot(self._affine, x, out=self._y)
+        # Rows: the five constraints; columns: lower ends | minus upper ends of the 16 orthants.
+        np.maximum.reduce(self._y_ends, out=self._lo_nhi)  # lo | -hi
+        width = np.add.reduce(self._lo_nhi_rows)  # lo - hi: > 0 for an empty interval
+        dist = np.maximum.reduce(self._lo_nhi_zero)  # |lambda*| = max(lo, -hi, 0) if not empty
+        cost = self._y_f0_sq + dist * dist  # f0 is orthogonal to the unit null vector
+        cost[width > 1e-12] = np.inf
+        k = int(cost.argmin())
+        if cost[k] == np.inf:
+            return None, 0
+        lo, hi = self._lo_nhi.item(k), -self._lo_nhi.item(k + len(cost))
+        lam = min(max(lo, 0.0), hi)
+        self._last_orthant = k
+        p0, p1, p2, p3, p4, p5, p6, p7, p8, p9, p10, p11 = self._pinv_lists[k]
+        n0, n1, n2, n3 = self._null_rows[k]
+        lb0, lb1, lb2, lb3 = self._lb_rows[k]
+        ub0, ub1, ub2, ub3 = self._ub_rows[k]
+        f = np.array(
+            [
+                min(max(p0 * t0 + p1 * t1 + p2 * t2 + lam * n0, lb0), ub0),
+                min(max(p3 * t0 + p4 * t1 + p5 * t2 + lam * n1, lb1), ub1),
+                min(max(p6 * t0 + p7 * t1 + p8 * t2 + lam * n2, lb2), ub2),
+                min(max(p9 * t0 + p10 * t1 + p11 * t2 + lam * n3, lb3), ub3),
+            ]
+        )
+        return f, 0
+
+    def _prepare_stage1(self) -> None:
+        """The matrix of :meth:`_stage1`, fixed for the rotation pair: rows give, for
+        x = (tau, 1, S_lo, S_hi, t0^2, t1^2, t2^2, t0 t1, t0 t2, t1 t2), the lower ends of every
+        orthant's lambda interval (four thrust limits, the thrust sum), the upper ends negated (so
+        one max-reduction gives both), and ``|f0|^2``."""
+        assert self._null is not None
+        n = len(_PATTERNS)
+        pinv = self.pinvs.transpose(1, 0, 2)  # (4 thrusts, 16 orthants, 3)
+        ninv = self._null_inv  # (4, 16)
+        a = np.zeros((5, 2, n, 12))  # constraint x [lower end, minus upper end] x orthant x x
+        for side, ends in enumerate((self._lam_lo, self._lam_hi)):
+            sign = 1.0 if side == 0 else -1.0
+            a[:4, side, :, :3] = sign * -pinv * ninv[:, :, None]  # L / n - f0 / n
+            a[:4, side, :, 3] = sign * ends
+            # Sum: (S - s0) / n_s, S = S_lo for the lower end where n_s > 0, else S_hi.
+            a[4, side, :, :3] = sign * -pinv.sum(axis=0) * self._sum_inv[:, None]
+            lower_from_lo = self._sum_pos if side == 0 else ~self._sum_pos
+            a[4, side, :, 4] = sign * np.where(lower_from_lo, self._sum_inv, 0.0)
+            a[4, side, :, 5] = sign * np.where(lower_from_lo, 0.0, self._sum_inv)
+        q = np.einsum("kij,kil->kjl", self.pinvs, self.pinvs)  # P^T P: |f0|^2 = tau^T q tau
+        b = np.zeros((n, 12))
+        b[:, 6:] = np.stack(
+            [q[:, 0, 0], q[:, 1, 1], q[:, 2, 2], 2 * q[:, 0, 1], 2 * q[:, 0, 2], 2 * q[:, 1, 2]], 1
+        )
+        self._affine = np.ascontiguousarray(np.vstack([a.reshape(10 * n, 12), b]))
+        self._y = np.empty(11 * n)
+        self._y_ends = self._y[: 10 * n].reshape(5, 2 * n)
+        self._y_f0_sq = self._y[10 * n :]
+        self._lo_nhi_zero = np.zeros((3, n))  # lo, -hi, and a row of zeros
+        self._lo_nhi = self._lo_nhi_zero[:2].reshape(2 * n)
+        self._lo_nhi_rows = self._lo_nhi_zero[:2]
+        assert np.shares_memory(self._lo_nhi, self._lo_nhi_zero)  # views, written in place
+        self._pinv_lists = [self.pinvs[k].ravel().tolist() for k in range(n)]
+        self._null_rows = self._null.tolist()
+        self._lb_rows, self._ub_rows = self.lb.tolist(), self.ub.tolist()
+
+    def _stage1_plain(self, tau: np.ndarray):
+        """:meth:`_stage1` as first written (the test oracle of the prepared version)."""
+        f0 = np.dot(self._pinv_rows, tau).reshape(4, 16)
         g = f0 * self._null_inv
         lo = np.maximum.reduce(self._lam_lo - g)
         hi = np.minimum.reduce(self._lam_hi - g)
-        if self._sum is not None:  # thrust-sum range: one more interval
+        if self._sum is not None:
             s0 = np.add.reduce(f0)
             s_lo, s_hi = self._sum
             lo = np.maximum(lo, (np.where(self._sum_pos, s_lo, s_hi) - s0) * self._sum_inv)
             hi = np.minimum(hi, (np.where(self._sum_pos, s_hi, s_lo) - s0) * self._sum_inv)
         lam = np.minimum(np.maximum(lo, 0.0), hi)
-        # f0 is orthogonal to the unit null vector: cost = |f0|^2 + lambda^2.
         cost = np.add.reduce(f0 * f0) + lam * lam
         cost[lo > hi + 1e-12] = np.inf
         k = int(cost.argmin())
@@ -263,14 +360,17 @@ class ThrustMixer:
         no propeller uses both parts is feasible for the true problem, hence optimal. A propeller
         that uses both is branched on (forward only / reverse only), best bound first.
         """
-        m = np.hstack([self.matrices[0], -self.matrices[-1]])  # all forward | all reverse
-        mtm = m.T @ m
-        p = 2.0 * (mtm + self._reg * np.trace(mtm) / 2.0 * np.eye(8))
-        q = -2.0 * m.T @ tau
+        if self._split is None:  # the QP's matrices are fixed for the rotation pair
+            m = np.hstack([self.matrices[0], -self.matrices[-1]])  # all forward | all reverse
+            mtm = m.T @ m
+            p = 2.0 * (mtm + self._reg * np.trace(mtm) / 2.0 * np.eye(8))
+            self._split = m, -2.0 * m.T, p, self._reg * np.trace(mtm) / 2.0
+        m, q_of_tau, p, reg = self._split
+        q = q_of_tau @ tau
 
         def objective(g):
             r = m @ g - tau
-            return float(r @ r + self._reg * np.trace(mtm) / 2.0 * (g @ g))
+            return float(r @ r + reg * (g @ g))
 
         calls, best, best_val = 0, None, np.inf
         stack = [self._split_ub.copy()]
