@@ -58,8 +58,9 @@ def test_cli_dask_local_cluster_matches_local_pool(reference, tmp_path):
 
 
 class _KillOneWorker(DaskExecutor):
-    """Once ``KILL_AFTER`` samples are saved, SIGKILLs a worker process that is running a sample
-    (its pid from ``client.run(os.getpid)``) and notes what was on file and what it ran."""
+    """Once ``KILL_AFTER`` samples are saved, SIGKILLs (pid from ``client.run(os.getpid)``) the
+    worker holding the most unsaved samples, running or finished but not yet fetched by the client,
+    and notes what was on file and which samples the kill took away."""
 
     out_dir = None
     killed: dict = {}
@@ -73,14 +74,20 @@ class _KillOneWorker(DaskExecutor):
 
     def _kill_busy_worker(self, items) -> dict:
         pids = self.client.run(os.getpid)
-        busy = {a: keys for a, keys in self.client.processing().items() if keys}
-        assert busy, "no worker is running a sample to kill"
-        address, keys = next(iter(busy.items()))
         saved = read_results(self.out_dir / "results.jsonl")
+        done = {r["index"] for r in saved}
+        held: dict[str, set] = {}
+        for source in (self.client.processing(), self.client.has_what()):
+            for address, keys in source.items():
+                # keys are "sample-<run>-<position in items>"
+                held.setdefault(address, set()).update(
+                    items[int(k.rsplit("-", 1)[1])] for k in map(str, keys) if "sample-" in k
+                )
+        lost = {address: held[address] - done for address in held}
+        address = max(lost, key=lambda a: len(lost[a]))
+        assert lost[address], "no worker holds an unsaved sample to lose"
         os.kill(pids[address], signal.SIGKILL)
-        # keys are "sample-<run>-<position in items>"
-        running = [items[int(str(k).rsplit("-", 1)[1])] for k in keys]
-        return {"pid": pids[address], "running": running, "saved": saved}
+        return {"pid": pids[address], "lost": sorted(lost[address]), "saved": saved}
 
 
 def test_killed_worker_loses_no_record_and_its_sample_is_rerun(config, reference, tmp_path):
@@ -100,8 +107,8 @@ def test_killed_worker_loses_no_record_and_its_sample_is_rerun(config, reference
     assert len(saved) == 2 * KILL_AFTER
     assert set(_lines(saved)) <= set(reference)  # what was saved before the kill stayed
     saved_indices = {r["index"] for r in saved}
-    assert killed["running"] and not saved_indices & set(killed["running"])
-    assert set(killed["running"]) <= {r["index"] for r in records}  # ... and was run again
+    assert killed["lost"] and not saved_indices & set(killed["lost"])
+    assert set(killed["lost"]) <= {r["index"] for r in records}  # ... and was run again
 
 
 def test_missing_dask_says_how_to_install(monkeypatch):
