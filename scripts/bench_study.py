@@ -1,28 +1,24 @@
-"""Wall-clock of the Monte Carlo study per backend, measured on N samples and extrapolated to 2000.
+"""Per-case cost of the Monte Carlo study by backend and kernel, where it goes, and its limit.
 
-Runs ``study.montecarlo.run_montecarlo`` on fresh temporary directories with a process pool over
-all cores (the study command's default), for each backend, and prints the measured rate, the
-per-case solve and analysis times per vehicle, and the projected time of the paper's 2000-sample
-study (target: <= 10 min on this 2-core machine; the paper's released code takes about 50 s per
-sample pair here, about 28 h for the study).
+Runs the first N Table I study cases of both vehicles (factor 1, elastic stress) side by side in
+one process: for each case, the analytic backend with each kernel (numba, numpy) and, with
+``--backends analytic,mujoco``, MuJoCo, one after the other, so the ratios are measured on the same
+machine state. Prints per-case time (solve, stress analysis, case) per vehicle, the speed-up
+ratios, a profile summary (share of RHS, Jacobian, LU, step control and stress analysis, numpy by
+cProfile and compiled by timing each compiled part at the run's counts), and the modelled limit
+(the case's flops over a single-threaded matmul's flop rate) with the gap to it. ``--study`` also
+runs the whole study on a process pool (``run_montecarlo``, the default kernel) for its wall clock.
 
-    python scripts/bench_study.py               # 40 samples, analytic and MuJoCo
-    python scripts/bench_study.py --samples 2000 --backends analytic   # the real thing
-    python scripts/bench_study.py --from runs/mc_f1     # read a finished study's per-case times
-
-Both backends run both vehicles: the MuJoCo backend's flexible model covers the prop guard too (the
-10-joint layout, ``centre_straight_joints=True``: its centre joints become a star of hinges, see
-``tensegrity_mj.mjcf.generator.star_centre``; the 8-joint layout has no MuJoCo model and is refused
-with a ValueError). Measured single-threaded on an idle core (table1, 5 m/s, study attitudes):
-prop guard about 0.2 s per collision (2 us steps, ~8900 steps, ~42 000 steps/s), tensegrity about
-0.13 s (4 us steps, ~4000 steps).
+    python scripts/bench_study.py                        # 10 samples, analytic numba vs numpy
+    python scripts/bench_study.py --backends analytic,mujoco --samples 5
+    python scripts/bench_study.py --study 200            # plus a 200-sample pool study
+    python scripts/bench_study.py --from runs/mc2000     # per-case times of a finished study
 """
 
 from __future__ import annotations
 
 import argparse
 import os
-import statistics
 import sys
 import tempfile
 import time
@@ -30,112 +26,126 @@ from pathlib import Path
 
 import numpy as np
 
+from tensegrity_mj import stress
+from tensegrity_mj.analytic import cost
+from tensegrity_mj.backends import get_backend, make_options
 from tensegrity_mj.spec import load_spec
-from tensegrity_mj.study.montecarlo import StudyConfig, run_montecarlo
+from tensegrity_mj.study.montecarlo import StudyConfig, case_scenario, run_montecarlo, study_network
 from tensegrity_mj.study.sweep import RESULTS_FILE, LocalExecutor, read_results
 
 STUDY_SAMPLES = 2000
-TARGET_S = 600.0
-PAPER_CODE_S_PER_PAIR = 50.0
+TARGET_S = 120.0
 
 
-def per_case(records: list[dict]) -> dict:
-    out = {}
-    for veh in sorted({r["vehicle"] for r in records}):
-        rs = [r for r in records if r["vehicle"] == veh and r.get("solve_time_s") is not None]
-        if not rs:
-            continue
-        solve = np.array([r["solve_time_s"] for r in rs])
-        wall = np.array([r["wall_time_s"] for r in rs])
-        out[veh] = {
-            "n": len(rs),
-            "solve_mean_s": solve.mean(),
-            "solve_median_s": float(np.median(solve)),
-            "analysis_mean_s": float((wall - solve).mean()),
-            "case_mean_s": wall.mean(),
-            "steps_median": statistics.median(r["steps"] for r in rs),
-        }
+def runs(backends):
+    out = []
+    for b in backends:
+        out += [("analytic", k) for k in ("numba", "numpy")] if b == "analytic" else [(b, None)]
     return out
-
-
-def print_cases(cases: dict, workers: int) -> None:
-    total = 0.0
-    for veh, c in cases.items():
-        total += c["case_mean_s"]
-        print(
-            f"    {veh:<11} {c['n']:5d} cases: solve {c['solve_mean_s']:.3f} s mean "
-            f"({c['solve_median_s']:.3f} median), "
-            f"analysis {c['analysis_mean_s']:.3f} s, {c['steps_median']:.0f} steps median"
-        )
-    proj = total * STUDY_SAMPLES / workers
-    print(
-        f"    sum of per-case means {total:.3f} s/sample -> {STUDY_SAMPLES} samples on {workers} "
-        "workers "
-        f"~ {proj / 60:.1f} min (from per-case times, no pool overhead)"
-    )
 
 
 def main(argv=None) -> int:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    p.add_argument("--samples", type=int, default=40)
-    p.add_argument("--backends", default="analytic,mujoco")
-    p.add_argument(
-        "--bending-stiffness-factor", type=float, default=1.0, help="the tensegrity's joints"
-    )
-    p.add_argument("--stress-measure", choices=("elastic", "total"), default="elastic")
+    p.add_argument("--samples", type=int, default=10)
+    p.add_argument("--backends", default="analytic")
     p.add_argument("--workers", type=int, default=os.cpu_count() or 1)
-    p.add_argument("--seed", type=int, default=123)
     p.add_argument(
-        "--from", dest="from_dir", default=None, help="report per-case times of a finished study"
+        "--study", type=int, default=0, help="also run a pool study of this many samples"
     )
+    p.add_argument("--from", dest="from_dir", default=None, help="a finished study's folder")
     args = p.parse_args(argv)
-
-    from bench_wall import host_speed_s
-
-    print(
-        f"host speed: numpy reference loop {host_speed_s():.3f} s (0.17-0.33 s seen on this "
-        "machine; it varies by "
-        "25-50 % from run to run, and two processes on its two vCPUs give 1.3-1.5x one)"
-    )
-    print(
-        f"machine: {os.cpu_count()} cores; paper's released code: ~{PAPER_CODE_S_PER_PAIR:.0f} s "
-        "per sample pair, "
-        f"~{PAPER_CODE_S_PER_PAIR * STUDY_SAMPLES / 3600:.0f} h for {STUDY_SAMPLES} samples"
-    )
     if args.from_dir:
-        recs = read_results(Path(args.from_dir) / RESULTS_FILE)
-        print(f"{args.from_dir}: {len({r['index'] for r in recs})} samples")
-        print_cases(per_case(recs), args.workers)
+        recs = [r for r in read_results(Path(args.from_dir) / RESULTS_FILE) if r.get("steps")]
+        for veh in sorted({r["vehicle"] for r in recs}):
+            rs = [r for r in recs if r["vehicle"] == veh]
+            print(
+                f"{veh:<11} {len(rs)} cases: solve {np.mean([r['solve_time_s'] for r in rs]):.4f} s"
+                f", case {np.mean([r['wall_time_s'] for r in rs]):.4f} s mean"
+            )
         return 0
 
-    spec = load_spec("table1")
-    for backend in [b.strip() for b in args.backends.split(",") if b.strip()]:
-        vehicles = ("tensegrity", "prop_guard")
-        cfg = StudyConfig(
-            spec,
-            seed=args.seed,
-            bending_stiffness_factor=args.bending_stiffness_factor,
-            stress_measure=args.stress_measure,
-            backend=backend,
-            vehicles=vehicles,
+    config = StudyConfig(load_spec("table1"))
+    combos = runs([b.strip() for b in args.backends.split(",") if b.strip()])
+    times = {(c, v): [] for c in combos for v in config.vehicles}  # (solve, analysis)
+    prof = {c: dict.fromkeys(cost.PARTS + ("stress_analysis",), 0.0) for c in combos}
+    flops, limit_cases = [], []
+    for i in range(args.samples):
+        for veh in config.vehicles:
+            net, scen = study_network(config, veh), case_scenario(config, config.direction(i), veh)
+            for backend, kernel in combos:
+                opts = make_options(backend, **({"kernel": kernel} if kernel else {}))
+                get_backend(backend).simulate(net, scen, opts) if i == 0 else None  # warm-up
+                t0 = time.perf_counter()
+                traj = get_backend(backend).simulate(net, scen, opts)
+                t1 = time.perf_counter()
+                stress.analyze(traj, measure=config.stress_measure)
+                t2 = time.perf_counter()
+                times[(backend, kernel), veh].append((t1 - t0, t2 - t1))
+                prof[(backend, kernel)]["stress_analysis"] += t2 - t1
+                if kernel == "numba":
+                    for k, v in cost.compiled_profile(net, scen, traj, t1 - t0).items():
+                        prof[(backend, kernel)][k] += v
+                    flops.append(cost.case_flops(net, traj.extras))
+                    limit_cases.append(t1 - t0)
+                elif kernel == "numpy" and i < 2:  # cProfile is slow: the first samples only
+                    part = cost.numpy_profile(
+                        lambda: get_backend(backend).simulate(net, scen, opts)
+                    )
+                    scale = (t1 - t0) / max(sum(part.values()), 1e-12)
+                    for k, v in part.items():
+                        prof[(backend, kernel)][k] += v * scale * args.samples / 2
+
+    print(f"per-case time, mean of {args.samples} Table I samples (factor 1, elastic), one process")
+    case = {}
+    for (combo, veh), ts in times.items():
+        s, a = np.array(ts).T
+        case[combo, veh] = (s.mean(), (s + a).mean())
+        name = combo[0] + (f"/{combo[1]}" if combo[1] else "")
+        print(
+            f"  {name:<15} {veh:<11} solve {s.mean() * 1e3:7.1f} ms, analysis {a.mean() * 1e3:5.1f}"
+            f" ms, case {(s + a).mean() * 1e3:7.1f} ms"
         )
+    if ("analytic", "numpy") in combos:
+        ref = ("analytic", "numpy")
+        for combo in [c for c in combos if c != ref]:
+            for veh in config.vehicles:
+                sol = case[ref, veh][0] / case[combo, veh][0]
+                whole = case[ref, veh][1] / case[combo, veh][1]
+                print(
+                    f"  speed-up of {combo} over numpy, {veh}: solve {sol:.1f}x, case {whole:.1f}x"
+                )
+    print("profile summary (share of solve + stress analysis):")
+    for combo, parts in prof.items():
+        total = sum(parts.values())
+        if total > 0:
+            shares = ", ".join(f"{k} {v / total:.0%}" for k, v in parts.items() if k != "other")
+            print(f"  {combo[0]}/{combo[1]}: {shares}")
+    if flops:
+        rate = cost.machine_flop_rate()
+        mean = {k: np.mean([f[k] for f in flops]) for k in flops[0]}
+        limit = mean["total"] / rate
+        measured = np.mean(limit_cases)
+        parts = ", ".join(f"{k} {v / 1e6:.1f}" for k, v in mean.items() if k != "total")
+        print(
+            f"modelled limit: {mean['total'] / 1e6:.1f} Mflop per case ({parts}) "
+            f"at {rate / 1e9:.1f} Gflop/s (single-thread 512^3 matmul) = {limit * 1e3:.2f} ms; "
+            f"compiled solve {measured * 1e3:.1f} ms = {measured / limit:.0f}x the limit"
+        )
+    per_sample = sum(v[1] for (c, _), v in case.items() if c == combos[0])
+    print(
+        f"projected {STUDY_SAMPLES}-sample study ({'/'.join(filter(None, combos[0]))}): "
+        f"{per_sample * STUDY_SAMPLES / args.workers:.0f} s on {args.workers} workers from "
+        f"per-case times (target {TARGET_S:.0f} s)"
+    )
+    if args.study:
         with tempfile.TemporaryDirectory() as tmp, LocalExecutor(args.workers) as ex:
             t0 = time.perf_counter()
-            res = run_montecarlo(cfg, args.samples, tmp, executor=ex, progress=False)
+            run_montecarlo(config, args.study, tmp, executor=ex, progress=False)
             wall = time.perf_counter() - t0
-        rate = args.samples / wall
-        proj = STUDY_SAMPLES / rate
         print(
-            f"{backend} ({', '.join(vehicles)}; factor {args.bending_stiffness_factor:g}, "
-            f"{args.stress_measure} "
-            f"stress): {args.samples} samples in "
-            f"{wall:.1f} s on {args.workers} workers = {wall / args.samples:.3f} s/sample -> "
-            f"{STUDY_SAMPLES} samples "
-            f"~ {proj / 60:.1f} min (target {TARGET_S / 60:.0f} min: "
-            f"{'met' if proj <= TARGET_S else 'missed'}; "
-            f"{PAPER_CODE_S_PER_PAIR * STUDY_SAMPLES / proj:.0f}x the paper's code)"
+            f"pool study: {args.study} samples in {wall:.1f} s on {args.workers} workers -> "
+            f"{STUDY_SAMPLES} samples ~ {wall / args.study * STUDY_SAMPLES:.0f} s"
         )
-        print_cases(per_case(res.records), args.workers)
     return 0
 
 

@@ -5,11 +5,20 @@ the default, and total: docs/stress.md), the solve time (median of repeats), the
 counters, and the agreement of the default tolerances with a tight reference run (rtol 1e-7).
 Target: solve <= 0.25 s on a 2-core machine.
 
-    python scripts/bench_wall.py [--repeats 5]
+Then the kernel comparison (docs/node_model.md, "Compiled kernels"): numba against numpy on the
+same case, runs interleaved in one process (a ratio, so the machine's speed cancels), the peaks'
+agreement, and the compiled path's first-call cost in a fresh process, cold (an empty Numba cache:
+compilation) and warm (the cache on disk, as every later process finds it).
+
+    python scripts/bench_wall.py [--repeats 5] [--kernel numpy]
 """
 
 import argparse
+import os
 import statistics
+import subprocess
+import sys
+import tempfile
 import time
 
 import numpy as np
@@ -45,9 +54,76 @@ def host_speed_s() -> float:
     return time.perf_counter() - t0
 
 
+FIRST_CALL = """
+import time
+t0 = time.perf_counter()
+from tensegrity_mj.analytic.solver import simulate
+from tensegrity_mj.frames import parse_attitude
+from tensegrity_mj.network import build_tensegrity
+from tensegrity_mj.scenario import wall_scenario
+from tensegrity_mj.spec import load_spec
+spec = load_spec("reference_wall")
+net, scen = build_tensegrity(spec), wall_scenario(spec, 5.0, parse_attitude("yaw=-90,roll=45"))
+t1 = time.perf_counter()
+simulate(net, scen, kernel="numba")
+t2 = time.perf_counter()
+simulate(net, scen, kernel="numba")
+t3 = time.perf_counter()
+print(t1 - t0, t2 - t1, t3 - t2)
+"""
+
+
+def first_call_s(cache_dir: str | None) -> tuple[float, float, float]:
+    """(imports, first run, second run) in s of the compiled path in a fresh interpreter;
+    ``cache_dir``: an empty NUMBA_CACHE_DIR (cold) or None (the cache next to the module)."""
+    env = dict(os.environ)
+    if cache_dir is not None:
+        env["NUMBA_CACHE_DIR"] = cache_dir
+    out = subprocess.run(
+        [sys.executable, "-c", FIRST_CALL], env=env, capture_output=True, text=True, check=True
+    )
+    imports, first, second = map(float, out.stdout.split())
+    return imports, first, second
+
+
+def compare_kernels(net, scen, repeats: int) -> None:
+    """numba vs numpy on one case, interleaved runs; peaks' agreement; first-call cost."""
+    times = {"numpy": [], "numba": []}
+    peaks = {}
+    for k in times:
+        simulate(net, scen, kernel=k)  # warm-up
+    for _ in range(repeats):
+        for k in times:
+            t0 = time.perf_counter()
+            traj = simulate(net, scen, kernel=k)
+            times[k].append(time.perf_counter() - t0)
+            peaks[k] = analyze(traj).peaks
+    med = {k: statistics.median(v) for k, v in times.items()}
+    print(
+        f"\nkernels on the reference wall case (factor 1), {repeats} interleaved runs each: numpy "
+        f"{med['numpy'] * 1e3:.1f} ms, numba {med['numba'] * 1e3:.1f} ms median -> "
+        f"{med['numpy'] / med['numba']:.1f}x (target >= 5x)"
+    )
+    worst = max(
+        abs(peaks["numba"][q] - peaks["numpy"][q]) / abs(peaks["numpy"][q])
+        for q in QUANTITIES
+        if peaks["numpy"][q]
+    )
+    print(f"  largest relative peak difference numba vs numpy: {worst:.1e}")
+    with tempfile.TemporaryDirectory() as empty:
+        imp, cold, cold2 = first_call_s(empty)
+    _, warm, warm2 = first_call_s(None)
+    print(
+        f"  first call in a fresh process: cold (empty cache, compiles) {cold:.2f} s, warm (cache "
+        f"on disk) {warm:.2f} s; a second call {min(cold2, warm2) * 1e3:.1f} ms; "
+        f"imports {imp:.2f} s"
+    )
+
+
 def main():
     ap = argparse.ArgumentParser()
     ap.add_argument("--repeats", type=int, default=5)
+    ap.add_argument("--kernel", choices=("numpy", "numba"), default="numpy")
     args = ap.parse_args()
     print(
         f"host speed: numpy reference loop {host_speed_s():.3f} s "
@@ -57,17 +133,17 @@ def main():
     scen = wall_scenario(spec, 5.0, parse_attitude("yaw=-90,roll=45"))
     for factor in (1.0, 16.0):
         net = build_tensegrity(spec, factor)
-        simulate(net, scen)  # warm-up (imports, caches)
+        simulate(net, scen, kernel=args.kernel)  # warm-up (imports, caches)
         times, traj = [], None
         for _ in range(args.repeats):
             t0 = time.perf_counter()
-            traj = simulate(net, scen)
+            traj = simulate(net, scen, kernel=args.kernel)
             times.append(time.perf_counter() - t0)
         t0 = time.perf_counter()
         rep = analyze(traj)
         t_an = time.perf_counter() - t0
         ref = analyze(simulate(net, scen, rtol=1e-7, atol_m=1e-10))
-        print(f"\nreference wall case, bending_stiffness_factor {factor:g}")
+        print(f"\nreference wall case, bending_stiffness_factor {factor:g}, {args.kernel} kernel")
         print(
             f"  solve time median {statistics.median(times):.3f} s (min {min(times):.3f}, "
             f"{args.repeats} runs); stress analysis {t_an:.3f} s; target <= 0.25 s"
@@ -91,6 +167,7 @@ def main():
             "node stress "
             f"{analyze(traj, output_interval_s=1e-4).peaks['node_stress_Pa'] / 1e6:.1f} MPa"
         )
+    compare_kernels(build_tensegrity(spec, 1.0), scen, max(args.repeats, 5))
     print(f"host speed after: numpy reference loop {host_speed_s():.3f} s")
 
 

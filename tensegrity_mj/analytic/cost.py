@@ -1,0 +1,165 @@
+"""Where a node-model run's time goes, and what it would cost at this machine's flop rate.
+
+Used by ``scripts/bench_study.py`` and ``scripts/bench_wall.py`` (docs/node_model.md, "Compiled
+kernels"):
+
+- :func:`numpy_profile`: cProfile of numpy-kernel runs, each function's own time attributed to
+  RHS, Jacobian, LU (factorisations and solves), step control (SciPy's Radau and solve_ivp, the
+  collocation loop, event handling) or other;
+- :func:`compiled_profile`: the compiled path cannot be profiled from Python, so each compiled
+  part is timed on the case's own state and multiplied by the run's counts; step control is what
+  is left of the compiled loop's time;
+- :func:`case_flops` and :func:`machine_flop_rate`: the modelled limit, the arithmetic of one case
+  (RHS, Jacobian, LU, Newton solves, as counted by the run) over a single-threaded dense matmul's
+  flop rate.
+"""
+
+from __future__ import annotations
+
+import cProfile
+import pstats
+import time
+
+import numpy as np
+from threadpoolctl import threadpool_limits
+
+from ..network import Network
+from . import kernels
+
+PARTS = ("rhs", "jacobian", "lu", "step_control", "other")
+
+_NUMPY_PARTS = {
+    "rhs": ("model.py:", ("_accelerations", "rhs", "rhs_stages", "_count_evaluations")),
+    "rhs_forces": ("forces.py:", ("node_forces_gathered", "_member_terms", "_joint_terms")),
+    "jacobian": ("model.py:", ("jac", "_joint_derivatives", "_jacobian_index")),
+    "lu": ("solver.py:", ("lu", "solve_lu")),
+}
+
+
+def _part_of(func: tuple, stats: dict, depth: int = 0) -> str:
+    """A profiled function's part: by name for the model's and solver's own functions, SciPy's
+    integrator is step control, anything else (numpy, LAPACK wrappers) goes to the part of the
+    caller that spent the most time in it."""
+    filename, _, name = func
+    path = filename.replace("\\", "/")
+    base = path.rsplit("/", 1)[-1] + ":"
+    for part, (fname, names) in _NUMPY_PARTS.items():
+        if base == fname and name in names:
+            return "rhs" if part == "rhs_forces" else part
+    if "scipy/integrate" in path or base == "solver.py:":
+        return "step_control"
+    callers = stats[func][4] if func in stats else {}
+    if depth > 4 or not callers:
+        return "other"
+    caller = max(callers, key=lambda c: callers[c][2])
+    return "other" if caller == func else _part_of(caller, stats, depth + 1)
+
+
+def numpy_profile(run) -> dict:
+    """Seconds per part of ``run()`` (numpy kernel), from cProfile's own-time per function."""
+    prof = cProfile.Profile()
+    prof.enable()
+    run()
+    prof.disable()
+    stats = pstats.Stats(prof).stats  # func -> (cc, nc, tt, ct, callers)
+    out = dict.fromkeys(PARTS, 0.0)
+    for func, (_, _, own, _, _) in stats.items():
+        out[_part_of(func, stats)] += own
+    return out
+
+
+def _timed(fn, repeats: int) -> float:
+    fn()
+    t0 = time.perf_counter()
+    for _ in range(repeats):
+        fn()
+    return (time.perf_counter() - t0) / repeats
+
+
+def compiled_profile(net: Network, scenario, traj, solve_s: float) -> dict:
+    """Seconds per part of one compiled run (``traj``, which took ``solve_s``): each compiled
+    part timed on the run's final state and multiplied by its counts; step control is the rest."""
+    obstacles = scenario.obstacles()
+    params = kernels.kernel_params(net, obstacles, scenario.gravity)
+    y = np.r_[traj.x[-1].ravel(), traj.v[-1].ravel()]
+    n3 = y.size // 2
+    dy = np.empty_like(y)
+    kk, cc = np.empty((n3, n3)), np.empty((n3, n3))
+    kernels.jacobian_blocks(params, y, 1e-6, kk, cc)
+    lu_r, lu_c = np.empty((n3, n3)), np.empty((n3, n3), complex)
+    piv = np.empty(n3, np.int32)
+    h = float(np.median(np.diff(traj.t)))
+    mu_r, mu_c = kernels._MU_REAL / h, kernels._MU_COMPLEX / h
+    b_r, b_c = np.ones(2 * n3), np.ones(2 * n3, complex)
+    o_r, o_c = np.empty(2 * n3), np.empty(2 * n3, complex)
+    kernels._factor_real(kk, cc, mu_r, lu_r, piv)
+    kernels._factor_complex(kk, cc, mu_c, lu_c, piv)
+    ex = traj.extras
+    newton, solves = newton_iterations(ex)
+    with threadpool_limits(limits=1, user_api="blas"):
+        t_rhs = _timed(lambda: kernels.rhs(params, y, dy), 2000)
+        t_jac = _timed(lambda: kernels.jacobian_blocks(params, y, 1e-6, kk, cc), 200)
+        t_lu = _timed(lambda: kernels._factor_real(kk, cc, mu_r, lu_r, piv), 500) + _timed(
+            lambda: kernels._factor_complex(kk, cc, mu_c, lu_c, piv), 500
+        )
+        t_solve_r = _timed(lambda: kernels._solve(kk, lu_r, piv, mu_r, b_r, o_r), 2000)
+        t_solve_c = _timed(lambda: kernels._solve(kk, lu_c, piv, mu_c, b_c, o_c), 2000)
+    out = {
+        "rhs": t_rhs * ex["rhs_evals"],
+        "jacobian": t_jac * ex["jac_evals"],
+        "lu": t_lu * ex["lu_decompositions"] / 2
+        + newton * (t_solve_r + t_solve_c)
+        + (solves - 2 * newton) * t_solve_r,
+    }
+    out["step_control"] = max(solve_s - sum(out.values()), 0.0)
+    out["other"] = 0.0
+    return out
+
+
+def newton_iterations(extras: dict) -> tuple[int, int]:
+    """(Newton iterations, linear solves) of a run from its counts: every iteration evaluates
+    three stages and does one real and one complex solve; every step adds one evaluation (the
+    new state's derivative) and one real solve (the error estimate); two more evaluations start
+    the run (the initial derivative and the initial step's probe)."""
+    newton = max((extras["rhs_evals"] - 2 - extras["steps"]) // 3, 0)
+    return newton, 2 * newton + extras["steps"]
+
+
+def case_flops(net: Network, extras: dict, n_obstacles: int = 1) -> dict:
+    """Floating-point operations of one case by part, from the run's counts (``traj.extras``).
+
+    Per evaluation: a member about 30 flops, a joint about 150, a node 9 (+ 8 per obstacle). A
+    Jacobian: members about 150 flops each, the joints 13 kernel calls each, plus the (3N)^2
+    scaling of both blocks. An LU pair of the Schur complement (size m = 3N): 2/3 m^3 real plus
+    8/3 m^3 complex. A Newton solve: the K r product and two triangular solves, 4 m^2 real,
+    16 m^2 complex.
+    """
+    n, nm, nj = net.n_nodes, net.n_members, len(net.joints)
+    m = 3 * n
+    rhs = 30 * nm + 150 * nj + (9 + 8 * n_obstacles) * n + 2 * 3 * n
+    jac = 150 * nm + 13 * 150 * nj + 2 * m * m
+    lu_pair = 2 / 3 * m**3 + 8 / 3 * m**3
+    newton, solves = newton_iterations(extras)
+    out = {
+        "rhs": rhs * extras["rhs_evals"],
+        "jacobian": jac * extras["jac_evals"],
+        "lu": lu_pair * extras["lu_decompositions"] / 2,
+        "solves": newton * (4 + 16) * m * m + (solves - 2 * newton) * 4 * m * m,
+    }
+    out["total"] = sum(out.values())
+    return out
+
+
+def machine_flop_rate(n: int = 512, repeats: int = 5) -> float:
+    """Flops per second of a single-threaded dense float64 matmul (n x n, best of ``repeats``):
+    this machine's arithmetic ceiling for one worker."""
+    rng = np.random.default_rng(0)
+    a, b = rng.random((n, n)), rng.random((n, n))
+    best = np.inf
+    with threadpool_limits(limits=1, user_api="blas"):
+        a @ b
+        for _ in range(repeats):
+            t0 = time.perf_counter()
+            a @ b
+            best = min(best, time.perf_counter() - t0)
+    return 2 * n**3 / best
