@@ -13,6 +13,7 @@ from functools import partial
 
 import pytest
 
+from tensegrity_mj.cli import main as cli
 from tensegrity_mj.study import montecarlo
 from tensegrity_mj.study.montecarlo import TIMING_FIELDS, StudyConfig, run_montecarlo
 from tensegrity_mj.study.sweep import (
@@ -249,3 +250,14 @@ def test_a_failing_case_in_a_batch_gets_its_error_record(mujoco_config, monkeypa
     )
     assert out[0][0]["status"] == "error" and out[0][0]["error"] == "MuJoCo wall went unstable"
     assert out[1][0]["status"] != "error" and out[1][0]["max_stress_Pa"] > 0
+
+
+def test_cli_chunk_size_and_threads(tmp_path, capsys, per_sample):
+    """``study montecarlo --chunk-size/--threads`` run the batched path with the same records;
+    a chunk size below 1 is a message naming the option."""
+    argv = ["study", "montecarlo", "--backend", "mujoco", "--seed", "11", "--samples", "3"]
+    argv += ["--no-progress", "--no-figures", "--executor", "serial"]
+    assert cli(argv + ["--chunk-size", "2", "--threads", "2", "--out", str(tmp_path / "a")]) == 0
+    assert without_timing(lines(tmp_path / "a/results.jsonl")) == without_timing(per_sample[:6])
+    assert cli(argv + ["--chunk-size", "0", "--out", str(tmp_path / "b")]) == 2
+    assert "--chunk-size = 0" in capsys.readouterr().err

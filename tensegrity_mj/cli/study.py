@@ -62,6 +62,20 @@ def _common(p: argparse.ArgumentParser) -> None:
     )
     add_executor_arguments(p)
     p.add_argument(
+        "--chunk-size",
+        type=int,
+        default=None,
+        help="samples per batch: one batched simulate_batch per vehicle (MuJoCo: one threaded "
+        "rollout), an item of the executor; 1: sample by sample (default: the backend's, "
+        "study.montecarlo.CHUNK_SIZE; the records are the same)",
+    )
+    p.add_argument(
+        "--threads",
+        type=int,
+        default=None,
+        help="native threads of a batch in each worker (MuJoCo rollout nthread; default 1)",
+    )
+    p.add_argument(
         "--out", required=True, help="output directory (resumed if it holds the same study)"
     )
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
@@ -197,6 +211,8 @@ def cmd_montecarlo(args) -> int:
             out,
             executor=ex,
             progress=not args.no_progress,
+            chunk_size=args.chunk_size,
+            threads=args.threads,
         )
     print(summary_text(res.summary))
     print(
@@ -238,6 +254,8 @@ def cmd_scale(args) -> int:
             prop_guard_scaled=args.prop_guard == "scaled",
             executor=ex,
             progress=not args.no_progress,
+            chunk_size=args.chunk_size,
+            threads=args.threads,
         )
     out.mkdir(parents=True, exist_ok=True)
     (out / "summary.json").write_text(json.dumps(result, indent=2, default=float) + "\n")

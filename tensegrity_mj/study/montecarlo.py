@@ -19,6 +19,7 @@ from __future__ import annotations
 
 import csv
 import math
+import os
 import statistics
 import time
 from collections import Counter
@@ -466,7 +467,8 @@ def run_montecarlo(
         progress: tqdm bar.
         chunk_size: samples per batch (:func:`run_samples`: one ``simulate_batch`` per vehicle,
             an item of the executor); 1 runs sample by sample (:func:`run_sample`); None: the
-            backend's :data:`CHUNK_SIZE` (1 if it has none). The records are the same either way.
+            backend's :data:`CHUNK_SIZE` (1 if it has none), smaller if the study has fewer than
+            a chunk per worker. The records are the same either way.
         threads: native threads of a batch in each worker (the MuJoCo rollout's ``nthread``);
             None: 1, the calling thread (see :data:`CHUNK_SIZE`'s measurement). Not part of the
             study's configuration: it changes how fast samples run, not their numbers.
@@ -477,8 +479,9 @@ def run_montecarlo(
         if not (isinstance(n_samples, int) and n_samples >= 1):
             raise ValueError(f"--samples = {n_samples!r} is out of range; allowed: integers >= 1")
         n = n_samples
-    if chunk_size is None:
-        chunk_size = CHUNK_SIZE.get(config.backend, 1)
+    if chunk_size is None:  # the backend's, but never fewer chunks than workers
+        workers = executor.n_workers if executor is not None else (os.cpu_count() or 1)
+        chunk_size = min(CHUNK_SIZE.get(config.backend, 1), -(-n // workers))
     if not (isinstance(chunk_size, int) and chunk_size >= 1):
         raise ValueError(f"--chunk-size = {chunk_size!r} is out of range; allowed: integers >= 1")
     if threads is None:

@@ -121,11 +121,14 @@ def run_scale_study(
     prop_guard_scaled: bool = True,
     executor: Executor | None = None,
     progress: bool = True,
+    chunk_size: int | None = None,
+    threads: int | None = None,
 ) -> dict:
     """The Monte Carlo at every scale (same directions), resumable per scale in ``out_dir/s_<s>``.
 
     With ``prop_guard_scaled=False`` the prop guard runs once at scale 1
-    (``out_dir/prop_guard_s_1``) and the scales run the tensegrity alone.
+    (``out_dir/prop_guard_s_1``) and the scales run the tensegrity alone. ``chunk_size`` and
+    ``threads``: how each scale's Monte Carlo batches its samples (``run_montecarlo``).
 
     Returns:
         {"scales": [...], "rows": [per-scale summary rows], ...} (also written to
@@ -136,12 +139,13 @@ def run_scale_study(
             "prop_guard_scaled=False (--prop-guard fixed) pairs a scale-1 prop guard with every "
             "scale's tensegrity; run it with the tensegrity among the vehicles"
         )
+    run_kw = dict(executor=executor, progress=progress, chunk_size=chunk_size, threads=threads)
     rows = []
     fixed_guard: list[dict] = []
     if not prop_guard_scaled and "prop_guard" in base.vehicles:
         cfg = dataclasses.replace(base, vehicles=("prop_guard",), label="prop guard at s=1")
         fixed_guard = run_montecarlo(
-            cfg, n_samples, Path(out_dir) / "prop_guard_s_1", executor=executor, progress=progress
+            cfg, n_samples, Path(out_dir) / "prop_guard_s_1", **run_kw
         ).records
     for s in scales:
         spec = scaled_spec(base.spec, s, pretension_exponent, wall_exponent)
@@ -158,9 +162,7 @@ def run_scale_study(
             length_scale=base.length_scale * s,
             vehicles=vehicles,
         )
-        res = run_montecarlo(
-            cfg, n_samples, Path(out_dir) / f"s_{s:g}", executor=executor, progress=progress
-        )
+        res = run_montecarlo(cfg, n_samples, Path(out_dir) / f"s_{s:g}", **run_kw)
         records = res.records + fixed_guard
         summary = summarize(records) if fixed_guard else res.summary
         _, pg, te = paired(records)
