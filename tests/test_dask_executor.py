@@ -1,10 +1,10 @@
 """The Dask executor: a study on a local Dask cluster gives the local pool's records bit for bit,
-also when a worker is killed mid-run (its sample is run again, no saved record is lost), and its
-errors say what to do.
+also when a worker is killed mid-run (its sample is run again, no saved record is lost); a sample
+that raises is retried, then ends the sweep with the others saved; its errors say what to do.
 
 The reference is a 20-sample Table I study on the analytic backend run by ``LocalExecutor(2)``;
 every record is compared as its JSON line, without the timings and ``code_version`` (the physics
-source hash, which moves while the tree is being edited). About 20 s in all.
+source hash, which moves while the tree is being edited). About 30 s in all.
 """
 
 from __future__ import annotations
@@ -14,6 +14,7 @@ import os
 import signal
 import socket
 import sys
+from functools import partial
 
 import pytest
 
@@ -21,7 +22,7 @@ from tensegrity_mj.cli import main
 from tensegrity_mj.errors import UserError
 from tensegrity_mj.study.dask_executor import DaskExecutor
 from tensegrity_mj.study.montecarlo import TIMING_FIELDS, StudyConfig, run_montecarlo
-from tensegrity_mj.study.sweep import LocalExecutor, make_executor, read_results
+from tensegrity_mj.study.sweep import LocalExecutor, make_executor, read_results, run_sweep
 
 N_SAMPLES = 20
 KILL_AFTER = 3
@@ -109,6 +110,28 @@ def test_killed_worker_loses_no_record_and_its_sample_is_rerun(config, reference
     saved_indices = {r["index"] for r in saved}
     assert killed["lost"] and not saved_indices & set(killed["lost"])
     assert set(killed["lost"]) <= {r["index"] for r in records}  # ... and was run again
+
+
+def _fails_on_3(calls_file: str, index: int) -> list[dict]:
+    """A task that logs each call and raises for sample 3 (pickled by reference: workers import
+    this module)."""
+    with open(calls_file, "a") as fh:
+        fh.write(f"{index}\n")
+    if index == 3:
+        raise RuntimeError("sample 3 fails")
+    return [{"square": index * index}]
+
+
+def test_a_failing_sample_is_retried_then_ends_the_sweep_after_saving_the_rest(tmp_path):
+    calls = tmp_path / "calls.txt"
+    with DaskExecutor(workers=2, retries=2) as ex:
+        with pytest.raises(RuntimeError, match="sample 3 fails"):
+            run_sweep(
+                partial(_fails_on_3, str(calls)), range(6), tmp_path, executor=ex, progress=False
+            )
+    assert calls.read_text().split().count("3") == 3  # run once, then retried twice
+    saved = read_results(tmp_path / "results.jsonl")
+    assert saved and all(r["square"] == r["index"] ** 2 and r["index"] != 3 for r in saved)
 
 
 def test_missing_dask_says_how_to_install(monkeypatch):
