@@ -164,12 +164,8 @@ def accelerations(p, x, v, out):
         out[i, 0] -= s * d0
         out[i, 1] -= s * d1
         out[i, 2] -= s * d2
-    u = np.empty(3)
-    w = np.empty(3)
-    du = np.empty(3)
-    dw = np.empty(3)
-    fb = np.empty(3)
-    fe = np.empty(3)
+    scratch = np.empty((6, 3))  # one allocation: u, w, du, dw, f_b, f_e
+    u, w, du, dw, fb, fe = scratch[0], scratch[1], scratch[2], scratch[3], scratch[4], scratch[5]
     for q in range(jb.shape[0]):
         b, mid, e = jb[q], jm[q], je[q]
         for k in range(3):
@@ -207,14 +203,12 @@ def rhs(p, y, dy):
 
 
 @njit(cache=True)
-def _joint_piece_forces(x, v, p, q, h, var, axis, fb, fe):
-    """Joint q's forces with its piece ``var`` (0 u, 1 w, 2 du, 3 dw) moved by h along ``axis``."""
+def _joint_piece_forces(x, v, p, q, h, var, axis, pieces, fb, fe):
+    """Joint q's forces with its piece ``var`` (0 u, 1 w, 2 du, 3 dw) moved by h along ``axis``
+    (``pieces``: (4, 3) scratch for u, w, du, dw)."""
     jb, jm, je = p[6], p[7], p[8]
     b, mid, e = jb[q], jm[q], je[q]
-    u = np.empty(3)
-    w = np.empty(3)
-    du = np.empty(3)
-    dw = np.empty(3)
+    u, w, du, dw = pieces[0], pieces[1], pieces[2], pieces[3]
     for k in range(3):
         u[k] = x[b, k] - x[mid, k]
         w[k] = x[e, k] - x[mid, k]
@@ -247,11 +241,10 @@ def jacobian_blocks(p, y, lookahead, kk, cc):
     v = y[n3:].reshape(n, 3)
     kk[:, :] = 0.0
     cc[:, :] = 0.0
-    d = np.empty(3)
-    dv = np.empty(3)
-    e = np.empty(3)
-    km = np.empty((3, 3))
-    cm = np.empty((3, 3))
+    vec = np.empty((3, 3))  # d, dv, e
+    d, dv, e = vec[0], vec[1], vec[2]
+    blocks = np.empty((2, 3, 3))
+    km, cm = blocks[0], blocks[1]
     for m in range(mi.shape[0]):
         i, j = mi[m], mj[m]
         for k in range(3):
@@ -292,21 +285,18 @@ def jacobian_blocks(p, y, lookahead, kk, cc):
                 vmax = max(vmax, abs(v[a, k]))
         h_x = 1e-7 * max(xmax, 1e-3)
         h_v = 1e-7 * max(vmax, 1.0)
-        fb0 = np.empty(3)
-        fe0 = np.empty(3)
-        fb = np.empty(3)
-        fe = np.empty(3)
-        dfb = np.empty(3)
-        dfe = np.empty(3)
+        work = np.empty((10, 3))  # one allocation: pieces, base and moved forces, differences
+        pieces = work[:4]
+        fb0, fe0, fb, fe, dfb, dfe = work[4], work[5], work[6], work[7], work[8], work[9]
         for q in range(nj):
             nodes = (jb[q], jm[q], je[q])
-            _joint_piece_forces(x, v, p, q, 0.0, -1, 0, fb0, fe0)
+            _joint_piece_forces(x, v, p, q, 0.0, -1, 0, pieces, fb0, fe0)
             for var in range(4):
                 h = h_x if var < 2 else h_v
                 target = kk if var < 2 else cc
                 in_node = nodes[0] if var % 2 == 0 else nodes[2]  # u: x_b, w: x_e (and rates)
                 for axis in range(3):
-                    _joint_piece_forces(x, v, p, q, h, var, axis, fb, fe)
+                    _joint_piece_forces(x, v, p, q, h, var, axis, pieces, fb, fe)
                     for k in range(3):
                         dfb[k] = (fb[k] - fb0[k]) / h
                         dfe[k] = (fe[k] - fe0[k]) / h
@@ -351,12 +341,11 @@ def _schur(kk, cc, shift, lu):
     """S = shift I - C - K / shift into ``lu``, column-major (lu[c, r] is row r, column c), as
     LAPACK reads it."""
     n = kk.shape[0]
-    for c in range(n):
-        for r in range(n):
-            s = -cc[r, c] - kk[r, c] / shift
-            if r == c:
-                s += shift
-            lu[c, r] = s
+    inv = 1.0 / shift
+    for r in range(n):
+        for c in range(n):
+            lu[c, r] = -cc[r, c] - kk[r, c] * inv
+        lu[r, r] += shift
 
 
 @njit(cache=True)
@@ -375,7 +364,12 @@ def _factor_complex(kk, cc, shift, lu, piv):
     return _GETRF_Z(np.int8(_KIND_Z), n, n, lu.ctypes, n, piv.ctypes)
 
 
-@njit(cache=True)
+_FAST = {"reassoc", "contract", "nsz"}
+"""Fast-math flags of the linear solves: reassociation lets LLVM vectorise their dot products
+(roundoff only; no assumption about NaN or inf, which the right-hand side checks)."""
+
+
+@njit(cache=True, fastmath=_FAST)
 def _lu_solve(lu, piv, b):
     """Solve with getrf's factors (row swaps, unit lower, upper), in place on b."""
     n = b.shape[0]
@@ -398,21 +392,21 @@ def _lu_solve(lu, piv, b):
                 b[r] -= bc * lu[c, r]
 
 
-@njit(cache=True)
+@njit(cache=True, fastmath=_FAST)
 def _solve(kk, lu, piv, shift, rhs_vec, out):
     """Solve (shift I - J) out = rhs_vec with J = [[0, I], [K, C]]: q = S^-1 (s + K r / shift),
     p = (r + q) / shift (solver._Radau's reduction)."""
     half = kk.shape[0]
-    q = np.empty(half, lu.dtype)
+    q = out[half:]
+    inv = 1.0 / shift
     for a in range(half):
         acc = 0.0 * shift
         for b in range(half):
             acc += kk[a, b] * rhs_vec[b]
-        q[a] = rhs_vec[half + a] + acc / shift
+        q[a] = rhs_vec[half + a] + acc * inv
     _lu_solve(lu, piv, q)
     for a in range(half):
-        out[a] = (rhs_vec[a] + q[a]) / shift
-        out[half + a] = q[a]
+        out[a] = (rhs_vec[a] + q[a]) * inv
 
 
 @njit(cache=True)
