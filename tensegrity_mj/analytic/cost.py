@@ -21,6 +21,7 @@ import pstats
 import time
 
 import numpy as np
+from numba import njit
 from threadpoolctl import threadpool_limits
 
 from ..network import Network
@@ -76,9 +77,17 @@ def _timed(fn, repeats: int) -> float:
     return (time.perf_counter() - t0) / repeats
 
 
+@njit(cache=True)
+def _noop(a, b, c, d, e, f):
+    return 0
+
+
 def compiled_profile(net: Network, scenario, traj, solve_s: float) -> dict:
     """Seconds per part of one compiled run (``traj``, which took ``solve_s``): each compiled
-    part timed on the run's final state and multiplied by its counts; step control is the rest."""
+    part timed on the run's final state and multiplied by its counts; step control is the rest.
+
+    A call from Python costs a dispatch (unboxing the arguments, a few us) that the compiled loop
+    does not pay: the time of a no-op compiled call with the same arguments is subtracted."""
     obstacles = scenario.obstacles()
     params = kernels.kernel_params(net, obstacles, scenario.gravity)
     y = np.r_[traj.x[-1].ravel(), traj.v[-1].ravel()]
@@ -97,13 +106,15 @@ def compiled_profile(net: Network, scenario, traj, solve_s: float) -> dict:
     ex = traj.extras
     newton, solves = newton_iterations(ex)
     with threadpool_limits(limits=1, user_api="blas"):
-        t_rhs = _timed(lambda: kernels.rhs(params, y, dy), 2000)
-        t_jac = _timed(lambda: kernels.jacobian_blocks(params, y, 1e-6, kk, cc), 200)
+        call = _timed(lambda: _noop(params, y, 1e-6, kk, cc, mu_c), 2000)
+        t_rhs = _timed(lambda: kernels.rhs(params, y, dy), 2000) - call
+        t_jac = _timed(lambda: kernels.jacobian_blocks(params, y, 1e-6, kk, cc), 200) - call
         t_lu = _timed(lambda: kernels._factor_real(kk, cc, mu_r, lu_r, piv), 500) + _timed(
             lambda: kernels._factor_complex(kk, cc, mu_c, lu_c, piv), 500
         )
-        t_solve_r = _timed(lambda: kernels._solve(kk, lu_r, piv, mu_r, b_r, o_r), 2000)
-        t_solve_c = _timed(lambda: kernels._solve(kk, lu_c, piv, mu_c, b_c, o_c), 2000)
+        t_lu -= 2 * call
+        t_solve_r = _timed(lambda: kernels._solve(kk, lu_r, piv, mu_r, b_r, o_r), 2000) - call
+        t_solve_c = _timed(lambda: kernels._solve(kk, lu_c, piv, mu_c, b_c, o_c), 2000) - call
     out = {
         "rhs": t_rhs * ex["rhs_evals"],
         "jacobian": t_jac * ex["jac_evals"],
