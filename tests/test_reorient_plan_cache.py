@@ -3,7 +3,7 @@
 import numpy as np
 
 from tensegrity_mj.reorient.closed_loop import run_all_faces
-from tensegrity_mj.reorient.env import ReorientEnv
+from tensegrity_mj.reorient.env import MixerBank, ReorientEnv
 from tensegrity_mj.reorient.feasibility import feasibility_map
 from tensegrity_mj.reorient.routes import PLANS, PlanCache, plan_for, plan_routes
 from tensegrity_mj.reorient.vehicle import reorient_vehicle
@@ -54,3 +54,13 @@ def test_tasks_and_run_all_faces_share_the_plan(exp_spec):
     misses = PLANS.misses
     run_all_faces(exp_spec, faces=[3])
     assert PLANS.misses == misses
+
+
+def test_mixer_bank_is_shared_by_design_and_solver(exp_spec):
+    from_spec = reorient_vehicle(exp_spec)
+    bank = MixerBank.for_vehicle(from_spec)
+    assert MixerBank.for_vehicle(reorient_vehicle(exp_spec)) is bank
+    assert MixerBank.for_vehicle(from_spec, "osqp") is not bank
+    assert MixerBank.for_vehicle(from_spec.with_payload(0.02)) is not bank
+    env = ReorientEnv(exp_spec)
+    assert env.mixers is bank and env._rots is bank.rotations

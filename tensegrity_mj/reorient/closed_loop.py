@@ -81,7 +81,8 @@ class ReorientController:
 
     Args:
         vehicle: re-orientation model; plan: route plan; config: settings.
-        mixers: the mixer cache to use (a task's :attr:`~ReorientEnv.mixers`; default: its own).
+        mixers: the mixer cache to use (a task's :attr:`~ReorientEnv.mixers`; default: the
+            design's, :meth:`~tensegrity_mj.reorient.env.MixerBank.for_vehicle`).
     """
 
     def __init__(
@@ -95,7 +96,7 @@ class ReorientController:
         self.vehicle, self.plan, self.config = vehicle, plan, config
         self._plan0 = plan  # an episode may drop rotations; the next starts afresh
         self.gains = TrackingGains(config.zeta, config.omega_radps)
-        self.mixers = MixerBank(vehicle, solver=config.solver) if mixers is None else mixers
+        self.mixers = MixerBank.for_vehicle(vehicle, config.solver) if mixers is None else mixers
         self.rotations = self.mixers.rotations
         self.normals = vehicle.face_normals_body
         self.rest = RestDetector(config)

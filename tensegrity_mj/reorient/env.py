@@ -50,6 +50,7 @@ the paper's mixer; ``friction_use=None`` turns it off).
 from __future__ import annotations
 
 import math
+from collections import OrderedDict
 from dataclasses import dataclass, replace
 
 import dm_env
@@ -184,9 +185,9 @@ def thrust_sum_range(
 
 
 def contact_face_from_up(normals_body: np.ndarray, up_body: np.ndarray) -> int:
-    """The face whose outward normal points most nearly down (against ``up_body``)."""
-    up = np.asarray(up_body, float)
-    return int((normals_body @ (up / math.sqrt(up.dot(up)))).argmin())  # sqrt(u.u): norm's bits
+    """The face whose outward normal points most nearly down (against ``up_body``, any length:
+    scaling it does not change which face that is)."""
+    return int((normals_body @ np.asarray(up_body, float)).argmin())
 
 
 def attitude_matrix(quat: np.ndarray) -> np.ndarray:
@@ -270,6 +271,11 @@ class MixerBank:
     """The QP mixer of every rotation, built on first use (one cache for the controller and for the
     task's torque actions).
 
+    :meth:`for_vehicle` gives the process's bank of a design, so that episode after episode (a
+    sweep, :func:`~tensegrity_mj.reorient.closed_loop.run_all_faces`) reuses the rotation geometry
+    and the mixers' per-pair preparation. A mixer keeps no state from one call to the next that
+    its result depends on, but it is not meant for two threads at once.
+
     Args:
         vehicle: the re-orientation model.
         rotations: ``{(from, to): FaceRotation}`` (default: :func:`all_rotations` of ``vehicle``).
@@ -285,6 +291,22 @@ class MixerBank:
         self.vehicle, self.solver = vehicle, solver
         self.rotations = all_rotations(vehicle) if rotations is None else rotations
         self._mixers: dict[tuple[int, int], ThrustMixer] = {}
+
+    _shared: OrderedDict[tuple, MixerBank] = OrderedDict()
+    SHARED_SIZE = 32
+
+    @classmethod
+    def for_vehicle(cls, vehicle: ReorientVehicle, solver: str = "daqp") -> MixerBank:
+        """The bank of ``vehicle``'s design (:attr:`ReorientVehicle.design_key`) and ``solver``,
+        built once a process (the least recently used of more than ``SHARED_SIZE`` is dropped)."""
+        key = (vehicle.design_key, solver)
+        bank = cls._shared.get(key)
+        if bank is None:
+            bank = cls._shared[key] = cls(vehicle, solver=solver)
+            while len(cls._shared) > cls.SHARED_SIZE:
+                cls._shared.popitem(last=False)
+        cls._shared.move_to_end(key)
+        return bank
 
     def mixer(self, pair: tuple[int, int]) -> ThrustMixer:
         """The mixer of the rotation ``pair`` = (from face, to face)."""
@@ -379,10 +401,10 @@ class ReorientSim:
     def read(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """(attitude R body->world from the IMU quaternion, gyro (body, rad/s), accelerometer
         (body, m/s^2))."""
-        sd = self._sd
+        sd = self._sd.copy()  # one copy; the returned vectors are views of it
         mat = np.empty((3, 3))
         mujoco.mju_quat2Mat(mat.reshape(9), sd[self._quat])
-        return mat, sd[self._gyro].copy(), sd[self._acc].copy()
+        return mat, sd[self._gyro], sd[self._acc]
 
     def quaternion(self) -> np.ndarray:
         """The IMU's attitude quaternion (w, x, y, z) body -> world."""
@@ -492,10 +514,10 @@ class ReorientEnv(dm_env.Environment):
         )
         self.start_faces = list(faces)
         self._rng = np.random.default_rng(seed)
-        self._rots = all_rotations(self.vehicle)
+        self.mixers = MixerBank.for_vehicle(self.vehicle, self.config.solver)
+        self._rots = self.mixers.rotations
         self._thrust_lo, self._thrust_hi = self.vehicle.thrust_min_N, self.vehicle.thrust_max_N
         self._takeoff = frozenset(self.vehicle.takeoff_faces)
-        self.mixers = MixerBank(self.vehicle, self._rots, self.config.solver)
         self._rest = RestDetector(self.config)
         self.push = Push(self.config)
         self._reset_next = True
@@ -551,7 +573,7 @@ class ReorientEnv(dm_env.Environment):
         self._rest = RestDetector(self.config)  # the config may have been replaced
         self.push = Push(self.config)
         if self.mixers.solver != self.config.solver:
-            self.mixers = MixerBank(self.vehicle, self._rots, self.config.solver)
+            self.mixers = MixerBank.for_vehicle(self.vehicle, self.config.solver)
         self._t_prev = self._t0  # the last control step's time (a rotation's start for the push)
         self.last_thrust_N = np.zeros(4)
         self.end_reason = ""

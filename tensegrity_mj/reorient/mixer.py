@@ -15,8 +15,12 @@ thrust-sign orthant. The mixer therefore solves the QPs per orthant and keeps th
   error within bounds, over all orthants (plus a 1e-9 relative least-thrust regulariser that picks
   one of the equally good solutions).
 
-Backends: ``daqp`` (dense active set, default, fast) and ``osqp`` (ADMM, sparse), both through
-``qpsolvers``.
+Backends: ``daqp`` (dense active set, default, fast; called with the arrays ``qpsolvers`` would
+hand it, without its per-call checks) and ``osqp`` (ADMM, sparse, through ``qpsolvers``).
+
+Speed (issue 13): everything fixed for a rotation pair is prepared when the mixer is built (the
+stage-1 interval ends as one affine map, stage 2's matrices on its first call), so a control step's
+mix is a dozen numpy calls.
 
 Baselines (Fig. 10), both then **saturated** (clipped to the bounds) and scored with the torque the
 clipped thrusts really produce: the zero-thrust-sum linear system and the pseudo-inverse. Their
@@ -193,9 +197,8 @@ class ThrustMixer:
 
     # -- QP backend ------------------------------------------------------------------------
     def _qp(self, p, q, a, b, lb, ub, sum_weights=None):
-        """One QP through qpsolvers; ``sum_weights`` (n,) adds the thrust-sum range as G x <= h."""
-        import qpsolvers
-
+        """One QP (daqp directly, osqp through qpsolvers); ``sum_weights`` (n,) adds the thrust-sum
+        range as G x <= h."""
         g = h = None
         if sum_weights is not None and self._sum is not None:
             lo, hi = self._sum
@@ -211,6 +214,7 @@ class ThrustMixer:
         if self.solver == "osqp":
             import warnings
 
+            import qpsolvers
             import scipy.sparse as sp
 
             p = sp.csc_matrix(p)
@@ -431,7 +435,8 @@ class ThrustMixer:
         """
         tau = np.asarray(tau_desired, float)
         if thrust_sum_range_N is not None:
-            lo, hi = (float(x) for x in thrust_sum_range_N)
+            lo, hi = thrust_sum_range_N
+            lo, hi = float(lo), float(hi)
             if not lo <= 0.0 <= hi:
                 raise ValueError(
                     f"thrust_sum_range_N = {thrust_sum_range_N!r} must contain 0 (lo <= 0 <= hi)"
