@@ -29,6 +29,7 @@ module imports it only when an executor is made. Importing the module registers 
 
 from __future__ import annotations
 
+import contextlib
 import os
 import threading
 import uuid
@@ -80,7 +81,8 @@ class DaskExecutor(Executor):
 
     Raises:
         UserError: Dask is not installed (the message says how to install it), the scheduler
-            cannot be reached (the message names it), or ``workers`` is out of range.
+            cannot be reached (the message names it), or ``workers`` is given with a scheduler.
+        ValueError: ``workers`` or ``retries`` is out of range.
     """
 
     def __init__(
@@ -105,6 +107,7 @@ class DaskExecutor(Executor):
         self.scheduler = scheduler
         self._as_completed = distributed.as_completed
         self._cluster = None
+        self._last_n = n if scheduler is None else 0  # n_workers asks the cluster
         if scheduler is None:
             self._cluster = distributed.LocalCluster(
                 n_workers=n,
@@ -116,7 +119,6 @@ class DaskExecutor(Executor):
             self._client = distributed.Client(self._cluster)
         else:
             self._client = self._connect(distributed, scheduler, connect_timeout_s)
-        self._last_n = n
 
     @staticmethod
     def _connect(distributed, scheduler: str, timeout_s: float):
@@ -138,11 +140,11 @@ class DaskExecutor(Executor):
         return self._client
 
     @property
-    def n_workers(self) -> int:  # the cluster's worker threads now (a cluster may grow or shrink)
-        try:
+    def n_workers(self) -> int:
+        """The cluster's worker threads now (a cluster may grow or shrink); once closed, the
+        count when it closed."""
+        if self._client is not None:
             self._last_n = sum(self._client.nthreads().values()) or self._last_n
-        except Exception:  # a closing client: the last count seen
-            pass
         return self._last_n
 
     def imap_unordered(self, fn, items: Iterable[Any]) -> Iterator[tuple[Any, Any]]:
@@ -165,15 +167,29 @@ class DaskExecutor(Executor):
         try:
             for fut in finished:
                 item = pending.pop(fut)
-                result = fut.result()
+                try:
+                    result = fut.result()
+                except Exception as exc:
+                    if fut.status == "error":  # the task raised, after its retries
+                        raise
+                    raise self._lost(exc) from None
                 fut.release()
                 yield item, result
         finally:
             if pending:
                 self._client.cancel(list(pending))
 
+    def _lost(self, exc: BaseException) -> UserError:
+        where = f"the Dask scheduler at {self.scheduler}" if self.scheduler else "the local cluster"
+        return UserError(
+            f"lost {where} ({type(exc).__name__}: {exc}); every sample finished so far is saved: "
+            "start the cluster again and re-run the same command to resume"
+        )
+
     def close(self) -> None:
         if self._client is not None:
+            with contextlib.suppress(Exception):  # a lost scheduler: keep the last count
+                self._last_n = self.n_workers
             self._client.close()
             self._client = None
         if self._cluster is not None:
