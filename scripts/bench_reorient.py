@@ -8,11 +8,17 @@
    (mostly saturated), with the closed-form stage 1 (default) and with every stage through the QP
    backend. Target: median <= 20 us for the default.
 2. Full feasibility map, 60 ordered pairs x 16 sign patterns (target <= 0.5 s; the paper's
-   released code: about 5 s).
+   released code: about 5 s), and the plan (map + routes) per design: cold, and from the cache
+   (``routes.plan_for``).
 3. Payload analysis, with and without zero thrust sum (target <= 2 s; paper's code: 32 s).
 4. 100 x 100 converter comparison, three methods (target <= 5 s; paper's code: 23 min).
-5. Closed loop from the 18 non-takeoff faces: real-time factor, wall clock and CPU time
-   (target >= 10x). Wall-clock figures depend on what else runs on the machine; the CPU-time
+5. The 500 Hz control step over the 18 episodes, split into controller (tracking law, mixer, FSM),
+   task (thrusts in, observation, rest check, TimeStep) and MuJoCo physics (target: controller +
+   task <= 0.1 ms), beside the figures before issue 13.
+6. Closed loop from the 18 non-takeoff faces: real-time factor (target >= 20x, issue 13), wall
+   clock and CPU time, for ``run_all_faces`` and for a fresh task every episode (as
+   ``tensegrity-mj reorient`` runs one) with the plan cached and, side by side, solved every
+   episode as before. Wall-clock figures depend on what else runs on the machine; the CPU-time
    factor is printed beside them.
 """
 
@@ -27,14 +33,34 @@ from pathlib import Path
 import numpy as np
 
 from tensegrity_mj.reorient import mixer as mixer_mod
-from tensegrity_mj.reorient.closed_loop import run_all_faces, run_reorientation
+from tensegrity_mj.reorient.closed_loop import (
+    ControllerPolicy,
+    run_all_faces,
+    run_episode,
+    run_reorientation,
+)
 from tensegrity_mj.reorient.converters import compare_converters
-from tensegrity_mj.reorient.env import ReorientConfig
+from tensegrity_mj.reorient.env import ReorientConfig, ReorientEnv, ReorientSim
 from tensegrity_mj.reorient.feasibility import feasibility_map
 from tensegrity_mj.reorient.payload import payload_capacity
 from tensegrity_mj.reorient.rotation import face_rotation
+from tensegrity_mj.reorient.routes import PLANS, plan_for
+from tensegrity_mj.reorient.tracking import RotationTracker
 from tensegrity_mj.reorient.vehicle import reorient_vehicle
 from tensegrity_mj.spec import load_spec
+
+BEFORE = {
+    "commit": "6a4012e",
+    "date": "2026-12-15",
+    "step_us": {"controller": 54.7, "tracking": 20.9, "mixer": 21.3, "fsm": 12.5, "task": 20.8},
+    "physics_us": 17.5,
+    "rotate_step_us": {"tracking": 29.7, "mixer": 30.3},
+    "feasibility_map_s": 0.202,
+    "run_all_faces_x": {"wall": 17.9, "cpu": 18.3},
+    "fresh_task_x": {"wall": 4.0, "cpu": 8.7},
+}
+"""Measured on this 2-core machine at the commit before issue 13's item 4 with the same harness
+(the plan was solved at every ``ReorientEnv`` built without one: every CLI episode)."""
 
 
 def _stats(samples_s, cpu_s=None) -> dict:
@@ -117,6 +143,66 @@ def bench_mixer(spec, vehicle, quick: bool) -> dict:
     return out
 
 
+class _Timed:
+    """A policy proxy that adds the wall-clock of every call to ``total_s``."""
+
+    def __init__(self, policy):
+        self.policy, self.total_s = policy, 0.0
+
+    def __call__(self, timestep):
+        t0 = time.perf_counter()
+        action = self.policy(timestep)
+        self.total_s += time.perf_counter() - t0
+        return action
+
+    def __getattr__(self, name):
+        return getattr(self.policy, name)
+
+
+def bench_control_step(spec, faces) -> dict:
+    """Per control step (us): controller (tracking, mixer, FSM), task, physics, over ``faces``."""
+    sim = ReorientSim(spec)
+    env = ReorientEnv(spec, sim=sim)
+    ctrl = _Timed(ControllerPolicy(env))
+    acc = {"tracking": 0.0, "env": 0.0, "physics": 0.0, "mixer": 0.0}
+    plain_step, plain_physics, plain_torque = env.step, sim.step, RotationTracker.torque
+
+    def timed(key, fn):
+        def call(*args):
+            t0 = time.perf_counter()
+            out = fn(*args)
+            acc[key] += time.perf_counter() - t0
+            return out
+
+        return call
+
+    env.step, sim.step = timed("env", plain_step), timed("physics", plain_physics)
+    RotationTracker.torque = timed("tracking", plain_torque)
+    steps = rotate_steps = 0
+    try:
+        for f in faces:
+            ep = run_episode(env, ctrl, f, stop_when_finished=True)
+            steps += ep["steps"]
+            rotate_steps += len(ctrl.mix_times_s)
+            acc["mixer"] += sum(ctrl.mix_times_s)
+    finally:
+        RotationTracker.torque = plain_torque
+    us = 1e6 / steps
+    out = {
+        "steps": steps,
+        "rotate_steps": rotate_steps,
+        "controller": ctrl.total_s * us,
+        "tracking": acc["tracking"] * us,
+        "mixer": acc["mixer"] * us,
+        "task": (acc["env"] - acc["physics"]) * us,
+        "physics": acc["physics"] * us,
+        "rotate_tracking": acc["tracking"] * 1e6 / rotate_steps,
+        "rotate_mixer": acc["mixer"] * 1e6 / rotate_steps,
+    }
+    out["fsm"] = out["controller"] - out["tracking"] - out["mixer"]
+    return out
+
+
 def main(argv=None) -> int:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--spec", default="experimental_vehicle")
@@ -141,7 +227,21 @@ def main(argv=None) -> int:
     res["feasibility_map_s"] = float(np.median(t))
     print(
         f"2. feasibility map: {np.median(t):.3f} s median of {reps} (min {min(t):.3f} s; target "
-        f"0.5 s, paper's code ~5 s): {len(fmap.feasible_pairs)} feasible pairs"
+        f"0.5 s, paper's code ~5 s; {BEFORE['feasibility_map_s']} s at {BEFORE['commit']}): "
+        f"{len(fmap.feasible_pairs)} feasible pairs"
+    )
+    PLANS.clear()
+    t0 = time.perf_counter()
+    plan_for(vehicle)
+    cold = time.perf_counter() - t0
+    t0 = time.perf_counter()
+    for _ in range(1000):
+        plan_for(reorient_vehicle(spec) if _ == 0 else vehicle)
+    cached = (time.perf_counter() - t0) / 1000
+    res["plan_s"] = {"cold": cold, "cached": cached}
+    print(
+        f"   plan (map + routes) per design: cold {cold:.3f} s, cached {cached * 1e6:.1f} us "
+        f"({cold / cached:.0f}x); before: solved at every episode start"
     )
 
     t = []
@@ -180,26 +280,78 @@ def main(argv=None) -> int:
             )
         )
 
-    faces = [3, 12, 16] if a.quick else None
-    c0, w0 = time.process_time(), time.perf_counter()
-    runs = run_all_faces(spec, ReorientConfig.from_spec(spec), faces=faces)
-    cpu, wall = time.process_time() - c0, time.perf_counter() - w0
-    sim = sum(r.time_s for r in runs)
-    res["closed_loop"] = {
-        "episodes": len(runs),
-        "successes": sum(r.success for r in runs),
-        "simulated_s": sim,
-        "wall_s": wall,
-        "cpu_s": cpu,
-        "realtime_factor_wall": sim / wall,
-        "realtime_factor_cpu": sim / cpu,
-        "load_average_end": os.getloadavg()[0],
-    }
+    all_faces = [f for f in range(20) if f not in vehicle.takeoff_faces]
+    faces = [3, 12, 16] if a.quick else all_faces
+    st = bench_control_step(spec, faces)
+    res["control_step_us"] = st
+    b = BEFORE["step_us"]
     print(
-        f"5. closed loop, {len(runs)} start faces: {sum(r.success for r in runs)} successes; "
-        f"{sim:.1f} s simulated in {wall:.1f} s wall ({sim / wall:.1f}x real time) / {cpu:.1f} s "
-        f"CPU ({sim / cpu:.1f}x); target 10x; load average {os.getloadavg()[0]:.1f}"
+        f"5. control step (500 Hz), {st['steps']} steps of {len(faces)} episodes, per step: "
+        f"controller {st['controller']:.1f} us (tracking {st['tracking']:.1f}, mixer "
+        f"{st['mixer']:.1f}, FSM {st['fsm']:.1f}) + task {st['task']:.1f} us = "
+        f"{st['controller'] + st['task']:.1f} us (target 100 us); physics {st['physics']:.1f} us\n"
+        f"   before ({BEFORE['commit']}): controller {b['controller']} us (tracking "
+        f"{b['tracking']}, mixer {b['mixer']}, FSM {b['fsm']}) + task {b['task']} us = "
+        f"{b['controller'] + b['task']:.1f} us; physics {BEFORE['physics_us']} us\n"
+        f"   per rotating step ({st['rotate_steps']}): tracking {st['rotate_tracking']:.1f} us, "
+        f"mixer {st['rotate_mixer']:.1f} us (before {BEFORE['rotate_step_us']['tracking']}, "
+        f"{BEFORE['rotate_step_us']['mixer']} us)"
     )
+
+    def factors(run) -> dict:
+        c0, w0 = time.process_time(), time.perf_counter()
+        runs = run()
+        cpu, wall = time.process_time() - c0, time.perf_counter() - w0
+        sim = sum(r.time_s for r in runs)
+        return {
+            "episodes": len(runs),
+            "successes": sum(r.success for r in runs),
+            "simulated_s": sim,
+            "wall_s": wall,
+            "cpu_s": cpu,
+            "realtime_factor_wall": sim / wall,
+            "realtime_factor_cpu": sim / cpu,
+        }
+
+    config = ReorientConfig.from_spec(spec)
+    plant = ReorientSim(spec)
+
+    def fresh_tasks(solve_plan: bool):
+        def run():
+            out = []
+            for f in faces:
+                if solve_plan:
+                    PLANS.clear()  # as before the cache: the task plans at its start
+                out.append(run_reorientation(spec, f, config, sim=plant))
+            return out
+
+        return run
+
+    rows = {
+        "run_all_faces": factors(lambda: run_all_faces(spec, config, faces=faces)),
+        "fresh_task_cached_plan": factors(fresh_tasks(False)),
+        "fresh_task_plan_solved": factors(fresh_tasks(True)),
+    }
+    res["closed_loop"] = {**rows, "load_average_end": os.getloadavg()[0]}
+    labels = {
+        "run_all_faces": ("run_all_faces (one plant, one plan)", BEFORE["run_all_faces_x"]),
+        "fresh_task_cached_plan": ("a fresh task per episode, plan cached", BEFORE["fresh_task_x"]),
+        "fresh_task_plan_solved": ("a fresh task per episode, plan solved each time", None),
+    }
+    print(f"6. closed loop, {len(faces)} start faces (target 20x real time):")
+    for key, r in rows.items():
+        label, before = labels[key]
+        was = (
+            f"; before ({BEFORE['commit']}): {before['wall']}x wall, {before['cpu']}x CPU"
+            if before
+            else ""
+        )
+        print(
+            f"   {label}: {r['successes']}/{r['episodes']} successes, {r['simulated_s']:.1f} s "
+            f"simulated in {r['wall_s']:.2f} s wall ({r['realtime_factor_wall']:.1f}x real time) "
+            f"/ {r['cpu_s']:.2f} s CPU ({r['realtime_factor_cpu']:.1f}x){was}"
+        )
+    print(f"   load average {os.getloadavg()[0]:.1f}")
     Path(a.json).parent.mkdir(parents=True, exist_ok=True)
     Path(a.json).write_text(json.dumps(res, indent=1))
     print(f"wrote {a.json}")

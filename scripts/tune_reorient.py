@@ -28,6 +28,8 @@ import numpy as np
 
 from tensegrity_mj.reorient.closed_loop import ControllerPolicy, run_episode
 from tensegrity_mj.reorient.env import ReorientConfig, ReorientEnv
+from tensegrity_mj.reorient.routes import RoutePlan, plan_for
+from tensegrity_mj.reorient.vehicle import reorient_vehicle
 from tensegrity_mj.spec import load_spec
 from tensegrity_mj.study.provenance import code_version
 from tensegrity_mj.study.sweep import LocalExecutor, run_sweep
@@ -49,14 +51,17 @@ def _floats(text: str) -> list[float]:
     return out
 
 
-def run_combo(spec_name: str, push: float, max_time: float, combos: tuple, index: int) -> list:
-    """The sweep's task: the 18 episodes of combination ``combos[index]`` = (T, zeta, omega)."""
+def run_combo(
+    spec_name: str, push: float, max_time: float, combos: tuple, plan: RoutePlan, index: int
+) -> list:
+    """The sweep's task: the 18 episodes of combination ``combos[index]`` = (T, zeta, omega), on
+    the ``plan`` the main process solved once for the spec (no setting swept here enters it)."""
     t, zeta, omega = combos[index]
     spec = load_spec(spec_name)
     cfg = ReorientConfig.from_spec(
         spec, trajectory_time_s=t, zeta=zeta, omega_radps=omega, push_N=push, max_time_s=max_time
     )
-    env = ReorientEnv(spec, config=cfg)
+    env = ReorientEnv(spec, config=cfg, plan=plan)
     policy = ControllerPolicy(env)
     t0 = time.perf_counter()
     episodes = [run_episode(env, policy, f) for f in env.start_faces]
@@ -175,9 +180,10 @@ def main(argv=None) -> int:
         "config": {k: v for k, v in base.items() if k not in SWEPT},
     }
     t0 = time.perf_counter()
+    plan = plan_for(reorient_vehicle(load_spec(a.spec)))  # once for the sweep, not per combination
     with LocalExecutor(max(1, a.workers)) as executor:
         records = run_sweep(
-            partial(run_combo, a.spec, a.push, a.max_time, combos),
+            partial(run_combo, a.spec, a.push, a.max_time, combos, plan),
             range(len(combos)),
             a.out,
             config=config,
