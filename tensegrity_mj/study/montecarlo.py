@@ -441,7 +441,7 @@ class StudyResult:
     extra: dict = field(default_factory=dict)
 
 
-CHUNK_SIZE = {"mujoco": 32}
+CHUNK_SIZE = {"mujoco": 8}
 """Samples per batch of a study by backend (``run_montecarlo``'s default ``chunk_size``); a backend
 not named runs sample by sample. Chosen by measurement (docs/structural_study.md, "Batched MuJoCo
 studies")."""
