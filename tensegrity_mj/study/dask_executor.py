@@ -114,7 +114,7 @@ class DaskExecutor(Executor):
                 threads_per_worker=1,  # one sample at a time a process, as the local pool
                 processes=True,
                 host="127.0.0.1",
-                dashboard_address=None,
+                dashboard_address="127.0.0.1:0",  # a free port: clusters side by side never clash
             )
             self._client = distributed.Client(self._cluster)
         else:
