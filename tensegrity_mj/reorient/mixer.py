@@ -29,7 +29,6 @@ thrust signs are resolved by fixed-point iteration (kappa from the previous pass
 
 from __future__ import annotations
 
-import ctypes
 import itertools
 from dataclasses import dataclass
 
@@ -72,7 +71,7 @@ def _daqp_solve_qp(p, q, g, h, a, b, lb, ub):
         a_all = np.vstack([g, a])
     else:
         a_all = g if mineq else (a if meq else np.zeros((0, len(q))))
-    sense = np.zeros(ms + mineq + meq, dtype=ctypes.c_int)
+    sense = np.zeros(ms + mineq + meq, dtype=np.intc)  # C int, as ctypes.c_int (a slow dtype)
     sense[ms + mineq :] = 5  # equality rows
     x, _, exitflag, _ = daqp.solve(p, q, a_all, bupper, blower, sense, primal_start=None)
     return x if exitflag > 0 else None
