@@ -64,7 +64,7 @@ from ..mjcf import generate
 from ..network import build_tensegrity
 from ..sim.log import route_mujoco_warnings
 from ..spec import VehicleSpec
-from .mixer import MixResult, ThrustMixer
+from .mixer import MixResult, ThrustMixer, check_solver
 from .rotation import FaceRotation, all_rotations
 from .routes import RoutePlan, plan_for
 from .tracking import TrackingGains
@@ -288,7 +288,8 @@ class MixerBank:
         rotations: dict[tuple[int, int], FaceRotation] | None = None,
         solver: str = "daqp",
     ):
-        self.vehicle, self.solver = vehicle, solver
+        # Checked (and its backend imported) now, not at the first mix inside an episode.
+        self.vehicle, self.solver = vehicle, check_solver(solver)
         self.rotations = all_rotations(vehicle) if rotations is None else rotations
         self._mixers: dict[tuple[int, int], ThrustMixer] = {}
 

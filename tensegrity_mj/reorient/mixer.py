@@ -40,7 +40,9 @@ _SIGN_TOL = 1e-12
 _BIG = 1e300  # stands in for an infinite thrust-sum bound (0 * inf would be nan)
 
 
-def _check_solver(solver: str) -> str:
+def check_solver(solver: str) -> str:
+    """``solver`` if it is a supported and installed mixer backend, else ValueError naming the
+    allowed ones (imports qpsolvers, the first time about 40 ms)."""
     if solver not in SOLVERS:
         raise ValueError(f"mixer solver {solver!r} is not supported; allowed: {', '.join(SOLVERS)}")
     import qpsolvers
@@ -121,7 +123,7 @@ class ThrustMixer:
     def __init__(
         self, arms, handedness, kappa_forward, kappa_reverse, thrust_min, thrust_max, solver="daqp"
     ):
-        self.solver = _check_solver(solver)
+        self.solver = check_solver(solver)
         self.arms = np.asarray(arms, float)
         self.handedness = np.asarray(handedness, float)
         self.kappa = (float(kappa_forward), float(kappa_reverse))
