@@ -52,15 +52,17 @@ from tensegrity_mj.spec import load_spec
 BEFORE = {
     "commit": "6a4012e",
     "date": "2026-12-15",
-    "step_us": {"controller": 54.7, "tracking": 20.9, "mixer": 21.3, "fsm": 12.5, "task": 20.8},
-    "physics_us": 17.5,
-    "rotate_step_us": {"tracking": 29.7, "mixer": 30.3},
+    "load_average": 2.9,
+    "step_us": {"controller": 56.8, "tracking": 21.6, "mixer": 22.0, "fsm": 13.1, "task": 21.9},
+    "physics_us": 18.4,
+    "rotate_step_us": {"tracking": 30.8, "mixer": 31.3},
     "feasibility_map_s": 0.202,
-    "run_all_faces_x": {"wall": 17.9, "cpu": 18.3},
-    "fresh_task_x": {"wall": 4.0, "cpu": 8.7},
+    "run_all_faces_x": {"wall": 16.3, "cpu": 18.1},
+    "fresh_task_x": {"wall": 8.8, "cpu": 9.2},
 }
 """Measured on this 2-core machine at the commit before issue 13's item 4 with the same harness
-(the plan was solved at every ``ReorientEnv`` built without one: every CLI episode)."""
+(wall clock, load average 2.9; the plan was solved at every ``ReorientEnv`` built without one,
+so at every CLI episode)."""
 
 
 def _stats(samples_s, cpu_s=None) -> dict:
@@ -180,6 +182,7 @@ def bench_control_step(spec, faces) -> dict:
     env.step, sim.step = timed("env", plain_step), timed("physics", plain_physics)
     RotationTracker.torque = timed("tracking", plain_torque)
     steps = rotate_steps = 0
+    c0, w0 = time.process_time(), time.perf_counter()
     try:
         for f in faces:
             ep = run_episode(env, ctrl, f, stop_when_finished=True)
@@ -188,6 +191,7 @@ def bench_control_step(spec, faces) -> dict:
             acc["mixer"] += sum(ctrl.mix_times_s)
     finally:
         RotationTracker.torque = plain_torque
+    cpu_share = (time.process_time() - c0) / (time.perf_counter() - w0)
     us = 1e6 / steps
     out = {
         "steps": steps,
@@ -199,6 +203,7 @@ def bench_control_step(spec, faces) -> dict:
         "physics": acc["physics"] * us,
         "rotate_tracking": acc["tracking"] * 1e6 / rotate_steps,
         "rotate_mixer": acc["mixer"] * 1e6 / rotate_steps,
+        "cpu_share": cpu_share,
     }
     out["fsm"] = out["controller"] - out["tracking"] - out["mixer"]
     return out
@@ -300,7 +305,11 @@ def main(argv=None) -> int:
         f"{b['controller'] + b['task']:.1f} us; physics {BEFORE['physics_us']} us\n"
         f"   per rotating step ({st['rotate_steps']}): tracking {st['rotate_tracking']:.1f} us, "
         f"mixer {st['rotate_mixer']:.1f} us (before {BEFORE['rotate_step_us']['tracking']}, "
-        f"{BEFORE['rotate_step_us']['mixer']} us)"
+        f"{BEFORE['rotate_step_us']['mixer']} us)\n"
+        f"   this process had the CPU {100 * st['cpu_share']:.0f} % of the wall-clock time (load "
+        f"average {os.getloadavg()[0]:.1f}): on CPU time that is controller + task "
+        f"{st['cpu_share'] * (st['controller'] + st['task']):.1f} us, physics "
+        f"{st['cpu_share'] * st['physics']:.1f} us"
     )
 
     def factors(run) -> dict:
