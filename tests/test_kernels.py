@@ -162,3 +162,21 @@ def test_kernel_option_and_its_record():
         backend_options(argparse.Namespace(backend="mujoco", kernel="numpy", timestep=None))
     with pytest.raises(ValueError, match="--timestep"):
         backend_options(argparse.Namespace(backend="analytic", kernel="numba", timestep=1e-6))
+
+
+def test_compiled_dense_output_is_scipys_ode_solution(ref_net):
+    """RadauSolution evaluates SciPy's OdeSolution of RadauDenseOutput pieces (same segments at
+    step ends and beyond the ends) to roundoff, in one vectorized call."""
+    from scipy.integrate._ivp.common import OdeSolution
+    from scipy.integrate._ivp.radau import RadauDenseOutput
+
+    rng = np.random.default_rng(0)
+    ts = np.r_[0.0, np.cumsum(rng.uniform(1e-6, 1e-5, 12))]
+    ys = rng.standard_normal((13, 6))
+    qs = rng.standard_normal((12, 6, 3))
+    ours = kernels.RadauSolution(ts, ys, qs).ending_at(ts[-1] - 1e-7)
+    pieces = [RadauDenseOutput(ts[k], ts[k + 1], ys[k], qs[k]) for k in range(12)]
+    theirs = OdeSolution(np.r_[ts[:-1], ts[-1] - 1e-7], pieces)
+    t = np.r_[ts, rng.uniform(-1e-6, ts[-1] + 1e-6, 50)]
+    np.testing.assert_allclose(ours(t), theirs(t), rtol=1e-13, atol=1e-13)
+    np.testing.assert_allclose(ours(ts[3]), theirs(ts[3]), rtol=1e-13, atol=1e-13)

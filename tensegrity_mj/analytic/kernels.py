@@ -32,7 +32,6 @@ import numpy as np
 from numba import njit, types
 from numba.np.linalg import _LAPACK
 from scipy.integrate._ivp import radau as _scipy_radau
-from scipy.integrate._ivp.common import OdeSolution
 from scipy.optimize import brentq
 
 from ..forces import _joint_constants, _slack_floor
@@ -812,6 +811,42 @@ def radau_loop(p, y0, t_bound, rtol, atol, first_step, max_rhs, w_ev, normal, sp
             return EVENT, ts[:count], ys[:count], qs[: count - 1], counters, work[:count], t
 
 
+class RadauSolution:
+    """The dense output of a compiled run: SciPy's ``OdeSolution`` of ``RadauDenseOutput``
+    pieces (the same segment rule: ``searchsorted(ts, t, "left") - 1``, clipped; the same cubic
+    y_old + Q [x, x^2, x^3], x = (t - t_old) / h per step), evaluated for all points in one
+    vectorized call instead of one Python call per step.
+
+    Args:
+        ts: (k+1,) accepted step times (the last step's full end, before any event root).
+        ys: (k+1, n) states there.
+        qs: (k, n, 3) each step's Q = Z^T P.
+    """
+
+    def __init__(self, ts: np.ndarray, ys: np.ndarray, qs: np.ndarray):
+        self.t_old, self.h = ts[:-1], np.diff(ts)
+        self.y_old, self.q = ys[:-1], qs
+        self.ts = np.array(ts)
+
+    def ending_at(self, t_end: float) -> RadauSolution:
+        """The same pieces with the segment table's last time at ``t_end`` (the event root, as
+        ``solve_ivp`` records it; the last piece keeps its full step)."""
+        out = object.__new__(RadauSolution)
+        out.t_old, out.h, out.y_old, out.q = self.t_old, self.h, self.y_old, self.q
+        out.ts = self.ts.copy()
+        out.ts[-1] = t_end
+        return out
+
+    def __call__(self, t):
+        t = np.asarray(t, float)
+        tt = np.atleast_1d(t)
+        seg = np.clip(np.searchsorted(self.ts, tt, side="left") - 1, 0, len(self.h) - 1)
+        x = (tt - self.t_old[seg]) / self.h[seg]
+        p = np.stack([x, x * x, x * x * x], axis=-1)  # (m, 3)
+        y = np.einsum("mnk,mk->nm", self.q[seg], p) + self.y_old[seg].T
+        return y[:, 0] if t.ndim == 0 else y
+
+
 def solve(
     net: Network,
     obstacles: tuple,
@@ -827,7 +862,7 @@ def solve(
 ) -> SimpleNamespace:
     """Run :func:`radau_loop` and finish as ``solve_ivp(..., dense_output=True, events=...)``:
     the terminal event's root by ``brentq`` on the last step's SciPy ``RadauDenseOutput``, the
-    solution's dense output a SciPy ``OdeSolution``. Returns an object with solve_ivp's fields
+    solution's dense output a :class:`RadauSolution`. Returns an object with solve_ivp's fields
     (t, y, sol, status, message, t_events, nfev, njev, nlu)."""
     if first_step is not None and not (0 < first_step <= t_bound):
         raise ValueError("`first_step` must be positive and within the integration interval.")
@@ -851,9 +886,7 @@ def solve(
             f"more than {max_rhs_evals} right-hand-side evaluations by t = {t_stop:.4g} s "
             "(the problem is far stiffer than a collision of this design should be)"
         )
-    interpolants = [
-        _scipy_radau.RadauDenseOutput(ts[k], ts[k + 1], ys[k], qs[k]) for k in range(len(qs))
-    ]
+    dense = RadauSolution(ts, ys, qs) if len(qs) else None
     ts, ys = list(ts), list(ys)
     t_events = [[] for _ in events]
     status, message = 0, "The solver successfully reached the end of the integration interval."
@@ -865,7 +898,7 @@ def solve(
             else "singular Newton iteration matrix"
         )
     elif code == EVENT:
-        sol = interpolants[-1]
+        sol = _scipy_radau.RadauDenseOutput(ts[-2], ts[-1], ys[-2], qs[-1])
         t_old, t = ts[-2], ts[-1]
         y_prev, y_last = ys[-2], ys[-1]
         active = [
@@ -892,7 +925,7 @@ def solve(
     return SimpleNamespace(
         t=t_arr,
         y=np.vstack(ys).T,
-        sol=OdeSolution(t_arr, interpolants) if interpolants else None,
+        sol=None if dense is None else dense.ending_at(t_arr[-1]),
         status=status,
         message=message,
         t_events=[np.asarray(te) for te in t_events],
