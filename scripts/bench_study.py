@@ -112,7 +112,8 @@ def main(argv=None) -> int:
                 sol = case[ref, veh][0] / case[combo, veh][0]
                 whole = case[ref, veh][1] / case[combo, veh][1]
                 print(
-                    f"  speed-up of {combo} over numpy, {veh}: solve {sol:.1f}x, case {whole:.1f}x"
+                    f"  speed-up of {'/'.join(filter(None, combo))} over analytic/numpy, {veh}: "
+                    f"solve {sol:.1f}x, case {whole:.1f}x"
                 )
     print("profile summary (share of solve + stress analysis):")
     for combo, parts in prof.items():
