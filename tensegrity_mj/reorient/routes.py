@@ -187,7 +187,8 @@ PLANS = PlanCache()
 
 def plan_for(vehicle: ReorientVehicle, zero_thrust_sum: bool = False) -> RoutePlan:
     """The route plan of ``vehicle`` from the process's :data:`PLANS` cache: the same object for
-    the same design, planned once."""
+    the same design, planned once. It is shared, so it is not to be changed in place
+    (:meth:`RoutePlan.without` gives a re-planned copy)."""
     return PLANS.get(vehicle, zero_thrust_sum)[1]
 
 
