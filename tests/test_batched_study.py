@@ -16,6 +16,7 @@ import pytest
 from tensegrity_mj.cli import main as cli
 from tensegrity_mj.study import montecarlo
 from tensegrity_mj.study.montecarlo import TIMING_FIELDS, StudyConfig, run_montecarlo
+from tensegrity_mj.study.scale import run_scale_study
 from tensegrity_mj.study.sweep import (
     LocalExecutor,
     SerialExecutor,
@@ -261,3 +262,18 @@ def test_cli_chunk_size_and_threads(tmp_path, capsys, per_sample):
     assert without_timing(lines(tmp_path / "a/results.jsonl")) == without_timing(per_sample[:6])
     assert cli(argv + ["--chunk-size", "0", "--out", str(tmp_path / "b")]) == 2
     assert "--chunk-size = 0" in capsys.readouterr().err
+
+
+def test_scale_study_batches_each_scale_with_the_same_records(mujoco_config, tmp_path):
+    """The scale study runs each scale's Monte Carlo in chunks on MuJoCo, with the records of the
+    per-sample path (a scaled design gets its own compiled model)."""
+    runs = {}
+    for chunk in (1, 3):
+        out = tmp_path / f"c{chunk}"
+        run_scale_study(
+            mujoco_config, (0.5,), 3, out, executor=SerialExecutor(), progress=False,
+            chunk_size=chunk,
+        )  # fmt: skip
+        runs[chunk] = lines(out / "s_0.5/results.jsonl")
+    assert len(runs[1]) == 6 and all(r["status"] != "error" for r in runs[1])
+    assert without_timing(runs[3]) == without_timing(runs[1])
