@@ -786,6 +786,7 @@ __all__ = [
     "run_montecarlo",
     "run_case",
     "run_sample",
+    "run_samples",
     "summarize",
     "sample_direction",
     "sample_directions",
