@@ -2,7 +2,8 @@
 
 The tracking law in plain floats (RotationTracker) against desired_acceleration and torque_command,
 stage 1 of the mixer as one prepared affine map against the step-by-step version, stage 2's direct
-daqp call against qpsolvers, and the plain-float rest filter against its numpy formula.
+daqp call against qpsolvers, the plain-float rest filter against its numpy formula, and the 18
+closed-loop episodes against the outcomes recorded before the fast paths.
 """
 
 import math
@@ -12,6 +13,7 @@ import pytest
 import qpsolvers
 
 from tensegrity_mj.frames import rotvec_to_matrix
+from tensegrity_mj.reorient.closed_loop import run_all_faces
 from tensegrity_mj.reorient.env import ReorientConfig, RestDetector
 from tensegrity_mj.reorient.mixer import ThrustMixer
 from tensegrity_mj.reorient.reference import ReferenceRotation
@@ -125,3 +127,37 @@ def test_rest_filter_in_plain_floats_is_the_numpy_formula():
         assert np.array_equal(rest.rate_avg, avg)
         assert rest.averaged_rate_radps == pytest.approx(np.linalg.norm(avg), rel=1e-15)
     assert at_rest
+
+
+# Recorded at commit 6a4012e, before the fast paths: start face -> (faces, time_s, peak |thrust| N).
+BEFORE_FAST_PATHS = {
+    0: ([0, 2, 4], 2.3099999999998566, 2.4623116932860656),
+    1: ([1, 3, 4], 2.3099999999998566, 2.462311693284141),
+    2: ([2, 4], 1.2079999999999778, 2.462311524697396),
+    3: ([3, 4], 1.2079999999999778, 2.4623115246973946),
+    5: ([5, 7, 9], 2.3099999999998566, 2.462311693283614),
+    6: ([6, 8, 9], 2.3099999999998566, 2.462311693286129),
+    7: ([7, 9], 1.2079999999999778, 2.462311524697376),
+    8: ([8, 9], 1.2079999999999778, 2.4623115246973786),
+    10: ([10, 0, 2, 4], 3.415999999999735, 2.462311693144069),
+    11: ([11, 1, 3, 4], 3.415999999999735, 2.46231169313873),
+    12: ([12, 11, 1, 3, 4], 4.513999999999842, 2.462311693146497),
+    13: ([13, 5, 7, 9], 3.415999999999735, 2.4623116931428837),
+    14: ([14, 6, 8, 9], 3.415999999999735, 2.462311693140971),
+    15: ([15, 14, 6, 8, 9], 4.513999999999842, 2.4623116931475733),
+    16: ([16, 17, 13, 5, 7, 9], 5.628000000000214, 2.4623116932209115),
+    17: ([17, 13, 5, 7, 9], 4.50799999999984, 2.462311693147205),
+    18: ([18, 19, 11, 1, 3, 4], 5.628000000000214, 2.462311693215326),
+    19: ([19, 11, 1, 3, 4], 4.50799999999984, 2.4623116931386315),
+}
+
+
+def test_closed_loop_outcomes_as_before_the_fast_paths(exp_spec):
+    """All 18 episodes: the same faces and the same end time, to the control step, and the same
+    peak thrust to rounding as the plain numpy controller gave (docs/reorientation.md, "Speed")."""
+    runs = run_all_faces(exp_spec)
+    assert [r.start_face for r in runs] == sorted(BEFORE_FAST_PATHS)
+    for r in runs:
+        faces, time_s, peak = BEFORE_FAST_PATHS[r.start_face]
+        assert r.success and r.faces == faces and r.time_s == time_s, r.start_face
+        assert r.peak_thrust_N == pytest.approx(peak, rel=1e-9)
