@@ -212,6 +212,7 @@ class ReorientController:
     def _rotate(self, t, attitude, gyro) -> np.ndarray:
         cfg = self.config
         rec = self.records[-1]
+        attitude, gyro = np.asarray(attitude, float), np.asarray(gyro, float)  # lists too
         if self._ref is None:
             self._ref = ReferenceRotation(attitude.copy(), *self._ref_args)
             rot = self.rotations[self._pair]
