@@ -21,7 +21,7 @@ from tensegrity_mj.backends import AnalyticOptions, make_options, options_record
 from tensegrity_mj.cli.options import backend_options
 from tensegrity_mj.errors import SimulationError
 from tensegrity_mj.frames import parse_attitude
-from tensegrity_mj.scenario import wall, wall_scenario
+from tensegrity_mj.scenario import drop_scenario, wall, wall_scenario
 from tensegrity_mj.spec import load_spec
 from tensegrity_mj.stress import analyze
 from tensegrity_mj.study.montecarlo import StudyConfig, case_scenario, study_network
@@ -120,6 +120,19 @@ def test_kernel_peaks_agree_on_the_reference_case_and_study_cases(ref_net):
     for vehicle, i, net, scen in _study_cases(3):
         diff = _agreement(net, scen)
         assert max(diff.values()) < PEAK_RTOL, (vehicle, i, diff)
+
+
+def test_kernel_peaks_agree_on_a_drop(ref_net, guard_net):
+    """A drop onto the ground (gravity, the ground's normal +z) of both vehicles: the same peaks
+    within PEAK_RTOL and the same end of the run."""
+    for net in (ref_net, guard_net):
+        scen = drop_scenario(net.spec, height_m=1.0, attitude=parse_attitude("roll=30,pitch=10"))
+        a = simulate(net, scen, kernel="numpy")
+        b = simulate(net, scen, kernel="numba")
+        assert a.status == b.status
+        pa, pb = analyze(a).peaks, analyze(b).peaks
+        for q in PEAKS:
+            assert pb[q] == pytest.approx(pa[q], rel=PEAK_RTOL, abs=1e-3), (net.kind, q)
 
 
 @pytest.mark.slow
