@@ -18,9 +18,11 @@ code is cached on disk next to this file, so only the first process compiles it)
   terminal event changes sign; the event root itself is found in Python with SciPy's ``brentq`` on
   SciPy's own dense-output objects (:func:`solve`), exactly as ``solve_ivp`` does.
 
-The compiled path follows the numpy path's steps; the two differ by roundoff (summation order in
-the scatter, the norm and the triangular solves), so their peaks agree to about 1e-9 relative
-(docs/node_model.md, "Compiled kernels"), not bit for bit.
+The compiled path follows the numpy path's steps; the two round differently (summation order in
+the scatter, the norms, the triangular solves), and Radau's step-size control amplifies a last-bit
+difference into a drifting step sequence, so their peaks agree to between 1e-11 and a few 1e-3
+relative, the spread the numpy path shows itself when its input moves by one ulp
+(docs/node_model.md, "Compiled kernels").
 """
 
 from __future__ import annotations

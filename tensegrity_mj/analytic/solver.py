@@ -334,8 +334,9 @@ def simulate(
         max_rhs_evals: stop with SimulationError after this many right-hand-side evaluations.
         kernel: "numpy" (SciPy's Radau on :class:`NodeModel`, the reference) or "numba" (the same
             method and model compiled, :mod:`tensegrity_mj.analytic.kernels`; about 10x faster,
-            peaks within 1e-9 relative). The backend (``AnalyticOptions.kernel``) defaults to
-            "numba"; this function to "numpy", the implementation the other is checked against.
+            the same steps to roundoff, peaks within the numpy path's own roundoff spread). The
+            backend (``AnalyticOptions.kernel``) defaults to "numba"; this function to "numpy",
+            the implementation the other is checked against.
 
     Returns:
         The trajectory at every accepted step, with ``dense`` set for true-peak refinement.
