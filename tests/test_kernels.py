@@ -28,10 +28,15 @@ from tensegrity_mj.study.montecarlo import StudyConfig, case_scenario, study_net
 
 PEAKS = ("string_stress_Pa", "rod_stress_Pa", "bending_stress_Pa", "node_stress_Pa")
 
-PEAK_RTOL = 5e-3
-"""Agreement of the two kernels' peaks: the numpy path's own roundoff floor. Measured on the
-reference case and 50 Table I samples of each vehicle (docs/node_model.md): compiled vs numpy up
-to 2.2e-3; numpy vs numpy with the impact speed changed by one ulp up to the same order."""
+PEAK_RTOL = 2e-2
+"""Agreement of the two kernels' peaks at the default tolerance (rtol 1e-3). Both run the same
+Radau steps to roundoff, but the step-size control amplifies a last-bit difference until the step
+sequences drift apart within the tolerance, and a peak is sampled at the steps and refined only
+around the largest sample. Measured without fast-math (docs/node_model.md, "Compiled kernels"): on
+100 Table I collisions the median case agrees to 1.4e-5 and 92 within 1e-3; in 2 cases the
+compiled path's rod-stress peak falls between samples the refinement does not search (0.5 % and
+1.4 % below the rtol 1e-8 solution, the numpy path within 0.01 % there). That the two are the same
+model is asserted at a tight tolerance, to 1e-6 (``TIGHT``)."""
 
 
 def reference_case(net):
@@ -79,14 +84,18 @@ def test_compiled_rhs_and_jacobian_equal_the_numpy_model(which, request):
 def test_compiled_radau_takes_scipys_steps(ref_net):
     """On the reference wall case the compiled loop's accepted steps are SciPy Radau's to 1e-9
     relative for the first 15 (of about 124) steps, with the same evaluation, Jacobian and LU
-    counts after each; the run ends the same way within a few steps."""
+    counts after each; the run ends the same way, within a tenth of the steps (after the first
+    steps the sequences drift apart within the tolerance, see PEAK_RTOL)."""
     scen = reference_case(ref_net)
     numpy_run = simulate(ref_net, scen, kernel="numpy")
     numba_run = simulate(ref_net, scen, kernel="numba")
     np.testing.assert_allclose(numba_run.t[:16], numpy_run.t[:16], rtol=1e-9, atol=0)
     np.testing.assert_allclose(numba_run.x[:16], numpy_run.x[:16], rtol=0, atol=1e-12)
     assert numba_run.status == numpy_run.status == "rebound"
-    assert abs(numba_run.extras["steps"] - numpy_run.extras["steps"]) <= 5
+    assert (
+        abs(numba_run.extras["steps"] - numpy_run.extras["steps"])
+        <= 0.1 * numpy_run.extras["steps"]
+    )
     assert numba_run.t[-1] == pytest.approx(numpy_run.t[-1], rel=1e-3)
     assert numba_run.extras["kernel"] == "numba" and numpy_run.extras["kernel"] == "numpy"
     x, v = numba_run.dense(numba_run.t[5] + 0.5 * (numba_run.t[6] - numba_run.t[5]))
@@ -94,9 +103,14 @@ def test_compiled_radau_takes_scipys_steps(ref_net):
     np.testing.assert_allclose(x, xr, rtol=0, atol=1e-12)
 
 
-def _agreement(net, scen):
-    a = analyze(simulate(net, scen, kernel="numpy")).peaks
-    b = analyze(simulate(net, scen, kernel="numba")).peaks
+TIGHT = {"rtol": 1e-7, "atol_m": 1e-10}
+"""A tolerance far below the roundoff amplification of the step-size control: there the two kernels
+must be the same model to 1e-6 (the issue's bar), which a different model could not meet."""
+
+
+def _agreement(net, scen, **tolerance):
+    a = analyze(simulate(net, scen, kernel="numpy", **tolerance)).peaks
+    b = analyze(simulate(net, scen, kernel="numba", **tolerance)).peaks
     return {q: abs(a[q] - b[q]) / max(abs(a[q]), 1e-300) for q in PEAKS}
 
 
@@ -133,6 +147,25 @@ def test_kernel_peaks_agree_on_a_drop(ref_net, guard_net):
         pa, pb = analyze(a).peaks, analyze(b).peaks
         for q in PEAKS:
             assert pb[q] == pytest.approx(pa[q], rel=PEAK_RTOL, abs=1e-3), (net.kind, q)
+
+
+def test_kernels_are_the_same_model_to_1e6_at_a_tight_tolerance(ref_net):
+    """At rtol 1e-7 the two paths' peaks agree within 1e-6 on the reference case and a study
+    sample of each vehicle: the default tolerance's differences are the solver's, not the
+    model's."""
+    worst = _agreement(ref_net, reference_case(ref_net), **TIGHT)
+    assert max(worst.values()) < 1e-6, worst
+    for vehicle, i, net, scen in _study_cases(1):
+        diff = _agreement(net, scen, **TIGHT)
+        assert max(diff.values()) < 1e-6, (vehicle, i, diff)
+
+
+@pytest.mark.slow
+def test_kernels_are_the_same_model_to_1e6_on_50_study_samples():
+    """The same bar on 50 Table I samples of both vehicles (100 collisions) at rtol 1e-7."""
+    for vehicle, i, net, scen in _study_cases(50):
+        diff = _agreement(net, scen, **TIGHT)
+        assert max(diff.values()) < 1e-6, (vehicle, i, diff)
 
 
 @pytest.mark.slow

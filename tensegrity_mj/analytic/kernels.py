@@ -365,9 +365,11 @@ def _factor_complex(kk, cc, shift, lu, piv):
     return _GETRF_Z(np.int8(_KIND_Z), n, n, lu.ctypes, n, piv.ctypes)
 
 
-_FAST = {"reassoc", "contract", "nsz"}
-"""Fast-math flags of the linear solves: reassociation lets LLVM vectorise their dot products
-(roundoff only; no assumption about NaN or inf, which the right-hand side checks)."""
+_FAST = False
+"""No fast-math anywhere. Reassociation in the linear solves was measured to make the code compiled
+in a process and the same code loaded from Numba's on-disk cache round differently (table1
+sample 0: 163.42 against 163.40 MPa), so a study's numbers depended on which worker compiled and
+which loaded: the same seed must give the same numbers in every process."""
 
 
 @njit(cache=True, fastmath=_FAST)
