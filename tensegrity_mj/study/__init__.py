@@ -9,6 +9,8 @@
 - :mod:`.crosscheck`: the node model against MuJoCo, case by case.
 - :mod:`.timestep`: the timestep study behind the MuJoCo backend's step rule.
 - :mod:`.figures`: Fig. 4-like sphere maps and the Fig. 5-like scale plot.
+- :mod:`.provenance`: the code version and configuration key every record carries.
+- :mod:`.dask_executor`: ``--executor dask``, any sweep on Dask distributed (optional extra).
 
 The command line for them is :mod:`tensegrity_mj.cli.study` and :mod:`tensegrity_mj.cli.collision`
 (``drop --find-limit``).
