@@ -11,9 +11,12 @@ from __future__ import annotations
 import json
 from functools import partial
 
+import numpy as np
 import pytest
 
 from tensegrity_mj.cli import main as cli
+from tensegrity_mj.forces import joint_moments
+from tensegrity_mj.sim.scenarios import model_for, simulate
 from tensegrity_mj.study import montecarlo
 from tensegrity_mj.study.montecarlo import TIMING_FIELDS, StudyConfig, run_montecarlo
 from tensegrity_mj.study.scale import run_scale_study
@@ -277,3 +280,16 @@ def test_scale_study_batches_each_scale_with_the_same_records(mujoco_config, tmp
         runs[chunk] = lines(out / "s_0.5/results.jsonl")
     assert len(runs[1]) == 6 and all(r["status"] != "error" for r in runs[1])
     assert without_timing(runs[3]) == without_timing(runs[1])
+
+
+def test_centre_joint_moments_are_the_whole_networks_bit_for_bit(mujoco_config):
+    """The MuJoCo prop guard's six centre joints (no MuJoCo ball joint) get the node-model joint
+    formula on MuJoCo's node states, evaluated for those joints only: the same bits as evaluating
+    all ten joints and keeping their columns, as before."""
+    net = montecarlo.study_network(mujoco_config, "prop_guard")
+    scenario = montecarlo.case_scenario(mujoco_config, mujoco_config.direction(2), "prop_guard")
+    traj = simulate(net, scenario)
+    centre = np.flatnonzero(model_for(net, scenario).bend_joint < 0)
+    assert len(centre) == 6 and len(net.joints) == 10
+    whole = joint_moments(net, traj.x, traj.v)[0]
+    assert np.array_equal(traj.joint_moment[:, centre], whole[:, centre])

@@ -24,6 +24,7 @@ energy semi-implicit Euler conserves, and above the step rule also the plain tot
 from __future__ import annotations
 
 import copy
+import dataclasses
 import math
 import time
 from collections import OrderedDict
@@ -222,6 +223,35 @@ def _setup(gm: GeneratedModel, scenario: Scenario) -> _Setup:
         np.array(axes).reshape(-1, 3),
         nstate,
     )
+
+
+_JOINT_NETS: "OrderedDict[tuple, tuple]" = OrderedDict()
+
+
+def _joints_only(net: Network, joints: np.ndarray) -> Network:
+    """``net`` keeping only the joints ``joints`` (cached): the force code's joint kernel works
+    joint by joint (each piece vector is x_j - x_i exactly, whatever rows the gather holds), so
+    their moments are bit for bit those of the whole network, at the cost of these joints only
+    (the prop guard's six centre joints of ten: a quarter of its case's Python time)."""
+    key = (id(net), tuple(int(q) for q in joints))
+    hit = _JOINT_NETS.get(key)
+    if hit is not None and hit[0] is net:
+        return hit[1]
+    q = np.asarray(joints, int)
+    sub = dataclasses.replace(
+        net,
+        joints=net.joints[q],
+        joint_rest_angle=net.joint_rest_angle[q],
+        joint_stiffness=net.joint_stiffness[q],
+        joint_damping=net.joint_damping[q],
+        joint_radius=net.joint_radius[q],
+        joint_second_moment=net.joint_second_moment[q],
+        joint_names=tuple(net.joint_names[k] for k in q),
+    )
+    _JOINT_NETS[key] = (net, sub)
+    while len(_JOINT_NETS) > _CACHE_SIZE:
+        _JOINT_NETS.popitem(last=False)
+    return sub
 
 
 def ball_joint_moments(
@@ -547,7 +577,10 @@ def _run_group(
         # star of hinges stands for them): their moments are the node model's formula on
         # MuJoCo's node states.
         all_ball = len(st.ball) == len(net.joints)
-        moment = np.zeros((len(t), len(net.joints))) if all_ball else joint_moments(net, x, v)[0]
+        moment = np.zeros((len(t), len(net.joints)))
+        if not all_ball:
+            other = np.setdiff1d(np.arange(len(net.joints)), st.ball)
+            moment[:, other] = joint_moments(_joints_only(net, other), x, v)[0]
         if len(st.ball):
             moment[:, st.ball] = ball_joint_moments(
                 net, s_all[:, st.ball_quat], s_all[:, st.ball_vel], st.ball_axis, st.ball
