@@ -18,6 +18,7 @@ from tensegrity_mj.analytic import kernels
 from tensegrity_mj.analytic.model import NodeModel
 from tensegrity_mj.analytic.solver import simulate
 from tensegrity_mj.backends import AnalyticOptions, make_options, options_record
+from tensegrity_mj.cli import main
 from tensegrity_mj.cli.options import backend_options
 from tensegrity_mj.errors import SimulationError
 from tensegrity_mj.frames import parse_attitude
@@ -226,3 +227,18 @@ def test_compiled_dense_output_is_scipys_ode_solution(ref_net):
     t = np.r_[ts, rng.uniform(-1e-6, ts[-1] + 1e-6, 50)]
     np.testing.assert_allclose(ours(t), theirs(t), rtol=1e-13, atol=1e-13)
     np.testing.assert_allclose(ours(ts[3]), theirs(ts[3]), rtol=1e-13, atol=1e-13)
+
+
+def test_a_study_records_its_kernel_and_refuses_to_resume_under_the_other(tmp_path, capsys):
+    """The default (numba) keeps the study's configuration key; a numpy study is told apart, and
+    resuming a folder with the other kernel is refused with the field that differs."""
+    base = ["study", "montecarlo", "--samples", "2", "--no-progress", "--no-figures"]
+    base += ["--executor", "serial", "--vehicles", "tensegrity"]
+    assert main(base + ["--out", str(tmp_path / "a")]) == 0
+    assert main(base + ["--out", str(tmp_path / "a"), "--kernel", "numpy"]) == 2
+    assert "kernel" in capsys.readouterr().err
+    assert (
+        StudyConfig(load_spec("table1")).describe()
+        == StudyConfig(load_spec("table1"), kernel="numba").describe()
+    )
+    assert "kernel" in StudyConfig(load_spec("table1"), kernel="numpy").describe()

@@ -23,6 +23,7 @@ from .options import (
     add_bending_arguments,
     add_damping_argument,
     add_executor_arguments,
+    add_kernel_argument,
     add_spec_argument,
     add_stress_measure_argument,
     with_damping,
@@ -39,6 +40,7 @@ def _common(p: argparse.ArgumentParser) -> None:
     )
     p.add_argument("--seed", type=int, default=0, help="direction seed (same seed = same numbers)")
     add_backend_argument(p)
+    add_kernel_argument(p)
     add_bending_arguments(p)
     add_damping_argument(p)
     add_stress_measure_argument(p)
@@ -182,6 +184,7 @@ def _config(args, directions=None, spec=None):
         speed_mps=args.speed,
         directions=None if directions is None else tuple(map(tuple, directions)),
         rtol=args.rtol,
+        kernel=args.kernel,
     )
 
 

@@ -156,6 +156,10 @@ class StudyConfig:
             study's s): the node model's position tolerance is DEFAULT_ATOL_M x length_scale, so a
             scaled design is solved to the same relative accuracy (velocities keep theirs).
         rtol: the node model's relative tolerance; None: the solver's DEFAULT_RTOL.
+        kernel: the node model's kernel (``AnalyticOptions.kernel``: "numba" or "numpy"); None:
+            the backend's default (numba). Recorded only when it is not the default, so a default
+            study keeps its configuration key, and a study of one kernel refuses to resume under
+            the other.
     """
 
     spec: VehicleSpec
@@ -171,6 +175,7 @@ class StudyConfig:
     label: str = ""
     length_scale: float = 1.0
     rtol: float | None = None
+    kernel: str | None = None
 
     def __post_init__(self):
         get_backend(self.backend)  # a ValueError names the registered backends
@@ -228,6 +233,7 @@ class StudyConfig:
             "label": self.label,
             **({"length_scale": self.length_scale} if self.length_scale != 1.0 else {}),
             **({"rtol": self.rtol} if self.rtol is not None else {}),
+            **({"kernel": self.kernel} if self.kernel not in (None, "numba") else {}),
         }
 
 
@@ -274,6 +280,10 @@ def study_options(config: StudyConfig):
     values = {}
     if config.rtol is not None and "rtol" in {f.name for f in fields(backend.Options)}:
         values["rtol"] = config.rtol
+    if config.kernel is not None:
+        if "kernel" not in {f.name for f in fields(backend.Options)}:
+            raise ValueError(f"kernel {config.kernel!r} applies to the analytic backend only")
+        values["kernel"] = config.kernel
     return backend.Options(**values).scaled(config.length_scale)
 
 
