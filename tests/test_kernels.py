@@ -10,6 +10,9 @@ differently can agree to 1e-6 on every case).
 
 import argparse
 import dataclasses
+import os
+import subprocess
+import sys
 
 import numpy as np
 import pytest
@@ -242,3 +245,16 @@ def test_a_study_records_its_kernel_and_refuses_to_resume_under_the_other(tmp_pa
         == StudyConfig(load_spec("table1"), kernel="numba").describe()
     )
     assert "kernel" in StudyConfig(load_spec("table1"), kernel="numpy").describe()
+
+
+@pytest.mark.slow
+def test_a_first_compile_says_so_once_and_a_cached_run_is_quiet(tmp_path):
+    """On a fresh install the first run compiles for about 20 s: it warns before, so it does not
+    look hung; the next process loads the cache and says nothing."""
+    env = {**os.environ, "NUMBA_CACHE_DIR": str(tmp_path / "cache")}
+    argv = [sys.executable, "-m", "tensegrity_mj", "wall", "--speed", "2", "--out"]
+    first = subprocess.run(argv + [str(tmp_path / "a")], capture_output=True, text=True, env=env)
+    again = subprocess.run(argv + [str(tmp_path / "b")], capture_output=True, text=True, env=env)
+    assert first.returncode == again.returncode == 0
+    assert first.stderr.count("compiling the node model's kernels") == 1
+    assert "compiling" not in again.stderr

@@ -27,7 +27,9 @@ relative, the spread the numpy path shows itself when its input moves by one ulp
 
 from __future__ import annotations
 
+import logging
 import math
+from pathlib import Path
 from types import SimpleNamespace
 
 import numpy as np
@@ -851,6 +853,33 @@ class RadauSolution:
         return y[:, 0] if t.ndim == 0 else y
 
 
+LOGGER = logging.getLogger("tensegrity_mj.kernels")
+_NOTICE_GIVEN = False
+
+
+def compile_notice() -> str | None:
+    """A one-line warning before the first compile of the kernels on this install (about 20 s), so
+    a first run does not look hung; None when Numba's on-disk cache already holds them, when this
+    process has them, or when the cache cannot be inspected. Logged at WARNING, which Python shows
+    on stderr unless the application configures logging (the CLI does not)."""
+    global _NOTICE_GIVEN
+    if _NOTICE_GIVEN or radau_loop.signatures:
+        return None
+    _NOTICE_GIVEN = True
+    try:  # numba's cache index of the loop (a private attribute: no notice if it moves)
+        cached = Path(radau_loop._cache._cache_file._index_path).exists()
+    except Exception:
+        return None
+    if cached:
+        return None
+    message = (
+        "compiling the node model's kernels (once per install, about 20 s; later runs load them "
+        "from Numba's cache)"
+    )
+    LOGGER.warning(message)
+    return message
+
+
 def solve(
     net: Network,
     obstacles: tuple,
@@ -871,6 +900,7 @@ def solve(
     if first_step is not None and not (0 < first_step <= t_bound):
         raise ValueError("`first_step` must be positive and within the integration interval.")
     w_ev, normal, speed = event_args
+    compile_notice()
     code, ts, ys, qs, counters, work, t_stop = radau_loop(
         kernel_params(net, obstacles, gravity),
         np.ascontiguousarray(y0, float),
