@@ -459,6 +459,14 @@ def _events(y, w_ev, normal, speed, g):
 
 
 @njit(cache=True)
+def _stopped(code, ts, ys, qs, counters, work, count, t):
+    """What :func:`radau_loop` returns when it stops: the status code, the accepted steps so far
+    (times, states, dense-output coefficients of the steps between them), the work counters and
+    the time it stopped at."""
+    return code, ts[:count], ys[:count], qs[: count - 1], counters, work[:count], t
+
+
+@njit(cache=True)
 def radau_loop(p, y0, t_bound, rtol, atol, first_step, max_rhs, w_ev, normal, speed):
     """SciPy Radau (with ``solver._Radau``'s Schur reduction and contact look-ahead) from t = 0.
 
@@ -546,7 +554,7 @@ def radau_loop(p, y0, t_bound, rtol, atol, first_step, max_rhs, w_ev, normal, sp
     ti_cplx = _TI[1] + 1j * _TI[2]
     while True:
         if t == t_bound:
-            return FINISHED, ts[:count], ys[:count], qs[: count - 1], counters, work[:count], t
+            return _stopped(FINISHED, ts, ys, qs, counters, work, count, t)
         lookahead = h_abs  # solver._Radau's step hook: the step size about to be tried
         h_abs_start = h_abs  # SciPy's self.h_abs, before the clamp
         min_step = 10 * abs(np.nextafter(t, math.inf) - t)
@@ -567,15 +575,7 @@ def radau_loop(p, y0, t_bound, rtol, atol, first_step, max_rhs, w_ev, normal, sp
         t_new = t
         while not accepted:
             if h_abs < min_step:
-                return (
-                    TOO_SMALL_STEP,
-                    ts[:count],
-                    ys[:count],
-                    qs[: count - 1],
-                    counters,
-                    work[:count],
-                    t,
-                )
+                return _stopped(TOO_SMALL_STEP, ts, ys, qs, counters, work, count, t)
             h = h_abs
             t_new = t + h
             if t_new - t_bound > 0:
@@ -602,15 +602,7 @@ def radau_loop(p, y0, t_bound, rtol, atol, first_step, max_rhs, w_ev, normal, sp
                     info2 = _factor_complex(kk, cc, _MU_COMPLEX / h, lu_c, piv_c)
                     counters[2] += 2
                     if info != 0 or info2 != 0:
-                        return (
-                            SINGULAR,
-                            ts[:count],
-                            ys[:count],
-                            qs[: count - 1],
-                            counters,
-                            work[:count],
-                            t,
-                        )
+                        return _stopped(SINGULAR, ts, ys, qs, counters, work, count, t)
                     have_lu = True
                 # SciPy's solve_collocation_system
                 m_real = _MU_REAL / h
@@ -628,27 +620,13 @@ def radau_loop(p, y0, t_bound, rtol, atol, first_step, max_rhs, w_ev, normal, sp
                     n_iter = it + 1
                     counters[0] += 3
                     if counters[0] > max_rhs:
-                        return (
-                            TOO_MANY_EVALS,
-                            ts[:count],
-                            ys[:count],
-                            qs[: count - 1],
-                            counters,
-                            work[:count],
-                            t,
-                        )
+                        return _stopped(TOO_MANY_EVALS, ts, ys, qs, counters, work, count, t)
                     for i in range(3):
                         for k in range(n):
                             ystage[k] = y[k] + z[i, k]
                         if not math.isfinite(rhs(p, ystage, fst[i])):
-                            return (
-                                NOT_FINITE,
-                                ts[:count],
-                                ys[:count],
-                                qs[: count - 1],
-                                counters,
-                                work[:count],
-                                t + h * _C[i],
+                            return _stopped(
+                                NOT_FINITE, ts, ys, qs, counters, work, count, t + h * _C[i]
                             )
                     for k in range(n):
                         f_real[k] = (
@@ -709,27 +687,11 @@ def radau_loop(p, y0, t_bound, rtol, atol, first_step, max_rhs, w_ev, normal, sp
             if rejected and error_norm > 1:
                 counters[0] += 1
                 if counters[0] > max_rhs:
-                    return (
-                        TOO_MANY_EVALS,
-                        ts[:count],
-                        ys[:count],
-                        qs[: count - 1],
-                        counters,
-                        work[:count],
-                        t,
-                    )
+                    return _stopped(TOO_MANY_EVALS, ts, ys, qs, counters, work, count, t)
                 for k in range(n):
                     ystage[k] = y[k] + err[k]
                 if not math.isfinite(rhs(p, ystage, err_in)):
-                    return (
-                        NOT_FINITE,
-                        ts[:count],
-                        ys[:count],
-                        qs[: count - 1],
-                        counters,
-                        work[:count],
-                        t,
-                    )
+                    return _stopped(NOT_FINITE, ts, ys, qs, counters, work, count, t)
                 for k in range(n):
                     err_in[k] += ze[k]
                 _solve(kk, lu_r, piv_r, _MU_REAL / h, err_in, err)
@@ -750,25 +712,9 @@ def radau_loop(p, y0, t_bound, rtol, atol, first_step, max_rhs, w_ev, normal, sp
             have_lu = False
         counters[0] += 1
         if counters[0] > max_rhs:
-            return (
-                TOO_MANY_EVALS,
-                ts[:count],
-                ys[:count],
-                qs[: count - 1],
-                counters,
-                work[:count],
-                t_new,
-            )
+            return _stopped(TOO_MANY_EVALS, ts, ys, qs, counters, work, count, t_new)
         if not math.isfinite(rhs(p, y_new, f_new)):
-            return (
-                NOT_FINITE,
-                ts[:count],
-                ys[:count],
-                qs[: count - 1],
-                counters,
-                work[:count],
-                t_new,
-            )
+            return _stopped(NOT_FINITE, ts, ys, qs, counters, work, count, t_new)
         if recompute_jac:
             jacobian_blocks(p, y_new, lookahead, kk, cc)
             counters[1] += 1
@@ -814,7 +760,7 @@ def radau_loop(p, y0, t_bound, rtol, atol, first_step, max_rhs, w_ev, normal, sp
                 active = True
         g[:] = g_new
         if active:
-            return EVENT, ts[:count], ys[:count], qs[: count - 1], counters, work[:count], t
+            return _stopped(EVENT, ts, ys, qs, counters, work, count, t)
 
 
 class RadauSolution:
