@@ -11,14 +11,12 @@ import json
 import time
 from pathlib import Path
 
-import numpy as np
-
 from .backends import DEFAULT_BACKEND, get_backend
 from .network import Network
 from .scenario import Scenario, check_impact_speed
 from .spec import spec_to_dict
 from .stress import DEFAULT_STRESS_MEASURE, StressReport, analyze, check_measure
-from .trajectory import Trajectory
+from .trajectory import Trajectory, json_default
 from .viz.plots import plot_stress
 from .viz.render import render_trajectory
 
@@ -57,7 +55,7 @@ def write_outputs(
     data["solver"] = traj.extras
     if extra:
         data.update(extra)
-    (out / "report.json").write_text(json.dumps(data, indent=2, default=_json_default))
+    (out / "report.json").write_text(json.dumps(data, indent=2, default=json_default))
     traj.save(out / "trajectory.npz")
     plot_stress(traj, report, out / "stress.png")
     return {
@@ -65,14 +63,6 @@ def write_outputs(
         "trajectory": out / "trajectory.npz",
         "plot": out / "stress.png",
     }
-
-
-def _json_default(o):
-    if isinstance(o, (np.floating, np.integer)):
-        return o.item()
-    if isinstance(o, np.ndarray):
-        return o.tolist()
-    return str(o)
 
 
 def run_and_report(

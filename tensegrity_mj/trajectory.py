@@ -121,7 +121,7 @@ class Trajectory:
             solve_time_s=self.solve_time_s,
             scenario_json=json.dumps(scen),
             extras_json=json.dumps(self.extras, default=float),
-            vehicle_json=json.dumps(vehicle, default=_plain),
+            vehicle_json=json.dumps(vehicle, default=json_default),
         )
 
 
@@ -185,7 +185,10 @@ def load_trajectory_arrays(path: str | Path) -> dict:
     return out
 
 
-def _plain(o):
+def json_default(o):
+    """``json.dumps`` fallback of reports and saved trajectories: NumPy scalars and arrays as
+    plain numbers and lists, anything else as its text (a report must always be written; a study
+    record is stricter, :func:`tensegrity_mj.study.provenance.json_default`)."""
     if isinstance(o, (np.floating, np.integer)):
         return o.item()
     if isinstance(o, np.ndarray):

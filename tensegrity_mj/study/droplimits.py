@@ -385,16 +385,6 @@ def search_limits(
     (``tensegrity_mj.study.sweep.make_executor``) runs attitudes in parallel; None runs them here.
     ``jsonl`` None keeps nothing. Returns the results in the order of ``attitudes``.
     """
-    config = search_config(
-        net,
-        checks=checks,
-        backend=backend,
-        h_min_m=h_min_m,
-        h_max_m=h_max_m,
-        rtol=rtol,
-        stress_measure=stress_measure,
-        options=options,
-    )
     kw = dict(
         checks=checks,
         backend=backend,
@@ -404,6 +394,7 @@ def search_limits(
         stress_measure=stress_measure,
         options=options,
     )
+    config = search_config(net, **kw)
     path = None if jsonl is None else Path(jsonl)
     records = run_sweep(
         partial(_limit_sample, net, tuple(attitudes), kw),
