@@ -258,10 +258,3 @@ def options_record(options) -> dict:
         for f in dataclasses.fields(options)
         if getattr(options, f.name) != getattr(defaults, f.name)
     }
-
-
-def simulate(
-    net: Network, scenario: Scenario, backend: str = DEFAULT_BACKEND, options: Any = None
-) -> Trajectory:
-    """One collision on the named backend."""
-    return get_backend(backend).simulate(net, scenario, options)
