@@ -566,330 +566,306 @@ def _norm(x, scale):
 
 
 # ------------------------------------------------------------------------------------------------
-# Block elimination of the Schur complement for networks of many nodes (rods as beams)
+# Sparse LU of the Schur complement on the node graph, 3 x 3 blocks (every network)
 
-BLOCK_MIN_NODES = 24
-"""Networks of fewer nodes keep the dense LAPACK factorisation of the Schur complement, whatever
-:func:`elimination_structure` would find, so the paper's layouts (16 and 9 nodes) take exactly the
-steps they always took. Measured on the reference wall case (CPU time, 2026-12-15): block
-elimination 1.8x faster than dense at 28 nodes (tensegrity, rod_segments 3), 3.3x at 56 (8) and
-about 7x at 104 (16); at 20 nodes or fewer the flop rule keeps the dense LU anyway."""
+BLOCK_MIN_NODES = 0
+"""Networks of fewer nodes use the dense LAPACK factorisation of the Schur complement instead of
+the sparse one (:func:`elimination_structure`). 0: every network is factorised on its node graph,
+which was measured faster at every size in use (docs/node_model.md, "Sparse LU on the node
+graph"); a large value (a test, ``scripts/bench_wall.py``) brings the dense LU back to compare."""
+
+GROWTH_MAX = 1e6
+"""Largest element growth (largest |entry| of the factors over the largest |entry| of S) the
+sparse LU accepts. It pivots only inside a node's 3 x 3 diagonal block, which is stable for the
+Newton matrices of this model (mass-scaled a M + D + K / a, whose symmetric part is positive
+definite away from buckling); where the growth is larger, or a pivot is zero, that factorisation
+is redone by the dense LAPACK LU with partial pivoting (``fac[6]`` counts how often)."""
+
+
+def _minimum_degree(adj: list) -> tuple[list, list]:
+    """Node elimination order by minimum degree on the node graph (ties by node number, so the
+    order is a function of the network alone) and each node's neighbours still to be eliminated
+    when it is (its row of the factors, fill included)."""
+    adj = [set(a) for a in adj]
+    alive = set(range(len(adj)))
+    order, later = [], []
+    while alive:
+        v = min(alive, key=lambda a: (len(adj[a]), a))
+        order.append(v)
+        later.append(set(adj[v]))
+        for x in adj[v]:
+            adj[x] |= adj[v] - {x}
+            adj[x].discard(v)
+        alive.discard(v)
+    return order, later
 
 
 def elimination_structure(net: Network) -> tuple:
-    """The node model's sparsity as index arrays for :func:`_block_factor` and
-    :func:`_block_solve`, or a tuple of empty arrays where the dense LU is kept.
+    """The node model's sparsity as index arrays for :func:`_block_factor_real`,
+    :func:`_block_factor_complex` and :func:`_block_solve`, or a tuple of empty arrays where the
+    dense LU is kept (fewer than :data:`BLOCK_MIN_NODES` nodes).
 
-    A rod split into pieces is a chain: its interior nodes touch no string and only their two rod
-    neighbours, and its bending joints couple each node to the nodes two pieces away. The Schur
-    complement S = a I - C - K / a (3N x 3N) therefore has the pattern of the node graph (members
-    and joint triples), and it is block-arrowhead once the nodes are split in two sets:
+    The Schur complement S = a I - C - K / a (3N x 3N) couples two nodes only where a member or a
+    bending joint joins them, so it is sparse in 3 x 3 node blocks with the pattern of the node
+    graph (members and joint triples; 38 edges among the tensegrity's 16 nodes, 218 among 106 at
+    N = 16 rod pieces). The nodes are eliminated in minimum-degree order, which keeps the fill
+    small (a rod's chain is eliminated from its ends inwards with no fill at all), and the
+    factors are stored as 3 x 3 blocks on the filled pattern: the real LU of the tensegrity takes
+    about 18 kflop against the dense 74 kflop, 77 kflop against 21 Mflop at N = 16.
 
-    - junction nodes: every node that touches a string or more than two rod pieces (shell rod
-      ends, the prop guard's centre), and the end nodes of a joint centred on a junction node
-      (which would otherwise couple two chains);
-    - interior blocks: the connected pieces of the remaining nodes, each ordered along its chain
-      (breadth-first along the rod pieces from a chain end), so that its part of S is banded.
-
-    Each interior block is factorised in its band with partial pivoting, its coupling to the
-    junction folded into a small dense junction matrix, which is factorised with partial pivoting
-    too. Where that is not at least 4x fewer flops than the dense LU (or the network has fewer
-    than :data:`BLOCK_MIN_NODES` nodes) the arrays are empty and the dense path is used.
-
-    Returns (order, bounds, bw, moff, aptr, aidx, xoff, kptr, kcol), int64 arrays: ``order`` the
-    unknowns (dofs, 3 per node) in elimination order (interior blocks first, junction last),
-    ``bounds`` the blocks' starts in that order (the last entry is the junction's start), ``bw``
-    each block's half bandwidth in unknowns, ``moff`` offsets of the blocks' dense storage,
-    ``aptr``/``aidx`` each block's coupled junction unknowns (0-based within the junction),
-    ``xoff`` offsets of the coupling storage, ``kptr``/``kcol`` the rows' nonzero columns of K
-    (CSR, ascending).
+    Returns (perm, rptr, rcol, tptr, tgt, brow, bcol, kptr, kcol), int64 arrays: ``perm`` the
+    nodes in elimination order; ``rptr``/``rcol`` each eliminated node's later neighbours (by
+    elimination position, ascending, CSR): its U blocks and, by the pattern's symmetry, its L
+    blocks; ``tptr``/``tgt`` the block each pair of those receives in the Schur update; ``brow``,
+    ``bcol`` the nodes of every stored block (diagonal blocks first, then U, then L), where it is
+    read from K and C; ``kptr``/``kcol`` the rows' nonzero columns of K (CSR, ascending, original
+    numbering).
     """
     n = net.n_nodes
-    empty = tuple(np.zeros(0, np.int64) for _ in range(9))
     if n < BLOCK_MIN_NODES:
-        return empty
+        return tuple(np.zeros(0, np.int64) for _ in range(9))
     members = np.asarray(net.members, np.int64).reshape(-1, 2)
     joints = np.asarray(net.joints, np.int64).reshape(-1, 3)
-    strings = np.asarray(net.is_string, bool)
-    adj = [{a} for a in range(n)]
+    adj = [set() for _ in range(n)]
     for i, j in members:
         adj[i].add(int(j))
         adj[j].add(int(i))
     for triple in joints:
         for a in triple:
-            adj[a].update(int(b) for b in triple)
-    pieces = [set() for _ in range(n)]  # rod-piece neighbours: the chain order
-    for i, j in members[~strings]:
-        pieces[i].add(int(j))
-        pieces[j].add(int(i))
-    rod_degree = np.bincount(members[~strings].ravel(), minlength=n)
-    junction = set(np.unique(members[strings].ravel()).tolist())
-    junction |= set(np.flatnonzero(rod_degree > 2).tolist())
-    for b, m, e in joints:
-        if m in junction:
-            junction |= {int(b), int(e)}
-    left = [a for a in range(n) if a not in junction]
-    blocks, seen = [], set()
-    for start in sorted(left, key=lambda a: (len(pieces[a] - junction), a)):
-        if start in seen:
-            continue
-        chain, frontier = [], [start]
-        seen.add(start)
-        while frontier:
-            a = frontier.pop(0)
-            chain.append(a)
-            for b in sorted(pieces[a] | adj[a], key=lambda b: (b not in pieces[a], b)):
-                if b not in seen and b not in junction:
-                    seen.add(b)
-                    frontier.append(b)
-        blocks.append(chain)
-    if not blocks:
-        return empty
-    jnodes = sorted(junction)
-    jpos = {a: k for k, a in enumerate(jnodes)}
-    order, bounds, bw, moff, aptr, aidx, xoff = [], [0], [], [0], [0], [], [0]
-    for chain in blocks:
-        pos = {a: k for k, a in enumerate(chain)}
-        span = max(abs(pos[a] - pos[b]) for a in chain for b in adj[a] if b in pos)
-        m, w = 3 * len(chain), 3 * span + 2
-        coupled = sorted({jpos[b] for a in chain for b in adj[a] if b in jpos})
-        cols = [3 * k + r for k in coupled for r in range(3)]
-        order += [3 * a + r for a in chain for r in range(3)]
-        bounds.append(len(order))
-        bw.append(w)
-        moff.append(moff[-1] + m * m)
-        aidx += cols
-        aptr.append(len(aidx))
-        xoff.append(xoff[-1] + m * len(cols))
-    order += [3 * a + r for a in jnodes for r in range(3)]
+            adj[a].update(int(b) for b in triple if b != a)
+    order, later = _minimum_degree(adj)
+    pos = {a: k for k, a in enumerate(order)}
+    rptr, rcol = [0], []
+    for k in range(n):
+        rcol += sorted(pos[b] for b in later[k])
+        rptr.append(len(rcol))
+    n_off = len(rcol)
+    block = {(k, k): k for k in range(n)}
+    for k in range(n):
+        for e in range(rptr[k], rptr[k + 1]):
+            block[k, rcol[e]] = n + e  # U, row k
+            block[rcol[e], k] = n + n_off + e  # L, column k
+    tptr, tgt = [0], []
+    for k in range(n):
+        row = rcol[rptr[k] : rptr[k + 1]]
+        tgt += [block[i, j] for i in row for j in row]
+        tptr.append(len(tgt))
+    brow, bcol = list(order), list(order)
+    for k in range(n):
+        for e in range(rptr[k], rptr[k + 1]):
+            brow.append(order[k])
+            bcol.append(order[rcol[e]])
+    for k in range(n):
+        for e in range(rptr[k], rptr[k + 1]):
+            brow.append(order[rcol[e]])
+            bcol.append(order[k])
     kptr, kcol = [0], []
     for a in range(n):
-        cols = [3 * b + s for b in sorted(adj[a]) for s in range(3)]
+        cols = [3 * b + s for b in sorted(adj[a] | {a}) for s in range(3)]
         for _ in range(3):
             kcol += cols
             kptr.append(len(kcol))
-    st = tuple(
-        np.asarray(v, np.int64) for v in (order, bounds, bw, moff, aptr, aidx, xoff, kptr, kcol)
+    return tuple(
+        np.asarray(v, np.int64)
+        for v in (order, rptr, rcol, tptr, tgt, brow, bcol, kptr, kcol)
     )
-    if 4.0 * block_flops(st)[0] > 2.0 / 3.0 * (3 * n) ** 3:
-        return empty
-    return st
 
 
 def block_flops(st: tuple) -> tuple[float, float]:
-    """(one real factorisation, one real Newton solve) in flops by :func:`_block_factor` /
+    """(one real factorisation, one real Newton solve) in flops by :func:`_sparse_factor` /
     :func:`_block_solve` for a structure of :func:`elimination_structure` (a complex one is about
-    4x): each block's band LU (2 m w 3w), its coupling solves and product, the junction's dense LU
-    (2/3 nj^3); a solve's band and junction substitutions, couplings and the K r product."""
-    order, bounds, bw, aptr, kcol = st[0], st[1], st[2], st[4], st[8]
-    factor = solve = 0.0
-    for q in range(len(bw)):
-        m, w, na = bounds[q + 1] - bounds[q], bw[q], aptr[q + 1] - aptr[q]
-        factor += 2.0 * m * w * 3 * w + 4.0 * m * 3 * w * na + 2.0 * m * na**2
-        solve += 2.0 * m * 3 * w + 4.0 * m * na
-    nj = order.shape[0] - (bounds[-1] if len(bounds) else 0)
-    factor += 2.0 / 3.0 * nj**3
-    solve += 2.0 * nj**2 + 2.0 * len(kcol)
+    4x): per eliminated node with d later neighbours its 3 x 3 LU, 2d panel solves (27 flops
+    each... 3 x 3 triangular, 2 x 9 x 3 / 2) and d^2 block products (54 flops each); a solve's two
+    substitutions (36 flops per stored off-diagonal block pair, 18 per node) and the K r product."""
+    rptr, kcol = st[1], st[8]
+    n = rptr.shape[0] - 1
+    d = np.diff(rptr).astype(float)
+    factor = float(np.sum(54.0 * d * d + 2 * 27.0 * d + 30.0))
+    solve = float(36.0 * rptr[-1] + 18.0 * n + 2.0 * len(kcol))
     return factor, solve
 
 
-@njit(cache=True)
-def _band_lu(a, w, piv):
-    """LU with partial pivoting of the square matrix a (row-major) whose entries more than w off
-    the diagonal are zero, in place (LAPACK gbtrf's scheme: pivots within the w rows below, U's
-    band grows to 2w, the multipliers are left where they were computed and applied interleaved
-    with the row swaps, :func:`_band_solve`). Returns 0, or k + 1 if pivot k is zero."""
-    m = a.shape[0]
-    for c in range(m):
-        last = min(c + w, m - 1)
-        p = c
-        big = abs(a[c, c])
-        for r in range(c + 1, last + 1):
-            if abs(a[r, c]) > big:
-                big = abs(a[r, c])
-                p = r
-        piv[c] = p
-        if big == 0:
-            return c + 1
-        right = min(c + 2 * w, m - 1)
-        if p != c:
-            for k in range(c, right + 1):
-                tmp = a[c, k]
-                a[c, k] = a[p, k]
-                a[p, k] = tmp
-        d = a[c, c]
-        for r in range(c + 1, last + 1):
-            lr = a[r, c] / d
-            a[r, c] = lr
-            if lr != 0:
-                for k in range(c + 1, right + 1):
-                    a[r, k] -= lr * a[c, k]
-    return 0
+@njit(cache=True, inline="always")
+def _mag(x):
+    """|re| + |im|: the magnitude LAPACK's pivot search (i*amax) compares, no square root."""
+    return abs(x.real) + abs(x.imag)
 
 
 @njit(cache=True)
-def _band_solve(a, w, piv, b):
-    """Solve with :func:`_band_lu`'s factors, in place on the vector b."""
-    m = a.shape[0]
-    for c in range(m):
-        p = piv[c]
-        if p != c:
-            tmp = b[c]
-            b[c] = b[p]
-            b[p] = tmp
-        bc = b[c]
-        for r in range(c + 1, min(c + w, m - 1) + 1):
-            b[r] -= a[r, c] * bc
-    for c in range(m - 1, -1, -1):
-        acc = b[c]
-        for k in range(c + 1, min(c + 2 * w, m - 1) + 1):
-            acc -= a[c, k] * b[k]
-        b[c] = acc / a[c, c]
-
-
-@njit(cache=True)
-def _band_solve_columns(a, w, piv, b):
-    """:func:`_band_solve` for every column of b (m, k), in place."""
-    m = a.shape[0]
-    for c in range(m):
-        p = piv[c]
-        if p != c:
-            for j in range(b.shape[1]):
-                tmp = b[c, j]
-                b[c, j] = b[p, j]
-                b[p, j] = tmp
-        for r in range(c + 1, min(c + w, m - 1) + 1):
-            lr = a[r, c]
-            if lr != 0:
-                for j in range(b.shape[1]):
-                    b[r, j] -= lr * b[c, j]
-    for c in range(m - 1, -1, -1):
-        for k in range(c + 1, min(c + 2 * w, m - 1) + 1):
-            u = a[c, k]
-            if u != 0:
-                for j in range(b.shape[1]):
-                    b[c, j] -= u * b[k, j]
-        for j in range(b.shape[1]):
-            b[c, j] = b[c, j] / a[c, c]
-
-
-@njit(cache=True)
-def _block_factor(kk, cc, shift, st, fac):
-    """Eliminate the interior blocks of S = shift I - C - K / shift (:func:`elimination_structure`)
-    into ``fac`` = (blocks' LU, their pivots, couplings X = A^-1 S_IJ, couplings S_JI, the
-    junction's Schur complement S_JJ - S_JI X (column-major), junction pivots); returns 0 or a
-    positive number if a pivot is zero. The junction matrix is factorised by the caller
-    (:func:`_block_factor_real`, :func:`_block_factor_complex`)."""
-    order, bounds, bw, moff, aptr, aidx, xoff = st[0], st[1], st[2], st[3], st[4], st[5], st[6]
-    blk, bpiv, xs, cs, jj, jpiv = fac
+def _sparse_factor(kk, cc, shift, st, fac):
+    """LU of S = shift I - C - K / shift in 3 x 3 node blocks on :func:`elimination_structure`'s
+    filled pattern, into ``fac`` (blocks, pivots, inverse pivots): for each node k in order, its
+    diagonal block P L U with partial pivoting inside the block, its row panel L^-1 P^T S_kj, its
+    column panel S_ik U^-1 and the Schur update S_ij -= S_ik U^-1 L^-1 P^T S_kj. Returns 0, or
+    1 where a pivot is zero or the growth exceeds :data:`GROWTH_MAX` (the caller then factorises
+    densely)."""
+    perm, rptr, tptr, tgt, brow, bcol = st[0], st[1], st[3], st[4], st[5], st[6]
+    blocks, piv, invd = fac[0], fac[1], fac[2]
+    n = perm.shape[0]
+    n_off = rptr[n]
     inv = 1.0 / shift
-    nb = bw.shape[0]
-    n_int = bounds[nb]
-    nj = order.shape[0] - n_int
-    for a in range(nj):
-        ra = order[n_int + a]
-        for b in range(nj):
-            cb = order[n_int + b]
-            jj[b, a] = -cc[ra, cb] - kk[ra, cb] * inv  # column-major, as LAPACK reads it
-        jj[a, a] += shift
-    for q in range(nb):
-        s0 = bounds[q]
-        m = bounds[q + 1] - s0
-        w = bw[q]
-        blk_q = blk[moff[q] : moff[q + 1]].reshape((m, m))
-        blk_q[:, :] = 0.0
-        for r in range(m):
-            ir = order[s0 + r]
-            for c in range(max(0, r - w), min(m, r + w + 1)):
-                ic = order[s0 + c]
-                blk_q[r, c] = -cc[ir, ic] - kk[ir, ic] * inv
-            blk_q[r, r] += shift
-        info = _band_lu(blk_q, w, bpiv[s0 : s0 + m])
-        if info != 0:
-            return info
-        na = aptr[q + 1] - aptr[q]
-        x_q = xs[xoff[q] : xoff[q + 1]].reshape((m, na))
-        c_q = cs[xoff[q] : xoff[q + 1]].reshape((na, m))
-        for k in range(na):
-            jc = order[n_int + aidx[aptr[q] + k]]
-            for r in range(m):
-                ir = order[s0 + r]
-                x_q[r, k] = -cc[ir, jc] - kk[ir, jc] * inv
-                c_q[k, r] = -cc[jc, ir] - kk[jc, ir] * inv
-        _band_solve_columns(blk_q, w, bpiv[s0 : s0 + m], x_q)
-        for k1 in range(na):
-            a1 = aidx[aptr[q] + k1]
-            for k2 in range(na):
-                acc = 0.0 * shift
-                for r in range(m):
-                    acc += c_q[k1, r] * x_q[r, k2]
-                jj[aidx[aptr[q] + k2], a1] -= acc
+    amax = 0.0
+    for b in range(blocks.shape[0]):
+        r0, c0 = 3 * brow[b], 3 * bcol[b]
+        for r in range(3):
+            for c in range(3):
+                val = -cc[r0 + r, c0 + c] - kk[r0 + r, c0 + c] * inv
+                if b < n and r == c:
+                    val += shift
+                blocks[b, r, c] = val
+                amax = max(amax, _mag(val))
+    for k in range(n):
+        d = blocks[k]
+        for c in range(3):
+            p = c
+            big = _mag(d[c, c])
+            for r in range(c + 1, 3):
+                if _mag(d[r, c]) > big:
+                    big = _mag(d[r, c])
+                    p = r
+            piv[k, c] = p
+            if big == 0:
+                return 1
+            if p != c:
+                for q in range(3):
+                    tmp = d[c, q]
+                    d[c, q] = d[p, q]
+                    d[p, q] = tmp
+            rinv = 1.0 / d[c, c]
+            invd[k, c] = rinv
+            for r in range(c + 1, 3):
+                lr = d[r, c] * rinv
+                d[r, c] = lr
+                for q in range(c + 1, 3):
+                    d[r, q] -= lr * d[c, q]
+        for e in range(rptr[k], rptr[k + 1]):
+            u = blocks[n + e]  # row panel: L^-1 P^T S_kj
+            for c in range(3):
+                p = piv[k, c]
+                if p != c:
+                    for q in range(3):
+                        tmp = u[c, q]
+                        u[c, q] = u[p, q]
+                        u[p, q] = tmp
+            for q in range(3):
+                u[1, q] -= d[1, 0] * u[0, q]
+                u[2, q] -= d[2, 0] * u[0, q] + d[2, 1] * u[1, q]
+            lo = blocks[n + n_off + e]  # column panel: S_ik U^-1
+            for r in range(3):
+                y0 = lo[r, 0] * invd[k, 0]
+                y1 = (lo[r, 1] - y0 * d[0, 1]) * invd[k, 1]
+                y2 = (lo[r, 2] - y0 * d[0, 2] - y1 * d[1, 2]) * invd[k, 2]
+                lo[r, 0], lo[r, 1], lo[r, 2] = y0, y1, y2
+        t = tptr[k]
+        for ea in range(rptr[k], rptr[k + 1]):
+            lo = blocks[n + n_off + ea]
+            for eb in range(rptr[k], rptr[k + 1]):
+                u = blocks[n + eb]
+                target = blocks[tgt[t]]
+                t += 1
+                for r in range(3):
+                    l0, l1, l2 = lo[r, 0], lo[r, 1], lo[r, 2]
+                    for q in range(3):
+                        target[r, q] -= l0 * u[0, q] + l1 * u[1, q] + l2 * u[2, q]
+    gmax = 0.0
+    for b in range(blocks.shape[0]):
+        for r in range(3):
+            for c in range(3):
+                gmax = max(gmax, _mag(blocks[b, r, c]))
+    if not gmax <= GROWTH_MAX * amax:
+        return 1
     return 0
+
+
+@njit(cache=True)
+def _sparse_substitute(st, fac, w):
+    """Solve with :func:`_sparse_factor`'s factors, in place on w (elimination order, 3 per
+    node)."""
+    rptr, rcol = st[1], st[2]
+    blocks, piv, invd = fac[0], fac[1], fac[2]
+    n = rptr.shape[0] - 1
+    n_off = rptr[n]
+    for k in range(n):  # forward: the block row's P L, then its column panel
+        k3 = 3 * k
+        for c in range(3):
+            p = piv[k, c]
+            if p != c:
+                tmp = w[k3 + c]
+                w[k3 + c] = w[k3 + p]
+                w[k3 + p] = tmp
+        d = blocks[k]
+        w[k3 + 1] -= d[1, 0] * w[k3]
+        w[k3 + 2] -= d[2, 0] * w[k3] + d[2, 1] * w[k3 + 1]
+        w0, w1, w2 = w[k3], w[k3 + 1], w[k3 + 2]
+        for e in range(rptr[k], rptr[k + 1]):
+            lo = blocks[n + n_off + e]
+            i3 = 3 * rcol[e]
+            for r in range(3):
+                w[i3 + r] -= lo[r, 0] * w0 + lo[r, 1] * w1 + lo[r, 2] * w2
+    for k in range(n - 1, -1, -1):  # backward: the row panel, then the block's U
+        k3 = 3 * k
+        a0, a1, a2 = w[k3], w[k3 + 1], w[k3 + 2]
+        for e in range(rptr[k], rptr[k + 1]):
+            u = blocks[n + e]
+            j3 = 3 * rcol[e]
+            x0, x1, x2 = w[j3], w[j3 + 1], w[j3 + 2]
+            a0 -= u[0, 0] * x0 + u[0, 1] * x1 + u[0, 2] * x2
+            a1 -= u[1, 0] * x0 + u[1, 1] * x1 + u[1, 2] * x2
+            a2 -= u[2, 0] * x0 + u[2, 1] * x1 + u[2, 2] * x2
+        d = blocks[k]
+        x2 = a2 * invd[k, 2]
+        x1 = (a1 - d[1, 2] * x2) * invd[k, 1]
+        x0 = (a0 - d[0, 1] * x1 - d[0, 2] * x2) * invd[k, 0]
+        w[k3], w[k3 + 1], w[k3 + 2] = x0, x1, x2
 
 
 @njit(cache=True)
 def _block_factor_real(kk, cc, shift, st, fac):
-    """:func:`_block_factor`, then the junction matrix by LAPACK dgetrf; returns 0 or a positive
-    number if a pivot is zero."""
-    info = _block_factor(kk, cc, shift, st, fac)
-    if info != 0:
-        return info
-    nj = fac[4].shape[0]
-    return _GETRF_D(np.int8(_KIND_D), nj, nj, fac[4].ctypes, nj, fac[5].ctypes)
+    """:func:`_sparse_factor`, or LAPACK dgetrf of the whole Schur complement where it declines;
+    returns 0 or a positive number if a pivot is zero."""
+    flag = fac[6]
+    if _sparse_factor(kk, cc, shift, st, fac) == 0:
+        flag[0] = 0
+        return 0
+    flag[0] = 1
+    flag[1] += 1
+    return _factor_real(kk, cc, shift, fac[4], fac[5])
 
 
 @njit(cache=True)
 def _block_factor_complex(kk, cc, shift, st, fac):
-    """As :func:`_block_factor_real`, complex (zgetrf)."""
-    info = _block_factor(kk, cc, shift, st, fac)
-    if info != 0:
-        return info
-    nj = fac[4].shape[0]
-    return _GETRF_Z(np.int8(_KIND_Z), nj, nj, fac[4].ctypes, nj, fac[5].ctypes)
+    """As :func:`_block_factor_real`, complex (zgetrf where the sparse LU declines)."""
+    flag = fac[6]
+    if _sparse_factor(kk, cc, shift, st, fac) == 0:
+        flag[0] = 0
+        return 0
+    flag[0] = 1
+    flag[1] += 1
+    return _factor_complex(kk, cc, shift, fac[4], fac[5])
 
 
 @njit(cache=True)
 def _block_solve(kk, st, fac, shift, rhs_vec, out):
-    """As :func:`_solve` with :func:`_block_factor`'s factors, and K r from K's sparsity."""
-    order, bounds, bw, moff, aptr, aidx, xoff, kptr, kcol = st
-    blk, bpiv, xs, cs, jj, jpiv = fac
-    half = order.shape[0]
+    """As :func:`_solve` with :func:`_block_factor_real`'s or :func:`_block_factor_complex`'s
+    factors, and K r from K's sparsity."""
+    if fac[6][0] != 0:
+        _solve(kk, fac[4], fac[5], shift, rhs_vec, out)
+        return
+    perm, kptr, kcol = st[0], st[7], st[8]
+    w = fac[3]
+    half = w.shape[0]
     inv = 1.0 / shift
-    nb = bw.shape[0]
-    n_int = bounds[nb]
-    v = np.empty(half, dtype=jj.dtype)
-    for k in range(half):
-        a = order[k]
-        acc = 0.0 * shift
-        for idx in range(kptr[a], kptr[a + 1]):
-            acc += kk[a, kcol[idx]] * rhs_vec[kcol[idx]]
-        v[k] = rhs_vec[half + a] + acc * inv
-    for q in range(nb):
-        s0 = bounds[q]
-        m = bounds[q + 1] - s0
-        na = aptr[q + 1] - aptr[q]
-        _band_solve(
-            blk[moff[q] : moff[q + 1]].reshape((m, m)), bw[q], bpiv[s0 : s0 + m], v[s0 : s0 + m]
-        )
-        c_q = cs[xoff[q] : xoff[q + 1]].reshape((na, m))
-        for k in range(na):
+    for k in range(perm.shape[0]):
+        for c in range(3):
+            row = 3 * perm[k] + c
             acc = 0.0 * shift
-            for r in range(m):
-                acc += c_q[k, r] * v[s0 + r]
-            v[n_int + aidx[aptr[q] + k]] -= acc
-    _lu_solve(jj, jpiv, v[n_int:])
-    for q in range(nb):
-        s0 = bounds[q]
-        m = bounds[q + 1] - s0
-        na = aptr[q + 1] - aptr[q]
-        x_q = xs[xoff[q] : xoff[q + 1]].reshape((m, na))
-        for r in range(m):
-            acc = 0.0 * shift
-            for k in range(na):
-                acc += x_q[r, k] * v[n_int + aidx[aptr[q] + k]]
-            v[s0 + r] -= acc
-    for k in range(half):
-        out[half + order[k]] = v[k]
+            for idx in range(kptr[row], kptr[row + 1]):
+                acc += kk[row, kcol[idx]] * rhs_vec[kcol[idx]]
+            w[3 * k + c] = rhs_vec[half + row] + acc * inv
+    _sparse_substitute(st, fac, w)
+    for k in range(perm.shape[0]):
+        for c in range(3):
+            out[half + 3 * perm[k] + c] = w[3 * k + c]
     for a in range(half):
         out[a] = (rhs_vec[a] + out[half + a]) * inv
 
@@ -905,8 +881,8 @@ def _jacobian(p, y, lookahead, kk, cc, st):
 
 @njit(cache=True)
 def _newton_solve(kk, lu, piv, st, fac, shift, rhs_vec, out):
-    """(shift I - J) out = rhs_vec with the factors of :func:`_block_factor` if ``st`` holds a
-    structure, else of the dense LU (:func:`_factor_real`, :func:`_factor_complex`)."""
+    """(shift I - J) out = rhs_vec with the factors of :func:`_block_factor_real` (or complex) if
+    ``st`` holds a structure, else of the dense LU (:func:`_factor_real`, :func:`_factor_complex`)."""
     if st[0].shape[0] > 0:
         _block_solve(kk, st, fac, shift, rhs_vec, out)
     else:
@@ -914,28 +890,21 @@ def _newton_solve(kk, lu, piv, st, fac, shift, rhs_vec, out):
 
 
 def _block_storage(st: tuple, dtype) -> tuple:
-    """Work arrays of :func:`_block_factor` for a structure (size 0 for the dense path)."""
-    order, bounds, moff, xoff = st[0], st[1], st[3], st[6]
-    if order.shape[0] == 0:
-        return (
-            np.zeros(0, dtype),
-            np.zeros(0, np.int64),
-            np.zeros(0, dtype),
-            np.zeros(0, dtype),
-            np.zeros((0, 0), dtype),
-            np.zeros(0, np.int32),
-        )
-    n_int = int(bounds[-1])
-    nj = order.shape[0] - n_int
+    """Work arrays of :func:`_block_factor_real` / :func:`_block_factor_complex` for a structure
+    (blocks, pivots, inverse pivots, a solve's vector, the dense fallback's LU and pivots, and
+    [dense fallback in use, fallbacks so far]); size 0 for the dense path."""
+    n = st[0].shape[0]
+    n_blocks = n + 2 * (int(st[1][-1]) if n else 0)
+    m = 3 * n
     return (
-        np.zeros(int(moff[-1]), dtype),
-        np.zeros(n_int, np.int64),
-        np.zeros(int(xoff[-1]), dtype),
-        np.zeros(int(xoff[-1]), dtype),
-        np.zeros((nj, nj), dtype),
-        np.zeros(nj, np.int32),
+        np.zeros((n_blocks, 3, 3), dtype),
+        np.zeros((n, 3), np.int64),
+        np.zeros((n, 3), dtype),
+        np.zeros(m, dtype),
+        np.empty((m, m), dtype),
+        np.empty(m, np.int32),
+        np.zeros(2, np.int64),
     )
-
 
 # ------------------------------------------------------------------------------------------------
 # The Radau loop: SciPy's step (``Radau._step_impl``) as named stages
@@ -1574,6 +1543,8 @@ def solve(
         njev=int(counters[1]),
         nlu=int(counters[2]),
         work=work,
-        block_elimination=bool(st[0].shape[0]),
+        # reported where rods are beams, as before the sparse LU served every network, so a
+        # paper layout's report keeps its fields
+        block_elimination=bool(st[0].shape[0]) and net.rod_segments is not None,
         compile_time_s=compile_time_s,
     )
