@@ -613,17 +613,18 @@ def elimination_structure(net: Network) -> tuple:
     factors are stored as 3 x 3 blocks on the filled pattern: the real LU of the tensegrity takes
     about 18 kflop against the dense 74 kflop, 77 kflop against 21 Mflop at N = 16.
 
-    Returns (perm, rptr, rcol, tptr, tgt, brow, bcol, kptr, kcol), int64 arrays: ``perm`` the
+    Returns (perm, rptr, rcol, tptr, tgt, brow, bcol, kptr, kcol, bpos), int64 arrays: ``perm`` the
     nodes in elimination order; ``rptr``/``rcol`` each eliminated node's later neighbours (by
     elimination position, ascending, CSR): its U blocks and, by the pattern's symmetry, its L
     blocks; ``tptr``/``tgt`` the block each pair of those receives in the Schur update; ``brow``,
     ``bcol`` the nodes of every stored block (diagonal blocks first, then U, then L), where it is
-    read from K and C; ``kptr``/``kcol`` the rows' nonzero columns of K (CSR, ascending, original
-    numbering).
+    read from K and C, and ``bpos`` the elimination position of its row; ``kptr``/``kcol`` the
+    rows' nonzero columns of K (CSR, ascending, original numbering), where the Jacobian is
+    assembled.
     """
     n = net.n_nodes
     if n < BLOCK_MIN_NODES:
-        return tuple(np.zeros(0, np.int64) for _ in range(9))
+        return tuple(np.zeros(0, np.int64) for _ in range(10))
     members = np.asarray(net.members, np.int64).reshape(-1, 2)
     joints = np.asarray(net.joints, np.int64).reshape(-1, 3)
     adj = [set() for _ in range(n)]
@@ -650,15 +651,17 @@ def elimination_structure(net: Network) -> tuple:
         row = rcol[rptr[k] : rptr[k + 1]]
         tgt += [block[i, j] for i in row for j in row]
         tptr.append(len(tgt))
-    brow, bcol = list(order), list(order)
+    brow, bcol, bpos = list(order), list(order), list(range(n))
     for k in range(n):
         for e in range(rptr[k], rptr[k + 1]):
             brow.append(order[k])
             bcol.append(order[rcol[e]])
+            bpos.append(k)
     for k in range(n):
         for e in range(rptr[k], rptr[k + 1]):
             brow.append(order[rcol[e]])
             bcol.append(order[k])
+            bpos.append(rcol[e])
     kptr, kcol = [0], []
     for a in range(n):
         cols = [3 * b + s for b in sorted(adj[a] | {a}) for s in range(3)]
@@ -667,7 +670,7 @@ def elimination_structure(net: Network) -> tuple:
             kptr.append(len(kcol))
     return tuple(
         np.asarray(v, np.int64)
-        for v in (order, rptr, rcol, tptr, tgt, brow, bcol, kptr, kcol)
+        for v in (order, rptr, rcol, tptr, tgt, brow, bcol, kptr, kcol, bpos)
     )
 
 
@@ -692,24 +695,24 @@ def _mag(x):
 
 
 @njit(cache=True)
-def _sparse_factor(kk, cc, shift, st, fac):
-    """LU of S = shift I - C - K / shift in 3 x 3 node blocks on :func:`elimination_structure`'s
+def _sparse_factor(shift, st, fac):
+    """LU of S = shift I - C - K / shift (K, C: the blocks :func:`_gather_blocks` left in
+    ``fac``) in 3 x 3 node blocks on :func:`elimination_structure`'s
     filled pattern, into ``fac`` (blocks, pivots, inverse pivots): for each node k in order, its
     diagonal block P L U with partial pivoting inside the block, its row panel L^-1 P^T S_kj, its
     column panel S_ik U^-1 and the Schur update S_ij -= S_ik U^-1 L^-1 P^T S_kj. Returns 0, or
     1 where a pivot is zero or the growth exceeds :data:`GROWTH_MAX` (the caller then factorises
     densely)."""
-    perm, rptr, tptr, tgt, brow, bcol = st[0], st[1], st[3], st[4], st[5], st[6]
-    blocks, piv, invd = fac[0], fac[1], fac[2]
+    perm, rptr, tptr, tgt = st[0], st[1], st[3], st[4]
+    blocks, piv, invd, kb, cb = fac[0], fac[1], fac[2], fac[7], fac[8]
     n = perm.shape[0]
     n_off = rptr[n]
     inv = 1.0 / shift
     amax = 0.0
     for b in range(blocks.shape[0]):
-        r0, c0 = 3 * brow[b], 3 * bcol[b]
         for r in range(3):
             for c in range(3):
-                val = -cc[r0 + r, c0 + c] - kk[r0 + r, c0 + c] * inv
+                val = -cb[b, r, c] - kb[b, r, c] * inv
                 if b < n and r == c:
                     val += shift
                 blocks[b, r, c] = val
@@ -824,7 +827,7 @@ def _block_factor_real(kk, cc, shift, st, fac):
     """:func:`_sparse_factor`, or LAPACK dgetrf of the whole Schur complement where it declines;
     returns 0 or a positive number if a pivot is zero."""
     flag = fac[6]
-    if _sparse_factor(kk, cc, shift, st, fac) == 0:
+    if _sparse_factor(shift, st, fac) == 0:
         flag[0] = 0
         return 0
     flag[0] = 1
@@ -836,7 +839,7 @@ def _block_factor_real(kk, cc, shift, st, fac):
 def _block_factor_complex(kk, cc, shift, st, fac):
     """As :func:`_block_factor_real`, complex (zgetrf where the sparse LU declines)."""
     flag = fac[6]
-    if _sparse_factor(kk, cc, shift, st, fac) == 0:
+    if _sparse_factor(shift, st, fac) == 0:
         flag[0] = 0
         return 0
     flag[0] = 1
@@ -851,17 +854,19 @@ def _block_solve(kk, st, fac, shift, rhs_vec, out):
     if fac[6][0] != 0:
         _solve(kk, fac[4], fac[5], shift, rhs_vec, out)
         return
-    perm, kptr, kcol = st[0], st[7], st[8]
-    w = fac[3]
+    perm, bcol, bpos = st[0], st[6], st[9]
+    w, kb = fac[3], fac[7]
     half = w.shape[0]
     inv = 1.0 / shift
+    w[:] = 0.0
+    for b in range(kb.shape[0]):  # K r, block by block (elimination order)
+        i3, c3 = 3 * bpos[b], 3 * bcol[b]
+        r0, r1, r2 = rhs_vec[c3], rhs_vec[c3 + 1], rhs_vec[c3 + 2]
+        for r in range(3):
+            w[i3 + r] += kb[b, r, 0] * r0 + kb[b, r, 1] * r1 + kb[b, r, 2] * r2
     for k in range(perm.shape[0]):
         for c in range(3):
-            row = 3 * perm[k] + c
-            acc = 0.0 * shift
-            for idx in range(kptr[row], kptr[row + 1]):
-                acc += kk[row, kcol[idx]] * rhs_vec[kcol[idx]]
-            w[3 * k + c] = rhs_vec[half + row] + acc * inv
+            w[3 * k + c] = rhs_vec[half + 3 * perm[k] + c] + w[3 * k + c] * inv
     _sparse_substitute(st, fac, w)
     for k in range(perm.shape[0]):
         for c in range(3):
@@ -871,10 +876,28 @@ def _block_solve(kk, st, fac, shift, rhs_vec, out):
 
 
 @njit(cache=True)
-def _jacobian(p, y, lookahead, kk, cc, st):
-    """The Jacobian's blocks: on K's pattern when ``st`` holds a structure, else whole."""
+def _gather_blocks(kk, cc, st, fac):
+    """Copy K's and C's 3 x 3 node blocks on the factors' pattern into ``fac`` (one contiguous
+    array each), where :func:`_sparse_factor` and :func:`_block_solve` read them: gathered once
+    per Jacobian instead of read from the (3N)^2 blocks at every factorisation and solve."""
+    brow, bcol = st[5], st[6]
+    kb, cb = fac[7], fac[8]
+    for b in range(kb.shape[0]):
+        r0, c0 = 3 * brow[b], 3 * bcol[b]
+        for r in range(3):
+            for c in range(3):
+                kb[b, r, c] = kk[r0 + r, c0 + c]
+                cb[b, r, c] = cc[r0 + r, c0 + c]
+
+
+@njit(cache=True)
+def _jacobian(p, y, lookahead, kk, cc, st, fac_r, fac_c):
+    """The Jacobian's blocks: on K's pattern (and gathered into the sparse factors' storage)
+    when ``st`` holds a structure, else whole."""
     if st[0].shape[0] > 0:
         jacobian_pattern(p, y, lookahead, kk, cc, st[7], st[8])
+        _gather_blocks(kk, cc, st, fac_r)
+        _gather_blocks(kk, cc, st, fac_c)
     else:
         jacobian_blocks(p, y, lookahead, kk, cc)
 
@@ -892,7 +915,7 @@ def _newton_solve(kk, lu, piv, st, fac, shift, rhs_vec, out):
 def _block_storage(st: tuple, dtype) -> tuple:
     """Work arrays of :func:`_block_factor_real` / :func:`_block_factor_complex` for a structure
     (blocks, pivots, inverse pivots, a solve's vector, the dense fallback's LU and pivots, and
-    [dense fallback in use, fallbacks so far]); size 0 for the dense path."""
+    [dense fallback in use, fallbacks so far], K's and C's blocks); size 0 for the dense path."""
     n = st[0].shape[0]
     n_blocks = n + 2 * (int(st[1][-1]) if n else 0)
     m = 3 * n
@@ -904,6 +927,8 @@ def _block_storage(st: tuple, dtype) -> tuple:
         np.empty((m, m), dtype),
         np.empty(m, np.int32),
         np.zeros(2, np.int64),
+        np.zeros((n_blocks, 3, 3)),
+        np.zeros((n_blocks, 3, 3)),
     )
 
 # ------------------------------------------------------------------------------------------------
@@ -1185,7 +1210,7 @@ def _newton(p, y, t, h, lookahead, have_lu, current_jac, c, s, m, counters):
             last_norm = dw_norm
         if converged or current_jac:
             return CONTINUE, t, converged, n_iter, rate, have_lu, current_jac
-        _jacobian(p, y, lookahead, kk, cc, st)
+        _jacobian(p, y, lookahead, kk, cc, st, fac_r, fac_c)
         counters[1] += 1
         current_jac = True
         have_lu = False
@@ -1291,7 +1316,7 @@ def radau_loop(
     m = _iteration_matrix(n // 2, st, fac_r, fac_c)
     z, z0, scale, ystage, y_new, f_new = s.z, s.z0, s.scale, s.ystage, e.y_new, e.f_new
     kk, cc, lu_r, piv_r = m.kk, m.cc, m.lu_r, m.piv_r
-    _jacobian(p, y, 0.0, kk, cc, st)
+    _jacobian(p, y, 0.0, kk, cc, st, fac_r, fac_c)
     counters[1] += 1
     current_jac, have_lu, have_sol = True, False, False
     h_abs_old_s = error_norm_old_s = -1.0
@@ -1356,7 +1381,7 @@ def radau_loop(
         if not math.isfinite(rhs(p, y_new, f_new)):
             return _stopped(NOT_FINITE, ts, ys, qs, counters, work, count, t_new)
         if recompute_jac:
-            _jacobian(p, y_new, lookahead, kk, cc, st)
+            _jacobian(p, y_new, lookahead, kk, cc, st, fac_r, fac_c)
             counters[1] += 1
         current_jac = recompute_jac
         h_abs_old_s, error_norm_old_s = h_abs_start, error_norm
