@@ -139,22 +139,23 @@ def _law_params(net: Network) -> tuple:
 # Forces
 
 
-@njit(cache=True)
-def joint_forces(u, w, du, dw, rest, alpha, beta, xi, c, fb, fe):
-    """One joint of ``forces._joint_terms``: end-node forces f_b, f_e (written to fb, fe) from the
-    pieces u = x_b - x_m, w = x_e - x_m and their rates (Eq. bendingMoment, bending_force_j)."""
-    cx0 = u[1] * w[2] - u[2] * w[1]  # u x w
-    cx1 = u[2] * w[0] - u[0] * w[2]
-    cx2 = u[0] * w[1] - u[1] * w[0]
-    wd0 = w[1] * dw[2] - w[2] * dw[1]  # w x dw
-    wd1 = w[2] * dw[0] - w[0] * dw[2]
-    wd2 = w[0] * dw[1] - w[1] * dw[0]
-    ud0 = u[1] * du[2] - u[2] * du[1]  # u x du
-    ud1 = u[2] * du[0] - u[0] * du[2]
-    ud2 = u[0] * du[1] - u[1] * du[0]
-    inv_u = 1.0 / (u[0] * u[0] + u[1] * u[1] + u[2] * u[2])
-    inv_w = 1.0 / (w[0] * w[0] + w[1] * w[1] + w[2] * w[2])
-    uw = u[0] * w[0] + u[1] * w[1] + u[2] * w[2]
+@njit(cache=True, inline="always")
+def _joint_force(u0, u1, u2, w0, w1, w2, du0, du1, du2, dw0, dw1, dw2, rest, alpha, beta, xi, c):
+    """One joint of ``forces._joint_terms`` on scalars: the end-node forces (f_b, f_e) as six
+    numbers from the pieces u = x_b - x_m, w = x_e - x_m and their rates (Eq. bendingMoment,
+    bending_force_j). Scalars, so the right-hand side's joint loop allocates nothing."""
+    cx0 = u1 * w2 - u2 * w1  # u x w
+    cx1 = u2 * w0 - u0 * w2
+    cx2 = u0 * w1 - u1 * w0
+    wd0 = w1 * dw2 - w2 * dw1  # w x dw
+    wd1 = w2 * dw0 - w0 * dw2
+    wd2 = w0 * dw1 - w1 * dw0
+    ud0 = u1 * du2 - u2 * du1  # u x du
+    ud1 = u2 * du0 - u0 * du2
+    ud2 = u0 * du1 - u1 * du0
+    inv_u = 1.0 / (u0 * u0 + u1 * u1 + u2 * u2)
+    inv_w = 1.0 / (w0 * w0 + w1 * w1 + w2 * w2)
+    uw = u0 * w0 + u1 * w1 + u2 * w2
     sin_lulw = math.sqrt(cx0 * cx0 + cx1 * cx1 + cx2 * cx2)
     phi = math.atan2(sin_lulw, uw)
     den = sin_lulw + 1e-300
@@ -169,12 +170,23 @@ def joint_forces(u, w, du, dw, rest, alpha, beta, xi, c, fb, fe):
     s = xi * (phi - rest) + c_axis * along
     cr = c - c_axis
     m0, m1, m2 = s * n0 + cr * r0, s * n1 + cr * r1, s * n2 + cr * r2
-    fb[0] = (m1 * u[2] - m2 * u[1]) * inv_u  # M x u / |u|^2
-    fb[1] = (m2 * u[0] - m0 * u[2]) * inv_u
-    fb[2] = (m0 * u[1] - m1 * u[0]) * inv_u
-    fe[0] = (w[1] * m2 - w[2] * m1) * inv_w  # w x M / |w|^2
-    fe[1] = (w[2] * m0 - w[0] * m2) * inv_w
-    fe[2] = (w[0] * m1 - w[1] * m0) * inv_w
+    return (
+        (m1 * u2 - m2 * u1) * inv_u,  # f_b = M x u / |u|^2
+        (m2 * u0 - m0 * u2) * inv_u,
+        (m0 * u1 - m1 * u0) * inv_u,
+        (w1 * m2 - w2 * m1) * inv_w,  # f_e = w x M / |w|^2
+        (w2 * m0 - w0 * m2) * inv_w,
+        (w0 * m1 - w1 * m0) * inv_w,
+    )
+
+
+@njit(cache=True)
+def joint_forces(u, w, du, dw, rest, alpha, beta, xi, c, fb, fe):
+    """:func:`_joint_force` on 3-vectors: f_b, f_e written to fb, fe."""
+    fb[0], fb[1], fb[2], fe[0], fe[1], fe[2] = _joint_force(
+        u[0], u[1], u[2], w[0], w[1], w[2], du[0], du[1], du[2], dw[0], dw[1], dw[2],
+        rest, alpha, beta, xi, c,
+    )  # fmt: skip
 
 
 @njit(cache=True)
@@ -266,20 +278,26 @@ def accelerations(p, x, v, out):
         out[i, 0] -= s * d0
         out[i, 1] -= s * d1
         out[i, 2] -= s * d2
-    scratch = np.empty((6, 3))  # one allocation: u, w, du, dw, f_b, f_e
-    u, w, du, dw, fb, fe = scratch[0], scratch[1], scratch[2], scratch[3], scratch[4], scratch[5]
     for q in range(jb.shape[0]):
         b, mid, e = jb[q], jm[q], je[q]
-        for k in range(3):
-            u[k] = x[b, k] - x[mid, k]
-            w[k] = x[e, k] - x[mid, k]
-            du[k] = v[b, k] - v[mid, k]
-            dw[k] = v[e, k] - v[mid, k]
-        joint_forces(u, w, du, dw, j_rest[q], j_alpha[q], j_beta[q], j_xi[q], j_c[q], fb, fe)
-        for k in range(3):
-            out[b, k] += fb[k]
-            out[e, k] += fe[k]
-            out[mid, k] -= fb[k] + fe[k]
+        xm0, xm1, xm2 = x[mid, 0], x[mid, 1], x[mid, 2]
+        vm0, vm1, vm2 = v[mid, 0], v[mid, 1], v[mid, 2]
+        fb0, fb1, fb2, fe0, fe1, fe2 = _joint_force(
+            x[b, 0] - xm0, x[b, 1] - xm1, x[b, 2] - xm2,
+            x[e, 0] - xm0, x[e, 1] - xm1, x[e, 2] - xm2,
+            v[b, 0] - vm0, v[b, 1] - vm1, v[b, 2] - vm2,
+            v[e, 0] - vm0, v[e, 1] - vm1, v[e, 2] - vm2,
+            j_rest[q], j_alpha[q], j_beta[q], j_xi[q], j_c[q],
+        )  # fmt: skip
+        out[b, 0] += fb0
+        out[b, 1] += fb1
+        out[b, 2] += fb2
+        out[e, 0] += fe0
+        out[e, 1] += fe1
+        out[e, 2] += fe2
+        out[mid, 0] -= fb0 + fe0
+        out[mid, 1] -= fb1 + fe1
+        out[mid, 2] -= fb2 + fe2
     for o in range(ob_off.shape[0]):
         for a in range(n):
             depth = ob_off[o] - (x[a, 0] * ob_n[o, 0] + x[a, 1] * ob_n[o, 1] + x[a, 2] * ob_n[o, 2])
