@@ -17,6 +17,17 @@ runs the whole study on a process pool (``run_montecarlo``, the default kernel) 
     python scripts/bench_study.py --from runs/study/mc_f1_beams16   # the 2000-sample beam study
 
 ``--rod-segments N`` runs the cases with rods as beams (both vehicles, ``shell.rod_segments``).
+
+The modelled limit is printed per part (RHS, Jacobian, LU with its Newton solves) and in two
+counts: the LU and solves counted as dense (the limit's definition) and as the sparse LU on the
+node graph that the compiled path runs (fewer flops, so a stricter limit). The beams line times
+the compiled solve of one N = 16 drop (``tensegrity-mj drop --spec experimental_vehicle --height
+7 --rod-segments 16 --properties best-estimate``) and, with ``--before KERNELS_PY`` (another
+commit's ``tensegrity_mj/analytic/kernels.py``, e.g. ``git show
+288d14f:tensegrity_mj/analytic/kernels.py > /tmp/kernels_before.py``), the same loop of that commit
+interleaved with this one, and the first Table I samples' loops side by side too:
+
+    python scripts/bench_study.py --before /tmp/kernels_before.py
 Every fresh run also reports the per-case CPU time and projects the study from it: this machine
 is shared, and the CPU time does not count the time another process held the core. With
 ``--from`` the study's own wall-clock (``summary.json``) is printed beside its per-case times.
@@ -25,6 +36,8 @@ is shared, and the CPU time does not count the time another process held the cor
 from __future__ import annotations
 
 import argparse
+import contextlib
+import io
 import json
 import os
 import sys
@@ -33,10 +46,12 @@ import time
 from pathlib import Path
 
 import numpy as np
+from threadpoolctl import threadpool_limits
 
 from tensegrity_mj import stress
-from tensegrity_mj.analytic import cost
+from tensegrity_mj.analytic import cost, kernels
 from tensegrity_mj.backends import get_backend, make_options
+from tensegrity_mj.cli import main as cli
 from tensegrity_mj.runner.sweep import RESULTS_FILE, LocalExecutor, read_results
 from tensegrity_mj.spec import load_spec
 from tensegrity_mj.study.montecarlo import StudyConfig, case_scenario, run_montecarlo, study_network
@@ -54,6 +69,105 @@ def runs(backends):
     return out
 
 
+BEAM_DROP = ["drop", "--spec", "experimental_vehicle", "--height", "7", "--rod-segments", "16",
+             "--properties", "best-estimate"]  # fmt: skip
+"""The validation's beam case the beams line times (issue 22 runs hundreds of them)."""
+
+
+def load_kernels(path: str):
+    """Another commit's kernels.py as a module (its relative imports read this checkout's)."""
+    import importlib.util
+
+    spec = importlib.util.spec_from_file_location("tensegrity_mj.analytic._kernels_before", path)
+    mod = importlib.util.module_from_spec(spec)
+    sys.modules[spec.name] = mod
+    spec.loader.exec_module(mod)
+    return mod
+
+
+def capture_loops(run) -> list:
+    """The arguments of every compiled loop ``run()`` starts, (loop arguments without the
+    factorisation's structure and storage, network): the cases the A/B timing replays."""
+    import copy
+
+    loops, nets = [], []
+    loop, structure = kernels.radau_loop, kernels.elimination_structure
+
+    class Recorder:
+        signatures = property(lambda self: loop.signatures)
+
+        def __call__(self, *a):
+            if a[6] != 1:  # not kernels._load_kernels' one-evaluation load
+                loops.append((copy.deepcopy(a[:10]), nets[-1]))
+            return loop(*a)
+
+    def record_net(net):
+        nets.append(net)
+        return structure(net)
+
+    kernels.radau_loop, kernels.elimination_structure = Recorder(), record_net
+    try:
+        run()
+    finally:
+        kernels.radau_loop, kernels.elimination_structure = loop, structure
+    return loops
+
+
+def _loop_time(mod, case) -> tuple[float, int]:
+    """CPU seconds of one compiled loop of ``mod`` on a captured case, and its steps."""
+    args, net = case
+    st = mod.elimination_structure(net)
+    p = tuple(np.copy(x) if isinstance(x, np.ndarray) else x for x in args[0])  # law history
+    fac = mod._block_storage(st, np.float64), mod._block_storage(st, np.complex128)
+    c0 = time.process_time()
+    out = mod.radau_loop(p, *args[1:10], st, *fac)
+    return time.process_time() - c0, len(out[1]) - 1
+
+
+def ab_line(name: str, case, before, repeats: int) -> str:
+    """Median CPU time of the compiled loop on ``case``: this checkout's and, if given, the
+    ``before`` module's, interleaved (BLAS on one thread, as the solver runs it)."""
+    mods = [kernels] + ([before] if before else [])
+    with threadpool_limits(limits=1, user_api="blas"):
+        for m in mods:
+            _loop_time(m, case)
+        times = [[_loop_time(m, case) for m in mods] for _ in range(repeats)]
+    med = [np.median([t[i][0] for t in times]) for i in range(len(mods))]
+    steps = [times[0][i][1] for i in range(len(mods))]
+    text = f"  {name}: compiled solve {med[0] * 1e3:.1f} ms CPU ({steps[0]} steps)"
+    if before:
+        text += (
+            f", before {med[1] * 1e3:.1f} ms ({steps[1]} steps): {med[1] / med[0]:.2f}x "
+            f"(median of {repeats} interleaved)"
+        )
+    return text
+
+
+def limit_lines(flops_by_count: dict, parts: dict, measured: float, rate: float) -> list:
+    """The modelled limit (a case's flops at ``rate``) against the measured compiled solve, whole
+    and per part, for each way of counting the LU's flops."""
+    lines = []
+    for counted, flops in flops_by_count.items():
+        mean = {k: np.mean([f[k] for f in flops]) for k in flops[0]}
+        limit = mean["total"] / rate
+        lim = {"rhs": mean["rhs"], "jacobian": mean["jacobian"],
+               "lu": mean["lu"] + mean["solves"]}  # fmt: skip
+        per_part = ", ".join(
+            f"{k} {parts[k] * 1e3:.2f} ms / {v / rate * 1e3:.3f} ms = {parts[k] / (v / rate):.1f}x"
+            for k, v in lim.items()
+        )
+        lines.append(
+            f"modelled limit, LU counted {counted}: {mean['total'] / 1e6:.1f} Mflop per case at "
+            f"{rate / 1e9:.1f} Gflop/s (single-thread 512^3 matmul) = {limit * 1e3:.2f} ms; "
+            f"compiled solve {measured * 1e3:.1f} ms = {measured / limit:.1f}x the limit"
+        )
+        lines.append(
+            f"  per part (measured / limit): {per_part}; step control "
+            f"{parts['step_control'] * 1e3:.2f} ms (no flops counted)"
+        )
+    return lines
+
+
 def main(argv=None) -> int:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--samples", type=int, default=10)
@@ -66,6 +180,14 @@ def main(argv=None) -> int:
     p.add_argument(
         "--rod-segments", type=int, default=None, metavar="N", help="rods as beams (both vehicles)"
     )
+    p.add_argument(
+        "--before",
+        default=None,
+        metavar="KERNELS_PY",
+        help="another commit's kernels.py: its compiled loop timed beside this one's",
+    )
+    p.add_argument("--repeats", type=int, default=5, help="interleaved repeats of the A/B lines")
+    p.add_argument("--no-beams", action="store_true", help="skip the N = 16 drop line")
     args = p.parse_args(argv)
     if args.from_dir:
         folder = Path(args.from_dir)
@@ -100,7 +222,8 @@ def main(argv=None) -> int:
     times = {(c, v): [] for c in combos for v in config.vehicles}  # (solve, analysis)
     cpu = {(c, v): [] for c in combos for v in config.vehicles}  # CPU time of solve + analysis
     prof = {c: dict.fromkeys(cost.PARTS + ("stress_analysis",), 0.0) for c in combos}
-    flops, limit_cases = [], []
+    flops, limit_cases = {"dense": [], "sparse": []}, []
+    compiled_parts = dict.fromkeys(cost.PARTS, 0.0)
     for i in range(args.samples):
         for veh in config.vehicles:
             net, scen = study_network(config, veh), case_scenario(config, config.direction(i), veh)
@@ -118,7 +241,9 @@ def main(argv=None) -> int:
                 if kernel == "numba":
                     for k, v in cost.compiled_profile(net, scen, traj, t1 - t0).items():
                         prof[(backend, kernel)][k] += v
-                    flops.append(cost.case_flops(net, traj.extras))
+                        compiled_parts[k] += v / (args.samples * len(config.vehicles))
+                    for counted in flops:
+                        flops[counted].append(cost.case_flops(net, traj.extras, counted=counted))
                     limit_cases.append(t1 - t0)
                 elif kernel == "numpy" and i < 2:  # cProfile is slow: the first samples only
                     part = cost.numpy_profile(
@@ -154,17 +279,29 @@ def main(argv=None) -> int:
         if total > 0:
             shares = ", ".join(f"{k} {v / total:.0%}" for k, v in parts.items() if k != "other")
             print(f"  {combo[0]}/{combo[1]}: {shares}")
-    if flops:
+    if limit_cases:
         rate = cost.machine_flop_rate()
-        mean = {k: np.mean([f[k] for f in flops]) for k in flops[0]}
-        limit = mean["total"] / rate
-        measured = np.mean(limit_cases)
-        parts = ", ".join(f"{k} {v / 1e6:.1f}" for k, v in mean.items() if k != "total")
-        print(
-            f"modelled limit: {mean['total'] / 1e6:.1f} Mflop per case ({parts}) "
-            f"at {rate / 1e9:.1f} Gflop/s (single-thread 512^3 matmul) = {limit * 1e3:.2f} ms; "
-            f"compiled solve {measured * 1e3:.1f} ms = {measured / limit:.0f}x the limit"
-        )
+        for line in limit_lines(flops, compiled_parts, float(np.mean(limit_cases)), rate):
+            print(line)
+    before = load_kernels(args.before) if args.before else None
+    if before is not None and ("analytic", "numba") in combos:
+        print("compiled loop, this checkout against --before (CPU, interleaved):")
+        for i in range(min(args.samples, 2)):
+            for veh in config.vehicles:
+                net = study_network(config, veh)
+                scen = case_scenario(config, config.direction(i), veh)
+                opts = make_options("analytic", kernel="numba")
+                case = capture_loops(
+                    lambda net=net, scen=scen, opts=opts: get_backend("analytic").simulate(
+                        net, scen, opts
+                    )
+                )[0]
+                print(ab_line(f"Table I sample {i}, {veh}", case, before, args.repeats))
+    if not args.no_beams and ("analytic", "numba") in combos:
+        with tempfile.TemporaryDirectory() as tmp, contextlib.redirect_stdout(io.StringIO()):
+            case = capture_loops(lambda: cli(BEAM_DROP + ["--out", tmp]))[-1]
+        print("beams line (" + " ".join(["tensegrity-mj"] + BEAM_DROP) + "):")
+        print(ab_line("N = 16 drop", case, before, args.repeats))
     per_sample = sum(v[1] for (c, _), v in case.items() if c == combos[0])
     per_sample_cpu = sum(np.mean(v) for (c, _), v in cpu.items() if c == combos[0])
     target = BEAM_TARGET_S if args.rod_segments else TARGET_S

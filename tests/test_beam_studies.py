@@ -43,27 +43,41 @@ def _state(net, spec, seed=1):
 # The node model's block elimination
 
 
-def test_paper_layouts_keep_the_dense_lu_and_beams_get_blocks():
+def test_every_layout_gets_a_sparse_lu_on_its_node_graph():
+    """The factors' pattern holds every member and joint coupling, the elimination order is a
+    permutation of the nodes, and the counted work is far below the dense LU's: 4x fewer flops on
+    the paper's tensegrity, and a subdivided rod's chain adds no fill (its blocks grow linearly
+    with the pieces)."""
     spec = load_spec("reference_wall")
-    for vehicle in ("tensegrity", "prop_guard"):
-        assert kernels.elimination_structure(build_network(spec, vehicle))[0].size == 0
-    st = kernels.elimination_structure(build_network(spec.with_rod_segments(4)))
-    order, bounds, bw = st[0], st[1], st[2]
-    # junction = the 12 shell nodes where rods and strings meet; one banded block per rod
-    assert order.size - bounds[-1] == 3 * 12
-    assert len(bw) == 6
-    assert sorted(order.tolist()) == list(range(order.size))  # a permutation of the unknowns
-    # along a chain a joint couples a node to the nodes two pieces away: 3 * 2 + 2 unknowns
-    assert bw.tolist() == [8] * 6
+    for vehicle, at_most in (("tensegrity", 0.3), ("prop_guard", 0.35)):
+        net = build_network(spec, vehicle)
+        st = kernels.elimination_structure(net)
+        perm, rptr, rcol = st[0], st[1], st[2]
+        assert sorted(perm.tolist()) == list(range(net.n_nodes))
+        pos = np.argsort(perm)
+        later = {(k, int(rcol[e])) for k in range(net.n_nodes) for e in range(rptr[k], rptr[k + 1])}
+        pairs = [tuple(m) for m in net.members] + [
+            (a, b) for t in np.asarray(net.joints).reshape(-1, 3) for a in t for b in t if a != b
+        ]
+        for a, b in pairs:
+            i, j = sorted((int(pos[a]), int(pos[b])))
+            assert (i, j) in later
+        assert kernels.block_flops(st)[0] <= at_most * 2 / 3 * (3 * net.n_nodes) ** 3
+    blocks = [kernels.elimination_structure(build_network(spec.with_rod_segments(n)))[1][-1]
+              for n in (4, 8, 16)]  # fmt: skip
+    assert blocks[2] - blocks[1] == 2 * (blocks[1] - blocks[0])  # linear in the pieces
 
 
 @pytest.mark.parametrize(
-    "vehicle, segments", [("tensegrity", 4), ("tensegrity", 16), ("prop_guard", 16)]
-)
+    "vehicle, segments",
+    [("tensegrity", None), ("prop_guard", None), ("tensegrity", 4), ("tensegrity", 16),
+     ("prop_guard", 16)],
+)  # fmt: skip
 def test_block_elimination_solves_the_newton_system(vehicle, segments):
-    """(shift I - J) x = b through the block factors equals a dense solve, real and complex
-    shifts of a small and a large step."""
-    spec = load_spec("reference_wall").with_rod_segments(segments)
+    """(shift I - J) x = b through the sparse factors equals a dense solve, real and complex
+    shifts of a small and a large step, with no dense fallback."""
+    spec = load_spec("reference_wall")
+    spec = spec.with_rod_segments(segments) if segments else spec
     net = build_network(spec, vehicle)
     st = kernels.elimination_structure(net)
     assert st[0].size
@@ -81,12 +95,47 @@ def test_block_elimination_solves_the_newton_system(vehicle, segments):
         ):
             dtype = np.complex128 if isinstance(shift, complex) else np.float64
             fac = kernels._block_storage(st, dtype)
+            kernels._gather_blocks(kk, cc, st, fac)
             assert factor(kk, cc, shift, st, fac) == 0
+            assert fac[6][1] == 0  # the sparse factors, not the dense fallback
             b = rng.standard_normal(2 * half).astype(dtype)
             out = np.empty(2 * half, dtype)
             kernels._block_solve(kk, st, fac, shift, b, out)
             ref = np.linalg.solve(shift * np.eye(2 * half) - jac, b)
             assert np.abs(out - ref).max() <= 1e-10 * np.abs(ref).max()
+
+
+def test_a_zero_pivot_falls_back_to_the_dense_lu():
+    """A node block of S that is singular on its own (C = shift I there, no K) stops the sparse
+    LU, which pivots only inside the block; the dense LAPACK LU with partial pivoting takes that
+    factorisation and the solve is still exact."""
+    spec = load_spec("reference_wall")
+    net = build_network(spec)
+    st = kernels.elimination_structure(net)
+    scen, y = _state(net, spec)
+    params = kernels.kernel_params(net, scen.obstacles(), scen.gravity)
+    half = y.size // 2
+    kk, cc = np.zeros((half, half)), np.zeros((half, half))
+    kernels.jacobian_pattern(params, y, 1e-4, kk, cc, st[7], st[8])
+    shift = kernels._MU_REAL / 1e-5
+    first = 3 * int(st[0][0])  # the first node eliminated
+    kk[first : first + 3, first : first + 3] = 0.0
+    cc[first : first + 3, first : first + 3] = shift * np.eye(3)
+    fac = kernels._block_storage(st, np.float64)
+    kernels._gather_blocks(kk, cc, st, fac)
+    assert kernels._block_factor_real(kk, cc, shift, st, fac) == 0
+    assert fac[6].tolist() == [1, 1]  # in use, once
+    jac = np.block([[np.zeros((half, half)), np.eye(half)], [kk, cc]])
+    b = np.random.default_rng(1).standard_normal(2 * half)
+    out = np.empty(2 * half)
+    kernels._block_solve(kk, st, fac, shift, b, out)
+    ref = np.linalg.solve(shift * np.eye(2 * half) - jac, b)
+    assert np.abs(out - ref).max() <= 1e-10 * np.abs(ref).max()
+    kk[:], cc[:] = 0.0, 0.0  # a regular matrix again: the sparse LU takes it back
+    kernels.jacobian_pattern(params, y, 1e-4, kk, cc, st[7], st[8])
+    kernels._gather_blocks(kk, cc, st, fac)
+    assert kernels._block_factor_real(kk, cc, shift, st, fac) == 0
+    assert fac[6].tolist() == [0, 1]
 
 
 def test_pattern_jacobian_is_the_whole_jacobian_bit_for_bit():
@@ -111,8 +160,8 @@ def test_pattern_jacobian_is_the_whole_jacobian_bit_for_bit():
 
 
 def test_block_elimination_changes_a_beam_run_by_roundoff_only():
-    """The compiled run with and without block elimination: the same physics, peaks within the
-    kernels' roundoff spread (docs/node_model.md: a few 1e-3 at most)."""
+    """The compiled run with the sparse LU and with the dense LU: the same physics, peaks within
+    the kernels' roundoff spread (docs/node_model.md: a few 1e-3 at most)."""
     spec = load_spec("reference_wall").with_rod_segments(4)
     net = build_network(spec)
     scen = wall_scenario(spec, 5.0, parse_attitude(ATTITUDE))

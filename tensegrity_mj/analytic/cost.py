@@ -11,7 +11,8 @@ kernels"):
   is left of the compiled loop's time;
 - :func:`case_flops` and :func:`machine_flop_rate`: the modelled limit, the arithmetic of one case
   (RHS, Jacobian, LU, Newton solves, as counted by the run) over a single-threaded dense matmul's
-  flop rate.
+  flop rate; the LU and solves counted as dense (the limit's definition) or as the sparse LU that
+  runs (stricter).
 """
 
 from __future__ import annotations
@@ -99,12 +100,12 @@ def compiled_profile(net: Network, scenario, traj, solve_s: float) -> dict:
     mu_r, mu_c = kernels._MU_REAL / h, kernels._MU_COMPLEX / h
     b_r, b_c = np.ones(2 * n3), np.ones(2 * n3, complex)
     o_r, o_c = np.empty(2 * n3), np.empty(2 * n3, complex)
-    if st[0].shape[0]:  # block elimination (rods as beams)
+    if st[0].shape[0]:  # the sparse LU on the node graph
         fac_r = kernels._block_storage(st, np.float64)
         fac_c = kernels._block_storage(st, np.complex128)
 
         def jac():
-            kernels.jacobian_pattern(params, y, 1e-6, kk, cc, st[7], st[8])
+            kernels._jacobian(params, y, 1e-6, kk, cc, st, fac_r, fac_c)
 
         def factor_r():
             kernels._block_factor_real(kk, cc, mu_r, st, fac_r)
@@ -170,22 +171,25 @@ def newton_iterations(extras: dict) -> tuple[int, int]:
     return newton, 2 * newton + extras["steps"]
 
 
-def case_flops(net: Network, extras: dict, n_obstacles: int = 1) -> dict:
+def case_flops(net: Network, extras: dict, n_obstacles: int = 1, counted: str = "dense") -> dict:
     """Floating-point operations of one case by part, from the run's counts (``traj.extras``).
 
     Per evaluation: a member about 30 flops, a joint about 150, a node 9 (+ 8 per obstacle). A
     Jacobian: members about 150 flops each, the joints 13 kernel calls each, plus the (3N)^2
-    scaling of both blocks. An LU pair of the Schur complement (size m = 3N): 2/3 m^3 real plus
-    8/3 m^3 complex. A Newton solve: the K r product and two triangular solves, 4 m^2 real,
-    16 m^2 complex. A network solved by block elimination (rods as beams,
-    ``kernels.elimination_structure``) counts its own factorisation and solve flops
-    (``kernels.block_flops``, complex 4x real) and a Jacobian scaled on K's pattern.
+    scaling of both blocks. ``counted="dense"`` (the modelled limit as issue 24 defined it): an
+    LU pair of the Schur complement (size m = 3N) 2/3 m^3 real plus 8/3 m^3 complex, a Newton
+    solve the K r product and two triangular solves, 4 m^2 real, 16 m^2 complex, whatever
+    factorisation ran. ``counted="sparse"``: the sparse LU's own factorisation and solve flops
+    on the node graph (``kernels.block_flops``, complex 4x real) and a Jacobian scaled on K's
+    pattern, the arithmetic the compiled path does (a lower, stricter limit).
     """
+    if counted not in ("dense", "sparse"):
+        raise ValueError(f"counted: 'dense' or 'sparse', not {counted!r}")
     n, nm, nj = net.n_nodes, net.n_members, len(net.joints)
     m = 3 * n
     rhs = 30 * nm + 150 * nj + (9 + 8 * n_obstacles) * n + 2 * 3 * n
     st = kernels.elimination_structure(net)
-    if st[0].shape[0]:
+    if counted == "sparse" and st[0].shape[0]:
         factor, solve = kernels.block_flops(st)
         jac = 150 * nm + 13 * 150 * nj + 4 * len(st[8])
     else:

@@ -922,8 +922,9 @@ def _jacobian(p, y, lookahead, kk, cc, st, fac_r, fac_c):
 
 @njit(cache=True)
 def _newton_solve(kk, lu, piv, st, fac, shift, rhs_vec, out):
-    """(shift I - J) out = rhs_vec with the factors of :func:`_block_factor_real` (or complex) if
-    ``st`` holds a structure, else of the dense LU (:func:`_factor_real`, :func:`_factor_complex`)."""
+    """(shift I - J) out = rhs_vec with the factors of :func:`_block_factor_real` (or complex)
+    if ``st`` holds a structure, else of the dense LU (:func:`_factor_real`,
+    :func:`_factor_complex`)."""
     if st[0].shape[0] > 0:
         _block_solve(kk, st, fac, shift, rhs_vec, out)
     else:
@@ -948,6 +949,7 @@ def _block_storage(st: tuple, dtype) -> tuple:
         np.zeros((n_blocks, 3, 3)),
         np.zeros((n_blocks, 3, 3)),
     )
+
 
 # ------------------------------------------------------------------------------------------------
 # The Radau loop: SciPy's step (``Radau._step_impl``) as named stages
