@@ -13,15 +13,16 @@ code is cached on disk next to this file, so only the first process compiles it)
 - :func:`radau_loop`: SciPy Radau's ``_step_impl`` and ``solve_collocation_system`` step for step
   (SciPy's constants, simplified Newton iteration in the transformed variables, embedded error
   estimate, step-size prediction, Jacobian reuse rule, cubic dense output), with the iteration
-  matrix reduced to its Schur complement as ``solver._Radau`` does and LU factorisations by the
-  same LAPACK ``getrf`` SciPy calls. It stops at the end time or at the first step over which a
+  matrix reduced to its Schur complement as ``solver._Radau`` does, factorised by the sparse LU
+  below (the LAPACK ``getrf`` SciPy calls where that declines). It stops at the end time or at the first step over which a
   terminal event changes sign; the event root itself is found in Python with SciPy's ``brentq`` on
   SciPy's own dense-output objects (:func:`solve`), exactly as ``solve_ivp`` does;
-- :func:`elimination_structure`, :func:`_block_factor`, :func:`_block_solve`: for networks of
-  many nodes (rods as beams, ``shell.rod_segments``) the Schur complement is factorised by block
-  elimination instead of one dense LU: each rod's interior is a banded block, the nodes where
-  rods and strings meet a small dense junction (about 7x less work at N = 16). Networks below
-  :data:`BLOCK_MIN_NODES` nodes, the paper's layouts among them, keep the dense LU, bit for bit.
+- :func:`elimination_structure`, :func:`_sparse_factor`, :func:`_block_solve`: the Schur
+  complement is factorised on the node graph in 3 x 3 node blocks (minimum-degree order, pivoting
+  inside a node's block, the dense LAPACK LU where that declines), about 4x fewer flops than the
+  dense LU on the paper's tensegrity and 270x fewer with rods as beams at N = 16; K and C are
+  gathered into contiguous blocks once per Jacobian (:func:`_gather_blocks`).
+  :data:`BLOCK_MIN_NODES` brings the dense LU back below a node count, to compare.
 
 The compiled path follows the numpy path's steps; the two round differently (summation order in
 the scatter, the norms, the triangular solves), and Radau's step-size control amplifies a last-bit
@@ -695,9 +696,10 @@ def elimination_structure(net: Network) -> tuple:
 def block_flops(st: tuple) -> tuple[float, float]:
     """(one real factorisation, one real Newton solve) in flops by :func:`_sparse_factor` /
     :func:`_block_solve` for a structure of :func:`elimination_structure` (a complex one is about
-    4x): per eliminated node with d later neighbours its 3 x 3 LU, 2d panel solves (27 flops
-    each... 3 x 3 triangular, 2 x 9 x 3 / 2) and d^2 block products (54 flops each); a solve's two
-    substitutions (36 flops per stored off-diagonal block pair, 18 per node) and the K r product."""
+    4x): per eliminated node with d later neighbours its 3 x 3 LU (about 30 flops), 2d
+    triangular panel solves (about 27 flops each) and d^2 block products (54 flops each); a
+    solve's two substitutions (36 flops per pair of off-diagonal blocks, 18 per node) and the K r
+    product on K's pattern."""
     rptr, kcol = st[1], st[8]
     n = rptr.shape[0] - 1
     d = np.diff(rptr).astype(float)
