@@ -46,11 +46,12 @@ def _state(net, spec, seed=1):
 def test_every_layout_gets_a_sparse_lu_on_its_node_graph():
     """The factors' pattern holds every member and joint coupling, the elimination order is a
     permutation of the nodes, and the counted work is far below the dense LU's: 4x fewer flops on
-    the paper's tensegrity, and a subdivided rod's chain adds no fill (its blocks grow linearly
-    with the pieces)."""
+    the paper's layouts, and with rods as beams the minimum-degree order keeps the fill at about
+    half the node graph's edges whatever the number of pieces (1.47-1.55x the edges, measured)."""
     spec = load_spec("reference_wall")
-    for vehicle, at_most in (("tensegrity", 0.3), ("prop_guard", 0.35)):
-        net = build_network(spec, vehicle)
+    for vehicle, segments in (("tensegrity", None), ("prop_guard", None), ("tensegrity", 4),
+                              ("tensegrity", 16), ("prop_guard", 16)):  # fmt: skip
+        net = build_network(spec.with_rod_segments(segments) if segments else spec, vehicle)
         st = kernels.elimination_structure(net)
         perm, rptr, rcol = st[0], st[1], st[2]
         assert sorted(perm.tolist()) == list(range(net.n_nodes))
@@ -59,13 +60,10 @@ def test_every_layout_gets_a_sparse_lu_on_its_node_graph():
         pairs = [tuple(m) for m in net.members] + [
             (a, b) for t in np.asarray(net.joints).reshape(-1, 3) for a in t for b in t if a != b
         ]
-        for a, b in pairs:
-            i, j = sorted((int(pos[a]), int(pos[b])))
-            assert (i, j) in later
-        assert kernels.block_flops(st)[0] <= at_most * 2 / 3 * (3 * net.n_nodes) ** 3
-    blocks = [kernels.elimination_structure(build_network(spec.with_rod_segments(n)))[1][-1]
-              for n in (4, 8, 16)]  # fmt: skip
-    assert blocks[2] - blocks[1] == 2 * (blocks[1] - blocks[0])  # linear in the pieces
+        edges = {tuple(sorted((int(pos[a]), int(pos[b])))) for a, b in pairs}
+        assert edges <= later
+        assert len(later) <= 1.6 * len(edges)
+        assert kernels.block_flops(st)[0] <= 0.3 * 2 / 3 * (3 * net.n_nodes) ** 3
 
 
 @pytest.mark.parametrize(
