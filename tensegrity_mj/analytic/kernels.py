@@ -628,9 +628,10 @@ def elimination_structure(net: Network) -> tuple:
     bending joint joins them, so it is sparse in 3 x 3 node blocks with the pattern of the node
     graph (members and joint triples; 38 edges among the tensegrity's 16 nodes, 218 among 106 at
     N = 16 rod pieces). The nodes are eliminated in minimum-degree order, which keeps the fill
-    small (a rod's chain is eliminated from its ends inwards with no fill at all), and the
-    factors are stored as 3 x 3 blocks on the filled pattern: the real LU of the tensegrity takes
-    about 18 kflop against the dense 74 kflop, 77 kflop against 21 Mflop at N = 16.
+    small (the stored off-diagonal blocks are 1.5x the graph's edges on the paper's layouts and
+    at every N: a rod's chain is eaten from its ends inwards), and the factors are stored as
+    3 x 3 blocks on the filled pattern: the real LU of the tensegrity takes about 19 kflop
+    against the dense 74 kflop, 78 kflop against 21 Mflop at N = 16.
 
     Returns (perm, rptr, rcol, tptr, tgt, brow, bcol, kptr, kcol, bpos), int64 arrays: ``perm`` the
     nodes in elimination order; ``rptr``/``rcol`` each eliminated node's later neighbours (by
