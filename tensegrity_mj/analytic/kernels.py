@@ -14,9 +14,10 @@ code is cached on disk next to this file, so only the first process compiles it)
   (SciPy's constants, simplified Newton iteration in the transformed variables, embedded error
   estimate, step-size prediction, Jacobian reuse rule, cubic dense output), with the iteration
   matrix reduced to its Schur complement as ``solver._Radau`` does, factorised by the sparse LU
-  below (the LAPACK ``getrf`` SciPy calls where that declines). It stops at the end time or at the first step over which a
-  terminal event changes sign; the event root itself is found in Python with SciPy's ``brentq`` on
-  SciPy's own dense-output objects (:func:`solve`), exactly as ``solve_ivp`` does;
+  below (the LAPACK ``getrf`` SciPy calls where that declines). It stops at the end time or at
+  the first step over which a terminal event changes sign; the event root itself is found in
+  Python with SciPy's ``brentq`` on SciPy's own dense-output objects (:func:`solve`), exactly as
+  ``solve_ivp`` does;
 - :func:`elimination_structure`, :func:`_sparse_factor`, :func:`_block_solve`: the Schur
   complement is factorised on the node graph in 3 x 3 node blocks (minimum-degree order, pivoting
   inside a node's block, the dense LAPACK LU where that declines), about 4x fewer flops than the
@@ -647,6 +648,21 @@ def elimination_structure(net: Network) -> tuple:
         return tuple(np.zeros(0, np.int64) for _ in range(10))
     members = np.asarray(net.members, np.int64).reshape(-1, 2)
     joints = np.asarray(net.joints, np.int64).reshape(-1, 3)
+    key = (n, members.tobytes(), joints.tobytes())
+    if key not in _STRUCTURES:  # the ordering in Python costs 0.3 ms (16 nodes) to 2.3 ms (106)
+        if len(_STRUCTURES) >= 64:
+            _STRUCTURES.clear()
+        _STRUCTURES[key] = _structure(n, members, joints)
+    return _STRUCTURES[key]
+
+
+_STRUCTURES: dict = {}
+"""elimination_structure's results by the node graph (node count, members, joints): a study's
+cases share their network's structure. The arrays are read, never written, by the kernels."""
+
+
+def _structure(n: int, members: np.ndarray, joints: np.ndarray) -> tuple:
+    """:func:`elimination_structure` of a node graph."""
     adj = [set() for _ in range(n)]
     for i, j in members:
         adj[i].add(int(j))
