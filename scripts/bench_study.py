@@ -291,17 +291,17 @@ def main(argv=None) -> int:
                 net = study_network(config, veh)
                 scen = case_scenario(config, config.direction(i), veh)
                 opts = make_options("analytic", kernel="numba")
-                case = capture_loops(
+                loop_case = capture_loops(
                     lambda net=net, scen=scen, opts=opts: get_backend("analytic").simulate(
                         net, scen, opts
                     )
                 )[0]
-                print(ab_line(f"Table I sample {i}, {veh}", case, before, args.repeats))
+                print(ab_line(f"Table I sample {i}, {veh}", loop_case, before, args.repeats))
     if not args.no_beams and ("analytic", "numba") in combos:
         with tempfile.TemporaryDirectory() as tmp, contextlib.redirect_stdout(io.StringIO()):
-            case = capture_loops(lambda: cli(BEAM_DROP + ["--out", tmp]))[-1]
+            loop_case = capture_loops(lambda: cli(BEAM_DROP + ["--out", tmp]))[-1]
         print("beams line (" + " ".join(["tensegrity-mj"] + BEAM_DROP) + "):")
-        print(ab_line("N = 16 drop", case, before, args.repeats))
+        print(ab_line("N = 16 drop", loop_case, before, args.repeats))
     per_sample = sum(v[1] for (c, _), v in case.items() if c == combos[0])
     per_sample_cpu = sum(np.mean(v) for (c, _), v in cpu.items() if c == combos[0])
     target = BEAM_TARGET_S if args.rod_segments else TARGET_S
