@@ -182,7 +182,7 @@ def _joint_force(u0, u1, u2, w0, w1, w2, du0, du1, du2, dw0, dw1, dw2, rest, alp
     )
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def joint_forces(u, w, du, dw, rest, alpha, beta, xi, c, fb, fe):
     """:func:`_joint_force` on 3-vectors: f_b, f_e written to fb, fe."""
     fb[0], fb[1], fb[2], fe[0], fe[1], fe[2] = _joint_force(
@@ -252,7 +252,7 @@ def update_history(p, y):
                 p[26][m] = 1.0
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def accelerations(p, x, v, out):
     """Node accelerations (N, 3) of Eq. ODE into ``out``; returns their sum (non-finite if any
     acceleration is NaN or inf)."""
@@ -324,7 +324,7 @@ def rhs(p, y, dy):
     return accelerations(p, y[:n3].reshape(n, 3), y[n3:].reshape(n, 3), dy[n3:].reshape(n, 3))
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _joint_piece_forces(x, v, p, q, h, var, axis, pieces, fb, fe):
     """Joint q's forces with its piece ``var`` (0 u, 1 w, 2 du, 3 dw) moved by h along ``axis``
     (``pieces``: (4, 3) scratch for u, w, du, dw)."""
