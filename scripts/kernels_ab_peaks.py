@@ -61,7 +61,8 @@ def main(argv=None) -> int:
                 net = study_network(config, veh)
                 scen = case_scenario(config, config.direction(i), veh)
                 a, b = peaks(net, scen, other, **tolerance), peaks(net, scen, None, **tolerance)
-                moves.append((max(abs(a[q] - b[q]) / abs(a[q]) for q in PEAKS), i, veh))
+                rel = [abs(a[q] - b[q]) / abs(a[q]) for q in PEAKS if a[q] != 0]
+                moves.append((max(rel, default=0.0), i, veh))
         worst = max(moves)
         print(
             f"{label}: {len(moves)} cases, largest peak move {worst[0]:.2e} (sample {worst[1]}, "

@@ -176,7 +176,7 @@ def case_flops(net: Network, extras: dict, n_obstacles: int = 1, counted: str = 
 
     Per evaluation: a member about 30 flops, a joint about 150, a node 9 (+ 8 per obstacle). A
     Jacobian: members about 150 flops each, the joints 13 kernel calls each, plus the (3N)^2
-    scaling of both blocks. ``counted="dense"`` (the modelled limit as issue 24 defined it): an
+    scaling of both blocks. ``counted="dense"`` (the modelled limit as first defined): an
     LU pair of the Schur complement (size m = 3N) 2/3 m^3 real plus 8/3 m^3 complex, a Newton
     solve the K r product and two triangular solves, 4 m^2 real, 16 m^2 complex, whatever
     factorisation ran. ``counted="sparse"``: the sparse LU's own factorisation and solve flops
