@@ -312,6 +312,33 @@ def _critical(peaks: np.ndarray, allow: np.ndarray) -> int:
     return int(np.argmax(peaks / allow))
 
 
+TIE_RTOL = 1e-9
+"""Stresses this close (relative) are tied (``stress.TIE_RTOL`` is this one): mirror-image members
+of a symmetric attitude differ by round-off alone, 1e-15 to 1e-12."""
+
+
+def _with_refined(
+    c: int, top: float, allow: np.ndarray, members: list, peak: float, member: str
+) -> tuple[int, float]:
+    """The critical column and its peak, from the sampled critical column ``c`` (largest sample
+    ``top``) and the report's refined peak ``peak`` at ``member``: the refined member where its
+    utilisation is the larger (beyond a tie), else ``c`` with the larger of its two values.
+
+    The refined peak is a true value of its member's stress between samples; the samples'
+    critical column can be another member, a mirror image whose sampled value is round-off above
+    the refined member's samples but whose own peak between samples was never refined. Judging
+    that column by its samples alone under-reads the check by the sampling's miss (0.55 % on a
+    beam drop)."""
+    if member not in members:
+        return c, top
+    r = members.index(member)
+    if r == c:
+        return c, max(top, peak)
+    if peak / allow[r] > (1.0 + TIE_RTOL) * top / allow[c]:
+        return r, peak
+    return c, top
+
+
 def _yield_check(
     inputs: CheckInputs,
     name: str,
@@ -335,8 +362,7 @@ def _yield_check(
         allow = rate_raised(material, inputs.traj.t, history, youngs)
         col_max = history.max(axis=0)
         c = _critical(col_max, allow)
-        top = float(col_max[c])
-        peak = max(top, peak) if members[c] == member else top
+        c, peak = _with_refined(c, float(col_max[c]), allow, members, peak, member)
         allowable, member, equation = float(allow[c]), members[c], equation + RATED
     return _strength_check(name, peak, allowable, factor, member, equation)
 
@@ -492,11 +518,16 @@ def rod_strength(inputs: CheckInputs) -> Check | None:
         equation = "eta_r sigma_r < min(sigma_ry, sigma_rb) (RodStressLimit, RodBucklingLimit)"
     util = factor * inputs.compression / allow
     k, c = np.unravel_index(int(np.argmax(util)), util.shape)
-    peak = float(inputs.rod[k, c])
-    member = net.member_names[net.rods[c]]
-    if member == inputs.peak_members["rod"]:  # the refined rod peak, on the same critical piece
-        peak = max(peak, inputs.peaks["rod_stress_Pa"])
-    return _strength_check(ROD_STRENGTH, peak, float(allow[c]), factor, member, equation)
+    names = [net.member_names[m] for m in net.rods]
+    c, peak = _with_refined(
+        int(c),
+        float(inputs.rod[k, c]),
+        allow,
+        names,
+        inputs.peaks["rod_stress_Pa"],
+        inputs.peak_members["rod"],
+    )
+    return _strength_check(ROD_STRENGTH, peak, float(allow[c]), factor, names[c], equation)
 
 
 @design_check(

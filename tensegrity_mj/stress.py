@@ -25,6 +25,7 @@ from functools import lru_cache
 import numpy as np
 
 from . import geometry
+from .checks import TIE_RTOL as CHECKS_TIE_RTOL
 from .checks import CheckInputs, report_number, run_checks, string_design_material
 from .forces import (
     broken_strings,
@@ -265,7 +266,7 @@ around the largest sample and one around a local maximum 1e-3 below it (docs/str
 peaks"); the margin is 10x that."""
 
 
-TIE_RTOL = 1e-9
+TIE_RTOL = CHECKS_TIE_RTOL
 """Members whose stresses at the peak are this close (relative) are tied, and the peak names the
 first of them (the lowest column). A symmetric attitude loads mirror-image members equally (the
 two propellers of a props-up drop): their values then differ by round-off alone, 1e-15 to 1e-12
