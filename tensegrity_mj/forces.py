@@ -7,9 +7,11 @@ shape (..., N, 3): a leading batch axis (time samples) is allowed everywhere.
 
 from __future__ import annotations
 
+import math
 from functools import lru_cache
 
 import numpy as np
+from numba import njit
 
 from . import geometry
 from .network import Network
@@ -228,6 +230,30 @@ def cable_damping(spring: np.ndarray, viscous: np.ndarray):
     return d, cap * viscous**3 * inv3, f**3 * inv3
 
 
+@njit(cache=True)
+def _member_kernel(x, v, ends, stiffness, rest, floor, damping):  # pragma: no cover - compiled
+    """Linear elastic force, damper force, unit vector and length of every member at every sample
+    (T, N, 3):
+    :func:`_member_terms`'s arithmetic in its order (d.d and dv.d summed x, y, z; the damper's
+    rate dv.d / L), one pass over the samples without temporaries."""
+    n_t, n_m = x.shape[0], ends.shape[0]
+    lengths = np.empty((n_t, n_m))
+    elastic = np.empty((n_t, n_m))
+    damper = np.empty((n_t, n_m))
+    unit = np.empty((n_t, n_m, 3))
+    for t in range(n_t):
+        for m in range(n_m):
+            i, j = ends[m, 0], ends[m, 1]
+            d0, d1, d2 = x[t, j, 0] - x[t, i, 0], x[t, j, 1] - x[t, i, 1], x[t, j, 2] - x[t, i, 2]
+            w0, w1, w2 = v[t, j, 0] - v[t, i, 0], v[t, j, 1] - v[t, i, 1], v[t, j, 2] - v[t, i, 2]
+            length = math.sqrt(d0 * d0 + d1 * d1 + d2 * d2)
+            lengths[t, m] = length
+            elastic[t, m] = stiffness[m] * max(length - rest[m], floor[m])
+            damper[t, m] = damping[m] * ((w0 * d0 + w1 * d1 + w2 * d2) / length)
+            unit[t, m, 0], unit[t, m, 1], unit[t, m, 2] = d0 / length, d1 / length, d2 / length
+    return elastic, damper, unit, lengths
+
+
 def member_forces(
     net: Network, x: np.ndarray, v: np.ndarray, law_state=None
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -241,8 +267,72 @@ def member_forces(
         With a string law the strings' elastic force is A sigma(eps, history) instead
         (``law_state``: see :func:`_member_terms`).
     """
-    elastic, damping, length, d = _member_terms(net, gathered(net, x, v), law_state)
-    return elastic, damping, d / length[..., None]
+    x, v = np.asarray(x, float), np.asarray(v, float)
+    lead = x.shape[:-2]
+    flat = (-1, net.n_nodes, 3)
+    elastic, damping, unit, length = _member_kernel(
+        np.ascontiguousarray(x.reshape(flat)),
+        np.ascontiguousarray(np.broadcast_to(v, x.shape).reshape(flat)),
+        net.members,
+        np.broadcast_to(np.asarray(net.stiffness, float), (net.n_members,)),
+        np.asarray(net.rest_length, float),
+        _slack_floor(net),
+        np.broadcast_to(np.asarray(net.damping, float), (net.n_members,)),
+    )
+    nm = net.n_members
+    elastic, damping = elastic.reshape(lead + (nm,)), damping.reshape(lead + (nm,))
+    if net.string_law is not None:  # _member_terms' order: the law, then the cable damping
+        elastic = _law_elastic(net, length.reshape(lead + (nm,)), elastic, law_state)
+    if net.string_damping_law == "cable":
+        damping = np.where(net.is_string, cable_damping(elastic, damping)[0], damping)
+    return elastic, damping, unit.reshape(lead + (nm, 3))
+
+
+@njit(cache=True)
+def _joint_kernel(x, v, joints, rest, alpha, beta, xi, c):  # pragma: no cover - compiled
+    """:func:`_joint_terms` sample by sample and joint by joint (the same formulas, scalar
+    arithmetic: equal to round-off, not to the bit). Returns (moment (T, J), f_b, f_e (T, J, 3))."""
+    n_t, n_j = x.shape[0], joints.shape[0]
+    mag = np.empty((n_t, n_j))
+    f_b = np.empty((n_t, n_j, 3))
+    f_e = np.empty((n_t, n_j, 3))
+    u, w, du, dw = np.empty(3), np.empty(3), np.empty(3), np.empty(3)
+    cr, rel, mv = np.empty(3), np.empty(3), np.empty(3)  # noqa: F841 (scratch)
+    for t in range(n_t):
+        for q in range(n_j):
+            b, m, e = joints[q, 0], joints[q, 1], joints[q, 2]
+            for k in range(3):
+                u[k] = x[t, b, k] - x[t, m, k]
+                w[k] = x[t, e, k] - x[t, m, k]
+                du[k] = v[t, b, k] - v[t, m, k]
+                dw[k] = v[t, e, k] - v[t, m, k]
+            uu = u[0] * u[0] + u[1] * u[1] + u[2] * u[2]
+            ww = w[0] * w[0] + w[1] * w[1] + w[2] * w[2]
+            uw = u[0] * w[0] + u[1] * w[1] + u[2] * w[2]
+            inv_u, inv_w = 1.0 / uu, 1.0 / ww
+            for k in range(3):
+                k1, k2 = (k + 1) % 3, (k + 2) % 3
+                cr[k] = u[k1] * w[k2] - u[k2] * w[k1]
+                rel[k] = (w[k1] * dw[k2] - w[k2] * dw[k1]) * inv_w - (
+                    u[k1] * du[k2] - u[k2] * du[k1]
+                ) * inv_u
+            sin_lulw = math.sqrt(cr[0] * cr[0] + cr[1] * cr[1] + cr[2] * cr[2])
+            phi = math.atan2(sin_lulw, uw)
+            den = sin_lulw + 1e-300
+            n0, n1, n2 = cr[0] / den, cr[1] / den, cr[2] / den
+            theta2 = alpha[q] * (math.pi - phi) ** 2
+            c_axis = c[q] * theta2 / (theta2 + beta[q])
+            along = rel[0] * n0 + rel[1] * n1 + rel[2] * n2
+            lead = xi[q] * (phi - rest[q]) + c_axis * along
+            mv[0] = lead * n0 + (c[q] - c_axis) * rel[0]
+            mv[1] = lead * n1 + (c[q] - c_axis) * rel[1]
+            mv[2] = lead * n2 + (c[q] - c_axis) * rel[2]
+            mag[t, q] = math.sqrt(mv[0] * mv[0] + mv[1] * mv[1] + mv[2] * mv[2])
+            for k in range(3):
+                k1, k2 = (k + 1) % 3, (k + 2) % 3
+                f_b[t, q, k] = (mv[k1] * u[k2] - mv[k2] * u[k1]) * inv_u
+                f_e[t, q, k] = (w[k1] * mv[k2] - w[k2] * mv[k1]) * inv_w
+    return mag, f_b, f_e
 
 
 def joint_moments(
@@ -264,6 +354,22 @@ def joint_moments(
         (moment, f_b, f_e): moment magnitudes (..., J) N m, and forces (..., J, 3) on the joint's
         end nodes b and e; the joint node m carries -(f_b + f_e).
     """
+    nj = len(net.joints)
+    x, v = np.asarray(x, float), np.asarray(v, float)
+    lead = x.shape[:-2]
+    flat = (-1, net.n_nodes, 3)
+    mag, f_b, f_e = _joint_kernel(
+        np.ascontiguousarray(x.reshape(flat)),
+        np.ascontiguousarray(np.broadcast_to(v, x.shape).reshape(flat)),
+        np.asarray(net.joints),
+        *_joint_constants(net),
+    )
+    return mag.reshape(lead + (nj,)), f_b.reshape(lead + (nj, 3)), f_e.reshape(lead + (nj, 3))
+
+
+def joint_moments_numpy(net: Network, x: np.ndarray, v: np.ndarray) -> tuple:
+    """:func:`joint_moments` by the vectorized numpy kernel (:func:`_joint_terms`, the node
+    model's right-hand side): the reference the compiled one is tested against."""
     nj = len(net.joints)
     mag, f2 = _joint_terms(net, gathered(net, x, v), net.n_members, True)
     return mag, f2[..., :nj, :], f2[..., nj:, :]
