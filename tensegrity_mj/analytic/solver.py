@@ -14,6 +14,7 @@ import tokenize
 import warnings
 
 import numpy as np
+from numba import njit
 from scipy.integrate import Radau, solve_ivp
 from scipy.integrate._ivp import radau as _scipy_radau
 from scipy.linalg import lapack
@@ -493,6 +494,51 @@ def _check_solution(sol, scenario: Scenario, pinned: bool) -> None:
         raise SimulationError("node model produced NaN/inf; tighten rtol/atol_m")
 
 
+@njit(cache=True)
+def _dense_states(seg, t, t_old, h, y_old, q, n_nodes):  # pragma: no cover - compiled
+    """Positions and velocities (m, N, 3) at times ``t`` in the pieces ``seg`` of a compiled run's
+    dense output (``kernels.RadauSolution``: y = y_old + q (s, s^2, s^3), s = (t - t_old) / h),
+    written in the stress analysis' layout without the (m, n, 3) gather of ``q``."""
+    m = t.shape[0]
+    n3 = 3 * n_nodes
+    x = np.empty((m, n_nodes, 3))
+    v = np.empty((m, n_nodes, 3))
+    for i in range(m):
+        k = seg[i]
+        s = (t[i] - t_old[k]) / h[k]
+        s2 = s * s
+        s3 = s2 * s
+        for j in range(n3):  # einsum's order: (k = 0 + k = 2) + k = 1, the same bits
+            y = (q[k, j, 0] * s + q[k, j, 2] * s3) + q[k, j, 1] * s2
+            x[i, j // 3, j % 3] = y + y_old[k, j]
+        for j in range(n3):
+            y = (q[k, n3 + j, 0] * s + q[k, n3 + j, 2] * s3) + q[k, n3 + j, 1] * s2
+            v[i, j // 3, j % 3] = y + y_old[k, n3 + j]
+    return x, v
+
+
+def _dense_reader(dense_sol, n_nodes: int):
+    """t -> (x, v) (m, N, 3) of a run's dense output: compiled over the pieces of the compiled
+    kernel's ``RadauSolution``, else (SciPy's ``OdeSolution``) by calling it."""
+    n3 = 3 * n_nodes
+    pieces = [getattr(dense_sol, a, None) for a in ("ts", "t_old", "h", "y_old", "q")]
+    if any(p is None for p in pieces):
+
+        def dense(t):
+            yy = np.atleast_2d(dense_sol(np.atleast_1d(t)).T)
+            return yy[:, :n3].reshape(-1, n_nodes, 3), yy[:, n3:].reshape(-1, n_nodes, 3)
+
+        return dense
+    ts, t_old, h, y_old, q = (np.ascontiguousarray(p, float) for p in pieces)
+
+    def dense(t):
+        tt = np.atleast_1d(np.asarray(t, float))
+        seg = np.clip(np.searchsorted(ts, tt, side="left") - 1, 0, len(h) - 1)
+        return _dense_states(seg, tt, t_old, h, y_old, q, n_nodes)
+
+    return dense
+
+
 def _trajectory(
     net: Network, scenario: Scenario, model: NodeModel, sol, solve_time: float, extras: dict
 ) -> Trajectory:
@@ -505,12 +551,7 @@ def _trajectory(
     y = sol.y.T
     x = y[:, :n3].reshape(-1, net.n_nodes, 3)
     v = y[:, n3:].reshape(-1, net.n_nodes, 3)
-    dense_sol = sol.sol
-
-    def dense(t):
-        yy = np.atleast_2d(dense_sol(np.atleast_1d(t)).T)
-        return yy[:, :n3].reshape(-1, net.n_nodes, 3), yy[:, n3:].reshape(-1, net.n_nodes, 3)
-
+    dense = _dense_reader(sol.sol, net.n_nodes)
     return Trajectory.from_states(
         net,
         sol.t,
