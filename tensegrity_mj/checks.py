@@ -31,7 +31,7 @@ from typing import Callable
 import numpy as np
 from numba import njit
 
-from .forces import member_forces
+from .forces import rod_forces
 from .network import Network
 from .spec import DEFAULT_IMPERFECTION_RATIO, Material
 from .trajectory import Trajectory
@@ -547,8 +547,7 @@ def rod_dynamic_buckling(inputs: CheckInputs) -> Check | None:
     t_b, rod_b = traj.t, inputs.rod
     if traj.dense is not None and len(traj.t) > 1:
         t_b = np.union1d(traj.t, np.linspace(traj.t[0], traj.t[-1], DYNAMIC_BUCKLING_POINTS))
-        x_b, v_b = traj.dense(t_b)
-        rod_b = -member_forces(net, x_b, v_b)[0][:, r_idx] / net.area[r_idx]
+        rod_b = -rod_forces(net, traj.dense(t_b)[0]) / net.area[r_idx]
     dyn = dynamic_buckling(net, t_b, rod_b)
     strength = np.array([inputs.rod_strengths[g].min() for g in dyn["pieces"]])
     col_max = dyn["stress"].max(axis=0)

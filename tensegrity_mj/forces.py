@@ -289,6 +289,50 @@ def member_forces(
 
 
 @njit(cache=True)
+def _elastic_kernel(x, ends, stiffness, rest, floor):  # pragma: no cover - compiled
+    """:func:`_member_kernel`'s elastic force alone, (T, K) for the members ``ends`` (K, 2)."""
+    n_t, n_m = x.shape[0], ends.shape[0]
+    out = np.empty((n_t, n_m))
+    for t in range(n_t):
+        for m in range(n_m):
+            i, j = ends[m, 0], ends[m, 1]
+            d0, d1, d2 = x[t, j, 0] - x[t, i, 0], x[t, j, 1] - x[t, i, 1], x[t, j, 2] - x[t, i, 2]
+            length = math.sqrt(d0 * d0 + d1 * d1 + d2 * d2)
+            out[t, m] = stiffness[m] * max(length - rest[m], floor[m])
+    return out
+
+
+def rod_forces(net: Network, x: np.ndarray) -> np.ndarray:
+    """Elastic axial force (T, R) of the rod pieces (``net.rods`` order, tension positive) at node
+    positions (T, N, 3): :func:`member_forces`' numbers for the rods, to the bit, without the
+    strings, the dampers and the velocities."""
+    r = net.rods
+    return _elastic_kernel(
+        np.ascontiguousarray(np.asarray(x, float).reshape(-1, net.n_nodes, 3)),
+        np.ascontiguousarray(net.members[r]),
+        np.broadcast_to(np.asarray(net.stiffness, float), (net.n_members,))[r],
+        np.asarray(net.rest_length, float)[r],
+        _slack_floor(net)[r],
+    )
+
+
+@njit(cache=True)
+def _angle_kernel(x, joints, rest):  # pragma: no cover - compiled
+    """:func:`joint_angles` sample by sample (scalar arithmetic: equal to round-off)."""
+    n_t, n_j = x.shape[0], joints.shape[0]
+    out = np.empty((n_t, n_j))
+    for t in range(n_t):
+        for q in range(n_j):
+            b, m, e = joints[q, 0], joints[q, 1], joints[q, 2]
+            u0, u1, u2 = x[t, b, 0] - x[t, m, 0], x[t, b, 1] - x[t, m, 1], x[t, b, 2] - x[t, m, 2]
+            w0, w1, w2 = x[t, e, 0] - x[t, m, 0], x[t, e, 1] - x[t, m, 1], x[t, e, 2] - x[t, m, 2]
+            c0, c1, c2 = u1 * w2 - u2 * w1, u2 * w0 - u0 * w2, u0 * w1 - u1 * w0
+            sin_ = math.sqrt(c0 * c0 + c1 * c1 + c2 * c2)
+            out[t, q] = math.atan2(sin_, u0 * w0 + u1 * w1 + u2 * w2) - rest[q]
+    return out
+
+
+@njit(cache=True)
 def _joint_kernel(x, v, joints, rest, alpha, beta, xi, c):  # pragma: no cover - compiled
     """:func:`_joint_terms` sample by sample and joint by joint (the same formulas, scalar
     arithmetic: equal to round-off, not to the bit). Returns (moment (T, J), f_b, f_e (T, J, 3))."""
@@ -448,6 +492,17 @@ def node_forces_gathered(net: Network, d2: np.ndarray, law_state=None) -> np.nda
 
 def joint_angles(net: Network, x: np.ndarray) -> np.ndarray:
     """Deviation of each joint's interior angle from its rest angle (rad), (..., J)."""
+    x = np.asarray(x, float)
+    out = _angle_kernel(
+        np.ascontiguousarray(x.reshape(-1, net.n_nodes, 3)),
+        np.asarray(net.joints),
+        np.broadcast_to(np.asarray(net.joint_rest_angle, float), (len(net.joints),)),
+    )
+    return out.reshape(x.shape[:-2] + (len(net.joints),))
+
+
+def joint_angles_numpy(net: Network, x: np.ndarray) -> np.ndarray:
+    """:func:`joint_angles` vectorized in numpy: the reference the compiled one is tested with."""
     nj = len(net.joints)
     dx = _differences(net, np.asarray(x, float), members=False)
     u, w = dx[..., :nj, :], dx[..., nj:, :]

@@ -227,9 +227,20 @@ def _law_state_at(traj: Trajectory, t: np.ndarray):
     net = traj.network
     if net.string_law is None:
         return None
-    eps_max, broken = law_history(net, string_strain(net, net.member_lengths(traj.x)))
+    eps_max, broken = _law_history_of(traj)
     k = np.clip(np.searchsorted(traj.t, np.asarray(t, float), side="left"), 0, len(traj.t) - 1)
     return eps_max[k], broken[k]
+
+
+def _law_history_of(traj: Trajectory) -> tuple[np.ndarray, np.ndarray]:
+    """The samples' string-law history (:func:`law_history`), computed once per trajectory (every
+    refinement stage reads it)."""
+    cached = traj.cache.get("law_history")
+    if cached is None:
+        net = traj.network
+        cached = law_history(net, string_strain(net, net.member_lengths(traj.x)))
+        traj.cache["law_history"] = cached
+    return cached
 
 
 def _loads_at(traj: Trajectory, t: np.ndarray, measure: str):
@@ -715,9 +726,12 @@ def _report_info(traj: Trajectory, measure: str, max_stress_time_s: float) -> di
     return info
 
 
-def utilisation_history(traj: Trajectory, measure: str = DEFAULT_STRESS_MEASURE) -> dict:
+def utilisation_history(
+    traj: Trajectory, measure: str = DEFAULT_STRESS_MEASURE, samples: slice | None = None
+) -> dict:
     """Safety-factored stress over allowable, per member and joint over time (for colouring), in a
-    stress measure.
+    stress measure; ``samples``: only these samples (every value is sample by sample, so a slice
+    gets the same numbers as the whole history's rows).
 
     Returns:
         {"member": (T, M) ratio (strings: eta_s sigma_s / sigma_sy; rods: eta_r |sigma_r| /
@@ -725,9 +739,20 @@ def utilisation_history(traj: Trajectory, measure: str = DEFAULT_STRESS_MEASURE)
         eta_r sigma_j / sigma_ry}. 1 means the check is exactly at its limit.
     """
     net = traj.network
-    string, rod, bending, joint_node, _ = stress_from_loads(net, *trajectory_loads(traj, measure))
+    rows = slice(None) if samples is None else samples
+    string, rod, bending, joint_node, _ = stress_from_loads(
+        net,
+        *measured_loads(
+            net,
+            measure,
+            traj.x[rows],
+            traj.member_tension[rows],
+            traj.member_damping[rows],
+            traj.joint_moment[rows],
+        ),
+    )
     sf = net.safety
-    member = np.zeros(traj.member_tension.shape)
+    member = np.zeros(traj.member_tension[rows].shape)
     if len(net.strings):
         member[:, net.strings] = (
             sf.string_factor * string / string_design_material(net).yield_strength_Pa
@@ -735,5 +760,5 @@ def utilisation_history(traj: Trajectory, measure: str = DEFAULT_STRESS_MEASURE)
     r_y = net.rod_material.yield_strength_Pa
     allow_c = np.minimum(r_y, net.buckling_stress[net.rods])
     member[:, net.rods] = sf.rod_factor * np.where(rod > 0, rod / allow_c, -rod / r_y)
-    joint = sf.rod_factor * joint_node / r_y if len(net.joints) else np.zeros((len(traj.t), 0))
+    joint = sf.rod_factor * joint_node / r_y if len(net.joints) else np.zeros((len(rod), 0))
     return {"member": member, "joint": joint}

@@ -59,6 +59,8 @@ class Trajectory:
     status: str = "duration"
     dense: Callable | None = field(default=None, repr=False)
     extras: dict = field(default_factory=dict)
+    cache: dict = field(default_factory=dict, repr=False, compare=False)
+    """Values the analysis derives from the samples once and reads many times (not saved)."""
 
     @classmethod
     def from_states(

@@ -379,7 +379,8 @@ def preload_utilisation(
     names = net.member_names if column == "member" else net.joint_names
     if member not in names:
         return None
-    return float(utilisation_history(traj, stress_measure)[column][0, names.index(member)])
+    first = utilisation_history(traj, stress_measure, samples=slice(0, 1))  # touchdown only
+    return float(first[column][0, names.index(member)])
 
 
 def _bracket(cache: dict) -> tuple:
