@@ -23,6 +23,7 @@ from dataclasses import dataclass, field
 from functools import lru_cache
 
 import numpy as np
+from numba import njit
 
 from . import geometry
 from .checks import TIE_RTOL as CHECKS_TIE_RTOL
@@ -168,12 +169,80 @@ def stress_from_loads(net: Network, tension: np.ndarray, moment: np.ndarray) -> 
     return string, rod, bending, joint_node, node
 
 
+@njit(cache=True)
+def _clearance_kernel(x, faces, props, flip, radius, n_shell):  # pragma: no cover - compiled
+    """:func:`prop_clearance_numpy` sample by sample: each face's outward unit normal n (the
+    vertices' cross product, turned away from the shell's centroid), the plane's distance from
+    each disc centre minus the disc's reach radius |n - (n.a) a|, the smallest over the faces.
+    Scalar arithmetic, no (T, P, 20) temporaries: equal to round-off."""
+    n_t, n_p = x.shape[0], props.shape[0]
+    out = np.empty((n_t, n_p))
+    for t in range(n_t):
+        p0, p1, p2 = props[0], props[1], props[2]
+        e0 = x[t, p1, 0] - x[t, p0, 0], x[t, p1, 1] - x[t, p0, 1], x[t, p1, 2] - x[t, p0, 2]
+        e1 = x[t, p2, 0] - x[t, p0, 0], x[t, p2, 1] - x[t, p0, 1], x[t, p2, 2] - x[t, p0, 2]
+        a0 = e0[1] * e1[2] - e0[2] * e1[1]
+        a1 = e0[2] * e1[0] - e0[0] * e1[2]
+        a2 = e0[0] * e1[1] - e0[1] * e1[0]
+        if flip:
+            a0, a1, a2 = -a0, -a1, -a2
+        la = math.sqrt(a0 * a0 + a1 * a1 + a2 * a2)
+        a0, a1, a2 = a0 / la, a1 / la, a2 / la
+        c0 = c1 = c2 = 0.0
+        for i in range(n_shell):
+            c0 += x[t, i, 0]
+            c1 += x[t, i, 1]
+            c2 += x[t, i, 2]
+        c0, c1, c2 = c0 / n_shell, c1 / n_shell, c2 / n_shell
+        for k in range(n_p):
+            out[t, k] = np.inf
+        for f in range(faces.shape[0]):
+            i, j, m = faces[f, 0], faces[f, 1], faces[f, 2]
+            u0, u1, u2 = x[t, j, 0] - x[t, i, 0], x[t, j, 1] - x[t, i, 1], x[t, j, 2] - x[t, i, 2]
+            w0, w1, w2 = x[t, m, 0] - x[t, i, 0], x[t, m, 1] - x[t, i, 1], x[t, m, 2] - x[t, i, 2]
+            n0, n1, n2 = u1 * w2 - u2 * w1, u2 * w0 - u0 * w2, u0 * w1 - u1 * w0
+            g0 = (x[t, i, 0] + x[t, j, 0] + x[t, m, 0]) / 3.0 - c0
+            g1 = (x[t, i, 1] + x[t, j, 1] + x[t, m, 1]) / 3.0 - c1
+            g2 = (x[t, i, 2] + x[t, j, 2] + x[t, m, 2]) / 3.0 - c2
+            if n0 * g0 + n1 * g1 + n2 * g2 < 0.0:
+                n0, n1, n2 = -n0, -n1, -n2
+            ln = math.sqrt(n0 * n0 + n1 * n1 + n2 * n2)
+            n0, n1, n2 = n0 / ln, n1 / ln, n2 / ln
+            plane = n0 * x[t, i, 0] + n1 * x[t, i, 1] + n2 * x[t, i, 2]
+            na = a0 * n0 + a1 * n1 + a2 * n2
+            reach = radius * math.sqrt(max(1.0 - na * na, 0.0))
+            for k in range(n_p):
+                q = props[k]
+                d = plane - (x[t, q, 0] * n0 + x[t, q, 1] * n1 + x[t, q, 2] * n2)
+                out[t, k] = min(out[t, k], d - reach)
+    return out
+
+
 def prop_clearance(net: Network, x: np.ndarray) -> np.ndarray | None:
     """Smallest clearance of each propeller disc from the shell's face planes (..., P), m.
 
     The disc sits at its quadcopter node with the axis normal to the plane of the four quadcopter
     nodes (body z at rest) and the propeller radius; negative means it crosses a face plane.
+    Compiled (:func:`_clearance_kernel`); :func:`prop_clearance_numpy` is the vectorized form.
     """
+    if net.face_nodes is None:
+        return None
+    x = np.asarray(x, float)
+    p = np.asarray(net.prop_nodes)
+    axis0 = np.cross(net.x0_body[p[1]] - net.x0_body[p[0]], net.x0_body[p[2]] - net.x0_body[p[0]])
+    out = _clearance_kernel(
+        np.ascontiguousarray(x.reshape(-1, net.n_nodes, 3)),
+        np.ascontiguousarray(geometry.faces()),
+        p,
+        bool(axis0[2] < 0),
+        float(net.prop_radius_m),
+        geometry.N_SHELL_NODES,
+    )
+    return out.reshape(x.shape[:-2] + (len(p),))
+
+
+def prop_clearance_numpy(net: Network, x: np.ndarray) -> np.ndarray | None:
+    """:func:`prop_clearance` vectorized over samples, faces and discs (numpy)."""
     if net.face_nodes is None:
         return None
     x = np.asarray(x)
@@ -244,14 +313,23 @@ def _law_history_of(traj: Trajectory) -> tuple[np.ndarray, np.ndarray]:
 
 
 def _loads_at(traj: Trajectory, t: np.ndarray, measure: str):
+    """(x, axial forces, joint moments) at dense-output times ``t`` in one stress measure."""
+    x, loads = _loads_in(traj, t, (measure,))
+    return (x,) + loads[measure]
+
+
+def _loads_in(traj: Trajectory, t: np.ndarray, measures) -> tuple[np.ndarray, dict]:
+    """Node positions at dense-output times ``t`` and the loads ``{measure: (axial forces,
+    joint moments)}`` of each of ``measures``, from one dense-output and member-force evaluation
+    (each value is a sample's own: the same numbers as one measure alone)."""
     net = traj.network
     x, v = traj.dense(t)
     tension, damping, _ = member_forces(net, x, v, _law_state_at(traj, t))
-    if measure == "total" and len(net.joints):
+    if "total" in measures and len(net.joints):
         moment = joint_moments(net, x, v)[0]
     else:
         moment = np.zeros((len(t), len(net.joints)))
-    return (x,) + measured_loads(net, measure, x, tension, damping, moment)
+    return x, {m: measured_loads(net, m, x, tension, damping, moment) for m in measures}
 
 
 REFINE_POINTS = 21
@@ -323,37 +401,39 @@ def _refined_peak(
 def _refined_peaks(
     traj: Trajectory, jobs: list, measure: str = DEFAULT_STRESS_MEASURE, margin: float | None = None
 ) -> list[tuple[float, float, int]]:
-    """:func:`_refined_peak` of several peaks ``jobs`` = [(series, pick, sign), ...] in one
-    measure, each refined as if alone: a stage's grids of every peak go through one dense-output
-    and load evaluation (four calls in all instead of four per peak, most of an analysis's cost).
-    ``pick`` is ``pick(x, tension, moment)``, or an int ``which`` for the series ``which`` of
-    :func:`stress_from_loads` (0 string, 1 rod, 2 bending, 3 joint node, 4 node), computed once
-    per stage for all such peaks. Everything is evaluated sample by sample, so every peak gets
-    the values, and the result, it gets alone, to the bit (``scripts/bit_identity.py``)."""
+    """:func:`_refined_peak` of several peaks ``jobs`` = [(series, pick, sign), ...] or
+    [(series, pick, sign, measure), ...] (a job's own measure; default ``measure``), each refined
+    as if alone: a stage's grids of every peak, in both measures, go through one dense-output and
+    member-force evaluation (four calls in all instead of four per peak and measure, most of an
+    analysis's cost). ``pick`` is ``pick(x, tension, moment)``, or an int ``which`` for the series
+    ``which`` of :func:`stress_from_loads` (0 string, 1 rod, 2 bending, 3 joint node, 4 node),
+    computed once per stage and measure for all such peaks. Everything is evaluated sample by
+    sample, so every peak gets the values, and the result, it gets alone."""
     t = traj.t
     out, state = [], []
-    for series, pick, sign in jobs:
+    for series, pick, sign, *own in jobs:
         flat = sign * series
         k, col = np.unravel_index(int(np.argmax(flat)), flat.shape)
         out.append([float(flat[k, col]), float(t[k]), flat[k]])  # the row at the peak
         if traj.dense is None or len(t) < 2:
             continue
         ks = _candidate_samples(flat, PEAK_MARGIN if margin is None else margin)
-        state.append(
-            (len(out) - 1, pick, sign, t[np.maximum(ks - 1, 0)], t[np.minimum(ks + 1, len(t) - 1)])
-        )
+        lo, hi = t[np.maximum(ks - 1, 0)], t[np.minimum(ks + 1, len(t) - 1)]
+        state.append((len(out) - 1, pick, sign, own[0] if own else measure, lo, hi))
     u = np.linspace(0.0, 1.0, REFINE_POINTS)
     for _ in range(REFINE_STAGES if state else 0):
-        grids = [lo[:, None] + (hi - lo)[:, None] * u for _, _, _, lo, hi in state]
-        x, tension, moment = _loads_at(traj, np.concatenate([g.ravel() for g in grids]), measure)
+        grids = [lo[:, None] + (hi - lo)[:, None] * u for *_, lo, hi in state]
+        measures = tuple(sorted({job[3] for job in state}))
+        x, loads = _loads_in(traj, np.concatenate([g.ravel() for g in grids]), measures)
         bounds = np.cumsum([0] + [g.size for g in grids])
-        stresses = None  # stress_from_loads at every point, once per stage, for integer picks
+        stresses = {}  # stress_from_loads at every point, once per stage and measure
         following = []
-        for (i, pick, sign, lo, hi), tt, a, b in zip(state, grids, bounds[:-1], bounds[1:]):
+        for (i, pick, sign, meas, lo, hi), tt, a, b in zip(state, grids, bounds[:-1], bounds[1:]):
+            tension, moment = loads[meas]
             if isinstance(pick, int):
-                if stresses is None:
-                    stresses = stress_from_loads(traj.network, tension, moment)
-                values = stresses[pick][a:b]
+                if meas not in stresses:
+                    stresses[meas] = stress_from_loads(traj.network, tension, moment)
+                values = stresses[meas][pick][a:b]
             else:
                 values = pick(x[a:b], tension[a:b], moment[a:b])
             fine = (sign * values).reshape(tt.shape + (-1,))
@@ -369,9 +449,9 @@ def _refined_peaks(
             step = ((hi - lo) / (REFINE_POINTS - 1))[keep]
             centre = tt[np.arange(len(j)), j][keep]
             lo, hi = np.maximum(centre - step, lo[keep]), np.minimum(centre + step, hi[keep])
-            following.append((i, pick, sign, lo, hi))
+            following.append((i, pick, sign, meas, lo, hi))
         state = following
-    return [(sign * v, tb, _tie_column(row, v)) for (v, tb, row), (_, _, sign) in zip(out, jobs)]
+    return [(job[2] * v, tb, _tie_column(row, v)) for (v, tb, row), job in zip(out, jobs)]
 
 
 @dataclass
@@ -547,22 +627,26 @@ def analyze(
     )
 
 
-def _peaks_of(traj: Trajectory, series: dict, measure: str, extra: dict | None = None) -> dict:
-    """Refined peaks ``{key: (value, time, column)}`` of stress histories ``{key: (history,
-    which)}`` and of ``extra`` jobs ``{key: (series, pick, sign)}`` in one measure, refined
-    together (:func:`_refined_peaks`); a history without columns gives (0, 0, None)."""
+def _peak_jobs(series: dict, measure: str, extra: dict | None = None) -> tuple[list, list]:
+    """(keys, jobs) of :func:`_refined_peaks` for stress histories ``{key: (history, which)}``
+    and ``extra`` jobs ``{key: (series, pick, sign)}`` in one measure; histories without columns
+    are left out (:func:`_found` gives them (0, 0, None))."""
     keys = [k for k, (h, _) in series.items() if h.shape[-1]]
-    jobs = [(series[k][0], series[k][1], 1.0) for k in keys]  # an int picks stress_from_loads
+    jobs = [(series[k][0], series[k][1], 1.0, measure) for k in keys]  # an int: stress_from_loads
     extra = extra or {}
-    found = dict(
-        zip(keys + list(extra), _refined_peaks(traj, jobs + list(extra.values()), measure))
-    )
-    return {k: found.get(k, (0.0, 0.0, None)) for k in list(series) + list(extra)}
+    return keys + list(extra), jobs + [(*job, measure) for job in extra.values()]
+
+
+def _found(series: dict, extra: dict, keys: list, results: list) -> dict:
+    """``{key: (value, time, column)}`` of every key of ``series`` and ``extra``."""
+    found = dict(zip(keys, results))
+    return {k: found.get(k, (0.0, 0.0, None)) for k in list(series) + list(extra or {})}
 
 
 def _stress_peaks(traj: Trajectory, hist: StressHistory, measure: str) -> tuple:
     """The report's peaks (``peaks``: Pa, N, m), their times (s) and members, and the node of the
-    largest node stress, in the order the report lists them."""
+    largest node stress, in the order the report lists them; both measures' peaks are refined
+    together (:func:`_refined_peaks`)."""
     net = traj.network
     names = net.member_names
     peaks, times, where = {}, {}, {}
@@ -583,7 +667,16 @@ def _stress_peaks(traj: Trajectory, hist: StressHistory, measure: str) -> tuple:
     extra = {}
     if hist.clearance is not None:  # a smallest value: the peak of its negative, refined alike
         extra["clearance"] = (hist.clearance, lambda x, *_: prop_clearance(net, x), -1.0)
-    found = _peaks_of(traj, series, measure, extra)
+    other = STRESS_MEASURES[1 - STRESS_MEASURES.index(measure)]
+    other_hist = stress_history(traj, other, clearance=False)
+    other_series = {"bending": (other_hist.bending, 2), "node": (other_hist.node, 4)}
+    if measure != "total":
+        other_series.update(string=(other_hist.string, 0), rod=(other_hist.rod, 1))
+    keys, jobs = _peak_jobs(series, measure, extra)
+    other_keys, other_jobs = _peak_jobs(other_series, other)
+    results = _refined_peaks(traj, jobs + other_jobs, measure)
+    found = _found(series, extra, keys, results[: len(jobs)])
+    other_found = _found(other_series, {}, other_keys, results[len(jobs) :])
     max_node = 0
     for key in ("string", "rod", "bending", "node"):
         v, t, c = found[key]
@@ -594,7 +687,7 @@ def _stress_peaks(traj: Trajectory, hist: StressHistory, measure: str) -> tuple:
             peaks[f"{key}_force_N"] = 0.0 if c is None else v * area[c]
         if key == "node":
             max_node = int(c)
-    peaks.update(_both_measures_peaks(traj, peaks, measure))
+    peaks.update(_both_measures_peaks(traj, peaks, measure, other_found))
     peaks.update(_spring_share(traj))
     if "clearance" in found:
         v, t, c = found["clearance"]
@@ -608,16 +701,12 @@ def _stress_peaks(traj: Trajectory, hist: StressHistory, measure: str) -> tuple:
     return peaks, times, where, max_node
 
 
-def _both_measures_peaks(traj: Trajectory, peaks: dict, measure: str) -> dict:
+def _both_measures_peaks(traj: Trajectory, peaks: dict, measure: str, found: dict) -> dict:
     """Both measures' bending and node peaks, whichever judged (docs/stress.md), and the member
-    force peaks with their dampers (the total measure's string and rod peaks, refined alike)."""
+    force peaks with their dampers (the total measure's string and rod peaks, refined alike):
+    ``found`` holds the other measure's refined peaks."""
     net = traj.network
     other = STRESS_MEASURES[1 - STRESS_MEASURES.index(measure)]
-    other_hist = stress_history(traj, other, clearance=False)
-    series = {"bending": (other_hist.bending, 2), "node": (other_hist.node, 4)}
-    if measure != "total":
-        series.update(string=(other_hist.string, 0), rod=(other_hist.rod, 1))
-    found = _peaks_of(traj, series, other)
     out = {
         f"bending_stress_{measure}_Pa": peaks["bending_stress_Pa"],
         f"node_stress_{measure}_Pa": peaks["node_stress_Pa"],
