@@ -27,6 +27,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 import os
 import statistics
 import subprocess
@@ -39,6 +40,8 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parent.parent
 BEFORE = "af6f50b"
 """The commit before the case-cost work (main on 2026-12-24 morning)."""
+SHARE_BEFORE = "288d14f"
+"""The commit before the node model's analysis was compiled (main on 2026-12-24, 12:55)."""
 
 MUJOCO_CASES = r"""
 import json, sys, time
@@ -76,6 +79,104 @@ print(json.dumps(out))
 """
 
 
+NODE_MODEL_SHARE = r"""
+import json, sys, tempfile, time
+from tensegrity_mj.analytic import kernels, solver
+from tensegrity_mj import stress
+from tensegrity_mj.cli import main as cli
+from tensegrity_mj.study import droplimits
+
+spent = {"solve": 0.0, "simulate": 0.0, "analyze": 0.0, "preload": 0.0, "cases": 0}
+
+
+def timed(fn, key, count=False):
+    def wrapper(*a, **kw):
+        c0 = time.process_time()
+        try:
+            return fn(*a, **kw)
+        finally:
+            spent[key] += time.process_time() - c0
+            spent["cases"] += count
+    return wrapper
+
+
+def patch(module_fn, key, count=False):
+    # every binding of the function in every loaded module (``from x import f`` copies too)
+    new = timed(module_fn, key, count)
+    for mod in list(sys.modules.values()):
+        for name, val in list(getattr(mod, "__dict__", {}).items()):
+            if val is module_fn:
+                setattr(mod, name, new)
+
+
+import tensegrity_mj.study.validation, tensegrity_mj.study.montecarlo  # noqa: E401 (bindings)
+patch(kernels.solve, "solve")
+patch(solver.simulate, "simulate", count=True)
+patch(stress.analyze, "analyze")
+patch(droplimits.preload_utilisation, "preload")
+args = json.loads(sys.argv[1])
+with tempfile.TemporaryDirectory() as tmp:
+    cli([a.replace("OUT", tmp) for a in args[0]])  # warm-up: compile or load the kernels
+    for k in spent:
+        spent[k] = 0 * spent[k]
+    assert cli([a.replace("OUT", tmp + "/run") for a in args[1]]) == 0
+print(json.dumps(spent))
+"""
+"""Per-case CPU of the node model's cases through the command line: the compiled solve
+(``kernels.solve``) against the whole case: the simulation (``solver.simulate``: the solve and the
+trajectory's member loads), the stress analysis (``stress.analyze``) and the limit search's
+touchdown utilisation (``droplimits.preload_utilisation``)."""
+
+SHARE_RUNS = {
+    "lumped, best-estimate (validate)": ["validate", "--samples", "1", "--attitudes", "24"],
+    "N = 16, best-estimate (validate)": [
+        "validate", "--rod-segments", "16", "--samples", "1", "--attitudes", "6",
+    ],
+    "lumped, allowable (Table I study)": ["study", "montecarlo", "--samples", "40"],
+    "N = 16, allowable (Table I study)": [
+        "study", "montecarlo", "--samples", "10", "--rod-segments", "16",
+    ],
+}  # fmt: skip
+
+
+def share_args(cmd: list[str], out: str) -> list[str]:
+    tail = ["--workers", "1", "--no-progress", "--out", out]
+    if cmd[0] == "validate":
+        return cmd + tail + ["--json", out + ".json", "--no-figure"]
+    return cmd + tail + ["--no-figures"]
+
+
+def node_model_share(src: Path | None) -> dict:
+    """{run: {"solve", "case", "preload" (CPU s), "cases"}} of :data:`SHARE_RUNS` on one checkout
+    (a warm-up run of two cases first, so the kernels are loaded)."""
+    out = {}
+    for name, cmd in SHARE_RUNS.items():
+        warm = [a if a not in ("24", "6", "40", "10") else "1" for a in cmd]
+        arg = json.dumps([share_args(warm, "OUT/warm"), share_args(cmd, "OUT")])
+        res = subprocess.run(
+            [sys.executable, "-c", NODE_MODEL_SHARE, arg],
+            env=env_for(src),
+            cwd=tempfile.gettempdir(),
+            capture_output=True,
+            text=True,
+        )
+        if res.returncode:
+            raise SystemExit(f"{name} failed ({src or 'this checkout'}):\n{res.stderr[-2000:]}")
+        out[name] = json.loads(res.stdout.splitlines()[-1])
+    return out
+
+
+def print_share(label: str, res: dict) -> None:
+    for name, r in res.items():
+        n = max(r["cases"], 1)
+        total = r["simulate"] + r["analyze"] + r["preload"]
+        rest = total - r["solve"]
+        loads, analysis = (r["simulate"] - r["solve"]) / n * 1e3, r["analyze"] / n * 1e3
+        print(f"  {label:<7} {name:<34} {n:4d} cases, a case: solve {r['solve'] / n * 1e3:6.1f} ms"
+              f", the rest {rest / n * 1e3:6.1f} ms (loads {loads:.1f}, analysis {analysis:.1f}, "
+              f"touchdown {r['preload'] / n * 1e3:.1f}) = {rest / total * 100:4.1f} % of the case")  # fmt: skip
+
+
 def load() -> str:
     return "load average " + " / ".join(f"{x:.1f}" for x in os.getloadavg())
 
@@ -83,6 +184,7 @@ def load() -> str:
 def unpack(rev: str, into: Path) -> Path:
     """The files of commit ``rev`` in ``into`` (``git archive``; no worktree, no repository
     change)."""
+    into.mkdir(parents=True, exist_ok=True)
     tar = into / "src.tar"
     with tar.open("wb") as fh:
         subprocess.run(["git", "-C", str(ROOT), "archive", rev], stdout=fh, check=True)
@@ -92,6 +194,11 @@ def unpack(rev: str, into: Path) -> Path:
 
 
 def env_for(src: Path | None) -> dict:
+    """The environment of a subprocess on checkout ``src`` (None: the installed one). The
+    subprocesses run in the temporary folder, not here: ``python -c`` and ``-m`` put the working
+    directory first on sys.path, ahead of PYTHONPATH, so run from the repository's root they
+    would import this checkout as "before" too (as they did up to 2026-12-24 12:55: the MuJoCo
+    before/after ratios of docs/mujoco_backend.md compared this checkout with itself)."""
     env = dict(os.environ, MUJOCO_GL=os.environ.get("MUJOCO_GL", "egl"))
     if src is not None:
         env["PYTHONPATH"] = os.pathsep.join([str(src), env.get("PYTHONPATH", "")])
@@ -102,6 +209,7 @@ def mujoco_cases(src: Path | None, repeat: int) -> dict:
     res = subprocess.run(
         [sys.executable, "-c", MUJOCO_CASES, str(repeat)],
         env=env_for(src),
+        cwd=tempfile.gettempdir(),
         capture_output=True,
         text=True,
     )
@@ -133,6 +241,7 @@ def import_profile(src: Path | None, top: int = 8) -> tuple[float, list[tuple[fl
     res = subprocess.run(
         [sys.executable, "-X", "importtime", "-c", "import tensegrity_mj.cli"],
         env=env_for(src),
+        cwd=tempfile.gettempdir(),
         capture_output=True,
         text=True,
         check=True,
@@ -151,6 +260,26 @@ def import_profile(src: Path | None, top: int = 8) -> tuple[float, list[tuple[fl
     return total, ranked
 
 
+PEAK_RTOL = 1e-12
+"""How far (relative) a MuJoCo peak may move between the two checkouts: the post-processing is
+compiled, with its own order of operations on the same node states, so a peak moves by round-off
+(a few 1e-16 a value, up to a few 1e-14 where a clearance is a small difference of two lengths);
+1e-12 is far above that and far below anything physical (the solver's own error is 1e-3)."""
+
+
+def peak_change(before: dict, after: dict) -> float:
+    """The largest relative change of a report peak (inf where one is missing or None)."""
+    worst = 0.0
+    for k in set(before) | set(after):
+        a, b = before.get(k), after.get(k)
+        if a == b:
+            continue
+        if a is None or b is None:
+            return math.inf
+        worst = max(worst, abs(a - b) / max(abs(a), abs(b)))
+    return worst
+
+
 def stats(xs: list[float]) -> str:
     return f"min {min(xs) * 1e3:7.1f} ms, median {statistics.median(xs) * 1e3:7.1f} ms"
 
@@ -160,36 +289,54 @@ def main(argv=None) -> int:
     p.add_argument("--before", default=BEFORE, help=f"the commit compared with (default {BEFORE})")
     p.add_argument("--repeat", type=int, default=7)
     p.add_argument("--node-model", action="store_true", help="also run bench_study, limit search")
+    p.add_argument(
+        "--share-before",
+        default=SHARE_BEFORE,
+        help=f"the commit the node model's analysis share is compared with (default {SHARE_BEFORE})",
+    )
+    p.add_argument("--skip", nargs="*", default=(), choices=("mujoco", "startup", "share"))
     args = p.parse_args(argv)
     head = subprocess.run(
         ["git", "-C", str(ROOT), "rev-parse", "--short", "HEAD"], capture_output=True, text=True
     ).stdout.strip()
     print(f"after: this checkout ({head}); before: {args.before}; {os.cpu_count()} cores")
     with tempfile.TemporaryDirectory() as tmp:
-        before = unpack(args.before, Path(tmp))
-        print(f"\nMuJoCo CPU per case (simulate + stress analysis), {args.repeat} runs; {load()}")
-        res = {"before": mujoco_cases(before, args.repeat)}
-        res["after"] = mujoco_cases(None, args.repeat)
-        for name in res["after"]:
-            b, a = res["before"][name], res["after"][name]
-            same = a["peaks"] == b["peaks"]
-            ratio = min(b["cpu"]) / min(a["cpu"])
-            ratio_median = statistics.median(b["cpu"]) / statistics.median(a["cpu"])
-            print(f"  {name:<28} before {stats(b['cpu'])} | after {stats(a['cpu'])} | "
-                  f"{ratio:.2f}x (min), {ratio_median:.2f}x (median); "
-                  f"peaks {'identical' if same else 'DIFFERENT'}")  # fmt: skip
-        print(f"  ({load()})")
+        before = unpack(args.before, Path(tmp) / "before")
+        if "mujoco" not in args.skip:
+            print(f"\nMuJoCo CPU per case (simulate + stress analysis), {args.repeat} runs; {load()}")
+            res = {"before": mujoco_cases(before, args.repeat)}
+            res["after"] = mujoco_cases(None, args.repeat)
+            for name in res["after"]:
+                b, a = res["before"][name], res["after"][name]
+                worst = peak_change(b["peaks"], a["peaks"])
+                same = "identical" if worst == 0 else f"agree to {worst:.1e}"
+                if worst > PEAK_RTOL:
+                    same = f"DIFFERENT (worst relative change {worst:.1e})"
+                ratio = min(b["cpu"]) / min(a["cpu"])
+                ratio_median = statistics.median(b["cpu"]) / statistics.median(a["cpu"])
+                print(f"  {name:<28} before {stats(b['cpu'])} | after {stats(a['cpu'])} | "
+                      f"{ratio:.2f}x (min), {ratio_median:.2f}x (median); peaks {same}")  # fmt: skip
+            print(f"  (target 1.5x; peaks within {PEAK_RTOL:g} relative; {load()})")
 
-        print(f"\nstart-up: fresh `python -m tensegrity_mj wall`, {args.repeat} runs; {load()}")
-        for label, src in (("before", before), ("after", None)):
-            out = Path(tmp) / f"wall_{label}"
-            walls, cpus = startup(src, args.repeat, out)
-            total, ranked = import_profile(src)
-            print(f"  {label:<6} wall-clock {stats(walls)}; CPU {stats(cpus)}; "
-                  f"import of tensegrity_mj.cli {total:.2f} s")  # fmt: skip
-            print("         largest imports (self time): "
-                  + ", ".join(f"{k} {v * 1e3:.0f} ms" for v, k in ranked))  # fmt: skip
-        print(f"  target: a warm single case under 2 s wall-clock ({load()})")
+        if "startup" not in args.skip:
+            print(f"\nstart-up: fresh `python -m tensegrity_mj wall`, {args.repeat} runs; {load()}")
+            for label, src in (("before", before), ("after", None)):
+                out = Path(tmp) / f"wall_{label}"
+                walls, cpus = startup(src, args.repeat, out)
+                total, ranked = import_profile(src)
+                print(f"  {label:<6} wall-clock {stats(walls)}; CPU {stats(cpus)}; "
+                      f"import of tensegrity_mj.cli {total:.2f} s")  # fmt: skip
+                print("         largest imports (self time): "
+                      + ", ".join(f"{k} {v * 1e3:.0f} ms" for v, k in ranked))  # fmt: skip
+            print(f"  target: a warm single case under 2 s wall-clock ({load()})")
+
+        if "share" not in args.skip:
+            print(f"\nnode model: CPU a case outside the compiled solve (the trajectory's loads, "
+                  f"the stress analysis, the touchdown utilisation); {load()}")  # fmt: skip
+            share_src = unpack(args.share_before, Path(tmp) / "share_before")
+            for label, src in ((args.share_before, share_src), ("after", None)):
+                print_share(label, node_model_share(src))
+            print(f"  ({load()})")
     if args.node_model:
         for script, extra in (
             ("bench_study.py", ["--samples", "10"]),
