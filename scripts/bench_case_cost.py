@@ -183,13 +183,16 @@ def load() -> str:
 
 def unpack(rev: str, into: Path) -> Path:
     """The files of commit ``rev`` in ``into`` (``git archive``; no worktree, no repository
-    change)."""
+    change), its ``models/`` as the package's data."""
     into.mkdir(parents=True, exist_ok=True)
     tar = into / "src.tar"
     with tar.open("wb") as fh:
         subprocess.run(["git", "-C", str(ROOT), "archive", rev], stdout=fh, check=True)
     with tarfile.open(tar) as tf:
         tf.extractall(into / "src", filter="data")
+    # the package data tensegrity_mj.models is the top-level models/ (pyproject.toml maps it);
+    # without it here the editable install's finder would serve this checkout's models instead
+    (into / "src" / "tensegrity_mj" / "models").symlink_to(into / "src" / "models")
     return into / "src"
 
 
