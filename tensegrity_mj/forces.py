@@ -191,7 +191,7 @@ def broken_strings(net: Network, t: np.ndarray, x: np.ndarray) -> list[dict]:
     the law's break strain (it carries no force from the next sample on) and that strain."""
     if net.string_law is None or len(t) == 0:
         return []
-    eps = string_strain(net, net.member_lengths(x))
+    eps = string_strain(net, member_lengths(net, x))
     hit = eps >= net.string_law.break_strain
     out = []
     for col in np.flatnonzero(hit.any(axis=0)):
@@ -300,6 +300,28 @@ def _elastic_kernel(x, ends, stiffness, rest, floor):  # pragma: no cover - comp
             length = math.sqrt(d0 * d0 + d1 * d1 + d2 * d2)
             out[t, m] = stiffness[m] * max(length - rest[m], floor[m])
     return out
+
+
+@njit(cache=True)
+def _length_kernel(x, ends):  # pragma: no cover - compiled
+    """|x_j - x_i| (T, M) of the members ``ends`` (M, 2): ``geometry.norm3``'s order, the same
+    bits."""
+    n_t, n_m = x.shape[0], ends.shape[0]
+    out = np.empty((n_t, n_m))
+    for t in range(n_t):
+        for m in range(n_m):
+            i, j = ends[m, 0], ends[m, 1]
+            d0, d1, d2 = x[t, j, 0] - x[t, i, 0], x[t, j, 1] - x[t, i, 1], x[t, j, 2] - x[t, i, 2]
+            out[t, m] = math.sqrt(d0 * d0 + d1 * d1 + d2 * d2)
+    return out
+
+
+def member_lengths(net: Network, x: np.ndarray) -> np.ndarray:
+    """``net.member_lengths(x)`` (..., M), to the bit, by a compiled loop: no (T, M, 3)
+    differences (the energy check and the strain warning read every MuJoCo step's lengths)."""
+    x = np.asarray(x, float)
+    out = _length_kernel(np.ascontiguousarray(x.reshape(-1, net.n_nodes, 3)), net.members)
+    return out.reshape(x.shape[:-2] + (net.n_members,))
 
 
 def rod_forces(net: Network, x: np.ndarray) -> np.ndarray:
@@ -605,7 +627,7 @@ def potential_energy(
     The one energy both backends check their runs with: with damping off the total (this plus
     the kinetic energy) is conserved, so a rise means the integrator went unstable.
     """
-    length = net.member_lengths(x)
+    length = member_lengths(net, x)
     stretch = length - net.rest_length
     stretch = np.where(net.is_string, np.maximum(stretch, 0.0), stretch)
     if net.string_law is None:

@@ -34,6 +34,7 @@ from .forces import (
     joint_moments,
     law_history,
     member_forces,
+    member_lengths,
     string_strain,
 )
 from .network import Network
@@ -150,12 +151,69 @@ def _node_maps(net: Network) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     return padded(at_node, nr), padded(joints_at, nj), padded(pieces, nr)
 
 
+@njit(cache=True)
+def _stress_kernel(tension, moment, s_idx, r_idx, a_s, a_r, radius, second, rods_at, joints_at,
+                   rods_at_joint):  # fmt: skip  # pragma: no cover - compiled
+    """:func:`stress_from_loads_numpy` sample by sample, to the bit (the same products and
+    quotients in the same order; a maximum is exact): no padded (T, N, K) gathers."""
+    n_t, n_s, n_r, n_j, n_n = tension.shape[0], len(s_idx), len(r_idx), len(second), len(rods_at)
+    string, rod = np.empty((n_t, n_s)), np.empty((n_t, n_r))
+    bending, joint_node, node = np.empty((n_t, n_j)), np.empty((n_t, n_j)), np.empty((n_t, n_n))
+    abs_rod = np.zeros(n_r + 1)  # the last entry: the padding column's zero
+    bend = np.zeros(n_j + 1)
+    for t in range(n_t):
+        for c in range(n_s):
+            string[t, c] = max(tension[t, s_idx[c]], 0.0) / a_s[c]
+        for c in range(n_r):
+            rod[t, c] = -tension[t, r_idx[c]] / a_r[c]
+            abs_rod[c] = abs(rod[t, c])
+        for q in range(n_j):
+            bending[t, q] = moment[t, q] * radius[q] / second[q]
+            bend[q] = bending[t, q]
+        for i in range(n_n):
+            top_r = abs_rod[rods_at[i, 0]]
+            for k in range(1, rods_at.shape[1]):
+                top_r = max(top_r, abs_rod[rods_at[i, k]])
+            top_b = bend[joints_at[i, 0]]
+            for k in range(1, joints_at.shape[1]):
+                top_b = max(top_b, bend[joints_at[i, k]])
+            node[t, i] = top_r + top_b
+        for q in range(n_j):
+            top_r = abs_rod[rods_at_joint[q, 0]]
+            for k in range(1, rods_at_joint.shape[1]):
+                top_r = max(top_r, abs_rod[rods_at_joint[q, k]])
+            joint_node[t, q] = bending[t, q] + top_r
+    return string, rod, bending, joint_node, node
+
+
 def stress_from_loads(net: Network, tension: np.ndarray, moment: np.ndarray) -> tuple:
     """String, rod, bending, joint-node and per-node stress from member tensions and joint moments.
 
     Node stress (Eq. NodeStress): the largest rod axial stress at the node plus the largest
     bending stress of a joint there; joint-node stress: a joint's bending plus the larger axial
-    stress of its two pieces."""
+    stress of its two pieces. Compiled (:func:`_stress_kernel`), the numbers of
+    :func:`stress_from_loads_numpy` to the bit."""
+    tension = np.asarray(tension, float)
+    lead = tension.shape[:-1]
+    nj = len(net.joints)
+    s_idx, r_idx = net.strings, net.rods
+    out = _stress_kernel(
+        np.ascontiguousarray(tension.reshape(-1, net.n_members)),
+        np.ascontiguousarray(np.asarray(moment, float).reshape(-1, nj)),
+        s_idx,
+        r_idx,
+        np.asarray(net.area[s_idx], float),
+        np.asarray(net.area[r_idx], float),
+        np.asarray(net.joint_radius, float).reshape(nj) if nj else np.zeros(0),
+        np.asarray(net.joint_second_moment, float).reshape(nj) if nj else np.zeros(0),
+        *_node_maps(net),
+    )
+    widths = (len(s_idx), len(r_idx), nj, nj, net.n_nodes)
+    return tuple(a.reshape(lead + (w,)) for a, w in zip(out, widths))
+
+
+def stress_from_loads_numpy(net: Network, tension: np.ndarray, moment: np.ndarray) -> tuple:
+    """:func:`stress_from_loads` vectorized in numpy (padded gathers): the reference."""
     s_idx, r_idx = net.strings, net.rods
     string = np.maximum(tension[..., s_idx], 0.0) / net.area[s_idx]
     rod = -tension[..., r_idx] / net.area[r_idx]
@@ -307,7 +365,7 @@ def _law_history_of(traj: Trajectory) -> tuple[np.ndarray, np.ndarray]:
     cached = traj.cache.get("law_history")
     if cached is None:
         net = traj.network
-        cached = law_history(net, string_strain(net, net.member_lengths(traj.x)))
+        cached = law_history(net, string_strain(net, member_lengths(net, traj.x)))
         traj.cache["law_history"] = cached
     return cached
 
@@ -755,7 +813,7 @@ def _strain_warnings(traj: Trajectory) -> tuple[float, list[str]]:
     """The largest member strain of the run and, beyond :data:`MAX_MODEL_STRAIN`, the warning that
     the run has left the model's assumptions."""
     net = traj.network
-    stretch = (net.member_lengths(traj.x) - net.rest_length) / net.rest_length
+    stretch = (member_lengths(net, traj.x) - net.rest_length) / net.rest_length
     strain = np.where(
         net.is_string, np.maximum(stretch, 0.0), np.abs(stretch)
     )  # a slack string is unstrained

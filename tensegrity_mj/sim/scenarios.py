@@ -38,7 +38,7 @@ from ..errors import SimulationError
 from ..forces import LawTension, joint_moments, node_forces, potential_energy
 from ..mjcf import GeneratedModel, generate
 from ..mjcf.generator import law_actuator_name
-from ..mjcf.timestep import timestep_for
+from ..mjcf.timestep import timestep_for as _timestep_rule
 from ..network import Network
 from ..scenario import GRAVITY_MPS2, HalfSpace, Scenario
 from ..trajectory import Trajectory
@@ -79,6 +79,24 @@ class _Setup:
 def clear_model_cache() -> None:
     """Forget the compiled models (a study that edits ``gm.model`` in place starts afresh)."""
     _CACHE.clear()
+
+
+_RULE_STEPS: "OrderedDict[tuple, tuple]" = OrderedDict()
+
+
+def timestep_for(net: Network, obstacle_stiffness_N_per_m: float) -> float:
+    """:func:`tensegrity_mj.mjcf.timestep.timestep_for` (the step rule), cached per network and
+    obstacle stiffness: every case asks for it three times (the model, the energy check, the
+    warning), and it costs about 0.7 ms a call."""
+    key = (id(net), float(obstacle_stiffness_N_per_m))
+    hit = _RULE_STEPS.get(key)
+    if hit is not None and hit[0] is net:
+        return hit[1]
+    dt = _timestep_rule(net, obstacle_stiffness_N_per_m)
+    _RULE_STEPS[key] = (net, dt)
+    while len(_RULE_STEPS) > _CACHE_SIZE:
+        _RULE_STEPS.popitem(last=False)
+    return dt
 
 
 def model_for(
