@@ -1,0 +1,169 @@
+"""The compiled post-processing (member forces, joint moments and angles, lengths, stresses from
+loads, propeller clearance, the dense output's reader) against the vectorized numpy it replaced,
+and the rod check's critical member when a mirror twin's samples win (docs/stress.md, "The
+analysis' cost"; docs/beams.md, "Known defect").
+
+Where the compiled loop does the numpy code's arithmetic in its order the two agree to the bit;
+where it cannot (``atan2`` against numpy's ``arctan2``, a dot product summed in another order)
+they agree to a few units in the last place, and the tolerance below says how many."""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+import pytest
+
+from tensegrity_mj import forces, stress
+from tensegrity_mj.network import build_network
+from tensegrity_mj.spec import load_spec
+from tensegrity_mj.study import droplimits
+
+
+def _states(net, samples=400, spread=3e-3, seed=0):
+    """Node states near the design shape: positions spread by ``spread`` m, unit-scale
+    velocities."""
+    rng = np.random.default_rng(seed)
+    x = net.x0_body[None] + spread * rng.normal(size=(samples, net.n_nodes, 3))
+    return x, rng.normal(size=(samples, net.n_nodes, 3))
+
+
+def _nets():
+    table1, exp = load_spec("table1"), load_spec("experimental_vehicle")
+    return {
+        "tensegrity": build_network(table1),
+        "prop guard": build_network(table1, "prop_guard"),
+        "beams N = 16": build_network(exp.with_rod_segments(16)),
+        "string law, cable damping": dataclasses.replace(
+            build_network(load_spec("reference_wall").with_string_law("catalog")),
+            string_damping_law="cable",
+        ),
+    }
+
+
+NETS = _nets()
+
+
+@pytest.mark.parametrize("name", list(NETS))
+def test_member_forces_are_the_numpy_terms_to_the_bit(name):
+    """Elastic force, damper force and unit vector of every member, over a history, for one state
+    and with a law history given: the compiled loop's numbers are the numpy terms' exactly (the
+    same products, sums and quotients in the same order), a string law and the cable damping law
+    applied after it as before. The rods alone (dynamic buckling) and the lengths too."""
+    net = NETS[name]
+    x, v = _states(net, spread=2e-2 if net.string_law is not None else 3e-3)
+    d2 = forces.gathered(net, x, v)
+    elastic, damping, length, d = forces._member_terms(net, d2)
+    got = forces.member_forces(net, x, v)
+    for a, b in zip(got, (elastic, damping, d / length[..., None])):
+        assert np.array_equal(a, b)
+    one = forces._member_terms(net, forces.gathered(net, x[7], v[7]))  # a virgin law line
+    assert np.array_equal(forces.member_forces(net, x[7], v[7])[0], one[0])
+    assert np.array_equal(forces.rod_forces(net, x), elastic[:, net.rods])
+    assert np.array_equal(forces.member_lengths(net, x), net.member_lengths(x))
+    if net.string_law is not None:  # a history from elsewhere (the refinement's dense times)
+        rng = np.random.default_rng(1)
+        eps_max = np.abs(rng.normal(size=(len(x), len(net.strings)))) * 0.02
+        law = (eps_max, np.broadcast_to(rng.random((len(x), 1)) < 0.1, eps_max.shape))
+        want = forces._member_terms(net, d2, law)[0]
+        assert np.array_equal(forces.member_forces(net, x, v, law)[0], want)
+        assert not np.array_equal(want, elastic)  # the history mattered
+
+
+@pytest.mark.parametrize("name", ["tensegrity", "prop guard", "beams N = 16"])
+def test_joint_moments_and_angles_agree_with_numpy_to_round_off(name):
+    """Moments (straight and angled joints, the blended damping axis) and their end-node forces
+    within 1e-14 of the largest value, angles within 2e-15 rad (an angle near pi carries
+    4.4e-16 of round-off in either form): ``atan2`` is libm's, not numpy's, and a dot product is
+    summed in another order."""
+    net = NETS[name]
+    x, v = _states(net)
+    for a, b in zip(forces.joint_moments(net, x, v), forces.joint_moments_numpy(net, x, v)):
+        assert a.shape == b.shape
+        assert np.max(np.abs(a - b)) <= 1e-14 * np.max(np.abs(b))
+    angles = forces.joint_angles(net, x)
+    assert np.max(np.abs(angles - forces.joint_angles_numpy(net, x))) <= 2e-15
+    assert np.max(np.abs(angles)) > 1e-4  # the states do bend the joints
+    assert forces.joint_angles(net, x[0]).shape == (len(net.joints),)
+
+
+@pytest.mark.parametrize("name", list(NETS))
+def test_stresses_from_loads_are_the_numpy_ones_to_the_bit(name):
+    net = NETS[name]
+    rng = np.random.default_rng(2)
+    tension = 100.0 * rng.normal(size=(300, net.n_members))
+    moment = np.abs(rng.normal(size=(300, len(net.joints))))
+    got = stress.stress_from_loads(net, tension, moment)
+    want = stress.stress_from_loads_numpy(net, tension, moment)
+    for a, b in zip(got, want):
+        assert np.array_equal(a, b)
+    for a, b in zip(stress.stress_from_loads(net, tension[3], moment[3]), want):
+        assert np.array_equal(a, b[3])
+
+
+@pytest.mark.parametrize("name", ["tensegrity", "beams N = 16"])
+def test_prop_clearance_agrees_with_numpy_to_round_off(name):
+    """The smallest disc clearance of each propeller within 1e-16 m (3e-17 measured: 1e-15 of
+    the 15 mm clearances; a clearance is a small difference of two lengths), over states that
+    move the shell by 5 mm."""
+    net = NETS[name]
+    x, _ = _states(net, spread=5e-3)
+    got, want = stress.prop_clearance(net, x), stress.prop_clearance_numpy(net, x)
+    assert got.shape == want.shape == (len(x), len(net.prop_nodes))
+    assert np.max(np.abs(got - want)) <= 1e-16
+    assert np.ptp(want) > 1e-3  # the clearances do vary
+    assert stress.prop_clearance(net, x[0]).shape == (len(net.prop_nodes),)
+    assert stress.prop_clearance(NETS["prop guard"], x[0]) is None
+
+
+def test_dense_reader_is_the_compiled_runs_dense_output():
+    """The compiled reader of the compiled run's pieces gives RadauSolution's states (its einsum
+    sums the cubic's terms as (s + s^3) + s^2: bit-identical on this machine; asserted to 1e-15
+    of the state's scale), in the (m, N, 3) layout, between samples and at them."""
+    from tensegrity_mj.analytic import solver
+
+    captured = {}
+    reader = solver._dense_reader
+
+    def spy(dense_sol, n_nodes):
+        captured["sol"] = dense_sol
+        return reader(dense_sol, n_nodes)
+
+    net = build_network(load_spec("experimental_vehicle"))
+    solver._dense_reader = spy
+    try:
+        traj, _ = droplimits.drop(net, 1.0)
+    finally:
+        solver._dense_reader = reader
+    t = np.union1d(np.linspace(traj.t[0], traj.t[-1], 777), traj.t)
+    x, v = traj.dense(t)
+    y = np.atleast_2d(captured["sol"](t).T)
+    n3 = 3 * net.n_nodes
+    for got, want in ((x, y[:, :n3]), (v, y[:, n3:])):
+        assert got.shape == (len(t), net.n_nodes, 3) and got.flags.c_contiguous
+        assert np.max(np.abs(got.reshape(len(t), -1) - want)) <= 1e-15 * np.max(np.abs(want))
+    k = np.searchsorted(t, traj.t)
+    assert np.max(np.abs(x[k] - traj.x)) <= 1e-15 * np.max(np.abs(traj.x))
+
+
+def test_the_rod_check_judges_the_refined_peak_of_a_mirror_twin():
+    """The props-up drop of the experimental vehicle as beams (N = 16, safety factor 1) at
+    0.4069610978546708 m, a height where the secant limit search landed: the two mirror-image
+    pieces rod4_8_76 and rod5_10_91 peak alike, the samples' largest utilisation is rod5_10_91's
+    by 1e-13, and the refined peak (0.55 % above every sample, between them) is named on
+    rod4_8_76 by the tie rule. The rod check judged rod5_10_91 by its samples: utilisation
+    0.9991 where the neighbouring heights give 1.0046. It now judges the refined peak: 1.0046,
+    rod4_8_76, within 1e-4 of 0.40697 m's."""
+    spec = load_spec("experimental_vehicle")
+    beams = droplimits.with_safety_factor(build_network(spec.with_rod_segments(16)), 1.0)
+    att = {a.name: a for a in droplimits.drop_attitudes(build_network(spec), 8)}["props-up"]
+    found = {}
+    for h in (0.4069610978546708, 0.40697):
+        _, rep = droplimits.drop(beams, h, att.matrix)
+        found[h] = droplimits.check_utilisation(rep, ("rod_strength",))
+        check = rep.checks["rod_strength"]
+        assert check.member == rep.peak_members["rod"] == "rod4_8_76"
+        assert check.peak == rep.peaks["rod_stress_Pa"]
+    (u_miss, _, m_miss), (u_next, _, _) = found.values()
+    assert m_miss == "rod4_8_76"
+    assert u_miss == pytest.approx(u_next, abs=1e-4) and u_miss > 1.004
