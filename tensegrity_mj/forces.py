@@ -172,6 +172,54 @@ def law_history(net: Network, eps: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return eps_max, eps_max >= net.string_law.break_strain
 
 
+@njit(cache=True)
+def _backbone_value(e, s, eps):  # pragma: no cover - compiled
+    """:func:`law_backbone`'s stress at one strain, its arithmetic in its order."""
+    if not eps > 0.0:
+        return 0.0
+    k = np.searchsorted(e, eps, side="right") - 1
+    k = min(max(k, 0), len(e) - 2)
+    slope = (s[k + 1] - s[k]) / (e[k + 1] - e[k])
+    return s[k] + slope * (eps - e[k])
+
+
+@njit(cache=True)
+def _law_kernel(eps, eps_max, broken, e, s, linear_set, set_fraction, break_strain):  # pragma: no cover - compiled
+    """:func:`law_stress`'s stress (no derivative) elementwise over flat arrays, to the bit: the
+    loading curve, the linear-set unloading line below the largest strain, 0 once broken."""
+    out = np.empty(eps.shape[0])
+    for i in range(eps.shape[0]):
+        x = eps[i]
+        sig = _backbone_value(e, s, x)
+        if linear_set:
+            top = _backbone_value(e, s, eps_max[i])
+            eps_set = set_fraction * eps_max[i]
+            span = eps_max[i] - eps_set
+            if x < eps_max[i] and span > 0.0:
+                sig = (top / span) * (x - eps_set) if x > eps_set else 0.0
+        out[i] = 0.0 if (broken[i] or x >= break_strain) else sig
+    return out
+
+
+def law_stress_value(law, eps, eps_max, broken) -> np.ndarray:
+    """``law_stress(law, eps, eps_max, broken)[0]`` (any common shape) by a compiled loop, to the
+    bit: what the member forces of a trajectory read (the solver's right-hand side keeps the
+    numpy form, which also gives the derivative)."""
+    eps = np.asarray(eps, float)
+    shape = eps.shape
+    out = _law_kernel(
+        np.ascontiguousarray(eps.ravel()),
+        np.ascontiguousarray(np.broadcast_to(np.asarray(eps_max, float), shape).ravel()),
+        np.ascontiguousarray(np.broadcast_to(np.asarray(broken, bool), shape).ravel()),
+        np.asarray(law.strain, float),
+        np.asarray(law.stress_Pa, float),
+        law.unloading == "linear_set",
+        float(law.set_fraction),
+        float(law.break_strain),
+    )
+    return out.reshape(shape)
+
+
 def _law_elastic(net: Network, length, elastic, law_state):
     """``elastic`` with the strings' entries replaced by A sigma(eps, history)."""
     eps = string_strain(net, length)
@@ -180,7 +228,7 @@ def _law_elastic(net: Network, length, elastic, law_state):
             law_state = law_history(net, eps)
         else:
             law_state = (eps, np.zeros(eps.shape, bool))
-    sig = law_stress(net.string_law, eps, *law_state)[0]
+    sig = law_stress_value(net.string_law, eps, *law_state)
     out = np.array(elastic, float, copy=True)
     out[..., net.strings] = net.area[net.strings] * sig
     return out

@@ -167,3 +167,19 @@ def test_the_rod_check_judges_the_refined_peak_of_a_mirror_twin():
     (u_miss, _, m_miss), (u_next, _, _) = found.values()
     assert m_miss == "rod4_8_76"
     assert u_miss == pytest.approx(u_next, abs=1e-4) and u_miss > 1.004
+
+
+@pytest.mark.parametrize("unloading", ["linear_set", "elastic"])
+def test_the_compiled_string_law_is_law_stress_to_the_bit(unloading):
+    """The catalog line's law over strains from slack to past the break, with histories at,
+    above and below the strain and broken lines: the stress of ``forces.law_stress`` exactly."""
+    law = dataclasses.replace(NETS["string law, cable damping"].string_law, unloading=unloading)
+    rng = np.random.default_rng(3)
+    eps = 1.2 * law.break_strain * rng.normal(size=(500, 24))
+    eps_max = np.maximum(eps, law.break_strain * np.abs(rng.normal(size=eps.shape)))
+    eps_max[::3] = eps[::3]
+    broken = rng.random(eps.shape) < 0.05
+    got = forces.law_stress_value(law, eps, eps_max, broken)
+    want = forces.law_stress(law, eps, eps_max, broken)[0]
+    assert np.array_equal(got, want)
+    assert np.count_nonzero(want) > eps.size // 6  # loaded lines, not only slack or broken ones
