@@ -25,7 +25,7 @@ from __future__ import annotations
 import dataclasses
 import math
 from dataclasses import dataclass, field
-from functools import cached_property
+from functools import cached_property, lru_cache
 from typing import Callable
 
 import numpy as np
@@ -197,6 +197,31 @@ def dynamic_buckling(net: Network, t: np.ndarray, rod_stress: np.ndarray) -> dic
         {"stress": (T, K) outer-fibre stress (Pa), "pieces": K lists of rod columns,
         "time_above_euler_s": (K,), "omega_radps": (K,), "euler_load_N": (K,)}.
     """
+    groups, (e, a, r, length, p_e, omega, w0) = _buckling_constants(net)
+    rods = net.rods
+    force = np.maximum(rod_stress, 0.0) * net.area[rods]
+    load = np.stack([force[:, g].max(axis=1) for g in groups], axis=1)
+    p = load / p_e
+    q0 = w0 * np.clip(p[0], 0.0, 0.99) / (1.0 - np.clip(p[0], 0.0, 0.99))  # at rest: static bow
+    amp = _modal_growth(
+        np.ascontiguousarray(t, float), np.ascontiguousarray(p, float), omega, w0, q0
+    )
+    stress = load / a + e * r * (math.pi / length) ** 2 * amp
+    dt = np.diff(t, prepend=t[0])
+    above = ((p > 1.0) * dt[:, None]).sum(axis=0)
+    return {
+        "stress": stress,
+        "pieces": groups,
+        "time_above_euler_s": above,
+        "omega_radps": omega,
+        "euler_load_N": p_e,
+    }
+
+
+@lru_cache(maxsize=128)
+def _buckling_constants(net: Network) -> tuple:
+    """The full rods of :func:`dynamic_buckling` (their piece columns) and their constants (E, A,
+    r, buckling length, Euler load, first-mode frequency, initial bow), once per design."""
     rods = net.rods
     rod_ids = net.rod_id[rods]
     groups = [np.flatnonzero(rod_ids == k) for k in np.unique(rod_ids)]
@@ -218,25 +243,9 @@ def dynamic_buckling(net: Network, t: np.ndarray, rod_stress: np.ndarray) -> dic
                 s_along = np.linalg.norm(net.x0_body[n] - net.x0_body[ends[0]])
                 m_modal[g_k] += rigid * math.sin(math.pi * s_along / length[g_k]) ** 2
     omega = np.sqrt(k_modal / m_modal)
-    force = np.maximum(rod_stress, 0.0) * net.area[rods]
-    load = np.stack([force[:, g].max(axis=1) for g in groups], axis=1)
-    p = load / p_e
     ratio = spec.safety.buckling_imperfection_ratio if spec is not None else None
     w0 = (DEFAULT_IMPERFECTION_RATIO if ratio is None else ratio) * length
-    q0 = w0 * np.clip(p[0], 0.0, 0.99) / (1.0 - np.clip(p[0], 0.0, 0.99))  # at rest: static bow
-    amp = _modal_growth(
-        np.ascontiguousarray(t, float), np.ascontiguousarray(p, float), omega, w0, q0
-    )
-    stress = load / a + e * r * (math.pi / length) ** 2 * amp
-    dt = np.diff(t, prepend=t[0])
-    above = ((p > 1.0) * dt[:, None]).sum(axis=0)
-    return {
-        "stress": stress,
-        "pieces": groups,
-        "time_above_euler_s": above,
-        "omega_radps": omega,
-        "euler_load_N": p_e,
-    }
+    return groups, (e, a, r, length, p_e, omega, w0)
 
 
 # --------------------------------------------------------------------------------------------
