@@ -183,3 +183,26 @@ def test_the_compiled_string_law_is_law_stress_to_the_bit(unloading):
     want = forces.law_stress(law, eps, eps_max, broken)[0]
     assert np.array_equal(got, want)
     assert np.count_nonzero(want) > eps.size // 6  # loaded lines, not only slack or broken ones
+
+
+def test_mujoco_energy_check_agrees_with_the_numpy_energy():
+    """The energy check's compiled kinetic plus potential energy (members, joints, contact,
+    gravity; the modified energy's two-sample mean) within 1e-15 of the numpy form's on a MuJoCo
+    drop of the experimental vehicle, whose energy grows by 0.3 % in both."""
+    from tensegrity_mj.backends import get_backend
+    from tensegrity_mj.forces import potential_energy
+    from tensegrity_mj.scenario import HalfSpace, drop_scenario
+    from tensegrity_mj.sim import scenarios
+
+    spec = load_spec("experimental_vehicle")
+    net = build_network(spec)
+    sc = drop_scenario(spec, height_m=3.25)
+    traj = get_backend("mujoco").simulate(net, sc)
+    off = traj.extras["node_surface_offset_m"]
+    args = (sc.obstacle_stiffness_N_per_m, sc.normal, off, sc.gravity)
+    got = scenarios.energy(net, traj.x, traj.v, *args, traj.extras["timestep_s"], True)
+    pe = potential_energy(net, traj.x, (HalfSpace(tuple(sc.normal), off, args[0]),), True,
+                          traj.x[:1, :, 2])  # fmt: skip
+    want = 0.5 * np.einsum("n,tnk->t", net.mass, traj.v**2) + 0.5 * (pe + np.r_[pe[:1], pe[:-1]])
+    assert np.max(np.abs(got - want)) <= 1e-15 * np.max(np.abs(want))
+    assert (want.max() - want[0]) / want[0] == pytest.approx(0.0031, abs=2e-4)

@@ -33,6 +33,7 @@ from dataclasses import dataclass
 import mujoco
 import mujoco.rollout
 import numpy as np
+from numba import njit
 
 from ..errors import SimulationError
 from ..forces import LawTension, joint_moments, node_forces, potential_energy
@@ -359,6 +360,48 @@ def place(gm: GeneratedModel, scenario: Scenario) -> tuple[mujoco.MjModel, np.nd
     return model, state
 
 
+@njit(cache=True)
+def _energy_parts(x, v, mass, ends, stiffness, rest, slack, joints, xi, rest_angle, normal,
+                  offset, k_o, gravity, g):  # fmt: skip  # pragma: no cover - compiled
+    """(kinetic, potential) energy (T,) of node states: :func:`forces.potential_energy`'s terms
+    (members, slack strings storing none, bending joints, one penalty half-space, gravity above
+    the first sample's heights) in one pass, summed in sample order (round-off apart from the
+    numpy form; the energy only gates the stability check)."""
+    n_t, n_n = x.shape[0], x.shape[1]
+    ke, pe = np.empty(n_t), np.empty(n_t)
+    for t in range(n_t):
+        kin = 0.0
+        for n in range(n_n):
+            kin += mass[n] * (v[t, n, 0] ** 2 + v[t, n, 1] ** 2 + v[t, n, 2] ** 2)
+        ke[t] = 0.5 * kin
+        springs = 0.0
+        for m in range(ends.shape[0]):
+            i, j = ends[m, 0], ends[m, 1]
+            d0, d1, d2 = x[t, j, 0] - x[t, i, 0], x[t, j, 1] - x[t, i, 1], x[t, j, 2] - x[t, i, 2]
+            stretch = math.sqrt(d0 * d0 + d1 * d1 + d2 * d2) - rest[m]
+            if slack[m] and stretch < 0.0:
+                stretch = 0.0
+            springs += stiffness[m] * stretch * stretch
+        for q in range(joints.shape[0]):
+            b, m, e = joints[q, 0], joints[q, 1], joints[q, 2]
+            u0, u1, u2 = x[t, b, 0] - x[t, m, 0], x[t, b, 1] - x[t, m, 1], x[t, b, 2] - x[t, m, 2]
+            w0, w1, w2 = x[t, e, 0] - x[t, m, 0], x[t, e, 1] - x[t, m, 1], x[t, e, 2] - x[t, m, 2]
+            c0, c1, c2 = u1 * w2 - u2 * w1, u2 * w0 - u0 * w2, u0 * w1 - u1 * w0
+            theta = math.atan2(
+                math.sqrt(c0 * c0 + c1 * c1 + c2 * c2), u0 * w0 + u1 * w1 + u2 * w2
+            ) - rest_angle[q]
+            springs += xi[q] * theta * theta
+        contact, height = 0.0, 0.0
+        for n in range(n_n):
+            p = offset - (x[t, n, 0] * normal[0] + x[t, n, 1] * normal[1] + x[t, n, 2] * normal[2])
+            if p > 0.0:
+                contact += p * p
+            if gravity:
+                height += mass[n] * (x[t, n, 2] - x[0, n, 2])
+        pe[t] = 0.5 * springs + 0.5 * k_o * contact + g * height
+    return ke, pe
+
+
 def energy(
     net: Network,
     x: np.ndarray,
@@ -383,10 +426,32 @@ def energy(
     ``consecutive_steps``: the samples are every physics step (x_n - x_(n-1) = h v_n), so the term
     is -(U_n - U_(n-1)) / 2 to the same order: the potential energy averaged over the two samples,
     without evaluating forces (the force route costs about as much as the MuJoCo run itself)."""
-    ke = 0.5 * np.einsum("n,tnk->t", net.mass, v * v)
     obstacle = HalfSpace(
         tuple(np.asarray(normal, float)), surface_offset_m, contact_stiffness_N_per_m
     )
+    if net.string_law is None and (euler_step_s <= 0 or consecutive_steps):  # compiled
+        nj = len(net.joints)
+        ke, pe = _energy_parts(
+            np.ascontiguousarray(x, float),
+            np.ascontiguousarray(v, float),
+            np.asarray(net.mass, float),
+            net.members,
+            np.broadcast_to(np.asarray(net.stiffness, float), (net.n_members,)),
+            np.asarray(net.rest_length, float),
+            np.asarray(net.is_string, bool),
+            np.asarray(net.joints).reshape(nj, 3),
+            np.asarray(net.joint_stiffness, float).reshape(nj),
+            np.asarray(net.joint_rest_angle, float).reshape(nj),
+            np.asarray(normal, float),
+            float(surface_offset_m),
+            float(contact_stiffness_N_per_m),
+            bool(gravity),
+            GRAVITY_MPS2,
+        )
+        if euler_step_s > 0:
+            pe = 0.5 * (pe + np.concatenate([pe[:1], pe[:-1]]))
+        return ke + pe
+    ke = 0.5 * np.einsum("n,tnk->t", net.mass, v * v)
     pe = potential_energy(net, x, (obstacle,), gravity, x[:1, :, 2])
     pen = obstacle.penetration(x)
     if euler_step_s > 0 and consecutive_steps:
