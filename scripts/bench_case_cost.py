@@ -174,7 +174,8 @@ def print_share(label: str, res: dict) -> None:
         loads, analysis = (r["simulate"] - r["solve"]) / n * 1e3, r["analyze"] / n * 1e3
         print(f"  {label:<7} {name:<34} {n:4d} cases, a case: solve {r['solve'] / n * 1e3:6.1f} ms"
               f", the rest {rest / n * 1e3:6.1f} ms (loads {loads:.1f}, analysis {analysis:.1f}, "
-              f"touchdown {r['preload'] / n * 1e3:.1f}) = {rest / total * 100:4.1f} % of the case")  # fmt: skip
+              f"touchdown {r['preload'] / n * 1e3:.1f}) = {rest / total * 100:4.1f} % of the "
+              "case")  # fmt: skip
 
 
 def load() -> str:
@@ -295,7 +296,7 @@ def main(argv=None) -> int:
     p.add_argument(
         "--share-before",
         default=SHARE_BEFORE,
-        help=f"the commit the node model's analysis share is compared with (default {SHARE_BEFORE})",
+        help=f"the commit the node model's share is compared with (default {SHARE_BEFORE})",
     )
     p.add_argument("--skip", nargs="*", default=(), choices=("mujoco", "startup", "share"))
     args = p.parse_args(argv)
@@ -306,7 +307,8 @@ def main(argv=None) -> int:
     with tempfile.TemporaryDirectory() as tmp:
         before = unpack(args.before, Path(tmp) / "before")
         if "mujoco" not in args.skip:
-            print(f"\nMuJoCo CPU per case (simulate + stress analysis), {args.repeat} runs; {load()}")
+            print(f"\nMuJoCo CPU per case (simulate + stress analysis), {args.repeat} runs; "
+                  f"{load()}")  # fmt: skip
             res = {"before": mujoco_cases(before, args.repeat)}
             res["after"] = mujoco_cases(None, args.repeat)
             for name in res["after"]:
@@ -318,7 +320,8 @@ def main(argv=None) -> int:
                 ratio = min(b["cpu"]) / min(a["cpu"])
                 ratio_median = statistics.median(b["cpu"]) / statistics.median(a["cpu"])
                 print(f"  {name:<28} before {stats(b['cpu'])} | after {stats(a['cpu'])} | "
-                      f"{ratio:.2f}x (min), {ratio_median:.2f}x (median); peaks {same}")  # fmt: skip
+                      f"{ratio:.2f}x (min), {ratio_median:.2f}x (median); "
+                      f"peaks {same}")  # fmt: skip
             print(f"  (target 1.5x; peaks within {PEAK_RTOL:g} relative; {load()})")
 
         if "startup" not in args.skip:

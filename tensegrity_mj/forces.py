@@ -184,7 +184,9 @@ def _backbone_value(e, s, eps):  # pragma: no cover - compiled
 
 
 @njit(cache=True)
-def _law_kernel(eps, eps_max, broken, e, s, linear_set, set_fraction, break_strain):  # pragma: no cover - compiled
+def _law_kernel(
+    eps, eps_max, broken, e, s, linear_set, set_fraction, break_strain
+):  # pragma: no cover - compiled
     """:func:`law_stress`'s stress (no derivative) elementwise over flat arrays, to the bit: the
     loading curve, the linear-set unloading line below the largest strain, 0 once broken."""
     out = np.empty(eps.shape[0])

@@ -387,9 +387,10 @@ def _energy_parts(x, v, mass, ends, stiffness, rest, slack, joints, xi, rest_ang
             u0, u1, u2 = x[t, b, 0] - x[t, m, 0], x[t, b, 1] - x[t, m, 1], x[t, b, 2] - x[t, m, 2]
             w0, w1, w2 = x[t, e, 0] - x[t, m, 0], x[t, e, 1] - x[t, m, 1], x[t, e, 2] - x[t, m, 2]
             c0, c1, c2 = u1 * w2 - u2 * w1, u2 * w0 - u0 * w2, u0 * w1 - u1 * w0
-            theta = math.atan2(
-                math.sqrt(c0 * c0 + c1 * c1 + c2 * c2), u0 * w0 + u1 * w1 + u2 * w2
-            ) - rest_angle[q]
+            theta = (
+                math.atan2(math.sqrt(c0 * c0 + c1 * c1 + c2 * c2), u0 * w0 + u1 * w1 + u2 * w2)
+                - rest_angle[q]
+            )
             springs += xi[q] * theta * theta
         contact, height = 0.0, 0.0
         for n in range(n_n):
