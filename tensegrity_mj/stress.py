@@ -197,9 +197,10 @@ def stress_from_loads(net: Network, tension: np.ndarray, moment: np.ndarray) -> 
     lead = tension.shape[:-1]
     nj = len(net.joints)
     s_idx, r_idx = net.strings, net.rods
+    flat = np.ascontiguousarray(tension.reshape(-1, net.n_members))
     out = _stress_kernel(
-        np.ascontiguousarray(tension.reshape(-1, net.n_members)),
-        np.ascontiguousarray(np.asarray(moment, float).reshape(-1, nj)),
+        flat,
+        np.ascontiguousarray(np.asarray(moment, float).reshape(len(flat), nj)),
         s_idx,
         r_idx,
         np.asarray(net.area[s_idx], float),
