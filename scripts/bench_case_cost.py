@@ -13,14 +13,23 @@ Prints, in one run:
   trajectory and plot) timed ``--repeat`` times, wall-clock and CPU, after a warm-up run (the
   numba cache is then warm), for both checkouts; and ``python -X importtime`` of the command line's
   import, its largest packages;
+- **the node model's share outside the solve**: CPU a case of the compiled solve and of the rest
+  (the trajectory's member loads, ``stress.analyze``, a limit search's touchdown utilisation) on
+  the lumped and the N = 16 layouts, best estimates (``validate``) and allowables (the Table I
+  ``study montecarlo``), for this checkout and ``--share-before REV`` (default 288d14f); the
+  target is at most 10 % of a case;
 - with ``--node-model``: ``scripts/bench_study.py`` (per-case time of each kernel and part, the
   ratio to the modelled limit) and ``scripts/bench_limit_search.py`` (simulations per attitude).
+
+Every subprocess runs in the temporary folder, the old commit's ``models/`` as its package data:
+run from the repository's root, ``python -c`` would import this checkout as "before" too.
 
 The host's load average is printed beside every block: on a shared machine the wall-clock
 figures measure the share of the cores this run got, the CPU figures much less so, and the
 minimum is the least disturbed.
 
-    python scripts/bench_case_cost.py [--before af6f50b] [--repeat 7] [--node-model]
+    python scripts/bench_case_cost.py [--before af6f50b] [--share-before 288d14f] [--repeat 7]
+                                      [--skip mujoco startup share] [--node-model]
 """
 
 from __future__ import annotations
