@@ -457,6 +457,43 @@ def _refined_peak(
     return _refined_peaks(traj, [(series, pick, sign)], measure, margin)[0]
 
 
+@njit(cache=True)
+def _stage_best(values, sign, tt, lo, hi, keep_rtol):  # pragma: no cover - compiled
+    """One refinement stage of one peak over its windows' grids ``tt`` (W, P), ``values``
+    (W P, C) the series there: the best point (the largest ``sign`` x value over the columns;
+    the first of equal ones, as ``np.argmax``) of every window and of all, and the next stage's
+    windows, two grid spacings around each window's best point, for the windows within
+    ``keep_rtol`` of the best (a later stage raises a window by far less). Returns (value,
+    window, point, next lo, next hi): numpy's maxima, comparisons and bounds, to the bit."""
+    n_w, n_p = tt.shape
+    best = np.empty(n_w)
+    at = np.empty(n_w, np.int64)
+    for w in range(n_w):
+        for p in range(n_p):
+            r = w * n_p + p
+            m = sign * values[r, 0]
+            for c in range(1, values.shape[1]):
+                m = max(m, sign * values[r, c])
+            if p == 0 or m > best[w]:
+                best[w], at[w] = m, p
+    top = 0
+    for w in range(1, n_w):
+        if best[w] > best[top]:
+            top = w
+    value = best[top]
+    keep = best >= value - keep_rtol * abs(value)
+    n_keep = int(keep.sum())
+    new_lo, new_hi = np.empty(n_keep), np.empty(n_keep)
+    k = 0
+    for w in range(n_w):
+        if keep[w]:
+            step = (hi[w] - lo[w]) / (n_p - 1)
+            centre = tt[w, at[w]]
+            new_lo[k], new_hi[k] = max(centre - step, lo[w]), min(centre + step, hi[w])
+            k += 1
+    return value, top, at[top], new_lo, new_hi
+
+
 def _refined_peaks(
     traj: Trajectory, jobs: list, measure: str = DEFAULT_STRESS_MEASURE, margin: float | None = None
 ) -> list[tuple[float, float, int]]:
@@ -495,19 +532,16 @@ def _refined_peaks(
                 values = stresses[meas][pick][a:b]
             else:
                 values = pick(x[a:b], tension[a:b], moment[a:b])
-            fine = (sign * values).reshape(tt.shape + (-1,))
-            per_point = fine.max(axis=-1)
-            j = np.argmax(per_point, axis=1)
-            w = int(np.argmax(per_point[np.arange(len(j)), j]))
-            value = float(per_point[w, j[w]])
+            value, w, j, lo, hi = _stage_best(
+                np.ascontiguousarray(np.asarray(values, float).reshape(tt.size, -1)),
+                float(sign),
+                tt,
+                lo,
+                hi,
+                REFINE_KEEP,
+            )
             if value > out[i][0]:
-                out[i] = [value, float(tt[w, j[w]]), fine[w, j[w]]]
-            # the next stage: two spacings around the best point of each window still in the
-            # running (within REFINE_KEEP of the best: a later stage raises a window by far less)
-            keep = per_point[np.arange(len(j)), j] >= value - REFINE_KEEP * abs(value)
-            step = ((hi - lo) / (REFINE_POINTS - 1))[keep]
-            centre = tt[np.arange(len(j)), j][keep]
-            lo, hi = np.maximum(centre - step, lo[keep]), np.minimum(centre + step, hi[keep])
+                out[i] = [value, float(tt[w, j]), sign * values[w * REFINE_POINTS + j]]
             following.append((i, pick, sign, meas, lo, hi))
         state = following
     return [(job[2] * v, tb, _tie_column(row, v)) for (v, tb, row), job in zip(out, jobs)]
