@@ -25,13 +25,13 @@ from __future__ import annotations
 import dataclasses
 import math
 from dataclasses import dataclass, field
-from functools import cached_property
+from functools import cached_property, lru_cache
 from typing import Callable
 
 import numpy as np
 from numba import njit
 
-from .forces import member_forces
+from .forces import rod_forces
 from .network import Network
 from .spec import DEFAULT_IMPERFECTION_RATIO, Material
 from .trajectory import Trajectory
@@ -197,6 +197,31 @@ def dynamic_buckling(net: Network, t: np.ndarray, rod_stress: np.ndarray) -> dic
         {"stress": (T, K) outer-fibre stress (Pa), "pieces": K lists of rod columns,
         "time_above_euler_s": (K,), "omega_radps": (K,), "euler_load_N": (K,)}.
     """
+    groups, (e, a, r, length, p_e, omega, w0) = _buckling_constants(net)
+    rods = net.rods
+    force = np.maximum(rod_stress, 0.0) * net.area[rods]
+    load = np.stack([force[:, g].max(axis=1) for g in groups], axis=1)
+    p = load / p_e
+    q0 = w0 * np.clip(p[0], 0.0, 0.99) / (1.0 - np.clip(p[0], 0.0, 0.99))  # at rest: static bow
+    amp = _modal_growth(
+        np.ascontiguousarray(t, float), np.ascontiguousarray(p, float), omega, w0, q0
+    )
+    stress = load / a + e * r * (math.pi / length) ** 2 * amp
+    dt = np.diff(t, prepend=t[0])
+    above = ((p > 1.0) * dt[:, None]).sum(axis=0)
+    return {
+        "stress": stress,
+        "pieces": groups,
+        "time_above_euler_s": above,
+        "omega_radps": omega,
+        "euler_load_N": p_e,
+    }
+
+
+@lru_cache(maxsize=128)
+def _buckling_constants(net: Network) -> tuple:
+    """The full rods of :func:`dynamic_buckling` (their piece columns) and their constants (E, A,
+    r, buckling length, Euler load, first-mode frequency, initial bow), once per design."""
     rods = net.rods
     rod_ids = net.rod_id[rods]
     groups = [np.flatnonzero(rod_ids == k) for k in np.unique(rod_ids)]
@@ -218,25 +243,9 @@ def dynamic_buckling(net: Network, t: np.ndarray, rod_stress: np.ndarray) -> dic
                 s_along = np.linalg.norm(net.x0_body[n] - net.x0_body[ends[0]])
                 m_modal[g_k] += rigid * math.sin(math.pi * s_along / length[g_k]) ** 2
     omega = np.sqrt(k_modal / m_modal)
-    force = np.maximum(rod_stress, 0.0) * net.area[rods]
-    load = np.stack([force[:, g].max(axis=1) for g in groups], axis=1)
-    p = load / p_e
     ratio = spec.safety.buckling_imperfection_ratio if spec is not None else None
     w0 = (DEFAULT_IMPERFECTION_RATIO if ratio is None else ratio) * length
-    q0 = w0 * np.clip(p[0], 0.0, 0.99) / (1.0 - np.clip(p[0], 0.0, 0.99))  # at rest: static bow
-    amp = _modal_growth(
-        np.ascontiguousarray(t, float), np.ascontiguousarray(p, float), omega, w0, q0
-    )
-    stress = load / a + e * r * (math.pi / length) ** 2 * amp
-    dt = np.diff(t, prepend=t[0])
-    above = ((p > 1.0) * dt[:, None]).sum(axis=0)
-    return {
-        "stress": stress,
-        "pieces": groups,
-        "time_above_euler_s": above,
-        "omega_radps": omega,
-        "euler_load_N": p_e,
-    }
+    return groups, (e, a, r, length, p_e, omega, w0)
 
 
 # --------------------------------------------------------------------------------------------
@@ -312,6 +321,33 @@ def _critical(peaks: np.ndarray, allow: np.ndarray) -> int:
     return int(np.argmax(peaks / allow))
 
 
+TIE_RTOL = 1e-9
+"""Stresses this close (relative) are tied (``stress.TIE_RTOL`` is this one): mirror-image members
+of a symmetric attitude differ by round-off alone, 1e-15 to 1e-12."""
+
+
+def _with_refined(
+    c: int, top: float, allow: np.ndarray, members: list, peak: float, member: str
+) -> tuple[int, float]:
+    """The critical column and its peak, from the sampled critical column ``c`` (largest sample
+    ``top``) and the report's refined peak ``peak`` at ``member``: the refined member where its
+    utilisation is the larger (beyond a tie), else ``c`` with the larger of its two values.
+
+    The refined peak is a true value of its member's stress between samples; the samples'
+    critical column can be another member, a mirror image whose sampled value is round-off above
+    the refined member's samples but whose own peak between samples was never refined. Judging
+    that column by its samples alone under-reads the check by the sampling's miss (0.55 % on a
+    beam drop)."""
+    if member not in members:
+        return c, top
+    r = members.index(member)
+    if r == c:
+        return c, max(top, peak)
+    if peak / allow[r] > (1.0 + TIE_RTOL) * top / allow[c]:
+        return r, peak
+    return c, top
+
+
 def _yield_check(
     inputs: CheckInputs,
     name: str,
@@ -335,8 +371,7 @@ def _yield_check(
         allow = rate_raised(material, inputs.traj.t, history, youngs)
         col_max = history.max(axis=0)
         c = _critical(col_max, allow)
-        top = float(col_max[c])
-        peak = max(top, peak) if members[c] == member else top
+        c, peak = _with_refined(c, float(col_max[c]), allow, members, peak, member)
         allowable, member, equation = float(allow[c]), members[c], equation + RATED
     return _strength_check(name, peak, allowable, factor, member, equation)
 
@@ -492,11 +527,16 @@ def rod_strength(inputs: CheckInputs) -> Check | None:
         equation = "eta_r sigma_r < min(sigma_ry, sigma_rb) (RodStressLimit, RodBucklingLimit)"
     util = factor * inputs.compression / allow
     k, c = np.unravel_index(int(np.argmax(util)), util.shape)
-    peak = float(inputs.rod[k, c])
-    member = net.member_names[net.rods[c]]
-    if member == inputs.peak_members["rod"]:  # the refined rod peak, on the same critical piece
-        peak = max(peak, inputs.peaks["rod_stress_Pa"])
-    return _strength_check(ROD_STRENGTH, peak, float(allow[c]), factor, member, equation)
+    names = [net.member_names[m] for m in net.rods]
+    c, peak = _with_refined(
+        int(c),
+        float(inputs.rod[k, c]),
+        allow,
+        names,
+        inputs.peaks["rod_stress_Pa"],
+        inputs.peak_members["rod"],
+    )
+    return _strength_check(ROD_STRENGTH, peak, float(allow[c]), factor, names[c], equation)
 
 
 @design_check(
@@ -516,8 +556,7 @@ def rod_dynamic_buckling(inputs: CheckInputs) -> Check | None:
     t_b, rod_b = traj.t, inputs.rod
     if traj.dense is not None and len(traj.t) > 1:
         t_b = np.union1d(traj.t, np.linspace(traj.t[0], traj.t[-1], DYNAMIC_BUCKLING_POINTS))
-        x_b, v_b = traj.dense(t_b)
-        rod_b = -member_forces(net, x_b, v_b)[0][:, r_idx] / net.area[r_idx]
+        rod_b = -rod_forces(net, traj.dense(t_b)[0]) / net.area[r_idx]
     dyn = dynamic_buckling(net, t_b, rod_b)
     strength = np.array([inputs.rod_strengths[g].min() for g in dyn["pieces"]])
     col_max = dyn["stress"].max(axis=0)

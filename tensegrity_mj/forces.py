@@ -7,9 +7,11 @@ shape (..., N, 3): a leading batch axis (time samples) is allowed everywhere.
 
 from __future__ import annotations
 
+import math
 from functools import lru_cache
 
 import numpy as np
+from numba import njit
 
 from . import geometry
 from .network import Network
@@ -170,6 +172,56 @@ def law_history(net: Network, eps: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return eps_max, eps_max >= net.string_law.break_strain
 
 
+@njit(cache=True)
+def _backbone_value(e, s, eps):  # pragma: no cover - compiled
+    """:func:`law_backbone`'s stress at one strain, its arithmetic in its order."""
+    if not eps > 0.0:
+        return 0.0
+    k = np.searchsorted(e, eps, side="right") - 1
+    k = min(max(k, 0), len(e) - 2)
+    slope = (s[k + 1] - s[k]) / (e[k + 1] - e[k])
+    return s[k] + slope * (eps - e[k])
+
+
+@njit(cache=True)
+def _law_kernel(
+    eps, eps_max, broken, e, s, linear_set, set_fraction, break_strain
+):  # pragma: no cover - compiled
+    """:func:`law_stress`'s stress (no derivative) elementwise over flat arrays, to the bit: the
+    loading curve, the linear-set unloading line below the largest strain, 0 once broken."""
+    out = np.empty(eps.shape[0])
+    for i in range(eps.shape[0]):
+        x = eps[i]
+        sig = _backbone_value(e, s, x)
+        if linear_set:
+            top = _backbone_value(e, s, eps_max[i])
+            eps_set = set_fraction * eps_max[i]
+            span = eps_max[i] - eps_set
+            if x < eps_max[i] and span > 0.0:
+                sig = (top / span) * (x - eps_set) if x > eps_set else 0.0
+        out[i] = 0.0 if (broken[i] or x >= break_strain) else sig
+    return out
+
+
+def law_stress_value(law, eps, eps_max, broken) -> np.ndarray:
+    """``law_stress(law, eps, eps_max, broken)[0]`` (any common shape) by a compiled loop, to the
+    bit: what the member forces of a trajectory read (the solver's right-hand side keeps the
+    numpy form, which also gives the derivative)."""
+    eps = np.asarray(eps, float)
+    shape = eps.shape
+    out = _law_kernel(
+        np.ascontiguousarray(eps.ravel()),
+        np.ascontiguousarray(np.broadcast_to(np.asarray(eps_max, float), shape).ravel()),
+        np.ascontiguousarray(np.broadcast_to(np.asarray(broken, bool), shape).ravel()),
+        np.asarray(law.strain, float),
+        np.asarray(law.stress_Pa, float),
+        law.unloading == "linear_set",
+        float(law.set_fraction),
+        float(law.break_strain),
+    )
+    return out.reshape(shape)
+
+
 def _law_elastic(net: Network, length, elastic, law_state):
     """``elastic`` with the strings' entries replaced by A sigma(eps, history)."""
     eps = string_strain(net, length)
@@ -178,7 +230,7 @@ def _law_elastic(net: Network, length, elastic, law_state):
             law_state = law_history(net, eps)
         else:
             law_state = (eps, np.zeros(eps.shape, bool))
-    sig = law_stress(net.string_law, eps, *law_state)[0]
+    sig = law_stress_value(net.string_law, eps, *law_state)
     out = np.array(elastic, float, copy=True)
     out[..., net.strings] = net.area[net.strings] * sig
     return out
@@ -189,7 +241,7 @@ def broken_strings(net: Network, t: np.ndarray, x: np.ndarray) -> list[dict]:
     the law's break strain (it carries no force from the next sample on) and that strain."""
     if net.string_law is None or len(t) == 0:
         return []
-    eps = string_strain(net, net.member_lengths(x))
+    eps = string_strain(net, member_lengths(net, x))
     hit = eps >= net.string_law.break_strain
     out = []
     for col in np.flatnonzero(hit.any(axis=0)):
@@ -228,6 +280,30 @@ def cable_damping(spring: np.ndarray, viscous: np.ndarray):
     return d, cap * viscous**3 * inv3, f**3 * inv3
 
 
+@njit(cache=True)
+def _member_kernel(x, v, ends, stiffness, rest, floor, damping):  # pragma: no cover - compiled
+    """Linear elastic force, damper force, unit vector and length of every member at every sample
+    (T, N, 3):
+    :func:`_member_terms`'s arithmetic in its order (d.d and dv.d summed x, y, z; the damper's
+    rate dv.d / L), one pass over the samples without temporaries."""
+    n_t, n_m = x.shape[0], ends.shape[0]
+    lengths = np.empty((n_t, n_m))
+    elastic = np.empty((n_t, n_m))
+    damper = np.empty((n_t, n_m))
+    unit = np.empty((n_t, n_m, 3))
+    for t in range(n_t):
+        for m in range(n_m):
+            i, j = ends[m, 0], ends[m, 1]
+            d0, d1, d2 = x[t, j, 0] - x[t, i, 0], x[t, j, 1] - x[t, i, 1], x[t, j, 2] - x[t, i, 2]
+            w0, w1, w2 = v[t, j, 0] - v[t, i, 0], v[t, j, 1] - v[t, i, 1], v[t, j, 2] - v[t, i, 2]
+            length = math.sqrt(d0 * d0 + d1 * d1 + d2 * d2)
+            lengths[t, m] = length
+            elastic[t, m] = stiffness[m] * max(length - rest[m], floor[m])
+            damper[t, m] = damping[m] * ((w0 * d0 + w1 * d1 + w2 * d2) / length)
+            unit[t, m, 0], unit[t, m, 1], unit[t, m, 2] = d0 / length, d1 / length, d2 / length
+    return elastic, damper, unit, lengths
+
+
 def member_forces(
     net: Network, x: np.ndarray, v: np.ndarray, law_state=None
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -241,8 +317,138 @@ def member_forces(
         With a string law the strings' elastic force is A sigma(eps, history) instead
         (``law_state``: see :func:`_member_terms`).
     """
-    elastic, damping, length, d = _member_terms(net, gathered(net, x, v), law_state)
-    return elastic, damping, d / length[..., None]
+    x, v = np.asarray(x, float), np.asarray(v, float)
+    lead = x.shape[:-2]
+    flat = (-1, net.n_nodes, 3)
+    elastic, damping, unit, length = _member_kernel(
+        np.ascontiguousarray(x.reshape(flat)),
+        np.ascontiguousarray(np.broadcast_to(v, x.shape).reshape(flat)),
+        net.members,
+        np.broadcast_to(np.asarray(net.stiffness, float), (net.n_members,)),
+        np.asarray(net.rest_length, float),
+        _slack_floor(net),
+        np.broadcast_to(np.asarray(net.damping, float), (net.n_members,)),
+    )
+    nm = net.n_members
+    elastic, damping = elastic.reshape(lead + (nm,)), damping.reshape(lead + (nm,))
+    if net.string_law is not None:  # _member_terms' order: the law, then the cable damping
+        elastic = _law_elastic(net, length.reshape(lead + (nm,)), elastic, law_state)
+    if net.string_damping_law == "cable":
+        damping = np.where(net.is_string, cable_damping(elastic, damping)[0], damping)
+    return elastic, damping, unit.reshape(lead + (nm, 3))
+
+
+@njit(cache=True)
+def _elastic_kernel(x, ends, stiffness, rest, floor):  # pragma: no cover - compiled
+    """:func:`_member_kernel`'s elastic force alone, (T, K) for the members ``ends`` (K, 2)."""
+    n_t, n_m = x.shape[0], ends.shape[0]
+    out = np.empty((n_t, n_m))
+    for t in range(n_t):
+        for m in range(n_m):
+            i, j = ends[m, 0], ends[m, 1]
+            d0, d1, d2 = x[t, j, 0] - x[t, i, 0], x[t, j, 1] - x[t, i, 1], x[t, j, 2] - x[t, i, 2]
+            length = math.sqrt(d0 * d0 + d1 * d1 + d2 * d2)
+            out[t, m] = stiffness[m] * max(length - rest[m], floor[m])
+    return out
+
+
+@njit(cache=True)
+def _length_kernel(x, ends):  # pragma: no cover - compiled
+    """|x_j - x_i| (T, M) of the members ``ends`` (M, 2): ``geometry.norm3``'s order, the same
+    bits."""
+    n_t, n_m = x.shape[0], ends.shape[0]
+    out = np.empty((n_t, n_m))
+    for t in range(n_t):
+        for m in range(n_m):
+            i, j = ends[m, 0], ends[m, 1]
+            d0, d1, d2 = x[t, j, 0] - x[t, i, 0], x[t, j, 1] - x[t, i, 1], x[t, j, 2] - x[t, i, 2]
+            out[t, m] = math.sqrt(d0 * d0 + d1 * d1 + d2 * d2)
+    return out
+
+
+def member_lengths(net: Network, x: np.ndarray) -> np.ndarray:
+    """``net.member_lengths(x)`` (..., M), to the bit, by a compiled loop: no (T, M, 3)
+    differences (the energy check and the strain warning read every MuJoCo step's lengths)."""
+    x = np.asarray(x, float)
+    out = _length_kernel(np.ascontiguousarray(x.reshape(-1, net.n_nodes, 3)), net.members)
+    return out.reshape(x.shape[:-2] + (net.n_members,))
+
+
+def rod_forces(net: Network, x: np.ndarray) -> np.ndarray:
+    """Elastic axial force (T, R) of the rod pieces (``net.rods`` order, tension positive) at node
+    positions (T, N, 3): :func:`member_forces`' numbers for the rods, to the bit, without the
+    strings, the dampers and the velocities."""
+    r = net.rods
+    return _elastic_kernel(
+        np.ascontiguousarray(np.asarray(x, float).reshape(-1, net.n_nodes, 3)),
+        np.ascontiguousarray(net.members[r]),
+        np.broadcast_to(np.asarray(net.stiffness, float), (net.n_members,))[r],
+        np.asarray(net.rest_length, float)[r],
+        _slack_floor(net)[r],
+    )
+
+
+@njit(cache=True)
+def _angle_kernel(x, joints, rest):  # pragma: no cover - compiled
+    """:func:`joint_angles` sample by sample (scalar arithmetic: equal to round-off)."""
+    n_t, n_j = x.shape[0], joints.shape[0]
+    out = np.empty((n_t, n_j))
+    for t in range(n_t):
+        for q in range(n_j):
+            b, m, e = joints[q, 0], joints[q, 1], joints[q, 2]
+            u0, u1, u2 = x[t, b, 0] - x[t, m, 0], x[t, b, 1] - x[t, m, 1], x[t, b, 2] - x[t, m, 2]
+            w0, w1, w2 = x[t, e, 0] - x[t, m, 0], x[t, e, 1] - x[t, m, 1], x[t, e, 2] - x[t, m, 2]
+            c0, c1, c2 = u1 * w2 - u2 * w1, u2 * w0 - u0 * w2, u0 * w1 - u1 * w0
+            sin_ = math.sqrt(c0 * c0 + c1 * c1 + c2 * c2)
+            out[t, q] = math.atan2(sin_, u0 * w0 + u1 * w1 + u2 * w2) - rest[q]
+    return out
+
+
+@njit(cache=True)
+def _joint_kernel(x, v, joints, rest, alpha, beta, xi, c):  # pragma: no cover - compiled
+    """:func:`_joint_terms` sample by sample and joint by joint (the same formulas, scalar
+    arithmetic: equal to round-off, not to the bit). Returns (moment (T, J), f_b, f_e (T, J, 3))."""
+    n_t, n_j = x.shape[0], joints.shape[0]
+    mag = np.empty((n_t, n_j))
+    f_b = np.empty((n_t, n_j, 3))
+    f_e = np.empty((n_t, n_j, 3))
+    u, w, du, dw = np.empty(3), np.empty(3), np.empty(3), np.empty(3)
+    cr, rel, mv = np.empty(3), np.empty(3), np.empty(3)  # noqa: F841 (scratch)
+    for t in range(n_t):
+        for q in range(n_j):
+            b, m, e = joints[q, 0], joints[q, 1], joints[q, 2]
+            for k in range(3):
+                u[k] = x[t, b, k] - x[t, m, k]
+                w[k] = x[t, e, k] - x[t, m, k]
+                du[k] = v[t, b, k] - v[t, m, k]
+                dw[k] = v[t, e, k] - v[t, m, k]
+            uu = u[0] * u[0] + u[1] * u[1] + u[2] * u[2]
+            ww = w[0] * w[0] + w[1] * w[1] + w[2] * w[2]
+            uw = u[0] * w[0] + u[1] * w[1] + u[2] * w[2]
+            inv_u, inv_w = 1.0 / uu, 1.0 / ww
+            for k in range(3):
+                k1, k2 = (k + 1) % 3, (k + 2) % 3
+                cr[k] = u[k1] * w[k2] - u[k2] * w[k1]
+                rel[k] = (w[k1] * dw[k2] - w[k2] * dw[k1]) * inv_w - (
+                    u[k1] * du[k2] - u[k2] * du[k1]
+                ) * inv_u
+            sin_lulw = math.sqrt(cr[0] * cr[0] + cr[1] * cr[1] + cr[2] * cr[2])
+            phi = math.atan2(sin_lulw, uw)
+            den = sin_lulw + 1e-300
+            n0, n1, n2 = cr[0] / den, cr[1] / den, cr[2] / den
+            theta2 = alpha[q] * (math.pi - phi) ** 2
+            c_axis = c[q] * theta2 / (theta2 + beta[q])
+            along = rel[0] * n0 + rel[1] * n1 + rel[2] * n2
+            lead = xi[q] * (phi - rest[q]) + c_axis * along
+            mv[0] = lead * n0 + (c[q] - c_axis) * rel[0]
+            mv[1] = lead * n1 + (c[q] - c_axis) * rel[1]
+            mv[2] = lead * n2 + (c[q] - c_axis) * rel[2]
+            mag[t, q] = math.sqrt(mv[0] * mv[0] + mv[1] * mv[1] + mv[2] * mv[2])
+            for k in range(3):
+                k1, k2 = (k + 1) % 3, (k + 2) % 3
+                f_b[t, q, k] = (mv[k1] * u[k2] - mv[k2] * u[k1]) * inv_u
+                f_e[t, q, k] = (w[k1] * mv[k2] - w[k2] * mv[k1]) * inv_w
+    return mag, f_b, f_e
 
 
 def joint_moments(
@@ -264,6 +470,22 @@ def joint_moments(
         (moment, f_b, f_e): moment magnitudes (..., J) N m, and forces (..., J, 3) on the joint's
         end nodes b and e; the joint node m carries -(f_b + f_e).
     """
+    nj = len(net.joints)
+    x, v = np.asarray(x, float), np.asarray(v, float)
+    lead = x.shape[:-2]
+    flat = (-1, net.n_nodes, 3)
+    mag, f_b, f_e = _joint_kernel(
+        np.ascontiguousarray(x.reshape(flat)),
+        np.ascontiguousarray(np.broadcast_to(v, x.shape).reshape(flat)),
+        np.asarray(net.joints),
+        *_joint_constants(net),
+    )
+    return mag.reshape(lead + (nj,)), f_b.reshape(lead + (nj, 3)), f_e.reshape(lead + (nj, 3))
+
+
+def joint_moments_numpy(net: Network, x: np.ndarray, v: np.ndarray) -> tuple:
+    """:func:`joint_moments` by the vectorized numpy kernel (:func:`_joint_terms`, the node
+    model's right-hand side): the reference the compiled one is tested against."""
     nj = len(net.joints)
     mag, f2 = _joint_terms(net, gathered(net, x, v), net.n_members, True)
     return mag, f2[..., :nj, :], f2[..., nj:, :]
@@ -342,6 +564,17 @@ def node_forces_gathered(net: Network, d2: np.ndarray, law_state=None) -> np.nda
 
 def joint_angles(net: Network, x: np.ndarray) -> np.ndarray:
     """Deviation of each joint's interior angle from its rest angle (rad), (..., J)."""
+    x = np.asarray(x, float)
+    out = _angle_kernel(
+        np.ascontiguousarray(x.reshape(-1, net.n_nodes, 3)),
+        np.asarray(net.joints),
+        np.broadcast_to(np.asarray(net.joint_rest_angle, float), (len(net.joints),)),
+    )
+    return out.reshape(x.shape[:-2] + (len(net.joints),))
+
+
+def joint_angles_numpy(net: Network, x: np.ndarray) -> np.ndarray:
+    """:func:`joint_angles` vectorized in numpy: the reference the compiled one is tested with."""
     nj = len(net.joints)
     dx = _differences(net, np.asarray(x, float), members=False)
     u, w = dx[..., :nj, :], dx[..., nj:, :]
@@ -444,7 +677,7 @@ def potential_energy(
     The one energy both backends check their runs with: with damping off the total (this plus
     the kinetic energy) is conserved, so a rise means the integrator went unstable.
     """
-    length = net.member_lengths(x)
+    length = member_lengths(net, x)
     stretch = length - net.rest_length
     stretch = np.where(net.is_string, np.maximum(stretch, 0.0), stretch)
     if net.string_law is None:

@@ -23,8 +23,10 @@ from dataclasses import dataclass, field
 from functools import lru_cache
 
 import numpy as np
+from numba import njit
 
 from . import geometry
+from .checks import TIE_RTOL as CHECKS_TIE_RTOL
 from .checks import CheckInputs, report_number, run_checks, string_design_material
 from .forces import (
     broken_strings,
@@ -32,6 +34,7 @@ from .forces import (
     joint_moments,
     law_history,
     member_forces,
+    member_lengths,
     string_strain,
 )
 from .network import Network
@@ -148,12 +151,70 @@ def _node_maps(net: Network) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     return padded(at_node, nr), padded(joints_at, nj), padded(pieces, nr)
 
 
+@njit(cache=True)
+def _stress_kernel(tension, moment, s_idx, r_idx, a_s, a_r, radius, second, rods_at, joints_at,
+                   rods_at_joint):  # fmt: skip  # pragma: no cover - compiled
+    """:func:`stress_from_loads_numpy` sample by sample, to the bit (the same products and
+    quotients in the same order; a maximum is exact): no padded (T, N, K) gathers."""
+    n_t, n_s, n_r, n_j, n_n = tension.shape[0], len(s_idx), len(r_idx), len(second), len(rods_at)
+    string, rod = np.empty((n_t, n_s)), np.empty((n_t, n_r))
+    bending, joint_node, node = np.empty((n_t, n_j)), np.empty((n_t, n_j)), np.empty((n_t, n_n))
+    abs_rod = np.zeros(n_r + 1)  # the last entry: the padding column's zero
+    bend = np.zeros(n_j + 1)
+    for t in range(n_t):
+        for c in range(n_s):
+            string[t, c] = max(tension[t, s_idx[c]], 0.0) / a_s[c]
+        for c in range(n_r):
+            rod[t, c] = -tension[t, r_idx[c]] / a_r[c]
+            abs_rod[c] = abs(rod[t, c])
+        for q in range(n_j):
+            bending[t, q] = moment[t, q] * radius[q] / second[q]
+            bend[q] = bending[t, q]
+        for i in range(n_n):
+            top_r = abs_rod[rods_at[i, 0]]
+            for k in range(1, rods_at.shape[1]):
+                top_r = max(top_r, abs_rod[rods_at[i, k]])
+            top_b = bend[joints_at[i, 0]]
+            for k in range(1, joints_at.shape[1]):
+                top_b = max(top_b, bend[joints_at[i, k]])
+            node[t, i] = top_r + top_b
+        for q in range(n_j):
+            top_r = abs_rod[rods_at_joint[q, 0]]
+            for k in range(1, rods_at_joint.shape[1]):
+                top_r = max(top_r, abs_rod[rods_at_joint[q, k]])
+            joint_node[t, q] = bending[t, q] + top_r
+    return string, rod, bending, joint_node, node
+
+
 def stress_from_loads(net: Network, tension: np.ndarray, moment: np.ndarray) -> tuple:
     """String, rod, bending, joint-node and per-node stress from member tensions and joint moments.
 
     Node stress (Eq. NodeStress): the largest rod axial stress at the node plus the largest
     bending stress of a joint there; joint-node stress: a joint's bending plus the larger axial
-    stress of its two pieces."""
+    stress of its two pieces. Compiled (:func:`_stress_kernel`), the numbers of
+    :func:`stress_from_loads_numpy` to the bit."""
+    tension = np.asarray(tension, float)
+    lead = tension.shape[:-1]
+    nj = len(net.joints)
+    s_idx, r_idx = net.strings, net.rods
+    flat = np.ascontiguousarray(tension.reshape(-1, net.n_members))
+    out = _stress_kernel(
+        flat,
+        np.ascontiguousarray(np.asarray(moment, float).reshape(len(flat), nj)),
+        s_idx,
+        r_idx,
+        np.asarray(net.area[s_idx], float),
+        np.asarray(net.area[r_idx], float),
+        np.asarray(net.joint_radius, float).reshape(nj) if nj else np.zeros(0),
+        np.asarray(net.joint_second_moment, float).reshape(nj) if nj else np.zeros(0),
+        *_node_maps(net),
+    )
+    widths = (len(s_idx), len(r_idx), nj, nj, net.n_nodes)
+    return tuple(a.reshape(lead + (w,)) for a, w in zip(out, widths))
+
+
+def stress_from_loads_numpy(net: Network, tension: np.ndarray, moment: np.ndarray) -> tuple:
+    """:func:`stress_from_loads` vectorized in numpy (padded gathers): the reference."""
     s_idx, r_idx = net.strings, net.rods
     string = np.maximum(tension[..., s_idx], 0.0) / net.area[s_idx]
     rod = -tension[..., r_idx] / net.area[r_idx]
@@ -167,12 +228,80 @@ def stress_from_loads(net: Network, tension: np.ndarray, moment: np.ndarray) -> 
     return string, rod, bending, joint_node, node
 
 
+@njit(cache=True)
+def _clearance_kernel(x, faces, props, flip, radius, n_shell):  # pragma: no cover - compiled
+    """:func:`prop_clearance_numpy` sample by sample: each face's outward unit normal n (the
+    vertices' cross product, turned away from the shell's centroid), the plane's distance from
+    each disc centre minus the disc's reach radius |n - (n.a) a|, the smallest over the faces.
+    Scalar arithmetic, no (T, P, 20) temporaries: equal to round-off."""
+    n_t, n_p = x.shape[0], props.shape[0]
+    out = np.empty((n_t, n_p))
+    for t in range(n_t):
+        p0, p1, p2 = props[0], props[1], props[2]
+        e0 = x[t, p1, 0] - x[t, p0, 0], x[t, p1, 1] - x[t, p0, 1], x[t, p1, 2] - x[t, p0, 2]
+        e1 = x[t, p2, 0] - x[t, p0, 0], x[t, p2, 1] - x[t, p0, 1], x[t, p2, 2] - x[t, p0, 2]
+        a0 = e0[1] * e1[2] - e0[2] * e1[1]
+        a1 = e0[2] * e1[0] - e0[0] * e1[2]
+        a2 = e0[0] * e1[1] - e0[1] * e1[0]
+        if flip:
+            a0, a1, a2 = -a0, -a1, -a2
+        la = math.sqrt(a0 * a0 + a1 * a1 + a2 * a2)
+        a0, a1, a2 = a0 / la, a1 / la, a2 / la
+        c0 = c1 = c2 = 0.0
+        for i in range(n_shell):
+            c0 += x[t, i, 0]
+            c1 += x[t, i, 1]
+            c2 += x[t, i, 2]
+        c0, c1, c2 = c0 / n_shell, c1 / n_shell, c2 / n_shell
+        for k in range(n_p):
+            out[t, k] = np.inf
+        for f in range(faces.shape[0]):
+            i, j, m = faces[f, 0], faces[f, 1], faces[f, 2]
+            u0, u1, u2 = x[t, j, 0] - x[t, i, 0], x[t, j, 1] - x[t, i, 1], x[t, j, 2] - x[t, i, 2]
+            w0, w1, w2 = x[t, m, 0] - x[t, i, 0], x[t, m, 1] - x[t, i, 1], x[t, m, 2] - x[t, i, 2]
+            n0, n1, n2 = u1 * w2 - u2 * w1, u2 * w0 - u0 * w2, u0 * w1 - u1 * w0
+            g0 = (x[t, i, 0] + x[t, j, 0] + x[t, m, 0]) / 3.0 - c0
+            g1 = (x[t, i, 1] + x[t, j, 1] + x[t, m, 1]) / 3.0 - c1
+            g2 = (x[t, i, 2] + x[t, j, 2] + x[t, m, 2]) / 3.0 - c2
+            if n0 * g0 + n1 * g1 + n2 * g2 < 0.0:
+                n0, n1, n2 = -n0, -n1, -n2
+            ln = math.sqrt(n0 * n0 + n1 * n1 + n2 * n2)
+            n0, n1, n2 = n0 / ln, n1 / ln, n2 / ln
+            plane = n0 * x[t, i, 0] + n1 * x[t, i, 1] + n2 * x[t, i, 2]
+            na = a0 * n0 + a1 * n1 + a2 * n2
+            reach = radius * math.sqrt(max(1.0 - na * na, 0.0))
+            for k in range(n_p):
+                q = props[k]
+                d = plane - (x[t, q, 0] * n0 + x[t, q, 1] * n1 + x[t, q, 2] * n2)
+                out[t, k] = min(out[t, k], d - reach)
+    return out
+
+
 def prop_clearance(net: Network, x: np.ndarray) -> np.ndarray | None:
     """Smallest clearance of each propeller disc from the shell's face planes (..., P), m.
 
     The disc sits at its quadcopter node with the axis normal to the plane of the four quadcopter
     nodes (body z at rest) and the propeller radius; negative means it crosses a face plane.
+    Compiled (:func:`_clearance_kernel`); :func:`prop_clearance_numpy` is the vectorized form.
     """
+    if net.face_nodes is None:
+        return None
+    x = np.asarray(x, float)
+    p = np.asarray(net.prop_nodes)
+    axis0 = np.cross(net.x0_body[p[1]] - net.x0_body[p[0]], net.x0_body[p[2]] - net.x0_body[p[0]])
+    out = _clearance_kernel(
+        np.ascontiguousarray(x.reshape(-1, net.n_nodes, 3)),
+        np.ascontiguousarray(geometry.faces()),
+        p,
+        bool(axis0[2] < 0),
+        float(net.prop_radius_m),
+        geometry.N_SHELL_NODES,
+    )
+    return out.reshape(x.shape[:-2] + (len(p),))
+
+
+def prop_clearance_numpy(net: Network, x: np.ndarray) -> np.ndarray | None:
+    """:func:`prop_clearance` vectorized over samples, faces and discs (numpy)."""
     if net.face_nodes is None:
         return None
     x = np.asarray(x)
@@ -226,20 +355,40 @@ def _law_state_at(traj: Trajectory, t: np.ndarray):
     net = traj.network
     if net.string_law is None:
         return None
-    eps_max, broken = law_history(net, string_strain(net, net.member_lengths(traj.x)))
+    eps_max, broken = _law_history_of(traj)
     k = np.clip(np.searchsorted(traj.t, np.asarray(t, float), side="left"), 0, len(traj.t) - 1)
     return eps_max[k], broken[k]
 
 
+def _law_history_of(traj: Trajectory) -> tuple[np.ndarray, np.ndarray]:
+    """The samples' string-law history (:func:`law_history`), computed once per trajectory (every
+    refinement stage reads it)."""
+    cached = traj.cache.get("law_history")
+    if cached is None:
+        net = traj.network
+        cached = law_history(net, string_strain(net, member_lengths(net, traj.x)))
+        traj.cache["law_history"] = cached
+    return cached
+
+
 def _loads_at(traj: Trajectory, t: np.ndarray, measure: str):
+    """(x, axial forces, joint moments) at dense-output times ``t`` in one stress measure."""
+    x, loads = _loads_in(traj, t, (measure,))
+    return (x,) + loads[measure]
+
+
+def _loads_in(traj: Trajectory, t: np.ndarray, measures) -> tuple[np.ndarray, dict]:
+    """Node positions at dense-output times ``t`` and the loads ``{measure: (axial forces,
+    joint moments)}`` of each of ``measures``, from one dense-output and member-force evaluation
+    (each value is a sample's own: the same numbers as one measure alone)."""
     net = traj.network
     x, v = traj.dense(t)
     tension, damping, _ = member_forces(net, x, v, _law_state_at(traj, t))
-    if measure == "total" and len(net.joints):
+    if "total" in measures and len(net.joints):
         moment = joint_moments(net, x, v)[0]
     else:
         moment = np.zeros((len(t), len(net.joints)))
-    return (x,) + measured_loads(net, measure, x, tension, damping, moment)
+    return x, {m: measured_loads(net, m, x, tension, damping, moment) for m in measures}
 
 
 REFINE_POINTS = 21
@@ -265,7 +414,7 @@ around the largest sample and one around a local maximum 1e-3 below it (docs/str
 peaks"); the margin is 10x that."""
 
 
-TIE_RTOL = 1e-9
+TIE_RTOL = CHECKS_TIE_RTOL
 """Members whose stresses at the peak are this close (relative) are tied, and the peak names the
 first of them (the lowest column). A symmetric attitude loads mirror-image members equally (the
 two propellers of a props-up drop): their values then differ by round-off alone, 1e-15 to 1e-12
@@ -308,58 +457,94 @@ def _refined_peak(
     return _refined_peaks(traj, [(series, pick, sign)], measure, margin)[0]
 
 
+@njit(cache=True)
+def _stage_best(values, sign, tt, lo, hi, keep_rtol):  # pragma: no cover - compiled
+    """One refinement stage of one peak over its windows' grids ``tt`` (W, P), ``values``
+    (W P, C) the series there: the best point (the largest ``sign`` x value over the columns;
+    the first of equal ones, as ``np.argmax``) of every window and of all, and the next stage's
+    windows, two grid spacings around each window's best point, for the windows within
+    ``keep_rtol`` of the best (a later stage raises a window by far less). Returns (value,
+    window, point, next lo, next hi): numpy's maxima, comparisons and bounds, to the bit."""
+    n_w, n_p = tt.shape
+    best = np.empty(n_w)
+    at = np.empty(n_w, np.int64)
+    for w in range(n_w):
+        for p in range(n_p):
+            r = w * n_p + p
+            m = sign * values[r, 0]
+            for c in range(1, values.shape[1]):
+                m = max(m, sign * values[r, c])
+            if p == 0 or m > best[w]:
+                best[w], at[w] = m, p
+    top = 0
+    for w in range(1, n_w):
+        if best[w] > best[top]:
+            top = w
+    value = best[top]
+    keep = best >= value - keep_rtol * abs(value)
+    n_keep = int(keep.sum())
+    new_lo, new_hi = np.empty(n_keep), np.empty(n_keep)
+    k = 0
+    for w in range(n_w):
+        if keep[w]:
+            step = (hi[w] - lo[w]) / (n_p - 1)
+            centre = tt[w, at[w]]
+            new_lo[k], new_hi[k] = max(centre - step, lo[w]), min(centre + step, hi[w])
+            k += 1
+    return value, top, at[top], new_lo, new_hi
+
+
 def _refined_peaks(
     traj: Trajectory, jobs: list, measure: str = DEFAULT_STRESS_MEASURE, margin: float | None = None
 ) -> list[tuple[float, float, int]]:
-    """:func:`_refined_peak` of several peaks ``jobs`` = [(series, pick, sign), ...] in one
-    measure, each refined as if alone: a stage's grids of every peak go through one dense-output
-    and load evaluation (four calls in all instead of four per peak, most of an analysis's cost).
-    ``pick`` is ``pick(x, tension, moment)``, or an int ``which`` for the series ``which`` of
-    :func:`stress_from_loads` (0 string, 1 rod, 2 bending, 3 joint node, 4 node), computed once
-    per stage for all such peaks. Everything is evaluated sample by sample, so every peak gets
-    the values, and the result, it gets alone, to the bit (``scripts/bit_identity.py``)."""
+    """:func:`_refined_peak` of several peaks ``jobs`` = [(series, pick, sign), ...] or
+    [(series, pick, sign, measure), ...] (a job's own measure; default ``measure``), each refined
+    as if alone: a stage's grids of every peak, in both measures, go through one dense-output and
+    member-force evaluation (four calls in all instead of four per peak and measure, most of an
+    analysis's cost). ``pick`` is ``pick(x, tension, moment)``, or an int ``which`` for the series
+    ``which`` of :func:`stress_from_loads` (0 string, 1 rod, 2 bending, 3 joint node, 4 node),
+    computed once per stage and measure for all such peaks. Everything is evaluated sample by
+    sample, so every peak gets the values, and the result, it gets alone."""
     t = traj.t
     out, state = [], []
-    for series, pick, sign in jobs:
+    for series, pick, sign, *own in jobs:
         flat = sign * series
         k, col = np.unravel_index(int(np.argmax(flat)), flat.shape)
         out.append([float(flat[k, col]), float(t[k]), flat[k]])  # the row at the peak
         if traj.dense is None or len(t) < 2:
             continue
         ks = _candidate_samples(flat, PEAK_MARGIN if margin is None else margin)
-        state.append(
-            (len(out) - 1, pick, sign, t[np.maximum(ks - 1, 0)], t[np.minimum(ks + 1, len(t) - 1)])
-        )
+        lo, hi = t[np.maximum(ks - 1, 0)], t[np.minimum(ks + 1, len(t) - 1)]
+        state.append((len(out) - 1, pick, sign, own[0] if own else measure, lo, hi))
     u = np.linspace(0.0, 1.0, REFINE_POINTS)
     for _ in range(REFINE_STAGES if state else 0):
-        grids = [lo[:, None] + (hi - lo)[:, None] * u for _, _, _, lo, hi in state]
-        x, tension, moment = _loads_at(traj, np.concatenate([g.ravel() for g in grids]), measure)
+        grids = [lo[:, None] + (hi - lo)[:, None] * u for *_, lo, hi in state]
+        measures = tuple(sorted({job[3] for job in state}))
+        x, loads = _loads_in(traj, np.concatenate([g.ravel() for g in grids]), measures)
         bounds = np.cumsum([0] + [g.size for g in grids])
-        stresses = None  # stress_from_loads at every point, once per stage, for integer picks
+        stresses = {}  # stress_from_loads at every point, once per stage and measure
         following = []
-        for (i, pick, sign, lo, hi), tt, a, b in zip(state, grids, bounds[:-1], bounds[1:]):
+        for (i, pick, sign, meas, lo, hi), tt, a, b in zip(state, grids, bounds[:-1], bounds[1:]):
+            tension, moment = loads[meas]
             if isinstance(pick, int):
-                if stresses is None:
-                    stresses = stress_from_loads(traj.network, tension, moment)
-                values = stresses[pick][a:b]
+                if meas not in stresses:
+                    stresses[meas] = stress_from_loads(traj.network, tension, moment)
+                values = stresses[meas][pick][a:b]
             else:
                 values = pick(x[a:b], tension[a:b], moment[a:b])
-            fine = (sign * values).reshape(tt.shape + (-1,))
-            per_point = fine.max(axis=-1)
-            j = np.argmax(per_point, axis=1)
-            w = int(np.argmax(per_point[np.arange(len(j)), j]))
-            value = float(per_point[w, j[w]])
+            value, w, j, lo, hi = _stage_best(
+                np.ascontiguousarray(np.asarray(values, float).reshape(tt.size, -1)),
+                float(sign),
+                tt,
+                lo,
+                hi,
+                REFINE_KEEP,
+            )
             if value > out[i][0]:
-                out[i] = [value, float(tt[w, j[w]]), fine[w, j[w]]]
-            # the next stage: two spacings around the best point of each window still in the
-            # running (within REFINE_KEEP of the best: a later stage raises a window by far less)
-            keep = per_point[np.arange(len(j)), j] >= value - REFINE_KEEP * abs(value)
-            step = ((hi - lo) / (REFINE_POINTS - 1))[keep]
-            centre = tt[np.arange(len(j)), j][keep]
-            lo, hi = np.maximum(centre - step, lo[keep]), np.minimum(centre + step, hi[keep])
-            following.append((i, pick, sign, lo, hi))
+                out[i] = [value, float(tt[w, j]), sign * values[w * REFINE_POINTS + j]]
+            following.append((i, pick, sign, meas, lo, hi))
         state = following
-    return [(sign * v, tb, _tie_column(row, v)) for (v, tb, row), (_, _, sign) in zip(out, jobs)]
+    return [(job[2] * v, tb, _tie_column(row, v)) for (v, tb, row), job in zip(out, jobs)]
 
 
 @dataclass
@@ -535,22 +720,26 @@ def analyze(
     )
 
 
-def _peaks_of(traj: Trajectory, series: dict, measure: str, extra: dict | None = None) -> dict:
-    """Refined peaks ``{key: (value, time, column)}`` of stress histories ``{key: (history,
-    which)}`` and of ``extra`` jobs ``{key: (series, pick, sign)}`` in one measure, refined
-    together (:func:`_refined_peaks`); a history without columns gives (0, 0, None)."""
+def _peak_jobs(series: dict, measure: str, extra: dict | None = None) -> tuple[list, list]:
+    """(keys, jobs) of :func:`_refined_peaks` for stress histories ``{key: (history, which)}``
+    and ``extra`` jobs ``{key: (series, pick, sign)}`` in one measure; histories without columns
+    are left out (:func:`_found` gives them (0, 0, None))."""
     keys = [k for k, (h, _) in series.items() if h.shape[-1]]
-    jobs = [(series[k][0], series[k][1], 1.0) for k in keys]  # an int picks stress_from_loads
+    jobs = [(series[k][0], series[k][1], 1.0, measure) for k in keys]  # an int: stress_from_loads
     extra = extra or {}
-    found = dict(
-        zip(keys + list(extra), _refined_peaks(traj, jobs + list(extra.values()), measure))
-    )
-    return {k: found.get(k, (0.0, 0.0, None)) for k in list(series) + list(extra)}
+    return keys + list(extra), jobs + [(*job, measure) for job in extra.values()]
+
+
+def _found(series: dict, extra: dict, keys: list, results: list) -> dict:
+    """``{key: (value, time, column)}`` of every key of ``series`` and ``extra``."""
+    found = dict(zip(keys, results))
+    return {k: found.get(k, (0.0, 0.0, None)) for k in list(series) + list(extra or {})}
 
 
 def _stress_peaks(traj: Trajectory, hist: StressHistory, measure: str) -> tuple:
     """The report's peaks (``peaks``: Pa, N, m), their times (s) and members, and the node of the
-    largest node stress, in the order the report lists them."""
+    largest node stress, in the order the report lists them; both measures' peaks are refined
+    together (:func:`_refined_peaks`)."""
     net = traj.network
     names = net.member_names
     peaks, times, where = {}, {}, {}
@@ -571,7 +760,16 @@ def _stress_peaks(traj: Trajectory, hist: StressHistory, measure: str) -> tuple:
     extra = {}
     if hist.clearance is not None:  # a smallest value: the peak of its negative, refined alike
         extra["clearance"] = (hist.clearance, lambda x, *_: prop_clearance(net, x), -1.0)
-    found = _peaks_of(traj, series, measure, extra)
+    other = STRESS_MEASURES[1 - STRESS_MEASURES.index(measure)]
+    other_hist = stress_history(traj, other, clearance=False)
+    other_series = {"bending": (other_hist.bending, 2), "node": (other_hist.node, 4)}
+    if measure != "total":
+        other_series.update(string=(other_hist.string, 0), rod=(other_hist.rod, 1))
+    keys, jobs = _peak_jobs(series, measure, extra)
+    other_keys, other_jobs = _peak_jobs(other_series, other)
+    results = _refined_peaks(traj, jobs + other_jobs, measure)
+    found = _found(series, extra, keys, results[: len(jobs)])
+    other_found = _found(other_series, {}, other_keys, results[len(jobs) :])
     max_node = 0
     for key in ("string", "rod", "bending", "node"):
         v, t, c = found[key]
@@ -582,7 +780,7 @@ def _stress_peaks(traj: Trajectory, hist: StressHistory, measure: str) -> tuple:
             peaks[f"{key}_force_N"] = 0.0 if c is None else v * area[c]
         if key == "node":
             max_node = int(c)
-    peaks.update(_both_measures_peaks(traj, peaks, measure))
+    peaks.update(_both_measures_peaks(traj, peaks, measure, other_found))
     peaks.update(_spring_share(traj))
     if "clearance" in found:
         v, t, c = found["clearance"]
@@ -596,16 +794,12 @@ def _stress_peaks(traj: Trajectory, hist: StressHistory, measure: str) -> tuple:
     return peaks, times, where, max_node
 
 
-def _both_measures_peaks(traj: Trajectory, peaks: dict, measure: str) -> dict:
+def _both_measures_peaks(traj: Trajectory, peaks: dict, measure: str, found: dict) -> dict:
     """Both measures' bending and node peaks, whichever judged (docs/stress.md), and the member
-    force peaks with their dampers (the total measure's string and rod peaks, refined alike)."""
+    force peaks with their dampers (the total measure's string and rod peaks, refined alike):
+    ``found`` holds the other measure's refined peaks."""
     net = traj.network
     other = STRESS_MEASURES[1 - STRESS_MEASURES.index(measure)]
-    other_hist = stress_history(traj, other, clearance=False)
-    series = {"bending": (other_hist.bending, 2), "node": (other_hist.node, 4)}
-    if measure != "total":
-        series.update(string=(other_hist.string, 0), rod=(other_hist.rod, 1))
-    found = _peaks_of(traj, series, other)
     out = {
         f"bending_stress_{measure}_Pa": peaks["bending_stress_Pa"],
         f"node_stress_{measure}_Pa": peaks["node_stress_Pa"],
@@ -654,7 +848,7 @@ def _strain_warnings(traj: Trajectory) -> tuple[float, list[str]]:
     """The largest member strain of the run and, beyond :data:`MAX_MODEL_STRAIN`, the warning that
     the run has left the model's assumptions."""
     net = traj.network
-    stretch = (net.member_lengths(traj.x) - net.rest_length) / net.rest_length
+    stretch = (member_lengths(net, traj.x) - net.rest_length) / net.rest_length
     strain = np.where(
         net.is_string, np.maximum(stretch, 0.0), np.abs(stretch)
     )  # a slack string is unstrained
@@ -714,9 +908,12 @@ def _report_info(traj: Trajectory, measure: str, max_stress_time_s: float) -> di
     return info
 
 
-def utilisation_history(traj: Trajectory, measure: str = DEFAULT_STRESS_MEASURE) -> dict:
+def utilisation_history(
+    traj: Trajectory, measure: str = DEFAULT_STRESS_MEASURE, samples: slice | None = None
+) -> dict:
     """Safety-factored stress over allowable, per member and joint over time (for colouring), in a
-    stress measure.
+    stress measure; ``samples``: only these samples (every value is sample by sample, so a slice
+    gets the same numbers as the whole history's rows).
 
     Returns:
         {"member": (T, M) ratio (strings: eta_s sigma_s / sigma_sy; rods: eta_r |sigma_r| /
@@ -724,9 +921,20 @@ def utilisation_history(traj: Trajectory, measure: str = DEFAULT_STRESS_MEASURE)
         eta_r sigma_j / sigma_ry}. 1 means the check is exactly at its limit.
     """
     net = traj.network
-    string, rod, bending, joint_node, _ = stress_from_loads(net, *trajectory_loads(traj, measure))
+    rows = slice(None) if samples is None else samples
+    string, rod, bending, joint_node, _ = stress_from_loads(
+        net,
+        *measured_loads(
+            net,
+            measure,
+            traj.x[rows],
+            traj.member_tension[rows],
+            traj.member_damping[rows],
+            traj.joint_moment[rows],
+        ),
+    )
     sf = net.safety
-    member = np.zeros(traj.member_tension.shape)
+    member = np.zeros(traj.member_tension[rows].shape)
     if len(net.strings):
         member[:, net.strings] = (
             sf.string_factor * string / string_design_material(net).yield_strength_Pa
@@ -734,5 +942,5 @@ def utilisation_history(traj: Trajectory, measure: str = DEFAULT_STRESS_MEASURE)
     r_y = net.rod_material.yield_strength_Pa
     allow_c = np.minimum(r_y, net.buckling_stress[net.rods])
     member[:, net.rods] = sf.rod_factor * np.where(rod > 0, rod / allow_c, -rod / r_y)
-    joint = sf.rod_factor * joint_node / r_y if len(net.joints) else np.zeros((len(traj.t), 0))
+    joint = sf.rod_factor * joint_node / r_y if len(net.joints) else np.zeros((len(rod), 0))
     return {"member": member, "joint": joint}
