@@ -2,15 +2,20 @@
 and what each tolerance costs: the measurement behind the default tolerance (docs/stress.md,
 "True peaks").
 
-Runs the first ``--samples`` Table I study directions of both vehicles (seed 0, ``--factor``,
-numba kernel) at each tolerance pair of ``--tolerances`` and at the reference rtol 1e-9, atol
-1e-12 m, and prints per tolerance: the worst relative error of each report peak against the
-reference (string, rod, bending and node stress in the elastic measure, the total-measure node
-stress) and the case it is in, the median and 99th percentile of the worst-of-peaks error, the
-mean solve time and Radau steps per case (best of ``--repeat`` solves), and the stress analysis
+Runs ``--samples`` Table I study directions from ``--first`` on, of both vehicles (seed 0,
+``--factor``, numba kernel) at each tolerance pair of ``--tolerances`` and at the reference rtol
+1e-9, atol 1e-12 m, and prints per tolerance: the worst relative error of each report peak against
+the reference (string, rod, bending and node stress in the elastic measure, the total-measure node
+stress) and the case it is in, the median and 99th percentile of the worst-of-peaks error, the mean
+solve time and Radau steps per case (best of ``--repeat`` solves), and the stress analysis
 per case.
 
-    python scripts/peak_tolerance.py [--samples 50] [--factor 16] [--tolerances 1e-3:1e-6 1e-4:1e-7]
+    python scripts/peak_tolerance.py [--samples 50] [--first 0] [--factor 16]
+        [--tolerances 1e-3:1e-6 1e-4:1e-7]
+        [--save-reference tests/data/peak_reference.npz]
+
+``--save-reference`` writes the reference peaks (one row per case, columns ``PEAKS``) with the
+cases' sample index and vehicle, for ``tests/test_peak_accuracy.py``.
 """
 
 from __future__ import annotations
@@ -52,9 +57,27 @@ def case_peaks(net, scen, rtol: float, atol: float, repeat: int) -> tuple[dict, 
     return peaks, best, analysis, int(traj.extras["steps"])
 
 
+def save_reference(path: str, ref: dict, factor: float) -> None:
+    """The reference peaks as arrays: ``sample``, ``vehicle``, ``peaks`` (cases x PEAKS)."""
+    keys = sorted(ref)
+    np.savez(
+        path,
+        sample=np.array([i for i, _ in keys]),
+        vehicle=np.array([v for _, v in keys]),
+        peak_names=np.array(list(PEAKS)),
+        peaks=np.array([[ref[k][name] for name in PEAKS] for k in keys]),
+        factor=factor,
+        rtol=REFERENCE[0],
+        atol_m=REFERENCE[1],
+    )
+    print(f"wrote {len(keys)} reference cases to {path}")
+
+
 def main(argv=None) -> int:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--samples", type=int, default=50)
+    p.add_argument("--first", type=int, default=0, help="first study sample (default 0)")
+    p.add_argument("--save-reference", default=None, help="write the reference peaks to this .npz")
     p.add_argument("--factor", type=float, default=16.0)
     p.add_argument("--repeat", type=int, default=2)
     p.add_argument("--tolerances", nargs="+", default=["1e-3:1e-6", "1e-4:1e-7", "1e-5:1e-8"])
@@ -64,12 +87,15 @@ def main(argv=None) -> int:
     config = StudyConfig(spec)
     cases = [
         (i, veh, study_network(config, veh), case_scenario(config, config.direction(i), veh))
-        for i in range(args.samples)
+        for i in range(args.first, args.first + args.samples)
         for veh in config.vehicles
     ]
     get_backend("analytic").simulate(cases[0][2], cases[0][3], make_options("analytic"))
     ref = {(i, v): case_peaks(n, s, *REFERENCE, 1)[0] for i, v, n, s in cases}
-    print(f"{len(cases)} cases (samples 0-{args.samples - 1}, seed 0, both vehicles, factor "
+    if args.save_reference:
+        save_reference(args.save_reference, ref, args.factor)
+    last = args.first + args.samples - 1
+    print(f"{len(cases)} cases (samples {args.first}-{last}, seed 0, both vehicles, factor "
           f"{args.factor:g}), against rtol {REFERENCE[0]:g}, atol {REFERENCE[1]:g} m; load "
           f"average {os.getloadavg()[0]:.1f}")  # fmt: skip
     for rtol, atol in tols:

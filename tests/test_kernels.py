@@ -34,13 +34,13 @@ from tensegrity_mj.study.montecarlo import StudyConfig, case_scenario, study_net
 PEAKS = ("string_stress_Pa", "rod_stress_Pa", "bending_stress_Pa", "node_stress_Pa")
 
 PEAK_RTOL = 2e-2
-"""Agreement of the two kernels' peaks at the default tolerance (rtol 1e-3). Both run the same
-Radau steps to roundoff, but the step-size control amplifies a last-bit difference until the step
-sequences drift apart within the tolerance: each run's peaks are its own dense output's maxima,
-and the two dense outputs differ within the tolerance. Measured without fast-math, when peaks were
-still refined only around the largest sample (docs/node_model.md, "Compiled kernels"): on
-100 Table I collisions the median case agrees to 1.4e-5 and 92 within 1e-3; in 2 cases the
-compiled path's rod-stress peak falls between samples the refinement does not search (0.5 % and
+"""Agreement of the two kernels' peaks at the default tolerance (set when it was rtol 1e-3). Both
+run the same Radau steps to roundoff, but the step-size control amplifies a last-bit difference
+until the step sequences drift apart within the tolerance: each run's peaks are its own dense
+output's maxima, and the two dense outputs differ within the tolerance. Measured without fast-math,
+when peaks were still refined only around the largest sample (docs/node_model.md, "Compiled
+kernels"): on 100 Table I collisions the median case agrees to 1.4e-5 and 92 within 1e-3; in 2 cases
+the compiled path's rod-stress peak falls between samples the refinement does not search (0.5 % and
 1.4 % below the rtol 1e-8 solution, the numpy path within 0.01 % there). That the two are the same
 model is asserted at a tight tolerance, to 1e-6 (``TIGHT``)."""
 

@@ -158,10 +158,11 @@ def test_stress_plot_marks_the_reports_peaks_and_allowables(ref_run, tmp_path):
         assert p["peak_member"] == rep.peak_members[which]
         assert p["columns"][p["peak_column"]] == rep.peak_members[which]
         assert p["data"].max() <= p["peak_Pa"] * (1 + 1e-12)  # refined >= sampled
-    # The rod peak of this case falls between samples: 0.8-1.7 % above the largest sample, by the
-    # solver's step sequence (numpy 1.24 / 2.4), so a plot of the sampled maximum would fail here.
+    # The rod peak of this case falls between samples: 0.15 % above the largest sample at the
+    # default tolerance (0.8-1.7 % at the former rtol 1e-3, whose steps were sparser), so a plot of
+    # the sampled maximum would fail here.
     rod = panels["rod compression stress"]
-    assert rod["peak_Pa"] > 1.003 * rod["data"].max()
+    assert rod["peak_Pa"] > 1.001 * rod["data"].max()
     assert panels["rod compression stress"]["limit_Pa"] == pytest.approx(
         rep.checks["rod_strength"].allowable / rep.checks["rod_strength"].factor
     )

@@ -292,10 +292,10 @@ def test_mujoco_backend_refuses_the_eight_joint_prop_guard(table1_spec):
 
 
 def test_scale_study_tolerances_hold_the_small_scale_peaks(table1_spec):
-    """At s = 0.1 the fixed wall is stiff against the small vehicle: with the solver's default
-    rtol 1e-3 samples 15, 19, 20 and 21 of seed 0 missed their peaks by 8-28 % (measured against
-    rtol 1e-7); the scale study's tolerances (rtol 1e-4, position atol x s) agree with a tight run
-    within 1 %."""
+    """At s = 0.1 the fixed wall is stiff against the small vehicle: with rtol 1e-3 (the solver's
+    default until 2026-12-24) samples 15, 19, 20 and 21 of seed 0 missed their peaks by 8-28 %
+    (measured against rtol 1e-7); the scale study's tolerances (rtol 1e-4, position atol x s) agree
+    with a tight run within 1 %."""
     from tensegrity_mj.analytic.solver import simulate
     from tensegrity_mj.cli.study import SCALE_RTOL
     from tensegrity_mj.stress import analyze

@@ -90,9 +90,9 @@ def test_the_world_orientation_of_the_hit_does_not_matter(exp):
     slide along the (frictionless) trunk adds nothing; quaternion and matrix agree."""
     spec, net = exp
     # At a tight tolerance, so that the invariance is asserted rather than the step sequence: at
-    # the default rtol 1e-3 a last-bit change of the initial state (the quaternion's rounding)
-    # moves the adaptive Radau steps and a peak by up to 2.6e-4 (MuJoCo 4.2.0's mju_mat2Quat,
-    # 2026-12-24); at rtol 1e-7 the four hits agree to 1.5e-7.
+    # rtol 1e-3 (the default until 2026-12-24) a last-bit change of the initial state (the
+    # quaternion's rounding) moves the adaptive Radau steps and a peak by up to 2.6e-4 (MuJoCo
+    # 4.2.0's mju_mat2Quat, 2026-12-24); at rtol 1e-7 the four hits agree to 1.5e-7.
     tight = make_options("analytic", rtol=1e-7, atol_m=1e-10)
     att = attitude_matrix(20.0, 35.0, -10.0)
     base = structural_verdict(net, [-4.0, 0.0, 0.0], att, [1.0, 0.0, 0.0], options=tight)

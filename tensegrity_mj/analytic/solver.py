@@ -26,11 +26,13 @@ from ..trajectory import Trajectory
 from . import kernels
 from .model import NodeModel
 
-DEFAULT_RTOL = 1e-3
-DEFAULT_ATOL_M = 1e-6
-"""Default Radau tolerances, chosen by measurement (scripts/bench_wall.py prints the check): on the
-reference wall case every stress peak agrees with an rtol = 1e-7, atol = 1e-10 m run to within
-0.2 %, because peaks are refined with the dense output between accepted steps."""
+DEFAULT_RTOL = 1e-4
+DEFAULT_ATOL_M = 1e-7
+"""Default Radau tolerances, chosen by measurement (``scripts/peak_tolerance.py``, docs/stress.md,
+"The default tolerance"): the loosest pair tried at which every elastic stress peak of 400 Table I
+study cases is within 0.1 % of the rtol 1e-9, atol 1e-12 m solution (worst 9.1e-4). The peaks are
+refined on the dense output, so what is left is the accepted steps' own error; at the former
+1e-3 / 1e-6 m it reached 0.3 %."""
 DEFAULT_ATOL_MPS = DEFAULT_ATOL_M * 1e3
 """Velocity tolerance (m/s) that goes with DEFAULT_ATOL_M
 (``simulate``'s atol_mps = atol_m x 1e3)."""

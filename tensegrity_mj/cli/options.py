@@ -579,14 +579,14 @@ def add_node_tolerance_arguments(p: argparse.ArgumentParser) -> None:
         "--node-rtol",
         type=float,
         default=None,
-        help="analytic backend: the node model's relative tolerance (default: the solver's 1e-3)",
+        help="analytic backend: the node model's relative tolerance (default: the solver's 1e-4)",
     )
     p.add_argument(
         "--node-atol",
         type=float,
         default=None,
         help="analytic backend: the node model's absolute position tolerance, m (velocities x "
-        "1e3 m/s; default: the solver's 1e-6); a tight --node-rtol needs a tight --node-atol too",
+        "1e3 m/s; default: the solver's 1e-7); a tight --node-rtol needs a tight --node-atol too",
     )
 
 

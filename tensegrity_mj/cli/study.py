@@ -88,15 +88,14 @@ def _common(p: argparse.ArgumentParser) -> None:
         "--rtol",
         type=float,
         default=None,
-        help="node-model relative tolerance (montecarlo default: the solver's 1e-3; scale "
-        "default: 1e-4)",
+        help="node-model relative tolerance (default: the solver's 1e-4)",
     )
     p.add_argument(
         "--atol",
         type=float,
         default=None,
         help="node-model absolute position tolerance, m (velocities x 1e3 m/s; default: the "
-        "solver's 1e-6, scaled with the design); a tight --rtol needs a tight --atol too",
+        "solver's 1e-7, scaled with the design); a tight --rtol needs a tight --atol too",
     )
 
 
