@@ -220,3 +220,43 @@ def test_validate_command_writes_the_issue_format_and_resumes(tmp_path):
     assert (out / "a" / "results.jsonl").read_text() == before
     assert json.loads(js.read_text())["experiments"] == data["experiments"]
     assert cli(["validate", "--samples", "0", "--out", str(out), "--json", str(js)]) == 2
+
+
+def test_a_sobol_study_extends_without_redoing_a_sample(tmp_path):
+    """--samples 4 on a 2-sample Sobol folder runs only samples 2 and 3, and its records are those
+    of a fresh 4-sample study (the first n Sobol points do not depend on how many are drawn)."""
+    base = ["validate", "--attitudes", "2", "--experiments", "d", "--executor", "serial",
+            "--no-progress"]  # fmt: skip
+    grown, fresh = tmp_path / "grown", tmp_path / "fresh"
+    assert (
+        cli([*base, "--samples", "2", "--out", str(grown), "--json", str(tmp_path / "g.json")]) == 0
+    )
+    first = (grown / "d" / "results.jsonl").read_text().splitlines()
+    assert (
+        cli([*base, "--samples", "4", "--out", str(grown), "--json", str(tmp_path / "g.json")]) == 0
+    )
+    assert (
+        cli([*base, "--samples", "4", "--out", str(fresh), "--json", str(tmp_path / "f.json")]) == 0
+    )
+
+    def runs(folder):
+        recs = [
+            json.loads(line) for line in (folder / "d" / "results.jsonl").read_text().splitlines()
+        ]
+        return {(r["sample"], r["attitude"]): r["utilisation"] for r in recs}
+
+    lines = (grown / "d" / "results.jsonl").read_text().splitlines()
+    assert lines[: len(first)] == first and len(first) == 4 and len(lines) == 8
+    assert runs(grown) == runs(fresh)
+    # A Latin hypercube's points depend on n: its sample count stays in the configuration.
+    lhs = [
+        *base,
+        "--sampling",
+        "lhs",
+        "--out",
+        str(tmp_path / "lhs"),
+        "--json",
+        str(tmp_path / "l.json"),
+    ]
+    assert cli([*lhs, "--samples", "2"]) == 0
+    assert cli([*lhs, "--samples", "4"]) == 2

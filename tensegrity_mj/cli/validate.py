@@ -35,7 +35,13 @@ def add_commands(subparsers) -> None:
         "that drive each prediction (docs/validation.md).",
     )
     add_spec_argument(p, "experimental_vehicle")
-    p.add_argument("--samples", type=int, default=128, help="property samples N (default 128)")
+    p.add_argument(
+        "--samples",
+        type=int,
+        default=128,
+        help="property samples N (default 128); a Sobol study's folder extends: a larger N resumes "
+        "it and runs only the new samples",
+    )
     p.add_argument("--attitudes", type=int, default=24, help="attitudes M (default 24)")
     p.add_argument(
         "--rod-segments",

@@ -675,7 +675,10 @@ def run_study(
     config = {
         "seed": seed,
         "sampling": sampling,
-        "samples": samples,
+        # A scrambled Sobol sequence is extensible (the first n of 4n points are the n points), so
+        # a Sobol study's sample count is not part of its configuration: --samples 4N resumes an
+        # N-sample folder and runs only the new samples. A Latin hypercube's points depend on n.
+        "samples": None if sampling == "sobol" else samples,
         "string_law": string_law,
         "spec": spec.name,
         "inputs": {i.name: i.distribution.describe() for i in inputs},
