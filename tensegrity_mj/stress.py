@@ -394,8 +394,16 @@ def _loads_in(traj: Trajectory, t: np.ndarray, measures) -> tuple[np.ndarray, di
 REFINE_POINTS = 21
 """Grid points of each refinement stage over its bracket."""
 
+REFINE_REACH = 2
+"""Accepted steps on each side of a candidate sample k that its window spans: [t_{k-2}, t_{k+2}].
+One step on each side misses a peak that sits in the step after a sampled decline when Radau
+lengthens that step (prop guard, Table I sample 25 at rtol 1e-4: samples 377 > 378 > 379, the step
+378-379 three times its neighbours, the dense output's maximum inside it 1.2e-4 above what the
+window [t_376, t_378] held); two steps hold every peak of 100 Table I cases
+(tests/test_stress.py, the 100-case test)."""
+
 REFINE_STAGES = 4
-"""Refinement stages: the first grids a candidate's window [t_{k-1}, t_{k+1}], each later one
+"""Refinement stages: the first grids a candidate's window [t_{k-2}, t_{k+2}], each later one
 the two grid spacings around the previous stage's best point, so the last stage's spacing is the
 window's / 20 000 and the value's error of order (spacing x omega)^2 / 8 relative is below 1e-9
 (a peak sits on the dense output's maximum to 1e-8 on 100 Table I cases: tests/test_stress.py).
@@ -450,8 +458,9 @@ def _refined_peak(
     """Peak of ``sign * pick(stresses)`` over the samples, refined with dense output if present.
 
     Every local maximum of a column within ``margin`` (default :data:`PEAK_MARGIN`) of the
-    largest sample is refined over its window [t_{k-1}, t_{k+1}] in :data:`REFINE_STAGES` nested
-    grids, and the largest value found wins (:func:`_refined_peaks` with one peak).
+    largest sample is refined over its window [t_{k-2}, t_{k+2}] (:data:`REFINE_REACH`) in
+    :data:`REFINE_STAGES` nested grids, and the largest value found wins (:func:`_refined_peaks`
+    with one peak).
 
     Returns (value, time, column)."""
     return _refined_peaks(traj, [(series, pick, sign)], measure, margin)[0]
@@ -514,7 +523,8 @@ def _refined_peaks(
         if traj.dense is None or len(t) < 2:
             continue
         ks = _candidate_samples(flat, PEAK_MARGIN if margin is None else margin)
-        lo, hi = t[np.maximum(ks - 1, 0)], t[np.minimum(ks + 1, len(t) - 1)]
+        lo = t[np.maximum(ks - REFINE_REACH, 0)]
+        hi = t[np.minimum(ks + REFINE_REACH, len(t) - 1)]
         state.append((len(out) - 1, pick, sign, own[0] if own else measure, lo, hi))
     u = np.linspace(0.0, 1.0, REFINE_POINTS)
     for _ in range(REFINE_STAGES if state else 0):
