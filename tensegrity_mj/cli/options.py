@@ -572,21 +572,26 @@ def add_kernel_argument(p: argparse.ArgumentParser) -> None:
     )
 
 
-def add_node_tolerance_arguments(p: argparse.ArgumentParser) -> None:
+def add_node_tolerance_arguments(
+    p: argparse.ArgumentParser, defaults: tuple[float, float] | None = None, why: str = ""
+) -> None:
     """``--node-rtol`` and ``--node-atol``: the node model's Radau tolerances
-    (``AnalyticOptions.rtol``, ``atol_m``; a drop-limit search's own ``--rtol`` is its height's)."""
+    (``AnalyticOptions.rtol``, ``atol_m``; a drop-limit search's own ``--rtol`` is its height's).
+    ``defaults`` (rtol, atol in m): a command's own, ``why`` said in the help; None: the
+    solver's."""
+    rtol, atol = ("the solver's 1e-4", "the solver's 1e-7") if defaults is None else defaults
     p.add_argument(
         "--node-rtol",
         type=float,
-        default=None,
-        help="analytic backend: the node model's relative tolerance (default: the solver's 1e-4)",
+        default=None if defaults is None else rtol,
+        help=f"analytic backend: the node model's relative tolerance (default: {rtol}{why})",
     )
     p.add_argument(
         "--node-atol",
         type=float,
-        default=None,
+        default=None if defaults is None else atol,
         help="analytic backend: the node model's absolute position tolerance, m (velocities x "
-        "1e3 m/s; default: the solver's 1e-7); a tight --node-rtol needs a tight --node-atol too",
+        f"1e3 m/s; default: {atol}); a tight --node-rtol needs a tight --node-atol too",
     )
 
 

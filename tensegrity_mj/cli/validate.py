@@ -81,7 +81,12 @@ def add_commands(subparsers) -> None:
     p.add_argument("--workers", type=int, default=None, help="worker processes (default: cores)")
     add_executor_arguments(p)
     add_kernel_argument(p)
-    add_node_tolerance_arguments(p)
+    add_node_tolerance_arguments(
+        p,
+        uncertainty.VALIDATION_TOLERANCE,
+        why="; p_fail moves by at most 0.01 from the solver's 1e-4, at a third to half the "
+        "cost: docs/validation.md",
+    )
     p.add_argument("--out", required=True, help="output folder (the runs; resumed if it exists)")
     p.add_argument("--json", required=True, metavar="OUT", help="the experiments' predictions")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")

@@ -130,6 +130,15 @@ _PROP_GUARD_INPUTS = (
 )
 
 
+VALIDATION_TOLERANCE = (1e-3, 1e-6)
+"""The validation study's Radau tolerance (rtol, atol in m; ``tensegrity-mj validate``'s default),
+looser than the solver's default (1e-4, 1e-7 m, which holds a single case's peaks to 0.1 %): a
+prediction is a share of failing runs, and at this tolerance it moved by at most 0.005 (beams
+N = 16, 32 x 24: 0.978 / 1.000 / 0.839 / 0.410 against 0.973 / 1.000 / 0.842 / 0.406; 42 of
+3 072 runs crossed utilisation 1, both ways) at a third of the wall-clock (340 s against 1097 s,
+docs/validation.md, "Timing"). ``--node-rtol 1e-4 --node-atol 1e-7`` gives the exact peaks."""
+
+
 def study_inputs(spec: VehicleSpec, string_law: str = "catalog") -> list[Input]:
     """Every uncertain input, in the order of the sample's dimensions: the tensegrity's rod and
     string material properties (the catalog's best-estimate distributions), then the inputs of
