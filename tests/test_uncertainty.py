@@ -260,3 +260,22 @@ def test_a_sobol_study_extends_without_redoing_a_sample(tmp_path):
     ]
     assert cli([*lhs, "--samples", "2"]) == 0
     assert cli([*lhs, "--samples", "4"]) == 2
+
+
+def test_validate_runs_at_its_own_tolerance_unless_told():
+    """``validate`` defaults to VALIDATION_TOLERANCE (a share of failing runs needs no 0.1 % peak;
+    docs/validation.md, "Timing"); ``--node-rtol/--node-atol`` override it, and the options reach
+    the runs' configuration (so a folder made at one tolerance refuses the other)."""
+    from tensegrity_mj.cli import build_parser
+    from tensegrity_mj.cli.options import backend_options
+
+    rtol, atol = uncertainty.VALIDATION_TOLERANCE
+    base = ["validate", "--out", "o", "--json", "o.json"]
+    opts = backend_options(build_parser().parse_args(base))
+    assert (opts.rtol, opts.atol_m) == (rtol, atol) == (1e-3, 1e-6)
+    told = backend_options(
+        build_parser().parse_args([*base, "--node-rtol", "1e-4", "--node-atol", "1e-7"])
+    )
+    assert (told.rtol, told.atol_m) == (1e-4, 1e-7)
+    wall = backend_options(build_parser().parse_args(["wall"]))
+    assert (wall.rtol, wall.atol_m) == (1e-4, 1e-7)  # every other command: the solver's default
