@@ -341,14 +341,10 @@ def member_forces(
 @njit(cache=True)
 def _elastic_kernel(x, ends, stiffness, rest, floor):  # pragma: no cover - compiled
     """:func:`_member_kernel`'s elastic force alone, (T, K) for the members ``ends`` (K, 2)."""
-    n_t, n_m = x.shape[0], ends.shape[0]
-    out = np.empty((n_t, n_m))
-    for t in range(n_t):
-        for m in range(n_m):
-            i, j = ends[m, 0], ends[m, 1]
-            d0, d1, d2 = x[t, j, 0] - x[t, i, 0], x[t, j, 1] - x[t, i, 1], x[t, j, 2] - x[t, i, 2]
-            length = math.sqrt(d0 * d0 + d1 * d1 + d2 * d2)
-            out[t, m] = stiffness[m] * max(length - rest[m], floor[m])
+    out = _length_kernel(x, ends)
+    for t in range(out.shape[0]):
+        for m in range(out.shape[1]):
+            out[t, m] = stiffness[m] * max(out[t, m] - rest[m], floor[m])
     return out
 
 
