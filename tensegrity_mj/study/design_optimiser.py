@@ -28,7 +28,6 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
-import optuna
 
 from ..backends import DEFAULT_BACKEND
 from ..components import Line, Rod
@@ -182,6 +181,8 @@ def optimise(
         done.append({"params": dict(trial.params), "shell_mass_kg": rec["shell_mass_kg"],
                      "min_margin": margin, "passed": rec["passed"]})  # fmt: skip
         return rec["shell_mass_kg"], max(margin, MARGIN_FLOOR)
+
+    import optuna  # here, not at the top: its import (0.1 s, asyncio, sqlite) would slow every command
 
     optuna.logging.set_verbosity(optuna.logging.WARNING)
     sampler = optuna.samplers.NSGAIISampler(population_size=population, seed=seed)
