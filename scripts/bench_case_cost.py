@@ -248,6 +248,59 @@ def startup(src: Path | None, repeat: int, out: Path) -> tuple[list[float], list
     return walls, cpus
 
 
+STARTUP_PARTS = r"""
+import json, sys, time
+t0 = time.perf_counter()
+import tensegrity_mj.cli as cli
+t_import = time.perf_counter() - t0
+from tensegrity_mj import collision
+from tensegrity_mj.analytic import kernels
+from tensegrity_mj.viz import plots
+spent = {}
+
+def timed(mod, name, key):
+    fn = getattr(mod, name)
+    def wrapper(*a, **kw):
+        t = time.perf_counter()
+        try:
+            return fn(*a, **kw)
+        finally:
+            spent[key] = spent.get(key, 0.0) + time.perf_counter() - t
+    setattr(mod, name, wrapper)
+
+timed(collision, "run_collision", "simulate and analyse")
+timed(kernels, "_load_kernels", "kernel load")
+timed(collision, "write_outputs", "outputs")
+timed(plots, "pyplot", "matplotlib import")
+timed(collision, "plot_stress", "plot")
+cli.main(["wall", "--out", sys.argv[1]])
+spent["imports"] = t_import
+spent["in-process"] = time.perf_counter() - t0
+print(json.dumps(spent))
+"""
+"""Where a ``wall`` command's wall-clock goes, in the process (the interpreter's own start-up is
+the rest of the measured wall-clock): the command line's imports, loading the compiled kernels,
+the simulation and analysis (which includes the kernel load), the outputs (which include the plot,
+which includes matplotlib's import)."""
+
+
+def startup_parts(src: Path | None, repeat: int, out: Path) -> dict[str, list[float]]:
+    """Per part of :data:`STARTUP_PARTS`, its seconds in each of ``repeat`` fresh processes."""
+    parts: dict[str, list[float]] = {}
+    for _ in range(repeat):
+        res = subprocess.run(
+            [sys.executable, "-c", STARTUP_PARTS, str(out)],
+            env=env_for(src),
+            cwd=out.parent,
+            capture_output=True,
+            text=True,
+            check=True,
+        )
+        for k, v in json.loads(res.stdout.splitlines()[-1]).items():
+            parts.setdefault(k, []).append(v)
+    return parts
+
+
 def import_profile(src: Path | None, top: int = 8) -> tuple[float, list[tuple[float, str]]]:
     """Total import time of ``tensegrity_mj.cli`` (s) and its ``top`` largest top-level
     packages by self time, from ``python -X importtime``."""
@@ -343,6 +396,10 @@ def main(argv=None) -> int:
                       f"import of tensegrity_mj.cli {total:.2f} s")  # fmt: skip
                 print("         largest imports (self time): "
                       + ", ".join(f"{k} {v * 1e3:.0f} ms" for v, k in ranked))  # fmt: skip
+            parts = startup_parts(None, args.repeat, Path(tmp) / "wall_parts")
+            print("  after, in the process (median of "
+                  f"{args.repeat}): " + ", ".join(f"{k} {statistics.median(v) * 1e3:.0f} ms"
+                                                  for k, v in parts.items()))  # fmt: skip
             print(f"  target: a warm single case under 2 s wall-clock ({load()})")
 
         if "share" not in args.skip:
