@@ -23,9 +23,11 @@ energy semi-implicit Euler conserves, and above the step rule also the plain tot
 
 from __future__ import annotations
 
+import contextlib
 import copy
 import dataclasses
 import math
+import threading
 import time
 from collections import OrderedDict
 from dataclasses import dataclass
@@ -317,7 +319,25 @@ def place(gm: GeneratedModel, scenario: Scenario) -> tuple[mujoco.MjModel, np.nd
     quadcopter chains (slides and swing hinges, see the generator) through a copy of the model
     whose root ``body_pos``/``body_quat`` carry the attitude, so their joints start at zero.
     """
-    net, model = gm.network, gm.model
+    model = copy.copy(gm.model)
+    data = mujoco.MjData(model)
+    state = np.empty(mujoco.mj_stateSize(model, mujoco.mjtState.mjSTATE_FULLPHYSICS))
+    _place_into(gm, scenario, model, data, state)
+    return model, state
+
+
+def _place_into(
+    gm: GeneratedModel,
+    scenario: Scenario,
+    model: mujoco.MjModel,
+    data: mujoco.MjData,
+    state: np.ndarray,
+    roots: list | None = None,
+) -> None:
+    """:func:`place` into a given model (``gm.model`` or a copy of it: its gimbal roots'
+    ``body_pos``/``body_quat`` are overwritten) and a data of it (reset here), the state written
+    to ``state``; ``roots``: :func:`_roots` of ``gm``, if known."""
+    net = gm.network
     x, v = scenario.initial_state(net)
     rot = np.asarray(scenario.attitude, float)
     shift = x[0] - rot @ net.x0_body[0]
@@ -335,14 +355,9 @@ def place(gm: GeneratedModel, scenario: Scenario) -> tuple[mujoco.MjModel, np.nd
     shift = shift + radius * scenario.normal
     quat = np.zeros(4)
     mujoco.mju_mat2Quat(quat, rot.ravel())
-    model = copy.copy(model)
-    data = mujoco.MjData(model)
-    gimbal = set(gm.info.get("gimbal_roots", ()))
-    for i in range(net.n_nodes):
-        bid = gm.node_body[i]
-        if model.body_parentid[bid] != 0:
-            continue
-        if gm.model.body(bid).name in gimbal:
+    mujoco.mj_resetData(model, data)  # a fresh MjData's state: qpos0, zero velocities, time 0
+    for i, bid, gimbal in _roots(gm) if roots is None else roots:
+        if gimbal:
             model.body_pos[bid] = rot @ net.x0_body[i] + shift
             model.body_quat[bid] = quat
             for k in range(3):  # slides along the root's own (rotated) axes
@@ -355,9 +370,19 @@ def place(gm: GeneratedModel, scenario: Scenario) -> tuple[mujoco.MjModel, np.nd
             data.qpos[qa + 3 : qa + 7] = quat
             data.qvel[va : va + 3] = v[0]
             data.qvel[va + 3 : va + 6] = 0.0
-    state = np.empty(mujoco.mj_stateSize(model, mujoco.mjtState.mjSTATE_FULLPHYSICS))
     mujoco.mj_getState(model, data, state, mujoco.mjtState.mjSTATE_FULLPHYSICS)
-    return model, state
+
+
+def _roots(gm: GeneratedModel) -> list[tuple[int, int, bool]]:
+    """(node, body, is a gimbal root) of every node whose body hangs on the world: the bodies
+    :func:`place` positions."""
+    model = gm.model
+    gimbal = set(gm.info.get("gimbal_roots", ()))
+    return [
+        (i, int(bid), model.body(bid).name in gimbal)
+        for i, bid in enumerate(gm.node_body)
+        if model.body_parentid[bid] == 0
+    ]
 
 
 @njit(cache=True)
@@ -579,13 +604,235 @@ def _run_group(
     """Scenarios of one compiled model: a batched rollout, then one trajectory per scenario."""
     st = _setup(gm, scenarios[0])
     nthreads = max(1, min(nthread, len(scenarios))) if nthread else 0
-    roll = _roll_out if gm.network.string_law is None else _roll_out_law
-    runs, wall_clock = roll(gm, st, scenarios, nthreads, record_every, terminate)
+    if gm.network.string_law is not None:
+        runs, wall_clock = _roll_out_law(gm, st, scenarios, nthreads, record_every, terminate)
+    elif nthreads == 0:
+        runs, wall_clock = _roll_out_serial(gm, st, scenarios, record_every, terminate)
+    else:
+        runs, wall_clock = _roll_out(gm, st, scenarios, nthreads, record_every, terminate)
     batch = {"batch_size": len(scenarios), "nthread": nthreads, "batch_wall_clock_s": wall_clock}
     return [
         _member_trajectory(gm, st, sc, *run, record_every, check_energy, batch)
         for sc, run in zip(scenarios, runs)
     ]
+
+
+@dataclass
+class _Workspace:
+    """What a serial run needs besides the model: reused from case to case (an ``MjData`` costs
+    0.35 ms to allocate, a model copy 0.25 ms, both more than a hundred physics steps' worth of
+    Python), one user at a time (:func:`_workspace`)."""
+
+    model: mujoco.MjModel
+    data: mujoco.MjData
+    roots: list  # _roots(gm)
+    state: np.ndarray  # (1, nstate) the initial state of the next rollout call
+    warm: np.ndarray  # (1, nv) its warm start, the solver's accelerations of the step before
+    rows: np.ndarray  # (capacity, nsensordata) the sensor rows of the run
+    lock: threading.Lock
+
+
+_WORKSPACES: "OrderedDict[int, tuple[GeneratedModel, _Workspace]]" = OrderedDict()
+
+
+def _new_workspace(gm: GeneratedModel, model: mujoco.MjModel) -> _Workspace:
+    nstate = mujoco.mj_stateSize(model, mujoco.mjtState.mjSTATE_FULLPHYSICS)
+    return _Workspace(
+        model,
+        mujoco.MjData(model),
+        _roots(gm),
+        np.empty((1, nstate)),
+        np.empty((1, model.nv)),
+        np.empty((0, model.nsensordata)),
+        threading.Lock(),
+    )
+
+
+@contextlib.contextmanager
+def _workspace(gm: GeneratedModel):
+    """A workspace on ``gm.model`` itself, whose gimbal roots' ``body_pos``/``body_quat`` the
+    run overwrites (:func:`_place_into`) and which are put back afterwards, bit for bit; a model
+    copy per case (what :func:`place` makes) is not needed when the cases run one after another.
+    A caller's edit of ``gm.model`` (a study setting ``opt.integrator``) is seen, as with the
+    copy. While another thread holds it, a private copy of the model serves instead."""
+    hit = _WORKSPACES.get(id(gm))
+    if hit is not None and hit[0] is gm and hit[1].model is gm.model:
+        ws = hit[1]
+        _WORKSPACES.move_to_end(id(gm))
+    else:
+        ws = _new_workspace(gm, gm.model)
+        _WORKSPACES[id(gm)] = (gm, ws)
+        while len(_WORKSPACES) > _CACHE_SIZE:
+            _WORKSPACES.popitem(last=False)
+    if not ws.lock.acquire(blocking=False):
+        yield _new_workspace(gm, copy.copy(gm.model))
+        return
+    gimbal = [bid for _, bid, is_gimbal in ws.roots if is_gimbal]
+    pos, quat = ws.model.body_pos[gimbal].copy(), ws.model.body_quat[gimbal].copy()
+    try:
+        yield ws
+    finally:
+        ws.model.body_pos[gimbal] = pos
+        ws.model.body_quat[gimbal] = quat
+        ws.lock.release()
+
+
+STOP_MARGIN = 1e-10
+"""Relative margin of :func:`_stop_screen`: a row is decided by the compiled screen only where
+its centre-of-mass normal speed is further than this (relative to the sum of the terms it adds)
+from the rebound speed and from zero, and every node's penetration further than this (relative
+to the terms of the plane distance) from zero. Summation order moves a sum of n terms by at most
+about n x 1.1e-16 of the sum of their magnitudes (48 terms: 5e-15), so outside the margin numpy's
+order (:func:`_stop_in_chunk`) and the screen's give the same comparison; inside it, numpy's
+test decides."""
+
+
+@njit(cache=True)
+def _stop_screen(rows, pos_adr, vel_adr, normal, w, surface, rebound, margin, vn_before):
+    """The stop test of :func:`_stop_in_chunk` on sensor rows, compiled and without copies:
+    (first row certainly at the rebound speed, first row the screen cannot decide, the last
+    row's centre-of-mass normal speed, the one before it); -1 where there is none. A row cannot
+    be decided where its speed is within the margin of the rebound speed, where a separation is
+    possible (speed not certainly <= 0 and no node certainly in contact), or it is not finite;
+    the screen stops at the first row it cannot decide or that rebounds."""  # noqa: D401
+    n_n = pos_adr.shape[0]
+    vn_last, vn_prev = vn_before, vn_before
+    for t in range(rows.shape[0]):
+        vn, scale = 0.0, 0.0
+        pen_max, pen_scale = -np.inf, 0.0
+        for n in range(n_n):
+            v0, v1, v2 = rows[t, vel_adr[n, 0]], rows[t, vel_adr[n, 1]], rows[t, vel_adr[n, 2]]
+            vn += w[n] * (v0 * normal[0] + v1 * normal[1] + v2 * normal[2])
+            scale += w[n] * (abs(v0 * normal[0]) + abs(v1 * normal[1]) + abs(v2 * normal[2]))
+            x0, x1, x2 = rows[t, pos_adr[n, 0]], rows[t, pos_adr[n, 1]], rows[t, pos_adr[n, 2]]
+            pen = surface - (x0 * normal[0] + x1 * normal[1] + x2 * normal[2])
+            if pen > pen_max:
+                pen_max = pen
+                pen_scale = abs(surface) + abs(x0 * normal[0]) + abs(x1 * normal[1]) + abs(
+                    x2 * normal[2]
+                )
+        vn_prev, vn_last = vn_last, vn
+        if not (math.isfinite(vn) and math.isfinite(pen_max) and math.isfinite(scale)):
+            return -1, t, vn_last, vn_prev
+        tol = margin * (scale + abs(rebound))
+        if vn >= rebound + tol:
+            return t, -1, vn_last, vn_prev
+        if vn > rebound - tol:
+            return -1, t, vn_last, vn_prev
+        if vn > -margin * scale and pen_max < margin * pen_scale:  # a separation is possible
+            return -1, t, vn_last, vn_prev
+    return -1, -1, vn_last, vn_prev
+
+
+def _steps_to_rebound(vn_last: float, vn_prev: float, rebound: float, most: int) -> int:
+    """How many steps the next rollout call takes within a chunk: all that is left of it, or,
+    where the centre of mass speeds up towards the rebound speed, one past where the last two
+    rows' slope reaches it (at least 4). Only the cost depends on it: the rows are the same
+    whatever the calls' lengths (the warm start is handed on), and the stop is where the test
+    finds it."""
+    slope = vn_last - vn_prev
+    if not (slope > 0.0 and math.isfinite(slope)):
+        return most
+    est = (rebound - vn_last) / slope
+    if not est < most:
+        return most
+    return min(most, max(4, int(math.ceil(est)) + 1))
+
+
+def _roll_out_serial(
+    gm: GeneratedModel,
+    st: _Setup,
+    scenarios: list,
+    record_every: int,
+    terminate: bool,
+) -> tuple[list[tuple], float]:
+    """:func:`_roll_out` on the calling thread, one scenario after another, with the same rows
+    to the bit: the same chunks (each ``mujoco.rollout`` chunk starts from the saved state with a
+    zero warm start, so the chunk boundaries are kept), a chunk run in one or more calls that hand
+    the warm start on (bit-identical to one call), the rows written straight into one buffer. The
+    last chunk is cut where the stop test finds the stop (:func:`_steps_to_rebound`,
+    :func:`_stop_screen`): no steps past the rebound are simulated to be thrown away."""
+    net = gm.network
+    dt = float(gm.model.opt.timestep)
+    chunk = max(1, int(round(CHUNK_S / dt)))
+    w = net.mass / net.mass.sum()
+    surface = float(st.node_radius.max())
+    runs = []
+    t0 = time.perf_counter()
+    with _workspace(gm) as ws, mujoco.rollout.Rollout(nthread=0) as roll:
+        for sc in scenarios:
+            _place_into(gm, sc, ws.model, ws.data, ws.state[0], ws.roots)
+            max_steps = int(math.ceil(sc.duration_s / dt - 1e-9))
+            steps, status = _serial_run(ws, roll, gm, st, sc, w, surface, max_steps, chunk,
+                                        terminate)  # fmt: skip
+            kept = np.arange(0, steps, record_every)
+            if record_every > 1 and (steps - 1) % record_every:
+                kept = np.append(kept, steps - 1)
+            rows = ws.rows[:steps] if record_every == 1 else ws.rows[kept]
+            if record_every == 1 and len(scenarios) > 1:  # the buffer serves the next scenario
+                rows = rows.copy()
+            runs.append(([rows], [kept * dt], status, steps))
+    return runs, time.perf_counter() - t0
+
+
+def _serial_run(ws, roll, gm, st, sc, w, surface, max_steps, chunk, terminate):
+    """One scenario's chunks into ``ws.rows``: (steps kept, status)."""
+    model, data = ws.model, ws.data
+    nsens = model.nsensordata
+    steps, status = 0, "duration"
+    vn_last = vn_prev = math.nan
+    while steps < max_steps:
+        n_chunk = min(chunk, max_steps - steps)
+        if len(ws.rows) < steps + n_chunk:  # grow the buffer, keeping the rows so far
+            grown = np.empty((max(steps + n_chunk, 2 * len(ws.rows), 4 * chunk), nsens))
+            grown[:steps] = ws.rows[:steps]
+            ws.rows = grown
+        done, take, warm = 0, n_chunk, None
+        while done < n_chunk:
+            n = n_chunk - done
+            if terminate:
+                n = _steps_to_rebound(vn_last, vn_prev, sc.rebound_speed_mps, n)
+            _serial_call(ws, roll, gm, sc, steps, steps + done, n, warm)
+            done += n
+            warm = ws.warm
+            if not terminate:
+                continue
+            rebound, unclear, vn_last, vn_prev = _stop_screen(
+                ws.rows[steps + done - n : steps + done], st.pos_adr, st.vel_adr, st.normal, w,
+                surface, sc.rebound_speed_mps, STOP_MARGIN, vn_last,
+            )  # fmt: skip
+            if rebound >= 0:
+                take, status = done - n + rebound + 1, "rebound"
+                break
+            if unclear >= 0:  # numpy's test on the whole chunk decides, as it always did
+                if done < n_chunk:
+                    _serial_call(ws, roll, gm, sc, steps, steps + done, n_chunk - done, warm)
+                take, status = _stop_in_chunk(
+                    ws.rows[steps : steps + n_chunk], st, w, surface, sc.rebound_speed_mps, True
+                )
+                break
+        steps += take
+        if status != "duration":
+            break
+    return steps, status
+
+
+def _serial_call(ws, roll, gm, sc, chunk_start, first, n, warm) -> None:
+    """``n`` physics steps from ``ws.state`` (warm start ``warm``, None: zero) with their sensor
+    rows into ``ws.rows[first:first + n]``; the state and warm start after them back into
+    ``ws``."""
+    model, data = ws.model, ws.data
+    out = ws.rows[first : first + n].reshape(1, n, model.nsensordata)  # a view: written in place
+    roll.rollout([model], [data], ws.state, nstep=n, initial_warmstart=warm, state=None,
+                 sensordata=out, skip_checks=True)  # fmt: skip
+    dt = float(model.opt.timestep)
+    _check_warnings([data], gm, sc, dt)
+    mujoco.mj_getState(model, data, ws.state[0], mujoco.mjtState.mjSTATE_FULLPHYSICS)
+    if not np.isfinite(ws.state).all():  # NaN does not heal: the last state shows it
+        raise SimulationError(
+            _unstable_message("the state became NaN/inf", sc, dt, chunk_start * dt, gm.network)
+        )
+    ws.warm[0] = data.qacc_warmstart
 
 
 def _roll_out(
@@ -807,8 +1054,8 @@ def _member_trajectory(
     net = gm.network
     dt = float(gm.model.opt.timestep)
     surface = float(st.node_radius.max())
-    s_all = np.concatenate(sens_chunks, axis=0)
-    t = np.concatenate(time_chunks)
+    s_all = sens_chunks[0] if len(sens_chunks) == 1 else np.concatenate(sens_chunks, axis=0)
+    t = time_chunks[0] if len(time_chunks) == 1 else np.concatenate(time_chunks)
     # Fancy indexing, not np.take: the arrays' memory layout decides the summation order of
     # later reductions (a node mean over 12 rows), so a change here moves last bits.
     x = s_all[:, st.pos_adr]
