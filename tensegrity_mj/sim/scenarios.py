@@ -82,6 +82,8 @@ class _Setup:
 def clear_model_cache() -> None:
     """Forget the compiled models (a study that edits ``gm.model`` in place starts afresh)."""
     _CACHE.clear()
+    _SETUPS.clear()
+    _WORKSPACES.clear()
 
 
 _RULE_STEPS: "OrderedDict[tuple, tuple]" = OrderedDict()
@@ -210,7 +212,29 @@ def _add_contact_sensors(gm: GeneratedModel, obstacle: str) -> None:
         )
 
 
+_SETUPS: "OrderedDict[tuple, tuple]" = OrderedDict()
+
+
 def _setup(gm: GeneratedModel, scenario: Scenario) -> _Setup:
+    """:func:`_make_setup`, cached per model and obstacle (it depends on nothing else; the node
+    radii are compared each time, so an edit of ``gm.model``'s geoms is seen)."""
+    key = (id(gm), scenario.kind == "wall", tuple(float(c) for c in scenario.normal))
+    hit = _SETUPS.get(key)
+    if (
+        hit is not None
+        and hit[0] is gm
+        and hit[1] is gm.model
+        and np.array_equal(hit[2].node_radius, gm.model.geom_size[gm.node_geom, 0])
+    ):
+        return hit[2]
+    st = _make_setup(gm, scenario)
+    _SETUPS[key] = (gm, gm.model, st)
+    while len(_SETUPS) > _CACHE_SIZE:
+        _SETUPS.popitem(last=False)
+    return st
+
+
+def _make_setup(gm: GeneratedModel, scenario: Scenario) -> _Setup:
     net = gm.network
     n = net.n_nodes
     adr = gm.sensor_adr
