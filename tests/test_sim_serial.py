@@ -1,0 +1,149 @@
+"""The serial MuJoCo run (``simulate``, ``simulate_batch(nthread=0)``): the same rows, stops and
+trajectories as the batched rollout to the bit, the cached model left as it was, and the compiled
+stop screen deciding only where numpy's test cannot decide otherwise."""
+
+from __future__ import annotations
+
+import dataclasses
+import threading
+
+import numpy as np
+import pytest
+
+from tensegrity_mj.frames import parse_attitude
+from tensegrity_mj.network import build_network
+from tensegrity_mj.scenario import drop_scenario, wall_scenario
+from tensegrity_mj.sim import model_for, place, simulate, simulate_batch
+from tensegrity_mj.sim.scenarios import STOP_MARGIN, _setup, _stop_in_chunk, _stop_screen
+
+ARRAYS = ("t", "x", "v", "member_tension", "member_damping", "joint_moment", "contact_force")
+
+
+def _same(a, b) -> None:
+    assert (a.status, a.extras["steps"], len(a.t)) == (b.status, b.extras["steps"], len(b.t))
+    for k in ARRAYS:
+        np.testing.assert_array_equal(getattr(a, k), getattr(b, k), err_msg=k)
+
+
+@pytest.fixture(scope="module")
+def cases(ref, table1_spec, exp_spec):
+    """A rebound on the wall (tensegrity), a separation (the prop guard at 8 m/s pitched), a
+    rebound from the ground (gravity on)."""
+    spec, net = ref
+    return [
+        (net, wall_scenario(spec, 5.0, parse_attitude("yaw=-90,roll=45"))),
+        (build_network(table1_spec, "prop_guard"),
+         wall_scenario(table1_spec, 8.0, parse_attitude("pitch=-20"))),
+        (build_network(exp_spec, "tensegrity"),
+         drop_scenario(exp_spec, height_m=3.25, attitude=parse_attitude("roll=0"))),
+    ]  # fmt: skip
+
+
+@pytest.mark.parametrize("record_every", [1, 3])
+def test_a_serial_run_is_the_batched_rollout_to_the_bit(cases, record_every):
+    """The serial path cuts the last chunk at the stop and hands the warm start on between its
+    calls; the batched path (one thread: whole chunks, the stop found afterwards) does neither.
+    Every trajectory array, the status and the steps agree exactly, for all three stops."""
+    statuses = []
+    for net, sc in cases:
+        serial = simulate(net, sc, record_every=record_every)
+        (batched,) = simulate_batch(net, [sc], nthread=1, record_every=record_every)
+        assert batched.extras["nthread"] == 1 and serial.extras["nthread"] == 0
+        _same(serial, batched)
+        statuses.append(serial.status)
+    assert statuses == ["rebound", "separation", "rebound"]
+
+
+def test_serial_batches_and_concurrent_runs_agree(cases):
+    """Several scenarios on one thread (the row buffer reused between them) and two threads
+    running the same design at once (one gets the cached workspace, the other a private model
+    copy) give the single runs' trajectories."""
+    net, sc = cases[0]
+    other = dataclasses.replace(sc, speed_mps=3.0, attitude=parse_attitude("yaw=10,pitch=20"))
+    singles = [simulate(net, s) for s in (sc, other)]
+    for a, b in zip(singles, simulate_batch(net, [sc, other], nthread=0)):
+        _same(a, b)
+    out: dict = {}
+
+    def run(k, s):
+        out[k] = simulate(net, s)
+
+    threads = [threading.Thread(target=run, args=(k, s)) for k, s in enumerate((sc, other))]
+    for th in threads:
+        th.start()
+    for th in threads:
+        th.join()
+    for k, a in enumerate(singles):
+        _same(a, out[k])
+
+
+def test_a_run_leaves_the_cached_model_as_it_was(ref):
+    """The serial run places the quadcopter chains' gimbal roots on ``gm.model`` itself and puts
+    them back: body poses bit for bit; ``place`` still answers with a placed copy."""
+    spec, net = ref
+    sc = wall_scenario(spec, 5.0, parse_attitude("yaw=-90,roll=45"))
+    gm = model_for(net, sc)
+    model, pos, quat = gm.model, gm.model.body_pos.copy(), gm.model.body_quat.copy()
+    assert gm.info.get("gimbal_roots")  # the case has roots placed through the model
+    simulate(net, sc)
+    assert gm.model is model
+    np.testing.assert_array_equal(gm.model.body_pos, pos)
+    np.testing.assert_array_equal(gm.model.body_quat, quat)
+    placed, _ = place(gm, sc)
+    assert placed is not gm.model and not np.array_equal(placed.body_pos, pos)
+
+
+def _rows(gm, st, vn, pen):
+    """Sensor rows whose nodes all move at normal speed ``vn`` (T,) and sit ``pen`` (T,) inside
+    the obstacle (negative: outside)."""
+    rows = np.zeros((len(vn), gm.model.nsensordata))
+    surface = float(st.node_radius.max())
+    rows[:, st.vel_adr] = vn[:, None, None] * st.normal
+    rows[:, st.pos_adr] = (surface - pen)[:, None, None] * st.normal
+    return rows
+
+
+def _decide(rows, st, w, surface, rebound):
+    """The serial path's decision: the screen's where it decides, else numpy's test."""
+    r, unclear, _, _ = _stop_screen(rows, st.pos_adr, st.vel_adr, st.normal, w, surface, rebound,
+                                    STOP_MARGIN, np.nan)  # fmt: skip
+    if r >= 0:
+        return r + 1, "rebound"
+    if unclear >= 0:
+        return _stop_in_chunk(rows, st, w, surface, rebound, True)
+    return len(rows), "duration"
+
+
+def test_the_stop_screen_decides_as_numpys_test(ref):
+    """On rows built to cross the rebound speed, to separate, to separate and then rebound
+    within one chunk (numpy's test reports the rebound), and with a speed exactly at the rebound
+    speed, the screen either decides as numpy's test does or leaves it undecided."""
+    spec, net = ref
+    sc = wall_scenario(spec, 5.0, parse_attitude("yaw=-90,roll=45"))
+    gm = model_for(net, sc)
+    st = _setup(gm, sc)
+    w = net.mass / net.mass.sum()
+    surface = float(st.node_radius.max())
+    reb = sc.rebound_speed_mps
+    t = np.arange(125)
+    inside = np.full(125, 1e-4)
+    shapes = {
+        "rebound": (np.linspace(-0.3, 0.2, 125), inside),
+        "none": (np.linspace(-0.3, 0.05, 125), inside),
+        "separation": (np.linspace(-0.1, 0.05, 125), np.where(t < 80, 1e-4, -1e-4)),
+        "separation, then rebound": (np.linspace(-0.1, 0.2, 125), np.where(t < 40, 1e-4, -1e-4)),
+        "at the rebound speed": (np.where(t < 60, -0.2, reb), inside),
+    }
+    expected = {
+        "rebound": "rebound", "none": "duration", "separation": "separation",
+        "separation, then rebound": "rebound", "at the rebound speed": "rebound",
+    }  # fmt: skip
+    for name, (vn, pen) in shapes.items():
+        rows = _rows(gm, st, vn, pen)
+        for start in range(0, 125, 25):  # the chunk seen from several call boundaries
+            got = _decide(rows[start:], st, w, surface, reb)
+            assert got == _stop_in_chunk(rows[start:], st, w, surface, reb, True), (name, start)
+        assert _decide(rows, st, w, surface, reb)[1] == expected[name], name
+    exact = _stop_screen(_rows(gm, st, np.full(3, reb), inside[:3]), st.pos_adr, st.vel_adr,
+                         st.normal, w, surface, reb, STOP_MARGIN, np.nan)  # fmt: skip
+    assert exact[:2] == (-1, 0)  # within the margin of the rebound speed: numpy decides
