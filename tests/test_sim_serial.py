@@ -147,3 +147,29 @@ def test_the_stop_screen_decides_as_numpys_test(ref):
     exact = _stop_screen(_rows(gm, st, np.full(3, reb), inside[:3]), st.pos_adr, st.vel_adr,
                          st.normal, w, surface, reb, STOP_MARGIN, np.nan)  # fmt: skip
     assert exact[:2] == (-1, 0)  # within the margin of the rebound speed: numpy decides
+
+
+def test_the_compiled_ball_moments_are_numpys_to_the_bit(ref):
+    """The joint moments read straight from the sensor rows (compiled, numpy's arctan2) equal
+    :func:`ball_joint_moments` on the gathered columns bit for bit: on random rotations with
+    either sign of w, a zero w, the identity (no rotation: |v| = 0) and random rates."""
+    from tensegrity_mj.sim.scenarios import _ball_moments_from_rows, ball_joint_moments
+
+    spec, net = ref
+    sc = wall_scenario(spec, 5.0, parse_attitude("yaw=-90,roll=45"))
+    gm = model_for(net, sc)
+    st = _setup(gm, sc)
+    assert len(st.ball) == len(net.joints)
+    rng = np.random.default_rng(3)
+    rows = rng.standard_normal((64, gm.model.nsensordata))
+    quat = rng.standard_normal((64, len(st.ball), 4))
+    quat /= np.linalg.norm(quat, axis=-1, keepdims=True)
+    quat[0] = [1.0, 0.0, 0.0, 0.0]
+    quat[1, :, 0] = 0.0
+    quat[2, :, 0] = -np.abs(quat[2, :, 0])
+    rows[:, st.ball_quat] = quat
+    got = _ball_moments_from_rows(net, st, rows)
+    want = ball_joint_moments(net, rows[:, st.ball_quat], rows[:, st.ball_vel], st.ball_axis,
+                              st.ball)  # fmt: skip
+    assert np.array_equal(got, want)
+    assert np.all(got > 0)

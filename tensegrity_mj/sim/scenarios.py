@@ -334,6 +334,66 @@ def ball_joint_moments(
     return np.linalg.norm(m, axis=-1)
 
 
+@njit(cache=True)
+def _ball_rotation_parts(rows, quat_adr):  # pragma: no cover - compiled
+    """Stage one of :func:`_ball_moments_from_rows`: per sample and ball joint, |w| and the
+    vector part v (sign-turned to w >= 0) of the joint quaternion read from the sensor rows, and
+    |v|, in :func:`ball_joint_moments`' operations and order (a norm of 3 terms sums left to right
+    in numpy too)."""
+    n_t, n_b = rows.shape[0], quat_adr.shape[0]
+    w, sv, v = np.empty((n_t, n_b)), np.empty((n_t, n_b)), np.empty((n_t, n_b, 3))
+    for t in range(n_t):
+        for b in range(n_b):
+            q0 = rows[t, quat_adr[b, 0]]
+            sign = np.sign(1.0 if q0 == 0 else q0)
+            v0 = rows[t, quat_adr[b, 1]] * sign
+            v1 = rows[t, quat_adr[b, 2]] * sign
+            v2 = rows[t, quat_adr[b, 3]] * sign
+            w[t, b] = abs(q0)
+            sv[t, b] = math.sqrt(v0 * v0 + v1 * v1 + v2 * v2)
+            v[t, b, 0], v[t, b, 1], v[t, b, 2] = v0, v1, v2
+    return w, sv, v
+
+
+@njit(cache=True)
+def _ball_moment_kernel(rows, vel_adr, v, sv, angle, stiffness, damping, axis):  # pragma: no cover
+    """Stage two: |xi r + c omega| without its component along the child piece, r = v angle/|v|
+    (2 v where |v| vanishes), as :func:`ball_joint_moments` computes it."""
+    n_t, n_b = v.shape[0], v.shape[1]
+    out = np.empty((n_t, n_b))
+    for t in range(n_t):
+        for b in range(n_b):
+            s = sv[t, b]
+            f = angle[t, b] / s if s > 1e-300 else 2.0
+            m0 = stiffness[b] * (v[t, b, 0] * f) + damping[b] * rows[t, vel_adr[b, 0]]
+            m1 = stiffness[b] * (v[t, b, 1] * f) + damping[b] * rows[t, vel_adr[b, 1]]
+            m2 = stiffness[b] * (v[t, b, 2] * f) + damping[b] * rows[t, vel_adr[b, 2]]
+            along = m0 * axis[b, 0] + m1 * axis[b, 1] + m2 * axis[b, 2]
+            m0, m1, m2 = m0 - along * axis[b, 0], m1 - along * axis[b, 1], m2 - along * axis[b, 2]
+            out[t, b] = math.sqrt(m0 * m0 + m1 * m1 + m2 * m2)
+    return out
+
+
+def _ball_moments_from_rows(net: Network, st: "_Setup", rows: np.ndarray) -> np.ndarray:
+    """:func:`ball_joint_moments` of the setup's ball joints straight from the sensor rows
+    (T, B), bit for bit: compiled but for the arctangent, which stays numpy's (its SIMD
+    arctan2 and libm's atan2 may differ in the last bit)."""
+    rows = np.ascontiguousarray(rows)
+    w, sv, v = _ball_rotation_parts(rows, st.ball_quat)
+    angle = 2.0 * np.arctan2(sv, w)
+    q = np.asarray(st.ball, int)
+    return _ball_moment_kernel(
+        rows,
+        st.ball_vel,
+        v,
+        sv,
+        angle,
+        np.ascontiguousarray(net.joint_stiffness[q], float),
+        np.ascontiguousarray(net.joint_damping[q], float),
+        np.ascontiguousarray(st.ball_axis, float),
+    )
+
+
 def place(gm: GeneratedModel, scenario: Scenario) -> tuple[mujoco.MjModel, np.ndarray]:
     """The model and full physics state for ``scenario.initial_state(net)``: the pre-tensioned
     design shape in the scenario attitude, every body at the impact velocity, node spheres just
@@ -1132,9 +1192,7 @@ def _joint_moment_history(
         other = np.setdiff1d(np.arange(len(net.joints)), st.ball)
         moment[:, other] = joint_moments(_joints_only(net, other), x, v)[0]
     if len(st.ball):
-        moment[:, st.ball] = ball_joint_moments(
-            net, s_all[:, st.ball_quat], s_all[:, st.ball_vel], st.ball_axis, st.ball
-        )
+        moment[:, st.ball] = _ball_moments_from_rows(net, st, s_all)
     return moment
 
 
