@@ -152,17 +152,22 @@ def test_the_stop_screen_decides_as_numpys_test(ref):
 def test_the_compiled_ball_moments_are_numpys_to_the_bit(ref):
     """The joint moments read straight from the sensor rows (compiled, numpy's arctan2) equal
     :func:`ball_joint_moments` on the gathered columns bit for bit: on random rotations with
-    either sign of w, a zero w, the identity (no rotation: |v| = 0) and random rates."""
+    either sign of w, a zero w, the identity (no rotation: |v| = 0), random rates and random
+    piece axes (the model's are all along y, where the twist removal zeroes a component)."""
     from tensegrity_mj.sim.scenarios import _ball_moments_from_rows, ball_joint_moments
 
     spec, net = ref
     sc = wall_scenario(spec, 5.0, parse_attitude("yaw=-90,roll=45"))
     gm = model_for(net, sc)
-    st = _setup(gm, sc)
-    assert len(st.ball) == len(net.joints)
     rng = np.random.default_rng(3)
-    rows = rng.standard_normal((64, gm.model.nsensordata))
-    quat = rng.standard_normal((64, len(st.ball), 4))
+    axes = rng.standard_normal((len(net.joints), 3))
+    st = dataclasses.replace(
+        _setup(gm, sc), ball_axis=axes / np.linalg.norm(axes, axis=-1, keepdims=True)
+    )
+    assert len(st.ball) == len(net.joints)
+    rows = rng.standard_normal((256, gm.model.nsensordata))
+    rows *= np.exp(3.0 * rng.standard_normal(rows.shape))  # rates over many decades
+    quat = rng.standard_normal((256, len(st.ball), 4))
     quat /= np.linalg.norm(quat, axis=-1, keepdims=True)
     quat[0] = [1.0, 0.0, 0.0, 0.0]
     quat[1, :, 0] = 0.0
