@@ -14,7 +14,13 @@ from tensegrity_mj.frames import parse_attitude
 from tensegrity_mj.network import build_network
 from tensegrity_mj.scenario import drop_scenario, wall_scenario
 from tensegrity_mj.sim import model_for, place, simulate, simulate_batch
-from tensegrity_mj.sim.scenarios import STOP_MARGIN, _setup, _stop_in_chunk, _stop_screen
+from tensegrity_mj.sim.scenarios import (
+    STOP_MARGIN,
+    _setup,
+    _stop_in_chunk,
+    _stop_of_chunk,
+    _stop_screen,
+)
 
 ARRAYS = ("t", "x", "v", "member_tension", "member_damping", "joint_moment", "contact_force")
 
@@ -103,21 +109,11 @@ def _rows(gm, st, vn, pen):
     return rows
 
 
-def _decide(rows, st, w, surface, rebound):
-    """The serial path's decision: the screen's where it decides, else numpy's test."""
-    r, unclear, _, _ = _stop_screen(rows, st.pos_adr, st.vel_adr, st.normal, w, surface, rebound,
-                                    STOP_MARGIN, np.nan)  # fmt: skip
-    if r >= 0:
-        return r + 1, "rebound"
-    if unclear >= 0:
-        return _stop_in_chunk(rows, st, w, surface, rebound, True)
-    return len(rows), "duration"
-
-
 def test_the_stop_screen_decides_as_numpys_test(ref):
     """On rows built to cross the rebound speed, to separate, to separate and then rebound
     within one chunk (numpy's test reports the rebound), and with a speed exactly at the rebound
-    speed, the screen either decides as numpy's test does or leaves it undecided."""
+    speed, the screen (:func:`_stop_of_chunk`: the screen, numpy's test where it cannot decide)
+    answers as numpy's test does on every tail of the chunk."""
     spec, net = ref
     sc = wall_scenario(spec, 5.0, parse_attitude("yaw=-90,roll=45"))
     gm = model_for(net, sc)
@@ -141,9 +137,9 @@ def test_the_stop_screen_decides_as_numpys_test(ref):
     for name, (vn, pen) in shapes.items():
         rows = _rows(gm, st, vn, pen)
         for start in range(0, 125, 25):  # the chunk seen from several call boundaries
-            got = _decide(rows[start:], st, w, surface, reb)
+            got = _stop_of_chunk(rows[start:], st, w, surface, reb, True)
             assert got == _stop_in_chunk(rows[start:], st, w, surface, reb, True), (name, start)
-        assert _decide(rows, st, w, surface, reb)[1] == expected[name], name
+        assert _stop_of_chunk(rows, st, w, surface, reb, True)[1] == expected[name], name
     exact = _stop_screen(_rows(gm, st, np.full(3, reb), inside[:3]), st.pos_adr, st.vel_adr,
                          st.normal, w, surface, reb, STOP_MARGIN, np.nan)  # fmt: skip
     assert exact[:2] == (-1, 0)  # within the margin of the rebound speed: numpy decides

@@ -919,6 +919,38 @@ def _serial_call(ws, roll, gm, sc, chunk_start, first, n, warm) -> None:
     ws.warm[0] = data.qacc_warmstart
 
 
+def _place_batch(gm: GeneratedModel, scenarios: list) -> tuple[list, np.ndarray]:
+    """:func:`place` for a batch run concurrently: a model copy per scenario only where gimbal
+    roots are placed through the model (else all share ``gm.model``, which the run only reads),
+    one scratch ``MjData`` for all the states."""
+    roots = _roots(gm)
+    gimbal = any(is_gimbal for _, _, is_gimbal in roots)
+    scratch = mujoco.MjData(gm.model)
+    nstate = mujoco.mj_stateSize(gm.model, mujoco.mjtState.mjSTATE_FULLPHYSICS)
+    models, states = [], np.empty((len(scenarios), nstate))
+    for k, sc in enumerate(scenarios):
+        model = copy.copy(gm.model) if gimbal else gm.model
+        _place_into(gm, sc, model, scratch, states[k], roots)
+        models.append(model)
+    return models, states
+
+
+def _stop_of_chunk(s_k, st, w, surface, rebound_speed_mps, terminate) -> tuple[int, str]:
+    """:func:`_stop_in_chunk`, answered by the compiled screen where it decides (no stop in the
+    chunk, or a certain first rebound) and by numpy's test where it does not."""
+    if not terminate:
+        return s_k.shape[0], "duration"
+    rebound, unclear, _, _ = _stop_screen(
+        s_k, st.pos_adr, st.vel_adr, st.normal, w, surface, rebound_speed_mps, STOP_MARGIN,
+        math.nan,
+    )  # fmt: skip
+    if rebound >= 0:
+        return rebound + 1, "rebound"
+    if unclear >= 0:
+        return _stop_in_chunk(s_k, st, w, surface, rebound_speed_mps, True)
+    return s_k.shape[0], "duration"
+
+
 def _roll_out(
     gm: GeneratedModel,
     st: _Setup,
@@ -933,9 +965,7 @@ def _roll_out(
     net, model = gm.network, gm.model
     dt = float(model.opt.timestep)
     nb = len(scenarios)
-    placed = [place(gm, sc) for sc in scenarios]
-    models = [p[0] for p in placed]
-    states = np.array([p[1] for p in placed])
+    models, states = _place_batch(gm, scenarios)
     max_steps = np.array([int(math.ceil(sc.duration_s / dt - 1e-9)) for sc in scenarios])
     chunk = max(1, int(round(CHUNK_S / dt)))
     datas = [mujoco.MjData(model) for _ in range(max(1, nthreads))]
@@ -975,7 +1005,7 @@ def _roll_out(
                             "the state became NaN/inf", scenarios[k], dt, steps_run[k] * dt, net
                         )
                     )
-                take, status[k] = _stop_in_chunk(
+                take, status[k] = _stop_of_chunk(
                     sens[a], st, w, surface, scenarios[k].rebound_speed_mps, terminate
                 )
                 take = _keep_chunk(
