@@ -5,7 +5,8 @@ Prints, in one run:
 
 - **MuJoCo CPU per case** (user + sys of this process, ``time.process_time``): the reference wall
   case, the Table I prop guard's wall case and the experimental vehicle's 3.25 m drop, each
-  simulated and analysed ``--repeat`` times; the minimum and the median, for this checkout
+  simulated and analysed ``--repeat`` times in each of ``--rounds`` subprocesses per checkout,
+  before and after alternating; the minimum and the median over all, for this checkout
   ("after") and for ``--before REV`` ("before", the commit's files unpacked with ``git archive``
   into a temporary folder and put first on PYTHONPATH), with the ratio and whether the two give
   the same peaks (they must: the changes are pure speed-ups);
@@ -29,7 +30,7 @@ figures measure the share of the cores this run got, the CPU figures much less s
 minimum is the least disturbed.
 
     python scripts/bench_case_cost.py [--before af6f50b] [--share-before 288d14f] [--repeat 7]
-                                      [--skip mujoco startup share] [--node-model]
+                                      [--rounds 3] [--skip mujoco startup share] [--node-model]
 """
 
 from __future__ import annotations
@@ -231,6 +232,28 @@ def mujoco_cases(src: Path | None, repeat: int) -> dict:
     return json.loads(res.stdout.splitlines()[-1])
 
 
+def interleaved(before: Path, repeat: int, rounds: int) -> dict:
+    """{"before", "after": {case: {"cpu": [...], "peaks"}}}: ``rounds`` subprocesses of each
+    checkout, alternating, each timing ``repeat`` runs a case after its warm-up: on a shared
+    machine whose speed drifts (another engineer's job starting) the two sides then see the
+    same drift, where one block after the other would put it all into the ratio."""
+    res: dict = {}
+    for _ in range(rounds):
+        for label, src in (("before", before), ("after", None)):
+            got = mujoco_cases(src, repeat)
+            if label not in res:
+                for r in got.values():
+                    r["round_min"] = [min(r["cpu"])]
+                res[label] = got
+                continue
+            for name, r in got.items():
+                res[label][name]["cpu"] += r["cpu"]
+                res[label][name]["round_min"].append(min(r["cpu"]))
+                if r["peaks"] != res[label][name]["peaks"]:  # deterministic: must not happen
+                    raise SystemExit(f"{label}: {name}'s peaks differ between two runs")
+    return res
+
+
 def startup(src: Path | None, repeat: int, out: Path) -> tuple[list[float], list[float]]:
     """(wall-clock, CPU) of ``repeat`` fresh ``wall`` commands after one warm-up."""
     cmd = [sys.executable, "-m", "tensegrity_mj", "wall", "--out", str(out)]
@@ -301,6 +324,12 @@ def main(argv=None) -> int:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--before", default=BEFORE, help=f"the commit compared with (default {BEFORE})")
     p.add_argument("--repeat", type=int, default=7)
+    p.add_argument(
+        "--rounds",
+        type=int,
+        default=3,
+        help="MuJoCo cases: alternating before/after subprocesses, each timing --repeat runs",
+    )
     p.add_argument("--node-model", action="store_true", help="also run bench_study, limit search")
     p.add_argument(
         "--share-before",
@@ -316,10 +345,9 @@ def main(argv=None) -> int:
     with tempfile.TemporaryDirectory() as tmp:
         before = unpack(args.before, Path(tmp) / "before")
         if "mujoco" not in args.skip:
-            print(f"\nMuJoCo CPU per case (simulate + stress analysis), {args.repeat} runs; "
-                  f"{load()}")  # fmt: skip
-            res = {"before": mujoco_cases(before, args.repeat)}
-            res["after"] = mujoco_cases(None, args.repeat)
+            print(f"\nMuJoCo CPU per case (simulate + stress analysis), {args.rounds} rounds of "
+                  f"{args.repeat} runs, before and after alternating; {load()}")  # fmt: skip
+            res = interleaved(before, args.repeat, args.rounds)
             for name in res["after"]:
                 b, a = res["before"][name], res["after"][name]
                 worst = peak_change(b["peaks"], a["peaks"])
@@ -328,8 +356,12 @@ def main(argv=None) -> int:
                     same = f"DIFFERENT (worst relative change {worst:.1e})"
                 ratio = min(b["cpu"]) / min(a["cpu"])
                 ratio_median = statistics.median(b["cpu"]) / statistics.median(a["cpu"])
+                paired = statistics.median(
+                    x / y for x, y in zip(b["round_min"], a["round_min"])
+                )
                 print(f"  {name:<28} before {stats(b['cpu'])} | after {stats(a['cpu'])} | "
-                      f"{ratio:.2f}x (min), {ratio_median:.2f}x (median); "
+                      f"{ratio:.2f}x (min), {ratio_median:.2f}x (median), {paired:.2f}x (paired: "
+                      f"median over rounds of the ratio of their minima); "
                       f"peaks {same}")  # fmt: skip
             print(f"  (target 1.5x; peaks within {PEAK_RTOL:g} relative; {load()})")
 

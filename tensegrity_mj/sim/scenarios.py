@@ -38,7 +38,7 @@ import numpy as np
 from numba import njit
 
 from ..errors import SimulationError
-from ..forces import LawTension, joint_moments, node_forces, potential_energy
+from ..forces import LawTension, joint_moments, member_forces, node_forces, potential_energy
 from ..mjcf import GeneratedModel, generate
 from ..mjcf.generator import law_actuator_name
 from ..mjcf.timestep import timestep_for as _timestep_rule
@@ -1176,8 +1176,11 @@ def _member_trajectory(
     v = s_all[:, st.vel_adr]
     found = s_all[:, st.con_found] > 0
     fc = -s_all[:, st.con_force] * found[..., None]  # sensor: force of node on obstacle
+    # One C-ordered copy for the compiled kernels (energy, member forces, centre joints), which
+    # read values only; each would otherwise copy x and v itself.
+    xc, vc = np.ascontiguousarray(x), np.ascontiguousarray(v)
     if check_energy:
-        _check_energy(net, sc, x, v, t, surface, dt, consecutive=record_every == 1)
+        _check_energy(net, sc, xc, vc, t, surface, dt, consecutive=record_every == 1)
     all_ball = len(st.ball) == len(net.joints)
     extras = {
         "timestep_s": dt,
@@ -1193,18 +1196,27 @@ def _member_trajectory(
             else "mujoco ball joints (spring + damper, bending part); centre joints: "
             "node-model formula on mujoco node states"
         )
-    return Trajectory.from_states(
-        net,
-        t,
-        x,
-        v,
-        fc,
-        joint_moment=_joint_moment_history(net, st, s_all, x, v),
+    moment = _joint_moment_history(net, st, s_all, xc, vc)
+    kw = dict(
         scenario=sc,
         backend="mujoco",
         solve_time_s=batch["batch_wall_clock_s"] / batch["batch_size"],
         status=status,
         extras=extras,
+    )
+    if net.string_law is not None:  # the broken strings' extras: from_states says them
+        return Trajectory.from_states(net, t, x, v, fc, joint_moment=moment, **kw)
+    elastic, damping, _ = member_forces(net, xc, vc)  # what from_states computes
+    return Trajectory(
+        network=net,
+        t=np.asarray(t, float),
+        x=x,
+        v=v,
+        member_tension=elastic,
+        member_damping=damping,
+        joint_moment=moment,
+        contact_force=np.asarray(fc, float),
+        **kw,
     )
 
 
