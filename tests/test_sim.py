@@ -162,8 +162,9 @@ def test_an_unstable_run_leaves_no_mujoco_log_in_the_working_folder(tmp_path, mo
 
 def test_the_collision_model_reads_no_imu_and_steps_as_with_it(ref):
     """The collision model carries no IMU sensor (its accelerometer would make MuJoCo run
-    mj_rnePostConstraint every step), and its motion is the flight model's to the bit: the same
-    200 steps of the generator's model with the IMU give the same qpos and qvel."""
+    mj_rnePostConstraint every step) and no propeller actuator (a site transmission each, its
+    Jacobian every step), and its motion is the flight model's to the bit: the same 1000 steps
+    of the generator's model with the IMU and the eight actuators give the same qpos and qvel."""
     import mujoco
 
     from tensegrity_mj.mjcf import generate
@@ -177,6 +178,7 @@ def test_the_collision_model_reads_no_imu_and_steps_as_with_it(ref):
         mujoco.mj_id2name(gm.model, mujoco.mjtObj.mjOBJ_SENSOR, i) for i in range(gm.model.nsensor)
     }
     assert not names & set(IMU_SENSORS) and "node0_contact" in names
+    assert gm.model.nu == 0 and len(gm.prop_actuator) == 0 and gm.actuators == {}
     model, state = place(gm, scen)
     with_imu = generate(
         net, "flexible", "wall", timestep=gm.model.opt.timestep,
@@ -186,6 +188,7 @@ def test_the_collision_model_reads_no_imu_and_steps_as_with_it(ref):
     assert {
         mujoco.mj_id2name(with_imu, mujoco.mjtObj.mjOBJ_SENSOR, i) for i in range(with_imu.nsensor)
     } >= set(IMU_SENSORS)
+    assert with_imu.nu == 8
     with_imu.body_pos[:], with_imu.body_quat[:] = model.body_pos, model.body_quat  # placed alike
     runs = []
     for m in (model, with_imu):

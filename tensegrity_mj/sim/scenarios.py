@@ -168,13 +168,32 @@ without them (``scripts/bit_identity.py``: the wall case's trajectory and the Mu
 records are unchanged)."""
 
 
+def _drop_propeller_actuators(gm: GeneratedModel) -> None:
+    """Take the propellers' thrust and reverse-drag actuators out of the collision model's spec.
+
+    The collision runs with the motors off, as the node model does (no thrust in Sec. II-A): the
+    controls stay zero and these actuators (fixed gain, no bias, no activation) apply no force.
+    They still cost: each is a site transmission, whose Jacobian and moment arm MuJoCo computes
+    every step in ``mj_transmission``; without the eight of a quadcopter a step of the reference
+    wall case takes 8 % less CPU, the drop's 9 %, the prop guard's 11 % (docs/mujoco_backend.md,
+    "Where a case's CPU goes"). Adding their zero forces changes no value, so the sensor rows are
+    the same to the bit without them (``tests/test_sim_serial.py``,
+    ``scripts/bit_identity.py``). A string law's tendon actuators stay: the law drives them."""
+    index = {i: name for name, i in gm.actuators.items()}
+    for i in (*gm.prop_actuator, *gm.prop_reverse_actuator):
+        gm.spec.delete(gm.spec.actuator(index[int(i)]))
+
+
 def _add_contact_sensors(gm: GeneratedModel, obstacle: str) -> None:
     """Per node, a contact sensor giving the net contact force with the obstacle (world frame);
     per bending joint, ball quaternion and angular velocity sensors (the moment MuJoCo applies).
-    The IMU's sensors go (:data:`IMU_SENSORS`)."""
+    The IMU's sensors go (:data:`IMU_SENSORS`), and so do the propellers' actuators
+    (:func:`_drop_propeller_actuators`: ``gm.prop_actuator`` and ``gm.prop_reverse_actuator``
+    are then empty, ``gm.actuators`` the ones left)."""
     s = gm.spec
     for name in IMU_SENSORS:
         s.delete(s.sensor(name))
+    _drop_propeller_actuators(gm)
     for q in np.flatnonzero(gm.bend_joint >= 0):
         name = gm.network.joint_names[q]
         s.add_sensor(
@@ -204,6 +223,10 @@ def _add_contact_sensors(gm: GeneratedModel, obstacle: str) -> None:
         sen.intprm[2] = 1  # num = 1
     model = s.compile()
     gm.model = model
+    gm.actuators = {
+        mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_ACTUATOR, i): i for i in range(model.nu)
+    }
+    gm.prop_actuator = gm.prop_reverse_actuator = np.zeros(0, int)
     for i in range(model.nsensor):
         n = mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_SENSOR, i)
         gm.sensors[n] = i
