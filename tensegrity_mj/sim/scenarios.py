@@ -6,10 +6,13 @@ state (the pre-tensioned equilibrium shape in the scenario attitude, every node 
 velocity, the first node just touching), and steps it with ``mujoco.rollout`` in chunks until the
 node model's terminal conditions: rebound (centre of mass leaving the obstacle at
 ``scenario.rebound_speed_mps``), separation (no node in contact once the centre of mass moves
-away) or the duration. Node positions and velocities come from framepos/framelinvel sensors at
-the node sites, contact forces from MuJoCo contact sensors; member forces and bending moments
-are computed from the node states by the shared force code (``Trajectory.from_states``), so
-both backends are analysed by the same stress code.
+away) or the duration. On the calling thread (``simulate``) a chunk may be run in several
+calls that hand the solver's warm start on, so the last one ends at the stop; a threaded batch
+runs whole chunks; both give the same rows to the bit (docs/mujoco_backend.md, "Where a case's
+CPU goes"). Node positions and velocities come from framepos/framelinvel sensors at the node
+sites, contact forces from MuJoCo contact sensors; member forces and bending moments are
+computed from the node states by the shared force code (``forces.member_forces``, as
+``Trajectory.from_states`` does), so both backends are analysed by the same stress code.
 
 Geometry note: MuJoCo contact happens at node spheres of the rod radius r, so node centres sit
 r off the obstacle surface where the node model's point nodes sit on it. The trajectory reports
@@ -801,7 +804,7 @@ def _stop_screen(rows, pos_adr, vel_adr, normal, w, surface, rebound, margin, vn
     row's centre-of-mass normal speed, the one before it); -1 where there is none. A row cannot
     be decided where its speed is within the margin of the rebound speed, where a separation is
     possible (speed not certainly <= 0 and no node certainly in contact), or it is not finite;
-    the screen stops at the first row it cannot decide or that rebounds."""  # noqa: D401
+    the screen stops at the first row it cannot decide or that rebounds."""
     n_n = pos_adr.shape[0]
     vn_last, vn_prev = vn_before, vn_before
     for t in range(rows.shape[0]):
@@ -1200,10 +1203,13 @@ def _member_trajectory(
     found = s_all[:, st.con_found] > 0
     fc = -s_all[:, st.con_force] * found[..., None]  # sensor: force of node on obstacle
     # One C-ordered copy for the compiled kernels (energy, member forces, centre joints), which
-    # read values only; each would otherwise copy x and v itself.
+    # read values only; each would otherwise copy x and v itself. The energy's numpy form (a
+    # string law, or samples that are not every step) keeps the layout it always saw.
     xc, vc = np.ascontiguousarray(x), np.ascontiguousarray(v)
+    compiled = net.string_law is None and record_every == 1
     if check_energy:
-        _check_energy(net, sc, xc, vc, t, surface, dt, consecutive=record_every == 1)
+        _check_energy(net, sc, *((xc, vc) if compiled else (x, v)), t, surface, dt,
+                      consecutive=record_every == 1)  # fmt: skip
     all_ball = len(st.ball) == len(net.joints)
     extras = {
         "timestep_s": dt,
