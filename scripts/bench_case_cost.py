@@ -5,11 +5,12 @@ Prints, in one run:
 
 - **MuJoCo CPU per case** (user + sys of this process, ``time.process_time``): the reference wall
   case, the Table I prop guard's wall case and the experimental vehicle's 3.25 m drop, each
-  simulated and analysed ``--repeat`` times in each of ``--rounds`` subprocesses per checkout,
-  before and after alternating; the minimum and the median over all, for this checkout
+  simulated and analysed ``--rounds`` x ``--repeat`` times by a warm server process per checkout,
+  a before run and an after run back to back; the minimum and the median, for this checkout
   ("after") and for ``--before REV`` ("before", the commit's files unpacked with ``git archive``
-  into a temporary folder and put first on PYTHONPATH), with the ratio and whether the two give
-  the same peaks (they must: the changes are pure speed-ups);
+  into a temporary folder and put first on PYTHONPATH), with the ratios (of the minima, of the
+  medians, and the median of the pairs' ratios) and whether the two give the same peaks (they
+  must: the changes are pure speed-ups);
 - **start-up**: a fresh ``python -m tensegrity_mj wall`` (the default node-model case, its report,
   trajectory and plot) timed ``--repeat`` times, wall-clock and CPU, after a warm-up run (the
   numba cache is then warm), for both checkouts; and ``python -X importtime`` of the command line's
@@ -63,7 +64,6 @@ from tensegrity_mj.scenario import drop_scenario, wall_scenario
 from tensegrity_mj.spec import load_spec
 from tensegrity_mj.stress import analyze
 
-repeat = int(sys.argv[1])
 ref, tab, exp = (load_spec(n) for n in ("reference_wall", "table1", "experimental_vehicle"))
 a_ref, a_pg, a_drop = (parse_attitude(a) for a in ("yaw=-90,roll=45", "yaw=45", "roll=0"))
 cases = {
@@ -75,18 +75,19 @@ cases = {
                                   drop_scenario(exp, height_m=3.25, attitude=a_drop)),
 }
 be = get_backend("mujoco")
-out = {}
 for name, (net, sc) in cases.items():
     analyze(be.simulate(net, sc))  # model build and caches
-    cpu = []
-    for _ in range(repeat):
-        c0 = time.process_time()
-        rep = analyze(be.simulate(net, sc))
-        cpu.append(time.process_time() - c0)
+print(json.dumps(list(cases)), flush=True)
+for line in sys.stdin:  # one case a line, one timed run each (the parent pairs the two sides)
+    net, sc = cases[line.strip()]
+    c0 = time.process_time()
+    rep = analyze(be.simulate(net, sc))
+    cpu = time.process_time() - c0
     peaks = {k: None if v is None else float(v) for k, v in rep.peaks.items()}
-    out[name] = {"cpu": cpu, "peaks": peaks}
-print(json.dumps(out))
+    print(json.dumps({"cpu": cpu, "peaks": peaks}), flush=True)
 """
+"""A server of the three MuJoCo cases: it builds and warms them, prints their names, then runs
+and times the case each line of its input names."""
 
 
 NODE_MODEL_SHARE = r"""
@@ -219,39 +220,50 @@ def env_for(src: Path | None) -> dict:
     return env
 
 
-def mujoco_cases(src: Path | None, repeat: int) -> dict:
-    res = subprocess.run(
-        [sys.executable, "-c", MUJOCO_CASES, str(repeat)],
-        env=env_for(src),
-        cwd=tempfile.gettempdir(),
-        capture_output=True,
-        text=True,
-    )
-    if res.returncode:
-        raise SystemExit(f"the MuJoCo cases failed ({src or 'this checkout'}):\n{res.stderr}")
-    return json.loads(res.stdout.splitlines()[-1])
-
-
 def interleaved(before: Path, repeat: int, rounds: int) -> dict:
-    """{"before", "after": {case: {"cpu": [...], "peaks"}}}: ``rounds`` subprocesses of each
-    checkout, alternating, each timing ``repeat`` runs a case after its warm-up: on a shared
-    machine whose speed drifts (another engineer's job starting) the two sides then see the
-    same drift, where one block after the other would put it all into the ratio."""
-    res: dict = {}
-    for _ in range(rounds):
-        for label, src in (("before", before), ("after", None)):
-            got = mujoco_cases(src, repeat)
-            if label not in res:
-                for r in got.values():
-                    r["round_min"] = [min(r["cpu"])]
-                res[label] = got
-                continue
-            for name, r in got.items():
-                res[label][name]["cpu"] += r["cpu"]
-                res[label][name]["round_min"].append(min(r["cpu"]))
-                if r["peaks"] != res[label][name]["peaks"]:  # deterministic: must not happen
-                    raise SystemExit(f"{label}: {name}'s peaks differ between two runs")
+    """{"before", "after": {case: {"cpu": [...], "pairs": [...], "peaks"}}}: one case server
+    (:data:`MUJOCO_CASES`) per checkout, both warm, timing ``rounds`` x ``repeat`` runs of each
+    case in pairs, before and after back to back (which goes first alternating): on a shared
+    machine whose speed drifts within minutes (another engineer's job starting), a pair sees the
+    same machine, where one block after the other would put the drift into the ratio."""
+    servers = {
+        label: subprocess.Popen(
+            [sys.executable, "-c", MUJOCO_CASES],
+            env=env_for(src),
+            cwd=tempfile.gettempdir(),
+            stdin=subprocess.PIPE,
+            stdout=subprocess.PIPE,
+            text=True,
+        )
+        for label, src in (("before", before), ("after", None))
+    }
+    try:
+        names = [json.loads(_line(proc, label)) for label, proc in servers.items()][1]
+        res = {label: {n: {"cpu": [], "peaks": None} for n in names} for label in servers}
+        for k in range(rounds * repeat):
+            for name in names:
+                order = ("before", "after") if k % 2 == 0 else ("after", "before")
+                for label in order:
+                    servers[label].stdin.write(name + "\n")
+                    servers[label].stdin.flush()
+                    got = json.loads(_line(servers[label], label))
+                    r = res[label][name]
+                    if r["peaks"] is not None and got["peaks"] != r["peaks"]:
+                        raise SystemExit(f"{label}: {name}'s peaks differ between two runs")
+                    r["cpu"].append(got["cpu"])
+                    r["peaks"] = got["peaks"]
+    finally:
+        for proc in servers.values():
+            proc.stdin.close()
+            proc.wait()
     return res
+
+
+def _line(proc: subprocess.Popen, label: str) -> str:
+    line = proc.stdout.readline()
+    if not line:
+        raise SystemExit(f"the MuJoCo cases failed ({label}): see the traceback above")
+    return line
 
 
 def startup(src: Path | None, repeat: int, out: Path) -> tuple[list[float], list[float]]:
@@ -328,7 +340,7 @@ def main(argv=None) -> int:
         "--rounds",
         type=int,
         default=3,
-        help="MuJoCo cases: alternating before/after subprocesses, each timing --repeat runs",
+        help="MuJoCo cases: --rounds x --repeat runs a case, before and after back to back",
     )
     p.add_argument("--node-model", action="store_true", help="also run bench_study, limit search")
     p.add_argument(
@@ -345,8 +357,8 @@ def main(argv=None) -> int:
     with tempfile.TemporaryDirectory() as tmp:
         before = unpack(args.before, Path(tmp) / "before")
         if "mujoco" not in args.skip:
-            print(f"\nMuJoCo CPU per case (simulate + stress analysis), {args.rounds} rounds of "
-                  f"{args.repeat} runs, before and after alternating; {load()}")  # fmt: skip
+            print(f"\nMuJoCo CPU per case (simulate + stress analysis), {args.rounds} x "
+                  f"{args.repeat} runs a case, before and after back to back; {load()}")  # fmt: skip
             res = interleaved(before, args.repeat, args.rounds)
             for name in res["after"]:
                 b, a = res["before"][name], res["after"][name]
@@ -356,12 +368,10 @@ def main(argv=None) -> int:
                     same = f"DIFFERENT (worst relative change {worst:.1e})"
                 ratio = min(b["cpu"]) / min(a["cpu"])
                 ratio_median = statistics.median(b["cpu"]) / statistics.median(a["cpu"])
-                paired = statistics.median(
-                    x / y for x, y in zip(b["round_min"], a["round_min"])
-                )
+                paired = statistics.median(x / y for x, y in zip(b["cpu"], a["cpu"]))
                 print(f"  {name:<28} before {stats(b['cpu'])} | after {stats(a['cpu'])} | "
                       f"{ratio:.2f}x (min), {ratio_median:.2f}x (median), {paired:.2f}x (paired: "
-                      f"median over rounds of the ratio of their minima); "
+                      f"median of the back-to-back runs' ratios); "
                       f"peaks {same}")  # fmt: skip
             print(f"  (target 1.5x; peaks within {PEAK_RTOL:g} relative; {load()})")
 
