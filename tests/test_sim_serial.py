@@ -45,30 +45,51 @@ def cases(ref, table1_spec, exp_spec):
     ]  # fmt: skip
 
 
+def _whole_chunks(monkeypatch, net, scenarios, **kw):
+    """The reference: a batch by ``scenarios._roll_out`` (whole chunks in ``mujoco.rollout``'s
+    own threads, the stop found afterwards), as batches ran before the serial run."""
+    from tensegrity_mj.sim import scenarios as module
+
+    with monkeypatch.context() as m:
+        m.setattr(module, "_roll_out_threads", module._roll_out)
+        return simulate_batch(net, scenarios, nthread=1, **kw)
+
+
 @pytest.mark.parametrize("record_every", [1, 3])
-def test_a_serial_run_is_the_batched_rollout_to_the_bit(cases, record_every):
+def test_a_serial_run_is_the_whole_chunk_rollout_to_the_bit(cases, record_every, monkeypatch):
     """The serial path cuts the last chunk at the stop and hands the warm start on between its
-    calls; the batched path (one thread: whole chunks, the stop found afterwards) does neither.
-    Every trajectory array, the status and the steps agree exactly, for all three stops."""
+    calls; the whole-chunk rollout does neither. Every trajectory array, the status and the
+    steps agree exactly, for all three stops; so do a threaded batch's."""
     statuses = []
     for net, sc in cases:
         serial = simulate(net, sc, record_every=record_every)
-        (batched,) = simulate_batch(net, [sc], nthread=1, record_every=record_every)
-        assert batched.extras["nthread"] == 1 and serial.extras["nthread"] == 0
-        _same(serial, batched)
+        (whole,) = _whole_chunks(monkeypatch, net, [sc], record_every=record_every)
+        (threaded,) = simulate_batch(net, [sc], nthread=2, record_every=record_every)
+        assert serial.extras["nthread"] == 0 and threaded.extras["nthread"] == 1
+        _same(serial, whole)
+        _same(serial, threaded)
         statuses.append(serial.status)
     assert statuses == ["rebound", "separation", "rebound"]
 
 
-def test_serial_batches_and_concurrent_runs_agree(cases):
-    """Several scenarios on one thread (the row buffer reused between them) and two threads
-    running the same design at once (one gets the cached workspace, the other a private model
-    copy) give the single runs' trajectories."""
+def test_serial_batches_and_concurrent_runs_agree(cases, monkeypatch):
+    """Several scenarios on one thread (the row buffer reused between them), a batch on two
+    threads (three scenarios: one thread runs two), the whole-chunk rollout of the batch, and two
+    threads of the caller's running the same design at once (one gets the cached workspace, the
+    other a private model copy) give the single runs' trajectories."""
     net, sc = cases[0]
     other = dataclasses.replace(sc, speed_mps=3.0, attitude=parse_attitude("yaw=10,pitch=20"))
-    singles = [simulate(net, s) for s in (sc, other)]
-    for a, b in zip(singles, simulate_batch(net, [sc, other], nthread=0)):
-        _same(a, b)
+    third = dataclasses.replace(sc, speed_mps=7.0, attitude=parse_attitude("roll=0"))
+    batch = [sc, other, third]
+    singles = [simulate(net, s) for s in batch]
+    for runs in (
+        simulate_batch(net, batch, nthread=0),
+        simulate_batch(net, batch, nthread=2),
+        _whole_chunks(monkeypatch, net, batch),
+    ):
+        for a, b in zip(singles, runs, strict=True):
+            _same(a, b)
+    singles = singles[:2]
     out: dict = {}
 
     def run(k, s):

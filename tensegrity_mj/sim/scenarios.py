@@ -719,7 +719,7 @@ def _run_group(
     elif nthreads == 0:
         runs, wall_clock = _roll_out_serial(gm, st, scenarios, record_every, terminate)
     else:
-        runs, wall_clock = _roll_out(gm, st, scenarios, nthreads, record_every, terminate)
+        runs, wall_clock = _roll_out_threads(gm, st, scenarios, nthreads, record_every, terminate)
     batch = {"batch_size": len(scenarios), "nthread": nthreads, "batch_wall_clock_s": wall_clock}
     return [
         _member_trajectory(gm, st, sc, *run, record_every, check_energy, batch)
@@ -849,19 +849,60 @@ def _steps_to_rebound(vn_last: float, vn_prev: float, rebound: float, most: int)
     return min(most, max(4, int(math.ceil(est)) + 1))
 
 
+def _roll_out_threads(
+    gm: GeneratedModel,
+    st: _Setup,
+    scenarios: list,
+    nthreads: int,
+    record_every: int,
+    terminate: bool,
+) -> tuple[list[tuple], float]:
+    """A batch on ``nthreads`` threads, each running :func:`_roll_out_serial` on every
+    ``nthreads``-th scenario (``mujoco.rollout`` releases the GIL while it steps): the serial
+    run's rows and stops, so the same trajectories as :func:`_roll_out`'s whole chunks, without
+    its steps past the stop. The first error a thread meets is raised."""
+    runs: list = [None] * len(scenarios)
+    errors: list = []
+
+    def work(idx: list) -> None:
+        try:
+            got, _ = _roll_out_serial(gm, st, [scenarios[k] for k in idx], record_every,
+                                      terminate, own_rows=True)  # fmt: skip
+            for k, run in zip(idx, got):
+                runs[k] = run
+        except BaseException as exc:  # noqa: BLE001 - re-raised on the calling thread
+            errors.append(exc)
+
+    t0 = time.perf_counter()
+    threads = [
+        threading.Thread(target=work, args=(list(range(j, len(scenarios), nthreads)),))
+        for j in range(nthreads)
+    ]
+    for th in threads:
+        th.start()
+    for th in threads:
+        th.join()
+    if errors:
+        raise errors[0]
+    return runs, time.perf_counter() - t0
+
+
 def _roll_out_serial(
     gm: GeneratedModel,
     st: _Setup,
     scenarios: list,
     record_every: int,
     terminate: bool,
+    own_rows: bool = False,
 ) -> tuple[list[tuple], float]:
     """:func:`_roll_out` on the calling thread, one scenario after another, with the same rows
     to the bit: the same chunks (each ``mujoco.rollout`` chunk starts from the saved state with a
     zero warm start, so the chunk boundaries are kept), a chunk run in one or more calls that hand
     the warm start on (bit-identical to one call), the rows written straight into one buffer. The
     last chunk is cut where the stop test finds the stop (:func:`_steps_to_rebound`,
-    :func:`_stop_screen`): no steps past the rebound are simulated to be thrown away."""
+    :func:`_stop_screen`): no steps past the rebound are simulated to be thrown away.
+    ``own_rows``: every run's rows are its own copy (else a single run's are a view of the
+    workspace's buffer, which the next run overwrites)."""
     net = gm.network
     dt = float(gm.model.opt.timestep)
     chunk = max(1, int(round(CHUNK_S / dt)))
@@ -879,7 +920,7 @@ def _roll_out_serial(
             if record_every > 1 and (steps - 1) % record_every:
                 kept = np.append(kept, steps - 1)
             rows = ws.rows[:steps] if record_every == 1 else ws.rows[kept]
-            if record_every == 1 and len(scenarios) > 1:  # the buffer serves the next scenario
+            if record_every == 1 and (own_rows or len(scenarios) > 1):  # the buffer is reused
                 rows = rows.copy()
             runs.append(([rows], [kept * dt], status, steps))
     return runs, time.perf_counter() - t0
@@ -987,7 +1028,12 @@ def _roll_out(
 ) -> tuple[list[tuple], float]:
     """Step every scenario chunk by chunk in one ``mujoco.rollout`` until each has stopped (rebound,
     separation or its duration). Returns per scenario (sensor rows kept, their times, status,
-    physics steps taken), and the rollout's wall-clock time (s)."""
+    physics steps taken), and the rollout's wall-clock time (s).
+
+    Whole chunks in ``mujoco.rollout``'s own threads, the stop found afterwards: how batches ran
+    before the serial run, kept as the reference it is tested against bit for bit
+    (``tests/test_sim_serial.py``); batches now run :func:`_roll_out_threads`, which simulates
+    no steps past the stop."""
     net, model = gm.network, gm.model
     dt = float(model.opt.timestep)
     nb = len(scenarios)
