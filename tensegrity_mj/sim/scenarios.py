@@ -744,6 +744,11 @@ class _Workspace:
 
 _WORKSPACES: "OrderedDict[int, tuple[GeneratedModel, _Workspace]]" = OrderedDict()
 
+ROWS_KEPT_BYTES = 16 * 2**20
+"""A workspace keeps its row buffer for the next run up to this size (16 MiB: a terminated wall
+case's 2 700 rows of 188 values are 4 MiB); a longer run's (``terminate=False`` over the whole
+duration) is let go, so eight cached workspaces cannot hold on to much memory."""
+
 
 def _new_workspace(gm: GeneratedModel, model: mujoco.MjModel) -> _Workspace:
     nstate = mujoco.mj_stateSize(model, mujoco.mjtState.mjSTATE_FULLPHYSICS)
@@ -923,6 +928,8 @@ def _roll_out_serial(
             if record_every == 1 and (own_rows or len(scenarios) > 1):  # the buffer is reused
                 rows = rows.copy()
             runs.append(([rows], [kept * dt], status, steps))
+        if ws.rows.nbytes > ROWS_KEPT_BYTES:  # a long run's buffer is not kept (a view may be)
+            ws.rows = np.empty((0, ws.rows.shape[1]))
     return runs, time.perf_counter() - t0
 
 
