@@ -6,10 +6,13 @@ state (the pre-tensioned equilibrium shape in the scenario attitude, every node 
 velocity, the first node just touching), and steps it with ``mujoco.rollout`` in chunks until the
 node model's terminal conditions: rebound (centre of mass leaving the obstacle at
 ``scenario.rebound_speed_mps``), separation (no node in contact once the centre of mass moves
-away) or the duration. Node positions and velocities come from framepos/framelinvel sensors at
-the node sites, contact forces from MuJoCo contact sensors; member forces and bending moments
-are computed from the node states by the shared force code (``Trajectory.from_states``), so
-both backends are analysed by the same stress code.
+away) or the duration. On the calling thread (``simulate``) a chunk may be run in several
+calls that hand the solver's warm start on, so the last one ends at the stop; a threaded batch
+runs whole chunks; both give the same rows to the bit (docs/mujoco_backend.md, "Where a case's
+CPU goes"). Node positions and velocities come from framepos/framelinvel sensors at the node
+sites, contact forces from MuJoCo contact sensors; member forces and bending moments are
+computed from the node states by the shared force code (``forces.member_forces``, as
+``Trajectory.from_states`` does), so both backends are analysed by the same stress code.
 
 Geometry note: MuJoCo contact happens at node spheres of the rod radius r, so node centres sit
 r off the obstacle surface where the node model's point nodes sit on it. The trajectory reports
@@ -23,9 +26,11 @@ energy semi-implicit Euler conserves, and above the step rule also the plain tot
 
 from __future__ import annotations
 
+import contextlib
 import copy
 import dataclasses
 import math
+import threading
 import time
 from collections import OrderedDict
 from dataclasses import dataclass
@@ -36,7 +41,7 @@ import numpy as np
 from numba import njit
 
 from ..errors import SimulationError
-from ..forces import LawTension, joint_moments, node_forces, potential_energy
+from ..forces import LawTension, joint_moments, member_forces, node_forces, potential_energy
 from ..mjcf import GeneratedModel, generate
 from ..mjcf.generator import law_actuator_name
 from ..mjcf.timestep import timestep_for as _timestep_rule
@@ -80,6 +85,8 @@ class _Setup:
 def clear_model_cache() -> None:
     """Forget the compiled models (a study that edits ``gm.model`` in place starts afresh)."""
     _CACHE.clear()
+    _SETUPS.clear()
+    _WORKSPACES.clear()
 
 
 _RULE_STEPS: "OrderedDict[tuple, tuple]" = OrderedDict()
@@ -164,13 +171,32 @@ without them (``scripts/bit_identity.py``: the wall case's trajectory and the Mu
 records are unchanged)."""
 
 
+def _drop_propeller_actuators(gm: GeneratedModel) -> None:
+    """Take the propellers' thrust and reverse-drag actuators out of the collision model's spec.
+
+    The collision runs with the motors off, as the node model does (no thrust in Sec. II-A): the
+    controls stay zero and these actuators (fixed gain, no bias, no activation) apply no force.
+    They still cost: each is a site transmission, whose Jacobian and moment arm MuJoCo computes
+    every step in ``mj_transmission``; without the eight of a quadcopter a step of the reference
+    wall case takes 8 % less CPU, the drop's 9 %, the prop guard's 11 % (docs/mujoco_backend.md,
+    "Where a case's CPU goes"). Adding their zero forces changes no value, so the sensor rows are
+    the same to the bit without them (``tests/test_sim_serial.py``,
+    ``scripts/bit_identity.py``). A string law's tendon actuators stay: the law drives them."""
+    index = {i: name for name, i in gm.actuators.items()}
+    for i in (*gm.prop_actuator, *gm.prop_reverse_actuator):
+        gm.spec.delete(gm.spec.actuator(index[int(i)]))
+
+
 def _add_contact_sensors(gm: GeneratedModel, obstacle: str) -> None:
     """Per node, a contact sensor giving the net contact force with the obstacle (world frame);
     per bending joint, ball quaternion and angular velocity sensors (the moment MuJoCo applies).
-    The IMU's sensors go (:data:`IMU_SENSORS`)."""
+    The IMU's sensors go (:data:`IMU_SENSORS`), and so do the propellers' actuators
+    (:func:`_drop_propeller_actuators`: ``gm.prop_actuator`` and ``gm.prop_reverse_actuator``
+    are then empty, ``gm.actuators`` the ones left)."""
     s = gm.spec
     for name in IMU_SENSORS:
         s.delete(s.sensor(name))
+    _drop_propeller_actuators(gm)
     for q in np.flatnonzero(gm.bend_joint >= 0):
         name = gm.network.joint_names[q]
         s.add_sensor(
@@ -200,6 +226,10 @@ def _add_contact_sensors(gm: GeneratedModel, obstacle: str) -> None:
         sen.intprm[2] = 1  # num = 1
     model = s.compile()
     gm.model = model
+    gm.actuators = {
+        mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_ACTUATOR, i): i for i in range(model.nu)
+    }
+    gm.prop_actuator = gm.prop_reverse_actuator = np.zeros(0, int)
     for i in range(model.nsensor):
         n = mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_SENSOR, i)
         gm.sensors[n] = i
@@ -208,7 +238,29 @@ def _add_contact_sensors(gm: GeneratedModel, obstacle: str) -> None:
         )
 
 
+_SETUPS: "OrderedDict[tuple, tuple]" = OrderedDict()
+
+
 def _setup(gm: GeneratedModel, scenario: Scenario) -> _Setup:
+    """:func:`_make_setup`, cached per model and obstacle (it depends on nothing else; the node
+    radii are compared each time, so an edit of ``gm.model``'s geoms is seen)."""
+    key = (id(gm), scenario.kind == "wall", tuple(float(c) for c in scenario.normal))
+    hit = _SETUPS.get(key)
+    if (
+        hit is not None
+        and hit[0] is gm
+        and hit[1] is gm.model
+        and np.array_equal(hit[2].node_radius, gm.model.geom_size[gm.node_geom, 0])
+    ):
+        return hit[2]
+    st = _make_setup(gm, scenario)
+    _SETUPS[key] = (gm, gm.model, st)
+    while len(_SETUPS) > _CACHE_SIZE:
+        _SETUPS.popitem(last=False)
+    return st
+
+
+def _make_setup(gm: GeneratedModel, scenario: Scenario) -> _Setup:
     net = gm.network
     n = net.n_nodes
     adr = gm.sensor_adr
@@ -308,6 +360,66 @@ def ball_joint_moments(
     return np.linalg.norm(m, axis=-1)
 
 
+@njit(cache=True)
+def _ball_rotation_parts(rows, quat_adr):  # pragma: no cover - compiled
+    """Stage one of :func:`_ball_moments_from_rows`: per sample and ball joint, |w| and the
+    vector part v (sign-turned to w >= 0) of the joint quaternion read from the sensor rows, and
+    |v|, in :func:`ball_joint_moments`' operations and order (a norm of 3 terms sums left to right
+    in numpy too)."""
+    n_t, n_b = rows.shape[0], quat_adr.shape[0]
+    w, sv, v = np.empty((n_t, n_b)), np.empty((n_t, n_b)), np.empty((n_t, n_b, 3))
+    for t in range(n_t):
+        for b in range(n_b):
+            q0 = rows[t, quat_adr[b, 0]]
+            sign = np.sign(1.0 if q0 == 0 else q0)
+            v0 = rows[t, quat_adr[b, 1]] * sign
+            v1 = rows[t, quat_adr[b, 2]] * sign
+            v2 = rows[t, quat_adr[b, 3]] * sign
+            w[t, b] = abs(q0)
+            sv[t, b] = math.sqrt(v0 * v0 + v1 * v1 + v2 * v2)
+            v[t, b, 0], v[t, b, 1], v[t, b, 2] = v0, v1, v2
+    return w, sv, v
+
+
+@njit(cache=True)
+def _ball_moment_kernel(rows, vel_adr, v, sv, angle, stiffness, damping, axis):  # pragma: no cover
+    """Stage two: |xi r + c omega| without its component along the child piece, r = v angle/|v|
+    (2 v where |v| vanishes), as :func:`ball_joint_moments` computes it."""
+    n_t, n_b = v.shape[0], v.shape[1]
+    out = np.empty((n_t, n_b))
+    for t in range(n_t):
+        for b in range(n_b):
+            s = sv[t, b]
+            f = angle[t, b] / s if s > 1e-300 else 2.0
+            m0 = stiffness[b] * (v[t, b, 0] * f) + damping[b] * rows[t, vel_adr[b, 0]]
+            m1 = stiffness[b] * (v[t, b, 1] * f) + damping[b] * rows[t, vel_adr[b, 1]]
+            m2 = stiffness[b] * (v[t, b, 2] * f) + damping[b] * rows[t, vel_adr[b, 2]]
+            along = m0 * axis[b, 0] + m1 * axis[b, 1] + m2 * axis[b, 2]
+            m0, m1, m2 = m0 - along * axis[b, 0], m1 - along * axis[b, 1], m2 - along * axis[b, 2]
+            out[t, b] = math.sqrt(m0 * m0 + m1 * m1 + m2 * m2)
+    return out
+
+
+def _ball_moments_from_rows(net: Network, st: "_Setup", rows: np.ndarray) -> np.ndarray:
+    """:func:`ball_joint_moments` of the setup's ball joints straight from the sensor rows
+    (T, B), bit for bit: compiled but for the arctangent, which stays numpy's (its SIMD
+    arctan2 and libm's atan2 may differ in the last bit)."""
+    rows = np.ascontiguousarray(rows)
+    w, sv, v = _ball_rotation_parts(rows, st.ball_quat)
+    angle = 2.0 * np.arctan2(sv, w)
+    q = np.asarray(st.ball, int)
+    return _ball_moment_kernel(
+        rows,
+        st.ball_vel,
+        v,
+        sv,
+        angle,
+        np.ascontiguousarray(net.joint_stiffness[q], float),
+        np.ascontiguousarray(net.joint_damping[q], float),
+        np.ascontiguousarray(st.ball_axis, float),
+    )
+
+
 def place(gm: GeneratedModel, scenario: Scenario) -> tuple[mujoco.MjModel, np.ndarray]:
     """The model and full physics state for ``scenario.initial_state(net)``: the pre-tensioned
     design shape in the scenario attitude, every body at the impact velocity, node spheres just
@@ -317,7 +429,25 @@ def place(gm: GeneratedModel, scenario: Scenario) -> tuple[mujoco.MjModel, np.nd
     quadcopter chains (slides and swing hinges, see the generator) through a copy of the model
     whose root ``body_pos``/``body_quat`` carry the attitude, so their joints start at zero.
     """
-    net, model = gm.network, gm.model
+    model = copy.copy(gm.model)
+    data = mujoco.MjData(model)
+    state = np.empty(mujoco.mj_stateSize(model, mujoco.mjtState.mjSTATE_FULLPHYSICS))
+    _place_into(gm, scenario, model, data, state)
+    return model, state
+
+
+def _place_into(
+    gm: GeneratedModel,
+    scenario: Scenario,
+    model: mujoco.MjModel,
+    data: mujoco.MjData,
+    state: np.ndarray,
+    roots: list | None = None,
+) -> None:
+    """:func:`place` into a given model (``gm.model`` or a copy of it: its gimbal roots'
+    ``body_pos``/``body_quat`` are overwritten) and a data of it (reset here), the state written
+    to ``state``; ``roots``: :func:`_roots` of ``gm``, if known."""
+    net = gm.network
     x, v = scenario.initial_state(net)
     rot = np.asarray(scenario.attitude, float)
     shift = x[0] - rot @ net.x0_body[0]
@@ -335,14 +465,9 @@ def place(gm: GeneratedModel, scenario: Scenario) -> tuple[mujoco.MjModel, np.nd
     shift = shift + radius * scenario.normal
     quat = np.zeros(4)
     mujoco.mju_mat2Quat(quat, rot.ravel())
-    model = copy.copy(model)
-    data = mujoco.MjData(model)
-    gimbal = set(gm.info.get("gimbal_roots", ()))
-    for i in range(net.n_nodes):
-        bid = gm.node_body[i]
-        if model.body_parentid[bid] != 0:
-            continue
-        if gm.model.body(bid).name in gimbal:
+    mujoco.mj_resetData(model, data)  # a fresh MjData's state: qpos0, zero velocities, time 0
+    for i, bid, gimbal in _roots(gm) if roots is None else roots:
+        if gimbal:
             model.body_pos[bid] = rot @ net.x0_body[i] + shift
             model.body_quat[bid] = quat
             for k in range(3):  # slides along the root's own (rotated) axes
@@ -355,9 +480,19 @@ def place(gm: GeneratedModel, scenario: Scenario) -> tuple[mujoco.MjModel, np.nd
             data.qpos[qa + 3 : qa + 7] = quat
             data.qvel[va : va + 3] = v[0]
             data.qvel[va + 3 : va + 6] = 0.0
-    state = np.empty(mujoco.mj_stateSize(model, mujoco.mjtState.mjSTATE_FULLPHYSICS))
     mujoco.mj_getState(model, data, state, mujoco.mjtState.mjSTATE_FULLPHYSICS)
-    return model, state
+
+
+def _roots(gm: GeneratedModel) -> list[tuple[int, int, bool]]:
+    """(node, body, is a gimbal root) of every node whose body hangs on the world: the bodies
+    :func:`place` positions."""
+    model = gm.model
+    gimbal = set(gm.info.get("gimbal_roots", ()))
+    return [
+        (i, int(bid), model.body(bid).name in gimbal)
+        for i, bid in enumerate(gm.node_body)
+        if model.body_parentid[bid] == 0
+    ]
 
 
 @njit(cache=True)
@@ -579,13 +714,315 @@ def _run_group(
     """Scenarios of one compiled model: a batched rollout, then one trajectory per scenario."""
     st = _setup(gm, scenarios[0])
     nthreads = max(1, min(nthread, len(scenarios))) if nthread else 0
-    roll = _roll_out if gm.network.string_law is None else _roll_out_law
-    runs, wall_clock = roll(gm, st, scenarios, nthreads, record_every, terminate)
+    if gm.network.string_law is not None:
+        runs, wall_clock = _roll_out_law(gm, st, scenarios, nthreads, record_every, terminate)
+    elif nthreads == 0:
+        runs, wall_clock = _roll_out_serial(gm, st, scenarios, record_every, terminate)
+    else:
+        runs, wall_clock = _roll_out_threads(gm, st, scenarios, nthreads, record_every, terminate)
     batch = {"batch_size": len(scenarios), "nthread": nthreads, "batch_wall_clock_s": wall_clock}
     return [
         _member_trajectory(gm, st, sc, *run, record_every, check_energy, batch)
         for sc, run in zip(scenarios, runs)
     ]
+
+
+@dataclass
+class _Workspace:
+    """What a serial run needs besides the model: reused from case to case (an ``MjData`` costs
+    0.35 ms to allocate, a model copy 0.25 ms, both more than a hundred physics steps' worth of
+    Python), one user at a time (:func:`_workspace`)."""
+
+    model: mujoco.MjModel
+    data: mujoco.MjData
+    roots: list  # _roots(gm)
+    state: np.ndarray  # (1, nstate) the initial state of the next rollout call
+    warm: np.ndarray  # (1, nv) its warm start, the solver's accelerations of the step before
+    rows: np.ndarray  # (capacity, nsensordata) the sensor rows of the run
+    lock: threading.Lock
+
+
+_WORKSPACES: "OrderedDict[int, tuple[GeneratedModel, _Workspace]]" = OrderedDict()
+
+ROWS_KEPT_BYTES = 16 * 2**20
+"""A workspace keeps its row buffer for the next run up to this size (16 MiB: a terminated wall
+case's 2 700 rows of 188 values are 4 MiB); a longer run's (``terminate=False`` over the whole
+duration) is let go, so eight cached workspaces cannot hold on to much memory."""
+
+
+def _new_workspace(gm: GeneratedModel, model: mujoco.MjModel) -> _Workspace:
+    nstate = mujoco.mj_stateSize(model, mujoco.mjtState.mjSTATE_FULLPHYSICS)
+    return _Workspace(
+        model,
+        mujoco.MjData(model),
+        _roots(gm),
+        np.empty((1, nstate)),
+        np.empty((1, model.nv)),
+        np.empty((0, model.nsensordata)),
+        threading.Lock(),
+    )
+
+
+@contextlib.contextmanager
+def _workspace(gm: GeneratedModel):
+    """A workspace on ``gm.model`` itself, whose gimbal roots' ``body_pos``/``body_quat`` the
+    run overwrites (:func:`_place_into`) and which are put back afterwards, bit for bit; a model
+    copy per case (what :func:`place` makes) is not needed when the cases run one after another.
+    A caller's edit of ``gm.model`` (a study setting ``opt.integrator``) is seen, as with the
+    copy. While another thread holds it, a private copy of the model serves instead."""
+    hit = _WORKSPACES.get(id(gm))
+    if hit is not None and hit[0] is gm and hit[1].model is gm.model:
+        ws = hit[1]
+        _WORKSPACES.move_to_end(id(gm))
+    else:
+        ws = _new_workspace(gm, gm.model)
+        _WORKSPACES[id(gm)] = (gm, ws)
+        while len(_WORKSPACES) > _CACHE_SIZE:
+            _WORKSPACES.popitem(last=False)
+    if not ws.lock.acquire(blocking=False):
+        yield _new_workspace(gm, copy.copy(gm.model))
+        return
+    gimbal = [bid for _, bid, is_gimbal in ws.roots if is_gimbal]
+    pos, quat = ws.model.body_pos[gimbal].copy(), ws.model.body_quat[gimbal].copy()
+    try:
+        yield ws
+    finally:
+        ws.model.body_pos[gimbal] = pos
+        ws.model.body_quat[gimbal] = quat
+        ws.lock.release()
+
+
+STOP_MARGIN = 1e-10
+"""Relative margin of :func:`_stop_screen`: a row is decided by the compiled screen only where
+its centre-of-mass normal speed is further than this (relative to the sum of the terms it adds)
+from the rebound speed and from zero, and every node's penetration further than this (relative
+to the terms of the plane distance) from zero. Summation order moves a sum of n terms by at most
+about n x 1.1e-16 of the sum of their magnitudes (48 terms: 5e-15), so outside the margin numpy's
+order (:func:`_stop_in_chunk`) and the screen's give the same comparison; inside it, numpy's
+test decides."""
+
+
+@njit(cache=True)
+def _stop_screen(rows, pos_adr, vel_adr, normal, w, surface, rebound, margin, vn_before):
+    """The stop test of :func:`_stop_in_chunk` on sensor rows, compiled and without copies:
+    (first row certainly at the rebound speed, first row the screen cannot decide, the last
+    row's centre-of-mass normal speed, the one before it); -1 where there is none. A row cannot
+    be decided where its speed is within the margin of the rebound speed, where a separation is
+    possible (speed not certainly <= 0 and no node certainly in contact), or it is not finite;
+    the screen stops at the first row it cannot decide or that rebounds."""
+    n_n = pos_adr.shape[0]
+    vn_last, vn_prev = vn_before, vn_before
+    for t in range(rows.shape[0]):
+        vn, scale = 0.0, 0.0
+        pen_max, pen_scale = -np.inf, 0.0
+        for n in range(n_n):
+            v0, v1, v2 = rows[t, vel_adr[n, 0]], rows[t, vel_adr[n, 1]], rows[t, vel_adr[n, 2]]
+            vn += w[n] * (v0 * normal[0] + v1 * normal[1] + v2 * normal[2])
+            scale += w[n] * (abs(v0 * normal[0]) + abs(v1 * normal[1]) + abs(v2 * normal[2]))
+            x0, x1, x2 = rows[t, pos_adr[n, 0]], rows[t, pos_adr[n, 1]], rows[t, pos_adr[n, 2]]
+            pen = surface - (x0 * normal[0] + x1 * normal[1] + x2 * normal[2])
+            if pen > pen_max:
+                pen_max = pen
+                pen_scale = abs(surface) + abs(x0 * normal[0]) + abs(x1 * normal[1]) + abs(
+                    x2 * normal[2]
+                )
+        vn_prev, vn_last = vn_last, vn
+        if not (math.isfinite(vn) and math.isfinite(pen_max) and math.isfinite(scale)):
+            return -1, t, vn_last, vn_prev
+        tol = margin * (scale + abs(rebound))
+        if vn >= rebound + tol:
+            return t, -1, vn_last, vn_prev
+        if vn > rebound - tol:
+            return -1, t, vn_last, vn_prev
+        if vn > -margin * scale and pen_max < margin * pen_scale:  # a separation is possible
+            return -1, t, vn_last, vn_prev
+    return -1, -1, vn_last, vn_prev
+
+
+def _steps_to_rebound(vn_last: float, vn_prev: float, rebound: float, most: int) -> int:
+    """How many steps the next rollout call takes within a chunk: all that is left of it, or,
+    where the centre of mass speeds up towards the rebound speed, one past where the last two
+    rows' slope reaches it (at least 4). Only the cost depends on it: the rows are the same
+    whatever the calls' lengths (the warm start is handed on), and the stop is where the test
+    finds it."""
+    slope = vn_last - vn_prev
+    if not (slope > 0.0 and math.isfinite(slope)):
+        return most
+    est = (rebound - vn_last) / slope
+    if not est < most:
+        return most
+    return min(most, max(4, int(math.ceil(est)) + 1))
+
+
+def _roll_out_threads(
+    gm: GeneratedModel,
+    st: _Setup,
+    scenarios: list,
+    nthreads: int,
+    record_every: int,
+    terminate: bool,
+) -> tuple[list[tuple], float]:
+    """A batch on ``nthreads`` threads, each running :func:`_roll_out_serial` on every
+    ``nthreads``-th scenario (``mujoco.rollout`` releases the GIL while it steps): the serial
+    run's rows and stops, so the same trajectories as :func:`_roll_out`'s whole chunks, without
+    its steps past the stop. The first error a thread meets is raised."""
+    runs: list = [None] * len(scenarios)
+    errors: list = []
+
+    def work(idx: list) -> None:
+        try:
+            got, _ = _roll_out_serial(gm, st, [scenarios[k] for k in idx], record_every,
+                                      terminate, own_rows=True)  # fmt: skip
+            for k, run in zip(idx, got):
+                runs[k] = run
+        except BaseException as exc:  # noqa: BLE001 - re-raised on the calling thread
+            errors.append(exc)
+
+    t0 = time.perf_counter()
+    threads = [
+        threading.Thread(target=work, args=(list(range(j, len(scenarios), nthreads)),))
+        for j in range(nthreads)
+    ]
+    for th in threads:
+        th.start()
+    for th in threads:
+        th.join()
+    if errors:
+        raise errors[0]
+    return runs, time.perf_counter() - t0
+
+
+def _roll_out_serial(
+    gm: GeneratedModel,
+    st: _Setup,
+    scenarios: list,
+    record_every: int,
+    terminate: bool,
+    own_rows: bool = False,
+) -> tuple[list[tuple], float]:
+    """:func:`_roll_out` on the calling thread, one scenario after another, with the same rows
+    to the bit: the same chunks (each ``mujoco.rollout`` chunk starts from the saved state with a
+    zero warm start, so the chunk boundaries are kept), a chunk run in one or more calls that hand
+    the warm start on (bit-identical to one call), the rows written straight into one buffer. The
+    last chunk is cut where the stop test finds the stop (:func:`_steps_to_rebound`,
+    :func:`_stop_screen`): no steps past the rebound are simulated to be thrown away.
+    ``own_rows``: every run's rows are its own copy (else a single run's are a view of the
+    workspace's buffer, which the next run overwrites)."""
+    net = gm.network
+    dt = float(gm.model.opt.timestep)
+    chunk = max(1, int(round(CHUNK_S / dt)))
+    w = net.mass / net.mass.sum()
+    surface = float(st.node_radius.max())
+    runs = []
+    t0 = time.perf_counter()
+    with _workspace(gm) as ws, mujoco.rollout.Rollout(nthread=0) as roll:
+        for sc in scenarios:
+            _place_into(gm, sc, ws.model, ws.data, ws.state[0], ws.roots)
+            max_steps = int(math.ceil(sc.duration_s / dt - 1e-9))
+            steps, status = _serial_run(ws, roll, gm, st, sc, w, surface, max_steps, chunk,
+                                        terminate)  # fmt: skip
+            kept = np.arange(0, steps, record_every)
+            if record_every > 1 and (steps - 1) % record_every:
+                kept = np.append(kept, steps - 1)
+            rows = ws.rows[:steps] if record_every == 1 else ws.rows[kept]
+            if record_every == 1 and (own_rows or len(scenarios) > 1):  # the buffer is reused
+                rows = rows.copy()
+            runs.append(([rows], [kept * dt], status, steps))
+        if ws.rows.nbytes > ROWS_KEPT_BYTES:  # a long run's buffer is not kept (a view may be)
+            ws.rows = np.empty((0, ws.rows.shape[1]))
+    return runs, time.perf_counter() - t0
+
+
+def _serial_run(ws, roll, gm, st, sc, w, surface, max_steps, chunk, terminate):
+    """One scenario's chunks into ``ws.rows``: (steps kept, status)."""
+    model, data = ws.model, ws.data
+    nsens = model.nsensordata
+    steps, status = 0, "duration"
+    vn_last = vn_prev = math.nan
+    while steps < max_steps:
+        n_chunk = min(chunk, max_steps - steps)
+        if len(ws.rows) < steps + n_chunk:  # grow the buffer, keeping the rows so far
+            grown = np.empty((max(steps + n_chunk, 2 * len(ws.rows), 4 * chunk), nsens))
+            grown[:steps] = ws.rows[:steps]
+            ws.rows = grown
+        done, take, warm = 0, n_chunk, None
+        while done < n_chunk:
+            n = n_chunk - done
+            if terminate:
+                n = _steps_to_rebound(vn_last, vn_prev, sc.rebound_speed_mps, n)
+            _serial_call(ws, roll, gm, sc, steps, steps + done, n, warm)
+            done += n
+            warm = ws.warm
+            if not terminate:
+                continue
+            rebound, unclear, vn_last, vn_prev = _stop_screen(
+                ws.rows[steps + done - n : steps + done], st.pos_adr, st.vel_adr, st.normal, w,
+                surface, sc.rebound_speed_mps, STOP_MARGIN, vn_last,
+            )  # fmt: skip
+            if rebound >= 0:
+                take, status = done - n + rebound + 1, "rebound"
+                break
+            if unclear >= 0:  # numpy's test on the whole chunk decides, as it always did
+                if done < n_chunk:
+                    _serial_call(ws, roll, gm, sc, steps, steps + done, n_chunk - done, warm)
+                take, status = _stop_in_chunk(
+                    ws.rows[steps : steps + n_chunk], st, w, surface, sc.rebound_speed_mps, True
+                )
+                break
+        steps += take
+        if status != "duration":
+            break
+    return steps, status
+
+
+def _serial_call(ws, roll, gm, sc, chunk_start, first, n, warm) -> None:
+    """``n`` physics steps from ``ws.state`` (warm start ``warm``, None: zero) with their sensor
+    rows into ``ws.rows[first:first + n]``; the state and warm start after them back into
+    ``ws``."""
+    model, data = ws.model, ws.data
+    out = ws.rows[first : first + n].reshape(1, n, model.nsensordata)  # a view: written in place
+    roll.rollout([model], [data], ws.state, nstep=n, initial_warmstart=warm, state=None,
+                 sensordata=out, skip_checks=True)  # fmt: skip
+    dt = float(model.opt.timestep)
+    _check_warnings([data], gm, sc, dt)
+    mujoco.mj_getState(model, data, ws.state[0], mujoco.mjtState.mjSTATE_FULLPHYSICS)
+    if not np.isfinite(ws.state).all():  # NaN does not heal: the last state shows it
+        raise SimulationError(
+            _unstable_message("the state became NaN/inf", sc, dt, chunk_start * dt, gm.network)
+        )
+    ws.warm[0] = data.qacc_warmstart
+
+
+def _place_batch(gm: GeneratedModel, scenarios: list) -> tuple[list, np.ndarray]:
+    """:func:`place` for a batch run concurrently: a model copy per scenario only where gimbal
+    roots are placed through the model (else all share ``gm.model``, which the run only reads),
+    one scratch ``MjData`` for all the states."""
+    roots = _roots(gm)
+    gimbal = any(is_gimbal for _, _, is_gimbal in roots)
+    scratch = mujoco.MjData(gm.model)
+    nstate = mujoco.mj_stateSize(gm.model, mujoco.mjtState.mjSTATE_FULLPHYSICS)
+    models, states = [], np.empty((len(scenarios), nstate))
+    for k, sc in enumerate(scenarios):
+        model = copy.copy(gm.model) if gimbal else gm.model
+        _place_into(gm, sc, model, scratch, states[k], roots)
+        models.append(model)
+    return models, states
+
+
+def _stop_of_chunk(s_k, st, w, surface, rebound_speed_mps, terminate) -> tuple[int, str]:
+    """:func:`_stop_in_chunk`, answered by the compiled screen where it decides (no stop in the
+    chunk, or a certain first rebound) and by numpy's test where it does not."""
+    if not terminate:
+        return s_k.shape[0], "duration"
+    rebound, unclear, _, _ = _stop_screen(
+        s_k, st.pos_adr, st.vel_adr, st.normal, w, surface, rebound_speed_mps, STOP_MARGIN,
+        math.nan,
+    )  # fmt: skip
+    if rebound >= 0:
+        return rebound + 1, "rebound"
+    if unclear >= 0:
+        return _stop_in_chunk(s_k, st, w, surface, rebound_speed_mps, True)
+    return s_k.shape[0], "duration"
 
 
 def _roll_out(
@@ -598,13 +1035,16 @@ def _roll_out(
 ) -> tuple[list[tuple], float]:
     """Step every scenario chunk by chunk in one ``mujoco.rollout`` until each has stopped (rebound,
     separation or its duration). Returns per scenario (sensor rows kept, their times, status,
-    physics steps taken), and the rollout's wall-clock time (s)."""
+    physics steps taken), and the rollout's wall-clock time (s).
+
+    Whole chunks in ``mujoco.rollout``'s own threads, the stop found afterwards: how batches ran
+    before the serial run, kept as the reference it is tested against bit for bit
+    (``tests/test_sim_serial.py``); batches now run :func:`_roll_out_threads`, which simulates
+    no steps past the stop."""
     net, model = gm.network, gm.model
     dt = float(model.opt.timestep)
     nb = len(scenarios)
-    placed = [place(gm, sc) for sc in scenarios]
-    models = [p[0] for p in placed]
-    states = np.array([p[1] for p in placed])
+    models, states = _place_batch(gm, scenarios)
     max_steps = np.array([int(math.ceil(sc.duration_s / dt - 1e-9)) for sc in scenarios])
     chunk = max(1, int(round(CHUNK_S / dt)))
     datas = [mujoco.MjData(model) for _ in range(max(1, nthreads))]
@@ -644,7 +1084,7 @@ def _roll_out(
                             "the state became NaN/inf", scenarios[k], dt, steps_run[k] * dt, net
                         )
                     )
-                take, status[k] = _stop_in_chunk(
+                take, status[k] = _stop_of_chunk(
                     sens[a], st, w, surface, scenarios[k].rebound_speed_mps, terminate
                 )
                 take = _keep_chunk(
@@ -807,16 +1247,22 @@ def _member_trajectory(
     net = gm.network
     dt = float(gm.model.opt.timestep)
     surface = float(st.node_radius.max())
-    s_all = np.concatenate(sens_chunks, axis=0)
-    t = np.concatenate(time_chunks)
+    s_all = sens_chunks[0] if len(sens_chunks) == 1 else np.concatenate(sens_chunks, axis=0)
+    t = time_chunks[0] if len(time_chunks) == 1 else np.concatenate(time_chunks)
     # Fancy indexing, not np.take: the arrays' memory layout decides the summation order of
     # later reductions (a node mean over 12 rows), so a change here moves last bits.
     x = s_all[:, st.pos_adr]
     v = s_all[:, st.vel_adr]
     found = s_all[:, st.con_found] > 0
     fc = -s_all[:, st.con_force] * found[..., None]  # sensor: force of node on obstacle
+    # One C-ordered copy for the compiled kernels (energy, member forces, centre joints), which
+    # read values only; each would otherwise copy x and v itself. The energy's numpy form (a
+    # string law, or samples that are not every step) keeps the layout it always saw.
+    xc, vc = np.ascontiguousarray(x), np.ascontiguousarray(v)
+    compiled = net.string_law is None and record_every == 1
     if check_energy:
-        _check_energy(net, sc, x, v, t, surface, dt, consecutive=record_every == 1)
+        _check_energy(net, sc, *((xc, vc) if compiled else (x, v)), t, surface, dt,
+                      consecutive=record_every == 1)  # fmt: skip
     all_ball = len(st.ball) == len(net.joints)
     extras = {
         "timestep_s": dt,
@@ -832,18 +1278,27 @@ def _member_trajectory(
             else "mujoco ball joints (spring + damper, bending part); centre joints: "
             "node-model formula on mujoco node states"
         )
-    return Trajectory.from_states(
-        net,
-        t,
-        x,
-        v,
-        fc,
-        joint_moment=_joint_moment_history(net, st, s_all, x, v),
+    moment = _joint_moment_history(net, st, s_all, xc, vc)
+    kw = dict(
         scenario=sc,
         backend="mujoco",
         solve_time_s=batch["batch_wall_clock_s"] / batch["batch_size"],
         status=status,
         extras=extras,
+    )
+    if net.string_law is not None:  # the broken strings' extras: from_states says them
+        return Trajectory.from_states(net, t, x, v, fc, joint_moment=moment, **kw)
+    elastic, damping, _ = member_forces(net, xc, vc)  # what from_states computes
+    return Trajectory(
+        network=net,
+        t=np.asarray(t, float),
+        x=x,
+        v=v,
+        member_tension=elastic,
+        member_damping=damping,
+        joint_moment=moment,
+        contact_force=np.asarray(fc, float),
+        **kw,
     )
 
 
@@ -861,9 +1316,7 @@ def _joint_moment_history(
         other = np.setdiff1d(np.arange(len(net.joints)), st.ball)
         moment[:, other] = joint_moments(_joints_only(net, other), x, v)[0]
     if len(st.ball):
-        moment[:, st.ball] = ball_joint_moments(
-            net, s_all[:, st.ball_quat], s_all[:, st.ball_vel], st.ball_axis, st.ball
-        )
+        moment[:, st.ball] = _ball_moments_from_rows(net, st, s_all)
     return moment
 
 
