@@ -377,18 +377,41 @@ def _loads_at(traj: Trajectory, t: np.ndarray, measure: str):
     return (x,) + loads[measure]
 
 
-def _loads_in(traj: Trajectory, t: np.ndarray, measures) -> tuple[np.ndarray, dict]:
+def _loads_in(
+    traj: Trajectory, t: np.ndarray, measures, moment_rows: dict | None = None
+) -> tuple[np.ndarray, dict]:
     """Node positions at dense-output times ``t`` and the loads ``{measure: (axial forces,
     joint moments)}`` of each of ``measures``, from one dense-output and member-force evaluation
-    (each value is a sample's own: the same numbers as one measure alone)."""
+    (each value is a sample's own: the same numbers as one measure alone).
+
+    ``moment_rows`` (``{measure: boolean mask over t}``; None: every time) says where each
+    measure's joint moments are read; elsewhere they are left zero. The joint kernels (the
+    simulated moments of the total measure, the joint angles of the elastic one) are the costliest
+    part of a refinement stage on a beam model, and a refinement point belongs to one peak, which
+    reads the moments of one measure or none (a string or rod peak), so the refinement asks for
+    those points alone."""
     net = traj.network
     x, v = traj.dense(t)
     tension, damping, _ = member_forces(net, x, v, _law_state_at(traj, t))
-    if "total" in measures and len(net.joints):
-        moment = joint_moments(net, x, v)[0]
-    else:
-        moment = np.zeros((len(t), len(net.joints)))
-    return x, {m: measured_loads(net, m, x, tension, damping, moment) for m in measures}
+    out = {}
+    for m in measures:
+        rows = None if moment_rows is None else moment_rows[m]
+        if rows is None:
+            moment = joint_moments(net, x, v)[0] if m == "total" and len(net.joints) else None
+        else:
+            moment = np.zeros((len(t), len(net.joints)))
+            if rows.any() and len(net.joints):
+                at = (x[rows], v[rows])
+                moment[rows] = joint_moments(net, *at)[0] if m == "total" else elastic_moments(
+                    net, at[0]
+                )
+        if m == "total":
+            out[m] = (tension + damping, np.zeros((len(t), 0)) if moment is None else moment)
+        elif moment is None:
+            out[m] = measured_loads(net, m, x, tension, damping, moment)
+        else:
+            out[m] = (tension, moment)
+    return x, out
 
 
 REFINE_POINTS = 21
@@ -439,6 +462,31 @@ def _tie_column(row: np.ndarray, value: float) -> int:
 def _candidate_samples(flat: np.ndarray, margin: float) -> np.ndarray:
     """Sample indices where some column has a local maximum (at least its left neighbour, above
     its right one: a plateau counts once) within ``margin`` of the largest sample, ascending."""
+    top = float(flat.max())
+    return _candidate_kernel(np.ascontiguousarray(flat, float), top - margin * abs(top))
+
+
+@njit(cache=True)
+def _candidate_kernel(flat, threshold):  # pragma: no cover - compiled
+    """:func:`_candidate_samples` on the rows (T, C) of ``flat``: a row is a candidate when a
+    column's value is at least ``threshold``, at least the row before's and above the row after's
+    (the first and last rows have no neighbour there). NaN compares false everywhere, as numpy's
+    comparisons do."""
+    n_t, n_c = flat.shape
+    mark = np.zeros(n_t, np.bool_)
+    for k in range(n_t):
+        for c in range(n_c):
+            v = flat[k, c]
+            if v >= threshold and (k == 0 or v >= flat[k - 1, c]):
+                if k == n_t - 1 or v > flat[k + 1, c]:
+                    mark[k] = True
+                    break
+    return np.flatnonzero(mark)
+
+
+def _candidate_samples_numpy(flat: np.ndarray, margin: float) -> np.ndarray:
+    """:func:`_candidate_samples` vectorized in numpy: the reference the compiled one is tested
+    against."""
     top = float(flat.max())
     pad = np.full((1, flat.shape[1]), -np.inf)
     left = np.concatenate([pad, flat[:-1]])
@@ -503,6 +551,11 @@ def _stage_best(values, sign, tt, lo, hi, keep_rtol):  # pragma: no cover - comp
     return value, top, at[top], new_lo, new_hi
 
 
+_AXIAL_ONLY = (0, 1)
+"""The series of :func:`stress_from_loads` that read the axial forces alone (string, rod): the
+joint moments at a refinement point of such a job are never read."""
+
+
 def _refined_peaks(
     traj: Trajectory, jobs: list, measure: str = DEFAULT_STRESS_MEASURE, margin: float | None = None
 ) -> list[tuple[float, float, int]]:
@@ -530,16 +583,24 @@ def _refined_peaks(
     for _ in range(REFINE_STAGES if state else 0):
         grids = [lo[:, None] + (hi - lo)[:, None] * u for *_, lo, hi in state]
         measures = tuple(sorted({job[3] for job in state}))
-        x, loads = _loads_in(traj, np.concatenate([g.ravel() for g in grids]), measures)
         bounds = np.cumsum([0] + [g.size for g in grids])
-        stresses = {}  # stress_from_loads at every point, once per stage and measure
+        rows = {m: np.zeros(bounds[-1], bool) for m in measures}  # where a job reads moments
+        span = {}  # per measure, the points of its jobs: [first, last)
+        for (_, pick, _, meas, *_), a, b in zip(state, bounds[:-1], bounds[1:]):
+            rows[meas][a:b] = pick not in _AXIAL_ONLY
+            span[meas] = (min(span.get(meas, (a, b))[0], a), b)
+        x, loads = _loads_in(traj, np.concatenate([g.ravel() for g in grids]), measures, rows)
+        stresses = {}  # stress_from_loads over a measure's points, once per stage and measure
         following = []
         for (i, pick, sign, meas, lo, hi), tt, a, b in zip(state, grids, bounds[:-1], bounds[1:]):
             tension, moment = loads[meas]
             if isinstance(pick, int):
+                first, last = span[meas]
                 if meas not in stresses:
-                    stresses[meas] = stress_from_loads(traj.network, tension, moment)
-                values = stresses[meas][pick][a:b]
+                    stresses[meas] = stress_from_loads(
+                        traj.network, tension[first:last], moment[first:last]
+                    )
+                values = stresses[meas][pick][a - first : b - first]
             else:
                 values = pick(x[a:b], tension[a:b], moment[a:b])
             value, w, j, lo, hi = _stage_best(

@@ -206,3 +206,56 @@ def test_mujoco_energy_check_agrees_with_the_numpy_energy():
     want = 0.5 * np.einsum("n,tnk->t", net.mass, traj.v**2) + 0.5 * (pe + np.r_[pe[:1], pe[:-1]])
     assert np.max(np.abs(got - want)) <= 1e-15 * np.max(np.abs(want))
     assert (want.max() - want[0]) / want[0] == pytest.approx(0.0031, abs=2e-4)
+
+
+def test_candidate_samples_are_numpys_on_plateaus_ties_and_nans():
+    """The compiled candidate search names the rows numpy's did: local maxima of any column
+    within the margin, a plateau's last row, a rising edge at the last row and a falling one at
+    the first, none where a NaN sits (it compares false), and nothing at all when the largest
+    value is a NaN."""
+    rng = np.random.default_rng(3)
+    cases = [rng.normal(size=(300, 7)), np.round(rng.normal(size=(200, 5)), 1)]
+    plateau = np.zeros((9, 2))
+    plateau[3:6, 0], plateau[8, 1], plateau[0, 1] = 1.0, 1.0, 0.999
+    cases.append(plateau)
+    with_nan = rng.normal(size=(50, 3))
+    with_nan[10, 1] = np.nan
+    cases.append(with_nan)
+    for flat in cases:
+        for margin in (0.0, 0.01, 0.5, 3.0):
+            want = stress._candidate_samples_numpy(flat, margin)
+            got = stress._candidate_samples(flat, margin)
+            assert np.array_equal(got, want), (flat.shape, margin)
+    assert list(stress._candidate_samples(plateau, 0.01)) == [0, 5, 8]
+    assert stress._candidate_samples(np.full((4, 2), np.nan), 0.01).size == 0
+
+
+@pytest.mark.parametrize("layout", ["lumped", "beams N = 16"])
+def test_the_refinement_reads_joint_moments_only_where_a_peak_needs_them(layout, monkeypatch):
+    """A refinement stage evaluates each measure's joint moments only at the points of the peaks
+    that read them (not a string's or a rod's, not the other measure's): the report is the same,
+    to the bit, as with every moment evaluated at every point, in both measures."""
+    from tensegrity_mj.analytic.solver import simulate
+    from tensegrity_mj.frames import parse_attitude
+    from tensegrity_mj.scenario import drop_scenario
+
+    spec = load_spec("experimental_vehicle")
+    if layout != "lumped":
+        spec = spec.with_rod_segments(16)
+    net = build_network(spec)
+    traj = simulate(net, drop_scenario(spec, height_m=3.25, attitude=parse_attitude("roll=30")))
+    loads_in = stress._loads_in
+    asked = []
+
+    def every_moment(traj, t, measures, moment_rows=None):
+        asked.append(moment_rows)
+        return loads_in(traj, t, measures, None)
+
+    reports = {m: stress.analyze(traj, measure=m).to_dict() for m in stress.STRESS_MEASURES}
+    monkeypatch.setattr(stress, "_loads_in", every_moment)
+    for m, want in reports.items():
+        got = stress.analyze(traj, measure=m).to_dict()
+        got["solve_time_s"] = want["solve_time_s"]
+        assert got == want, m
+    rows = [r for r in asked if r is not None]
+    assert rows and all(0 < r["elastic"].sum() < len(r["elastic"]) for r in rows)
