@@ -113,11 +113,19 @@ def capture_loops(run) -> list:
     return loops
 
 
+def fresh_params(mod, p: tuple) -> tuple:
+    """A captured case's parameters with a fresh law history for ``mod``'s loop (a module
+    without ``copy_params`` reads the 28 unpacked arrays)."""
+    if hasattr(mod, "copy_params"):
+        return mod.copy_params(p)
+    return tuple(np.copy(x) if isinstance(x, np.ndarray) else x for x in p[:28])
+
+
 def _loop_time(mod, case) -> tuple[float, int]:
     """CPU seconds of one compiled loop of ``mod`` on a captured case, and its steps."""
     args, net = case
     st = mod.elimination_structure(net)
-    p = tuple(np.copy(x) if isinstance(x, np.ndarray) else x for x in args[0])  # law history
+    p = fresh_params(mod, args[0])  # law history
     fac = mod._block_storage(st, np.float64), mod._block_storage(st, np.complex128)
     c0 = time.process_time()
     out = mod.radau_loop(p, *args[1:10], st, *fac)

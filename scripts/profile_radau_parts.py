@@ -35,7 +35,7 @@ import numpy as np
 from threadpoolctl import threadpool_limits
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from bench_study import BEAM_DROP, capture_loops  # noqa: E402
+from bench_study import BEAM_DROP, capture_loops, fresh_params  # noqa: E402
 
 from tensegrity_mj.analytic import kernels  # noqa: E402
 from tensegrity_mj.backends import get_backend, make_options  # noqa: E402
@@ -140,7 +140,7 @@ def profile(mod, case, repeats: int) -> tuple[float, np.ndarray, int]:
     st = mod.elimination_structure(net)
     best = None
     for _ in range(repeats + 1):
-        p = tuple(np.copy(x) if isinstance(x, np.ndarray) else x for x in args[0])
+        p = fresh_params(mod, args[0])
         fac = mod._block_storage(st, np.float64), mod._block_storage(st, np.complex128)
         k0, t0 = mod._tick_now(), time.perf_counter()
         out = mod.radau_loop(p, *args[1:10], st, *fac)

@@ -88,7 +88,7 @@ def kernel_params(net: Network, obstacles: tuple = (), gravity: bool = False) ->
     else:
         normal, offset, k_ob = np.zeros((0, 3)), np.zeros(0), np.zeros(0)
     g = np.array([0.0, 0.0, -GRAVITY_MPS2]) if gravity else np.zeros(3)
-    return (
+    p = (
         np.ascontiguousarray(net.members[:, 0], np.int64),
         np.ascontiguousarray(net.members[:, 1], np.int64),
         np.asarray(net.rest_length, float),
@@ -113,6 +113,41 @@ def kernel_params(net: Network, obstacles: tuple = (), gravity: bool = False) ->
         np.asarray(net.is_string & (net.string_damping_law == "cable"), float),
         *_law_params(net),
     )
+    return _with_packed(p)
+
+
+def _with_packed(p: tuple) -> tuple:
+    """``p`` with p[28], the same parameters packed into nine arrays for the hot loops
+    (:func:`rhs_packed`, :func:`update_history_packed`): (mint (M, 2) member ends, mflt (M, 7)
+    [rest length, stiffness, damping, slack floor, cable law, string law, area], jint (J, 3)
+    joint nodes, jflt (J, 5) [rest angle, alpha, beta, xi, c], node (N + 3) [1 / mass..., g],
+    obs (O, 5) [normal, offset, stiffness], curve (2, K) the law's strains and stresses, lawset
+    (3,) p[24], hist (2, M) the law history, whose rows p[25] and p[26] now are).
+
+    Numba counts a reference for every array of a tuple handed to a compiled function at each
+    call (about 10 ns an array): the 28 arrays of ``p`` cost a right-hand side about 0.3 us, a
+    third of a paper layout's whole evaluation; nine cost a third of that."""
+    hist = np.stack([p[25], p[26]])
+    p = p[:25] + (hist[0], hist[1]) + p[27:]
+    packed = (
+        np.ascontiguousarray(np.stack([p[0], p[1]], axis=1), np.int64).reshape(-1, 2),
+        np.ascontiguousarray(np.stack([p[2], p[3], p[4], p[5], p[20], p[21], p[27]], axis=1)),
+        np.ascontiguousarray(np.stack([p[6], p[7], p[8]], axis=1), np.int64).reshape(-1, 3),
+        np.ascontiguousarray(np.stack([p[9], p[10], p[11], p[12], p[13]], axis=1)).reshape(-1, 5),
+        np.concatenate([p[14], p[15]]),
+        np.ascontiguousarray(np.concatenate([p[16], p[17][:, None], p[18][:, None]], axis=1)),
+        np.ascontiguousarray(np.stack([p[22], p[23]])),
+        p[24],
+        hist,
+    )
+    return p + (packed,)
+
+
+def copy_params(p: tuple) -> tuple:
+    """A copy of :func:`kernel_params`' tuple with its own law history (a run updates the
+    history in place, so a replayed run needs a fresh copy; ``copy.deepcopy`` would cut p[25],
+    p[26] from the packed history they are views of)."""
+    return _with_packed(tuple(np.copy(x) if isinstance(x, np.ndarray) else x for x in p[:28]))
 
 
 def _law_params(net: Network) -> tuple:
@@ -204,15 +239,22 @@ def cable_damping(spring, viscous):
     return viscous * f * inv, cap * viscous * viscous * viscous * inv3, f * f * f * inv3
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def law_stress(p, m, eps):
     """One member of ``forces.law_stress`` (history p[25][m], p[26][m]): (sigma, d sigma/d eps)."""
-    if p[26][m] > 0.0 or eps <= 0.0 or eps >= p[24][1]:  # broken, slack, at its break strain
+    pk = p[28]
+    return _law_stress(pk[6], pk[7], pk[8], m, eps)
+
+
+@njit(cache=True)
+def _law_stress(curve, lawset, hist, m, eps):
+    """:func:`law_stress` on the packed arrays (p[28][6:9]: curve, settings, history)."""
+    if hist[1, m] > 0.0 or eps <= 0.0 or eps >= lawset[1]:  # broken, slack, at its break strain
         return 0.0, 0.0
-    e, s = p[22], p[23]
-    set_fraction = p[24][0]
-    eps_max = p[25][m]
-    if p[24][2] > 0.0 and eps < eps_max:  # "linear_set": unloading / reloading line to the set
+    e, s = curve[0], curve[1]
+    set_fraction = lawset[0]
+    eps_max = hist[0, m]
+    if lawset[2] > 0.0 and eps < eps_max:  # "linear_set": unloading / reloading line to the set
         eps_set = set_fraction * eps_max
         if eps <= eps_set or eps_max <= eps_set:
             return 0.0, 0.0
@@ -232,96 +274,113 @@ def _backbone(e, s, eps):
     return s[k] + slope * (eps - e[k]), slope
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def update_history(p, y):
     """Take an accepted state into the law history: eps_max = max(eps_max, eps), broken once
     eps_max reaches the break strain (``NodeModel.update_history``)."""
-    law = p[21]
-    mi, mj, rest_len = p[0], p[1], p[2]
-    brk = p[24][1]
-    for m in range(mi.shape[0]):
-        if law[m] > 0.0:
-            i, j = mi[m], mj[m]
-            d0 = y[3 * j] - y[3 * i]
-            d1 = y[3 * j + 1] - y[3 * i + 1]
-            d2 = y[3 * j + 2] - y[3 * i + 2]
-            eps = (math.sqrt(d0 * d0 + d1 * d1 + d2 * d2) - rest_len[m]) / rest_len[m]
-            if eps > p[25][m]:
-                p[25][m] = eps
-            if p[25][m] >= brk:
-                p[26][m] = 1.0
-
-
-@njit(cache=True, inline="always")
-def accelerations(p, x, v, out):
-    """Node accelerations (N, 3) of Eq. ODE into ``out``; returns their sum (non-finite if any
-    acceleration is NaN or inf)."""
-    mi, mj, rest_len, stiff, damp, floor, jb, jm, je = p[:9]
-    j_rest, j_alpha, j_beta, j_xi, j_c, inv_mass, g, ob_n, ob_off, ob_k = p[9:19]
-    cable = p[20]
-    law, area = p[21], p[27]
-    n = x.shape[0]
-    out[:] = 0.0
-    for m in range(mi.shape[0]):
-        i, j = mi[m], mj[m]
-        d0, d1, d2 = x[j, 0] - x[i, 0], x[j, 1] - x[i, 1], x[j, 2] - x[i, 2]
-        e0, e1, e2 = v[j, 0] - v[i, 0], v[j, 1] - v[i, 1], v[j, 2] - v[i, 2]
-        length = math.sqrt(d0 * d0 + d1 * d1 + d2 * d2)
-        elastic = stiff[m] * max(length - rest_len[m], floor[m])
-        if law[m] > 0.0:
-            elastic = area[m] * law_stress(p, m, (length - rest_len[m]) / rest_len[m])[0]
-        damping = damp[m] * ((e0 * d0 + e1 * d1 + e2 * d2) / length)
-        if cable[m] > 0.0:
-            damping = cable_damping(elastic, damping)[0]
-        s = -(elastic + damping) / length
-        out[j, 0] += s * d0
-        out[j, 1] += s * d1
-        out[j, 2] += s * d2
-        out[i, 0] -= s * d0
-        out[i, 1] -= s * d1
-        out[i, 2] -= s * d2
-    for q in range(jb.shape[0]):
-        b, mid, e = jb[q], jm[q], je[q]
-        xm0, xm1, xm2 = x[mid, 0], x[mid, 1], x[mid, 2]
-        vm0, vm1, vm2 = v[mid, 0], v[mid, 1], v[mid, 2]
-        fb0, fb1, fb2, fe0, fe1, fe2 = _joint_force(
-            x[b, 0] - xm0, x[b, 1] - xm1, x[b, 2] - xm2,
-            x[e, 0] - xm0, x[e, 1] - xm1, x[e, 2] - xm2,
-            v[b, 0] - vm0, v[b, 1] - vm1, v[b, 2] - vm2,
-            v[e, 0] - vm0, v[e, 1] - vm1, v[e, 2] - vm2,
-            j_rest[q], j_alpha[q], j_beta[q], j_xi[q], j_c[q],
-        )  # fmt: skip
-        out[b, 0] += fb0
-        out[b, 1] += fb1
-        out[b, 2] += fb2
-        out[e, 0] += fe0
-        out[e, 1] += fe1
-        out[e, 2] += fe2
-        out[mid, 0] -= fb0 + fe0
-        out[mid, 1] -= fb1 + fe1
-        out[mid, 2] -= fb2 + fe2
-    for o in range(ob_off.shape[0]):
-        for a in range(n):
-            depth = ob_off[o] - (x[a, 0] * ob_n[o, 0] + x[a, 1] * ob_n[o, 1] + x[a, 2] * ob_n[o, 2])
-            if depth > 0.0:
-                fk = depth * ob_k[o]
-                for k in range(3):
-                    out[a, k] += fk * ob_n[o, k]
-    total = 0.0
-    for a in range(n):
-        for k in range(3):
-            out[a, k] = out[a, k] * inv_mass[a] + g[k]
-            total += out[a, k]
-    return total
+    update_history_packed(p[28], y)
 
 
 @njit(cache=True)
-def rhs(p, y, dy):
-    """dy/dt of the state y = [x (3N), v (3N)] into dy; returns the accelerations' sum."""
+def update_history_packed(pk, y):
+    """:func:`update_history` on the packed parameters p[28]."""
+    mint, mflt, lawset, hist = pk[0], pk[1], pk[7], pk[8]
+    brk = lawset[1]
+    for m in range(mint.shape[0]):
+        if mflt[m, 5] > 0.0:
+            i3, j3 = 3 * mint[m, 0], 3 * mint[m, 1]
+            d0 = y[j3] - y[i3]
+            d1 = y[j3 + 1] - y[i3 + 1]
+            d2 = y[j3 + 2] - y[i3 + 2]
+            rest_len = mflt[m, 0]
+            eps = (math.sqrt(d0 * d0 + d1 * d1 + d2 * d2) - rest_len) / rest_len
+            if eps > hist[0, m]:
+                hist[0, m] = eps
+            if hist[0, m] >= brk:
+                hist[1, m] = 1.0
+
+
+@njit(cache=True)
+def rhs_packed(pk, y, dy):
+    """dy/dt of the state y = [x (3N), v (3N)] into dy from the packed parameters p[28]
+    (:func:`_with_packed`); returns the accelerations' sum (non-finite if any acceleration is
+    NaN or inf): members, bending joints, penalty half-spaces and gravity (Eq. ODE).
+
+    Flat indices throughout (node a's position at 3a..3a+2, its velocity and acceleration n3 on):
+    a reshape of y or dy into (N, 3) views costs a runtime call per view."""
+    mint, mflt, jint, jflt, node, obs, curve, lawset, hist = pk
     n3 = y.shape[0] // 2
     n = n3 // 3
-    dy[:n3] = y[n3:]
-    return accelerations(p, y[:n3].reshape(n, 3), y[n3:].reshape(n, 3), dy[n3:].reshape(n, 3))
+    for k in range(n3):
+        dy[k] = y[n3 + k]
+        dy[n3 + k] = 0.0
+    for m in range(mint.shape[0]):
+        i3, j3 = 3 * mint[m, 0], 3 * mint[m, 1]
+        rest_len = mflt[m, 0]
+        d0, d1, d2 = y[j3] - y[i3], y[j3 + 1] - y[i3 + 1], y[j3 + 2] - y[i3 + 2]
+        e0 = y[n3 + j3] - y[n3 + i3]
+        e1 = y[n3 + j3 + 1] - y[n3 + i3 + 1]
+        e2 = y[n3 + j3 + 2] - y[n3 + i3 + 2]
+        length = math.sqrt(d0 * d0 + d1 * d1 + d2 * d2)
+        elastic = mflt[m, 1] * max(length - rest_len, mflt[m, 3])
+        if mflt[m, 5] > 0.0:
+            strain = (length - rest_len) / rest_len
+            elastic = mflt[m, 6] * _law_stress(curve, lawset, hist, m, strain)[0]
+        damping = mflt[m, 2] * ((e0 * d0 + e1 * d1 + e2 * d2) / length)
+        if mflt[m, 4] > 0.0:
+            damping = cable_damping(elastic, damping)[0]
+        s = -(elastic + damping) / length
+        dy[n3 + j3] += s * d0
+        dy[n3 + j3 + 1] += s * d1
+        dy[n3 + j3 + 2] += s * d2
+        dy[n3 + i3] -= s * d0
+        dy[n3 + i3 + 1] -= s * d1
+        dy[n3 + i3 + 2] -= s * d2
+    for q in range(jint.shape[0]):
+        b3, m3, e3 = 3 * jint[q, 0], 3 * jint[q, 1], 3 * jint[q, 2]
+        xm0, xm1, xm2 = y[m3], y[m3 + 1], y[m3 + 2]
+        vm0, vm1, vm2 = y[n3 + m3], y[n3 + m3 + 1], y[n3 + m3 + 2]
+        fb0, fb1, fb2, fe0, fe1, fe2 = _joint_force(
+            y[b3] - xm0, y[b3 + 1] - xm1, y[b3 + 2] - xm2,
+            y[e3] - xm0, y[e3 + 1] - xm1, y[e3 + 2] - xm2,
+            y[n3 + b3] - vm0, y[n3 + b3 + 1] - vm1, y[n3 + b3 + 2] - vm2,
+            y[n3 + e3] - vm0, y[n3 + e3 + 1] - vm1, y[n3 + e3 + 2] - vm2,
+            jflt[q, 0], jflt[q, 1], jflt[q, 2], jflt[q, 3], jflt[q, 4],
+        )  # fmt: skip
+        dy[n3 + b3] += fb0
+        dy[n3 + b3 + 1] += fb1
+        dy[n3 + b3 + 2] += fb2
+        dy[n3 + e3] += fe0
+        dy[n3 + e3 + 1] += fe1
+        dy[n3 + e3 + 2] += fe2
+        dy[n3 + m3] -= fb0 + fe0
+        dy[n3 + m3 + 1] -= fb1 + fe1
+        dy[n3 + m3 + 2] -= fb2 + fe2
+    for o in range(obs.shape[0]):
+        o0, o1, o2, off, k_ob = obs[o, 0], obs[o, 1], obs[o, 2], obs[o, 3], obs[o, 4]
+        for a in range(n):
+            a3 = 3 * a
+            depth = off - (y[a3] * o0 + y[a3 + 1] * o1 + y[a3 + 2] * o2)
+            if depth > 0.0:
+                fk = depth * k_ob
+                dy[n3 + a3] += fk * o0
+                dy[n3 + a3 + 1] += fk * o1
+                dy[n3 + a3 + 2] += fk * o2
+    total = 0.0
+    for a in range(n):
+        im = node[a]
+        for k in range(3):
+            r = n3 + 3 * a + k
+            dy[r] = dy[r] * im + node[n + k]
+            total += dy[r]
+    return total
+
+
+@njit(cache=True, inline="always")
+def rhs(p, y, dy):
+    """dy/dt of the state y = [x (3N), v (3N)] into dy; returns the accelerations' sum
+    (:func:`rhs_packed` on p[28])."""
+    return rhs_packed(p[28], y, dy)
 
 
 @njit(cache=True, inline="always")
@@ -634,18 +693,20 @@ def elimination_structure(net: Network) -> tuple:
     3 x 3 blocks on the filled pattern: the real LU of the tensegrity takes about 19 kflop
     against the dense 74 kflop, 78 kflop against 21 Mflop at N = 16.
 
-    Returns (perm, rptr, rcol, tptr, tgt, brow, bcol, kptr, kcol, bpos), int64 arrays: ``perm`` the
+    Returns (perm, rptr, rcol, tptr, tgt, brow, bcol, kptr, kcol, bpos, krptr, krblk), int64
+    arrays: ``perm`` the
     nodes in elimination order; ``rptr``/``rcol`` each eliminated node's later neighbours (by
     elimination position, ascending, CSR): its U blocks and, by the pattern's symmetry, its L
     blocks; ``tptr``/``tgt`` the block each pair of those receives in the Schur update; ``brow``,
     ``bcol`` the nodes of every stored block (diagonal blocks first, then U, then L), where it is
     read from K and C, and ``bpos`` the elimination position of its row; ``kptr``/``kcol`` the
     rows' nonzero columns of K (CSR, ascending, original numbering), where the Jacobian is
-    assembled.
+    assembled; ``krptr``/``krblk`` each elimination row's stored blocks that K can fill (the
+    node's own and its graph neighbours', not fill-in; ascending), where a solve forms K r.
     """
     n = net.n_nodes
     if n < BLOCK_MIN_NODES:
-        return tuple(np.zeros(0, np.int64) for _ in range(10))
+        return tuple(np.zeros(0, np.int64) for _ in range(12))
     members = np.asarray(net.members, np.int64).reshape(-1, 2)
     joints = np.asarray(net.joints, np.int64).reshape(-1, 3)
     key = (n, members.tobytes(), joints.tobytes())
@@ -704,9 +765,17 @@ def _structure(n: int, members: np.ndarray, joints: np.ndarray) -> tuple:
         for _ in range(3):
             kcol += cols
             kptr.append(len(kcol))
+    rows = [[] for _ in range(n)]  # each elimination row's blocks K can fill, in storage order
+    for b in range(len(brow)):
+        if brow[b] == bcol[b] or bcol[b] in adj[brow[b]]:
+            rows[bpos[b]].append(b)
+    krptr, krblk = [0], []
+    for k in range(n):
+        krblk += rows[k]
+        krptr.append(len(krblk))
     return tuple(
         np.asarray(v, np.int64)
-        for v in (order, rptr, rcol, tptr, tgt, brow, bcol, kptr, kcol, bpos)
+        for v in (order, rptr, rcol, tptr, tgt, brow, bcol, kptr, kcol, bpos, krptr, krblk)
     )
 
 
@@ -731,7 +800,17 @@ def _mag(x):
     return abs(x.real) + abs(x.imag)
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
+def _block_mag(d):
+    """The largest :func:`_mag` of a 3 x 3 block, as a tree of maxima: the same maximum as a
+    running one over the nine entries, without its chain of dependent comparisons (one
+    running maximum over every entry of the factors was a third of a factorisation's time)."""
+    m0 = max(max(_mag(d[0, 0]), _mag(d[0, 1])), max(_mag(d[0, 2]), _mag(d[1, 0])))
+    m1 = max(max(_mag(d[1, 1]), _mag(d[1, 2])), max(_mag(d[2, 0]), _mag(d[2, 1])))
+    return max(max(m0, m1), _mag(d[2, 2]))
+
+
+@njit(cache=True, inline="always")
 def _sparse_factor(shift, st, fac):
     """LU of S = shift I - C - K / shift (K, C: the blocks :func:`_gather_blocks` left in
     ``fac``) in 3 x 3 node blocks on :func:`elimination_structure`'s
@@ -753,7 +832,7 @@ def _sparse_factor(shift, st, fac):
                 if b < n and r == c:
                     val += shift
                 blocks[b, r, c] = val
-                amax = max(amax, _mag(val))
+        amax = max(amax, _block_mag(blocks[b]))
     for k in range(n):
         d = blocks[k]
         for c in range(3):
@@ -809,15 +888,13 @@ def _sparse_factor(shift, st, fac):
                         target[r, q] -= l0 * u[0, q] + l1 * u[1, q] + l2 * u[2, q]
     gmax = 0.0
     for b in range(blocks.shape[0]):
-        for r in range(3):
-            for c in range(3):
-                gmax = max(gmax, _mag(blocks[b, r, c]))
+        gmax = max(gmax, _block_mag(blocks[b]))
     if not gmax <= GROWTH_MAX * amax:
         return 1
     return 0
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _sparse_substitute(st, fac, w):
     """Solve with :func:`_sparse_factor`'s factors, in place on w (elimination order, 3 per
     node)."""
@@ -884,26 +961,31 @@ def _block_factor_complex(kk, cc, shift, st, fac):
     return _factor_complex(kk, cc, shift, fac[4], fac[5])
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _block_solve(kk, st, fac, shift, rhs_vec, out):
     """As :func:`_solve` with :func:`_block_factor_real`'s or :func:`_block_factor_complex`'s
     factors, and K r from K's sparsity."""
     if fac[6][0] != 0:
         _solve(kk, fac[4], fac[5], shift, rhs_vec, out)
         return
-    perm, bcol, bpos = st[0], st[6], st[9]
+    perm, bcol, krptr, krblk = st[0], st[6], st[10], st[11]
     w, kb = fac[3], fac[7]
     half = w.shape[0]
     inv = 1.0 / shift
-    w[:] = 0.0
-    for b in range(kb.shape[0]):  # K r, block by block (elimination order)
-        i3, c3 = 3 * bpos[b], 3 * bcol[b]
-        r0, r1, r2 = rhs_vec[c3], rhs_vec[c3 + 1], rhs_vec[c3 + 2]
-        for r in range(3):
-            w[i3 + r] += kb[b, r, 0] * r0 + kb[b, r, 1] * r1 + kb[b, r, 2] * r2
-    for k in range(perm.shape[0]):
-        for c in range(3):
-            w[3 * k + c] = rhs_vec[half + 3 * perm[k] + c] + w[3 * k + c] * inv
+    zero = rhs_vec[0] * 0.0
+    for k in range(perm.shape[0]):  # K r row by row (elimination order), in three registers
+        a0, a1, a2 = zero, zero, zero
+        for idx in range(krptr[k], krptr[k + 1]):
+            b = krblk[idx]
+            c3 = 3 * bcol[b]
+            r0, r1, r2 = rhs_vec[c3], rhs_vec[c3 + 1], rhs_vec[c3 + 2]
+            a0 += kb[b, 0, 0] * r0 + kb[b, 0, 1] * r1 + kb[b, 0, 2] * r2
+            a1 += kb[b, 1, 0] * r0 + kb[b, 1, 1] * r1 + kb[b, 1, 2] * r2
+            a2 += kb[b, 2, 0] * r0 + kb[b, 2, 1] * r1 + kb[b, 2, 2] * r2
+        g3 = half + 3 * perm[k]
+        w[3 * k] = rhs_vec[g3] + a0 * inv
+        w[3 * k + 1] = rhs_vec[g3 + 1] + a1 * inv
+        w[3 * k + 2] = rhs_vec[g3 + 2] + a2 * inv
     _sparse_substitute(st, fac, w)
     for k in range(perm.shape[0]):
         for c in range(3):
