@@ -300,6 +300,18 @@ def update_history_packed(pk, y):
                 hist[1, m] = 1.0
 
 
+@njit(cache=True, inline="always")
+def _member_scale(length, elastic, d0, d1, d2, e0, e1, e2, damp, cable):
+    """A member's axial force over its length, -(elastic + damping) / L, from its length, elastic
+    force, end-to-end vector d, its rate e, damping coefficient and cable law (1/0): the end j's
+    force is that times d. Scalars only: an inlined function's array arguments cost Numba a
+    reference count each per call."""
+    damping = damp * ((e0 * d0 + e1 * d1 + e2 * d2) / length)
+    if cable > 0.0:
+        damping = cable_damping(elastic, damping)[0]
+    return -(elastic + damping) / length
+
+
 @njit(cache=True)
 def rhs_packed(pk, y, dy):
     """dy/dt of the state y = [x (3N), v (3N)] into dy from the packed parameters p[28]
@@ -308,28 +320,24 @@ def rhs_packed(pk, y, dy):
 
     Flat indices throughout (node a's position at 3a..3a+2, its velocity and acceleration n3 on):
     a reshape of y or dy into (N, 3) views costs a runtime call per view."""
-    mint, mflt, jint, jflt, node, obs, curve, lawset, hist = pk
+    mint, mflt, jint, jflt, _, _, curve, lawset, hist = pk
     n3 = y.shape[0] // 2
-    n = n3 // 3
     for k in range(n3):
         dy[k] = y[n3 + k]
         dy[n3 + k] = 0.0
     for m in range(mint.shape[0]):
         i3, j3 = 3 * mint[m, 0], 3 * mint[m, 1]
-        rest_len = mflt[m, 0]
         d0, d1, d2 = y[j3] - y[i3], y[j3 + 1] - y[i3 + 1], y[j3 + 2] - y[i3 + 2]
         e0 = y[n3 + j3] - y[n3 + i3]
         e1 = y[n3 + j3 + 1] - y[n3 + i3 + 1]
         e2 = y[n3 + j3 + 2] - y[n3 + i3 + 2]
+        rest_len = mflt[m, 0]
         length = math.sqrt(d0 * d0 + d1 * d1 + d2 * d2)
         elastic = mflt[m, 1] * max(length - rest_len, mflt[m, 3])
         if mflt[m, 5] > 0.0:
             strain = (length - rest_len) / rest_len
             elastic = mflt[m, 6] * _law_stress(curve, lawset, hist, m, strain)[0]
-        damping = mflt[m, 2] * ((e0 * d0 + e1 * d1 + e2 * d2) / length)
-        if mflt[m, 4] > 0.0:
-            damping = cable_damping(elastic, damping)[0]
-        s = -(elastic + damping) / length
+        s = _member_scale(length, elastic, d0, d1, d2, e0, e1, e2, mflt[m, 2], mflt[m, 4])
         dy[n3 + j3] += s * d0
         dy[n3 + j3 + 1] += s * d1
         dy[n3 + j3 + 2] += s * d2
@@ -356,6 +364,16 @@ def rhs_packed(pk, y, dy):
         dy[n3 + m3] -= fb0 + fe0
         dy[n3 + m3 + 1] -= fb1 + fe1
         dy[n3 + m3 + 2] -= fb2 + fe2
+    return _obstacles_and_masses(pk, y, dy)
+
+
+@njit(cache=True, inline="always")
+def _obstacles_and_masses(pk, y, dy):
+    """Add the penalty half-spaces' forces to the node forces in dy[3N:], divide them by the
+    masses and add gravity; returns the accelerations' sum."""
+    node, obs = pk[4], pk[5]
+    n3 = y.shape[0] // 2
+    n = n3 // 3
     for o in range(obs.shape[0]):
         o0, o1, o2, off, k_ob = obs[o, 0], obs[o, 1], obs[o, 2], obs[o, 3], obs[o, 4]
         for a in range(n):
@@ -374,6 +392,75 @@ def rhs_packed(pk, y, dy):
             dy[r] = dy[r] * im + node[n + k]
             total += dy[r]
     return total
+
+
+@njit(cache=True)
+def rhs_stages(pk, y, z, ystage, out):
+    """:func:`rhs_packed` of the three Radau stages y + z[i] into out[i] (ystage: (3, n) scratch
+    for the stage states), the members and joints of all three in one pass (their index loads
+    shared, three independent chains of square roots and divisions in flight); the same numbers
+    as three calls. Returns (the stages' acceleration sums)."""
+    mint, mflt, jint, jflt, _, _, curve, lawset, hist = pk
+    n = y.shape[0]
+    n3 = n // 2
+    for i in range(3):
+        for k in range(n):
+            ystage[i, k] = y[k] + z[i, k]
+        for k in range(n3):
+            out[i, k] = ystage[i, n3 + k]
+            out[i, n3 + k] = 0.0
+    for m in range(mint.shape[0]):
+        i3, j3 = 3 * mint[m, 0], 3 * mint[m, 1]
+        rest_len, stiff, damp, floor = mflt[m, 0], mflt[m, 1], mflt[m, 2], mflt[m, 3]
+        cable, law, area = mflt[m, 4], mflt[m, 5], mflt[m, 6]
+        for i in range(3):
+            d0, d1, d2 = (
+                ystage[i, j3] - ystage[i, i3],
+                ystage[i, j3 + 1] - ystage[i, i3 + 1],
+                ystage[i, j3 + 2] - ystage[i, i3 + 2],
+            )
+            e0 = ystage[i, n3 + j3] - ystage[i, n3 + i3]
+            e1 = ystage[i, n3 + j3 + 1] - ystage[i, n3 + i3 + 1]
+            e2 = ystage[i, n3 + j3 + 2] - ystage[i, n3 + i3 + 2]
+            length = math.sqrt(d0 * d0 + d1 * d1 + d2 * d2)
+            elastic = stiff * max(length - rest_len, floor)
+            if law > 0.0:
+                strain = (length - rest_len) / rest_len
+                elastic = area * _law_stress(curve, lawset, hist, m, strain)[0]
+            s = _member_scale(length, elastic, d0, d1, d2, e0, e1, e2, damp, cable)
+            out[i, n3 + j3] += s * d0
+            out[i, n3 + j3 + 1] += s * d1
+            out[i, n3 + j3 + 2] += s * d2
+            out[i, n3 + i3] -= s * d0
+            out[i, n3 + i3 + 1] -= s * d1
+            out[i, n3 + i3 + 2] -= s * d2
+    for q in range(jint.shape[0]):
+        b3, m3, e3 = 3 * jint[q, 0], 3 * jint[q, 1], 3 * jint[q, 2]
+        rest, alpha, beta, xi, c = jflt[q, 0], jflt[q, 1], jflt[q, 2], jflt[q, 3], jflt[q, 4]
+        for i in range(3):
+            xm0, xm1, xm2 = ystage[i, m3], ystage[i, m3 + 1], ystage[i, m3 + 2]
+            vb3, vm3, ve3 = n3 + b3, n3 + m3, n3 + e3
+            vm0, vm1, vm2 = ystage[i, vm3], ystage[i, vm3 + 1], ystage[i, vm3 + 2]
+            fb0, fb1, fb2, fe0, fe1, fe2 = _joint_force(
+                ystage[i, b3] - xm0, ystage[i, b3 + 1] - xm1, ystage[i, b3 + 2] - xm2,
+                ystage[i, e3] - xm0, ystage[i, e3 + 1] - xm1, ystage[i, e3 + 2] - xm2,
+                ystage[i, vb3] - vm0, ystage[i, vb3 + 1] - vm1, ystage[i, vb3 + 2] - vm2,
+                ystage[i, ve3] - vm0, ystage[i, ve3 + 1] - vm1, ystage[i, ve3 + 2] - vm2,
+                rest, alpha, beta, xi, c,
+            )  # fmt: skip
+            out[i, n3 + b3] += fb0
+            out[i, n3 + b3 + 1] += fb1
+            out[i, n3 + b3 + 2] += fb2
+            out[i, n3 + e3] += fe0
+            out[i, n3 + e3 + 1] += fe1
+            out[i, n3 + e3 + 2] += fe2
+            out[i, n3 + m3] -= fb0 + fe0
+            out[i, n3 + m3 + 1] -= fb1 + fe1
+            out[i, n3 + m3 + 2] -= fb2 + fe2
+    t0 = _obstacles_and_masses(pk, ystage[0], out[0])
+    t1 = _obstacles_and_masses(pk, ystage[1], out[1])
+    t2 = _obstacles_and_masses(pk, ystage[2], out[2])
+    return t0, t1, t2
 
 
 @njit(cache=True, inline="always")
@@ -801,16 +888,6 @@ def _mag(x):
 
 
 @njit(cache=True, inline="always")
-def _block_mag(d):
-    """The largest :func:`_mag` of a 3 x 3 block, as a tree of maxima: the same maximum as a
-    running one over the nine entries, without its chain of dependent comparisons (one
-    running maximum over every entry of the factors was a third of a factorisation's time)."""
-    m0 = max(max(_mag(d[0, 0]), _mag(d[0, 1])), max(_mag(d[0, 2]), _mag(d[1, 0])))
-    m1 = max(max(_mag(d[1, 1]), _mag(d[1, 2])), max(_mag(d[2, 0]), _mag(d[2, 1])))
-    return max(max(m0, m1), _mag(d[2, 2]))
-
-
-@njit(cache=True, inline="always")
 def _sparse_factor(shift, st, fac):
     """LU of S = shift I - C - K / shift (K, C: the blocks :func:`_gather_blocks` left in
     ``fac``) in 3 x 3 node blocks on :func:`elimination_structure`'s
@@ -825,70 +902,79 @@ def _sparse_factor(shift, st, fac):
     n_off = rptr[n]
     inv = 1.0 / shift
     amax = 0.0
-    for b in range(blocks.shape[0]):
+    for b in range(blocks.shape[0]):  # a running maximum per block, then over the blocks:
+        bmax = 0.0  # the same maximum as one running over all entries, a shorter dependent chain
         for r in range(3):
             for c in range(3):
                 val = -cb[b, r, c] - kb[b, r, c] * inv
                 if b < n and r == c:
                     val += shift
                 blocks[b, r, c] = val
-        amax = max(amax, _block_mag(blocks[b]))
+                bmax = max(bmax, _mag(val))
+        amax = max(amax, bmax)
     for k in range(n):
-        d = blocks[k]
         for c in range(3):
             p = c
-            big = _mag(d[c, c])
+            big = _mag(blocks[k, c, c])
             for r in range(c + 1, 3):
-                if _mag(d[r, c]) > big:
-                    big = _mag(d[r, c])
+                if _mag(blocks[k, r, c]) > big:
+                    big = _mag(blocks[k, r, c])
                     p = r
             piv[k, c] = p
             if big == 0:
                 return 1
             if p != c:
                 for q in range(3):
-                    tmp = d[c, q]
-                    d[c, q] = d[p, q]
-                    d[p, q] = tmp
-            rinv = 1.0 / d[c, c]
+                    tmp = blocks[k, c, q]
+                    blocks[k, c, q] = blocks[k, p, q]
+                    blocks[k, p, q] = tmp
+            rinv = 1.0 / blocks[k, c, c]
             invd[k, c] = rinv
             for r in range(c + 1, 3):
-                lr = d[r, c] * rinv
-                d[r, c] = lr
+                lr = blocks[k, r, c] * rinv
+                blocks[k, r, c] = lr
                 for q in range(c + 1, 3):
-                    d[r, q] -= lr * d[c, q]
+                    blocks[k, r, q] -= lr * blocks[k, c, q]
         for e in range(rptr[k], rptr[k + 1]):
-            u = blocks[n + e]  # row panel: L^-1 P^T S_kj
+            ue = n + e  # row panel: L^-1 P^T S_kj
             for c in range(3):
                 p = piv[k, c]
                 if p != c:
                     for q in range(3):
-                        tmp = u[c, q]
-                        u[c, q] = u[p, q]
-                        u[p, q] = tmp
+                        tmp = blocks[ue, c, q]
+                        blocks[ue, c, q] = blocks[ue, p, q]
+                        blocks[ue, p, q] = tmp
             for q in range(3):
-                u[1, q] -= d[1, 0] * u[0, q]
-                u[2, q] -= d[2, 0] * u[0, q] + d[2, 1] * u[1, q]
-            lo = blocks[n + n_off + e]  # column panel: S_ik U^-1
+                blocks[ue, 1, q] -= blocks[k, 1, 0] * blocks[ue, 0, q]
+                blocks[ue, 2, q] -= (
+                    blocks[k, 2, 0] * blocks[ue, 0, q] + blocks[k, 2, 1] * blocks[ue, 1, q]
+                )
+            le = n + n_off + e  # column panel: S_ik U^-1
             for r in range(3):
-                y0 = lo[r, 0] * invd[k, 0]
-                y1 = (lo[r, 1] - y0 * d[0, 1]) * invd[k, 1]
-                y2 = (lo[r, 2] - y0 * d[0, 2] - y1 * d[1, 2]) * invd[k, 2]
-                lo[r, 0], lo[r, 1], lo[r, 2] = y0, y1, y2
+                y0 = blocks[le, r, 0] * invd[k, 0]
+                y1 = (blocks[le, r, 1] - y0 * blocks[k, 0, 1]) * invd[k, 1]
+                y2 = (blocks[le, r, 2] - y0 * blocks[k, 0, 2] - y1 * blocks[k, 1, 2]) * invd[k, 2]
+                blocks[le, r, 0], blocks[le, r, 1], blocks[le, r, 2] = y0, y1, y2
         t = tptr[k]
         for ea in range(rptr[k], rptr[k + 1]):
-            lo = blocks[n + n_off + ea]
+            le = n + n_off + ea
             for eb in range(rptr[k], rptr[k + 1]):
-                u = blocks[n + eb]
-                target = blocks[tgt[t]]
+                ue = n + eb
+                tb = tgt[t]
                 t += 1
                 for r in range(3):
-                    l0, l1, l2 = lo[r, 0], lo[r, 1], lo[r, 2]
+                    l0, l1, l2 = blocks[le, r, 0], blocks[le, r, 1], blocks[le, r, 2]
                     for q in range(3):
-                        target[r, q] -= l0 * u[0, q] + l1 * u[1, q] + l2 * u[2, q]
+                        blocks[tb, r, q] -= (
+                            l0 * blocks[ue, 0, q] + l1 * blocks[ue, 1, q] + l2 * blocks[ue, 2, q]
+                        )
     gmax = 0.0
     for b in range(blocks.shape[0]):
-        gmax = max(gmax, _block_mag(blocks[b]))
+        bmax = 0.0
+        for r in range(3):
+            for c in range(3):
+                bmax = max(bmax, _mag(blocks[b, r, c]))
+        gmax = max(gmax, bmax)
     if not gmax <= GROWTH_MAX * amax:
         return 1
     return 0
@@ -910,29 +996,27 @@ def _sparse_substitute(st, fac, w):
                 tmp = w[k3 + c]
                 w[k3 + c] = w[k3 + p]
                 w[k3 + p] = tmp
-        d = blocks[k]
-        w[k3 + 1] -= d[1, 0] * w[k3]
-        w[k3 + 2] -= d[2, 0] * w[k3] + d[2, 1] * w[k3 + 1]
+        w[k3 + 1] -= blocks[k, 1, 0] * w[k3]
+        w[k3 + 2] -= blocks[k, 2, 0] * w[k3] + blocks[k, 2, 1] * w[k3 + 1]
         w0, w1, w2 = w[k3], w[k3 + 1], w[k3 + 2]
         for e in range(rptr[k], rptr[k + 1]):
-            lo = blocks[n + n_off + e]
+            le = n + n_off + e
             i3 = 3 * rcol[e]
             for r in range(3):
-                w[i3 + r] -= lo[r, 0] * w0 + lo[r, 1] * w1 + lo[r, 2] * w2
+                w[i3 + r] -= blocks[le, r, 0] * w0 + blocks[le, r, 1] * w1 + blocks[le, r, 2] * w2
     for k in range(n - 1, -1, -1):  # backward: the row panel, then the block's U
         k3 = 3 * k
         a0, a1, a2 = w[k3], w[k3 + 1], w[k3 + 2]
         for e in range(rptr[k], rptr[k + 1]):
-            u = blocks[n + e]
+            ue = n + e
             j3 = 3 * rcol[e]
             x0, x1, x2 = w[j3], w[j3 + 1], w[j3 + 2]
-            a0 -= u[0, 0] * x0 + u[0, 1] * x1 + u[0, 2] * x2
-            a1 -= u[1, 0] * x0 + u[1, 1] * x1 + u[1, 2] * x2
-            a2 -= u[2, 0] * x0 + u[2, 1] * x1 + u[2, 2] * x2
-        d = blocks[k]
+            a0 -= blocks[ue, 0, 0] * x0 + blocks[ue, 0, 1] * x1 + blocks[ue, 0, 2] * x2
+            a1 -= blocks[ue, 1, 0] * x0 + blocks[ue, 1, 1] * x1 + blocks[ue, 1, 2] * x2
+            a2 -= blocks[ue, 2, 0] * x0 + blocks[ue, 2, 1] * x1 + blocks[ue, 2, 2] * x2
         x2 = a2 * invd[k, 2]
-        x1 = (a1 - d[1, 2] * x2) * invd[k, 1]
-        x0 = (a0 - d[0, 1] * x1 - d[0, 2] * x2) * invd[k, 0]
+        x1 = (a1 - blocks[k, 1, 2] * x2) * invd[k, 1]
+        x0 = (a0 - blocks[k, 0, 1] * x1 - blocks[k, 0, 2] * x2) * invd[k, 0]
         w[k3], w[k3 + 1], w[k3 + 2] = x0, x1, x2
 
 
@@ -1064,10 +1148,11 @@ def _block_storage(st: tuple, dtype) -> tuple:
 CONTINUE = -1
 """A stage's code for "go on" (the exit codes above stop the loop)."""
 
-_Newton = namedtuple("_Newton", "z z0 wt dw fst ystage f_real f_cplx dw_real dw_cplx scale")
+_Newton = namedtuple("_Newton", "z z0 wt dw fst ystage f_real f_cplx dw_real dw_cplx scale ystages")
 """Work arrays of the Newton iteration: the collocation stages Z (3, n) and their first guess Z0,
-the transformed W = TI Z and its update, the stage right-hand sides, the real and complex Newton
-systems and solutions, and the error scale atol + |y| rtol."""
+the transformed W = TI Z and its update, the stage right-hand sides, a state, the real and
+complex Newton systems and solutions, the error scale atol + |y| rtol and the stage states
+(3, n)."""
 
 _Estimate = namedtuple("_Estimate", "ze err err_in y_new f_new")
 """Work arrays of the error estimate and the new state with its right-hand side."""
@@ -1179,6 +1264,7 @@ def _work_arrays(n):
         np.empty(n),
         np.empty(n, np.complex128),
         np.empty(n),
+        np.empty((3, n)),
     )
     return stages, _Estimate(np.empty(n), np.empty(n), np.empty(n), np.empty(n), np.empty(n))
 
@@ -1254,7 +1340,7 @@ def _newton(p, y, t, h, lookahead, have_lu, current_jac, c, s, m, counters):
 
     Returns (code, t_stop, converged, n_iter, rate, have_lu, current_jac): SINGULAR, NOT_FINITE
     (at the stage whose right-hand side is not finite) or TOO_MANY_EVALS stop the run."""
-    z, z0, wt, dw, fst, ystage, f_real, f_cplx, dw_real, dw_cplx, scale = s
+    z, z0, wt, dw, fst, ystage, f_real, f_cplx, dw_real, dw_cplx, scale, ystages = s
     kk, cc, lu_r, lu_c, piv_r, piv_c, st, fac_r, fac_c = m
     atol, rtol, newton_tol, max_rhs, ti_real, ti_cplx = c
     dense = lu_r.shape[0] > 0  # else block elimination (``_newton_solve``'s test, once here)
@@ -1288,10 +1374,9 @@ def _newton(p, y, t, h, lookahead, have_lu, current_jac, c, s, m, counters):
             counters[0] += 3
             if counters[0] > max_rhs:
                 return TOO_MANY_EVALS, t, False, n_iter, rate, have_lu, current_jac
+            totals = rhs_stages(p[28], y, z, ystages, fst)
             for i in range(3):
-                for k in range(n):
-                    ystage[k] = y[k] + z[i, k]
-                if not math.isfinite(rhs(p, ystage, fst[i])):
+                if not math.isfinite(totals[i]):
                     return NOT_FINITE, t + h * _C[i], False, n_iter, rate, have_lu, current_jac
             for k in range(n):
                 f_real[k] = (
