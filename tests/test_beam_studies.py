@@ -11,6 +11,7 @@ import json
 
 import numpy as np
 import pytest
+from numba import njit
 
 from tensegrity_mj.analytic import kernels
 from tensegrity_mj.analytic.solver import simulate
@@ -134,6 +135,68 @@ def test_a_zero_pivot_falls_back_to_the_dense_lu():
     kernels._gather_blocks(kk, cc, st, fac)
     assert kernels._block_factor_real(kk, cc, shift, st, fac) == 0
     assert fac[6].tolist() == [0, 1]
+
+
+@pytest.mark.parametrize("segments", [None, 16])
+def test_fused_stage_rhs_and_paired_solves_are_the_separate_calls_bit_for_bit(segments):
+    """The loop's fused kernels give the numbers of the kernels they fuse, to the bit: the three
+    stages' right-hand sides in one pass (``rhs_stages``) those of three ``rhs`` calls, and the
+    real and complex Newton solves of an iteration together (``_block_solve_pair``) those of two
+    ``_block_solve`` calls; lumped and with N = 16 beams, on both vehicles."""
+    spec = load_spec("reference_wall")
+    spec = spec.with_rod_segments(segments) if segments else spec
+    for vehicle in ("tensegrity", "prop_guard"):
+        net = build_network(spec, vehicle)
+        scen, y = _state(net, spec)
+        params = kernels.kernel_params(net, scen.obstacles(), scen.gravity)
+        rng = np.random.default_rng(2)
+        z = 1e-4 * rng.standard_normal((3, y.size))
+        fused, scratch = np.empty((3, y.size)), np.empty((3, y.size))
+        totals = kernels.rhs_stages(params[28], y, z, scratch, fused)
+        for i in range(3):
+            one = np.empty_like(y)
+            assert kernels.rhs(params, y + z[i], one) == totals[i]
+            assert np.array_equal(one, fused[i])
+        st = kernels.elimination_structure(net)
+        half = y.size // 2
+        kk, cc = np.zeros((half, half)), np.zeros((half, half))
+        kernels.jacobian_pattern(params, y, 1e-4, kk, cc, st[7], st[8])
+        shifts = kernels._MU_REAL / 1e-5, kernels._MU_COMPLEX / 1e-5
+        facs = kernels._block_storage(st, np.float64), kernels._block_storage(st, np.complex128)
+        for fac in facs:
+            kernels._gather_blocks(kk, cc, st, fac)
+        assert kernels._block_factor_real(kk, cc, shifts[0], st, facs[0]) == 0
+        assert kernels._block_factor_complex(kk, cc, shifts[1], st, facs[1]) == 0
+        b_r = rng.standard_normal(2 * half)
+        b_c = b_r + 1j * rng.standard_normal(2 * half)
+        pair = np.empty(2 * half), np.empty(2 * half, complex)
+        _solve_pair(kk, st, *facs, *shifts, b_r, b_c, *pair)
+        for fac, shift, b, out in zip(facs, shifts, (b_r, b_c), pair):
+            alone = np.empty_like(out)
+            kernels._block_solve(kk, st, fac, shift, b, alone)
+            assert np.array_equal(alone, out)
+
+
+@njit
+def _solve_pair(kk, st, fac_r, fac_c, m_real, m_cplx, f_real, f_cplx, dw_real, dw_cplx):
+    """``kernels._block_solve_pair`` (inlined where the loop calls it) as a compiled call."""
+    kernels._block_solve_pair(
+        kk, st, fac_r, fac_c, m_real, m_cplx, f_real, f_cplx, dw_real, dw_cplx
+    )
+
+
+def test_the_packed_parameters_share_the_law_history():
+    """p[25] and p[26] (the law history the numpy-facing code writes) are rows of the packed
+    history the compiled loop reads and updates, and ``copy_params`` gives a run its own."""
+    net = build_network(load_spec("reference_wall"))
+    params = kernels.kernel_params(net)
+    params[25][:] = 0.5
+    assert np.all(params[28][8][0] == 0.5)
+    fresh = kernels.copy_params(params)
+    for a, b in zip(params[:28], fresh[:28]):
+        assert np.array_equal(a, b) if isinstance(a, np.ndarray) else a == b
+    fresh[28][8][1][:] = 1.0
+    assert np.all(fresh[26] == 1.0) and not np.any(params[26])
 
 
 def test_pattern_jacobian_is_the_whole_jacobian_bit_for_bit():

@@ -1078,6 +1078,61 @@ def _block_solve(kk, st, fac, shift, rhs_vec, out):
         out[a] = (rhs_vec[a] + out[half + a]) * inv
 
 
+@njit(cache=True, inline="always")
+def _block_solve_pair(kk, st, fac_r, fac_c, m_real, m_cplx, f_real, f_cplx, dw_real, dw_cplx):
+    """:func:`_block_solve` of a Newton iteration's real and complex systems at once: K r of both
+    from one pass over K's blocks, in real arithmetic (K is real: the real and imaginary parts
+    of K f_cplx are K times each, the same numbers as the complex products), then the two
+    substitutions. The same numbers as the two calls."""
+    if fac_r[6][0] != 0 or fac_c[6][0] != 0:
+        _block_solve(kk, st, fac_r, m_real, f_real, dw_real)
+        _block_solve(kk, st, fac_c, m_cplx, f_cplx, dw_cplx)
+        return
+    perm, bcol, krptr, krblk = st[0], st[6], st[10], st[11]
+    wr, wc, kb = fac_r[3], fac_c[3], fac_r[7]
+    half = wr.shape[0]
+    inv_r = 1.0 / m_real
+    inv_c = 1.0 / m_cplx
+    for k in range(perm.shape[0]):
+        a0, a1, a2 = 0.0, 0.0, 0.0
+        p0, p1, p2 = 0.0, 0.0, 0.0
+        q0, q1, q2 = 0.0, 0.0, 0.0
+        for idx in range(krptr[k], krptr[k + 1]):
+            b = krblk[idx]
+            c3 = 3 * bcol[b]
+            r0, r1, r2 = f_real[c3], f_real[c3 + 1], f_real[c3 + 2]
+            u0, u1, u2 = f_cplx[c3].real, f_cplx[c3 + 1].real, f_cplx[c3 + 2].real
+            v0, v1, v2 = f_cplx[c3].imag, f_cplx[c3 + 1].imag, f_cplx[c3 + 2].imag
+            k00, k01, k02 = kb[b, 0, 0], kb[b, 0, 1], kb[b, 0, 2]
+            k10, k11, k12 = kb[b, 1, 0], kb[b, 1, 1], kb[b, 1, 2]
+            k20, k21, k22 = kb[b, 2, 0], kb[b, 2, 1], kb[b, 2, 2]
+            a0 += k00 * r0 + k01 * r1 + k02 * r2
+            a1 += k10 * r0 + k11 * r1 + k12 * r2
+            a2 += k20 * r0 + k21 * r1 + k22 * r2
+            p0 += k00 * u0 + k01 * u1 + k02 * u2
+            p1 += k10 * u0 + k11 * u1 + k12 * u2
+            p2 += k20 * u0 + k21 * u1 + k22 * u2
+            q0 += k00 * v0 + k01 * v1 + k02 * v2
+            q1 += k10 * v0 + k11 * v1 + k12 * v2
+            q2 += k20 * v0 + k21 * v1 + k22 * v2
+        g3 = half + 3 * perm[k]
+        wr[3 * k] = f_real[g3] + a0 * inv_r
+        wr[3 * k + 1] = f_real[g3 + 1] + a1 * inv_r
+        wr[3 * k + 2] = f_real[g3 + 2] + a2 * inv_r
+        wc[3 * k] = f_cplx[g3] + complex(p0, q0) * inv_c
+        wc[3 * k + 1] = f_cplx[g3 + 1] + complex(p1, q1) * inv_c
+        wc[3 * k + 2] = f_cplx[g3 + 2] + complex(p2, q2) * inv_c
+    _sparse_substitute(st, fac_r, wr)
+    _sparse_substitute(st, fac_c, wc)
+    for k in range(perm.shape[0]):
+        for c in range(3):
+            dw_real[half + 3 * perm[k] + c] = wr[3 * k + c]
+            dw_cplx[half + 3 * perm[k] + c] = wc[3 * k + c]
+    for a in range(half):
+        dw_real[a] = (f_real[a] + dw_real[half + a]) * inv_r
+        dw_cplx[a] = (f_cplx[a] + dw_cplx[half + a]) * inv_c
+
+
 @njit(cache=True)
 def _gather_blocks(kk, cc, st, fac):
     """Copy K's and C's 3 x 3 node blocks on the factors' pattern into ``fac`` (one contiguous
@@ -1389,8 +1444,9 @@ def _newton(p, y, t, h, lookahead, have_lu, current_jac, c, s, m, counters):
                 _solve(kk, lu_r, piv_r, m_real, f_real, dw_real)
                 _solve(kk, lu_c, piv_c, m_cplx, f_cplx, dw_cplx)
             else:
-                _block_solve(kk, st, fac_r, m_real, f_real, dw_real)
-                _block_solve(kk, st, fac_c, m_cplx, f_cplx, dw_cplx)
+                _block_solve_pair(
+                    kk, st, fac_r, fac_c, m_real, m_cplx, f_real, f_cplx, dw_real, dw_cplx
+                )
             acc = 0.0
             for k in range(n):
                 dw[0, k] = dw_real[k]
