@@ -78,6 +78,7 @@ PARTS = {
 SINGLE = (  # a one-line statement inside _newton or radau_loop -> its counter
     (r"info2? = _(block_)?factor_(real|complex)\(", 3),
     (r"^_(block_)?solve\(kk, ", 5),
+    (r"^totals = rhs_stages\(", 4),
     (r"^_jacobian\(p, y, lookahead", 6),
     (r"^_jacobian\(p, y_new, lookahead", 13),
     (r"^_advance\(y_old", 8),
@@ -86,7 +87,11 @@ SINGLE = (  # a one-line statement inside _newton or radau_loop -> its counter
     (r"^update_history\(p, y\)$", 11),
     (r"^_events\(y, w_ev, normal, speed, g_new\)", 11),
 )
-MULTI = ((r"error_norm = _error_estimate\($", 7), (r"= _newton\($", 10))
+MULTI = (
+    (r"error_norm = _error_estimate\($", 7),
+    (r"= _newton\($", 10),
+    (r"^_block_solve_pair\($", 5),
+)
 
 
 def timed_copy(src: str) -> str:

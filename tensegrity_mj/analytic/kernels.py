@@ -470,29 +470,6 @@ def rhs(p, y, dy):
     return rhs_packed(p[28], y, dy)
 
 
-@njit(cache=True, inline="always")
-def _joint_piece_forces(x, v, p, q, h, var, axis, pieces, fb, fe):
-    """Joint q's forces with its piece ``var`` (0 u, 1 w, 2 du, 3 dw) moved by h along ``axis``
-    (``pieces``: (4, 3) scratch for u, w, du, dw)."""
-    jb, jm, je = p[6], p[7], p[8]
-    b, mid, e = jb[q], jm[q], je[q]
-    u, w, du, dw = pieces[0], pieces[1], pieces[2], pieces[3]
-    for k in range(3):
-        u[k] = x[b, k] - x[mid, k]
-        w[k] = x[e, k] - x[mid, k]
-        du[k] = v[b, k] - v[mid, k]
-        dw[k] = v[e, k] - v[mid, k]
-    if var == 0:
-        u[axis] += h
-    elif var == 1:
-        w[axis] += h
-    elif var == 2:
-        du[axis] += h
-    elif var == 3:
-        dw[axis] += h
-    joint_forces(u, w, du, dw, p[9][q], p[10][q], p[11][q], p[12][q], p[13][q], fb, fe)
-
-
 @njit(cache=True)
 def _jacobian_terms(p, y, lookahead, kk, cc):
     """Add every member's, joint's and obstacle's K and C (3N, 3N each, unscaled by the masses) to
@@ -560,36 +537,60 @@ def _jacobian_terms(p, y, lookahead, kk, cc):
                 vmax = max(vmax, abs(v[a, k]))
         h_x = 1e-7 * max(xmax, 1e-3)
         h_v = 1e-7 * max(vmax, 1.0)
-        work = np.empty((10, 3))  # one allocation: pieces, base and moved forces, differences
-        pieces = work[:4]
-        fb0, fe0, fb, fe, dfb, dfe = work[4], work[5], work[6], work[7], work[8], work[9]
-        for q in range(nj):
-            nodes = (jb[q], jm[q], je[q])
-            _joint_piece_forces(x, v, p, q, 0.0, -1, 0, pieces, fb0, fe0)
+        j_rest, j_alpha, j_beta, j_xi, j_c = p[9], p[10], p[11], p[12], p[13]
+        for q in range(nj):  # scalars throughout: no scratch array handed to an inlined kernel
+            nb, nm, ne = jb[q], jm[q], je[q]
+            u0, u1, u2 = x[nb, 0] - x[nm, 0], x[nb, 1] - x[nm, 1], x[nb, 2] - x[nm, 2]
+            w0, w1, w2 = x[ne, 0] - x[nm, 0], x[ne, 1] - x[nm, 1], x[ne, 2] - x[nm, 2]
+            du0, du1, du2 = v[nb, 0] - v[nm, 0], v[nb, 1] - v[nm, 1], v[nb, 2] - v[nm, 2]
+            dw0, dw1, dw2 = v[ne, 0] - v[nm, 0], v[ne, 1] - v[nm, 1], v[ne, 2] - v[nm, 2]
+            c0, c1, c2, c3, c4 = j_rest[q], j_alpha[q], j_beta[q], j_xi[q], j_c[q]
+            f0 = _joint_force(
+                u0, u1, u2, w0, w1, w2, du0, du1, du2, dw0, dw1, dw2, c0, c1, c2, c3, c4
+            )
             for var in range(4):
                 h = h_x if var < 2 else h_v
-                target = kk if var < 2 else cc
-                in_node = nodes[0] if var % 2 == 0 else nodes[2]  # u: x_b, w: x_e (and rates)
-                for axis in range(3):
-                    _joint_piece_forces(x, v, p, q, h, var, axis, pieces, fb, fe)
-                    for k in range(3):
-                        dfb[k] = (fb[k] - fb0[k]) / h
-                        dfe[k] = (fe[k] - fe0[k]) / h
+                in_node = nb if var % 2 == 0 else ne  # u: x_b, w: x_e (and rates)
+                for axis in range(3):  # the piece ``var`` moved by h along ``axis``
+                    f = _joint_force(
+                        u0 + h if var == 0 and axis == 0 else u0,
+                        u1 + h if var == 0 and axis == 1 else u1,
+                        u2 + h if var == 0 and axis == 2 else u2,
+                        w0 + h if var == 1 and axis == 0 else w0,
+                        w1 + h if var == 1 and axis == 1 else w1,
+                        w2 + h if var == 1 and axis == 2 else w2,
+                        du0 + h if var == 2 and axis == 0 else du0,
+                        du1 + h if var == 2 and axis == 1 else du1,
+                        du2 + h if var == 2 and axis == 2 else du2,
+                        dw0 + h if var == 3 and axis == 0 else dw0,
+                        dw1 + h if var == 3 and axis == 1 else dw1,
+                        dw2 + h if var == 3 and axis == 2 else dw2,
+                        c0,
+                        c1,
+                        c2,
+                        c3,
+                        c4,
+                    )
                     # d/dx_b = d/du, d/dx_e = d/dw, d/dx_m = -(d/du + d/dw);
                     # f_m = -(f_b + f_e)
                     col_in = 3 * in_node + axis
-                    col_m = 3 * nodes[1] + axis
+                    col_m = 3 * nm + axis
                     for k in range(3):
+                        dfb = (f[k] - f0[k]) / h
+                        dfe = (f[3 + k] - f0[3 + k]) / h
                         for role in range(3):
                             if role == 0:
-                                val = dfb[k]
+                                val, row = dfb, 3 * nb + k
                             elif role == 2:
-                                val = dfe[k]
+                                val, row = dfe, 3 * ne + k
                             else:
-                                val = -(dfb[k] + dfe[k])
-                            row = 3 * nodes[role] + k
-                            target[row, col_in] += val
-                            target[row, col_m] -= val
+                                val, row = -(dfb + dfe), 3 * nm + k
+                            if var < 2:
+                                kk[row, col_in] += val
+                                kk[row, col_m] -= val
+                            else:
+                                cc[row, col_in] += val
+                                cc[row, col_m] -= val
     for o in range(ob_off.shape[0]):
         for a in range(n):
             xn = x[a, 0] * ob_n[o, 0] + x[a, 1] * ob_n[o, 1] + x[a, 2] * ob_n[o, 2]
