@@ -28,6 +28,11 @@ commit's ``tensegrity_mj/analytic/kernels.py``, e.g. ``git show
 interleaved with this one, and the first Table I samples' loops side by side too:
 
     python scripts/bench_study.py --before /tmp/kernels_before.py
+    python scripts/bench_study.py --share               # plus the share outside the solve
+
+The summary line gives the compiled solve per case against the modelled limit and the target
+(4x); ``--share`` adds the share of a case outside the solve on the four command-line runs of
+``scripts/bench_case_cost.py`` (this checkout only; that script compares two commits).
 Every fresh run also reports the per-case CPU time and projects the study from it: this machine
 is shared, and the CPU time does not count the time another process held the core. With
 ``--from`` the study's own wall-clock (``summary.json``) is printed beside its per-case times.
@@ -60,6 +65,10 @@ STUDY_SAMPLES = 2000
 TARGET_S = 120.0
 BEAM_TARGET_S = 1800.0
 """Issue 14: a 2000-sample study with rods as beams (N = 16) in 30 min on this 2-core machine."""
+LIMIT_TARGET = 4.0
+"""The compiled solve's target: within this factor of the modelled limit (LU counted dense)."""
+SHARE_TARGET = 0.10
+"""The target share of a case outside the compiled solve (``--share``)."""
 
 
 def runs(backends):
@@ -196,6 +205,12 @@ def main(argv=None) -> int:
     )
     p.add_argument("--repeats", type=int, default=5, help="interleaved repeats of the A/B lines")
     p.add_argument("--no-beams", action="store_true", help="skip the N = 16 drop line")
+    p.add_argument(
+        "--share",
+        action="store_true",
+        help="also the share of a case outside the solve on the four command-line runs of "
+        "scripts/bench_case_cost.py (validate and study, lumped and N = 16; about 2 min)",
+    )
     args = p.parse_args(argv)
     if args.from_dir:
         folder = Path(args.from_dir)
@@ -237,7 +252,8 @@ def main(argv=None) -> int:
             net, scen = study_network(config, veh), case_scenario(config, config.direction(i), veh)
             for backend, kernel in combos:
                 opts = make_options(backend, **({"kernel": kernel} if kernel else {}))
-                get_backend(backend).simulate(net, scen, opts) if i == 0 else None  # warm-up
+                if i == 0:  # warm-up: the kernels' and the compiled analysis' load or compile
+                    stress.analyze(get_backend(backend).simulate(net, scen, opts))
                 c0, t0 = time.process_time(), time.perf_counter()
                 traj = get_backend(backend).simulate(net, scen, opts)
                 t1 = time.perf_counter()
@@ -291,6 +307,14 @@ def main(argv=None) -> int:
         rate = cost.machine_flop_rate()
         for line in limit_lines(flops, compiled_parts, float(np.mean(limit_cases)), rate):
             print(line)
+        dense_limit = np.mean([f["total"] for f in flops["dense"]]) / rate
+        ratio = float(np.mean(limit_cases)) / dense_limit
+        print(
+            f"compiled solve {np.mean(limit_cases) * 1e3:.2f} ms per case = {ratio:.1f}x the "
+            f"modelled limit (LU counted dense; target {LIMIT_TARGET:g}x: "
+            f"{'met' if ratio <= LIMIT_TARGET else 'not met'}); load average "
+            f"{os.getloadavg()[0]:.1f}"
+        )
     before = load_kernels(args.before) if args.before else None
     if before is not None and ("analytic", "numba") in combos:
         print("compiled loop, this checkout against --before (CPU, interleaved):")
@@ -321,6 +345,17 @@ def main(argv=None) -> int:
         f"per-case CPU times (the study on idle cores; target {target:.0f} s); load average "
         f"{os.getloadavg()[0]:.1f}"
     )
+    if args.share:
+        sys.path.insert(0, str(Path(__file__).resolve().parent))
+        import bench_case_cost
+
+        print(
+            "outside the compiled solve, share of a case (CPU: the trajectory's loads, the "
+            f"stress analysis, the touchdown utilisation; target {SHARE_TARGET:.0%}); "
+            f"{bench_case_cost.load()}"
+        )
+        bench_case_cost.print_share("now", bench_case_cost.node_model_share(None))
+        print(f"  ({bench_case_cost.load()})")
     if args.study:
         with tempfile.TemporaryDirectory() as tmp, LocalExecutor(args.workers) as ex:
             t0 = time.perf_counter()
