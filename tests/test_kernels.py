@@ -25,9 +25,7 @@ from tensegrity_mj.backends import AnalyticOptions, make_options, options_record
 from tensegrity_mj.cli import main
 from tensegrity_mj.cli.options import backend_options
 from tensegrity_mj.errors import SimulationError
-from tensegrity_mj.forces import _joint_constants
 from tensegrity_mj.frames import parse_attitude
-from tensegrity_mj.network import build_network
 from tensegrity_mj.scenario import drop_scenario, wall, wall_scenario
 from tensegrity_mj.spec import load_spec
 from tensegrity_mj.stress import analyze
@@ -83,51 +81,12 @@ def test_compiled_rhs_and_jacobian_equal_the_numpy_model(which, string_law, requ
         jac = model.jac(0.0, y)
         kk, cc = np.empty((n3, n3)), np.empty((n3, n3))
         kernels.jacobian_blocks(params, y, 1e-5, kk, cc)
-        # the numpy path's joints are forward differences, 1e-8 to 1.2e-7 of the largest entry
-        # off the analytic joint Jacobian the compiled path uses (which central differences
-        # confirm: test_analytic_joint_jacobian_is_the_derivative)
-        np.testing.assert_allclose(kk, jac[n3:, :n3], rtol=0, atol=5e-7 * np.abs(jac).max())
+        np.testing.assert_allclose(kk, jac[n3:, :n3], rtol=0, atol=1e-8 * np.abs(jac).max())
         np.testing.assert_allclose(
             cc, jac[n3:, n3:], rtol=0, atol=1e-8 * np.abs(jac[n3:, n3:]).max()
         )
     y[0] = np.nan
     assert not np.isfinite(kernels.rhs(params, y, dy))
-
-
-@pytest.mark.parametrize("segments", [None, 16])
-def test_analytic_joint_jacobian_is_the_derivative(segments):
-    """``kernels.joint_jacobian`` (the joints' block of the compiled Jacobian) equals central
-    differences of the joint kernel to their own accuracy (1e-6 of the largest entry: steps of
-    1e-7 of a piece, whose truncation error near a straight joint is 7e-9), on every
-    joint of both vehicles at a perturbed mid-collision state, lumped and with N = 16 beams, and
-    on nearly straight joints (the prop guard's centre, a beam's interior)."""
-    spec = load_spec("reference_wall")
-    spec = spec.with_rod_segments(segments) if segments else spec
-    rng = np.random.default_rng(4)
-    jac, work = np.empty((6, 12)), np.empty((12, 3, 3))
-    fb, fe = np.empty(3), np.empty(3)
-    for vehicle in ("tensegrity", "prop_guard"):
-        net = build_network(spec, vehicle)
-        rest, alpha, beta, xi, c = _joint_constants(net)
-        x = net.x0_body + 1e-4 * rng.standard_normal(net.x0_body.shape)
-        v = rng.standard_normal(x.shape)
-        for q, (b, m, e) in enumerate(np.asarray(net.joints).reshape(-1, 3)):
-            z0 = np.r_[x[b] - x[m], x[e] - x[m], v[b] - v[m], v[e] - v[m]]
-            consts = (rest[q], alpha[q], beta[q], xi[q], c[q])
-            kernels.joint_jacobian(z0[:3], z0[3:6], z0[6:9], z0[9:], *consts, jac, work)
-
-            def forces(z, consts=consts):
-                kernels.joint_forces(z[:3], z[3:6], z[6:9], z[9:], *consts, fb, fe)
-                return np.r_[fb, fe]
-
-            num = np.empty((6, 12))
-            for j in range(12):
-                h = 1e-7 * max(np.abs(z0[3 * (j // 3) : 3 * (j // 3) + 3]).max(), 1e-3)
-                zp, zm = z0.copy(), z0.copy()
-                zp[j] += h
-                zm[j] -= h
-                num[:, j] = (forces(zp) - forces(zm)) / (2 * h)
-            assert np.abs(jac - num).max() <= 1e-6 * np.abs(num).max(), (vehicle, q)
 
 
 def test_compiled_radau_takes_scipys_steps(ref_net):

@@ -218,102 +218,6 @@ def _joint_force(u0, u1, u2, w0, w1, w2, du0, du1, du2, dw0, dw1, dw2, rest, alp
 
 
 @njit(cache=True, inline="always")
-def _cross_matrix(a0, a1, a2, out, k):
-    """[a]x, the matrix of a x (.), into out[k]."""
-    out[k, 0, 0], out[k, 0, 1], out[k, 0, 2] = 0.0, -a2, a1
-    out[k, 1, 0], out[k, 1, 1], out[k, 1, 2] = a2, 0.0, -a0
-    out[k, 2, 0], out[k, 2, 1], out[k, 2, 2] = -a1, a0, 0.0
-
-
-@njit(cache=True)
-def joint_jacobian(u, w, du, dw, rest, alpha, beta, xi, c, jac, work):
-    """The derivatives of :func:`_joint_force` (f_b, f_e) with respect to its pieces u, w, du, dw,
-    analytic, into jac (6, 12): rows f_b then f_e, columns u, w, du, dw (3 each); ``work`` is
-    (12, 3, 3) scratch. The chain rule through the joint's formula (Eq. bendingMoment): the
-    angle phi = atan2(|u x w|, u.w) and the axis n = u x w / |u x w|, the rate r = w x dw / |w|^2
-    - u x du / |u|^2, the axial coefficient c_axis(phi), s = xi (phi - rest) + c_axis r.n,
-    M = s n + (c - c_axis) r, f_b = M x u / |u|^2, f_e = w x M / |w|^2."""
-    u0, u1, u2 = u[0], u[1], u[2]
-    w0, w1, w2 = w[0], w[1], w[2]
-    cx0, cx1, cx2 = u1 * w2 - u2 * w1, u2 * w0 - u0 * w2, u0 * w1 - u1 * w0
-    a0 = w1 * dw[2] - w2 * dw[1]  # w x dw
-    a1 = w2 * dw[0] - w0 * dw[2]
-    a2 = w0 * dw[1] - w1 * dw[0]
-    b0 = u1 * du[2] - u2 * du[1]  # u x du
-    b1 = u2 * du[0] - u0 * du[2]
-    b2 = u0 * du[1] - u1 * du[0]
-    iu = 1.0 / (u0 * u0 + u1 * u1 + u2 * u2)
-    iw = 1.0 / (w0 * w0 + w1 * w1 + w2 * w2)
-    cc = u0 * w0 + u1 * w1 + u2 * w2
-    ss = math.sqrt(cx0 * cx0 + cx1 * cx1 + cx2 * cx2)
-    phi = math.atan2(ss, cc)
-    den = ss + 1e-300
-    n = (cx0 / den, cx1 / den, cx2 / den)
-    r = (a0 * iw - b0 * iu, a1 * iw - b1 * iu, a2 * iw - b2 * iu)
-    dev = math.pi - phi
-    theta2 = alpha * (dev * dev)
-    c_axis = c * theta2 / (theta2 + beta)
-    dca_dphi = c * beta / ((theta2 + beta) * (theta2 + beta)) * (-2.0 * alpha * dev)
-    along = r[0] * n[0] + r[1] * n[1] + r[2] * n[2]
-    s = xi * (phi - rest) + c_axis * along
-    cr = c - c_axis
-    m = (s * n[0] + cr * r[0], s * n[1] + cr * r[1], s * n[2] + cr * r[2])
-    # d cx / du = -[w]x, d cx / dw = [u]x; work[0] = [u]x, work[1] = [w]x
-    _cross_matrix(u0, u1, u2, work, 0)
-    _cross_matrix(w0, w1, w2, work, 1)
-    _cross_matrix(du[0], du[1], du[2], work, 2)
-    _cross_matrix(dw[0], dw[1], dw[2], work, 3)
-    _cross_matrix(m[0], m[1], m[2], work, 4)
-    g = 1.0 / (ss * ss + cc * cc)
-    for var in range(4):  # d/du, d/dw, d/ddu, d/ddw
-        # dcx (work[5]), dr (work[6]) and dphi (dp) for this piece
-        for i in range(3):
-            for j in range(3):
-                if var == 0:
-                    work[5, i, j] = -work[1, i, j]
-                    work[6, i, j] = work[2, i, j] * iu + 2.0 * iu * iu * (b0, b1, b2)[i] * u[j]
-                elif var == 1:
-                    work[5, i, j] = work[0, i, j]
-                    work[6, i, j] = -work[3, i, j] * iw - 2.0 * iw * iw * (a0, a1, a2)[i] * w[j]
-                elif var == 2:
-                    work[5, i, j] = 0.0
-                    work[6, i, j] = -work[0, i, j] * iu
-                else:
-                    work[5, i, j] = 0.0
-                    work[6, i, j] = work[1, i, j] * iw
-        for j in range(3):
-            # dS = n . dcx, dC = w (u) or u (w); dphi = (C dS - S dC) / (S^2 + C^2)
-            d_s = n[0] * work[5, 0, j] + n[1] * work[5, 1, j] + n[2] * work[5, 2, j]
-            d_c = w[j] if var == 0 else (u[j] if var == 1 else 0.0)
-            dphi = (cc * d_s - ss * d_c) * g
-            dca = dca_dphi * dphi
-            dn = ((work[5, 0, j] - n[0] * d_s) / den, (work[5, 1, j] - n[1] * d_s) / den,
-                  (work[5, 2, j] - n[2] * d_s) / den)  # fmt: skip
-            dr = (work[6, 0, j], work[6, 1, j], work[6, 2, j])
-            d_along = (dr[0] * n[0] + dr[1] * n[1] + dr[2] * n[2]
-                       + r[0] * dn[0] + r[1] * dn[1] + r[2] * dn[2])  # fmt: skip
-            dsv = xi * dphi + along * dca + c_axis * d_along
-            dm = (n[0] * dsv + s * dn[0] - r[0] * dca + cr * dr[0],
-                  n[1] * dsv + s * dn[1] - r[1] * dca + cr * dr[1],
-                  n[2] * dsv + s * dn[2] - r[2] * dca + cr * dr[2])  # fmt: skip
-            col = 3 * var + j
-            for i in range(3):
-                # f_b = M x u iu = -[u]x M iu; f_e = w x M iw = [w]x M iw
-                ub = -(work[0, i, 0] * dm[0] + work[0, i, 1] * dm[1] + work[0, i, 2] * dm[2])
-                we = work[1, i, 0] * dm[0] + work[1, i, 1] * dm[1] + work[1, i, 2] * dm[2]
-                fb_i = ub * iu
-                fe_i = we * iw
-                if var == 0:  # d(M x u)/du = [M]x; d iu / du = -2 iu^2 u
-                    mxu = (m[1] * u2 - m[2] * u1, m[2] * u0 - m[0] * u2, m[0] * u1 - m[1] * u0)
-                    fb_i += work[4, i, j] * iu - 2.0 * iu * iu * mxu[i] * u[j]
-                elif var == 1:  # d(w x M)/dw = -[M]x; d iw / dw = -2 iw^2 w
-                    wxm = (w1 * m[2] - w2 * m[1], w2 * m[0] - w0 * m[2], w0 * m[1] - w1 * m[0])
-                    fe_i += -work[4, i, j] * iw - 2.0 * iw * iw * wxm[i] * w[j]
-                jac[i, col] = fb_i
-                jac[3 + i, col] = fe_i
-
-
-@njit(cache=True, inline="always")
 def joint_forces(u, w, du, dw, rest, alpha, beta, xi, c, fb, fe):
     """:func:`_joint_force` on 3-vectors: f_b, f_e written to fb, fe."""
     fb[0], fb[1], fb[2], fe[0], fe[1], fe[2] = _joint_force(
@@ -625,31 +529,55 @@ def _jacobian_terms(p, y, lookahead, kk, cc):
                 cc[3 * j + a, 3 * j + b] -= cm[a, b]
     nj = jb.shape[0]
     if nj:
-        pieces = np.empty((4, 3))  # u, w, du, dw
-        jac = np.empty((6, 12))
-        work = np.empty((12, 3, 3))
-        j_rest, j_alpha, j_beta, j_xi, j_c = p[9], p[10], p[11], p[12], p[13]
-        for q in range(nj):
-            nb, nm, ne = jb[q], jm[q], je[q]
+        xmax = 0.0
+        vmax = 0.0
+        for a in range(n):
             for k in range(3):
-                pieces[0, k] = x[nb, k] - x[nm, k]
-                pieces[1, k] = x[ne, k] - x[nm, k]
-                pieces[2, k] = v[nb, k] - v[nm, k]
-                pieces[3, k] = v[ne, k] - v[nm, k]
-            joint_jacobian(
-                pieces[0], pieces[1], pieces[2], pieces[3],
-                j_rest[q], j_alpha[q], j_beta[q], j_xi[q], j_c[q], jac, work,
-            )  # fmt: skip
+                xmax = max(xmax, abs(x[a, k]))
+                vmax = max(vmax, abs(v[a, k]))
+        h_x = 1e-7 * max(xmax, 1e-3)
+        h_v = 1e-7 * max(vmax, 1.0)
+        j_rest, j_alpha, j_beta, j_xi, j_c = p[9], p[10], p[11], p[12], p[13]
+        for q in range(nj):  # scalars throughout: no scratch array handed to an inlined kernel
+            nb, nm, ne = jb[q], jm[q], je[q]
+            u0, u1, u2 = x[nb, 0] - x[nm, 0], x[nb, 1] - x[nm, 1], x[nb, 2] - x[nm, 2]
+            w0, w1, w2 = x[ne, 0] - x[nm, 0], x[ne, 1] - x[nm, 1], x[ne, 2] - x[nm, 2]
+            du0, du1, du2 = v[nb, 0] - v[nm, 0], v[nb, 1] - v[nm, 1], v[nb, 2] - v[nm, 2]
+            dw0, dw1, dw2 = v[ne, 0] - v[nm, 0], v[ne, 1] - v[nm, 1], v[ne, 2] - v[nm, 2]
+            c0, c1, c2, c3, c4 = j_rest[q], j_alpha[q], j_beta[q], j_xi[q], j_c[q]
+            f0 = _joint_force(
+                u0, u1, u2, w0, w1, w2, du0, du1, du2, dw0, dw1, dw2, c0, c1, c2, c3, c4
+            )
             for var in range(4):
+                h = h_x if var < 2 else h_v
                 in_node = nb if var % 2 == 0 else ne  # u: x_b, w: x_e (and rates)
-                for axis in range(3):
+                for axis in range(3):  # the piece ``var`` moved by h along ``axis``
+                    f = _joint_force(
+                        u0 + h if var == 0 and axis == 0 else u0,
+                        u1 + h if var == 0 and axis == 1 else u1,
+                        u2 + h if var == 0 and axis == 2 else u2,
+                        w0 + h if var == 1 and axis == 0 else w0,
+                        w1 + h if var == 1 and axis == 1 else w1,
+                        w2 + h if var == 1 and axis == 2 else w2,
+                        du0 + h if var == 2 and axis == 0 else du0,
+                        du1 + h if var == 2 and axis == 1 else du1,
+                        du2 + h if var == 2 and axis == 2 else du2,
+                        dw0 + h if var == 3 and axis == 0 else dw0,
+                        dw1 + h if var == 3 and axis == 1 else dw1,
+                        dw2 + h if var == 3 and axis == 2 else dw2,
+                        c0,
+                        c1,
+                        c2,
+                        c3,
+                        c4,
+                    )
                     # d/dx_b = d/du, d/dx_e = d/dw, d/dx_m = -(d/du + d/dw);
                     # f_m = -(f_b + f_e)
                     col_in = 3 * in_node + axis
                     col_m = 3 * nm + axis
                     for k in range(3):
-                        dfb = jac[k, 3 * var + axis]
-                        dfe = jac[3 + k, 3 * var + axis]
+                        dfb = (f[k] - f0[k]) / h
+                        dfe = (f[3 + k] - f0[3 + k]) / h
                         for role in range(3):
                             if role == 0:
                                 val, row = dfb, 3 * nb + k
