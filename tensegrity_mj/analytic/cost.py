@@ -7,8 +7,9 @@ kernels"):
   RHS, Jacobian, LU (factorisations and solves), step control (SciPy's Radau and solve_ivp, the
   collocation loop, event handling) or other;
 - :func:`compiled_profile`: the compiled path cannot be profiled from Python, so each compiled
-  part is timed on the case's own state and multiplied by the run's counts; step control is what
-  is left of the compiled loop's time;
+  part is timed on the case's own state and multiplied by the run's counts (a Newton
+  iteration's three stages and two solves as the loop runs them, fused: ``rhs_stages``,
+  ``_block_solve_pair``); step control is what is left of the compiled loop's time;
 - :func:`case_flops` and :func:`machine_flop_rate`: the modelled limit, the arithmetic of one case
   (RHS, Jacobian, LU, Newton solves, as counted by the run) over a single-threaded dense matmul's
   flop rate; the LU and solves counted as dense (the limit's definition) or as the sparse LU that
@@ -83,83 +84,142 @@ def _noop(a, b, c, d, e, f):
     return 0
 
 
+@njit(cache=True)
+def _rep_rhs(p, y, dy, n):
+    for _ in range(n):
+        kernels.rhs(p, y, dy)
+
+
+@njit(cache=True)
+def _rep_stages(pk, y, z, ys, out, n):
+    for _ in range(n):
+        kernels.rhs_stages(pk, y, z, ys, out)
+
+
+@njit(cache=True)
+def _rep_jacobian(p, y, kk, cc, st, fac_r, fac_c, n):
+    for _ in range(n):
+        kernels._jacobian(p, y, 1e-6, kk, cc, st, fac_r, fac_c)
+
+
+@njit(cache=True)
+def _rep_factor(kk, cc, shift_r, shift_c, st, fac_r, fac_c, n):
+    for _ in range(n):
+        kernels._block_factor_real(kk, cc, shift_r, st, fac_r)
+        kernels._block_factor_complex(kk, cc, shift_c, st, fac_c)
+
+
+@njit(cache=True)
+def _rep_solve(kk, st, fac, shift, b, out, n):
+    for _ in range(n):
+        kernels._block_solve(kk, st, fac, shift, b, out)
+
+
+@njit(cache=True)
+def _rep_pair(kk, st, fac_r, fac_c, m_real, m_cplx, f_real, f_cplx, dw_real, dw_cplx, n):
+    for _ in range(n):
+        kernels._block_solve_pair(
+            kk, st, fac_r, fac_c, m_real, m_cplx, f_real, f_cplx, dw_real, dw_cplx
+        )
+
+
+def _per_call(fn, args: tuple, n: int) -> float:
+    """Seconds per call of a compiled part repeated ``n`` times inside one compiled loop (the
+    one dispatch from Python, a few us, spread over the n calls)."""
+    fn(*args, 1)
+    t0 = time.perf_counter()
+    fn(*args, n)
+    return (time.perf_counter() - t0) / n
+
+
+def _sparse_profile(params, y, kk, cc, st, h, ex) -> dict:
+    """:func:`compiled_profile`'s parts on the sparse LU, each timed inside a compiled loop."""
+    n3 = y.size // 2
+    mu_r, mu_c = kernels._MU_REAL / h, kernels._MU_COMPLEX / h
+    fac_r = kernels._block_storage(st, np.float64)
+    fac_c = kernels._block_storage(st, np.complex128)
+    b_r, b_c = np.ones(2 * n3), np.ones(2 * n3, complex)
+    o_r, o_c = np.empty(2 * n3), np.empty(2 * n3, complex)
+    z, ys, fs = np.zeros((3, y.size)), np.empty((3, y.size)), np.empty((3, y.size))
+    dy = np.empty_like(y)
+    jac = (params, y, kk, cc, st, fac_r, fac_c)
+    _rep_jacobian(*jac, 1)
+    _rep_factor(kk, cc, mu_r, mu_c, st, fac_r, fac_c, 1)
+    newton, solves = newton_iterations(ex)
+    with threadpool_limits(limits=1, user_api="blas"):
+        t_rhs = _per_call(_rep_rhs, (params, y, dy), 2000)
+        t_stages = _per_call(_rep_stages, (params[28], y, z, ys, fs), 1000)
+        t_jac = _per_call(_rep_jacobian, jac, 200)
+        t_lu = _per_call(_rep_factor, (kk, cc, mu_r, mu_c, st, fac_r, fac_c), 500)
+        t_solve_r = _per_call(_rep_solve, (kk, st, fac_r, mu_r, b_r, o_r), 2000)
+        pair = (kk, st, fac_r, fac_c, mu_r, mu_c, b_r, b_c, o_r, o_c)
+        t_pair = _per_call(_rep_pair, pair, 2000)
+    # the Newton iterations' stages and solves as the loop runs them (fused), the rest one by one
+    return {
+        "rhs": t_stages * newton + t_rhs * (ex["rhs_evals"] - 3 * newton),
+        "jacobian": t_jac * ex["jac_evals"],
+        "lu": t_lu * ex["lu_decompositions"] / 2
+        + newton * t_pair
+        + (solves - 2 * newton) * t_solve_r,
+    }
+
+
 def compiled_profile(net: Network, scenario, traj, solve_s: float) -> dict:
     """Seconds per part of one compiled run (``traj``, which took ``solve_s``): each compiled
     part timed on the run's final state and multiplied by its counts; step control is the rest.
 
-    A call from Python costs a dispatch (unboxing the arguments, a few us) that the compiled loop
-    does not pay: the time of a no-op compiled call with the same arguments is subtracted."""
+    A call from Python costs a dispatch (unboxing the arguments: about 5 us for the parameter
+    tuple) that the compiled loop does not pay, so each part is repeated inside a compiled loop
+    (:func:`_per_call`); on the dense LU (:data:`kernels.BLOCK_MIN_NODES`) the factorisations and
+    solves are called from Python and a no-op call with the same arguments is subtracted."""
     obstacles = scenario.obstacles()
     params = kernels.kernel_params(net, obstacles, scenario.gravity)
     y = np.r_[traj.x[-1].ravel(), traj.v[-1].ravel()]
     n3 = y.size // 2
-    dy = np.empty_like(y)
     kk, cc = np.zeros((n3, n3)), np.zeros((n3, n3))
     st = kernels.elimination_structure(net)
     h = float(np.median(np.diff(traj.t)))
+    ex = traj.extras
+    out = (_sparse_profile if st[0].shape[0] else _dense_profile)(params, y, kk, cc, st, h, ex)
+    out["step_control"] = max(solve_s - sum(out.values()), 0.0)
+    out["other"] = 0.0
+    return out
+
+
+def _dense_profile(params, y, kk, cc, st, h, ex) -> dict:
+    """:func:`compiled_profile`'s parts on the dense LAPACK LU."""
+    n3 = y.size // 2
     mu_r, mu_c = kernels._MU_REAL / h, kernels._MU_COMPLEX / h
     b_r, b_c = np.ones(2 * n3), np.ones(2 * n3, complex)
     o_r, o_c = np.empty(2 * n3), np.empty(2 * n3, complex)
-    if st[0].shape[0]:  # the sparse LU on the node graph
-        fac_r = kernels._block_storage(st, np.float64)
-        fac_c = kernels._block_storage(st, np.complex128)
-
-        def jac():
-            kernels._jacobian(params, y, 1e-6, kk, cc, st, fac_r, fac_c)
-
-        def factor_r():
-            kernels._block_factor_real(kk, cc, mu_r, st, fac_r)
-
-        def factor_c():
-            kernels._block_factor_complex(kk, cc, mu_c, st, fac_c)
-
-        def solve_r():
-            kernels._block_solve(kk, st, fac_r, mu_r, b_r, o_r)
-
-        def solve_c():
-            kernels._block_solve(kk, st, fac_c, mu_c, b_c, o_c)
-
-    else:
-        lu_r, lu_c = np.empty((n3, n3)), np.empty((n3, n3), complex)
-        piv = np.empty(n3, np.int32)
-
-        def jac():
-            kernels.jacobian_blocks(params, y, 1e-6, kk, cc)
-
-        def factor_r():
-            kernels._factor_real(kk, cc, mu_r, lu_r, piv)
-
-        def factor_c():
-            kernels._factor_complex(kk, cc, mu_c, lu_c, piv)
-
-        def solve_r():
-            kernels._solve(kk, lu_r, piv, mu_r, b_r, o_r)
-
-        def solve_c():
-            kernels._solve(kk, lu_c, piv, mu_c, b_c, o_c)
-
-    jac()
-    factor_r()
-    factor_c()
-    ex = traj.extras
+    lu_r, lu_c = np.empty((n3, n3)), np.empty((n3, n3), complex)
+    piv = np.empty(n3, np.int32)
+    z, ys, fs = np.zeros((3, y.size)), np.empty((3, y.size)), np.empty((3, y.size))
+    dy = np.empty_like(y)
+    kernels.jacobian_blocks(params, y, 1e-6, kk, cc)
+    kernels._factor_real(kk, cc, mu_r, lu_r, piv)
+    kernels._factor_complex(kk, cc, mu_c, lu_c, piv)
     newton, solves = newton_iterations(ex)
     with threadpool_limits(limits=1, user_api="blas"):
+        t_rhs = _per_call(_rep_rhs, (params, y, dy), 2000)
+        t_stages = _per_call(_rep_stages, (params[28], y, z, ys, fs), 1000)
         call = _timed(lambda: _noop(params, y, 1e-6, kk, cc, mu_c), 2000)
-        t_rhs = _timed(lambda: kernels.rhs(params, y, dy), 2000) - call
-        t_jac = _timed(jac, 200) - call
-        t_lu = _timed(factor_r, 500) + _timed(factor_c, 500) - 2 * call
-        t_solve_r = _timed(solve_r, 2000) - call
-        t_solve_c = _timed(solve_c, 2000) - call
-    out = {
-        "rhs": t_rhs * ex["rhs_evals"],
+        t_jac = _timed(lambda: kernels.jacobian_blocks(params, y, 1e-6, kk, cc), 200) - call
+        call = _timed(lambda: _noop(kk, cc, mu_r, lu_r, piv, 0), 2000)
+        t_lu = (
+            _timed(lambda: kernels._factor_real(kk, cc, mu_r, lu_r, piv), 500)
+            + _timed(lambda: kernels._factor_complex(kk, cc, mu_c, lu_c, piv), 500)
+            - 2 * call
+        )
+        t_solve_r = _timed(lambda: kernels._solve(kk, lu_r, piv, mu_r, b_r, o_r), 2000) - call
+        t_solve_c = _timed(lambda: kernels._solve(kk, lu_c, piv, mu_c, b_c, o_c), 2000) - call
+    return {
+        "rhs": t_stages * newton + t_rhs * (ex["rhs_evals"] - 3 * newton),
         "jacobian": t_jac * ex["jac_evals"],
         "lu": t_lu * ex["lu_decompositions"] / 2
         + newton * (t_solve_r + t_solve_c)
         + (solves - 2 * newton) * t_solve_r,
     }
-    out["step_control"] = max(solve_s - sum(out.values()), 0.0)
-    out["other"] = 0.0
-    return out
 
 
 def newton_iterations(extras: dict) -> tuple[int, int]:
