@@ -35,7 +35,7 @@ import numpy as np
 from threadpoolctl import threadpool_limits
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from bench_study import BEAM_DROP, capture_loops  # noqa: E402
+from bench_study import BEAM_DROP, capture_loops, fresh_params  # noqa: E402
 
 from tensegrity_mj.analytic import kernels  # noqa: E402
 from tensegrity_mj.backends import get_backend, make_options  # noqa: E402
@@ -78,6 +78,7 @@ PARTS = {
 SINGLE = (  # a one-line statement inside _newton or radau_loop -> its counter
     (r"info2? = _(block_)?factor_(real|complex)\(", 3),
     (r"^_(block_)?solve\(kk, ", 5),
+    (r"^totals = rhs_stages\(", 4),
     (r"^_jacobian\(p, y, lookahead", 6),
     (r"^_jacobian\(p, y_new, lookahead", 13),
     (r"^_advance\(y_old", 8),
@@ -86,7 +87,11 @@ SINGLE = (  # a one-line statement inside _newton or radau_loop -> its counter
     (r"^update_history\(p, y\)$", 11),
     (r"^_events\(y, w_ev, normal, speed, g_new\)", 11),
 )
-MULTI = ((r"error_norm = _error_estimate\($", 7), (r"= _newton\($", 10))
+MULTI = (
+    (r"error_norm = _error_estimate\($", 7),
+    (r"= _newton\($", 10),
+    (r"^_block_solve_pair\($", 5),
+)
 
 
 def timed_copy(src: str) -> str:
@@ -140,7 +145,7 @@ def profile(mod, case, repeats: int) -> tuple[float, np.ndarray, int]:
     st = mod.elimination_structure(net)
     best = None
     for _ in range(repeats + 1):
-        p = tuple(np.copy(x) if isinstance(x, np.ndarray) else x for x in args[0])
+        p = fresh_params(mod, args[0])
         fac = mod._block_storage(st, np.float64), mod._block_storage(st, np.complex128)
         k0, t0 = mod._tick_now(), time.perf_counter()
         out = mod.radau_loop(p, *args[1:10], st, *fac)

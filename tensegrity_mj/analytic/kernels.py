@@ -88,7 +88,7 @@ def kernel_params(net: Network, obstacles: tuple = (), gravity: bool = False) ->
     else:
         normal, offset, k_ob = np.zeros((0, 3)), np.zeros(0), np.zeros(0)
     g = np.array([0.0, 0.0, -GRAVITY_MPS2]) if gravity else np.zeros(3)
-    return (
+    p = (
         np.ascontiguousarray(net.members[:, 0], np.int64),
         np.ascontiguousarray(net.members[:, 1], np.int64),
         np.asarray(net.rest_length, float),
@@ -113,6 +113,41 @@ def kernel_params(net: Network, obstacles: tuple = (), gravity: bool = False) ->
         np.asarray(net.is_string & (net.string_damping_law == "cable"), float),
         *_law_params(net),
     )
+    return _with_packed(p)
+
+
+def _with_packed(p: tuple) -> tuple:
+    """``p`` with p[28], the same parameters packed into nine arrays for the hot loops
+    (:func:`rhs_packed`, :func:`update_history_packed`): (mint (M, 2) member ends, mflt (M, 7)
+    [rest length, stiffness, damping, slack floor, cable law, string law, area], jint (J, 3)
+    joint nodes, jflt (J, 5) [rest angle, alpha, beta, xi, c], node (N + 3) [1 / mass..., g],
+    obs (O, 5) [normal, offset, stiffness], curve (2, K) the law's strains and stresses, lawset
+    (3,) p[24], hist (2, M) the law history, whose rows p[25] and p[26] now are).
+
+    Numba counts a reference for every array of a tuple handed to a compiled function at each
+    call (about 10 ns an array): the 28 arrays of ``p`` cost a right-hand side about 0.3 us, a
+    third of a paper layout's whole evaluation; nine cost a third of that."""
+    hist = np.stack([p[25], p[26]])
+    p = p[:25] + (hist[0], hist[1]) + p[27:]
+    packed = (
+        np.ascontiguousarray(np.stack([p[0], p[1]], axis=1), np.int64).reshape(-1, 2),
+        np.ascontiguousarray(np.stack([p[2], p[3], p[4], p[5], p[20], p[21], p[27]], axis=1)),
+        np.ascontiguousarray(np.stack([p[6], p[7], p[8]], axis=1), np.int64).reshape(-1, 3),
+        np.ascontiguousarray(np.stack([p[9], p[10], p[11], p[12], p[13]], axis=1)).reshape(-1, 5),
+        np.concatenate([p[14], p[15]]),
+        np.ascontiguousarray(np.concatenate([p[16], p[17][:, None], p[18][:, None]], axis=1)),
+        np.ascontiguousarray(np.stack([p[22], p[23]])),
+        p[24],
+        hist,
+    )
+    return p + (packed,)
+
+
+def copy_params(p: tuple) -> tuple:
+    """A copy of :func:`kernel_params`' tuple with its own law history (a run updates the
+    history in place, so a replayed run needs a fresh copy; ``copy.deepcopy`` would cut p[25],
+    p[26] from the packed history they are views of)."""
+    return _with_packed(tuple(np.copy(x) if isinstance(x, np.ndarray) else x for x in p[:28]))
 
 
 def _law_params(net: Network) -> tuple:
@@ -204,15 +239,22 @@ def cable_damping(spring, viscous):
     return viscous * f * inv, cap * viscous * viscous * viscous * inv3, f * f * f * inv3
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def law_stress(p, m, eps):
     """One member of ``forces.law_stress`` (history p[25][m], p[26][m]): (sigma, d sigma/d eps)."""
-    if p[26][m] > 0.0 or eps <= 0.0 or eps >= p[24][1]:  # broken, slack, at its break strain
+    pk = p[28]
+    return _law_stress(pk[6], pk[7], pk[8], m, eps)
+
+
+@njit(cache=True)
+def _law_stress(curve, lawset, hist, m, eps):
+    """:func:`law_stress` on the packed arrays (p[28][6:9]: curve, settings, history)."""
+    if hist[1, m] > 0.0 or eps <= 0.0 or eps >= lawset[1]:  # broken, slack, at its break strain
         return 0.0, 0.0
-    e, s = p[22], p[23]
-    set_fraction = p[24][0]
-    eps_max = p[25][m]
-    if p[24][2] > 0.0 and eps < eps_max:  # "linear_set": unloading / reloading line to the set
+    e, s = curve[0], curve[1]
+    set_fraction = lawset[0]
+    eps_max = hist[0, m]
+    if lawset[2] > 0.0 and eps < eps_max:  # "linear_set": unloading / reloading line to the set
         eps_set = set_fraction * eps_max
         if eps <= eps_set or eps_max <= eps_set:
             return 0.0, 0.0
@@ -232,119 +274,200 @@ def _backbone(e, s, eps):
     return s[k] + slope * (eps - e[k]), slope
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def update_history(p, y):
     """Take an accepted state into the law history: eps_max = max(eps_max, eps), broken once
     eps_max reaches the break strain (``NodeModel.update_history``)."""
-    law = p[21]
-    mi, mj, rest_len = p[0], p[1], p[2]
-    brk = p[24][1]
-    for m in range(mi.shape[0]):
-        if law[m] > 0.0:
-            i, j = mi[m], mj[m]
-            d0 = y[3 * j] - y[3 * i]
-            d1 = y[3 * j + 1] - y[3 * i + 1]
-            d2 = y[3 * j + 2] - y[3 * i + 2]
-            eps = (math.sqrt(d0 * d0 + d1 * d1 + d2 * d2) - rest_len[m]) / rest_len[m]
-            if eps > p[25][m]:
-                p[25][m] = eps
-            if p[25][m] >= brk:
-                p[26][m] = 1.0
+    update_history_packed(p[28], y)
+
+
+@njit(cache=True)
+def update_history_packed(pk, y):
+    """:func:`update_history` on the packed parameters p[28]."""
+    mint, mflt, lawset, hist = pk[0], pk[1], pk[7], pk[8]
+    brk = lawset[1]
+    for m in range(mint.shape[0]):
+        if mflt[m, 5] > 0.0:
+            i3, j3 = 3 * mint[m, 0], 3 * mint[m, 1]
+            d0 = y[j3] - y[i3]
+            d1 = y[j3 + 1] - y[i3 + 1]
+            d2 = y[j3 + 2] - y[i3 + 2]
+            rest_len = mflt[m, 0]
+            eps = (math.sqrt(d0 * d0 + d1 * d1 + d2 * d2) - rest_len) / rest_len
+            if eps > hist[0, m]:
+                hist[0, m] = eps
+            if hist[0, m] >= brk:
+                hist[1, m] = 1.0
 
 
 @njit(cache=True, inline="always")
-def accelerations(p, x, v, out):
-    """Node accelerations (N, 3) of Eq. ODE into ``out``; returns their sum (non-finite if any
-    acceleration is NaN or inf)."""
-    mi, mj, rest_len, stiff, damp, floor, jb, jm, je = p[:9]
-    j_rest, j_alpha, j_beta, j_xi, j_c, inv_mass, g, ob_n, ob_off, ob_k = p[9:19]
-    cable = p[20]
-    law, area = p[21], p[27]
-    n = x.shape[0]
-    out[:] = 0.0
-    for m in range(mi.shape[0]):
-        i, j = mi[m], mj[m]
-        d0, d1, d2 = x[j, 0] - x[i, 0], x[j, 1] - x[i, 1], x[j, 2] - x[i, 2]
-        e0, e1, e2 = v[j, 0] - v[i, 0], v[j, 1] - v[i, 1], v[j, 2] - v[i, 2]
+def _member_scale(length, elastic, d0, d1, d2, e0, e1, e2, damp, cable):
+    """A member's axial force over its length, -(elastic + damping) / L, from its length, elastic
+    force, end-to-end vector d, its rate e, damping coefficient and cable law (1/0): the end j's
+    force is that times d. Scalars only: an inlined function's array arguments cost Numba a
+    reference count each per call."""
+    damping = damp * ((e0 * d0 + e1 * d1 + e2 * d2) / length)
+    if cable > 0.0:
+        damping = cable_damping(elastic, damping)[0]
+    return -(elastic + damping) / length
+
+
+@njit(cache=True)
+def rhs_packed(pk, y, dy):
+    """dy/dt of the state y = [x (3N), v (3N)] into dy from the packed parameters p[28]
+    (:func:`_with_packed`); returns the accelerations' sum (non-finite if any acceleration is
+    NaN or inf): members, bending joints, penalty half-spaces and gravity (Eq. ODE).
+
+    Flat indices throughout (node a's position at 3a..3a+2, its velocity and acceleration n3 on):
+    a reshape of y or dy into (N, 3) views costs a runtime call per view."""
+    mint, mflt, jint, jflt, _, _, curve, lawset, hist = pk
+    n3 = y.shape[0] // 2
+    for k in range(n3):
+        dy[k] = y[n3 + k]
+        dy[n3 + k] = 0.0
+    for m in range(mint.shape[0]):
+        i3, j3 = 3 * mint[m, 0], 3 * mint[m, 1]
+        d0, d1, d2 = y[j3] - y[i3], y[j3 + 1] - y[i3 + 1], y[j3 + 2] - y[i3 + 2]
+        e0 = y[n3 + j3] - y[n3 + i3]
+        e1 = y[n3 + j3 + 1] - y[n3 + i3 + 1]
+        e2 = y[n3 + j3 + 2] - y[n3 + i3 + 2]
+        rest_len = mflt[m, 0]
         length = math.sqrt(d0 * d0 + d1 * d1 + d2 * d2)
-        elastic = stiff[m] * max(length - rest_len[m], floor[m])
-        if law[m] > 0.0:
-            elastic = area[m] * law_stress(p, m, (length - rest_len[m]) / rest_len[m])[0]
-        damping = damp[m] * ((e0 * d0 + e1 * d1 + e2 * d2) / length)
-        if cable[m] > 0.0:
-            damping = cable_damping(elastic, damping)[0]
-        s = -(elastic + damping) / length
-        out[j, 0] += s * d0
-        out[j, 1] += s * d1
-        out[j, 2] += s * d2
-        out[i, 0] -= s * d0
-        out[i, 1] -= s * d1
-        out[i, 2] -= s * d2
-    for q in range(jb.shape[0]):
-        b, mid, e = jb[q], jm[q], je[q]
-        xm0, xm1, xm2 = x[mid, 0], x[mid, 1], x[mid, 2]
-        vm0, vm1, vm2 = v[mid, 0], v[mid, 1], v[mid, 2]
+        elastic = mflt[m, 1] * max(length - rest_len, mflt[m, 3])
+        if mflt[m, 5] > 0.0:
+            strain = (length - rest_len) / rest_len
+            elastic = mflt[m, 6] * _law_stress(curve, lawset, hist, m, strain)[0]
+        s = _member_scale(length, elastic, d0, d1, d2, e0, e1, e2, mflt[m, 2], mflt[m, 4])
+        dy[n3 + j3] += s * d0
+        dy[n3 + j3 + 1] += s * d1
+        dy[n3 + j3 + 2] += s * d2
+        dy[n3 + i3] -= s * d0
+        dy[n3 + i3 + 1] -= s * d1
+        dy[n3 + i3 + 2] -= s * d2
+    for q in range(jint.shape[0]):
+        b3, m3, e3 = 3 * jint[q, 0], 3 * jint[q, 1], 3 * jint[q, 2]
+        xm0, xm1, xm2 = y[m3], y[m3 + 1], y[m3 + 2]
+        vm0, vm1, vm2 = y[n3 + m3], y[n3 + m3 + 1], y[n3 + m3 + 2]
         fb0, fb1, fb2, fe0, fe1, fe2 = _joint_force(
-            x[b, 0] - xm0, x[b, 1] - xm1, x[b, 2] - xm2,
-            x[e, 0] - xm0, x[e, 1] - xm1, x[e, 2] - xm2,
-            v[b, 0] - vm0, v[b, 1] - vm1, v[b, 2] - vm2,
-            v[e, 0] - vm0, v[e, 1] - vm1, v[e, 2] - vm2,
-            j_rest[q], j_alpha[q], j_beta[q], j_xi[q], j_c[q],
+            y[b3] - xm0, y[b3 + 1] - xm1, y[b3 + 2] - xm2,
+            y[e3] - xm0, y[e3 + 1] - xm1, y[e3 + 2] - xm2,
+            y[n3 + b3] - vm0, y[n3 + b3 + 1] - vm1, y[n3 + b3 + 2] - vm2,
+            y[n3 + e3] - vm0, y[n3 + e3 + 1] - vm1, y[n3 + e3 + 2] - vm2,
+            jflt[q, 0], jflt[q, 1], jflt[q, 2], jflt[q, 3], jflt[q, 4],
         )  # fmt: skip
-        out[b, 0] += fb0
-        out[b, 1] += fb1
-        out[b, 2] += fb2
-        out[e, 0] += fe0
-        out[e, 1] += fe1
-        out[e, 2] += fe2
-        out[mid, 0] -= fb0 + fe0
-        out[mid, 1] -= fb1 + fe1
-        out[mid, 2] -= fb2 + fe2
-    for o in range(ob_off.shape[0]):
+        dy[n3 + b3] += fb0
+        dy[n3 + b3 + 1] += fb1
+        dy[n3 + b3 + 2] += fb2
+        dy[n3 + e3] += fe0
+        dy[n3 + e3 + 1] += fe1
+        dy[n3 + e3 + 2] += fe2
+        dy[n3 + m3] -= fb0 + fe0
+        dy[n3 + m3 + 1] -= fb1 + fe1
+        dy[n3 + m3 + 2] -= fb2 + fe2
+    return _obstacles_and_masses(pk, y, dy)
+
+
+@njit(cache=True, inline="always")
+def _obstacles_and_masses(pk, y, dy):
+    """Add the penalty half-spaces' forces to the node forces in dy[3N:], divide them by the
+    masses and add gravity; returns the accelerations' sum."""
+    node, obs = pk[4], pk[5]
+    n3 = y.shape[0] // 2
+    n = n3 // 3
+    for o in range(obs.shape[0]):
+        o0, o1, o2, off, k_ob = obs[o, 0], obs[o, 1], obs[o, 2], obs[o, 3], obs[o, 4]
         for a in range(n):
-            depth = ob_off[o] - (x[a, 0] * ob_n[o, 0] + x[a, 1] * ob_n[o, 1] + x[a, 2] * ob_n[o, 2])
+            a3 = 3 * a
+            depth = off - (y[a3] * o0 + y[a3 + 1] * o1 + y[a3 + 2] * o2)
             if depth > 0.0:
-                fk = depth * ob_k[o]
-                for k in range(3):
-                    out[a, k] += fk * ob_n[o, k]
+                fk = depth * k_ob
+                dy[n3 + a3] += fk * o0
+                dy[n3 + a3 + 1] += fk * o1
+                dy[n3 + a3 + 2] += fk * o2
     total = 0.0
     for a in range(n):
+        im = node[a]
         for k in range(3):
-            out[a, k] = out[a, k] * inv_mass[a] + g[k]
-            total += out[a, k]
+            r = n3 + 3 * a + k
+            dy[r] = dy[r] * im + node[n + k]
+            total += dy[r]
     return total
 
 
 @njit(cache=True)
-def rhs(p, y, dy):
-    """dy/dt of the state y = [x (3N), v (3N)] into dy; returns the accelerations' sum."""
-    n3 = y.shape[0] // 2
-    n = n3 // 3
-    dy[:n3] = y[n3:]
-    return accelerations(p, y[:n3].reshape(n, 3), y[n3:].reshape(n, 3), dy[n3:].reshape(n, 3))
+def rhs_stages(pk, y, z, ystage, out):
+    """:func:`rhs_packed` of the three Radau stages y + z[i] into out[i] (ystage: (3, n) scratch
+    for the stage states), the members and joints of all three in one pass (their index loads
+    shared, three independent chains of square roots and divisions in flight); the same numbers
+    as three calls. Returns (the stages' acceleration sums)."""
+    mint, mflt, jint, jflt, _, _, curve, lawset, hist = pk
+    n = y.shape[0]
+    n3 = n // 2
+    for i in range(3):
+        for k in range(n):
+            ystage[i, k] = y[k] + z[i, k]
+        for k in range(n3):
+            out[i, k] = ystage[i, n3 + k]
+            out[i, n3 + k] = 0.0
+    for m in range(mint.shape[0]):
+        i3, j3 = 3 * mint[m, 0], 3 * mint[m, 1]
+        rest_len, stiff, damp, floor = mflt[m, 0], mflt[m, 1], mflt[m, 2], mflt[m, 3]
+        cable, law, area = mflt[m, 4], mflt[m, 5], mflt[m, 6]
+        for i in range(3):
+            d0, d1, d2 = (
+                ystage[i, j3] - ystage[i, i3],
+                ystage[i, j3 + 1] - ystage[i, i3 + 1],
+                ystage[i, j3 + 2] - ystage[i, i3 + 2],
+            )
+            e0 = ystage[i, n3 + j3] - ystage[i, n3 + i3]
+            e1 = ystage[i, n3 + j3 + 1] - ystage[i, n3 + i3 + 1]
+            e2 = ystage[i, n3 + j3 + 2] - ystage[i, n3 + i3 + 2]
+            length = math.sqrt(d0 * d0 + d1 * d1 + d2 * d2)
+            elastic = stiff * max(length - rest_len, floor)
+            if law > 0.0:
+                strain = (length - rest_len) / rest_len
+                elastic = area * _law_stress(curve, lawset, hist, m, strain)[0]
+            s = _member_scale(length, elastic, d0, d1, d2, e0, e1, e2, damp, cable)
+            out[i, n3 + j3] += s * d0
+            out[i, n3 + j3 + 1] += s * d1
+            out[i, n3 + j3 + 2] += s * d2
+            out[i, n3 + i3] -= s * d0
+            out[i, n3 + i3 + 1] -= s * d1
+            out[i, n3 + i3 + 2] -= s * d2
+    for q in range(jint.shape[0]):
+        b3, m3, e3 = 3 * jint[q, 0], 3 * jint[q, 1], 3 * jint[q, 2]
+        rest, alpha, beta, xi, c = jflt[q, 0], jflt[q, 1], jflt[q, 2], jflt[q, 3], jflt[q, 4]
+        for i in range(3):
+            xm0, xm1, xm2 = ystage[i, m3], ystage[i, m3 + 1], ystage[i, m3 + 2]
+            vb3, vm3, ve3 = n3 + b3, n3 + m3, n3 + e3
+            vm0, vm1, vm2 = ystage[i, vm3], ystage[i, vm3 + 1], ystage[i, vm3 + 2]
+            fb0, fb1, fb2, fe0, fe1, fe2 = _joint_force(
+                ystage[i, b3] - xm0, ystage[i, b3 + 1] - xm1, ystage[i, b3 + 2] - xm2,
+                ystage[i, e3] - xm0, ystage[i, e3 + 1] - xm1, ystage[i, e3 + 2] - xm2,
+                ystage[i, vb3] - vm0, ystage[i, vb3 + 1] - vm1, ystage[i, vb3 + 2] - vm2,
+                ystage[i, ve3] - vm0, ystage[i, ve3 + 1] - vm1, ystage[i, ve3 + 2] - vm2,
+                rest, alpha, beta, xi, c,
+            )  # fmt: skip
+            out[i, n3 + b3] += fb0
+            out[i, n3 + b3 + 1] += fb1
+            out[i, n3 + b3 + 2] += fb2
+            out[i, n3 + e3] += fe0
+            out[i, n3 + e3 + 1] += fe1
+            out[i, n3 + e3 + 2] += fe2
+            out[i, n3 + m3] -= fb0 + fe0
+            out[i, n3 + m3 + 1] -= fb1 + fe1
+            out[i, n3 + m3 + 2] -= fb2 + fe2
+    t0 = _obstacles_and_masses(pk, ystage[0], out[0])
+    t1 = _obstacles_and_masses(pk, ystage[1], out[1])
+    t2 = _obstacles_and_masses(pk, ystage[2], out[2])
+    return t0, t1, t2
 
 
 @njit(cache=True, inline="always")
-def _joint_piece_forces(x, v, p, q, h, var, axis, pieces, fb, fe):
-    """Joint q's forces with its piece ``var`` (0 u, 1 w, 2 du, 3 dw) moved by h along ``axis``
-    (``pieces``: (4, 3) scratch for u, w, du, dw)."""
-    jb, jm, je = p[6], p[7], p[8]
-    b, mid, e = jb[q], jm[q], je[q]
-    u, w, du, dw = pieces[0], pieces[1], pieces[2], pieces[3]
-    for k in range(3):
-        u[k] = x[b, k] - x[mid, k]
-        w[k] = x[e, k] - x[mid, k]
-        du[k] = v[b, k] - v[mid, k]
-        dw[k] = v[e, k] - v[mid, k]
-    if var == 0:
-        u[axis] += h
-    elif var == 1:
-        w[axis] += h
-    elif var == 2:
-        du[axis] += h
-    elif var == 3:
-        dw[axis] += h
-    joint_forces(u, w, du, dw, p[9][q], p[10][q], p[11][q], p[12][q], p[13][q], fb, fe)
+def rhs(p, y, dy):
+    """dy/dt of the state y = [x (3N), v (3N)] into dy; returns the accelerations' sum
+    (:func:`rhs_packed` on p[28])."""
+    return rhs_packed(p[28], y, dy)
 
 
 @njit(cache=True)
@@ -414,36 +537,60 @@ def _jacobian_terms(p, y, lookahead, kk, cc):
                 vmax = max(vmax, abs(v[a, k]))
         h_x = 1e-7 * max(xmax, 1e-3)
         h_v = 1e-7 * max(vmax, 1.0)
-        work = np.empty((10, 3))  # one allocation: pieces, base and moved forces, differences
-        pieces = work[:4]
-        fb0, fe0, fb, fe, dfb, dfe = work[4], work[5], work[6], work[7], work[8], work[9]
-        for q in range(nj):
-            nodes = (jb[q], jm[q], je[q])
-            _joint_piece_forces(x, v, p, q, 0.0, -1, 0, pieces, fb0, fe0)
+        j_rest, j_alpha, j_beta, j_xi, j_c = p[9], p[10], p[11], p[12], p[13]
+        for q in range(nj):  # scalars throughout: no scratch array handed to an inlined kernel
+            nb, nm, ne = jb[q], jm[q], je[q]
+            u0, u1, u2 = x[nb, 0] - x[nm, 0], x[nb, 1] - x[nm, 1], x[nb, 2] - x[nm, 2]
+            w0, w1, w2 = x[ne, 0] - x[nm, 0], x[ne, 1] - x[nm, 1], x[ne, 2] - x[nm, 2]
+            du0, du1, du2 = v[nb, 0] - v[nm, 0], v[nb, 1] - v[nm, 1], v[nb, 2] - v[nm, 2]
+            dw0, dw1, dw2 = v[ne, 0] - v[nm, 0], v[ne, 1] - v[nm, 1], v[ne, 2] - v[nm, 2]
+            c0, c1, c2, c3, c4 = j_rest[q], j_alpha[q], j_beta[q], j_xi[q], j_c[q]
+            f0 = _joint_force(
+                u0, u1, u2, w0, w1, w2, du0, du1, du2, dw0, dw1, dw2, c0, c1, c2, c3, c4
+            )
             for var in range(4):
                 h = h_x if var < 2 else h_v
-                target = kk if var < 2 else cc
-                in_node = nodes[0] if var % 2 == 0 else nodes[2]  # u: x_b, w: x_e (and rates)
-                for axis in range(3):
-                    _joint_piece_forces(x, v, p, q, h, var, axis, pieces, fb, fe)
-                    for k in range(3):
-                        dfb[k] = (fb[k] - fb0[k]) / h
-                        dfe[k] = (fe[k] - fe0[k]) / h
+                in_node = nb if var % 2 == 0 else ne  # u: x_b, w: x_e (and rates)
+                for axis in range(3):  # the piece ``var`` moved by h along ``axis``
+                    f = _joint_force(
+                        u0 + h if var == 0 and axis == 0 else u0,
+                        u1 + h if var == 0 and axis == 1 else u1,
+                        u2 + h if var == 0 and axis == 2 else u2,
+                        w0 + h if var == 1 and axis == 0 else w0,
+                        w1 + h if var == 1 and axis == 1 else w1,
+                        w2 + h if var == 1 and axis == 2 else w2,
+                        du0 + h if var == 2 and axis == 0 else du0,
+                        du1 + h if var == 2 and axis == 1 else du1,
+                        du2 + h if var == 2 and axis == 2 else du2,
+                        dw0 + h if var == 3 and axis == 0 else dw0,
+                        dw1 + h if var == 3 and axis == 1 else dw1,
+                        dw2 + h if var == 3 and axis == 2 else dw2,
+                        c0,
+                        c1,
+                        c2,
+                        c3,
+                        c4,
+                    )
                     # d/dx_b = d/du, d/dx_e = d/dw, d/dx_m = -(d/du + d/dw);
                     # f_m = -(f_b + f_e)
                     col_in = 3 * in_node + axis
-                    col_m = 3 * nodes[1] + axis
+                    col_m = 3 * nm + axis
                     for k in range(3):
+                        dfb = (f[k] - f0[k]) / h
+                        dfe = (f[3 + k] - f0[3 + k]) / h
                         for role in range(3):
                             if role == 0:
-                                val = dfb[k]
+                                val, row = dfb, 3 * nb + k
                             elif role == 2:
-                                val = dfe[k]
+                                val, row = dfe, 3 * ne + k
                             else:
-                                val = -(dfb[k] + dfe[k])
-                            row = 3 * nodes[role] + k
-                            target[row, col_in] += val
-                            target[row, col_m] -= val
+                                val, row = -(dfb + dfe), 3 * nm + k
+                            if var < 2:
+                                kk[row, col_in] += val
+                                kk[row, col_m] -= val
+                            else:
+                                cc[row, col_in] += val
+                                cc[row, col_m] -= val
     for o in range(ob_off.shape[0]):
         for a in range(n):
             xn = x[a, 0] * ob_n[o, 0] + x[a, 1] * ob_n[o, 1] + x[a, 2] * ob_n[o, 2]
@@ -634,18 +781,20 @@ def elimination_structure(net: Network) -> tuple:
     3 x 3 blocks on the filled pattern: the real LU of the tensegrity takes about 19 kflop
     against the dense 74 kflop, 78 kflop against 21 Mflop at N = 16.
 
-    Returns (perm, rptr, rcol, tptr, tgt, brow, bcol, kptr, kcol, bpos), int64 arrays: ``perm`` the
+    Returns (perm, rptr, rcol, tptr, tgt, brow, bcol, kptr, kcol, bpos, krptr, krblk), int64
+    arrays: ``perm`` the
     nodes in elimination order; ``rptr``/``rcol`` each eliminated node's later neighbours (by
     elimination position, ascending, CSR): its U blocks and, by the pattern's symmetry, its L
     blocks; ``tptr``/``tgt`` the block each pair of those receives in the Schur update; ``brow``,
     ``bcol`` the nodes of every stored block (diagonal blocks first, then U, then L), where it is
     read from K and C, and ``bpos`` the elimination position of its row; ``kptr``/``kcol`` the
     rows' nonzero columns of K (CSR, ascending, original numbering), where the Jacobian is
-    assembled.
+    assembled; ``krptr``/``krblk`` each elimination row's stored blocks that K can fill (the
+    node's own and its graph neighbours', not fill-in; ascending), where a solve forms K r.
     """
     n = net.n_nodes
     if n < BLOCK_MIN_NODES:
-        return tuple(np.zeros(0, np.int64) for _ in range(10))
+        return tuple(np.zeros(0, np.int64) for _ in range(12))
     members = np.asarray(net.members, np.int64).reshape(-1, 2)
     joints = np.asarray(net.joints, np.int64).reshape(-1, 3)
     key = (n, members.tobytes(), joints.tobytes())
@@ -704,9 +853,17 @@ def _structure(n: int, members: np.ndarray, joints: np.ndarray) -> tuple:
         for _ in range(3):
             kcol += cols
             kptr.append(len(kcol))
+    rows = [[] for _ in range(n)]  # each elimination row's blocks K can fill, in storage order
+    for b in range(len(brow)):
+        if brow[b] == bcol[b] or bcol[b] in adj[brow[b]]:
+            rows[bpos[b]].append(b)
+    krptr, krblk = [0], []
+    for k in range(n):
+        krblk += rows[k]
+        krptr.append(len(krblk))
     return tuple(
         np.asarray(v, np.int64)
-        for v in (order, rptr, rcol, tptr, tgt, brow, bcol, kptr, kcol, bpos)
+        for v in (order, rptr, rcol, tptr, tgt, brow, bcol, kptr, kcol, bpos, krptr, krblk)
     )
 
 
@@ -731,7 +888,7 @@ def _mag(x):
     return abs(x.real) + abs(x.imag)
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _sparse_factor(shift, st, fac):
     """LU of S = shift I - C - K / shift (K, C: the blocks :func:`_gather_blocks` left in
     ``fac``) in 3 x 3 node blocks on :func:`elimination_structure`'s
@@ -746,78 +903,85 @@ def _sparse_factor(shift, st, fac):
     n_off = rptr[n]
     inv = 1.0 / shift
     amax = 0.0
-    for b in range(blocks.shape[0]):
+    for b in range(blocks.shape[0]):  # a running maximum per block, then over the blocks:
+        bmax = 0.0  # the same maximum as one running over all entries, a shorter dependent chain
         for r in range(3):
             for c in range(3):
                 val = -cb[b, r, c] - kb[b, r, c] * inv
                 if b < n and r == c:
                     val += shift
                 blocks[b, r, c] = val
-                amax = max(amax, _mag(val))
+                bmax = max(bmax, _mag(val))
+        amax = max(amax, bmax)
     for k in range(n):
-        d = blocks[k]
         for c in range(3):
             p = c
-            big = _mag(d[c, c])
+            big = _mag(blocks[k, c, c])
             for r in range(c + 1, 3):
-                if _mag(d[r, c]) > big:
-                    big = _mag(d[r, c])
+                if _mag(blocks[k, r, c]) > big:
+                    big = _mag(blocks[k, r, c])
                     p = r
             piv[k, c] = p
             if big == 0:
                 return 1
             if p != c:
                 for q in range(3):
-                    tmp = d[c, q]
-                    d[c, q] = d[p, q]
-                    d[p, q] = tmp
-            rinv = 1.0 / d[c, c]
+                    tmp = blocks[k, c, q]
+                    blocks[k, c, q] = blocks[k, p, q]
+                    blocks[k, p, q] = tmp
+            rinv = 1.0 / blocks[k, c, c]
             invd[k, c] = rinv
             for r in range(c + 1, 3):
-                lr = d[r, c] * rinv
-                d[r, c] = lr
+                lr = blocks[k, r, c] * rinv
+                blocks[k, r, c] = lr
                 for q in range(c + 1, 3):
-                    d[r, q] -= lr * d[c, q]
+                    blocks[k, r, q] -= lr * blocks[k, c, q]
         for e in range(rptr[k], rptr[k + 1]):
-            u = blocks[n + e]  # row panel: L^-1 P^T S_kj
+            ue = n + e  # row panel: L^-1 P^T S_kj
             for c in range(3):
                 p = piv[k, c]
                 if p != c:
                     for q in range(3):
-                        tmp = u[c, q]
-                        u[c, q] = u[p, q]
-                        u[p, q] = tmp
+                        tmp = blocks[ue, c, q]
+                        blocks[ue, c, q] = blocks[ue, p, q]
+                        blocks[ue, p, q] = tmp
             for q in range(3):
-                u[1, q] -= d[1, 0] * u[0, q]
-                u[2, q] -= d[2, 0] * u[0, q] + d[2, 1] * u[1, q]
-            lo = blocks[n + n_off + e]  # column panel: S_ik U^-1
+                blocks[ue, 1, q] -= blocks[k, 1, 0] * blocks[ue, 0, q]
+                blocks[ue, 2, q] -= (
+                    blocks[k, 2, 0] * blocks[ue, 0, q] + blocks[k, 2, 1] * blocks[ue, 1, q]
+                )
+            le = n + n_off + e  # column panel: S_ik U^-1
             for r in range(3):
-                y0 = lo[r, 0] * invd[k, 0]
-                y1 = (lo[r, 1] - y0 * d[0, 1]) * invd[k, 1]
-                y2 = (lo[r, 2] - y0 * d[0, 2] - y1 * d[1, 2]) * invd[k, 2]
-                lo[r, 0], lo[r, 1], lo[r, 2] = y0, y1, y2
+                y0 = blocks[le, r, 0] * invd[k, 0]
+                y1 = (blocks[le, r, 1] - y0 * blocks[k, 0, 1]) * invd[k, 1]
+                y2 = (blocks[le, r, 2] - y0 * blocks[k, 0, 2] - y1 * blocks[k, 1, 2]) * invd[k, 2]
+                blocks[le, r, 0], blocks[le, r, 1], blocks[le, r, 2] = y0, y1, y2
         t = tptr[k]
         for ea in range(rptr[k], rptr[k + 1]):
-            lo = blocks[n + n_off + ea]
+            le = n + n_off + ea
             for eb in range(rptr[k], rptr[k + 1]):
-                u = blocks[n + eb]
-                target = blocks[tgt[t]]
+                ue = n + eb
+                tb = tgt[t]
                 t += 1
                 for r in range(3):
-                    l0, l1, l2 = lo[r, 0], lo[r, 1], lo[r, 2]
+                    l0, l1, l2 = blocks[le, r, 0], blocks[le, r, 1], blocks[le, r, 2]
                     for q in range(3):
-                        target[r, q] -= l0 * u[0, q] + l1 * u[1, q] + l2 * u[2, q]
+                        blocks[tb, r, q] -= (
+                            l0 * blocks[ue, 0, q] + l1 * blocks[ue, 1, q] + l2 * blocks[ue, 2, q]
+                        )
     gmax = 0.0
     for b in range(blocks.shape[0]):
+        bmax = 0.0
         for r in range(3):
             for c in range(3):
-                gmax = max(gmax, _mag(blocks[b, r, c]))
+                bmax = max(bmax, _mag(blocks[b, r, c]))
+        gmax = max(gmax, bmax)
     if not gmax <= GROWTH_MAX * amax:
         return 1
     return 0
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _sparse_substitute(st, fac, w):
     """Solve with :func:`_sparse_factor`'s factors, in place on w (elimination order, 3 per
     node)."""
@@ -833,29 +997,27 @@ def _sparse_substitute(st, fac, w):
                 tmp = w[k3 + c]
                 w[k3 + c] = w[k3 + p]
                 w[k3 + p] = tmp
-        d = blocks[k]
-        w[k3 + 1] -= d[1, 0] * w[k3]
-        w[k3 + 2] -= d[2, 0] * w[k3] + d[2, 1] * w[k3 + 1]
+        w[k3 + 1] -= blocks[k, 1, 0] * w[k3]
+        w[k3 + 2] -= blocks[k, 2, 0] * w[k3] + blocks[k, 2, 1] * w[k3 + 1]
         w0, w1, w2 = w[k3], w[k3 + 1], w[k3 + 2]
         for e in range(rptr[k], rptr[k + 1]):
-            lo = blocks[n + n_off + e]
+            le = n + n_off + e
             i3 = 3 * rcol[e]
             for r in range(3):
-                w[i3 + r] -= lo[r, 0] * w0 + lo[r, 1] * w1 + lo[r, 2] * w2
+                w[i3 + r] -= blocks[le, r, 0] * w0 + blocks[le, r, 1] * w1 + blocks[le, r, 2] * w2
     for k in range(n - 1, -1, -1):  # backward: the row panel, then the block's U
         k3 = 3 * k
         a0, a1, a2 = w[k3], w[k3 + 1], w[k3 + 2]
         for e in range(rptr[k], rptr[k + 1]):
-            u = blocks[n + e]
+            ue = n + e
             j3 = 3 * rcol[e]
             x0, x1, x2 = w[j3], w[j3 + 1], w[j3 + 2]
-            a0 -= u[0, 0] * x0 + u[0, 1] * x1 + u[0, 2] * x2
-            a1 -= u[1, 0] * x0 + u[1, 1] * x1 + u[1, 2] * x2
-            a2 -= u[2, 0] * x0 + u[2, 1] * x1 + u[2, 2] * x2
-        d = blocks[k]
+            a0 -= blocks[ue, 0, 0] * x0 + blocks[ue, 0, 1] * x1 + blocks[ue, 0, 2] * x2
+            a1 -= blocks[ue, 1, 0] * x0 + blocks[ue, 1, 1] * x1 + blocks[ue, 1, 2] * x2
+            a2 -= blocks[ue, 2, 0] * x0 + blocks[ue, 2, 1] * x1 + blocks[ue, 2, 2] * x2
         x2 = a2 * invd[k, 2]
-        x1 = (a1 - d[1, 2] * x2) * invd[k, 1]
-        x0 = (a0 - d[0, 1] * x1 - d[0, 2] * x2) * invd[k, 0]
+        x1 = (a1 - blocks[k, 1, 2] * x2) * invd[k, 1]
+        x0 = (a0 - blocks[k, 0, 1] * x1 - blocks[k, 0, 2] * x2) * invd[k, 0]
         w[k3], w[k3 + 1], w[k3 + 2] = x0, x1, x2
 
 
@@ -884,32 +1046,92 @@ def _block_factor_complex(kk, cc, shift, st, fac):
     return _factor_complex(kk, cc, shift, fac[4], fac[5])
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _block_solve(kk, st, fac, shift, rhs_vec, out):
     """As :func:`_solve` with :func:`_block_factor_real`'s or :func:`_block_factor_complex`'s
     factors, and K r from K's sparsity."""
     if fac[6][0] != 0:
         _solve(kk, fac[4], fac[5], shift, rhs_vec, out)
         return
-    perm, bcol, bpos = st[0], st[6], st[9]
+    perm, bcol, krptr, krblk = st[0], st[6], st[10], st[11]
     w, kb = fac[3], fac[7]
     half = w.shape[0]
     inv = 1.0 / shift
-    w[:] = 0.0
-    for b in range(kb.shape[0]):  # K r, block by block (elimination order)
-        i3, c3 = 3 * bpos[b], 3 * bcol[b]
-        r0, r1, r2 = rhs_vec[c3], rhs_vec[c3 + 1], rhs_vec[c3 + 2]
-        for r in range(3):
-            w[i3 + r] += kb[b, r, 0] * r0 + kb[b, r, 1] * r1 + kb[b, r, 2] * r2
-    for k in range(perm.shape[0]):
-        for c in range(3):
-            w[3 * k + c] = rhs_vec[half + 3 * perm[k] + c] + w[3 * k + c] * inv
+    zero = rhs_vec[0] * 0.0
+    for k in range(perm.shape[0]):  # K r row by row (elimination order), in three registers
+        a0, a1, a2 = zero, zero, zero
+        for idx in range(krptr[k], krptr[k + 1]):
+            b = krblk[idx]
+            c3 = 3 * bcol[b]
+            r0, r1, r2 = rhs_vec[c3], rhs_vec[c3 + 1], rhs_vec[c3 + 2]
+            a0 += kb[b, 0, 0] * r0 + kb[b, 0, 1] * r1 + kb[b, 0, 2] * r2
+            a1 += kb[b, 1, 0] * r0 + kb[b, 1, 1] * r1 + kb[b, 1, 2] * r2
+            a2 += kb[b, 2, 0] * r0 + kb[b, 2, 1] * r1 + kb[b, 2, 2] * r2
+        g3 = half + 3 * perm[k]
+        w[3 * k] = rhs_vec[g3] + a0 * inv
+        w[3 * k + 1] = rhs_vec[g3 + 1] + a1 * inv
+        w[3 * k + 2] = rhs_vec[g3 + 2] + a2 * inv
     _sparse_substitute(st, fac, w)
     for k in range(perm.shape[0]):
         for c in range(3):
             out[half + 3 * perm[k] + c] = w[3 * k + c]
     for a in range(half):
         out[a] = (rhs_vec[a] + out[half + a]) * inv
+
+
+@njit(cache=True, inline="always")
+def _block_solve_pair(kk, st, fac_r, fac_c, m_real, m_cplx, f_real, f_cplx, dw_real, dw_cplx):
+    """:func:`_block_solve` of a Newton iteration's real and complex systems at once: K r of both
+    from one pass over K's blocks, in real arithmetic (K is real: the real and imaginary parts
+    of K f_cplx are K times each, the same numbers as the complex products), then the two
+    substitutions. The same numbers as the two calls."""
+    if fac_r[6][0] != 0 or fac_c[6][0] != 0:
+        _block_solve(kk, st, fac_r, m_real, f_real, dw_real)
+        _block_solve(kk, st, fac_c, m_cplx, f_cplx, dw_cplx)
+        return
+    perm, bcol, krptr, krblk = st[0], st[6], st[10], st[11]
+    wr, wc, kb = fac_r[3], fac_c[3], fac_r[7]
+    half = wr.shape[0]
+    inv_r = 1.0 / m_real
+    inv_c = 1.0 / m_cplx
+    for k in range(perm.shape[0]):
+        a0, a1, a2 = 0.0, 0.0, 0.0
+        p0, p1, p2 = 0.0, 0.0, 0.0
+        q0, q1, q2 = 0.0, 0.0, 0.0
+        for idx in range(krptr[k], krptr[k + 1]):
+            b = krblk[idx]
+            c3 = 3 * bcol[b]
+            r0, r1, r2 = f_real[c3], f_real[c3 + 1], f_real[c3 + 2]
+            u0, u1, u2 = f_cplx[c3].real, f_cplx[c3 + 1].real, f_cplx[c3 + 2].real
+            v0, v1, v2 = f_cplx[c3].imag, f_cplx[c3 + 1].imag, f_cplx[c3 + 2].imag
+            k00, k01, k02 = kb[b, 0, 0], kb[b, 0, 1], kb[b, 0, 2]
+            k10, k11, k12 = kb[b, 1, 0], kb[b, 1, 1], kb[b, 1, 2]
+            k20, k21, k22 = kb[b, 2, 0], kb[b, 2, 1], kb[b, 2, 2]
+            a0 += k00 * r0 + k01 * r1 + k02 * r2
+            a1 += k10 * r0 + k11 * r1 + k12 * r2
+            a2 += k20 * r0 + k21 * r1 + k22 * r2
+            p0 += k00 * u0 + k01 * u1 + k02 * u2
+            p1 += k10 * u0 + k11 * u1 + k12 * u2
+            p2 += k20 * u0 + k21 * u1 + k22 * u2
+            q0 += k00 * v0 + k01 * v1 + k02 * v2
+            q1 += k10 * v0 + k11 * v1 + k12 * v2
+            q2 += k20 * v0 + k21 * v1 + k22 * v2
+        g3 = half + 3 * perm[k]
+        wr[3 * k] = f_real[g3] + a0 * inv_r
+        wr[3 * k + 1] = f_real[g3 + 1] + a1 * inv_r
+        wr[3 * k + 2] = f_real[g3 + 2] + a2 * inv_r
+        wc[3 * k] = f_cplx[g3] + complex(p0, q0) * inv_c
+        wc[3 * k + 1] = f_cplx[g3 + 1] + complex(p1, q1) * inv_c
+        wc[3 * k + 2] = f_cplx[g3 + 2] + complex(p2, q2) * inv_c
+    _sparse_substitute(st, fac_r, wr)
+    _sparse_substitute(st, fac_c, wc)
+    for k in range(perm.shape[0]):
+        for c in range(3):
+            dw_real[half + 3 * perm[k] + c] = wr[3 * k + c]
+            dw_cplx[half + 3 * perm[k] + c] = wc[3 * k + c]
+    for a in range(half):
+        dw_real[a] = (f_real[a] + dw_real[half + a]) * inv_r
+        dw_cplx[a] = (f_cplx[a] + dw_cplx[half + a]) * inv_c
 
 
 @njit(cache=True)
@@ -982,10 +1204,11 @@ def _block_storage(st: tuple, dtype) -> tuple:
 CONTINUE = -1
 """A stage's code for "go on" (the exit codes above stop the loop)."""
 
-_Newton = namedtuple("_Newton", "z z0 wt dw fst ystage f_real f_cplx dw_real dw_cplx scale")
+_Newton = namedtuple("_Newton", "z z0 wt dw fst ystage f_real f_cplx dw_real dw_cplx scale ystages")
 """Work arrays of the Newton iteration: the collocation stages Z (3, n) and their first guess Z0,
-the transformed W = TI Z and its update, the stage right-hand sides, the real and complex Newton
-systems and solutions, and the error scale atol + |y| rtol."""
+the transformed W = TI Z and its update, the stage right-hand sides, a state, the real and
+complex Newton systems and solutions, the error scale atol + |y| rtol and the stage states
+(3, n)."""
 
 _Estimate = namedtuple("_Estimate", "ze err err_in y_new f_new")
 """Work arrays of the error estimate and the new state with its right-hand side."""
@@ -1097,6 +1320,7 @@ def _work_arrays(n):
         np.empty(n),
         np.empty(n, np.complex128),
         np.empty(n),
+        np.empty((3, n)),
     )
     return stages, _Estimate(np.empty(n), np.empty(n), np.empty(n), np.empty(n), np.empty(n))
 
@@ -1172,7 +1396,7 @@ def _newton(p, y, t, h, lookahead, have_lu, current_jac, c, s, m, counters):
 
     Returns (code, t_stop, converged, n_iter, rate, have_lu, current_jac): SINGULAR, NOT_FINITE
     (at the stage whose right-hand side is not finite) or TOO_MANY_EVALS stop the run."""
-    z, z0, wt, dw, fst, ystage, f_real, f_cplx, dw_real, dw_cplx, scale = s
+    z, z0, wt, dw, fst, ystage, f_real, f_cplx, dw_real, dw_cplx, scale, ystages = s
     kk, cc, lu_r, lu_c, piv_r, piv_c, st, fac_r, fac_c = m
     atol, rtol, newton_tol, max_rhs, ti_real, ti_cplx = c
     dense = lu_r.shape[0] > 0  # else block elimination (``_newton_solve``'s test, once here)
@@ -1206,10 +1430,9 @@ def _newton(p, y, t, h, lookahead, have_lu, current_jac, c, s, m, counters):
             counters[0] += 3
             if counters[0] > max_rhs:
                 return TOO_MANY_EVALS, t, False, n_iter, rate, have_lu, current_jac
+            totals = rhs_stages(p[28], y, z, ystages, fst)
             for i in range(3):
-                for k in range(n):
-                    ystage[k] = y[k] + z[i, k]
-                if not math.isfinite(rhs(p, ystage, fst[i])):
+                if not math.isfinite(totals[i]):
                     return NOT_FINITE, t + h * _C[i], False, n_iter, rate, have_lu, current_jac
             for k in range(n):
                 f_real[k] = (
@@ -1222,8 +1445,9 @@ def _newton(p, y, t, h, lookahead, have_lu, current_jac, c, s, m, counters):
                 _solve(kk, lu_r, piv_r, m_real, f_real, dw_real)
                 _solve(kk, lu_c, piv_c, m_cplx, f_cplx, dw_cplx)
             else:
-                _block_solve(kk, st, fac_r, m_real, f_real, dw_real)
-                _block_solve(kk, st, fac_c, m_cplx, f_cplx, dw_cplx)
+                _block_solve_pair(
+                    kk, st, fac_r, fac_c, m_real, m_cplx, f_real, f_cplx, dw_real, dw_cplx
+                )
             acc = 0.0
             for k in range(n):
                 dw[0, k] = dw_real[k]
