@@ -411,7 +411,8 @@ def main(argv=None) -> int:
         before = unpack(args.before, Path(tmp) / "before")
         if "mujoco" not in args.skip:
             print(f"\nMuJoCo CPU per case (simulate + stress analysis), {args.rounds} x "
-                  f"{args.repeat} runs a case, before and after back to back; {load()}")  # fmt: skip
+                  f"{args.repeat} runs a case, before and after back to back; "
+                  f"{load()}")  # fmt: skip
             res = interleaved(before, args.repeat, args.rounds)
             for name in res["after"]:
                 b, a = res["before"][name], res["after"][name]

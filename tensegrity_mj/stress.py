@@ -402,8 +402,8 @@ def _loads_in(
             moment = np.zeros((len(t), len(net.joints)))
             if rows.any() and len(net.joints):
                 at = (x[rows], v[rows])
-                moment[rows] = joint_moments(net, *at)[0] if m == "total" else elastic_moments(
-                    net, at[0]
+                moment[rows] = (
+                    joint_moments(net, *at)[0] if m == "total" else elastic_moments(net, at[0])
                 )
         if m == "total":
             out[m] = (tension + damping, np.zeros((len(t), 0)) if moment is None else moment)

@@ -823,8 +823,8 @@ def _stop_screen(rows, pos_adr, vel_adr, normal, w, surface, rebound, margin, vn
             pen = surface - (x0 * normal[0] + x1 * normal[1] + x2 * normal[2])
             if pen > pen_max:
                 pen_max = pen
-                pen_scale = abs(surface) + abs(x0 * normal[0]) + abs(x1 * normal[1]) + abs(
-                    x2 * normal[2]
+                pen_scale = (
+                    abs(surface) + abs(x0 * normal[0]) + abs(x1 * normal[1]) + abs(x2 * normal[2])
                 )
         vn_prev, vn_last = vn_last, vn
         if not (math.isfinite(vn) and math.isfinite(pen_max) and math.isfinite(scale)):
@@ -935,7 +935,7 @@ def _roll_out_serial(
 
 def _serial_run(ws, roll, gm, st, sc, w, surface, max_steps, chunk, terminate):
     """One scenario's chunks into ``ws.rows``: (steps kept, status)."""
-    model, data = ws.model, ws.data
+    model = ws.model
     nsens = model.nsensordata
     steps, status = 0, "duration"
     vn_last = vn_prev = math.nan
