@@ -13,6 +13,7 @@ HEAVY = (
     "tensegrity_mj.reorient.closed_loop",
     "tensegrity_mj.rigid.plant",
     "matplotlib",
+    "optuna",
 )
 
 

@@ -182,8 +182,7 @@ def optimise(
                      "min_margin": margin, "passed": rec["passed"]})  # fmt: skip
         return rec["shell_mass_kg"], max(margin, MARGIN_FLOOR)
 
-    # imported here, not at the top: its import (0.1 s, asyncio, sqlite) would slow every command
-    import optuna
+    import optuna  # lazy: 0.1 s (asyncio, sqlite) on every command's start-up otherwise
 
     optuna.logging.set_verbosity(optuna.logging.WARNING)
     sampler = optuna.samplers.NSGAIISampler(population_size=population, seed=seed)
