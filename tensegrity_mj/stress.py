@@ -72,7 +72,8 @@ def measured_loads(
     x: np.ndarray,
     tension: np.ndarray,
     damping: np.ndarray,
-    moment: np.ndarray,
+    moment: np.ndarray | None,
+    rows: np.ndarray | None = None,
 ) -> tuple[np.ndarray, np.ndarray]:
     """Axial forces (..., M) and joint moments (..., J) that a stress measure reads.
 
@@ -82,11 +83,20 @@ def measured_loads(
             and the simulated joint moment xi theta + c theta_dot).
         x: node positions (..., N, 3), for the elastic joint angles.
         tension, damping: elastic and damper axial forces (..., M), N.
-        moment: simulated joint moment magnitudes (..., J), N m.
+        moment: simulated joint moment magnitudes (..., J), N m (the total measure's; the
+            elastic one does not read it).
+        rows: a boolean mask over the samples (T,) where the elastic joint angles are evaluated,
+            zero elsewhere (None: every sample): a refinement stage asks only for the points of
+            the peaks that read moments.
     """
-    if check_measure(measure) == "elastic":
+    if check_measure(measure) == "total":
+        return tension + damping, moment
+    if rows is None:
         return tension, elastic_moments(net, x)
-    return tension + damping, moment
+    elastic = np.zeros(np.shape(tension)[:-1] + (len(net.joints),))
+    if rows.any():
+        elastic[rows] = elastic_moments(net, x[rows])
+    return tension, elastic
 
 
 @dataclass
@@ -396,21 +406,14 @@ def _loads_in(
     out = {}
     for m in measures:
         rows = None if moment_rows is None else moment_rows[m]
-        if rows is None:
-            moment = joint_moments(net, x, v)[0] if m == "total" and len(net.joints) else None
-        else:
+        moment = None
+        if m == "total":  # the simulated moments, where they are read
             moment = np.zeros((len(t), len(net.joints)))
-            if rows.any() and len(net.joints):
-                at = (x[rows], v[rows])
-                moment[rows] = (
-                    joint_moments(net, *at)[0] if m == "total" else elastic_moments(net, at[0])
-                )
-        if m == "total":
-            out[m] = (tension + damping, np.zeros((len(t), 0)) if moment is None else moment)
-        elif moment is None:
-            out[m] = measured_loads(net, m, x, tension, damping, moment)
-        else:
-            out[m] = (tension, moment)
+            if len(net.joints) and rows is None:
+                moment = joint_moments(net, x, v)[0]
+            elif len(net.joints) and rows.any():
+                moment[rows] = joint_moments(net, x[rows], v[rows])[0]
+        out[m] = measured_loads(net, m, x, tension, damping, moment, rows)
     return x, out
 
 

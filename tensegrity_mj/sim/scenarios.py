@@ -41,7 +41,7 @@ import numpy as np
 from numba import njit
 
 from ..errors import SimulationError
-from ..forces import LawTension, joint_moments, member_forces, node_forces, potential_energy
+from ..forces import LawTension, joint_moments, node_forces, potential_energy
 from ..mjcf import GeneratedModel, generate
 from ..mjcf.generator import law_actuator_name
 from ..mjcf.timestep import timestep_for as _timestep_rule
@@ -1255,8 +1255,8 @@ def _member_trajectory(
     v = s_all[:, st.vel_adr]
     found = s_all[:, st.con_found] > 0
     fc = -s_all[:, st.con_force] * found[..., None]  # sensor: force of node on obstacle
-    # One C-ordered copy for the compiled kernels (energy, member forces, centre joints), which
-    # read values only; each would otherwise copy x and v itself. The energy's numpy form (a
+    # One C-ordered copy for the compiled kernels (energy, centre joints), which read values
+    # only; each would otherwise copy x and v itself. The energy's numpy form (a
     # string law, or samples that are not every step) keeps the layout it always saw.
     xc, vc = np.ascontiguousarray(x), np.ascontiguousarray(v)
     compiled = net.string_law is None and record_every == 1
@@ -1286,20 +1286,7 @@ def _member_trajectory(
         status=status,
         extras=extras,
     )
-    if net.string_law is not None:  # the broken strings' extras: from_states says them
-        return Trajectory.from_states(net, t, x, v, fc, joint_moment=moment, **kw)
-    elastic, damping, _ = member_forces(net, xc, vc)  # what from_states computes
-    return Trajectory(
-        network=net,
-        t=np.asarray(t, float),
-        x=x,
-        v=v,
-        member_tension=elastic,
-        member_damping=damping,
-        joint_moment=moment,
-        contact_force=np.asarray(fc, float),
-        **kw,
-    )
+    return Trajectory.from_states(net, t, x, v, fc, joint_moment=moment, **kw)
 
 
 def _joint_moment_history(
