@@ -889,14 +889,21 @@ def _mag(x):
 
 
 @njit(cache=True, inline="always")
-def _sparse_factor(shift, st, fac):
+def _sparse_factor(shift, st, fac, hoist):
     """LU of S = shift I - C - K / shift (K, C: the blocks :func:`_gather_blocks` left in
     ``fac``) in 3 x 3 node blocks on :func:`elimination_structure`'s
     filled pattern, into ``fac`` (blocks, pivots, inverse pivots): for each node k in order, its
     diagonal block P L U with partial pivoting inside the block, its row panel L^-1 P^T S_kj, its
     column panel S_ik U^-1 and the Schur update S_ij -= S_ik U^-1 L^-1 P^T S_kj. Returns 0, or
     1 where a pivot is zero or the growth exceeds :data:`GROWTH_MAX` (the caller then factorises
-    densely)."""
+    densely).
+
+    The growth's maximum is taken over each block as it is finished (the diagonal block after
+    its LU, a panel block after its triangular solve: no later step writes them), not in a pass
+    over the factors afterwards; a maximum does not round, so it is the same number (a NaN is
+    skipped either way: ``max(m, nan)`` is m). ``hoist`` (a constant at the call site) holds
+    each column panel block in registers across its Schur updates: faster in real arithmetic,
+    slower in complex (register spills), the same numbers (the same operations on every entry)."""
     perm, rptr, tptr, tgt = st[0], st[1], st[3], st[4]
     blocks, piv, invd, kb, cb = fac[0], fac[1], fac[2], fac[7], fac[8]
     n = perm.shape[0]
@@ -913,6 +920,7 @@ def _sparse_factor(shift, st, fac):
                 blocks[b, r, c] = val
                 bmax = max(bmax, _mag(val))
         amax = max(amax, bmax)
+    gmax = 0.0
     for k in range(n):
         for c in range(3):
             p = c
@@ -936,46 +944,76 @@ def _sparse_factor(shift, st, fac):
                 blocks[k, r, c] = lr
                 for q in range(c + 1, 3):
                     blocks[k, r, q] -= lr * blocks[k, c, q]
-        for e in range(rptr[k], rptr[k + 1]):
-            ue = n + e  # row panel: L^-1 P^T S_kj
-            for c in range(3):
-                p = piv[k, c]
-                if p != c:
-                    for q in range(3):
-                        tmp = blocks[ue, c, q]
-                        blocks[ue, c, q] = blocks[ue, p, q]
-                        blocks[ue, p, q] = tmp
-            for q in range(3):
-                blocks[ue, 1, q] -= blocks[k, 1, 0] * blocks[ue, 0, q]
-                blocks[ue, 2, q] -= (
-                    blocks[k, 2, 0] * blocks[ue, 0, q] + blocks[k, 2, 1] * blocks[ue, 1, q]
-                )
-            le = n + n_off + e  # column panel: S_ik U^-1
-            for r in range(3):
-                y0 = blocks[le, r, 0] * invd[k, 0]
-                y1 = (blocks[le, r, 1] - y0 * blocks[k, 0, 1]) * invd[k, 1]
-                y2 = (blocks[le, r, 2] - y0 * blocks[k, 0, 2] - y1 * blocks[k, 1, 2]) * invd[k, 2]
-                blocks[le, r, 0], blocks[le, r, 1], blocks[le, r, 2] = y0, y1, y2
-        t = tptr[k]
-        for ea in range(rptr[k], rptr[k + 1]):
-            le = n + n_off + ea
-            for eb in range(rptr[k], rptr[k + 1]):
-                ue = n + eb
-                tb = tgt[t]
-                t += 1
-                for r in range(3):
-                    l0, l1, l2 = blocks[le, r, 0], blocks[le, r, 1], blocks[le, r, 2]
-                    for q in range(3):
-                        blocks[tb, r, q] -= (
-                            l0 * blocks[ue, 0, q] + l1 * blocks[ue, 1, q] + l2 * blocks[ue, 2, q]
-                        )
-    gmax = 0.0
-    for b in range(blocks.shape[0]):
         bmax = 0.0
         for r in range(3):
             for c in range(3):
-                bmax = max(bmax, _mag(blocks[b, r, c]))
+                bmax = max(bmax, _mag(blocks[k, r, c]))
         gmax = max(gmax, bmax)
+        d01, d02, d12 = blocks[k, 0, 1], blocks[k, 0, 2], blocks[k, 1, 2]
+        d10, d20, d21 = blocks[k, 1, 0], blocks[k, 2, 0], blocks[k, 2, 1]
+        i0, i1, i2 = invd[k, 0], invd[k, 1], invd[k, 2]
+        p0, p1 = piv[k, 0], piv[k, 1]  # piv[k, 2] is 2
+        for e in range(rptr[k], rptr[k + 1]):
+            ue = n + e  # row panel: L^-1 P^T S_kj
+            if p0 != 0:
+                for q in range(3):
+                    tmp = blocks[ue, 0, q]
+                    blocks[ue, 0, q] = blocks[ue, p0, q]
+                    blocks[ue, p0, q] = tmp
+            if p1 != 1:
+                for q in range(3):
+                    tmp = blocks[ue, 1, q]
+                    blocks[ue, 1, q] = blocks[ue, p1, q]
+                    blocks[ue, p1, q] = tmp
+            bmax = 0.0
+            for q in range(3):
+                a0 = blocks[ue, 0, q]
+                a1 = blocks[ue, 1, q] - d10 * a0
+                a2 = blocks[ue, 2, q] - (d20 * a0 + d21 * a1)
+                blocks[ue, 1, q] = a1
+                blocks[ue, 2, q] = a2
+                bmax = max(bmax, _mag(a0))
+                bmax = max(bmax, _mag(a1))
+                bmax = max(bmax, _mag(a2))
+            le = n + n_off + e  # column panel: S_ik U^-1
+            for r in range(3):
+                y0 = blocks[le, r, 0] * i0
+                y1 = (blocks[le, r, 1] - y0 * d01) * i1
+                y2 = (blocks[le, r, 2] - y0 * d02 - y1 * d12) * i2
+                blocks[le, r, 0], blocks[le, r, 1], blocks[le, r, 2] = y0, y1, y2
+                bmax = max(bmax, _mag(y0))
+                bmax = max(bmax, _mag(y1))
+                bmax = max(bmax, _mag(y2))
+            gmax = max(gmax, bmax)
+        t = tptr[k]
+        for ea in range(rptr[k], rptr[k + 1]):
+            le = n + n_off + ea
+            if hoist:
+                l00, l01, l02 = blocks[le, 0, 0], blocks[le, 0, 1], blocks[le, 0, 2]
+                l10, l11, l12 = blocks[le, 1, 0], blocks[le, 1, 1], blocks[le, 1, 2]
+                l20, l21, l22 = blocks[le, 2, 0], blocks[le, 2, 1], blocks[le, 2, 2]
+                for eb in range(rptr[k], rptr[k + 1]):
+                    ue = n + eb
+                    tb = tgt[t]
+                    t += 1
+                    for q in range(3):
+                        u0, u1, u2 = blocks[ue, 0, q], blocks[ue, 1, q], blocks[ue, 2, q]
+                        blocks[tb, 0, q] -= l00 * u0 + l01 * u1 + l02 * u2
+                        blocks[tb, 1, q] -= l10 * u0 + l11 * u1 + l12 * u2
+                        blocks[tb, 2, q] -= l20 * u0 + l21 * u1 + l22 * u2
+            else:
+                for eb in range(rptr[k], rptr[k + 1]):
+                    ue = n + eb
+                    tb = tgt[t]
+                    t += 1
+                    for r in range(3):
+                        l0, l1, l2 = blocks[le, r, 0], blocks[le, r, 1], blocks[le, r, 2]
+                        for q in range(3):
+                            blocks[tb, r, q] -= (
+                                l0 * blocks[ue, 0, q]
+                                + l1 * blocks[ue, 1, q]
+                                + l2 * blocks[ue, 2, q]
+                            )
     if not gmax <= GROWTH_MAX * amax:
         return 1
     return 0
@@ -1026,7 +1064,7 @@ def _block_factor_real(kk, cc, shift, st, fac):
     """:func:`_sparse_factor`, or LAPACK dgetrf of the whole Schur complement where it declines;
     returns 0 or a positive number if a pivot is zero."""
     flag = fac[6]
-    if _sparse_factor(shift, st, fac) == 0:
+    if _sparse_factor(shift, st, fac, True) == 0:
         flag[0] = 0
         return 0
     flag[0] = 1
@@ -1038,7 +1076,7 @@ def _block_factor_real(kk, cc, shift, st, fac):
 def _block_factor_complex(kk, cc, shift, st, fac):
     """As :func:`_block_factor_real`, complex (zgetrf where the sparse LU declines)."""
     flag = fac[6]
-    if _sparse_factor(shift, st, fac) == 0:
+    if _sparse_factor(shift, st, fac, False) == 0:
         flag[0] = 0
         return 0
     flag[0] = 1
@@ -1156,7 +1194,8 @@ def _jacobian(p, y, lookahead, kk, cc, st, fac_r, fac_c):
     if st[0].shape[0] > 0:
         jacobian_pattern(p, y, lookahead, kk, cc, st[7], st[8])
         _gather_blocks(kk, cc, st, fac_r)
-        _gather_blocks(kk, cc, st, fac_c)
+        if fac_c[7].ctypes.data != fac_r[7].ctypes.data:  # not shared (:func:`factor_storage`)
+            _gather_blocks(kk, cc, st, fac_c)
     else:
         jacobian_blocks(p, y, lookahead, kk, cc)
 
@@ -1172,13 +1211,16 @@ def _newton_solve(kk, lu, piv, st, fac, shift, rhs_vec, out):
         _solve(kk, lu, piv, shift, rhs_vec, out)
 
 
-def _block_storage(st: tuple, dtype) -> tuple:
+def _block_storage(st: tuple, dtype, kc: tuple | None = None) -> tuple:
     """Work arrays of :func:`_block_factor_real` / :func:`_block_factor_complex` for a structure
     (blocks, pivots, inverse pivots, a solve's vector, the dense fallback's LU and pivots, and
-    [dense fallback in use, fallbacks so far], K's and C's blocks); size 0 for the dense path."""
+    [dense fallback in use, fallbacks so far], K's and C's blocks); size 0 for the dense path.
+    ``kc``: K's and C's blocks to share (another storage's [7:9]) instead of new ones."""
     n = st[0].shape[0]
     n_blocks = n + 2 * (int(st[1][-1]) if n else 0)
     m = 3 * n
+    if kc is None:
+        kc = (np.zeros((n_blocks, 3, 3)), np.zeros((n_blocks, 3, 3)))
     return (
         np.zeros((n_blocks, 3, 3), dtype),
         np.zeros((n, 3), np.int64),
@@ -1187,9 +1229,16 @@ def _block_storage(st: tuple, dtype) -> tuple:
         np.empty((m, m), dtype),
         np.empty(m, np.int32),
         np.zeros(2, np.int64),
-        np.zeros((n_blocks, 3, 3)),
-        np.zeros((n_blocks, 3, 3)),
+        *kc,
     )
+
+
+def factor_storage(st: tuple) -> tuple:
+    """The real and the complex factorisation's work arrays (:func:`_block_storage`) for a
+    structure, sharing one copy of K's and C's blocks: :func:`_jacobian` gathers them once, and
+    the loop's working set is smaller by that copy (19 kB on the paper's tensegrity)."""
+    fac_r = _block_storage(st, np.float64)
+    return fac_r, _block_storage(st, np.complex128, fac_r[7:9])
 
 
 # ------------------------------------------------------------------------------------------------
@@ -1448,25 +1497,33 @@ def _newton(p, y, t, h, lookahead, have_lu, current_jac, c, s, m, counters):
                 _block_solve_pair(
                     kk, st, fac_r, fac_c, m_real, m_cplx, f_real, f_cplx, dw_real, dw_cplx
                 )
+            # The update W += dW, Z = T W in the same pass as dW's norm, before the tests on the
+            # norm: the norm's sum is a chain of dependent additions, and the update's
+            # independent work runs in its shadow. Where a test below gives up (no
+            # convergence), W and Z are not read again: the next try starts from Z0.
             acc = 0.0
             for k in range(n):
-                dw[0, k] = dw_real[k]
-                dw[1, k] = dw_cplx[k].real
-                dw[2, k] = dw_cplx[k].imag
+                d0 = dw_real[k]
+                d1 = dw_cplx[k].real
+                d2 = dw_cplx[k].imag
+                sk = scale[k]
+                r = d0 / sk
+                acc += r * r
+                r = d1 / sk
+                acc += r * r
+                r = d2 / sk
+                acc += r * r
+                w0 = wt[0, k] + d0
+                w1 = wt[1, k] + d1
+                w2 = wt[2, k] + d2
+                wt[0, k], wt[1, k], wt[2, k] = w0, w1, w2
                 for i in range(3):
-                    r = dw[i, k] / scale[k]
-                    acc += r * r
+                    z[i, k] = _T[i, 0] * w0 + _T[i, 1] * w1 + _T[i, 2] * w2
             dw_norm = math.sqrt(acc) / math.sqrt(3.0 * n)
             if last_norm >= 0:
                 rate = dw_norm / last_norm
                 if rate >= 1 or rate ** (_NEWTON_MAXITER - it) / (1 - rate) * dw_norm > newton_tol:
                     break
-            for i in range(3):
-                for k in range(n):
-                    wt[i, k] += dw[i, k]
-            for i in range(3):
-                for k in range(n):
-                    z[i, k] = _T[i, 0] * wt[0, k] + _T[i, 1] * wt[1, k] + _T[i, 2] * wt[2, k]
             if dw_norm == 0 or (rate >= 0 and rate / (1 - rate) * dw_norm < newton_tol):
                 converged = True
                 break
@@ -1493,9 +1550,13 @@ def _error_estimate(y, f, h, atol, rtol, z, scale, e, kk, lu_r, piv_r, st, fac_r
         _solve(kk, lu_r, piv_r, _MU_REAL / h, err_in, err)
     else:
         _block_solve(kk, st, fac_r, _MU_REAL / h, err_in, err)
+    acc = 0.0  # _norm(err, scale) with the scale set in the same pass
     for k in range(n):
-        scale[k] = atol[k] + max(abs(y[k]), abs(y_new[k])) * rtol
-    return _norm(err, scale)
+        sk = atol[k] + max(abs(y[k]), abs(y_new[k])) * rtol
+        scale[k] = sk
+        r = err[k] / sk
+        acc += r * r
+    return math.sqrt(acc) / math.sqrt(n)
 
 
 @njit(cache=True)
@@ -1730,12 +1791,21 @@ def _load_kernels(args: tuple, st: tuple) -> float:
     stops after its first right-hand-side evaluation; returns the seconds it took (0 when this
     process has it already). The solve is timed after it, so a first run's ``solve_time_s`` is
     the simulation alone and ``compile_time_s`` says what the compile cost."""
+    global _LOADED
+    if _LOADED:  # a flag: the dispatcher's ``signatures`` costs 0.08 ms a call (type hashing)
+        return 0.0
     if radau_loop.signatures:
+        _LOADED = True
         return 0.0
     t0 = time.perf_counter()
     stop_at_once = args[:6] + (1,) + args[7:11]
-    radau_loop(*stop_at_once, _block_storage(st, np.float64), _block_storage(st, np.complex128))
+    radau_loop(*stop_at_once, *factor_storage(st))
+    _LOADED = True
     return time.perf_counter() - t0
+
+
+_LOADED = False
+"""Whether this process has :func:`radau_loop` compiled or loaded (set by :func:`_load_kernels`)."""
 
 
 def solve(
@@ -1774,9 +1844,7 @@ def solve(
         st,
     )
     compile_time_s = _load_kernels(args, st)
-    code, ts, ys, qs, counters, work, t_stop = radau_loop(
-        *args, _block_storage(st, np.float64), _block_storage(st, np.complex128)
-    )
+    code, ts, ys, qs, counters, work, t_stop = radau_loop(*args, *factor_storage(st))
     if code == NOT_FINITE:
         raise FloatingPointError(f"node model accelerations are not finite at t = {t_stop:.6g} s")
     if code == TOO_MANY_EVALS:
@@ -1785,7 +1853,7 @@ def solve(
             "(the problem is far stiffer than a collision of this design should be)"
         )
     dense = RadauSolution(ts, ys, qs) if len(qs) else None
-    ts, ys = list(ts), list(ys)
+    ts, ys = np.array(ts), np.array(ys)  # copies: the event root replaces the last row
     t_events = [[] for _ in events]
     status, message = 0, "The solver successfully reached the end of the integration interval."
     if code in (TOO_SMALL_STEP, SINGULAR):
@@ -1819,11 +1887,10 @@ def solve(
         status, message = 1, "A termination event occurred."
         ts[-1] = roots[first]
         ys[-1] = sol(roots[first])
-    t_arr = np.array(ts)
     return SimpleNamespace(
-        t=t_arr,
-        y=np.vstack(ys).T,
-        sol=None if dense is None else dense.ending_at(t_arr[-1]),
+        t=ts,
+        y=ys.T,
+        sol=None if dense is None else dense.ending_at(ts[-1]),
         status=status,
         message=message,
         t_events=[np.asarray(te) for te in t_events],
