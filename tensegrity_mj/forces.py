@@ -408,42 +408,47 @@ def _joint_kernel(x, v, joints, rest, alpha, beta, xi, c):  # pragma: no cover -
     mag = np.empty((n_t, n_j))
     f_b = np.empty((n_t, n_j, 3))
     f_e = np.empty((n_t, n_j, 3))
-    u, w, du, dw = np.empty(3), np.empty(3), np.empty(3), np.empty(3)
-    cr, rel, mv = np.empty(3), np.empty(3), np.empty(3)  # noqa: F841 (scratch)
-    for t in range(n_t):
+    for t in range(n_t):  # scalars, no scratch arrays (the same operations as on 3-vectors)
         for q in range(n_j):
             b, m, e = joints[q, 0], joints[q, 1], joints[q, 2]
-            for k in range(3):
-                u[k] = x[t, b, k] - x[t, m, k]
-                w[k] = x[t, e, k] - x[t, m, k]
-                du[k] = v[t, b, k] - v[t, m, k]
-                dw[k] = v[t, e, k] - v[t, m, k]
-            uu = u[0] * u[0] + u[1] * u[1] + u[2] * u[2]
-            ww = w[0] * w[0] + w[1] * w[1] + w[2] * w[2]
-            uw = u[0] * w[0] + u[1] * w[1] + u[2] * w[2]
+            u0, u1, u2 = x[t, b, 0] - x[t, m, 0], x[t, b, 1] - x[t, m, 1], x[t, b, 2] - x[t, m, 2]
+            w0, w1, w2 = x[t, e, 0] - x[t, m, 0], x[t, e, 1] - x[t, m, 1], x[t, e, 2] - x[t, m, 2]
+            du0, du1, du2 = (
+                v[t, b, 0] - v[t, m, 0],
+                v[t, b, 1] - v[t, m, 1],
+                v[t, b, 2] - v[t, m, 2],
+            )
+            dw0, dw1, dw2 = (
+                v[t, e, 0] - v[t, m, 0],
+                v[t, e, 1] - v[t, m, 1],
+                v[t, e, 2] - v[t, m, 2],
+            )
+            uu = u0 * u0 + u1 * u1 + u2 * u2
+            ww = w0 * w0 + w1 * w1 + w2 * w2
+            uw = u0 * w0 + u1 * w1 + u2 * w2
             inv_u, inv_w = 1.0 / uu, 1.0 / ww
-            for k in range(3):
-                k1, k2 = (k + 1) % 3, (k + 2) % 3
-                cr[k] = u[k1] * w[k2] - u[k2] * w[k1]
-                rel[k] = (w[k1] * dw[k2] - w[k2] * dw[k1]) * inv_w - (
-                    u[k1] * du[k2] - u[k2] * du[k1]
-                ) * inv_u
-            sin_lulw = math.sqrt(cr[0] * cr[0] + cr[1] * cr[1] + cr[2] * cr[2])
+            cr0, cr1, cr2 = u1 * w2 - u2 * w1, u2 * w0 - u0 * w2, u0 * w1 - u1 * w0
+            rel0 = (w1 * dw2 - w2 * dw1) * inv_w - (u1 * du2 - u2 * du1) * inv_u
+            rel1 = (w2 * dw0 - w0 * dw2) * inv_w - (u2 * du0 - u0 * du2) * inv_u
+            rel2 = (w0 * dw1 - w1 * dw0) * inv_w - (u0 * du1 - u1 * du0) * inv_u
+            sin_lulw = math.sqrt(cr0 * cr0 + cr1 * cr1 + cr2 * cr2)
             phi = math.atan2(sin_lulw, uw)
             den = sin_lulw + 1e-300
-            n0, n1, n2 = cr[0] / den, cr[1] / den, cr[2] / den
+            n0, n1, n2 = cr0 / den, cr1 / den, cr2 / den
             theta2 = alpha[q] * (math.pi - phi) ** 2
             c_axis = c[q] * theta2 / (theta2 + beta[q])
-            along = rel[0] * n0 + rel[1] * n1 + rel[2] * n2
+            along = rel0 * n0 + rel1 * n1 + rel2 * n2
             lead = xi[q] * (phi - rest[q]) + c_axis * along
-            mv[0] = lead * n0 + (c[q] - c_axis) * rel[0]
-            mv[1] = lead * n1 + (c[q] - c_axis) * rel[1]
-            mv[2] = lead * n2 + (c[q] - c_axis) * rel[2]
-            mag[t, q] = math.sqrt(mv[0] * mv[0] + mv[1] * mv[1] + mv[2] * mv[2])
-            for k in range(3):
-                k1, k2 = (k + 1) % 3, (k + 2) % 3
-                f_b[t, q, k] = (mv[k1] * u[k2] - mv[k2] * u[k1]) * inv_u
-                f_e[t, q, k] = (w[k1] * mv[k2] - w[k2] * mv[k1]) * inv_w
+            mv0 = lead * n0 + (c[q] - c_axis) * rel0
+            mv1 = lead * n1 + (c[q] - c_axis) * rel1
+            mv2 = lead * n2 + (c[q] - c_axis) * rel2
+            mag[t, q] = math.sqrt(mv0 * mv0 + mv1 * mv1 + mv2 * mv2)
+            f_b[t, q, 0] = (mv1 * u2 - mv2 * u1) * inv_u
+            f_b[t, q, 1] = (mv2 * u0 - mv0 * u2) * inv_u
+            f_b[t, q, 2] = (mv0 * u1 - mv1 * u0) * inv_u
+            f_e[t, q, 0] = (w1 * mv2 - w2 * mv1) * inv_w
+            f_e[t, q, 1] = (w2 * mv0 - w0 * mv2) * inv_w
+            f_e[t, q, 2] = (w0 * mv1 - w1 * mv0) * inv_w
     return mag, f_b, f_e
 
 
