@@ -130,12 +130,20 @@ def fresh_params(mod, p: tuple) -> tuple:
     return tuple(np.copy(x) if isinstance(x, np.ndarray) else x for x in p[:28])
 
 
+def factor_storage(mod, st) -> tuple:
+    """The factorisations' work arrays as ``mod``'s solve makes them (one shared copy of K's and
+    C's blocks where ``mod`` has ``factor_storage``, else a copy each)."""
+    if hasattr(mod, "factor_storage"):
+        return mod.factor_storage(st)
+    return mod._block_storage(st, np.float64), mod._block_storage(st, np.complex128)
+
+
 def _loop_time(mod, case) -> tuple[float, int]:
     """CPU seconds of one compiled loop of ``mod`` on a captured case, and its steps."""
     args, net = case
     st = mod.elimination_structure(net)
     p = fresh_params(mod, args[0])  # law history
-    fac = mod._block_storage(st, np.float64), mod._block_storage(st, np.complex128)
+    fac = factor_storage(mod, st)
     c0 = time.process_time()
     out = mod.radau_loop(p, *args[1:10], st, *fac)
     return time.process_time() - c0, len(out[1]) - 1

@@ -35,7 +35,7 @@ import numpy as np
 from threadpoolctl import threadpool_limits
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from bench_study import BEAM_DROP, capture_loops, fresh_params  # noqa: E402
+from bench_study import BEAM_DROP, capture_loops, factor_storage, fresh_params  # noqa: E402
 
 from tensegrity_mj.analytic import kernels  # noqa: E402
 from tensegrity_mj.backends import get_backend, make_options  # noqa: E402
@@ -146,7 +146,7 @@ def profile(mod, case, repeats: int) -> tuple[float, np.ndarray, int]:
     best = None
     for _ in range(repeats + 1):
         p = fresh_params(mod, args[0])
-        fac = mod._block_storage(st, np.float64), mod._block_storage(st, np.complex128)
+        fac = factor_storage(mod, st)
         k0, t0 = mod._tick_now(), time.perf_counter()
         out = mod.radau_loop(p, *args[1:10], st, *fac)
         dt, k1 = time.perf_counter() - t0, mod._tick_now()

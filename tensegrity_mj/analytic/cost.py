@@ -136,8 +136,7 @@ def _sparse_profile(params, y, kk, cc, st, h, ex) -> dict:
     """:func:`compiled_profile`'s parts on the sparse LU, each timed inside a compiled loop."""
     n3 = y.size // 2
     mu_r, mu_c = kernels._MU_REAL / h, kernels._MU_COMPLEX / h
-    fac_r = kernels._block_storage(st, np.float64)
-    fac_c = kernels._block_storage(st, np.complex128)
+    fac_r, fac_c = kernels.factor_storage(st)  # as the solve makes them
     b_r, b_c = np.ones(2 * n3), np.ones(2 * n3, complex)
     o_r, o_c = np.empty(2 * n3), np.empty(2 * n3, complex)
     z, ys, fs = np.zeros((3, y.size)), np.empty((3, y.size)), np.empty((3, y.size))

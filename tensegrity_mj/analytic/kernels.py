@@ -394,7 +394,7 @@ def _obstacles_and_masses(pk, y, dy):
     return total
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def rhs_stages(pk, y, z, ystage, out):
     """:func:`rhs_packed` of the three Radau stages y + z[i] into out[i] (ystage: (3, n) scratch
     for the stage states), the members and joints of all three in one pass (their index loads
