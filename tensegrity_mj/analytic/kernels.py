@@ -470,7 +470,7 @@ def rhs(p, y, dy):
     return rhs_packed(p[28], y, dy)
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _jacobian_terms(p, y, lookahead, kk, cc):
     """Add every member's, joint's and obstacle's K and C (3N, 3N each, unscaled by the masses) to
     kk and cc (:func:`jacobian_blocks` without its zeroing and mass scaling)."""
@@ -623,7 +623,7 @@ def jacobian_blocks(p, y, lookahead, kk, cc):
             cc[r, s] *= im
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def jacobian_pattern(p, y, lookahead, kk, cc, kptr, kcol):
     """:func:`jacobian_blocks` touching only the entries of K's pattern (``kptr``, ``kcol``:
     :func:`elimination_structure`'s CSR rows), with the same numbers: every other entry of kk and
