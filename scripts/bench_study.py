@@ -25,7 +25,9 @@ the compiled solve of one N = 16 drop (``tensegrity-mj drop --spec experimental_
 7 --rod-segments 16 --properties best-estimate``) and, with ``--before KERNELS_PY`` (another
 commit's ``tensegrity_mj/analytic/kernels.py``, e.g. ``git show
 288d14f:tensegrity_mj/analytic/kernels.py > /tmp/kernels_before.py``), the same loop of that commit
-interleaved with this one, and the first Table I samples' loops side by side too:
+interleaved with this one, the first Table I samples' loops side by side too, and the whole
+compiled solve of every case with that file's ``solve`` and loop (this checkout's Python around
+them) timed right after this checkout's, against the same modelled limit:
 
     python scripts/bench_study.py --before /tmp/kernels_before.py
     python scripts/bench_study.py --share               # plus the share outside the solve
@@ -168,6 +170,23 @@ def ab_line(name: str, case, before, repeats: int) -> str:
     return text
 
 
+def _solve_time(mod, run, warm: bool) -> float:
+    """Wall-clock seconds of ``run()`` (one ``simulate``) with the solver's compiled kernels
+    swapped for ``mod`` (another commit's ``kernels.py``: its ``solve`` and loop), once more
+    first when ``warm`` (its load from Numba's cache, or its compile)."""
+    from tensegrity_mj.analytic import solver
+
+    solver.kernels = mod
+    try:
+        if warm:
+            run()
+        t0 = time.perf_counter()
+        run()
+        return time.perf_counter() - t0
+    finally:
+        solver.kernels = kernels
+
+
 def limit_lines(flops_by_count: dict, parts: dict, measured: float, rate: float) -> list:
     """The modelled limit (a case's flops at ``rate``) against the measured compiled solve, whole
     and per part, for each way of counting the LU's flops."""
@@ -254,6 +273,8 @@ def main(argv=None) -> int:
     cpu = {(c, v): [] for c in combos for v in config.vehicles}  # CPU time of solve + analysis
     prof = {c: dict.fromkeys(cost.PARTS + ("stress_analysis",), 0.0) for c in combos}
     flops, limit_cases = {"dense": [], "sparse": []}, []
+    before = load_kernels(args.before) if args.before else None
+    before_cases = []  # the --before commit's compiled solve per case, timed beside this one's
     compiled_parts = dict.fromkeys(cost.PARTS, 0.0)
     for i in range(args.samples):
         for veh in config.vehicles:
@@ -277,6 +298,14 @@ def main(argv=None) -> int:
                     for counted in flops:
                         flops[counted].append(cost.case_flops(net, traj.extras, counted=counted))
                     limit_cases.append(t1 - t0)
+                    if before is not None:
+                        before_cases.append(
+                            _solve_time(
+                                before,
+                                lambda: get_backend(backend).simulate(net, scen, opts),
+                                i == 0,
+                            )
+                        )
                 elif kernel == "numpy" and i < 2:  # cProfile is slow: the first samples only
                     part = cost.numpy_profile(
                         lambda: get_backend(backend).simulate(net, scen, opts)
@@ -323,7 +352,14 @@ def main(argv=None) -> int:
             f"{'met' if ratio <= LIMIT_TARGET else 'not met'}); load average "
             f"{os.getloadavg()[0]:.1f}"
         )
-    before = load_kernels(args.before) if args.before else None
+        if before_cases:
+            b = float(np.mean(before_cases))
+            print(
+                f"  --before's compiled solve (its kernels.py's solve and loop, this checkout's "
+                f"Python around them), each case right after this checkout's: {b * 1e3:.2f} ms "
+                f"per case = {b / dense_limit:.1f}x the same limit; this checkout "
+                f"{b / np.mean(limit_cases):.2f}x faster"
+            )
     if before is not None and ("analytic", "numba") in combos:
         print("compiled loop, this checkout against --before (CPU, interleaved):")
         for i in range(min(args.samples, 2)):

@@ -177,6 +177,36 @@ def test_fused_stage_rhs_and_paired_solves_are_the_separate_calls_bit_for_bit(se
             assert np.array_equal(alone, out)
 
 
+@pytest.mark.parametrize("segments", [None, 16])
+def test_shared_stiffness_blocks_give_the_factors_of_separate_copies(segments):
+    """``factor_storage`` gives the real and complex factorisations one copy of K's and C's
+    blocks, which ``_jacobian`` then gathers once: both factors, pivots and growth flags equal
+    those made from storages with a copy each (gathered twice), to the bit; lumped and with
+    N = 16 beams, on both vehicles."""
+    spec = load_spec("reference_wall")
+    spec = spec.with_rod_segments(segments) if segments else spec
+    for vehicle in ("tensegrity", "prop_guard"):
+        net = build_network(spec, vehicle)
+        scen, y = _state(net, spec)
+        params = kernels.kernel_params(net, scen.obstacles(), scen.gravity)
+        st = kernels.elimination_structure(net)
+        half = y.size // 2
+        shifts = kernels._MU_REAL / 1e-5, kernels._MU_COMPLEX / 1e-5
+        shared = kernels.factor_storage(st)
+        assert shared[0][7] is shared[1][7] and shared[0][8] is shared[1][8]
+        apart = kernels._block_storage(st, np.float64), kernels._block_storage(st, np.complex128)
+        assert not np.shares_memory(apart[0][7], apart[1][7])
+        for facs in (shared, apart):
+            kk, cc = np.zeros((half, half)), np.zeros((half, half))
+            kernels._jacobian(params, y, 1e-4, kk, cc, st, *facs)
+            assert kernels._block_factor_real(kk, cc, shifts[0], st, facs[0]) == 0
+            assert kernels._block_factor_complex(kk, cc, shifts[1], st, facs[1]) == 0
+        assert np.any(shared[1][7])  # K reached the complex factorisation through the share
+        for a, b in zip(shared, apart):
+            for x, z in zip(a[:3] + a[6:], b[:3] + b[6:]):
+                assert np.array_equal(x, z)
+
+
 @njit
 def _solve_pair(kk, st, fac_r, fac_c, m_real, m_cplx, f_real, f_cplx, dw_real, dw_cplx):
     """``kernels._block_solve_pair`` (inlined where the loop calls it) as a compiled call."""
