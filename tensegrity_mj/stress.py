@@ -29,6 +29,10 @@ from . import geometry
 from .checks import TIE_RTOL as CHECKS_TIE_RTOL
 from .checks import CheckInputs, report_number, run_checks, string_design_material
 from .forces import (
+    _angle_kernel,
+    _joint_constants,
+    _law_kernel,
+    _slack_floor,
     broken_strings,
     joint_angles,
     joint_moments,
@@ -38,7 +42,7 @@ from .forces import (
     string_strain,
 )
 from .network import Network
-from .trajectory import Trajectory
+from .trajectory import Trajectory, joint_moment_kernel
 
 MAX_MODEL_STRAIN = 0.10
 """Member strain |L - L0| / L0 beyond which a run has left the model's linear-spring,
@@ -558,18 +562,284 @@ _AXIAL_ONLY = (0, 1)
 """The series of :func:`stress_from_loads` that read the axial forces alone (string, rod): the
 joint moments at a refinement point of such a job are never read."""
 
+CLEARANCE = 5
+"""The ``pick`` of a refinement job on the propeller clearance (:func:`prop_clearance`), next to
+the five series of :func:`stress_from_loads` (0 to 4): it reads the node positions alone."""
+
 
 def _refined_peaks(
     traj: Trajectory, jobs: list, measure: str = DEFAULT_STRESS_MEASURE, margin: float | None = None
 ) -> list[tuple[float, float, int]]:
     """:func:`_refined_peak` of several peaks ``jobs`` = [(series, pick, sign), ...] or
     [(series, pick, sign, measure), ...] (a job's own measure; default ``measure``), each refined
-    as if alone: a stage's grids of every peak, in both measures, go through one dense-output and
-    member-force evaluation (four calls in all instead of four per peak and measure, most of an
-    analysis's cost). ``pick`` is ``pick(x, tension, moment)``, or an int ``which`` for the series
-    ``which`` of :func:`stress_from_loads` (0 string, 1 rod, 2 bending, 3 joint node, 4 node),
-    computed once per stage and measure for all such peaks. Everything is evaluated sample by
-    sample, so every peak gets the values, and the result, it gets alone."""
+    as if alone. ``pick`` is ``pick(x, tension, moment)``, or an int ``which`` for the series
+    ``which`` of :func:`stress_from_loads` (0 string, 1 rod, 2 bending, 3 joint node, 4 node), or
+    :data:`CLEARANCE`. Everything is evaluated sample by sample, so every peak gets the values, and
+    the result, it gets alone.
+
+    Where every pick is such an int, a stage of all the peaks is one dense-output call and one
+    compiled call (:func:`_refine_stage`: member forces, the string law, joint moments, stresses,
+    best points and the next windows); :func:`_refined_peaks_reference` is the same refinement in
+    Python over the shared force kernels, the reference it is tested against, to the bit."""
+    if not all(isinstance(job[1], int) for job in jobs):
+        return _refined_peaks_reference(traj, jobs, measure, margin)
+    t = traj.t
+    out, state = [], []
+    for series, pick, sign, *own in jobs:
+        flat = sign * series
+        k, col = np.unravel_index(int(np.argmax(flat)), flat.shape)
+        out.append([float(flat[k, col]), float(t[k]), flat[k]])
+        if traj.dense is None or len(t) < 2:
+            continue
+        ks = _candidate_samples(flat, PEAK_MARGIN if margin is None else margin)
+        lo = t[np.maximum(ks - REFINE_REACH, 0)]
+        hi = t[np.minimum(ks + REFINE_REACH, len(t) - 1)]
+        state.append((len(out) - 1, pick, sign, own[0] if own else measure, lo, hi))
+    if state:
+        _refine_compiled(traj, out, state)
+    return [(job[2] * v, tb, _tie_column(row, v)) for (v, tb, row), job in zip(out, jobs)]
+
+
+def _refine_compiled(traj: Trajectory, out: list, state: list) -> None:
+    """The :data:`REFINE_STAGES` stages of the peaks ``state`` [(index into ``out``, pick, sign,
+    measure, lo, hi)], ``out[index]`` = [value, time, row] raised where a stage finds more: one
+    ``traj.dense`` call and one :func:`_refine_stage` call a stage."""
+    net = traj.network
+    lo = np.concatenate([job[4] for job in state])
+    hi = np.concatenate([job[5] for job in state])
+    woff = np.cumsum([0] + [len(job[4]) for job in state]).astype(np.int64)
+    rows = [out[job[0]][2] for job in state]
+    coff = np.cumsum([0] + [len(r) for r in rows]).astype(np.int64)
+    best = np.array([out[job[0]][0] for job in state])
+    best_t = np.array([out[job[0]][1] for job in state])
+    best_row = np.concatenate(rows).astype(float)
+    kind = np.array([job[1] for job in state], np.int64)
+    sign = np.array([job[2] for job in state], float)
+    total = np.array([job[3] == "total" for job in state])
+    u = np.linspace(0.0, 1.0, REFINE_POINTS)
+    times = (lo[:, None] + (hi - lo)[:, None] * u).ravel()
+    consts = _refine_constants(net)
+    law = _refine_law(traj)
+    for _ in range(REFINE_STAGES):
+        x, v = traj.dense(times)
+        lo, hi, woff, times = _refine_stage(
+            np.ascontiguousarray(x), np.ascontiguousarray(v), times, lo, hi, woff, u, kind, sign,
+            total, best, best_t, best_row, coff, REFINE_KEEP, law, *consts,
+        )  # fmt: skip
+    for j, job in enumerate(state):
+        if best[j] > out[job[0]][0]:
+            out[job[0]] = [float(best[j]), float(best_t[j]), best_row[coff[j] : coff[j + 1]]]
+
+
+@lru_cache(maxsize=128)
+def _refine_constants(net: Network) -> tuple:
+    """What :func:`_refine_stage` reads of a design: (members, joints, stresses, clearance), each a
+    tuple of the shared kernels' arguments, as their wrappers pass them."""
+    nj = len(net.joints)
+    joints = np.asarray(net.joints, np.int64).reshape(nj, 3)
+    nm = net.n_members
+
+    def floats(a, n):
+        return np.ascontiguousarray(np.broadcast_to(np.asarray(a, float), (n,)))
+
+    members = (
+        np.ascontiguousarray(net.members, np.int64),
+        floats(net.stiffness, nm),
+        floats(net.rest_length, nm),
+        np.ascontiguousarray(_slack_floor(net)),
+        floats(net.damping, nm),
+        net.string_damping_law == "cable",
+        np.ascontiguousarray(net.is_string, np.bool_),
+        np.ascontiguousarray(net.rods, np.int64),
+    )
+    joint = (
+        joints,
+        *(np.ascontiguousarray(c, float) for c in _joint_constants(net)),
+        floats(net.joint_rest_angle, nj),
+        floats(net.joint_material_stiffness, nj) if nj else np.zeros(0),
+    )
+    s_idx, r_idx = net.strings, net.rods
+    stresses = (
+        np.ascontiguousarray(s_idx, np.int64),
+        np.ascontiguousarray(r_idx, np.int64),
+        np.asarray(net.area[s_idx], float),
+        np.asarray(net.area[r_idx], float),
+        np.asarray(net.joint_radius, float).reshape(nj) if nj else np.zeros(0),
+        np.asarray(net.joint_second_moment, float).reshape(nj) if nj else np.zeros(0),
+        *(np.ascontiguousarray(m, np.int64) for m in _node_maps(net)),
+    )
+    if net.face_nodes is None:
+        clearance = (np.zeros((0, 3), np.int64), np.zeros(4, np.int64), False, 0.0, 0)
+    else:
+        p = np.asarray(net.prop_nodes, np.int64)
+        axis0 = np.cross(
+            net.x0_body[p[1]] - net.x0_body[p[0]], net.x0_body[p[2]] - net.x0_body[p[0]]
+        )
+        clearance = (
+            np.ascontiguousarray(geometry.faces(), np.int64),
+            p,
+            bool(axis0[2] < 0),
+            float(net.prop_radius_m),
+            geometry.N_SHELL_NODES,
+        )
+    return members, joint, stresses, clearance
+
+
+def _refine_law(traj: Trajectory) -> tuple:
+    """A string law's arguments of :func:`_refine_stage`: (on, sample times, the samples'
+    (eps_max, broken) history, the strings, their rest lengths and areas, the law's table and
+    unloading), as :func:`_loads_in` reads them (empty arrays without a law)."""
+    net = traj.network
+    law = net.string_law
+    s = np.ascontiguousarray(net.strings, np.int64)
+    if law is None:
+        empty = np.zeros((0, len(s)))
+        return (False, np.ascontiguousarray(traj.t, float), empty, empty.astype(np.bool_), s, np.zeros(len(s)),
+                np.zeros(len(s)), np.zeros(2), np.zeros(2), False, 0.0, 0.0)  # fmt: skip
+    eps_max, broken = _law_history_of(traj)
+    return (
+        True,
+        np.ascontiguousarray(traj.t, float),
+        np.ascontiguousarray(eps_max, float),
+        np.ascontiguousarray(broken, np.bool_),
+        s,
+        np.asarray(net.rest_length[s], float),
+        np.asarray(net.area[s], float),
+        np.asarray(law.strain, float),
+        np.asarray(law.stress_Pa, float),
+        law.unloading == "linear_set",
+        float(law.set_fraction),
+        float(law.break_strain),
+    )
+
+
+@njit(cache=True)
+def _axial_at(kind, total, x, v, t, law, members):  # pragma: no cover - compiled
+    """The axial forces (m, M) that the series ``kind`` of one peak reads at dense-output points
+    (m, N, 3) at times ``t``, in its measure (``total``: with the dampers), the other members'
+    left zero: the strings for a string peak (with the string law's history there,
+    :func:`_law_state_at`), the rods for a rod, node or joint-node peak, none for a bending peak.
+    Each force is :func:`member_forces`' arithmetic in its order (the member kernel's length,
+    Hooke force and damper rate; the law's strain (L - L0) / L0 and force A sigma; then the cable
+    damping (c Ldot F) / sqrt(F^2 + (c Ldot)^2), F the capped spring force), the same bits."""
+    ends, stiffness, rest, floor, damping, cable, is_string, _ = members
+    on, t_s, eps_hist, broken_hist, s_idx, rest_s, area_s, e, s, linear_set, set_f, brk = law
+    m = x.shape[0]
+    out = np.zeros((m, ends.shape[0]))
+    if kind == 0:
+        cols = s_idx
+    elif kind == 1 or kind == 3 or kind == 4:
+        cols = members[7]
+    else:
+        return out
+    n_c = len(cols)
+    length = np.empty((m, n_c))
+    damper = np.empty((m, n_c))
+    for i in range(m):
+        for c in range(n_c):
+            mm = cols[c]
+            p, q = ends[mm, 0], ends[mm, 1]
+            d0, d1, d2 = x[i, q, 0] - x[i, p, 0], x[i, q, 1] - x[i, p, 1], x[i, q, 2] - x[i, p, 2]
+            ell = math.sqrt(d0 * d0 + d1 * d1 + d2 * d2)
+            length[i, c] = ell
+            out[i, mm] = stiffness[mm] * max(ell - rest[mm], floor[mm])
+            if total:
+                w0, w1, w2 = v[i, q, 0] - v[i, p, 0], v[i, q, 1] - v[i, p, 1], v[i, q, 2] - v[i, p, 2]
+                damper[i, c] = damping[mm] * ((w0 * d0 + w1 * d1 + w2 * d2) / ell)
+    if kind == 0 and on:
+        k = np.searchsorted(t_s, t)  # side "left", as _law_state_at
+        eps = np.empty(m * n_c)
+        eps_max = np.empty(m * n_c)
+        broken = np.empty(m * n_c, np.bool_)
+        for i in range(m):
+            ki = min(max(k[i], 0), len(t_s) - 1)
+            for c in range(n_c):
+                eps[i * n_c + c] = (length[i, c] - rest_s[c]) / rest_s[c]
+                eps_max[i * n_c + c] = eps_hist[ki, c]
+                broken[i * n_c + c] = broken_hist[ki, c]
+        sig = _law_kernel(eps, eps_max, broken, e, s, linear_set, set_f, brk)
+        for i in range(m):
+            for c in range(n_c):
+                out[i, cols[c]] = area_s[c] * sig[i * n_c + c]
+    if total:
+        for i in range(m):
+            for c in range(n_c):
+                mm = cols[c]
+                visc = damper[i, c]
+                if cable and is_string[mm]:
+                    f = (1.0 if visc < 0.0 else 2.0) * out[i, mm]
+                    r2 = f * f + visc * visc
+                    inv = 1.0 / math.sqrt(r2) if r2 > 0.0 else 0.0
+                    visc = visc * f * inv
+                out[i, mm] = out[i, mm] + visc
+    return out
+
+
+@njit(cache=True)
+def _job_values(kind, total, x, v, t, law, members, joint, stresses, clearance):  # pragma: no cover
+    """The series ``kind`` (0-4: :func:`stress_from_loads`'s; 5: :data:`CLEARANCE`) of one
+    peak's points in its measure (``total``: dampers and simulated moments; else Hooke forces and
+    the elastic moments |theta| xi_mat), (m, C): only what the series reads is evaluated (the
+    axial forces of :func:`_axial_at`; the joint kernels for the series that read moments, as
+    :func:`_loads_in` asks for them); the rest is left zero and never read."""
+    if kind == 5:
+        faces, props, flip, radius, n_shell = clearance
+        return _clearance_kernel(x, faces, props, flip, radius, n_shell)
+    joints, j_rest, alpha, beta, xi, c, angle_rest, xi_mat = joint
+    m, n_j = x.shape[0], joints.shape[0]
+    tension = _axial_at(kind, total, x, v, t, law, members)
+    moment = np.zeros((m, n_j))
+    if kind >= 2 and n_j > 0:
+        if total:
+            moment = joint_moment_kernel(x, v, joints, j_rest, alpha, beta, xi, c)
+        else:
+            moment = np.abs(_angle_kernel(x, joints, angle_rest)) * xi_mat
+    return _stress_kernel(tension, moment, *stresses)[kind]
+
+
+@njit(cache=True)
+def _refine_stage(x, v, times, lo, hi, woff, u, kind, sign, total, best, best_t, best_row, coff,
+                  keep_rtol, law, members, joint, stresses, clearance):  # fmt: skip  # pragma: no cover - compiled
+    """One refinement stage of every peak: the points ``times`` (each peak's windows ``lo``/``hi``
+    from ``woff``, :data:`REFINE_POINTS` each) and the dense output there (x, v); per peak its
+    series there (:func:`_member_loads`, :func:`_job_values`), the best point and the next
+    windows (:func:`_stage_best`), and its ``best``/``best_t``/``best_row`` raised where the stage
+    found more (in place). Returns the next stage's (lo, hi, woff, times)."""
+    n_job, n_p = len(kind), len(u)
+    new_lo, new_hi = np.empty(len(lo)), np.empty(len(lo))
+    new_off = np.zeros(n_job + 1, np.int64)
+    for j in range(n_job):
+        w0, w1 = woff[j], woff[j + 1]
+        a, b = w0 * n_p, w1 * n_p
+        values = _job_values(kind[j], total[j], x[a:b], v[a:b], times[a:b], law, members, joint,
+                             stresses, clearance)  # fmt: skip
+        tt = np.ascontiguousarray(times[a:b]).reshape(w1 - w0, n_p)
+        value, w, p, nlo, nhi = _stage_best(values, sign[j], tt, lo[w0:w1], hi[w0:w1], keep_rtol)
+        if value > best[j]:
+            best[j], best_t[j] = value, tt[w, p]
+            r = w * n_p + p
+            for col in range(coff[j + 1] - coff[j]):
+                best_row[coff[j] + col] = sign[j] * values[r, col]
+        k = new_off[j]
+        new_lo[k : k + len(nlo)] = nlo
+        new_hi[k : k + len(nhi)] = nhi
+        new_off[j + 1] = k + len(nlo)
+    n_w = new_off[n_job]
+    nxt = np.empty(n_w * n_p)
+    for w in range(n_w):
+        span = new_hi[w] - new_lo[w]
+        for p in range(n_p):
+            nxt[w * n_p + p] = new_lo[w] + span * u[p]
+    return new_lo[:n_w], new_hi[:n_w], new_off, nxt
+
+
+def _refined_peaks_reference(
+    traj: Trajectory, jobs: list, measure: str = DEFAULT_STRESS_MEASURE, margin: float | None = None
+) -> list[tuple[float, float, int]]:
+    """:func:`_refined_peaks` in Python: a stage's grids of every peak, in both measures, go
+    through one dense-output and member-force evaluation (:func:`_loads_in`), the stresses once
+    per stage and measure, one compiled best-point call per peak (:func:`_stage_best`); any
+    ``pick`` (a callable too). The reference of the compiled refinement."""
     t = traj.t
     out, state = [], []
     for series, pick, sign, *own in jobs:
@@ -590,14 +860,16 @@ def _refined_peaks(
         rows = {m: np.zeros(bounds[-1], bool) for m in measures}  # where a job reads moments
         span = {}  # per measure, the points of its jobs: [first, last)
         for (_, pick, _, meas, *_), a, b in zip(state, bounds[:-1], bounds[1:]):
-            rows[meas][a:b] = pick not in _AXIAL_ONLY
+            rows[meas][a:b] = pick not in _AXIAL_ONLY and pick != CLEARANCE
             span[meas] = (min(span.get(meas, (a, b))[0], a), b)
         x, loads = _loads_in(traj, np.concatenate([g.ravel() for g in grids]), measures, rows)
         stresses = {}  # stress_from_loads over a measure's points, once per stage and measure
         following = []
         for (i, pick, sign, meas, lo, hi), tt, a, b in zip(state, grids, bounds[:-1], bounds[1:]):
             tension, moment = loads[meas]
-            if isinstance(pick, int):
+            if pick == CLEARANCE:
+                values = prop_clearance(traj.network, x[a:b])
+            elif isinstance(pick, int):
                 first, last = span[meas]
                 if meas not in stresses:
                     stresses[meas] = stress_from_loads(
@@ -833,7 +1105,7 @@ def _stress_peaks(traj: Trajectory, hist: StressHistory, measure: str) -> tuple:
     }
     extra = {}
     if hist.clearance is not None:  # a smallest value: the peak of its negative, refined alike
-        extra["clearance"] = (hist.clearance, lambda x, *_: prop_clearance(net, x), -1.0)
+        extra["clearance"] = (hist.clearance, CLEARANCE, -1.0)
     other = STRESS_MEASURES[1 - STRESS_MEASURES.index(measure)]
     other_hist = stress_history(traj, other, clearance=False)
     other_series = {"bending": (other_hist.bending, 2), "node": (other_hist.node, 4)}

@@ -13,9 +13,12 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Callable
 
-import numpy as np
+import math
 
-from .forces import broken_strings, joint_moments, member_forces
+import numpy as np
+from numba import njit
+
+from .forces import _joint_constants, broken_strings, member_forces
 from .frames import attitude_matrix
 from .network import Network, build_network
 from .properties import ALLOWABLE, with_properties
@@ -75,7 +78,7 @@ class Trajectory:
         if joint_moment is not None:
             moment = np.asarray(joint_moment, float)
         elif len(net.joints):
-            moment, _, _ = joint_moments(net, x, v)
+            moment = joint_moment_magnitudes(net, x, v)
         else:
             moment = np.zeros((len(t), 0))
         if net.string_law is not None:  # which strings broke, and when (the report says)
@@ -324,3 +327,61 @@ def load(path: str | Path, net: Network | None = None) -> Trajectory:
         status=str(data["status"]),
         extras=data["extras"],
     )
+
+
+def joint_moment_magnitudes(net: Network, x: np.ndarray, v: np.ndarray) -> np.ndarray:
+    """``forces.joint_moments(net, x, v)[0]``, the moment magnitudes (..., J) N m, to the bit,
+    without the end forces (two (..., J, 3) arrays a trajectory never reads; on the N = 16 beam
+    layout they are most of the joint kernel's time): :func:`joint_moment_kernel`."""
+    nj = len(net.joints)
+    x, v = np.asarray(x, float), np.asarray(v, float)
+    lead = x.shape[:-2]
+    flat = (-1, net.n_nodes, 3)
+    mag = joint_moment_kernel(
+        np.ascontiguousarray(x.reshape(flat)),
+        np.ascontiguousarray(np.broadcast_to(v, x.shape).reshape(flat)),
+        np.asarray(net.joints),
+        *_joint_constants(net),
+    )
+    return mag.reshape(lead + (nj,))
+
+
+@njit(cache=True)
+def joint_moment_kernel(x, v, joints, rest, alpha, beta, xi, c):  # pragma: no cover - compiled
+    """The moment magnitudes (T, J) of ``forces._joint_kernel``: its arithmetic, in its order,
+    without the end forces (tests/test_analysis_kernels.py holds the two to the bit)."""
+    n_t, n_j = x.shape[0], joints.shape[0]
+    mag = np.empty((n_t, n_j))
+    u, w, du, dw = np.empty(3), np.empty(3), np.empty(3), np.empty(3)
+    cr, rel = np.empty(3), np.empty(3)
+    for t in range(n_t):
+        for q in range(n_j):
+            b, m, e = joints[q, 0], joints[q, 1], joints[q, 2]
+            for k in range(3):
+                u[k] = x[t, b, k] - x[t, m, k]
+                w[k] = x[t, e, k] - x[t, m, k]
+                du[k] = v[t, b, k] - v[t, m, k]
+                dw[k] = v[t, e, k] - v[t, m, k]
+            uu = u[0] * u[0] + u[1] * u[1] + u[2] * u[2]
+            ww = w[0] * w[0] + w[1] * w[1] + w[2] * w[2]
+            uw = u[0] * w[0] + u[1] * w[1] + u[2] * w[2]
+            inv_u, inv_w = 1.0 / uu, 1.0 / ww
+            for k in range(3):
+                k1, k2 = (k + 1) % 3, (k + 2) % 3
+                cr[k] = u[k1] * w[k2] - u[k2] * w[k1]
+                rel[k] = (w[k1] * dw[k2] - w[k2] * dw[k1]) * inv_w - (
+                    u[k1] * du[k2] - u[k2] * du[k1]
+                ) * inv_u
+            sin_lulw = math.sqrt(cr[0] * cr[0] + cr[1] * cr[1] + cr[2] * cr[2])
+            phi = math.atan2(sin_lulw, uw)
+            den = sin_lulw + 1e-300
+            n0, n1, n2 = cr[0] / den, cr[1] / den, cr[2] / den
+            theta2 = alpha[q] * (math.pi - phi) ** 2
+            c_axis = c[q] * theta2 / (theta2 + beta[q])
+            along = rel[0] * n0 + rel[1] * n1 + rel[2] * n2
+            lead = xi[q] * (phi - rest[q]) + c_axis * along
+            m0 = lead * n0 + (c[q] - c_axis) * rel[0]
+            m1 = lead * n1 + (c[q] - c_axis) * rel[1]
+            m2 = lead * n2 + (c[q] - c_axis) * rel[2]
+            mag[t, q] = math.sqrt(m0 * m0 + m1 * m1 + m2 * m2)
+    return mag

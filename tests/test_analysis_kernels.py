@@ -244,6 +244,7 @@ def test_the_refinement_reads_joint_moments_only_where_a_peak_needs_them(layout,
         spec = spec.with_rod_segments(16)
     net = build_network(spec)
     traj = simulate(net, drop_scenario(spec, height_m=3.25, attitude=parse_attitude("roll=30")))
+    monkeypatch.setattr(stress, "_refined_peaks", stress._refined_peaks_reference)  # _loads_in's
     loads_in = stress._loads_in
     asked = []
 
@@ -259,3 +260,85 @@ def test_the_refinement_reads_joint_moments_only_where_a_peak_needs_them(layout,
         assert got == want, m
     rows = [r for r in asked if r is not None]
     assert rows and all(0 < r["elastic"].sum() < len(r["elastic"]) for r in rows)
+
+
+@pytest.mark.parametrize("name", list(NETS))
+def test_the_trajectorys_joint_moments_are_the_joint_kernels_to_the_bit(name):
+    """``trajectory.joint_moment_magnitudes`` (the moments without the end forces, what
+    ``Trajectory.from_states`` stores) is ``forces.joint_moments``' magnitude exactly, over a
+    history and for one state."""
+    from tensegrity_mj.trajectory import joint_moment_magnitudes
+
+    net = NETS[name]
+    x, v = _states(net, spread=2e-2)
+    want = forces.joint_moments(net, x, v)[0]
+    assert want.shape == (len(x), len(net.joints)) and np.all(want > 0)
+    assert np.array_equal(joint_moment_magnitudes(net, x, v), want)
+    assert np.array_equal(joint_moment_magnitudes(net, x[3], v[3]), want[3])
+
+
+def _refinement_cases():
+    """Trajectories with dense output that exercise every branch of the compiled refinement:
+    lumped Table I wall cases (tensegrity with its propeller clearance, prop guard with angled
+    joints), a beam layout (N = 16), and a string law with the cable damping law."""
+    from tensegrity_mj.analytic.solver import simulate
+    from tensegrity_mj.frames import parse_attitude
+    from tensegrity_mj.scenario import drop_scenario, wall_scenario
+
+    table1, exp = load_spec("table1"), load_spec("experimental_vehicle").with_rod_segments(16)
+    law = load_spec("reference_wall").with_string_law("catalog")
+    wall = wall_scenario(table1, speed_mps=5.0, attitude=parse_attitude("yaw=30,roll=20"))
+    return {
+        "tensegrity": simulate(NETS["tensegrity"], wall, kernel="numba"),
+        "prop guard": simulate(NETS["prop guard"], wall, kernel="numba"),
+        "beams N = 16": simulate(
+            NETS["beams N = 16"],
+            drop_scenario(exp, height_m=7.0, attitude=parse_attitude("roll=30")),
+            kernel="numba",
+        ),
+        "string law, cable damping": simulate(
+            NETS["string law, cable damping"],
+            wall_scenario(law, speed_mps=9.0, attitude=parse_attitude("yaw=-90,roll=45")),
+            kernel="numba",
+        ),
+    }
+
+
+REFINEMENT_CASES = {}
+
+
+@pytest.mark.parametrize("name", list(NETS))
+def test_the_compiled_refinement_is_the_reference_to_the_bit(name, monkeypatch):
+    """The refinement as one compiled call a stage (``stress._refine_stage``: the axial forces
+    and joint moments each peak reads, stresses, best points, next windows) finds the same peaks,
+    times and members as the reference (``stress._refined_peaks_reference``: Python over the
+    shared force kernels), to the bit, in both measures; and it is the path the analysis takes,
+    and it raises peaks above the samples (so the comparison is not of unrefined samples)."""
+    if not REFINEMENT_CASES:
+        REFINEMENT_CASES.update(_refinement_cases())
+    traj = REFINEMENT_CASES[name]
+    stages = []
+    stage = stress._refine_stage
+
+    def counted(*args):
+        stages.append(args[2].size)
+        return stage(*args)
+
+    monkeypatch.setattr(stress, "_refine_stage", counted)
+    compiled = {m: stress.analyze(traj, measure=m) for m in stress.STRESS_MEASURES}
+    assert len(stages) == 2 * stress.REFINE_STAGES and min(stages) > 0
+    monkeypatch.setattr(stress, "_refined_peaks", stress._refined_peaks_reference)
+    for m, rep in compiled.items():
+        got, want = rep.to_dict(), stress.analyze(traj, measure=m).to_dict()
+        got["solve_time_s"] = want["solve_time_s"]
+        assert got == want, m
+    raised = [
+        (m, key)
+        for m, rep in compiled.items()
+        for key in ("string", "rod", "bending", "node")
+        if getattr(stress.stress_history(traj, m), key).size
+        and rep.peaks[f"{key}_stress_Pa"] > getattr(stress.stress_history(traj, m), key).max()
+    ]
+    assert len(raised) >= 3, raised
+    if name == "string law, cable damping":
+        assert traj.network.string_law is not None and ("total", "string") in raised
