@@ -33,16 +33,14 @@ from .forces import (
     _joint_constants,
     _law_kernel,
     _slack_floor,
-    broken_strings,
     joint_angles,
     joint_moments,
     law_history,
     member_forces,
-    member_lengths,
     string_strain,
 )
 from .network import Network
-from .trajectory import Trajectory, joint_moment_kernel
+from .trajectory import Trajectory, joint_moment_kernel, strings_broken
 
 MAX_MODEL_STRAIN = 0.10
 """Member strain |L - L0| / L0 beyond which a run has left the model's linear-spring,
@@ -377,12 +375,10 @@ def _law_state_at(traj: Trajectory, t: np.ndarray):
 def _law_history_of(traj: Trajectory) -> tuple[np.ndarray, np.ndarray]:
     """The samples' string-law history (:func:`law_history`), computed once per trajectory (every
     refinement stage reads it)."""
-    cached = traj.cache.get("law_history")
-    if cached is None:
-        net = traj.network
-        cached = law_history(net, string_strain(net, member_lengths(net, traj.x)))
-        traj.cache["law_history"] = cached
-    return cached
+    net = traj.network
+    return traj.derived(
+        "law_history", lambda: law_history(net, string_strain(net, traj.member_lengths))
+    )
 
 
 def _loads_at(traj: Trajectory, t: np.ndarray, measure: str):
@@ -693,9 +689,10 @@ def _refine_law(traj: Trajectory) -> tuple:
     law = net.string_law
     s = np.ascontiguousarray(net.strings, np.int64)
     if law is None:
-        empty = np.zeros((0, len(s)))
-        return (False, np.ascontiguousarray(traj.t, float), empty, empty.astype(np.bool_), s, np.zeros(len(s)),
-                np.zeros(len(s)), np.zeros(2), np.zeros(2), False, 0.0, 0.0)  # fmt: skip
+        empty, zeros = np.zeros((0, len(s))), np.zeros(len(s))
+        t = np.ascontiguousarray(traj.t, float)
+        return (False, t, empty, empty.astype(np.bool_), s, zeros, zeros, np.zeros(2),
+                np.zeros(2), False, 0.0, 0.0)  # fmt: skip
     eps_max, broken = _law_history_of(traj)
     return (
         True,
@@ -744,7 +741,11 @@ def _axial_at(kind, total, x, v, t, law, members):  # pragma: no cover - compile
             length[i, c] = ell
             out[i, mm] = stiffness[mm] * max(ell - rest[mm], floor[mm])
             if total:
-                w0, w1, w2 = v[i, q, 0] - v[i, p, 0], v[i, q, 1] - v[i, p, 1], v[i, q, 2] - v[i, p, 2]
+                w0, w1, w2 = (
+                    v[i, q, 0] - v[i, p, 0],
+                    v[i, q, 1] - v[i, p, 1],
+                    v[i, q, 2] - v[i, p, 2],
+                )
                 damper[i, c] = damping[mm] * ((w0 * d0 + w1 * d1 + w2 * d2) / ell)
     if kind == 0 and on:
         k = np.searchsorted(t_s, t)  # side "left", as _law_state_at
@@ -799,10 +800,10 @@ def _job_values(kind, total, x, v, t, law, members, joint, stresses, clearance):
 
 @njit(cache=True)
 def _refine_stage(x, v, times, lo, hi, woff, u, kind, sign, total, best, best_t, best_row, coff,
-                  keep_rtol, law, members, joint, stresses, clearance):  # fmt: skip  # pragma: no cover - compiled
+                  keep, law, members, joint, stresses, clearance):  # fmt: skip # pragma: no cover
     """One refinement stage of every peak: the points ``times`` (each peak's windows ``lo``/``hi``
     from ``woff``, :data:`REFINE_POINTS` each) and the dense output there (x, v); per peak its
-    series there (:func:`_member_loads`, :func:`_job_values`), the best point and the next
+    series there (:func:`_job_values`), the best point and the next
     windows (:func:`_stage_best`), and its ``best``/``best_t``/``best_row`` raised where the stage
     found more (in place). Returns the next stage's (lo, hi, woff, times)."""
     n_job, n_p = len(kind), len(u)
@@ -814,7 +815,7 @@ def _refine_stage(x, v, times, lo, hi, woff, u, kind, sign, total, best, best_t,
         values = _job_values(kind[j], total[j], x[a:b], v[a:b], times[a:b], law, members, joint,
                              stresses, clearance)  # fmt: skip
         tt = np.ascontiguousarray(times[a:b]).reshape(w1 - w0, n_p)
-        value, w, p, nlo, nhi = _stage_best(values, sign[j], tt, lo[w0:w1], hi[w0:w1], keep_rtol)
+        value, w, p, nlo, nhi = _stage_best(values, sign[j], tt, lo[w0:w1], hi[w0:w1], keep)
         if value > best[j]:
             best[j], best_t[j] = value, tt[w, p]
             r = w * n_p + p
@@ -1194,7 +1195,7 @@ def _strain_warnings(traj: Trajectory) -> tuple[float, list[str]]:
     """The largest member strain of the run and, beyond :data:`MAX_MODEL_STRAIN`, the warning that
     the run has left the model's assumptions."""
     net = traj.network
-    stretch = (member_lengths(net, traj.x) - net.rest_length) / net.rest_length
+    stretch = (traj.member_lengths - net.rest_length) / net.rest_length
     strain = np.where(
         net.is_string, np.maximum(stretch, 0.0), np.abs(stretch)
     )  # a slack string is unstrained
@@ -1246,7 +1247,9 @@ def _report_info(traj: Trajectory, measure: str, max_stress_time_s: float) -> di
     }
     if net.string_law is not None:  # the tabulated law, and which strings it broke and when
         info["string_law"] = f"{net.string_law.material} (catalog, {net.string_law.unloading})"
-        info["strings_broken"] = broken_strings(net, traj.t, traj.x)
+        info["strings_broken"] = traj.derived(
+            "strings_broken", lambda: strings_broken(net, traj.t, traj.member_lengths)
+        )
     if traj.extras.get("compile_time_s"):  # the node model's first run: not part of solve_time_s
         info["compile_time_s"] = float(traj.extras["compile_time_s"])
     if net.spec is not None and net.spec.properties != "allowable":  # --properties best-estimate

@@ -8,17 +8,23 @@ with, so :func:`load` reopens it on its own; a file written before the embedding
 from __future__ import annotations
 
 import json
+import math
 import zipfile
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Callable
 
-import math
-
 import numpy as np
 from numba import njit
 
-from .forces import _joint_constants, broken_strings, member_forces
+from .forces import (
+    _joint_constants,
+    _law_elastic,
+    _slack_floor,
+    cable_damping,
+    member_lengths,
+    string_strain,
+)
 from .frames import attitude_matrix
 from .network import Network, build_network
 from .properties import ALLOWABLE, with_properties
@@ -72,20 +78,24 @@ class Trajectory:
         """Build a trajectory from node states, computing member and joint loads with the shared
         force code (``tensegrity_mj.forces``); ``joint_moment`` (T, J), if given, is taken as is
         (a backend that knows the moments it applied)."""
-        x = np.asarray(x, float)
-        v = np.asarray(v, float)
-        elastic, damping, _ = member_forces(net, x, v)
+        x = np.ascontiguousarray(x, float)  # every kernel reads them: one copy, here
+        v = np.ascontiguousarray(v, float)
+        elastic, damping, length = member_loads(net, x, v)
         if joint_moment is not None:
             moment = np.asarray(joint_moment, float)
         elif len(net.joints):
             moment = joint_moment_magnitudes(net, x, v)
         else:
             moment = np.zeros((len(t), 0))
+        t = np.asarray(t, float)
         if net.string_law is not None:  # which strings broke, and when (the report says)
-            kw["extras"] = {**kw.get("extras", {}), "strings_broken": broken_strings(net, t, x)}
-        return cls(
+            kw["extras"] = {
+                **kw.get("extras", {}),
+                "strings_broken": strings_broken(net, t, length),
+            }
+        out = cls(
             network=net,
-            t=np.asarray(t, float),
+            t=t,
             x=x,
             v=v,
             member_tension=elastic,
@@ -94,6 +104,24 @@ class Trajectory:
             contact_force=np.asarray(contact_force, float),
             **kw,
         )
+        out.cache["member_lengths"] = (x, length)
+        return out
+
+    def derived(self, key: str, compute: Callable):
+        """``compute()``, a value derived from the samples, computed once per trajectory and kept
+        in :attr:`cache` under ``key``; recomputed when ``x`` is another array (a trajectory
+        copied with ``dataclasses.replace`` shares the cache but not its states)."""
+        entry = self.cache.get(key)
+        if entry is None or entry[0] is not self.x:
+            entry = (self.x, compute())
+            self.cache[key] = entry
+        return entry[1]
+
+    @property
+    def member_lengths(self) -> np.ndarray:
+        """(T, M) member lengths at the samples (m), ``forces.member_lengths`` to the bit, from
+        the member kernel's run of :meth:`from_states` where it made the trajectory."""
+        return self.derived("member_lengths", lambda: member_lengths(self.network, self.x))
 
     @property
     def com_velocity(self) -> np.ndarray:
@@ -385,3 +413,61 @@ def joint_moment_kernel(x, v, joints, rest, alpha, beta, xi, c):  # pragma: no c
             m2 = lead * n2 + (c[q] - c_axis) * rel[2]
             mag[t, q] = math.sqrt(m0 * m0 + m1 * m1 + m2 * m2)
     return mag
+
+
+def member_loads(net: Network, x: np.ndarray, v: np.ndarray) -> tuple:
+    """(elastic, damping, length) (T, M) at the samples (T, N, 3): ``forces.member_forces``'
+    elastic and damper forces to the bit (the string law over the samples' own history, then the
+    cable damping law), and the lengths it computes on the way, without its unit vectors (which
+    a trajectory does not keep): :func:`_member_loads_kernel`."""
+    elastic, damping, length = _member_loads_kernel(
+        np.ascontiguousarray(x, float),
+        np.ascontiguousarray(v, float),
+        net.members,
+        np.broadcast_to(np.asarray(net.stiffness, float), (net.n_members,)),
+        np.asarray(net.rest_length, float),
+        _slack_floor(net),
+        np.broadcast_to(np.asarray(net.damping, float), (net.n_members,)),
+    )
+    if net.string_law is not None:
+        elastic = _law_elastic(net, length, elastic, None)
+    if net.string_damping_law == "cable":
+        damping = np.where(net.is_string, cable_damping(elastic, damping)[0], damping)
+    return elastic, damping, length
+
+
+@njit(cache=True)
+def _member_loads_kernel(x, v, ends, stiffness, rest, floor, damping):  # pragma: no cover
+    """``forces._member_kernel``'s elastic force, damper force and length, its arithmetic in its
+    order, without the unit vectors."""
+    n_t, n_m = x.shape[0], ends.shape[0]
+    lengths = np.empty((n_t, n_m))
+    elastic = np.empty((n_t, n_m))
+    damper = np.empty((n_t, n_m))
+    for t in range(n_t):
+        for m in range(n_m):
+            i, j = ends[m, 0], ends[m, 1]
+            d0, d1, d2 = x[t, j, 0] - x[t, i, 0], x[t, j, 1] - x[t, i, 1], x[t, j, 2] - x[t, i, 2]
+            w0, w1, w2 = v[t, j, 0] - v[t, i, 0], v[t, j, 1] - v[t, i, 1], v[t, j, 2] - v[t, i, 2]
+            length = math.sqrt(d0 * d0 + d1 * d1 + d2 * d2)
+            lengths[t, m] = length
+            elastic[t, m] = stiffness[m] * max(length - rest[m], floor[m])
+            damper[t, m] = damping[m] * ((w0 * d0 + w1 * d1 + w2 * d2) / length)
+    return elastic, damper, lengths
+
+
+def strings_broken(net: Network, t: np.ndarray, length: np.ndarray) -> list[dict]:
+    """``forces.broken_strings(net, t, x)`` from the samples' member lengths (T, M): the strings
+    a run broke, in order of the sample where each reached the law's break strain."""
+    if net.string_law is None or len(t) == 0:
+        return []
+    eps = string_strain(net, length)
+    hit = eps >= net.string_law.break_strain
+    out = []
+    for col in np.flatnonzero(hit.any(axis=0)):
+        k = int(np.argmax(hit[:, col]))
+        m = int(net.strings[col])
+        out.append(
+            {"string": net.member_names[m], "t_s": float(t[k]), "strain": float(eps[k, col])}
+        )
+    return sorted(out, key=lambda r: r["t_s"])

@@ -342,3 +342,42 @@ def test_the_compiled_refinement_is_the_reference_to_the_bit(name, monkeypatch):
     assert len(raised) >= 3, raised
     if name == "string law, cable damping":
         assert traj.network.string_law is not None and ("total", "string") in raised
+
+
+@pytest.mark.parametrize("name", list(NETS))
+def test_the_trajectorys_member_loads_are_member_forces_to_the_bit(name):
+    """``trajectory.member_loads`` (what ``Trajectory.from_states`` stores: no unit vectors, the
+    lengths kept for the analysis) gives ``forces.member_forces``' elastic and damper forces and
+    ``forces.member_lengths`` exactly, with a string law over the samples' history and the cable
+    damping law; the broken strings from those lengths are ``forces.broken_strings``'."""
+    from tensegrity_mj.trajectory import member_loads, strings_broken
+
+    net = NETS[name]
+    x, v = _states(net, spread=2e-2 if net.string_law is not None else 3e-3)
+    elastic, damping, length = member_loads(net, x, v)
+    want = forces.member_forces(net, x, v)
+    assert np.array_equal(elastic, want[0]) and np.array_equal(damping, want[1])
+    assert np.array_equal(length, forces.member_lengths(net, x))
+    t = np.linspace(0.0, 1e-2, len(x))
+    assert strings_broken(net, t, length) == forces.broken_strings(net, t, x)
+    if net.string_law is not None:
+        assert forces.broken_strings(net, t, x)  # the spread breaks some strings
+
+
+def test_a_trajectorys_derived_values_follow_its_states():
+    """``Trajectory.derived`` keeps a value per trajectory, and a copy with other states (which
+    shares the cache dict) computes its own: the member lengths of the copy are the copy's."""
+    import dataclasses as dc
+
+    from tensegrity_mj.trajectory import Trajectory
+
+    net = NETS["tensegrity"]
+    x, v = _states(net, samples=5)
+    traj = Trajectory.from_states(
+        net, np.arange(5.0), x, v, np.zeros_like(x), scenario=None, backend="analytic"
+    )
+    assert np.array_equal(traj.member_lengths, forces.member_lengths(net, x))
+    moved = dc.replace(traj, x=x * 1.01)
+    assert moved.cache is traj.cache
+    assert np.array_equal(moved.member_lengths, forces.member_lengths(net, x * 1.01))
+    assert np.array_equal(traj.member_lengths, forces.member_lengths(net, x))
