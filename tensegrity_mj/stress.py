@@ -579,21 +579,58 @@ def _refined_peaks(
     Python over the shared force kernels, the reference it is tested against, to the bit."""
     if not all(isinstance(job[1], int) for job in jobs):
         return _refined_peaks_reference(traj, jobs, measure, margin)
-    t = traj.t
+    t = np.ascontiguousarray(traj.t, float)
+    margin = PEAK_MARGIN if margin is None else margin
     out, state = [], []
     for series, pick, sign, *own in jobs:
-        flat = sign * series
-        k, col = np.unravel_index(int(np.argmax(flat)), flat.shape)
-        out.append([float(flat[k, col]), float(t[k]), flat[k]])
-        if traj.dense is None or len(t) < 2:
-            continue
-        ks = _candidate_samples(flat, PEAK_MARGIN if margin is None else margin)
-        lo = t[np.maximum(ks - REFINE_REACH, 0)]
-        hi = t[np.minimum(ks + REFINE_REACH, len(t) - 1)]
-        state.append((len(out) - 1, pick, sign, own[0] if own else measure, lo, hi))
+        series = np.ascontiguousarray(series, float)
+        found = _sample_peak(series, float(sign), margin, REFINE_REACH, t) if series.size else None
+        if found is None or found[0] != found[0]:  # empty or NaN: numpy's own rules
+            return _refined_peaks_reference(traj, jobs, measure, margin)
+        value, k, row, lo, hi = found
+        out.append([value, float(t[k]), row])
+        if traj.dense is not None and len(t) >= 2:
+            state.append((len(out) - 1, pick, sign, own[0] if own else measure, lo, hi))
     if state:
         _refine_compiled(traj, out, state)
     return [(job[2] * v, tb, _tie_column(row, v)) for (v, tb, row), job in zip(out, jobs)]
+
+
+@njit(cache=True)
+def _sample_peak(series, sign, margin, reach, t):  # pragma: no cover - compiled
+    """The largest sample of ``sign`` x ``series`` (T, C) and its refinement windows: (value,
+    sample, the row there, lo, hi), lo and hi the times ``reach`` samples either side of every
+    candidate (:func:`_candidate_kernel`'s rule on the signed series): ``np.argmax``'s first
+    maximum, the products and the threshold top - margin |top| of the numpy steps, to the bit.
+    The value is NaN where a sample is (the caller then takes numpy's path)."""
+    n_t, n_c = series.shape
+    top, at = sign * series[0, 0], 0
+    for k in range(n_t):
+        for c in range(n_c):
+            v = sign * series[k, c]
+            if v != v:
+                return math.nan, 0, np.empty(0), np.empty(0), np.empty(0)
+            if v > top:
+                top, at = v, k * n_c + c
+    k_top = at // n_c
+    row = np.empty(n_c)
+    for c in range(n_c):
+        row[c] = sign * series[k_top, c]
+    threshold = top - margin * abs(top)
+    mark = np.zeros(n_t, np.bool_)
+    for k in range(n_t):
+        for c in range(n_c):
+            v = sign * series[k, c]
+            if v >= threshold and (k == 0 or v >= sign * series[k - 1, c]):
+                if k == n_t - 1 or v > sign * series[k + 1, c]:
+                    mark[k] = True
+                    break
+    ks = np.flatnonzero(mark)
+    lo, hi = np.empty(len(ks)), np.empty(len(ks))
+    for i in range(len(ks)):
+        lo[i] = t[max(ks[i] - reach, 0)]
+        hi[i] = t[min(ks[i] + reach, n_t - 1)]
+    return top, k_top, row, lo, hi
 
 
 def _refine_compiled(traj: Trajectory, out: list, state: list) -> None:
@@ -795,7 +832,50 @@ def _job_values(kind, total, x, v, t, law, members, joint, stresses, clearance):
             moment = joint_moment_kernel(x, v, joints, j_rest, alpha, beta, xi, c)
         else:
             moment = np.abs(_angle_kernel(x, joints, angle_rest)) * xi_mat
-    return _stress_kernel(tension, moment, *stresses)[kind]
+    return _series_kernel(kind, tension, moment, *stresses)
+
+
+@njit(cache=True)
+def _series_kernel(kind, tension, moment, s_idx, r_idx, a_s, a_r, radius, second, rods_at,
+                   joints_at, rods_at_joint):  # fmt: skip  # pragma: no cover - compiled
+    """The series ``kind`` of :func:`_stress_kernel` alone (0 string, 1 rod, 2 bending, 3 joint
+    node, 4 node), its expressions: the same bits."""
+    n_t, n_r, n_j = tension.shape[0], len(r_idx), len(second)
+    width = (len(s_idx), n_r, n_j, n_j, len(rods_at))[kind]
+    out = np.empty((n_t, width))
+    abs_rod = np.zeros(n_r + 1)  # the last entry: the padding column's zero
+    bend = np.zeros(n_j + 1)
+    for t in range(n_t):
+        if kind == 0:
+            for c in range(width):
+                out[t, c] = max(tension[t, s_idx[c]], 0.0) / a_s[c]
+            continue
+        for c in range(n_r):
+            abs_rod[c] = abs(-tension[t, r_idx[c]] / a_r[c])
+            if kind == 1:
+                out[t, c] = -tension[t, r_idx[c]] / a_r[c]
+        if kind == 1:
+            continue
+        for q in range(n_j):
+            bend[q] = moment[t, q] * radius[q] / second[q]
+            if kind == 2:
+                out[t, q] = bend[q]
+        if kind == 4:
+            for i in range(width):
+                top_r = abs_rod[rods_at[i, 0]]
+                for k in range(1, rods_at.shape[1]):
+                    top_r = max(top_r, abs_rod[rods_at[i, k]])
+                top_b = bend[joints_at[i, 0]]
+                for k in range(1, joints_at.shape[1]):
+                    top_b = max(top_b, bend[joints_at[i, k]])
+                out[t, i] = top_r + top_b
+        elif kind == 3:
+            for q in range(n_j):
+                top_r = abs_rod[rods_at_joint[q, 0]]
+                for k in range(1, rods_at_joint.shape[1]):
+                    top_r = max(top_r, abs_rod[rods_at_joint[q, k]])
+                out[t, q] = bend[q] + top_r
+    return out
 
 
 @njit(cache=True)
