@@ -381,3 +381,38 @@ def test_a_trajectorys_derived_values_follow_its_states():
     assert moved.cache is traj.cache
     assert np.array_equal(moved.member_lengths, forces.member_lengths(net, x * 1.01))
     assert np.array_equal(traj.member_lengths, forces.member_lengths(net, x))
+
+
+@pytest.mark.parametrize("name", list(NETS))
+def test_one_series_of_the_stresses_is_the_numpy_stresses_to_the_bit(name):
+    """``stress._series_kernel`` (the one series a refinement peak reads) is that series of
+    ``stress.stress_from_loads_numpy`` exactly, for each of the five."""
+    net = NETS[name]
+    x, v = _states(net, spread=2e-2)
+    tension = forces.member_forces(net, x, v)[0]
+    moment = forces.joint_moments(net, x, v)[0]
+    want = stress.stress_from_loads_numpy(net, tension, moment)
+    consts = stress._refine_constants(net)[2]
+    for kind, series in enumerate(want):
+        got = stress._series_kernel(kind, tension, moment, *consts)
+        assert got.shape == series.shape and np.array_equal(got, series), kind
+
+
+def test_a_peaks_sample_and_windows_are_numpys():
+    """``stress._sample_peak`` finds ``np.argmax``'s first maximum of the signed series, its row,
+    and the windows of ``_candidate_samples_numpy``'s candidates, on series with ties, plateaus
+    and a minimum (sign -1); a NaN gives NaN (the caller then takes numpy's path)."""
+    rng = np.random.default_rng(3)
+    t = np.cumsum(rng.uniform(0.5, 1.5, 60))
+    series = np.round(rng.normal(size=(60, 5)), 1)  # rounded: ties and plateaus
+    for sign in (1.0, -1.0):
+        flat = sign * series
+        k, col = np.unravel_index(int(np.argmax(flat)), flat.shape)
+        value, k_top, row, lo, hi = stress._sample_peak(series, sign, 0.3, 2, t)
+        ks = stress._candidate_samples_numpy(flat, 0.3)
+        assert (value, k_top) == (flat[k, col], k) and np.array_equal(row, flat[k])
+        assert len(ks) > 3
+        assert np.array_equal(lo, t[np.maximum(ks - 2, 0)])
+        assert np.array_equal(hi, t[np.minimum(ks + 2, len(t) - 1)])
+    series[7, 2] = np.nan
+    assert np.isnan(stress._sample_peak(series, 1.0, 0.3, 2, t)[0])
