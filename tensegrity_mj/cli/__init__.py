@@ -18,6 +18,7 @@ in ``args.given`` (``{dest: "--flag"}``), so a command can refuse two that do no
 from __future__ import annotations
 
 import argparse
+import gc
 import sys
 
 from .. import __version__
@@ -62,6 +63,21 @@ def _chosen_subparser(parser: argparse.ArgumentParser, args) -> argparse.Argumen
         parser = sub.choices[name]
 
 
+_FROZEN = []
+
+
+def _freeze_imports() -> None:
+    """Move the objects alive now (the imported libraries': NumPy, SciPy, Numba, MuJoCo,
+    Matplotlib, some 150 000) out of the cyclic garbage collector's sight, once per process.
+    Every full collection walks them otherwise: about 1 ms a collection, and a study case's
+    analysis triggers about one (docs/stress.md, "The refinement compiled"). They live as long as
+    the process; nothing is computed differently. Once only: a second call (a test calling
+    :func:`main` again) would also pin whatever the first run left."""
+    if not _FROZEN:  # no gc.collect() first: 60 ms at start-up, and it finds nothing to free
+        gc.freeze()
+        _FROZEN.append(True)
+
+
 def main(argv: list[str] | None = None) -> int:
     argv = sys.argv[1:] if argv is None else list(argv)
     parser = build_parser()
@@ -69,6 +85,7 @@ def main(argv: list[str] | None = None) -> int:
     if unknown:  # the subcommand's usage line, not the top level's
         _chosen_subparser(parser, args).error(f"unrecognized arguments: {' '.join(unknown)}")
     args.given = typed_options(build_parser(), argv)
+    _freeze_imports()
     try:
         return int(args.func(args) or 0)
     except (SpecError, UserError, ValueError) as exc:
