@@ -1314,7 +1314,7 @@ def _report_info(traj: Trajectory, measure: str, max_stress_time_s: float) -> di
         "stress_measure": measure,
         "bending_stiffness_factor": net.bending_stiffness_factor,
         "bending_factors": net.bending_factors,
-        "buckling_stress_Pa": report_number(net.buckling_stress[net.rods].min()),
+        "buckling_stress_Pa": report_number(_rod_buckling_stress(net).min()),
         "allowable_Pa": {
             "string": (
                 report_number(string_design_material(net).yield_strength_Pa)
@@ -1335,6 +1335,15 @@ def _report_info(traj: Trajectory, measure: str, max_stress_time_s: float) -> di
     if net.spec is not None and net.spec.properties != "allowable":  # --properties best-estimate
         info["properties"] = net.spec.properties
     return info
+
+
+@lru_cache(maxsize=128)
+def _rod_buckling_stress(net: Network) -> np.ndarray:
+    """``net.buckling_stress`` of the rod pieces (``net.rods`` order), once per design: a limit
+    search reads it at every drop's touchdown and every report."""
+    out = net.buckling_stress[net.rods]
+    out.flags.writeable = False
+    return out
 
 
 def utilisation_history(
@@ -1369,7 +1378,7 @@ def utilisation_history(
             sf.string_factor * string / string_design_material(net).yield_strength_Pa
         )
     r_y = net.rod_material.yield_strength_Pa
-    allow_c = np.minimum(r_y, net.buckling_stress[net.rods])
+    allow_c = np.minimum(r_y, _rod_buckling_stress(net))
     member[:, net.rods] = sf.rod_factor * np.where(rod > 0, rod / allow_c, -rod / r_y)
     joint = sf.rod_factor * joint_node / r_y if len(net.joints) else np.zeros((len(rod), 0))
     return {"member": member, "joint": joint}
