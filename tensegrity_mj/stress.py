@@ -335,9 +335,14 @@ def prop_clearance_numpy(net: Network, x: np.ndarray) -> np.ndarray | None:
 def trajectory_loads(
     traj: Trajectory, measure: str = DEFAULT_STRESS_MEASURE
 ) -> tuple[np.ndarray, np.ndarray]:
-    """(axial forces (T, M), joint moments (T, J)) of a trajectory's samples in a stress measure."""
+    """(axial forces (T, M), joint moments (T, J)) of a trajectory's samples in a stress measure
+    (:func:`measured_loads`; the elastic moments from the trajectory's joint angles, kept from its
+    joint kernel where it has them)."""
+    net = traj.network
+    if check_measure(measure) == "elastic" and len(net.joints):
+        return traj.member_tension, np.abs(traj.joint_angles) * net.joint_material_stiffness
     return measured_loads(
-        traj.network, measure, traj.x, traj.member_tension, traj.member_damping, traj.joint_moment
+        net, measure, traj.x, traj.member_tension, traj.member_damping, traj.joint_moment
     )
 
 
@@ -829,7 +834,7 @@ def _job_values(kind, total, x, v, t, law, members, joint, stresses, clearance):
     moment = np.zeros((m, n_j))
     if kind >= 2 and n_j > 0:
         if total:
-            moment = joint_moment_kernel(x, v, joints, j_rest, alpha, beta, xi, c)
+            moment = joint_moment_kernel(x, v, joints, j_rest, alpha, beta, xi, c)[0]
         else:
             moment = np.abs(_angle_kernel(x, joints, angle_rest)) * xi_mat
     return _series_kernel(kind, tension, moment, *stresses)

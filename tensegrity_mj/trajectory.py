@@ -22,6 +22,7 @@ from .forces import (
     _law_elastic,
     _slack_floor,
     cable_damping,
+    joint_angles,
     member_lengths,
     string_strain,
 )
@@ -84,7 +85,8 @@ class Trajectory:
         if joint_moment is not None:
             moment = np.asarray(joint_moment, float)
         elif len(net.joints):
-            moment = joint_moment_magnitudes(net, x, v)
+            moment, angle = _moments_and_angles(net, x, v)
+            kw["cache"] = {"joint_angles": (x, angle)}
         else:
             moment = np.zeros((len(t), 0))
         t = np.asarray(t, float)
@@ -106,6 +108,13 @@ class Trajectory:
         )
         out.cache["member_lengths"] = (x, length)
         return out
+
+    @property
+    def joint_angles(self) -> np.ndarray:
+        """(T, J) each joint's angle from its rest angle at the samples (rad),
+        ``forces.joint_angles`` to the bit, from the joint kernel's run of :meth:`from_states`
+        where it made the trajectory."""
+        return self.derived("joint_angles", lambda: joint_angles(self.network, self.x))
 
     def derived(self, key: str, compute: Callable):
         """``compute()``, a value derived from the samples, computed once per trajectory and kept
@@ -361,25 +370,33 @@ def joint_moment_magnitudes(net: Network, x: np.ndarray, v: np.ndarray) -> np.nd
     """``forces.joint_moments(net, x, v)[0]``, the moment magnitudes (..., J) N m, to the bit,
     without the end forces (two (..., J, 3) arrays a trajectory never reads; on the N = 16 beam
     layout they are most of the joint kernel's time): :func:`joint_moment_kernel`."""
+    return _moments_and_angles(net, x, v)[0]
+
+
+def _moments_and_angles(net: Network, x: np.ndarray, v: np.ndarray) -> tuple:
+    """(moment magnitudes, angles from rest) (..., J): :func:`joint_moment_kernel`."""
     nj = len(net.joints)
     x, v = np.asarray(x, float), np.asarray(v, float)
     lead = x.shape[:-2]
     flat = (-1, net.n_nodes, 3)
-    mag = joint_moment_kernel(
+    mag, angle = joint_moment_kernel(
         np.ascontiguousarray(x.reshape(flat)),
         np.ascontiguousarray(np.broadcast_to(v, x.shape).reshape(flat)),
         np.asarray(net.joints),
         *_joint_constants(net),
     )
-    return mag.reshape(lead + (nj,))
+    return mag.reshape(lead + (nj,)), angle.reshape(lead + (nj,))
 
 
 @njit(cache=True)
 def joint_moment_kernel(x, v, joints, rest, alpha, beta, xi, c):  # pragma: no cover - compiled
     """The moment magnitudes (T, J) of ``forces._joint_kernel``: its arithmetic, in its order,
-    without the end forces (tests/test_analysis_kernels.py holds the two to the bit)."""
+    without the end forces; and the angle phi - rest it computes on the way, which is
+    ``forces._angle_kernel``'s (the same cross product, norm, dot product and atan2). Returns
+    (moment, angle); tests/test_analysis_kernels.py holds both to the bit."""
     n_t, n_j = x.shape[0], joints.shape[0]
     mag = np.empty((n_t, n_j))
+    angle = np.empty((n_t, n_j))
     u, w, du, dw = np.empty(3), np.empty(3), np.empty(3), np.empty(3)
     cr, rel = np.empty(3), np.empty(3)
     for t in range(n_t):
@@ -402,6 +419,7 @@ def joint_moment_kernel(x, v, joints, rest, alpha, beta, xi, c):  # pragma: no c
                 ) * inv_u
             sin_lulw = math.sqrt(cr[0] * cr[0] + cr[1] * cr[1] + cr[2] * cr[2])
             phi = math.atan2(sin_lulw, uw)
+            angle[t, q] = phi - rest[q]
             den = sin_lulw + 1e-300
             n0, n1, n2 = cr[0] / den, cr[1] / den, cr[2] / den
             theta2 = alpha[q] * (math.pi - phi) ** 2
@@ -412,7 +430,7 @@ def joint_moment_kernel(x, v, joints, rest, alpha, beta, xi, c):  # pragma: no c
             m1 = lead * n1 + (c[q] - c_axis) * rel[1]
             m2 = lead * n2 + (c[q] - c_axis) * rel[2]
             mag[t, q] = math.sqrt(m0 * m0 + m1 * m1 + m2 * m2)
-    return mag
+    return mag, angle
 
 
 def member_loads(net: Network, x: np.ndarray, v: np.ndarray) -> tuple:

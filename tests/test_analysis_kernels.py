@@ -266,8 +266,9 @@ def test_the_refinement_reads_joint_moments_only_where_a_peak_needs_them(layout,
 def test_the_trajectorys_joint_moments_are_the_joint_kernels_to_the_bit(name):
     """``trajectory.joint_moment_magnitudes`` (the moments without the end forces, what
     ``Trajectory.from_states`` stores) is ``forces.joint_moments``' magnitude exactly, over a
-    history and for one state."""
-    from tensegrity_mj.trajectory import joint_moment_magnitudes
+    history and for one state, and the joint angles the trajectory keeps from the same kernel are
+    ``forces.joint_angles``' exactly."""
+    from tensegrity_mj.trajectory import Trajectory, joint_moment_magnitudes
 
     net = NETS[name]
     x, v = _states(net, spread=2e-2)
@@ -275,6 +276,9 @@ def test_the_trajectorys_joint_moments_are_the_joint_kernels_to_the_bit(name):
     assert want.shape == (len(x), len(net.joints)) and np.all(want > 0)
     assert np.array_equal(joint_moment_magnitudes(net, x, v), want)
     assert np.array_equal(joint_moment_magnitudes(net, x[3], v[3]), want[3])
+    traj = Trajectory.from_states(net, np.arange(len(x)), x, v, 0 * x, scenario=None, backend="")
+    assert np.array_equal(traj.joint_moment, want)
+    assert np.array_equal(traj.joint_angles, forces.joint_angles(net, x))  # kept, to the bit
 
 
 def _refinement_cases():
