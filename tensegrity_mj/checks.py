@@ -556,7 +556,7 @@ def rod_dynamic_buckling(inputs: CheckInputs) -> Check | None:
     t_b, rod_b = traj.t, inputs.rod
     if traj.dense is not None and len(traj.t) > 1:
         t_b = np.union1d(traj.t, np.linspace(traj.t[0], traj.t[-1], DYNAMIC_BUCKLING_POINTS))
-        rod_b = -rod_forces(net, traj.dense(t_b)[0]) / net.area[r_idx]
+        rod_b = -rod_forces(net, traj.positions_at(t_b)) / net.area[r_idx]  # no velocities
     dyn = dynamic_buckling(net, t_b, rod_b)
     strength = np.array([inputs.rod_strengths[g].min() for g in dyn["pieces"]])
     col_max = dyn["stress"].max(axis=0)

@@ -658,8 +658,9 @@ def _refine_compiled(traj: Trajectory, out: list, state: list) -> None:
     times = (lo[:, None] + (hi - lo)[:, None] * u).ravel()
     consts = _refine_constants(net)
     law = _refine_law(traj)
+    need_v = total & (kind != CLEARANCE)  # the peaks that read velocities: dampers, moments
     for _ in range(REFINE_STAGES):
-        x, v = traj.dense(times)
+        x, v = traj.states_at(times, np.repeat(need_v, np.diff(woff) * REFINE_POINTS))
         lo, hi, woff, times = _refine_stage(
             np.ascontiguousarray(x), np.ascontiguousarray(v), times, lo, hi, woff, u, kind, sign,
             total, best, best_t, best_row, coff, REFINE_KEEP, law, *consts,

@@ -109,6 +109,26 @@ class Trajectory:
         out.cache["member_lengths"] = (x, length)
         return out
 
+    def states_at(self, t: np.ndarray, need_v: np.ndarray | None = None) -> tuple:
+        """Dense-output node positions and velocities (m, N, 3) at times ``t`` (m,), the numbers
+        of ``self.dense(t)`` to the bit; ``need_v`` (m,) bool: the velocities only where it is
+        True (zero elsewhere), and None: everywhere. Over the compiled run's dense-output pieces
+        (:func:`dense_pieces`) where the trajectory has them, else ``self.dense``."""
+        pieces = dense_pieces(self)
+        t = np.atleast_1d(np.asarray(t, float))
+        if pieces is None:
+            x, v = self.dense(t)
+            return x, v if need_v is None else np.where(need_v[:, None, None], v, 0.0)
+        ts, t_old, h, y_old, q, n_nodes = pieces
+        seg = np.clip(np.searchsorted(ts, t, side="left") - 1, 0, len(h) - 1)
+        need = np.ones(len(t), np.bool_) if need_v is None else np.asarray(need_v, np.bool_)
+        return _dense_kernel(seg, t, t_old, h, y_old, q, n_nodes, need)
+
+    def positions_at(self, t: np.ndarray) -> np.ndarray:
+        """Dense-output node positions (m, N, 3) at times ``t``: ``self.dense(t)[0]`` to the
+        bit, without the velocities (:meth:`states_at`)."""
+        return self.states_at(t, np.zeros(len(np.atleast_1d(t)), np.bool_))[0]
+
     @property
     def joint_angles(self) -> np.ndarray:
         """(T, J) each joint's angle from its rest angle at the samples (rad),
@@ -489,3 +509,44 @@ def strings_broken(net: Network, t: np.ndarray, length: np.ndarray) -> list[dict
             {"string": net.member_names[m], "t_s": float(t[k]), "strain": float(eps[k, col])}
         )
     return sorted(out, key=lambda r: r["t_s"])
+
+
+_COMPILED_READER = ("_dense_reader.<locals>.dense", ("h", "n_nodes", "q", "t_old", "ts", "y_old"))
+"""The compiled run's dense-output reader (``analytic.solver._dense_reader``): its name and the
+pieces its closure holds."""
+
+
+def dense_pieces(traj: Trajectory) -> tuple | None:
+    """(ts, t_old, h, y_old, q, n_nodes) of the compiled node model's dense output
+    (``kernels.RadauSolution``: y = y_old + q (s, s^2, s^3), s = (t - t_old) / h in the piece
+    ``searchsorted(ts, t) - 1``), read from its reader's closure; None for any other ``dense``
+    (SciPy's, MuJoCo's none), which :meth:`Trajectory.states_at` then calls."""
+    fn = traj.dense
+    code = getattr(fn, "__code__", None)
+    if code is None or (fn.__qualname__, code.co_freevars) != _COMPILED_READER:
+        return None
+    cells = dict(zip(code.co_freevars, (c.cell_contents for c in fn.__closure__)))
+    return tuple(cells[k] for k in ("ts", "t_old", "h", "y_old", "q", "n_nodes"))
+
+
+@njit(cache=True)
+def _dense_kernel(seg, t, t_old, h, y_old, q, n_nodes, need_v):  # pragma: no cover - compiled
+    """``analytic.solver._dense_states``' positions and velocities, its arithmetic in its order
+    ((q0 s + q2 s^3) + q1 s^2 + y_old), the velocities only where ``need_v``."""
+    m = t.shape[0]
+    n3 = 3 * n_nodes
+    x = np.empty((m, n_nodes, 3))
+    v = np.zeros((m, n_nodes, 3))
+    for i in range(m):
+        k = seg[i]
+        s = (t[i] - t_old[k]) / h[k]
+        s2 = s * s
+        s3 = s2 * s
+        for j in range(n3):
+            y = (q[k, j, 0] * s + q[k, j, 2] * s3) + q[k, j, 1] * s2
+            x[i, j // 3, j % 3] = y + y_old[k, j]
+        if need_v[i]:
+            for j in range(n3):
+                y = (q[k, n3 + j, 0] * s + q[k, n3 + j, 2] * s3) + q[k, n3 + j, 1] * s2
+                v[i, j // 3, j % 3] = y + y_old[k, n3 + j]
+    return x, v

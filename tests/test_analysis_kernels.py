@@ -420,3 +420,25 @@ def test_a_peaks_sample_and_windows_are_numpys():
         assert np.array_equal(hi, t[np.minimum(ks + 2, len(t) - 1)])
     series[7, 2] = np.nan
     assert np.isnan(stress._sample_peak(series, 1.0, 0.3, 2, t)[0])
+
+
+def test_the_dense_states_without_the_velocities_are_the_dense_outputs():
+    """``Trajectory.states_at`` and ``positions_at`` (the velocities only where asked) read the
+    compiled run's dense-output pieces (``trajectory.dense_pieces``; the analysis' refinement
+    and the dynamic buckling scan use them) and give ``traj.dense``'s numbers to the bit; a
+    SciPy run (no pieces) goes through ``traj.dense`` with the same result."""
+    from tensegrity_mj.analytic.solver import simulate
+    from tensegrity_mj.scenario import wall_scenario
+    from tensegrity_mj.trajectory import dense_pieces
+
+    spec = load_spec("table1")
+    for kernel in ("numba", "numpy"):
+        traj = simulate(NETS["tensegrity"], wall_scenario(spec, speed_mps=5.0), kernel=kernel)
+        assert (dense_pieces(traj) is not None) == (kernel == "numba")
+        t = np.linspace(traj.t[0], traj.t[-1], 777)
+        x, v = traj.dense(t)
+        need = np.arange(len(t)) % 3 == 0
+        got_x, got_v = traj.states_at(t, need)
+        assert np.array_equal(got_x, x) and np.array_equal(traj.positions_at(t), x)
+        assert np.array_equal(got_v[need], v[need]) and not got_v[~need].any()
+        assert all(np.array_equal(a, b) for a, b in zip(traj.states_at(t), (x, v)))
