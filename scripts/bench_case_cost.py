@@ -158,12 +158,14 @@ def share_args(cmd: list[str], out: str) -> list[str]:
 
 
 def node_model_share(src: Path | None) -> dict:
-    """{run: {"solve", "case", "preload" (CPU s), "cases"}} of :data:`SHARE_RUNS` on one checkout
-    (a warm-up run of two cases first, so the kernels are loaded)."""
+    """{run: {"solve", "case", "preload" (CPU s), "cases"}} of :data:`SHARE_RUNS` on one checkout,
+    each timed on its second run in the process: the first loads every compiled kernel the run
+    reaches. (A warm-up of one case missed some, and an unpacked checkout's Numba cache starts
+    empty, so the "before" validation line carried their loading: 34 % of the case instead of the
+    25 % a warm process measures, 2026-12-24.)"""
     out = {}
     for name, cmd in SHARE_RUNS.items():
-        warm = [a if a not in ("24", "6", "40", "10") else "1" for a in cmd]
-        arg = json.dumps([share_args(warm, "OUT/warm"), share_args(cmd, "OUT")])
+        arg = json.dumps([share_args(cmd, "OUT/warm"), share_args(cmd, "OUT")])
         res = subprocess.run(
             [sys.executable, "-c", NODE_MODEL_SHARE, arg],
             env=env_for(src),
