@@ -641,7 +641,8 @@ def _sample_peak(series, sign, margin, reach, t):  # pragma: no cover - compiled
 def _refine_compiled(traj: Trajectory, out: list, state: list) -> None:
     """The :data:`REFINE_STAGES` stages of the peaks ``state`` [(index into ``out``, pick, sign,
     measure, lo, hi)], ``out[index]`` = [value, time, row] raised where a stage finds more: one
-    ``traj.dense`` call and one :func:`_refine_stage` call a stage."""
+    dense-output call (``Trajectory.states_at``, the velocities only at the points of the peaks
+    that read them) and one :func:`_refine_stage` call a stage."""
     net = traj.network
     lo = np.concatenate([job[4] for job in state])
     hi = np.concatenate([job[5] for job in state])
