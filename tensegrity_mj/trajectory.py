@@ -8,14 +8,24 @@ with, so :func:`load` reopens it on its own; a file written before the embedding
 from __future__ import annotations
 
 import json
+import math
 import zipfile
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Callable
 
 import numpy as np
+from numba import njit
 
-from .forces import broken_strings, joint_moments, member_forces
+from .forces import (
+    _joint_constants,
+    _law_elastic,
+    _slack_floor,
+    cable_damping,
+    joint_angles,
+    member_lengths,
+    string_strain,
+)
 from .frames import attitude_matrix
 from .network import Network, build_network
 from .properties import ALLOWABLE, with_properties
@@ -69,20 +79,25 @@ class Trajectory:
         """Build a trajectory from node states, computing member and joint loads with the shared
         force code (``tensegrity_mj.forces``); ``joint_moment`` (T, J), if given, is taken as is
         (a backend that knows the moments it applied)."""
-        x = np.asarray(x, float)
-        v = np.asarray(v, float)
-        elastic, damping, _ = member_forces(net, x, v)
+        x = np.ascontiguousarray(x, float)  # every kernel reads them: one copy, here
+        v = np.ascontiguousarray(v, float)
+        elastic, damping, length = member_loads(net, x, v)
         if joint_moment is not None:
             moment = np.asarray(joint_moment, float)
         elif len(net.joints):
-            moment, _, _ = joint_moments(net, x, v)
+            moment, angle = _moments_and_angles(net, x, v)
+            kw["cache"] = {"joint_angles": (x, angle)}
         else:
             moment = np.zeros((len(t), 0))
+        t = np.asarray(t, float)
         if net.string_law is not None:  # which strings broke, and when (the report says)
-            kw["extras"] = {**kw.get("extras", {}), "strings_broken": broken_strings(net, t, x)}
-        return cls(
+            kw["extras"] = {
+                **kw.get("extras", {}),
+                "strings_broken": strings_broken(net, t, length),
+            }
+        out = cls(
             network=net,
-            t=np.asarray(t, float),
+            t=t,
             x=x,
             v=v,
             member_tension=elastic,
@@ -91,6 +106,51 @@ class Trajectory:
             contact_force=np.asarray(contact_force, float),
             **kw,
         )
+        out.cache["member_lengths"] = (x, length)
+        return out
+
+    def states_at(self, t: np.ndarray, need_v: np.ndarray | None = None) -> tuple:
+        """Dense-output node positions and velocities (m, N, 3) at times ``t`` (m,), the numbers
+        of ``self.dense(t)`` to the bit; ``need_v`` (m,) bool: the velocities only where it is
+        True (zero elsewhere), and None: everywhere. Over the compiled run's dense-output pieces
+        (:func:`dense_pieces`) where the trajectory has them, else ``self.dense``."""
+        pieces = dense_pieces(self)
+        t = np.atleast_1d(np.asarray(t, float))
+        if pieces is None:
+            x, v = self.dense(t)
+            return x, v if need_v is None else np.where(need_v[:, None, None], v, 0.0)
+        ts, t_old, h, y_old, q, n_nodes = pieces
+        seg = np.clip(np.searchsorted(ts, t, side="left") - 1, 0, len(h) - 1)
+        need = np.ones(len(t), np.bool_) if need_v is None else np.asarray(need_v, np.bool_)
+        return _dense_kernel(seg, t, t_old, h, y_old, q, n_nodes, need)
+
+    def positions_at(self, t: np.ndarray) -> np.ndarray:
+        """Dense-output node positions (m, N, 3) at times ``t``: ``self.dense(t)[0]`` to the
+        bit, without the velocities (:meth:`states_at`)."""
+        return self.states_at(t, np.zeros(len(np.atleast_1d(t)), np.bool_))[0]
+
+    @property
+    def joint_angles(self) -> np.ndarray:
+        """(T, J) each joint's angle from its rest angle at the samples (rad),
+        ``forces.joint_angles`` to the bit, from the joint kernel's run of :meth:`from_states`
+        where it made the trajectory."""
+        return self.derived("joint_angles", lambda: joint_angles(self.network, self.x))
+
+    def derived(self, key: str, compute: Callable):
+        """``compute()``, a value derived from the samples, computed once per trajectory and kept
+        in :attr:`cache` under ``key``; recomputed when ``x`` is another array (a trajectory
+        copied with ``dataclasses.replace`` shares the cache but not its states)."""
+        entry = self.cache.get(key)
+        if entry is None or entry[0] is not self.x:
+            entry = (self.x, compute())
+            self.cache[key] = entry
+        return entry[1]
+
+    @property
+    def member_lengths(self) -> np.ndarray:
+        """(T, M) member lengths at the samples (m), ``forces.member_lengths`` to the bit, from
+        the member kernel's run of :meth:`from_states` where it made the trajectory."""
+        return self.derived("member_lengths", lambda: member_lengths(self.network, self.x))
 
     @property
     def com_velocity(self) -> np.ndarray:
@@ -324,3 +384,172 @@ def load(path: str | Path, net: Network | None = None) -> Trajectory:
         status=str(data["status"]),
         extras=data["extras"],
     )
+
+
+def joint_moment_magnitudes(net: Network, x: np.ndarray, v: np.ndarray) -> np.ndarray:
+    """``forces.joint_moments(net, x, v)[0]``, the moment magnitudes (..., J) N m, to the bit,
+    without the end forces (two (..., J, 3) arrays a trajectory never reads; on the N = 16 beam
+    layout they are most of the joint kernel's time): :func:`joint_moment_kernel`."""
+    return _moments_and_angles(net, x, v)[0]
+
+
+def _moments_and_angles(net: Network, x: np.ndarray, v: np.ndarray) -> tuple:
+    """(moment magnitudes, angles from rest) (..., J): :func:`joint_moment_kernel`."""
+    nj = len(net.joints)
+    x, v = np.asarray(x, float), np.asarray(v, float)
+    lead = x.shape[:-2]
+    flat = (-1, net.n_nodes, 3)
+    mag, angle = joint_moment_kernel(
+        np.ascontiguousarray(x.reshape(flat)),
+        np.ascontiguousarray(np.broadcast_to(v, x.shape).reshape(flat)),
+        np.asarray(net.joints),
+        *_joint_constants(net),
+    )
+    return mag.reshape(lead + (nj,)), angle.reshape(lead + (nj,))
+
+
+@njit(cache=True)
+def joint_moment_kernel(x, v, joints, rest, alpha, beta, xi, c):  # pragma: no cover - compiled
+    """The moment magnitudes (T, J) of ``forces._joint_kernel``: its arithmetic, in its order,
+    without the end forces; and the angle phi - rest it computes on the way, which is
+    ``forces._angle_kernel``'s (the same cross product, norm, dot product and atan2). Returns
+    (moment, angle); tests/test_analysis_kernels.py holds both to the bit."""
+    n_t, n_j = x.shape[0], joints.shape[0]
+    mag = np.empty((n_t, n_j))
+    angle = np.empty((n_t, n_j))
+    for t in range(n_t):  # scalars, no scratch arrays (the same operations as on 3-vectors)
+        for q in range(n_j):
+            b, m, e = joints[q, 0], joints[q, 1], joints[q, 2]
+            u0, u1, u2 = x[t, b, 0] - x[t, m, 0], x[t, b, 1] - x[t, m, 1], x[t, b, 2] - x[t, m, 2]
+            w0, w1, w2 = x[t, e, 0] - x[t, m, 0], x[t, e, 1] - x[t, m, 1], x[t, e, 2] - x[t, m, 2]
+            du0, du1, du2 = (
+                v[t, b, 0] - v[t, m, 0],
+                v[t, b, 1] - v[t, m, 1],
+                v[t, b, 2] - v[t, m, 2],
+            )
+            dw0, dw1, dw2 = (
+                v[t, e, 0] - v[t, m, 0],
+                v[t, e, 1] - v[t, m, 1],
+                v[t, e, 2] - v[t, m, 2],
+            )
+            uu = u0 * u0 + u1 * u1 + u2 * u2
+            ww = w0 * w0 + w1 * w1 + w2 * w2
+            uw = u0 * w0 + u1 * w1 + u2 * w2
+            inv_u, inv_w = 1.0 / uu, 1.0 / ww
+            cr0, cr1, cr2 = u1 * w2 - u2 * w1, u2 * w0 - u0 * w2, u0 * w1 - u1 * w0
+            rel0 = (w1 * dw2 - w2 * dw1) * inv_w - (u1 * du2 - u2 * du1) * inv_u
+            rel1 = (w2 * dw0 - w0 * dw2) * inv_w - (u2 * du0 - u0 * du2) * inv_u
+            rel2 = (w0 * dw1 - w1 * dw0) * inv_w - (u0 * du1 - u1 * du0) * inv_u
+            sin_lulw = math.sqrt(cr0 * cr0 + cr1 * cr1 + cr2 * cr2)
+            phi = math.atan2(sin_lulw, uw)
+            angle[t, q] = phi - rest[q]
+            den = sin_lulw + 1e-300
+            n0, n1, n2 = cr0 / den, cr1 / den, cr2 / den
+            theta2 = alpha[q] * (math.pi - phi) ** 2
+            c_axis = c[q] * theta2 / (theta2 + beta[q])
+            along = rel0 * n0 + rel1 * n1 + rel2 * n2
+            lead = xi[q] * (phi - rest[q]) + c_axis * along
+            m0 = lead * n0 + (c[q] - c_axis) * rel0
+            m1 = lead * n1 + (c[q] - c_axis) * rel1
+            m2 = lead * n2 + (c[q] - c_axis) * rel2
+            mag[t, q] = math.sqrt(m0 * m0 + m1 * m1 + m2 * m2)
+    return mag, angle
+
+
+def member_loads(net: Network, x: np.ndarray, v: np.ndarray) -> tuple:
+    """(elastic, damping, length) (T, M) at the samples (T, N, 3): ``forces.member_forces``'
+    elastic and damper forces to the bit (the string law over the samples' own history, then the
+    cable damping law), and the lengths it computes on the way, without its unit vectors (which
+    a trajectory does not keep): :func:`_member_loads_kernel`."""
+    elastic, damping, length = _member_loads_kernel(
+        np.ascontiguousarray(x, float),
+        np.ascontiguousarray(v, float),
+        net.members,
+        np.broadcast_to(np.asarray(net.stiffness, float), (net.n_members,)),
+        np.asarray(net.rest_length, float),
+        _slack_floor(net),
+        np.broadcast_to(np.asarray(net.damping, float), (net.n_members,)),
+    )
+    if net.string_law is not None:
+        elastic = _law_elastic(net, length, elastic, None)
+    if net.string_damping_law == "cable":
+        damping = np.where(net.is_string, cable_damping(elastic, damping)[0], damping)
+    return elastic, damping, length
+
+
+@njit(cache=True)
+def _member_loads_kernel(x, v, ends, stiffness, rest, floor, damping):  # pragma: no cover
+    """``forces._member_kernel``'s elastic force, damper force and length, its arithmetic in its
+    order, without the unit vectors."""
+    n_t, n_m = x.shape[0], ends.shape[0]
+    lengths = np.empty((n_t, n_m))
+    elastic = np.empty((n_t, n_m))
+    damper = np.empty((n_t, n_m))
+    for t in range(n_t):
+        for m in range(n_m):
+            i, j = ends[m, 0], ends[m, 1]
+            d0, d1, d2 = x[t, j, 0] - x[t, i, 0], x[t, j, 1] - x[t, i, 1], x[t, j, 2] - x[t, i, 2]
+            w0, w1, w2 = v[t, j, 0] - v[t, i, 0], v[t, j, 1] - v[t, i, 1], v[t, j, 2] - v[t, i, 2]
+            length = math.sqrt(d0 * d0 + d1 * d1 + d2 * d2)
+            lengths[t, m] = length
+            elastic[t, m] = stiffness[m] * max(length - rest[m], floor[m])
+            damper[t, m] = damping[m] * ((w0 * d0 + w1 * d1 + w2 * d2) / length)
+    return elastic, damper, lengths
+
+
+def strings_broken(net: Network, t: np.ndarray, length: np.ndarray) -> list[dict]:
+    """``forces.broken_strings(net, t, x)`` from the samples' member lengths (T, M): the strings
+    a run broke, in order of the sample where each reached the law's break strain."""
+    if net.string_law is None or len(t) == 0:
+        return []
+    eps = string_strain(net, length)
+    hit = eps >= net.string_law.break_strain
+    out = []
+    for col in np.flatnonzero(hit.any(axis=0)):
+        k = int(np.argmax(hit[:, col]))
+        m = int(net.strings[col])
+        out.append(
+            {"string": net.member_names[m], "t_s": float(t[k]), "strain": float(eps[k, col])}
+        )
+    return sorted(out, key=lambda r: r["t_s"])
+
+
+_COMPILED_READER = ("_dense_reader.<locals>.dense", ("h", "n_nodes", "q", "t_old", "ts", "y_old"))
+"""The compiled run's dense-output reader (``analytic.solver._dense_reader``): its name and the
+pieces its closure holds."""
+
+
+def dense_pieces(traj: Trajectory) -> tuple | None:
+    """(ts, t_old, h, y_old, q, n_nodes) of the compiled node model's dense output
+    (``kernels.RadauSolution``: y = y_old + q (s, s^2, s^3), s = (t - t_old) / h in the piece
+    ``searchsorted(ts, t) - 1``), read from its reader's closure; None for any other ``dense``
+    (SciPy's, MuJoCo's none), which :meth:`Trajectory.states_at` then calls."""
+    fn = traj.dense
+    code = getattr(fn, "__code__", None)
+    if code is None or (fn.__qualname__, code.co_freevars) != _COMPILED_READER:
+        return None
+    cells = dict(zip(code.co_freevars, (c.cell_contents for c in fn.__closure__)))
+    return tuple(cells[k] for k in ("ts", "t_old", "h", "y_old", "q", "n_nodes"))
+
+
+@njit(cache=True)
+def _dense_kernel(seg, t, t_old, h, y_old, q, n_nodes, need_v):  # pragma: no cover - compiled
+    """``analytic.solver._dense_states``' positions and velocities, its arithmetic in its order
+    ((q0 s + q2 s^3) + q1 s^2 + y_old), the velocities only where ``need_v``."""
+    m = t.shape[0]
+    n3 = 3 * n_nodes
+    x = np.empty((m, n_nodes, 3))
+    v = np.zeros((m, n_nodes, 3))
+    for i in range(m):
+        k = seg[i]
+        s = (t[i] - t_old[k]) / h[k]
+        s2 = s * s
+        s3 = s2 * s
+        for j in range(n3):
+            y = (q[k, j, 0] * s + q[k, j, 2] * s3) + q[k, j, 1] * s2
+            x[i, j // 3, j % 3] = y + y_old[k, j]
+        if need_v[i]:
+            for j in range(n3):
+                y = (q[k, n3 + j, 0] * s + q[k, n3 + j, 2] * s3) + q[k, n3 + j, 1] * s2
+                v[i, j // 3, j % 3] = y + y_old[k, n3 + j]
+    return x, v

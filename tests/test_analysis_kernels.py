@@ -244,6 +244,7 @@ def test_the_refinement_reads_joint_moments_only_where_a_peak_needs_them(layout,
         spec = spec.with_rod_segments(16)
     net = build_network(spec)
     traj = simulate(net, drop_scenario(spec, height_m=3.25, attitude=parse_attitude("roll=30")))
+    monkeypatch.setattr(stress, "_refined_peaks", stress._refined_peaks_reference)  # _loads_in's
     loads_in = stress._loads_in
     asked = []
 
@@ -259,3 +260,185 @@ def test_the_refinement_reads_joint_moments_only_where_a_peak_needs_them(layout,
         assert got == want, m
     rows = [r for r in asked if r is not None]
     assert rows and all(0 < r["elastic"].sum() < len(r["elastic"]) for r in rows)
+
+
+@pytest.mark.parametrize("name", list(NETS))
+def test_the_trajectorys_joint_moments_are_the_joint_kernels_to_the_bit(name):
+    """``trajectory.joint_moment_magnitudes`` (the moments without the end forces, what
+    ``Trajectory.from_states`` stores) is ``forces.joint_moments``' magnitude exactly, over a
+    history and for one state, and the joint angles the trajectory keeps from the same kernel are
+    ``forces.joint_angles``' exactly."""
+    from tensegrity_mj.trajectory import Trajectory, joint_moment_magnitudes
+
+    net = NETS[name]
+    x, v = _states(net, spread=2e-2)
+    want = forces.joint_moments(net, x, v)[0]
+    assert want.shape == (len(x), len(net.joints)) and np.all(want > 0)
+    assert np.array_equal(joint_moment_magnitudes(net, x, v), want)
+    assert np.array_equal(joint_moment_magnitudes(net, x[3], v[3]), want[3])
+    traj = Trajectory.from_states(net, np.arange(len(x)), x, v, 0 * x, scenario=None, backend="")
+    assert np.array_equal(traj.joint_moment, want)
+    assert np.array_equal(traj.joint_angles, forces.joint_angles(net, x))  # kept, to the bit
+
+
+def _refinement_cases():
+    """Trajectories with dense output that exercise every branch of the compiled refinement:
+    lumped Table I wall cases (tensegrity with its propeller clearance, prop guard with angled
+    joints), a beam layout (N = 16), and a string law with the cable damping law."""
+    from tensegrity_mj.analytic.solver import simulate
+    from tensegrity_mj.frames import parse_attitude
+    from tensegrity_mj.scenario import drop_scenario, wall_scenario
+
+    table1, exp = load_spec("table1"), load_spec("experimental_vehicle").with_rod_segments(16)
+    law = load_spec("reference_wall").with_string_law("catalog")
+    wall = wall_scenario(table1, speed_mps=5.0, attitude=parse_attitude("yaw=30,roll=20"))
+    return {
+        "tensegrity": simulate(NETS["tensegrity"], wall, kernel="numba"),
+        "prop guard": simulate(NETS["prop guard"], wall, kernel="numba"),
+        "beams N = 16": simulate(
+            NETS["beams N = 16"],
+            drop_scenario(exp, height_m=7.0, attitude=parse_attitude("roll=30")),
+            kernel="numba",
+        ),
+        "string law, cable damping": simulate(
+            NETS["string law, cable damping"],
+            wall_scenario(law, speed_mps=9.0, attitude=parse_attitude("yaw=-90,roll=45")),
+            kernel="numba",
+        ),
+    }
+
+
+REFINEMENT_CASES = {}
+
+
+@pytest.mark.parametrize("name", list(NETS))
+def test_the_compiled_refinement_is_the_reference_to_the_bit(name, monkeypatch):
+    """The refinement as one compiled call a stage (``stress._refine_stage``: the axial forces
+    and joint moments each peak reads, stresses, best points, next windows) finds the same peaks,
+    times and members as the reference (``stress._refined_peaks_reference``: Python over the
+    shared force kernels), to the bit, in both measures; and it is the path the analysis takes,
+    and it raises peaks above the samples (so the comparison is not of unrefined samples)."""
+    if not REFINEMENT_CASES:
+        REFINEMENT_CASES.update(_refinement_cases())
+    traj = REFINEMENT_CASES[name]
+    stages = []
+    stage = stress._refine_stage
+
+    def counted(*args):
+        stages.append(args[2].size)
+        return stage(*args)
+
+    monkeypatch.setattr(stress, "_refine_stage", counted)
+    compiled = {m: stress.analyze(traj, measure=m) for m in stress.STRESS_MEASURES}
+    assert len(stages) == 2 * stress.REFINE_STAGES and min(stages) > 0
+    monkeypatch.setattr(stress, "_refined_peaks", stress._refined_peaks_reference)
+    for m, rep in compiled.items():
+        got, want = rep.to_dict(), stress.analyze(traj, measure=m).to_dict()
+        got["solve_time_s"] = want["solve_time_s"]
+        assert got == want, m
+    raised = [
+        (m, key)
+        for m, rep in compiled.items()
+        for key in ("string", "rod", "bending", "node")
+        if getattr(stress.stress_history(traj, m), key).size
+        and rep.peaks[f"{key}_stress_Pa"] > getattr(stress.stress_history(traj, m), key).max()
+    ]
+    assert len(raised) >= 3, raised
+    if name == "string law, cable damping":
+        assert traj.network.string_law is not None and ("total", "string") in raised
+
+
+@pytest.mark.parametrize("name", list(NETS))
+def test_the_trajectorys_member_loads_are_member_forces_to_the_bit(name):
+    """``trajectory.member_loads`` (what ``Trajectory.from_states`` stores: no unit vectors, the
+    lengths kept for the analysis) gives ``forces.member_forces``' elastic and damper forces and
+    ``forces.member_lengths`` exactly, with a string law over the samples' history and the cable
+    damping law; the broken strings from those lengths are ``forces.broken_strings``'."""
+    from tensegrity_mj.trajectory import member_loads, strings_broken
+
+    net = NETS[name]
+    x, v = _states(net, spread=2e-2 if net.string_law is not None else 3e-3)
+    elastic, damping, length = member_loads(net, x, v)
+    want = forces.member_forces(net, x, v)
+    assert np.array_equal(elastic, want[0]) and np.array_equal(damping, want[1])
+    assert np.array_equal(length, forces.member_lengths(net, x))
+    t = np.linspace(0.0, 1e-2, len(x))
+    assert strings_broken(net, t, length) == forces.broken_strings(net, t, x)
+    if net.string_law is not None:
+        assert forces.broken_strings(net, t, x)  # the spread breaks some strings
+
+
+def test_a_trajectorys_derived_values_follow_its_states():
+    """``Trajectory.derived`` keeps a value per trajectory, and a copy with other states (which
+    shares the cache dict) computes its own: the member lengths of the copy are the copy's."""
+    import dataclasses as dc
+
+    from tensegrity_mj.trajectory import Trajectory
+
+    net = NETS["tensegrity"]
+    x, v = _states(net, samples=5)
+    traj = Trajectory.from_states(
+        net, np.arange(5.0), x, v, np.zeros_like(x), scenario=None, backend="analytic"
+    )
+    assert np.array_equal(traj.member_lengths, forces.member_lengths(net, x))
+    moved = dc.replace(traj, x=x * 1.01)
+    assert moved.cache is traj.cache
+    assert np.array_equal(moved.member_lengths, forces.member_lengths(net, x * 1.01))
+    assert np.array_equal(traj.member_lengths, forces.member_lengths(net, x))
+
+
+@pytest.mark.parametrize("name", list(NETS))
+def test_one_series_of_the_stresses_is_the_numpy_stresses_to_the_bit(name):
+    """``stress._series_kernel`` (the one series a refinement peak reads) is that series of
+    ``stress.stress_from_loads_numpy`` exactly, for each of the five."""
+    net = NETS[name]
+    x, v = _states(net, spread=2e-2)
+    tension = forces.member_forces(net, x, v)[0]
+    moment = forces.joint_moments(net, x, v)[0]
+    want = stress.stress_from_loads_numpy(net, tension, moment)
+    consts = stress._refine_constants(net)[2]
+    for kind, series in enumerate(want):
+        got = stress._series_kernel(kind, tension, moment, *consts)
+        assert got.shape == series.shape and np.array_equal(got, series), kind
+
+
+def test_a_peaks_sample_and_windows_are_numpys():
+    """``stress._sample_peak`` finds ``np.argmax``'s first maximum of the signed series, its row,
+    and the windows of ``_candidate_samples_numpy``'s candidates, on series with ties, plateaus
+    and a minimum (sign -1); a NaN gives NaN (the caller then takes numpy's path)."""
+    rng = np.random.default_rng(3)
+    t = np.cumsum(rng.uniform(0.5, 1.5, 60))
+    series = np.round(rng.normal(size=(60, 5)), 1)  # rounded: ties and plateaus
+    for sign in (1.0, -1.0):
+        flat = sign * series
+        k, col = np.unravel_index(int(np.argmax(flat)), flat.shape)
+        value, k_top, row, lo, hi = stress._sample_peak(series, sign, 0.3, 2, t)
+        ks = stress._candidate_samples_numpy(flat, 0.3)
+        assert (value, k_top) == (flat[k, col], k) and np.array_equal(row, flat[k])
+        assert len(ks) > 3
+        assert np.array_equal(lo, t[np.maximum(ks - 2, 0)])
+        assert np.array_equal(hi, t[np.minimum(ks + 2, len(t) - 1)])
+    series[7, 2] = np.nan
+    assert np.isnan(stress._sample_peak(series, 1.0, 0.3, 2, t)[0])
+
+
+def test_the_dense_states_without_the_velocities_are_the_dense_outputs():
+    """``Trajectory.states_at`` and ``positions_at`` (the velocities only where asked) read the
+    compiled run's dense-output pieces (``trajectory.dense_pieces``; the analysis' refinement
+    and the dynamic buckling scan use them) and give ``traj.dense``'s numbers to the bit; a
+    SciPy run (no pieces) goes through ``traj.dense`` with the same result."""
+    from tensegrity_mj.analytic.solver import simulate
+    from tensegrity_mj.scenario import wall_scenario
+    from tensegrity_mj.trajectory import dense_pieces
+
+    spec = load_spec("table1")
+    for kernel in ("numba", "numpy"):
+        traj = simulate(NETS["tensegrity"], wall_scenario(spec, speed_mps=5.0), kernel=kernel)
+        assert (dense_pieces(traj) is not None) == (kernel == "numba")
+        t = np.linspace(traj.t[0], traj.t[-1], 777)
+        x, v = traj.dense(t)
+        need = np.arange(len(t)) % 3 == 0
+        got_x, got_v = traj.states_at(t, need)
+        assert np.array_equal(got_x, x) and np.array_equal(traj.positions_at(t), x)
+        assert np.array_equal(got_v[need], v[need]) and not got_v[~need].any()
+        assert all(np.array_equal(a, b) for a, b in zip(traj.states_at(t), (x, v)))
