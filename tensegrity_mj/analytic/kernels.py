@@ -143,6 +143,31 @@ def _with_packed(p: tuple) -> tuple:
     return p + (packed,)
 
 
+def solve_params(net: Network, obstacles: tuple = (), gravity: bool = False) -> tuple:
+    """:func:`kernel_params` for a run, from a cache: the arrays of a design and its obstacles are
+    built once (about 0.1 ms a case in a study, 29 numpy calls), and each call gets its own law
+    history (the only arrays a run writes, rows of p[28][8]) copied from the cached, unrun one.
+
+    The key is the network object (``Network`` is frozen and compares by identity, as
+    ``forces._slack_floor``'s cache does; the cache holds it, so its id is not reused) and the
+    obstacles' normals, offsets and stiffnesses by their exact bits (a -0.0 normal component is
+    not a 0.0 one), with the gravity flag."""
+    ob = np.array([[*o.normal, o.offset, o.stiffness] for o in obstacles], float).tobytes()
+    key = (net, ob, bool(gravity))
+    p = _PARAMS.get(key)
+    if p is None:
+        if len(_PARAMS) >= 64:
+            _PARAMS.clear()
+        p = _PARAMS[key] = kernel_params(net, obstacles, gravity)
+    hist = p[28][8].copy()
+    return p[:25] + (hist[0], hist[1]) + p[27:28] + (p[28][:8] + (hist,),)
+
+
+_PARAMS: dict = {}
+"""solve_params' unrun parameter tuples by (network, obstacles' bits, gravity). Their arrays other
+than the law history are shared by every run of the key: the kernels read them, never write."""
+
+
 def copy_params(p: tuple) -> tuple:
     """A copy of :func:`kernel_params`' tuple with its own law history (a run updates the
     history in place, so a replayed run needs a fresh copy; ``copy.deepcopy`` would cut p[25],
@@ -1759,6 +1784,23 @@ class RadauSolution:
         return y[:, 0] if t.ndim == 0 else y
 
 
+def _last_step(t_old: float, t: float, y_old: np.ndarray, q: np.ndarray):
+    """The last step's dense output at a scalar time, as SciPy's ``RadauDenseOutput(t_old, t,
+    y_old, q)`` evaluates it, the same operations (x = (t - t_old) / h; [x, x^2, x^3] as its
+    ``cumprod``, (x x) x; ``np.dot(q, p)``; ``+= y_old``) without its ``asarray``, ``tile`` and
+    ``cumprod`` calls: the event root's ``brentq`` evaluates it about 7 times a root."""
+    h = t - t_old
+
+    def at(tt):
+        x = (tt - t_old) / h
+        xx = x * x
+        y = np.dot(q, np.array((x, xx, xx * x)))
+        y += y_old
+        return y
+
+    return at
+
+
 LOGGER = logging.getLogger("tensegrity_mj.kernels")
 _NOTICE_GIVEN = False
 
@@ -1831,7 +1873,7 @@ def solve(
     compile_notice()
     st = elimination_structure(net)
     args = (
-        kernel_params(net, obstacles, gravity),
+        solve_params(net, obstacles, gravity),
         np.ascontiguousarray(y0, float),
         float(t_bound),
         float(rtol),
@@ -1864,25 +1906,22 @@ def solve(
             else "singular Newton iteration matrix"
         )
     elif code == EVENT:
-        sol = _scipy_radau.RadauDenseOutput(ts[-2], ts[-1], ys[-2], qs[-1])
+        sol = _last_step(ts[-2], ts[-1], ys[-2], qs[-1])
         t_old, t = ts[-2], ts[-1]
-        y_prev, y_last = ys[-2], ys[-1]
+        ends = [(ev(t_old, ys[-2]), ev(t, ys[-1])) for ev in events]
         active = [
             e
             for e, ev in enumerate(events)
-            if (ev.direction > 0 and ev(t_old, y_prev) <= 0 <= ev(t, y_last))
-            or (ev.direction < 0 and ev(t_old, y_prev) >= 0 >= ev(t, y_last))
+            if (ev.direction > 0 and ends[e][0] <= 0 <= ends[e][1])
+            or (ev.direction < 0 and ends[e][0] >= 0 >= ends[e][1])
         ]
         if not active:  # the compiled sum saw a sign change that numpy's rounding does not
-            active = [
-                e for e, ev in enumerate(events) if ev(t_old, y_prev) * ev(t, y_last) <= 0
-            ] or [0]
+            active = [e for e, (a, b) in enumerate(ends) if a * b <= 0] or [0]
         roots = [
             brentq(lambda tt, ev=events[e]: ev(tt, sol(tt)), t_old, t, xtol=4 * _EPS, rtol=4 * _EPS)
             for e in active
         ]
-        order = np.argsort(roots)
-        first = int(order[0])
+        first = int(np.argsort(roots)[0])
         t_events[active[first]].append(roots[first])
         status, message = 1, "A termination event occurred."
         ts[-1] = roots[first]

@@ -400,7 +400,7 @@ def _terminal_events(net: Network, scenario: Scenario) -> tuple:
     weights w (3N,) with y[3N:] . w the centre of mass's velocity along the obstacle normal."""
     n3 = 3 * net.n_nodes
     normal = scenario.normal
-    w = np.kron(net.mass / net.mass.sum(), normal)
+    w = np.multiply.outer(net.mass / net.mass.sum(), normal).ravel()  # np.kron's products
 
     def rebound(t, y):
         return float(y[n3:] @ w) - scenario.rebound_speed_mps
