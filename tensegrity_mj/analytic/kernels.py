@@ -1894,8 +1894,9 @@ def solve(
             f"more than {max_rhs_evals} right-hand-side evaluations by t = {t_stop:.4g} s "
             "(the problem is far stiffer than a collision of this design should be)"
         )
+    # The event root replaces the last row of the loop's records in place: the dense output's
+    # views of them (t_old, y_old) end a row before, and it holds its own copy of ts and h.
     dense = RadauSolution(ts, ys, qs) if len(qs) else None
-    ts, ys = np.array(ts), np.array(ys)  # copies: the event root replaces the last row
     t_events = [[] for _ in events]
     status, message = 0, "The solver successfully reached the end of the integration interval."
     if code in (TOO_SMALL_STEP, SINGULAR):
@@ -1926,10 +1927,12 @@ def solve(
         status, message = 1, "A termination event occurred."
         ts[-1] = roots[first]
         ys[-1] = sol(roots[first])
+        if dense is not None:  # the segment table ends at the root (RadauSolution.ending_at)
+            dense.ts[-1] = ts[-1]
     return SimpleNamespace(
         t=ts,
         y=ys.T,
-        sol=None if dense is None else dense.ending_at(ts[-1]),
+        sol=dense,
         status=status,
         message=message,
         t_events=[np.asarray(te) for te in t_events],
