@@ -240,6 +240,68 @@ def test_compiled_dense_output_is_scipys_ode_solution(ref_net):
     np.testing.assert_allclose(ours(ts[3]), theirs(ts[3]), rtol=1e-13, atol=1e-13)
 
 
+def test_event_roots_last_step_is_scipys_dense_output_bit_for_bit():
+    """The event root's evaluator of the last step (kernels._last_step) gives SciPy's
+    RadauDenseOutput's numbers exactly, so brentq takes the same iterates and root."""
+    from scipy.integrate._ivp.radau import RadauDenseOutput
+
+    rng = np.random.default_rng(3)
+    t_old, t = 1.25e-3, 1.25e-3 + 3.7e-6
+    y_old, q = rng.standard_normal(96), rng.standard_normal((96, 3))
+    theirs, ours = RadauDenseOutput(t_old, t, y_old, q), kernels._last_step(t_old, t, y_old, q)
+    for tt in np.r_[t_old, t, rng.uniform(t_old, t, 40)]:
+        assert ours(float(tt)).tobytes() == theirs(float(tt)).tobytes()
+
+
+def _params_equal(a, b):
+    flat = [(x, y) for x, y in zip(a[:28], b[:28])] + list(zip(a[28], b[28]))
+    return len(a) == len(b) and all(
+        np.asarray(x).shape == np.asarray(y).shape
+        and np.asarray(x).tobytes() == np.asarray(y).tobytes()
+        for x, y in flat
+    )
+
+
+def test_cached_solve_params_follow_the_network_and_obstacles(ref_net):
+    """kernels.solve_params caches the parameter arrays by network and obstacles: a hit is
+    kernel_params' tuple bit for bit with its own law history; another network (a changed
+    stiffness), another obstacle stiffness or normal (-0.0 is not 0.0) and gravity are other
+    keys, never the stale arrays."""
+    obstacles = (wall(4.7e7),)
+    first = kernels.solve_params(ref_net, obstacles, False)
+    assert _params_equal(first, kernels.kernel_params(ref_net, obstacles, False))
+    first[28][8][0, :] = 1.0  # a run writes its history; the next run starts unrun
+    again = kernels.solve_params(ref_net, obstacles, False)
+    assert _params_equal(again, kernels.kernel_params(ref_net, obstacles, False))
+    assert again[28][8] is not first[28][8] and again[25].base is again[28][8]
+    stiffer = dataclasses.replace(ref_net, stiffness=ref_net.stiffness * 1.5)
+    changed = [
+        (stiffer, obstacles, False),
+        (ref_net, (wall(5.0e7),), False),
+        (ref_net, obstacles, True),
+        (ref_net, (dataclasses.replace(obstacles[0], normal=(1.0, -0.0, 0.0)),), False),
+    ]
+    for net, obs, gravity in changed:
+        got = kernels.solve_params(net, obs, gravity)
+        assert _params_equal(got, kernels.kernel_params(net, obs, gravity))
+        assert not _params_equal(got, kernels.kernel_params(ref_net, obstacles, False))
+
+
+def test_a_changed_design_or_obstacle_runs_on_its_own_parameters(ref_net):
+    """A compiled run after another design's or obstacle's run (the cache warm) gives the run of an
+    empty cache, the same bits; the changes do move the trajectory (stale parameters would not)."""
+    scen = reference_case(ref_net)
+    stiffer = dataclasses.replace(ref_net, stiffness=ref_net.stiffness * 1.5)
+    harder = dataclasses.replace(scen, obstacle_stiffness_N_per_m=2 * scen.obstacle_stiffness_N_per_m)
+    base = simulate(ref_net, scen, kernel="numba")
+    warm = [simulate(stiffer, scen, kernel="numba"), simulate(ref_net, harder, kernel="numba")]
+    kernels._PARAMS.clear()
+    cold = [simulate(stiffer, scen, kernel="numba"), simulate(ref_net, harder, kernel="numba")]
+    for w, c in zip(warm, cold):
+        assert w.x.tobytes() == c.x.tobytes() and w.t.tobytes() == c.t.tobytes()
+        assert w.x.shape != base.x.shape or not np.array_equal(w.x, base.x)
+
+
 def test_a_study_records_its_kernel_and_refuses_to_resume_under_the_other(tmp_path, capsys):
     """The default (numba) keeps the study's configuration key; a numpy study is told apart, and
     resuming a folder with the other kernel is refused with the field that differs."""
