@@ -33,8 +33,10 @@ them) timed right after this checkout's, against the same modelled limit:
     python scripts/bench_study.py --share               # plus the share outside the solve
 
 The summary line gives the compiled solve per case against the modelled limit and the target
-(4x); ``--share`` adds the share of a case outside the solve on the four command-line runs of
-``scripts/bench_case_cost.py`` (this checkout only; that script compares two commits).
+(4x), and the line after it the Python around the compiled loop (a second pass of the cases
+with the loop timed inside the solve); ``--share`` adds the share of a case outside the solve on
+the four command-line runs of ``scripts/bench_case_cost.py`` (this checkout only; that script
+compares two commits).
 Every fresh run also reports the per-case CPU time and projects the study from it: this machine
 is shared, and the CPU time does not count the time another process held the core. With
 ``--from`` the study's own wall-clock (``summary.json``) is printed beside its per-case times.
@@ -185,6 +187,43 @@ def _solve_time(mod, run, warm: bool) -> float:
         return time.perf_counter() - t0
     finally:
         solver.kernels = kernels
+
+
+def glue_line(config, samples: int) -> str:
+    """The Python around the compiled loop: each case's ``simulate`` run once more with the loop
+    timed inside it (``time.perf_counter``), the mean of the solve less its loop per case (the
+    parameters, BLAS pin, event root, dense output and the trajectory's loads and contact forces).
+    A pass of its own, so the solve times above carry no timer of the loop."""
+    loop, inner = kernels.radau_loop, []
+
+    class Timed:
+        signatures = property(lambda self: loop.signatures)
+
+        def __call__(self, *a):
+            t0 = time.perf_counter()
+            out = loop(*a)
+            inner.append(time.perf_counter() - t0)
+            return out
+
+    whole = []
+    opts = make_options("analytic", kernel="numba")
+    kernels.radau_loop = Timed()
+    try:
+        for i in range(samples):
+            for veh in config.vehicles:
+                net = study_network(config, veh)
+                scen = case_scenario(config, config.direction(i), veh)
+                t0 = time.perf_counter()
+                get_backend("analytic").simulate(net, scen, opts)
+                whole.append(time.perf_counter() - t0)
+    finally:
+        kernels.radau_loop = loop
+    glue = np.array(whole) - np.array(inner[-len(whole) :])
+    return (
+        f"  Python around the compiled loop: {glue.mean() * 1e3:.2f} ms per case (median "
+        f"{np.median(glue) * 1e3:.2f} ms) = {glue.sum() / sum(whole):.0%} of the solve, "
+        f"a second pass of the {len(whole)} cases"
+    )
 
 
 def limit_lines(flops_by_count: dict, parts: dict, measured: float, rate: float) -> list:
@@ -352,6 +391,7 @@ def main(argv=None) -> int:
             f"{'met' if ratio <= LIMIT_TARGET else 'not met'}); load average "
             f"{os.getloadavg()[0]:.1f}"
         )
+        print(glue_line(config, args.samples))
         if before_cases:
             b = float(np.mean(before_cases))
             print(

@@ -292,7 +292,9 @@ def test_a_changed_design_or_obstacle_runs_on_its_own_parameters(ref_net):
     empty cache, the same bits; the changes do move the trajectory (stale parameters would not)."""
     scen = reference_case(ref_net)
     stiffer = dataclasses.replace(ref_net, stiffness=ref_net.stiffness * 1.5)
-    harder = dataclasses.replace(scen, obstacle_stiffness_N_per_m=2 * scen.obstacle_stiffness_N_per_m)
+    harder = dataclasses.replace(
+        scen, obstacle_stiffness_N_per_m=2 * scen.obstacle_stiffness_N_per_m
+    )
     base = simulate(ref_net, scen, kernel="numba")
     warm = [simulate(stiffer, scen, kernel="numba"), simulate(ref_net, harder, kernel="numba")]
     kernels._PARAMS.clear()
