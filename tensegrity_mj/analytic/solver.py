@@ -282,8 +282,7 @@ class _StageFun:
         return self._stage_rhs(times, ys)
 
 
-_BLAS_LIBS: list | None = None
-"""threadpoolctl's controllers of the process's BLAS libraries, found at the first run."""
+_THREADPOOLS: ThreadpoolController | None = None
 _BLAS_LOCK = threading.RLock()
 
 
@@ -304,26 +303,15 @@ def single_threaded_blas():
     lock; the node model is numpy-bound and gains nothing from threads). OpenBLAS lets only one
     thread change its count: if another thread holds a threadpoolctl limit of its own, the pin can
     fail, and :func:`simulate` warns and records ``blas_single_thread = False``.
-
-    The libraries' controllers are found once (``ThreadpoolController()``) and set directly, as
-    ``ThreadpoolController.limit(limits=1, user_api="blas")`` sets them, without its ``info()`` of
-    every library on entry (version and configuration queries): the same thread counts in and
-    after a run at about a tenth of the cost (0.1 ms of a 10 ms compiled case).
     """
-    global _BLAS_LIBS
+    global _THREADPOOLS
     with _BLAS_LOCK:
-        if _BLAS_LIBS is None:
-            _BLAS_LIBS = [c for c in ThreadpoolController().lib_controllers if c.user_api == "blas"]
-        before = [c.get_num_threads() for c in _BLAS_LIBS]
-        try:
-            for c, n in zip(_BLAS_LIBS, before):
-                if n != 1:
-                    c.set_num_threads(1)
-            yield all(c.get_num_threads() == 1 for c in _BLAS_LIBS)
-        finally:
-            for c, n in zip(_BLAS_LIBS, before):
-                if n != 1:
-                    c.set_num_threads(n)
+        if _THREADPOOLS is None:
+            _THREADPOOLS = ThreadpoolController()
+        with _THREADPOOLS.limit(limits=1, user_api="blas"):
+            yield all(
+                c.num_threads == 1 for c in _THREADPOOLS.lib_controllers if c.user_api == "blas"
+            )
 
 
 MAX_RHS_EVALS = 200_000
