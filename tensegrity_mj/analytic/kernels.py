@@ -16,8 +16,9 @@ code is cached on disk next to this file, so only the first process compiles it)
   matrix reduced to its Schur complement as ``solver._Radau`` does, factorised by the sparse LU
   below (the LAPACK ``getrf`` SciPy calls where that declines). It stops at the end time or at
   the first step over which a terminal event changes sign; the event root itself is found in
-  Python with SciPy's ``brentq`` on SciPy's own dense-output objects (:func:`solve`), exactly as
-  ``solve_ivp`` does;
+  Python with SciPy's ``brentq`` on the last step's dense output evaluated as SciPy's
+  ``RadauDenseOutput`` evaluates it (:func:`solve`, :func:`_last_step`), exactly as ``solve_ivp``
+  does;
 - :func:`elimination_structure`, :func:`_sparse_factor`, :func:`_block_solve`: the Schur
   complement is factorised on the node graph in 3 x 3 node blocks (minimum-degree order, pivoting
   inside a node's block, the dense LAPACK LU where that declines), about 4x fewer flops than the
@@ -1864,8 +1865,9 @@ def solve(
     event_args: tuple,
 ) -> SimpleNamespace:
     """Run :func:`radau_loop` and finish as ``solve_ivp(..., dense_output=True, events=...)``:
-    the terminal event's root by ``brentq`` on the last step's SciPy ``RadauDenseOutput``, the
-    solution's dense output a :class:`RadauSolution`. Returns an object with solve_ivp's fields
+    the terminal event's root by ``brentq`` on the last step's dense output (:func:`_last_step`,
+    SciPy's ``RadauDenseOutput`` operations), the solution's dense output a :class:`RadauSolution`;
+    the parameters from :func:`solve_params`' cache. Returns an object with solve_ivp's fields
     (t, y, sol, status, message, t_events, nfev, njev, nlu)."""
     if first_step is not None and not (0 < first_step <= t_bound):
         raise ValueError("`first_step` must be positive and within the integration interval.")
