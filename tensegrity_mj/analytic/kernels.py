@@ -16,8 +16,9 @@ code is cached on disk next to this file, so only the first process compiles it)
   matrix reduced to its Schur complement as ``solver._Radau`` does, factorised by the sparse LU
   below (the LAPACK ``getrf`` SciPy calls where that declines). It stops at the end time or at
   the first step over which a terminal event changes sign; the event root itself is found in
-  Python with SciPy's ``brentq`` on SciPy's own dense-output objects (:func:`solve`), exactly as
-  ``solve_ivp`` does;
+  Python with SciPy's ``brentq`` on the last step's dense output evaluated as SciPy's
+  ``RadauDenseOutput`` evaluates it (:func:`solve`, :func:`_last_step`), exactly as ``solve_ivp``
+  does;
 - :func:`elimination_structure`, :func:`_sparse_factor`, :func:`_block_solve`: the Schur
   complement is factorised on the node graph in 3 x 3 node blocks (minimum-degree order, pivoting
   inside a node's block, the dense LAPACK LU where that declines), about 4x fewer flops than the
@@ -141,6 +142,31 @@ def _with_packed(p: tuple) -> tuple:
         hist,
     )
     return p + (packed,)
+
+
+def solve_params(net: Network, obstacles: tuple = (), gravity: bool = False) -> tuple:
+    """:func:`kernel_params` for a run, from a cache: the arrays of a design and its obstacles are
+    built once (about 0.1 ms a case in a study, 29 numpy calls), and each call gets its own law
+    history (the only arrays a run writes, rows of p[28][8]) copied from the cached, unrun one.
+
+    The key is the network object (``Network`` is frozen and compares by identity, as
+    ``forces._slack_floor``'s cache does; the cache holds it, so its id is not reused) and the
+    obstacles' normals, offsets and stiffnesses by their exact bits (a -0.0 normal component is
+    not a 0.0 one), with the gravity flag."""
+    ob = np.array([[*o.normal, o.offset, o.stiffness] for o in obstacles], float).tobytes()
+    key = (net, ob, bool(gravity))
+    p = _PARAMS.get(key)
+    if p is None:
+        if len(_PARAMS) >= 64:
+            _PARAMS.clear()
+        p = _PARAMS[key] = kernel_params(net, obstacles, gravity)
+    hist = p[28][8].copy()
+    return p[:25] + (hist[0], hist[1]) + p[27:28] + (p[28][:8] + (hist,),)
+
+
+_PARAMS: dict = {}
+"""solve_params' unrun parameter tuples by (network, obstacles' bits, gravity). Their arrays other
+than the law history are shared by every run of the key: the kernels read them, never write."""
 
 
 def copy_params(p: tuple) -> tuple:
@@ -1759,6 +1785,23 @@ class RadauSolution:
         return y[:, 0] if t.ndim == 0 else y
 
 
+def _last_step(t_old: float, t: float, y_old: np.ndarray, q: np.ndarray):
+    """The last step's dense output at a scalar time, as SciPy's ``RadauDenseOutput(t_old, t,
+    y_old, q)`` evaluates it, the same operations (x = (t - t_old) / h; [x, x^2, x^3] as its
+    ``cumprod``, (x x) x; ``np.dot(q, p)``; ``+= y_old``) without its ``asarray``, ``tile`` and
+    ``cumprod`` calls: the event root's ``brentq`` evaluates it about 7 times a root."""
+    h = t - t_old
+
+    def at(tt):
+        x = (tt - t_old) / h
+        xx = x * x
+        y = np.dot(q, np.array((x, xx, xx * x)))
+        y += y_old
+        return y
+
+    return at
+
+
 LOGGER = logging.getLogger("tensegrity_mj.kernels")
 _NOTICE_GIVEN = False
 
@@ -1822,8 +1865,9 @@ def solve(
     event_args: tuple,
 ) -> SimpleNamespace:
     """Run :func:`radau_loop` and finish as ``solve_ivp(..., dense_output=True, events=...)``:
-    the terminal event's root by ``brentq`` on the last step's SciPy ``RadauDenseOutput``, the
-    solution's dense output a :class:`RadauSolution`. Returns an object with solve_ivp's fields
+    the terminal event's root by ``brentq`` on the last step's dense output (:func:`_last_step`,
+    SciPy's ``RadauDenseOutput`` operations), the solution's dense output a :class:`RadauSolution`;
+    the parameters from :func:`solve_params`' cache. Returns an object with solve_ivp's fields
     (t, y, sol, status, message, t_events, nfev, njev, nlu)."""
     if first_step is not None and not (0 < first_step <= t_bound):
         raise ValueError("`first_step` must be positive and within the integration interval.")
@@ -1831,7 +1875,7 @@ def solve(
     compile_notice()
     st = elimination_structure(net)
     args = (
-        kernel_params(net, obstacles, gravity),
+        solve_params(net, obstacles, gravity),
         np.ascontiguousarray(y0, float),
         float(t_bound),
         float(rtol),
@@ -1852,8 +1896,9 @@ def solve(
             f"more than {max_rhs_evals} right-hand-side evaluations by t = {t_stop:.4g} s "
             "(the problem is far stiffer than a collision of this design should be)"
         )
+    # The event root replaces the last row of the loop's records in place: the dense output's
+    # views of them (t_old, y_old) end a row before, and it holds its own copy of ts and h.
     dense = RadauSolution(ts, ys, qs) if len(qs) else None
-    ts, ys = np.array(ts), np.array(ys)  # copies: the event root replaces the last row
     t_events = [[] for _ in events]
     status, message = 0, "The solver successfully reached the end of the integration interval."
     if code in (TOO_SMALL_STEP, SINGULAR):
@@ -1864,33 +1909,32 @@ def solve(
             else "singular Newton iteration matrix"
         )
     elif code == EVENT:
-        sol = _scipy_radau.RadauDenseOutput(ts[-2], ts[-1], ys[-2], qs[-1])
+        sol = _last_step(ts[-2], ts[-1], ys[-2], qs[-1])
         t_old, t = ts[-2], ts[-1]
-        y_prev, y_last = ys[-2], ys[-1]
+        ends = [(ev(t_old, ys[-2]), ev(t, ys[-1])) for ev in events]
         active = [
             e
             for e, ev in enumerate(events)
-            if (ev.direction > 0 and ev(t_old, y_prev) <= 0 <= ev(t, y_last))
-            or (ev.direction < 0 and ev(t_old, y_prev) >= 0 >= ev(t, y_last))
+            if (ev.direction > 0 and ends[e][0] <= 0 <= ends[e][1])
+            or (ev.direction < 0 and ends[e][0] >= 0 >= ends[e][1])
         ]
         if not active:  # the compiled sum saw a sign change that numpy's rounding does not
-            active = [
-                e for e, ev in enumerate(events) if ev(t_old, y_prev) * ev(t, y_last) <= 0
-            ] or [0]
+            active = [e for e, (a, b) in enumerate(ends) if a * b <= 0] or [0]
         roots = [
             brentq(lambda tt, ev=events[e]: ev(tt, sol(tt)), t_old, t, xtol=4 * _EPS, rtol=4 * _EPS)
             for e in active
         ]
-        order = np.argsort(roots)
-        first = int(order[0])
+        first = int(np.argsort(roots)[0])
         t_events[active[first]].append(roots[first])
         status, message = 1, "A termination event occurred."
         ts[-1] = roots[first]
         ys[-1] = sol(roots[first])
+        if dense is not None:  # the segment table ends at the root (RadauSolution.ending_at)
+            dense.ts[-1] = ts[-1]
     return SimpleNamespace(
         t=ts,
         y=ys.T,
-        sol=None if dense is None else dense.ending_at(ts[-1]),
+        sol=dense,
         status=status,
         message=message,
         t_events=[np.asarray(te) for te in t_events],
