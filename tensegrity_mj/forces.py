@@ -400,48 +400,54 @@ def _angle_kernel(x, joints, rest):  # pragma: no cover - compiled
     return out
 
 
+@njit(cache=True, inline="always")
+def _joint_moment_at(x, v, t, b, m, e, rest, alpha, beta, xi, c):  # pragma: no cover - compiled
+    """One joint's moment vector at sample ``t`` (:func:`_joint_terms`' formulas in scalars: the
+    same operations as on 3-vectors, no scratch arrays), inlined into every kernel that needs it
+    so that they all do the same arithmetic in the same order (the trajectory's moment history
+    reads its magnitude and angle, :func:`_joint_kernel` its end forces too). Returns the moment
+    (mv0, mv1, mv2), the angle phi, the arms u and w from the middle node (6 scalars) and their
+    inverse squared lengths."""
+    u0, u1, u2 = x[t, b, 0] - x[t, m, 0], x[t, b, 1] - x[t, m, 1], x[t, b, 2] - x[t, m, 2]
+    w0, w1, w2 = x[t, e, 0] - x[t, m, 0], x[t, e, 1] - x[t, m, 1], x[t, e, 2] - x[t, m, 2]
+    du0, du1, du2 = v[t, b, 0] - v[t, m, 0], v[t, b, 1] - v[t, m, 1], v[t, b, 2] - v[t, m, 2]
+    dw0, dw1, dw2 = v[t, e, 0] - v[t, m, 0], v[t, e, 1] - v[t, m, 1], v[t, e, 2] - v[t, m, 2]
+    uu = u0 * u0 + u1 * u1 + u2 * u2
+    ww = w0 * w0 + w1 * w1 + w2 * w2
+    uw = u0 * w0 + u1 * w1 + u2 * w2
+    inv_u, inv_w = 1.0 / uu, 1.0 / ww
+    cr0, cr1, cr2 = u1 * w2 - u2 * w1, u2 * w0 - u0 * w2, u0 * w1 - u1 * w0
+    rel0 = (w1 * dw2 - w2 * dw1) * inv_w - (u1 * du2 - u2 * du1) * inv_u
+    rel1 = (w2 * dw0 - w0 * dw2) * inv_w - (u2 * du0 - u0 * du2) * inv_u
+    rel2 = (w0 * dw1 - w1 * dw0) * inv_w - (u0 * du1 - u1 * du0) * inv_u
+    sin_lulw = math.sqrt(cr0 * cr0 + cr1 * cr1 + cr2 * cr2)
+    phi = math.atan2(sin_lulw, uw)
+    den = sin_lulw + 1e-300
+    n0, n1, n2 = cr0 / den, cr1 / den, cr2 / den
+    theta2 = alpha * (math.pi - phi) ** 2
+    c_axis = c * theta2 / (theta2 + beta)
+    along = rel0 * n0 + rel1 * n1 + rel2 * n2
+    lead = xi * (phi - rest) + c_axis * along
+    mv0 = lead * n0 + (c - c_axis) * rel0
+    mv1 = lead * n1 + (c - c_axis) * rel1
+    mv2 = lead * n2 + (c - c_axis) * rel2
+    return mv0, mv1, mv2, phi, u0, u1, u2, w0, w1, w2, inv_u, inv_w
+
+
 @njit(cache=True)
 def _joint_kernel(x, v, joints, rest, alpha, beta, xi, c):  # pragma: no cover - compiled
-    """:func:`_joint_terms` sample by sample and joint by joint (the same formulas, scalar
-    arithmetic: equal to round-off, not to the bit). Returns (moment (T, J), f_b, f_e (T, J, 3))."""
+    """:func:`_joint_terms` sample by sample and joint by joint (:func:`_joint_moment_at`: equal
+    to round-off, not to the bit). Returns (moment (T, J), f_b, f_e (T, J, 3))."""
     n_t, n_j = x.shape[0], joints.shape[0]
     mag = np.empty((n_t, n_j))
     f_b = np.empty((n_t, n_j, 3))
     f_e = np.empty((n_t, n_j, 3))
-    for t in range(n_t):  # scalars, no scratch arrays (the same operations as on 3-vectors)
+    for t in range(n_t):
         for q in range(n_j):
-            b, m, e = joints[q, 0], joints[q, 1], joints[q, 2]
-            u0, u1, u2 = x[t, b, 0] - x[t, m, 0], x[t, b, 1] - x[t, m, 1], x[t, b, 2] - x[t, m, 2]
-            w0, w1, w2 = x[t, e, 0] - x[t, m, 0], x[t, e, 1] - x[t, m, 1], x[t, e, 2] - x[t, m, 2]
-            du0, du1, du2 = (
-                v[t, b, 0] - v[t, m, 0],
-                v[t, b, 1] - v[t, m, 1],
-                v[t, b, 2] - v[t, m, 2],
-            )
-            dw0, dw1, dw2 = (
-                v[t, e, 0] - v[t, m, 0],
-                v[t, e, 1] - v[t, m, 1],
-                v[t, e, 2] - v[t, m, 2],
-            )
-            uu = u0 * u0 + u1 * u1 + u2 * u2
-            ww = w0 * w0 + w1 * w1 + w2 * w2
-            uw = u0 * w0 + u1 * w1 + u2 * w2
-            inv_u, inv_w = 1.0 / uu, 1.0 / ww
-            cr0, cr1, cr2 = u1 * w2 - u2 * w1, u2 * w0 - u0 * w2, u0 * w1 - u1 * w0
-            rel0 = (w1 * dw2 - w2 * dw1) * inv_w - (u1 * du2 - u2 * du1) * inv_u
-            rel1 = (w2 * dw0 - w0 * dw2) * inv_w - (u2 * du0 - u0 * du2) * inv_u
-            rel2 = (w0 * dw1 - w1 * dw0) * inv_w - (u0 * du1 - u1 * du0) * inv_u
-            sin_lulw = math.sqrt(cr0 * cr0 + cr1 * cr1 + cr2 * cr2)
-            phi = math.atan2(sin_lulw, uw)
-            den = sin_lulw + 1e-300
-            n0, n1, n2 = cr0 / den, cr1 / den, cr2 / den
-            theta2 = alpha[q] * (math.pi - phi) ** 2
-            c_axis = c[q] * theta2 / (theta2 + beta[q])
-            along = rel0 * n0 + rel1 * n1 + rel2 * n2
-            lead = xi[q] * (phi - rest[q]) + c_axis * along
-            mv0 = lead * n0 + (c[q] - c_axis) * rel0
-            mv1 = lead * n1 + (c[q] - c_axis) * rel1
-            mv2 = lead * n2 + (c[q] - c_axis) * rel2
+            mv0, mv1, mv2, _, u0, u1, u2, w0, w1, w2, inv_u, inv_w = _joint_moment_at(
+                x, v, t, joints[q, 0], joints[q, 1], joints[q, 2],
+                rest[q], alpha[q], beta[q], xi[q], c[q],
+            )  # fmt: skip
             mag[t, q] = math.sqrt(mv0 * mv0 + mv1 * mv1 + mv2 * mv2)
             f_b[t, q, 0] = (mv1 * u2 - mv2 * u1) * inv_u
             f_b[t, q, 1] = (mv2 * u0 - mv0 * u2) * inv_u

@@ -19,6 +19,7 @@ from numba import njit
 
 from .forces import (
     _joint_constants,
+    _joint_moment_at,
     _law_elastic,
     _slack_floor,
     cable_damping,
@@ -410,48 +411,20 @@ def _moments_and_angles(net: Network, x: np.ndarray, v: np.ndarray) -> tuple:
 
 @njit(cache=True)
 def joint_moment_kernel(x, v, joints, rest, alpha, beta, xi, c):  # pragma: no cover - compiled
-    """The moment magnitudes (T, J) of ``forces._joint_kernel``: its arithmetic, in its order,
-    without the end forces; and the angle phi - rest it computes on the way, which is
-    ``forces._angle_kernel``'s (the same cross product, norm, dot product and atan2). Returns
-    (moment, angle); tests/test_analysis_kernels.py holds both to the bit."""
+    """The moment magnitudes (T, J) of ``forces._joint_kernel`` without the end forces (the same
+    inlined ``forces._joint_moment_at``, so the same bits), and the angle phi - rest it computes
+    on the way, which is ``forces._angle_kernel``'s (the same cross product, norm, dot product
+    and atan2). Returns (moment, angle); tests/test_analysis_kernels.py holds both to the bit."""
     n_t, n_j = x.shape[0], joints.shape[0]
     mag = np.empty((n_t, n_j))
     angle = np.empty((n_t, n_j))
-    for t in range(n_t):  # scalars, no scratch arrays (the same operations as on 3-vectors)
+    for t in range(n_t):
         for q in range(n_j):
-            b, m, e = joints[q, 0], joints[q, 1], joints[q, 2]
-            u0, u1, u2 = x[t, b, 0] - x[t, m, 0], x[t, b, 1] - x[t, m, 1], x[t, b, 2] - x[t, m, 2]
-            w0, w1, w2 = x[t, e, 0] - x[t, m, 0], x[t, e, 1] - x[t, m, 1], x[t, e, 2] - x[t, m, 2]
-            du0, du1, du2 = (
-                v[t, b, 0] - v[t, m, 0],
-                v[t, b, 1] - v[t, m, 1],
-                v[t, b, 2] - v[t, m, 2],
-            )
-            dw0, dw1, dw2 = (
-                v[t, e, 0] - v[t, m, 0],
-                v[t, e, 1] - v[t, m, 1],
-                v[t, e, 2] - v[t, m, 2],
-            )
-            uu = u0 * u0 + u1 * u1 + u2 * u2
-            ww = w0 * w0 + w1 * w1 + w2 * w2
-            uw = u0 * w0 + u1 * w1 + u2 * w2
-            inv_u, inv_w = 1.0 / uu, 1.0 / ww
-            cr0, cr1, cr2 = u1 * w2 - u2 * w1, u2 * w0 - u0 * w2, u0 * w1 - u1 * w0
-            rel0 = (w1 * dw2 - w2 * dw1) * inv_w - (u1 * du2 - u2 * du1) * inv_u
-            rel1 = (w2 * dw0 - w0 * dw2) * inv_w - (u2 * du0 - u0 * du2) * inv_u
-            rel2 = (w0 * dw1 - w1 * dw0) * inv_w - (u0 * du1 - u1 * du0) * inv_u
-            sin_lulw = math.sqrt(cr0 * cr0 + cr1 * cr1 + cr2 * cr2)
-            phi = math.atan2(sin_lulw, uw)
+            m0, m1, m2, phi = _joint_moment_at(
+                x, v, t, joints[q, 0], joints[q, 1], joints[q, 2],
+                rest[q], alpha[q], beta[q], xi[q], c[q],
+            )[:4]  # fmt: skip
             angle[t, q] = phi - rest[q]
-            den = sin_lulw + 1e-300
-            n0, n1, n2 = cr0 / den, cr1 / den, cr2 / den
-            theta2 = alpha[q] * (math.pi - phi) ** 2
-            c_axis = c[q] * theta2 / (theta2 + beta[q])
-            along = rel0 * n0 + rel1 * n1 + rel2 * n2
-            lead = xi[q] * (phi - rest[q]) + c_axis * along
-            m0 = lead * n0 + (c[q] - c_axis) * rel0
-            m1 = lead * n1 + (c[q] - c_axis) * rel1
-            m2 = lead * n2 + (c[q] - c_axis) * rel2
             mag[t, q] = math.sqrt(m0 * m0 + m1 * m1 + m2 * m2)
     return mag, angle
 
