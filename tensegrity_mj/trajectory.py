@@ -487,28 +487,21 @@ def strings_broken(net: Network, t: np.ndarray, length: np.ndarray) -> list[dict
     return sorted(out, key=lambda r: r["t_s"])
 
 
-_COMPILED_READER = ("_dense_reader.<locals>.dense", ("h", "n_nodes", "q", "t_old", "ts", "y_old"))
-"""The compiled run's dense-output reader (``analytic.solver._dense_reader``): its name and the
-pieces its closure holds."""
-
-
 def dense_pieces(traj: Trajectory) -> tuple | None:
     """(ts, t_old, h, y_old, q, n_nodes) of the compiled node model's dense output
     (``kernels.RadauSolution``: y = y_old + q (s, s^2, s^3), s = (t - t_old) / h in the piece
-    ``searchsorted(ts, t) - 1``), read from its reader's closure; None for any other ``dense``
-    (SciPy's, MuJoCo's none), which :meth:`Trajectory.states_at` then calls."""
-    fn = traj.dense
-    code = getattr(fn, "__code__", None)
-    if code is None or (fn.__qualname__, code.co_freevars) != _COMPILED_READER:
-        return None
-    cells = dict(zip(code.co_freevars, (c.cell_contents for c in fn.__closure__)))
-    return tuple(cells[k] for k in ("ts", "t_old", "h", "y_old", "q", "n_nodes"))
+    ``searchsorted(ts, t) - 1``), which its reader (``analytic.solver._dense_reader``) carries as
+    ``pieces``; None for any other ``dense`` (SciPy's, MuJoCo's none), which
+    :meth:`Trajectory.states_at` then calls."""
+    return getattr(traj.dense, "pieces", None)
 
 
 @njit(cache=True)
 def _dense_kernel(seg, t, t_old, h, y_old, q, n_nodes, need_v):  # pragma: no cover - compiled
-    """``analytic.solver._dense_states``' positions and velocities, its arithmetic in its order
-    ((q0 s + q2 s^3) + q1 s^2 + y_old), the velocities only where ``need_v``."""
+    """Positions and velocities (m, N, 3) at times ``t`` in the pieces ``seg`` of a compiled run's
+    dense output (:func:`dense_pieces`), in the stress analysis' layout without the (m, n, 3)
+    gather of ``q``: (q0 s + q2 s^3) + q1 s^2 + y_old, einsum's order, so the same bits as
+    SciPy's evaluation; the velocities only where ``need_v`` (zero elsewhere)."""
     m = t.shape[0]
     n3 = 3 * n_nodes
     x = np.empty((m, n_nodes, 3))

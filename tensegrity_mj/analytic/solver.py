@@ -14,7 +14,6 @@ import tokenize
 import warnings
 
 import numpy as np
-from numba import njit
 from scipy.integrate import Radau, solve_ivp
 from scipy.integrate._ivp import radau as _scipy_radau
 from scipy.linalg import lapack
@@ -23,7 +22,7 @@ from threadpoolctl import ThreadpoolController
 from ..errors import SimulationError
 from ..network import Network
 from ..scenario import Scenario
-from ..trajectory import Trajectory
+from ..trajectory import Trajectory, _dense_kernel
 from . import kernels
 from .model import NodeModel
 
@@ -496,32 +495,11 @@ def _check_solution(sol, scenario: Scenario, pinned: bool) -> None:
         raise SimulationError("node model produced NaN/inf; tighten rtol/atol_m")
 
 
-@njit(cache=True)
-def _dense_states(seg, t, t_old, h, y_old, q, n_nodes):  # pragma: no cover - compiled
-    """Positions and velocities (m, N, 3) at times ``t`` in the pieces ``seg`` of a compiled run's
-    dense output (``kernels.RadauSolution``: y = y_old + q (s, s^2, s^3), s = (t - t_old) / h),
-    written in the stress analysis' layout without the (m, n, 3) gather of ``q``."""
-    m = t.shape[0]
-    n3 = 3 * n_nodes
-    x = np.empty((m, n_nodes, 3))
-    v = np.empty((m, n_nodes, 3))
-    for i in range(m):
-        k = seg[i]
-        s = (t[i] - t_old[k]) / h[k]
-        s2 = s * s
-        s3 = s2 * s
-        for j in range(n3):  # einsum's order: (k = 0 + k = 2) + k = 1, the same bits
-            y = (q[k, j, 0] * s + q[k, j, 2] * s3) + q[k, j, 1] * s2
-            x[i, j // 3, j % 3] = y + y_old[k, j]
-        for j in range(n3):
-            y = (q[k, n3 + j, 0] * s + q[k, n3 + j, 2] * s3) + q[k, n3 + j, 1] * s2
-            v[i, j // 3, j % 3] = y + y_old[k, n3 + j]
-    return x, v
-
-
 def _dense_reader(dense_sol, n_nodes: int):
     """t -> (x, v) (m, N, 3) of a run's dense output: compiled over the pieces of the compiled
-    kernel's ``RadauSolution``, else (SciPy's ``OdeSolution``) by calling it."""
+    kernel's ``RadauSolution`` (``trajectory._dense_kernel``; the reader carries them as
+    ``pieces``, so the analysis can read positions alone), else (SciPy's ``OdeSolution``) by
+    calling it."""
     n3 = 3 * n_nodes
     pieces = [getattr(dense_sol, a, None) for a in ("ts", "t_old", "h", "y_old", "q")]
     if any(p is None for p in pieces):
@@ -536,8 +514,9 @@ def _dense_reader(dense_sol, n_nodes: int):
     def dense(t):
         tt = np.atleast_1d(np.asarray(t, float))
         seg = np.clip(np.searchsorted(ts, tt, side="left") - 1, 0, len(h) - 1)
-        return _dense_states(seg, tt, t_old, h, y_old, q, n_nodes)
+        return _dense_kernel(seg, tt, t_old, h, y_old, q, n_nodes, np.ones(tt.shape[0], np.bool_))
 
+    dense.pieces = (ts, t_old, h, y_old, q, n_nodes)  # trajectory.dense_pieces reads them
     return dense
 
 
