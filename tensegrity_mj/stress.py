@@ -163,6 +163,17 @@ def _node_maps(net: Network) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     return padded(at_node, nr), padded(joints_at, nj), padded(pieces, nr)
 
 
+@njit(cache=True, inline="always")
+def _largest_at(values, idx, i):  # pragma: no cover - compiled
+    """The largest of ``values`` over row ``i`` of a padded index table (:func:`_node_maps`: the
+    padding points at a trailing zero), in column order: the node and joint-node stresses'
+    maximum, shared by the stress kernels so they take it the same way."""
+    top = values[idx[i, 0]]
+    for k in range(1, idx.shape[1]):
+        top = max(top, values[idx[i, k]])
+    return top
+
+
 @njit(cache=True)
 def _stress_kernel(tension, moment, s_idx, r_idx, a_s, a_r, radius, second, rods_at, joints_at,
                    rods_at_joint):  # fmt: skip  # pragma: no cover - compiled
@@ -183,17 +194,11 @@ def _stress_kernel(tension, moment, s_idx, r_idx, a_s, a_r, radius, second, rods
             bending[t, q] = moment[t, q] * radius[q] / second[q]
             bend[q] = bending[t, q]
         for i in range(n_n):
-            top_r = abs_rod[rods_at[i, 0]]
-            for k in range(1, rods_at.shape[1]):
-                top_r = max(top_r, abs_rod[rods_at[i, k]])
-            top_b = bend[joints_at[i, 0]]
-            for k in range(1, joints_at.shape[1]):
-                top_b = max(top_b, bend[joints_at[i, k]])
+            top_r = _largest_at(abs_rod, rods_at, i)
+            top_b = _largest_at(bend, joints_at, i)
             node[t, i] = top_r + top_b
         for q in range(n_j):
-            top_r = abs_rod[rods_at_joint[q, 0]]
-            for k in range(1, rods_at_joint.shape[1]):
-                top_r = max(top_r, abs_rod[rods_at_joint[q, k]])
+            top_r = _largest_at(abs_rod, rods_at_joint, q)
             joint_node[t, q] = bending[t, q] + top_r
     return string, rod, bending, joint_node, node
 
@@ -869,18 +874,12 @@ def _series_kernel(kind, tension, moment, s_idx, r_idx, a_s, a_r, radius, second
                 out[t, q] = bend[q]
         if kind == 4:
             for i in range(width):
-                top_r = abs_rod[rods_at[i, 0]]
-                for k in range(1, rods_at.shape[1]):
-                    top_r = max(top_r, abs_rod[rods_at[i, k]])
-                top_b = bend[joints_at[i, 0]]
-                for k in range(1, joints_at.shape[1]):
-                    top_b = max(top_b, bend[joints_at[i, k]])
+                top_r = _largest_at(abs_rod, rods_at, i)
+                top_b = _largest_at(bend, joints_at, i)
                 out[t, i] = top_r + top_b
         elif kind == 3:
             for q in range(n_j):
-                top_r = abs_rod[rods_at_joint[q, 0]]
-                for k in range(1, rods_at_joint.shape[1]):
-                    top_r = max(top_r, abs_rod[rods_at_joint[q, k]])
+                top_r = _largest_at(abs_rod, rods_at_joint, q)
                 out[t, q] = bend[q] + top_r
     return out
 
