@@ -280,6 +280,19 @@ def cable_damping(spring: np.ndarray, viscous: np.ndarray):
     return d, cap * viscous**3 * inv3, f**3 * inv3
 
 
+@njit(cache=True, inline="always")
+def _member_at(x, v, t, i, j, stiffness, rest, floor, damping):  # pragma: no cover - compiled
+    """One member's elastic force, damper force, length and end-to-end vector d at sample ``t``
+    (:func:`_member_terms`' arithmetic in its order: d.d and dv.d summed x, y, z; the damper's
+    rate dv.d / L), inlined into every kernel that needs it so that they all agree to the bit."""
+    d0, d1, d2 = x[t, j, 0] - x[t, i, 0], x[t, j, 1] - x[t, i, 1], x[t, j, 2] - x[t, i, 2]
+    w0, w1, w2 = v[t, j, 0] - v[t, i, 0], v[t, j, 1] - v[t, i, 1], v[t, j, 2] - v[t, i, 2]
+    length = math.sqrt(d0 * d0 + d1 * d1 + d2 * d2)
+    elastic = stiffness * max(length - rest, floor)
+    damper = damping * ((w0 * d0 + w1 * d1 + w2 * d2) / length)
+    return elastic, damper, length, d0, d1, d2
+
+
 @njit(cache=True)
 def _member_kernel(x, v, ends, stiffness, rest, floor, damping):  # pragma: no cover - compiled
     """Linear elastic force, damper force, unit vector and length of every member at every sample
@@ -293,13 +306,10 @@ def _member_kernel(x, v, ends, stiffness, rest, floor, damping):  # pragma: no c
     unit = np.empty((n_t, n_m, 3))
     for t in range(n_t):
         for m in range(n_m):
-            i, j = ends[m, 0], ends[m, 1]
-            d0, d1, d2 = x[t, j, 0] - x[t, i, 0], x[t, j, 1] - x[t, i, 1], x[t, j, 2] - x[t, i, 2]
-            w0, w1, w2 = v[t, j, 0] - v[t, i, 0], v[t, j, 1] - v[t, i, 1], v[t, j, 2] - v[t, i, 2]
-            length = math.sqrt(d0 * d0 + d1 * d1 + d2 * d2)
+            elastic[t, m], damper[t, m], length, d0, d1, d2 = _member_at(
+                x, v, t, ends[m, 0], ends[m, 1], stiffness[m], rest[m], floor[m], damping[m]
+            )
             lengths[t, m] = length
-            elastic[t, m] = stiffness[m] * max(length - rest[m], floor[m])
-            damper[t, m] = damping[m] * ((w0 * d0 + w1 * d1 + w2 * d2) / length)
             unit[t, m, 0], unit[t, m, 1], unit[t, m, 2] = d0 / length, d1 / length, d2 / length
     return elastic, damper, unit, lengths
 

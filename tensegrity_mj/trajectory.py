@@ -21,6 +21,7 @@ from .forces import (
     _joint_constants,
     _joint_moment_at,
     _law_elastic,
+    _member_at,
     _slack_floor,
     cable_damping,
     joint_angles,
@@ -452,21 +453,17 @@ def member_loads(net: Network, x: np.ndarray, v: np.ndarray) -> tuple:
 
 @njit(cache=True)
 def _member_loads_kernel(x, v, ends, stiffness, rest, floor, damping):  # pragma: no cover
-    """``forces._member_kernel``'s elastic force, damper force and length, its arithmetic in its
-    order, without the unit vectors."""
+    """``forces._member_kernel``'s elastic force, damper force and length (the same inlined
+    ``forces._member_at``), without the unit vectors."""
     n_t, n_m = x.shape[0], ends.shape[0]
     lengths = np.empty((n_t, n_m))
     elastic = np.empty((n_t, n_m))
     damper = np.empty((n_t, n_m))
     for t in range(n_t):
         for m in range(n_m):
-            i, j = ends[m, 0], ends[m, 1]
-            d0, d1, d2 = x[t, j, 0] - x[t, i, 0], x[t, j, 1] - x[t, i, 1], x[t, j, 2] - x[t, i, 2]
-            w0, w1, w2 = v[t, j, 0] - v[t, i, 0], v[t, j, 1] - v[t, i, 1], v[t, j, 2] - v[t, i, 2]
-            length = math.sqrt(d0 * d0 + d1 * d1 + d2 * d2)
-            lengths[t, m] = length
-            elastic[t, m] = stiffness[m] * max(length - rest[m], floor[m])
-            damper[t, m] = damping[m] * ((w0 * d0 + w1 * d1 + w2 * d2) / length)
+            elastic[t, m], damper[t, m], lengths[t, m] = _member_at(
+                x, v, t, ends[m, 0], ends[m, 1], stiffness[m], rest[m], floor[m], damping[m]
+            )[:3]
     return elastic, damper, lengths
 
 
