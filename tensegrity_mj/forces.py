@@ -238,10 +238,19 @@ def _law_elastic(net: Network, length, elastic, law_state):
 
 def broken_strings(net: Network, t: np.ndarray, x: np.ndarray) -> list[dict]:
     """The strings a run broke, in order: name, the time of the sample where the string reached
-    the law's break strain (it carries no force from the next sample on) and that strain."""
+    the law's break strain (it carries no force from the next sample on) and that strain
+    (:func:`strings_broken` on the samples' member lengths)."""
     if net.string_law is None or len(t) == 0:
         return []
-    eps = string_strain(net, member_lengths(net, x))
+    return strings_broken(net, t, member_lengths(net, x))
+
+
+def strings_broken(net: Network, t: np.ndarray, length: np.ndarray) -> list[dict]:
+    """:func:`broken_strings` from the samples' member lengths (T, M), which a trajectory keeps
+    (``trajectory.member_loads``), so the analysis does not compute them again."""
+    if net.string_law is None or len(t) == 0:
+        return []
+    eps = string_strain(net, length)
     hit = eps >= net.string_law.break_strain
     out = []
     for col in np.flatnonzero(hit.any(axis=0)):

@@ -26,7 +26,7 @@ from .forces import (
     cable_damping,
     joint_angles,
     member_lengths,
-    string_strain,
+    strings_broken,
 )
 from .frames import attitude_matrix
 from .network import Network, build_network
@@ -465,23 +465,6 @@ def _member_loads_kernel(x, v, ends, stiffness, rest, floor, damping):  # pragma
                 x, v, t, ends[m, 0], ends[m, 1], stiffness[m], rest[m], floor[m], damping[m]
             )[:3]
     return elastic, damper, lengths
-
-
-def strings_broken(net: Network, t: np.ndarray, length: np.ndarray) -> list[dict]:
-    """``forces.broken_strings(net, t, x)`` from the samples' member lengths (T, M): the strings
-    a run broke, in order of the sample where each reached the law's break strain."""
-    if net.string_law is None or len(t) == 0:
-        return []
-    eps = string_strain(net, length)
-    hit = eps >= net.string_law.break_strain
-    out = []
-    for col in np.flatnonzero(hit.any(axis=0)):
-        k = int(np.argmax(hit[:, col]))
-        m = int(net.strings[col])
-        out.append(
-            {"string": net.member_names[m], "t_s": float(t[k]), "strain": float(eps[k, col])}
-        )
-    return sorted(out, key=lambda r: r["t_s"])
 
 
 def dense_pieces(traj: Trajectory) -> tuple | None:
