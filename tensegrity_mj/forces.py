@@ -247,7 +247,7 @@ def broken_strings(net: Network, t: np.ndarray, x: np.ndarray) -> list[dict]:
 
 def strings_broken(net: Network, t: np.ndarray, length: np.ndarray) -> list[dict]:
     """:func:`broken_strings` from the samples' member lengths (T, M), which a trajectory keeps
-    (``trajectory.member_loads``), so the analysis does not compute them again."""
+    (:func:`member_loads`), so the analysis does not compute them again."""
     if net.string_law is None or len(t) == 0:
         return []
     eps = string_strain(net, length)
@@ -350,11 +350,19 @@ def member_forces(
     )
     nm = net.n_members
     elastic, damping = elastic.reshape(lead + (nm,)), damping.reshape(lead + (nm,))
-    if net.string_law is not None:  # _member_terms' order: the law, then the cable damping
-        elastic = _law_elastic(net, length.reshape(lead + (nm,)), elastic, law_state)
+    elastic, damping = _string_laws(net, elastic, damping, length.reshape(lead + (nm,)), law_state)
+    return elastic, damping, unit.reshape(lead + (nm, 3))
+
+
+def _string_laws(net: Network, elastic, damping, length, law_state) -> tuple:
+    """The linear kernels' (elastic, damping) forces with the design's string laws applied, in
+    :func:`_member_terms`' order: the stress-strain law on the strings' elastic force (over
+    ``law_state``'s history, or the samples' own when None), then the cable damping law."""
+    if net.string_law is not None:
+        elastic = _law_elastic(net, length, elastic, law_state)
     if net.string_damping_law == "cable":
         damping = np.where(net.is_string, cable_damping(elastic, damping)[0], damping)
-    return elastic, damping, unit.reshape(lead + (nm, 3))
+    return elastic, damping
 
 
 @njit(cache=True)
@@ -745,3 +753,80 @@ def law_energy(net: Network, eps: np.ndarray) -> np.ndarray:
         eps_set = law.set_fraction * np.maximum(eps, eps_max)
         w = 0.5 * sig * np.maximum(eps - eps_set, 0.0)
     return np.where(broken | (eps >= law.break_strain), 0.0, w) * volume
+
+
+def joint_moment_magnitudes(net: Network, x: np.ndarray, v: np.ndarray) -> np.ndarray:
+    """:func:`joint_moments` ``(net, x, v)[0]``, the moment magnitudes (..., J) N m, to the bit,
+    without the end forces (two (..., J, 3) arrays a trajectory never reads; on the N = 16 beam
+    layout they are most of the joint kernel's time): :func:`joint_moment_kernel`."""
+    return joint_moments_and_angles(net, x, v)[0]
+
+
+def joint_moments_and_angles(net: Network, x: np.ndarray, v: np.ndarray) -> tuple:
+    """(moment magnitudes, angles from rest) (..., J): :func:`joint_moment_kernel`, what
+    ``Trajectory.from_states`` keeps of the joints."""
+    nj = len(net.joints)
+    x, v = np.asarray(x, float), np.asarray(v, float)
+    lead = x.shape[:-2]
+    flat = (-1, net.n_nodes, 3)
+    mag, angle = joint_moment_kernel(
+        np.ascontiguousarray(x.reshape(flat)),
+        np.ascontiguousarray(np.broadcast_to(v, x.shape).reshape(flat)),
+        np.asarray(net.joints),
+        *_joint_constants(net),
+    )
+    return mag.reshape(lead + (nj,)), angle.reshape(lead + (nj,))
+
+
+@njit(cache=True)
+def joint_moment_kernel(x, v, joints, rest, alpha, beta, xi, c):  # pragma: no cover - compiled
+    """The moment magnitudes (T, J) of :func:`_joint_kernel` without the end forces (the same
+    inlined :func:`_joint_moment_at`, so the same bits), and the angle phi - rest it computes
+    on the way, which is :func:`_angle_kernel`'s (the same cross product, norm, dot product
+    and atan2). Returns (moment, angle); tests/test_analysis_kernels.py holds both to the bit."""
+    n_t, n_j = x.shape[0], joints.shape[0]
+    mag = np.empty((n_t, n_j))
+    angle = np.empty((n_t, n_j))
+    for t in range(n_t):
+        for q in range(n_j):
+            m0, m1, m2, phi = _joint_moment_at(
+                x, v, t, joints[q, 0], joints[q, 1], joints[q, 2],
+                rest[q], alpha[q], beta[q], xi[q], c[q],
+            )[:4]  # fmt: skip
+            angle[t, q] = phi - rest[q]
+            mag[t, q] = math.sqrt(m0 * m0 + m1 * m1 + m2 * m2)
+    return mag, angle
+
+
+def member_loads(net: Network, x: np.ndarray, v: np.ndarray) -> tuple:
+    """(elastic, damping, length) (T, M) at the samples (T, N, 3): :func:`member_forces`'
+    elastic and damper forces to the bit (the string law over the samples' own history, then the
+    cable damping law), and the lengths it computes on the way, without its unit vectors (which
+    a trajectory does not keep): :func:`_member_loads_kernel`."""
+    elastic, damping, length = _member_loads_kernel(
+        np.ascontiguousarray(x, float),
+        np.ascontiguousarray(v, float),
+        net.members,
+        np.broadcast_to(np.asarray(net.stiffness, float), (net.n_members,)),
+        np.asarray(net.rest_length, float),
+        _slack_floor(net),
+        np.broadcast_to(np.asarray(net.damping, float), (net.n_members,)),
+    )
+    elastic, damping = _string_laws(net, elastic, damping, length, None)
+    return elastic, damping, length
+
+
+@njit(cache=True)
+def _member_loads_kernel(x, v, ends, stiffness, rest, floor, damping):  # pragma: no cover
+    """:func:`_member_kernel`'s elastic force, damper force and length (the same inlined
+    :func:`_member_at`), without the unit vectors."""
+    n_t, n_m = x.shape[0], ends.shape[0]
+    lengths = np.empty((n_t, n_m))
+    elastic = np.empty((n_t, n_m))
+    damper = np.empty((n_t, n_m))
+    for t in range(n_t):
+        for m in range(n_m):
+            elastic[t, m], damper[t, m], lengths[t, m] = _member_at(
+                x, v, t, ends[m, 0], ends[m, 1], stiffness[m], rest[m], floor[m], damping[m]
+            )[:3]
+    return elastic, damper, lengths

@@ -34,13 +34,15 @@ from .forces import (
     _law_kernel,
     _slack_floor,
     joint_angles,
+    joint_moment_kernel,
     joint_moments,
     law_history,
     member_forces,
     string_strain,
+    strings_broken,
 )
 from .network import Network
-from .trajectory import Trajectory, joint_moment_kernel, strings_broken
+from .trajectory import Trajectory
 
 MAX_MODEL_STRAIN = 0.10
 """Member strain |L - L0| / L0 beyond which a run has left the model's linear-spring,

@@ -8,7 +8,6 @@ with, so :func:`load` reopens it on its own; a file written before the embedding
 from __future__ import annotations
 
 import json
-import math
 import zipfile
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -18,14 +17,10 @@ import numpy as np
 from numba import njit
 
 from .forces import (
-    _joint_constants,
-    _joint_moment_at,
-    _law_elastic,
-    _member_at,
-    _slack_floor,
-    cable_damping,
     joint_angles,
+    joint_moments_and_angles,
     member_lengths,
+    member_loads,
     strings_broken,
 )
 from .frames import attitude_matrix
@@ -87,7 +82,7 @@ class Trajectory:
         if joint_moment is not None:
             moment = np.asarray(joint_moment, float)
         elif len(net.joints):
-            moment, angle = _moments_and_angles(net, x, v)
+            moment, angle = joint_moments_and_angles(net, x, v)
             kw["cache"] = {"joint_angles": (x, angle)}
         else:
             moment = np.zeros((len(t), 0))
@@ -386,85 +381,6 @@ def load(path: str | Path, net: Network | None = None) -> Trajectory:
         status=str(data["status"]),
         extras=data["extras"],
     )
-
-
-def joint_moment_magnitudes(net: Network, x: np.ndarray, v: np.ndarray) -> np.ndarray:
-    """``forces.joint_moments(net, x, v)[0]``, the moment magnitudes (..., J) N m, to the bit,
-    without the end forces (two (..., J, 3) arrays a trajectory never reads; on the N = 16 beam
-    layout they are most of the joint kernel's time): :func:`joint_moment_kernel`."""
-    return _moments_and_angles(net, x, v)[0]
-
-
-def _moments_and_angles(net: Network, x: np.ndarray, v: np.ndarray) -> tuple:
-    """(moment magnitudes, angles from rest) (..., J): :func:`joint_moment_kernel`."""
-    nj = len(net.joints)
-    x, v = np.asarray(x, float), np.asarray(v, float)
-    lead = x.shape[:-2]
-    flat = (-1, net.n_nodes, 3)
-    mag, angle = joint_moment_kernel(
-        np.ascontiguousarray(x.reshape(flat)),
-        np.ascontiguousarray(np.broadcast_to(v, x.shape).reshape(flat)),
-        np.asarray(net.joints),
-        *_joint_constants(net),
-    )
-    return mag.reshape(lead + (nj,)), angle.reshape(lead + (nj,))
-
-
-@njit(cache=True)
-def joint_moment_kernel(x, v, joints, rest, alpha, beta, xi, c):  # pragma: no cover - compiled
-    """The moment magnitudes (T, J) of ``forces._joint_kernel`` without the end forces (the same
-    inlined ``forces._joint_moment_at``, so the same bits), and the angle phi - rest it computes
-    on the way, which is ``forces._angle_kernel``'s (the same cross product, norm, dot product
-    and atan2). Returns (moment, angle); tests/test_analysis_kernels.py holds both to the bit."""
-    n_t, n_j = x.shape[0], joints.shape[0]
-    mag = np.empty((n_t, n_j))
-    angle = np.empty((n_t, n_j))
-    for t in range(n_t):
-        for q in range(n_j):
-            m0, m1, m2, phi = _joint_moment_at(
-                x, v, t, joints[q, 0], joints[q, 1], joints[q, 2],
-                rest[q], alpha[q], beta[q], xi[q], c[q],
-            )[:4]  # fmt: skip
-            angle[t, q] = phi - rest[q]
-            mag[t, q] = math.sqrt(m0 * m0 + m1 * m1 + m2 * m2)
-    return mag, angle
-
-
-def member_loads(net: Network, x: np.ndarray, v: np.ndarray) -> tuple:
-    """(elastic, damping, length) (T, M) at the samples (T, N, 3): ``forces.member_forces``'
-    elastic and damper forces to the bit (the string law over the samples' own history, then the
-    cable damping law), and the lengths it computes on the way, without its unit vectors (which
-    a trajectory does not keep): :func:`_member_loads_kernel`."""
-    elastic, damping, length = _member_loads_kernel(
-        np.ascontiguousarray(x, float),
-        np.ascontiguousarray(v, float),
-        net.members,
-        np.broadcast_to(np.asarray(net.stiffness, float), (net.n_members,)),
-        np.asarray(net.rest_length, float),
-        _slack_floor(net),
-        np.broadcast_to(np.asarray(net.damping, float), (net.n_members,)),
-    )
-    if net.string_law is not None:
-        elastic = _law_elastic(net, length, elastic, None)
-    if net.string_damping_law == "cable":
-        damping = np.where(net.is_string, cable_damping(elastic, damping)[0], damping)
-    return elastic, damping, length
-
-
-@njit(cache=True)
-def _member_loads_kernel(x, v, ends, stiffness, rest, floor, damping):  # pragma: no cover
-    """``forces._member_kernel``'s elastic force, damper force and length (the same inlined
-    ``forces._member_at``), without the unit vectors."""
-    n_t, n_m = x.shape[0], ends.shape[0]
-    lengths = np.empty((n_t, n_m))
-    elastic = np.empty((n_t, n_m))
-    damper = np.empty((n_t, n_m))
-    for t in range(n_t):
-        for m in range(n_m):
-            elastic[t, m], damper[t, m], lengths[t, m] = _member_at(
-                x, v, t, ends[m, 0], ends[m, 1], stiffness[m], rest[m], floor[m], damping[m]
-            )[:3]
-    return elastic, damper, lengths
 
 
 def dense_pieces(traj: Trajectory) -> tuple | None:

@@ -264,11 +264,12 @@ def test_the_refinement_reads_joint_moments_only_where_a_peak_needs_them(layout,
 
 @pytest.mark.parametrize("name", list(NETS))
 def test_the_trajectorys_joint_moments_are_the_joint_kernels_to_the_bit(name):
-    """``trajectory.joint_moment_magnitudes`` (the moments without the end forces, what
+    """``forces.joint_moment_magnitudes`` (the moments without the end forces, what
     ``Trajectory.from_states`` stores) is ``forces.joint_moments``' magnitude exactly, over a
     history and for one state, and the joint angles the trajectory keeps from the same kernel are
     ``forces.joint_angles``' exactly."""
-    from tensegrity_mj.trajectory import Trajectory, joint_moment_magnitudes
+    from tensegrity_mj.forces import joint_moment_magnitudes
+    from tensegrity_mj.trajectory import Trajectory
 
     net = NETS[name]
     x, v = _states(net, spread=2e-2)
@@ -350,11 +351,11 @@ def test_the_compiled_refinement_is_the_reference_to_the_bit(name, monkeypatch):
 
 @pytest.mark.parametrize("name", list(NETS))
 def test_the_trajectorys_member_loads_are_member_forces_to_the_bit(name):
-    """``trajectory.member_loads`` (what ``Trajectory.from_states`` stores: no unit vectors, the
+    """``forces.member_loads`` (what ``Trajectory.from_states`` stores: no unit vectors, the
     lengths kept for the analysis) gives ``forces.member_forces``' elastic and damper forces and
     ``forces.member_lengths`` exactly, with a string law over the samples' history and the cable
     damping law; the broken strings from those lengths are ``forces.broken_strings``'."""
-    from tensegrity_mj.trajectory import member_loads, strings_broken
+    from tensegrity_mj.forces import member_loads, strings_broken
 
     net = NETS[name]
     x, v = _states(net, spread=2e-2 if net.string_law is not None else 3e-3)
