@@ -342,11 +342,7 @@ def member_forces(
     elastic, damping, unit, length = _member_kernel(
         np.ascontiguousarray(x.reshape(flat)),
         np.ascontiguousarray(np.broadcast_to(v, x.shape).reshape(flat)),
-        net.members,
-        np.broadcast_to(np.asarray(net.stiffness, float), (net.n_members,)),
-        np.asarray(net.rest_length, float),
-        _slack_floor(net),
-        np.broadcast_to(np.asarray(net.damping, float), (net.n_members,)),
+        *_member_constants(net),
     )
     nm = net.n_members
     elastic, damping = elastic.reshape(lead + (nm,)), damping.reshape(lead + (nm,))
@@ -638,6 +634,25 @@ def _joint_constants(net: Network) -> tuple:
 
 
 @lru_cache(maxsize=128)
+def _member_constants(net: Network) -> tuple:
+    """(ends, stiffness, rest length, slack floor, damping) per member, contiguous, as the member
+    kernels (:func:`_member_kernel`, :func:`_member_loads_kernel`, the stress refinement's)
+    take them: once per design."""
+    nm = net.n_members
+
+    def floats(a):
+        return np.ascontiguousarray(np.broadcast_to(np.asarray(a, float), (nm,)))
+
+    return (
+        np.ascontiguousarray(net.members, np.int64),
+        floats(net.stiffness),
+        floats(net.rest_length),
+        floats(_slack_floor(net)),
+        floats(net.damping),
+    )
+
+
+@lru_cache(maxsize=128)
 def _slack_floor(net: Network) -> np.ndarray:
     """Lower bound of each member's stretch in its elastic force: 0 for strings (no compression),
     -inf for rods (two-sided)."""
@@ -806,11 +821,7 @@ def member_loads(net: Network, x: np.ndarray, v: np.ndarray) -> tuple:
     elastic, damping, length = _member_loads_kernel(
         np.ascontiguousarray(x, float),
         np.ascontiguousarray(v, float),
-        net.members,
-        np.broadcast_to(np.asarray(net.stiffness, float), (net.n_members,)),
-        np.asarray(net.rest_length, float),
-        _slack_floor(net),
-        np.broadcast_to(np.asarray(net.damping, float), (net.n_members,)),
+        *_member_constants(net),
     )
     elastic, damping = _string_laws(net, elastic, damping, length, None)
     return elastic, damping, length

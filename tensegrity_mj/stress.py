@@ -32,7 +32,7 @@ from .forces import (
     _angle_kernel,
     _joint_constants,
     _law_kernel,
-    _slack_floor,
+    _member_constants,
     joint_angles,
     joint_moment_kernel,
     joint_moments,
@@ -306,17 +306,22 @@ def prop_clearance(net: Network, x: np.ndarray) -> np.ndarray | None:
     if net.face_nodes is None:
         return None
     x = np.asarray(x, float)
-    p = np.asarray(net.prop_nodes)
+    consts = _clearance_constants(net)
+    out = _clearance_kernel(np.ascontiguousarray(x.reshape(-1, net.n_nodes, 3)), *consts)
+    return out.reshape(x.shape[:-2] + (len(consts[1]),))
+
+
+@lru_cache(maxsize=128)
+def _clearance_constants(net: Network) -> tuple | None:
+    """(faces, propeller nodes, flip, propeller radius, shell nodes) as :func:`_clearance_kernel`
+    takes them, once per design (None: no shell). ``flip``: the first three propeller nodes' cross
+    product points down at rest, so the kernel negates it to keep the disc axis along body z."""
+    if net.face_nodes is None:
+        return None
+    p = np.ascontiguousarray(net.prop_nodes, np.int64)
     axis0 = np.cross(net.x0_body[p[1]] - net.x0_body[p[0]], net.x0_body[p[2]] - net.x0_body[p[0]])
-    out = _clearance_kernel(
-        np.ascontiguousarray(x.reshape(-1, net.n_nodes, 3)),
-        np.ascontiguousarray(geometry.faces()),
-        p,
-        bool(axis0[2] < 0),
-        float(net.prop_radius_m),
-        geometry.N_SHELL_NODES,
-    )
-    return out.reshape(x.shape[:-2] + (len(p),))
+    faces = np.ascontiguousarray(geometry.faces(), np.int64)
+    return faces, p, bool(axis0[2] < 0), float(net.prop_radius_m), geometry.N_SHELL_NODES
 
 
 def prop_clearance_numpy(net: Network, x: np.ndarray) -> np.ndarray | None:
@@ -684,17 +689,12 @@ def _refine_constants(net: Network) -> tuple:
     tuple of the shared kernels' arguments, as their wrappers pass them."""
     nj = len(net.joints)
     joints = np.asarray(net.joints, np.int64).reshape(nj, 3)
-    nm = net.n_members
 
     def floats(a, n):
         return np.ascontiguousarray(np.broadcast_to(np.asarray(a, float), (n,)))
 
     members = (
-        np.ascontiguousarray(net.members, np.int64),
-        floats(net.stiffness, nm),
-        floats(net.rest_length, nm),
-        np.ascontiguousarray(_slack_floor(net)),
-        floats(net.damping, nm),
+        *_member_constants(net),
         net.string_damping_law == "cable",
         np.ascontiguousarray(net.is_string, np.bool_),
         np.ascontiguousarray(net.rods, np.int64),
@@ -715,20 +715,13 @@ def _refine_constants(net: Network) -> tuple:
         np.asarray(net.joint_second_moment, float).reshape(nj) if nj else np.zeros(0),
         *(np.ascontiguousarray(m, np.int64) for m in _node_maps(net)),
     )
-    if net.face_nodes is None:
-        clearance = (np.zeros((0, 3), np.int64), np.zeros(4, np.int64), False, 0.0, 0)
-    else:
-        p = np.asarray(net.prop_nodes, np.int64)
-        axis0 = np.cross(
-            net.x0_body[p[1]] - net.x0_body[p[0]], net.x0_body[p[2]] - net.x0_body[p[0]]
-        )
-        clearance = (
-            np.ascontiguousarray(geometry.faces(), np.int64),
-            p,
-            bool(axis0[2] < 0),
-            float(net.prop_radius_m),
-            geometry.N_SHELL_NODES,
-        )
+    clearance = _clearance_constants(net) or (
+        np.zeros((0, 3), np.int64),
+        np.zeros(4, np.int64),
+        False,
+        0.0,
+        0,
+    )
     return members, joint, stresses, clearance
 
 
