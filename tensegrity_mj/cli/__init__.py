@@ -63,19 +63,15 @@ def _chosen_subparser(parser: argparse.ArgumentParser, args) -> argparse.Argumen
         parser = sub.choices[name]
 
 
-_FROZEN = []
-
-
 def _freeze_imports() -> None:
     """Move the objects alive now (the imported libraries': NumPy, SciPy, Numba, MuJoCo,
     Matplotlib, some 150 000) out of the cyclic garbage collector's sight, once per process.
     Every full collection walks them otherwise: about 1 ms a collection, and a study case's
     analysis triggers about one (docs/stress.md, "The refinement compiled"). They live as long as
-    the process; nothing is computed differently. Once only: a second call (a test calling
-    :func:`main` again) would also pin whatever the first run left."""
-    if not _FROZEN:  # no gc.collect() first: 60 ms at start-up, and it finds nothing to free
+    the process; nothing is computed differently. Once only (nothing frozen yet): a second call
+    (a test calling :func:`main` again) would also pin whatever the first run left."""
+    if gc.get_freeze_count() == 0:  # no gc.collect() first: 60 ms at start-up, nothing to free
         gc.freeze()
-        _FROZEN.append(True)
 
 
 def main(argv: list[str] | None = None) -> int:
