@@ -167,7 +167,7 @@ def test_unknown_executor_and_bad_worker_count():
 
 
 SCRIPT = textwrap.dedent("""
-    import sys, time
+    import os, sys, time
     from functools import partial
     sys.path.insert(0, {test_dir!r})
     from test_sweep import toy_task
@@ -176,7 +176,9 @@ SCRIPT = textwrap.dedent("""
     def slow(i):
         with open({calls!r}, "a") as fh:
             fh.write(f"{{i}}\\n")
-        time.sleep(0.15)
+        time.sleep(0.05)
+        while i >= 12 and not os.path.exists({gate!r}):  # the first run is killed in here
+            time.sleep(0.02)
         return toy_task(5, i)
 
     with LocalExecutor(2) as ex:
@@ -188,22 +190,26 @@ def test_kill_and_resume_loses_nothing_and_redoes_nothing(tmp_path):
     out = tmp_path / "sweep"
     calls = tmp_path / "calls.txt"
     script = tmp_path / "run.py"
+    gate = tmp_path / "gate"  # samples 12 on wait for it: the kill lands mid-sweep on any load
     script.write_text(
-        SCRIPT.format(test_dir=os.path.dirname(__file__), calls=str(calls), out=str(out))
+        SCRIPT.format(
+            test_dir=os.path.dirname(__file__), calls=str(calls), out=str(out), gate=str(gate)
+        )
     )
     proc = subprocess.Popen([sys.executable, str(script)], start_new_session=True)
     results = out / "results.jsonl"
     deadline = time.time() + 60
     while time.time() < deadline:
-        if results.exists() and len(read_results(results)) >= 8:
+        if results.exists() and len({r["index"] for r in read_results(results)}) >= 8:
             break
         time.sleep(0.05)
     os.killpg(proc.pid, signal.SIGKILL)  # the run and its workers, mid-sweep
     proc.wait()
     saved = {r["index"] for r in read_results(results)}
-    assert 4 <= len(saved) < 24
+    assert 8 <= len(saved) <= 12 and saved <= set(range(12))
     first_calls = calls.read_text().split()
     calls.write_text("")
+    gate.touch()
     subprocess.run([sys.executable, str(script)], check=True, timeout=120)
     second_calls = [int(i) for i in calls.read_text().split()]
     assert not saved & set(second_calls), "a saved sample was run again"
