@@ -89,6 +89,44 @@ def test_compiled_rhs_and_jacobian_equal_the_numpy_model(which, string_law, requ
     assert not np.isfinite(kernels.rhs(params, y, dy))
 
 
+def test_joint_jacobian_is_forward_differences_of_the_joint_forces_to_the_bit(guard_net):
+    """The Jacobian's joint blocks (the prop guard's 10 joints, members taken out) are the forward
+    differences of ``joint_forces`` with every evaluation from scratch, to the last bit: the
+    compiled Jacobian reuses a joint's shape terms (square root, atan2) where only a rate moves."""
+    members = {0, 1, 2, 3, 4, 5, 20, 21, 25, 26, 27}  # p's per-member arrays
+    full = kernels.kernel_params(guard_net, (), False)
+    p = kernels._with_packed(tuple(a[:0] if k in members else a for k, a in enumerate(full[:28])))
+    jb, jm, je, rest, alpha, beta, xi, c, inv_mass = p[6:15]
+    n3 = 3 * guard_net.n_nodes
+    for seed in range(3):
+        x, v = perturbed_state(guard_net, seed)
+        kk, cc = np.empty((n3, n3)), np.empty((n3, n3))
+        kernels.jacobian_blocks(p, np.r_[x.ravel(), v.ravel()], 0.0, kk, cc)
+        ref = np.zeros((2, n3, n3))
+        steps = (1e-7 * max(np.abs(x).max(), 1e-3), 1e-7 * max(np.abs(v).max(), 1.0))
+        fb0, fe0, fb, fe = (np.empty(3) for _ in range(4))
+        for q, (b, m, e) in enumerate(zip(jb, jm, je)):
+            pieces = [x[b] - x[m], x[e] - x[m], v[b] - v[m], v[e] - v[m]]
+            args = (rest[q], alpha[q], beta[q], xi[q], c[q])
+            kernels.joint_forces(*pieces, *args, fb0, fe0)
+            for var in range(4):
+                h = steps[var >= 2]
+                for axis in range(3):
+                    moved = [a.copy() for a in pieces]
+                    moved[var][axis] += h
+                    kernels.joint_forces(*moved, *args, fb, fe)
+                    col, col_m = 3 * (b if var % 2 == 0 else e) + axis, 3 * m + axis
+                    for k in range(3):
+                        dfb, dfe = (fb[k] - fb0[k]) / h, (fe[k] - fe0[k]) / h
+                        for val, row in ((dfb, 3 * b + k), (-(dfb + dfe), 3 * m + k),
+                                         (dfe, 3 * e + k)):  # fmt: skip
+                            ref[int(var >= 2), row, col] += val
+                            ref[int(var >= 2), row, col_m] -= val
+        ref *= np.repeat(inv_mass, 3)[None, :, None]
+        assert np.array_equal(kk, ref[0]) and np.array_equal(cc, ref[1])
+        assert np.abs(cc).max() > 0 and np.abs(kk).max() > 0
+
+
 def test_compiled_radau_takes_scipys_steps(ref_net):
     """On the reference wall case the compiled loop's accepted steps are SciPy Radau's to 1e-9
     relative for the first 15 (of about 124) steps, with the same evaluation, Jacobian and LU

@@ -203,35 +203,43 @@ def _law_params(net: Network) -> tuple:
 
 
 @njit(cache=True, inline="always")
-def _joint_force(u0, u1, u2, w0, w1, w2, du0, du1, du2, dw0, dw1, dw2, rest, alpha, beta, xi, c):
-    """One joint of ``forces._joint_terms`` on scalars: the end-node forces (f_b, f_e) as six
-    numbers from the pieces u = x_b - x_m, w = x_e - x_m and their rates (Eq. bendingMoment,
-    bending_force_j). Scalars, so the right-hand side's joint loop allocates nothing."""
+def _joint_shape(u0, u1, u2, w0, w1, w2, rest, alpha, beta, xi, c):
+    """The terms of :func:`_joint_force` that the pieces u = x_b - x_m, w = x_e - x_m decide
+    alone: (1/|u|^2, 1/|w|^2, the bending axis n = u x w / |u x w|, the axial damping c_axis, the
+    elastic moment xi (phi - rest), c - c_axis). A forward difference in a rate (the Jacobian's
+    C) leaves them as they are, so it reuses them instead of another square root and atan2."""
     cx0 = u1 * w2 - u2 * w1  # u x w
     cx1 = u2 * w0 - u0 * w2
     cx2 = u0 * w1 - u1 * w0
-    wd0 = w1 * dw2 - w2 * dw1  # w x dw
-    wd1 = w2 * dw0 - w0 * dw2
-    wd2 = w0 * dw1 - w1 * dw0
-    ud0 = u1 * du2 - u2 * du1  # u x du
-    ud1 = u2 * du0 - u0 * du2
-    ud2 = u0 * du1 - u1 * du0
     inv_u = 1.0 / (u0 * u0 + u1 * u1 + u2 * u2)
     inv_w = 1.0 / (w0 * w0 + w1 * w1 + w2 * w2)
     uw = u0 * w0 + u1 * w1 + u2 * w2
     sin_lulw = math.sqrt(cx0 * cx0 + cx1 * cx1 + cx2 * cx2)
     phi = math.atan2(sin_lulw, uw)
     den = sin_lulw + 1e-300
-    n0, n1, n2 = cx0 / den, cx1 / den, cx2 / den
-    r0 = wd0 * inv_w - ud0 * inv_u
-    r1 = wd1 * inv_w - ud1 * inv_u
-    r2 = wd2 * inv_w - ud2 * inv_u
     dev = math.pi - phi
     theta2 = alpha * (dev * dev)
     c_axis = c * theta2 / (theta2 + beta)
+    return inv_u, inv_w, cx0 / den, cx1 / den, cx2 / den, c_axis, xi * (phi - rest), c - c_axis
+
+
+@njit(cache=True, inline="always")
+def _joint_rate_force(
+    u0, u1, u2, w0, w1, w2, du0, du1, du2, dw0, dw1, dw2, inv_u, inv_w, n0, n1, n2, c_axis, bend, cr
+):
+    """The end-node forces of :func:`_joint_force` from the pieces, their rates and the pieces'
+    :func:`_joint_shape` terms."""
+    wd0 = w1 * dw2 - w2 * dw1  # w x dw
+    wd1 = w2 * dw0 - w0 * dw2
+    wd2 = w0 * dw1 - w1 * dw0
+    ud0 = u1 * du2 - u2 * du1  # u x du
+    ud1 = u2 * du0 - u0 * du2
+    ud2 = u0 * du1 - u1 * du0
+    r0 = wd0 * inv_w - ud0 * inv_u
+    r1 = wd1 * inv_w - ud1 * inv_u
+    r2 = wd2 * inv_w - ud2 * inv_u
     along = r0 * n0 + r1 * n1 + r2 * n2
-    s = xi * (phi - rest) + c_axis * along
-    cr = c - c_axis
+    s = bend + c_axis * along
     m0, m1, m2 = s * n0 + cr * r0, s * n1 + cr * r1, s * n2 + cr * r2
     return (
         (m1 * u2 - m2 * u1) * inv_u,  # f_b = M x u / |u|^2
@@ -241,6 +249,21 @@ def _joint_force(u0, u1, u2, w0, w1, w2, du0, du1, du2, dw0, dw1, dw2, rest, alp
         (w2 * m0 - w0 * m2) * inv_w,
         (w0 * m1 - w1 * m0) * inv_w,
     )
+
+
+@njit(cache=True, inline="always")
+def _joint_force(u0, u1, u2, w0, w1, w2, du0, du1, du2, dw0, dw1, dw2, rest, alpha, beta, xi, c):
+    """One joint of ``forces._joint_terms`` on scalars: the end-node forces (f_b, f_e) as six
+    numbers from the pieces u = x_b - x_m, w = x_e - x_m and their rates (Eq. bendingMoment,
+    bending_force_j): :func:`_joint_shape`, then :func:`_joint_rate_force`. Scalars, so the
+    right-hand side's joint loop allocates nothing."""
+    inv_u, inv_w, n0, n1, n2, c_axis, bend, cr = _joint_shape(
+        u0, u1, u2, w0, w1, w2, rest, alpha, beta, xi, c
+    )
+    return _joint_rate_force(
+        u0, u1, u2, w0, w1, w2, du0, du1, du2, dw0, dw1, dw2, inv_u, inv_w, n0, n1, n2, c_axis,
+        bend, cr,
+    )  # fmt: skip
 
 
 @njit(cache=True, inline="always")
@@ -571,32 +594,36 @@ def _jacobian_terms(p, y, lookahead, kk, cc):
             du0, du1, du2 = v[nb, 0] - v[nm, 0], v[nb, 1] - v[nm, 1], v[nb, 2] - v[nm, 2]
             dw0, dw1, dw2 = v[ne, 0] - v[nm, 0], v[ne, 1] - v[nm, 1], v[ne, 2] - v[nm, 2]
             c0, c1, c2, c3, c4 = j_rest[q], j_alpha[q], j_beta[q], j_xi[q], j_c[q]
-            f0 = _joint_force(
-                u0, u1, u2, w0, w1, w2, du0, du1, du2, dw0, dw1, dw2, c0, c1, c2, c3, c4
-            )
+            g = _joint_shape(u0, u1, u2, w0, w1, w2, c0, c1, c2, c3, c4)
+            iu0, iw0, n0, n1, n2, ca0, bend0, cr0 = g
+            f0 = _joint_rate_force(
+                u0, u1, u2, w0, w1, w2, du0, du1, du2, dw0, dw1, dw2, iu0, iw0, n0, n1, n2, ca0,
+                bend0, cr0,
+            )  # fmt: skip
             for var in range(4):
                 h = h_x if var < 2 else h_v
                 in_node = nb if var % 2 == 0 else ne  # u: x_b, w: x_e (and rates)
                 for axis in range(3):  # the piece ``var`` moved by h along ``axis``
-                    f = _joint_force(
-                        u0 + h if var == 0 and axis == 0 else u0,
-                        u1 + h if var == 0 and axis == 1 else u1,
-                        u2 + h if var == 0 and axis == 2 else u2,
-                        w0 + h if var == 1 and axis == 0 else w0,
-                        w1 + h if var == 1 and axis == 1 else w1,
-                        w2 + h if var == 1 and axis == 2 else w2,
+                    a0 = u0 + h if var == 0 and axis == 0 else u0
+                    a1 = u1 + h if var == 0 and axis == 1 else u1
+                    a2 = u2 + h if var == 0 and axis == 2 else u2
+                    b0 = w0 + h if var == 1 and axis == 0 else w0
+                    b1 = w1 + h if var == 1 and axis == 1 else w1
+                    b2 = w2 + h if var == 1 and axis == 2 else w2
+                    if var < 2:
+                        g = _joint_shape(a0, a1, a2, b0, b1, b2, c0, c1, c2, c3, c4)
+                    else:  # a moved rate leaves the pieces, and so their shape terms, as they are
+                        g = (iu0, iw0, n0, n1, n2, ca0, bend0, cr0)
+                    f = _joint_rate_force(
+                        a0, a1, a2, b0, b1, b2,
                         du0 + h if var == 2 and axis == 0 else du0,
                         du1 + h if var == 2 and axis == 1 else du1,
                         du2 + h if var == 2 and axis == 2 else du2,
                         dw0 + h if var == 3 and axis == 0 else dw0,
                         dw1 + h if var == 3 and axis == 1 else dw1,
                         dw2 + h if var == 3 and axis == 2 else dw2,
-                        c0,
-                        c1,
-                        c2,
-                        c3,
-                        c4,
-                    )
+                        g[0], g[1], g[2], g[3], g[4], g[5], g[6], g[7],
+                    )  # fmt: skip
                     # d/dx_b = d/du, d/dx_e = d/dw, d/dx_m = -(d/du + d/dw);
                     # f_m = -(f_b + f_e)
                     col_in = 3 * in_node + axis
