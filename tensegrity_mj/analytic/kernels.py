@@ -531,22 +531,18 @@ def _jacobian_terms(p, y, lookahead, kk, cc):
     n = n3 // 3
     x = y[:n3].reshape(n, 3)
     v = y[n3:].reshape(n, 3)
-    vec = np.empty((3, 3))  # d, dv, e
-    d, dv, e = vec[0], vec[1], vec[2]
     blocks = np.empty((2, 3, 3))
     km, cm = blocks[0], blocks[1]
     for m in range(mi.shape[0]):
         i, j = mi[m], mj[m]
-        for k in range(3):
-            d[k] = x[j, k] - x[i, k]
-            dv[k] = v[j, k] - v[i, k]
-        length = math.sqrt(d[0] * d[0] + d[1] * d[1] + d[2] * d[2])
-        for k in range(3):
-            e[k] = d[k] / length
+        d0, d1, d2 = x[j, 0] - x[i, 0], x[j, 1] - x[i, 1], x[j, 2] - x[i, 2]
+        v0, v1, v2 = v[j, 0] - v[i, 0], v[j, 1] - v[i, 1], v[j, 2] - v[i, 2]
+        length = math.sqrt(d0 * d0 + d1 * d1 + d2 * d2)
+        e = (d0 / length, d1 / length, d2 / length)
         stretch = length - rest_len[m]
         taut = floor[m] < 0.0 or stretch > 0.0  # rods always, strings when stretched
         ds = stiff[m] if taut else 0.0
-        ldot = dv[0] * e[0] + dv[1] * e[1] + dv[2] * e[2]
+        ldot = v0 * e[0] + v1 * e[1] + v2 * e[2]
         spring = ds * stretch
         if law[m] > 0.0:  # s = A sigma(eps, history), ds/dL = A sigma' / L0
             sig, dsig = law_stress(p, m, stretch / rest_len[m])
@@ -559,12 +555,18 @@ def _jacobian_terms(p, y, lookahead, kk, cc):
             tension = spring + d_cab
             k_len = ds * (1.0 + dd_ds)
             c_rate = damp[m] * dd_dv
+        # d Ldot / d x_j = dv (I - e e^T) / L; each factor once per member (the same numbers as
+        # per entry: the same operations on the same operands)
+        dvp = (
+            (v0 - ldot * e[0]) / length,
+            (v1 - ldot * e[1]) / length,
+            (v2 - ldot * e[2]) / length,
+        )
+        t_len = tension / length
         for a in range(3):
-            # d Ldot / d x_j = dv (I - e e^T) / L
             for b in range(3):
                 proj = (1.0 if a == b else 0.0) - e[a] * e[b]
-                dvp_b = (dv[b] - ldot * e[b]) / length
-                km[a, b] = e[a] * (k_len * e[b] + c_rate * dvp_b) + tension / length * proj
+                km[a, b] = e[a] * (k_len * e[b] + c_rate * dvp[b]) + t_len * proj
                 cm[a, b] = c_rate * e[a] * e[b]
         for a in range(3):
             for b in range(3):
