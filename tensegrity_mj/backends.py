@@ -109,7 +109,7 @@ class AnalyticOptions:
         return dataclasses.replace(self, atol_m=self.atol_m * length_scale, atol_mps=mps)
 
     def solver_kwargs(self) -> dict:
-        return dataclasses.asdict(self)
+        return _fields(self)
 
 
 @dataclass(frozen=True)
@@ -151,9 +151,15 @@ class MujocoOptions:
         return self
 
     def solver_kwargs(self) -> dict:
-        out = dataclasses.asdict(self)
+        out = _fields(self)
         out.pop("nthread")
         return out
+
+
+def _fields(options) -> dict:
+    """An options dataclass's fields by name (every field is a number, a string or None, so
+    ``dataclasses.asdict``'s recursive copy, 10 us a case, is not needed)."""
+    return {f.name: getattr(options, f.name) for f in dataclasses.fields(options)}
 
 
 class AnalyticBackend:
