@@ -250,7 +250,14 @@ def strings_broken(net: Network, t: np.ndarray, length: np.ndarray) -> list[dict
     (:func:`member_loads`), so the analysis does not compute them again."""
     if net.string_law is None or len(t) == 0:
         return []
-    eps = string_strain(net, length)
+    return strings_broken_at(net, t, string_strain(net, length))
+
+
+def strings_broken_at(net: Network, t: np.ndarray, eps: np.ndarray) -> list[dict]:
+    """:func:`strings_broken` from the strings' strains (T, S) (:func:`string_strain`), which
+    :func:`member_loads_and_law` gives on the way."""
+    if net.string_law is None or len(t) == 0:
+        return []
     hit = eps >= net.string_law.break_strain
     out = []
     for col in np.flatnonzero(hit.any(axis=0)):
@@ -817,20 +824,65 @@ def member_loads(net: Network, x: np.ndarray, v: np.ndarray) -> tuple:
     """(elastic, damping, length) (T, M) at the samples (T, N, 3): :func:`member_forces`'
     elastic and damper forces to the bit (the string law over the samples' own history, then the
     cable damping law), and the lengths it computes on the way, without its unit vectors (which
-    a trajectory does not keep): :func:`_member_loads_kernel`."""
-    elastic, damping, length = _member_loads_kernel(
+    a trajectory does not keep): :func:`member_loads_and_law`'s first three."""
+    return member_loads_and_law(net, x, v)[:3]
+
+
+def member_loads_and_law(net: Network, x: np.ndarray, v: np.ndarray) -> tuple:
+    """(elastic, damping, length, law) at the samples: :func:`member_loads`, and with a string law
+    ``law`` = (eps, eps_max, broken) (T, S), the strings' strain (:func:`string_strain`) and the
+    history (:func:`law_history`) the forces were computed over, which a trajectory keeps for the
+    analysis and its broken strings (None without a law). One compiled pass
+    (:func:`_member_loads_kernel`): the member kernel's forces, then the law's and the cable
+    damping's arithmetic of :func:`_string_laws` in its order, the same bits."""
+    elastic, damping, length, eps, eps_max, broken = _member_loads_kernel(
         np.ascontiguousarray(x, float),
         np.ascontiguousarray(v, float),
         *_member_constants(net),
+        *_law_constants(net),
     )
-    elastic, damping = _string_laws(net, elastic, damping, length, None)
-    return elastic, damping, length
+    law = None if net.string_law is None else (eps, eps_max, broken)
+    return elastic, damping, length, law
+
+
+@lru_cache(maxsize=128)
+def _law_constants(net: Network) -> tuple:
+    """What :func:`_member_loads_kernel` reads of a design's string laws: (law on, the strings,
+    their rest lengths and areas, the law's strain and stress table, linear-set unloading, set
+    fraction, break strain, cable damping, which members are strings), once per design (empty
+    tables without a law)."""
+    law = net.string_law
+    s = np.ascontiguousarray(net.strings, np.int64)
+    table = (np.zeros(2), np.zeros(2), False, 0.0, 0.0) if law is None else (
+        np.asarray(law.strain, float),
+        np.asarray(law.stress_Pa, float),
+        law.unloading == "linear_set",
+        float(law.set_fraction),
+        float(law.break_strain),
+    )  # fmt: skip
+    return (
+        law is not None,
+        s,
+        np.asarray(net.rest_length[s], float),
+        np.asarray(net.area[s], float),
+        *table,
+        net.string_damping_law == "cable",
+        np.ascontiguousarray(net.is_string, np.bool_),
+    )
 
 
 @njit(cache=True)
-def _member_loads_kernel(x, v, ends, stiffness, rest, floor, damping):  # pragma: no cover
+def _member_loads_kernel(x, v, ends, stiffness, rest, floor, damping, law_on, s_idx, rest_s,
+                         area_s, e, s, linear_set, set_fraction, break_strain, cable,
+                         is_string):  # fmt: skip  # pragma: no cover - compiled
     """:func:`_member_kernel`'s elastic force, damper force and length (the same inlined
-    :func:`_member_at`), without the unit vectors."""
+    :func:`_member_at`), without the unit vectors; then, as :func:`_string_laws`: with a law
+    (``law_on``) the strings' strain (L - L0) / L0, its history (eps_max: sample 0's strain at
+    sample 0, the running maximum of the samples before after it, NaN propagating as
+    ``np.maximum``'s; broken: eps_max at or past the break strain), their force A sigma
+    (:func:`_law_kernel`), and with ``cable`` the cable damping law on the strings
+    (:func:`cable_damping`'s D). Returns (elastic, damper, lengths, eps, eps_max, broken), the
+    last three (T, S) (empty without a law)."""
     n_t, n_m = x.shape[0], ends.shape[0]
     lengths = np.empty((n_t, n_m))
     elastic = np.empty((n_t, n_m))
@@ -840,4 +892,36 @@ def _member_loads_kernel(x, v, ends, stiffness, rest, floor, damping):  # pragma
             elastic[t, m], damper[t, m], lengths[t, m] = _member_at(
                 x, v, t, ends[m, 0], ends[m, 1], stiffness[m], rest[m], floor[m], damping[m]
             )[:3]
-    return elastic, damper, lengths
+    n_s = len(s_idx) if law_on else 0
+    eps = np.empty((n_t if law_on else 0, n_s))
+    eps_max = np.empty((n_t if law_on else 0, n_s))
+    broken = np.empty((n_t if law_on else 0, n_s), np.bool_)
+    if law_on and n_t > 0:
+        for t in range(n_t):
+            for c in range(n_s):
+                eps[t, c] = (lengths[t, s_idx[c]] - rest_s[c]) / rest_s[c]
+        for c in range(n_s):
+            eps_max[0, c] = eps[0, c]
+            running = eps[0, c]
+            for t in range(1, n_t):
+                eps_max[t, c] = running
+                y = eps[t, c]
+                running = running if running != running or running >= y else y
+        for t in range(n_t):
+            for c in range(n_s):
+                broken[t, c] = eps_max[t, c] >= break_strain
+        sig = _law_kernel(eps.ravel(), eps_max.ravel(), broken.ravel(), e, s, linear_set,
+                          set_fraction, break_strain)  # fmt: skip
+        for t in range(n_t):
+            for c in range(n_s):
+                elastic[t, s_idx[c]] = area_s[c] * sig[t * n_s + c]
+    if cable:
+        for t in range(n_t):
+            for m in range(n_m):
+                if is_string[m]:
+                    visc = damper[t, m]
+                    f = (1.0 if visc < 0.0 else 2.0) * elastic[t, m]
+                    r2 = f * f + visc * visc
+                    inv = 1.0 / math.sqrt(r2) if r2 > 0.0 else 0.0
+                    damper[t, m] = visc * f * inv
+    return elastic, damper, lengths, eps, eps_max, broken

@@ -20,8 +20,8 @@ from .forces import (
     joint_angles,
     joint_moments_and_angles,
     member_lengths,
-    member_loads,
-    strings_broken,
+    member_loads_and_law,
+    strings_broken_at,
 )
 from .frames import attitude_matrix
 from .network import Network, build_network
@@ -78,7 +78,7 @@ class Trajectory:
         (a backend that knows the moments it applied)."""
         x = np.ascontiguousarray(x, float)  # every kernel reads them: one copy, here
         v = np.ascontiguousarray(v, float)
-        elastic, damping, length = member_loads(net, x, v)
+        elastic, damping, length, law = member_loads_and_law(net, x, v)
         if joint_moment is not None:
             moment = np.asarray(joint_moment, float)
         elif len(net.joints):
@@ -90,7 +90,7 @@ class Trajectory:
         if net.string_law is not None:  # which strings broke, and when (the report says)
             kw["extras"] = {
                 **kw.get("extras", {}),
-                "strings_broken": strings_broken(net, t, length),
+                "strings_broken": strings_broken_at(net, t, law[0]),
             }
         out = cls(
             network=net,
@@ -104,6 +104,8 @@ class Trajectory:
             **kw,
         )
         out.cache["member_lengths"] = (x, length)
+        if law is not None:  # the history the string law's forces were computed over
+            out.cache["law_history"] = (x, law[1:])
         return out
 
     def states_at(self, t: np.ndarray, need_v: np.ndarray | None = None) -> tuple:

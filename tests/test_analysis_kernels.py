@@ -367,6 +367,15 @@ def test_the_trajectorys_member_loads_are_member_forces_to_the_bit(name):
     assert strings_broken(net, t, length) == forces.broken_strings(net, t, x)
     if net.string_law is not None:
         assert forces.broken_strings(net, t, x)  # the spread breaks some strings
+    law = forces.member_loads_and_law(net, x, v)[3]
+    if net.string_law is None:
+        assert law is None
+    else:  # the strain and history the forces were computed over, as the analysis reads them
+        eps = forces.string_strain(net, length)
+        eps_max, broken = forces.law_history(net, eps)
+        assert np.array_equal(law[0], eps) and np.array_equal(law[1], eps_max)
+        assert np.array_equal(law[2], broken) and law[2].any()
+        assert forces.strings_broken_at(net, t, law[0]) == forces.broken_strings(net, t, x)
 
 
 def test_a_trajectorys_derived_values_follow_its_states():
