@@ -452,3 +452,29 @@ def test_the_dense_states_without_the_velocities_are_the_dense_outputs():
         assert np.array_equal(got_x, x) and np.array_equal(traj.positions_at(t), x)
         assert np.array_equal(got_v[need], v[need]) and not got_v[~need].any()
         assert all(np.array_equal(a, b) for a, b in zip(traj.states_at(t), (x, v)))
+
+
+def test_the_trajectorys_contact_forces_are_the_numpy_forms_to_the_bit():
+    """``NodeModel.contact_forces`` (the compiled depth, max and sum after numpy's dot product)
+    gives the numpy form's forces exactly, on a wall and the ground together, an oblique plane
+    and a plane at an offset, with nodes on both sides of each; a plane at offset -0.0 takes the
+    numpy form."""
+    from tensegrity_mj.analytic.model import NodeModel
+    from tensegrity_mj.scenario import HalfSpace, ground, wall
+
+    net = NETS["beams N = 16"]
+    x, _ = _states(net, samples=50, spread=5e-2)
+    x = x - x.mean(axis=(0, 1))  # about half the nodes inside each plane through the centre
+    n = np.array([1.0, -2.0, 0.5]) / np.linalg.norm([1.0, -2.0, 0.5])
+    sets = (
+        [wall(1e5), ground(3e4)],
+        [HalfSpace(tuple(n), 0.01, 2e5, "oblique")],
+        [HalfSpace((0.0, 0.0, 1.0), -0.0, 1e5, "signed zero")],
+    )
+    for obstacles in sets:
+        model = NodeModel(net, obstacles)
+        want = model.contact_forces_numpy(x)
+        got = model.contact_forces(x)
+        assert np.array_equal(got, want) and np.count_nonzero(want) > 0.2 * want.size / 3
+        view = np.concatenate([x, x], axis=-1)[..., :3]  # non-contiguous, as the solver's are
+        assert np.array_equal(model.contact_forces(view), model.contact_forces_numpy(view))

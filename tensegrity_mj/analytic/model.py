@@ -14,6 +14,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
+from numba import njit
 
 from ..forces import (
     _joint_terms,
@@ -91,7 +92,21 @@ class NodeModel:
 
     # ---------------------------------------------------------------------------------------
     def contact_forces(self, x: np.ndarray) -> np.ndarray:
-        """Obstacle force on each node (..., N, 3)."""
+        """Obstacle force on each node (..., N, 3): k max(offset - x . n, 0) n summed over the
+        obstacles in order, the depth's dot product by numpy (``HalfSpace.penetration``'s) and the
+        rest by :func:`_add_contact` (the numpy form is :meth:`contact_forces_numpy`)."""
+        if any(o.offset == 0.0 and math.copysign(1.0, o.offset) < 0.0 for o in self.obstacles):
+            return self.contact_forces_numpy(x)  # offset -0.0: numpy's max(-0.0, 0.0) decides
+        out = np.zeros(x.shape)
+        flat = out.reshape(-1, 3)
+        for o in self.obstacles:
+            nrm = np.asarray(o.normal, float)
+            depth = np.ascontiguousarray(x @ nrm, float).ravel()
+            _add_contact(flat, depth, float(o.offset), float(o.stiffness), nrm)
+        return out
+
+    def contact_forces_numpy(self, x: np.ndarray) -> np.ndarray:
+        """:meth:`contact_forces` in numpy, the reference."""
         out = np.zeros(x.shape)
         for o in self.obstacles:
             nrm = np.asarray(o.normal, float)
@@ -313,3 +328,17 @@ class NodeModel:
         + gravity potential. Conserved when damping is off."""
         ke = 0.5 * np.einsum("n,...nk,...nk->...", self.net.mass, v, v)
         return ke + potential_energy(self.net, x, self.obstacles, self.gravity)
+
+
+@njit(cache=True)
+def _add_contact(out, depth, offset, stiffness, nrm):  # pragma: no cover - compiled
+    """``out`` (n, 3) += (k p) n with p = max(offset - d, 0) at each row's dot product d: the
+    numpy form's products and sums in its order (``np.maximum``'s NaN propagation; the one case
+    where its zero's sign is not defined, offset -0.0, stays with numpy)."""
+    for i in range(out.shape[0]):
+        p = offset - depth[i]
+        if not (p >= 0.0 or p != p):
+            p = 0.0
+        f = stiffness * p
+        for j in range(3):
+            out[i, j] = out[i, j] + f * nrm[j]
