@@ -31,7 +31,6 @@ from typing import Callable
 import numpy as np
 from numba import njit
 
-from .forces import rod_forces
 from .network import Network
 from .spec import DEFAULT_IMPERFECTION_RATIO, Material
 from .trajectory import Trajectory
@@ -197,10 +196,17 @@ def dynamic_buckling(net: Network, t: np.ndarray, rod_stress: np.ndarray) -> dic
         {"stress": (T, K) outer-fibre stress (Pa), "pieces": K lists of rod columns,
         "time_above_euler_s": (K,), "omega_radps": (K,), "euler_load_N": (K,)}.
     """
+    groups = _buckling_constants(net)[0]
+    force = np.maximum(rod_stress, 0.0) * net.area[net.rods]
+    return dynamic_buckling_of_loads(
+        net, t, np.stack([force[:, g].max(axis=1) for g in groups], axis=1)
+    )
+
+
+def dynamic_buckling_of_loads(net: Network, t: np.ndarray, load: np.ndarray) -> dict:
+    """:func:`dynamic_buckling` from each full rod's axial load (T, K), N, compression positive
+    (its most compressed piece's, :func:`rod_loads_of_forces`)."""
     groups, (e, a, r, length, p_e, omega, w0) = _buckling_constants(net)
-    rods = net.rods
-    force = np.maximum(rod_stress, 0.0) * net.area[rods]
-    load = np.stack([force[:, g].max(axis=1) for g in groups], axis=1)
     p = load / p_e
     q0 = w0 * np.clip(p[0], 0.0, 0.99) / (1.0 - np.clip(p[0], 0.0, 0.99))  # at rest: static bow
     amp = _modal_growth(
@@ -216,6 +222,43 @@ def dynamic_buckling(net: Network, t: np.ndarray, rod_stress: np.ndarray) -> dic
         "omega_radps": omega,
         "euler_load_N": p_e,
     }
+
+
+def rod_loads_of_forces(net: Network, force: np.ndarray) -> np.ndarray:
+    """Each full rod's compressive load (T, K), N, from the rod pieces' elastic forces (T, R)
+    (tension positive): :func:`dynamic_buckling`'s loads of the stress -F / A, to the bit, by
+    one compiled pass (:func:`_rod_loads_kernel`) without its (T, R) temporaries."""
+    groups = _buckling_constants(net)[0]
+    column_group = np.empty(len(net.rods), np.int64)
+    for k, g in enumerate(groups):
+        column_group[g] = k
+    return _rod_loads_kernel(
+        np.ascontiguousarray(force, float),
+        np.ascontiguousarray(net.area[net.rods], float),
+        column_group,
+        len(groups),
+    )
+
+
+@njit(cache=True)
+def _rod_loads_kernel(force, area, column_group, n_groups):  # pragma: no cover - compiled
+    """max over each group's pieces of max(-F / A, 0) A, (T, K): numpy's arithmetic in its order
+    (np.maximum's NaN propagation; a stress of -0.0 gives +0.0, as np.maximum(x, 0.0) returns
+    its second operand for equal zeros), the group's largest value (non-negative, so in any
+    order) or NaN where a piece's is NaN."""
+    n_t, n_r = force.shape
+    out = np.full((n_t, n_groups), -1.0)
+    for i in range(n_t):
+        for c in range(n_r):
+            stress = -force[i, c] / area[c]
+            f = (stress if (stress > 0.0 or stress != stress) else 0.0) * area[c]
+            k = column_group[c]
+            acc = out[i, k]
+            if f != f or acc != acc:
+                out[i, k] = math.nan
+            elif f > acc:
+                out[i, k] = f
+    return out
 
 
 @lru_cache(maxsize=128)
@@ -553,11 +596,12 @@ def rod_dynamic_buckling(inputs: CheckInputs) -> Check | None:
         return None
     traj, net = inputs.traj, inputs.net
     r_idx = net.rods
-    t_b, rod_b = traj.t, inputs.rod
     if traj.dense is not None and len(traj.t) > 1:
         t_b = np.union1d(traj.t, np.linspace(traj.t[0], traj.t[-1], DYNAMIC_BUCKLING_POINTS))
-        rod_b = -rod_forces(net, traj.positions_at(t_b)) / net.area[r_idx]  # no velocities
-    dyn = dynamic_buckling(net, t_b, rod_b)
+        load = rod_loads_of_forces(net, traj.rod_forces_at(t_b))  # no velocities or positions
+        dyn = dynamic_buckling_of_loads(net, t_b, load)
+    else:
+        dyn = dynamic_buckling(net, traj.t, inputs.rod)
     strength = np.array([inputs.rod_strengths[g].min() for g in dyn["pieces"]])
     col_max = dyn["stress"].max(axis=0)
     c = _critical(col_max, strength)

@@ -404,13 +404,23 @@ def rod_forces(net: Network, x: np.ndarray) -> np.ndarray:
     """Elastic axial force (T, R) of the rod pieces (``net.rods`` order, tension positive) at node
     positions (T, N, 3): :func:`member_forces`' numbers for the rods, to the bit, without the
     strings, the dampers and the velocities."""
-    r = net.rods
     return _elastic_kernel(
         np.ascontiguousarray(np.asarray(x, float).reshape(-1, net.n_nodes, 3)),
+        *_rod_constants(net),
+    )
+
+
+@lru_cache(maxsize=128)
+def _rod_constants(net: Network) -> tuple:
+    """(ends, stiffness, rest length, slack floor) of the rod pieces, contiguous, as
+    :func:`rod_forces`' kernel (and ``trajectory._rod_forces_kernel``) take them: once per
+    design."""
+    r = net.rods
+    return (
         np.ascontiguousarray(net.members[r]),
-        np.broadcast_to(np.asarray(net.stiffness, float), (net.n_members,))[r],
-        np.asarray(net.rest_length, float)[r],
-        _slack_floor(net)[r],
+        np.ascontiguousarray(np.broadcast_to(np.asarray(net.stiffness, float), (net.n_members,))[r]),
+        np.ascontiguousarray(np.asarray(net.rest_length, float)[r]),
+        np.ascontiguousarray(_slack_floor(net)[r]),
     )
 
 

@@ -13,6 +13,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Callable
 
+import math
+
 import numpy as np
 from numba import njit
 
@@ -20,7 +22,9 @@ from .forces import (
     joint_angles,
     joint_moments_and_angles,
     member_lengths,
+    _rod_constants,
     member_loads_and_law,
+    rod_forces,
     strings_broken_at,
 )
 from .frames import attitude_matrix
@@ -122,6 +126,18 @@ class Trajectory:
         seg = np.clip(np.searchsorted(ts, t, side="left") - 1, 0, len(h) - 1)
         need = np.ones(len(t), np.bool_) if need_v is None else np.asarray(need_v, np.bool_)
         return _dense_kernel(seg, t, t_old, h, y_old, q, n_nodes, need)
+
+    def rod_forces_at(self, t: np.ndarray) -> np.ndarray:
+        """``forces.rod_forces(network, self.positions_at(t))`` (m, R) to the bit: compiled over
+        the dense-output pieces where the trajectory has them (:func:`_rod_forces_kernel`, no
+        (m, N, 3) positions), else through :meth:`positions_at`."""
+        pieces = dense_pieces(self)
+        t = np.atleast_1d(np.asarray(t, float))
+        if pieces is None:
+            return rod_forces(self.network, self.positions_at(t))
+        ts, t_old, h, y_old, q, n_nodes = pieces
+        seg = np.clip(np.searchsorted(ts, t, side="left") - 1, 0, len(h) - 1)
+        return _rod_forces_kernel(seg, t, t_old, h, y_old, q, n_nodes, *_rod_constants(self.network))
 
     def positions_at(self, t: np.ndarray) -> np.ndarray:
         """Dense-output node positions (m, N, 3) at times ``t``: ``self.dense(t)[0]`` to the
@@ -394,6 +410,37 @@ def dense_pieces(traj: Trajectory) -> tuple | None:
     return getattr(traj.dense, "pieces", None)
 
 
+@njit(cache=True, inline="always")
+def _dense_value(q, y_old, k, j, s, s2, s3):  # pragma: no cover - compiled
+    """State component ``j`` of piece ``k`` at s (with s^2, s^3): (q0 s + q2 s^3) + q1 s^2 +
+    y_old, einsum's order (:func:`_dense_kernel`, :func:`_rod_forces_kernel`)."""
+    y = (q[k, j, 0] * s + q[k, j, 2] * s3) + q[k, j, 1] * s2
+    return y + y_old[k, j]
+
+
+@njit(cache=True)
+def _rod_forces_kernel(seg, t, t_old, h, y_old, q, n_nodes, ends, stiffness, rest, floor):
+    """``forces.rod_forces`` (m, R) at the dense output's positions at times ``t`` (the pieces
+    ``seg``): :func:`_dense_kernel`'s positions, one sample at a time, and the elastic kernel's
+    length and force of each rod piece, the same bits, without the (m, N, 3) positions."""  # noqa: D401
+    m, n_r = t.shape[0], ends.shape[0]
+    out = np.empty((m, n_r))
+    x = np.empty(3 * n_nodes)
+    for i in range(m):
+        k = seg[i]
+        s = (t[i] - t_old[k]) / h[k]
+        s2 = s * s
+        s3 = s2 * s
+        for j in range(3 * n_nodes):
+            x[j] = _dense_value(q, y_old, k, j, s, s2, s3)
+        for c in range(n_r):
+            a, b = 3 * ends[c, 0], 3 * ends[c, 1]
+            d0, d1, d2 = x[b] - x[a], x[b + 1] - x[a + 1], x[b + 2] - x[a + 2]
+            length = math.sqrt(d0 * d0 + d1 * d1 + d2 * d2)
+            out[i, c] = stiffness[c] * max(length - rest[c], floor[c])
+    return out
+
+
 @njit(cache=True)
 def _dense_kernel(seg, t, t_old, h, y_old, q, n_nodes, need_v):  # pragma: no cover - compiled
     """Positions and velocities (m, N, 3) at times ``t`` in the pieces ``seg`` of a compiled run's
@@ -409,11 +456,11 @@ def _dense_kernel(seg, t, t_old, h, y_old, q, n_nodes, need_v):  # pragma: no co
         s = (t[i] - t_old[k]) / h[k]
         s2 = s * s
         s3 = s2 * s
-        for j in range(n3):
-            y = (q[k, j, 0] * s + q[k, j, 2] * s3) + q[k, j, 1] * s2
-            x[i, j // 3, j % 3] = y + y_old[k, j]
+        for a in range(n_nodes):
+            for c in range(3):
+                x[i, a, c] = _dense_value(q, y_old, k, 3 * a + c, s, s2, s3)
         if need_v[i]:
-            for j in range(n3):
-                y = (q[k, n3 + j, 0] * s + q[k, n3 + j, 2] * s3) + q[k, n3 + j, 1] * s2
-                v[i, j // 3, j % 3] = y + y_old[k, n3 + j]
+            for a in range(n_nodes):
+                for c in range(3):
+                    v[i, a, c] = _dense_value(q, y_old, k, n3 + 3 * a + c, s, s2, s3)
     return x, v

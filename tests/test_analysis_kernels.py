@@ -436,7 +436,8 @@ def test_the_dense_states_without_the_velocities_are_the_dense_outputs():
     """``Trajectory.states_at`` and ``positions_at`` (the velocities only where asked) read the
     compiled run's dense-output pieces (``trajectory.dense_pieces``; the analysis' refinement
     and the dynamic buckling scan use them) and give ``traj.dense``'s numbers to the bit; a
-    SciPy run (no pieces) goes through ``traj.dense`` with the same result."""
+    SciPy run (no pieces) goes through ``traj.dense`` with the same result; so do the rods'
+    forces there (``Trajectory.rod_forces_at``, the dynamic buckling scan's)."""
     from tensegrity_mj.analytic.solver import simulate
     from tensegrity_mj.scenario import wall_scenario
     from tensegrity_mj.trajectory import dense_pieces
@@ -452,6 +453,7 @@ def test_the_dense_states_without_the_velocities_are_the_dense_outputs():
         assert np.array_equal(got_x, x) and np.array_equal(traj.positions_at(t), x)
         assert np.array_equal(got_v[need], v[need]) and not got_v[~need].any()
         assert all(np.array_equal(a, b) for a, b in zip(traj.states_at(t), (x, v)))
+        assert np.array_equal(traj.rod_forces_at(t), forces.rod_forces(traj.network, x))
 
 
 def test_the_trajectorys_contact_forces_are_the_numpy_forms_to_the_bit():
@@ -478,3 +480,30 @@ def test_the_trajectorys_contact_forces_are_the_numpy_forms_to_the_bit():
         assert np.array_equal(got, want) and np.count_nonzero(want) > 0.2 * want.size / 3
         view = np.concatenate([x, x], axis=-1)[..., :3]  # non-contiguous, as the solver's are
         assert np.array_equal(model.contact_forces(view), model.contact_forces_numpy(view))
+
+
+@pytest.mark.parametrize("name", ["tensegrity", "beams N = 16"])
+def test_the_rods_buckling_loads_are_the_numpy_forms_to_the_bit(name):
+    """``checks.rod_loads_of_forces`` (the dynamic buckling scan's loads: each full rod's most
+    compressed piece) gives the numpy form's loads exactly, from rod forces in tension and in
+    compression, with pieces at exactly zero force; and the check's result from those loads is
+    ``dynamic_buckling``'s on the stresses."""
+    from tensegrity_mj import checks
+
+    net = NETS[name]
+    rng = np.random.default_rng(3)
+    force = rng.normal(scale=50.0, size=(300, len(net.rods)))
+    force[::7, ::3] = 0.0
+    force[::11] = np.abs(force[::11])  # every piece in tension: no compression
+    force[5] = 0.0
+    area = net.area[net.rods]
+    stress_ = -force / area
+    groups = checks._buckling_constants(net)[0]
+    clipped = np.maximum(stress_, 0.0) * area
+    want = np.stack([clipped[:, g].max(axis=1) for g in groups], axis=1)
+    got = checks.rod_loads_of_forces(net, force)
+    assert np.array_equal(got, want) and (want > 0).any() and (want == 0).any()
+    t = np.linspace(0.0, 5e-3, len(force))
+    a, b = checks.dynamic_buckling(net, t, stress_), checks.dynamic_buckling_of_loads(net, t, got)
+    assert np.array_equal(a["stress"], b["stress"])
+    assert np.array_equal(a["time_above_euler_s"], b["time_above_euler_s"])
