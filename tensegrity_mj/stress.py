@@ -42,7 +42,7 @@ from .forces import (
     strings_broken,
 )
 from .network import Network
-from .trajectory import Trajectory
+from .trajectory import Trajectory, _dense_kernel, dense_pieces
 
 MAX_MODEL_STRAIN = 0.10
 """Member strain |L - L0| / L0 beyond which a run has left the model's linear-spring,
@@ -668,11 +668,17 @@ def _refine_compiled(traj: Trajectory, out: list, state: list) -> None:
     sign = np.array([job[2] for job in state], float)
     total = np.array([job[3] == "total" for job in state])
     u = np.linspace(0.0, 1.0, REFINE_POINTS)
-    times = (lo[:, None] + (hi - lo)[:, None] * u).ravel()
     consts = _refine_constants(net)
     law = _refine_law(traj)
     need_v = total & (kind != CLEARANCE)  # the peaks that read velocities: dampers, moments
-    for _ in range(REFINE_STAGES):
+    pieces = dense_pieces(traj)
+    if pieces is not None:  # every stage, its dense output too, in one compiled call
+        _refine_all(
+            *pieces, lo, hi, woff, u, kind, sign, total, need_v, best, best_t, best_row, coff,
+            REFINE_KEEP, REFINE_STAGES, law, *consts,
+        )  # fmt: skip
+    times = (lo[:, None] + (hi - lo)[:, None] * u).ravel()
+    for _ in range(REFINE_STAGES if pieces is None else 0):
         x, v = traj.states_at(times, np.repeat(need_v, np.diff(woff) * REFINE_POINTS))
         lo, hi, woff, times = _refine_stage(
             np.ascontiguousarray(x), np.ascontiguousarray(v), times, lo, hi, woff, u, kind, sign,
@@ -681,6 +687,34 @@ def _refine_compiled(traj: Trajectory, out: list, state: list) -> None:
     for j, job in enumerate(state):
         if best[j] > out[job[0]][0]:
             out[job[0]] = [float(best[j]), float(best_t[j]), best_row[coff[j] : coff[j + 1]]]
+
+
+@njit(cache=True)
+def _refine_all(ts, t_old, h, y_old, q, n_nodes, lo, hi, woff, u, kind, sign, total, need_v, best,
+                best_t, best_row, coff, keep, stages, law, members, joint, stresses,
+                clearance):  # fmt: skip  # pragma: no cover - compiled
+    """:func:`_refine_compiled`'s stages in one call over a compiled run's dense-output pieces
+    (``trajectory.dense_pieces``): each stage's grid (the numpy form's lo + (hi - lo) u), its
+    dense states (``Trajectory.states_at``'s piece search and :func:`_dense_kernel`, the
+    velocities at the points of the peaks ``need_v``) and :func:`_refine_stage`; ``best``,
+    ``best_t`` and ``best_row`` raised in place. The same numbers as the stage-by-stage loop."""
+    n_p = len(u)
+    times = np.empty(len(lo) * n_p)
+    for w in range(len(lo)):
+        span = hi[w] - lo[w]
+        for p in range(n_p):
+            times[w * n_p + p] = lo[w] + span * u[p]
+    for _ in range(stages):
+        need = np.empty(len(times), np.bool_)
+        for j in range(len(kind)):
+            need[woff[j] * n_p : woff[j + 1] * n_p] = need_v[j]
+        seg = np.searchsorted(ts, times) - 1
+        for i in range(len(seg)):
+            seg[i] = min(max(seg[i], 0), len(h) - 1)
+        x, v = _dense_kernel(seg, times, t_old, h, y_old, q, n_nodes, need)
+        lo, hi, woff, times = _refine_stage(x, v, times, lo, hi, woff, u, kind, sign, total, best,
+                                            best_t, best_row, coff, keep, law, members, joint,
+                                            stresses, clearance)  # fmt: skip
 
 
 @lru_cache(maxsize=128)

@@ -314,29 +314,42 @@ REFINEMENT_CASES = {}
 
 @pytest.mark.parametrize("name", list(NETS))
 def test_the_compiled_refinement_is_the_reference_to_the_bit(name, monkeypatch):
-    """The refinement as one compiled call a stage (``stress._refine_stage``: the axial forces
-    and joint moments each peak reads, stresses, best points, next windows) finds the same peaks,
-    times and members as the reference (``stress._refined_peaks_reference``: Python over the
-    shared force kernels), to the bit, in both measures; and it is the path the analysis takes,
-    and it raises peaks above the samples (so the comparison is not of unrefined samples)."""
+    """The refinement as one compiled call (``stress._refine_all``: every stage's grid and dense
+    states, and ``stress._refine_stage``: the axial forces and joint moments each peak reads,
+    stresses, best points, next windows) finds the same peaks, times and members as the
+    reference (``stress._refined_peaks_reference``: Python over the shared force kernels), to
+    the bit, in both measures; so does the stage-by-stage loop a dense output without the
+    compiled pieces takes; the single call is the path the analysis takes, and it raises peaks
+    above the samples (so the comparison is not of unrefined samples)."""
     if not REFINEMENT_CASES:
         REFINEMENT_CASES.update(_refinement_cases())
     traj = REFINEMENT_CASES[name]
-    stages = []
-    stage = stress._refine_stage
+    calls, stages = [], []
+    whole, stage = stress._refine_all, stress._refine_stage
 
     def counted(*args):
+        calls.append(args[6].size)
+        return whole(*args)
+
+    def counted_stage(*args):
         stages.append(args[2].size)
         return stage(*args)
 
-    monkeypatch.setattr(stress, "_refine_stage", counted)
+    monkeypatch.setattr(stress, "_refine_all", counted)
+    monkeypatch.setattr(stress, "_refine_stage", counted_stage)
     compiled = {m: stress.analyze(traj, measure=m) for m in stress.STRESS_MEASURES}
-    assert len(stages) == 2 * stress.REFINE_STAGES and min(stages) > 0
+    assert len(calls) == 2 and min(calls) > 0 and not stages
+    plain = dataclasses.replace(traj, dense=lambda t: traj.dense(t))  # no pieces: stage by stage
+    looped = {m: stress.analyze(plain, measure=m) for m in stress.STRESS_MEASURES}
+    assert len(calls) == 2 and len(stages) == 2 * stress.REFINE_STAGES and min(stages) > 0
     monkeypatch.setattr(stress, "_refined_peaks", stress._refined_peaks_reference)
     for m, rep in compiled.items():
         got, want = rep.to_dict(), stress.analyze(traj, measure=m).to_dict()
         got["solve_time_s"] = want["solve_time_s"]
         assert got == want, m
+        other = looped[m].to_dict()
+        other["solve_time_s"] = want["solve_time_s"]
+        assert other == want, m
     raised = [
         (m, key)
         for m, rep in compiled.items()
