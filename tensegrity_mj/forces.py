@@ -418,7 +418,7 @@ def _rod_constants(net: Network) -> tuple:
     r = net.rods
     return (
         np.ascontiguousarray(net.members[r]),
-        np.ascontiguousarray(np.broadcast_to(np.asarray(net.stiffness, float), (net.n_members,))[r]),
+        np.ascontiguousarray(np.broadcast_to(np.asarray(net.stiffness, float), net.n_members)[r]),
         np.ascontiguousarray(np.asarray(net.rest_length, float)[r]),
         np.ascontiguousarray(_slack_floor(net)[r]),
     )

@@ -137,7 +137,8 @@ class Trajectory:
             return rod_forces(self.network, self.positions_at(t))
         ts, t_old, h, y_old, q, n_nodes = pieces
         seg = np.clip(np.searchsorted(ts, t, side="left") - 1, 0, len(h) - 1)
-        return _rod_forces_kernel(seg, t, t_old, h, y_old, q, n_nodes, *_rod_constants(self.network))
+        rods = _rod_constants(self.network)
+        return _rod_forces_kernel(seg, t, t_old, h, y_old, q, n_nodes, *rods)
 
     def positions_at(self, t: np.ndarray) -> np.ndarray:
         """Dense-output node positions (m, N, 3) at times ``t``: ``self.dense(t)[0]`` to the
@@ -419,10 +420,11 @@ def _dense_value(q, y_old, k, j, s, s2, s3):  # pragma: no cover - compiled
 
 
 @njit(cache=True)
-def _rod_forces_kernel(seg, t, t_old, h, y_old, q, n_nodes, ends, stiffness, rest, floor):
+def _rod_forces_kernel(seg, t, t_old, h, y_old, q, n_nodes, ends, stiffness, rest,
+                       floor):  # fmt: skip  # pragma: no cover - compiled
     """``forces.rod_forces`` (m, R) at the dense output's positions at times ``t`` (the pieces
     ``seg``): :func:`_dense_kernel`'s positions, one sample at a time, and the elastic kernel's
-    length and force of each rod piece, the same bits, without the (m, N, 3) positions."""  # noqa: D401
+    length and force of each rod piece, the same bits, without the (m, N, 3) positions."""
     m, n_r = t.shape[0], ends.shape[0]
     out = np.empty((m, n_r))
     x = np.empty(3 * n_nodes)

@@ -520,3 +520,36 @@ def test_the_rods_buckling_loads_are_the_numpy_forms_to_the_bit(name):
     a, b = checks.dynamic_buckling(net, t, stress_), checks.dynamic_buckling_of_loads(net, t, got)
     assert np.array_equal(a["stress"], b["stress"])
     assert np.array_equal(a["time_above_euler_s"], b["time_above_euler_s"])
+
+
+def test_the_touchdown_utilisation_is_computed_once_per_trajectory(monkeypatch):
+    """``droplimits.preload_utilisation`` (a validation case asks it for every check) reads one
+    touchdown utilisation per trajectory and measure: the values of the whole history's first
+    row, for the checks that have them."""
+    from tensegrity_mj.analytic.solver import simulate
+    from tensegrity_mj.scenario import drop_scenario
+
+    exp = load_spec("experimental_vehicle")
+    net = build_network(exp)
+    traj = simulate(net, drop_scenario(exp, height_m=3.0), kernel="numba")
+    report = stress.analyze(traj)
+    calls = []
+    history = droplimits.utilisation_history
+
+    def counted(*args, **kw):
+        calls.append(kw.get("samples"))
+        return history(*args, **kw)
+
+    monkeypatch.setattr(droplimits, "utilisation_history", counted)
+    full = {m: history(traj, m) for m in stress.STRESS_MEASURES}
+    read = 0
+    for m in stress.STRESS_MEASURES:
+        for name, check in report.checks.items():
+            got = droplimits.preload_utilisation(traj, name, check.member, m)
+            column = droplimits._PRELOADED_CHECKS.get(name)
+            if got is None or column is None:
+                continue
+            names = net.member_names if column == "member" else net.joint_names
+            assert got == float(full[m][column][0, names.index(check.member)])
+            read += 1
+    assert len(calls) == 2 and read >= 4

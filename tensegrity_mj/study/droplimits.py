@@ -379,7 +379,10 @@ def preload_utilisation(
     names = net.member_names if column == "member" else net.joint_names
     if member not in names:
         return None
-    first = utilisation_history(traj, stress_measure, samples=slice(0, 1))  # touchdown only
+    first = traj.derived(  # touchdown only, once per trajectory and measure (each check reads it)
+        f"touchdown_utilisation_{stress_measure}",
+        lambda: utilisation_history(traj, stress_measure, samples=slice(0, 1)),
+    )
     return float(first[column][0, names.index(member)])
 
 
