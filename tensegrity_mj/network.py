@@ -19,6 +19,7 @@ from __future__ import annotations
 import dataclasses
 import math
 from dataclasses import dataclass, field, replace
+from functools import cached_property
 
 import numpy as np
 from scipy.optimize import brentq
@@ -138,14 +139,20 @@ class Network:
 
     @property
     def rods(self) -> np.ndarray:
-        """Rod pieces: the members that are neither strings nor mounts."""
-        if self.is_mount is None:
-            return np.flatnonzero(~self.is_string)
-        return np.flatnonzero(~self.is_string & ~self.is_mount)
+        """Rod pieces: the members that are neither strings nor mounts (a copy of the columns
+        found once per network: the analysis asks a dozen times a case)."""
+        return self._member_columns[0].copy()
 
     @property
     def strings(self) -> np.ndarray:
-        return np.flatnonzero(self.is_string)
+        return self._member_columns[1].copy()
+
+    @cached_property
+    def _member_columns(self) -> tuple[np.ndarray, np.ndarray]:
+        """(rod pieces, strings) of :attr:`rods` and :attr:`strings`, found once (the network's
+        arrays are not changed after it is built; a ``dataclasses.replace`` copy finds its own)."""
+        rods = ~self.is_string if self.is_mount is None else ~self.is_string & ~self.is_mount
+        return np.flatnonzero(rods), np.flatnonzero(self.is_string)
 
     @property
     def buckling_length(self) -> np.ndarray:
