@@ -178,7 +178,12 @@ class Network:
     @property
     def buckling_stress(self) -> np.ndarray:
         """Euler buckling stress per member, pi^2 E I / (A L_b^2) (Eq. RodBucklingLimit), Pa; inf
-        for strings. L_b from :attr:`buckling_length`."""
+        for strings. L_b from :attr:`buckling_length`. A copy of the values found once per
+        network (every report's rod check reads them)."""
+        return self._buckling_stress.copy()
+
+    @cached_property
+    def _buckling_stress(self) -> np.ndarray:
         with np.errstate(divide="ignore", invalid="ignore"):
             s = (
                 math.pi**2
