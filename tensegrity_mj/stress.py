@@ -1310,25 +1310,59 @@ def _strain_warnings(traj: Trajectory) -> tuple[float, list[str]]:
     """The largest member strain of the run and, beyond :data:`MAX_MODEL_STRAIN`, the warning that
     the run has left the model's assumptions."""
     net = traj.network
-    stretch = (traj.member_lengths - net.rest_length) / net.rest_length
-    strain = np.where(
-        net.is_string, np.maximum(stretch, 0.0), np.abs(stretch)
-    )  # a slack string is unstrained
-    if net.is_mount is not None:  # a soft mount is no member material: its stretch is no warning
-        strain = np.where(net.is_mount, 0.0, strain)
-    largest = float(strain.max())
-    if net.string_law is not None:  # a law holds to its break (strings_broken says which broke)
-        strain = np.where(net.is_string, 0.0, strain)
-    k_s, m_s = np.unravel_index(int(np.argmax(strain)), strain.shape)
+    largest, m_s, worst = _strain_kernel(
+        np.ascontiguousarray(traj.member_lengths, float),
+        np.ascontiguousarray(np.broadcast_to(np.asarray(net.rest_length, float), net.n_members)),
+        np.ascontiguousarray(net.is_string, np.bool_),
+        np.zeros(net.n_members, np.bool_)
+        if net.is_mount is None
+        else np.ascontiguousarray(net.is_mount, np.bool_),
+        net.string_law is not None,
+    )
     warnings = []
-    if strain[k_s, m_s] > MAX_MODEL_STRAIN:
+    if worst > MAX_MODEL_STRAIN:
         warnings.append(
-            f"member {net.member_names[m_s]} reaches {strain[k_s, m_s] * 100:.0f} % strain (model "
+            f"member {net.member_names[m_s]} reaches {worst * 100:.0f} % strain (model "
             f"limit {MAX_MODEL_STRAIN * 100:.0f} %): the run has left the linear-spring model's "
             "assumptions and every member material has failed long before; these numbers are not "
             "predictions (lower the impact speed)"
         )
     return largest, warnings
+
+
+@njit(cache=True)
+def _strain_kernel(length, rest, is_string, is_mount, law):  # pragma: no cover - compiled
+    """:func:`_strain_warnings`' strains (T, M) in one pass: the stretch (L - L0) / L0, a string's
+    max(stretch, 0) (slack is unstrained), a rod's |stretch|, 0 for a mount; their largest
+    value; and, with the strings left out under a string law (which holds to its break), the
+    member of the largest and that value (numpy's first maximum in row-major order, a NaN
+    winning as in ``np.argmax``, NaN propagating as in ``max``). Returns (largest, member,
+    value)."""
+    n_t, n_m = length.shape
+    largest, worst, at = -math.inf, -math.inf, 0
+    largest_nan = worst_nan = False
+    for k in range(n_t):
+        for m in range(n_m):
+            stretch = (length[k, m] - rest[m]) / rest[m]
+            if is_mount[m]:
+                strain = 0.0
+            elif is_string[m]:
+                strain = stretch if (stretch > 0.0 or stretch != stretch) else 0.0
+            else:
+                strain = abs(stretch)
+            if strain != strain:
+                largest_nan = True
+            elif strain > largest:
+                largest = strain
+            if law and is_string[m]:
+                strain = 0.0
+            if worst_nan:
+                continue
+            if strain != strain:
+                worst_nan, worst, at = True, strain, m
+            elif strain > worst or (k == 0 and m == 0):
+                worst, at = strain, m
+    return (math.nan if largest_nan else largest), at, worst
 
 
 def _report_info(traj: Trajectory, measure: str, max_stress_time_s: float) -> dict:

@@ -110,6 +110,8 @@ class Trajectory:
         out.cache["member_lengths"] = (x, length)
         if law is not None:  # the history the string law's forces were computed over
             out.cache["law_history"] = (x, law[1:])
+            broken = out.extras["strings_broken"]  # the report's copy (stress._report_info)
+            out.cache["strings_broken"] = (x, [dict(r) for r in broken])
         return out
 
     def states_at(self, t: np.ndarray, need_v: np.ndarray | None = None) -> tuple:

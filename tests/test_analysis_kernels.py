@@ -553,3 +553,57 @@ def test_the_touchdown_utilisation_is_computed_once_per_trajectory(monkeypatch):
             assert got == float(full[m][column][0, names.index(check.member)])
             read += 1
     assert len(calls) == 2 and read >= 4
+
+
+def _strain_warnings_numpy(traj):
+    """The numpy form of ``stress._strain_warnings``' strains: (largest, member, value)."""
+    net = traj.network
+    stretch = (traj.member_lengths - net.rest_length) / net.rest_length
+    strain = np.where(net.is_string, np.maximum(stretch, 0.0), np.abs(stretch))
+    if net.is_mount is not None:
+        strain = np.where(net.is_mount, 0.0, strain)
+    largest = float(strain.max())
+    if net.string_law is not None:
+        strain = np.where(net.is_string, 0.0, strain)
+    k_s, m_s = np.unravel_index(int(np.argmax(strain)), strain.shape)
+    return largest, int(m_s), float(strain[k_s, m_s])
+
+
+def test_the_strain_warning_is_the_numpy_forms_to_the_bit():
+    """``stress._strain_kernel`` (one pass over the member lengths) gives the numpy form's
+    largest strain, member and value exactly: slack and stretched strings, rods in tension and
+    compression, soft mounts left out, the strings left out under a string law, a warning past
+    the model's strain limit; ties name the first member."""
+    from tensegrity_mj.study.validation import MOUNTED_MASS_KG
+    from tensegrity_mj.trajectory import Trajectory
+
+    exp = load_spec("experimental_vehicle")
+    quad = dataclasses.replace(
+        exp.quadcopter, mount_stiffness_N_per_m=2e3, mounted_mass_kg=MOUNTED_MASS_KG
+    )
+    nets = [*NETS.values(), build_network(exp.replace(quadcopter=quad))]
+    assert any(n.is_mount is not None for n in nets) and any(n.string_law for n in nets)
+    values = []
+    for spread in (1e-6, 5e-2):
+        for net in nets:
+            x, v = _states(net, samples=60, spread=spread)
+            zeros = np.zeros((len(x), net.n_nodes, 3))
+            traj = Trajectory.from_states(
+                net, np.arange(len(x)) * 1e-4, x, v, zeros, scenario=None, backend="analytic"
+            )
+            largest, m_s, value = _strain_warnings_numpy(traj)
+            got = stress._strain_warnings(traj)
+            assert got[0] == largest and (got[1] != []) == (value > stress.MAX_MODEL_STRAIN)
+            kernel = stress._strain_kernel(
+                np.ascontiguousarray(traj.member_lengths),
+                np.ascontiguousarray(np.broadcast_to(net.rest_length, net.n_members), float),
+                net.is_string,
+                np.zeros(net.n_members, bool) if net.is_mount is None else net.is_mount,
+                net.string_law is not None,
+            )
+            assert kernel == (largest, m_s, value)
+            values.append(value)
+    assert min(values) < stress.MAX_MODEL_STRAIN < max(values)  # warned and not
+    tie = np.ones((3, 4))  # every member at the same strain: the first is named
+    assert stress._strain_kernel(tie * 2.0, np.ones(4), np.zeros(4, bool),
+                                 np.zeros(4, bool), False) == (1.0, 0, 1.0)  # fmt: skip
