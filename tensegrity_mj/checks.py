@@ -33,7 +33,8 @@ from numba import njit
 
 from .network import Network
 from .spec import DEFAULT_IMPERFECTION_RATIO, Material
-from .trajectory import Trajectory
+from .forces import _rod_constants
+from .trajectory import Trajectory, _dense_value, _rod_force_at, dense_pieces
 
 DYNAMIC_BUCKLING_POINTS = 2001
 """Uniform samples (besides the stored ones) on which the dynamic buckling check follows each
@@ -228,36 +229,93 @@ def rod_loads_of_forces(net: Network, force: np.ndarray) -> np.ndarray:
     """Each full rod's compressive load (T, K), N, from the rod pieces' elastic forces (T, R)
     (tension positive): :func:`dynamic_buckling`'s loads of the stress -F / A, to the bit, by
     one compiled pass (:func:`_rod_loads_kernel`) without its (T, R) temporaries."""
+    return _rod_loads_kernel(np.ascontiguousarray(force, float), *_rod_groups(net))
+
+
+def rod_loads_at(traj: Trajectory, t: np.ndarray) -> np.ndarray:
+    """:func:`rod_loads_of_forces` of ``traj.rod_forces_at(t)``, to the bit: over a compiled
+    run's dense pieces one pass that keeps neither positions nor piece forces
+    (:func:`_dense_rod_loads_kernel`)."""
+    net = traj.network
+    pieces = dense_pieces(traj)
+    t = np.atleast_1d(np.asarray(t, float))
+    if pieces is None:
+        return rod_loads_of_forces(net, traj.rod_forces_at(t))
+    ts, t_old, h, y_old, q, n_nodes = pieces
+    seg = np.clip(np.searchsorted(ts, t, side="left") - 1, 0, len(h) - 1)
+    return _dense_rod_loads_kernel(
+        seg, t, t_old, h, y_old, q, n_nodes, *_rod_constants(net), *_rod_groups(net)
+    )
+
+
+@lru_cache(maxsize=128)
+def _rod_groups(net: Network) -> tuple:
+    """(the rod pieces' areas, each piece's full rod, the number of full rods), as the load
+    kernels take them: once per design."""
     groups = _buckling_constants(net)[0]
     column_group = np.empty(len(net.rods), np.int64)
     for k, g in enumerate(groups):
         column_group[g] = k
-    return _rod_loads_kernel(
-        np.ascontiguousarray(force, float),
-        np.ascontiguousarray(net.area[net.rods], float),
-        column_group,
-        len(groups),
-    )
+    return np.ascontiguousarray(net.area[net.rods], float), column_group, len(groups)
+
+
+@njit(cache=True, inline="always")
+def _clipped_load(force, area):  # pragma: no cover - compiled
+    """A rod piece's compressive load max(-F / A, 0) A: numpy's arithmetic in its order
+    (np.maximum's NaN propagation; a stress of -0.0 gives +0.0, as np.maximum(x, 0.0) returns
+    its second operand for equal zeros)."""
+    stress = -force / area
+    return (stress if (stress > 0.0 or stress != stress) else 0.0) * area
+
+
+@njit(cache=True, inline="always")
+def _take_loads(out, i, loads, column_group):  # pragma: no cover - compiled
+    """Each full rod's load at sample ``i``: the largest of its pieces' ``loads`` (non-negative,
+    so in any order), NaN where a piece's is NaN."""
+    for c in range(len(loads)):
+        f, k = loads[c], column_group[c]
+        acc = out[i, k]
+        if f != f or acc != acc:
+            out[i, k] = math.nan
+        elif f > acc:
+            out[i, k] = f
 
 
 @njit(cache=True)
 def _rod_loads_kernel(force, area, column_group, n_groups):  # pragma: no cover - compiled
-    """max over each group's pieces of max(-F / A, 0) A, (T, K): numpy's arithmetic in its order
-    (np.maximum's NaN propagation; a stress of -0.0 gives +0.0, as np.maximum(x, 0.0) returns
-    its second operand for equal zeros), the group's largest value (non-negative, so in any
-    order) or NaN where a piece's is NaN."""
+    """Each full rod's load (T, K) from its pieces' forces (T, R) (:func:`_clipped_load`,
+    :func:`_take_loads`)."""
     n_t, n_r = force.shape
     out = np.full((n_t, n_groups), -1.0)
+    loads = np.empty(n_r)
     for i in range(n_t):
+        for c in range(n_r):  # branch-free: SIMD lanes
+            loads[c] = _clipped_load(force[i, c], area[c])
+        _take_loads(out, i, loads, column_group)
+    return out
+
+
+@njit(cache=True)
+def _dense_rod_loads_kernel(seg, t, t_old, h, y_old, q, n_nodes, ends, stiffness, rest, floor,
+                            area, column_group, n_groups):  # fmt: skip  # pragma: no cover
+    """:func:`_rod_loads_kernel` of ``trajectory._rod_forces_kernel``'s forces, sample by sample
+    (the same dense positions and piece forces): the same bits."""
+    m, n_r = t.shape[0], ends.shape[0]
+    out = np.full((m, n_groups), -1.0)
+    x = np.empty(3 * n_nodes)
+    force = np.empty(n_r)
+    for i in range(m):
+        k = seg[i]
+        s = (t[i] - t_old[k]) / h[k]
+        s2 = s * s
+        s3 = s2 * s
+        for j in range(3 * n_nodes):
+            x[j] = _dense_value(q, y_old, k, j, s, s2, s3)
         for c in range(n_r):
-            stress = -force[i, c] / area[c]
-            f = (stress if (stress > 0.0 or stress != stress) else 0.0) * area[c]
-            k = column_group[c]
-            acc = out[i, k]
-            if f != f or acc != acc:
-                out[i, k] = math.nan
-            elif f > acc:
-                out[i, k] = f
+            force[c] = _rod_force_at(x, ends[c, 0], ends[c, 1], stiffness[c], rest[c], floor[c])
+        for c in range(n_r):  # branch-free: SIMD lanes
+            force[c] = _clipped_load(force[c], area[c])
+        _take_loads(out, i, force, column_group)
     return out
 
 
@@ -598,7 +656,7 @@ def rod_dynamic_buckling(inputs: CheckInputs) -> Check | None:
     r_idx = net.rods
     if traj.dense is not None and len(traj.t) > 1:
         t_b = np.union1d(traj.t, np.linspace(traj.t[0], traj.t[-1], DYNAMIC_BUCKLING_POINTS))
-        load = rod_loads_of_forces(net, traj.rod_forces_at(t_b))  # no velocities or positions
+        load = rod_loads_at(traj, t_b)  # no velocities, positions or piece forces kept
         dyn = dynamic_buckling_of_loads(net, t_b, load)
     else:
         dyn = dynamic_buckling(net, traj.t, inputs.rod)

@@ -1341,15 +1341,15 @@ def _strain_kernel(length, rest, is_string, is_mount, law):  # pragma: no cover 
     n_t, n_m = length.shape
     largest, worst, at = -math.inf, -math.inf, 0
     largest_nan = worst_nan = False
+    row = np.empty(n_m)
     for k in range(n_t):
-        for m in range(n_m):
+        for m in range(n_m):  # branch-free, so that it runs in SIMD lanes
             stretch = (length[k, m] - rest[m]) / rest[m]
-            if is_mount[m]:
-                strain = 0.0
-            elif is_string[m]:
-                strain = stretch if (stretch > 0.0 or stretch != stretch) else 0.0
-            else:
-                strain = abs(stretch)
+            slack = stretch if (stretch > 0.0 or stretch != stretch) else 0.0
+            strain = slack if is_string[m] else abs(stretch)
+            row[m] = 0.0 if is_mount[m] else strain
+        for m in range(n_m):
+            strain = row[m]
             if strain != strain:
                 largest_nan = True
             elif strain > largest:

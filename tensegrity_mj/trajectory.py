@@ -438,11 +438,18 @@ def _rod_forces_kernel(seg, t, t_old, h, y_old, q, n_nodes, ends, stiffness, res
         for j in range(3 * n_nodes):
             x[j] = _dense_value(q, y_old, k, j, s, s2, s3)
         for c in range(n_r):
-            a, b = 3 * ends[c, 0], 3 * ends[c, 1]
-            d0, d1, d2 = x[b] - x[a], x[b + 1] - x[a + 1], x[b + 2] - x[a + 2]
-            length = math.sqrt(d0 * d0 + d1 * d1 + d2 * d2)
-            out[i, c] = stiffness[c] * max(length - rest[c], floor[c])
+            out[i, c] = _rod_force_at(x, ends[c, 0], ends[c, 1], stiffness[c], rest[c], floor[c])
     return out
+
+
+@njit(cache=True, inline="always")
+def _rod_force_at(x, a, b, stiffness, rest, floor):  # pragma: no cover - compiled
+    """The elastic force of the member from node ``a`` to ``b`` at flat positions ``x`` (3N,):
+    ``forces._elastic_kernel``'s length (x, y, z summed in order) and k max(L - L0, floor)."""
+    a, b = 3 * a, 3 * b
+    d0, d1, d2 = x[b] - x[a], x[b + 1] - x[a + 1], x[b + 2] - x[a + 2]
+    length = math.sqrt(d0 * d0 + d1 * d1 + d2 * d2)
+    return stiffness * max(length - rest, floor)
 
 
 @njit(cache=True)

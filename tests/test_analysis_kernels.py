@@ -450,7 +450,9 @@ def test_the_dense_states_without_the_velocities_are_the_dense_outputs():
     compiled run's dense-output pieces (``trajectory.dense_pieces``; the analysis' refinement
     and the dynamic buckling scan use them) and give ``traj.dense``'s numbers to the bit; a
     SciPy run (no pieces) goes through ``traj.dense`` with the same result; so do the rods'
-    forces there (``Trajectory.rod_forces_at``, the dynamic buckling scan's)."""
+    forces there (``Trajectory.rod_forces_at``) and the full rods' loads (``checks.rod_loads_at``,
+    the dynamic buckling scan's)."""
+    from tensegrity_mj import checks
     from tensegrity_mj.analytic.solver import simulate
     from tensegrity_mj.scenario import wall_scenario
     from tensegrity_mj.trajectory import dense_pieces
@@ -467,6 +469,8 @@ def test_the_dense_states_without_the_velocities_are_the_dense_outputs():
         assert np.array_equal(got_v[need], v[need]) and not got_v[~need].any()
         assert all(np.array_equal(a, b) for a, b in zip(traj.states_at(t), (x, v)))
         assert np.array_equal(traj.rod_forces_at(t), forces.rod_forces(traj.network, x))
+        want = checks.rod_loads_of_forces(traj.network, forces.rod_forces(traj.network, x))
+        assert np.array_equal(checks.rod_loads_at(traj, t), want)
 
 
 def test_the_trajectorys_contact_forces_are_the_numpy_forms_to_the_bit():
