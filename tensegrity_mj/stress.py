@@ -622,13 +622,17 @@ def _sample_peak(series, sign, margin, reach, t):  # pragma: no cover - compiled
     The value is NaN where a sample is (the caller then takes numpy's path)."""
     n_t, n_c = series.shape
     top, at = sign * series[0, 0], 0
+    row_top = np.empty(n_t)  # each sample's largest value: rows below the threshold are skipped
     for k in range(n_t):
+        best = sign * series[k, 0]
         for c in range(n_c):
             v = sign * series[k, c]
             if v != v:
                 return math.nan, 0, np.empty(0), np.empty(0), np.empty(0)
             if v > top:
                 top, at = v, k * n_c + c
+            best = max(best, v)
+        row_top[k] = best
     k_top = at // n_c
     row = np.empty(n_c)
     for c in range(n_c):
@@ -636,6 +640,8 @@ def _sample_peak(series, sign, margin, reach, t):  # pragma: no cover - compiled
     threshold = top - margin * abs(top)
     mark = np.zeros(n_t, np.bool_)
     for k in range(n_t):
+        if not row_top[k] >= threshold:  # no value of this sample reaches it
+            continue
         for c in range(n_c):
             v = sign * series[k, c]
             if v >= threshold and (k == 0 or v >= sign * series[k - 1, c]):
@@ -1285,7 +1291,7 @@ def _spring_share(traj: Trajectory) -> dict:
     if not len(net.joints):
         return {}
     k_b, q_b = np.unravel_index(int(np.argmax(traj.joint_moment)), traj.joint_moment.shape)
-    spring = abs(net.joint_stiffness[q_b] * joint_angles(net, traj.x[k_b])[q_b])
+    spring = abs(net.joint_stiffness[q_b] * traj.joint_angles[k_b, q_b])  # joint_angles' bits
     return {"bending_spring_share": float(spring / max(traj.joint_moment[k_b, q_b], 1e-30))}
 
 
@@ -1294,16 +1300,26 @@ def _max_stress_member(traj: Trajectory, hist: StressHistory, node: int, t_peak:
     more than half the node's stress at the peak, else the rod piece of the largest axial stress
     there."""
     net = traj.network
-    r_idx = net.rods
-    joints_here = [q for q, j in enumerate(net.joints) if j[1] == node]
-    rods_here = [k for k in r_idx if node in net.members[k]]
+    joints_here, rods_here, cols = _members_at_node(net)[node]
     k_t = int(np.argmin(np.abs(traj.t - t_peak)))
     if joints_here and hist.bending[k_t, joints_here].max() > 0.5 * hist.node[k_t, node]:
         return net.joint_names[joints_here[int(np.argmax(hist.bending[k_t, joints_here]))]]
-    cols = [list(r_idx).index(k) for k in rods_here]
     if not cols:
         return "none"
     return net.member_names[rods_here[int(np.argmax(np.abs(hist.rod[k_t, cols])))]]
+
+
+@lru_cache(maxsize=128)
+def _members_at_node(net: Network) -> list[tuple[list, list, list]]:
+    """Per node, what :func:`_max_stress_member` looks at: (its joints, the rod pieces touching
+    it, their columns in ``net.rods``), once per design."""
+    r_idx = list(net.rods)
+    out = []
+    for node in range(net.n_nodes):
+        joints_here = [q for q, j in enumerate(net.joints) if j[1] == node]
+        rods_here = [k for k in r_idx if node in net.members[k]]
+        out.append((joints_here, rods_here, [r_idx.index(k) for k in rods_here]))
+    return out
 
 
 def _strain_warnings(traj: Trajectory) -> tuple[float, list[str]]:
