@@ -870,16 +870,33 @@ def _job_values(kind, total, x, v, t, law, members, joint, stresses, clearance):
     if kind == 5:
         faces, props, flip, radius, n_shell = clearance
         return _clearance_kernel(x, faces, props, flip, radius, n_shell)
-    joints, j_rest, alpha, beta, xi, c, angle_rest, xi_mat = joint
-    m, n_j = x.shape[0], joints.shape[0]
+    m, n_j = x.shape[0], joint[0].shape[0]
     tension = _axial_at(kind, total, x, v, t, law, members)
     moment = np.zeros((m, n_j))
     if kind >= 2 and n_j > 0:
-        if total:
-            moment = joint_moment_kernel(x, v, joints, j_rest, alpha, beta, xi, c)[0]
-        else:
-            moment = np.abs(_angle_kernel(x, joints, angle_rest)) * xi_mat
+        moment = _job_moments(total, x, v, joint)
     return _series_kernel(kind, tension, moment, *stresses)
+
+
+@njit(cache=True)
+def _job_moments(total, x, v, joint):  # pragma: no cover - compiled
+    """The joint moments a peak's points read in its measure (:func:`_job_values`' arithmetic):
+    the simulated moments (``total``) or the elastic |theta| xi_mat."""
+    joints, j_rest, alpha, beta, xi, c, angle_rest, xi_mat = joint
+    if total:
+        return joint_moment_kernel(x, v, joints, j_rest, alpha, beta, xi, c)[0]
+    return np.abs(_angle_kernel(x, joints, angle_rest)) * xi_mat
+
+
+@njit(cache=True, inline="always")
+def _same_points(times, a, b, at):  # pragma: no cover - compiled
+    """Whether ``times[a:b]`` are the points ``times[at[0]:at[1]]`` (the same values)."""
+    if at[0] < 0 or at[1] - at[0] != b - a:
+        return False
+    for i in range(b - a):
+        if times[a + i] != times[at[0] + i]:
+            return False
+    return True
 
 
 @njit(cache=True)
@@ -930,11 +947,35 @@ def _refine_stage(x, v, times, lo, hi, woff, u, kind, sign, total, best, best_t,
     n_job, n_p = len(kind), len(u)
     new_lo, new_hi = np.empty(len(lo)), np.empty(len(lo))
     new_off = np.zeros(n_job + 1, np.int64)
+    n_m, n_j = members[0].shape[0], joint[0].shape[0]
+    # per measure (0 elastic, 1 total): the last job's rod forces and joint moments and its points
+    # (a bending, node and joint-node peak often refine the same points: computed once)
+    rods_of = [np.zeros((0, n_m)), np.zeros((0, n_m))]
+    moments_of = [np.zeros((0, n_j)), np.zeros((0, n_j))]
+    rods_at, moments_at = np.full((2, 2), -1, np.int64), np.full((2, 2), -1, np.int64)
     for j in range(n_job):
         w0, w1 = woff[j], woff[j + 1]
         a, b = w0 * n_p, w1 * n_p
-        values = _job_values(kind[j], total[j], x[a:b], v[a:b], times[a:b], law, members, joint,
-                             stresses, clearance)  # fmt: skip
+        kj, tj = kind[j], 1 if total[j] else 0
+        if kj == CLEARANCE:
+            values = _job_values(kj, total[j], x[a:b], v[a:b], times[a:b], law, members, joint,
+                                 stresses, clearance)  # fmt: skip
+        else:
+            rods = kj == 1 or kj == 3 or kj == 4  # the series that read the rods' forces
+            if rods and _same_points(times, a, b, rods_at[tj]):
+                tension = rods_of[tj]
+            else:
+                tension = _axial_at(kj, total[j], x[a:b], v[a:b], times[a:b], law, members)
+                if rods:
+                    rods_of[tj], rods_at[tj, 0], rods_at[tj, 1] = tension, a, b
+            moment = np.zeros((b - a, n_j))
+            if kj >= 2 and n_j > 0:
+                if _same_points(times, a, b, moments_at[tj]):
+                    moment = moments_of[tj]
+                else:
+                    moment = _job_moments(total[j], x[a:b], v[a:b], joint)
+                    moments_of[tj], moments_at[tj, 0], moments_at[tj, 1] = moment, a, b
+            values = _series_kernel(kj, tension, moment, *stresses)
         tt = np.ascontiguousarray(times[a:b]).reshape(w1 - w0, n_p)
         value, w, p, nlo, nhi = _stage_best(values, sign[j], tt, lo[w0:w1], hi[w0:w1], keep)
         if value > best[j]:
