@@ -31,9 +31,9 @@ from typing import Callable
 import numpy as np
 from numba import njit
 
+from .forces import _rod_constants
 from .network import Network
 from .spec import DEFAULT_IMPERFECTION_RATIO, Material
-from .forces import _rod_constants
 from .trajectory import Trajectory, _dense_value, _rod_force_at, dense_pieces
 
 DYNAMIC_BUCKLING_POINTS = 2001

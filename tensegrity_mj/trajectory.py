@@ -8,21 +8,20 @@ with, so :func:`load` reopens it on its own; a file written before the embedding
 from __future__ import annotations
 
 import json
+import math
 import zipfile
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Callable
 
-import math
-
 import numpy as np
 from numba import njit
 
 from .forces import (
+    _rod_constants,
     joint_angles,
     joint_moments_and_angles,
     member_lengths,
-    _rod_constants,
     member_loads_and_law,
     rod_forces,
     strings_broken_at,
