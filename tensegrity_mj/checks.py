@@ -31,10 +31,10 @@ from typing import Callable
 import numpy as np
 from numba import njit
 
-from .forces import rod_forces
+from .forces import _rod_constants
 from .network import Network
 from .spec import DEFAULT_IMPERFECTION_RATIO, Material
-from .trajectory import Trajectory
+from .trajectory import Trajectory, _dense_value, _rod_force_at, dense_pieces
 
 DYNAMIC_BUCKLING_POINTS = 2001
 """Uniform samples (besides the stored ones) on which the dynamic buckling check follows each
@@ -197,10 +197,17 @@ def dynamic_buckling(net: Network, t: np.ndarray, rod_stress: np.ndarray) -> dic
         {"stress": (T, K) outer-fibre stress (Pa), "pieces": K lists of rod columns,
         "time_above_euler_s": (K,), "omega_radps": (K,), "euler_load_N": (K,)}.
     """
+    groups = _buckling_constants(net)[0]
+    force = np.maximum(rod_stress, 0.0) * net.area[net.rods]
+    return dynamic_buckling_of_loads(
+        net, t, np.stack([force[:, g].max(axis=1) for g in groups], axis=1)
+    )
+
+
+def dynamic_buckling_of_loads(net: Network, t: np.ndarray, load: np.ndarray) -> dict:
+    """:func:`dynamic_buckling` from each full rod's axial load (T, K), N, compression positive
+    (its most compressed piece's, :func:`rod_loads_of_forces`)."""
     groups, (e, a, r, length, p_e, omega, w0) = _buckling_constants(net)
-    rods = net.rods
-    force = np.maximum(rod_stress, 0.0) * net.area[rods]
-    load = np.stack([force[:, g].max(axis=1) for g in groups], axis=1)
     p = load / p_e
     q0 = w0 * np.clip(p[0], 0.0, 0.99) / (1.0 - np.clip(p[0], 0.0, 0.99))  # at rest: static bow
     amp = _modal_growth(
@@ -216,6 +223,100 @@ def dynamic_buckling(net: Network, t: np.ndarray, rod_stress: np.ndarray) -> dic
         "omega_radps": omega,
         "euler_load_N": p_e,
     }
+
+
+def rod_loads_of_forces(net: Network, force: np.ndarray) -> np.ndarray:
+    """Each full rod's compressive load (T, K), N, from the rod pieces' elastic forces (T, R)
+    (tension positive): :func:`dynamic_buckling`'s loads of the stress -F / A, to the bit, by
+    one compiled pass (:func:`_rod_loads_kernel`) without its (T, R) temporaries."""
+    return _rod_loads_kernel(np.ascontiguousarray(force, float), *_rod_groups(net))
+
+
+def rod_loads_at(traj: Trajectory, t: np.ndarray) -> np.ndarray:
+    """:func:`rod_loads_of_forces` of ``traj.rod_forces_at(t)``, to the bit: over a compiled
+    run's dense pieces one pass that keeps neither positions nor piece forces
+    (:func:`_dense_rod_loads_kernel`)."""
+    net = traj.network
+    pieces = dense_pieces(traj)
+    t = np.atleast_1d(np.asarray(t, float))
+    if pieces is None:
+        return rod_loads_of_forces(net, traj.rod_forces_at(t))
+    ts, t_old, h, y_old, q, n_nodes = pieces
+    seg = np.clip(np.searchsorted(ts, t, side="left") - 1, 0, len(h) - 1)
+    return _dense_rod_loads_kernel(
+        seg, t, t_old, h, y_old, q, n_nodes, *_rod_constants(net), *_rod_groups(net)
+    )
+
+
+@lru_cache(maxsize=128)
+def _rod_groups(net: Network) -> tuple:
+    """(the rod pieces' areas, each piece's full rod, the number of full rods), as the load
+    kernels take them: once per design."""
+    groups = _buckling_constants(net)[0]
+    column_group = np.empty(len(net.rods), np.int64)
+    for k, g in enumerate(groups):
+        column_group[g] = k
+    return np.ascontiguousarray(net.area[net.rods], float), column_group, len(groups)
+
+
+@njit(cache=True, inline="always")
+def _clipped_load(force, area):  # pragma: no cover - compiled
+    """A rod piece's compressive load max(-F / A, 0) A: numpy's arithmetic in its order
+    (np.maximum's NaN propagation; a stress of -0.0 gives +0.0, as np.maximum(x, 0.0) returns
+    its second operand for equal zeros)."""
+    stress = -force / area
+    return (stress if (stress > 0.0 or stress != stress) else 0.0) * area
+
+
+@njit(cache=True, inline="always")
+def _take_loads(out, i, loads, column_group):  # pragma: no cover - compiled
+    """Each full rod's load at sample ``i``: the largest of its pieces' ``loads`` (non-negative,
+    so in any order), NaN where a piece's is NaN."""
+    for c in range(len(loads)):
+        f, k = loads[c], column_group[c]
+        acc = out[i, k]
+        if f != f or acc != acc:
+            out[i, k] = math.nan
+        elif f > acc:
+            out[i, k] = f
+
+
+@njit(cache=True)
+def _rod_loads_kernel(force, area, column_group, n_groups):  # pragma: no cover - compiled
+    """Each full rod's load (T, K) from its pieces' forces (T, R) (:func:`_clipped_load`,
+    :func:`_take_loads`)."""
+    n_t, n_r = force.shape
+    out = np.full((n_t, n_groups), -1.0)
+    loads = np.empty(n_r)
+    for i in range(n_t):
+        for c in range(n_r):  # branch-free: SIMD lanes
+            loads[c] = _clipped_load(force[i, c], area[c])
+        _take_loads(out, i, loads, column_group)
+    return out
+
+
+@njit(cache=True)
+def _dense_rod_loads_kernel(seg, t, t_old, h, y_old, q, n_nodes, ends, stiffness, rest, floor,
+                            area, column_group, n_groups):  # fmt: skip  # pragma: no cover
+    """:func:`_rod_loads_kernel` of ``trajectory._rod_forces_kernel``'s forces, sample by sample
+    (the same dense positions and piece forces): the same bits."""
+    m, n_r = t.shape[0], ends.shape[0]
+    out = np.full((m, n_groups), -1.0)
+    x = np.empty(3 * n_nodes)
+    force = np.empty(n_r)
+    for i in range(m):
+        k = seg[i]
+        s = (t[i] - t_old[k]) / h[k]
+        s2 = s * s
+        s3 = s2 * s
+        for j in range(3 * n_nodes):
+            x[j] = _dense_value(q, y_old, k, j, s, s2, s3)
+        for c in range(n_r):
+            force[c] = _rod_force_at(x, ends[c, 0], ends[c, 1], stiffness[c], rest[c], floor[c])
+        for c in range(n_r):  # branch-free: SIMD lanes
+            force[c] = _clipped_load(force[c], area[c])
+        _take_loads(out, i, force, column_group)
+    return out
 
 
 @lru_cache(maxsize=128)
@@ -553,11 +654,12 @@ def rod_dynamic_buckling(inputs: CheckInputs) -> Check | None:
         return None
     traj, net = inputs.traj, inputs.net
     r_idx = net.rods
-    t_b, rod_b = traj.t, inputs.rod
     if traj.dense is not None and len(traj.t) > 1:
         t_b = np.union1d(traj.t, np.linspace(traj.t[0], traj.t[-1], DYNAMIC_BUCKLING_POINTS))
-        rod_b = -rod_forces(net, traj.positions_at(t_b)) / net.area[r_idx]  # no velocities
-    dyn = dynamic_buckling(net, t_b, rod_b)
+        load = rod_loads_at(traj, t_b)  # no velocities, positions or piece forces kept
+        dyn = dynamic_buckling_of_loads(net, t_b, load)
+    else:
+        dyn = dynamic_buckling(net, traj.t, inputs.rod)
     strength = np.array([inputs.rod_strengths[g].min() for g in dyn["pieces"]])
     col_max = dyn["stress"].max(axis=0)
     c = _critical(col_max, strength)

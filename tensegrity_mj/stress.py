@@ -42,7 +42,7 @@ from .forces import (
     strings_broken,
 )
 from .network import Network
-from .trajectory import Trajectory
+from .trajectory import Trajectory, _dense_kernel, dense_pieces
 
 MAX_MODEL_STRAIN = 0.10
 """Member strain |L - L0| / L0 beyond which a run has left the model's linear-spring,
@@ -622,13 +622,17 @@ def _sample_peak(series, sign, margin, reach, t):  # pragma: no cover - compiled
     The value is NaN where a sample is (the caller then takes numpy's path)."""
     n_t, n_c = series.shape
     top, at = sign * series[0, 0], 0
+    row_top = np.empty(n_t)  # each sample's largest value: rows below the threshold are skipped
     for k in range(n_t):
+        best = sign * series[k, 0]
         for c in range(n_c):
             v = sign * series[k, c]
             if v != v:
                 return math.nan, 0, np.empty(0), np.empty(0), np.empty(0)
             if v > top:
                 top, at = v, k * n_c + c
+            best = max(best, v)
+        row_top[k] = best
     k_top = at // n_c
     row = np.empty(n_c)
     for c in range(n_c):
@@ -636,6 +640,8 @@ def _sample_peak(series, sign, margin, reach, t):  # pragma: no cover - compiled
     threshold = top - margin * abs(top)
     mark = np.zeros(n_t, np.bool_)
     for k in range(n_t):
+        if not row_top[k] >= threshold:  # no value of this sample reaches it
+            continue
         for c in range(n_c):
             v = sign * series[k, c]
             if v >= threshold and (k == 0 or v >= sign * series[k - 1, c]):
@@ -668,11 +674,17 @@ def _refine_compiled(traj: Trajectory, out: list, state: list) -> None:
     sign = np.array([job[2] for job in state], float)
     total = np.array([job[3] == "total" for job in state])
     u = np.linspace(0.0, 1.0, REFINE_POINTS)
-    times = (lo[:, None] + (hi - lo)[:, None] * u).ravel()
     consts = _refine_constants(net)
     law = _refine_law(traj)
     need_v = total & (kind != CLEARANCE)  # the peaks that read velocities: dampers, moments
-    for _ in range(REFINE_STAGES):
+    pieces = dense_pieces(traj)
+    if pieces is not None:  # every stage, its dense output too, in one compiled call
+        _refine_all(
+            *pieces, lo, hi, woff, u, kind, sign, total, need_v, best, best_t, best_row, coff,
+            REFINE_KEEP, REFINE_STAGES, law, *consts,
+        )  # fmt: skip
+    times = (lo[:, None] + (hi - lo)[:, None] * u).ravel()
+    for _ in range(REFINE_STAGES if pieces is None else 0):
         x, v = traj.states_at(times, np.repeat(need_v, np.diff(woff) * REFINE_POINTS))
         lo, hi, woff, times = _refine_stage(
             np.ascontiguousarray(x), np.ascontiguousarray(v), times, lo, hi, woff, u, kind, sign,
@@ -681,6 +693,34 @@ def _refine_compiled(traj: Trajectory, out: list, state: list) -> None:
     for j, job in enumerate(state):
         if best[j] > out[job[0]][0]:
             out[job[0]] = [float(best[j]), float(best_t[j]), best_row[coff[j] : coff[j + 1]]]
+
+
+@njit(cache=True)
+def _refine_all(ts, t_old, h, y_old, q, n_nodes, lo, hi, woff, u, kind, sign, total, need_v, best,
+                best_t, best_row, coff, keep, stages, law, members, joint, stresses,
+                clearance):  # fmt: skip  # pragma: no cover - compiled
+    """:func:`_refine_compiled`'s stages in one call over a compiled run's dense-output pieces
+    (``trajectory.dense_pieces``): each stage's grid (the numpy form's lo + (hi - lo) u), its
+    dense states (``Trajectory.states_at``'s piece search and :func:`_dense_kernel`, the
+    velocities at the points of the peaks ``need_v``) and :func:`_refine_stage`; ``best``,
+    ``best_t`` and ``best_row`` raised in place. The same numbers as the stage-by-stage loop."""
+    n_p = len(u)
+    times = np.empty(len(lo) * n_p)
+    for w in range(len(lo)):
+        span = hi[w] - lo[w]
+        for p in range(n_p):
+            times[w * n_p + p] = lo[w] + span * u[p]
+    for _ in range(stages):
+        need = np.empty(len(times), np.bool_)
+        for j in range(len(kind)):
+            need[woff[j] * n_p : woff[j + 1] * n_p] = need_v[j]
+        seg = np.searchsorted(ts, times) - 1
+        for i in range(len(seg)):
+            seg[i] = min(max(seg[i], 0), len(h) - 1)
+        x, v = _dense_kernel(seg, times, t_old, h, y_old, q, n_nodes, need)
+        lo, hi, woff, times = _refine_stage(x, v, times, lo, hi, woff, u, kind, sign, total, best,
+                                            best_t, best_row, coff, keep, law, members, joint,
+                                            stresses, clearance)  # fmt: skip
 
 
 @lru_cache(maxsize=128)
@@ -830,16 +870,33 @@ def _job_values(kind, total, x, v, t, law, members, joint, stresses, clearance):
     if kind == 5:
         faces, props, flip, radius, n_shell = clearance
         return _clearance_kernel(x, faces, props, flip, radius, n_shell)
-    joints, j_rest, alpha, beta, xi, c, angle_rest, xi_mat = joint
-    m, n_j = x.shape[0], joints.shape[0]
+    m, n_j = x.shape[0], joint[0].shape[0]
     tension = _axial_at(kind, total, x, v, t, law, members)
     moment = np.zeros((m, n_j))
     if kind >= 2 and n_j > 0:
-        if total:
-            moment = joint_moment_kernel(x, v, joints, j_rest, alpha, beta, xi, c)[0]
-        else:
-            moment = np.abs(_angle_kernel(x, joints, angle_rest)) * xi_mat
+        moment = _job_moments(total, x, v, joint)
     return _series_kernel(kind, tension, moment, *stresses)
+
+
+@njit(cache=True)
+def _job_moments(total, x, v, joint):  # pragma: no cover - compiled
+    """The joint moments a peak's points read in its measure (:func:`_job_values`' arithmetic):
+    the simulated moments (``total``) or the elastic |theta| xi_mat."""
+    joints, j_rest, alpha, beta, xi, c, angle_rest, xi_mat = joint
+    if total:
+        return joint_moment_kernel(x, v, joints, j_rest, alpha, beta, xi, c)[0]
+    return np.abs(_angle_kernel(x, joints, angle_rest)) * xi_mat
+
+
+@njit(cache=True, inline="always")
+def _same_points(times, a, b, at):  # pragma: no cover - compiled
+    """Whether ``times[a:b]`` are the points ``times[at[0]:at[1]]`` (the same values)."""
+    if at[0] < 0 or at[1] - at[0] != b - a:
+        return False
+    for i in range(b - a):
+        if times[a + i] != times[at[0] + i]:
+            return False
+    return True
 
 
 @njit(cache=True)
@@ -890,11 +947,35 @@ def _refine_stage(x, v, times, lo, hi, woff, u, kind, sign, total, best, best_t,
     n_job, n_p = len(kind), len(u)
     new_lo, new_hi = np.empty(len(lo)), np.empty(len(lo))
     new_off = np.zeros(n_job + 1, np.int64)
+    n_m, n_j = members[0].shape[0], joint[0].shape[0]
+    # per measure (0 elastic, 1 total): the last job's rod forces and joint moments and its points
+    # (a bending, node and joint-node peak often refine the same points: computed once)
+    rods_of = [np.zeros((0, n_m)), np.zeros((0, n_m))]
+    moments_of = [np.zeros((0, n_j)), np.zeros((0, n_j))]
+    rods_at, moments_at = np.full((2, 2), -1, np.int64), np.full((2, 2), -1, np.int64)
     for j in range(n_job):
         w0, w1 = woff[j], woff[j + 1]
         a, b = w0 * n_p, w1 * n_p
-        values = _job_values(kind[j], total[j], x[a:b], v[a:b], times[a:b], law, members, joint,
-                             stresses, clearance)  # fmt: skip
+        kj, tj = kind[j], 1 if total[j] else 0
+        if kj == CLEARANCE:
+            values = _job_values(kj, total[j], x[a:b], v[a:b], times[a:b], law, members, joint,
+                                 stresses, clearance)  # fmt: skip
+        else:
+            rods = kj == 1 or kj == 3 or kj == 4  # the series that read the rods' forces
+            if rods and _same_points(times, a, b, rods_at[tj]):
+                tension = rods_of[tj]
+            else:
+                tension = _axial_at(kj, total[j], x[a:b], v[a:b], times[a:b], law, members)
+                if rods:
+                    rods_of[tj], rods_at[tj, 0], rods_at[tj, 1] = tension, a, b
+            moment = np.zeros((b - a, n_j))
+            if kj >= 2 and n_j > 0:
+                if _same_points(times, a, b, moments_at[tj]):
+                    moment = moments_of[tj]
+                else:
+                    moment = _job_moments(total[j], x[a:b], v[a:b], joint)
+                    moments_of[tj], moments_at[tj, 0], moments_at[tj, 1] = moment, a, b
+            values = _series_kernel(kj, tension, moment, *stresses)
         tt = np.ascontiguousarray(times[a:b]).reshape(w1 - w0, n_p)
         value, w, p, nlo, nhi = _stage_best(values, sign[j], tt, lo[w0:w1], hi[w0:w1], keep)
         if value > best[j]:
@@ -1251,7 +1332,7 @@ def _spring_share(traj: Trajectory) -> dict:
     if not len(net.joints):
         return {}
     k_b, q_b = np.unravel_index(int(np.argmax(traj.joint_moment)), traj.joint_moment.shape)
-    spring = abs(net.joint_stiffness[q_b] * joint_angles(net, traj.x[k_b])[q_b])
+    spring = abs(net.joint_stiffness[q_b] * traj.joint_angles[k_b, q_b])  # joint_angles' bits
     return {"bending_spring_share": float(spring / max(traj.joint_moment[k_b, q_b], 1e-30))}
 
 
@@ -1260,41 +1341,85 @@ def _max_stress_member(traj: Trajectory, hist: StressHistory, node: int, t_peak:
     more than half the node's stress at the peak, else the rod piece of the largest axial stress
     there."""
     net = traj.network
-    r_idx = net.rods
-    joints_here = [q for q, j in enumerate(net.joints) if j[1] == node]
-    rods_here = [k for k in r_idx if node in net.members[k]]
+    joints_here, rods_here, cols = _members_at_node(net)[node]
     k_t = int(np.argmin(np.abs(traj.t - t_peak)))
     if joints_here and hist.bending[k_t, joints_here].max() > 0.5 * hist.node[k_t, node]:
         return net.joint_names[joints_here[int(np.argmax(hist.bending[k_t, joints_here]))]]
-    cols = [list(r_idx).index(k) for k in rods_here]
     if not cols:
         return "none"
     return net.member_names[rods_here[int(np.argmax(np.abs(hist.rod[k_t, cols])))]]
+
+
+@lru_cache(maxsize=128)
+def _members_at_node(net: Network) -> list[tuple[list, list, list]]:
+    """Per node, what :func:`_max_stress_member` looks at: (its joints, the rod pieces touching
+    it, their columns in ``net.rods``), once per design."""
+    r_idx = list(net.rods)
+    out = []
+    for node in range(net.n_nodes):
+        joints_here = [q for q, j in enumerate(net.joints) if j[1] == node]
+        rods_here = [k for k in r_idx if node in net.members[k]]
+        out.append((joints_here, rods_here, [r_idx.index(k) for k in rods_here]))
+    return out
 
 
 def _strain_warnings(traj: Trajectory) -> tuple[float, list[str]]:
     """The largest member strain of the run and, beyond :data:`MAX_MODEL_STRAIN`, the warning that
     the run has left the model's assumptions."""
     net = traj.network
-    stretch = (traj.member_lengths - net.rest_length) / net.rest_length
-    strain = np.where(
-        net.is_string, np.maximum(stretch, 0.0), np.abs(stretch)
-    )  # a slack string is unstrained
-    if net.is_mount is not None:  # a soft mount is no member material: its stretch is no warning
-        strain = np.where(net.is_mount, 0.0, strain)
-    largest = float(strain.max())
-    if net.string_law is not None:  # a law holds to its break (strings_broken says which broke)
-        strain = np.where(net.is_string, 0.0, strain)
-    k_s, m_s = np.unravel_index(int(np.argmax(strain)), strain.shape)
+    largest, m_s, worst = _strain_kernel(
+        np.ascontiguousarray(traj.member_lengths, float),
+        np.ascontiguousarray(np.broadcast_to(np.asarray(net.rest_length, float), net.n_members)),
+        np.ascontiguousarray(net.is_string, np.bool_),
+        np.zeros(net.n_members, np.bool_)
+        if net.is_mount is None
+        else np.ascontiguousarray(net.is_mount, np.bool_),
+        net.string_law is not None,
+    )
     warnings = []
-    if strain[k_s, m_s] > MAX_MODEL_STRAIN:
+    if worst > MAX_MODEL_STRAIN:
         warnings.append(
-            f"member {net.member_names[m_s]} reaches {strain[k_s, m_s] * 100:.0f} % strain (model "
+            f"member {net.member_names[m_s]} reaches {worst * 100:.0f} % strain (model "
             f"limit {MAX_MODEL_STRAIN * 100:.0f} %): the run has left the linear-spring model's "
             "assumptions and every member material has failed long before; these numbers are not "
             "predictions (lower the impact speed)"
         )
     return largest, warnings
+
+
+@njit(cache=True)
+def _strain_kernel(length, rest, is_string, is_mount, law):  # pragma: no cover - compiled
+    """:func:`_strain_warnings`' strains (T, M) in one pass: the stretch (L - L0) / L0, a string's
+    max(stretch, 0) (slack is unstrained), a rod's |stretch|, 0 for a mount; their largest
+    value; and, with the strings left out under a string law (which holds to its break), the
+    member of the largest and that value (numpy's first maximum in row-major order, a NaN
+    winning as in ``np.argmax``, NaN propagating as in ``max``). Returns (largest, member,
+    value)."""
+    n_t, n_m = length.shape
+    largest, worst, at = -math.inf, -math.inf, 0
+    largest_nan = worst_nan = False
+    row = np.empty(n_m)
+    for k in range(n_t):
+        for m in range(n_m):  # branch-free, so that it runs in SIMD lanes
+            stretch = (length[k, m] - rest[m]) / rest[m]
+            slack = stretch if (stretch > 0.0 or stretch != stretch) else 0.0
+            strain = slack if is_string[m] else abs(stretch)
+            row[m] = 0.0 if is_mount[m] else strain
+        for m in range(n_m):
+            strain = row[m]
+            if strain != strain:
+                largest_nan = True
+            elif strain > largest:
+                largest = strain
+            if law and is_string[m]:
+                strain = 0.0
+            if worst_nan:
+                continue
+            if strain != strain:
+                worst_nan, worst, at = True, strain, m
+            elif strain > worst or (k == 0 and m == 0):
+                worst, at = strain, m
+    return (math.nan if largest_nan else largest), at, worst
 
 
 def _report_info(traj: Trajectory, measure: str, max_stress_time_s: float) -> dict:

@@ -314,29 +314,42 @@ REFINEMENT_CASES = {}
 
 @pytest.mark.parametrize("name", list(NETS))
 def test_the_compiled_refinement_is_the_reference_to_the_bit(name, monkeypatch):
-    """The refinement as one compiled call a stage (``stress._refine_stage``: the axial forces
-    and joint moments each peak reads, stresses, best points, next windows) finds the same peaks,
-    times and members as the reference (``stress._refined_peaks_reference``: Python over the
-    shared force kernels), to the bit, in both measures; and it is the path the analysis takes,
-    and it raises peaks above the samples (so the comparison is not of unrefined samples)."""
+    """The refinement as one compiled call (``stress._refine_all``: every stage's grid and dense
+    states, and ``stress._refine_stage``: the axial forces and joint moments each peak reads,
+    stresses, best points, next windows) finds the same peaks, times and members as the
+    reference (``stress._refined_peaks_reference``: Python over the shared force kernels), to
+    the bit, in both measures; so does the stage-by-stage loop a dense output without the
+    compiled pieces takes; the single call is the path the analysis takes, and it raises peaks
+    above the samples (so the comparison is not of unrefined samples)."""
     if not REFINEMENT_CASES:
         REFINEMENT_CASES.update(_refinement_cases())
     traj = REFINEMENT_CASES[name]
-    stages = []
-    stage = stress._refine_stage
+    calls, stages = [], []
+    whole, stage = stress._refine_all, stress._refine_stage
 
     def counted(*args):
+        calls.append(args[6].size)
+        return whole(*args)
+
+    def counted_stage(*args):
         stages.append(args[2].size)
         return stage(*args)
 
-    monkeypatch.setattr(stress, "_refine_stage", counted)
+    monkeypatch.setattr(stress, "_refine_all", counted)
+    monkeypatch.setattr(stress, "_refine_stage", counted_stage)
     compiled = {m: stress.analyze(traj, measure=m) for m in stress.STRESS_MEASURES}
-    assert len(stages) == 2 * stress.REFINE_STAGES and min(stages) > 0
+    assert len(calls) == 2 and min(calls) > 0 and not stages
+    plain = dataclasses.replace(traj, dense=lambda t: traj.dense(t))  # no pieces: stage by stage
+    looped = {m: stress.analyze(plain, measure=m) for m in stress.STRESS_MEASURES}
+    assert len(calls) == 2 and len(stages) == 2 * stress.REFINE_STAGES and min(stages) > 0
     monkeypatch.setattr(stress, "_refined_peaks", stress._refined_peaks_reference)
     for m, rep in compiled.items():
         got, want = rep.to_dict(), stress.analyze(traj, measure=m).to_dict()
         got["solve_time_s"] = want["solve_time_s"]
         assert got == want, m
+        other = looped[m].to_dict()
+        other["solve_time_s"] = want["solve_time_s"]
+        assert other == want, m
     raised = [
         (m, key)
         for m, rep in compiled.items()
@@ -367,6 +380,15 @@ def test_the_trajectorys_member_loads_are_member_forces_to_the_bit(name):
     assert strings_broken(net, t, length) == forces.broken_strings(net, t, x)
     if net.string_law is not None:
         assert forces.broken_strings(net, t, x)  # the spread breaks some strings
+    law = forces.member_loads_and_law(net, x, v)[3]
+    if net.string_law is None:
+        assert law is None
+    else:  # the strain and history the forces were computed over, as the analysis reads them
+        eps = forces.string_strain(net, length)
+        eps_max, broken = forces.law_history(net, eps)
+        assert np.array_equal(law[0], eps) and np.array_equal(law[1], eps_max)
+        assert np.array_equal(law[2], broken) and law[2].any()
+        assert forces.strings_broken_at(net, t, law[0]) == forces.broken_strings(net, t, x)
 
 
 def test_a_trajectorys_derived_values_follow_its_states():
@@ -427,7 +449,10 @@ def test_the_dense_states_without_the_velocities_are_the_dense_outputs():
     """``Trajectory.states_at`` and ``positions_at`` (the velocities only where asked) read the
     compiled run's dense-output pieces (``trajectory.dense_pieces``; the analysis' refinement
     and the dynamic buckling scan use them) and give ``traj.dense``'s numbers to the bit; a
-    SciPy run (no pieces) goes through ``traj.dense`` with the same result."""
+    SciPy run (no pieces) goes through ``traj.dense`` with the same result; so do the rods'
+    forces there (``Trajectory.rod_forces_at``) and the full rods' loads (``checks.rod_loads_at``,
+    the dynamic buckling scan's)."""
+    from tensegrity_mj import checks
     from tensegrity_mj.analytic.solver import simulate
     from tensegrity_mj.scenario import wall_scenario
     from tensegrity_mj.trajectory import dense_pieces
@@ -443,3 +468,146 @@ def test_the_dense_states_without_the_velocities_are_the_dense_outputs():
         assert np.array_equal(got_x, x) and np.array_equal(traj.positions_at(t), x)
         assert np.array_equal(got_v[need], v[need]) and not got_v[~need].any()
         assert all(np.array_equal(a, b) for a, b in zip(traj.states_at(t), (x, v)))
+        assert np.array_equal(traj.rod_forces_at(t), forces.rod_forces(traj.network, x))
+        want = checks.rod_loads_of_forces(traj.network, forces.rod_forces(traj.network, x))
+        assert np.array_equal(checks.rod_loads_at(traj, t), want)
+
+
+def test_the_trajectorys_contact_forces_are_the_numpy_forms_to_the_bit():
+    """``NodeModel.contact_forces`` (the compiled depth, max and sum after numpy's dot product)
+    gives the numpy form's forces exactly, on a wall and the ground together, an oblique plane
+    and a plane at an offset, with nodes on both sides of each; a plane at offset -0.0 takes the
+    numpy form."""
+    from tensegrity_mj.analytic.model import NodeModel
+    from tensegrity_mj.scenario import HalfSpace, ground, wall
+
+    net = NETS["beams N = 16"]
+    x, _ = _states(net, samples=50, spread=5e-2)
+    x = x - x.mean(axis=(0, 1))  # about half the nodes inside each plane through the centre
+    n = np.array([1.0, -2.0, 0.5]) / np.linalg.norm([1.0, -2.0, 0.5])
+    sets = (
+        [wall(1e5), ground(3e4)],
+        [HalfSpace(tuple(n), 0.01, 2e5, "oblique")],
+        [HalfSpace((0.0, 0.0, 1.0), -0.0, 1e5, "signed zero")],
+    )
+    for obstacles in sets:
+        model = NodeModel(net, obstacles)
+        want = model.contact_forces_numpy(x)
+        got = model.contact_forces(x)
+        assert np.array_equal(got, want) and np.count_nonzero(want) > 0.2 * want.size / 3
+        view = np.concatenate([x, x], axis=-1)[..., :3]  # non-contiguous, as the solver's are
+        assert np.array_equal(model.contact_forces(view), model.contact_forces_numpy(view))
+
+
+@pytest.mark.parametrize("name", ["tensegrity", "beams N = 16"])
+def test_the_rods_buckling_loads_are_the_numpy_forms_to_the_bit(name):
+    """``checks.rod_loads_of_forces`` (the dynamic buckling scan's loads: each full rod's most
+    compressed piece) gives the numpy form's loads exactly, from rod forces in tension and in
+    compression, with pieces at exactly zero force; and the check's result from those loads is
+    ``dynamic_buckling``'s on the stresses."""
+    from tensegrity_mj import checks
+
+    net = NETS[name]
+    rng = np.random.default_rng(3)
+    force = rng.normal(scale=50.0, size=(300, len(net.rods)))
+    force[::7, ::3] = 0.0
+    force[::11] = np.abs(force[::11])  # every piece in tension: no compression
+    force[5] = 0.0
+    area = net.area[net.rods]
+    stress_ = -force / area
+    groups = checks._buckling_constants(net)[0]
+    clipped = np.maximum(stress_, 0.0) * area
+    want = np.stack([clipped[:, g].max(axis=1) for g in groups], axis=1)
+    got = checks.rod_loads_of_forces(net, force)
+    assert np.array_equal(got, want) and (want > 0).any() and (want == 0).any()
+    t = np.linspace(0.0, 5e-3, len(force))
+    a, b = checks.dynamic_buckling(net, t, stress_), checks.dynamic_buckling_of_loads(net, t, got)
+    assert np.array_equal(a["stress"], b["stress"])
+    assert np.array_equal(a["time_above_euler_s"], b["time_above_euler_s"])
+
+
+def test_the_touchdown_utilisation_is_computed_once_per_trajectory(monkeypatch):
+    """``droplimits.preload_utilisation`` (a validation case asks it for every check) reads one
+    touchdown utilisation per trajectory and measure: the values of the whole history's first
+    row, for the checks that have them."""
+    from tensegrity_mj.analytic.solver import simulate
+    from tensegrity_mj.scenario import drop_scenario
+
+    exp = load_spec("experimental_vehicle")
+    net = build_network(exp)
+    traj = simulate(net, drop_scenario(exp, height_m=3.0), kernel="numba")
+    report = stress.analyze(traj)
+    calls = []
+    history = droplimits.utilisation_history
+
+    def counted(*args, **kw):
+        calls.append(kw.get("samples"))
+        return history(*args, **kw)
+
+    monkeypatch.setattr(droplimits, "utilisation_history", counted)
+    full = {m: history(traj, m) for m in stress.STRESS_MEASURES}
+    read = 0
+    for m in stress.STRESS_MEASURES:
+        for name, check in report.checks.items():
+            got = droplimits.preload_utilisation(traj, name, check.member, m)
+            column = droplimits._PRELOADED_CHECKS.get(name)
+            if got is None or column is None:
+                continue
+            names = net.member_names if column == "member" else net.joint_names
+            assert got == float(full[m][column][0, names.index(check.member)])
+            read += 1
+    assert len(calls) == 2 and read >= 4
+
+
+def _strain_warnings_numpy(traj):
+    """The numpy form of ``stress._strain_warnings``' strains: (largest, member, value)."""
+    net = traj.network
+    stretch = (traj.member_lengths - net.rest_length) / net.rest_length
+    strain = np.where(net.is_string, np.maximum(stretch, 0.0), np.abs(stretch))
+    if net.is_mount is not None:
+        strain = np.where(net.is_mount, 0.0, strain)
+    largest = float(strain.max())
+    if net.string_law is not None:
+        strain = np.where(net.is_string, 0.0, strain)
+    k_s, m_s = np.unravel_index(int(np.argmax(strain)), strain.shape)
+    return largest, int(m_s), float(strain[k_s, m_s])
+
+
+def test_the_strain_warning_is_the_numpy_forms_to_the_bit():
+    """``stress._strain_kernel`` (one pass over the member lengths) gives the numpy form's
+    largest strain, member and value exactly: slack and stretched strings, rods in tension and
+    compression, soft mounts left out, the strings left out under a string law, a warning past
+    the model's strain limit; ties name the first member."""
+    from tensegrity_mj.study.validation import MOUNTED_MASS_KG
+    from tensegrity_mj.trajectory import Trajectory
+
+    exp = load_spec("experimental_vehicle")
+    quad = dataclasses.replace(
+        exp.quadcopter, mount_stiffness_N_per_m=2e3, mounted_mass_kg=MOUNTED_MASS_KG
+    )
+    nets = [*NETS.values(), build_network(exp.replace(quadcopter=quad))]
+    assert any(n.is_mount is not None for n in nets) and any(n.string_law for n in nets)
+    values = []
+    for spread in (1e-6, 5e-2):
+        for net in nets:
+            x, v = _states(net, samples=60, spread=spread)
+            zeros = np.zeros((len(x), net.n_nodes, 3))
+            traj = Trajectory.from_states(
+                net, np.arange(len(x)) * 1e-4, x, v, zeros, scenario=None, backend="analytic"
+            )
+            largest, m_s, value = _strain_warnings_numpy(traj)
+            got = stress._strain_warnings(traj)
+            assert got[0] == largest and (got[1] != []) == (value > stress.MAX_MODEL_STRAIN)
+            kernel = stress._strain_kernel(
+                np.ascontiguousarray(traj.member_lengths),
+                np.ascontiguousarray(np.broadcast_to(net.rest_length, net.n_members), float),
+                net.is_string,
+                np.zeros(net.n_members, bool) if net.is_mount is None else net.is_mount,
+                net.string_law is not None,
+            )
+            assert kernel == (largest, m_s, value)
+            values.append(value)
+    assert min(values) < stress.MAX_MODEL_STRAIN < max(values)  # warned and not
+    tie = np.ones((3, 4))  # every member at the same strain: the first is named
+    assert stress._strain_kernel(tie * 2.0, np.ones(4), np.zeros(4, bool),
+                                 np.zeros(4, bool), False) == (1.0, 0, 1.0)  # fmt: skip
