@@ -13,7 +13,7 @@ from functools import lru_cache
 import numpy as np
 from numba import njit
 
-from . import geometry
+from . import geometry, jitcache  # noqa: F401 (jitcache: the kernels' cache stamp)
 from .network import Network
 from .scenario import GRAVITY_MPS2, HalfSpace
 

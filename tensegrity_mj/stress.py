@@ -25,7 +25,7 @@ from functools import lru_cache
 import numpy as np
 from numba import njit
 
-from . import geometry
+from . import geometry, jitcache  # noqa: F401 (jitcache: the kernels' cache stamp)
 from .checks import TIE_RTOL as CHECKS_TIE_RTOL
 from .checks import CheckInputs, report_number, run_checks, string_design_material
 from .forces import (

@@ -17,6 +17,7 @@ from typing import Callable
 import numpy as np
 from numba import njit
 
+from . import jitcache  # noqa: F401 (the kernels' cache stamp, before any cached kernel)
 from .forces import (
     _rod_constants,
     joint_angles,

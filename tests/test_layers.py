@@ -19,7 +19,10 @@ PACKAGE = "tensegrity_mj"
 ROOT = Path(__file__).resolve().parent.parent / PACKAGE
 
 LAYERS = [
-    ("ground floor", ["errors", "frames", "geometry", "jsonio", "resources", "wording", ""]),
+    (
+        "ground floor",
+        ["errors", "frames", "geometry", "jitcache", "jsonio", "resources", "wording", ""],
+    ),
     ("spec and versions", ["spec", "versions"]),
     ("design and run infrastructure", ["network", "properties", "runner", "components"]),
     ("scenario", ["scenario"]),

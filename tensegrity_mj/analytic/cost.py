@@ -26,6 +26,7 @@ import numpy as np
 from numba import njit
 from threadpoolctl import threadpool_limits
 
+from .. import jitcache  # noqa: F401 (the kernels' cache stamp, before any cached kernel)
 from ..network import Network
 from . import kernels
 

@@ -48,6 +48,7 @@ from numba.np.linalg import _LAPACK
 from scipy.integrate._ivp import radau as _scipy_radau
 from scipy.optimize import brentq
 
+from .. import jitcache  # noqa: F401 (the kernels' cache stamp, before any cached kernel)
 from ..forces import _joint_constants, _slack_floor
 from ..network import Network
 from ..scenario import GRAVITY_MPS2

@@ -16,6 +16,7 @@ import math
 import numpy as np
 from numba import njit
 
+from .. import jitcache  # noqa: F401 (the kernels' cache stamp, before any cached kernel)
 from ..forces import (
     _joint_terms,
     cable_damping,

@@ -17,6 +17,8 @@ import math
 import numpy as np
 from numba import njit
 
+from .. import jitcache  # noqa: F401 (the kernels' cache stamp, before any cached kernel)
+
 N_ERROR = 15
 
 

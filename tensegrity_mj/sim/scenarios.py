@@ -40,6 +40,7 @@ import mujoco.rollout
 import numpy as np
 from numba import njit
 
+from .. import jitcache  # noqa: F401 (the kernels' cache stamp, before any cached kernel)
 from ..errors import SimulationError
 from ..forces import LawTension, joint_moments, node_forces, potential_energy
 from ..mjcf import GeneratedModel, generate
