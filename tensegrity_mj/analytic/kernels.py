@@ -44,6 +44,8 @@ from types import SimpleNamespace
 
 import numpy as np
 from numba import njit, types
+from llvmlite import ir
+from numba.extending import intrinsic, overload
 from numba.np.linalg import _LAPACK
 from scipy.integrate._ivp import radau as _scipy_radau
 from scipy.optimize import brentq
@@ -908,6 +910,13 @@ def block_flops(st: tuple) -> tuple[float, float]:
     return factor, solve
 
 
+LANES = 4
+"""Lanes of a stored block row: each 3 x 3 block of the sparse LU keeps its rows 4 doubles wide
+(the fourth a pad that no result reads), and a complex block its rows as a plane of real parts
+and a plane of imaginary parts, so that a row is one 256-bit vector and the Schur update and the
+row panel compile to 4-wide vector arithmetic (docs/node_model.md, "The factors' layout")."""
+
+
 @njit(cache=True, inline="always")
 def _mag(x):
     """|re| + |im|: the magnitude LAPACK's pivot search (i*amax) compares, no square root."""
@@ -915,21 +924,199 @@ def _mag(x):
 
 
 @njit(cache=True, inline="always")
-def _sparse_factor(shift, st, fac, hoist):
-    """LU of S = shift I - C - K / shift (K, C: the blocks :func:`_gather_blocks` left in
-    ``fac``) in 3 x 3 node blocks on :func:`elimination_structure`'s
-    filled pattern, into ``fac`` (blocks, pivots, inverse pivots): for each node k in order, its
-    diagonal block P L U with partial pivoting inside the block, its row panel L^-1 P^T S_kj, its
-    column panel S_ik U^-1 and the Schur update S_ij -= S_ik U^-1 L^-1 P^T S_kj. Returns 0, or
-    1 where a pivot is zero or the growth exceeds :data:`GROWTH_MAX` (the caller then factorises
-    densely).
+def _cget(a, b, r, c):
+    """Entry (r, c) of complex block b."""
+    return complex(a[b, r, 0, c], a[b, r, 1, c])
+
+
+@njit(cache=True, inline="always")
+def _cset(a, b, r, c, z):
+    """Entry (r, c) of complex block b := z."""
+    a[b, r, 0, c] = z.real
+    a[b, r, 1, c] = z.imag
+
+
+@njit(cache=True, inline="always")
+def _swap_real(a, b, r, s):
+    """Exchange rows r and s of real block b (every lane)."""
+    for q in range(LANES):
+        tmp = a[b, r, q]
+        a[b, r, q] = a[b, s, q]
+        a[b, s, q] = tmp
+
+
+@njit(cache=True, inline="always")
+def _swap_complex(a, b, r, s):
+    """Exchange rows r and s of complex block b (every lane of both planes)."""
+    for part in range(2):
+        for q in range(LANES):
+            tmp = a[b, r, part, q]
+            a[b, r, part, q] = a[b, s, part, q]
+            a[b, s, part, q] = tmp
+
+
+# ------------------------------------------------------------------------------------------------
+# Four-lane block rows in LLVM vector arithmetic
+#
+# Numba leaves LLVM's SLP vectoriser off (a miscompilation, numba#8705) and the loop vectoriser
+# does not take loops of four, so the block rows' arithmetic is written here as LLVM IR on
+# <4 x double>: each vector fmul/fadd/fsub rounds every lane as the scalar instruction does (no
+# fast-math flags, so nothing is reassociated or fused), and an expression gives each lane the
+# bits the same expression gives one entry in scalar code.
+
+_V4 = ir.VectorType(ir.DoubleType(), LANES)
+
+
+def _lanes(builder, data, off):
+    """Pointer to the four doubles at element offset ``off`` of ``data``."""
+    return builder.bitcast(builder.gep(data, [off]), _V4.as_pointer())
+
+
+def _load(builder, data, off):
+    return builder.load(_lanes(builder, data, off), align=8)
+
+
+def _store(builder, value, data, off):
+    builder.store(value, _lanes(builder, data, off), align=8)
+
+
+def _splat(builder, x):
+    """x in every lane."""
+    v = builder.insert_element(ir.Constant(_V4, ir.Undefined), x, ir.Constant(ir.IntType(32), 0))
+    return builder.shuffle_vector(v, v, ir.Constant(ir.VectorType(ir.IntType(32), LANES), None))
+
+
+def _at(builder, off, k):
+    """off + k (element offsets, int64)."""
+    return builder.add(off, ir.Constant(ir.IntType(64), k))
+
+
+def _data(context, builder, aryty, ary):
+    return context.make_array(aryty)(context, builder, ary).data
+
+
+def _cmul(b, xr, xi, yr, yi):
+    """Numba's complex product (a + bi)(c + di) = (ac - bd) + (ad + bc)i, lane by lane."""
+    return b.fsub(b.fmul(xr, yr), b.fmul(xi, yi)), b.fadd(b.fmul(xr, yi), b.fmul(xi, yr))
+
+
+_ROW_R = 4  # a real block's row stride (elements)
+_BLOCK_R = 12
+_ROW_C = 8  # a complex block's row stride: the real plane, then the imaginary plane
+_BLOCK_C = 24
+
+
+@intrinsic
+def _update_block_real(typingctx, a, tb, ue, l0, l1, l2, l3, l4, l5, l6, l7, l8):
+    """Block tb -= L U of the real Schur update, row by row on whole rows: row r of tb minus
+    (l_r0 U_0 + l_r1 U_1) + l_r2 U_2 (U_s: row s of block ue; l: the column panel block, row
+    major)."""
+    sig = types.void(a, tb, ue, *([types.float64] * 9))
+
+    def codegen(context, builder, sig, args):
+        data = _data(context, builder, sig.args[0], args[0])
+        t0 = builder.mul(args[1], ir.Constant(ir.IntType(64), _BLOCK_R))
+        u0 = builder.mul(args[2], ir.Constant(ir.IntType(64), _BLOCK_R))
+        u = [_load(builder, data, _at(builder, u0, _ROW_R * s)) for s in range(3)]
+        for r in range(3):
+            lr = [_splat(builder, x) for x in args[3 + 3 * r : 6 + 3 * r]]
+            off = _at(builder, t0, _ROW_R * r)
+            acc = builder.fadd(builder.fmul(lr[0], u[0]), builder.fmul(lr[1], u[1]))
+            acc = builder.fadd(acc, builder.fmul(lr[2], u[2]))
+            _store(builder, builder.fsub(_load(builder, data, off), acc), data, off)
+        return context.get_dummy_value()
+
+    return sig, codegen
+
+
+@intrinsic
+def _update_block_complex(typingctx, a, tb, ue, le):
+    """:func:`_update_block_real` on complex blocks' planes, L read from block le: each product
+    by :func:`_cmul`, the sums part by part."""
+    sig = types.void(a, tb, ue, le)
+
+    def codegen(context, builder, sig, args):
+        b = builder
+        data = _data(context, b, sig.args[0], args[0])
+        t0, u0, l0 = (b.mul(x, ir.Constant(ir.IntType(64), _BLOCK_C)) for x in args[1:4])
+        ur = [_load(b, data, _at(b, u0, _ROW_C * s)) for s in range(3)]
+        ui = [_load(b, data, _at(b, u0, _ROW_C * s + LANES)) for s in range(3)]
+        for r in range(3):
+            lre = [_splat(b, b.load(b.gep(data, [_at(b, l0, _ROW_C * r + s)]))) for s in range(3)]
+            lim = [_splat(b, b.load(b.gep(data, [_at(b, l0, _ROW_C * r + LANES + s)])))
+                   for s in range(3)]  # fmt: skip
+            p = [_cmul(b, lre[s], lim[s], ur[s], ui[s]) for s in range(3)]
+            sr = b.fadd(b.fadd(p[0][0], p[1][0]), p[2][0])
+            si = b.fadd(b.fadd(p[0][1], p[1][1]), p[2][1])
+            off_r, off_i = _at(b, t0, _ROW_C * r), _at(b, t0, _ROW_C * r + LANES)
+            _store(b, b.fsub(_load(b, data, off_r), sr), data, off_r)
+            _store(b, b.fsub(_load(b, data, off_i), si), data, off_i)
+        return context.get_dummy_value()
+
+    return sig, codegen
+
+
+@intrinsic
+def _row_panel_real(typingctx, a, ue, d10, d20, d21):
+    """Rows 1 and 2 of block ue := L^-1 of its rows (after the pivots' swaps), on whole rows:
+    a1 = b1 - d10 a0, a2 = b2 - (d20 a0 + d21 a1)."""
+    sig = types.void(a, ue, d10, d20, d21)
+
+    def codegen(context, builder, sig, args):
+        b = builder
+        data = _data(context, b, sig.args[0], args[0])
+        u0 = b.mul(args[1], ir.Constant(ir.IntType(64), _BLOCK_R))
+        a0, b1, b2 = (_load(b, data, _at(b, u0, _ROW_R * s)) for s in range(3))
+        d10, d20, d21 = (_splat(b, x) for x in args[2:5])
+        a1 = b.fsub(b1, b.fmul(d10, a0))
+        a2 = b.fsub(b2, b.fadd(b.fmul(d20, a0), b.fmul(d21, a1)))
+        _store(b, a1, data, _at(b, u0, _ROW_R))
+        _store(b, a2, data, _at(b, u0, 2 * _ROW_R))
+        return context.get_dummy_value()
+
+    return sig, codegen
+
+
+@intrinsic
+def _row_panel_complex(typingctx, a, ue, d10r, d10i, d20r, d20i, d21r, d21i):
+    """:func:`_row_panel_real` on a complex block's planes (:func:`_cmul`)."""
+    sig = types.void(a, ue, *([types.float64] * 6))
+
+    def codegen(context, builder, sig, args):
+        b = builder
+        data = _data(context, b, sig.args[0], args[0])
+        u0 = b.mul(args[1], ir.Constant(ir.IntType(64), _BLOCK_C))
+        xr = [_load(b, data, _at(b, u0, _ROW_C * s)) for s in range(3)]
+        xi = [_load(b, data, _at(b, u0, _ROW_C * s + LANES)) for s in range(3)]
+        d = [_splat(b, x) for x in args[2:8]]
+        pr, pi = _cmul(b, d[0], d[1], xr[0], xi[0])
+        a1r, a1i = b.fsub(xr[1], pr), b.fsub(xi[1], pi)
+        qr, qi = _cmul(b, d[2], d[3], xr[0], xi[0])
+        sr, si = _cmul(b, d[4], d[5], a1r, a1i)
+        a2r, a2i = b.fsub(xr[2], b.fadd(qr, sr)), b.fsub(xi[2], b.fadd(qi, si))
+        for s, (vr, vi) in ((1, (a1r, a1i)), (2, (a2r, a2i))):
+            _store(b, vr, data, _at(b, u0, _ROW_C * s))
+            _store(b, vi, data, _at(b, u0, _ROW_C * s + LANES))
+        return context.get_dummy_value()
+
+    return sig, codegen
+
+
+@njit(cache=True, inline="always")
+def _sparse_factor_real(shift, st, fac):
+    """LU of the real S = shift I - C - K / shift (K, C: the blocks :func:`_gather_blocks` left
+    in ``fac``) in 3 x 3 node blocks on :func:`elimination_structure`'s filled pattern, into
+    ``fac`` (blocks, pivots, inverse pivots): for each node k in order, its diagonal block P L U
+    with partial pivoting inside the block, its row panel L^-1 P^T S_kj, its column panel
+    S_ik U^-1 and the Schur update S_ij -= S_ik U^-1 L^-1 P^T S_kj. Returns 0, or 1 where a pivot
+    is zero or the growth exceeds :data:`GROWTH_MAX` (the caller then factorises densely).
 
     The growth's maximum is taken over each block as it is finished (the diagonal block after
     its LU, a panel block after its triangular solve: no later step writes them), not in a pass
     over the factors afterwards; a maximum does not round, so it is the same number (a NaN is
-    skipped either way: ``max(m, nan)`` is m). ``hoist`` (a constant at the call site) holds
-    each column panel block in registers across its Schur updates: faster in real arithmetic,
-    slower in complex (register spills), the same numbers (the same operations on every entry)."""
+    skipped either way: ``max(m, nan)`` is m). The blocks' rows are :data:`LANES` wide: the row
+    panel and the Schur update run on whole rows (the pad lane too, which no result reads), each
+    entry by the same operations in the same order as on a 3 x 3 block."""
     perm, rptr, tptr, tgt = st[0], st[1], st[3], st[4]
     blocks, piv, invd, kb, cb = fac[0], fac[1], fac[2], fac[7], fac[8]
     n = perm.shape[0]
@@ -944,25 +1131,23 @@ def _sparse_factor(shift, st, fac, hoist):
                 if b < n and r == c:
                     val += shift
                 blocks[b, r, c] = val
-                bmax = max(bmax, _mag(val))
+                bmax = max(bmax, abs(val))
+            blocks[b, r, 3] = 0.0
         amax = max(amax, bmax)
     gmax = 0.0
     for k in range(n):
         for c in range(3):
             p = c
-            big = _mag(blocks[k, c, c])
+            big = abs(blocks[k, c, c])
             for r in range(c + 1, 3):
-                if _mag(blocks[k, r, c]) > big:
-                    big = _mag(blocks[k, r, c])
+                if abs(blocks[k, r, c]) > big:
+                    big = abs(blocks[k, r, c])
                     p = r
             piv[k, c] = p
             if big == 0:
                 return 1
             if p != c:
-                for q in range(3):
-                    tmp = blocks[k, c, q]
-                    blocks[k, c, q] = blocks[k, p, q]
-                    blocks[k, p, q] = tmp
+                _swap_real(blocks, k, c, p)
             rinv = 1.0 / blocks[k, c, c]
             invd[k, c] = rinv
             for r in range(c + 1, 3):
@@ -973,40 +1158,132 @@ def _sparse_factor(shift, st, fac, hoist):
         bmax = 0.0
         for r in range(3):
             for c in range(3):
-                bmax = max(bmax, _mag(blocks[k, r, c]))
+                bmax = max(bmax, abs(blocks[k, r, c]))
         gmax = max(gmax, bmax)
         d01, d02, d12 = blocks[k, 0, 1], blocks[k, 0, 2], blocks[k, 1, 2]
         d10, d20, d21 = blocks[k, 1, 0], blocks[k, 2, 0], blocks[k, 2, 1]
         i0, i1, i2 = invd[k, 0], invd[k, 1], invd[k, 2]
         p0, p1 = piv[k, 0], piv[k, 1]  # piv[k, 2] is 2
         for e in range(rptr[k], rptr[k + 1]):
-            ue = n + e  # row panel: L^-1 P^T S_kj
+            ue = n + e  # row panel: L^-1 P^T S_kj, on whole rows
             if p0 != 0:
-                for q in range(3):
-                    tmp = blocks[ue, 0, q]
-                    blocks[ue, 0, q] = blocks[ue, p0, q]
-                    blocks[ue, p0, q] = tmp
+                _swap_real(blocks, ue, 0, p0)
             if p1 != 1:
-                for q in range(3):
-                    tmp = blocks[ue, 1, q]
-                    blocks[ue, 1, q] = blocks[ue, p1, q]
-                    blocks[ue, p1, q] = tmp
+                _swap_real(blocks, ue, 1, p1)
+            _row_panel_real(blocks, ue, d10, d20, d21)
             bmax = 0.0
-            for q in range(3):
-                a0 = blocks[ue, 0, q]
-                a1 = blocks[ue, 1, q] - d10 * a0
-                a2 = blocks[ue, 2, q] - (d20 * a0 + d21 * a1)
-                blocks[ue, 1, q] = a1
-                blocks[ue, 2, q] = a2
-                bmax = max(bmax, _mag(a0))
-                bmax = max(bmax, _mag(a1))
-                bmax = max(bmax, _mag(a2))
+            for r in range(3):
+                for q in range(3):
+                    bmax = max(bmax, abs(blocks[ue, r, q]))
             le = n + n_off + e  # column panel: S_ik U^-1
             for r in range(3):
                 y0 = blocks[le, r, 0] * i0
                 y1 = (blocks[le, r, 1] - y0 * d01) * i1
                 y2 = (blocks[le, r, 2] - y0 * d02 - y1 * d12) * i2
                 blocks[le, r, 0], blocks[le, r, 1], blocks[le, r, 2] = y0, y1, y2
+                bmax = max(bmax, abs(y0))
+                bmax = max(bmax, abs(y1))
+                bmax = max(bmax, abs(y2))
+            gmax = max(gmax, bmax)
+        t = tptr[k]
+        for ea in range(rptr[k], rptr[k + 1]):
+            le = n + n_off + ea
+            l00, l01, l02 = blocks[le, 0, 0], blocks[le, 0, 1], blocks[le, 0, 2]
+            l10, l11, l12 = blocks[le, 1, 0], blocks[le, 1, 1], blocks[le, 1, 2]
+            l20, l21, l22 = blocks[le, 2, 0], blocks[le, 2, 1], blocks[le, 2, 2]
+            for eb in range(rptr[k], rptr[k + 1]):
+                ue = n + eb
+                tb = tgt[t]
+                t += 1
+                _update_block_real(blocks, tb, ue, l00, l01, l02, l10, l11, l12, l20, l21, l22)
+    if not gmax <= GROWTH_MAX * amax:
+        return 1
+    return 0
+
+
+@njit(cache=True, inline="always")
+def _sparse_factor_complex(shift, st, fac):
+    """:func:`_sparse_factor_real` in complex arithmetic, on the blocks' planes: the diagonal
+    block, its pivots (three complex divisions) and the column panel by complex numbers read
+    from and written to the planes, the row panel and the Schur update four lanes at a time in
+    real arithmetic that spells out Numba's complex product, (a + bi)(c + di) = (ac - bd) +
+    (ad + bc)i with no fused multiply-add (no fast-math), and complex sums part by part: each
+    entry gets the bits the complex expression gives it. The assembly of S spells out the
+    promotion of K's and C's real entries to complex (imaginary part 0.0) the same way."""
+    perm, rptr, tptr, tgt = st[0], st[1], st[3], st[4]
+    blocks, piv, invd, kb, cb = fac[0], fac[1], fac[2], fac[7], fac[8]
+    n = perm.shape[0]
+    n_off = rptr[n]
+    inv = 1.0 / shift
+    ir, ii = inv.real, inv.imag
+    amax = 0.0
+    for b in range(blocks.shape[0]):
+        bmax = 0.0
+        for r in range(3):
+            for c in range(3):
+                k_, c_ = kb[b, r, c], cb[b, r, c]
+                re = -c_ - (k_ * ir - 0.0 * ii)  # -C - K inv, as complex(-C) - complex(K) * inv
+                im = 0.0 - (k_ * ii + 0.0 * ir)
+                if b < n and r == c:
+                    re = re + shift.real
+                    im = im + shift.imag
+                blocks[b, r, 0, c] = re
+                blocks[b, r, 1, c] = im
+                bmax = max(bmax, abs(re) + abs(im))
+            blocks[b, r, 0, 3] = 0.0
+            blocks[b, r, 1, 3] = 0.0
+        amax = max(amax, bmax)
+    gmax = 0.0
+    for k in range(n):
+        for c in range(3):
+            p = c
+            big = _mag(_cget(blocks, k, c, c))
+            for r in range(c + 1, 3):
+                if _mag(_cget(blocks, k, r, c)) > big:
+                    big = _mag(_cget(blocks, k, r, c))
+                    p = r
+            piv[k, c] = p
+            if big == 0:
+                return 1
+            if p != c:
+                _swap_complex(blocks, k, c, p)
+            rinv = 1.0 / _cget(blocks, k, c, c)
+            invd[k, c] = rinv
+            for r in range(c + 1, 3):
+                lr = _cget(blocks, k, r, c) * rinv
+                _cset(blocks, k, r, c, lr)
+                for q in range(c + 1, 3):
+                    _cset(blocks, k, r, q, _cget(blocks, k, r, q) - lr * _cget(blocks, k, c, q))
+        bmax = 0.0
+        for r in range(3):
+            for c in range(3):
+                bmax = max(bmax, _mag(_cget(blocks, k, r, c)))
+        gmax = max(gmax, bmax)
+        d01, d02, d12 = _cget(blocks, k, 0, 1), _cget(blocks, k, 0, 2), _cget(blocks, k, 1, 2)
+        d10, d20, d21 = _cget(blocks, k, 1, 0), _cget(blocks, k, 2, 0), _cget(blocks, k, 2, 1)
+        i0, i1, i2 = invd[k, 0], invd[k, 1], invd[k, 2]
+        p0, p1 = piv[k, 0], piv[k, 1]  # piv[k, 2] is 2
+        for e in range(rptr[k], rptr[k + 1]):
+            ue = n + e  # row panel: L^-1 P^T S_kj, on whole rows
+            if p0 != 0:
+                _swap_complex(blocks, ue, 0, p0)
+            if p1 != 1:
+                _swap_complex(blocks, ue, 1, p1)
+            _row_panel_complex(
+                blocks, ue, d10.real, d10.imag, d20.real, d20.imag, d21.real, d21.imag
+            )
+            bmax = 0.0
+            for r in range(3):
+                for q in range(3):
+                    bmax = max(bmax, abs(blocks[ue, r, 0, q]) + abs(blocks[ue, r, 1, q]))
+            le = n + n_off + e  # column panel: S_ik U^-1
+            for r in range(3):
+                y0 = _cget(blocks, le, r, 0) * i0
+                y1 = (_cget(blocks, le, r, 1) - y0 * d01) * i1
+                y2 = (_cget(blocks, le, r, 2) - y0 * d02 - y1 * d12) * i2
+                _cset(blocks, le, r, 0, y0)
+                _cset(blocks, le, r, 1, y1)
+                _cset(blocks, le, r, 2, y2)
                 bmax = max(bmax, _mag(y0))
                 bmax = max(bmax, _mag(y1))
                 bmax = max(bmax, _mag(y2))
@@ -1014,41 +1291,19 @@ def _sparse_factor(shift, st, fac, hoist):
         t = tptr[k]
         for ea in range(rptr[k], rptr[k + 1]):
             le = n + n_off + ea
-            if hoist:
-                l00, l01, l02 = blocks[le, 0, 0], blocks[le, 0, 1], blocks[le, 0, 2]
-                l10, l11, l12 = blocks[le, 1, 0], blocks[le, 1, 1], blocks[le, 1, 2]
-                l20, l21, l22 = blocks[le, 2, 0], blocks[le, 2, 1], blocks[le, 2, 2]
-                for eb in range(rptr[k], rptr[k + 1]):
-                    ue = n + eb
-                    tb = tgt[t]
-                    t += 1
-                    for q in range(3):
-                        u0, u1, u2 = blocks[ue, 0, q], blocks[ue, 1, q], blocks[ue, 2, q]
-                        blocks[tb, 0, q] -= l00 * u0 + l01 * u1 + l02 * u2
-                        blocks[tb, 1, q] -= l10 * u0 + l11 * u1 + l12 * u2
-                        blocks[tb, 2, q] -= l20 * u0 + l21 * u1 + l22 * u2
-            else:
-                for eb in range(rptr[k], rptr[k + 1]):
-                    ue = n + eb
-                    tb = tgt[t]
-                    t += 1
-                    for r in range(3):
-                        l0, l1, l2 = blocks[le, r, 0], blocks[le, r, 1], blocks[le, r, 2]
-                        for q in range(3):
-                            blocks[tb, r, q] -= (
-                                l0 * blocks[ue, 0, q]
-                                + l1 * blocks[ue, 1, q]
-                                + l2 * blocks[ue, 2, q]
-                            )
+            for eb in range(rptr[k], rptr[k + 1]):
+                ue = n + eb
+                tb = tgt[t]
+                t += 1
+                _update_block_complex(blocks, tb, ue, le)
     if not gmax <= GROWTH_MAX * amax:
         return 1
     return 0
 
 
 @njit(cache=True, inline="always")
-def _sparse_substitute(st, fac, w):
-    """Solve with :func:`_sparse_factor`'s factors, in place on w (elimination order, 3 per
-    node)."""
+def _substitute_real(st, fac, w):
+    """:func:`_sparse_substitute` with :func:`_sparse_factor_real`'s factors."""
     rptr, rcol = st[1], st[2]
     blocks, piv, invd = fac[0], fac[1], fac[2]
     n = rptr.shape[0] - 1
@@ -1085,12 +1340,72 @@ def _sparse_substitute(st, fac, w):
         w[k3], w[k3 + 1], w[k3 + 2] = x0, x1, x2
 
 
+@njit(cache=True, inline="always")
+def _substitute_complex(st, fac, w):
+    """:func:`_sparse_substitute` with :func:`_sparse_factor_complex`'s factors (complex
+    arithmetic on entries read from the planes)."""
+    rptr, rcol = st[1], st[2]
+    blocks, piv, invd = fac[0], fac[1], fac[2]
+    n = rptr.shape[0] - 1
+    n_off = rptr[n]
+    for k in range(n):
+        k3 = 3 * k
+        for c in range(3):
+            p = piv[k, c]
+            if p != c:
+                tmp = w[k3 + c]
+                w[k3 + c] = w[k3 + p]
+                w[k3 + p] = tmp
+        w[k3 + 1] -= _cget(blocks, k, 1, 0) * w[k3]
+        w[k3 + 2] -= _cget(blocks, k, 2, 0) * w[k3] + _cget(blocks, k, 2, 1) * w[k3 + 1]
+        w0, w1, w2 = w[k3], w[k3 + 1], w[k3 + 2]
+        for e in range(rptr[k], rptr[k + 1]):
+            le = n + n_off + e
+            i3 = 3 * rcol[e]
+            for r in range(3):
+                w[i3 + r] -= (
+                    _cget(blocks, le, r, 0) * w0
+                    + _cget(blocks, le, r, 1) * w1
+                    + _cget(blocks, le, r, 2) * w2
+                )
+    for k in range(n - 1, -1, -1):
+        k3 = 3 * k
+        a0, a1, a2 = w[k3], w[k3 + 1], w[k3 + 2]
+        for e in range(rptr[k], rptr[k + 1]):
+            ue = n + e
+            j3 = 3 * rcol[e]
+            x0, x1, x2 = w[j3], w[j3 + 1], w[j3 + 2]
+            a0 -= _cget(blocks, ue, 0, 0) * x0 + _cget(blocks, ue, 0, 1) * x1 + _cget(blocks, ue, 0, 2) * x2
+            a1 -= _cget(blocks, ue, 1, 0) * x0 + _cget(blocks, ue, 1, 1) * x1 + _cget(blocks, ue, 1, 2) * x2
+            a2 -= _cget(blocks, ue, 2, 0) * x0 + _cget(blocks, ue, 2, 1) * x1 + _cget(blocks, ue, 2, 2) * x2
+        x2 = a2 * invd[k, 2]
+        x1 = (a1 - _cget(blocks, k, 1, 2) * x2) * invd[k, 1]
+        x0 = (a0 - _cget(blocks, k, 0, 1) * x1 - _cget(blocks, k, 0, 2) * x2) * invd[k, 0]
+        w[k3], w[k3 + 1], w[k3 + 2] = x0, x1, x2
+
+
+def _sparse_substitute(st, fac, w):
+    """Solve with :func:`_block_factor_real`'s or :func:`_block_factor_complex`'s sparse
+    factors, in place on w (elimination order, 3 per node). Compiled code gets the real or the
+    complex substitution by w's type when it compiles (:func:`_sparse_substitute_kind`)."""
+    (_substitute_complex if np.iscomplexobj(w) else _substitute_real)(st, fac, w)
+
+
+@overload(_sparse_substitute)
+def _sparse_substitute_kind(st, fac, w):
+    """:func:`_sparse_substitute` in compiled code: the real or complex substitution by w's
+    dtype."""
+    if isinstance(w.dtype, types.Complex):
+        return lambda st, fac, w: _substitute_complex(st, fac, w)
+    return lambda st, fac, w: _substitute_real(st, fac, w)
+
+
 @njit(cache=True)
 def _block_factor_real(kk, cc, shift, st, fac):
     """:func:`_sparse_factor`, or LAPACK dgetrf of the whole Schur complement where it declines;
     returns 0 or a positive number if a pivot is zero."""
     flag = fac[6]
-    if _sparse_factor(shift, st, fac, True) == 0:
+    if _sparse_factor_real(shift, st, fac) == 0:
         flag[0] = 0
         return 0
     flag[0] = 1
@@ -1102,7 +1417,7 @@ def _block_factor_real(kk, cc, shift, st, fac):
 def _block_factor_complex(kk, cc, shift, st, fac):
     """As :func:`_block_factor_real`, complex (zgetrf where the sparse LU declines)."""
     flag = fac[6]
-    if _sparse_factor(shift, st, fac, False) == 0:
+    if _sparse_factor_complex(shift, st, fac) == 0:
         flag[0] = 0
         return 0
     flag[0] = 1
@@ -1247,8 +1562,9 @@ def _block_storage(st: tuple, dtype, kc: tuple | None = None) -> tuple:
     m = 3 * n
     if kc is None:
         kc = (np.zeros((n_blocks, 3, 3)), np.zeros((n_blocks, 3, 3)))
+    planes = (2,) if np.dtype(dtype).kind == "c" else ()  # :data:`LANES`
     return (
-        np.zeros((n_blocks, 3, 3), dtype),
+        np.zeros((n_blocks, 3, *planes, LANES)),
         np.zeros((n, 3), np.int64),
         np.zeros((n, 3), dtype),
         np.zeros(m, dtype),
