@@ -1000,6 +1000,31 @@ def _cmul(b, xr, xi, yr, yi):
     return b.fsub(b.fmul(xr, yr), b.fmul(xi, yi)), b.fadd(b.fmul(xr, yi), b.fmul(xi, yr))
 
 
+def _fabs(builder, v):
+    """|v| lane by lane (llvm.fabs, as Numba's abs of a float)."""
+    fabs = builder.module.declare_intrinsic("llvm.fabs.v4f64", (), ir.FunctionType(_V4, [_V4]))
+    return builder.call(fabs, [v])
+
+
+def _vmax(builder, acc, v):
+    """Lane by lane max(acc, v) as Numba's max: v where v > acc, else acc (a NaN is skipped)."""
+    return builder.select(builder.fcmp_ordered(">", v, acc), v, acc)
+
+
+def _hmax(builder, acc):
+    """max(0.0, lane 0, ..., lane 3) as Numba's max, lane by lane (the order does not matter: a
+    maximum does not round, and NaNs are skipped)."""
+    out = ir.Constant(ir.DoubleType(), 0.0)
+    for q in range(LANES):
+        x = builder.extract_element(acc, ir.Constant(ir.IntType(32), q))
+        out = builder.select(builder.fcmp_ordered(">", x, out), x, out)
+    return out
+
+
+def _zeros(builder):
+    return ir.Constant(_V4, [0.0] * LANES)
+
+
 _ROW_R = 4  # a real block's row stride (elements)
 _BLOCK_R = 12
 _ROW_C = 8  # a complex block's row stride: the real plane, then the imaginary plane
@@ -1059,8 +1084,9 @@ def _update_block_complex(typingctx, a, tb, ue, le):
 @intrinsic
 def _row_panel_real(typingctx, a, ue, d10, d20, d21):
     """Rows 1 and 2 of block ue := L^-1 of its rows (after the pivots' swaps), on whole rows:
-    a1 = b1 - d10 a0, a2 = b2 - (d20 a0 + d21 a1)."""
-    sig = types.void(a, ue, d10, d20, d21)
+    a1 = b1 - d10 a0, a2 = b2 - (d20 a0 + d21 a1); returns the block's largest magnitude (the
+    pad lane's is 0 or a NaN, which the maximum skips)."""
+    sig = types.float64(a, ue, d10, d20, d21)
 
     def codegen(context, builder, sig, args):
         b = builder
@@ -1072,15 +1098,19 @@ def _row_panel_real(typingctx, a, ue, d10, d20, d21):
         a2 = b.fsub(b2, b.fadd(b.fmul(d20, a0), b.fmul(d21, a1)))
         _store(b, a1, data, _at(b, u0, _ROW_R))
         _store(b, a2, data, _at(b, u0, 2 * _ROW_R))
-        return context.get_dummy_value()
+        acc = _zeros(b)
+        for v in (a0, a1, a2):
+            acc = _vmax(b, acc, _fabs(b, v))
+        return _hmax(b, acc)
 
     return sig, codegen
 
 
 @intrinsic
 def _row_panel_complex(typingctx, a, ue, d10r, d10i, d20r, d20i, d21r, d21i):
-    """:func:`_row_panel_real` on a complex block's planes (:func:`_cmul`)."""
-    sig = types.void(a, ue, *([types.float64] * 6))
+    """:func:`_row_panel_real` on a complex block's planes (:func:`_cmul`); the magnitude is
+    |re| + |im| (:func:`_mag`)."""
+    sig = types.float64(a, ue, *([types.float64] * 6))
 
     def codegen(context, builder, sig, args):
         b = builder
@@ -1097,7 +1127,68 @@ def _row_panel_complex(typingctx, a, ue, d10r, d10i, d20r, d20i, d21r, d21i):
         for s, (vr, vi) in ((1, (a1r, a1i)), (2, (a2r, a2i))):
             _store(b, vr, data, _at(b, u0, _ROW_C * s))
             _store(b, vi, data, _at(b, u0, _ROW_C * s + LANES))
-        return context.get_dummy_value()
+        acc = _zeros(b)
+        for vr, vi in ((xr[0], xi[0]), (a1r, a1i), (a2r, a2i)):
+            acc = _vmax(b, acc, b.fadd(_fabs(b, vr), _fabs(b, vi)))
+        return _hmax(b, acc)
+
+    return sig, codegen
+
+
+@intrinsic
+def _assemble_real(typingctx, a, kb, cb, blk, inv, shift, diag):
+    """Block blk of S := -C - K inv (+ shift on the diagonal where ``diag``), on whole rows (K's
+    and C's pads are 0), as the scalar ``-c - k * inv``; returns the block's largest |entry|."""
+    sig = types.float64(a, kb, cb, blk, inv, shift, diag)
+
+    def codegen(context, builder, sig, args):
+        b = builder
+        data, kd, cd = (_data(context, b, t, x) for t, x in zip(sig.args[:3], args[:3]))
+        o = b.mul(args[3], ir.Constant(ir.IntType(64), _BLOCK_R))
+        inv, sh = _splat(b, args[4]), _splat(b, args[5])
+        neg0 = ir.Constant(_V4, [-0.0] * LANES)
+        acc = _zeros(b)
+        for r in range(3):
+            off = _at(b, o, _ROW_R * r)
+            v = b.fsub(b.fsub(neg0, _load(b, cd, off)), b.fmul(_load(b, kd, off), inv))
+            on = b.fadd(v, sh)  # the diagonal entry's lane r gets val + shift
+            lane = ir.Constant(ir.VectorType(ir.IntType(32), LANES), [q + (LANES if q == r else 0) for q in range(LANES)])
+            v = b.select(args[6], b.shuffle_vector(v, on, lane), v)
+            _store(b, v, data, off)
+            acc = _vmax(b, acc, _fabs(b, v))
+        return _hmax(b, acc)
+
+    return sig, codegen
+
+
+@intrinsic
+def _assemble_complex(typingctx, a, kb, cb, blk, inv_re, inv_im, shift_re, shift_im, diag):
+    """:func:`_assemble_real` into a complex block's planes, the real K and C promoted to complex
+    as Numba promotes them (imaginary part 0.0): re = -c - (k ir - 0 ii), im = 0 - (k ii + 0 ir);
+    the magnitude is |re| + |im|."""
+    sig = types.float64(a, kb, cb, blk, inv_re, inv_im, shift_re, shift_im, diag)
+
+    def codegen(context, builder, sig, args):
+        b = builder
+        data, kd, cd = (_data(context, b, t, x) for t, x in zip(sig.args[:3], args[:3]))
+        o = b.mul(args[3], ir.Constant(ir.IntType(64), _BLOCK_C))
+        ko = b.mul(args[3], ir.Constant(ir.IntType(64), _BLOCK_R))
+        ir_, ii_, sr, si = (_splat(b, x) for x in args[4:8])
+        neg0 = ir.Constant(_V4, [-0.0] * LANES)
+        zero = _zeros(b)
+        acc = _zeros(b)
+        for r in range(3):
+            kv, cv = _load(b, kd, _at(b, ko, _ROW_R * r)), _load(b, cd, _at(b, ko, _ROW_R * r))
+            pr, pi = _cmul(b, kv, zero, ir_, ii_)
+            re = b.fsub(b.fsub(neg0, cv), pr)
+            im = b.fsub(zero, pi)
+            lane = ir.Constant(ir.VectorType(ir.IntType(32), LANES), [q + (LANES if q == r else 0) for q in range(LANES)])
+            re = b.select(args[8], b.shuffle_vector(re, b.fadd(re, sr), lane), re)
+            im = b.select(args[8], b.shuffle_vector(im, b.fadd(im, si), lane), im)
+            _store(b, re, data, _at(b, o, _ROW_C * r))
+            _store(b, im, data, _at(b, o, _ROW_C * r + LANES))
+            acc = _vmax(b, acc, b.fadd(_fabs(b, re), _fabs(b, im)))
+        return _hmax(b, acc)
 
     return sig, codegen
 
@@ -1123,17 +1214,8 @@ def _sparse_factor_real(shift, st, fac):
     n_off = rptr[n]
     inv = 1.0 / shift
     amax = 0.0
-    for b in range(blocks.shape[0]):  # a running maximum per block, then over the blocks:
-        bmax = 0.0  # the same maximum as one running over all entries, a shorter dependent chain
-        for r in range(3):
-            for c in range(3):
-                val = -cb[b, r, c] - kb[b, r, c] * inv
-                if b < n and r == c:
-                    val += shift
-                blocks[b, r, c] = val
-                bmax = max(bmax, abs(val))
-            blocks[b, r, 3] = 0.0
-        amax = max(amax, bmax)
+    for b in range(blocks.shape[0]):  # a maximum per block, then over the blocks: the same
+        amax = max(amax, _assemble_real(blocks, kb, cb, b, inv, shift, b < n))  # as one running
     gmax = 0.0
     for k in range(n):
         for c in range(3):
@@ -1170,11 +1252,7 @@ def _sparse_factor_real(shift, st, fac):
                 _swap_real(blocks, ue, 0, p0)
             if p1 != 1:
                 _swap_real(blocks, ue, 1, p1)
-            _row_panel_real(blocks, ue, d10, d20, d21)
-            bmax = 0.0
-            for r in range(3):
-                for q in range(3):
-                    bmax = max(bmax, abs(blocks[ue, r, q]))
+            bmax = _row_panel_real(blocks, ue, d10, d20, d21)
             le = n + n_off + e  # column panel: S_ik U^-1
             for r in range(3):
                 y0 = blocks[le, r, 0] * i0
@@ -1215,24 +1293,10 @@ def _sparse_factor_complex(shift, st, fac):
     n = perm.shape[0]
     n_off = rptr[n]
     inv = 1.0 / shift
-    ir, ii = inv.real, inv.imag
+    inv_r, inv_i, sr, si = inv.real, inv.imag, shift.real, shift.imag
     amax = 0.0
     for b in range(blocks.shape[0]):
-        bmax = 0.0
-        for r in range(3):
-            for c in range(3):
-                k_, c_ = kb[b, r, c], cb[b, r, c]
-                re = -c_ - (k_ * ir - 0.0 * ii)  # -C - K inv, as complex(-C) - complex(K) * inv
-                im = 0.0 - (k_ * ii + 0.0 * ir)
-                if b < n and r == c:
-                    re = re + shift.real
-                    im = im + shift.imag
-                blocks[b, r, 0, c] = re
-                blocks[b, r, 1, c] = im
-                bmax = max(bmax, abs(re) + abs(im))
-            blocks[b, r, 0, 3] = 0.0
-            blocks[b, r, 1, 3] = 0.0
-        amax = max(amax, bmax)
+        amax = max(amax, _assemble_complex(blocks, kb, cb, b, inv_r, inv_i, sr, si, b < n))
     gmax = 0.0
     for k in range(n):
         for c in range(3):
@@ -1269,13 +1333,9 @@ def _sparse_factor_complex(shift, st, fac):
                 _swap_complex(blocks, ue, 0, p0)
             if p1 != 1:
                 _swap_complex(blocks, ue, 1, p1)
-            _row_panel_complex(
+            bmax = _row_panel_complex(
                 blocks, ue, d10.real, d10.imag, d20.real, d20.imag, d21.real, d21.imag
             )
-            bmax = 0.0
-            for r in range(3):
-                for q in range(3):
-                    bmax = max(bmax, abs(blocks[ue, r, 0, q]) + abs(blocks[ue, r, 1, q]))
             le = n + n_off + e  # column panel: S_ik U^-1
             for r in range(3):
                 y0 = _cget(blocks, le, r, 0) * i0
@@ -1561,7 +1621,7 @@ def _block_storage(st: tuple, dtype, kc: tuple | None = None) -> tuple:
     n_blocks = n + 2 * (int(st[1][-1]) if n else 0)
     m = 3 * n
     if kc is None:
-        kc = (np.zeros((n_blocks, 3, 3)), np.zeros((n_blocks, 3, 3)))
+        kc = (np.zeros((n_blocks, 3, LANES)), np.zeros((n_blocks, 3, LANES)))  # pads stay 0
     planes = (2,) if np.dtype(dtype).kind == "c" else ()  # :data:`LANES`
     return (
         np.zeros((n_blocks, 3, *planes, LANES)),
