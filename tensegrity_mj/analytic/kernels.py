@@ -1025,6 +1025,18 @@ def _zeros(builder):
     return ir.Constant(_V4, [0.0] * LANES)
 
 
+def _columns(builder, rows):
+    """The columns 0..2 of three rows of four lanes, each as four lanes (rows 0..2, then 0.0)."""
+    zero = _zeros(builder)
+    i32 = ir.IntType(32)
+    out = []
+    for c in range(3):
+        a = builder.shuffle_vector(rows[0], rows[1], ir.Constant(ir.VectorType(i32, 4), [c, 4 + c, c, c]))
+        z = builder.shuffle_vector(rows[2], zero, ir.Constant(ir.VectorType(i32, 4), [c, 4, c, c]))
+        out.append(builder.shuffle_vector(a, z, ir.Constant(ir.VectorType(i32, 4), [0, 1, 4, 5])))
+    return out
+
+
 _ROW_R = 4  # a real block's row stride (elements)
 _BLOCK_R = 12
 _ROW_C = 8  # a complex block's row stride: the real plane, then the imaginary plane
@@ -1082,11 +1094,12 @@ def _update_block_complex(typingctx, a, tb, ue, le):
 
 
 @intrinsic
-def _row_panel_real(typingctx, a, ue, d10, d20, d21):
+def _row_panel_real(typingctx, a, ue, d10, d20, d21, t, te):
     """Rows 1 and 2 of block ue := L^-1 of its rows (after the pivots' swaps), on whole rows:
-    a1 = b1 - d10 a0, a2 = b2 - (d20 a0 + d21 a1); returns the block's largest magnitude (the
-    pad lane's is 0 or a NaN, which the maximum skips)."""
-    sig = types.float64(a, ue, d10, d20, d21)
+    a1 = b1 - d10 a0, a2 = b2 - (d20 a0 + d21 a1), and the finished block transposed into block
+    te of t (for the solves); returns the block's largest magnitude (the pad lane's is 0 or a
+    NaN, which the maximum skips)."""
+    sig = types.float64(a, ue, d10, d20, d21, t, te)
 
     def codegen(context, builder, sig, args):
         b = builder
@@ -1098,6 +1111,10 @@ def _row_panel_real(typingctx, a, ue, d10, d20, d21):
         a2 = b.fsub(b2, b.fadd(b.fmul(d20, a0), b.fmul(d21, a1)))
         _store(b, a1, data, _at(b, u0, _ROW_R))
         _store(b, a2, data, _at(b, u0, 2 * _ROW_R))
+        td = _data(context, b, sig.args[5], args[5])
+        t0 = b.mul(args[6], ir.Constant(ir.IntType(64), _BLOCK_R))
+        for c, col in enumerate(_columns(b, (a0, a1, a2))):
+            _store(b, col, td, _at(b, t0, _ROW_R * c))
         acc = _zeros(b)
         for v in (a0, a1, a2):
             acc = _vmax(b, acc, _fabs(b, v))
@@ -1107,10 +1124,10 @@ def _row_panel_real(typingctx, a, ue, d10, d20, d21):
 
 
 @intrinsic
-def _row_panel_complex(typingctx, a, ue, d10r, d10i, d20r, d20i, d21r, d21i):
+def _row_panel_complex(typingctx, a, ue, d10r, d10i, d20r, d20i, d21r, d21i, t, te):
     """:func:`_row_panel_real` on a complex block's planes (:func:`_cmul`); the magnitude is
     |re| + |im| (:func:`_mag`)."""
-    sig = types.float64(a, ue, *([types.float64] * 6))
+    sig = types.float64(a, ue, *([types.float64] * 6), t, te)
 
     def codegen(context, builder, sig, args):
         b = builder
@@ -1127,6 +1144,11 @@ def _row_panel_complex(typingctx, a, ue, d10r, d10i, d20r, d20i, d21r, d21i):
         for s, (vr, vi) in ((1, (a1r, a1i)), (2, (a2r, a2i))):
             _store(b, vr, data, _at(b, u0, _ROW_C * s))
             _store(b, vi, data, _at(b, u0, _ROW_C * s + LANES))
+        td = _data(context, b, sig.args[8], args[8])
+        t0 = b.mul(args[9], ir.Constant(ir.IntType(64), _BLOCK_C))
+        for part, rows in ((0, (xr[0], a1r, a2r)), (LANES, (xi[0], a1i, a2i))):
+            for c, col in enumerate(_columns(b, rows)):
+                _store(b, col, td, _at(b, t0, _ROW_C * c + part))
         acc = _zeros(b)
         for vr, vi in ((xr[0], xi[0]), (a1r, a1i), (a2r, a2i)):
             acc = _vmax(b, acc, b.fadd(_fabs(b, vr), _fabs(b, vi)))
@@ -1193,6 +1215,74 @@ def _assemble_complex(typingctx, a, kb, cb, blk, inv_re, inv_im, shift_re, shift
     return sig, codegen
 
 
+@intrinsic
+def _combine_real(typingctx, w, i, t, tb, x0, x1, x2):
+    """Row i of w (four lanes) -= (T_0 x0 + T_1 x1) + T_2 x2, T_c: row c of real block tb of t
+    (a transposed panel, or K's transposed block: its rows are the columns); the dot product
+    of the scalar code for each of the three rows at once."""
+    sig = types.void(w, i, t, tb, x0, x1, x2)
+
+    def codegen(context, builder, sig, args):
+        b = builder
+        wd, td = _data(context, b, sig.args[0], args[0]), _data(context, b, sig.args[2], args[2])
+        wo = b.mul(args[1], ir.Constant(ir.IntType(64), LANES))
+        to = b.mul(args[3], ir.Constant(ir.IntType(64), _BLOCK_R))
+        x = [_splat(b, v) for v in args[4:7]]
+        tr = [_load(b, td, _at(b, to, _ROW_R * c)) for c in range(3)]
+        acc = b.fadd(b.fadd(b.fmul(tr[0], x[0]), b.fmul(tr[1], x[1])), b.fmul(tr[2], x[2]))
+        _store(b, b.fsub(_load(b, wd, wo), acc), wd, wo)
+        return context.get_dummy_value()
+
+    return sig, codegen
+
+
+@intrinsic
+def _accumulate_real(typingctx, w, off, t, tb, x0, x1, x2):
+    """Four lanes of w at element offset ``off`` += (T_0 x0 + T_1 x1) + T_2 x2 (as
+    :func:`_combine_real`): one block's part of K r, row by row as ``a += k0 r0 + k1 r1 +
+    k2 r2``."""
+    sig = types.void(w, off, t, tb, x0, x1, x2)
+
+    def codegen(context, builder, sig, args):
+        b = builder
+        wd, td = _data(context, b, sig.args[0], args[0]), _data(context, b, sig.args[2], args[2])
+        to = b.mul(args[3], ir.Constant(ir.IntType(64), _BLOCK_R))
+        x = [_splat(b, v) for v in args[4:7]]
+        tr = [_load(b, td, _at(b, to, _ROW_R * c)) for c in range(3)]
+        acc = b.fadd(b.fadd(b.fmul(tr[0], x[0]), b.fmul(tr[1], x[1])), b.fmul(tr[2], x[2]))
+        _store(b, b.fadd(_load(b, wd, args[1]), acc), wd, args[1])
+        return context.get_dummy_value()
+
+    return sig, codegen
+
+
+@intrinsic
+def _combine_complex(typingctx, w, i, t, tb, x0r, x0i, x1r, x1i, x2r, x2i):
+    """:func:`_combine_real` on complex planes (w: (n, 2, 4), t: complex blocks), each product
+    by :func:`_cmul`, the sums part by part."""
+    sig = types.void(w, i, t, tb, *([types.float64] * 6))
+
+    def codegen(context, builder, sig, args):
+        b = builder
+        wd, td = _data(context, b, sig.args[0], args[0]), _data(context, b, sig.args[2], args[2])
+        wo = b.mul(args[1], ir.Constant(ir.IntType(64), 2 * LANES))
+        to = b.mul(args[3], ir.Constant(ir.IntType(64), _BLOCK_C))
+        x = [_splat(b, v) for v in args[4:10]]
+        p = []
+        for c in range(3):
+            tr = _load(b, td, _at(b, to, _ROW_C * c))
+            ti = _load(b, td, _at(b, to, _ROW_C * c + LANES))
+            p.append(_cmul(b, tr, ti, x[2 * c], x[2 * c + 1]))
+        sr = b.fadd(b.fadd(p[0][0], p[1][0]), p[2][0])
+        si = b.fadd(b.fadd(p[0][1], p[1][1]), p[2][1])
+        wi = _at(b, wo, LANES)
+        _store(b, b.fsub(_load(b, wd, wo), sr), wd, wo)
+        _store(b, b.fsub(_load(b, wd, wi), si), wd, wi)
+        return context.get_dummy_value()
+
+    return sig, codegen
+
+
 @njit(cache=True, inline="always")
 def _sparse_factor_real(shift, st, fac):
     """LU of the real S = shift I - C - K / shift (K, C: the blocks :func:`_gather_blocks` left
@@ -1209,7 +1299,7 @@ def _sparse_factor_real(shift, st, fac):
     panel and the Schur update run on whole rows (the pad lane too, which no result reads), each
     entry by the same operations in the same order as on a 3 x 3 block."""
     perm, rptr, tptr, tgt = st[0], st[1], st[3], st[4]
-    blocks, piv, invd, kb, cb = fac[0], fac[1], fac[2], fac[7], fac[8]
+    blocks, piv, invd, kb, cb, tp = fac[0], fac[1], fac[2], fac[7], fac[8], fac[10]
     n = perm.shape[0]
     n_off = rptr[n]
     inv = 1.0 / shift
@@ -1252,13 +1342,14 @@ def _sparse_factor_real(shift, st, fac):
                 _swap_real(blocks, ue, 0, p0)
             if p1 != 1:
                 _swap_real(blocks, ue, 1, p1)
-            bmax = _row_panel_real(blocks, ue, d10, d20, d21)
+            bmax = _row_panel_real(blocks, ue, d10, d20, d21, tp, e)
             le = n + n_off + e  # column panel: S_ik U^-1
             for r in range(3):
                 y0 = blocks[le, r, 0] * i0
                 y1 = (blocks[le, r, 1] - y0 * d01) * i1
                 y2 = (blocks[le, r, 2] - y0 * d02 - y1 * d12) * i2
                 blocks[le, r, 0], blocks[le, r, 1], blocks[le, r, 2] = y0, y1, y2
+                tp[n_off + e, 0, r], tp[n_off + e, 1, r], tp[n_off + e, 2, r] = y0, y1, y2
                 bmax = max(bmax, abs(y0))
                 bmax = max(bmax, abs(y1))
                 bmax = max(bmax, abs(y2))
@@ -1289,7 +1380,7 @@ def _sparse_factor_complex(shift, st, fac):
     entry gets the bits the complex expression gives it. The assembly of S spells out the
     promotion of K's and C's real entries to complex (imaginary part 0.0) the same way."""
     perm, rptr, tptr, tgt = st[0], st[1], st[3], st[4]
-    blocks, piv, invd, kb, cb = fac[0], fac[1], fac[2], fac[7], fac[8]
+    blocks, piv, invd, kb, cb, tp = fac[0], fac[1], fac[2], fac[7], fac[8], fac[10]
     n = perm.shape[0]
     n_off = rptr[n]
     inv = 1.0 / shift
@@ -1334,7 +1425,7 @@ def _sparse_factor_complex(shift, st, fac):
             if p1 != 1:
                 _swap_complex(blocks, ue, 1, p1)
             bmax = _row_panel_complex(
-                blocks, ue, d10.real, d10.imag, d20.real, d20.imag, d21.real, d21.imag
+                blocks, ue, d10.real, d10.imag, d20.real, d20.imag, d21.real, d21.imag, tp, e
             )
             le = n + n_off + e  # column panel: S_ik U^-1
             for r in range(3):
@@ -1344,6 +1435,9 @@ def _sparse_factor_complex(shift, st, fac):
                 _cset(blocks, le, r, 0, y0)
                 _cset(blocks, le, r, 1, y1)
                 _cset(blocks, le, r, 2, y2)
+                tp[n_off + e, 0, 0, r], tp[n_off + e, 0, 1, r] = y0.real, y0.imag
+                tp[n_off + e, 1, 0, r], tp[n_off + e, 1, 1, r] = y1.real, y1.imag
+                tp[n_off + e, 2, 0, r], tp[n_off + e, 2, 1, r] = y2.real, y2.imag
                 bmax = max(bmax, _mag(y0))
                 bmax = max(bmax, _mag(y1))
                 bmax = max(bmax, _mag(y2))
@@ -1363,99 +1457,101 @@ def _sparse_factor_complex(shift, st, fac):
 
 @njit(cache=True, inline="always")
 def _substitute_real(st, fac, w):
-    """:func:`_sparse_substitute` with :func:`_sparse_factor_real`'s factors."""
+    """:func:`_sparse_substitute` with :func:`_sparse_factor_real`'s factors: w is (nodes, 4),
+    a node's three entries and a pad; the panels' products with a node's three entries by
+    :func:`_combine_real` on the transposed panels, the diagonal blocks' by scalars."""
     rptr, rcol = st[1], st[2]
-    blocks, piv, invd = fac[0], fac[1], fac[2]
+    blocks, piv, invd, tp = fac[0], fac[1], fac[2], fac[10]
     n = rptr.shape[0] - 1
     n_off = rptr[n]
     for k in range(n):  # forward: the block row's P L, then its column panel
-        k3 = 3 * k
         for c in range(3):
             p = piv[k, c]
             if p != c:
-                tmp = w[k3 + c]
-                w[k3 + c] = w[k3 + p]
-                w[k3 + p] = tmp
-        w[k3 + 1] -= blocks[k, 1, 0] * w[k3]
-        w[k3 + 2] -= blocks[k, 2, 0] * w[k3] + blocks[k, 2, 1] * w[k3 + 1]
-        w0, w1, w2 = w[k3], w[k3 + 1], w[k3 + 2]
+                tmp = w[k, c]
+                w[k, c] = w[k, p]
+                w[k, p] = tmp
+        w[k, 1] -= blocks[k, 1, 0] * w[k, 0]
+        w[k, 2] -= blocks[k, 2, 0] * w[k, 0] + blocks[k, 2, 1] * w[k, 1]
+        w0, w1, w2 = w[k, 0], w[k, 1], w[k, 2]
         for e in range(rptr[k], rptr[k + 1]):
-            le = n + n_off + e
-            i3 = 3 * rcol[e]
-            for r in range(3):
-                w[i3 + r] -= blocks[le, r, 0] * w0 + blocks[le, r, 1] * w1 + blocks[le, r, 2] * w2
+            _combine_real(w, rcol[e], tp, n_off + e, w0, w1, w2)
     for k in range(n - 1, -1, -1):  # backward: the row panel, then the block's U
-        k3 = 3 * k
-        a0, a1, a2 = w[k3], w[k3 + 1], w[k3 + 2]
         for e in range(rptr[k], rptr[k + 1]):
-            ue = n + e
-            j3 = 3 * rcol[e]
-            x0, x1, x2 = w[j3], w[j3 + 1], w[j3 + 2]
-            a0 -= blocks[ue, 0, 0] * x0 + blocks[ue, 0, 1] * x1 + blocks[ue, 0, 2] * x2
-            a1 -= blocks[ue, 1, 0] * x0 + blocks[ue, 1, 1] * x1 + blocks[ue, 1, 2] * x2
-            a2 -= blocks[ue, 2, 0] * x0 + blocks[ue, 2, 1] * x1 + blocks[ue, 2, 2] * x2
+            j = rcol[e]
+            _combine_real(w, k, tp, e, w[j, 0], w[j, 1], w[j, 2])
+        a0, a1, a2 = w[k, 0], w[k, 1], w[k, 2]
         x2 = a2 * invd[k, 2]
         x1 = (a1 - blocks[k, 1, 2] * x2) * invd[k, 1]
         x0 = (a0 - blocks[k, 0, 1] * x1 - blocks[k, 0, 2] * x2) * invd[k, 0]
-        w[k3], w[k3 + 1], w[k3 + 2] = x0, x1, x2
+        w[k, 0], w[k, 1], w[k, 2] = x0, x1, x2
+
+
+@njit(cache=True, inline="always")
+def _wget(w, k, c):
+    """Entry c of node k of a complex solve vector (nodes, 2, 4)."""
+    return complex(w[k, 0, c], w[k, 1, c])
+
+
+@njit(cache=True, inline="always")
+def _wset(w, k, c, z):
+    w[k, 0, c] = z.real
+    w[k, 1, c] = z.imag
 
 
 @njit(cache=True, inline="always")
 def _substitute_complex(st, fac, w):
-    """:func:`_sparse_substitute` with :func:`_sparse_factor_complex`'s factors (complex
-    arithmetic on entries read from the planes)."""
+    """:func:`_substitute_real` with :func:`_sparse_factor_complex`'s factors, w as planes
+    (nodes, 2, 4): the panels by :func:`_combine_complex`, the diagonal blocks in complex
+    arithmetic."""
     rptr, rcol = st[1], st[2]
-    blocks, piv, invd = fac[0], fac[1], fac[2]
+    blocks, piv, invd, tp = fac[0], fac[1], fac[2], fac[10]
     n = rptr.shape[0] - 1
     n_off = rptr[n]
     for k in range(n):
-        k3 = 3 * k
         for c in range(3):
             p = piv[k, c]
             if p != c:
-                tmp = w[k3 + c]
-                w[k3 + c] = w[k3 + p]
-                w[k3 + p] = tmp
-        w[k3 + 1] -= _cget(blocks, k, 1, 0) * w[k3]
-        w[k3 + 2] -= _cget(blocks, k, 2, 0) * w[k3] + _cget(blocks, k, 2, 1) * w[k3 + 1]
-        w0, w1, w2 = w[k3], w[k3 + 1], w[k3 + 2]
+                for part in range(2):
+                    tmp = w[k, part, c]
+                    w[k, part, c] = w[k, part, p]
+                    w[k, part, p] = tmp
+        w0 = _wget(w, k, 0)
+        w1 = _wget(w, k, 1) - _cget(blocks, k, 1, 0) * w0
+        w2 = _wget(w, k, 2) - (_cget(blocks, k, 2, 0) * w0 + _cget(blocks, k, 2, 1) * w1)
+        _wset(w, k, 1, w1)
+        _wset(w, k, 2, w2)
         for e in range(rptr[k], rptr[k + 1]):
-            le = n + n_off + e
-            i3 = 3 * rcol[e]
-            for r in range(3):
-                w[i3 + r] -= (
-                    _cget(blocks, le, r, 0) * w0
-                    + _cget(blocks, le, r, 1) * w1
-                    + _cget(blocks, le, r, 2) * w2
-                )
+            _combine_complex(
+                w, rcol[e], tp, n_off + e, w0.real, w0.imag, w1.real, w1.imag, w2.real, w2.imag
+            )
     for k in range(n - 1, -1, -1):
-        k3 = 3 * k
-        a0, a1, a2 = w[k3], w[k3 + 1], w[k3 + 2]
         for e in range(rptr[k], rptr[k + 1]):
-            ue = n + e
-            j3 = 3 * rcol[e]
-            x0, x1, x2 = w[j3], w[j3 + 1], w[j3 + 2]
-            a0 -= _cget(blocks, ue, 0, 0) * x0 + _cget(blocks, ue, 0, 1) * x1 + _cget(blocks, ue, 0, 2) * x2
-            a1 -= _cget(blocks, ue, 1, 0) * x0 + _cget(blocks, ue, 1, 1) * x1 + _cget(blocks, ue, 1, 2) * x2
-            a2 -= _cget(blocks, ue, 2, 0) * x0 + _cget(blocks, ue, 2, 1) * x1 + _cget(blocks, ue, 2, 2) * x2
+            j = rcol[e]
+            _combine_complex(
+                w, k, tp, e, w[j, 0, 0], w[j, 1, 0], w[j, 0, 1], w[j, 1, 1], w[j, 0, 2], w[j, 1, 2]
+            )
+        a0, a1, a2 = _wget(w, k, 0), _wget(w, k, 1), _wget(w, k, 2)
         x2 = a2 * invd[k, 2]
         x1 = (a1 - _cget(blocks, k, 1, 2) * x2) * invd[k, 1]
         x0 = (a0 - _cget(blocks, k, 0, 1) * x1 - _cget(blocks, k, 0, 2) * x2) * invd[k, 0]
-        w[k3], w[k3 + 1], w[k3 + 2] = x0, x1, x2
-
+        _wset(w, k, 0, x0)
+        _wset(w, k, 1, x1)
+        _wset(w, k, 2, x2)
 
 def _sparse_substitute(st, fac, w):
     """Solve with :func:`_block_factor_real`'s or :func:`_block_factor_complex`'s sparse
-    factors, in place on w (elimination order, 3 per node). Compiled code gets the real or the
-    complex substitution by w's type when it compiles (:func:`_sparse_substitute_kind`)."""
-    (_substitute_complex if np.iscomplexobj(w) else _substitute_real)(st, fac, w)
+    factors, in place on w (elimination order, a row of :data:`LANES` per node: its three
+    entries and a pad; complex as planes). Compiled code gets the real or the complex
+    substitution by w's rank when it compiles (:func:`_sparse_substitute_kind`)."""
+    (_substitute_complex if w.ndim == 3 else _substitute_real)(st, fac, w)
 
 
 @overload(_sparse_substitute)
 def _sparse_substitute_kind(st, fac, w):
     """:func:`_sparse_substitute` in compiled code: the real or complex substitution by w's
-    dtype."""
-    if isinstance(w.dtype, types.Complex):
+    rank (real: (nodes, 4); complex: (nodes, 2, 4))."""
+    if w.ndim == 3:
         return lambda st, fac, w: _substitute_complex(st, fac, w)
     return lambda st, fac, w: _substitute_real(st, fac, w)
 
@@ -1485,6 +1581,43 @@ def _block_factor_complex(kk, cc, shift, st, fac):
     return _factor_complex(kk, cc, shift, fac[4], fac[5])
 
 
+def _wput(w, k, c, z):
+    """Entry c of node k of a solve vector := z (real: (nodes, 4); complex: planes (nodes, 2,
+    4)); compiled by w's rank (:func:`_wput_kind`)."""
+    if w.ndim == 3:
+        w[k, 0, c], w[k, 1, c] = z.real, z.imag
+    else:
+        w[k, c] = z
+
+
+def _wtake(w, k, c):
+    """Entry c of node k of a solve vector (as :func:`_wput`)."""
+    return complex(w[k, 0, c], w[k, 1, c]) if w.ndim == 3 else w[k, c]
+
+
+def _wput_c(w, k, c, z):
+    w[k, 0, c] = z.real
+    w[k, 1, c] = z.imag
+
+
+def _wput_r(w, k, c, z):
+    w[k, c] = z
+
+
+@overload(_wput)
+def _wput_kind(w, k, c, z):
+    """:func:`_wput` in compiled code."""
+    return _wput_c if w.ndim == 3 else _wput_r
+
+
+@overload(_wtake)
+def _wtake_kind(w, k, c):
+    """:func:`_wtake` in compiled code."""
+    if w.ndim == 3:
+        return lambda w, k, c: complex(w[k, 0, c], w[k, 1, c])
+    return lambda w, k, c: w[k, c]
+
+
 @njit(cache=True, inline="always")
 def _block_solve(kk, st, fac, shift, rhs_vec, out):
     """As :func:`_solve` with :func:`_block_factor_real`'s or :func:`_block_factor_complex`'s
@@ -1494,7 +1627,7 @@ def _block_solve(kk, st, fac, shift, rhs_vec, out):
         return
     perm, bcol, krptr, krblk = st[0], st[6], st[10], st[11]
     w, kb = fac[3], fac[7]
-    half = w.shape[0]
+    half = 3 * w.shape[0]
     inv = 1.0 / shift
     zero = rhs_vec[0] * 0.0
     for k in range(perm.shape[0]):  # K r row by row (elimination order), in three registers
@@ -1507,13 +1640,13 @@ def _block_solve(kk, st, fac, shift, rhs_vec, out):
             a1 += kb[b, 1, 0] * r0 + kb[b, 1, 1] * r1 + kb[b, 1, 2] * r2
             a2 += kb[b, 2, 0] * r0 + kb[b, 2, 1] * r1 + kb[b, 2, 2] * r2
         g3 = half + 3 * perm[k]
-        w[3 * k] = rhs_vec[g3] + a0 * inv
-        w[3 * k + 1] = rhs_vec[g3 + 1] + a1 * inv
-        w[3 * k + 2] = rhs_vec[g3 + 2] + a2 * inv
+        _wput(w, k, 0, rhs_vec[g3] + a0 * inv)
+        _wput(w, k, 1, rhs_vec[g3 + 1] + a1 * inv)
+        _wput(w, k, 2, rhs_vec[g3 + 2] + a2 * inv)
     _sparse_substitute(st, fac, w)
     for k in range(perm.shape[0]):
         for c in range(3):
-            out[half + 3 * perm[k] + c] = w[3 * k + c]
+            out[half + 3 * perm[k] + c] = _wtake(w, k, c)
     for a in range(half):
         out[a] = (rhs_vec[a] + out[half + a]) * inv
 
@@ -1522,52 +1655,42 @@ def _block_solve(kk, st, fac, shift, rhs_vec, out):
 def _block_solve_pair(kk, st, fac_r, fac_c, m_real, m_cplx, f_real, f_cplx, dw_real, dw_cplx):
     """:func:`_block_solve` of a Newton iteration's real and complex systems at once: K r of both
     from one pass over K's blocks, in real arithmetic (K is real: the real and imaginary parts
-    of K f_cplx are K times each, the same numbers as the complex products), then the two
-    substitutions. The same numbers as the two calls."""
+    of K f_cplx are K times each, the same numbers as the complex products), three rows at a
+    time from K's transposed blocks (:func:`_accumulate_real`), then the two substitutions. The
+    same numbers as the two calls."""
     if fac_r[6][0] != 0 or fac_c[6][0] != 0:
         _block_solve(kk, st, fac_r, m_real, f_real, dw_real)
         _block_solve(kk, st, fac_c, m_cplx, f_cplx, dw_cplx)
         return
     perm, bcol, krptr, krblk = st[0], st[6], st[10], st[11]
-    wr, wc, kb = fac_r[3], fac_c[3], fac_r[7]
-    half = wr.shape[0]
+    wr, wc, kt = fac_r[3], fac_c[3], fac_r[9]
+    half = 3 * wr.shape[0]
     inv_r = 1.0 / m_real
     inv_c = 1.0 / m_cplx
     for k in range(perm.shape[0]):
-        a0, a1, a2 = 0.0, 0.0, 0.0
-        p0, p1, p2 = 0.0, 0.0, 0.0
-        q0, q1, q2 = 0.0, 0.0, 0.0
+        for q in range(LANES):
+            wr[k, q] = 0.0
+            wc[k, 0, q] = 0.0
+            wc[k, 1, q] = 0.0
         for idx in range(krptr[k], krptr[k + 1]):
             b = krblk[idx]
             c3 = 3 * bcol[b]
-            r0, r1, r2 = f_real[c3], f_real[c3 + 1], f_real[c3 + 2]
-            u0, u1, u2 = f_cplx[c3].real, f_cplx[c3 + 1].real, f_cplx[c3 + 2].real
-            v0, v1, v2 = f_cplx[c3].imag, f_cplx[c3 + 1].imag, f_cplx[c3 + 2].imag
-            k00, k01, k02 = kb[b, 0, 0], kb[b, 0, 1], kb[b, 0, 2]
-            k10, k11, k12 = kb[b, 1, 0], kb[b, 1, 1], kb[b, 1, 2]
-            k20, k21, k22 = kb[b, 2, 0], kb[b, 2, 1], kb[b, 2, 2]
-            a0 += k00 * r0 + k01 * r1 + k02 * r2
-            a1 += k10 * r0 + k11 * r1 + k12 * r2
-            a2 += k20 * r0 + k21 * r1 + k22 * r2
-            p0 += k00 * u0 + k01 * u1 + k02 * u2
-            p1 += k10 * u0 + k11 * u1 + k12 * u2
-            p2 += k20 * u0 + k21 * u1 + k22 * u2
-            q0 += k00 * v0 + k01 * v1 + k02 * v2
-            q1 += k10 * v0 + k11 * v1 + k12 * v2
-            q2 += k20 * v0 + k21 * v1 + k22 * v2
+            _accumulate_real(wr, LANES * k, kt, b, f_real[c3], f_real[c3 + 1], f_real[c3 + 2])
+            u0, u1, u2 = f_cplx[c3], f_cplx[c3 + 1], f_cplx[c3 + 2]
+            _accumulate_real(wc, 2 * LANES * k, kt, b, u0.real, u1.real, u2.real)
+            _accumulate_real(wc, 2 * LANES * k + LANES, kt, b, u0.imag, u1.imag, u2.imag)
         g3 = half + 3 * perm[k]
-        wr[3 * k] = f_real[g3] + a0 * inv_r
-        wr[3 * k + 1] = f_real[g3 + 1] + a1 * inv_r
-        wr[3 * k + 2] = f_real[g3 + 2] + a2 * inv_r
-        wc[3 * k] = f_cplx[g3] + complex(p0, q0) * inv_c
-        wc[3 * k + 1] = f_cplx[g3 + 1] + complex(p1, q1) * inv_c
-        wc[3 * k + 2] = f_cplx[g3 + 2] + complex(p2, q2) * inv_c
+        for c in range(3):
+            wr[k, c] = f_real[g3 + c] + wr[k, c] * inv_r
+            z = f_cplx[g3 + c] + complex(wc[k, 0, c], wc[k, 1, c]) * inv_c
+            wc[k, 0, c] = z.real
+            wc[k, 1, c] = z.imag
     _sparse_substitute(st, fac_r, wr)
     _sparse_substitute(st, fac_c, wc)
     for k in range(perm.shape[0]):
         for c in range(3):
-            dw_real[half + 3 * perm[k] + c] = wr[3 * k + c]
-            dw_cplx[half + 3 * perm[k] + c] = wc[3 * k + c]
+            dw_real[half + 3 * perm[k] + c] = wr[k, c]
+            dw_cplx[half + 3 * perm[k] + c] = complex(wc[k, 0, c], wc[k, 1, c])
     for a in range(half):
         dw_real[a] = (f_real[a] + dw_real[half + a]) * inv_r
         dw_cplx[a] = (f_cplx[a] + dw_cplx[half + a]) * inv_c
@@ -1579,13 +1702,14 @@ def _gather_blocks(kk, cc, st, fac):
     array each), where :func:`_sparse_factor` and :func:`_block_solve` read them: gathered once
     per Jacobian instead of read from the (3N)^2 blocks at every factorisation and solve."""
     brow, bcol = st[5], st[6]
-    kb, cb = fac[7], fac[8]
+    kb, cb, kt = fac[7], fac[8], fac[9]
     for b in range(kb.shape[0]):
         r0, c0 = 3 * brow[b], 3 * bcol[b]
         for r in range(3):
             for c in range(3):
                 kb[b, r, c] = kk[r0 + r, c0 + c]
                 cb[b, r, c] = cc[r0 + r, c0 + c]
+                kt[b, c, r] = kk[r0 + r, c0 + c]
 
 
 @njit(cache=True)
@@ -1614,24 +1738,28 @@ def _newton_solve(kk, lu, piv, st, fac, shift, rhs_vec, out):
 
 def _block_storage(st: tuple, dtype, kc: tuple | None = None) -> tuple:
     """Work arrays of :func:`_block_factor_real` / :func:`_block_factor_complex` for a structure
-    (blocks, pivots, inverse pivots, a solve's vector, the dense fallback's LU and pivots, and
-    [dense fallback in use, fallbacks so far], K's and C's blocks); size 0 for the dense path.
-    ``kc``: K's and C's blocks to share (another storage's [7:9]) instead of new ones."""
+    (blocks, pivots, inverse pivots, a solve's vector, the dense fallback's LU and pivots,
+    [dense fallback in use, fallbacks so far], K's and C's blocks, K's blocks transposed, the
+    panels transposed); size 0 for the dense path. Blocks and the solve's vector have rows of
+    :data:`LANES` doubles, complex ones as a real and an imaginary plane. ``kc``: K's and C's
+    blocks to share (another storage's [7:10]) instead of new ones."""
     n = st[0].shape[0]
-    n_blocks = n + 2 * (int(st[1][-1]) if n else 0)
+    n_off = int(st[1][-1]) if n else 0
+    n_blocks = n + 2 * n_off
     m = 3 * n
-    if kc is None:
-        kc = (np.zeros((n_blocks, 3, LANES)), np.zeros((n_blocks, 3, LANES)))  # pads stay 0
-    planes = (2,) if np.dtype(dtype).kind == "c" else ()  # :data:`LANES`
+    if kc is None:  # pads stay 0
+        kc = tuple(np.zeros((n_blocks, 3, LANES)) for _ in range(3))
+    planes = (2,) if np.dtype(dtype).kind == "c" else ()
     return (
         np.zeros((n_blocks, 3, *planes, LANES)),
         np.zeros((n, 3), np.int64),
         np.zeros((n, 3), dtype),
-        np.zeros(m, dtype),
+        np.zeros((n, *planes, LANES)),
         np.empty((m, m), dtype),
         np.empty(m, np.int32),
         np.zeros(2, np.int64),
         *kc,
+        np.zeros((2 * n_off, 3, *planes, LANES)),
     )
 
 
@@ -1640,7 +1768,7 @@ def factor_storage(st: tuple) -> tuple:
     structure, sharing one copy of K's and C's blocks: :func:`_jacobian` gathers them once, and
     the loop's working set is smaller by that copy (19 kB on the paper's tensegrity)."""
     fac_r = _block_storage(st, np.float64)
-    return fac_r, _block_storage(st, np.complex128, fac_r[7:9])
+    return fac_r, _block_storage(st, np.complex128, fac_r[7:10])
 
 
 # ------------------------------------------------------------------------------------------------
