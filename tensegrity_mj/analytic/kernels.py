@@ -44,6 +44,7 @@ from types import SimpleNamespace
 
 import numpy as np
 from numba import njit, types
+from numba.core import cgutils
 from llvmlite import ir
 from numba.extending import intrinsic, overload
 from numba.np.linalg import _LAPACK
@@ -1237,26 +1238,6 @@ def _combine_real(typingctx, w, i, t, tb, x0, x1, x2):
 
 
 @intrinsic
-def _accumulate_real(typingctx, w, off, t, tb, x0, x1, x2):
-    """Four lanes of w at element offset ``off`` += (T_0 x0 + T_1 x1) + T_2 x2 (as
-    :func:`_combine_real`): one block's part of K r, row by row as ``a += k0 r0 + k1 r1 +
-    k2 r2``."""
-    sig = types.void(w, off, t, tb, x0, x1, x2)
-
-    def codegen(context, builder, sig, args):
-        b = builder
-        wd, td = _data(context, b, sig.args[0], args[0]), _data(context, b, sig.args[2], args[2])
-        to = b.mul(args[3], ir.Constant(ir.IntType(64), _BLOCK_R))
-        x = [_splat(b, v) for v in args[4:7]]
-        tr = [_load(b, td, _at(b, to, _ROW_R * c)) for c in range(3)]
-        acc = b.fadd(b.fadd(b.fmul(tr[0], x[0]), b.fmul(tr[1], x[1])), b.fmul(tr[2], x[2]))
-        _store(b, b.fadd(_load(b, wd, args[1]), acc), wd, args[1])
-        return context.get_dummy_value()
-
-    return sig, codegen
-
-
-@intrinsic
 def _combine_complex(typingctx, w, i, t, tb, x0r, x0i, x1r, x1i, x2r, x2i):
     """:func:`_combine_real` on complex planes (w: (n, 2, 4), t: complex blocks), each product
     by :func:`_cmul`, the sums part by part."""
@@ -1279,6 +1260,124 @@ def _combine_complex(typingctx, w, i, t, tb, x0r, x0i, x1r, x1i, x2r, x2i):
         _store(b, b.fsub(_load(b, wd, wo), sr), wd, wo)
         _store(b, b.fsub(_load(b, wd, wi), si), wd, wi)
         return context.get_dummy_value()
+
+    return sig, codegen
+
+
+@intrinsic
+def _k_times_pair(typingctx, wr, wc, kt, krptr, krblk, bcol, f_real, f_cplx):
+    """K r of the paired solve's right-hand sides, row of nodes by row of nodes, the three sums
+    (K f_real, K Re f_cplx, K Im f_cplx) in vector registers across a row's blocks: node k's
+    rows into wr[k] and the planes of wc[k]. Each block adds (K_0 r_0 + K_1 r_1) + K_2 r_2
+    (K_c: column c of the block, from K's transposed blocks ``kt``), starting from 0.0, as the
+    scalar ``a += k0 r0 + k1 r1 + k2 r2``."""
+    sig = types.void(wr, wc, kt, krptr, krblk, bcol, f_real, f_cplx)
+
+    def codegen(context, builder, sig, args):
+        b = builder
+        i64 = ir.IntType(64)
+        wrd, wcd, ktd, kpd, kbd, bcd, frd, fcd = (
+            _data(context, b, t, x) for t, x in zip(sig.args, args)
+        )
+        fcd = b.bitcast(fcd, ir.DoubleType().as_pointer())  # (re, im) pairs
+        shape = cgutils.unpack_tuple(b, context.make_array(sig.args[3])(context, b, args[3]).shape)
+        rows = b.sub(shape[0], ir.Constant(i64, 1))
+        accs = [cgutils.alloca_once(b, _V4) for _ in range(3)]
+        with cgutils.for_range(b, rows) as outer:
+            k = outer.index
+            lo = b.load(b.gep(kpd, [k]))
+            hi = b.load(b.gep(kpd, [b.add(k, ir.Constant(i64, 1))]))
+            for acc in accs:
+                b.store(_zeros(b), acc)
+            with cgutils.for_range(b, b.sub(hi, lo)) as inner:
+                blk = b.load(b.gep(kbd, [b.add(lo, inner.index)]))
+                c3 = b.mul(b.load(b.gep(bcd, [blk])), ir.Constant(i64, 3))
+                t0 = b.mul(blk, ir.Constant(i64, _BLOCK_R))
+                kc = [_load(b, ktd, _at(b, t0, _ROW_R * c)) for c in range(3)]
+                xs = (
+                    [b.load(b.gep(frd, [_at(b, c3, c)])) for c in range(3)],
+                    [b.load(b.gep(fcd, [b.shl(_at(b, c3, c), ir.Constant(i64, 1))]))
+                     for c in range(3)],
+                    [b.load(b.gep(fcd, [_at(b, b.shl(_at(b, c3, c), ir.Constant(i64, 1)), 1)]))
+                     for c in range(3)],
+                )  # fmt: skip
+                for acc, x in zip(accs, xs):
+                    x = [_splat(b, v) for v in x]
+                    dot = b.fadd(b.fadd(b.fmul(kc[0], x[0]), b.fmul(kc[1], x[1])),
+                                 b.fmul(kc[2], x[2]))  # fmt: skip
+                    b.store(b.fadd(b.load(acc), dot), acc)
+            wo = b.mul(k, ir.Constant(i64, LANES))
+            _store(b, b.load(accs[0]), wrd, wo)
+            wo = b.mul(k, ir.Constant(i64, 2 * LANES))
+            _store(b, b.load(accs[1]), wcd, wo)
+            _store(b, b.load(accs[2]), wcd, _at(b, wo, LANES))
+        return context.get_dummy_value()
+
+    return sig, codegen
+
+
+@intrinsic
+def _column_panel_real(typingctx, a, le, i0, i1, i2, d01, d02, d12, t, te):
+    """Block le := S_ik U^-1 (U: the diagonal block's, with inverse pivots i0, i1, i2), on its
+    columns, three rows at once: y0 = l0 i0, y1 = (l1 - y0 d01) i1, y2 = (l2 - y0 d02 - y1 d12) i2
+    as the scalar code row by row; the block back in rows and its columns into block te of t
+    (for the solves); returns the block's largest magnitude."""
+    sig = types.float64(a, le, i0, i1, i2, d01, d02, d12, t, te)
+
+    def codegen(context, builder, sig, args):
+        b = builder
+        data, td = _data(context, b, sig.args[0], args[0]), _data(context, b, sig.args[8], args[8])
+        o = b.mul(args[1], ir.Constant(ir.IntType(64), _BLOCK_R))
+        l0, l1, l2 = _columns(b, [_load(b, data, _at(b, o, _ROW_R * r)) for r in range(3)])
+        i0, i1, i2, d01, d02, d12 = (_splat(b, x) for x in args[2:8])
+        y0 = b.fmul(l0, i0)
+        y1 = b.fmul(b.fsub(l1, b.fmul(y0, d01)), i1)
+        y2 = b.fmul(b.fsub(b.fsub(l2, b.fmul(y0, d02)), b.fmul(y1, d12)), i2)
+        t0 = b.mul(args[9], ir.Constant(ir.IntType(64), _BLOCK_R))
+        acc = _zeros(b)
+        for c, y in enumerate((y0, y1, y2)):
+            _store(b, y, td, _at(b, t0, _ROW_R * c))
+            acc = _vmax(b, acc, _fabs(b, y))
+        for r, row in enumerate(_columns(b, (y0, y1, y2))):
+            _store(b, row, data, _at(b, o, _ROW_R * r))
+        return _hmax(b, acc)
+
+    return sig, codegen
+
+
+@intrinsic
+def _column_panel_complex(typingctx, a, le, i0r, i0i, i1r, i1i, i2r, i2i, d01r, d01i, d02r, d02i,
+                          d12r, d12i, t, te):  # fmt: skip
+    """:func:`_column_panel_real` on a complex block's planes, each product by :func:`_cmul`; the
+    magnitude is |re| + |im|."""
+    sig = types.float64(a, le, *([types.float64] * 12), t, te)
+
+    def codegen(context, builder, sig, args):
+        b = builder
+        data, td = _data(context, b, sig.args[0], args[0]), _data(context, b, sig.args[14], args[14])
+        o = b.mul(args[1], ir.Constant(ir.IntType(64), _BLOCK_C))
+        lr = _columns(b, [_load(b, data, _at(b, o, _ROW_C * r)) for r in range(3)])
+        li = _columns(b, [_load(b, data, _at(b, o, _ROW_C * r + LANES)) for r in range(3)])
+        i0, i1, i2, d01, d02, d12 = (
+            (_splat(b, args[2 + 2 * j]), _splat(b, args[3 + 2 * j])) for j in range(6)
+        )
+        y0 = _cmul(b, lr[0], li[0], *i0)
+        p = _cmul(b, *y0, *d01)
+        y1 = _cmul(b, b.fsub(lr[1], p[0]), b.fsub(li[1], p[1]), *i1)
+        p, q = _cmul(b, *y0, *d02), _cmul(b, *y1, *d12)
+        y2r = b.fsub(b.fsub(lr[2], p[0]), q[0])
+        y2i = b.fsub(b.fsub(li[2], p[1]), q[1])
+        y2 = _cmul(b, y2r, y2i, *i2)
+        t0 = b.mul(args[15], ir.Constant(ir.IntType(64), _BLOCK_C))
+        acc = _zeros(b)
+        for c, (yr, yi) in enumerate((y0, y1, y2)):
+            _store(b, yr, td, _at(b, t0, _ROW_C * c))
+            _store(b, yi, td, _at(b, t0, _ROW_C * c + LANES))
+            acc = _vmax(b, acc, b.fadd(_fabs(b, yr), _fabs(b, yi)))
+        for part, ys in ((0, (y0[0], y1[0], y2[0])), (LANES, (y0[1], y1[1], y2[1]))):
+            for r, row in enumerate(_columns(b, ys)):
+                _store(b, row, data, _at(b, o, _ROW_C * r + part))
+        return _hmax(b, acc)
 
     return sig, codegen
 
@@ -1344,16 +1443,8 @@ def _sparse_factor_real(shift, st, fac):
                 _swap_real(blocks, ue, 1, p1)
             bmax = _row_panel_real(blocks, ue, d10, d20, d21, tp, e)
             le = n + n_off + e  # column panel: S_ik U^-1
-            for r in range(3):
-                y0 = blocks[le, r, 0] * i0
-                y1 = (blocks[le, r, 1] - y0 * d01) * i1
-                y2 = (blocks[le, r, 2] - y0 * d02 - y1 * d12) * i2
-                blocks[le, r, 0], blocks[le, r, 1], blocks[le, r, 2] = y0, y1, y2
-                tp[n_off + e, 0, r], tp[n_off + e, 1, r], tp[n_off + e, 2, r] = y0, y1, y2
-                bmax = max(bmax, abs(y0))
-                bmax = max(bmax, abs(y1))
-                bmax = max(bmax, abs(y2))
-            gmax = max(gmax, bmax)
+            cmax = _column_panel_real(blocks, le, i0, i1, i2, d01, d02, d12, tp, n_off + e)
+            gmax = max(gmax, max(bmax, cmax))
         t = tptr[k]
         for ea in range(rptr[k], rptr[k + 1]):
             le = n + n_off + ea
@@ -1428,20 +1519,11 @@ def _sparse_factor_complex(shift, st, fac):
                 blocks, ue, d10.real, d10.imag, d20.real, d20.imag, d21.real, d21.imag, tp, e
             )
             le = n + n_off + e  # column panel: S_ik U^-1
-            for r in range(3):
-                y0 = _cget(blocks, le, r, 0) * i0
-                y1 = (_cget(blocks, le, r, 1) - y0 * d01) * i1
-                y2 = (_cget(blocks, le, r, 2) - y0 * d02 - y1 * d12) * i2
-                _cset(blocks, le, r, 0, y0)
-                _cset(blocks, le, r, 1, y1)
-                _cset(blocks, le, r, 2, y2)
-                tp[n_off + e, 0, 0, r], tp[n_off + e, 0, 1, r] = y0.real, y0.imag
-                tp[n_off + e, 1, 0, r], tp[n_off + e, 1, 1, r] = y1.real, y1.imag
-                tp[n_off + e, 2, 0, r], tp[n_off + e, 2, 1, r] = y2.real, y2.imag
-                bmax = max(bmax, _mag(y0))
-                bmax = max(bmax, _mag(y1))
-                bmax = max(bmax, _mag(y2))
-            gmax = max(gmax, bmax)
+            cmax = _column_panel_complex(
+                blocks, le, i0.real, i0.imag, i1.real, i1.imag, i2.real, i2.imag,
+                d01.real, d01.imag, d02.real, d02.imag, d12.real, d12.imag, tp, n_off + e,
+            )  # fmt: skip
+            gmax = max(gmax, max(bmax, cmax))
         t = tptr[k]
         for ea in range(rptr[k], rptr[k + 1]):
             le = n + n_off + ea
@@ -1656,7 +1738,7 @@ def _block_solve_pair(kk, st, fac_r, fac_c, m_real, m_cplx, f_real, f_cplx, dw_r
     """:func:`_block_solve` of a Newton iteration's real and complex systems at once: K r of both
     from one pass over K's blocks, in real arithmetic (K is real: the real and imaginary parts
     of K f_cplx are K times each, the same numbers as the complex products), three rows at a
-    time from K's transposed blocks (:func:`_accumulate_real`), then the two substitutions. The
+    time from K's transposed blocks (:func:`_k_times_pair`), then the two substitutions. The
     same numbers as the two calls."""
     if fac_r[6][0] != 0 or fac_c[6][0] != 0:
         _block_solve(kk, st, fac_r, m_real, f_real, dw_real)
@@ -1667,18 +1749,8 @@ def _block_solve_pair(kk, st, fac_r, fac_c, m_real, m_cplx, f_real, f_cplx, dw_r
     half = 3 * wr.shape[0]
     inv_r = 1.0 / m_real
     inv_c = 1.0 / m_cplx
+    _k_times_pair(wr, wc, kt, krptr, krblk, bcol, f_real, f_cplx)
     for k in range(perm.shape[0]):
-        for q in range(LANES):
-            wr[k, q] = 0.0
-            wc[k, 0, q] = 0.0
-            wc[k, 1, q] = 0.0
-        for idx in range(krptr[k], krptr[k + 1]):
-            b = krblk[idx]
-            c3 = 3 * bcol[b]
-            _accumulate_real(wr, LANES * k, kt, b, f_real[c3], f_real[c3 + 1], f_real[c3 + 2])
-            u0, u1, u2 = f_cplx[c3], f_cplx[c3 + 1], f_cplx[c3 + 2]
-            _accumulate_real(wc, 2 * LANES * k, kt, b, u0.real, u1.real, u2.real)
-            _accumulate_real(wc, 2 * LANES * k + LANES, kt, b, u0.imag, u1.imag, u2.imag)
         g3 = half + 3 * perm[k]
         for c in range(3):
             wr[k, c] = f_real[g3 + c] + wr[k, c] * inv_r
