@@ -19,7 +19,7 @@ code is cached on disk next to this file, so only the first process compiles it)
   Python with SciPy's ``brentq`` on the last step's dense output evaluated as SciPy's
   ``RadauDenseOutput`` evaluates it (:func:`solve`, :func:`_last_step`), exactly as ``solve_ivp``
   does;
-- :func:`elimination_structure`, :func:`_sparse_factor`, :func:`_block_solve`: the Schur
+- :func:`elimination_structure`, :func:`_sparse_factor_real`, :func:`_block_solve`: the Schur
   complement is factorised on the node graph in 3 x 3 node blocks (minimum-degree order, pivoting
   inside a node's block, the dense LAPACK LU where that declines), about 4x fewer flops than the
   dense LU on the paper's tensegrity and 270x fewer with rods as beams at N = 16; K and C are
@@ -897,7 +897,7 @@ def _structure(n: int, members: np.ndarray, joints: np.ndarray) -> tuple:
 
 
 def block_flops(st: tuple) -> tuple[float, float]:
-    """(one real factorisation, one real Newton solve) in flops by :func:`_sparse_factor` /
+    """(one real factorisation, one real Newton solve) in flops by :func:`_sparse_factor_real` /
     :func:`_block_solve` for a structure of :func:`elimination_structure` (a complex one is about
     4x): per eliminated node with d later neighbours its 3 x 3 LU (about 30 flops), 2d
     triangular panel solves (about 27 flops each) and d^2 block products (54 flops each); a
@@ -1640,7 +1640,7 @@ def _sparse_substitute_kind(st, fac, w):
 
 @njit(cache=True)
 def _block_factor_real(kk, cc, shift, st, fac):
-    """:func:`_sparse_factor`, or LAPACK dgetrf of the whole Schur complement where it declines;
+    """:func:`_sparse_factor_real`, or LAPACK dgetrf of the whole Schur complement where it declines;
     returns 0 or a positive number if a pivot is zero."""
     flag = fac[6]
     if _sparse_factor_real(shift, st, fac) == 0:
@@ -1757,8 +1757,8 @@ def _block_solve_pair(kk, st, fac_r, fac_c, m_real, m_cplx, f_real, f_cplx, dw_r
             z = f_cplx[g3 + c] + complex(wc[k, 0, c], wc[k, 1, c]) * inv_c
             wc[k, 0, c] = z.real
             wc[k, 1, c] = z.imag
-    _sparse_substitute(st, fac_r, wr)
-    _sparse_substitute(st, fac_c, wc)
+    _substitute_real(st, fac_r, wr)
+    _substitute_complex(st, fac_c, wc)
     for k in range(perm.shape[0]):
         for c in range(3):
             dw_real[half + 3 * perm[k] + c] = wr[k, c]
@@ -1771,7 +1771,7 @@ def _block_solve_pair(kk, st, fac_r, fac_c, m_real, m_cplx, f_real, f_cplx, dw_r
 @njit(cache=True)
 def _gather_blocks(kk, cc, st, fac):
     """Copy K's and C's 3 x 3 node blocks on the factors' pattern into ``fac`` (one contiguous
-    array each), where :func:`_sparse_factor` and :func:`_block_solve` read them: gathered once
+    array each), where :func:`_sparse_factor_real` and :func:`_block_solve` read them: gathered once
     per Jacobian instead of read from the (3N)^2 blocks at every factorisation and solve."""
     brow, bcol = st[5], st[6]
     kb, cb, kt = fac[7], fac[8], fac[9]
