@@ -201,7 +201,9 @@ def _planes(fac, cplx):
 
 @njit
 def _pair(kk, st, fac_r, fac_c, m_real, m_cplx, f_real, f_cplx, dw_real, dw_cplx):
-    kernels._block_solve_pair(kk, st, fac_r, fac_c, m_real, m_cplx, f_real, f_cplx, dw_real, dw_cplx)
+    kernels._block_solve_pair(
+        kk, st, fac_r, fac_c, m_real, m_cplx, f_real, f_cplx, dw_real, dw_cplx
+    )
 
 
 def _matrices(segments, vehicle):
@@ -212,7 +214,9 @@ def _matrices(segments, vehicle):
     scen = wall_scenario(spec, 5.0, parse_attitude("yaw=-90,roll=45"))
     x0, v0 = scen.initial_state(net)
     rng = np.random.default_rng(3)
-    y = np.r_[x0.ravel() + 1e-3 * rng.standard_normal(x0.size), v0.ravel() + rng.standard_normal(v0.size)]
+    y = np.r_[
+        x0.ravel() + 1e-3 * rng.standard_normal(x0.size), v0.ravel() + rng.standard_normal(v0.size)
+    ]
     st = kernels.elimination_structure(net)
     params = kernels.kernel_params(net, scen.obstacles(), scen.gravity)
     half = y.size // 2

@@ -43,9 +43,9 @@ from pathlib import Path
 from types import SimpleNamespace
 
 import numpy as np
+from llvmlite import ir
 from numba import njit, types
 from numba.core import cgutils
-from llvmlite import ir
 from numba.extending import intrinsic, overload
 from numba.np.linalg import _LAPACK
 from scipy.integrate._ivp import radau as _scipy_radau
@@ -1032,7 +1032,9 @@ def _columns(builder, rows):
     i32 = ir.IntType(32)
     out = []
     for c in range(3):
-        a = builder.shuffle_vector(rows[0], rows[1], ir.Constant(ir.VectorType(i32, 4), [c, 4 + c, c, c]))
+        a = builder.shuffle_vector(
+            rows[0], rows[1], ir.Constant(ir.VectorType(i32, 4), [c, 4 + c, c, c])
+        )
         z = builder.shuffle_vector(rows[2], zero, ir.Constant(ir.VectorType(i32, 4), [c, 4, c, c]))
         out.append(builder.shuffle_vector(a, z, ir.Constant(ir.VectorType(i32, 4), [0, 1, 4, 5])))
     return out
@@ -1175,7 +1177,10 @@ def _assemble_real(typingctx, a, kb, cb, blk, inv, shift, diag):
             off = _at(b, o, _ROW_R * r)
             v = b.fsub(b.fsub(neg0, _load(b, cd, off)), b.fmul(_load(b, kd, off), inv))
             on = b.fadd(v, sh)  # the diagonal entry's lane r gets val + shift
-            lane = ir.Constant(ir.VectorType(ir.IntType(32), LANES), [q + (LANES if q == r else 0) for q in range(LANES)])
+            lane = ir.Constant(
+                ir.VectorType(ir.IntType(32), LANES),
+                [q + (LANES if q == r else 0) for q in range(LANES)],
+            )
             v = b.select(args[6], b.shuffle_vector(v, on, lane), v)
             _store(b, v, data, off)
             acc = _vmax(b, acc, _fabs(b, v))
@@ -1205,7 +1210,10 @@ def _assemble_complex(typingctx, a, kb, cb, blk, inv_re, inv_im, shift_re, shift
             pr, pi = _cmul(b, kv, zero, ir_, ii_)
             re = b.fsub(b.fsub(neg0, cv), pr)
             im = b.fsub(zero, pi)
-            lane = ir.Constant(ir.VectorType(ir.IntType(32), LANES), [q + (LANES if q == r else 0) for q in range(LANES)])
+            lane = ir.Constant(
+                ir.VectorType(ir.IntType(32), LANES),
+                [q + (LANES if q == r else 0) for q in range(LANES)],
+            )
             re = b.select(args[8], b.shuffle_vector(re, b.fadd(re, sr), lane), re)
             im = b.select(args[8], b.shuffle_vector(im, b.fadd(im, si), lane), im)
             _store(b, re, data, _at(b, o, _ROW_C * r))
@@ -1354,7 +1362,10 @@ def _column_panel_complex(typingctx, a, le, i0r, i0i, i1r, i1i, i2r, i2i, d01r, 
 
     def codegen(context, builder, sig, args):
         b = builder
-        data, td = _data(context, b, sig.args[0], args[0]), _data(context, b, sig.args[14], args[14])
+        data, td = (
+            _data(context, b, sig.args[0], args[0]),
+            _data(context, b, sig.args[14], args[14]),
+        )
         o = b.mul(args[1], ir.Constant(ir.IntType(64), _BLOCK_C))
         lr = _columns(b, [_load(b, data, _at(b, o, _ROW_C * r)) for r in range(3)])
         li = _columns(b, [_load(b, data, _at(b, o, _ROW_C * r + LANES)) for r in range(3)])
@@ -1621,6 +1632,7 @@ def _substitute_complex(st, fac, w):
         _wset(w, k, 1, x1)
         _wset(w, k, 2, x2)
 
+
 def _sparse_substitute(st, fac, w):
     """Solve with :func:`_block_factor_real`'s or :func:`_block_factor_complex`'s sparse
     factors, in place on w (elimination order, a row of :data:`LANES` per node: its three
@@ -1640,8 +1652,8 @@ def _sparse_substitute_kind(st, fac, w):
 
 @njit(cache=True)
 def _block_factor_real(kk, cc, shift, st, fac):
-    """:func:`_sparse_factor_real`, or LAPACK dgetrf of the whole Schur complement where it declines;
-    returns 0 or a positive number if a pivot is zero."""
+    """:func:`_sparse_factor_real`, or LAPACK dgetrf of the whole Schur complement where it
+    declines; returns 0 or a positive number if a pivot is zero."""
     flag = fac[6]
     if _sparse_factor_real(shift, st, fac) == 0:
         flag[0] = 0
