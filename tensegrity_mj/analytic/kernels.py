@@ -1641,13 +1641,11 @@ def _sparse_substitute(st, fac, w):
     (_substitute_complex if w.ndim == 3 else _substitute_real)(st, fac, w)
 
 
-@overload(_sparse_substitute)
+@overload(_sparse_substitute, inline="always")
 def _sparse_substitute_kind(st, fac, w):
     """:func:`_sparse_substitute` in compiled code: the real or complex substitution by w's
-    rank (real: (nodes, 4); complex: (nodes, 2, 4))."""
-    if w.ndim == 3:
-        return lambda st, fac, w: _substitute_complex(st, fac, w)
-    return lambda st, fac, w: _substitute_real(st, fac, w)
+    rank (real: (nodes, 4); complex: (nodes, 2, 4)), inlined into the caller."""
+    return (_substitute_complex if w.ndim == 3 else _substitute_real).py_func
 
 
 @njit(cache=True)
@@ -1698,18 +1696,24 @@ def _wput_r(w, k, c, z):
     w[k, c] = z
 
 
-@overload(_wput)
+@overload(_wput, inline="always")
 def _wput_kind(w, k, c, z):
     """:func:`_wput` in compiled code."""
     return _wput_c if w.ndim == 3 else _wput_r
 
 
-@overload(_wtake)
+def _wtake_c(w, k, c):
+    return complex(w[k, 0, c], w[k, 1, c])
+
+
+def _wtake_r(w, k, c):
+    return w[k, c]
+
+
+@overload(_wtake, inline="always")
 def _wtake_kind(w, k, c):
     """:func:`_wtake` in compiled code."""
-    if w.ndim == 3:
-        return lambda w, k, c: complex(w[k, 0, c], w[k, 1, c])
-    return lambda w, k, c: w[k, c]
+    return _wtake_c if w.ndim == 3 else _wtake_r
 
 
 @njit(cache=True, inline="always")
