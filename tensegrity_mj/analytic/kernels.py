@@ -1069,28 +1069,56 @@ def _update_block_real(typingctx, a, tb, ue, l0, l1, l2, l3, l4, l5, l6, l7, l8)
     return sig, codegen
 
 
+_V8 = ir.VectorType(ir.DoubleType(), 2 * LANES)
+
+
 @intrinsic
-def _update_block_complex(typingctx, a, tb, ue, le):
-    """:func:`_update_block_real` on complex blocks' planes, L read from block le: each product
-    by :func:`_cmul`, the sums part by part."""
-    sig = types.void(a, tb, ue, le)
+def _update_blocks_complex(typingctx, a, tgt, t, lo, hi, n, le):
+    """The complex Schur update of every target of one column panel block le: for eb in
+    [lo, hi), block tgt[t + eb - lo] -= L U (U: block n + eb), a row's two planes in one
+    eight-lane register (AVX-512). L's entries are broadcast once, before the loop over the
+    targets; each product is Numba's complex product lane by lane: with U's row (ur | ui) and
+    the row with its planes swapped (ui | ur), lr (ur | ui) -/+ li (ui | ur) gives
+    (lr ur - li ui | lr ui + li ur), the difference taken in the real lanes and the sum in the
+    imaginary ones; the sums left to right as :func:`_update_block_real`'s."""
+    sig = types.void(a, tgt, t, lo, hi, n, le)
 
     def codegen(context, builder, sig, args):
         b = builder
+        i64, i32 = ir.IntType(64), ir.IntType(32)
         data = _data(context, b, sig.args[0], args[0])
-        t0, u0, l0 = (b.mul(x, ir.Constant(ir.IntType(64), _BLOCK_C)) for x in args[1:4])
-        ur = [_load(b, data, _at(b, u0, _ROW_C * s)) for s in range(3)]
-        ui = [_load(b, data, _at(b, u0, _ROW_C * s + LANES)) for s in range(3)]
-        for r in range(3):
-            lre = [_splat(b, b.load(b.gep(data, [_at(b, l0, _ROW_C * r + s)]))) for s in range(3)]
-            lim = [_splat(b, b.load(b.gep(data, [_at(b, l0, _ROW_C * r + LANES + s)])))
-                   for s in range(3)]  # fmt: skip
-            p = [_cmul(b, lre[s], lim[s], ur[s], ui[s]) for s in range(3)]
-            sr = b.fadd(b.fadd(p[0][0], p[1][0]), p[2][0])
-            si = b.fadd(b.fadd(p[0][1], p[1][1]), p[2][1])
-            off_r, off_i = _at(b, t0, _ROW_C * r), _at(b, t0, _ROW_C * r + LANES)
-            _store(b, b.fsub(_load(b, data, off_r), sr), data, off_r)
-            _store(b, b.fsub(_load(b, data, off_i), si), data, off_i)
+        tgd = _data(context, b, sig.args[1], args[1])
+        l0 = b.mul(args[6], ir.Constant(i64, _BLOCK_C))
+        zero = ir.Constant(ir.VectorType(i32, 2 * LANES), None)
+
+        def splat8(x):
+            v = b.insert_element(ir.Constant(_V8, ir.Undefined), x, ir.Constant(i32, 0))
+            return b.shuffle_vector(v, v, zero)
+
+        def ptr8(off):
+            return b.bitcast(b.gep(data, [off]), _V8.as_pointer())
+
+        lre = [[splat8(b.load(b.gep(data, [_at(b, l0, _ROW_C * r + s)]))) for s in range(3)]
+               for r in range(3)]  # fmt: skip
+        lim = [[splat8(b.load(b.gep(data, [_at(b, l0, _ROW_C * r + LANES + s)])))
+                for s in range(3)] for r in range(3)]  # fmt: skip
+        swap = ir.Constant(ir.VectorType(i32, 2 * LANES), [4, 5, 6, 7, 0, 1, 2, 3])
+        real_lanes = ir.Constant(ir.VectorType(ir.IntType(1), 2 * LANES), [1] * 4 + [0] * 4)
+        with cgutils.for_range(b, b.sub(args[4], args[3])) as loop:
+            eb = b.add(args[3], loop.index)
+            tb = b.load(b.gep(tgd, [b.add(args[2], loop.index)]))
+            u0 = b.mul(b.add(args[5], eb), ir.Constant(i64, _BLOCK_C))
+            t0 = b.mul(tb, ir.Constant(i64, _BLOCK_C))
+            us = [b.load(ptr8(_at(b, u0, _ROW_C * s)), align=8) for s in range(3)]
+            sw = [b.shuffle_vector(u, u, swap) for u in us]
+            for r in range(3):
+                prods = []
+                for s in range(3):
+                    pp, qq = b.fmul(lre[r][s], us[s]), b.fmul(lim[r][s], sw[s])
+                    prods.append(b.select(real_lanes, b.fsub(pp, qq), b.fadd(pp, qq)))
+                acc = b.fadd(b.fadd(prods[0], prods[1]), prods[2])
+                ptr = ptr8(_at(b, t0, _ROW_C * r))
+                b.store(b.fsub(b.load(ptr, align=8), acc), ptr, align=8)
         return context.get_dummy_value()
 
     return sig, codegen
@@ -1536,13 +1564,10 @@ def _sparse_factor_complex(shift, st, fac):
             )  # fmt: skip
             gmax = max(gmax, max(bmax, cmax))
         t = tptr[k]
+        d = rptr[k + 1] - rptr[k]
         for ea in range(rptr[k], rptr[k + 1]):
-            le = n + n_off + ea
-            for eb in range(rptr[k], rptr[k + 1]):
-                ue = n + eb
-                tb = tgt[t]
-                t += 1
-                _update_block_complex(blocks, tb, ue, le)
+            _update_blocks_complex(blocks, tgt, t, rptr[k], rptr[k + 1], n, n + n_off + ea)
+            t += d
     if not gmax <= GROWTH_MAX * amax:
         return 1
     return 0
