@@ -19,7 +19,7 @@ code is cached on disk next to this file, so only the first process compiles it)
   Python with SciPy's ``brentq`` on the last step's dense output evaluated as SciPy's
   ``RadauDenseOutput`` evaluates it (:func:`solve`, :func:`_last_step`), exactly as ``solve_ivp``
   does;
-- :func:`elimination_structure`, :func:`_sparse_factor`, :func:`_block_solve`: the Schur
+- :func:`elimination_structure`, :func:`_sparse_factor_real`, :func:`_block_solve`: the Schur
   complement is factorised on the node graph in 3 x 3 node blocks (minimum-degree order, pivoting
   inside a node's block, the dense LAPACK LU where that declines), about 4x fewer flops than the
   dense LU on the paper's tensegrity and 270x fewer with rods as beams at N = 16; K and C are
@@ -43,7 +43,10 @@ from pathlib import Path
 from types import SimpleNamespace
 
 import numpy as np
+from llvmlite import ir
 from numba import njit, types
+from numba.core import cgutils
+from numba.extending import intrinsic, overload
 from numba.np.linalg import _LAPACK
 from scipy.integrate._ivp import radau as _scipy_radau
 from scipy.optimize import brentq
@@ -924,7 +927,7 @@ def _structure(n: int, members: np.ndarray, joints: np.ndarray) -> tuple:
 
 
 def block_flops(st: tuple) -> tuple[float, float]:
-    """(one real factorisation, one real Newton solve) in flops by :func:`_sparse_factor` /
+    """(one real factorisation, one real Newton solve) in flops by :func:`_sparse_factor_real` /
     :func:`_block_solve` for a structure of :func:`elimination_structure` (a complex one is about
     4x): per eliminated node with d later neighbours its 3 x 3 LU (about 30 flops), 2d
     triangular panel solves (about 27 flops each) and d^2 block products (54 flops each); a
@@ -938,6 +941,13 @@ def block_flops(st: tuple) -> tuple[float, float]:
     return factor, solve
 
 
+LANES = 4
+"""Lanes of a stored block row: each 3 x 3 block of the sparse LU keeps its rows 4 doubles wide
+(the fourth a pad that no result reads), and a complex block its rows as a plane of real parts
+and a plane of imaginary parts, so that a row is one 256-bit vector and the Schur update and the
+row panel compile to 4-wide vector arithmetic (docs/node_model.md, "The factors' layout")."""
+
+
 @njit(cache=True, inline="always")
 def _mag(x):
     """|re| + |im|: the magnitude LAPACK's pivot search (i*amax) compares, no square root."""
@@ -945,54 +955,539 @@ def _mag(x):
 
 
 @njit(cache=True, inline="always")
-def _sparse_factor(shift, st, fac, hoist):
-    """LU of S = shift I - C - K / shift (K, C: the blocks :func:`_gather_blocks` left in
-    ``fac``) in 3 x 3 node blocks on :func:`elimination_structure`'s
-    filled pattern, into ``fac`` (blocks, pivots, inverse pivots): for each node k in order, its
-    diagonal block P L U with partial pivoting inside the block, its row panel L^-1 P^T S_kj, its
-    column panel S_ik U^-1 and the Schur update S_ij -= S_ik U^-1 L^-1 P^T S_kj. Returns 0, or
-    1 where a pivot is zero or the growth exceeds :data:`GROWTH_MAX` (the caller then factorises
-    densely).
+def _cget(a, b, r, c):
+    """Entry (r, c) of complex block b."""
+    return complex(a[b, r, 0, c], a[b, r, 1, c])
+
+
+@njit(cache=True, inline="always")
+def _cset(a, b, r, c, z):
+    """Entry (r, c) of complex block b := z."""
+    a[b, r, 0, c] = z.real
+    a[b, r, 1, c] = z.imag
+
+
+@njit(cache=True, inline="always")
+def _swap_real(a, b, r, s):
+    """Exchange rows r and s of real block b (every lane)."""
+    for q in range(LANES):
+        tmp = a[b, r, q]
+        a[b, r, q] = a[b, s, q]
+        a[b, s, q] = tmp
+
+
+@njit(cache=True, inline="always")
+def _swap_complex(a, b, r, s):
+    """Exchange rows r and s of complex block b (every lane of both planes)."""
+    for part in range(2):
+        for q in range(LANES):
+            tmp = a[b, r, part, q]
+            a[b, r, part, q] = a[b, s, part, q]
+            a[b, s, part, q] = tmp
+
+
+# ------------------------------------------------------------------------------------------------
+# Four-lane block rows in LLVM vector arithmetic
+#
+# Numba leaves LLVM's SLP vectoriser off (a miscompilation, numba#8705) and the loop vectoriser
+# does not take loops of four, so the block rows' arithmetic is written here as LLVM IR on
+# <4 x double>: each vector fmul/fadd/fsub rounds every lane as the scalar instruction does (no
+# fast-math flags, so nothing is reassociated or fused), and an expression gives each lane the
+# bits the same expression gives one entry in scalar code.
+
+_V4 = ir.VectorType(ir.DoubleType(), LANES)
+
+
+def _lanes(builder, data, off):
+    """Pointer to the four doubles at element offset ``off`` of ``data``."""
+    return builder.bitcast(builder.gep(data, [off]), _V4.as_pointer())
+
+
+def _load(builder, data, off):
+    return builder.load(_lanes(builder, data, off), align=8)
+
+
+def _store(builder, value, data, off):
+    builder.store(value, _lanes(builder, data, off), align=8)
+
+
+def _splat(builder, x):
+    """x in every lane."""
+    v = builder.insert_element(ir.Constant(_V4, ir.Undefined), x, ir.Constant(ir.IntType(32), 0))
+    return builder.shuffle_vector(v, v, ir.Constant(ir.VectorType(ir.IntType(32), LANES), None))
+
+
+def _at(builder, off, k):
+    """off + k (element offsets, int64)."""
+    return builder.add(off, ir.Constant(ir.IntType(64), k))
+
+
+def _data(context, builder, aryty, ary):
+    return context.make_array(aryty)(context, builder, ary).data
+
+
+def _cmul(b, xr, xi, yr, yi):
+    """Numba's complex product (a + bi)(c + di) = (ac - bd) + (ad + bc)i, lane by lane."""
+    return b.fsub(b.fmul(xr, yr), b.fmul(xi, yi)), b.fadd(b.fmul(xr, yi), b.fmul(xi, yr))
+
+
+def _fabs(builder, v):
+    """|v| lane by lane (llvm.fabs, as Numba's abs of a float)."""
+    fabs = builder.module.declare_intrinsic("llvm.fabs.v4f64", (), ir.FunctionType(_V4, [_V4]))
+    return builder.call(fabs, [v])
+
+
+def _vmax(builder, acc, v):
+    """Lane by lane max(acc, v) as Numba's max: v where v > acc, else acc (a NaN is skipped)."""
+    return builder.select(builder.fcmp_ordered(">", v, acc), v, acc)
+
+
+def _hmax(builder, acc):
+    """max(0.0, lane 0, ..., lane 3) as Numba's max, lane by lane (the order does not matter: a
+    maximum does not round, and NaNs are skipped)."""
+    out = ir.Constant(ir.DoubleType(), 0.0)
+    for q in range(LANES):
+        x = builder.extract_element(acc, ir.Constant(ir.IntType(32), q))
+        out = builder.select(builder.fcmp_ordered(">", x, out), x, out)
+    return out
+
+
+def _zeros(builder):
+    return ir.Constant(_V4, [0.0] * LANES)
+
+
+def _columns(builder, rows):
+    """The columns 0..2 of three rows of four lanes, each as four lanes (rows 0..2, then 0.0)."""
+    zero = _zeros(builder)
+    i32 = ir.IntType(32)
+    out = []
+    for c in range(3):
+        a = builder.shuffle_vector(
+            rows[0], rows[1], ir.Constant(ir.VectorType(i32, 4), [c, 4 + c, c, c])
+        )
+        z = builder.shuffle_vector(rows[2], zero, ir.Constant(ir.VectorType(i32, 4), [c, 4, c, c]))
+        out.append(builder.shuffle_vector(a, z, ir.Constant(ir.VectorType(i32, 4), [0, 1, 4, 5])))
+    return out
+
+
+_ROW_R = 4  # a real block's row stride (elements)
+_BLOCK_R = 12
+_ROW_C = 8  # a complex block's row stride: the real plane, then the imaginary plane
+_BLOCK_C = 24
+
+
+@intrinsic
+def _update_block_real(typingctx, a, tb, ue, l0, l1, l2, l3, l4, l5, l6, l7, l8):
+    """Block tb -= L U of the real Schur update, row by row on whole rows: row r of tb minus
+    (l_r0 U_0 + l_r1 U_1) + l_r2 U_2 (U_s: row s of block ue; l: the column panel block, row
+    major)."""
+    sig = types.void(a, tb, ue, *([types.float64] * 9))
+
+    def codegen(context, builder, sig, args):
+        data = _data(context, builder, sig.args[0], args[0])
+        t0 = builder.mul(args[1], ir.Constant(ir.IntType(64), _BLOCK_R))
+        u0 = builder.mul(args[2], ir.Constant(ir.IntType(64), _BLOCK_R))
+        u = [_load(builder, data, _at(builder, u0, _ROW_R * s)) for s in range(3)]
+        for r in range(3):
+            lr = [_splat(builder, x) for x in args[3 + 3 * r : 6 + 3 * r]]
+            off = _at(builder, t0, _ROW_R * r)
+            acc = builder.fadd(builder.fmul(lr[0], u[0]), builder.fmul(lr[1], u[1]))
+            acc = builder.fadd(acc, builder.fmul(lr[2], u[2]))
+            _store(builder, builder.fsub(_load(builder, data, off), acc), data, off)
+        return context.get_dummy_value()
+
+    return sig, codegen
+
+
+_V8 = ir.VectorType(ir.DoubleType(), 2 * LANES)
+
+
+@intrinsic
+def _update_blocks_complex(typingctx, a, tgt, t, lo, hi, n, le):
+    """The complex Schur update of every target of one column panel block le: for eb in
+    [lo, hi), block tgt[t + eb - lo] -= L U (U: block n + eb), a row's two planes in one
+    eight-lane register (AVX-512). L's entries are broadcast once, before the loop over the
+    targets; each product is Numba's complex product lane by lane: with U's row (ur | ui) and
+    the row with its planes swapped (ui | ur), lr (ur | ui) -/+ li (ui | ur) gives
+    (lr ur - li ui | lr ui + li ur), the difference taken in the real lanes and the sum in the
+    imaginary ones; the sums left to right as :func:`_update_block_real`'s."""
+    sig = types.void(a, tgt, t, lo, hi, n, le)
+
+    def codegen(context, builder, sig, args):
+        b = builder
+        i64, i32 = ir.IntType(64), ir.IntType(32)
+        data = _data(context, b, sig.args[0], args[0])
+        tgd = _data(context, b, sig.args[1], args[1])
+        l0 = b.mul(args[6], ir.Constant(i64, _BLOCK_C))
+        zero = ir.Constant(ir.VectorType(i32, 2 * LANES), None)
+
+        def splat8(x):
+            v = b.insert_element(ir.Constant(_V8, ir.Undefined), x, ir.Constant(i32, 0))
+            return b.shuffle_vector(v, v, zero)
+
+        def ptr8(off):
+            return b.bitcast(b.gep(data, [off]), _V8.as_pointer())
+
+        lre = [[splat8(b.load(b.gep(data, [_at(b, l0, _ROW_C * r + s)]))) for s in range(3)]
+               for r in range(3)]  # fmt: skip
+        lim = [[splat8(b.load(b.gep(data, [_at(b, l0, _ROW_C * r + LANES + s)])))
+                for s in range(3)] for r in range(3)]  # fmt: skip
+        swap = ir.Constant(ir.VectorType(i32, 2 * LANES), [4, 5, 6, 7, 0, 1, 2, 3])
+        real_lanes = ir.Constant(ir.VectorType(ir.IntType(1), 2 * LANES), [1] * 4 + [0] * 4)
+        with cgutils.for_range(b, b.sub(args[4], args[3])) as loop:
+            eb = b.add(args[3], loop.index)
+            tb = b.load(b.gep(tgd, [b.add(args[2], loop.index)]))
+            u0 = b.mul(b.add(args[5], eb), ir.Constant(i64, _BLOCK_C))
+            t0 = b.mul(tb, ir.Constant(i64, _BLOCK_C))
+            us = [b.load(ptr8(_at(b, u0, _ROW_C * s)), align=8) for s in range(3)]
+            sw = [b.shuffle_vector(u, u, swap) for u in us]
+            for r in range(3):
+                prods = []
+                for s in range(3):
+                    pp, qq = b.fmul(lre[r][s], us[s]), b.fmul(lim[r][s], sw[s])
+                    prods.append(b.select(real_lanes, b.fsub(pp, qq), b.fadd(pp, qq)))
+                acc = b.fadd(b.fadd(prods[0], prods[1]), prods[2])
+                ptr = ptr8(_at(b, t0, _ROW_C * r))
+                b.store(b.fsub(b.load(ptr, align=8), acc), ptr, align=8)
+        return context.get_dummy_value()
+
+    return sig, codegen
+
+
+@intrinsic
+def _row_panel_real(typingctx, a, ue, d10, d20, d21, t, te):
+    """Rows 1 and 2 of block ue := L^-1 of its rows (after the pivots' swaps), on whole rows:
+    a1 = b1 - d10 a0, a2 = b2 - (d20 a0 + d21 a1), and the finished block transposed into block
+    te of t (for the solves); returns the block's largest magnitude (the pad lane's is 0 or a
+    NaN, which the maximum skips)."""
+    sig = types.float64(a, ue, d10, d20, d21, t, te)
+
+    def codegen(context, builder, sig, args):
+        b = builder
+        data = _data(context, b, sig.args[0], args[0])
+        u0 = b.mul(args[1], ir.Constant(ir.IntType(64), _BLOCK_R))
+        a0, b1, b2 = (_load(b, data, _at(b, u0, _ROW_R * s)) for s in range(3))
+        d10, d20, d21 = (_splat(b, x) for x in args[2:5])
+        a1 = b.fsub(b1, b.fmul(d10, a0))
+        a2 = b.fsub(b2, b.fadd(b.fmul(d20, a0), b.fmul(d21, a1)))
+        _store(b, a1, data, _at(b, u0, _ROW_R))
+        _store(b, a2, data, _at(b, u0, 2 * _ROW_R))
+        td = _data(context, b, sig.args[5], args[5])
+        t0 = b.mul(args[6], ir.Constant(ir.IntType(64), _BLOCK_R))
+        for c, col in enumerate(_columns(b, (a0, a1, a2))):
+            _store(b, col, td, _at(b, t0, _ROW_R * c))
+        acc = _zeros(b)
+        for v in (a0, a1, a2):
+            acc = _vmax(b, acc, _fabs(b, v))
+        return _hmax(b, acc)
+
+    return sig, codegen
+
+
+@intrinsic
+def _row_panel_complex(typingctx, a, ue, d10r, d10i, d20r, d20i, d21r, d21i, t, te):
+    """:func:`_row_panel_real` on a complex block's planes (:func:`_cmul`); the magnitude is
+    |re| + |im| (:func:`_mag`)."""
+    sig = types.float64(a, ue, *([types.float64] * 6), t, te)
+
+    def codegen(context, builder, sig, args):
+        b = builder
+        data = _data(context, b, sig.args[0], args[0])
+        u0 = b.mul(args[1], ir.Constant(ir.IntType(64), _BLOCK_C))
+        xr = [_load(b, data, _at(b, u0, _ROW_C * s)) for s in range(3)]
+        xi = [_load(b, data, _at(b, u0, _ROW_C * s + LANES)) for s in range(3)]
+        d = [_splat(b, x) for x in args[2:8]]
+        pr, pi = _cmul(b, d[0], d[1], xr[0], xi[0])
+        a1r, a1i = b.fsub(xr[1], pr), b.fsub(xi[1], pi)
+        qr, qi = _cmul(b, d[2], d[3], xr[0], xi[0])
+        sr, si = _cmul(b, d[4], d[5], a1r, a1i)
+        a2r, a2i = b.fsub(xr[2], b.fadd(qr, sr)), b.fsub(xi[2], b.fadd(qi, si))
+        for s, (vr, vi) in ((1, (a1r, a1i)), (2, (a2r, a2i))):
+            _store(b, vr, data, _at(b, u0, _ROW_C * s))
+            _store(b, vi, data, _at(b, u0, _ROW_C * s + LANES))
+        td = _data(context, b, sig.args[8], args[8])
+        t0 = b.mul(args[9], ir.Constant(ir.IntType(64), _BLOCK_C))
+        for part, rows in ((0, (xr[0], a1r, a2r)), (LANES, (xi[0], a1i, a2i))):
+            for c, col in enumerate(_columns(b, rows)):
+                _store(b, col, td, _at(b, t0, _ROW_C * c + part))
+        acc = _zeros(b)
+        for vr, vi in ((xr[0], xi[0]), (a1r, a1i), (a2r, a2i)):
+            acc = _vmax(b, acc, b.fadd(_fabs(b, vr), _fabs(b, vi)))
+        return _hmax(b, acc)
+
+    return sig, codegen
+
+
+@intrinsic
+def _assemble_real(typingctx, a, kb, cb, blk, inv, shift, diag):
+    """Block blk of S := -C - K inv (+ shift on the diagonal where ``diag``), on whole rows (K's
+    and C's pads are 0), as the scalar ``-c - k * inv``; returns the block's largest |entry|."""
+    sig = types.float64(a, kb, cb, blk, inv, shift, diag)
+
+    def codegen(context, builder, sig, args):
+        b = builder
+        data, kd, cd = (_data(context, b, t, x) for t, x in zip(sig.args[:3], args[:3]))
+        o = b.mul(args[3], ir.Constant(ir.IntType(64), _BLOCK_R))
+        inv, sh = _splat(b, args[4]), _splat(b, args[5])
+        neg0 = ir.Constant(_V4, [-0.0] * LANES)
+        acc = _zeros(b)
+        for r in range(3):
+            off = _at(b, o, _ROW_R * r)
+            v = b.fsub(b.fsub(neg0, _load(b, cd, off)), b.fmul(_load(b, kd, off), inv))
+            on = b.fadd(v, sh)  # the diagonal entry's lane r gets val + shift
+            lane = ir.Constant(
+                ir.VectorType(ir.IntType(32), LANES),
+                [q + (LANES if q == r else 0) for q in range(LANES)],
+            )
+            v = b.select(args[6], b.shuffle_vector(v, on, lane), v)
+            _store(b, v, data, off)
+            acc = _vmax(b, acc, _fabs(b, v))
+        return _hmax(b, acc)
+
+    return sig, codegen
+
+
+@intrinsic
+def _assemble_complex(typingctx, a, kb, cb, blk, inv_re, inv_im, shift_re, shift_im, diag):
+    """:func:`_assemble_real` into a complex block's planes, the real K and C promoted to complex
+    as Numba promotes them (imaginary part 0.0): re = -c - (k ir - 0 ii), im = 0 - (k ii + 0 ir);
+    the magnitude is |re| + |im|."""
+    sig = types.float64(a, kb, cb, blk, inv_re, inv_im, shift_re, shift_im, diag)
+
+    def codegen(context, builder, sig, args):
+        b = builder
+        data, kd, cd = (_data(context, b, t, x) for t, x in zip(sig.args[:3], args[:3]))
+        o = b.mul(args[3], ir.Constant(ir.IntType(64), _BLOCK_C))
+        ko = b.mul(args[3], ir.Constant(ir.IntType(64), _BLOCK_R))
+        ir_, ii_, sr, si = (_splat(b, x) for x in args[4:8])
+        neg0 = ir.Constant(_V4, [-0.0] * LANES)
+        zero = _zeros(b)
+        acc = _zeros(b)
+        for r in range(3):
+            kv, cv = _load(b, kd, _at(b, ko, _ROW_R * r)), _load(b, cd, _at(b, ko, _ROW_R * r))
+            pr, pi = _cmul(b, kv, zero, ir_, ii_)
+            re = b.fsub(b.fsub(neg0, cv), pr)
+            im = b.fsub(zero, pi)
+            lane = ir.Constant(
+                ir.VectorType(ir.IntType(32), LANES),
+                [q + (LANES if q == r else 0) for q in range(LANES)],
+            )
+            re = b.select(args[8], b.shuffle_vector(re, b.fadd(re, sr), lane), re)
+            im = b.select(args[8], b.shuffle_vector(im, b.fadd(im, si), lane), im)
+            _store(b, re, data, _at(b, o, _ROW_C * r))
+            _store(b, im, data, _at(b, o, _ROW_C * r + LANES))
+            acc = _vmax(b, acc, b.fadd(_fabs(b, re), _fabs(b, im)))
+        return _hmax(b, acc)
+
+    return sig, codegen
+
+
+@intrinsic
+def _combine_real(typingctx, w, i, t, tb, x0, x1, x2):
+    """Row i of w (four lanes) -= (T_0 x0 + T_1 x1) + T_2 x2, T_c: row c of real block tb of t
+    (a transposed panel, or K's transposed block: its rows are the columns); the dot product
+    of the scalar code for each of the three rows at once."""
+    sig = types.void(w, i, t, tb, x0, x1, x2)
+
+    def codegen(context, builder, sig, args):
+        b = builder
+        wd, td = _data(context, b, sig.args[0], args[0]), _data(context, b, sig.args[2], args[2])
+        wo = b.mul(args[1], ir.Constant(ir.IntType(64), LANES))
+        to = b.mul(args[3], ir.Constant(ir.IntType(64), _BLOCK_R))
+        x = [_splat(b, v) for v in args[4:7]]
+        tr = [_load(b, td, _at(b, to, _ROW_R * c)) for c in range(3)]
+        acc = b.fadd(b.fadd(b.fmul(tr[0], x[0]), b.fmul(tr[1], x[1])), b.fmul(tr[2], x[2]))
+        _store(b, b.fsub(_load(b, wd, wo), acc), wd, wo)
+        return context.get_dummy_value()
+
+    return sig, codegen
+
+
+@intrinsic
+def _combine_complex(typingctx, w, i, t, tb, x0r, x0i, x1r, x1i, x2r, x2i):
+    """:func:`_combine_real` on complex planes (w: (n, 2, 4), t: complex blocks), each product
+    by :func:`_cmul`, the sums part by part."""
+    sig = types.void(w, i, t, tb, *([types.float64] * 6))
+
+    def codegen(context, builder, sig, args):
+        b = builder
+        wd, td = _data(context, b, sig.args[0], args[0]), _data(context, b, sig.args[2], args[2])
+        wo = b.mul(args[1], ir.Constant(ir.IntType(64), 2 * LANES))
+        to = b.mul(args[3], ir.Constant(ir.IntType(64), _BLOCK_C))
+        x = [_splat(b, v) for v in args[4:10]]
+        p = []
+        for c in range(3):
+            tr = _load(b, td, _at(b, to, _ROW_C * c))
+            ti = _load(b, td, _at(b, to, _ROW_C * c + LANES))
+            p.append(_cmul(b, tr, ti, x[2 * c], x[2 * c + 1]))
+        sr = b.fadd(b.fadd(p[0][0], p[1][0]), p[2][0])
+        si = b.fadd(b.fadd(p[0][1], p[1][1]), p[2][1])
+        wi = _at(b, wo, LANES)
+        _store(b, b.fsub(_load(b, wd, wo), sr), wd, wo)
+        _store(b, b.fsub(_load(b, wd, wi), si), wd, wi)
+        return context.get_dummy_value()
+
+    return sig, codegen
+
+
+@intrinsic
+def _k_times_pair(typingctx, wr, wc, kt, krptr, krblk, bcol, f_real, f_cplx):
+    """K r of the paired solve's right-hand sides, row of nodes by row of nodes, the three sums
+    (K f_real, K Re f_cplx, K Im f_cplx) in vector registers across a row's blocks: node k's
+    rows into wr[k] and the planes of wc[k]. Each block adds (K_0 r_0 + K_1 r_1) + K_2 r_2
+    (K_c: column c of the block, from K's transposed blocks ``kt``), starting from 0.0, as the
+    scalar ``a += k0 r0 + k1 r1 + k2 r2``."""
+    sig = types.void(wr, wc, kt, krptr, krblk, bcol, f_real, f_cplx)
+
+    def codegen(context, builder, sig, args):
+        b = builder
+        i64 = ir.IntType(64)
+        wrd, wcd, ktd, kpd, kbd, bcd, frd, fcd = (
+            _data(context, b, t, x) for t, x in zip(sig.args, args)
+        )
+        fcd = b.bitcast(fcd, ir.DoubleType().as_pointer())  # (re, im) pairs
+        shape = cgutils.unpack_tuple(b, context.make_array(sig.args[3])(context, b, args[3]).shape)
+        rows = b.sub(shape[0], ir.Constant(i64, 1))
+        accs = [cgutils.alloca_once(b, _V4) for _ in range(3)]
+        with cgutils.for_range(b, rows) as outer:
+            k = outer.index
+            lo = b.load(b.gep(kpd, [k]))
+            hi = b.load(b.gep(kpd, [b.add(k, ir.Constant(i64, 1))]))
+            for acc in accs:
+                b.store(_zeros(b), acc)
+            with cgutils.for_range(b, b.sub(hi, lo)) as inner:
+                blk = b.load(b.gep(kbd, [b.add(lo, inner.index)]))
+                c3 = b.mul(b.load(b.gep(bcd, [blk])), ir.Constant(i64, 3))
+                t0 = b.mul(blk, ir.Constant(i64, _BLOCK_R))
+                kc = [_load(b, ktd, _at(b, t0, _ROW_R * c)) for c in range(3)]
+                xs = (
+                    [b.load(b.gep(frd, [_at(b, c3, c)])) for c in range(3)],
+                    [b.load(b.gep(fcd, [b.shl(_at(b, c3, c), ir.Constant(i64, 1))]))
+                     for c in range(3)],
+                    [b.load(b.gep(fcd, [_at(b, b.shl(_at(b, c3, c), ir.Constant(i64, 1)), 1)]))
+                     for c in range(3)],
+                )  # fmt: skip
+                for acc, x in zip(accs, xs):
+                    x = [_splat(b, v) for v in x]
+                    dot = b.fadd(b.fadd(b.fmul(kc[0], x[0]), b.fmul(kc[1], x[1])),
+                                 b.fmul(kc[2], x[2]))  # fmt: skip
+                    b.store(b.fadd(b.load(acc), dot), acc)
+            wo = b.mul(k, ir.Constant(i64, LANES))
+            _store(b, b.load(accs[0]), wrd, wo)
+            wo = b.mul(k, ir.Constant(i64, 2 * LANES))
+            _store(b, b.load(accs[1]), wcd, wo)
+            _store(b, b.load(accs[2]), wcd, _at(b, wo, LANES))
+        return context.get_dummy_value()
+
+    return sig, codegen
+
+
+@intrinsic
+def _column_panel_real(typingctx, a, le, i0, i1, i2, d01, d02, d12, t, te):
+    """Block le := S_ik U^-1 (U: the diagonal block's, with inverse pivots i0, i1, i2), on its
+    columns, three rows at once: y0 = l0 i0, y1 = (l1 - y0 d01) i1, y2 = (l2 - y0 d02 - y1 d12) i2
+    as the scalar code row by row; the block back in rows and its columns into block te of t
+    (for the solves); returns the block's largest magnitude."""
+    sig = types.float64(a, le, i0, i1, i2, d01, d02, d12, t, te)
+
+    def codegen(context, builder, sig, args):
+        b = builder
+        data, td = _data(context, b, sig.args[0], args[0]), _data(context, b, sig.args[8], args[8])
+        o = b.mul(args[1], ir.Constant(ir.IntType(64), _BLOCK_R))
+        l0, l1, l2 = _columns(b, [_load(b, data, _at(b, o, _ROW_R * r)) for r in range(3)])
+        i0, i1, i2, d01, d02, d12 = (_splat(b, x) for x in args[2:8])
+        y0 = b.fmul(l0, i0)
+        y1 = b.fmul(b.fsub(l1, b.fmul(y0, d01)), i1)
+        y2 = b.fmul(b.fsub(b.fsub(l2, b.fmul(y0, d02)), b.fmul(y1, d12)), i2)
+        t0 = b.mul(args[9], ir.Constant(ir.IntType(64), _BLOCK_R))
+        acc = _zeros(b)
+        for c, y in enumerate((y0, y1, y2)):
+            _store(b, y, td, _at(b, t0, _ROW_R * c))
+            acc = _vmax(b, acc, _fabs(b, y))
+        for r, row in enumerate(_columns(b, (y0, y1, y2))):
+            _store(b, row, data, _at(b, o, _ROW_R * r))
+        return _hmax(b, acc)
+
+    return sig, codegen
+
+
+@intrinsic
+def _column_panel_complex(typingctx, a, le, i0r, i0i, i1r, i1i, i2r, i2i, d01r, d01i, d02r, d02i,
+                          d12r, d12i, t, te):  # fmt: skip
+    """:func:`_column_panel_real` on a complex block's planes, each product by :func:`_cmul`; the
+    magnitude is |re| + |im|."""
+    sig = types.float64(a, le, *([types.float64] * 12), t, te)
+
+    def codegen(context, builder, sig, args):
+        b = builder
+        data, td = (
+            _data(context, b, sig.args[0], args[0]),
+            _data(context, b, sig.args[14], args[14]),
+        )
+        o = b.mul(args[1], ir.Constant(ir.IntType(64), _BLOCK_C))
+        lr = _columns(b, [_load(b, data, _at(b, o, _ROW_C * r)) for r in range(3)])
+        li = _columns(b, [_load(b, data, _at(b, o, _ROW_C * r + LANES)) for r in range(3)])
+        i0, i1, i2, d01, d02, d12 = (
+            (_splat(b, args[2 + 2 * j]), _splat(b, args[3 + 2 * j])) for j in range(6)
+        )
+        y0 = _cmul(b, lr[0], li[0], *i0)
+        p = _cmul(b, *y0, *d01)
+        y1 = _cmul(b, b.fsub(lr[1], p[0]), b.fsub(li[1], p[1]), *i1)
+        p, q = _cmul(b, *y0, *d02), _cmul(b, *y1, *d12)
+        y2r = b.fsub(b.fsub(lr[2], p[0]), q[0])
+        y2i = b.fsub(b.fsub(li[2], p[1]), q[1])
+        y2 = _cmul(b, y2r, y2i, *i2)
+        t0 = b.mul(args[15], ir.Constant(ir.IntType(64), _BLOCK_C))
+        acc = _zeros(b)
+        for c, (yr, yi) in enumerate((y0, y1, y2)):
+            _store(b, yr, td, _at(b, t0, _ROW_C * c))
+            _store(b, yi, td, _at(b, t0, _ROW_C * c + LANES))
+            acc = _vmax(b, acc, b.fadd(_fabs(b, yr), _fabs(b, yi)))
+        for part, ys in ((0, (y0[0], y1[0], y2[0])), (LANES, (y0[1], y1[1], y2[1]))):
+            for r, row in enumerate(_columns(b, ys)):
+                _store(b, row, data, _at(b, o, _ROW_C * r + part))
+        return _hmax(b, acc)
+
+    return sig, codegen
+
+
+@njit(cache=True, inline="always")
+def _sparse_factor_real(shift, st, fac):
+    """LU of the real S = shift I - C - K / shift (K, C: the blocks :func:`_gather_blocks` left
+    in ``fac``) in 3 x 3 node blocks on :func:`elimination_structure`'s filled pattern, into
+    ``fac`` (blocks, pivots, inverse pivots): for each node k in order, its diagonal block P L U
+    with partial pivoting inside the block, its row panel L^-1 P^T S_kj, its column panel
+    S_ik U^-1 and the Schur update S_ij -= S_ik U^-1 L^-1 P^T S_kj. Returns 0, or 1 where a pivot
+    is zero or the growth exceeds :data:`GROWTH_MAX` (the caller then factorises densely).
 
     The growth's maximum is taken over each block as it is finished (the diagonal block after
     its LU, a panel block after its triangular solve: no later step writes them), not in a pass
     over the factors afterwards; a maximum does not round, so it is the same number (a NaN is
-    skipped either way: ``max(m, nan)`` is m). ``hoist`` (a constant at the call site) holds
-    each column panel block in registers across its Schur updates: faster in real arithmetic,
-    slower in complex (register spills), the same numbers (the same operations on every entry)."""
+    skipped either way: ``max(m, nan)`` is m). The blocks' rows are :data:`LANES` wide: the row
+    panel and the Schur update run on whole rows (the pad lane too, which no result reads), each
+    entry by the same operations in the same order as on a 3 x 3 block."""
     perm, rptr, tptr, tgt = st[0], st[1], st[3], st[4]
-    blocks, piv, invd, kb, cb = fac[0], fac[1], fac[2], fac[7], fac[8]
+    blocks, piv, invd, kb, cb, tp = fac[0], fac[1], fac[2], fac[7], fac[8], fac[10]
     n = perm.shape[0]
     n_off = rptr[n]
     inv = 1.0 / shift
     amax = 0.0
-    for b in range(blocks.shape[0]):  # a running maximum per block, then over the blocks:
-        bmax = 0.0  # the same maximum as one running over all entries, a shorter dependent chain
-        for r in range(3):
-            for c in range(3):
-                val = -cb[b, r, c] - kb[b, r, c] * inv
-                if b < n and r == c:
-                    val += shift
-                blocks[b, r, c] = val
-                bmax = max(bmax, _mag(val))
-        amax = max(amax, bmax)
+    for b in range(blocks.shape[0]):  # a maximum per block, then over the blocks: the same
+        amax = max(amax, _assemble_real(blocks, kb, cb, b, inv, shift, b < n))  # as one running
     gmax = 0.0
     for k in range(n):
         for c in range(3):
             p = c
-            big = _mag(blocks[k, c, c])
+            big = abs(blocks[k, c, c])
             for r in range(c + 1, 3):
-                if _mag(blocks[k, r, c]) > big:
-                    big = _mag(blocks[k, r, c])
+                if abs(blocks[k, r, c]) > big:
+                    big = abs(blocks[k, r, c])
                     p = r
             piv[k, c] = p
             if big == 0:
                 return 1
             if p != c:
-                for q in range(3):
-                    tmp = blocks[k, c, q]
-                    blocks[k, c, q] = blocks[k, p, q]
-                    blocks[k, p, q] = tmp
+                _swap_real(blocks, k, c, p)
             rinv = 1.0 / blocks[k, c, c]
             invd[k, c] = rinv
             for r in range(c + 1, 3):
@@ -1003,124 +1498,217 @@ def _sparse_factor(shift, st, fac, hoist):
         bmax = 0.0
         for r in range(3):
             for c in range(3):
-                bmax = max(bmax, _mag(blocks[k, r, c]))
+                bmax = max(bmax, abs(blocks[k, r, c]))
         gmax = max(gmax, bmax)
         d01, d02, d12 = blocks[k, 0, 1], blocks[k, 0, 2], blocks[k, 1, 2]
         d10, d20, d21 = blocks[k, 1, 0], blocks[k, 2, 0], blocks[k, 2, 1]
         i0, i1, i2 = invd[k, 0], invd[k, 1], invd[k, 2]
         p0, p1 = piv[k, 0], piv[k, 1]  # piv[k, 2] is 2
         for e in range(rptr[k], rptr[k + 1]):
-            ue = n + e  # row panel: L^-1 P^T S_kj
+            ue = n + e  # row panel: L^-1 P^T S_kj, on whole rows
             if p0 != 0:
-                for q in range(3):
-                    tmp = blocks[ue, 0, q]
-                    blocks[ue, 0, q] = blocks[ue, p0, q]
-                    blocks[ue, p0, q] = tmp
+                _swap_real(blocks, ue, 0, p0)
             if p1 != 1:
-                for q in range(3):
-                    tmp = blocks[ue, 1, q]
-                    blocks[ue, 1, q] = blocks[ue, p1, q]
-                    blocks[ue, p1, q] = tmp
-            bmax = 0.0
-            for q in range(3):
-                a0 = blocks[ue, 0, q]
-                a1 = blocks[ue, 1, q] - d10 * a0
-                a2 = blocks[ue, 2, q] - (d20 * a0 + d21 * a1)
-                blocks[ue, 1, q] = a1
-                blocks[ue, 2, q] = a2
-                bmax = max(bmax, _mag(a0))
-                bmax = max(bmax, _mag(a1))
-                bmax = max(bmax, _mag(a2))
+                _swap_real(blocks, ue, 1, p1)
+            bmax = _row_panel_real(blocks, ue, d10, d20, d21, tp, e)
             le = n + n_off + e  # column panel: S_ik U^-1
-            for r in range(3):
-                y0 = blocks[le, r, 0] * i0
-                y1 = (blocks[le, r, 1] - y0 * d01) * i1
-                y2 = (blocks[le, r, 2] - y0 * d02 - y1 * d12) * i2
-                blocks[le, r, 0], blocks[le, r, 1], blocks[le, r, 2] = y0, y1, y2
-                bmax = max(bmax, _mag(y0))
-                bmax = max(bmax, _mag(y1))
-                bmax = max(bmax, _mag(y2))
-            gmax = max(gmax, bmax)
+            cmax = _column_panel_real(blocks, le, i0, i1, i2, d01, d02, d12, tp, n_off + e)
+            gmax = max(gmax, max(bmax, cmax))
         t = tptr[k]
         for ea in range(rptr[k], rptr[k + 1]):
             le = n + n_off + ea
-            if hoist:
-                l00, l01, l02 = blocks[le, 0, 0], blocks[le, 0, 1], blocks[le, 0, 2]
-                l10, l11, l12 = blocks[le, 1, 0], blocks[le, 1, 1], blocks[le, 1, 2]
-                l20, l21, l22 = blocks[le, 2, 0], blocks[le, 2, 1], blocks[le, 2, 2]
-                for eb in range(rptr[k], rptr[k + 1]):
-                    ue = n + eb
-                    tb = tgt[t]
-                    t += 1
-                    for q in range(3):
-                        u0, u1, u2 = blocks[ue, 0, q], blocks[ue, 1, q], blocks[ue, 2, q]
-                        blocks[tb, 0, q] -= l00 * u0 + l01 * u1 + l02 * u2
-                        blocks[tb, 1, q] -= l10 * u0 + l11 * u1 + l12 * u2
-                        blocks[tb, 2, q] -= l20 * u0 + l21 * u1 + l22 * u2
-            else:
-                for eb in range(rptr[k], rptr[k + 1]):
-                    ue = n + eb
-                    tb = tgt[t]
-                    t += 1
-                    for r in range(3):
-                        l0, l1, l2 = blocks[le, r, 0], blocks[le, r, 1], blocks[le, r, 2]
-                        for q in range(3):
-                            blocks[tb, r, q] -= (
-                                l0 * blocks[ue, 0, q]
-                                + l1 * blocks[ue, 1, q]
-                                + l2 * blocks[ue, 2, q]
-                            )
+            l00, l01, l02 = blocks[le, 0, 0], blocks[le, 0, 1], blocks[le, 0, 2]
+            l10, l11, l12 = blocks[le, 1, 0], blocks[le, 1, 1], blocks[le, 1, 2]
+            l20, l21, l22 = blocks[le, 2, 0], blocks[le, 2, 1], blocks[le, 2, 2]
+            for eb in range(rptr[k], rptr[k + 1]):
+                ue = n + eb
+                tb = tgt[t]
+                t += 1
+                _update_block_real(blocks, tb, ue, l00, l01, l02, l10, l11, l12, l20, l21, l22)
     if not gmax <= GROWTH_MAX * amax:
         return 1
     return 0
 
 
 @njit(cache=True, inline="always")
-def _sparse_substitute(st, fac, w):
-    """Solve with :func:`_sparse_factor`'s factors, in place on w (elimination order, 3 per
-    node)."""
+def _sparse_factor_complex(shift, st, fac):
+    """:func:`_sparse_factor_real` in complex arithmetic, on the blocks' planes: the diagonal
+    block, its pivots (three complex divisions) and the column panel by complex numbers read
+    from and written to the planes, the row panel and the Schur update four lanes at a time in
+    real arithmetic that spells out Numba's complex product, (a + bi)(c + di) = (ac - bd) +
+    (ad + bc)i with no fused multiply-add (no fast-math), and complex sums part by part: each
+    entry gets the bits the complex expression gives it. The assembly of S spells out the
+    promotion of K's and C's real entries to complex (imaginary part 0.0) the same way."""
+    perm, rptr, tptr, tgt = st[0], st[1], st[3], st[4]
+    blocks, piv, invd, kb, cb, tp = fac[0], fac[1], fac[2], fac[7], fac[8], fac[10]
+    n = perm.shape[0]
+    n_off = rptr[n]
+    inv = 1.0 / shift
+    inv_r, inv_i, sr, si = inv.real, inv.imag, shift.real, shift.imag
+    amax = 0.0
+    for b in range(blocks.shape[0]):
+        amax = max(amax, _assemble_complex(blocks, kb, cb, b, inv_r, inv_i, sr, si, b < n))
+    gmax = 0.0
+    for k in range(n):
+        for c in range(3):
+            p = c
+            big = _mag(_cget(blocks, k, c, c))
+            for r in range(c + 1, 3):
+                if _mag(_cget(blocks, k, r, c)) > big:
+                    big = _mag(_cget(blocks, k, r, c))
+                    p = r
+            piv[k, c] = p
+            if big == 0:
+                return 1
+            if p != c:
+                _swap_complex(blocks, k, c, p)
+            rinv = 1.0 / _cget(blocks, k, c, c)
+            invd[k, c] = rinv
+            for r in range(c + 1, 3):
+                lr = _cget(blocks, k, r, c) * rinv
+                _cset(blocks, k, r, c, lr)
+                for q in range(c + 1, 3):
+                    _cset(blocks, k, r, q, _cget(blocks, k, r, q) - lr * _cget(blocks, k, c, q))
+        bmax = 0.0
+        for r in range(3):
+            for c in range(3):
+                bmax = max(bmax, _mag(_cget(blocks, k, r, c)))
+        gmax = max(gmax, bmax)
+        d01, d02, d12 = _cget(blocks, k, 0, 1), _cget(blocks, k, 0, 2), _cget(blocks, k, 1, 2)
+        d10, d20, d21 = _cget(blocks, k, 1, 0), _cget(blocks, k, 2, 0), _cget(blocks, k, 2, 1)
+        i0, i1, i2 = invd[k, 0], invd[k, 1], invd[k, 2]
+        p0, p1 = piv[k, 0], piv[k, 1]  # piv[k, 2] is 2
+        for e in range(rptr[k], rptr[k + 1]):
+            ue = n + e  # row panel: L^-1 P^T S_kj, on whole rows
+            if p0 != 0:
+                _swap_complex(blocks, ue, 0, p0)
+            if p1 != 1:
+                _swap_complex(blocks, ue, 1, p1)
+            bmax = _row_panel_complex(
+                blocks, ue, d10.real, d10.imag, d20.real, d20.imag, d21.real, d21.imag, tp, e
+            )
+            le = n + n_off + e  # column panel: S_ik U^-1
+            cmax = _column_panel_complex(
+                blocks, le, i0.real, i0.imag, i1.real, i1.imag, i2.real, i2.imag,
+                d01.real, d01.imag, d02.real, d02.imag, d12.real, d12.imag, tp, n_off + e,
+            )  # fmt: skip
+            gmax = max(gmax, max(bmax, cmax))
+        t = tptr[k]
+        d = rptr[k + 1] - rptr[k]
+        for ea in range(rptr[k], rptr[k + 1]):
+            _update_blocks_complex(blocks, tgt, t, rptr[k], rptr[k + 1], n, n + n_off + ea)
+            t += d
+    if not gmax <= GROWTH_MAX * amax:
+        return 1
+    return 0
+
+
+@njit(cache=True, inline="always")
+def _substitute_real(st, fac, w):
+    """:func:`_sparse_substitute` with :func:`_sparse_factor_real`'s factors: w is (nodes, 4),
+    a node's three entries and a pad; the panels' products with a node's three entries by
+    :func:`_combine_real` on the transposed panels, the diagonal blocks' by scalars."""
     rptr, rcol = st[1], st[2]
-    blocks, piv, invd = fac[0], fac[1], fac[2]
+    blocks, piv, invd, tp = fac[0], fac[1], fac[2], fac[10]
     n = rptr.shape[0] - 1
     n_off = rptr[n]
     for k in range(n):  # forward: the block row's P L, then its column panel
-        k3 = 3 * k
         for c in range(3):
             p = piv[k, c]
             if p != c:
-                tmp = w[k3 + c]
-                w[k3 + c] = w[k3 + p]
-                w[k3 + p] = tmp
-        w[k3 + 1] -= blocks[k, 1, 0] * w[k3]
-        w[k3 + 2] -= blocks[k, 2, 0] * w[k3] + blocks[k, 2, 1] * w[k3 + 1]
-        w0, w1, w2 = w[k3], w[k3 + 1], w[k3 + 2]
+                tmp = w[k, c]
+                w[k, c] = w[k, p]
+                w[k, p] = tmp
+        w[k, 1] -= blocks[k, 1, 0] * w[k, 0]
+        w[k, 2] -= blocks[k, 2, 0] * w[k, 0] + blocks[k, 2, 1] * w[k, 1]
+        w0, w1, w2 = w[k, 0], w[k, 1], w[k, 2]
         for e in range(rptr[k], rptr[k + 1]):
-            le = n + n_off + e
-            i3 = 3 * rcol[e]
-            for r in range(3):
-                w[i3 + r] -= blocks[le, r, 0] * w0 + blocks[le, r, 1] * w1 + blocks[le, r, 2] * w2
+            _combine_real(w, rcol[e], tp, n_off + e, w0, w1, w2)
     for k in range(n - 1, -1, -1):  # backward: the row panel, then the block's U
-        k3 = 3 * k
-        a0, a1, a2 = w[k3], w[k3 + 1], w[k3 + 2]
         for e in range(rptr[k], rptr[k + 1]):
-            ue = n + e
-            j3 = 3 * rcol[e]
-            x0, x1, x2 = w[j3], w[j3 + 1], w[j3 + 2]
-            a0 -= blocks[ue, 0, 0] * x0 + blocks[ue, 0, 1] * x1 + blocks[ue, 0, 2] * x2
-            a1 -= blocks[ue, 1, 0] * x0 + blocks[ue, 1, 1] * x1 + blocks[ue, 1, 2] * x2
-            a2 -= blocks[ue, 2, 0] * x0 + blocks[ue, 2, 1] * x1 + blocks[ue, 2, 2] * x2
+            j = rcol[e]
+            _combine_real(w, k, tp, e, w[j, 0], w[j, 1], w[j, 2])
+        a0, a1, a2 = w[k, 0], w[k, 1], w[k, 2]
         x2 = a2 * invd[k, 2]
         x1 = (a1 - blocks[k, 1, 2] * x2) * invd[k, 1]
         x0 = (a0 - blocks[k, 0, 1] * x1 - blocks[k, 0, 2] * x2) * invd[k, 0]
-        w[k3], w[k3 + 1], w[k3 + 2] = x0, x1, x2
+        w[k, 0], w[k, 1], w[k, 2] = x0, x1, x2
+
+
+@njit(cache=True, inline="always")
+def _wget(w, k, c):
+    """Entry c of node k of a complex solve vector (nodes, 2, 4)."""
+    return complex(w[k, 0, c], w[k, 1, c])
+
+
+@njit(cache=True, inline="always")
+def _wset(w, k, c, z):
+    w[k, 0, c] = z.real
+    w[k, 1, c] = z.imag
+
+
+@njit(cache=True, inline="always")
+def _substitute_complex(st, fac, w):
+    """:func:`_substitute_real` with :func:`_sparse_factor_complex`'s factors, w as planes
+    (nodes, 2, 4): the panels by :func:`_combine_complex`, the diagonal blocks in complex
+    arithmetic."""
+    rptr, rcol = st[1], st[2]
+    blocks, piv, invd, tp = fac[0], fac[1], fac[2], fac[10]
+    n = rptr.shape[0] - 1
+    n_off = rptr[n]
+    for k in range(n):
+        for c in range(3):
+            p = piv[k, c]
+            if p != c:
+                for part in range(2):
+                    tmp = w[k, part, c]
+                    w[k, part, c] = w[k, part, p]
+                    w[k, part, p] = tmp
+        w0 = _wget(w, k, 0)
+        w1 = _wget(w, k, 1) - _cget(blocks, k, 1, 0) * w0
+        w2 = _wget(w, k, 2) - (_cget(blocks, k, 2, 0) * w0 + _cget(blocks, k, 2, 1) * w1)
+        _wset(w, k, 1, w1)
+        _wset(w, k, 2, w2)
+        for e in range(rptr[k], rptr[k + 1]):
+            _combine_complex(
+                w, rcol[e], tp, n_off + e, w0.real, w0.imag, w1.real, w1.imag, w2.real, w2.imag
+            )
+    for k in range(n - 1, -1, -1):
+        for e in range(rptr[k], rptr[k + 1]):
+            j = rcol[e]
+            _combine_complex(
+                w, k, tp, e, w[j, 0, 0], w[j, 1, 0], w[j, 0, 1], w[j, 1, 1], w[j, 0, 2], w[j, 1, 2]
+            )
+        a0, a1, a2 = _wget(w, k, 0), _wget(w, k, 1), _wget(w, k, 2)
+        x2 = a2 * invd[k, 2]
+        x1 = (a1 - _cget(blocks, k, 1, 2) * x2) * invd[k, 1]
+        x0 = (a0 - _cget(blocks, k, 0, 1) * x1 - _cget(blocks, k, 0, 2) * x2) * invd[k, 0]
+        _wset(w, k, 0, x0)
+        _wset(w, k, 1, x1)
+        _wset(w, k, 2, x2)
+
+
+def _sparse_substitute(st, fac, w):
+    """Solve with :func:`_block_factor_real`'s or :func:`_block_factor_complex`'s sparse
+    factors, in place on w (elimination order, a row of :data:`LANES` per node: its three
+    entries and a pad; complex as planes). Compiled code gets the real or the complex
+    substitution by w's rank when it compiles (:func:`_sparse_substitute_kind`)."""
+    (_substitute_complex if w.ndim == 3 else _substitute_real)(st, fac, w)
+
+
+@overload(_sparse_substitute, inline="always")
+def _sparse_substitute_kind(st, fac, w):
+    """:func:`_sparse_substitute` in compiled code: the real or complex substitution by w's
+    rank (real: (nodes, 4); complex: (nodes, 2, 4)), inlined into the caller."""
+    return (_substitute_complex if w.ndim == 3 else _substitute_real).py_func
 
 
 @njit(cache=True)
 def _block_factor_real(kk, cc, shift, st, fac):
-    """:func:`_sparse_factor`, or LAPACK dgetrf of the whole Schur complement where it declines;
-    returns 0 or a positive number if a pivot is zero."""
+    """:func:`_sparse_factor_real`, or LAPACK dgetrf of the whole Schur complement where it
+    declines; returns 0 or a positive number if a pivot is zero."""
     flag = fac[6]
-    if _sparse_factor(shift, st, fac, True) == 0:
+    if _sparse_factor_real(shift, st, fac) == 0:
         flag[0] = 0
         return 0
     flag[0] = 1
@@ -1132,12 +1720,55 @@ def _block_factor_real(kk, cc, shift, st, fac):
 def _block_factor_complex(kk, cc, shift, st, fac):
     """As :func:`_block_factor_real`, complex (zgetrf where the sparse LU declines)."""
     flag = fac[6]
-    if _sparse_factor(shift, st, fac, False) == 0:
+    if _sparse_factor_complex(shift, st, fac) == 0:
         flag[0] = 0
         return 0
     flag[0] = 1
     flag[1] += 1
     return _factor_complex(kk, cc, shift, fac[4], fac[5])
+
+
+def _wput(w, k, c, z):
+    """Entry c of node k of a solve vector := z (real: (nodes, 4); complex: planes (nodes, 2,
+    4)); compiled by w's rank (:func:`_wput_kind`)."""
+    if w.ndim == 3:
+        w[k, 0, c], w[k, 1, c] = z.real, z.imag
+    else:
+        w[k, c] = z
+
+
+def _wtake(w, k, c):
+    """Entry c of node k of a solve vector (as :func:`_wput`)."""
+    return complex(w[k, 0, c], w[k, 1, c]) if w.ndim == 3 else w[k, c]
+
+
+def _wput_c(w, k, c, z):
+    w[k, 0, c] = z.real
+    w[k, 1, c] = z.imag
+
+
+def _wput_r(w, k, c, z):
+    w[k, c] = z
+
+
+@overload(_wput, inline="always")
+def _wput_kind(w, k, c, z):
+    """:func:`_wput` in compiled code."""
+    return _wput_c if w.ndim == 3 else _wput_r
+
+
+def _wtake_c(w, k, c):
+    return complex(w[k, 0, c], w[k, 1, c])
+
+
+def _wtake_r(w, k, c):
+    return w[k, c]
+
+
+@overload(_wtake, inline="always")
+def _wtake_kind(w, k, c):
+    """:func:`_wtake` in compiled code."""
+    return _wtake_c if w.ndim == 3 else _wtake_r
 
 
 @njit(cache=True, inline="always")
@@ -1149,7 +1780,7 @@ def _block_solve(kk, st, fac, shift, rhs_vec, out):
         return
     perm, bcol, krptr, krblk = st[0], st[6], st[10], st[11]
     w, kb = fac[3], fac[7]
-    half = w.shape[0]
+    half = 3 * w.shape[0]
     inv = 1.0 / shift
     zero = rhs_vec[0] * 0.0
     for k in range(perm.shape[0]):  # K r row by row (elimination order), in three registers
@@ -1162,13 +1793,13 @@ def _block_solve(kk, st, fac, shift, rhs_vec, out):
             a1 += kb[b, 1, 0] * r0 + kb[b, 1, 1] * r1 + kb[b, 1, 2] * r2
             a2 += kb[b, 2, 0] * r0 + kb[b, 2, 1] * r1 + kb[b, 2, 2] * r2
         g3 = half + 3 * perm[k]
-        w[3 * k] = rhs_vec[g3] + a0 * inv
-        w[3 * k + 1] = rhs_vec[g3 + 1] + a1 * inv
-        w[3 * k + 2] = rhs_vec[g3 + 2] + a2 * inv
+        _wput(w, k, 0, rhs_vec[g3] + a0 * inv)
+        _wput(w, k, 1, rhs_vec[g3 + 1] + a1 * inv)
+        _wput(w, k, 2, rhs_vec[g3 + 2] + a2 * inv)
     _sparse_substitute(st, fac, w)
     for k in range(perm.shape[0]):
         for c in range(3):
-            out[half + 3 * perm[k] + c] = w[3 * k + c]
+            out[half + 3 * perm[k] + c] = _wtake(w, k, c)
     for a in range(half):
         out[a] = (rhs_vec[a] + out[half + a]) * inv
 
@@ -1177,52 +1808,32 @@ def _block_solve(kk, st, fac, shift, rhs_vec, out):
 def _block_solve_pair(kk, st, fac_r, fac_c, m_real, m_cplx, f_real, f_cplx, dw_real, dw_cplx):
     """:func:`_block_solve` of a Newton iteration's real and complex systems at once: K r of both
     from one pass over K's blocks, in real arithmetic (K is real: the real and imaginary parts
-    of K f_cplx are K times each, the same numbers as the complex products), then the two
-    substitutions. The same numbers as the two calls."""
+    of K f_cplx are K times each, the same numbers as the complex products), three rows at a
+    time from K's transposed blocks (:func:`_k_times_pair`), then the two substitutions. The
+    same numbers as the two calls."""
     if fac_r[6][0] != 0 or fac_c[6][0] != 0:
         _block_solve(kk, st, fac_r, m_real, f_real, dw_real)
         _block_solve(kk, st, fac_c, m_cplx, f_cplx, dw_cplx)
         return
     perm, bcol, krptr, krblk = st[0], st[6], st[10], st[11]
-    wr, wc, kb = fac_r[3], fac_c[3], fac_r[7]
-    half = wr.shape[0]
+    wr, wc, kt = fac_r[3], fac_c[3], fac_r[9]
+    half = 3 * wr.shape[0]
     inv_r = 1.0 / m_real
     inv_c = 1.0 / m_cplx
+    _k_times_pair(wr, wc, kt, krptr, krblk, bcol, f_real, f_cplx)
     for k in range(perm.shape[0]):
-        a0, a1, a2 = 0.0, 0.0, 0.0
-        p0, p1, p2 = 0.0, 0.0, 0.0
-        q0, q1, q2 = 0.0, 0.0, 0.0
-        for idx in range(krptr[k], krptr[k + 1]):
-            b = krblk[idx]
-            c3 = 3 * bcol[b]
-            r0, r1, r2 = f_real[c3], f_real[c3 + 1], f_real[c3 + 2]
-            u0, u1, u2 = f_cplx[c3].real, f_cplx[c3 + 1].real, f_cplx[c3 + 2].real
-            v0, v1, v2 = f_cplx[c3].imag, f_cplx[c3 + 1].imag, f_cplx[c3 + 2].imag
-            k00, k01, k02 = kb[b, 0, 0], kb[b, 0, 1], kb[b, 0, 2]
-            k10, k11, k12 = kb[b, 1, 0], kb[b, 1, 1], kb[b, 1, 2]
-            k20, k21, k22 = kb[b, 2, 0], kb[b, 2, 1], kb[b, 2, 2]
-            a0 += k00 * r0 + k01 * r1 + k02 * r2
-            a1 += k10 * r0 + k11 * r1 + k12 * r2
-            a2 += k20 * r0 + k21 * r1 + k22 * r2
-            p0 += k00 * u0 + k01 * u1 + k02 * u2
-            p1 += k10 * u0 + k11 * u1 + k12 * u2
-            p2 += k20 * u0 + k21 * u1 + k22 * u2
-            q0 += k00 * v0 + k01 * v1 + k02 * v2
-            q1 += k10 * v0 + k11 * v1 + k12 * v2
-            q2 += k20 * v0 + k21 * v1 + k22 * v2
         g3 = half + 3 * perm[k]
-        wr[3 * k] = f_real[g3] + a0 * inv_r
-        wr[3 * k + 1] = f_real[g3 + 1] + a1 * inv_r
-        wr[3 * k + 2] = f_real[g3 + 2] + a2 * inv_r
-        wc[3 * k] = f_cplx[g3] + complex(p0, q0) * inv_c
-        wc[3 * k + 1] = f_cplx[g3 + 1] + complex(p1, q1) * inv_c
-        wc[3 * k + 2] = f_cplx[g3 + 2] + complex(p2, q2) * inv_c
-    _sparse_substitute(st, fac_r, wr)
-    _sparse_substitute(st, fac_c, wc)
+        for c in range(3):
+            wr[k, c] = f_real[g3 + c] + wr[k, c] * inv_r
+            z = f_cplx[g3 + c] + complex(wc[k, 0, c], wc[k, 1, c]) * inv_c
+            wc[k, 0, c] = z.real
+            wc[k, 1, c] = z.imag
+    _substitute_real(st, fac_r, wr)
+    _substitute_complex(st, fac_c, wc)
     for k in range(perm.shape[0]):
         for c in range(3):
-            dw_real[half + 3 * perm[k] + c] = wr[3 * k + c]
-            dw_cplx[half + 3 * perm[k] + c] = wc[3 * k + c]
+            dw_real[half + 3 * perm[k] + c] = wr[k, c]
+            dw_cplx[half + 3 * perm[k] + c] = complex(wc[k, 0, c], wc[k, 1, c])
     for a in range(half):
         dw_real[a] = (f_real[a] + dw_real[half + a]) * inv_r
         dw_cplx[a] = (f_cplx[a] + dw_cplx[half + a]) * inv_c
@@ -1231,16 +1842,17 @@ def _block_solve_pair(kk, st, fac_r, fac_c, m_real, m_cplx, f_real, f_cplx, dw_r
 @njit(cache=True)
 def _gather_blocks(kk, cc, st, fac):
     """Copy K's and C's 3 x 3 node blocks on the factors' pattern into ``fac`` (one contiguous
-    array each), where :func:`_sparse_factor` and :func:`_block_solve` read them: gathered once
+    array each), where :func:`_sparse_factor_real` and :func:`_block_solve` read them: gathered once
     per Jacobian instead of read from the (3N)^2 blocks at every factorisation and solve."""
     brow, bcol = st[5], st[6]
-    kb, cb = fac[7], fac[8]
+    kb, cb, kt = fac[7], fac[8], fac[9]
     for b in range(kb.shape[0]):
         r0, c0 = 3 * brow[b], 3 * bcol[b]
         for r in range(3):
             for c in range(3):
                 kb[b, r, c] = kk[r0 + r, c0 + c]
                 cb[b, r, c] = cc[r0 + r, c0 + c]
+                kt[b, c, r] = kk[r0 + r, c0 + c]
 
 
 @njit(cache=True)
@@ -1269,23 +1881,28 @@ def _newton_solve(kk, lu, piv, st, fac, shift, rhs_vec, out):
 
 def _block_storage(st: tuple, dtype, kc: tuple | None = None) -> tuple:
     """Work arrays of :func:`_block_factor_real` / :func:`_block_factor_complex` for a structure
-    (blocks, pivots, inverse pivots, a solve's vector, the dense fallback's LU and pivots, and
-    [dense fallback in use, fallbacks so far], K's and C's blocks); size 0 for the dense path.
-    ``kc``: K's and C's blocks to share (another storage's [7:9]) instead of new ones."""
+    (blocks, pivots, inverse pivots, a solve's vector, the dense fallback's LU and pivots,
+    [dense fallback in use, fallbacks so far], K's and C's blocks, K's blocks transposed, the
+    panels transposed); size 0 for the dense path. Blocks and the solve's vector have rows of
+    :data:`LANES` doubles, complex ones as a real and an imaginary plane. ``kc``: K's and C's
+    blocks to share (another storage's [7:10]) instead of new ones."""
     n = st[0].shape[0]
-    n_blocks = n + 2 * (int(st[1][-1]) if n else 0)
+    n_off = int(st[1][-1]) if n else 0
+    n_blocks = n + 2 * n_off
     m = 3 * n
-    if kc is None:
-        kc = (np.zeros((n_blocks, 3, 3)), np.zeros((n_blocks, 3, 3)))
+    if kc is None:  # pads stay 0
+        kc = tuple(np.zeros((n_blocks, 3, LANES)) for _ in range(3))
+    planes = (2,) if np.dtype(dtype).kind == "c" else ()
     return (
-        np.zeros((n_blocks, 3, 3), dtype),
+        np.zeros((n_blocks, 3, *planes, LANES)),
         np.zeros((n, 3), np.int64),
         np.zeros((n, 3), dtype),
-        np.zeros(m, dtype),
+        np.zeros((n, *planes, LANES)),
         np.empty((m, m), dtype),
         np.empty(m, np.int32),
         np.zeros(2, np.int64),
         *kc,
+        np.zeros((2 * n_off, 3, *planes, LANES)),
     )
 
 
@@ -1294,7 +1911,7 @@ def factor_storage(st: tuple) -> tuple:
     structure, sharing one copy of K's and C's blocks: :func:`_jacobian` gathers them once, and
     the loop's working set is smaller by that copy (19 kB on the paper's tensegrity)."""
     fac_r = _block_storage(st, np.float64)
-    return fac_r, _block_storage(st, np.complex128, fac_r[7:9])
+    return fac_r, _block_storage(st, np.complex128, fac_r[7:10])
 
 
 # ------------------------------------------------------------------------------------------------
