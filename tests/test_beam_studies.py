@@ -151,7 +151,7 @@ def test_fused_stage_rhs_and_paired_solves_are_the_separate_calls_bit_for_bit(se
         params = kernels.kernel_params(net, scen.obstacles(), scen.gravity)
         rng = np.random.default_rng(2)
         z = 1e-4 * rng.standard_normal((3, y.size))
-        fused, scratch = np.empty((3, y.size)), np.empty((3, y.size))
+        fused, scratch = np.empty((3, y.size)), kernels.stage_scratch(y.size)
         totals = kernels.rhs_stages(params[28], y, z, scratch, fused)
         for i in range(3):
             one = np.empty_like(y)

@@ -139,7 +139,7 @@ def _sparse_profile(params, y, kk, cc, st, h, ex) -> dict:
     fac_r, fac_c = kernels.factor_storage(st)  # as the solve makes them
     b_r, b_c = np.ones(2 * n3), np.ones(2 * n3, complex)
     o_r, o_c = np.empty(2 * n3), np.empty(2 * n3, complex)
-    z, ys, fs = np.zeros((3, y.size)), np.empty((3, y.size)), np.empty((3, y.size))
+    z, ys, fs = np.zeros((3, y.size)), kernels.stage_scratch(y.size), np.empty((3, y.size))
     dy = np.empty_like(y)
     jac = (params, y, kk, cc, st, fac_r, fac_c)
     _rep_jacobian(*jac, 1)
@@ -193,7 +193,7 @@ def _dense_profile(params, y, kk, cc, st, h, ex) -> dict:
     o_r, o_c = np.empty(2 * n3), np.empty(2 * n3, complex)
     lu_r, lu_c = np.empty((n3, n3)), np.empty((n3, n3), complex)
     piv = np.empty(n3, np.int32)
-    z, ys, fs = np.zeros((3, y.size)), np.empty((3, y.size)), np.empty((3, y.size))
+    z, ys, fs = np.zeros((3, y.size)), kernels.stage_scratch(y.size), np.empty((3, y.size))
     dy = np.empty_like(y)
     kernels.jacobian_blocks(params, y, 1e-6, kk, cc)
     kernels._factor_real(kk, cc, mu_r, lu_r, piv)

@@ -298,7 +298,7 @@ def law_stress(p, m, eps):
     return _law_stress(pk[6], pk[7], pk[8], m, eps)
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _law_stress(curve, lawset, hist, m, eps):
     """:func:`law_stress` on the packed arrays (p[28][6:9]: curve, settings, history)."""
     if hist[1, m] > 0.0 or eps <= 0.0 or eps >= lawset[1]:  # broken, slack, at its break strain
@@ -316,7 +316,7 @@ def _law_stress(curve, lawset, hist, m, eps):
     return _backbone(e, s, eps)
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _backbone(e, s, eps):
     """The loading curve (forces.law_backbone) at eps > 0: (sigma, slope)."""
     k = 0
@@ -446,72 +446,99 @@ def _obstacles_and_masses(pk, y, dy):
     return total
 
 
+def stage_scratch(n: int) -> np.ndarray:
+    """:func:`rhs_stages`' scratch for n unknowns: the three stage states and their right-hand
+    sides on four lanes, (2, n, 4)."""
+    return np.empty((2, n, LANES))
+
+
 @njit(cache=True, inline="always")
-def rhs_stages(pk, y, z, ystage, out):
-    """:func:`rhs_packed` of the three Radau stages y + z[i] into out[i] (ystage: (3, n) scratch
-    for the stage states), the members and joints of all three in one pass (their index loads
-    shared, three independent chains of square roots and divisions in flight); the same numbers
-    as three calls. Returns (the stages' acceleration sums)."""
-    mint, mflt, jint, jflt, _, _, curve, lawset, hist = pk
+def rhs_stages(pk, y, z, lanes, out):
+    """:func:`rhs_packed` of the three Radau stages y + z[i] into out[i], the same numbers as three
+    calls. Returns (the stages' acceleration sums).
+
+    ``lanes`` (:func:`stage_scratch`) holds the stage states and their node forces with the
+    stages side by side, unknown k's row [stage 0, 1, 2, stage 2 again], so that a member's or a
+    joint's arithmetic for all three stages is one pass of four-lane vector instructions
+    (:func:`_member_lanes`, :func:`_joint_lanes`: each lane rounds as the scalar code does). A
+    member on a string law (its history's branches per stage) is done stage by stage in scalar
+    code, in its place in the member order, so every node's sum adds its terms in the same order
+    as :func:`rhs_packed`."""
+    mint, mflt, jint, jflt, node, obs, curve, lawset, hist = pk
+    ys, fs = lanes[0], lanes[1]
     n = y.shape[0]
     n3 = n // 2
-    for i in range(3):
-        for k in range(n):
-            ystage[i, k] = y[k] + z[i, k]
-        for k in range(n3):
-            out[i, k] = ystage[i, n3 + k]
-            out[i, n3 + k] = 0.0
+    for k in range(n):
+        a2 = y[k] + z[2, k]
+        ys[k, 0] = y[k] + z[0, k]
+        ys[k, 1] = y[k] + z[1, k]
+        ys[k, 2] = a2
+        ys[k, 3] = a2
+    for k in range(n3, n):
+        for q in range(LANES):
+            fs[k, q] = 0.0
     for m in range(mint.shape[0]):
         i3, j3 = 3 * mint[m, 0], 3 * mint[m, 1]
         rest_len, stiff, damp, floor = mflt[m, 0], mflt[m, 1], mflt[m, 2], mflt[m, 3]
         cable, law, area = mflt[m, 4], mflt[m, 5], mflt[m, 6]
+        if law <= 0.0:
+            _member_lanes(ys, fs, i3, j3, n3, rest_len, stiff, damp, floor, cable)
+            continue
         for i in range(3):
             d0, d1, d2 = (
-                ystage[i, j3] - ystage[i, i3],
-                ystage[i, j3 + 1] - ystage[i, i3 + 1],
-                ystage[i, j3 + 2] - ystage[i, i3 + 2],
+                ys[j3, i] - ys[i3, i],
+                ys[j3 + 1, i] - ys[i3 + 1, i],
+                ys[j3 + 2, i] - ys[i3 + 2, i],
             )
-            e0 = ystage[i, n3 + j3] - ystage[i, n3 + i3]
-            e1 = ystage[i, n3 + j3 + 1] - ystage[i, n3 + i3 + 1]
-            e2 = ystage[i, n3 + j3 + 2] - ystage[i, n3 + i3 + 2]
+            e0 = ys[n3 + j3, i] - ys[n3 + i3, i]
+            e1 = ys[n3 + j3 + 1, i] - ys[n3 + i3 + 1, i]
+            e2 = ys[n3 + j3 + 2, i] - ys[n3 + i3 + 2, i]
             length = math.sqrt(d0 * d0 + d1 * d1 + d2 * d2)
             elastic = stiff * max(length - rest_len, floor)
             if law > 0.0:
                 strain = (length - rest_len) / rest_len
                 elastic = area * _law_stress(curve, lawset, hist, m, strain)[0]
             s = _member_scale(length, elastic, d0, d1, d2, e0, e1, e2, damp, cable)
-            out[i, n3 + j3] += s * d0
-            out[i, n3 + j3 + 1] += s * d1
-            out[i, n3 + j3 + 2] += s * d2
-            out[i, n3 + i3] -= s * d0
-            out[i, n3 + i3 + 1] -= s * d1
-            out[i, n3 + i3 + 2] -= s * d2
+            fs[n3 + j3, i] += s * d0
+            fs[n3 + j3 + 1, i] += s * d1
+            fs[n3 + j3 + 2, i] += s * d2
+            fs[n3 + i3, i] -= s * d0
+            fs[n3 + i3 + 1, i] -= s * d1
+            fs[n3 + i3 + 2, i] -= s * d2
     for q in range(jint.shape[0]):
-        b3, m3, e3 = 3 * jint[q, 0], 3 * jint[q, 1], 3 * jint[q, 2]
-        rest, alpha, beta, xi, c = jflt[q, 0], jflt[q, 1], jflt[q, 2], jflt[q, 3], jflt[q, 4]
-        for i in range(3):
-            xm0, xm1, xm2 = ystage[i, m3], ystage[i, m3 + 1], ystage[i, m3 + 2]
-            vb3, vm3, ve3 = n3 + b3, n3 + m3, n3 + e3
-            vm0, vm1, vm2 = ystage[i, vm3], ystage[i, vm3 + 1], ystage[i, vm3 + 2]
-            fb0, fb1, fb2, fe0, fe1, fe2 = _joint_force(
-                ystage[i, b3] - xm0, ystage[i, b3 + 1] - xm1, ystage[i, b3 + 2] - xm2,
-                ystage[i, e3] - xm0, ystage[i, e3 + 1] - xm1, ystage[i, e3 + 2] - xm2,
-                ystage[i, vb3] - vm0, ystage[i, vb3 + 1] - vm1, ystage[i, vb3 + 2] - vm2,
-                ystage[i, ve3] - vm0, ystage[i, ve3 + 1] - vm1, ystage[i, ve3 + 2] - vm2,
-                rest, alpha, beta, xi, c,
-            )  # fmt: skip
-            out[i, n3 + b3] += fb0
-            out[i, n3 + b3 + 1] += fb1
-            out[i, n3 + b3 + 2] += fb2
-            out[i, n3 + e3] += fe0
-            out[i, n3 + e3 + 1] += fe1
-            out[i, n3 + e3 + 2] += fe2
-            out[i, n3 + m3] -= fb0 + fe0
-            out[i, n3 + m3 + 1] -= fb1 + fe1
-            out[i, n3 + m3 + 2] -= fb2 + fe2
-    t0 = _obstacles_and_masses(pk, ystage[0], out[0])
-    t1 = _obstacles_and_masses(pk, ystage[1], out[1])
-    t2 = _obstacles_and_masses(pk, ystage[2], out[2])
+        _joint_lanes(
+            ys, fs, 3 * jint[q, 0], 3 * jint[q, 1], 3 * jint[q, 2], n3,
+            jflt[q, 0], jflt[q, 1], jflt[q, 2], jflt[q, 3], jflt[q, 4],
+        )  # fmt: skip
+    n_nodes = n3 // 3
+    for o in range(obs.shape[0]):  # _obstacles_and_masses, stage by stage
+        o0, o1, o2, off, k_ob = obs[o, 0], obs[o, 1], obs[o, 2], obs[o, 3], obs[o, 4]
+        for a in range(n_nodes):
+            a3 = 3 * a
+            for i in range(3):
+                depth = off - (ys[a3, i] * o0 + ys[a3 + 1, i] * o1 + ys[a3 + 2, i] * o2)
+                if depth > 0.0:
+                    fk = depth * k_ob
+                    fs[n3 + a3, i] += fk * o0
+                    fs[n3 + a3 + 1, i] += fk * o1
+                    fs[n3 + a3 + 2, i] += fk * o2
+    t0 = t1 = t2 = 0.0
+    for k in range(n3):
+        out[0, k] = ys[n3 + k, 0]
+        out[1, k] = ys[n3 + k, 1]
+        out[2, k] = ys[n3 + k, 2]
+    for a in range(n_nodes):
+        im = node[a]
+        for c in range(3):
+            r = n3 + 3 * a + c
+            g = node[n_nodes + c]
+            v0 = fs[r, 0] * im + g
+            v1 = fs[r, 1] * im + g
+            v2 = fs[r, 2] * im + g
+            out[0, r], out[1, r], out[2, r] = v0, v1, v2
+            t0 += v0
+            t1 += v1
+            t2 += v2
     return t0, t1, t2
 
 
@@ -1873,6 +1900,149 @@ def factor_storage(st: tuple) -> tuple:
 
 
 # ------------------------------------------------------------------------------------------------
+# The three Radau stages' right-hand sides on four lanes (:func:`rhs_stages`)
+#
+# A stage state is a lane: unknown k's row of ``ys`` is [stage 0, 1, 2, stage 2 again] (the fourth
+# lane repeats the third, so it holds numbers, which no result reads). Every operation below is
+# the scalar code's operation on each lane, in the scalar code's order: Numba's float arithmetic
+# (fadd, fsub, fmul, fdiv; a negation as -0.0 - x), ``max`` as a select on ``>``, ``math.sqrt``
+# (correctly rounded, as llvm.sqrt) and ``math.atan2`` (libm's atan2, called per lane).
+# Division by zero gives inf or NaN here where the scalar code would raise: the stage's sum is
+# then not finite, which the loop reports as an unstable step.
+
+
+def _const(x):
+    return ir.Constant(_V4, [x] * LANES)
+
+
+def _row(builder, base, k):
+    """Element offset of row base + k of a (n, 4) array."""
+    return builder.mul(_at(builder, base, k), ir.Constant(ir.IntType(64), LANES))
+
+
+def _sqrt(builder, v):
+    fn = builder.module.declare_intrinsic("llvm.sqrt.v4f64", (), ir.FunctionType(_V4, [_V4]))
+    return builder.call(fn, [v])
+
+
+def _dot3(b, x, y):
+    """(x0 y0 + x1 y1) + x2 y2, as the scalar x0 * y0 + x1 * y1 + x2 * y2."""
+    return b.fadd(b.fadd(b.fmul(x[0], y[0]), b.fmul(x[1], y[1])), b.fmul(x[2], y[2]))
+
+
+def _cross(b, x, y):
+    """x X y, each component as the scalar x1 * y2 - x2 * y1 (and its cyclic shifts)."""
+    return [b.fsub(b.fmul(x[(k + 1) % 3], y[(k + 2) % 3]), b.fmul(x[(k + 2) % 3], y[(k + 1) % 3]))
+            for k in range(3)]  # fmt: skip
+
+
+def _add_rows(b, data, base, values, sign):
+    """Rows base..base + 2 of a (n, 4) array += values (sign 1) or -= them (sign -1)."""
+    for k in range(3):
+        off = _row(b, base, k)
+        old = _load(b, data, off)
+        _store(b, b.fadd(old, values[k]) if sign > 0 else b.fsub(old, values[k]), data, off)
+
+
+def _cable_lanes(b, spring, viscous):
+    """:func:`cable_damping`'s D lane by lane: cap 1 where viscous < 0, else 2; f = cap spring,
+    r2 = f^2 + viscous^2; 0 where r2 <= 0, else viscous f / sqrt(r2) (as viscous f (1 / sqrt))."""
+    cap = b.select(b.fcmp_ordered("<", viscous, _const(0.0)), _const(1.0), _const(2.0))
+    f = b.fmul(cap, spring)
+    r2 = b.fadd(b.fmul(f, f), b.fmul(viscous, viscous))
+    inv = b.fdiv(_const(1.0), _sqrt(b, r2))
+    return b.select(
+        b.fcmp_ordered("<=", r2, _const(0.0)), _const(0.0), b.fmul(b.fmul(viscous, f), inv)
+    )
+
+
+@intrinsic
+def _member_lanes(typingctx, ys, fs, i3, j3, n3, rest_len, stiff, damp, floor, cable):
+    """A member without a string law on the three stages: the forces of :func:`rhs_packed`'s
+    member loop (:func:`_member_scale`, and :func:`cable_damping` where ``cable`` > 0, its two
+    branches per stage as selects) added to ``fs``."""
+    sig = types.void(ys, fs, types.int64, types.int64, types.int64, *([types.float64] * 5))
+
+    def codegen(context, b, sig, args):
+        y, f = (_data(context, b, sig.args[q], args[q]) for q in range(2))
+        i3, j3, n3 = args[2:5]
+        rest, k_m, c_m, fl = (_splat(b, a) for a in args[5:9])
+        vi3, vj3 = b.add(n3, i3), b.add(n3, j3)
+        d = [b.fsub(_load(b, y, _row(b, j3, k)), _load(b, y, _row(b, i3, k))) for k in range(3)]
+        e = [b.fsub(_load(b, y, _row(b, vj3, k)), _load(b, y, _row(b, vi3, k))) for k in range(3)]
+        length = _sqrt(b, _dot3(b, d, d))
+        stretch = b.fsub(length, rest)
+        elastic = b.fmul(k_m, b.select(b.fcmp_ordered(">", fl, stretch), fl, stretch))
+        damping = b.fmul(c_m, b.fdiv(_dot3(b, e, d), length))
+        slot = cgutils.alloca_once_value(b, damping)
+        with b.if_then(b.fcmp_ordered(">", args[9], ir.Constant(ir.DoubleType(), 0.0))):
+            b.store(_cable_lanes(b, elastic, damping), slot)
+        damping = b.load(slot)
+        s = b.fdiv(b.fsub(_const(-0.0), b.fadd(elastic, damping)), length)
+        sd = [b.fmul(s, d[k]) for k in range(3)]
+        _add_rows(b, f, vj3, sd, 1)
+        _add_rows(b, f, vi3, sd, -1)
+        return context.get_dummy_value()
+
+    return sig, codegen
+
+
+@intrinsic
+def _joint_lanes(typingctx, ys, fs, b3, m3, e3, n3, rest, alpha, beta, xi, c):
+    """A bending joint on the three stages: :func:`_joint_force` (:func:`_joint_shape`, then
+    :func:`_joint_rate_force`) and its forces on the end nodes and the middle node added to
+    ``fs`` as :func:`rhs_packed`'s joint loop adds them."""
+    sig = types.void(ys, fs, *([types.int64] * 4), *([types.float64] * 5))
+
+    def codegen(context, b, sig, args):
+        y, f = (_data(context, b, sig.args[q], args[q]) for q in range(2))
+        b3, m3, e3, n3 = args[2:6]
+        rest, alpha, beta, xi, c = (_splat(b, a) for a in args[6:11])
+        vb3, vm3, ve3 = b.add(n3, b3), b.add(n3, m3), b.add(n3, e3)
+
+        def piece(end, mid):
+            return [b.fsub(_load(b, y, _row(b, end, k)), _load(b, y, _row(b, mid, k)))
+                    for k in range(3)]  # fmt: skip
+
+        u, w, du, dw = piece(b3, m3), piece(e3, m3), piece(vb3, vm3), piece(ve3, vm3)
+        one = _const(1.0)
+        cx = _cross(b, u, w)
+        inv_u = b.fdiv(one, _dot3(b, u, u))
+        inv_w = b.fdiv(one, _dot3(b, w, w))
+        uw = _dot3(b, u, w)
+        sin_lulw = _sqrt(b, _dot3(b, cx, cx))
+        dbl = ir.DoubleType()
+        atan2 = cgutils.insert_pure_function(b.module, ir.FunctionType(dbl, (dbl, dbl)), "atan2")
+        phi = ir.Constant(_V4, ir.Undefined)
+        for q in range(3):
+            idx = ir.Constant(ir.IntType(32), q)
+            val = b.call(atan2, [b.extract_element(sin_lulw, idx), b.extract_element(uw, idx)])
+            phi = b.insert_element(phi, val, idx)
+            if q == 2:  # the fourth lane repeats the third
+                phi = b.insert_element(phi, val, ir.Constant(ir.IntType(32), 3))
+        den = b.fadd(sin_lulw, _const(1e-300))
+        dev = b.fsub(_const(math.pi), phi)
+        theta2 = b.fmul(alpha, b.fmul(dev, dev))
+        c_axis = b.fdiv(b.fmul(c, theta2), b.fadd(theta2, beta))
+        nrm = [b.fdiv(cx[k], den) for k in range(3)]
+        bend = b.fmul(xi, b.fsub(phi, rest))
+        cr = b.fsub(c, c_axis)
+        wd, ud = _cross(b, w, dw), _cross(b, u, du)
+        r = [b.fsub(b.fmul(wd[k], inv_w), b.fmul(ud[k], inv_u)) for k in range(3)]
+        along = _dot3(b, r, nrm)
+        s = b.fadd(bend, b.fmul(c_axis, along))
+        mom = [b.fadd(b.fmul(s, nrm[k]), b.fmul(cr, r[k])) for k in range(3)]
+        fb = [b.fmul(v, inv_u) for v in _cross(b, mom, u)]  # f_b = M x u / |u|^2
+        fe = [b.fmul(v, inv_w) for v in _cross(b, w, mom)]  # f_e = w x M / |w|^2
+        _add_rows(b, f, vb3, fb, 1)
+        _add_rows(b, f, ve3, fe, 1)
+        _add_rows(b, f, vm3, [b.fadd(fb[k], fe[k]) for k in range(3)], -1)
+        return context.get_dummy_value()
+
+    return sig, codegen
+
+
+# ------------------------------------------------------------------------------------------------
 # The Radau loop: SciPy's step (``Radau._step_impl``) as named stages
 #
 # Numba counts a reference for every array a compiled function binds (an argument, each array of
@@ -1887,8 +2057,8 @@ CONTINUE = -1
 _Newton = namedtuple("_Newton", "z z0 wt dw fst ystage f_real f_cplx dw_real dw_cplx scale ystages")
 """Work arrays of the Newton iteration: the collocation stages Z (3, n) and their first guess Z0,
 the transformed W = TI Z and its update, the stage right-hand sides, a state, the real and
-complex Newton systems and solutions, the error scale atol + |y| rtol and the stage states
-(3, n)."""
+complex Newton systems and solutions, the error scale atol + |y| rtol and the stage states and
+forces on four lanes (:func:`stage_scratch`)."""
 
 _Estimate = namedtuple("_Estimate", "ze err err_in y_new f_new")
 """Work arrays of the error estimate and the new state with its right-hand side."""
@@ -2000,7 +2170,7 @@ def _work_arrays(n):
         np.empty(n),
         np.empty(n, np.complex128),
         np.empty(n),
-        np.empty((3, n)),
+        np.empty((2, n, LANES)),  # :func:`stage_scratch`
     )
     return stages, _Estimate(np.empty(n), np.empty(n), np.empty(n), np.empty(n), np.empty(n))
 
