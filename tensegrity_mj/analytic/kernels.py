@@ -303,27 +303,29 @@ def _law_stress(curve, lawset, hist, m, eps):
     """:func:`law_stress` on the packed arrays (p[28][6:9]: curve, settings, history)."""
     if hist[1, m] > 0.0 or eps <= 0.0 or eps >= lawset[1]:  # broken, slack, at its break strain
         return 0.0, 0.0
-    e, s = curve[0], curve[1]
     set_fraction = lawset[0]
     eps_max = hist[0, m]
     if lawset[2] > 0.0 and eps < eps_max:  # "linear_set": unloading / reloading line to the set
         eps_set = set_fraction * eps_max
         if eps <= eps_set or eps_max <= eps_set:
             return 0.0, 0.0
-        top = _backbone(e, s, eps_max)[0]
+        top = _backbone(curve, eps_max)[0]
         slope = top / (eps_max - eps_set)
         return slope * (eps - eps_set), slope
-    return _backbone(e, s, eps)
+    return _backbone(curve, eps)
 
 
 @njit(cache=True, inline="always")
-def _backbone(e, s, eps):
-    """The loading curve (forces.law_backbone) at eps > 0: (sigma, slope)."""
+def _backbone(curve, eps):
+    """The loading curve (forces.law_backbone) at eps > 0: (sigma, slope); ``curve`` (2, K): the
+    strains, then the stresses (read in place: a row view would cost a reference count a call)."""
     k = 0
-    while k < e.shape[0] - 2 and e[k + 1] <= eps:
+    last = curve.shape[1] - 2
+    while k < last and curve[0, k + 1] <= eps:
         k += 1
-    slope = (s[k + 1] - s[k]) / (e[k + 1] - e[k])
-    return s[k] + slope * (eps - e[k]), slope
+    e0, e1, s0, s1 = curve[0, k], curve[0, k + 1], curve[1, k], curve[1, k + 1]
+    slope = (s1 - s0) / (e1 - e0)
+    return s0 + slope * (eps - e0), slope
 
 
 @njit(cache=True, inline="always")
