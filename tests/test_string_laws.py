@@ -198,12 +198,11 @@ def test_a_string_pulled_past_its_break_strain_carries_nothing(law_net, kernel):
     assert eps_before < law.break_strain <= broken[0]["strain"]
 
 
-@pytest.mark.parametrize("variant", ["nylon", "nylon, set 0", "uhmwpe (elastic)"])
-def test_compiled_forces_and_jacobian_equal_the_numpy_model_on_every_branch(law_net, variant):
-    """With the history put on the loading curve, on the unloading line, below the set and broken
-    (different strings), the compiled accelerations equal NodeModel's to roundoff and both
-    Jacobians equal central differences of the accelerations (the law's analytic derivative);
-    for nylon's law, a linear-set law whose set is 0 and an elastic one."""
+def _on_every_branch(law_net, variant: str, kink_every: int = 0):
+    """The reference network without joints on ``variant``'s law, a state with its strings on
+    the loading curve, the unloading line, below the set and broken (different strings), and
+    with ``kink_every`` > 0 every such string's history at its own strain (the kink): (network,
+    NodeModel, kernel parameters, state y, the strings' strains)."""
     law = law_net.string_law
     if variant == "nylon, set 0":
         law = dataclasses.replace(law, set_fraction=0.0)
@@ -230,11 +229,45 @@ def test_compiled_forces_and_jacobian_equal_the_numpy_model_on_every_branch(law_
     eps_max[1::4] = eps[1::4] * 1.3  # unloading line (set below eps)
     if s > 0:
         eps_max[2::4] = eps[2::4] / (0.8 * s)  # below the set: slack
+    if kink_every:
+        eps_max[::kink_every] = eps[::kink_every]
     broken = np.zeros(len(eps), bool)
     broken[3] = True
     model.law_state = (eps_max, broken)
     params[25][net.strings] = eps_max
     params[26][net.strings] = broken
+    return net, model, params, y, eps
+
+
+@pytest.mark.parametrize("variant", ["nylon", "nylon, set 0", "uhmwpe (elastic)"])
+def test_stages_on_lanes_equal_three_right_hand_sides_on_every_branch(law_net, variant):
+    """The three Radau stages' right-hand sides on vector lanes (``kernels.rhs_stages``, the
+    law's branches per stage as selects) are three ``rhs`` calls' numbers bit for bit, on every
+    branch of the law, with stage offsets that put some strings' three stages on both sides of
+    their history's kink (loading in one stage, unloading in another)."""
+    net, _, params, y, eps = _on_every_branch(law_net, variant, kink_every=5)
+    rng = np.random.default_rng(4)
+    z = 1e-5 * rng.standard_normal((3, y.size))
+    out, scratch = np.empty((3, y.size)), kernels.stage_scratch(y.size)
+    totals = kernels.rhs_stages(params[28], y, z, scratch, out)
+    sides = set()
+    for i in range(3):
+        one = np.empty_like(y)
+        assert kernels.rhs(params, y + z[i], one) == totals[i]
+        assert np.array_equal(one, out[i])
+        x = (y + z[i])[: 3 * net.n_nodes].reshape(-1, 3)
+        strain = (net.member_lengths(x[None])[0] - net.rest_length)[net.strings]
+        sides.add(tuple(strain[::5] / net.rest_length[net.strings][::5] > eps[::5]))
+    assert len(sides) > 1  # the stages do fall on different branches
+
+
+@pytest.mark.parametrize("variant", ["nylon", "nylon, set 0", "uhmwpe (elastic)"])
+def test_compiled_forces_and_jacobian_equal_the_numpy_model_on_every_branch(law_net, variant):
+    """With the history put on the loading curve, on the unloading line, below the set and broken
+    (different strings), the compiled accelerations equal NodeModel's to roundoff and both
+    Jacobians equal central differences of the accelerations (the law's analytic derivative);
+    for nylon's law, a linear-set law whose set is 0 and an elastic one."""
+    net, model, params, y, _ = _on_every_branch(law_net, variant)
     n3 = 3 * net.n_nodes
     dy = np.empty_like(y)
     kernels.rhs(params, y, dy)

@@ -316,6 +316,20 @@ def _law_stress(curve, lawset, hist, m, eps):
 
 
 @njit(cache=True, inline="always")
+def _law_scalars(lawset, hist, curve, m):
+    """The parts of :func:`_law_stress` for member m that do not depend on its strain: (broken
+    1/0, the break strain, linear_set 1/0, eps_max, eps_set = set fraction x eps_max, the
+    unloading line's slope top / (eps_max - eps_set), 0 where no strain can reach that line)."""
+    eps_max = hist[0, m]
+    eps_set = lawset[0] * eps_max
+    slope = 0.0
+    if lawset[2] > 0.0 and eps_max > eps_set:
+        slope = _backbone(curve, eps_max)[0] / (eps_max - eps_set)
+    broken = 1.0 if hist[1, m] > 0.0 else 0.0
+    return broken, lawset[1], 1.0 if lawset[2] > 0.0 else 0.0, eps_max, eps_set, slope
+
+
+@njit(cache=True, inline="always")
 def _backbone(curve, eps):
     """The loading curve (forces.law_backbone) at eps > 0: (sigma, slope); ``curve`` (2, K): the
     strains, then the stresses (read in place: a row view would cost a reference count a call)."""
@@ -462,10 +476,9 @@ def rhs_stages(pk, y, z, lanes, out):
     ``lanes`` (:func:`stage_scratch`) holds the stage states and their node forces with the
     stages side by side, unknown k's row [stage 0, 1, 2, stage 2 again], so that a member's or a
     joint's arithmetic for all three stages is one pass of four-lane vector instructions
-    (:func:`_member_lanes`, :func:`_joint_lanes`: each lane rounds as the scalar code does). A
-    member on a string law (its history's branches per stage) is done stage by stage in scalar
-    code, in its place in the member order, so every node's sum adds its terms in the same order
-    as :func:`rhs_packed`."""
+    (:func:`_member_lanes`, :func:`_law_member_lanes` on a string law, :func:`_joint_lanes`:
+    each lane rounds as the scalar code does, the branches per stage are selects), members and
+    joints in :func:`rhs_packed`'s order, so every node's sum adds its terms in the same order."""
     mint, mflt, jint, jflt, node, obs, curve, lawset, hist = pk
     ys, fs = lanes[0], lanes[1]
     n = y.shape[0]
@@ -485,28 +498,9 @@ def rhs_stages(pk, y, z, lanes, out):
         cable, law, area = mflt[m, 4], mflt[m, 5], mflt[m, 6]
         if law <= 0.0:
             _member_lanes(ys, fs, i3, j3, n3, rest_len, stiff, damp, floor, cable)
-            continue
-        for i in range(3):
-            d0, d1, d2 = (
-                ys[j3, i] - ys[i3, i],
-                ys[j3 + 1, i] - ys[i3 + 1, i],
-                ys[j3 + 2, i] - ys[i3 + 2, i],
-            )
-            e0 = ys[n3 + j3, i] - ys[n3 + i3, i]
-            e1 = ys[n3 + j3 + 1, i] - ys[n3 + i3 + 1, i]
-            e2 = ys[n3 + j3 + 2, i] - ys[n3 + i3 + 2, i]
-            length = math.sqrt(d0 * d0 + d1 * d1 + d2 * d2)
-            elastic = stiff * max(length - rest_len, floor)
-            if law > 0.0:
-                strain = (length - rest_len) / rest_len
-                elastic = area * _law_stress(curve, lawset, hist, m, strain)[0]
-            s = _member_scale(length, elastic, d0, d1, d2, e0, e1, e2, damp, cable)
-            fs[n3 + j3, i] += s * d0
-            fs[n3 + j3 + 1, i] += s * d1
-            fs[n3 + j3 + 2, i] += s * d2
-            fs[n3 + i3, i] -= s * d0
-            fs[n3 + i3 + 1, i] -= s * d1
-            fs[n3 + i3 + 2, i] -= s * d2
+        else:
+            scalars = _law_scalars(lawset, hist, curve, m)
+            _law_member_lanes(ys, fs, i3, j3, n3, rest_len, area, damp, cable, curve, scalars)
     for q in range(jint.shape[0]):
         _joint_lanes(
             ys, fs, 3 * jint[q, 0], 3 * jint[q, 1], 3 * jint[q, 2], n3,
@@ -1958,6 +1952,29 @@ def _cable_lanes(b, spring, viscous):
     )
 
 
+def _member_geometry(b, y, i3, j3, n3):
+    """A member's end-to-end vector d, its rate e and its length on the lanes (rows of ``y``),
+    and the velocity rows of its ends."""
+    vi3, vj3 = b.add(n3, i3), b.add(n3, j3)
+    d = [b.fsub(_load(b, y, _row(b, j3, k)), _load(b, y, _row(b, i3, k))) for k in range(3)]
+    e = [b.fsub(_load(b, y, _row(b, vj3, k)), _load(b, y, _row(b, vi3, k))) for k in range(3)]
+    return d, e, _sqrt(b, _dot3(b, d, d)), vi3, vj3
+
+
+def _member_forces(b, f, d, e, length, elastic, c_m, cable, vi3, vj3):
+    """:func:`_member_scale` on the lanes (the cable law's damping where ``cable`` > 0) and the
+    member's end forces added to the rows of ``f``."""
+    damping = b.fmul(c_m, b.fdiv(_dot3(b, e, d), length))
+    slot = cgutils.alloca_once_value(b, damping)
+    with b.if_then(b.fcmp_ordered(">", cable, ir.Constant(ir.DoubleType(), 0.0))):
+        b.store(_cable_lanes(b, elastic, damping), slot)
+    damping = b.load(slot)
+    s = b.fdiv(b.fsub(_const(-0.0), b.fadd(elastic, damping)), length)
+    sd = [b.fmul(s, d[k]) for k in range(3)]
+    _add_rows(b, f, vj3, sd, 1)
+    _add_rows(b, f, vi3, sd, -1)
+
+
 @intrinsic
 def _member_lanes(typingctx, ys, fs, i3, j3, n3, rest_len, stiff, damp, floor, cable):
     """A member without a string law on the three stages: the forces of :func:`rhs_packed`'s
@@ -1967,23 +1984,76 @@ def _member_lanes(typingctx, ys, fs, i3, j3, n3, rest_len, stiff, damp, floor, c
 
     def codegen(context, b, sig, args):
         y, f = (_data(context, b, sig.args[q], args[q]) for q in range(2))
-        i3, j3, n3 = args[2:5]
         rest, k_m, c_m, fl = (_splat(b, a) for a in args[5:9])
-        vi3, vj3 = b.add(n3, i3), b.add(n3, j3)
-        d = [b.fsub(_load(b, y, _row(b, j3, k)), _load(b, y, _row(b, i3, k))) for k in range(3)]
-        e = [b.fsub(_load(b, y, _row(b, vj3, k)), _load(b, y, _row(b, vi3, k))) for k in range(3)]
-        length = _sqrt(b, _dot3(b, d, d))
+        d, e, length, vi3, vj3 = _member_geometry(b, y, *args[2:5])
         stretch = b.fsub(length, rest)
         elastic = b.fmul(k_m, b.select(b.fcmp_ordered(">", fl, stretch), fl, stretch))
-        damping = b.fmul(c_m, b.fdiv(_dot3(b, e, d), length))
-        slot = cgutils.alloca_once_value(b, damping)
-        with b.if_then(b.fcmp_ordered(">", args[9], ir.Constant(ir.DoubleType(), 0.0))):
-            b.store(_cable_lanes(b, elastic, damping), slot)
-        damping = b.load(slot)
-        s = b.fdiv(b.fsub(_const(-0.0), b.fadd(elastic, damping)), length)
-        sd = [b.fmul(s, d[k]) for k in range(3)]
-        _add_rows(b, f, vj3, sd, 1)
-        _add_rows(b, f, vi3, sd, -1)
+        _member_forces(b, f, d, e, length, elastic, c_m, args[9], vi3, vj3)
+        return context.get_dummy_value()
+
+    return sig, codegen
+
+
+def _backbone_lanes(context, b, curve_ty, curve, eps):
+    """:func:`_backbone`'s sigma lane by lane: each lane's segment k by the scalar search (k
+    grows while k < K - 2 and the next strain is <= eps), then s_k + slope (eps - e_k)."""
+    i64 = ir.IntType(64)
+    arr = context.make_array(curve_ty)(context, b, curve)
+    data, n_pts = arr.data, cgutils.unpack_tuple(b, arr.shape)[1]
+    v4i = ir.VectorType(i64, LANES)
+    k_slot = cgutils.alloca_once_value(b, ir.Constant(v4i, [0] * LANES))
+    on_slot = cgutils.alloca_once_value(b, ir.Constant(ir.VectorType(ir.IntType(1), LANES), [1] * LANES))
+    with cgutils.for_range(b, b.sub(n_pts, ir.Constant(i64, 2))) as loop:
+        nxt = _splat(b, b.load(b.gep(data, [b.add(loop.index, ir.Constant(i64, 1))])))
+        on = b.and_(b.load(on_slot), b.fcmp_ordered("<=", nxt, eps))
+        b.store(on, on_slot)
+        b.store(b.add(b.load(k_slot), b.zext(on, v4i)), k_slot)
+    ks = b.load(k_slot)
+    pts = [ir.Constant(_V4, ir.Undefined) for _ in range(4)]  # e_k, e_k+1, s_k, s_k+1
+    for q in range(LANES):
+        lane = ir.Constant(ir.IntType(32), q)
+        k = b.extract_element(ks, lane)
+        for w, off in enumerate((k, b.add(k, ir.Constant(i64, 1)))):
+            pts[w] = b.insert_element(pts[w], b.load(b.gep(data, [off])), lane)
+            pts[2 + w] = b.insert_element(pts[2 + w], b.load(b.gep(data, [b.add(off, n_pts)])), lane)
+    e0, e1, s0, s1 = pts
+    slope = b.fdiv(b.fsub(s1, s0), b.fsub(e1, e0))
+    return b.fadd(s0, b.fmul(slope, b.fsub(eps, e0)))
+
+
+@intrinsic
+def _law_member_lanes(
+    typingctx, ys, fs, i3, j3, n3, rest_len, area, damp, cable, curve, law_scalars
+):
+    """A member on a string law on the three stages: :func:`_law_stress` lane by lane (its
+    branches as selects), times the area, then as :func:`_member_lanes`. ``law_scalars``: the
+    member's (broken 1/0, break strain, linear_set 1/0, eps_max, eps_set, the unloading line's
+    slope), the parts of :func:`_law_stress` that are one number for all three stages."""
+    sig = types.void(ys, fs, *([types.int64] * 3), *([types.float64] * 4), curve, law_scalars)
+
+    def codegen(context, b, sig, args):
+        y, f = (_data(context, b, sig.args[q], args[q]) for q in range(2))
+        rest, area, c_m = _splat(b, args[5]), _splat(b, args[6]), _splat(b, args[7])
+        broken, brk, lin, eps_max, eps_set, slope_u = (
+            _splat(b, b.extract_value(args[10], q)) for q in range(6)
+        )
+        d, e, length, vi3, vj3 = _member_geometry(b, y, *args[2:5])
+        eps = b.fdiv(b.fsub(length, rest), rest)
+        zero = _const(0.0)
+        loading = _backbone_lanes(context, b, sig.args[9], args[9], eps)
+        unloading = b.select(
+            b.or_(b.fcmp_ordered("<=", eps, eps_set), b.fcmp_ordered("<=", eps_max, eps_set)),
+            zero,
+            b.fmul(slope_u, b.fsub(eps, eps_set)),
+        )
+        back = b.and_(b.fcmp_ordered(">", lin, zero), b.fcmp_ordered("<", eps, eps_max))
+        sigma = b.select(back, unloading, loading)
+        none = b.or_(
+            b.fcmp_ordered(">", broken, zero),
+            b.or_(b.fcmp_ordered("<=", eps, zero), b.fcmp_ordered(">=", eps, brk)),
+        )
+        elastic = b.fmul(area, b.select(none, zero, sigma))
+        _member_forces(b, f, d, e, length, elastic, c_m, args[8], vi3, vj3)
         return context.get_dummy_value()
 
     return sig, codegen
