@@ -46,6 +46,7 @@ import numpy as np
 from llvmlite import ir
 from numba import njit, types
 from numba.core import cgutils
+from numba.core.errors import TypingError
 from numba.extending import intrinsic, overload
 from numba.np.linalg import _LAPACK
 from scipy.integrate._ivp import radau as _scipy_radau
@@ -1994,6 +1995,14 @@ def _cable_lanes(b, spring, viscous):
     )
 
 
+def _contiguous(*arrays):
+    """The lanes' intrinsics address rows by flat offsets: their arrays must be C-contiguous
+    float64 (a typing error otherwise, not wrong numbers)."""
+    for a in arrays:
+        if not (isinstance(a, types.Array) and a.layout == "C" and a.dtype == types.float64):
+            raise TypingError(f"a C-contiguous float64 array is needed, got {a}")
+
+
 def _member_geometry(b, y, i3, j3, n3):
     """A member's end-to-end vector d, its rate e and its length on the lanes (rows of ``y``),
     and the velocity rows of its ends."""
@@ -2022,6 +2031,7 @@ def _member_lanes(typingctx, ys, fs, i3, j3, n3, rest_len, stiff, damp, floor, c
     """A member without a string law on the three stages: the forces of :func:`rhs_packed`'s
     member loop (:func:`_member_scale`, and :func:`cable_damping` where ``cable`` > 0, its two
     branches per stage as selects) added to ``fs``."""
+    _contiguous(ys, fs)
     sig = types.void(ys, fs, types.int64, types.int64, types.int64, *([types.float64] * 5))
 
     def codegen(context, b, sig, args):
@@ -2044,7 +2054,8 @@ def _backbone_lanes(context, b, curve_ty, curve, eps):
     data, n_pts = arr.data, cgutils.unpack_tuple(b, arr.shape)[1]
     v4i = ir.VectorType(i64, LANES)
     k_slot = cgutils.alloca_once_value(b, ir.Constant(v4i, [0] * LANES))
-    on_slot = cgutils.alloca_once_value(b, ir.Constant(ir.VectorType(ir.IntType(1), LANES), [1] * LANES))
+    all_on = ir.Constant(ir.VectorType(ir.IntType(1), LANES), [1] * LANES)
+    on_slot = cgutils.alloca_once_value(b, all_on)
     with cgutils.for_range(b, b.sub(n_pts, ir.Constant(i64, 2))) as loop:
         nxt = _splat(b, b.load(b.gep(data, [b.add(loop.index, ir.Constant(i64, 1))])))
         on = b.and_(b.load(on_slot), b.fcmp_ordered("<=", nxt, eps))
@@ -2057,7 +2068,8 @@ def _backbone_lanes(context, b, curve_ty, curve, eps):
         k = b.extract_element(ks, lane)
         for w, off in enumerate((k, b.add(k, ir.Constant(i64, 1)))):
             pts[w] = b.insert_element(pts[w], b.load(b.gep(data, [off])), lane)
-            pts[2 + w] = b.insert_element(pts[2 + w], b.load(b.gep(data, [b.add(off, n_pts)])), lane)
+            stress = b.load(b.gep(data, [b.add(off, n_pts)]))  # row 1: the stresses
+            pts[2 + w] = b.insert_element(pts[2 + w], stress, lane)
     e0, e1, s0, s1 = pts
     slope = b.fdiv(b.fsub(s1, s0), b.fsub(e1, e0))
     return b.fadd(s0, b.fmul(slope, b.fsub(eps, e0)))
@@ -2071,6 +2083,7 @@ def _law_member_lanes(
     branches as selects), times the area, then as :func:`_member_lanes`. ``law_scalars``: the
     member's (broken 1/0, break strain, linear_set 1/0, eps_max, eps_set, the unloading line's
     slope), the parts of :func:`_law_stress` that are one number for all three stages."""
+    _contiguous(ys, fs, curve)
     sig = types.void(ys, fs, *([types.int64] * 3), *([types.float64] * 4), curve, law_scalars)
 
     def codegen(context, b, sig, args):
@@ -2106,6 +2119,7 @@ def _joint_lanes(typingctx, ys, fs, b3, m3, e3, n3, rest, alpha, beta, xi, c):
     """A bending joint on the three stages: :func:`_joint_force` (:func:`_joint_shape`, then
     :func:`_joint_rate_force`) and its forces on the end nodes and the middle node added to
     ``fs`` as :func:`rhs_packed`'s joint loop adds them."""
+    _contiguous(ys, fs)
     sig = types.void(ys, fs, *([types.int64] * 4), *([types.float64] * 5))
 
     def codegen(context, b, sig, args):
