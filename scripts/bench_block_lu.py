@@ -18,16 +18,14 @@ to the file under the module name it was first loaded with).
 from __future__ import annotations
 
 import argparse
-import importlib.util
 import os
-import sys
 import time
 
 import numpy as np
 from numba import njit
 from threadpoolctl import threadpool_limits
 
-from tensegrity_mj.analytic import kernels
+from tensegrity_mj.analytic import cost, kernels
 from tensegrity_mj.backends import get_backend, make_options
 from tensegrity_mj.spec import load_spec
 from tensegrity_mj.study.montecarlo import StudyConfig, case_scenario, study_network
@@ -37,12 +35,8 @@ PARTS = ("real factorisation", "complex factorisation", "pair solve", "real solv
 
 
 def load_kernels(path: str):
-    """Another commit's kernels.py as a module (its relative imports read this checkout's)."""
-    spec = importlib.util.spec_from_file_location("tensegrity_mj.analytic._kernels_lu_ab", path)
-    mod = importlib.util.module_from_spec(spec)
-    sys.modules[spec.name] = mod
-    spec.loader.exec_module(mod)
-    return mod
+    """Another commit's kernels.py as a module (``cost.kernels_from_file``, this script's name)."""
+    return cost.kernels_from_file(path, "_kernels_lu_ab")
 
 
 def repeaters(mod) -> tuple:

@@ -16,15 +16,13 @@ from Numba's cache, so the first run (which compiles the other commit's loop) re
 from __future__ import annotations
 
 import argparse
-import importlib.util
 import statistics
-import sys
 import time
 
 import numpy as np
 from threadpoolctl import threadpool_limits
 
-from tensegrity_mj.analytic import kernels
+from tensegrity_mj.analytic import cost, kernels
 from tensegrity_mj.analytic.solver import DEFAULT_ATOL_M, DEFAULT_RTOL, MAX_RHS_EVALS
 from tensegrity_mj.frames import parse_attitude
 from tensegrity_mj.network import build_network
@@ -33,12 +31,8 @@ from tensegrity_mj.spec import load_spec
 
 
 def load_kernels(path: str):
-    """Another commit's kernels.py as a module (its relative imports read this checkout's)."""
-    spec = importlib.util.spec_from_file_location("tensegrity_mj.analytic._kernels_other", path)
-    mod = importlib.util.module_from_spec(spec)
-    sys.modules[spec.name] = mod
-    spec.loader.exec_module(mod)
-    return mod
+    """Another commit's kernels.py as a module (``cost.kernels_from_file``, this script's name)."""
+    return cost.kernels_from_file(path, "_kernels_other")
 
 
 def loop_inputs(mod, net, scenario) -> tuple:

@@ -88,14 +88,8 @@ BEAM_DROP = ["drop", "--spec", "experimental_vehicle", "--height", "7", "--rod-s
 
 
 def load_kernels(path: str):
-    """Another commit's kernels.py as a module (its relative imports read this checkout's)."""
-    import importlib.util
-
-    spec = importlib.util.spec_from_file_location("tensegrity_mj.analytic._kernels_before", path)
-    mod = importlib.util.module_from_spec(spec)
-    sys.modules[spec.name] = mod
-    spec.loader.exec_module(mod)
-    return mod
+    """Another commit's kernels.py as a module (``cost.kernels_from_file``, this script's name)."""
+    return cost.kernels_from_file(path, "_kernels_before")
 
 
 def capture_loops(run) -> list:

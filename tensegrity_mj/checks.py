@@ -35,7 +35,7 @@ from . import jitcache  # noqa: F401 (the kernels' cache stamp, before any cache
 from .forces import _rod_constants
 from .network import Network
 from .spec import DEFAULT_IMPERFECTION_RATIO, Material
-from .trajectory import Trajectory, _dense_value, _rod_force_at, dense_pieces
+from .trajectory import Trajectory, _sample_rod_forces, dense_pieces
 
 DYNAMIC_BUCKLING_POINTS = 2001
 """Uniform samples (besides the stored ones) on which the dynamic buckling check follows each
@@ -306,14 +306,8 @@ def _dense_rod_loads_kernel(seg, t, t_old, h, y_old, q, n_nodes, ends, stiffness
     x = np.empty(3 * n_nodes)
     force = np.empty(n_r)
     for i in range(m):
-        k = seg[i]
-        s = (t[i] - t_old[k]) / h[k]
-        s2 = s * s
-        s3 = s2 * s
-        for j in range(3 * n_nodes):
-            x[j] = _dense_value(q, y_old, k, j, s, s2, s3)
-        for c in range(n_r):
-            force[c] = _rod_force_at(x, ends[c, 0], ends[c, 1], stiffness[c], rest[c], floor[c])
+        _sample_rod_forces(i, seg, t, t_old, h, y_old, q, n_nodes, ends, stiffness, rest, floor,
+                           x, force)  # fmt: skip
         for c in range(n_r):  # branch-free: SIMD lanes
             force[c] = _clipped_load(force[c], area[c])
         _take_loads(out, i, force, column_group)

@@ -430,16 +430,30 @@ def _rod_forces_kernel(seg, t, t_old, h, y_old, q, n_nodes, ends, stiffness, res
     m, n_r = t.shape[0], ends.shape[0]
     out = np.empty((m, n_r))
     x = np.empty(3 * n_nodes)
+    force = np.empty(n_r)
     for i in range(m):
-        k = seg[i]
-        s = (t[i] - t_old[k]) / h[k]
-        s2 = s * s
-        s3 = s2 * s
-        for j in range(3 * n_nodes):
-            x[j] = _dense_value(q, y_old, k, j, s, s2, s3)
+        _sample_rod_forces(i, seg, t, t_old, h, y_old, q, n_nodes, ends, stiffness, rest, floor,
+                           x, force)  # fmt: skip
         for c in range(n_r):
-            out[i, c] = _rod_force_at(x, ends[c, 0], ends[c, 1], stiffness[c], rest[c], floor[c])
+            out[i, c] = force[c]
     return out
+
+
+@njit(cache=True, inline="always")
+def _sample_rod_forces(i, seg, t, t_old, h, y_old, q, n_nodes, ends, stiffness, rest, floor, x,
+                       force):  # fmt: skip  # pragma: no cover - compiled
+    """Sample i's rod piece forces into ``force`` (R,): the dense positions at t[i] (piece
+    seg[i]) into ``x`` (3N,) by :func:`_dense_value`, then each piece's elastic force
+    (:func:`_rod_force_at`); shared by :func:`_rod_forces_kernel` and the dynamic-buckling scan's
+    loads (``checks``)."""
+    k = seg[i]
+    s = (t[i] - t_old[k]) / h[k]
+    s2 = s * s
+    s3 = s2 * s
+    for j in range(3 * n_nodes):
+        x[j] = _dense_value(q, y_old, k, j, s, s2, s3)
+    for c in range(ends.shape[0]):
+        force[c] = _rod_force_at(x, ends[c, 0], ends[c, 1], stiffness[c], rest[c], floor[c])
 
 
 @njit(cache=True, inline="always")

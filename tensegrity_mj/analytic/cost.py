@@ -19,7 +19,9 @@ kernels"):
 from __future__ import annotations
 
 import cProfile
+import importlib.util
 import pstats
+import sys
 import time
 
 import numpy as np
@@ -57,6 +59,18 @@ def _part_of(func: tuple, stats: dict, depth: int = 0) -> str:
         return "other"
     caller = max(callers, key=lambda c: callers[c][2])
     return "other" if caller == func else _part_of(caller, stats, depth + 1)
+
+
+def kernels_from_file(path: str, name: str):
+    """Another commit's ``kernels.py`` as the module ``tensegrity_mj.analytic.<name>`` (its
+    relative imports read this checkout's modules), for the benchmarks' before/after lines. Each
+    benchmark passes a name of its own: Numba caches a module's kernels under its name, and a
+    cache written for one file under a name breaks another file loaded under the same one."""
+    spec = importlib.util.spec_from_file_location(f"tensegrity_mj.analytic.{name}", path)
+    mod = importlib.util.module_from_spec(spec)
+    sys.modules[spec.name] = mod
+    spec.loader.exec_module(mod)
+    return mod
 
 
 def numpy_profile(run) -> dict:
