@@ -40,6 +40,17 @@ def _state(net, spec, seed=1):
     return scen, y
 
 
+def _reference_cases(segments):
+    """(network, perturbed state, kernel parameters) of the reference wall case's two vehicles,
+    lumped (``segments`` None) or with rods as beams of ``segments`` pieces."""
+    spec = load_spec("reference_wall")
+    spec = spec.with_rod_segments(segments) if segments else spec
+    for vehicle in ("tensegrity", "prop_guard"):
+        net = build_network(spec, vehicle)
+        scen, y = _state(net, spec)
+        yield net, y, kernels.kernel_params(net, scen.obstacles(), scen.gravity)
+
+
 # ------------------------------------------------------------------------------------------------
 # The node model's block elimination
 
@@ -143,12 +154,7 @@ def test_fused_stage_rhs_and_paired_solves_are_the_separate_calls_bit_for_bit(se
     stages' right-hand sides in one pass (``rhs_stages``) those of three ``rhs`` calls, and the
     real and complex Newton solves of an iteration together (``_block_solve_pair``) those of two
     ``_block_solve`` calls; lumped and with N = 16 beams, on both vehicles."""
-    spec = load_spec("reference_wall")
-    spec = spec.with_rod_segments(segments) if segments else spec
-    for vehicle in ("tensegrity", "prop_guard"):
-        net = build_network(spec, vehicle)
-        scen, y = _state(net, spec)
-        params = kernels.kernel_params(net, scen.obstacles(), scen.gravity)
+    for net, y, params in _reference_cases(segments):
         rng = np.random.default_rng(2)
         z = 1e-4 * rng.standard_normal((3, y.size))
         fused, scratch = np.empty((3, y.size)), kernels.stage_scratch(y.size)
@@ -183,12 +189,7 @@ def test_shared_stiffness_blocks_give_the_factors_of_separate_copies(segments):
     blocks, which ``_jacobian`` then gathers once: both factors, pivots and growth flags equal
     those made from storages with a copy each (gathered twice), to the bit; lumped and with
     N = 16 beams, on both vehicles."""
-    spec = load_spec("reference_wall")
-    spec = spec.with_rod_segments(segments) if segments else spec
-    for vehicle in ("tensegrity", "prop_guard"):
-        net = build_network(spec, vehicle)
-        scen, y = _state(net, spec)
-        params = kernels.kernel_params(net, scen.obstacles(), scen.gravity)
+    for net, y, params in _reference_cases(segments):
         st = kernels.elimination_structure(net)
         half = y.size // 2
         shifts = kernels._MU_REAL / 1e-5, kernels._MU_COMPLEX / 1e-5
