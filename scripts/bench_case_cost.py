@@ -19,7 +19,10 @@ Prints, in one run:
   (the trajectory's member loads, ``stress.analyze``, a limit search's touchdown utilisation) on
   the lumped and the N = 16 layouts, best estimates (``validate``) and allowables (the Table I
   ``study montecarlo``), for this checkout and ``--share-before REV`` (default 288d14f); the
-  target is at most 10 % of a case;
+  target is at most 10 % of a case; with ``--share-floor`` the same runs again with the
+  compiled kernels timed apart: how much of the rest is compiled arithmetic and how much Python,
+  and the share the rest would have with its Python at zero (the floor of any fusion of the
+  analysis into compiled code, with today's kernels);
 - with ``--node-model``: ``scripts/bench_study.py`` (per-case time of each kernel and part, the
   ratio to the modelled limit) and ``scripts/bench_limit_search.py`` (simulations per attitude).
 
@@ -32,6 +35,7 @@ minimum is the least disturbed.
 
     python scripts/bench_case_cost.py [--before af6f50b] [--share-before 288d14f] [--repeat 7]
                                       [--rounds 3] [--skip mujoco startup share] [--node-model]
+                                      [--share-floor]
 """
 
 from __future__ import annotations
@@ -111,16 +115,58 @@ def timed(fn, key, count=False):
     return wrapper
 
 
-def patch(module_fn, key, count=False):
-    # every binding of the function in every loaded module (``from x import f`` copies too)
-    new = timed(module_fn, key, count)
+def rebind(old, new):
+    # every binding of a function in every loaded module (``from x import f`` copies too)
     for mod in list(sys.modules.values()):
         for name, val in list(getattr(mod, "__dict__", {}).items()):
-            if val is module_fn:
+            if val is old:
                 setattr(mod, name, new)
 
 
+def patch(module_fn, key, count=False):
+    rebind(module_fn, timed(module_fn, key, count))
+
+
 import tensegrity_mj.study.validation, tensegrity_mj.study.montecarlo  # noqa: E401 (bindings)
+state = {"case": 0, "solve": 0}
+
+
+def scoped(key):  # inside a case (simulate, analyze, touchdown) / inside the solve
+    def wrap(fn):
+        def inner(*a, **kw):
+            state[key] += 1
+            try:
+                return fn(*a, **kw)
+            finally:
+                state[key] -= 1
+        return inner
+    return wrap
+
+
+def compiled(fn):  # a compiled kernel called from Python in a case, outside the solve
+    def inner(*a, **kw):
+        if not state["case"] or state["solve"]:
+            return fn(*a, **kw)
+        c0 = time.process_time()
+        try:
+            return fn(*a, **kw)
+        finally:
+            spent["compiled"] += time.process_time() - c0
+    return inner
+
+
+def patch_compiled():
+    # every compiled kernel of the package, in every module that binds it, once all are loaded
+    from numba.core.registry import CPUDispatcher
+    seen = {}
+    for mod in list(sys.modules.values()):
+        if not getattr(mod, "__name__", "").startswith("tensegrity_mj"):
+            continue
+        for name, val in list(vars(mod).items()):
+            if isinstance(val, CPUDispatcher):
+                setattr(mod, name, seen.setdefault(id(val), compiled(val)))
+
+
 patch(kernels.solve, "solve")
 patch(solver.simulate, "simulate", count=True)
 patch(stress.analyze, "analyze")
@@ -128,6 +174,12 @@ patch(droplimits.preload_utilisation, "preload")
 args = json.loads(sys.argv[1])
 with tempfile.TemporaryDirectory() as tmp:
     cli([a.replace("OUT", tmp) for a in args[0]])  # warm-up: compile or load the kernels
+    if args[2]:
+        spent["compiled"] = 0.0
+        patch_compiled()
+        for fn, key in ((kernels.solve, "solve"), (solver.simulate, "case"),
+                        (stress.analyze, "case"), (droplimits.preload_utilisation, "case")):
+            rebind(fn, scoped(key)(fn))
     for k in spent:
         spent[k] = 0 * spent[k]
     assert cli([a.replace("OUT", tmp + "/run") for a in args[1]]) == 0
@@ -157,15 +209,19 @@ def share_args(cmd: list[str], out: str) -> list[str]:
     return cmd + tail + ["--no-figures"]
 
 
-def node_model_share(src: Path | None) -> dict:
+def node_model_share(src: Path | None, floor: bool = False) -> dict:
     """{run: {"solve", "case", "preload" (CPU s), "cases"}} of :data:`SHARE_RUNS` on one checkout,
     each timed on its second run in the process: the first loads every compiled kernel the run
     reaches. (A warm-up of one case missed some, and an unpacked checkout's Numba cache starts
     empty, so the "before" validation line carried their loading: 34 % of the case instead of the
-    25 % a warm process measures, 2026-12-24.)"""
+    25 % a warm process measures, 2026-12-24.)
+
+    With ``floor``, also "compiled": the CPU inside the package's compiled kernels that Python
+    calls in a case outside the solve (each wrapped after the warm-up run), what the rest would
+    cost with its Python at zero; the wrappers add about 1 us a call to the rest."""
     out = {}
     for name, cmd in SHARE_RUNS.items():
-        arg = json.dumps([share_args(cmd, "OUT/warm"), share_args(cmd, "OUT")])
+        arg = json.dumps([share_args(cmd, "OUT/warm"), share_args(cmd, "OUT"), floor])
         res = subprocess.run(
             [sys.executable, "-c", NODE_MODEL_SHARE, arg],
             env=env_for(src),
@@ -189,6 +245,11 @@ def print_share(label: str, res: dict) -> None:
               f", the rest {rest / n * 1e3:6.1f} ms (loads {loads:.1f}, analysis {analysis:.1f}, "
               f"touchdown {r['preload'] / n * 1e3:.1f}) = {rest / total * 100:4.1f} % of the "
               "case")  # fmt: skip
+        if "compiled" in r:
+            c = r["compiled"]
+            print(f"  {'':<7} {'':<34} of the rest in compiled kernels {c / n * 1e3:6.2f} ms, "
+                  f"Python {(rest - c) / n * 1e3:.2f} ms: with the Python at zero the rest would "
+                  f"be {c / (r['solve'] + c) * 100:4.1f} % of the case")  # fmt: skip
 
 
 def load() -> str:
@@ -403,6 +464,11 @@ def main(argv=None) -> int:
         default=SHARE_BEFORE,
         help=f"the commit the node model's share is compared with (default {SHARE_BEFORE})",
     )
+    p.add_argument(
+        "--share-floor",
+        action="store_true",
+        help="also time the compiled kernels apart in the share runs (the rest with no Python)",
+    )
     p.add_argument("--skip", nargs="*", default=(), choices=("mujoco", "startup", "share"))
     args = p.parse_args(argv)
     head = subprocess.run(
@@ -453,6 +519,9 @@ def main(argv=None) -> int:
             share_src = unpack(args.share_before, Path(tmp) / "share_before")
             for label, src in ((args.share_before, share_src), ("after", None)):
                 print_share(label, node_model_share(src))
+            if args.share_floor:
+                print("  the floor: this checkout again, its compiled kernels timed apart")
+                print_share("after", node_model_share(None, floor=True))
             print(f"  ({load()})")
     if args.node_model:
         for script, extra in (
