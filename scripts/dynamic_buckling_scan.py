@@ -12,8 +12,8 @@ the median relative error over the cases of the check's stress, of its axial par
 P / A over the points) and of its bow part (the largest E r (pi / L)^2 |q|), and the scan's CPU a
 case (the loads at the points and the mode's growth).
 
-The sub-step limit is not what sets the error: the mode's growth on the 2001 points with
-sub-steps 100x shorter gives the same values to 1e-6 (2026-12-24); the points' spacing does,
+The sub-step limit is not what sets the error: with sub-steps 10x shorter, the mode's growth on
+the 2001 points gives the same errors to 1e-6 (2026-12-24). The points' spacing does,
 through the load peaks between points and the growth, exponential above the Euler load, under a
 load read between points as a straight line.
 
