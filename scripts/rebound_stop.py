@@ -4,11 +4,12 @@ The study runs each collision until the centre of mass leaves the wall at 0.1 m/
 (``collision.rebound_speed_mps``, the paper's rule) or no node touches it any more (separation).
 The structure is not at rest then: the shell is still springing back and the quadcopter's masses
 still swing. This script runs the study's first ``--samples`` directions (seed 0, the node
-model's compiled kernel) twice for each vehicle: to the rebound, and with the rebound stop off
-(``rebound_speed_mps`` = 1000 m/s, so the run ends at separation or at the 0.05 s end). It
-prints, per vehicle, both means of the max stress, the share of directions whose peak rises by
-more than 0.1 % and 1 %, the largest rise, the median end time, and the study's two fractions
-(tensegrity below half the prop guard, prop guard better) under both rules.
+model's compiled kernel) three times for each vehicle: to the rebound; with the rebound stop off
+(``rebound_speed_mps`` = 1000 m/s, so the run ends at separation); and over the whole 0.05 s
+(``AnalyticOptions.terminate = False``, the free vibration after separation included). It
+prints, per vehicle and rule, the mean of the max stress, the share of directions whose peak
+rises by more than 0.1 % and 1 % over the study's rule, the largest rise, the median end time,
+and the study's two fractions (tensegrity below half the prop guard, prop guard better).
 
     python scripts/rebound_stop.py [--samples 500] [--bending-stiffness-factor 16]
 """
@@ -30,6 +31,9 @@ from tensegrity_mj.study.montecarlo import StudyConfig, case_scenario, study_net
 NO_REBOUND_MPS = 1e3
 """A rebound speed no collision reaches: the run ends at separation or at the scenario's end."""
 
+RULES = ("to the rebound", "to separation", "whole 0.05 s")
+"""The three stopping rules, the study's first."""
+
 
 def main(argv=None) -> int:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
@@ -45,15 +49,20 @@ def main(argv=None) -> int:
         raise SystemExit(f"--samples must be at least 1 (got {args.samples})")
     spec = load_spec("table1").with_bending(bending_stiffness_factor=args.bending_stiffness_factor)
     config = StudyConfig(spec)
-    backend, options = get_backend("analytic"), make_options("analytic", kernel="numba")
+    backend = get_backend("analytic")
+    stop, no_stop = (make_options("analytic", kernel="numba", terminate=t) for t in (True, False))
     nets = {v: study_network(config, v) for v in config.vehicles}
-    # per vehicle and sample: (max stress, end time) to the rebound, then with the stop off
-    out = {v: np.empty((args.samples, 2, 2)) for v in config.vehicles}
+    # per vehicle, sample and rule: (max stress, end time)
+    out = {v: np.empty((args.samples, len(RULES), 2)) for v in config.vehicles}
     for i in tqdm(range(args.samples), desc="directions"):
         for v in config.vehicles:
             scenario = case_scenario(config, config.direction(i), v)
-            for j, speed in enumerate((scenario.rebound_speed_mps, NO_REBOUND_MPS)):
-                run = dataclasses.replace(scenario, rebound_speed_mps=speed)
+            runs = (
+                (scenario, stop),
+                (dataclasses.replace(scenario, rebound_speed_mps=NO_REBOUND_MPS), stop),
+                (scenario, no_stop),
+            )
+            for j, (run, options) in enumerate(runs):
                 traj = backend.simulate(nets[v], run, options)
                 report = analyze(traj, measure=config.stress_measure)
                 out[v][i, j] = report.max_stress_Pa, traj.t[-1]
@@ -61,16 +70,18 @@ def main(argv=None) -> int:
     print(f"{args.samples} directions of the Table I study (seed {config.seed}), tensegrity "
           f"bending factor {factor:g}, {config.stress_measure} stress")  # fmt: skip
     for v, a in out.items():
-        rise = a[:, 1, 0] / a[:, 0, 0] - 1.0
-        mean0, mean1 = a[:, 0, 0].mean(), a[:, 1, 0].mean()
-        print(f"  {v:<11} mean max stress {mean0 / 1e6:.2f} MPa to the rebound, "
-              f"{mean1 / 1e6:.2f} MPa with the stop off ({(mean1 / mean0 - 1) * 100:+.2f} %); "
-              f"peak up by > 0.1 % in {np.mean(rise > 1e-3) * 100:.1f} % of directions, by > 1 % "
-              f"in {np.mean(rise > 1e-2) * 100:.1f} %, at most {rise.max() * 100:.1f} % "
-              f"(sample {int(rise.argmax())}); median end {np.median(a[:, 0, 1]) * 1e3:.1f} -> "
-              f"{np.median(a[:, 1, 1]) * 1e3:.1f} ms")  # fmt: skip
+        base = a[:, 0, 0]
+        for j, rule in enumerate(RULES):
+            rise = a[:, j, 0] / base - 1.0
+            line = f"  {v:<11} {rule:<15} mean max stress {a[:, j, 0].mean() / 1e6:7.2f} MPa"
+            if j:
+                line += (f" ({(a[:, j, 0].mean() / base.mean() - 1) * 100:+.2f} %); peak up by "
+                         f"> 0.1 % in {np.mean(rise > 1e-3) * 100:.1f} % of directions, by > 1 % "
+                         f"in {np.mean(rise > 1e-2) * 100:.1f} %, at most {rise.max() * 100:.1f} %"
+                         f" (sample {int(rise.argmax())})")  # fmt: skip
+            print(f"{line}; median end {np.median(a[:, j, 1]) * 1e3:.1f} ms")
     if {"tensegrity", "prop_guard"} <= set(out):
-        for j, rule in enumerate(("to the rebound", "stop off")):
+        for j, rule in enumerate(RULES):
             ratio = out["tensegrity"][:, j, 0] / out["prop_guard"][:, j, 0]
             print(f"  {rule:<15} tensegrity below half the prop guard in "
                   f"{np.mean(ratio < 0.5) * 100:.1f} % of directions, prop guard better in "

@@ -54,6 +54,11 @@ class Backend(Protocol):
         """Many collisions of one design, in order (the backend decides how to parallelise)."""
 
 
+def _check_flag(owner: str, name: str, value) -> None:
+    if not isinstance(value, bool):
+        raise ValueError(f"{owner} {name} = {value!r} must be True or False")
+
+
 def _check_positive(owner: str, name: str, value, hi: float = math.inf) -> None:
     if value is None:
         return
@@ -75,6 +80,11 @@ class AnalyticOptions:
             :mod:`tensegrity_mj.analytic.kernels`) or "numpy" (SciPy's Radau on the vectorized
             numpy model, the reference it is checked against; docs/node_model.md, "Compiled
             kernels").
+        terminate: stop at the rebound (the centre of mass leaving the obstacle at the
+            scenario's ``rebound_speed_mps``, the paper's rule) or at separation; False: run the
+            scenario's whole duration, free vibration after separation included (as
+            ``MujocoOptions.terminate``; docs/stress.md, "The rebound stop decides part of the
+            tensegrity's peaks").
     """
 
     rtol: float = DEFAULT_RTOL
@@ -83,8 +93,10 @@ class AnalyticOptions:
     first_step: float | None = None
     max_rhs_evals: int = MAX_RHS_EVALS
     kernel: str = "numba"
+    terminate: bool = True
 
     def __post_init__(self):
+        _check_flag("analytic option", "terminate", self.terminate)
         for name in ("rtol", "atol_m", "atol_mps", "first_step"):
             _check_positive(
                 "analytic option", name, getattr(self, name), 1.0 if name == "rtol" else math.inf
@@ -135,6 +147,7 @@ class MujocoOptions:
     nthread: int | None = None
 
     def __post_init__(self):
+        _check_flag("mujoco option", "terminate", self.terminate)
         _check_positive("mujoco option", "timestep", self.timestep, 1e-2)
         if not (isinstance(self.record_every, int) and self.record_every >= 1):
             raise ValueError(

@@ -222,3 +222,17 @@ def test_a_knob_flag_edits_the_spec_and_a_spec_file_holds_the_same_knob(tmp_path
         flag, file, plain = (getattr(models[k], field) for k in runs)
         np.testing.assert_array_equal(flag, file)
         assert np.array_equal(flag, plain) is False
+
+
+def test_full_duration_runs_past_the_rebound(tmp_path):
+    """``--full-duration``: the report's run ends at ``--duration`` ("duration"), not at the
+    rebound (10.55 ms in this case), on both backends; the node model's record says so."""
+    for backend in ("analytic", "mujoco"):
+        out = tmp_path / backend
+        args = ["wall", "--speed", "5", "--attitude", "yaw=-90,roll=45", "--duration", "0.02"]
+        assert main([*args, "--backend", backend, "--full-duration", "--out", str(out)]) == 0
+        rep = json.loads((out / "report.json").read_text())
+        assert rep["status"] == "duration"
+        assert rep["end_time_s"] == pytest.approx(0.02, abs=1e-5)
+        if backend == "analytic":
+            assert rep["solver"]["terminate"] is False

@@ -482,3 +482,41 @@ def test_node_model_runs_in_threads_match_the_serial_run(ref_net):
     for run in runs:
         np.testing.assert_array_equal(run.x, serial.x)
         assert run.extras["blas_single_thread"]
+
+
+def test_full_duration_holds_the_free_vibration_peak_the_rebound_stop_cuts():
+    """``AnalyticOptions.terminate = False`` runs the whole duration on both kernels. In Table I
+    direction 40 (factor 16) the rebound stop ends the run at 13 ms with a 15.5 MPa peak at
+    impact; run on, the peak is 31.3 MPa at 17.4 ms, in the free vibration after separation
+    (docs/stress.md, "The rebound stop decides part of the tensegrity's peaks"). The two kernels
+    agree on it to the default tolerance's peak accuracy (0.1 %)."""
+    from tensegrity_mj.backends import get_backend, make_options
+    from tensegrity_mj.spec import load_spec
+    from tensegrity_mj.stress import analyze
+    from tensegrity_mj.study.montecarlo import StudyConfig, case_scenario, study_network
+
+    config = StudyConfig(load_spec("table1").with_bending(bending_stiffness_factor=16))
+    net = study_network(config, "tensegrity")
+    scenario = case_scenario(config, config.direction(40), "tensegrity")
+    backend = get_backend("analytic")
+    stopped = backend.simulate(net, scenario, make_options("analytic"))
+    assert stopped.status == "rebound" and stopped.t[-1] < 0.5 * scenario.duration_s
+    peak_stopped = analyze(stopped).max_stress_Pa
+    peaks = []
+    for kernel in ("numba", "numpy"):
+        options = make_options("analytic", kernel=kernel, terminate=False)
+        traj = backend.simulate(net, scenario, options)
+        assert traj.status == "duration" and traj.t[-1] == scenario.duration_s
+        report = analyze(traj)
+        assert report.peak_times_s["node"] > stopped.t[-1]
+        peaks.append(report.max_stress_Pa)
+    assert peaks[0] > 1.8 * peak_stopped
+    assert peaks[1] == pytest.approx(peaks[0], rel=1e-3)
+
+
+def test_terminate_must_be_a_flag():
+    from tensegrity_mj.backends import make_options
+
+    for backend in ("analytic", "mujoco"):
+        with pytest.raises(ValueError, match="terminate = 'no' must be True or False"):
+            make_options(backend, terminate="no")

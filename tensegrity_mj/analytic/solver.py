@@ -7,6 +7,7 @@ import contextlib
 import hashlib
 import inspect
 import io
+import math
 import textwrap
 import threading
 import time
@@ -327,6 +328,7 @@ def simulate(
     max_rhs_evals: int = MAX_RHS_EVALS,
     atol_mps: float | None = None,
     kernel: str = "numpy",
+    terminate: bool = True,
 ) -> Trajectory:
     """Run the node model (Eq. ODE) for a collision scenario.
 
@@ -344,6 +346,8 @@ def simulate(
             the same steps to roundoff, peaks within the numpy path's own roundoff spread). The
             backend (``AnalyticOptions.kernel``) defaults to "numba"; this function to "numpy",
             the implementation the other is checked against.
+        terminate: stop at the terminal events (below); False: run the scenario's whole
+            duration (status "duration").
 
     Returns:
         The trajectory at every accepted step, with ``dense`` set for true-peak refinement.
@@ -364,7 +368,7 @@ def simulate(
     atol = np.r_[np.full(n3, atol_m), np.full(n3, atol_mps)]
     t0 = time.perf_counter()
     sol, pinned = _integrate(
-        net, scenario, model, y0, rtol, atol, first_step, max_rhs_evals, kernel
+        net, scenario, model, y0, rtol, atol, first_step, max_rhs_evals, kernel, terminate
     )
     # The first compiled run of a process compiles (or loads) the kernels first: not solve time.
     compile_time = float(getattr(sol, "compile_time_s", 0.0))
@@ -389,6 +393,7 @@ def simulate(
             "kernel": kernel,
             # only where it applies, so a default layout's report keeps its fields
             **({"block_elimination": True} if getattr(sol, "block_elimination", False) else {}),
+            **({} if terminate else {"terminate": False}),
             **({"compile_time_s": compile_time} if compile_time > 0 else {}),
         },
     )
@@ -429,11 +434,19 @@ def _integrate(
     first_step: float | None,
     max_rhs_evals: int,
     kernel: str,
+    terminate: bool = True,
 ) -> tuple:
     """Radau from y0 with BLAS on one thread, compiled or on the numpy model; (solution in
     ``solve_ivp``'s fields, whether BLAS went to one thread). An instability is a
-    SimulationError."""
+    SimulationError.
+
+    Without ``terminate`` there are no events: SciPy gets none, and the compiled loop, whose two
+    events are built in (``kernels._events``), gets zero weights and an infinite rebound speed,
+    so its centre-of-mass speed is 0 throughout and neither event can change sign."""
     events, w = _terminal_events(net, scenario)
+    speed = scenario.rebound_speed_mps
+    if not terminate:
+        events, w, speed = (), np.zeros_like(w), math.inf
     try:
         with single_threaded_blas() as pinned:
             if kernel == "numba":
@@ -448,7 +461,7 @@ def _integrate(
                     first_step,
                     max_rhs_evals,
                     events,
-                    (w, scenario.normal, scenario.rebound_speed_mps),
+                    (w, scenario.normal, speed),
                 )
             else:
                 sol = solve_ivp(
@@ -460,7 +473,7 @@ def _integrate(
                     rtol=rtol,
                     atol=atol,
                     dense_output=True,
-                    events=events,
+                    events=events or None,
                     first_step=first_step,
                     step_hook=model.set_contact_lookahead,
                     stage_rhs=model.rhs_stages,

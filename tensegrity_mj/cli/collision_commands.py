@@ -40,6 +40,7 @@ from ..viz.video import VIDEO_SUFFIXES
 from .options import (
     add_collision_options,
     add_executor_arguments,
+    add_full_duration_argument,
     add_strict_argument,
     attitude_option,
     backend_options,
@@ -169,6 +170,7 @@ def _add_drop(sub) -> None:
         default=None,
         help="longest simulated time, s (default: the spec's)",
     )
+    add_full_duration_argument(p)
     p.add_argument(
         "--safety-factor",
         type=float,
@@ -606,6 +608,7 @@ def add_wall_command(sub) -> None:
         default=None,
         help="longest simulated time, s (default: the spec's)",
     )
+    add_full_duration_argument(p)
     add_strict_argument(
         p, "a design check of the report fails (string, rod, joint node, propeller exposure)"
     )

@@ -595,15 +595,28 @@ def add_node_tolerance_arguments(
     )
 
 
+def add_full_duration_argument(p: argparse.ArgumentParser) -> None:
+    """``--full-duration``: run the scenario's whole ``--duration`` instead of stopping at the
+    rebound or separation (``AnalyticOptions.terminate`` / ``MujocoOptions.terminate`` False)."""
+    p.add_argument(
+        "--full-duration",
+        action="store_true",
+        help="run the whole --duration instead of stopping at the rebound (the centre of mass "
+        "leaving at collision.rebound_speed_mps, the paper's rule) or at separation: the free "
+        "vibration after the impact can hold a higher peak (docs/stress.md)",
+    )
+
+
 _NODE_OPTIONS = {"kernel": "kernel", "node_rtol": "rtol", "node_atol": "atol_m"}
 """The node model's flags (their ``dest``) and the ``AnalyticOptions`` field each sets."""
 
 
 def backend_options(args):
     """The backend's options dataclass the command's flags ask for (``--timestep`` is MuJoCo's;
-    ``--kernel``, ``--node-rtol`` and ``--node-atol`` the node model's)."""
+    ``--kernel``, ``--node-rtol`` and ``--node-atol`` the node model's; ``--full-duration``
+    both's)."""
     step = getattr(args, "timestep", None)
-    values = {}
+    values = {"terminate": False} if getattr(args, "full_duration", False) else {}
     for dest, name in _NODE_OPTIONS.items():
         value = getattr(args, dest, None)
         if value is None:
@@ -624,7 +637,7 @@ def backend_options(args):
         )
     if not (step > 0 and step < 1e-2):
         raise ValueError(f"--timestep = {step!r} s is out of range; allowed (0, 0.01) s")
-    return make_options(args.backend, timestep=float(step))
+    return make_options(args.backend, timestep=float(step), **values)
 
 
 def with_damping(spec, choice: str | None, string_law: str | None = None):
