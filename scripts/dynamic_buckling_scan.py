@@ -27,7 +27,6 @@ from __future__ import annotations
 import argparse
 import contextlib
 import io
-import math
 import sys
 import tempfile
 import time
@@ -62,18 +61,17 @@ def validation_trajectories(attitudes: int, rod_segments: int) -> list:
 
 def scan(traj, points: int) -> tuple[float, float, float, float, int]:
     """(largest stress, largest axial part, largest bow part (Pa), CPU s, points scanned) of the
-    check's scan of ``traj`` on its stored steps and ``points`` uniform points."""
+    check's scan of ``traj`` on its stored steps and ``points`` uniform points: the check's own
+    loads and growth (``checks.rod_loads_at``, ``checks.dynamic_buckling_of_loads``), the bow
+    part the stress less P / A."""
     net, t = traj.network, np.asarray(traj.t, float)
     c0 = time.process_time()
-    t_b = np.union1d(t, np.linspace(t[0], t[-1], points)) if points else t
+    t_b = np.union1d(t, np.linspace(t[0], t[-1], points))
     load = checks.rod_loads_at(traj, t_b)
-    _, (e, a, r, length, p_e, omega, w0) = checks._buckling_constants(net)
-    p = load / p_e
-    q0 = w0 * np.clip(p[0], 0.0, 0.99) / (1.0 - np.clip(p[0], 0.0, 0.99))
-    amp = checks._modal_growth(t_b, np.ascontiguousarray(p), omega, w0, q0)
-    axial, bow = load / a, e * r * (math.pi / length) ** 2 * amp
+    stress = checks.dynamic_buckling_of_loads(net, t_b, load)["stress"]
     cpu = time.process_time() - c0
-    return float((axial + bow).max()), float(axial.max()), float(bow.max()), cpu, len(t_b)
+    axial = load / checks._buckling_constants(net)[1][1]
+    return float(stress.max()), float(axial.max()), float((stress - axial).max()), cpu, len(t_b)
 
 
 def main(argv=None) -> int:
