@@ -297,6 +297,16 @@ def cable_damping(spring: np.ndarray, viscous: np.ndarray):
 
 
 @njit(cache=True, inline="always")
+def _cable_damper(spring, viscous):  # pragma: no cover - compiled
+    """One member's D of :func:`cable_damping` (no derivatives), numpy's arithmetic in its
+    order: the analysis kernels' cable law."""
+    f = (1.0 if viscous < 0.0 else 2.0) * spring
+    r2 = f * f + viscous * viscous
+    inv = 1.0 / math.sqrt(r2) if r2 > 0.0 else 0.0
+    return viscous * f * inv
+
+
+@njit(cache=True, inline="always")
 def _member_at(x, v, t, i, j, stiffness, rest, floor, damping):  # pragma: no cover - compiled
     """One member's elastic force, damper force, length and end-to-end vector d at sample ``t``
     (:func:`_member_terms`' arithmetic in its order: d.d and dv.d summed x, y, z; the damper's
@@ -929,9 +939,5 @@ def _member_loads_kernel(x, v, ends, stiffness, rest, floor, damping, law_on, s_
         for t in range(n_t):
             for m in range(n_m):
                 if is_string[m]:
-                    visc = damper[t, m]
-                    f = (1.0 if visc < 0.0 else 2.0) * elastic[t, m]
-                    r2 = f * f + visc * visc
-                    inv = 1.0 / math.sqrt(r2) if r2 > 0.0 else 0.0
-                    damper[t, m] = visc * f * inv
+                    damper[t, m] = _cable_damper(elastic[t, m], damper[t, m])
     return elastic, damper, lengths, eps, eps_max, broken

@@ -30,6 +30,7 @@ from .checks import TIE_RTOL as CHECKS_TIE_RTOL
 from .checks import CheckInputs, report_number, run_checks, string_design_material
 from .forces import (
     _angle_kernel,
+    _cable_damper,
     _joint_constants,
     _law_kernel,
     _member_constants,
@@ -852,10 +853,7 @@ def _axial_at(kind, total, x, v, t, law, members):  # pragma: no cover - compile
                 mm = cols[c]
                 visc = damper[i, c]
                 if cable and is_string[mm]:
-                    f = (1.0 if visc < 0.0 else 2.0) * out[i, mm]
-                    r2 = f * f + visc * visc
-                    inv = 1.0 / math.sqrt(r2) if r2 > 0.0 else 0.0
-                    visc = visc * f * inv
+                    visc = _cable_damper(out[i, mm], visc)
                 out[i, mm] = out[i, mm] + visc
     return out
 
